@@ -1,0 +1,74 @@
+"""morolab: trajectory planning for the morobot miniature robots, as courseware.
+
+The one planner behind every lesson, exercise, the simulator and the Arduino relay. It follows
+Holzgethan et al. (DAAAM 2023): cubic and quintic joint profiles, synchronised under the Smart
+Servos' minimum velocity, sampled into PWM commands.
+
+>>> import morolab as ml
+>>> move = ml.ptp([0, 0, 0], [53, 18, 30])          # joint angles in degrees
+>>> sched = move.schedule(slots=10)                 # PWM per slot and joint
+>>> sched.pwm.shape
+(10, 3)
+
+Units: degrees, seconds and millimetres everywhere.
+"""
+
+from .errors import (
+    InvalidInputError,
+    MorolabError,
+    MorolabWarning,
+    MotorLimitError,
+    NoMotionError,
+    SmallMoveWarning,
+    TravelTimeError,
+)
+from .motor import MOROBOT, PAPER, TABLE_1, Line, Servo, servo_preset
+from .planner import (
+    BOUNDARY_MARGIN,
+    MIN_STEP,
+    LinePath,
+    continuous_ptp,
+    line_points,
+    ptp,
+    schedule,
+    t1_max,
+    via_velocities,
+)
+from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
+from .trajectory import Schedule, Trajectory
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BOUNDARY_MARGIN",
+    "MIN_STEP",
+    "MOROBOT",
+    "PAPER",
+    "TABLE_1",
+    "InvalidInputError",
+    "Line",
+    "LinePath",
+    "MorolabError",
+    "MorolabWarning",
+    "MotorLimitError",
+    "NoMotionError",
+    "Schedule",
+    "Segment",
+    "Servo",
+    "SmallMoveWarning",
+    "State",
+    "Trajectory",
+    "TravelTimeError",
+    "continuous_ptp",
+    "cubic",
+    "cubic_coefficients",
+    "evaluate",
+    "line_points",
+    "ptp",
+    "quintic",
+    "quintic_coefficients",
+    "schedule",
+    "servo_preset",
+    "t1_max",
+    "via_velocities",
+]

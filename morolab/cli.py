@@ -1,0 +1,205 @@
+"""The ``morolab`` command.
+
+``morolab plan --joints --from 0,0,0 --to 53,18,30 --profile cubic --slots 10 --json``
+plans a synchronised joint move and prints its segments and PWM schedule. Bad input prints one
+line on stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import warnings
+from typing import Sequence
+
+import numpy as np
+
+from . import __version__
+from .errors import MorolabError
+from .motor import SERVO_PRESETS, servo_preset
+from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp
+from .profiles import PROFILES
+
+EXIT_USAGE = 2
+
+
+class _OneLineError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line on stderr, then exit 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse API
+        raise _OneLineError(f"{self.prog}: {message} (see {self.prog} --help)")
+
+
+def _numbers(text: str) -> list[float]:
+    try:
+        values = [float(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers, such as 0,0,0"
+        ) from None
+    return values
+
+
+def _seconds(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a time in seconds") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="morolab", description="Trajectory planning for the morobot robots.")
+    parser.add_argument("--version", action="version", version=f"morolab {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    plan = commands.add_parser(
+        "plan",
+        help="plan a synchronised move and print its segments and PWM schedule",
+        description=(
+            "Plan a synchronised move (paper section 4.3) and print its polynomial segments and "
+            "the PWM schedule. Angles in degrees, times in seconds."
+        ),
+    )
+    plan.add_argument("--joints", action="store_true", help="--from, --to and --via are joint angles (degrees)")
+    plan.add_argument("--from", dest="start", type=_numbers, required=True, metavar="Q1,Q2,...", help="start angles")
+    plan.add_argument("--to", dest="goal", type=_numbers, required=True, metavar="Q1,Q2,...", help="goal angles")
+    plan.add_argument(
+        "--via", action="append", type=_numbers, default=[], metavar="Q1,Q2,...",
+        help="a via point passed without stopping (repeat for more, in order)",
+    )
+    plan.add_argument("--profile", choices=PROFILES, default="cubic", help="polynomial order (default: cubic)")
+    plan.add_argument("--slots", type=int, default=10, metavar="K", help="commands per segment, k (default: 10)")
+    plan.add_argument(
+        "--t1", type=_seconds, action="append", metavar="SECONDS",
+        help="a shorter travel time than t1,max: one for the whole move, or one per segment (repeat)",
+    )
+    plan.add_argument("--servo", choices=tuple(SERVO_PRESETS), default="paper", help="motor calibration (default: paper)")
+    plan.add_argument(
+        "--margin", type=float, default=BOUNDARY_MARGIN, metavar="DEG_PER_S",
+        help=f"start/stop this far below v_min (default: {BOUNDARY_MARGIN})",
+    )
+    plan.add_argument("--sampling", choices=SAMPLINGS, default="midpoint", help="which instant of a slot is commanded")
+    plan.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    return parser
+
+
+_VALUE_OPTIONS = {"--from", "--to", "--via", "--t1", "--margin"}
+
+
+def _join_negative_values(argv: Sequence[str]) -> list[str]:
+    """Let ``--from -10,5`` mean ``--from=-10,5`` (argparse would take -10,5 for an option)."""
+    out: list[str] = []
+    items = list(argv)
+    i = 0
+    while i < len(items):
+        arg = items[i]
+        nxt = items[i + 1] if i + 1 < len(items) else None
+        if arg in _VALUE_OPTIONS and nxt is not None and len(nxt) > 1 and nxt[0] == "-" and (nxt[1].isdigit() or nxt[1] == "."):
+            out.append(f"{arg}={nxt}")
+            i += 2
+            continue
+        out.append(arg)
+        i += 1
+    return out
+
+
+def _plan(args) -> dict:
+    if not args.joints:
+        raise _OneLineError(
+            "morolab plan: say --joints: --from, --to and --via are joint angles in degrees (see morolab plan --help)"
+        )
+    if args.slots < 1:
+        raise MorolabError(f"--slots must be at least 1, got {args.slots}.")
+    width = len(args.start)
+    for name, row in [("--to", args.goal)] + [("--via", v) for v in args.via]:
+        if len(row) != width:
+            raise MorolabError(
+                f"{name} has {len(row)} angle{'s' if len(row) != 1 else ''} but --from has {width}: give one per joint."
+            )
+    points = np.array([args.start, *args.via, args.goal], dtype=float)
+    t1 = None
+    if args.t1:
+        t1 = args.t1[0] if len(args.t1) == 1 else args.t1
+    servo = servo_preset(args.servo)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        trajectory = continuous_ptp(points, profile=args.profile, servo=servo, t1=t1, boundary_margin=args.margin)
+        sched = trajectory.schedule(args.slots, sampling=args.sampling)
+    out = trajectory.to_dict()
+    out.update(
+        {
+            "servo": servo.name,
+            "v_min": servo.v_min,
+            "t1_max": float(trajectory.t1_max.sum()),
+            "waypoints": points.tolist(),
+            "schedule": sched.to_dict(),
+            "warnings": [str(w.message) for w in caught],
+        }
+    )
+    return out
+
+
+def _fmt_row(values, width=9, digits=4) -> str:
+    return "".join(f"{v:>{width}.{digits}g}" if isinstance(v, float) else f"{v:>{width}}" for v in values)
+
+
+def _table(plan: dict) -> str:
+    lines = []
+    joints = plan["joints"]
+    kind = "continuous PTP" if len(plan["segments"]) > 1 else "PTP"
+    lines.append(
+        f"{plan['profile']} {kind}, {joints} joint{'s' if joints != 1 else ''}, servo '{plan['servo']}' "
+        f"(v_min {plan['v_min']:.4g} °/s), travel time {plan['duration']:.4g} s (t1,max {plan['t1_max']:.4g} s)"
+    )
+    for i, seg in enumerate(plan["segments"]):
+        lines.append("")
+        lines.append(f"segment {i + 1}: starts at {seg['start']:.4g} s, t1 = {seg['duration']:.4g} s (t1,max {seg['t1_max']:.4g} s)")
+        order = len(seg["coefficients"][0])
+        head = ["joint", "q0 [°]", "q1 [°]", "v0 [°/s]", "v1 [°/s]"] + [f"c{k}" for k in range(order)]
+        lines.append(_fmt_row(head, 10))
+        for j in range(joints):
+            row = [f"{j + 1}" + ("" if seg["moving"][j] else " (rest)")]
+            row += [float(seg[key][j]) for key in ("q0", "q1", "v0", "v1")] + [float(c) for c in seg["coefficients"][j]]
+            lines.append(_fmt_row(row, 10))
+    sched = plan["schedule"]
+    lines.append("")
+    lines.append(f"schedule: {len(sched['t'])} slots, velocity sampled at slot {sched['sampling']}s; * = raised to v_min")
+    head = ["t [s]"] + [f"v{j + 1} [°/s]" for j in range(joints)] + [f"pwm{j + 1}" for j in range(joints)]
+    lines.append(_fmt_row(head, 10))
+    for t, vel, pwm, raised in zip(sched["t"], sched["velocity"], sched["pwm"], sched["raised"]):
+        cells = [f"{t:.4f}"] + [f"{v:.2f}{'*' if r else ''}" for v, r in zip(vel, raised)] + [str(p) for p in pwm]
+        lines.append(_fmt_row(cells, 10))
+    lines.append(_fmt_row([f"{sched['duration']:.4f}"] + ["0.00"] * joints + ["0"] * joints, 10) + "   (stop)")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    try:
+        args = parser.parse_args(_join_negative_values(argv))
+        if args.command is None:
+            parser.print_help()
+            return EXIT_USAGE
+        result = _plan(args)
+    except _OneLineError as err:
+        print(err, file=sys.stderr)
+        return EXIT_USAGE
+    except MorolabError as err:
+        print(f"morolab: error: {err}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for message in result["warnings"]:
+            print(f"morolab: warning: {message}", file=sys.stderr)
+        print(_table(result))
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

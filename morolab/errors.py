@@ -1,0 +1,52 @@
+"""The errors and warnings morolab raises.
+
+Every error says what was wrong, with the offending value and the limit it broke, and what to
+try instead. All of them derive from :class:`MorolabError`, so a notebook can catch the family::
+
+    >>> import morolab as ml
+    >>> try:
+    ...     ml.cubic(0, 10, 0, 0, t1=-1)
+    ... except ml.MorolabError as err:
+    ...     print(err)
+    t1 must be a positive time in seconds, got -1.0: a move needs time to happen.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "MorolabError",
+    "InvalidInputError",
+    "TravelTimeError",
+    "NoMotionError",
+    "MotorLimitError",
+    "MorolabWarning",
+    "SmallMoveWarning",
+]
+
+
+class MorolabError(Exception):
+    """Base of every error morolab raises on purpose."""
+
+
+class InvalidInputError(MorolabError, ValueError):
+    """A value a caller passed is not usable: NaN, infinite, the wrong shape, out of range."""
+
+
+class TravelTimeError(MorolabError):
+    """A requested travel time breaks the velocity floor (longer than t1,max, paper eq 16)."""
+
+
+class NoMotionError(MorolabError):
+    """Nothing would move: every joint (or the line) has zero length."""
+
+
+class MotorLimitError(MorolabError):
+    """A plan needs a velocity the servo cannot reach."""
+
+
+class MorolabWarning(UserWarning):
+    """Base of morolab's warnings."""
+
+
+class SmallMoveWarning(MorolabWarning):
+    """A joint's move is below the servo's smallest commandable step (1°) and is dropped."""

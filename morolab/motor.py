@@ -1,0 +1,330 @@
+"""The Makeblock Smart Servo as the planner sees it: dead band, velocity floor, PWM <-> velocity.
+
+Facts (paper sections 3.1 and 4.1, Table 1, Fig. 6, eq 17):
+
+- A PWM command with ``|PWM| < 8`` does not turn the motor reliably: that is the *dead band*.
+- At PWM 8 the three servos of the RRR SCARA took 1923, 1826 and 1812 ms for 50°
+  (26.00, 27.37 and 27.59 °/s, Table 1). The paper plans with the fastest of them,
+  ``v_min = 27.59 °/s``: a travel time short enough for that motor is short enough for all.
+- Above the floor, the paper fits ``v = 3.5096 · PWM + 8.974`` (eq 17) to positive velocities;
+  negative velocities use the mirror image ``v = 3.5096 · PWM - 8.974``. PWM runs to ±255.
+
+**The paper's two figures disagree, and this model reconciles them.** Eq 17 turns
+``v_min = 27.59 °/s`` into PWM 5.3, inside the dead band, while Table 1 measured 26-27.6 °/s *at*
+PWM 8; the fitted line is poor next to the dead band (it says 37.05 °/s at PWM 8). So
+:meth:`Servo.to_pwm` uses the line only where it asks for at least PWM 8, and commands PWM 8 for
+every speed from ``v_min`` up to the line's speed at PWM 8: PWM 8 is the slowest command that
+runs, and Table 1 shows it runs at about ``v_min``. Every velocity of at least ``v_min`` thus gets
+a PWM of at least 8. Speeds below ``v_min`` keep the line's answer, which is inside the dead band:
+the motor would not move, which is why the planner never commands them.
+
+>>> import morolab as ml
+>>> servo = ml.Servo.paper()
+>>> servo
+Servo('paper', v_min=27.59 °/s, dead band |PWM| < 8, PWM ±255, v = 3.5096·PWM + 8.974 forward, v = 3.5096·PWM - 8.974 reverse)
+>>> servo.to_pwm([27.59, 37.05, 100.0, -100.0, 0.0])
+array([  8,   8,  26, -26,   0])
+>>> servo.to_velocity([5, 8, 26]).round(2)
+array([  0.  ,  37.05, 100.22])
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+
+from ._checks import as_float_array, as_scalar
+from .errors import InvalidInputError, MotorLimitError
+
+__all__ = ["Line", "Servo", "TABLE_1", "PAPER", "MOROBOT", "SERVO_PRESETS", "servo_preset"]
+
+#: Paper Table 1: per-motor time (ms, mean and standard deviation of 20 runs) to turn 50° at
+#: PWM 8, and the velocity the paper prints (°/s). Motor 3 gives the paper's v_min.
+TABLE_1: dict[int, dict[str, float]] = {
+    1: {"time_ms": 1923.0, "sd_ms": 8.82, "velocity": 26.00},
+    2: {"time_ms": 1826.0, "sd_ms": 10.15, "velocity": 27.37},
+    3: {"time_ms": 1812.0, "sd_ms": 16.10, "velocity": 27.59},
+}
+
+
+@dataclass(frozen=True)
+class Line:
+    """A straight calibration line ``v = slope · PWM + intercept`` (°/s against PWM).
+
+    ``r2`` is the coefficient of determination when the line was fitted to data.
+
+    >>> round(Line(3.5096, 8.974).velocity(8), 4)
+    37.0508
+    """
+
+    slope: float
+    intercept: float
+    r2: float | None = None
+
+    def velocity(self, pwm):
+        """The line's velocity (°/s) at ``pwm``."""
+        return self.slope * pwm + self.intercept
+
+    def pwm(self, velocity):
+        """The PWM at which the line reaches ``velocity`` (°/s): the paper's eq 17 for the fit."""
+        return (velocity - self.intercept) / self.slope
+
+    def __str__(self) -> str:
+        sign = "+" if self.intercept >= 0 else "-"
+        return f"v = {self.slope:.5g}·PWM {sign} {abs(self.intercept):.5g}"
+
+
+def _fit_line(pwm: np.ndarray, velocity: np.ndarray, direction: str) -> Line:
+    if np.unique(pwm).size < 2:
+        raise InvalidInputError(
+            f"fitting the {direction} direction needs measurements at two or more different PWM "
+            f"values outside the dead band, got {np.unique(pwm).size}: measure more PWM values."
+        )
+    design = np.column_stack([pwm, np.ones_like(pwm)])
+    (slope, intercept), *_ = np.linalg.lstsq(design, velocity, rcond=None)
+    predicted = slope * pwm + intercept
+    ss_tot = float(((velocity - velocity.mean()) ** 2).sum())
+    r2 = 1.0 - float(((velocity - predicted) ** 2).sum()) / ss_tot if ss_tot > 0 else 1.0
+    if slope <= 0:
+        raise InvalidInputError(
+            f"the {direction} measurements give a line whose velocity falls as |PWM| rises "
+            f"(slope {slope:.4g} °/s per PWM): check the signs of the PWM and velocity values."
+        )
+    return Line(float(slope), float(intercept), r2)
+
+
+@dataclass(frozen=True, repr=False)
+class Servo:
+    """Calibration of one Smart Servo: what PWM to send for a velocity, and back.
+
+    ``v_min`` (°/s) is the slowest reliable speed (the speed at PWM ``pwm_min``); ``forward`` and
+    ``reverse`` are the calibration lines for positive and negative PWM; ``pwm_max`` the largest
+    |PWM| the servo accepts; ``v_limit`` an optional extra cap on |velocity| (°/s) that the
+    planner must respect (the published morobot library caps at 140 °/s).
+
+    Build one with :meth:`paper`, :meth:`morobot` or :meth:`fit`.
+    """
+
+    name: str
+    v_min: float
+    forward: Line
+    reverse: Line
+    pwm_min: int = 8
+    pwm_max: int = 255
+    v_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.v_min) and self.v_min > 0):
+            raise InvalidInputError(f"v_min must be a positive velocity in °/s, got {self.v_min}.")
+        if not 0 < self.pwm_min < self.pwm_max:
+            raise InvalidInputError(
+                f"need 0 < pwm_min < pwm_max, got pwm_min={self.pwm_min}, pwm_max={self.pwm_max}."
+            )
+        for label, line in (("forward", self.forward), ("reverse", self.reverse)):
+            if not (np.isfinite(line.slope) and line.slope > 0 and np.isfinite(line.intercept)):
+                raise InvalidInputError(
+                    f"the {label} line must rise with PWM (positive, finite slope), got {line}."
+                )
+        if self.v_limit is not None and not (np.isfinite(self.v_limit) and self.v_limit >= self.v_min):
+            raise InvalidInputError(
+                f"v_limit must be a velocity of at least v_min = {self.v_min} °/s, got {self.v_limit}."
+            )
+
+    # ---- presets -------------------------------------------------------------------------
+    @classmethod
+    def paper(cls, motor: int | None = None) -> "Servo":
+        """The paper's calibration: eq 17 and its mirror, v_min from Table 1.
+
+        ``motor`` None gives the paper's choice, v_min = 27.59 °/s (the fastest motor at PWM 8);
+        1, 2 or 3 gives that motor's own Table 1 velocity.
+
+        >>> Servo.paper(1).v_min
+        26.0
+        """
+        if motor is None:
+            v_min, name = TABLE_1[3]["velocity"], "paper"
+        elif motor in TABLE_1:
+            v_min, name = TABLE_1[motor]["velocity"], f"paper motor {motor}"
+        else:
+            raise InvalidInputError(f"motor must be 1, 2 or 3 (Table 1's motors) or None, got {motor!r}.")
+        return cls(name, v_min, Line(3.5096, 8.974), Line(3.5096, -8.974))
+
+    @classmethod
+    def morobot(cls) -> "Servo":
+        """The published morobot library's constants: v_min 25.58854 °/s,
+        PWM = (v + 12) / 4.6109 forward, (v - 9.1866) / 4.6109 reverse, |v| capped at 140 °/s.
+
+        >>> Servo.morobot().to_pwm([140.0, -140.0])
+        array([ 33, -32])
+        """
+        return cls(
+            "morobot",
+            25.58854,
+            Line(4.6109, -12.0),
+            Line(4.6109, 9.1866),
+            v_limit=140.0,
+        )
+
+    @classmethod
+    def fit(
+        cls,
+        pwm,
+        velocity,
+        *,
+        v_min: float | None = None,
+        name: str = "fitted",
+        mirror: bool = False,
+        pwm_min: int = 8,
+        pwm_max: int = 255,
+    ) -> "Servo":
+        """Least-squares calibration from measured (PWM, velocity) pairs, as in the paper's Fig. 6.
+
+        One line per direction: positive PWM values fit ``forward``, negative ones ``reverse``.
+        Measurements inside the dead band (``|PWM| < pwm_min``) are left out: the motor does not
+        run there reliably. With ``mirror=True`` a missing direction is the mirror of the other.
+        ``v_min`` defaults to the slowest speed measured at ``±pwm_min`` (the larger of the two
+        directions' means, as the paper takes the fastest motor), or, without such
+        measurements, to the lines' speed there.
+
+        >>> pwm = [8, 8, 20, 40, 60, -8, -20, -40, -60]
+        >>> vel = [27.5, 27.7, 79.0, 149.0, 219.0, -27.0, -78.0, -150.0, -220.0]
+        >>> servo = Servo.fit(pwm, vel)
+        >>> round(servo.v_min, 2), str(servo.forward)
+        (27.6, 'v = 3.6779·PWM + 0.40063')
+        """
+        p = as_float_array(pwm, "pwm").ravel()
+        v = as_float_array(velocity, "velocity", unit="°/s").ravel()
+        if p.shape != v.shape:
+            raise InvalidInputError(
+                f"pwm and velocity must pair up one to one, got {p.size} PWM values and {v.size} velocities."
+            )
+        keep = np.abs(p) >= pwm_min
+        p, v = p[keep], v[keep]
+        if np.any(np.sign(v) * np.sign(p) < 0):
+            i = int(np.argmax(np.sign(v) * np.sign(p) < 0))
+            raise InvalidInputError(
+                f"measurement PWM {p[i]:g} -> {v[i]:g} °/s runs against its PWM's sign: "
+                "give negative velocities for negative PWM."
+            )
+        fwd_mask, rev_mask = p > 0, p < 0
+        lines: dict[str, Line | None] = {"forward": None, "reverse": None}
+        if fwd_mask.any():
+            lines["forward"] = _fit_line(p[fwd_mask], v[fwd_mask], "forward")
+        if rev_mask.any():
+            lines["reverse"] = _fit_line(p[rev_mask], v[rev_mask], "reverse")
+        for have, missing in (("forward", "reverse"), ("reverse", "forward")):
+            if lines[missing] is None:
+                if lines[have] is None or not mirror:
+                    raise InvalidInputError(
+                        f"no measurements for the {missing} direction (PWM "
+                        f"{'> ' if missing == 'forward' else '< -'}{pwm_min - 1}): measure it, or pass "
+                        "mirror=True to use the mirror image of the other direction."
+                    )
+                src = lines[have]
+                lines[missing] = Line(src.slope, -src.intercept, src.r2)
+        if v_min is None:
+            at_floor = []
+            for sign, line in ((1, lines["forward"]), (-1, lines["reverse"])):
+                m = p == sign * pwm_min
+                at_floor.append(float(np.abs(v[m]).mean()) if m.any() else abs(line.velocity(sign * pwm_min)))
+            v_min = max(at_floor)
+        else:
+            v_min = as_scalar(v_min, "v_min", unit="°/s")
+        return cls(name, float(v_min), lines["forward"], lines["reverse"], pwm_min, pwm_max)
+
+    # ---- limits --------------------------------------------------------------------------
+    @property
+    def v_max(self) -> float:
+        """The largest |velocity| (°/s) the planner may command, in either direction."""
+        top = min(self.forward.velocity(self.pwm_max), -self.reverse.velocity(-self.pwm_max))
+        return float(min(top, self.v_limit)) if self.v_limit is not None else float(top)
+
+    # ---- conversions ---------------------------------------------------------------------
+    def to_pwm(self, velocity) -> np.ndarray:
+        """The whole-number PWM command for each velocity (°/s); 0 stays 0.
+
+        Uses the direction's line, raised to at least ``pwm_min`` for every ``|v| >= v_min``
+        (see the module's note on the dead band). A velocity above :attr:`v_max` raises
+        :class:`~morolab.errors.MotorLimitError`.
+        """
+        v = as_float_array(velocity, "velocity", unit="°/s")
+        speed = np.abs(v)
+        tol = 1e-9 * self.v_max
+        if (speed > self.v_max + tol).any():
+            bad = float(v.flat[int(np.argmax(speed))])
+            raise MotorLimitError(
+                f"velocity {bad:.4g} °/s is beyond what servo '{self.name}' can run "
+                f"(|v| <= {self.v_max:.4g} °/s): plan a longer or shorter move."
+            )
+        raw = np.where(v >= 0, self.forward.pwm(v), self.reverse.pwm(v))
+        magnitude = np.floor(np.abs(raw) + 0.5)
+        magnitude = np.where(speed >= self.v_min * (1 - 1e-12), np.maximum(magnitude, self.pwm_min), magnitude)
+        magnitude = np.minimum(magnitude, self.pwm_max)
+        pwm = np.where(v > 0, magnitude, np.where(v < 0, -magnitude, 0.0))
+        return pwm.astype(int)
+
+    def to_velocity(self, pwm) -> np.ndarray:
+        """The calibrated velocity (°/s) at each PWM: 0 inside the dead band, else the line."""
+        p = as_float_array(pwm, "pwm")
+        if (np.abs(p) > self.pwm_max).any():
+            bad = float(p.flat[int(np.argmax(np.abs(p)))])
+            raise InvalidInputError(f"PWM {bad:g} is outside the servo's range ±{self.pwm_max}.")
+        v = np.where(p >= 0, self.forward.velocity(p), self.reverse.velocity(p))
+        return np.where(np.abs(p) < self.pwm_min, 0.0, v)
+
+    def in_dead_band(self, pwm) -> np.ndarray:
+        """True where a PWM command is non-zero but too small to turn the motor."""
+        p = as_float_array(pwm, "pwm")
+        return (p != 0) & (np.abs(p) < self.pwm_min)
+
+    def __repr__(self) -> str:
+        cap = f", |v| <= {self.v_limit:g} °/s" if self.v_limit is not None else ""
+        return (
+            f"Servo({self.name!r}, v_min={self.v_min:.4g} °/s, dead band |PWM| < {self.pwm_min}, "
+            f"PWM ±{self.pwm_max}{cap}, {self.forward} forward, {self.reverse} reverse)"
+        )
+
+    def plot(self, ax=None, **kwargs):
+        """Draw velocity against PWM: the lines, the dead band, v_min; returns the Figure."""
+        from .viz import plot_servo
+
+        return plot_servo(self, ax=ax, **kwargs)
+
+
+PAPER = Servo.paper()
+MOROBOT = Servo.morobot()
+SERVO_PRESETS: dict[str, Servo] = {"paper": PAPER, "morobot": MOROBOT}
+
+
+def servo_preset(name: str) -> Servo:
+    """The named calibration: ``'paper'`` or ``'morobot'``.
+
+    >>> servo_preset("morobot").v_min
+    25.58854
+    """
+    try:
+        return SERVO_PRESETS[name]
+    except (KeyError, TypeError):
+        raise InvalidInputError(
+            f"unknown servo preset {name!r}: choose one of {', '.join(repr(k) for k in SERVO_PRESETS)}."
+        ) from None
+
+
+def as_servos(servo: Any, joints: int) -> tuple[Servo, ...]:
+    """One Servo per joint from a Servo, a preset name, or a sequence of either (private helper)."""
+    if isinstance(servo, (Servo, str)):
+        one = servo_preset(servo) if isinstance(servo, str) else servo
+        return (one,) * joints
+    if isinstance(servo, Sequence) and not isinstance(servo, (bytes,)):
+        items = tuple(servo_preset(s) if isinstance(s, str) else s for s in servo)
+        if len(items) != joints or not all(isinstance(s, Servo) for s in items):
+            raise InvalidInputError(
+                f"servo must be one Servo (or preset name) for all joints or one per joint "
+                f"({joints}), got {len(items)} item(s)."
+            )
+        return items
+    raise InvalidInputError(
+        f"servo must be a Servo, a preset name ('paper' or 'morobot') or one per joint, got {servo!r}."
+    )

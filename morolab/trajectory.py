@@ -1,0 +1,284 @@
+"""Result objects of the planner: :class:`Trajectory` (piecewise polynomials per joint) and
+:class:`Schedule` (the PWM commands sent slot by slot).
+
+Both are frozen dataclasses holding plain numpy arrays, with a readable repr, a ``.plot()`` that
+returns a matplotlib Figure, and ``to_dict()`` for JSON. The planner (:mod:`morolab.planner`)
+builds them; nothing here plans.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterator
+
+import numpy as np
+
+from ._checks import as_float_array
+from .errors import InvalidInputError
+from .motor import Servo
+from .profiles import Segment, State, evaluate
+
+__all__ = ["Trajectory", "Schedule"]
+
+
+def _plural(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+@dataclass(frozen=True, repr=False)
+class Trajectory:
+    """A synchronised move of every joint: one polynomial :class:`~morolab.profiles.Segment`
+    after another, each starting where the last one ended.
+
+    ``moving[i, j]`` tells whether joint j moves in segment i (a joint that does not move gets
+    no PWM); ``t1_max[i]`` is segment i's longest allowed travel time (eq 16); ``servos`` the
+    calibration the plan was made for. Times are seconds from the start of the whole move.
+
+    >>> import morolab as ml
+    >>> move = ml.ptp([0, 0, 0], [53, 18, 30])
+    >>> move
+    Trajectory(cubic, 3 joints, 1 segment, 0.6524 s (t1,max 0.6524 s), [0, 0, 0]° -> [53, 18, 30]°)
+    >>> move.at(move.duration).q.round(6)
+    array([53., 18., 30.])
+    """
+
+    segments: tuple[Segment, ...]
+    servos: tuple[Servo, ...] | None = None
+    moving: np.ndarray | None = None
+    t1_max: np.ndarray | None = None
+    boundary_margin: float | None = None
+    notes: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        if not self.segments:
+            raise InvalidInputError("a Trajectory needs at least one segment.")
+        joints = {s.joints for s in self.segments}
+        if len(joints) != 1:
+            raise InvalidInputError(f"all segments must move the same joints, got joint counts {sorted(joints)}.")
+        if self.moving is None:
+            object.__setattr__(
+                self, "moving", np.array([np.abs(s.q1 - s.q0) > 0 for s in self.segments])
+            )
+
+    # ---- shape and time ------------------------------------------------------------------
+    @property
+    def joints(self) -> int:
+        return self.segments[0].joints
+
+    @property
+    def profile(self) -> str:
+        kinds = {s.profile for s in self.segments}
+        return kinds.pop() if len(kinds) == 1 else "mixed"
+
+    @property
+    def durations(self) -> np.ndarray:
+        """Each segment's travel time t1 (s)."""
+        return np.array([s.t1 for s in self.segments])
+
+    @property
+    def breaks(self) -> np.ndarray:
+        """Start time of each segment, then the end time (s): length segments + 1."""
+        return np.concatenate([[0.0], np.cumsum(self.durations)])
+
+    @property
+    def duration(self) -> float:
+        """Total travel time (s)."""
+        return float(self.breaks[-1])
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        """Joint positions (°) at the breaks: shape (segments + 1, joints)."""
+        return np.vstack([self.segments[0].q0] + [s.q1 for s in self.segments])
+
+    # ---- evaluation ----------------------------------------------------------------------
+    def _coefficient_stack(self) -> np.ndarray:
+        width = max(s.coefficients.shape[1] for s in self.segments)
+        stack = np.zeros((len(self.segments), self.joints, width))
+        for i, s in enumerate(self.segments):
+            stack[i, :, : s.coefficients.shape[1]] = s.coefficients
+        return stack
+
+    def at(self, t) -> State:
+        """q (°), v (°/s), a (°/s²) and jerk (°/s³) at times ``t`` (s, from the move's start).
+
+        A scalar ``t`` gives one value per joint; an array gives shape (times, joints). At a
+        break between segments the later segment applies.
+
+        >>> import morolab as ml
+        >>> ml.ptp([0], [10], t1=0.3).at([0.0, 0.15, 0.3]).v.ravel().round(3)
+        array([25. , 37.5, 25. ])
+        """
+        t = as_float_array(t, "t", unit="s")
+        end = self.duration
+        tol = 1e-9 * max(1.0, end)
+        if (t < -tol).any() or (t > end + tol).any():
+            bad = t[(t < -tol) | (t > end + tol)].flat[0]
+            raise InvalidInputError(f"t = {bad:g} s is outside the move, which runs from 0 to {end:g} s.")
+        t = np.clip(t, 0.0, end)
+        breaks = self.breaks
+        index = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(self.segments) - 1)
+        local = t - breaks[index]
+        coeffs = self._coefficient_stack()[index]  # t.shape + (joints, width)
+        out = []
+        for derivative in range(4):
+            c = coeffs
+            for _ in range(derivative):
+                n = c.shape[-1]
+                c = np.concatenate([c[..., 1:] * np.arange(1, n), np.zeros(c.shape[:-1] + (1,))], axis=-1)
+            value = np.zeros(c.shape[:-1])
+            tt = local[..., None]
+            for k in range(c.shape[-1] - 1, -1, -1):
+                value = value * tt + c[..., k]
+            out.append(value)
+        return State(t, *out)
+
+    def sample(self, points: int = 200) -> State:
+        """The state at ``points`` evenly spaced times from 0 to the end (for plots)."""
+        if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
+            raise InvalidInputError(f"points must be a whole number >= 2, got {points!r}.")
+        return self.at(np.linspace(0.0, self.duration, int(points)))
+
+    def peak_velocity(self) -> np.ndarray:
+        """The largest |v| (°/s) of each joint over the whole move."""
+        return np.max([s.peak_velocity() for s in self.segments], axis=0)
+
+    # ---- onward --------------------------------------------------------------------------
+    def schedule(self, slots: int = 10, *, sampling: str = "midpoint", servo=None) -> "Schedule":
+        """Sample into ``slots`` commands per segment and convert them to PWM (paper 4.3.1 B).
+
+        See :func:`morolab.planner.schedule` for the rules.
+        """
+        from .planner import schedule
+
+        return schedule(self, slots, sampling=sampling, servo=servo)
+
+    def plot(self, quantities: str = "qvaj", *, points: int = 400):
+        """Stacked plots of position, velocity, acceleration and jerk per joint.
+
+        ``quantities`` picks and orders the panels from ``q``, ``v``, ``a``, ``j``.
+        Returns the matplotlib Figure.
+        """
+        from .viz import plot_trajectory
+
+        return plot_trajectory(self, quantities, points=points)
+
+    def to_dict(self) -> dict:
+        """Plain lists for JSON: per segment its duration, boundary values and coefficients."""
+        segments = []
+        for i, s in enumerate(self.segments):
+            segments.append(
+                {
+                    "start": float(self.breaks[i]),
+                    "duration": s.t1,
+                    "t1_max": None if self.t1_max is None else float(self.t1_max[i]),
+                    "profile": s.profile,
+                    "q0": s.q0.tolist(),
+                    "q1": s.q1.tolist(),
+                    "v0": s.v0.tolist(),
+                    "v1": s.v1.tolist(),
+                    "a0": s.a0.tolist(),
+                    "a1": s.a1.tolist(),
+                    "moving": self.moving[i].tolist(),
+                    "coefficients": s.coefficients.tolist(),
+                }
+            )
+        return {
+            "profile": self.profile,
+            "joints": self.joints,
+            "duration": self.duration,
+            "boundary_margin": self.boundary_margin,
+            "servo": None if self.servos is None else [s.name for s in self.servos],
+            "segments": segments,
+            "notes": list(self.notes),
+        }
+
+    def __repr__(self) -> str:
+        wp = self.waypoints
+        tmax = "" if self.t1_max is None else f" (t1,max {self.t1_max.sum():.4g} s)"
+        path = " -> ".join(
+            "[" + ", ".join(f"{x:.4g}" for x in row) + "]°" for row in (wp if len(wp) <= 3 else wp[[0, -1]])
+        )
+        return (
+            f"Trajectory({self.profile}, {_plural(self.joints, 'joint')}, "
+            f"{_plural(len(self.segments), 'segment')}, {self.duration:.4g} s{tmax}, {path})"
+        )
+
+
+@dataclass(frozen=True, repr=False)
+class Schedule:
+    """The commands that play a Trajectory on the servos, one row per slot.
+
+    At time ``t[i]`` (s) every joint j gets ``pwm[i, j]``, held until ``t[i + 1]``; at
+    ``duration`` every joint gets PWM 0 (the final stop). ``sample_t[i]`` is the instant whose
+    planned velocity the slot commands, ``planned[i, j]`` that velocity (°/s), ``velocity[i, j]``
+    the one commanded after the velocity floor (°/s), and ``raised[i, j]`` marks the slots where
+    the floor lifted a planned speed below v_min up to v_min. ``segment[i]`` is the slot's segment.
+
+    >>> import morolab as ml
+    >>> sched = ml.ptp([0], [10], t1=0.3).schedule(slots=5)
+    >>> sched
+    Schedule(5 slots x 1 joint, 0.3 s, sampling at slot midpoints, PWM 8..8, 0 raised to v_min)
+    >>> sched.t.round(2).tolist(), sched.pwm[:, 0].tolist()
+    ([0.0, 0.06, 0.12, 0.18, 0.24], [8, 8, 8, 8, 8])
+    """
+
+    t: np.ndarray
+    sample_t: np.ndarray
+    planned: np.ndarray
+    velocity: np.ndarray
+    pwm: np.ndarray
+    raised: np.ndarray
+    segment: np.ndarray
+    duration: float
+    slots: int
+    sampling: str
+    servos: tuple[Servo, ...]
+
+    @property
+    def joints(self) -> int:
+        return self.pwm.shape[1]
+
+    @property
+    def slot_duration(self) -> np.ndarray:
+        """How long each row's command is held (s)."""
+        return np.diff(np.append(self.t, self.duration))
+
+    def commands(self) -> Iterator[tuple[float, np.ndarray]]:
+        """Each (time, PWM per joint) to send, ending with the all-zero stop at ``duration``."""
+        for t, row in zip(self.t, self.pwm):
+            yield float(t), row.copy()
+        yield self.duration, np.zeros(self.joints, dtype=int)
+
+    def plot(self, trajectory: Trajectory | None = None, **kwargs):
+        """Commanded velocity steps and PWM per joint, with v_min and the dead band shaded;
+        pass the Trajectory to draw the planned velocity curve under the dots (paper Fig. 5)."""
+        from .viz import plot_schedule
+
+        return plot_schedule(self, trajectory, **kwargs)
+
+    def to_dict(self) -> dict:
+        return {
+            "t": self.t.tolist(),
+            "sample_t": self.sample_t.tolist(),
+            "velocity": self.velocity.tolist(),
+            "planned_velocity": self.planned.tolist(),
+            "pwm": self.pwm.tolist(),
+            "raised": self.raised.tolist(),
+            "segment": self.segment.tolist(),
+            "duration": self.duration,
+            "slots": self.slots,
+            "sampling": self.sampling,
+        }
+
+    def __repr__(self) -> str:
+        moving = self.pwm != 0
+        if moving.any():
+            mags = np.abs(self.pwm[moving])
+            span = f"PWM {mags.min()}..{mags.max()}"
+        else:
+            span = "no PWM"
+        where = {"midpoint": "slot midpoints", "start": "slot starts", "end": "slot ends"}[self.sampling]
+        return (
+            f"Schedule({_plural(len(self.t), 'slot')} x {_plural(self.joints, 'joint')}, "
+            f"{self.duration:.4g} s, sampling at {where}, {span}, {int(self.raised.sum())} raised to v_min)"
+        )

@@ -1,0 +1,127 @@
+"""The `morolab plan` command, run as a real process."""
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import morolab as ml
+
+
+def run(*args, check_ok=True):
+    proc = subprocess.run(
+        [sys.executable, "-m", "morolab", *args], capture_output=True, text=True, timeout=60,
+        env={**os.environ, "PYTHONWARNINGS": "default"},
+    )
+    if check_ok:
+        assert proc.returncode == 0, proc.stderr
+    return proc
+
+
+def plan_json(*args):
+    return json.loads(run("plan", "--joints", *args, "--json").stdout)
+
+
+def test_issue_example_json_matches_the_library():
+    out = plan_json("--from", "0,0,0", "--to", "53,18,30", "--profile", "cubic", "--slots", "10")
+    move = ml.ptp([0, 0, 0], [53, 18, 30], profile="cubic")
+    sched = move.schedule(10)
+    assert len(out["segments"]) == 1
+    seg = out["segments"][0]
+    assert seg["duration"] == pytest.approx(move.duration)
+    assert np.array(seg["coefficients"]).shape == (3, 4)
+    np.testing.assert_allclose(seg["coefficients"], move.segments[0].coefficients)
+    for key in ("t", "velocity", "pwm"):
+        assert len(out["schedule"][key]) == 10
+    np.testing.assert_allclose(out["schedule"]["t"], sched.t)
+    np.testing.assert_allclose(out["schedule"]["velocity"], sched.velocity)
+    assert out["schedule"]["pwm"] == sched.pwm.tolist()
+    assert out["t1_max"] == pytest.approx(18 / 27.59)
+    assert out["servo"] == "paper"
+
+
+def test_quintic_has_six_coefficients_per_joint():
+    out = plan_json("--from", "0,0,0", "--to", "53,18,30", "--profile", "quintic")
+    assert np.array(out["segments"][0]["coefficients"]).shape == (3, 6)
+
+
+def test_via_points_make_segments_and_k_rows_each():
+    out = plan_json("--from", "0,0,0", "--via", "20,10,10", "--via", "40,-10,20", "--to", "60,0,30", "--slots", "4")
+    assert len(out["segments"]) == 3
+    assert len(out["schedule"]["pwm"]) == 12
+    move = ml.continuous_ptp([[0, 0, 0], [20, 10, 10], [40, -10, 20], [60, 0, 30]])
+    np.testing.assert_allclose([s["duration"] for s in out["segments"]], move.durations)
+
+
+def test_shorter_t1_and_negative_angles():
+    out = plan_json("--from", "-10,0", "--to", "40,-20", "--t1", "0.5")
+    assert out["duration"] == pytest.approx(0.5)
+    assert out["segments"][0]["q0"] == [-10.0, 0.0]
+
+
+def test_morobot_preset():
+    out = plan_json("--from", "0,0", "--to", "30,20", "--servo", "morobot")
+    assert out["servo"] == "morobot"
+    assert out["t1_max"] == pytest.approx(20 / 25.58854)
+
+
+def test_table_output_lists_every_slot_and_the_stop():
+    proc = run("plan", "--joints", "--from", "0,0,0", "--to", "53,18,30", "--slots", "10")
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("cubic PTP, 3 joints, servo 'paper'")
+    assert any("c3" in line for line in lines)
+    assert lines[-1].rstrip().endswith("(stop)")
+    assert sum(1 for line in lines if line.strip()[:1].isdigit() and "." in line.split()[0]) == 11
+
+
+def test_small_move_warns_on_stderr_and_in_json():
+    proc = run("plan", "--joints", "--from", "0,0", "--to", "30,0.5")
+    assert "warning: joint 2 would move only 0.5°" in proc.stderr
+    out = plan_json("--from", "0,0", "--to", "30,0.5")
+    assert out["warnings"] and "joint 2" in out["warnings"][0]
+    assert all(row[1] == 0 for row in out["schedule"]["pwm"])
+
+
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--from", "0,0,0", "--to", "53,18,30", "--t1", "5"], "longer than t1,max"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--t1", "0"], "t1 must be a positive time"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--t1", "-1"], "t1 must be a positive time"),
+        (["--from", "0,0,0", "--to", "0,0,0"], "no joint moves"),
+        (["--from", "0,0,0", "--to", "53,18"], "--to has 2 angles but --from has 3"),
+        (["--from", "0,0,nan", "--to", "1,2,3"], "must be finite"),
+        (["--from", "0,0,x", "--to", "1,2,3"], "not a comma-separated list of numbers"),
+        (["--from", "0,0,0", "--to", "200,1,0"], "joint 1 would need"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--slots", "0"], "--slots must be at least 1"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "septic"], "invalid choice"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--servo", "nema17"], "invalid choice"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--margin", "30"], "boundary_margin"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(args, words):
+    proc = run("plan", "--joints", *args, check_ok=False)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert proc.stdout == ""
+    assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert words in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_missing_joints_flag_is_explained():
+    proc = run("plan", "--from", "0,0", "--to", "1,2", check_ok=False)
+    assert proc.returncode == 2 and "--joints" in proc.stderr and len(proc.stderr.splitlines()) == 1
+
+
+def test_console_script_is_installed():
+    exe = Path(sys.executable).with_name("morolab")
+    if not exe.exists():
+        exe = shutil.which("morolab")
+    assert exe, "the morolab console script is not installed next to this Python"
+    proc = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0 and proc.stdout.startswith("morolab ")
