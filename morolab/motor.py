@@ -15,8 +15,8 @@ PWM 8; the fitted line is poor next to the dead band (it says 37.05 °/s at PWM 
 :meth:`Servo.to_pwm` uses the line only where it asks for at least PWM 8, and commands PWM 8 for
 every speed from ``v_min`` up to the line's speed at PWM 8: PWM 8 is the slowest command that
 runs, and Table 1 shows it runs at about ``v_min``. Every velocity of at least ``v_min`` thus gets
-a PWM of at least 8. Speeds below ``v_min`` keep the line's answer, which is inside the dead band:
-the motor would not move, which is why the planner never commands them.
+a PWM of at least 8. Speeds below ``v_min`` keep the line's answer (0 where the line would cross zero), which is
+inside the dead band: the motor would not move, which is why the planner never commands them.
 
 >>> import morolab as ml
 >>> servo = ml.Servo.paper()
@@ -259,7 +259,9 @@ class Servo:
                 f"(|v| <= {self.v_max:.4g} °/s): plan a longer or shorter move."
             )
         raw = np.where(v >= 0, self.forward.pwm(v), self.reverse.pwm(v))
-        magnitude = np.floor(np.abs(raw) + 0.5)
+        # below the lines' zero crossing a line asks for PWM of the wrong sign: that is 0
+        along = np.maximum(np.where(v >= 0, raw, -raw), 0.0)
+        magnitude = np.floor(along + 0.5)
         magnitude = np.where(speed >= self.v_min * (1 - 1e-12), np.maximum(magnitude, self.pwm_min), magnitude)
         magnitude = np.minimum(magnitude, self.pwm_max)
         pwm = np.where(v > 0, magnitude, np.where(v < 0, -magnitude, 0.0))

@@ -33,7 +33,7 @@ import numpy as np
 from ._checks import as_choice, as_count, as_float_array, as_positive, as_scalar, as_vector
 from .errors import InvalidInputError, MotorLimitError, NoMotionError, SmallMoveWarning, TravelTimeError
 from .motor import PAPER, Servo, as_servos
-from .profiles import PROFILES, evaluate, make_segment
+from .profiles import PROFILES, _derivative_coefficients, _horner, build_segment
 from .trajectory import Schedule, Trajectory
 
 __all__ = [
@@ -214,8 +214,9 @@ def _plan(
         v_end[i - 1] = np.where(through, mean, rest[i - 1])
         v_start[i] = np.where(through, mean, rest[i])
 
+    zero = np.zeros(joints)  # quintic end accelerations
     segments = tuple(
-        make_segment(profile, starts[i], goals[i], v_start[i], v_end[i], durations[i])
+        build_segment(profile, starts[i], goals[i], v_start[i], v_end[i], zero, zero, float(durations[i]))
         for i in range(segments_n)
     )
 
@@ -374,7 +375,7 @@ def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoi
         rows_t.append(starts[i] + np.arange(k) * dt)
         rows_s.append(starts[i] + local)
         rows_seg.append(np.full(k, i))
-        rows_plan.append(evaluate(seg.coefficients, local, 1))
+        rows_plan.append(_horner(_derivative_coefficients(seg.coefficients, 1), local))
     t = np.concatenate(rows_t)
     sample_t = np.concatenate(rows_s)
     segment = np.concatenate(rows_seg)

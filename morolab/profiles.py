@@ -23,7 +23,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from ._checks import as_choice, as_float_array
+from ._checks import as_float_array
 from .errors import InvalidInputError
 
 __all__ = [
@@ -75,11 +75,15 @@ def cubic_coefficients(q0, q1, v0, v1, t1) -> np.ndarray:
     array([[  0. ,   0. ,  67.5, -22.5],
            [ 10. ,   0. ,   7.5,  -2.5]])
     """
-    q0, q1, v0, v1, t1 = _broadcast(("q0", "q1", "v0", "v1", "t1"), (q0, q1, v0, v1, t1))
+    return _cubic(*_broadcast(("q0", "q1", "v0", "v1", "t1"), (q0, q1, v0, v1, t1)))
+
+
+def _cubic(q0, q1, v0, v1, t1) -> np.ndarray:
+    """Eq 3-6 on clean, broadcast-compatible arrays (the one copy of the formulas)."""
     dq = q1 - q0
     c2 = (3 * dq - (2 * v0 + v1) * t1) / t1**2
     c3 = (-2 * dq + (v0 + v1) * t1) / t1**3
-    return np.stack([q0, v0, c2, c3], axis=-1)
+    return np.stack(np.broadcast_arrays(q0, v0, c2, c3), axis=-1)
 
 
 def quintic_coefficients(q0, q1, v0, v1, a0, a1, t1) -> np.ndarray:
@@ -94,14 +98,18 @@ def quintic_coefficients(q0, q1, v0, v1, a0, a1, t1) -> np.ndarray:
     >>> quintic_coefficients(0, 10, 0, 0, 0, 0, 1.0)
     array([   0.,    0.,    0.,  100., -150.,   60.])
     """
-    q0, q1, v0, v1, a0, a1, t1 = _broadcast(
-        ("q0", "q1", "v0", "v1", "a0", "a1", "t1"), (q0, q1, v0, v1, a0, a1, t1)
+    return _quintic(
+        *_broadcast(("q0", "q1", "v0", "v1", "a0", "a1", "t1"), (q0, q1, v0, v1, a0, a1, t1))
     )
+
+
+def _quintic(q0, q1, v0, v1, a0, a1, t1) -> np.ndarray:
+    """Eq 10-15 on clean, broadcast-compatible arrays (the one copy of the formulas)."""
     dq = q1 - q0
     c3 = (20 * dq - (12 * v0 + 8 * v1) * t1 - (3 * a0 - a1) * t1**2) / (2 * t1**3)
     c4 = (-30 * dq + (16 * v0 + 14 * v1) * t1 + (3 * a0 - 2 * a1) * t1**2) / (2 * t1**4)
     c5 = (12 * dq - 6 * (v0 + v1) * t1 - (a0 - a1) * t1**2) / (2 * t1**5)
-    return np.stack([q0, v0, a0 / 2, c3, c4, c5], axis=-1)
+    return np.stack(np.broadcast_arrays(q0, v0, a0 / 2, c3, c4, c5), axis=-1)
 
 
 def _derivative_coefficients(c: np.ndarray, derivative: int) -> np.ndarray:
@@ -114,12 +122,15 @@ def _derivative_coefficients(c: np.ndarray, derivative: int) -> np.ndarray:
     return c
 
 
-def evaluate(coefficients, t, derivative: int = 0) -> np.ndarray:
+def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True) -> np.ndarray:
     """Evaluate polynomials (ascending coefficients on the last axis) at times ``t``.
 
-    ``coefficients`` has shape ``(..., n + 1)`` (for example ``(joints, 4)``); ``t`` any shape.
-    The result has shape ``t.shape + coefficients.shape[:-1]``: one row per time, one column per
-    joint. ``derivative`` 0 gives position, 1 velocity, 2 acceleration, 3 jerk.
+    ``coefficients`` has shape ``(..., n + 1)`` (for example ``(joints, 4)``). With ``outer``
+    (the default) every polynomial is evaluated at every time: the result has shape
+    ``t.shape + coefficients.shape[:-1]``, one row per time, one column per joint. With
+    ``outer=False`` the times broadcast element by element against ``coefficients.shape[:-1]``
+    instead (each polynomial at its own times: many segments at once).
+    ``derivative`` 0 gives position, 1 velocity, 2 acceleration, 3 jerk.
 
     >>> c = cubic_coefficients([0, 0], [10, -10], 0, 0, 1.0)
     >>> evaluate(c, [0.0, 0.5, 1.0])
@@ -128,6 +139,8 @@ def evaluate(coefficients, t, derivative: int = 0) -> np.ndarray:
            [ 10., -10.]])
     >>> evaluate(c, 0.5, derivative=1)
     array([ 15., -15.])
+    >>> evaluate(c, [0.5, 1.0], outer=False)    # joint 1 at 0.5 s, joint 2 at 1 s
+    array([  5., -10.])
     """
     c = as_float_array(coefficients, "coefficients")
     if c.ndim == 0 or c.shape[-1] < 1:
@@ -135,9 +148,25 @@ def evaluate(coefficients, t, derivative: int = 0) -> np.ndarray:
     if derivative not in (0, 1, 2, 3):
         raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative!r}.")
     t = as_float_array(t, "t", unit="s")
-    d = _derivative_coefficients(c, derivative)
-    tt = t.reshape(t.shape + (1,) * (d.ndim - 1))
-    out = np.zeros(t.shape + d.shape[:-1])
+    if not outer:
+        try:
+            np.broadcast_shapes(t.shape, c.shape[:-1])
+        except ValueError:
+            raise InvalidInputError(
+                f"with outer=False, t (shape {t.shape}) must broadcast against the coefficients' "
+                f"leading shape {c.shape[:-1]}."
+            ) from None
+    return _horner(_derivative_coefficients(c, derivative), t, outer)
+
+
+def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True) -> np.ndarray:
+    """Evaluate ascending coefficients ``d`` at ``t`` (no checks; see :func:`evaluate`)."""
+    if outer:
+        tt = t.reshape(t.shape + (1,) * (d.ndim - 1))
+        out = np.zeros(t.shape + d.shape[:-1])
+    else:
+        tt = t
+        out = np.zeros(np.broadcast_shapes(t.shape, d.shape[:-1]))
     for k in range(d.shape[-1] - 1, -1, -1):  # Horner
         out = out * tt + d[..., k]
     return out
@@ -199,7 +228,7 @@ class Segment:
     def at(self, t) -> State:
         """q, v, a and jerk at times ``t`` (s, from the segment's start): shape (times, joints)."""
         t = self._times(t)
-        return State(t, *(evaluate(self.coefficients, t, d) for d in range(4)))
+        return State(t, *(_horner(_derivative_coefficients(self.coefficients, d), t) for d in range(4)))
 
     def peak_velocity(self) -> np.ndarray:
         """The largest |v| each joint reaches over [0, t1] (°/s), found from the roots of a(t)."""
@@ -211,30 +240,54 @@ class Segment:
             f"t1 = {self.t1:.4g} s, q0 = {_fmt(self.q0)}° -> q1 = {_fmt(self.q1)}°)"
         )
 
-    def plot(self, **kwargs):
-        """Draw q, v, a and jerk against time; returns the matplotlib Figure."""
+    def plot(self, quantities: str = "qvaj", *, points: int = 400):
+        """Draw q, v, a and jerk (or the ``quantities`` picked from ``q v a j``) against time;
+        returns the matplotlib Figure."""
         from .trajectory import Trajectory
 
-        return Trajectory((self,)).plot(**kwargs)
+        return Trajectory((self,)).plot(quantities, points=points)
 
 
 def _fmt(values: np.ndarray) -> str:
     return "[" + ", ".join(f"{x:.4g}" for x in np.asarray(values).ravel()) + "]"
 
 
+def _real_roots_in(poly: np.ndarray, lo: float, hi: float) -> list[np.ndarray]:
+    """Real roots inside (lo, hi) of each row's polynomial (ascending coefficients).
+
+    Rows are grouped by their true degree and each group is solved at once through the
+    eigenvalues of its companion matrices, so many joints cost one numpy call per degree.
+    """
+    rows = poly.shape[0]
+    scale = np.abs(poly).max(axis=1, keepdims=True)
+    significant = np.abs(poly) > 1e-12 * np.where(scale > 0, scale, 1.0)
+    degree = np.where(significant.any(axis=1), poly.shape[1] - 1 - np.argmax(significant[:, ::-1], axis=1), 0)
+    found: list[np.ndarray] = [np.empty(0)] * rows
+    for d in np.unique(degree):
+        if d < 1:
+            continue
+        idx = np.flatnonzero(degree == d)
+        monic = poly[idx, :d] / poly[idx, d : d + 1]
+        companion = np.zeros((idx.size, d, d))
+        companion[:, 0, :] = -monic[:, ::-1]
+        if d > 1:
+            companion[:, np.arange(1, d), np.arange(d - 1)] = 1.0
+        roots = np.linalg.eigvals(companion)
+        for r, row in zip(roots, idx):
+            real = r[np.abs(r.imag) <= 1e-9 * max(1.0, hi)].real
+            found[row] = real[(real > lo) & (real < hi)]
+    return found
+
+
 def _peak_abs(coefficients: np.ndarray, t1: float) -> np.ndarray:
     """max over [0, t1] of |v(t)| per row of ``coefficients`` (exact: checks a(t) = 0 roots)."""
     vel = _derivative_coefficients(coefficients, 1)
     acc = _derivative_coefficients(coefficients, 2)
-    peaks = np.empty(coefficients.shape[0])
-    for j in range(coefficients.shape[0]):
-        candidates = [0.0, t1]
-        a = np.trim_zeros(acc[j], "b")
-        if a.size > 1:
-            roots = np.roots(a[::-1])
-            roots = roots[np.abs(roots.imag) < 1e-9].real
-            candidates.extend(r for r in roots if 0.0 < r < t1)
-        peaks[j] = np.abs(evaluate(vel[j], np.array(candidates))).max()
+    ends = np.abs(_horner(vel, np.array([0.0, t1]))).max(axis=0)
+    peaks = ends.copy()
+    for j, roots in enumerate(_real_roots_in(acc, 0.0, t1)):
+        if roots.size:
+            peaks[j] = max(peaks[j], float(np.abs(_horner(vel[j], roots)).max()))
     return peaks
 
 
@@ -254,17 +307,30 @@ def _segment(profile: str, q0, q1, v0, v1, a0, a1, t1) -> Segment:
             f"t1 must be one travel time for all joints (they are synchronised), got shape {t1_arr.shape}."
         )
     t1f = float(t1_arr.reshape(()))
+    if not t1f > 0:
+        raise InvalidInputError(f"t1 must be a positive time in seconds, got {t1f}: a move needs time to happen.")
+    try:
+        shape = np.broadcast_shapes(*(a.shape for a in arrays))
+    except ValueError:
+        shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays))
+        raise InvalidInputError(
+            f"the boundary values have different joint counts ({shapes}): give each one value "
+            "per joint, or a single value for all joints."
+        ) from None
+    return build_segment(profile, *(np.broadcast_to(a, shape) for a in arrays), t1f)
+
+
+def build_segment(profile: str, q0, q1, v0, v1, a0, a1, t1: float) -> Segment:
+    """A Segment from clean 1-D arrays of equal length and a positive t1 (no checks: the
+    planner's fast path; students use :func:`cubic` and :func:`quintic`)."""
     if profile == "cubic":
-        coeffs = cubic_coefficients(*arrays[:4], t1f)
+        coeffs = _cubic(q0, q1, v0, v1, t1)
+        a0 = coeffs[:, 2] * 2  # what a cubic starts and ends with, for plots and checks
+        a1 = _horner(_derivative_coefficients(coeffs, 2), np.array(t1))
     else:
-        coeffs = quintic_coefficients(*arrays, t1f)
-    coeffs = np.atleast_2d(coeffs)
-    shape = coeffs.shape[:-1]
-    arrays = [np.broadcast_to(a, shape).copy() for a in arrays]
-    if profile == "cubic":  # what a cubic ends with, for plots and for the next segment
-        arrays[4] = evaluate(coeffs, 0.0, 2)
-        arrays[5] = evaluate(coeffs, t1f, 2)
-    return Segment(profile, coeffs, t1f, *arrays)
+        coeffs = _quintic(q0, q1, v0, v1, a0, a1, t1)
+    copy = [np.array(x, dtype=float) for x in (q0, q1, v0, v1, a0, a1)]
+    return Segment(profile, coeffs, float(t1), *copy)
 
 
 def cubic(q0, q1, v0, v1, t1) -> Segment:
@@ -291,7 +357,3 @@ def quintic(q0, q1, v0, v1, a0, a1, t1) -> Segment:
     return _segment("quintic", q0, q1, v0, v1, a0, a1, t1)
 
 
-def make_segment(profile: str, q0, q1, v0, v1, t1, a0=0.0, a1=0.0) -> Segment:
-    """A segment of either kind (the planner's entry point); a0/a1 are used by quintics only."""
-    as_choice(profile, "profile", PROFILES)
-    return _segment(profile, q0, q1, v0, v1, a0, a1, t1)

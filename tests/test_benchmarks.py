@@ -1,0 +1,25 @@
+"""The benchmarks measure the planner's own work: their fast path agrees with it."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+import morolab as ml
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_planner  # noqa: E402
+
+
+def test_vectorised_kernel_matches_the_planner():
+    starts, goals = bench_planner.workload(40)
+    velocities = bench_planner.run_kernel(starts, goals)
+    assert velocities.shape == (bench_planner.SLOTS, 40, 3)
+    for i in range(40):
+        planned = ml.ptp(starts[i], goals[i]).schedule(bench_planner.SLOTS).planned
+        np.testing.assert_allclose(velocities[:, i, :], planned, rtol=1e-12, err_msg=f"segment {i}")
+
+
+def test_workload_plans_without_refusals():
+    starts, goals = bench_planner.workload(200)
+    bench_planner.run_morolab(starts, goals)  # raises if any move were refused
