@@ -35,7 +35,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from ._checks import as_float_array, as_scalar
+from ._checks import as_count, as_float_array, as_scalar
 from .errors import InvalidInputError, MotorLimitError
 
 __all__ = ["Line", "Servo", "TABLE_1", "PAPER", "MOROBOT", "SERVO_PRESETS", "servo_preset"]
@@ -116,8 +116,18 @@ class Servo:
     v_limit: float | None = None
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.v_min) and self.v_min > 0):
+        if not isinstance(self.name, str):
+            raise InvalidInputError(f"a Servo's name must be text, got {self.name!r}.")
+        for label, line in (("forward", self.forward), ("reverse", self.reverse)):
+            if not isinstance(line, Line):
+                raise InvalidInputError(f"{label} must be a Line(slope, intercept), got {line!r}.")
+        object.__setattr__(self, "v_min", as_scalar(self.v_min, "v_min", unit="°/s"))
+        if self.v_min <= 0:
             raise InvalidInputError(f"v_min must be a positive velocity in °/s, got {self.v_min}.")
+        for label in ("pwm_min", "pwm_max"):
+            object.__setattr__(self, label, as_count(getattr(self, label), label))
+        if self.v_limit is not None:
+            object.__setattr__(self, "v_limit", as_scalar(self.v_limit, "v_limit", unit="°/s"))
         if not 0 < self.pwm_min < self.pwm_max:
             raise InvalidInputError(
                 f"need 0 < pwm_min < pwm_max, got pwm_min={self.pwm_min}, pwm_max={self.pwm_max}."

@@ -65,6 +65,16 @@ def _v_min(servos: Sequence[Servo]) -> np.ndarray:
     return np.array([s.v_min for s in servos])
 
 
+def _min_step(value) -> float:
+    step = as_scalar(value, "min_step", unit="°")
+    if step <= 0:
+        raise InvalidInputError(
+            f"min_step must be a positive angle in degrees, got {step:g}: it is the smallest move "
+            f"a servo can make ({MIN_STEP:g}° for the Smart Servo)."
+        )
+    return step
+
+
 def t1_max(start, goal, *, servo=PAPER, min_step: float = MIN_STEP) -> float:
     """The longest synchronised travel time (s) from ``start`` to ``goal`` (°), paper eq 16:
     the smallest distance a joint has to move, divided by v_min (per joint, if the servos differ).
@@ -81,7 +91,7 @@ def t1_max(start, goal, *, servo=PAPER, min_step: float = MIN_STEP) -> float:
     q0 = as_vector(start, "start")
     q1 = as_vector(goal, "goal", length=q0.size)
     servos = as_servos(servo, q0.size)
-    step = as_scalar(min_step, "min_step", unit="°")
+    step = _min_step(min_step)
     distance = np.abs(q1 - q0)
     moving = distance >= step
     if not moving.any():
@@ -158,9 +168,7 @@ def _plan(
     joints = points.shape[1]
     servos = as_servos(servo, joints)
     v_min = _v_min(servos)
-    step = as_scalar(min_step, "min_step", unit="°")
-    if step <= 0:
-        raise InvalidInputError(f"min_step must be a positive angle in degrees, got {step}.")
+    step = _min_step(min_step)
     margin = as_scalar(boundary_margin, "boundary_margin", unit="°/s")
     if not 0 <= margin <= v_min.min():
         raise InvalidInputError(
@@ -386,11 +394,13 @@ def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoi
     raised = moving & (along < v_min)
     velocity = np.where(moving, direction * np.maximum(along, v_min), 0.0)
     pwm = np.zeros(velocity.shape, dtype=int)
-    for j, s in enumerate(servos):
+    for s in dict.fromkeys(servos):  # each distinct servo once, on all of its joints
+        cols = [j for j, other in enumerate(servos) if other == s]
         try:
-            pwm[:, j] = s.to_pwm(velocity[:, j])
+            pwm[:, cols] = s.to_pwm(velocity[:, cols])
         except MotorLimitError:
-            row = int(np.argmax(np.abs(velocity[:, j])))
+            row, col = np.unravel_index(int(np.argmax(np.abs(velocity[:, cols]))), (len(t), len(cols)))
+            j = cols[col]
             raise MotorLimitError(
                 f"{_joint(j)} is commanded {velocity[row, j]:.1f} °/s at t = {t[row]:.4g} s, beyond servo "
                 f"'{s.name}''s {s.v_max:.1f} °/s: plan the move for this servo."

@@ -267,6 +267,11 @@ def _real_roots_in(poly: np.ndarray, lo: float, hi: float) -> list[np.ndarray]:
         if d < 1:
             continue
         idx = np.flatnonzero(degree == d)
+        if d == 1:  # a straight line (a cubic's acceleration): one root, no eigenvalues needed
+            for row in idx:
+                root = -poly[row, 0] / poly[row, 1]
+                found[row] = np.array([root]) if lo < root < hi else np.empty(0)
+            continue
         monic = poly[idx, :d] / poly[idx, d : d + 1]
         companion = np.zeros((idx.size, d, d))
         companion[:, 0, :] = -monic[:, ::-1]

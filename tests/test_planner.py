@@ -180,3 +180,11 @@ def test_line_plot_has_every_point():
     ax = fig.axes[0]
     assert ax.get_zlabel() == "z [mm]"
     assert sum(len(c.get_offsets()) for c in ax.collections) == 9
+
+
+def test_equal_but_distinct_servo_objects_all_get_pwm():
+    servos = [ml.Servo.paper(), ml.Servo.paper(), ml.Servo.paper(1)]
+    sched = ml.ptp([0, 0, 0], [30, 40, 50], servo=servos).schedule(5)
+    assert (np.abs(sched.pwm) >= 8).all()
+    for j in range(3):
+        np.testing.assert_array_equal(sched.pwm[:, j], servos[j].to_pwm(sched.velocity[:, j]))
