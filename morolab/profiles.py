@@ -42,16 +42,22 @@ ProfileKind = Literal["cubic", "quintic"]
 PROFILES: tuple[str, ...] = ("cubic", "quintic")
 
 
-def _broadcast(names: tuple[str, ...], values: tuple) -> list[np.ndarray]:
-    arrays = [as_float_array(v, n, unit=u) for n, v, u in zip(names, values, _UNITS[len(values)])]
+def _common_shape(names: tuple[str, ...], arrays: list[np.ndarray]) -> tuple[int, ...]:
+    """The shape the boundary values broadcast to, or a clear error naming each shape."""
     try:
-        arrays = np.broadcast_arrays(*arrays)
+        return np.broadcast_shapes(*(a.shape for a in arrays))
     except ValueError:
         shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays))
         raise InvalidInputError(
             f"the boundary values have shapes that do not fit together ({shapes}): "
             "give each one value per joint, or a single value for all joints."
         ) from None
+
+
+def _broadcast(names: tuple[str, ...], values: tuple) -> list[np.ndarray]:
+    arrays = [as_float_array(v, n, unit=u) for n, v, u in zip(names, values, _UNITS[len(values)])]
+    shape = _common_shape(names, arrays)
+    arrays = [np.broadcast_to(a, shape) for a in arrays]
     t1 = arrays[-1]
     if (t1 <= 0).any():
         bad = float(t1[t1 <= 0].flat[0])
@@ -314,14 +320,7 @@ def _segment(profile: str, q0, q1, v0, v1, a0, a1, t1) -> Segment:
     t1f = float(t1_arr.reshape(()))
     if not t1f > 0:
         raise InvalidInputError(f"t1 must be a positive time in seconds, got {t1f}: a move needs time to happen.")
-    try:
-        shape = np.broadcast_shapes(*(a.shape for a in arrays))
-    except ValueError:
-        shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays))
-        raise InvalidInputError(
-            f"the boundary values have different joint counts ({shapes}): give each one value "
-            "per joint, or a single value for all joints."
-        ) from None
+    shape = _common_shape(names, arrays)
     return build_segment(profile, *(np.broadcast_to(a, shape) for a in arrays), t1f)
 
 
