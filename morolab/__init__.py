@@ -21,6 +21,7 @@ from .errors import (
     NoMotionError,
     SmallMoveWarning,
     TravelTimeError,
+    UnreachableError,
 )
 from .motor import MOROBOT, PAPER, TABLE_1, Line, Servo, servo_preset
 from .planner import (
@@ -29,12 +30,14 @@ from .planner import (
     LinePath,
     continuous_ptp,
     line_points,
+    linear,
     ptp,
     schedule,
     t1_max,
     via_velocities,
 )
 from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
+from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
 
 __version__ = "0.1.0"
@@ -59,6 +62,16 @@ __all__ = [
     "State",
     "Trajectory",
     "TravelTimeError",
+    "UnreachableError",
+    "ROBOTS",
+    "Robot",
+    "RRRScara",
+    "RRPScara",
+    "Palletiser",
+    "Delta2D",
+    "Delta3D",
+    "robot",
+    "linear",
     "continuous_ptp",
     "cubic",
     "cubic_coefficients",

@@ -18,7 +18,8 @@ import numpy as np
 from . import __version__
 from .errors import MorolabError
 from .motor import SERVO_PRESETS, servo_preset
-from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp
+from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp, linear
+from .robots import ROBOTS, robot as get_robot
 from .profiles import PROFILES
 
 EXIT_USAGE = 2
@@ -65,12 +66,22 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     plan.add_argument("--joints", action="store_true", help="--from, --to and --via are joint angles (degrees)")
-    plan.add_argument("--from", dest="start", type=_numbers, required=True, metavar="Q1,Q2,...", help="start angles")
-    plan.add_argument("--to", dest="goal", type=_numbers, required=True, metavar="Q1,Q2,...", help="goal angles")
     plan.add_argument(
-        "--via", action="append", type=_numbers, default=[], metavar="Q1,Q2,...",
+        "--robot", choices=tuple(ROBOTS), metavar="NAME",
+        help=f"plan for this robot ({', '.join(ROBOTS)}); without --joints the points are poses",
+    )
+    plan.add_argument("--from", dest="start", type=_numbers, required=True, metavar="A,B,C", help="start angles or pose")
+    plan.add_argument("--to", dest="goal", type=_numbers, required=True, metavar="A,B,C", help="goal angles or pose")
+    plan.add_argument(
+        "--via", action="append", type=_numbers, default=[], metavar="A,B,C",
         help="a via point passed without stopping (repeat for more, in order)",
     )
+    plan.add_argument(
+        "--move", choices=("ptp", "linear"), default="ptp",
+        help="ptp: synchronised point to point (default); linear: a straight TCP line (needs --robot)",
+    )
+    plan.add_argument("--resolution", type=float, default=5.0, metavar="MM", help="linear moves: mm between points (default: 5)")
+    plan.add_argument("--branch", metavar="NAME", help="the IK branch to use (default: the morobot library's choice)")
     plan.add_argument("--profile", choices=PROFILES, default="cubic", help="polynomial order (default: cubic)")
     plan.add_argument("--slots", type=int, default=10, metavar="K", help="commands per segment, k (default: 10)")
     plan.add_argument(
@@ -108,26 +119,42 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
 
 
 def _plan(args) -> dict:
-    if not args.joints:
+    if not args.joints and args.robot is None:
         raise _OneLineError(
-            "morolab plan: say --joints: --from, --to and --via are joint angles in degrees (see morolab plan --help)"
+            "morolab plan: say --joints (joint angles in degrees) or --robot NAME (poses) (see morolab plan --help)"
         )
+    if args.move == "linear" and (args.robot is None or args.joints):
+        raise _OneLineError("morolab plan: --move linear draws a line in task space: give --robot NAME and poses, without --joints")
+    if args.move == "linear" and args.via:
+        raise _OneLineError("morolab plan: --move linear goes straight from --from to --to: drop --via")
     if args.slots < 1:
         raise MorolabError(f"--slots must be at least 1, got {args.slots}.")
     width = len(args.start)
     for name, row in [("--to", args.goal)] + [("--via", v) for v in args.via]:
         if len(row) != width:
             raise MorolabError(
-                f"{name} has {len(row)} angle{'s' if len(row) != 1 else ''} but --from has {width}: give one per joint."
+                f"{name} has {len(row)} value{'s' if len(row) != 1 else ''} but --from has {width}: "
+                "give every point the same number of coordinates (one per joint, or the robot's pose)."
             )
     points = np.array([args.start, *args.via, args.goal], dtype=float)
     t1 = None
     if args.t1:
         t1 = args.t1[0] if len(args.t1) == 1 else args.t1
     servo = servo_preset(args.servo)
+    robot = None if args.robot is None else get_robot(args.robot)
+    options = dict(profile=args.profile, servo=servo, t1=t1, boundary_margin=args.margin)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        trajectory = continuous_ptp(points, profile=args.profile, servo=servo, t1=t1, boundary_margin=args.margin)
+        if args.move == "linear":
+            trajectory = linear(args.start, args.goal, robot=robot, resolution=args.resolution, branch=args.branch, **options)
+        elif args.joints:
+            if args.branch is not None:
+                raise MorolabError("--branch chooses an IK solution, which joint angles do not need: drop it.")
+            if robot is not None:
+                robot.check_joints(points, "the joint angles")
+            trajectory = continuous_ptp(points, **options)
+        else:
+            trajectory = continuous_ptp(points, robot=robot, branch=args.branch, **options)
         sched = trajectory.schedule(args.slots, sampling=args.sampling)
     out = trajectory.to_dict()
     out.update(
@@ -151,6 +178,10 @@ def _table(plan: dict) -> str:
     lines = []
     joints = plan["joints"]
     kind = "continuous PTP" if len(plan["segments"]) > 1 else "PTP"
+    if plan.get("points") is not None:
+        kind = f"linear move ({len(plan['points'])} points)"
+    if plan.get("robot"):
+        kind += f" on the {plan['robot']}"
     lines.append(
         f"{plan['profile']} {kind}, {joints} joint{'s' if joints != 1 else ''}, servo '{plan['servo']}' "
         f"(v_min {plan['v_min']:.4g} °/s), travel time {plan['duration']:.4g} s (t1,max {plan['t1_max']:.4g} s)"

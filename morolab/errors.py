@@ -19,6 +19,7 @@ __all__ = [
     "TravelTimeError",
     "NoMotionError",
     "MotorLimitError",
+    "UnreachableError",
     "MorolabWarning",
     "SmallMoveWarning",
 ]
@@ -50,3 +51,7 @@ class MorolabWarning(UserWarning):
 
 class SmallMoveWarning(MorolabWarning):
     """A joint's move is below the servo's smallest commandable step (1°) and is dropped."""
+
+
+class UnreachableError(MorolabError):
+    """A pose is outside a robot's reach, or needs a joint outside its limits."""

@@ -25,13 +25,20 @@ The rules, all in one place:
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
 
 from ._checks import as_choice, as_count, as_float_array, as_positive, as_scalar, as_vector
-from .errors import InvalidInputError, MotorLimitError, NoMotionError, SmallMoveWarning, TravelTimeError
+from .errors import (
+    InvalidInputError,
+    MotorLimitError,
+    NoMotionError,
+    SmallMoveWarning,
+    TravelTimeError,
+    UnreachableError,
+)
 from .motor import PAPER, Servo, as_servos
 from .profiles import PROFILES, _derivative_coefficients, _horner, build_segment
 from .trajectory import Schedule, Trajectory
@@ -43,6 +50,7 @@ __all__ = [
     "t1_max",
     "ptp",
     "continuous_ptp",
+    "linear",
     "via_velocities",
     "schedule",
     "LinePath",
@@ -163,6 +171,7 @@ def _plan(
     boundary_margin: float,
     min_step: float,
     stacklevel: int,
+    skip_still: bool = False,
 ) -> Trajectory:
     profile = as_choice(profile, "profile", PROFILES)
     joints = points.shape[1]
@@ -177,33 +186,49 @@ def _plan(
         )
 
     # 1. which joints move in which segment; a dropped small move is carried forward.
-    segments_n = points.shape[0] - 1
-    starts = np.empty((segments_n, joints))
-    goals = np.empty((segments_n, joints))
-    moving = np.zeros((segments_n, joints), dtype=bool)
+    last = points.shape[0] - 1
+    starts_l, goals_l, moving_l = [], [], []
     notes: list[str] = []
     at = points[0].copy()
-    for i in range(segments_n):
+    for i in range(last):
         delta = points[i + 1] - at
-        moving[i] = np.abs(delta) >= step
-        small = (~moving[i]) & (delta != 0)
-        for j in np.flatnonzero(small):
-            where = f" in segment {i + 1}" if segments_n > 1 else ""
+        moves = np.abs(delta) >= step
+        where = f" in segment {i + 1} (point {i + 1} to point {i + 2})" if last > 1 else ""
+        if not moves.any():
+            if skip_still and (delta != 0).any():
+                notes.append(f"no joint would move {step:g}°{where}: that point is passed over.")
+                continue
+            what = f"in segment {i + 1} (point {i + 1} to point {i + 2})" if last > 1 else "in this move"
+            raise NoMotionError(
+                f"no joint moves at least {step:g}° {what}: from {np.round(at, 4).tolist()} "
+                f"to {np.round(points[i + 1], 4).tolist()}. Drop the repeated point or move it further."
+            )
+        for j in np.flatnonzero((~moves) & (delta != 0)):
             notes.append(
                 f"{_joint(j)} would move only {abs(delta[j]):.3g}°{where}, less than the servo's "
                 f"smallest step of {step:g}°: it holds at {at[j]:.4g}°."
             )
-        starts[i] = at
-        at = np.where(moving[i], points[i + 1], at)
-        goals[i] = at
-        if not moving[i].any():
-            where = f"segment {i + 1} (point {i + 1} to point {i + 2})" if segments_n > 1 else "this move"
-            raise NoMotionError(
-                f"no joint moves at least {step:g}° in {where}: from {np.round(starts[i], 4).tolist()} "
-                f"to {np.round(points[i + 1], 4).tolist()}. Drop the repeated point or move it further."
-            )
-    for note in notes:
-        warnings.warn(note, SmallMoveWarning, stacklevel=stacklevel)
+        starts_l.append(at)
+        at = np.where(moves, points[i + 1], at)
+        goals_l.append(at)
+        moving_l.append(moves)
+    if not moving_l:
+        raise NoMotionError(
+            f"no joint moves at least {step:g}° anywhere from {np.round(points[0], 4).tolist()} "
+            f"to {np.round(points[-1], 4).tolist()}: give a goal further away."
+        )
+    starts, goals, moving = np.array(starts_l), np.array(goals_l), np.array(moving_l)
+    segments_n = len(moving_l)
+    if len(notes) == 1:
+        warnings.warn(notes[0], SmallMoveWarning, stacklevel=stacklevel)
+    elif notes:
+        shown = "; ".join(n.rstrip(".") for n in notes[:3]) + ("; ..." if len(notes) > 3 else ".")
+        warnings.warn(
+            f"{len(notes)} moves below the servo's smallest step were held and carried on "
+            f"(see the trajectory's notes): {shown}",
+            SmallMoveWarning,
+            stacklevel=stacklevel,
+        )
 
     # 2. travel times under the floor (eq 16), then any shorter time the caller asked for.
     distance = np.abs(goals - starts)
@@ -281,6 +306,8 @@ def ptp(
     start,
     goal,
     *,
+    robot=None,
+    branch: str | None = None,
     profile: str = "cubic",
     servo=PAPER,
     t1: float | None = None,
@@ -288,6 +315,9 @@ def ptp(
     min_step: float = MIN_STEP,
 ) -> Trajectory:
     """A synchronised point-to-point move from ``start`` to ``goal`` (joint angles, °).
+
+    With ``robot`` (a Robot or its name), ``start`` and ``goal`` are poses instead, turned into
+    joint angles by the robot's IK (``branch`` as in :meth:`~morolab.robots.Robot.ik`).
 
     Every moving joint starts and stops together after ``t1`` seconds (default and maximum:
     :func:`t1_max`), leaving and arriving at ``v_min - boundary_margin`` in its own direction.
@@ -298,23 +328,24 @@ def ptp(
     >>> move = ml.ptp([0, 0, 0], [53, 18, 30], profile="quintic")
     >>> move.peak_velocity().round(1)
     array([130.4,  29.9,  64.3])
+    >>> ml.ptp([188.92, -3.77, 0], [137.38, 67.23, 0], robot="rrr-scara").waypoints.round(2)
+    array([[27., 60., 33.],
+           [ 2., 94., 92.]])
     """
+    options = dict(profile=profile, servo=servo, t1=t1, boundary_margin=boundary_margin, min_step=min_step)
+    if robot is not None:
+        return _plan_poses(np.vstack([_pose(start, "start"), _pose(goal, "goal")]), robot, branch, options)
+    _no_branch(branch)
     q0 = as_vector(start, "start")
     q1 = as_vector(goal, "goal", length=q0.size)
-    return _plan(
-        np.vstack([q0, q1]),
-        profile=profile,
-        servo=servo,
-        t1=t1,
-        boundary_margin=boundary_margin,
-        min_step=min_step,
-        stacklevel=3,
-    )
+    return _plan(np.vstack([q0, q1]), stacklevel=3, **options)
 
 
 def continuous_ptp(
     waypoints,
     *,
+    robot=None,
+    branch: str | None = None,
     profile: str = "cubic",
     servo=PAPER,
     t1=None,
@@ -326,7 +357,8 @@ def continuous_ptp(
     Each segment's time follows the velocity-floor rule of :func:`t1_max`; at a via point a joint
     keeps the mean of its neighbouring slopes, or comes to rest speed where it changes direction
     (eq 18-19). ``t1`` may be one total time (every segment shortened in proportion) or one time
-    per segment, never longer than the floor allows.
+    per segment, never longer than the floor allows. With ``robot``, the waypoints are poses,
+    each turned into joint angles by IK (the solution nearest the previous point's).
 
     >>> import morolab as ml
     >>> move = ml.continuous_ptp([[0, 0], [30, 20], [60, 10]])
@@ -335,15 +367,112 @@ def continuous_ptp(
     >>> move.segments[0].v1.round(2)    # joint 1 passes through; joint 2 arrives at rest speed to turn back
     array([62.08, 25.  ])
     """
-    return _plan(
-        _waypoints(waypoints, "waypoints"),
-        profile=profile,
-        servo=servo,
-        t1=t1,
-        boundary_margin=boundary_margin,
-        min_step=min_step,
-        stacklevel=3,
-    )
+    options = dict(profile=profile, servo=servo, t1=t1, boundary_margin=boundary_margin, min_step=min_step)
+    if robot is not None:
+        return _plan_poses(_pose(waypoints, "waypoints", many=True), robot, branch, options)
+    _no_branch(branch)
+    return _plan(_waypoints(waypoints, "waypoints"), stacklevel=3, **options)
+
+
+def linear(
+    start,
+    goal,
+    *,
+    robot,
+    resolution: float | None = 5.0,
+    n: int | None = None,
+    branch: str | None = None,
+    profile: str = "cubic",
+    servo=PAPER,
+    t1=None,
+    boundary_margin: float = BOUNDARY_MARGIN,
+    min_step: float = MIN_STEP,
+) -> Trajectory:
+    """A linear move of the TCP from pose ``start`` to pose ``goal``, synchronised point by point
+    (paper section 4.3.3 with the continuous PTP of 4.3.2, as in its Fig. 10).
+
+    The points are every ``resolution`` mm on the line (or ``n`` of them, which then wins over the
+    default resolution; eq 20-22) through the
+    pose's positions in mm; a SCARA's rotation is spread evenly along it. Every point is solved
+    by IK on one branch before anything is planned, so a line that leaves the workspace halfway
+    is refused with the first point it cannot reach. A point at which no joint would move at
+    least ``min_step`` is passed over (and said so in the notes).
+
+    >>> import morolab as ml
+    >>> move = ml.linear([188.92, -3.77, 0], [137.38, 67.23, 0], robot="rrr-scara", resolution=10)
+    >>> move.path
+    LinePath(n = 8 points after the start, 87.73 mm long, 10.97 mm apart)
+    >>> move.waypoints.shape
+    (9, 3)
+    """
+    from .robots import robot as get_robot
+
+    r = get_robot(robot)
+    p0, p1 = _pose(start, "start"), _pose(goal, "goal")
+    _check_pose_size(r, p0, "start")
+    _check_pose_size(r, p1, "goal")
+    metric = np.array([u == "mm" for u in r.pose_units])
+    if resolution is not None and n is not None:
+        resolution = None  # n wins when both are given explicitly
+    path = line_points(p0[metric], p1[metric], resolution=resolution, n=n)
+    poses = p0 + path.s[:, None] * (p1 - p0)  # eq 20 on every coordinate; positions as in path
+    poses[:, metric] = path.points
+    q = r.ik_path(poses, branch=branch)
+    options = dict(profile=profile, servo=servo, t1=t1, boundary_margin=boundary_margin, min_step=min_step)
+    traj = _plan(q, stacklevel=3, skip_still=True, **options)
+    _check_motion_limits(traj, r)
+    return replace(traj, robot=r, poses=poses, path=path)
+
+
+def _pose(value, name: str, *, many: bool = False) -> np.ndarray:
+    arr = as_float_array(value, name, unit="mm")
+    if many:
+        if arr.ndim != 2 or arr.shape[0] < 2:
+            raise InvalidInputError(
+                f"{name} must have shape (points, coordinates) with at least two poses, got shape {arr.shape}."
+            )
+        return arr
+    if arr.ndim != 1:
+        raise InvalidInputError(f"{name} must be one pose (a flat list of coordinates), got shape {arr.shape}.")
+    return arr
+
+
+def _check_pose_size(robot, pose: np.ndarray, name: str) -> None:
+    robot._poses(pose, name)
+
+
+def _no_branch(branch) -> None:
+    if branch is not None:
+        raise InvalidInputError("branch chooses an IK solution, so it needs robot=...: give the robot, or drop branch.")
+
+
+def _plan_poses(poses: np.ndarray, robot, branch, options: dict) -> Trajectory:
+    from .robots import robot as get_robot
+
+    r = get_robot(robot)
+    q = np.empty((poses.shape[0], r.joints))
+    prev = None
+    for i, pose in enumerate(r._poses(poses, "poses")):
+        q[i] = r.ik(pose, branch=branch, near=prev)
+        prev = q[i]
+    traj = _plan(q, stacklevel=4, **options)
+    _check_motion_limits(traj, r)
+    return replace(traj, robot=r, poses=poses)
+
+
+def _check_motion_limits(traj: Trajectory, robot) -> None:
+    """Refuse a plan whose motion between in-limit waypoints would still leave a joint's range."""
+    t = np.concatenate([start + np.linspace(0, seg.t1, 33) for start, seg in zip(traj.breaks[:-1], traj.segments)])
+    q = traj.at(t).q
+    over = ~robot._inside_each(q)
+    if over.any():
+        k, j = np.unravel_index(int(np.argmax(over)), over.shape)
+        lo, hi = robot.limits[j]
+        raise UnreachableError(
+            f"the planned motion takes {robot.joint_names[j]} to {q[k, j]:.4g}° at t = {t[k]:.4g} s, "
+            f"outside its limits [{lo:g}, {hi:g}]° although every waypoint is inside: move the via "
+            "points away from the limit, or use fewer of them."
+        )
 
 
 def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoint", servo=None) -> Schedule:

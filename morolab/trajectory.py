@@ -9,7 +9,7 @@ builds them; nothing here plans.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -33,6 +33,8 @@ class Trajectory:
     ``moving[i, j]`` tells whether joint j moves in segment i (a joint that does not move gets
     no PWM); ``t1_max[i]`` is segment i's longest allowed travel time (eq 16); ``servos`` the
     calibration the plan was made for. Times are seconds from the start of the whole move.
+    A move planned from poses also keeps its ``robot``, the task-space ``poses`` its waypoints
+    came from, and for a linear move the ``path`` (a :class:`~morolab.planner.LinePath`).
 
     >>> import morolab as ml
     >>> move = ml.ptp([0, 0, 0], [53, 18, 30])
@@ -48,6 +50,9 @@ class Trajectory:
     t1_max: np.ndarray | None = None
     boundary_margin: float | None = None
     notes: tuple[str, ...] = field(default=())
+    robot: Any = None
+    poses: np.ndarray | None = None
+    path: Any = None
 
     def __post_init__(self) -> None:
         if not self.segments:
@@ -138,6 +143,15 @@ class Trajectory:
             raise InvalidInputError(f"points must be a whole number >= 2, got {points!r}.")
         return self.at(np.linspace(0.0, self.duration, int(points)))
 
+    def tcp(self, t) -> np.ndarray:
+        """The planned TCP pose at times ``t`` (s), through the robot's forward kinematics."""
+        if self.robot is None:
+            raise InvalidInputError(
+                "this trajectory was planned in joint space without a robot: plan it with robot=... "
+                "to follow its TCP, or call robot.fk(trajectory.at(t).q)."
+            )
+        return self.robot.fk(self.at(t).q)
+
     def peak_velocity(self) -> np.ndarray:
         """The largest |v| (°/s) of each joint over the whole move."""
         return np.max([s.peak_velocity() for s in self.segments], axis=0)
@@ -161,6 +175,12 @@ class Trajectory:
         from .viz import plot_trajectory
 
         return plot_trajectory(self, quantities, points=points)
+
+    def plot_path(self, *, points: int = 400, ax=None):
+        """The planned TCP path in the robot's view, with the waypoints (needs a robot)."""
+        from .viz import plot_tcp_path
+
+        return plot_tcp_path(self, points=points, ax=ax)
 
     def to_dict(self) -> dict:
         """Plain lists for JSON: per segment its duration, boundary values and coefficients."""
@@ -190,6 +210,10 @@ class Trajectory:
             "servo": None if self.servos is None else [s.name for s in self.servos],
             "segments": segments,
             "notes": list(self.notes),
+            "robot": None if self.robot is None else self.robot.name,
+            "joints_deg": self.waypoints.tolist(),
+            "poses": None if self.poses is None else np.asarray(self.poses).tolist(),
+            "points": None if self.path is None else np.asarray(self.poses).tolist(),
         }
 
     def __repr__(self) -> str:

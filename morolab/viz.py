@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_trajectory", "plot_schedule", "plot_servo", "plot_line"]
+__all__ = ["plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot", "plot_tcp_path"]
 
 _PANELS = {
     "q": ("q", "position [°]"),
@@ -121,4 +121,92 @@ def plot_line(path, ax=None):
     ax.set_zlabel("z [mm]")
     ax.set_title(f"n = {path.n}, {path.spacing:.3g} mm apart")
     ax.legend(loc="best", fontsize="small")
+    return fig
+
+
+def _robot_axes(robot, ax):
+    plt = _pyplot()
+    if ax is not None:
+        return ax.figure, ax
+    if robot.view == "3d":
+        fig = plt.figure(figsize=(5.5, 5))
+        return fig, fig.add_subplot(projection="3d")
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    return fig, ax
+
+
+def _view_coords(robot, pts: np.ndarray, q=None):
+    """Project 3-D points (mm) onto the robot's drawing plane."""
+    if robot.view == "top":
+        return pts[:, 0], pts[:, 1]
+    if robot.view == "side" and robot.name == "palletiser":
+        # the arm's own vertical plane: distance from the base axis against height
+        heading = np.radians(0.0 if q is None else q[0])
+        u = np.array([np.cos(heading), np.sin(heading)])
+        return (pts[:, :2] - [robot.x_offset, 0.0]) @ u + robot.x_offset, pts[:, 2]
+    if robot.view == "side":
+        return pts[:, 0], pts[:, 2]
+    return pts[:, 0], pts[:, 1], pts[:, 2]
+
+
+def _view_labels(robot):
+    if robot.view == "top":
+        return "x [mm]", "y [mm]"
+    if robot.name == "palletiser":
+        return "reach along the arm [mm]", "z [mm]"
+    return "x [mm]", "z [mm]"
+
+
+def plot_robot(robot, q, ax=None):
+    """The robot's links at joint angles ``q``: top view for the SCARAs, side view for the
+    palletiser and the 2D delta, 3-D for the 3D delta."""
+    q = robot._joint_array(q).reshape(robot.joints)
+    fig, ax = _robot_axes(robot, ax)
+    for k, line in enumerate(robot.links(q)):
+        coords = _view_coords(robot, line, q)
+        ax.plot(*coords, "-o", color="tab:blue" if k == 0 else "tab:gray", lw=2.5 if k == 0 else 1.5, ms=4)
+    tcp = robot.fk(q)
+    if robot.view == "3d":
+        ax.scatter(*tcp, color="tab:red", s=30, label="TCP")
+        ax.set_xlabel("x [mm]")
+        ax.set_ylabel("y [mm]")
+        ax.set_zlabel("z [mm]")
+        ax.invert_zaxis()  # the library's z grows downward from the top of the delta
+    else:
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_xlabel(_view_labels(robot)[0])
+        ax.set_ylabel(_view_labels(robot)[1])
+        ax.grid(alpha=0.3)
+    angles = ", ".join(f"{v:.4g}" for v in q)
+    ax.set_title(f"{robot.title} at ({angles})°")
+    return fig
+
+
+def plot_tcp_path(trajectory, *, points: int = 400, ax=None):
+    """The planned TCP path of a move planned for a robot, with its waypoints."""
+    robot = trajectory.robot
+    if robot is None:
+        from .errors import InvalidInputError
+
+        raise InvalidInputError("plot_path needs a trajectory planned for a robot (robot=...).")
+    t = np.linspace(0.0, trajectory.duration, points)
+    path = trajectory.tcp(t)
+    fig, ax = _robot_axes(robot, ax)
+    plot_robot(robot, trajectory.waypoints[0], ax=ax)
+    through = robot.fk(trajectory.waypoints)
+    if robot.view == "3d":
+        ax.plot(path[:, 0], path[:, 1], path[:, 2], color="tab:orange", label="planned TCP path")
+        ax.scatter(through[:, 0], through[:, 1], through[:, 2], color="k", s=12, label="waypoints")
+    else:
+        pick = (0, 1) if robot.view == "top" else (0, 2)
+        ax.plot(path[:, pick[0]], path[:, pick[1]], color="tab:orange", label="planned TCP path")
+        ax.plot(through[:, pick[0]], through[:, pick[1]], "k.", label="waypoints")
+    if trajectory.path is not None:
+        ends = robot.fk(trajectory.waypoints[[0, -1]]) if trajectory.poses is None else np.asarray(trajectory.poses)[[0, -1]]
+        if robot.view == "3d":
+            ax.plot(ends[:, 0], ends[:, 1], ends[:, 2], ":", color="0.3", label="the line")
+        else:
+            ax.plot(ends[:, pick[0]], ends[:, pick[1]], ":", color="0.3", label="the line")
+    ax.legend(loc="best", fontsize="small")
+    ax.set_title(f"{robot.title}: {trajectory.profile}, {trajectory.duration:.3g} s")
     return fig

@@ -94,7 +94,7 @@ def test_small_move_warns_on_stderr_and_in_json():
         (["--from", "0,0,0", "--to", "53,18,30", "--t1", "0"], "t1 must be a positive time"),
         (["--from", "0,0,0", "--to", "53,18,30", "--t1", "-1"], "t1 must be a positive time"),
         (["--from", "0,0,0", "--to", "0,0,0"], "no joint moves"),
-        (["--from", "0,0,0", "--to", "53,18"], "--to has 2 angles but --from has 3"),
+        (["--from", "0,0,0", "--to", "53,18"], "--to has 2 values but --from has 3"),
         (["--from", "0,0,nan", "--to", "1,2,3"], "must be finite"),
         (["--from", "0,0,x", "--to", "1,2,3"], "not a comma-separated list of numbers"),
         (["--from", "0,0,0", "--to", "200,1,0"], "joint 1 would need"),
