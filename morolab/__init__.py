@@ -39,6 +39,8 @@ from .planner import (
 from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
+from .backend import Backend, Recording, linear_stepping, metrics
+from .sim import ServoDynamics, SimBackend, servo_set
 
 __version__ = "0.1.0"
 
@@ -72,6 +74,13 @@ __all__ = [
     "Delta3D",
     "robot",
     "linear",
+    "Backend",
+    "Recording",
+    "SimBackend",
+    "ServoDynamics",
+    "servo_set",
+    "linear_stepping",
+    "metrics",
     "continuous_ptp",
     "cubic",
     "cubic_coefficients",

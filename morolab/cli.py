@@ -65,37 +65,59 @@ def build_parser() -> argparse.ArgumentParser:
             "the PWM schedule. Angles in degrees, times in seconds."
         ),
     )
-    plan.add_argument("--joints", action="store_true", help="--from, --to and --via are joint angles (degrees)")
-    plan.add_argument(
+    _add_plan_arguments(plan)
+    run = commands.add_parser(
+        "run",
+        help="plan a move and play it on a backend (the simulated robot by default)",
+        description=(
+            "Plan a move as 'morolab plan' does, play it on a backend and report how it went: "
+            "final error, deviation from the line, stop-and-go events, jerk."
+        ),
+    )
+    _add_plan_arguments(run)
+    run.add_argument("--backend", choices=("sim",), default="sim", help="where to play it (default: sim, the simulated robot)")
+    run.add_argument(
+        "--linear-mode", choices=("synchronised", "stepping"), default="synchronised",
+        help="linear moves: synchronised segments (paper Fig. 10) or min-velocity stepping (Fig. 13)",
+    )
+    run.add_argument("--group-a", action="store_true", help="move with the servos' own move-to-angle commands instead (paper Fig. 2)")
+    run.add_argument("--no-final-stop", action="store_true", help="leave out the closing PWM 0, as the published library did")
+    run.add_argument("--seed", type=int, default=0, help="the simulated motors' random spread (default: 0)")
+    run.add_argument("--plot", metavar="FILE.png", help="draw the joints, PWM and TCP path against the target to this file")
+    return parser
+
+
+def _add_plan_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--joints", action="store_true", help="--from, --to and --via are joint angles (degrees)")
+    parser.add_argument(
         "--robot", choices=tuple(ROBOTS), metavar="NAME",
         help=f"plan for this robot ({', '.join(ROBOTS)}); without --joints the points are poses",
     )
-    plan.add_argument("--from", dest="start", type=_numbers, required=True, metavar="A,B,C", help="start angles or pose")
-    plan.add_argument("--to", dest="goal", type=_numbers, required=True, metavar="A,B,C", help="goal angles or pose")
-    plan.add_argument(
+    parser.add_argument("--from", dest="start", type=_numbers, required=True, metavar="A,B,C", help="start angles or pose")
+    parser.add_argument("--to", dest="goal", type=_numbers, required=True, metavar="A,B,C", help="goal angles or pose")
+    parser.add_argument(
         "--via", action="append", type=_numbers, default=[], metavar="A,B,C",
         help="a via point passed without stopping (repeat for more, in order)",
     )
-    plan.add_argument(
+    parser.add_argument(
         "--move", choices=("ptp", "linear"), default="ptp",
         help="ptp: synchronised point to point (default); linear: a straight TCP line (needs --robot)",
     )
-    plan.add_argument("--resolution", type=float, default=5.0, metavar="MM", help="linear moves: mm between points (default: 5)")
-    plan.add_argument("--branch", metavar="NAME", help="the IK branch to use (default: the morobot library's choice)")
-    plan.add_argument("--profile", choices=PROFILES, default="cubic", help="polynomial order (default: cubic)")
-    plan.add_argument("--slots", type=int, default=10, metavar="K", help="commands per segment, k (default: 10)")
-    plan.add_argument(
+    parser.add_argument("--resolution", type=float, default=5.0, metavar="MM", help="linear moves: mm between points (default: 5)")
+    parser.add_argument("--branch", metavar="NAME", help="the IK branch to use (default: the morobot library's choice)")
+    parser.add_argument("--profile", choices=PROFILES, default="cubic", help="polynomial order (default: cubic)")
+    parser.add_argument("--slots", type=int, default=10, metavar="K", help="commands per segment, k (default: 10)")
+    parser.add_argument(
         "--t1", type=_seconds, action="append", metavar="SECONDS",
         help="a shorter travel time than t1,max: one for the whole move, or one per segment (repeat)",
     )
-    plan.add_argument("--servo", choices=tuple(SERVO_PRESETS), default="paper", help="motor calibration (default: paper)")
-    plan.add_argument(
+    parser.add_argument("--servo", choices=tuple(SERVO_PRESETS), default="paper", help="motor calibration (default: paper)")
+    parser.add_argument(
         "--margin", type=float, default=BOUNDARY_MARGIN, metavar="DEG_PER_S",
         help=f"start/stop this far below v_min (default: {BOUNDARY_MARGIN})",
     )
-    plan.add_argument("--sampling", choices=SAMPLINGS, default="midpoint", help="which instant of a slot is commanded")
-    plan.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    return parser
+    parser.add_argument("--sampling", choices=SAMPLINGS, default="midpoint", help="which instant of a slot is commanded")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
 
 _VALUE_OPTIONS = {"--from", "--to", "--via", "--t1", "--margin"}
@@ -118,10 +140,10 @@ def _join_negative_values(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def _plan(args) -> dict:
+def _plan(args) -> tuple[dict, object, object]:
     if not args.joints and args.robot is None:
         raise _OneLineError(
-            "morolab plan: say --joints (joint angles in degrees) or --robot NAME (poses) (see morolab plan --help)"
+            f"morolab {args.command}: say --joints (joint angles in degrees) or --robot NAME (poses) (see morolab {args.command} --help)"
         )
     if args.move == "linear" and (args.robot is None or args.joints):
         raise _OneLineError("morolab plan: --move linear draws a line in task space: give --robot NAME and poses, without --joints")
@@ -167,7 +189,55 @@ def _plan(args) -> dict:
             "warnings": [str(w.message) for w in caught],
         }
     )
+    return out, trajectory, sched
+
+
+def _run(args) -> dict:
+    from .backend import linear_stepping
+    from .sim import SimBackend
+
+    out, trajectory, sched = _plan(args)
+    robot = trajectory.robot
+    if robot is None:
+        if not args.robot:
+            raise _OneLineError("morolab run: give --robot NAME: the simulator needs the robot to follow the TCP")
+    backend = SimBackend(robot or args.robot, seed=args.seed)
+    if args.group_a:
+        if args.via or args.move == "linear":
+            raise _OneLineError("morolab run: --group-a moves straight to the goal: drop --via and --move linear")
+        recording = backend.run_group_a(sched.start, sched.goal)
+    elif args.move == "linear" and args.linear_mode == "stepping":
+        recording = linear_stepping(backend, args.start, args.goal, resolution=args.resolution, servo=servo_preset(args.servo))
+    else:
+        recording = backend.run(sched, final_stop=not args.no_final_stop)
+        if trajectory.path is not None:
+            from dataclasses import replace
+
+            recording = replace(recording, line=np.array([args.start, args.goal], dtype=float))
+    out["backend"] = f"sim (seed {args.seed})"
+    out["mode"] = recording.mode
+    out["metrics"] = recording.metrics()
+    if args.plot:
+        fig = recording.plot(target=None if args.move == "linear" else trajectory)
+        try:
+            fig.savefig(args.plot, dpi=100)
+        except (OSError, ValueError) as err:
+            raise MorolabError(f"cannot write the plot to {args.plot!r}: {err}") from None
+        out["plot"] = args.plot
     return out
+
+
+def _metrics_table(out: dict) -> str:
+    lines = [f"played on {out['backend']}, {out['mode']}:"]
+    for key, value in out["metrics"].items():
+        if isinstance(value, list):
+            value = ", ".join(f"{v:.3g}" for v in value)
+        elif isinstance(value, float):
+            value = f"{value:.4g}"
+        lines.append(f"  {key:28} {value}")
+    if out.get("plot"):
+        lines.append(f"  plot written to {out['plot']}")
+    return "\n".join(lines)
 
 
 def _fmt_row(values, width=9, digits=4) -> str:
@@ -216,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             parser.print_help()
             return EXIT_USAGE
-        result = _plan(args)
+        result = _plan(args)[0] if args.command == "plan" else _run(args)
     except _OneLineError as err:
         print(err, file=sys.stderr)
         return EXIT_USAGE
@@ -229,6 +299,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for message in result["warnings"]:
             print(f"morolab: warning: {message}", file=sys.stderr)
         print(_table(result))
+        if args.command == "run":
+            print()
+            print(_metrics_table(result))
     return 0
 
 

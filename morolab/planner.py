@@ -534,7 +534,11 @@ def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoi
                 f"{_joint(j)} is commanded {velocity[row, j]:.1f} °/s at t = {t[row]:.4g} s, beyond servo "
                 f"'{s.name}''s {s.v_max:.1f} °/s: plan the move for this servo."
             ) from None
-    return Schedule(t, sample_t, planned, velocity, pwm, raised, segment, trajectory.duration, k, sampling, servos)
+    wp = trajectory.waypoints
+    return Schedule(
+        t, sample_t, planned, velocity, pwm, raised, segment, trajectory.duration, k, sampling, servos,
+        start=wp[0].copy(), goal=wp[-1].copy(), robot=trajectory.robot,
+    )
 
 
 @dataclass(frozen=True, repr=False)

@@ -237,6 +237,8 @@ class Schedule:
     planned velocity the slot commands, ``planned[i, j]`` that velocity (°/s), ``velocity[i, j]``
     the one commanded after the velocity floor (°/s), and ``raised[i, j]`` marks the slots where
     the floor lifted a planned speed below v_min up to v_min. ``segment[i]`` is the slot's segment.
+    ``start`` and ``goal`` are the planned joint angles (°) at 0 and at ``duration``, and ``robot``
+    the robot the plan was made for (if any): what a backend needs to play and judge it.
 
     >>> import morolab as ml
     >>> sched = ml.ptp([0], [10], t1=0.3).schedule(slots=5)
@@ -257,6 +259,9 @@ class Schedule:
     slots: int
     sampling: str
     servos: tuple[Servo, ...]
+    start: np.ndarray | None = None
+    goal: np.ndarray | None = None
+    robot: Any = None
 
     @property
     def joints(self) -> int:
@@ -292,6 +297,8 @@ class Schedule:
             "duration": self.duration,
             "slots": self.slots,
             "sampling": self.sampling,
+            "start": None if self.start is None else self.start.tolist(),
+            "goal": None if self.goal is None else self.goal.tolist(),
         }
 
     def __repr__(self) -> str:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot", "plot_tcp_path"]
+__all__ = ["plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot", "plot_tcp_path", "plot_recording"]
 
 _PANELS = {
     "q": ("q", "position [°]"),
@@ -209,4 +209,53 @@ def plot_tcp_path(trajectory, *, points: int = 400, ax=None):
             ax.plot(ends[:, pick[0]], ends[:, pick[1]], ":", color="0.3", label="the line")
     ax.legend(loc="best", fontsize="small")
     ax.set_title(f"{robot.title}: {trajectory.profile}, {trajectory.duration:.3g} s")
+    return fig
+
+
+def plot_recording(recording, *, target=None):
+    """What a backend recorded: joint angles (true and read out) and PWM against time, and the TCP
+    path against the target path (a linear move's line, or ``target``: a planned Trajectory)."""
+    plt = _pyplot()
+    has_path = recording.robot is not None and recording.tcp is not None
+    fig = plt.figure(figsize=(11 if has_path else 7, 5.5))
+    grid = fig.add_gridspec(2, 2 if has_path else 1, width_ratios=[1.3, 1] if has_path else None)
+    ax_q = fig.add_subplot(grid[0, 0])
+    ax_p = fig.add_subplot(grid[1, 0], sharex=ax_q)
+    for j in range(recording.joints):
+        color = f"C{j % 10}"
+        ax_q.plot(recording.t, recording.q[:, j], color=color, label=f"joint {j + 1}")
+        ax_q.step(recording.t, recording.readout[:, j], where="post", color=color, lw=0.6, alpha=0.6)
+        ax_p.step(recording.t, recording.pwm[:, j], where="post", color=color, label=f"joint {j + 1}")
+        if recording.goal is not None:
+            ax_q.axhline(recording.goal[j], color=color, ls=":", lw=0.8)
+    ax_q.set_ylabel("angle [°] (thin: readout)")
+    ax_p.set_ylabel("PWM")
+    ax_p.set_xlabel("time [s]")
+    ax_q.legend(loc="best", fontsize="small")
+    for ax in (ax_q, ax_p):
+        ax.grid(alpha=0.3)
+    ax_q.set_title(f"{recording.mode}, {recording.duration:.3g} s", fontsize="medium")
+    if has_path:
+        robot = recording.robot
+        ax = fig.add_subplot(grid[:, 1], projection="3d" if robot.view == "3d" else None)
+        pick = (0, 1) if robot.view == "top" else (0, 2)
+        cols = [0, 1, 2] if robot.view == "3d" else list(pick)
+        ax.plot(*(recording.tcp[:, c] for c in cols), color="tab:blue", label="TCP (simulated)")
+        if recording.line is not None:
+            ax.plot(*(recording.line[:, c] for c in cols), ":", color="0.3", label="target line")
+        if target is not None:
+            planned = target.tcp(np.linspace(0, target.duration, 300))
+            ax.plot(*(planned[:, c] for c in cols), "--", color="tab:orange", label="planned")
+        if recording.goal is not None:
+            g = robot.fk(recording.goal)
+            ax.plot(*([g[c]] for c in cols), "x", color="tab:red", ms=9, label="goal")
+        if robot.view != "3d":
+            ax.set_aspect("equal", adjustable="datalim")
+            labels = _view_labels(robot) if robot.name != "palletiser" else ("x [mm]", "z [mm]")
+            ax.set_xlabel(labels[0])
+            ax.set_ylabel(labels[1])
+            ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize="small")
+        ax.set_title("TCP path")
+    fig.tight_layout()
     return fig

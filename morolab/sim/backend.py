@@ -1,0 +1,197 @@
+"""The simulated morobot: Smart Servo dynamics stepped at 1 kHz (or finer), and the robot's FK."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._checks import as_float_array, as_positive
+from ..backend import Backend, Recording, detect_events
+from ..errors import InvalidInputError
+from .servo import ServoDynamics, servo_set
+
+__all__ = ["SimBackend"]
+
+
+class SimBackend(Backend):
+    """A morobot in software: the default backend, no hardware needed.
+
+    ``robot`` is a Robot or its name (or None for bare servos, then give ``joints``);
+    ``servos`` one :class:`ServoDynamics` per joint (default :func:`servo_set` with ``seed``);
+    ``dt`` the integration step in s (1 ms: 1 kHz recordings).
+
+    Whatever PWM a servo got last keeps running until a new one arrives, as on the real bus.
+
+    >>> import morolab as ml
+    >>> sim = ml.SimBackend("rrr-scara", seed=1)
+    >>> rec = sim.run(ml.ptp([0, 0, 0], [53, 18, 30], robot=None).schedule(10))
+    >>> rec
+    Recording(schedule on the rrr-scara, 3 joints, 1.15 s at 1000 Hz, 3 stops)
+    """
+
+    def __init__(self, robot="rrr-scara", *, servos=None, seed: int | None = 0, dt: float = 0.001, joints: int | None = None):
+        from ..robots import robot as get_robot
+
+        self.robot = None if robot is None else get_robot(robot)
+        if self.robot is None and joints is None:
+            raise InvalidInputError("give a robot, or joints=N for bare servos without kinematics.")
+        self.joints = self.robot.joints if self.robot is not None else int(joints)
+        if joints is not None and self.robot is not None and joints != self.robot.joints:
+            raise InvalidInputError(f"the {self.robot.name} has {self.robot.joints} joints, not {joints}.")
+        self.servos = tuple(servos) if servos is not None else servo_set(self.joints, seed=seed)
+        if len(self.servos) != self.joints or not all(isinstance(s, ServoDynamics) for s in self.servos):
+            raise InvalidInputError(f"servos must be {self.joints} ServoDynamics, one per joint.")
+        self.dt = as_positive(dt, "dt")
+        if self.dt > 0.002:
+            raise InvalidInputError(f"dt = {self.dt} s is too coarse for the servo dynamics: use 0.002 s or less.")
+        s = self.servos
+        self._kd = [1.0 - math.exp(-self.dt / x.tau_driver) for x in s]
+        self._km = [1.0 - math.exp(-self.dt / x.tau_rotor) for x in s]
+        self._kc = [1.0 - math.exp(-self.dt / x.tau_coast) for x in s]
+        self._amax = [x.a_max * self.dt for x in s]
+        self._dmax = [x.coast_decel * self.dt for x in s]
+        self._brake = [x.brake_decel * self.dt for x in s]
+        self._stop = [x.stop_decel * self.dt for x in s]
+        self.reset(np.zeros(self.joints))
+
+    def __repr__(self) -> str:
+        what = self.robot.name if self.robot is not None else f"{self.joints} bare servos"
+        return f"SimBackend({what}, dt = {self.dt * 1000:g} ms, t = {self._t:.3f} s)"
+
+    # ---- primitives ------------------------------------------------------------------------
+    def reset(self, q) -> None:
+        q = as_float_array(q, "q", unit="°").reshape(-1)
+        if q.size != self.joints:
+            raise InvalidInputError(f"reset needs {self.joints} joint angles, got {q.size}.")
+        self._t = 0.0
+        self._step = 0
+        self._pos = [float(x) for x in q]
+        self._vel = [0.0] * self.joints
+        self._drive = [0.0] * self.joints
+        self._pwm = [0] * self.joints
+        self._target_speed = [0.0] * self.joints
+        self._mode = ["pwm"] * self.joints  # "pwm", "regulate" (group A), "brake", "hold"
+        self._goal = [0.0] * self.joints
+        self._set_speed = [0.0] * self.joints
+        self._log_t = [0.0]
+        self._log_pwm = [list(self._pwm)]
+        self._log_q = [list(self._pos)]
+        self._log_v = [list(self._vel)]
+
+    def send(self, pwm) -> None:
+        p = as_float_array(pwm, "pwm").reshape(-1)
+        if p.size != self.joints:
+            raise InvalidInputError(f"send needs one PWM per joint ({self.joints}), got {p.size}.")
+        if (np.abs(p) > 255).any() or (p != np.round(p)).any():
+            raise InvalidInputError(f"PWM values must be whole numbers in -255..255, got {p.tolist()}.")
+        for j, value in enumerate(p.astype(int).tolist()):
+            self._pwm[j] = value
+            self._mode[j] = "pwm"
+            self._target_speed[j] = float(self.servos[j].steady_speed(value))
+
+    def move_to(self, q, speed_rpm: float = 25.0) -> None:
+        q = as_float_array(q, "q", unit="°").reshape(-1)
+        if q.size != self.joints:
+            raise InvalidInputError(f"move_to needs {self.joints} joint angles, got {q.size}.")
+        rpm = as_positive(speed_rpm, "speed_rpm", unit="rpm")
+        for j in range(self.joints):
+            self._goal[j] = float(q[j])
+            self._set_speed[j] = min(rpm * 6.0, self.servos[j].v_max)
+            self._mode[j] = "regulate"
+            self._pwm[j] = 0
+
+    def now(self) -> float:
+        return self._t
+
+    def angles(self) -> np.ndarray:
+        """Whole degrees, as the servo library reports them (from 4096 counts per revolution)."""
+        out = np.empty(self.joints, dtype=int)
+        for j, (pos, s) in enumerate(zip(self._pos, self.servos)):
+            counts = round(pos / 360.0 * s.counts_per_rev)
+            out[j] = round(counts * 360.0 / s.counts_per_rev)
+        return out
+
+    def counts(self) -> np.ndarray:
+        """The encoder counts (4096 per revolution) of each joint."""
+        return np.array([round(p / 360.0 * s.counts_per_rev) for p, s in zip(self._pos, self.servos)])
+
+    def _all_still(self) -> bool:
+        return all(m in ("hold", "pwm") and abs(v) < 0.5 and (m == "hold" or self._target_speed[j] == 0.0)
+                   for j, (m, v) in enumerate(zip(self._mode, self._vel)))
+
+    def wait(self, seconds: float) -> None:
+        if seconds < 0 or not math.isfinite(seconds):
+            raise InvalidInputError(f"wait needs a time of 0 s or more, got {seconds}.")
+        steps = int(round(seconds / self.dt))
+        dt = self.dt
+        pos, vel, drive = self._pos, self._vel, self._drive
+        mode, target_speed = self._mode, self._target_speed
+        kd, km, kc, amax, dmax, brake, stop = self._kd, self._km, self._kc, self._amax, self._dmax, self._brake, self._stop
+        pwm = self._pwm
+        log_t, log_pwm, log_q, log_v = self._log_t, self._log_pwm, self._log_q, self._log_v
+        joints = range(self.joints)
+        servos = self.servos
+        t = self._t
+        step = self._step
+        for _ in range(steps):
+            for j in joints:
+                m = mode[j]
+                v = vel[j]
+                if m == "pwm":
+                    u = target_speed[j]
+                    if pwm[j] == 0:
+                        m = "stop"
+                elif m == "regulate":
+                    s = servos[j]
+                    err = self._goal[j] - pos[j]
+                    if abs(err) <= s.arrive_band or (v != 0.0 and err * v < 0.0):
+                        mode[j] = m = "brake"
+                        u = 0.0
+                    else:
+                        speed = min(self._set_speed[j], max(s.v_at_dead_band, s.regulator_gain * abs(err)))
+                        u = speed if err > 0 else -speed
+                else:
+                    u = 0.0
+                if m == "stop":
+                    drive[j] = 0.0
+                    b = stop[j]
+                    new_v = 0.0 if abs(v) <= b else (v - b if v > 0 else v + b)
+                elif m == "brake" or m == "hold":
+                    drive[j] = 0.0
+                    b = brake[j]
+                    new_v = 0.0 if abs(v) <= b else (v - b if v > 0 else v + b)
+                    if new_v == 0.0:
+                        mode[j] = "hold"
+                else:
+                    d = drive[j] + (u - drive[j]) * kd[j]
+                    drive[j] = d
+                    # driving (speeding up, or reversing) vs coasting down on a lower PWM
+                    coasting = d * v >= 0.0 and abs(d) < abs(v)
+                    dv = (d - v) * (kc[j] if coasting else km[j])
+                    a = dmax[j] if coasting else amax[j]
+                    if dv > a:
+                        dv = a
+                    elif dv < -a:
+                        dv = -a
+                    new_v = v + dv
+                pos[j] += 0.5 * (v + new_v) * dt
+                vel[j] = new_v
+            step += 1
+            t = step * dt
+            log_t.append(t)
+            log_pwm.append(list(self._pwm))
+            log_q.append(list(pos))
+            log_v.append(list(vel))
+        self._t = t
+        self._step = step
+
+    def recording(self, **extra) -> Recording:
+        t = np.array(self._log_t)
+        q = np.array(self._log_q)
+        v = np.array(self._log_v)
+        pwm = np.array(self._log_pwm, dtype=int)
+        readout = np.rint(np.rint(q / 360.0 * self.servos[0].counts_per_rev) * 360.0 / self.servos[0].counts_per_rev).astype(int)
+        with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
+            tcp = self.robot._fk(q) if self.robot is not None else None
+        return Recording(t, pwm, q, readout, v, tcp, detect_events(t, v), robot=self.robot, **extra)

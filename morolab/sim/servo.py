@@ -1,0 +1,117 @@
+"""The "true" Smart Servo the simulator runs: what a real motor does with a PWM command, which is
+not what the planner's calibration (:mod:`morolab.motor`) believes.
+
+Every parameter has a unit and a source. Where the paper and the morobot library give no
+number, the value is an assumption chosen to reproduce the paper's reported behaviour, and says
+so.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .._checks import as_count
+from ..errors import InvalidInputError
+from ..motor import TABLE_1
+
+__all__ = ["ServoDynamics", "servo_set"]
+
+
+@dataclass(frozen=True)
+class ServoDynamics:
+    """Physical parameters of one simulated Smart Servo.
+
+    Speed at a steady PWM ``p`` (|p| >= ``dead_band``):
+    ``line(p) - (line(8) - v_at_dead_band) * exp(-(|p| - 8) / knee_pwm)`` times ``gain``, capped
+    at ``v_max``; 0 inside the dead band. The line is the paper's Fig. 6 fit; the knee bends it
+    down to Table 1's measured speed at PWM 8, which is why the fit disagrees with Table 1.
+    The velocity follows that speed through two lags (driver, then rotor) and an acceleration
+    limit; group A moves use the servo's own regulator and brake.
+    """
+
+    #: |PWM| below which the motor does not turn (paper 4.1: "the minimum PWM value at which the
+    #: motors rotate reliably is 8").
+    dead_band: int = 8
+    #: Speed at PWM 8, °/s (paper Table 1; 27.59 for motor 3, the paper's v_min).
+    v_at_dead_band: float = 27.59
+    #: The paper's fit above the dead band, v = slope * PWM + intercept (eq 17, Fig. 6), °/s.
+    slope: float = 3.5096
+    intercept: float = 8.974
+    #: PWM over which the true curve joins the fitted line, in PWM units (assumption: the paper
+    #: gives only the line and the PWM 8 point; 2 joins them by PWM ~15).
+    knee_pwm: float = 2.0
+    #: Top speed, °/s (the morobot library caps servo speed at 50 rpm = 300 °/s).
+    v_max: float = 300.0
+    #: This motor's speed relative to the nominal curve (seeded spread between motors; 1 = nominal).
+    gain: float = 1.0
+    #: Reverse speed relative to forward (assumption: the paper fits only positive speeds).
+    reverse_gain: float = 1.0
+    #: Driver (current) time constant, s (assumption: small geared DC servo).
+    tau_driver: float = 0.008
+    #: Rotor/gearbox time constant, s (assumption; with tau_driver it sets how far a 36-ms
+    #: synchronised segment overshoots, paper 4.3.3 and Fig. 10).
+    tau_rotor: float = 0.025
+    #: Rotor time constant while the motor slows down on a lower PWM, s (assumption: the PWM
+    #: driver drives harder than it brakes, so the motor coasts past where a faster plan wanted
+    #: it to slow down; this is the overshoot at high speed of the paper's Fig. 12 and Table 2).
+    tau_coast: float = 0.05
+    #: Largest acceleration, °/s² (assumption; limits how fast a joint reaches 139 °/s).
+    a_max: float = 3000.0
+    #: Largest deceleration while coasting down on a lower PWM, °/s² (assumption, as tau_coast:
+    #: a fast joint cannot shed speed as quickly as a plan asks, and overshoots).
+    coast_decel: float = 400.0
+    #: Deceleration when told PWM 0 (a stop), °/s² (assumption: the driver brakes on 0, so a
+    #: stopped joint stands still within a few tens of milliseconds; the stop-and-go of Fig. 13).
+    stop_decel: float = 1500.0
+    #: Group A: the servo's own position regulator gain, 1/s, and the band (°) in which it
+    #: counts as arrived and brakes (assumptions: a stiff regulator that stops at the target).
+    regulator_gain: float = 12.0
+    arrive_band: float = 0.3
+    #: Group A brake: deceleration, °/s², while stopping at the target (assumption: an abrupt
+    #: stop, the jerk of the paper's Fig. 2).
+    brake_decel: float = 20000.0
+    #: Encoder counts per revolution (Smart Servo: 4096, 0.088° each).
+    counts_per_rev: int = 4096
+
+    def __post_init__(self) -> None:
+        for name in ("v_at_dead_band", "slope", "knee_pwm", "v_max", "gain", "reverse_gain", "tau_driver",
+                     "tau_rotor", "tau_coast", "a_max", "coast_decel", "stop_decel", "regulator_gain", "arrive_band", "brake_decel"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+                raise InvalidInputError(f"ServoDynamics.{name} must be a positive number, got {value!r}.")
+        as_count(self.dead_band, "dead_band")
+        as_count(self.counts_per_rev, "counts_per_rev")
+
+    def steady_speed(self, pwm) -> np.ndarray:
+        """The speed (°/s) the motor settles at for each PWM: the true curve, not the fit."""
+        p = np.asarray(pwm, dtype=float)
+        mag = np.abs(p)
+        line = self.slope * mag + self.intercept
+        shortfall = (self.slope * self.dead_band + self.intercept) - self.v_at_dead_band
+        speed = (line - shortfall * np.exp(-(mag - self.dead_band) / self.knee_pwm)) * self.gain
+        speed = np.where(p < 0, speed * self.reverse_gain, speed)
+        speed = np.minimum(speed, self.v_max)
+        return np.where(mag < self.dead_band, 0.0, np.sign(p) * speed)
+
+
+def servo_set(joints: int, *, seed: int | None = 0, spread: float = 0.02, **overrides) -> tuple[ServoDynamics, ...]:
+    """One ServoDynamics per joint: the Table 1 motors' speeds at PWM 8 (motors 1, 2, 3, then
+    repeating), times a seeded random gain of standard deviation ``spread`` (default 2%).
+
+    The same seed gives the same motors. ``overrides`` set any other parameter for all joints.
+
+    >>> [round(s.v_at_dead_band, 2) for s in servo_set(3, spread=0)]
+    [26.0, 27.37, 27.59]
+    """
+    joints = as_count(joints, "joints")
+    if not (np.isfinite(spread) and 0 <= spread < 0.5):
+        raise InvalidInputError(f"spread must be a fraction between 0 and 0.5, got {spread!r}.")
+    rng = np.random.default_rng(seed)
+    gains = 1.0 + spread * rng.standard_normal(joints) if spread else np.ones(joints)
+    base = ServoDynamics(**overrides)
+    return tuple(
+        replace(base, v_at_dead_band=TABLE_1[j % 3 + 1]["velocity"], gain=float(max(0.5, g)))
+        for j, g in zip(range(joints), gains)
+    )
