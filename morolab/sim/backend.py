@@ -86,9 +86,13 @@ class SimBackend(Backend):
         if (np.abs(p) > 255).any() or (p != np.round(p)).any():
             raise InvalidInputError(f"PWM values must be whole numbers in -255..255, got {p.tolist()}.")
         for j, value in enumerate(p.astype(int).tolist()):
-            self._pwm[j] = value
-            self._mode[j] = "pwm"
-            self._target_speed[j] = float(self.servos[j].steady_speed(value))
+            self.send_joint(j, value)
+
+    def send_joint(self, j: int, pwm: int) -> None:
+        """Command one joint's PWM (0-based joint index), as one bus frame does."""
+        self._pwm[j] = int(pwm)
+        self._mode[j] = "pwm"
+        self._target_speed[j] = float(self.servos[j].steady_speed(int(pwm)))
 
     def move_to(self, q, speed_rpm: float = 25.0) -> None:
         q = as_float_array(q, "q", unit="°").reshape(-1)
@@ -96,10 +100,14 @@ class SimBackend(Backend):
             raise InvalidInputError(f"move_to needs {self.joints} joint angles, got {q.size}.")
         rpm = as_positive(speed_rpm, "speed_rpm", unit="rpm")
         for j in range(self.joints):
-            self._goal[j] = float(q[j])
-            self._set_speed[j] = min(rpm * 6.0, self.servos[j].v_max)
-            self._mode[j] = "regulate"
-            self._pwm[j] = 0
+            self.move_joint(j, float(q[j]), rpm)
+
+    def move_joint(self, j: int, angle: float, speed_rpm: float) -> None:
+        """Group A for one joint: regulate to ``angle`` (°) at ``speed_rpm``, then brake."""
+        self._goal[j] = float(angle)
+        self._set_speed[j] = min(float(speed_rpm) * 6.0, self.servos[j].v_max)
+        self._mode[j] = "regulate"
+        self._pwm[j] = 0
 
     def now(self) -> float:
         return self._t
