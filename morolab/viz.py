@@ -259,3 +259,67 @@ def plot_recording(recording, *, target=None):
         ax.set_title("TCP path")
     fig.tight_layout()
     return fig
+
+
+def animate(robot, motion, *, fps: int = 20, trail: bool = True):
+    """An animation of ``robot`` following ``motion``: a Trajectory planned for it, or a
+    Recording of a run. Returns a matplotlib FuncAnimation; in a notebook show it with
+    ``IPython.display.HTML(anim.to_jshtml())``."""
+    from matplotlib.animation import FuncAnimation
+
+    from .backend import Recording
+    from .errors import InvalidInputError
+    from .trajectory import Trajectory
+
+    if isinstance(motion, Trajectory):
+        t = np.linspace(0.0, motion.duration, max(2, int(motion.duration * fps) + 1))
+        q = motion.at(t).q
+    elif isinstance(motion, Recording):
+        step = max(1, int(round(1.0 / (fps * float(np.median(np.diff(motion.t)))))))
+        t, q = motion.t[::step], motion.q[::step]
+    else:
+        raise InvalidInputError(f"animate needs a Trajectory or a Recording, got {type(motion).__name__}.")
+    if q.shape[1] != robot.joints:
+        raise InvalidInputError(f"the motion has {q.shape[1]} joints, the {robot.name} has {robot.joints}.")
+    fig, ax = _robot_axes(robot, None)
+    with np.errstate(invalid="ignore"):
+        tcp = robot._fk(q)
+    links = [robot.links(row) for row in q]
+    all_pts = np.vstack([np.vstack(frame) for frame in links])
+    drawn = []
+    for k, line in enumerate(links[0]):
+        coords = _view_coords(robot, line, q[0])
+        (artist,) = ax.plot(*coords, "-o", color="tab:blue" if k == 0 else "tab:gray", lw=2.5 if k == 0 else 1.5, ms=4)
+        drawn.append(artist)
+    (path,) = ax.plot([], [], color="tab:orange", lw=1) if robot.view != "3d" else ax.plot([], [], [], color="tab:orange", lw=1)
+    if robot.view != "3d":
+        x, y = _view_coords(robot, all_pts, q[0])
+        pad = 10.0
+        ax.set_xlim(np.nanmin(x) - pad, np.nanmax(x) + pad)
+        ax.set_ylim(np.nanmin(y) - pad, np.nanmax(y) + pad)
+        ax.set_aspect("equal", adjustable="box")
+        ax.set_xlabel(_view_labels(robot)[0])
+        ax.set_ylabel(_view_labels(robot)[1])
+        ax.grid(alpha=0.3)
+    title = ax.set_title("")
+
+    def frame(i):
+        for artist, line in zip(drawn, links[i]):
+            coords = _view_coords(robot, line, q[i])
+            if robot.view == "3d":
+                artist.set_data(coords[0], coords[1])
+                artist.set_3d_properties(coords[2])
+            else:
+                artist.set_data(*coords)
+        if trail:
+            if robot.view == "3d":
+                path.set_data(tcp[: i + 1, 0], tcp[: i + 1, 1])
+                path.set_3d_properties(tcp[: i + 1, 2])
+            else:
+                pick = (0, 1) if robot.view == "top" else (0, 2)
+                path.set_data(tcp[: i + 1, pick[0]], tcp[: i + 1, pick[1]])
+        title.set_text(f"{robot.title}, t = {t[i]:.2f} s")
+        return [*drawn, path, title]
+
+    anim = FuncAnimation(fig, frame, frames=len(t), interval=1000 / fps, blit=False)
+    return anim

@@ -43,6 +43,7 @@ class ServoBusEmulator:
         self.silent = set(silent)
         self.reader = mb.FrameReader()
         self.frames: list[mb.Frame] = []  # every frame received, for tests
+        self.frame_times: list[float] = []  # when each arrived (s on the emulator's clock)
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._running = False
@@ -82,9 +83,19 @@ class ServoBusEmulator:
         with self._lock:
             return self.sim.angles()
 
-    def pwm_frames(self) -> list[tuple[int, int]]:
-        """(bus id, PWM) of every PWM command received, in order."""
-        return [(f.device, mb.unpack_short(f.payload[1:4])) for f in self.frames if f.command == mb.CMD_PWM]
+    def pwm_frames(self, *, with_times: bool = False) -> list[tuple]:
+        """(bus id, PWM) of every PWM command received, in order (with ``with_times``:
+        (time s, bus id, PWM))."""
+        out = []
+        for t, f in zip(self.frame_times, self.frames):
+            if f.command == mb.CMD_PWM and len(f.payload) >= 4:
+                item = (f.device, mb.unpack_short(f.payload[1:4]))
+                out.append((t, *item) if with_times else item)
+        return out
+
+    def now(self) -> float:
+        """The emulator's clock (s since it started), the time base of frame_times."""
+        return time.monotonic() - self._t0
 
     # ---- the loop --------------------------------------------------------------------------
     def _advance(self) -> None:
@@ -100,6 +111,7 @@ class ServoBusEmulator:
                     self._advance()
                     for f in self.reader.feed(data):
                         self.frames.append(f)
+                        self.frame_times.append(self.sim.now())
                         reply = self._answer(f)
                         if reply:
                             self.serial.write(reply)
