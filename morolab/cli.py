@@ -46,6 +46,12 @@ def _numbers(text: str) -> list[float]:
     return values
 
 
+def _backend_name(text: str) -> str:
+    if text == "sim" or text == "serial" or (text.startswith("serial:") and len(text) > 7):
+        return text
+    raise argparse.ArgumentTypeError(f"{text!r} is not a backend: use sim, serial or serial:PORT")
+
+
 def _seconds(text: str) -> float:
     try:
         return float(text)
@@ -75,7 +81,11 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     _add_plan_arguments(run)
-    run.add_argument("--backend", choices=("sim",), default="sim", help="where to play it (default: sim, the simulated robot)")
+    run.add_argument(
+        "--backend", type=_backend_name, default="sim", metavar="sim|serial[:PORT]",
+        help="where to play it: sim, the simulated robot (default), or serial for the Arduino relay "
+        "(serial:/dev/ttyACM0 names the port; plain serial finds the Mega)",
+    )
     run.add_argument(
         "--linear-mode", choices=("synchronised", "stepping"), default="synchronised",
         help="linear moves: synchronised segments (paper Fig. 10) or min-velocity stepping (Fig. 13)",
@@ -201,7 +211,15 @@ def _run(args) -> dict:
     if robot is None:
         if not args.robot:
             raise _OneLineError("morolab run: give --robot NAME: the simulator needs the robot to follow the TCP")
-    backend = SimBackend(robot or args.robot, seed=args.seed)
+    if args.backend.startswith("serial"):
+        from .relay import RelayBackend
+
+        port = args.backend.partition(":")[2] or None
+        backend = RelayBackend(port, robot=robot or args.robot)
+        label = f"the relay on {backend.port}"
+    else:
+        backend = SimBackend(robot or args.robot, seed=args.seed)
+        label = f"sim (seed {args.seed})"
     if args.group_a:
         if args.via or args.move == "linear":
             raise _OneLineError("morolab run: --group-a moves straight to the goal: drop --via and --move linear")
@@ -214,7 +232,7 @@ def _run(args) -> dict:
             from dataclasses import replace
 
             recording = replace(recording, line=np.array([args.start, args.goal], dtype=float))
-    out["backend"] = f"sim (seed {args.seed})"
+    out["backend"] = label
     out["mode"] = recording.mode
     out["metrics"] = recording.metrics()
     if args.plot:

@@ -215,5 +215,7 @@ def test_cli_run_linear_modes_and_plot(tmp_path, mode):
 def test_cli_run_bad_input_is_one_line():
     proc = run("--joints", "--from", "0,0,0", "--to", "53,18,30")
     assert proc.returncode == 2 and "give --robot" in proc.stderr and len(proc.stderr.splitlines()) == 1
-    proc = run("--robot", "rrr-scara", "--from", "0,0,0", "--to", "1,1,1", "--backend", "serial")
-    assert proc.returncode == 2 and "invalid choice: 'serial'" in proc.stderr
+    proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "usb")
+    assert proc.returncode == 2 and "'usb' is not a backend: use sim, serial or serial:PORT" in proc.stderr
+    proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "serial:/dev/nonexistent")
+    assert proc.returncode == 2 and "cannot open /dev/nonexistent" in proc.stderr and len(proc.stderr.splitlines()) == 1

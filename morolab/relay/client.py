@@ -129,7 +129,7 @@ class RelayBackend(Backend):
         out: list[proto.Reply] = []
         while True:
             try:
-                data = self.serial.read(256)
+                data = self.serial.read(max(1, self.serial.in_waiting))
             except (serial.SerialException, OSError) as err:
                 raise RelayError(f"lost the connection to {self.port}: {err}", self._partial()) from None
             for line in self._lines.feed(data):

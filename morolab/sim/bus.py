@@ -35,7 +35,7 @@ class ServoBusEmulator:
             self.sim.reset(start)
         if isinstance(port, str):
             try:
-                self.serial = serial.Serial(port, baudrate, timeout=0)
+                self.serial = serial.Serial(port, baudrate, timeout=0.001)  # wake on the first byte
             except serial.SerialException as err:
                 raise InvalidInputError(f"cannot open the servo bus port {port!r}: {err}") from None
         else:
@@ -105,8 +105,9 @@ class ServoBusEmulator:
 
     def _loop(self) -> None:
         try:
+            waiting = hasattr(self.serial, "in_waiting")
             while self._running:
-                data = self.serial.read(256)
+                data = self.serial.read(max(1, self.serial.in_waiting)) if waiting else self.serial.read(256)
                 with self._lock:
                     self._advance()
                     for f in self.reader.feed(data):
@@ -115,7 +116,7 @@ class ServoBusEmulator:
                         reply = self._answer(f)
                         if reply:
                             self.serial.write(reply)
-                if not data:
+                if not data and not waiting:
                     time.sleep(0.0005)
         except Exception as err:  # pragma: no cover - reported to the test that owns us
             if self._running:

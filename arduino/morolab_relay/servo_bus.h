@@ -1,0 +1,58 @@
+// servo_bus.h: the Makeblock Smart Servo bus (Serial2), without ever blocking.
+//
+// Callers state what they want; servo_bus_poll() does it one frame at a time:
+//   - a PWM per servo (command 0x35): the latest value wins, so a fast stream of setpoints
+//     never queues up stale frames;
+//   - a move to an angle (command 0x33);
+//   - a read cycle: the angle of every servo (command 0x36).
+// Each frame waits for its answer (an ACK on service 0x15, or the angle reply) for at most
+// RELAY_SERVO_TIMEOUT_MS; then the bus gives up on it, notes the servo as not answering and
+// goes on with the next. Received frames whose checksum fails are ignored.
+// Writes go before reads, but never more than RELAY_SERVO_COUNT writes in a row while a read is
+// waiting, so telemetry and limit checks keep going under a fast stream. After a stop, every
+// PWM 0 goes out before anything else.
+//
+// Servos are numbered 0..RELAY_SERVO_COUNT-1 here; bus id = number + 1.
+
+#ifndef SERVO_BUS_H
+#define SERVO_BUS_H
+
+#include <Arduino.h>
+
+#include "relay_config.h"
+
+void servo_bus_begin();
+void servo_bus_poll();
+
+void servo_bus_set_pwm(uint8_t servo, int16_t pwm);
+// PWM 0 to every servo, ahead of everything else; pending moves are dropped.
+void servo_bus_stop_all();
+void servo_bus_move(uint8_t servo, int16_t angle, uint16_t rpm);
+// true while a PWM or move frame is waiting to go out or for its ACK (repeats of an unanswered
+// stop excepted: they go on in the background).
+bool servo_bus_writes_pending();
+
+// Starts a read cycle over every servo; does nothing while one runs.
+void servo_bus_read_all();
+bool servo_bus_reading();
+// Counts finished read cycles (wraps at 256); the figures below describe the last one.
+uint8_t servo_bus_cycles_done();
+uint32_t servo_bus_cycle_stamp();     // millis() when that cycle was started
+uint8_t servo_bus_cycle_failed();     // bit j set: servo j did not answer in that cycle
+
+// The last angle read from a servo in degrees, and whether any read succeeded yet.
+int32_t servo_bus_angle(uint8_t servo);
+bool servo_bus_angle_known(uint8_t servo);
+
+// Servos that stopped answering since the last call (bit j = servo j), each reported once per
+// outage: a servo counts as answering again after its next answer, or after servo_bus_rearm().
+uint8_t servo_bus_take_timeouts();
+void servo_bus_rearm();
+
+// Frame builders (the Makeblock frame F0 id service payload checksum F7); each returns the
+// frame length. buffer must hold 13 bytes.
+uint8_t servo_frame_pwm(uint8_t *buffer, uint8_t id, int16_t pwm);
+uint8_t servo_frame_move(uint8_t *buffer, uint8_t id, int32_t angle, uint16_t rpm);
+uint8_t servo_frame_read_angle(uint8_t *buffer, uint8_t id);
+
+#endif  // SERVO_BUS_H
