@@ -39,7 +39,7 @@ from .planner import (
 from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
-from .backend import Backend, Recording, linear_stepping, metrics
+from .backend import Backend, Recording, default_backend, linear_stepping, metrics
 from .sim import ServoDynamics, SimBackend, servo_set
 
 __version__ = "0.1.0"
@@ -81,6 +81,7 @@ __all__ = [
     "servo_set",
     "linear_stepping",
     "metrics",
+    "default_backend",
     "continuous_ptp",
     "cubic",
     "cubic_coefficients",

@@ -19,7 +19,7 @@ import numpy as np
 from ._checks import as_positive, as_scalar
 from .errors import InvalidInputError
 
-__all__ = ["Backend", "Recording", "Event", "metrics", "linear_stepping", "STILL"]
+__all__ = ["Backend", "Recording", "Event", "metrics", "linear_stepping", "default_backend", "STILL"]
 
 #: Below this speed (°/s) a joint counts as standing still when events are detected.
 STILL = 2.0
@@ -78,7 +78,7 @@ class Recording:
         stops = sum(1 for e in self.events if e.kind == "stop")
         robot = f" on the {self.robot.name}" if self.robot is not None else ""
         return (
-            f"Recording({self.mode}{robot}, {self.joints} joints, {self.duration:.3g} s at "
+            f"Recording({self.mode}{robot}, {self.joints} joint{'' if self.joints == 1 else 's'}, {self.duration:.3g} s at "
             f"{rate:.0f} Hz, {stops} stops)"
         )
 
@@ -311,3 +311,27 @@ def linear_stepping(
     backend.send(np.zeros(robot.joints, dtype=int))
     backend.wait(0.3)
     return backend.recording(goal=targets[-1], line=np.array([p0, p1]), mode="min-velocity stepping")
+
+
+def default_backend(robot="rrr-scara", backend: str | None = None, *, seed: int | None = 0) -> Backend:
+    """The backend a lesson should use: ``backend`` or, when None, the environment variable
+    ``MOROLAB_BACKEND`` (``sim``, the default; ``serial``; or ``serial:PORT``).
+
+    While the test suite runs (``MOROLAB_TEST`` set) a real robot is never touched: ``serial``
+    raises :class:`~morolab.relay.RelayError` saying so.
+
+    >>> default_backend("rrr-scara", "sim")
+    SimBackend(rrr-scara, dt = 1 ms, t = 0.000 s)
+    """
+    import os
+
+    choice = backend if backend is not None else os.environ.get("MOROLAB_BACKEND", "sim")
+    if choice == "sim":
+        from .sim import SimBackend
+
+        return SimBackend(robot, seed=seed)
+    if choice == "serial" or choice.startswith("serial:"):
+        from .relay import RelayBackend
+
+        return RelayBackend(choice.partition(":")[2] or None, robot=robot)
+    raise InvalidInputError(f"unknown backend {choice!r}: use sim, serial or serial:PORT (MOROLAB_BACKEND).")

@@ -143,12 +143,31 @@ class Trajectory:
             raise InvalidInputError(f"points must be a whole number >= 2, got {points!r}.")
         return self.at(np.linspace(0.0, self.duration, int(points)))
 
+    def on(self, robot) -> "Trajectory":
+        """This joint-space move, for ``robot`` (a Robot or its name): the waypoints and the
+        motion between them are checked against its joint limits, and the TCP becomes
+        available (:meth:`tcp`, :meth:`plot_path`, a Recording's target).
+
+        >>> import morolab as ml
+        >>> ml.ptp([0, 0, 0], [53, 18, 30]).on("rrr-scara").tcp(0.0).round(2)
+        array([210.42,   0.  ,   0.  ])
+        """
+        from dataclasses import replace
+
+        from .planner import _check_motion_limits
+        from .robots import robot as get_robot
+
+        r = get_robot(robot)
+        r.check_joints(self.waypoints, "the waypoints")
+        _check_motion_limits(self, r)
+        return replace(self, robot=r, poses=r.fk(self.waypoints))
+
     def tcp(self, t) -> np.ndarray:
         """The planned TCP pose at times ``t`` (s), through the robot's forward kinematics."""
         if self.robot is None:
             raise InvalidInputError(
-                "this trajectory was planned in joint space without a robot: plan it with robot=... "
-                "to follow its TCP, or call robot.fk(trajectory.at(t).q)."
+                "this trajectory was planned in joint space without a robot: use trajectory.on(robot) "
+                "(or plan from poses with robot=...) to follow its TCP."
             )
         return self.robot.fk(self.at(t).q)
 

@@ -281,7 +281,10 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
         raise InvalidInputError(f"animate needs a Trajectory or a Recording, got {type(motion).__name__}.")
     if q.shape[1] != robot.joints:
         raise InvalidInputError(f"the motion has {q.shape[1]} joints, the {robot.name} has {robot.joints}.")
-    fig, ax = _robot_axes(robot, None)
+    import matplotlib.pyplot as plt
+
+    with plt.ioff():  # the animation is shown as HTML, not as a live figure too
+        fig, ax = _robot_axes(robot, None)
     with np.errstate(invalid="ignore"):
         tcp = robot._fk(q)
     links = [robot.links(row) for row in q]
@@ -322,4 +325,5 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
         return [*drawn, path, title]
 
     anim = FuncAnimation(fig, frame, frames=len(t), interval=1000 / fps, blit=False)
+    anim.figure = fig  # a public handle: plt.close(anim.figure) when done
     return anim

@@ -110,7 +110,8 @@ class TravelTimeExplorer(_Panel):
         self.margin = w.FloatSlider(value=BOUNDARY_MARGIN, min=0.0, max=v_min, step=0.01, description="margin [°/s]")
         self.slots = w.IntSlider(value=slots, min=1, max=40, description="slots k")
         self.profile = w.ToggleButtons(options=["cubic", "quintic"], value=profile, description="profile")
-        fig, self.ax = plt.subplots(figsize=(7.5, 4.2))
+        with plt.ioff():  # the panel shows its figure; ipympl must not show it a second time
+            fig, self.ax = plt.subplots(figsize=(7.5, 4.2))
         self.ax.axhspan(-v_min, v_min, color="tab:red", alpha=0.08, label=f"|v| < v_min = {v_min:g} °/s")
         self.ax.axhline(0, color="0.6", lw=0.6)
         self.curves, self.steps, self.dots, self.raised = [], [], [], []
@@ -188,7 +189,8 @@ class ViaPointExplorer(_Panel):
         self.via1 = w.FloatSlider(value=via[0], min=-90, max=90, step=1, description="via 1 [°]")
         self.via2 = w.FloatSlider(value=via[1], min=-90, max=90, step=1, description="via 2 [°]")
         self.floor = w.Checkbox(value=not rest_at_zero, description="rest at v_min - margin (else 0, as Fig. 7)")
-        fig, (self.ax_q, self.ax_v) = plt.subplots(1, 2, figsize=(9, 3.6))
+        with plt.ioff():
+            fig, (self.ax_q, self.ax_v) = plt.subplots(1, 2, figsize=(9, 3.6))
         (self.q_line,) = self.ax_q.plot([], [], color="C0")
         (self.q_dots,) = self.ax_q.plot([], [], "o", color="k", ms=5)
         (self.v_line,) = self.ax_v.plot([], [], color="C1")
@@ -261,7 +263,8 @@ class LineExplorer(_Panel):
         self.start, self.goal, self.seed = np.asarray(start, float), np.asarray(goal, float), seed
         self.resolution = w.FloatSlider(value=5.0, min=2.0, max=30.0, step=0.5, description="resolution [mm]",
                                         continuous_update=False)
-        fig, self.axes = plt.subplots(1, 2, figsize=(9, 4.2), sharex=True, sharey=True)
+        with plt.ioff():
+            fig, self.axes = plt.subplots(1, 2, figsize=(9, 4.2), sharex=True, sharey=True)
         self.paths = {}
         for ax, mode in zip(self.axes, ("synchronised", "stepping")):
             ax.plot(*np.array([self.start, self.goal])[:, :2].T, ":", color="0.3", label="the line")

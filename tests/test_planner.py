@@ -188,3 +188,22 @@ def test_equal_but_distinct_servo_objects_all_get_pwm():
     assert (np.abs(sched.pwm) >= 8).all()
     for j in range(3):
         np.testing.assert_array_equal(sched.pwm[:, j], servos[j].to_pwm(sched.velocity[:, j]))
+
+
+def test_a_joint_space_move_can_be_put_on_a_robot():
+    move = ml.ptp([0, 0, 0], [53, 18, 30]).on("rrr-scara")
+    np.testing.assert_allclose(move.tcp(move.duration), ml.robot("rrr-scara").fk([53, 18, 30]), atol=1e-9)
+    with pytest.raises(ml.UnreachableError, match="joint 2 would be 120°"):
+        ml.ptp([0, 0, 0], [0, 120, 0]).on("rrr-scara")
+    with pytest.raises(ml.InvalidInputError, match=r"use trajectory.on\(robot\)"):
+        ml.ptp([0, 0, 0], [53, 18, 30]).tcp(0.0)
+
+
+def test_default_backend_reads_the_environment(monkeypatch):
+    monkeypatch.setenv("MOROLAB_BACKEND", "sim")
+    assert isinstance(ml.default_backend("rrr-scara"), ml.SimBackend)
+    monkeypatch.setenv("MOROLAB_TEST", "1")
+    with pytest.raises(ml.MorolabError, match="off limits"):
+        ml.default_backend("rrr-scara", "serial")
+    with pytest.raises(ml.InvalidInputError, match="unknown backend 'usb'"):
+        ml.default_backend("rrr-scara", "usb")

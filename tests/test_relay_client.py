@@ -111,7 +111,16 @@ def test_lost_connection_keeps_the_recording():
         peer.close()
 
 
-def test_missing_port_and_no_board():
+def test_hardware_is_off_limits_under_test(monkeypatch):
+    monkeypatch.setenv("MOROLAB_TEST", "1")
+    with pytest.raises(RelayError, match="off limits while the test suite runs"):
+        RelayBackend("/dev/ttyACM0")
+    with pytest.raises(RelayError, match="off limits"):
+        find_port()
+
+
+def test_missing_port_and_no_board(monkeypatch):
+    monkeypatch.delenv("MOROLAB_TEST", raising=False)
     with pytest.raises(RelayError, match="cannot open /dev/nonexistent-mega"):
         RelayBackend("/dev/nonexistent-mega")
     try:

@@ -187,8 +187,11 @@ def test_recording_plot_shows_the_path_and_the_line():
 
 
 # ---- morolab run --------------------------------------------------------------------------
-def run(*args):
-    return subprocess.run([sys.executable, "-m", "morolab", "run", *args], capture_output=True, text=True, timeout=120, env={**os.environ})
+def run(*args, hardware_allowed=False):
+    env = {**os.environ}
+    if hardware_allowed:
+        env.pop("MOROLAB_TEST", None)
+    return subprocess.run([sys.executable, "-m", "morolab", "run", *args], capture_output=True, text=True, timeout=120, env=env)
 
 
 def test_cli_run_reports_metrics():
@@ -217,5 +220,5 @@ def test_cli_run_bad_input_is_one_line():
     assert proc.returncode == 2 and "give --robot" in proc.stderr and len(proc.stderr.splitlines()) == 1
     proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "usb")
     assert proc.returncode == 2 and "'usb' is not a backend: use sim, serial or serial:PORT" in proc.stderr
-    proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "serial:/dev/nonexistent")
+    proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "serial:/dev/nonexistent", hardware_allowed=True)
     assert proc.returncode == 2 and "cannot open /dev/nonexistent" in proc.stderr and len(proc.stderr.splitlines()) == 1

@@ -36,9 +36,21 @@ class RelayError(MorolabError):
         self.recording = recording
 
 
+def _no_hardware_under_test() -> None:
+    import os
+
+    if os.environ.get("MOROLAB_TEST"):
+        raise RelayError(
+            "a real robot is off limits while the test suite runs (MOROLAB_TEST is set): "
+            "unset MOROLAB_TEST to use the board."
+        )
+
+
 def find_port() -> str:
     """The serial port of the first connected Arduino Mega (by its USB ids)."""
     from serial.tools import list_ports
+
+    _no_hardware_under_test()
 
     seen = []
     for info in list_ports.comports():
@@ -70,6 +82,7 @@ class RelayBackend(Backend):
             self.serial = serial_port
             self.port = getattr(serial_port, "port", "given port")
         else:
+            _no_hardware_under_test()
             self.port = port or find_port()
             try:
                 self.serial = serial.Serial(self.port, baudrate, timeout=0.05, write_timeout=1.0)
