@@ -194,3 +194,20 @@ def test_a_silent_host_with_setpoints_buffered_gets_the_servos_stopped_within_10
     assert set(zeros) == {1, 2, 3}
     assert max(zeros.values()) - last_byte <= 0.1, (last_byte, zeros)
     assert any(k in ("ERR TIMEOUT", "ERR UNDERRUN") for k in kinds(replies)), kinds(replies)
+
+
+def test_min_velocity_stepping_runs_against_the_relay(firmware):
+    """The paper's stepping line needs angle feedback: here it reads the servos through the
+    firmware (READ) and commands them through it, and the real servos end on the line's end."""
+    import warnings
+
+    robot = ml.robot("rrr-scara")
+    start = np.array([161.37, -113.63, 0.0])
+    goal = start + [0.0, 40.0, 0.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ml.SmallMoveWarning)
+        with SimulatedMega(start=robot.ik(start)) as mega:
+            rec = ml.linear_stepping(mega.backend(), start, goal, resolution=5)
+            truth = mega.bus.recording()
+    assert rec.metrics()["stops"] > 3
+    assert np.linalg.norm(robot.fk(truth.q[-1])[:2] - goal[:2]) < 3.0
