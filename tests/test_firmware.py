@@ -17,6 +17,7 @@ import pytest
 import serial
 
 import morolab as ml
+import morolab.relay
 from morolab.relay import protocol as proto
 from morolab.sim import makeblock as mb
 from morolab.relay.simavr import FIRMWARE_ELF as ELF, HARNESS, SimulatedMega
@@ -211,3 +212,10 @@ def test_min_velocity_stepping_runs_against_the_relay(firmware):
             truth = mega.bus.recording()
     assert rec.metrics()["stops"] > 3
     assert np.linalg.norm(robot.fk(truth.q[-1])[:2] - goal[:2]) < 3.0
+
+
+def test_a_plan_that_does_not_start_where_the_robot_stands_is_refused(firmware):
+    with SimulatedMega(start=(30.0, 0.0, 0.0)) as mega:
+        with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[30, 0, 0\]° but the plan starts at \[0.0, 0.0, 0.0\]°"):
+            mega.backend().run(ml.ptp([0, 0, 0], [53, 18, 30]).schedule(10))
+        assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"

@@ -255,6 +255,15 @@ class RelayBackend(Backend):
         if schedule.joints != self.joints:
             raise InvalidInputError(f"the schedule drives {schedule.joints} joints, the relay has {self.joints}.")
         self.stop()
+        if schedule.start is not None:
+            here = self.angles()
+            off = np.abs(here - schedule.start)
+            if (off > 3.0).any():
+                raise RelayError(
+                    f"the robot stands at {here.tolist()}° but the plan starts at "
+                    f"{np.round(schedule.start, 1).tolist()}°: move it there first "
+                    "(backend.move_to(schedule.start)), or plan from where it is."
+                )
         self.reset(schedule.start)
         edges = np.round(np.append(schedule.t, schedule.duration) * 1000).astype(int)
         rows = [(int(b - a), [int(x) for x in row]) for a, b, row in zip(edges[:-1], edges[1:], schedule.pwm) if b > a]
