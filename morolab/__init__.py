@@ -41,6 +41,7 @@ from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRSc
 from .trajectory import Schedule, Trajectory
 from .backend import Backend, Recording, default_backend, linear_stepping, metrics
 from .sim import ServoDynamics, SimBackend, servo_set
+from . import grading, relay, widgets
 
 __version__ = "0.1.0"
 

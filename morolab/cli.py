@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 import warnings
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -81,6 +82,27 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     _add_plan_arguments(run)
+    grade = commands.add_parser(
+        "grade",
+        help="grade exercise notebooks: run each in a fresh kernel and score its functions",
+        description=(
+            "Grade students' exercise notebooks. Each runs in a fresh kernel (cells that error or run too "
+            "long are interrupted and noted); then every exercise the notebook holds is scored on all its "
+            "cases, hidden ones too, whatever the notebook's own check cells say."
+        ),
+    )
+    grade.add_argument("notebooks", nargs="+", metavar="NOTEBOOK", help="the submissions (.ipynb)")
+    grade.add_argument("--csv", metavar="FILE", help="also write one row per notebook: notebook, score, possible, per exercise")
+    grade.add_argument("--cell-timeout", type=float, default=30.0, metavar="S", help="interrupt a cell after S seconds (default 30)")
+    grade.add_argument("--timeout", type=float, default=300.0, metavar="S", help="stop a notebook after S seconds (default 300)")
+    grade.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    exercises = commands.add_parser(
+        "exercises", help="write exercises/ from solutions/ (solutions stripped, stubs in)",
+        description="Write each solutions/X.ipynb's student copy to exercises/X.ipynb.",
+    )
+    exercises.add_argument("--solutions", default="solutions", metavar="DIR")
+    exercises.add_argument("--exercises", default="exercises", metavar="DIR")
+    exercises.add_argument("--check", action="store_true", help="write nothing; exit 1 if an exercise is missing or out of date")
     run.add_argument(
         "--backend", type=_backend_name, default="sim", metavar="sim|serial[:PORT]",
         help="where to play it: sim, the simulated robot (default), or serial for the Arduino relay "
@@ -245,6 +267,56 @@ def _run(args) -> dict:
     return out
 
 
+def _grade(args) -> int:
+    import csv
+
+    from .grading import grade_notebook
+
+    results = []
+    for path in args.notebooks:
+        if not Path(path).is_file():
+            raise MorolabError(f"no notebook at {path}.")
+        results.append(grade_notebook(path, cell_timeout=args.cell_timeout, timeout=args.timeout))
+    if args.json:
+        print(json.dumps(results, indent=2))
+    else:
+        for r in results:
+            print(f"{r['notebook']}: {r['score']:g} / {r['possible']:g}")
+            for e in r["exercises"]:
+                failed = [c for c in e["cases"] if not c["passed"]]
+                detail = f" ({e['note']})" if e.get("note") else (f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else "")
+                print(f"  {e['title']}: {e['earned']:g} / {e['points']:g}{detail}")
+            for problem in r["problems"]:
+                print(f"  ! {problem}")
+    if args.csv:
+        keys = sorted({e["key"] for r in results for e in r["exercises"]})
+        try:
+            with open(args.csv, "w", newline="", encoding="utf-8") as f:
+                writer = csv.writer(f)
+                writer.writerow(["notebook", "score", "possible", *keys])
+                for r in results:
+                    earned = {e["key"]: e["earned"] for e in r["exercises"]}
+                    writer.writerow([r["notebook"], r["score"], r["possible"], *(earned.get(k, "") for k in keys)])
+        except OSError as err:
+            raise MorolabError(f"cannot write {args.csv}: {err}") from None
+    return 0
+
+
+def _exercises(args) -> int:
+    from .grading import generate
+
+    stale = generate(args.solutions, args.exercises, check=args.check)
+    if args.check:
+        for path in stale:
+            print(f"out of date: {path} (run: morolab exercises)")
+        return 1 if stale else 0
+    for path in stale:
+        print(f"wrote {path}")
+    if not stale:
+        print(f"{args.exercises}/ is up to date")
+    return 0
+
+
 def _metrics_table(out: dict) -> str:
     lines = [f"played on {out['backend']}, {out['mode']}:"]
     for key, value in out["metrics"].items():
@@ -304,6 +376,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command is None:
             parser.print_help()
             return EXIT_USAGE
+        if args.command == "grade":
+            return _grade(args)
+        if args.command == "exercises":
+            return _exercises(args)
         result = _plan(args)[0] if args.command == "plan" else _run(args)
     except _OneLineError as err:
         print(err, file=sys.stderr)
