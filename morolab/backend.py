@@ -286,9 +286,13 @@ def linear_stepping(
     floor_pwm = np.array([s.to_pwm(s.v_min) for s in servos])
 
     backend.reset(targets[0])
+    notes: list[str] = []
     running = np.zeros(robot.joints, dtype=bool)
     direction = np.zeros(robot.joints)
     for k in range(1, len(targets)):
+        if backend.now() >= timeout:
+            notes.append(f"timed out after {timeout:g} s before point {k} of {len(targets) - 1}: the rest of the line was not run")
+            break
         target = targets[k]
         here = backend.angles().astype(float)
         way = target - here
@@ -310,7 +314,8 @@ def linear_stepping(
                 break
     backend.send(np.zeros(robot.joints, dtype=int))
     backend.wait(0.3)
-    return backend.recording(goal=targets[-1], line=np.array([p0, p1]), mode="min-velocity stepping")
+    mode = "min-velocity stepping" + (" (timed out)" if notes else "")
+    return backend.recording(goal=targets[-1], line=np.array([p0, p1]), mode=mode, notes=tuple(notes))
 
 
 def default_backend(robot="rrr-scara", backend: str | None = None, *, seed: int | None = 0) -> Backend:

@@ -178,9 +178,9 @@ def _plan(args) -> tuple[dict, object, object]:
             f"morolab {args.command}: say --joints (joint angles in degrees) or --robot NAME (poses) (see morolab {args.command} --help)"
         )
     if args.move == "linear" and (args.robot is None or args.joints):
-        raise _OneLineError("morolab plan: --move linear draws a line in task space: give --robot NAME and poses, without --joints")
+        raise _OneLineError(f"morolab {args.command}: --move linear draws a line in task space: give --robot NAME and poses, without --joints")
     if args.move == "linear" and args.via:
-        raise _OneLineError("morolab plan: --move linear goes straight from --from to --to: drop --via")
+        raise _OneLineError(f"morolab {args.command}: --move linear goes straight from --from to --to: drop --via")
     if args.slots < 1:
         raise MorolabError(f"--slots must be at least 1, got {args.slots}.")
     width = len(args.start)
@@ -204,9 +204,9 @@ def _plan(args) -> tuple[dict, object, object]:
         elif args.joints:
             if args.branch is not None:
                 raise MorolabError("--branch chooses an IK solution, which joint angles do not need: drop it.")
-            if robot is not None:
-                robot.check_joints(points, "the joint angles")
             trajectory = continuous_ptp(points, **options)
+            if robot is not None:  # limits checked at the waypoints and between them; TCP known
+                trajectory = trajectory.on(robot)
         else:
             trajectory = continuous_ptp(points, robot=robot, branch=args.branch, **options)
         sched = trajectory.schedule(args.slots, sampling=args.sampling)

@@ -464,14 +464,13 @@ def _check_motion_limits(traj: Trajectory, robot) -> None:
     """Refuse a plan whose motion between in-limit waypoints would still leave a joint's range."""
     t = np.concatenate([start + np.linspace(0, seg.t1, 33) for start, seg in zip(traj.breaks[:-1], traj.segments)])
     q = traj.at(t).q
-    over = ~robot._inside_each(q)
-    if over.any():
-        k, j = np.unravel_index(int(np.argmax(over)), over.shape)
-        lo, hi = robot.limits[j]
+    bad = ~robot.within_limits(q)
+    if bad.any():
+        k = int(np.argmax(bad))
         raise UnreachableError(
-            f"the planned motion takes {robot.joint_names[j]} to {q[k, j]:.4g}° at t = {t[k]:.4g} s, "
-            f"outside its limits [{lo:g}, {hi:g}]° although every waypoint is inside: move the via "
-            "points away from the limit, or use fewer of them."
+            f"the planned motion breaks the {robot.name}'s limits at t = {t[k]:.4g} s although every "
+            f"waypoint is inside: {robot.limit_problem(q[k])}. Move the via points away from the "
+            "limit, or use fewer of them."
         )
 
 

@@ -151,7 +151,7 @@ def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True) -> np.
     c = as_float_array(coefficients, "coefficients")
     if c.ndim == 0 or c.shape[-1] < 1:
         raise InvalidInputError("coefficients must have the polynomial's coefficients on their last axis.")
-    if derivative not in (0, 1, 2, 3):
+    if isinstance(derivative, bool) or derivative not in (0, 1, 2, 3):
         raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative!r}.")
     t = as_float_array(t, "t", unit="s")
     if not outer:

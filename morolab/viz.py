@@ -140,10 +140,13 @@ def _view_coords(robot, pts: np.ndarray, q=None):
     if robot.view == "top":
         return pts[:, 0], pts[:, 1]
     if robot.view == "side" and robot.name == "palletiser":
-        # the arm's own vertical plane: distance from the base axis against height
-        heading = np.radians(0.0 if q is None else q[0])
-        u = np.array([np.cos(heading), np.sin(heading)])
-        return (pts[:, :2] - [robot.x_offset, 0.0]) @ u + robot.x_offset, pts[:, 2]
+        # the arm's own vertical plane: distance from the base axis against height; with q the
+        # projection on the arm's heading (exact for the arm), without it each point's own reach
+        rel = pts[:, :2] - [robot.x_offset, 0.0]
+        if q is None:
+            return np.hypot(rel[:, 0], rel[:, 1]) + robot.x_offset, pts[:, 2]
+        heading = np.radians(q[0])
+        return rel @ np.array([np.cos(heading), np.sin(heading)]) + robot.x_offset, pts[:, 2]
     if robot.view == "side":
         return pts[:, 0], pts[:, 2]
     return pts[:, 0], pts[:, 1], pts[:, 2]
@@ -198,15 +201,14 @@ def plot_tcp_path(trajectory, *, points: int = 400, ax=None):
         ax.plot(path[:, 0], path[:, 1], path[:, 2], color="tab:orange", label="planned TCP path")
         ax.scatter(through[:, 0], through[:, 1], through[:, 2], color="k", s=12, label="waypoints")
     else:
-        pick = (0, 1) if robot.view == "top" else (0, 2)
-        ax.plot(path[:, pick[0]], path[:, pick[1]], color="tab:orange", label="planned TCP path")
-        ax.plot(through[:, pick[0]], through[:, pick[1]], "k.", label="waypoints")
+        ax.plot(*_view_coords(robot, path), color="tab:orange", label="planned TCP path")
+        ax.plot(*_view_coords(robot, through), "k.", label="waypoints")
     if trajectory.path is not None:
         ends = robot.fk(trajectory.waypoints[[0, -1]]) if trajectory.poses is None else np.asarray(trajectory.poses)[[0, -1]]
         if robot.view == "3d":
             ax.plot(ends[:, 0], ends[:, 1], ends[:, 2], ":", color="0.3", label="the line")
         else:
-            ax.plot(ends[:, pick[0]], ends[:, pick[1]], ":", color="0.3", label="the line")
+            ax.plot(*_view_coords(robot, ends), ":", color="0.3", label="the line")
     ax.legend(loc="best", fontsize="small")
     ax.set_title(f"{robot.title}: {trajectory.profile}, {trajectory.duration:.3g} s")
     return fig
@@ -319,8 +321,7 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
                 path.set_data(tcp[: i + 1, 0], tcp[: i + 1, 1])
                 path.set_3d_properties(tcp[: i + 1, 2])
             else:
-                pick = (0, 1) if robot.view == "top" else (0, 2)
-                path.set_data(tcp[: i + 1, pick[0]], tcp[: i + 1, pick[1]])
+                path.set_data(*_view_coords(robot, tcp[: i + 1]))
         title.set_text(f"{robot.title}, t = {t[i]:.2f} s")
         return [*drawn, path, title]
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import MorolabError
-from .motor import PAPER
+from .motor import PAPER, as_servos
 from .planner import BOUNDARY_MARGIN, continuous_ptp, ptp, t1_max
 
 __all__ = ["TravelTimeExplorer", "ViaPointExplorer", "LineExplorer"]
@@ -102,7 +102,7 @@ class TravelTimeExplorer(_Panel):
         w = _widgets()
         self.start, self.goal, self.servo = np.asarray(start, float), np.asarray(goal, float), servo
         self.t1_max = t1_max(self.start, self.goal, servo=servo)
-        v_min = getattr(servo, "v_min", PAPER.v_min)
+        v_min = min(s.v_min for s in as_servos(servo, self.start.size))
         self.t1 = w.FloatSlider(
             value=self.t1_max, min=round(0.2 * self.t1_max, 4), max=self.t1_max, step=self.t1_max / 200,
             description="t1 [s]", readout_format=".3f", continuous_update=False,

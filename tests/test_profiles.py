@@ -71,3 +71,8 @@ def test_segment_repr_and_plot():
 def test_segment_refuses_times_outside_it():
     with pytest.raises(ml.InvalidInputError, match="outside this segment"):
         ml.cubic(0, 10, 0, 0, 1.0).at(1.5)
+
+
+def test_evaluate_refuses_a_boolean_derivative():
+    with pytest.raises(ml.InvalidInputError, match="derivative must be 0, 1, 2 or 3"):
+        ml.evaluate([1.0, 2.0], 0.5, derivative=True)

@@ -220,3 +220,11 @@ def test_link_geometry_matches_the_link_lengths():
     np.testing.assert_allclose(pts[-1], pal.fk(pal.home), atol=1e-9)
     rrr = ml.RRRScara(tool_mm=25)
     np.testing.assert_allclose(rrr.links([10, 20, 30])[0][-1][:2], rrr.fk([10, 20, 30])[:2], atol=1e-9)
+
+
+def test_the_palletiser_elbow_rule_holds_between_waypoints_too():
+    """Every waypoint keeps 20 <= 90 - q2 - q3 <= 135, but the motion between them would not."""
+    move = ml.continuous_ptp([[-137.72, 104.81, -93.29], [-211.61, 36.9, -80.69], [-118.14, 13.96, -28.44]])
+    assert ml.Palletiser().within_limits(move.waypoints).all()
+    with pytest.raises(ml.UnreachableError, match="elbow angle"):
+        move.on("palletiser")

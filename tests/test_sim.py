@@ -222,3 +222,13 @@ def test_cli_run_bad_input_is_one_line():
     assert proc.returncode == 2 and "'usb' is not a backend: use sim, serial or serial:PORT" in proc.stderr
     proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "serial:/dev/nonexistent", hardware_allowed=True)
     assert proc.returncode == 2 and "cannot open /dev/nonexistent" in proc.stderr and len(proc.stderr.splitlines()) == 1
+
+
+def test_servo_set_honours_explicit_values():
+    servos = servo_set(3, v_at_dead_band=30.0, gain=2.0, spread=0.1)
+    assert [s.v_at_dead_band for s in servos] == [30.0] * 3 and [s.gain for s in servos] == [2.0] * 3
+
+
+def test_stepping_that_runs_out_of_time_says_so():
+    rec = ml.linear_stepping(SimBackend(RRR), LINE_START, LINE_GOAL, resolution=5, timeout=0.3)
+    assert "timed out" in rec.mode and rec.notes and "timed out after 0.3 s" in rec.notes[0]

@@ -158,3 +158,11 @@ def test_cli_bad_poses_are_one_line_and_exit_2(args, words):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert words in proc.stderr, proc.stderr
+
+
+def test_cli_joints_with_a_robot_keeps_the_robot():
+    proc = run("--joints", "--robot", "rrr-scara", "--from", "0,0,0", "--to", "53,18,30", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["robot"] == "rrr-scara"
+    np.testing.assert_allclose(out["poses"][0], [210.42, 0, 0], atol=1e-9)

@@ -320,5 +320,5 @@ class RelayBackend(Backend):
         if self.robot is not None:
             with np.errstate(invalid="ignore"):
                 tcp = self.robot._fk(q)
-        notes = tuple(self._events_text)
+        notes = tuple(self._events_text) + tuple(extra.pop("notes", ()))
         return Recording(t, pwm, q, q.astype(int), v, tcp, detect_events(t, v), robot=self.robot, notes=notes, **extra)

@@ -199,7 +199,8 @@ class SimBackend(Backend):
         q = np.array(self._log_q)
         v = np.array(self._log_v)
         pwm = np.array(self._log_pwm, dtype=int)
-        readout = np.rint(np.rint(q / 360.0 * self.servos[0].counts_per_rev) * 360.0 / self.servos[0].counts_per_rev).astype(int)
+        counts = np.array([s.counts_per_rev for s in self.servos], dtype=float)
+        readout = np.rint(np.rint(q / 360.0 * counts) * 360.0 / counts).astype(int)
         with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
             tcp = self.robot._fk(q) if self.robot is not None else None
         return Recording(t, pwm, q, readout, v, tcp, detect_events(t, v), robot=self.robot, **extra)

@@ -111,7 +111,12 @@ def servo_set(joints: int, *, seed: int | None = 0, spread: float = 0.02, **over
     rng = np.random.default_rng(seed)
     gains = 1.0 + spread * rng.standard_normal(joints) if spread else np.ones(joints)
     base = ServoDynamics(**overrides)
-    return tuple(
-        replace(base, v_at_dead_band=TABLE_1[j % 3 + 1]["velocity"], gain=float(max(0.5, g)))
-        for j, g in zip(range(joints), gains)
-    )
+    out = []
+    for j, g in zip(range(joints), gains):
+        per_joint = {}
+        if "v_at_dead_band" not in overrides:  # an explicit value wins over Table 1
+            per_joint["v_at_dead_band"] = TABLE_1[j % 3 + 1]["velocity"]
+        if "gain" not in overrides:
+            per_joint["gain"] = float(max(0.5, g))
+        out.append(replace(base, **per_joint))
+    return tuple(out)
