@@ -268,7 +268,7 @@ def linear_stepping(
     targets are taken. Angles are read every ``poll`` seconds. Needs a backend with a robot.
     """
     from .motor import PAPER, as_servos
-    from .planner import line_points
+    from .planner import MIN_STEP, line_poses
 
     robot = backend.robot
     if robot is None:
@@ -277,11 +277,8 @@ def linear_stepping(
     poll = as_positive(poll, "poll")
     timeout = as_positive(timeout, "timeout")
     servos = as_servos(servo if servo is not None else PAPER, robot.joints)
-    p0, p1 = (robot._poses(x, name) for x, name in ((start, "start"), (goal, "goal")))
-    metric = np.array([u == "mm" for u in robot.pose_units])
-    path = line_points(p0[metric], p1[metric], resolution=resolution)
-    poses = p0 + path.s[:, None] * (p1 - p0)
-    poses[:, metric] = path.points
+    _, poses = line_poses(robot, start, goal, resolution=resolution)
+    p0, p1 = poses[0], poses[-1]
     targets = robot.ik_path(poses)
     floor_pwm = np.array([s.to_pwm(s.v_min) for s in servos])
 
@@ -297,7 +294,7 @@ def linear_stepping(
         here = backend.angles().astype(float)
         way = target - here
         direction = np.sign(way)
-        running = np.abs(way) >= 1.0
+        running = np.abs(way) >= MIN_STEP
         backend.send(np.where(running, direction * floor_pwm, 0).astype(int))
         longest = int(np.argmax(np.abs(way)))
         last = k == len(targets) - 1

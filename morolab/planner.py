@@ -55,6 +55,7 @@ __all__ = [
     "schedule",
     "LinePath",
     "line_points",
+    "line_poses",
 ]
 
 #: The smallest move a Smart Servo can be commanded to make (°): its angle API is whole degrees.
@@ -408,20 +409,33 @@ def linear(
     from .robots import robot as get_robot
 
     r = get_robot(robot)
-    p0, p1 = _pose(start, "start"), _pose(goal, "goal")
-    _check_pose_size(r, p0, "start")
-    _check_pose_size(r, p1, "goal")
-    metric = np.array([u == "mm" for u in r.pose_units])
     if resolution is not None and n is not None:
         resolution = None  # n wins when both are given explicitly
-    path = line_points(p0[metric], p1[metric], resolution=resolution, n=n)
-    poses = p0 + path.s[:, None] * (p1 - p0)  # eq 20 on every coordinate; positions as in path
-    poses[:, metric] = path.points
+    path, poses = line_poses(r, start, goal, resolution=resolution, n=n)
     q = r.ik_path(poses, branch=branch)
     options = dict(profile=profile, servo=servo, t1=t1, boundary_margin=boundary_margin, min_step=min_step)
     traj = _plan(q, stacklevel=3, skip_still=True, **options)
     _check_motion_limits(traj, r)
     return replace(traj, robot=r, poses=poses, path=path)
+
+
+def line_poses(robot, start, goal, *, resolution: float | None = 5.0, n: int | None = None):
+    """The poses of a linear move: the LinePath through the poses' positions in mm (eq 20-22)
+    and, per point, the whole pose (a SCARA's rotation spread evenly along the line).
+
+    >>> import morolab as ml
+    >>> path, poses = line_poses(ml.robot("rrr-scara"), [150, 0, 0], [150, 20, 90], resolution=10)
+    >>> poses
+    array([[150.,   0.,   0.],
+           [150.,  10.,  45.],
+           [150.,  20.,  90.]])
+    """
+    p0, p1 = robot._poses(_pose(start, "start"), "start"), robot._poses(_pose(goal, "goal"), "goal")
+    metric = np.array([u == "mm" for u in robot.pose_units])
+    path = line_points(p0[metric], p1[metric], resolution=resolution, n=n)
+    poses = p0 + path.s[:, None] * (p1 - p0)  # eq 20 on every coordinate; positions as in path
+    poses[:, metric] = path.points
+    return path, poses
 
 
 def _pose(value, name: str, *, many: bool = False) -> np.ndarray:
@@ -435,10 +449,6 @@ def _pose(value, name: str, *, many: bool = False) -> np.ndarray:
     if arr.ndim != 1:
         raise InvalidInputError(f"{name} must be one pose (a flat list of coordinates), got shape {arr.shape}.")
     return arr
-
-
-def _check_pose_size(robot, pose: np.ndarray, name: str) -> None:
-    robot._poses(pose, name)
 
 
 def _no_branch(branch) -> None:

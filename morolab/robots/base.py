@@ -28,6 +28,13 @@ def wrap180(angle_deg):
     return np.where(a == -180.0, 180.0, a)
 
 
+def acos_or_nan(x):
+    """arccos that gives NaN (no warning) outside [-1, 1], forgiving rounding at the ends: an
+    out-of-reach pose is a NaN joint angle, which IK then reports."""
+    with np.errstate(invalid="ignore"):
+        return np.arccos(np.where(np.abs(x) <= 1 + 1e-12, np.clip(x, -1.0, 1.0), np.nan))
+
+
 def _fmt(values) -> str:
     return "(" + ", ".join(f"{v:.6g}" for v in np.ravel(values)) + ")"
 

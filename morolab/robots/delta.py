@@ -4,17 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Robot
+from .base import Robot, acos_or_nan
 
 __all__ = ["Delta2D", "Delta3D"]
 
 SQRT3 = np.sqrt(3.0)
 
 
-def _acos(x):
-    """arccos that returns NaN (not a warning) outside [-1, 1], forgiving rounding at the ends."""
-    with np.errstate(invalid="ignore"):
-        return np.arccos(np.where(np.abs(x) <= 1 + 1e-12, np.clip(x, -1.0, 1.0), np.nan))
+_acos = acos_or_nan
 
 
 class Delta2D(Robot):

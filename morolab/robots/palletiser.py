@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .base import Robot
+from .base import Robot, acos_or_nan
 
 __all__ = ["Palletiser"]
 
 
-def _acos(x):
-    with np.errstate(invalid="ignore"):
-        return np.arccos(np.where(np.abs(x) <= 1 + 1e-12, np.clip(x, -1.0, 1.0), np.nan))
+_acos = acos_or_nan
 
 
 class Palletiser(Robot):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import InvalidInputError
-from .base import Robot, wrap180
+from .base import Robot, acos_or_nan, wrap180
 
 __all__ = ["RRRScara", "RRPScara"]
 
@@ -22,9 +22,8 @@ def _two_link(xw, yw, b, c, elbow_sign):
     r = np.sqrt(r2)
     cos2 = (r2 - b**2 - c**2) / (2 * b * c)
     cos_g = np.divide(r2 + b**2 - c**2, 2 * b * r, out=np.full_like(r, np.nan), where=r > 0)
-    with np.errstate(invalid="ignore"):
-        phi2 = np.arccos(np.where(np.abs(cos2) <= 1 + 1e-12, np.clip(cos2, -1, 1), np.nan))
-        gamma = np.arccos(np.where(np.abs(cos_g) <= 1 + 1e-12, np.clip(cos_g, -1, 1), np.nan))
+    phi2 = acos_or_nan(cos2)
+    gamma = acos_or_nan(cos_g)
     alpha = np.arctan2(yw, xw)
     theta1 = alpha - elbow_sign * gamma
     theta2 = elbow_sign * phi2
