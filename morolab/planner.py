@@ -74,6 +74,12 @@ def _v_min(servos: Sequence[Servo]) -> np.ndarray:
     return np.array([s.v_min for s in servos])
 
 
+def _floor_times(distance: np.ndarray, moving: np.ndarray, v_min: np.ndarray) -> np.ndarray:
+    """Eq 16 per joint: distance / v_min for moving joints, infinity for the others; the
+    travel time is the minimum over the last axis."""
+    return np.where(moving, distance / v_min, np.inf)
+
+
 def _min_step(value) -> float:
     step = as_scalar(value, "min_step", unit="°")
     if step <= 0:
@@ -108,7 +114,7 @@ def t1_max(start, goal, *, servo=PAPER, min_step: float = MIN_STEP) -> float:
             f"no joint moves at least {step:g}° from {q0.tolist()} to {q1.tolist()}: "
             "give a goal that differs from the start."
         )
-    return float(np.min(distance[moving] / _v_min(servos)[moving]))
+    return float(_floor_times(distance, moving, _v_min(servos)).min())
 
 
 def via_velocities(q, t) -> np.ndarray:
@@ -233,7 +239,7 @@ def _plan(
 
     # 2. travel times under the floor (eq 16), then any shorter time the caller asked for.
     distance = np.abs(goals - starts)
-    limits = np.where(moving, distance / v_min, np.inf).min(axis=1)
+    limits = _floor_times(distance, moving, v_min).min(axis=1)
     durations = _durations(t1, limits)
 
     # 3. boundary and via velocities (eq 18-19 on the motion that really happens).
@@ -259,7 +265,7 @@ def _plan(
         peak = seg.peak_velocity()
         for j in range(joints):
             if moving[i, j] and peak[j] > servos[j].v_max * (1 + 1e-9):
-                shortest = int(np.argmin(np.where(moving[i], distance[i] / v_min, np.inf)))
+                shortest = int(np.argmin(_floor_times(distance[i], moving[i], v_min)))
                 where = f" in segment {i + 1}" if segments_n > 1 else ""
                 raise MotorLimitError(
                     f"{_joint(j)} would need {peak[j]:.1f} °/s{where} to move {distance[i, j]:.4g}° in "

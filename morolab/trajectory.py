@@ -16,7 +16,7 @@ import numpy as np
 from ._checks import as_float_array
 from .errors import InvalidInputError
 from .motor import Servo
-from .profiles import Segment, State, evaluate
+from .profiles import Segment, State, _derivative_coefficients, _horner
 
 __all__ = ["Trajectory", "Schedule"]
 
@@ -124,18 +124,8 @@ class Trajectory:
         index = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(self.segments) - 1)
         local = t - breaks[index]
         coeffs = self._coefficient_stack()[index]  # t.shape + (joints, width)
-        out = []
-        for derivative in range(4):
-            c = coeffs
-            for _ in range(derivative):
-                n = c.shape[-1]
-                c = np.concatenate([c[..., 1:] * np.arange(1, n), np.zeros(c.shape[:-1] + (1,))], axis=-1)
-            value = np.zeros(c.shape[:-1])
-            tt = local[..., None]
-            for k in range(c.shape[-1] - 1, -1, -1):
-                value = value * tt + c[..., k]
-            out.append(value)
-        return State(t, *out)
+        tt = local[..., None]  # each time against its own segment's polynomials
+        return State(t, *(_horner(_derivative_coefficients(coeffs, d), tt, outer=False) for d in range(4)))
 
     def sample(self, points: int = 200) -> State:
         """The state at ``points`` evenly spaced times from 0 to the end (for plots)."""
