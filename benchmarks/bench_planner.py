@@ -53,7 +53,7 @@ def best_of(repeat: int, fn) -> float:
 
 def run_morolab(starts, goals):
     for q0, q1 in zip(starts, goals):
-        ml.ptp(q0, q1).schedule(SLOTS)
+        ml.schedule(ml.ptp(q0, q1), SLOTS)
 
 
 def run_kernel(starts, goals):

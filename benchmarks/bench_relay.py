@@ -35,7 +35,7 @@ def trial(slot_ms: float, telemetry_ms: int) -> dict:
     goal = (60.0, 40.0, 50.0)
     t1 = ml.t1_max((0, 0, 0), goal)
     slots = max(1, int(round(t1 * 1000 / slot_ms)))
-    sched = ml.ptp((0, 0, 0), goal).schedule(slots)
+    sched = ml.schedule(ml.ptp((0, 0, 0), goal), slots)
     with SimulatedMega() as mega:
         backend = mega.backend(telemetry_ms=telemetry_ms)
         try:

@@ -46,7 +46,7 @@ def main() -> None:
         dynamics()
         sim.recording()
 
-    sched = ml.ptp(robot.zero, (53, 18, 30)).schedule(10)
+    sched = ml.schedule(ml.ptp(robot.zero, (53, 18, 30)), 10)
     start = np.array([161.37, -113.63, 0.0])
     goal = start + [0.0, 123.76, 0.0]
     rows = [

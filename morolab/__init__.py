@@ -6,7 +6,7 @@ Servos' minimum velocity, sampled into PWM commands.
 
 >>> import morolab as ml
 >>> move = ml.ptp([0, 0, 0], [53, 18, 30])          # joint angles in degrees
->>> sched = move.schedule(slots=10)                 # PWM per slot and joint
+>>> sched = ml.schedule(move, slots=10)             # PWM per slot and joint
 >>> sched.pwm.shape
 (10, 3)
 
@@ -28,6 +28,8 @@ from .planner import (
     BOUNDARY_MARGIN,
     MIN_STEP,
     LinePath,
+    PlanOptions,
+    line_poses,
     continuous_ptp,
     line_points,
     linear,
@@ -39,11 +41,14 @@ from .planner import (
 from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
-from .backend import Backend, Recording, default_backend, linear_stepping, metrics
+from .recording import Event, Recording, metrics
+from .backend import Backend
 from .sim import ServoDynamics, SimBackend, servo_set
+from .backends import default_backend, open_backend, register_backend
+from .stepping import linear_stepping
 from . import grading, relay, widgets
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "BOUNDARY_MARGIN",
@@ -54,6 +59,11 @@ __all__ = [
     "InvalidInputError",
     "Line",
     "LinePath",
+    "PlanOptions",
+    "line_poses",
+    "Event",
+    "open_backend",
+    "register_backend",
     "MorolabError",
     "MorolabWarning",
     "MotorLimitError",

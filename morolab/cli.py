@@ -8,6 +8,7 @@ line on stderr and exits with status 2.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import json
 import sys
 import warnings
@@ -16,11 +17,13 @@ from typing import Sequence
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .errors import MorolabError
 from .motor import SERVO_PRESETS, servo_preset
-from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp, linear
+from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp, linear, schedule
+from .backends import open_backend
 from .robots import ROBOTS, robot as get_robot
+from .stepping import linear_stepping
 from .profiles import PROFILES
 
 EXIT_USAGE = 2
@@ -47,12 +50,6 @@ def _numbers(text: str) -> list[float]:
     return values
 
 
-def _backend_name(text: str) -> str:
-    if text == "sim" or text == "serial" or (text.startswith("serial:") and len(text) > 7):
-        return text
-    raise argparse.ArgumentTypeError(f"{text!r} is not a backend: use sim, serial or serial:PORT")
-
-
 def _seconds(text: str) -> float:
     try:
         return float(text)
@@ -60,28 +57,28 @@ def _seconds(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a time in seconds") from None
 
 
+#: The commands that plan a move: their one-line help and their description.
+_MOVE_COMMANDS = {
+    "plan": (
+        "plan a synchronised move and print its segments and PWM schedule",
+        "Plan a synchronised move (paper section 4.3) and print its polynomial segments and "
+        "the PWM schedule. Angles in degrees, times in seconds.",
+    ),
+    "run": (
+        "plan a move and play it on a backend (the simulated robot by default)",
+        "Plan a move as 'morolab plan' does, play it on a backend and report how it went: "
+        "final error, deviation from the line, stop-and-go events, jerk.",
+    ),
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="morolab", description="Trajectory planning for the morobot robots.")
     parser.add_argument("--version", action="version", version=f"morolab {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    plan = commands.add_parser(
-        "plan",
-        help="plan a synchronised move and print its segments and PWM schedule",
-        description=(
-            "Plan a synchronised move (paper section 4.3) and print its polynomial segments and "
-            "the PWM schedule. Angles in degrees, times in seconds."
-        ),
-    )
-    _add_plan_arguments(plan)
-    run = commands.add_parser(
-        "run",
-        help="plan a move and play it on a backend (the simulated robot by default)",
-        description=(
-            "Plan a move as 'morolab plan' does, play it on a backend and report how it went: "
-            "final error, deviation from the line, stop-and-go events, jerk."
-        ),
-    )
-    _add_plan_arguments(run)
+    for name, (summary, description) in _MOVE_COMMANDS.items():
+        _add_plan_arguments(commands.add_parser(name, help=summary, description=description))
+    run = commands.choices["run"]
     grade = commands.add_parser(
         "grade",
         help="grade exercise notebooks: run each in a fresh kernel and score its functions",
@@ -104,9 +101,10 @@ def build_parser() -> argparse.ArgumentParser:
     exercises.add_argument("--exercises", default="exercises", metavar="DIR")
     exercises.add_argument("--check", action="store_true", help="write nothing; exit 1 if an exercise is missing or out of date")
     run.add_argument(
-        "--backend", type=_backend_name, default="sim", metavar="sim|serial[:PORT]",
-        help="where to play it: sim, the simulated robot (default), or serial for the Arduino relay "
-        "(serial:/dev/ttyACM0 names the port; plain serial finds the Mega)",
+        "--backend", default="sim", metavar="URL",
+        help="where to play it, as a backend URL: sim, the simulated robot (default; sim:?seed=3 and "
+        "--seed pick its motors), serial for the Arduino relay (serial:/dev/ttyACM0 names the port; "
+        "plain serial finds the Mega), or simavr for the relay firmware in simavr",
     )
     run.add_argument(
         "--linear-mode", choices=("synchronised", "stepping"), default="synchronised",
@@ -209,13 +207,13 @@ def _plan(args) -> tuple[dict, object, object]:
                 trajectory = trajectory.on(robot)
         else:
             trajectory = continuous_ptp(points, robot=robot, branch=args.branch, **options)
-        sched = trajectory.schedule(args.slots, sampling=args.sampling)
+        sched = schedule(trajectory, args.slots, sampling=args.sampling)
     out = trajectory.to_dict()
     out.update(
         {
             "servo": servo.name,
             "v_min": servo.v_min,
-            "t1_max": float(trajectory.t1_max.sum()),
+            "t1_max": trajectory.t1_max.tolist(),
             "waypoints": points.tolist(),
             "schedule": sched.to_dict(),
             "warnings": [str(w.message) for w in caught],
@@ -225,36 +223,14 @@ def _plan(args) -> tuple[dict, object, object]:
 
 
 def _run(args) -> dict:
-    from .backend import linear_stepping
-    from .sim import SimBackend
-
     out, trajectory, sched = _plan(args)
     robot = trajectory.robot
     if robot is None:
         if not args.robot:
             raise _OneLineError("morolab run: give --robot NAME: the simulator needs the robot to follow the TCP")
-    if args.backend.startswith("serial"):
-        from .relay import RelayBackend
-
-        port = args.backend.partition(":")[2] or None
-        backend = RelayBackend(port, robot=robot or args.robot)
-        label = f"the relay on {backend.port}"
-    else:
-        backend = SimBackend(robot or args.robot, seed=args.seed)
-        label = f"sim (seed {args.seed})"
-    if args.group_a:
-        if args.via or args.move == "linear":
-            raise _OneLineError("morolab run: --group-a moves straight to the goal: drop --via and --move linear")
-        recording = backend.run_group_a(sched.start, sched.goal)
-    elif args.move == "linear" and args.linear_mode == "stepping":
-        recording = linear_stepping(backend, args.start, args.goal, resolution=args.resolution, servo=servo_preset(args.servo))
-    else:
-        recording = backend.run(sched, final_stop=not args.no_final_stop)
-        if trajectory.path is not None:
-            from dataclasses import replace
-
-            recording = replace(recording, line=np.array([args.start, args.goal], dtype=float))
-    out["backend"] = label
+    with open_backend(args.backend, robot=robot or args.robot, seed=args.seed) as backend:
+        recording = _play(args, backend, trajectory, sched)
+        out["backend"] = repr(backend)
     out["mode"] = recording.mode
     out["metrics"] = recording.metrics()
     if args.plot:
@@ -265,6 +241,20 @@ def _run(args) -> dict:
             raise MorolabError(f"cannot write the plot to {args.plot!r}: {err}") from None
         out["plot"] = args.plot
     return out
+
+
+def _play(args, backend, trajectory, sched):
+    """Play the move the arguments ask for: group A, stepping, or the schedule."""
+    if args.group_a:
+        if args.via or args.move == "linear":
+            raise _OneLineError("morolab run: --group-a moves straight to the goal: drop --via and --move linear")
+        return backend.run_group_a(sched.start, sched.goal)
+    if args.move == "linear" and args.linear_mode == "stepping":
+        return linear_stepping(backend, args.start, args.goal, resolution=args.resolution, servo=servo_preset(args.servo))
+    recording = backend.run(sched, final_stop=not args.no_final_stop)
+    if trajectory.path is not None:
+        recording = replace(recording, line=np.array([args.start, args.goal], dtype=float))
+    return recording
 
 
 def _grade(args) -> int:
@@ -344,7 +334,8 @@ def _table(plan: dict) -> str:
         kind += f" on the {plan['robot']}"
     lines.append(
         f"{plan['profile']} {kind}, {joints} joint{'s' if joints != 1 else ''}, servo '{plan['servo']}' "
-        f"(v_min {plan['v_min']:.4g} °/s), travel time {plan['duration']:.4g} s (t1,max {plan['t1_max']:.4g} s)"
+        f"(v_min {plan['v_min']:.4g} °/s), travel time {plan['duration']:.4g} s"
+        + (f" (t1,max {plan['t1_max'][0]:.4g} s)" if len(plan["t1_max"]) == 1 else " (each segment's t1,max below)")
     )
     for i, seg in enumerate(plan["segments"]):
         lines.append("")

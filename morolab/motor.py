@@ -218,22 +218,7 @@ class Servo:
                 f"measurement PWM {p[i]:g} -> {v[i]:g} °/s runs against its PWM's sign: "
                 "give negative velocities for negative PWM."
             )
-        fwd_mask, rev_mask = p > 0, p < 0
-        lines: dict[str, Line | None] = {"forward": None, "reverse": None}
-        if fwd_mask.any():
-            lines["forward"] = _fit_line(p[fwd_mask], v[fwd_mask], "forward")
-        if rev_mask.any():
-            lines["reverse"] = _fit_line(p[rev_mask], v[rev_mask], "reverse")
-        for have, missing in (("forward", "reverse"), ("reverse", "forward")):
-            if lines[missing] is None:
-                if lines[have] is None or not mirror:
-                    raise InvalidInputError(
-                        f"no measurements for the {missing} direction (PWM "
-                        f"{'> ' if missing == 'forward' else '< -'}{pwm_min - 1}): measure it, or pass "
-                        "mirror=True to use the mirror image of the other direction."
-                    )
-                src = lines[have]
-                lines[missing] = Line(src.slope, -src.intercept, src.r2)
+        lines = _direction_lines(p, v, pwm_min, mirror)
         if v_min is None:
             at_floor = []
             for sign, line in ((1, lines["forward"]), (-1, lines["reverse"])):
@@ -322,6 +307,25 @@ def servo_preset(name: str) -> Servo:
         raise InvalidInputError(
             f"unknown servo preset {name!r}: choose one of {', '.join(repr(k) for k in SERVO_PRESETS)}."
         ) from None
+
+
+def _direction_lines(p: np.ndarray, v: np.ndarray, pwm_min: int, mirror: bool) -> dict[str, Line]:
+    """One fitted line per direction; a missing direction is refused, or mirrored."""
+    lines: dict[str, Line | None] = {"forward": None, "reverse": None}
+    for direction, mask in (("forward", p > 0), ("reverse", p < 0)):
+        if mask.any():
+            lines[direction] = _fit_line(p[mask], v[mask], direction)
+    for have, missing in (("forward", "reverse"), ("reverse", "forward")):
+        if lines[missing] is None:
+            if lines[have] is None or not mirror:
+                raise InvalidInputError(
+                    f"no measurements for the {missing} direction (PWM "
+                    f"{'> ' if missing == 'forward' else '< -'}{pwm_min - 1}): measure it, or pass "
+                    "mirror=True to use the mirror image of the other direction."
+                )
+            src = lines[have]
+            lines[missing] = Line(src.slope, -src.intercept, src.r2)
+    return lines
 
 
 def as_servos(servo: Any, joints: int) -> tuple[Servo, ...]:

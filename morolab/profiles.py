@@ -23,7 +23,7 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 
-from ._checks import as_float_array
+from ._checks import as_count, as_float_array
 from .errors import InvalidInputError
 
 __all__ = [
@@ -246,12 +246,22 @@ class Segment:
             f"t1 = {self.t1:.4g} s, q0 = {_fmt(self.q0)}° -> q1 = {_fmt(self.q1)}°)"
         )
 
+    @property
+    def breaks(self) -> np.ndarray:
+        """Start and end time (s): [0, t1]."""
+        return np.array([0.0, self.t1])
+
+    def sample(self, points: int = 200) -> State:
+        """The state at ``points`` evenly spaced times from 0 to t1 (for plots)."""
+        points = as_count(points, "points", minimum=2)
+        return self.at(np.linspace(0.0, self.t1, points))
+
     def plot(self, quantities: str = "qvaj", *, points: int = 400):
         """Draw q, v, a and jerk (or the ``quantities`` picked from ``q v a j``) against time;
         returns the matplotlib Figure."""
-        from .trajectory import Trajectory
+        from .viz import plot_trajectory
 
-        return Trajectory((self,)).plot(quantities, points=points)
+        return plot_trajectory(self, quantities, points=points)
 
 
 def _fmt(values: np.ndarray) -> str:
@@ -327,6 +337,8 @@ def _segment(profile: str, q0, q1, v0, v1, a0, a1, t1) -> Segment:
 def build_segment(profile: str, q0, q1, v0, v1, a0, a1, t1: float) -> Segment:
     """A Segment from clean 1-D arrays of equal length and a positive t1 (no checks: the
     planner's fast path; students use :func:`cubic` and :func:`quintic`)."""
+    if profile not in PROFILES:
+        raise InvalidInputError(f"profile must be one of {', '.join(map(repr, PROFILES))}, got {profile!r}.")
     if profile == "cubic":
         coeffs = _cubic(q0, q1, v0, v1, t1)
         a0 = coeffs[:, 2] * 2  # what a cubic starts and ends with, for plots and checks

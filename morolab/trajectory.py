@@ -3,26 +3,37 @@
 
 Both are frozen dataclasses holding plain numpy arrays, with a readable repr, a ``.plot()`` that
 returns a matplotlib Figure, and ``to_dict()`` for JSON. The planner (:mod:`morolab.planner`)
-builds them; nothing here plans.
+builds them; nothing here plans, and nothing here calls the planner: a Trajectory becomes a
+Schedule by ``ml.schedule(trajectory, slots)``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Iterator
 
 import numpy as np
 
-from ._checks import as_float_array
-from .errors import InvalidInputError
+from ._checks import as_count, as_float_array
+from .errors import InvalidInputError, UnreachableError
 from .motor import Servo
-from .profiles import Segment, State, _derivative_coefficients, _horner
+from .profiles import Segment, State, evaluate
+from .robots import robot as get_robot
 
 __all__ = ["Trajectory", "Schedule"]
 
 
 def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def _t1_max_text(limits: np.ndarray) -> str:
+    """t1,max is always one segment's longest travel time (eq 16): one value, a list, or a range."""
+    if limits.size == 1:
+        return f"t1,max {limits[0]:.4g} s"
+    if limits.size <= 3:
+        return "t1,max per segment " + ", ".join(f"{x:.4g}" for x in limits) + " s"
+    return f"t1,max per segment {limits.min():.4g} to {limits.max():.4g} s"
 
 
 @dataclass(frozen=True, repr=False)
@@ -125,13 +136,12 @@ class Trajectory:
         local = t - breaks[index]
         coeffs = self._coefficient_stack()[index]  # t.shape + (joints, width)
         tt = local[..., None]  # each time against its own segment's polynomials
-        return State(t, *(_horner(_derivative_coefficients(coeffs, d), tt, outer=False) for d in range(4)))
+        return State(t, *(evaluate(coeffs, tt, d, outer=False) for d in range(4)))
 
     def sample(self, points: int = 200) -> State:
         """The state at ``points`` evenly spaced times from 0 to the end (for plots)."""
-        if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 2:
-            raise InvalidInputError(f"points must be a whole number >= 2, got {points!r}.")
-        return self.at(np.linspace(0.0, self.duration, int(points)))
+        points = as_count(points, "points", minimum=2)
+        return self.at(np.linspace(0.0, self.duration, points))
 
     def on(self, robot) -> "Trajectory":
         """This joint-space move, for ``robot`` (a Robot or its name): the waypoints and the
@@ -142,14 +152,19 @@ class Trajectory:
         >>> ml.ptp([0, 0, 0], [53, 18, 30]).on("rrr-scara").tcp(0.0).round(2)
         array([210.42,   0.  ,   0.  ])
         """
-        from dataclasses import replace
-
-        from .planner import _check_motion_limits
-        from .robots import robot as get_robot
-
         r = get_robot(robot)
         r.check_joints(self.waypoints, "the waypoints")
-        _check_motion_limits(self, r)
+        # between in-limit waypoints the polynomials may still swing out (a via point near a limit)
+        t = np.concatenate([begin + np.linspace(0, seg.t1, 33) for begin, seg in zip(self.breaks[:-1], self.segments)])
+        q = self.at(t).q
+        bad = ~r.within_limits(q)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise UnreachableError(
+                f"the planned motion breaks the {r.name}'s limits at t = {t[k]:.4g} s although every "
+                f"waypoint is inside: {r.limit_problem(q[k])}. Move the via points away from the "
+                "limit, or use fewer of them."
+            )
         return replace(self, robot=r, poses=r.fk(self.waypoints))
 
     def tcp(self, t) -> np.ndarray:
@@ -165,15 +180,14 @@ class Trajectory:
         """The largest |v| (°/s) of each joint over the whole move."""
         return np.max([s.peak_velocity() for s in self.segments], axis=0)
 
-    # ---- onward --------------------------------------------------------------------------
-    def schedule(self, slots: int = 10, *, sampling: str = "midpoint", servo=None) -> "Schedule":
-        """Sample into ``slots`` commands per segment and convert them to PWM (paper 4.3.1 B).
-
-        See :func:`morolab.planner.schedule` for the rules.
-        """
-        from .planner import schedule
-
-        return schedule(self, slots, sampling=sampling, servo=servo)
+    # ---- drawing and saving --------------------------------------------------------------
+    def __getattr__(self, name: str):
+        if name == "schedule":  # the method this class once had: say where it went
+            raise AttributeError(
+                "a Trajectory is a result and does not plan: make its Schedule with "
+                "ml.schedule(trajectory, slots=10)."
+            )
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def plot(self, quantities: str = "qvaj", *, points: int = 400):
         """Stacked plots of position, velocity, acceleration and jerk per joint.
@@ -227,7 +241,7 @@ class Trajectory:
 
     def __repr__(self) -> str:
         wp = self.waypoints
-        tmax = "" if self.t1_max is None else f" (t1,max {self.t1_max.sum():.4g} s)"
+        tmax = "" if self.t1_max is None else f" ({_t1_max_text(self.t1_max)})"
         path = " -> ".join(
             "[" + ", ".join(f"{x:.4g}" for x in row) + "]°" for row in (wp if len(wp) <= 3 else wp[[0, -1]])
         )
@@ -241,6 +255,9 @@ class Trajectory:
 class Schedule:
     """The commands that play a Trajectory on the servos, one row per slot.
 
+    ``slots`` is the paper's k, the commands per segment; ``rows`` counts them all
+    (segments x slots).
+
     At time ``t[i]`` (s) every joint j gets ``pwm[i, j]``, held until ``t[i + 1]``; at
     ``duration`` every joint gets PWM 0 (the final stop). ``sample_t[i]`` is the instant whose
     planned velocity the slot commands, ``planned[i, j]`` that velocity (°/s), ``velocity[i, j]``
@@ -250,9 +267,11 @@ class Schedule:
     the robot the plan was made for (if any): what a backend needs to play and judge it.
 
     >>> import morolab as ml
-    >>> sched = ml.ptp([0], [10], t1=0.3).schedule(slots=5)
+    >>> sched = ml.schedule(ml.ptp([0], [10], t1=0.3), slots=5)
     >>> sched
-    Schedule(5 slots x 1 joint, 0.3 s, sampling at slot midpoints, PWM 8..8, 0 raised to v_min)
+    Schedule(1 segment x 5 slots, 1 joint, 0.3 s, sampling at slot midpoints, PWM 8..8, 0 raised to v_min)
+    >>> sched.rows
+    5
     >>> sched.t.round(2).tolist(), sched.pwm[:, 0].tolist()
     ([0.0, 0.06, 0.12, 0.18, 0.24], [8, 8, 8, 8, 8])
     """
@@ -275,6 +294,16 @@ class Schedule:
     @property
     def joints(self) -> int:
         return self.pwm.shape[1]
+
+    @property
+    def segments(self) -> int:
+        """How many segments the plan has (each cut into ``slots`` commands)."""
+        return int(self.segment[-1]) + 1 if len(self.segment) else 0
+
+    @property
+    def rows(self) -> int:
+        """How many commands there are before the final stop: segments x slots."""
+        return len(self.t)
 
     @property
     def slot_duration(self) -> np.ndarray:
@@ -319,6 +348,6 @@ class Schedule:
             span = "no PWM"
         where = {"midpoint": "slot midpoints", "start": "slot starts", "end": "slot ends"}[self.sampling]
         return (
-            f"Schedule({_plural(len(self.t), 'slot')} x {_plural(self.joints, 'joint')}, "
+            f"Schedule({_plural(self.segments, 'segment')} x {_plural(self.slots, 'slot')}, {_plural(self.joints, 'joint')}, "
             f"{self.duration:.4g} s, sampling at {where}, {span}, {int(self.raised.sum())} raised to v_min)"
         )

@@ -136,34 +136,18 @@ def _robot_axes(robot, ax):
 
 
 def _view_coords(robot, pts: np.ndarray, q=None):
-    """Project 3-D points (mm) onto the robot's drawing plane."""
-    if robot.view == "top":
-        return pts[:, 0], pts[:, 1]
-    if robot.view == "side" and robot.name == "palletiser":
-        # the arm's own vertical plane: distance from the base axis against height; with q the
-        # projection on the arm's heading (exact for the arm), without it each point's own reach
-        rel = pts[:, :2] - [robot.x_offset, 0.0]
-        if q is None:
-            return np.hypot(rel[:, 0], rel[:, 1]) + robot.x_offset, pts[:, 2]
-        heading = np.radians(q[0])
-        return rel @ np.array([np.cos(heading), np.sin(heading)]) + robot.x_offset, pts[:, 2]
-    if robot.view == "side":
-        return pts[:, 0], pts[:, 2]
-    return pts[:, 0], pts[:, 1], pts[:, 2]
+    """Project 3-D points (mm) onto the robot's drawing plane (the robot says how)."""
+    return robot.project(pts, q)
 
 
 def _view_labels(robot):
-    if robot.view == "top":
-        return "x [mm]", "y [mm]"
-    if robot.name == "palletiser":
-        return "reach along the arm [mm]", "z [mm]"
-    return "x [mm]", "z [mm]"
+    return robot.axis_labels()
 
 
 def plot_robot(robot, q, ax=None):
     """The robot's links at joint angles ``q``: top view for the SCARAs, side view for the
     palletiser and the 2D delta, 3-D for the 3D delta."""
-    q = robot._joint_array(q).reshape(robot.joints)
+    q = robot.as_joints(q).reshape(robot.joints)
     fig, ax = _robot_axes(robot, ax)
     for k, line in enumerate(robot.links(q)):
         coords = _view_coords(robot, line, q)
@@ -253,7 +237,7 @@ def plot_recording(recording, *, target=None):
             ax.plot(*([g[c]] for c in cols), "x", color="tab:red", ms=9, label="goal")
         if robot.view != "3d":
             ax.set_aspect("equal", adjustable="datalim")
-            labels = _view_labels(robot) if robot.name != "palletiser" else ("x [mm]", "z [mm]")
+            labels = {"top": ("x [mm]", "y [mm]")}.get(robot.view, ("x [mm]", "z [mm]"))  # TCP columns, not the arm plane
             ax.set_xlabel(labels[0])
             ax.set_ylabel(labels[1])
             ax.grid(alpha=0.3)
@@ -269,14 +253,12 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
     ``IPython.display.HTML(anim.to_jshtml())``."""
     from matplotlib.animation import FuncAnimation
 
-    from .backend import Recording
     from .errors import InvalidInputError
-    from .trajectory import Trajectory
 
-    if isinstance(motion, Trajectory):
+    if hasattr(motion, "segments") and hasattr(motion, "at"):  # a Trajectory
         t = np.linspace(0.0, motion.duration, max(2, int(motion.duration * fps) + 1))
         q = motion.at(t).q
-    elif isinstance(motion, Recording):
+    elif hasattr(motion, "readout") and hasattr(motion, "q"):  # a Recording
         step = max(1, int(round(1.0 / (fps * float(np.median(np.diff(motion.t)))))))
         t, q = motion.t[::step], motion.q[::step]
     else:
@@ -287,8 +269,7 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
 
     with plt.ioff():  # the animation is shown as HTML, not as a live figure too
         fig, ax = _robot_axes(robot, None)
-    with np.errstate(invalid="ignore"):
-        tcp = robot._fk(q)
+    tcp = robot.fk(q, check=False)
     links = [robot.links(row) for row in q]
     all_pts = np.vstack([np.vstack(frame) for frame in links])
     drawn = []

@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import MorolabError
 from .motor import PAPER, as_servos
-from .planner import BOUNDARY_MARGIN, continuous_ptp, ptp, t1_max
+from .planner import BOUNDARY_MARGIN, continuous_ptp, ptp, schedule, t1_max
 
 __all__ = ["TravelTimeExplorer", "ViaPointExplorer", "LineExplorer"]
 
@@ -144,7 +144,7 @@ class TravelTimeExplorer(_Panel):
         try:
             traj = ptp(self.start, self.goal, profile=self.profile.value, servo=self.servo,
                        t1=self.t1.value, boundary_margin=self.margin.value)
-            sched = traj.schedule(self.slots.value)
+            sched = schedule(traj, self.slots.value)
         except MorolabError as err:
             self._say(str(err), error=True)
             return
@@ -289,7 +289,7 @@ class LineExplorer(_Panel):
     def update(self):
         import warnings
 
-        from .backend import linear_stepping
+        from .stepping import linear_stepping
         from .errors import SmallMoveWarning
         from .planner import linear
         from .sim import SimBackend
@@ -298,7 +298,7 @@ class LineExplorer(_Panel):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", SmallMoveWarning)
                 traj = linear(self.start, self.goal, robot=self.robot, resolution=self.resolution.value)
-            sync = SimBackend(self.robot, seed=self.seed).run(traj.schedule(10))
+            sync = SimBackend(self.robot, seed=self.seed).run(schedule(traj, 10))
             from dataclasses import replace
 
             sync = replace(sync, line=np.array([self.start, self.goal]))

@@ -236,13 +236,13 @@ def test_profile_boundaries_must_fit_together():
 def test_slots_must_be_a_whole_number_of_at_least_one(slots, match):
     """slots < 1, fractional, boolean or textual slot counts are refused."""
     with pytest.raises(ml.InvalidInputError, match=match):
-        move().schedule(slots=slots)
+        ml.schedule(move(), slots=slots)
 
 
 def test_unknown_sampling_is_refused_listing_the_choices():
     """An unknown sampling word lists the valid ones."""
     with pytest.raises(ml.InvalidInputError, match="sampling must be one of 'midpoint', 'start', 'end', got 'middle'"):
-        move().schedule(sampling="middle")
+        ml.schedule(move(), sampling="middle")
 
 
 def test_schedule_needs_a_trajectory():
@@ -262,7 +262,7 @@ def test_unknown_profile_is_refused_listing_the_choices():
 
 @pytest.mark.parametrize(
     "call",
-    [lambda: move(servo="fast"), lambda: ml.servo_preset("fast"), lambda: move().schedule(servo="fast"),
+    [lambda: move(servo="fast"), lambda: ml.servo_preset("fast"), lambda: ml.schedule(move(), servo="fast"),
      lambda: ml.t1_max([0], [10], servo="fast"), lambda: move(servo=["paper", "paper", "fast"])],
     ids=["ptp", "servo_preset", "schedule", "t1_max", "per-joint"],
 )
@@ -305,7 +305,7 @@ def test_a_plan_beyond_the_morobot_cap_names_the_joint():
 def test_a_schedule_beyond_an_override_servo_names_the_joint():
     """Scheduling a paper plan on the slower morobot servo names the joint and the velocity."""
     with pytest.raises(ml.MotorLimitError, match=r"joint 1 is commanded \d+\.\d °/s .* 'morobot''s 140\.0 °/s"):
-        ml.ptp([0, 0], [60, 10]).schedule(servo="morobot")
+        ml.schedule(ml.ptp([0, 0], [60, 10]), servo="morobot")
 
 
 def test_to_pwm_beyond_v_max_names_the_velocity():
@@ -382,7 +382,7 @@ def test_half_a_degree_is_dropped_with_a_warning_and_gets_no_pwm():
     slot, and the trajectory keeps it at its start."""
     with pytest.warns(ml.SmallMoveWarning, match=r"joint 2 would move only 0\.5°.*smallest step of 1°"):
         traj = ml.ptp([0, 10, 0], [40, 10.5, 20])
-    sched = traj.schedule(slots=10)
+    sched = ml.schedule(traj, slots=10)
     assert sched.pwm[:, 1].tolist() == [0] * 10
     assert sched.velocity[:, 1].tolist() == [0.0] * 10
     assert np.all(sched.pwm[:, [0, 2]] != 0)
@@ -432,5 +432,5 @@ def test_good_input_raises_nothing_and_warns_nothing():
     and its PWM matches a hand computation from eq 3-6 and eq 17."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sched = move().schedule(slots=4)
+        sched = ml.schedule(move(), slots=4)
     np.testing.assert_array_equal(sched.pwm, paper_example_pwm(4))

@@ -16,7 +16,7 @@ def test_vectorised_kernel_matches_the_planner():
     velocities = bench_planner.run_kernel(starts, goals)
     assert velocities.shape == (bench_planner.SLOTS, 40, 3)
     for i in range(40):
-        planned = ml.ptp(starts[i], goals[i]).schedule(bench_planner.SLOTS).planned
+        planned = ml.schedule(ml.ptp(starts[i], goals[i]), bench_planner.SLOTS).planned
         np.testing.assert_allclose(velocities[:, i, :], planned, rtol=1e-12, err_msg=f"segment {i}")
 
 

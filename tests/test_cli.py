@@ -30,7 +30,7 @@ def plan_json(*args):
 def test_issue_example_json_matches_the_library():
     out = plan_json("--from", "0,0,0", "--to", "53,18,30", "--profile", "cubic", "--slots", "10")
     move = ml.ptp([0, 0, 0], [53, 18, 30], profile="cubic")
-    sched = move.schedule(10)
+    sched = ml.schedule(move, 10)
     assert len(out["segments"]) == 1
     seg = out["segments"][0]
     assert seg["duration"] == pytest.approx(move.duration)
@@ -41,7 +41,7 @@ def test_issue_example_json_matches_the_library():
     np.testing.assert_allclose(out["schedule"]["t"], sched.t)
     np.testing.assert_allclose(out["schedule"]["velocity"], sched.velocity)
     assert out["schedule"]["pwm"] == sched.pwm.tolist()
-    assert out["t1_max"] == pytest.approx(18 / 27.59)
+    assert out["t1_max"] == [pytest.approx(18 / 27.59)]
     assert out["servo"] == "paper"
 
 
@@ -67,7 +67,7 @@ def test_shorter_t1_and_negative_angles():
 def test_morobot_preset():
     out = plan_json("--from", "0,0", "--to", "30,20", "--servo", "morobot")
     assert out["servo"] == "morobot"
-    assert out["t1_max"] == pytest.approx(20 / 25.58854)
+    assert out["t1_max"] == [pytest.approx(20 / 25.58854)]
 
 
 def test_table_output_lists_every_slot_and_the_stop():

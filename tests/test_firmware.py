@@ -85,7 +85,7 @@ def test_handshake(relay):
 
 def test_a_synchronised_ptp_plays_like_the_simulator(relay):
     """The schedule played by the firmware ends within 2° of the in-process simulator's run."""
-    sched = ml.ptp([0, 0, 0], [53, 18, 30]).schedule(10)
+    sched = ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10)
     backend = relay.backend()
     recording = backend.run(sched, settle=0.4)
     truth = relay.bus.recording()
@@ -106,7 +106,7 @@ def test_a_synchronised_ptp_plays_like_the_simulator(relay):
 
 
 def test_the_real_time_stop_halts_the_servos_mid_move(relay):
-    sched = ml.ptp([0, 0, 0], [90, 30, 150]).schedule(10)
+    sched = ml.schedule(ml.ptp([0, 0, 0], [90, 30, 150]), 10)
     backend = relay.backend()
     relay.send(b"")
     for i, (ms, row) in enumerate(zip(np.diff(np.append(sched.t, sched.duration)) * 1000, sched.pwm)):
@@ -217,5 +217,5 @@ def test_min_velocity_stepping_runs_against_the_relay(firmware):
 def test_a_plan_that_does_not_start_where_the_robot_stands_is_refused(firmware):
     with SimulatedMega(start=(30.0, 0.0, 0.0)) as mega:
         with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[30, 0, 0\]° but the plan starts at \[0.0, 0.0, 0.0\]°"):
-            mega.backend().run(ml.ptp([0, 0, 0], [53, 18, 30]).schedule(10))
+            mega.backend().run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10))
         assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"

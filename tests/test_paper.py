@@ -20,7 +20,7 @@ def test_fig5_cubic_coefficients():
 def test_fig5_velocity_at_slot_times(sampling, offset):
     """The dots of Fig. 5: eq 2 evaluated at the slot times, then the floor (at least v_min)."""
     k = 10
-    sched = ml.ptp([0], [10], t1=0.3).schedule(slots=k, sampling=sampling)
+    sched = ml.schedule(ml.ptp([0], [10], t1=0.3), slots=k, sampling=sampling)
     t = (np.arange(k) + offset) * 0.3 / k
     c = ml.cubic_coefficients(0, 10, 25, 25, 0.3)
     expected = c[1] + 2 * c[2] * t + 3 * c[3] * t**2  # eq 2

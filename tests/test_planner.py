@@ -19,7 +19,7 @@ def test_ptp_synchronises_every_joint():
 
 def test_a_joint_that_does_not_move_gets_no_pwm():
     move = ml.ptp([0, 10, 0], [53, 10, 30])
-    sched = move.schedule(10)
+    sched = ml.schedule(move, 10)
     assert (sched.pwm[:, 1] == 0).all() and (sched.velocity[:, 1] == 0).all()
     np.testing.assert_allclose(move.sample(50).q[:, 1], 10)
     assert move.moving.tolist() == [[True, False, True]]
@@ -30,7 +30,7 @@ def test_a_move_below_one_degree_is_dropped_with_a_warning():
         move = ml.ptp([0, 10, 0], [53, 10.4, 30])
     assert move.at(move.duration).q[1] == pytest.approx(10)
     assert move.notes and "joint 2" in move.notes[0]
-    assert (move.schedule().pwm[:, 1] == 0).all()
+    assert (ml.schedule(move).pwm[:, 1] == 0).all()
 
 
 def test_exactly_one_degree_moves():
@@ -47,8 +47,8 @@ def test_shorter_t1_is_accepted_longer_is_refused():
 
 
 def test_shorter_t1_raises_every_speed():
-    slow = ml.ptp([0, 0], [40, 20]).schedule(10)
-    fast = ml.ptp([0, 0], [40, 20], t1=0.5).schedule(10)
+    slow = ml.schedule(ml.ptp([0, 0], [40, 20]), 10)
+    fast = ml.schedule(ml.ptp([0, 0], [40, 20], t1=0.5), 10)
     assert (np.abs(fast.velocity) >= np.abs(slow.velocity) - 1e-9).all()
 
 
@@ -69,7 +69,7 @@ def test_boundary_margin_sets_the_start_and_stop_speed():
 
 
 def test_floor_raises_slow_slots_and_says_so():
-    sched = ml.ptp([0, 0, 0], [53, 18, 30]).schedule(10)
+    sched = ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10)
     raised = sched.raised
     assert raised[:, 1].any(), "joint 2 starts below v_min and must be lifted"
     np.testing.assert_allclose(sched.velocity[raised], 27.59)
@@ -79,12 +79,12 @@ def test_floor_raises_slow_slots_and_says_so():
 
 def test_sampling_end_is_the_published_librarys_t():
     move = ml.ptp([0], [20])
-    sched = move.schedule(10, sampling="end")
+    sched = ml.schedule(move, 10, sampling="end")
     np.testing.assert_allclose(sched.sample_t, move.duration * np.arange(1, 11) / 10)
 
 
 def test_schedule_commands_end_with_a_stop():
-    sched = ml.ptp([0, 0], [30, 20]).schedule(3)
+    sched = ml.schedule(ml.ptp([0, 0], [30, 20]), 3)
     commands = list(sched.commands())
     assert len(commands) == 4
     assert commands[-1][0] == pytest.approx(sched.duration)
@@ -152,7 +152,7 @@ def test_trajectory_at_is_vectorised_and_piecewise():
 def test_reprs_are_readable():
     move = ml.ptp([0, 0, 0], [53, 18, 30])
     assert repr(move).startswith("Trajectory(cubic, 3 joints, 1 segment, 0.6524 s")
-    assert repr(move.schedule(10)).startswith("Schedule(10 slots x 3 joints")
+    assert repr(ml.schedule(move, 10)).startswith("Schedule(1 segment x 10 slots, 3 joints")
     assert repr(move.segments[0]).startswith("Segment(cubic, 3 joints, t1 = 0.6524 s")
 
 
@@ -168,7 +168,7 @@ def test_trajectory_plot_draws_every_joint():
 
 def test_schedule_plot_draws_the_commands():
     move = ml.ptp([0, 0], [30, 20])
-    sched = move.schedule(8)
+    sched = ml.schedule(move, 8)
     fig = sched.plot(move)
     ax_v, ax_p = fig.axes
     steps = [line for line in ax_p.get_lines() if line.get_label() == "joint 1"][0]
@@ -184,7 +184,7 @@ def test_line_plot_has_every_point():
 
 def test_equal_but_distinct_servo_objects_all_get_pwm():
     servos = [ml.Servo.paper(), ml.Servo.paper(), ml.Servo.paper(1)]
-    sched = ml.ptp([0, 0, 0], [30, 40, 50], servo=servos).schedule(5)
+    sched = ml.schedule(ml.ptp([0, 0, 0], [30, 40, 50], servo=servos), 5)
     assert (np.abs(sched.pwm) >= 8).all()
     for j in range(3):
         np.testing.assert_array_equal(sched.pwm[:, j], servos[j].to_pwm(sched.velocity[:, j]))

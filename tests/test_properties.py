@@ -333,7 +333,7 @@ def test_schedule_never_commands_below_v_min_or_in_the_dead_band(req, slots, sam
     between 8 and pwm_max; joints that do not move get exactly PWM 0 and velocity 0. (Servos may
     differ per joint: each joint is held to its own servo's v_min and PWM range.)"""
     traj = plan_ptp(req) if len(req["waypoints"]) == 2 else plan_continuous(req)
-    sched = traj.schedule(slots=slots, sampling=sampling)
+    sched = ml.schedule(traj, slots=slots, sampling=sampling)
     assert sched.pwm.shape == (slots * len(traj.segments), 3)
     moving = traj.moving[sched.segment]
     direction = np.stack([np.sign(s.q1 - s.q0) for s in traj.segments])[sched.segment]

@@ -77,7 +77,7 @@ def test_library_trajectory_example_poses_are_reachable_and_plan():
     move = ml.continuous_ptp(LIBRARY_POSES, robot=robot)
     assert len(move.segments) == 4
     for a, b in zip(LIBRARY_POSES, LIBRARY_POSES[1:]):
-        ml.ptp(a, b, robot=robot).schedule(10)
+        ml.schedule(ml.ptp(a, b, robot=robot), 10)
     np.testing.assert_allclose(robot.fk(move.waypoints[0]), LIBRARY_POSES[0], atol=1e-6)
 
 

@@ -36,7 +36,7 @@ def quiet(fn, *args, **kwargs):
 def final_tcp_errors(profile, seed):
     errors = []
     for goal in TABLE2_GOALS:
-        rec = SimBackend(RRR, seed=seed).run(ml.ptp(HOME, goal, profile=profile).schedule(10))
+        rec = SimBackend(RRR, seed=seed).run(ml.schedule(ml.ptp(HOME, goal, profile=profile), 10))
         errors.append(rec.metrics()["final_tcp_error_mm"])
     return np.array(errors)
 
@@ -59,7 +59,7 @@ def test_fig2_group_a_is_far_jerkier_than_a_cubic_ptp():
     """Fig. 2 against Fig. 11: the same move as group-A commands has a TCP peak jerk at least
     5 times the cubic PTP's."""
     for goal in [(53, 18, 30), (60, 20, -45)]:
-        cubic = SimBackend(RRR).run(ml.ptp(HOME, goal).schedule(10)).metrics()
+        cubic = SimBackend(RRR).run(ml.schedule(ml.ptp(HOME, goal), 10)).metrics()
         group_a = SimBackend(RRR).run_group_a(HOME, goal).metrics()
         assert group_a["peak_jerk"] >= 5 * cubic["peak_jerk"], (goal, group_a["peak_jerk"], cubic["peak_jerk"])
         assert group_a["final_tcp_error_mm"] < 2  # group A does reach its target: it stops there
@@ -67,7 +67,7 @@ def test_fig2_group_a_is_far_jerkier_than_a_cubic_ptp():
 
 def synchronised_line(seed=0):
     move = quiet(ml.linear, LINE_START, LINE_GOAL, robot=RRR, resolution=5)
-    rec = SimBackend(RRR, seed=seed).run(move.schedule(10))
+    rec = SimBackend(RRR, seed=seed).run(ml.schedule(move, 10))
     return move, replace(rec, line=np.array([LINE_START, LINE_GOAL]))
 
 
@@ -93,7 +93,7 @@ def test_fig13_min_velocity_stepping_stays_near_the_line_but_stops_and_goes():
 @pytest.mark.parametrize("profile", ["cubic", "quintic"])
 def test_a_plan_that_respects_v_min_never_stalls(goal, profile):
     """Every moving joint keeps turning from start to finish: no stop-and-go."""
-    sched = ml.ptp(HOME, goal, profile=profile).schedule(10)
+    sched = ml.schedule(ml.ptp(HOME, goal, profile=profile), 10)
     rec = SimBackend(RRR).run(sched)
     assert rec.metrics()["stops"] == 0
     during = (rec.t > 0.05) & (rec.t < sched.duration - 0.01)
@@ -123,7 +123,7 @@ def test_true_motor_curve_meets_table1_at_pwm8_and_the_fit_far_above():
 
 
 def test_recording_is_1khz_with_whole_degree_readout_and_fk_tcp():
-    rec = SimBackend(RRR).run(ml.ptp(HOME, (53, 18, 30)).schedule(10))
+    rec = SimBackend(RRR).run(ml.schedule(ml.ptp(HOME, (53, 18, 30)), 10))
     np.testing.assert_allclose(np.diff(rec.t), 0.001, atol=1e-12)
     assert rec.readout.dtype.kind == "i"
     assert np.abs(rec.readout - rec.q).max() <= 0.5 + 360 / 4096
@@ -133,7 +133,7 @@ def test_recording_is_1khz_with_whole_degree_readout_and_fk_tcp():
 
 
 def test_the_simulation_is_seeded_and_repeatable():
-    sched = ml.ptp(HOME, (53, 18, 30)).schedule(10)
+    sched = ml.schedule(ml.ptp(HOME, (53, 18, 30)), 10)
     a = SimBackend(RRR, seed=3).run(sched)
     b = SimBackend(RRR, seed=3).run(sched)
     c = SimBackend(RRR, seed=4).run(sched)
@@ -144,7 +144,7 @@ def test_the_simulation_is_seeded_and_repeatable():
 def test_without_a_final_stop_the_last_pwm_keeps_running():
     """The published library never sent PWM 0 after a move: the joints run on at their last
     speed, at least v_min, and the error grows with every second."""
-    sched = ml.ptp(HOME, (53, 18, 30)).schedule(10)
+    sched = ml.schedule(ml.ptp(HOME, (53, 18, 30)), 10)
     stopped = SimBackend(RRR).run(sched, settle=1.0).metrics()
     running = SimBackend(RRR).run(sched, settle=1.0, final_stop=False).metrics()
     assert running["max_final_joint_error_deg"] > 20 > stopped["max_final_joint_error_deg"]
@@ -155,7 +155,7 @@ def test_backend_refuses_what_it_cannot_play():
     with pytest.raises(ml.InvalidInputError, match="plays a Schedule"):
         sim.run(ml.ptp(HOME, (53, 18, 30)))
     with pytest.raises(ml.InvalidInputError, match="drives 2 joints, this backend has 3"):
-        sim.run(ml.ptp([0, 0], [30, 20]).schedule(4))
+        sim.run(ml.schedule(ml.ptp([0, 0], [30, 20]), 4))
     with pytest.raises(ml.InvalidInputError, match="whole numbers in -255..255"):
         sim.send([300, 0, 0])
     with pytest.raises(ml.InvalidInputError, match="ServoDynamics.a_max must be a positive number"):
@@ -171,7 +171,7 @@ def test_every_robot_can_be_simulated():
         robot = ml.robot(name)
         q = robot.sample_joints(2, seed=5)
         try:
-            sched = quiet(ml.ptp, q[0], q[1]).schedule(10)
+            sched = ml.schedule(quiet(ml.ptp, q[0], q[1]), 10)
         except ml.MotorLimitError:
             continue
         rec = SimBackend(robot).run(sched)
@@ -219,7 +219,7 @@ def test_cli_run_bad_input_is_one_line():
     proc = run("--joints", "--from", "0,0,0", "--to", "53,18,30")
     assert proc.returncode == 2 and "give --robot" in proc.stderr and len(proc.stderr.splitlines()) == 1
     proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "usb")
-    assert proc.returncode == 2 and "'usb' is not a backend: use sim, serial or serial:PORT" in proc.stderr
+    assert proc.returncode == 2 and "unknown backend 'usb'" in proc.stderr and "sim:" in proc.stderr
     proc = run("--robot", "rrr-scara", "--from", "188.92,-3.77,0", "--to", "137.38,67.23,0", "--backend", "serial:/dev/nonexistent", hardware_allowed=True)
     assert proc.returncode == 2 and "cannot open /dev/nonexistent" in proc.stderr and len(proc.stderr.splitlines()) == 1
 

@@ -11,7 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from ..backend import Backend, Recording, detect_events
+from ..backend import Backend
+from ..recording import Recording, detect_events
+from ..robots import robot as get_robot
 from ..errors import InvalidInputError, MorolabError
 from . import protocol as proto
 
@@ -72,11 +74,10 @@ class RelayBackend(Backend):
     """
 
     def __init__(self, port: str | None = None, *, robot="rrr-scara", baudrate: int = 115200,
-                 handshake_timeout: float = 5.0, telemetry_ms: int = 20, serial_port=None):
+                 handshake_timeout: float = 5.0, telemetry_ms: int = 20, serial_port=None, owner=None):
         import serial
 
-        from ..robots import robot as get_robot
-
+        self._owner = owner
         self.robot = None if robot is None else get_robot(robot)
         if serial_port is not None:
             self.serial = serial_port
@@ -119,6 +120,16 @@ class RelayBackend(Backend):
             self.serial.close()
         except Exception:  # pragma: no cover
             pass
+        owner, self._owner = getattr(self, "_owner", None), None
+        if owner is not None:  # what opened the port for us (the simulated Mega) goes too
+            owner.close()
+
+    def is_still(self) -> bool:
+        """True when the last two telemetry readings agree and the last command was PWM 0."""
+        self._read_replies(0.0)
+        if len(self._telemetry) < 2 or (self._commands and any(self._commands[-1][1])):
+            return False
+        return self._telemetry[-1][1] == self._telemetry[-2][1]
 
     def __enter__(self):
         return self
@@ -248,12 +259,7 @@ class RelayBackend(Backend):
     # ---- playing a schedule ----------------------------------------------------------------
     def run(self, schedule, *, settle: float = 0.5, final_stop: bool = True) -> Recording:
         """Stream ``schedule`` into the relay's buffer and record the telemetry until DONE."""
-        from ..trajectory import Schedule
-
-        if not isinstance(schedule, Schedule):
-            raise InvalidInputError(f"run() plays a Schedule (from trajectory.schedule()), got {type(schedule).__name__}.")
-        if schedule.joints != self.joints:
-            raise InvalidInputError(f"the schedule drives {schedule.joints} joints, the relay has {self.joints}.")
+        settle = self.check_schedule(schedule, settle)
         self.stop()
         if schedule.start is not None:
             here = self.angles()
@@ -319,6 +325,6 @@ class RelayBackend(Backend):
         tcp = None
         if self.robot is not None:
             with np.errstate(invalid="ignore"):
-                tcp = self.robot._fk(q)
+                tcp = self.robot.fk(q, check=False)
         notes = tuple(self._events_text) + tuple(extra.pop("notes", ()))
         return Recording(t, pwm, q, q.astype(int), v, tcp, detect_events(t, v), robot=self.robot, notes=notes, **extra)

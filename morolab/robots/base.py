@@ -56,8 +56,11 @@ class Robot:
     pose_units: tuple[str, ...] = ("mm", "mm", "mm")
     #: The IK branches, the library's first choice first.
     branches: tuple[str, ...] = ("library",)
-    #: How the robot is drawn: "top", "side" or "3d".
+    #: How the robot is drawn: "top" (x-y plane), "side" (x-z plane) or "3d"; a robot whose arm
+    #: turns out of its side plane (the palletiser) overrides :meth:`project`.
     view: str = "top"
+    #: Axis labels of the drawing plane, one per drawn coordinate (None: from ``view``).
+    view_labels: tuple[str, ...] | None = None
     #: Which joints turn freely, so that q and q ± 360° are the same pose (None: all of them).
     wraps: tuple[bool, ...] | None = None
 
@@ -83,7 +86,16 @@ class Robot:
         return f"{type(self).__name__}('{self.name}': pose ({pose}); joints {limits})"
 
     # ---- input ----------------------------------------------------------------------------
-    def _poses(self, pose, name: str = "pose") -> np.ndarray:
+    def as_poses(self, pose, name: str = "pose") -> np.ndarray:
+        """``pose`` (one pose or an array of them, last axis the coordinates) as floats, or an
+        error naming ``name`` and the coordinates this robot's poses have.
+
+        >>> import morolab as ml
+        >>> ml.robot("rrr-scara").as_poses([150, 0])
+        Traceback (most recent call last):
+          ...
+        morolab.errors.InvalidInputError: a rrr-scara pose has 3 coordinates (x, y, rotZ), got 2 coordinates.
+        """
         p = as_float_array(pose, name, unit="mm")
         n = len(self.pose_names)
         if p.ndim == 0 or p.shape[-1] != n:
@@ -93,7 +105,9 @@ class Robot:
             )
         return p
 
-    def _joint_array(self, q, name: str = "q") -> np.ndarray:
+    def as_joints(self, q, name: str = "q") -> np.ndarray:
+        """``q`` (one joint vector or an array of them, last axis the joints) as floats, or an
+        error naming ``name`` and the joints this robot has."""
         a = as_float_array(q, name, unit="°")
         if a.ndim == 0 or a.shape[-1] != self.joints:
             got = "a single number" if a.ndim == 0 else f"{a.shape[-1]} values"
@@ -112,14 +126,14 @@ class Robot:
 
     def within_limits(self, q) -> np.ndarray:
         """True where every joint is inside its limits (and any extra rule of the robot holds)."""
-        q = self._joint_array(q)
+        q = self.as_joints(q)
         tol = 1e-9
         inside = ((q >= self.limits[:, 0] - tol) & (q <= self.limits[:, 1] + tol)).all(axis=-1)
         return inside & self._extra_ok(q)
 
     def limit_problem(self, q) -> str:
         """Why a joint vector breaks the limits (empty text when it does not)."""
-        q = self._joint_array(q).reshape(self.joints)
+        q = self.as_joints(q).reshape(self.joints)
         for name, value, (lo, hi) in zip(self.joint_names, q, self.limits):
             if not lo - 1e-9 <= value <= hi + 1e-9:
                 return f"{name} would be {value:.4g}°, outside its limits [{lo:g}, {hi:g}]°"
@@ -130,7 +144,7 @@ class Robot:
     def check_joints(self, q, name: str = "q") -> np.ndarray:
         """The joint angles, or an :class:`~morolab.errors.UnreachableError` naming the joint and
         limit broken (for arrays: the first offending row)."""
-        q = self._joint_array(q, name)
+        q = self.as_joints(q, name)
         ok = self.within_limits(q)
         if not ok.all():
             flat = q.reshape(-1, self.joints)
@@ -140,13 +154,17 @@ class Robot:
         return q
 
     # ---- kinematics -----------------------------------------------------------------------
-    def fk(self, q) -> np.ndarray:
+    def fk(self, q, *, check: bool = True) -> np.ndarray:
         """The pose (mm, and ° for a SCARA's rotation) of joint angles ``q`` (servo degrees).
 
         Joints outside their limits are still computed (a drawing may want them); use
-        :meth:`check_joints` to refuse them.
+        :meth:`check_joints` to refuse them. A parallel robot's joints that do not assemble raise
+        an error, or with ``check=False`` give NaN poses (for recordings of a real shaft).
         """
-        q = self._joint_array(q)
+        q = self.as_joints(q)
+        if not check:
+            with np.errstate(invalid="ignore"):
+                return self._fk(q)
         pose = self._fk(q)
         bad = ~np.isfinite(pose).all(axis=-1)
         if bad.any():
@@ -169,7 +187,7 @@ class Robot:
         An unreachable pose raises :class:`~morolab.errors.UnreachableError` saying which reach or
         limit is broken, with the numbers.
         """
-        p = self._poses(pose)
+        p = self.as_poses(pose)
         if branch is not None:
             as_choice(branch, "branch", self.branches)
         tried = self.branches if branch is None else (branch,)
@@ -177,7 +195,7 @@ class Robot:
         flat = p.reshape(-1, p.shape[-1])
         result = np.full((flat.shape[0], self.joints), np.nan)
         open_ = np.ones(flat.shape[0], dtype=bool)
-        near_arr = None if near is None else np.broadcast_to(self._joint_array(near, "near"), (*shape, self.joints)).reshape(-1, self.joints)
+        near_arr = None if near is None else np.broadcast_to(self.as_joints(near, "near"), (*shape, self.joints)).reshape(-1, self.joints)
         for b in tried:
             q = self._ik(flat[open_], b)
             if near_arr is not None:
@@ -217,7 +235,7 @@ class Robot:
 
     def reachable(self, pose, *, branch: str | None = None) -> np.ndarray:
         """True where :meth:`ik` would find joint angles within the limits."""
-        p = self._poses(pose)
+        p = self.as_poses(pose)
         tried = self.branches if branch is None else (as_choice(branch, "branch", self.branches),)
         flat = p.reshape(-1, p.shape[-1])
         ok = np.zeros(flat.shape[0], dtype=bool)
@@ -228,7 +246,7 @@ class Robot:
 
     def branch_of(self, q) -> np.ndarray:
         """Which IK branch joint angles ``q`` belong to (an array of branch names)."""
-        q = self._joint_array(q)
+        q = self.as_joints(q)
         return np.full(q.shape[:-1], self.branches[0], dtype=object)
 
     def _nearest(self, q: np.ndarray, near: np.ndarray | None) -> np.ndarray:
@@ -258,7 +276,7 @@ class Robot:
 
         With ``branch`` None, the library's branch is tried for the whole path, then the other.
         """
-        p = self._poses(poses, "poses")
+        p = self.as_poses(poses, "poses")
         if p.ndim != 2:
             raise InvalidInputError(f"poses must have shape (points, {len(self.pose_names)}), got {p.shape}.")
         tried = self.branches if branch is None else (as_choice(branch, "branch", self.branches),)
@@ -272,7 +290,7 @@ class Robot:
 
     def _ik_path_branch(self, p: np.ndarray, branch: str, start) -> np.ndarray:
         out = np.empty((p.shape[0], self.joints))
-        prev = None if start is None else self._joint_array(start, "start").reshape(self.joints)
+        prev = None if start is None else self.as_joints(start, "start").reshape(self.joints)
         for i, pose in enumerate(p):
             try:
                 q = self.ik(pose, branch=branch, near=prev)
@@ -309,6 +327,24 @@ class Robot:
     def links(self, q) -> list[np.ndarray]:
         """Polylines (each an array of 3-D points, mm) that draw the robot at joint angles ``q``."""
         raise NotImplementedError  # pragma: no cover - every robot implements it
+
+    def axis_labels(self) -> tuple[str, ...]:
+        """Axis labels of the drawing plane (or the three axes for a 3-D view)."""
+        if self.view_labels is not None:
+            return self.view_labels
+        return {"top": ("x [mm]", "y [mm]"), "side": ("x [mm]", "z [mm]")}.get(self.view, ("x [mm]", "y [mm]", "z [mm]"))
+
+    def project(self, points, q=None) -> tuple[np.ndarray, ...]:
+        """Coordinates of 3-D ``points`` (mm, shape (n, 3)) in the robot's drawing plane: x and y
+        from above, x and z from the side, all three in 3-D. ``q``, the joint angles the points
+        belong to, lets a robot whose drawing plane turns with it (the palletiser) project exactly.
+        """
+        pts = np.asarray(points, dtype=float)
+        if self.view == "top":
+            return pts[:, 0], pts[:, 1]
+        if self.view == "side":
+            return pts[:, 0], pts[:, 2]
+        return pts[:, 0], pts[:, 1], pts[:, 2]
 
     def draw(self, q=None, ax=None):
         """Draw the robot at ``q`` (default: home) in its natural view; returns the Figure."""

@@ -100,7 +100,7 @@ class Delta2D(Robot):
 
     def branch_of(self, q):
         """``'outward'`` where both elbows point away from the TCP's side, else ``'inward'``."""
-        q = self._joint_array(q)
+        q = self.as_joints(q)
         a, b = self._elbows(q)
         p = self._fk(q)
         tx, tz = p[..., 0] - self.x_offset, p[..., 2] - self.z_offset
@@ -109,7 +109,7 @@ class Delta2D(Robot):
         return np.where(left & right, "outward", "inward").astype(object)
 
     def links(self, q):
-        q = self._joint_array(q).reshape(2)
+        q = self.as_joints(q).reshape(2)
         a, b = self._elbows(q)
         tcp = self._fk(q)
         off = np.array([self.x_offset, self.z_offset])
@@ -221,12 +221,12 @@ class Delta3D(Robot):
 
     def branch_of(self, q):
         """``'outer-knee'`` where every knee is the outer one (the library's), else ``'inner-knee'``."""
-        q = self._joint_array(q)
+        q = self.as_joints(q)
         back = self._ik(self._fk(q), "outer-knee")
         return np.where(np.isclose(back, q, atol=1e-6).all(axis=-1), "outer-knee", "inner-knee").astype(object)
 
     def links(self, q):
-        q = self._joint_array(q).reshape(3)
+        q = self.as_joints(q).reshape(3)
         ang = self._arm_angles
         rb, re_ = self.f / (2 * SQRT3), self.e / (2 * SQRT3)
         base = np.stack([rb * np.cos(ang), rb * np.sin(ang), np.zeros(3)], axis=-1)

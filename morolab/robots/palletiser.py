@@ -44,14 +44,26 @@ class Palletiser(Robot):
     elbow_range = (20.0, 135.0)
     branches = ("elbow-up",)
     view = "side"
+    view_labels = ("reach along the arm [mm]", "z [mm]")
 
     @property
     def home(self) -> np.ndarray:
         return np.array([0.0, 75.0, -25.0])
 
+    def project(self, points, q=None) -> tuple[np.ndarray, ...]:
+        """The arm's own vertical plane: distance from the base axis against height. With ``q``
+        the points are projected on the arm's heading (exact for the arm); without it each
+        point's own reach is used."""
+        pts = np.asarray(points, dtype=float)
+        rel = pts[:, :2] - [self.x_offset, 0.0]
+        if q is None:
+            return np.hypot(rel[:, 0], rel[:, 1]) + self.x_offset, pts[:, 2]
+        heading = np.radians(np.asarray(q, dtype=float).reshape(-1)[0])
+        return rel @ np.array([np.cos(heading), np.sin(heading)]) + self.x_offset, pts[:, 2]
+
     def elbow_angle(self, q) -> np.ndarray:
         """The interior angle between upper arm and forearm, 90° - m2 - m3 (degrees)."""
-        q = self._joint_array(q)
+        q = self.as_joints(q)
         return 90.0 - q[..., 1] - q[..., 2]
 
     def _extra_ok(self, q):
@@ -101,7 +113,7 @@ class Palletiser(Robot):
         return ""
 
     def links(self, q):
-        q = self._joint_array(q).reshape(3)
+        q = self.as_joints(q).reshape(3)
         t1, t2, t23 = np.radians(q[0]), np.radians(q[1]), np.radians(-q[2] - 90.0)
         u = np.array([np.cos(t1), np.sin(t1), 0.0])
         up = np.array([0.0, 0.0, 1.0])

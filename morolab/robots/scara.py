@@ -47,7 +47,7 @@ class _Scara(Robot):
 
     def branch_of(self, q):
         """``'positive'`` where the elbow servo (joint 2) is at 0° or more, else ``'negative'``."""
-        q = self._joint_array(q)
+        q = self.as_joints(q)
         return np.where(q[..., 1] >= 0, "positive", "negative").astype(object)
 
     def _arm_points(self, q: np.ndarray):
@@ -116,7 +116,7 @@ class RRRScara(_Scara):
         return _reach_text(float(np.hypot(xw, yw)), self.b, self.c, what)
 
     def links(self, q):
-        q = self._joint_array(q).reshape(3)
+        q = self.as_joints(q).reshape(3)
         axis1, elbow, t12 = self._arm_points(q)
         axis3 = elbow + self.c * np.array([np.cos(t12), np.sin(t12)])
         rot = t12 - np.radians(q[2])
@@ -166,7 +166,7 @@ class RRPScara(_Scara):
         return _reach_text(float(np.hypot(p[0] - self.a, p[1])), self.b, self.c, "the point")
 
     def limit_problem(self, q) -> str:
-        q = self._joint_array(q).reshape(3)
+        q = self.as_joints(q).reshape(3)
         lo, hi = self.limits[2]
         if not lo - 1e-9 <= q[2] <= hi + 1e-9:
             return (
@@ -176,7 +176,7 @@ class RRPScara(_Scara):
         return super().limit_problem(q)
 
     def links(self, q):
-        q = self._joint_array(q).reshape(3)
+        q = self.as_joints(q).reshape(3)
         axis1, elbow, t12 = self._arm_points(q)
         flange = elbow + self.c * np.array([np.cos(t12), np.sin(t12)])
         z = -q[2] / self.gear

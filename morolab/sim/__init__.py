@@ -2,7 +2,7 @@
 
 >>> import morolab as ml
 >>> sim = ml.SimBackend("rrr-scara")
->>> rec = sim.run(ml.ptp([0, 0, 0], [53, 18, 30], robot=None).schedule(10))
+>>> rec = sim.run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30], robot=None), 10))
 >>> round(rec.metrics()["max_final_joint_error_deg"], 1) < 5
 True
 """

@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 from .._checks import as_float_array, as_positive
-from ..backend import Backend, Recording, detect_events
+from ..backend import Backend
+from ..recording import Recording, detect_events
+from ..robots import robot as get_robot
 from ..errors import InvalidInputError
 from .servo import ServoDynamics, servo_set
 
@@ -25,14 +27,12 @@ class SimBackend(Backend):
 
     >>> import morolab as ml
     >>> sim = ml.SimBackend("rrr-scara", seed=1)
-    >>> rec = sim.run(ml.ptp([0, 0, 0], [53, 18, 30], robot=None).schedule(10))
+    >>> rec = sim.run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10))
     >>> rec
-    Recording(schedule on the rrr-scara, 3 joints, 1.15 s at 1000 Hz, 3 stops)
+    Recording(schedule on the rrr-scara, 3 joints, 1.15 s at 1000 Hz, 0 stops)
     """
 
     def __init__(self, robot="rrr-scara", *, servos=None, seed: int | None = 0, dt: float = 0.001, joints: int | None = None):
-        from ..robots import robot as get_robot
-
         self.robot = None if robot is None else get_robot(robot)
         if self.robot is None and joints is None:
             raise InvalidInputError("give a robot, or joints=N for bare servos without kinematics.")
@@ -124,75 +124,69 @@ class SimBackend(Backend):
         """The encoder counts (4096 per revolution) of each joint."""
         return np.array([round(p / 360.0 * s.counts_per_rev) for p, s in zip(self._pos, self.servos)])
 
-    def _all_still(self) -> bool:
+    def is_still(self) -> bool:
+        """True when every joint is at rest and nothing drives it (PWM 0, or arrived)."""
         return all(m in ("hold", "pwm") and abs(v) < 0.5 and (m == "hold" or self._target_speed[j] == 0.0)
                    for j, (m, v) in enumerate(zip(self._mode, self._vel)))
+
+    def close(self) -> None:
+        """Stop every servo (PWM 0). The simulator holds nothing else; it may be used again."""
+        for j in range(self.joints):
+            self.send_joint(j, 0)
 
     def wait(self, seconds: float) -> None:
         if seconds < 0 or not math.isfinite(seconds):
             raise InvalidInputError(f"wait needs a time of 0 s or more, got {seconds}.")
-        steps = int(round(seconds / self.dt))
-        dt = self.dt
-        pos, vel, drive = self._pos, self._vel, self._drive
-        mode, target_speed = self._mode, self._target_speed
-        kd, km, kc, amax, dmax, brake, stop = self._kd, self._km, self._kc, self._amax, self._dmax, self._brake, self._stop
-        pwm = self._pwm
         log_t, log_pwm, log_q, log_v = self._log_t, self._log_pwm, self._log_q, self._log_v
-        joints = range(self.joints)
-        servos = self.servos
-        t = self._t
-        step = self._step
-        for _ in range(steps):
-            for j in joints:
-                m = mode[j]
-                v = vel[j]
-                if m == "pwm":
-                    u = target_speed[j]
-                    if pwm[j] == 0:
-                        m = "stop"
-                elif m == "regulate":
-                    s = servos[j]
-                    err = self._goal[j] - pos[j]
-                    if abs(err) <= s.arrive_band or (v != 0.0 and err * v < 0.0):
-                        mode[j] = m = "brake"
-                        u = 0.0
-                    else:
-                        speed = min(self._set_speed[j], max(s.v_at_dead_band, s.regulator_gain * abs(err)))
-                        u = speed if err > 0 else -speed
-                else:
-                    u = 0.0
-                if m == "stop":
-                    drive[j] = 0.0
-                    b = stop[j]
-                    new_v = 0.0 if abs(v) <= b else (v - b if v > 0 else v + b)
-                elif m == "brake" or m == "hold":
-                    drive[j] = 0.0
-                    b = brake[j]
-                    new_v = 0.0 if abs(v) <= b else (v - b if v > 0 else v + b)
-                    if new_v == 0.0:
-                        mode[j] = "hold"
-                else:
-                    d = drive[j] + (u - drive[j]) * kd[j]
-                    drive[j] = d
-                    # driving (speeding up, or reversing) vs coasting down on a lower PWM
-                    coasting = d * v >= 0.0 and abs(d) < abs(v)
-                    dv = (d - v) * (kc[j] if coasting else km[j])
-                    a = dmax[j] if coasting else amax[j]
-                    if dv > a:
-                        dv = a
-                    elif dv < -a:
-                        dv = -a
-                    new_v = v + dv
-                pos[j] += 0.5 * (v + new_v) * dt
-                vel[j] = new_v
-            step += 1
-            t = step * dt
-            log_t.append(t)
+        for _ in range(int(round(seconds / self.dt))):
+            self._advance()
+            self._step += 1
+            self._t = self._step * self.dt
+            log_t.append(self._t)
             log_pwm.append(list(self._pwm))
-            log_q.append(list(pos))
-            log_v.append(list(vel))
-        self._t = t
-        self._step = step
+            log_q.append(list(self._pos))
+            log_v.append(list(self._vel))
+
+    def _regulate(self, j: int, v: float) -> tuple[str, float]:
+        """Group A: joint j's own regulator aims at its goal angle, then brakes on arrival."""
+        s = self.servos[j]
+        err = self._goal[j] - self._pos[j]
+        if abs(err) <= s.arrive_band or (v != 0.0 and err * v < 0.0):
+            self._mode[j] = "brake"
+            return "brake", 0.0
+        speed = min(self._set_speed[j], max(s.v_at_dead_band, s.regulator_gain * abs(err)))
+        return "regulate", (speed if err > 0 else -speed)
+
+    def _advance(self) -> None:
+        """One integration step of every joint: driven towards its target speed with the
+        driver's and rotor's lags, limited acceleration and slower coasting, or braked."""
+        pos, vel, drive, mode = self._pos, self._vel, self._drive, self._mode
+        dt = self.dt
+        for j in range(self.joints):
+            v = vel[j]
+            m = mode[j]
+            if m == "pwm":
+                u = self._target_speed[j]
+                if self._pwm[j] == 0:
+                    m = "stop"
+            elif m == "regulate":
+                m, u = self._regulate(j, v)
+            if m == "stop" or m == "brake" or m == "hold":
+                drive[j] = 0.0
+                b = self._stop[j] if m == "stop" else self._brake[j]
+                new_v = 0.0 if abs(v) <= b else (v - b if v > 0 else v + b)
+                if m != "stop" and new_v == 0.0:
+                    mode[j] = "hold"
+            else:
+                d = drive[j] + (u - drive[j]) * self._kd[j]
+                drive[j] = d
+                # driving (speeding up, or reversing) vs coasting down on a lower PWM
+                coasting = d * v >= 0.0 and abs(d) < abs(v)
+                dv = (d - v) * (self._kc[j] if coasting else self._km[j])
+                a = self._dmax[j] if coasting else self._amax[j]
+                new_v = v + (a if dv > a else -a if dv < -a else dv)
+            pos[j] += 0.5 * (v + new_v) * dt
+            vel[j] = new_v
 
     def recording(self, **extra) -> Recording:
         t = np.array(self._log_t)
@@ -202,5 +196,5 @@ class SimBackend(Backend):
         counts = np.array([s.counts_per_rev for s in self.servos], dtype=float)
         readout = np.rint(np.rint(q / 360.0 * counts) * 360.0 / counts).astype(int)
         with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
-            tcp = self.robot._fk(q) if self.robot is not None else None
+            tcp = self.robot.fk(q, check=False) if self.robot is not None else None
         return Recording(t, pwm, q, readout, v, tcp, detect_events(t, v), robot=self.robot, **extra)

@@ -1,0 +1,168 @@
+"""From joint waypoints to a Trajectory: the steps of the paper's section 4.3, each a function.
+
+1. :func:`split_moves`: which joint moves in which segment (a move below the servo's smallest
+   step is held and carried into the next segment);
+2. travel times under the floor (:mod:`.timing`, eq 16);
+3. boundary and via velocities (:mod:`.via`, eq 18-19);
+4. the polynomials (:func:`~morolab.profiles.build_segment`, eq 1-15);
+5. :func:`check_speed`: every segment within the servos' top speed.
+
+The rules, all in one place:
+
+- A joint whose move is below ``min_step`` (1° for the Smart Servo) does not move: it holds its
+  position, gets no PWM, and a :class:`~morolab.errors.SmallMoveWarning` says so.
+- A segment's travel time is at most t1,max = min over moving joints of |Δq| / v_min: longer, and
+  the shortest joint would have to run below v_min. A caller may ask for less, never more.
+- A joint starts and stops at ``v_min - boundary_margin`` (paper: "slightly below the minimum
+  velocity"), signed with its direction; at a via point it passes through with eq 18-19 (the rest
+  speed where it changes direction).
+- If a segment needs more speed than the servo has, planning stops with an error.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import as_float_array
+from ..errors import InvalidInputError, MotorLimitError, NoMotionError, SmallMoveWarning
+from ..profiles import build_segment
+from ..trajectory import Trajectory
+from .options import PlanOptions, Resolved
+from .timing import durations, floor_times
+from .via import through_velocities
+
+__all__ = ["Moves", "split_moves", "plan_waypoints", "check_speed", "as_waypoints"]
+
+
+def _joint(j: int) -> str:
+    return f"joint {j + 1}"
+
+
+@dataclass(frozen=True)
+class Moves:
+    """What each segment really moves: ``starts`` and ``goals`` (segments, joints) in °, which
+    joints ``moving``, and ``notes`` on the small moves that were held."""
+
+    starts: np.ndarray
+    goals: np.ndarray
+    moving: np.ndarray
+    notes: tuple[str, ...]
+
+
+def as_waypoints(points, name: str) -> np.ndarray:
+    """Joint waypoints as a (points, joints) array of at least two rows."""
+    q = as_float_array(points, name, unit="°")
+    if q.ndim == 1:
+        q = q[:, None]
+    if q.ndim != 2:
+        raise InvalidInputError(
+            f"{name} must have shape (points, joints), one row of joint angles per point, got shape {q.shape}."
+        )
+    if q.shape[0] < 2:
+        raise InvalidInputError(
+            f"{name} needs at least two points (a start and a goal), got {q.shape[0]}: "
+            "add the goal, or use ptp() for a single move."
+        )
+    if q.shape[1] < 1:
+        raise InvalidInputError(f"{name} has no joints: give one column per joint.")
+    return q
+
+
+def _segment_name(i: int, last: int) -> str:
+    return f" in segment {i + 1} (point {i + 1} to point {i + 2})" if last > 1 else ""
+
+
+def split_moves(points: np.ndarray, step: float, *, skip_still: bool = False) -> Moves:
+    """Step 1: per segment, the joints that move at least ``step`` degrees. A smaller move is
+    held (noted) and carried forward; a segment where nothing moves is refused, or passed over
+    with ``skip_still`` (for the points of a line)."""
+    last = points.shape[0] - 1
+    starts, goals, moving, notes = [], [], [], []
+    at = points[0].copy()
+    for i in range(last):
+        delta = points[i + 1] - at
+        moves = np.abs(delta) >= step
+        where = _segment_name(i, last)
+        if not moves.any():
+            if skip_still and (delta != 0).any():
+                notes.append(f"no joint would move {step:g}°{where}: that point is passed over.")
+                continue
+            raise NoMotionError(
+                f"no joint moves at least {step:g}° {where.strip() or 'in this move'}: from "
+                f"{np.round(at, 4).tolist()} to {np.round(points[i + 1], 4).tolist()}. "
+                "Drop the repeated point or move it further."
+            )
+        for j in np.flatnonzero((~moves) & (delta != 0)):
+            notes.append(
+                f"{_joint(j)} would move only {abs(delta[j]):.3g}°{where}, less than the servo's "
+                f"smallest step of {step:g}°: it holds at {at[j]:.4g}°."
+            )
+        starts.append(at)
+        at = np.where(moves, points[i + 1], at)
+        goals.append(at)
+        moving.append(moves)
+    if not moving:
+        raise NoMotionError(
+            f"no joint moves at least {step:g}° anywhere from {np.round(points[0], 4).tolist()} "
+            f"to {np.round(points[-1], 4).tolist()}: give a goal further away."
+        )
+    return Moves(np.array(starts), np.array(goals), np.array(moving), tuple(notes))
+
+
+def warn_small_moves(notes: tuple[str, ...], stacklevel: int) -> None:
+    """One SmallMoveWarning for the held moves (the first three named)."""
+    if len(notes) == 1:
+        warnings.warn(notes[0], SmallMoveWarning, stacklevel=stacklevel + 1)
+    elif notes:
+        shown = "; ".join(n.rstrip(".") for n in notes[:3]) + ("; ..." if len(notes) > 3 else ".")
+        warnings.warn(
+            f"{len(notes)} moves below the servo's smallest step were held and carried on "
+            f"(see the trajectory's notes): {shown}",
+            SmallMoveWarning,
+            stacklevel=stacklevel + 1,
+        )
+
+
+def check_speed(trajectory: Trajectory, moves: Moves, plan: Resolved) -> None:
+    """Step 5: refuse a segment whose exact velocity peak exceeds a servo's top speed."""
+    distance = np.abs(moves.goals - moves.starts)
+    count = len(trajectory.segments)
+    for i, seg in enumerate(trajectory.segments):
+        peak = seg.peak_velocity()
+        for j in np.flatnonzero(moves.moving[i]):
+            servo = plan.servos[j]
+            if peak[j] <= servo.v_max * (1 + 1e-9):
+                continue
+            shortest = int(np.argmin(floor_times(distance[i], moves.moving[i], plan.v_min)))
+            where = f" in segment {i + 1}" if count > 1 else ""
+            raise MotorLimitError(
+                f"{_joint(j)} would need {peak[j]:.1f} °/s{where} to move {distance[i, j]:.4g}° in "
+                f"{seg.t1:.4g} s, but servo '{servo.name}' reaches at most {servo.v_max:.1f} °/s. "
+                f"The time is set by {_joint(shortest)}'s {distance[i, shortest]:.4g}° move at v_min: "
+                "move the joints separately, or plan fewer, longer segments."
+            )
+
+
+def plan_waypoints(points: np.ndarray, options: PlanOptions, *, skip_still: bool = False,
+                   stacklevel: int = 2) -> Trajectory:
+    """Steps 1-5 on joint waypoints of shape (points, joints)."""
+    plan = options.resolve(points.shape[1])
+    moves = split_moves(points, plan.min_step, skip_still=skip_still)
+    warn_small_moves(moves.notes, stacklevel + 1)
+    distance = np.abs(moves.goals - moves.starts)
+    limits = floor_times(distance, moves.moving, plan.v_min).min(axis=1)
+    times = durations(plan.t1, limits)
+    direction = np.sign(moves.goals - moves.starts) * moves.moving
+    slopes = (moves.goals - moves.starts) / times[:, None]
+    v_start, v_end = through_velocities(slopes, direction * (plan.v_min - plan.boundary_margin))
+    zero = np.zeros(points.shape[1])  # quintic end accelerations
+    segments = tuple(
+        build_segment(plan.profile, moves.starts[i], moves.goals[i], v_start[i], v_end[i], zero, zero, float(t))
+        for i, t in enumerate(times)
+    )
+    trajectory = Trajectory(segments, plan.servos, moves.moving, limits, plan.boundary_margin, moves.notes)
+    check_speed(trajectory, moves, plan)
+    return trajectory

@@ -1,0 +1,138 @@
+"""The house rules of the morolab package, checked from its source (ARCHITECTURE.md explains them).
+
+Every module belongs to a room; rooms sit in layers, and a module may import only from rooms in
+lower layers (never sideways, never up), at module level or inside a function alike. A name that
+starts with one underscore belongs to its room: importing it from another room, or reaching for
+``obj._name`` on anything but ``self`` or ``cls``, breaks the contract. Functions stay at most
+60 lines long.
+
+Run as a script to check the package (exit status 1 on a violation):
+``python tests/import_contract.py morolab``.
+"""
+
+from __future__ import annotations
+
+import ast
+import sys
+from pathlib import Path
+
+#: The layers, lowest first; each room is a module or a subpackage of morolab.
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("errors", "version"),
+    ("_checks",),
+    ("viz",),  # drawing only: takes whatever offers the data, imports no result type
+    ("profiles", "motor"),
+    ("symbolic", "robots"),
+    ("trajectory", "recording"),  # the results: plain data
+    ("planner",),
+    ("backend",),  # the interface every backend implements
+    ("sim", "relay"),  # the backends, which know nothing of each other
+    ("backends", "stepping", "control"),  # the URL registry; controllers above the interface
+    ("widgets", "grading"),
+    ("cli",),
+    ("__init__", "__main__"),
+)
+ROOM_LAYER = {room: i for i, layer in enumerate(LAYERS) for room in layer}
+MAX_FUNCTION_LINES = 60
+
+
+def room_of(module: str) -> str:
+    """``morolab.planner.moves`` -> ``planner``; ``morolab`` -> ``__init__``."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else "__init__"
+
+
+def _module_name(root: Path, path: Path) -> str:
+    rel = path.relative_to(root.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__" and len(parts) > 1:
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
+    if node.level == 0:
+        return node.module or ""
+    base = module.split(".")
+    if not is_package:
+        base = base[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _imports(tree: ast.AST, module: str, is_package: bool, package: str):
+    """(line, imported module, names) for every import of the package's own modules."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name == package or alias.name.startswith(package + "."):
+                    yield node.lineno, alias.name, ()
+        elif isinstance(node, ast.ImportFrom):
+            target = _resolve(module, is_package, node)
+            if target == package or target.startswith(package + "."):
+                names = tuple(a.name for a in node.names)
+                if target == package:  # "from . import planner" names rooms, not objects
+                    for name in names:
+                        yield node.lineno, f"{package}.{name}", ()
+                else:
+                    yield node.lineno, target, names
+
+
+def _check_arrow(where: str, own: str, target: str, names) -> list[str]:
+    other = room_of(target)
+    problems = []
+    if other not in ROOM_LAYER:
+        problems.append(f"{where}: imports {target}, which is in no room of the contract (add it to LAYERS)")
+    elif other != own and ROOM_LAYER[other] >= ROOM_LAYER[own]:
+        way = "sideways" if ROOM_LAYER[other] == ROOM_LAYER[own] else "up"
+        problems.append(f"{where}: room '{own}' imports '{other}' ({target}), which points {way}")
+    if other != own:
+        for name in names:
+            if name.startswith("_") and not name.startswith("__"):
+                problems.append(f"{where}: room '{own}' imports the private name {name} from '{other}'")
+    return problems
+
+
+def _private_reaches(tree: ast.AST, rel: Path) -> list[str]:
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+            if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                out.append(f"{rel}:{node.lineno}: reaches for the private {ast.unparse(node)}")
+    return out
+
+
+def _long_functions(tree: ast.AST, rel: Path) -> list[str]:
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            length = node.end_lineno - node.lineno + 1
+            if length > MAX_FUNCTION_LINES:
+                out.append(f"{rel}:{node.lineno}: {node.name}() is {length} lines, over {MAX_FUNCTION_LINES}")
+    return out
+
+
+def check_package(root: Path) -> list[str]:
+    """Every breach of the contract in the package at ``root`` (its folder), as readable lines."""
+    root = Path(root)
+    package = root.name
+    problems: list[str] = []
+    for path in sorted(root.rglob("*.py")):
+        module = _module_name(root, path)
+        own = room_of(module)
+        rel = path.relative_to(root.parent)
+        if own not in ROOM_LAYER:
+            problems.append(f"{rel}: module {module} is in no room of the contract (add it to LAYERS)")
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        for line, target, names in _imports(tree, module, path.name == "__init__.py", package):
+            problems += _check_arrow(f"{rel}:{line}", own, target, names)
+        problems += _private_reaches(tree, rel)
+        problems += _long_functions(tree, rel)
+    return problems
+
+
+if __name__ == "__main__":  # pragma: no cover - the tests call check_package
+    found = check_package(Path(sys.argv[1] if len(sys.argv) > 1 else "morolab"))
+    print("\n".join(found) or "the package keeps its contract")
+    sys.exit(1 if found else 0)

@@ -1,0 +1,140 @@
+"""The house's stated design is its real one: the import contract of ARCHITECTURE.md holds, it
+fails when a forbidden import is added, and no logic is written twice in the package."""
+
+from __future__ import annotations
+
+import ast
+import re
+import shutil
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+from import_contract import LAYERS, check_package
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGE = ROOT / "morolab"
+
+
+def test_the_package_keeps_its_contract():
+    problems = check_package(PACKAGE)
+    assert not problems, "the import contract is broken:\n" + "\n".join(problems)
+
+
+@pytest.fixture
+def copy(tmp_path):
+    """A copy of the package to break on purpose."""
+    target = tmp_path / "morolab"
+    shutil.copytree(PACKAGE, target, ignore=shutil.ignore_patterns("__pycache__"))
+    return target
+
+
+def _append(path: Path, text: str) -> None:
+    path.write_text(path.read_text() + "\n" + text + "\n")
+
+
+@pytest.mark.parametrize(
+    "module, line, expected",
+    [
+        ("profiles.py", "from .trajectory import Trajectory", "room 'profiles' imports 'trajectory'"),
+        ("trajectory.py", "def f():\n    from .planner import schedule", "room 'trajectory' imports 'planner'"),
+        ("sim/backend.py", "from ..relay import RelayBackend", "room 'sim' imports 'relay'"),
+        ("backend.py", "import morolab.sim", "room 'backend' imports 'sim'"),
+        ("planner/moves.py", "from ..profiles import _horner", "private name _horner"),
+        ("viz.py", "def f(robot):\n    return robot._fk", "reaches for the private robot._fk"),
+        ("planner/via.py", "from .. import widgets", "room 'planner' imports 'widgets'"),
+    ],
+    ids=["up", "up-in-a-function", "sideways", "absolute", "private-import", "private-reach", "from-package"],
+)
+def test_the_contract_fails_when_a_forbidden_import_is_added(copy, module, line, expected):
+    assert check_package(copy) == check_package(PACKAGE)  # the copy starts as clean as the package
+    _append(copy / module, line)
+    problems = check_package(copy)
+    assert any(expected in p for p in problems), problems
+
+
+def test_the_contract_fails_on_a_long_function_and_an_unknown_room(copy):
+    body = "\n".join(f"    x{i} = {i}" for i in range(61))
+    _append(copy / "motor.py", f"def too_long():\n{body}")
+    (copy / "newroom.py").write_text("from . import planner\n")
+    problems = check_package(copy)
+    assert any("too_long() is 62 lines, over 60" in p for p in problems), problems
+    assert any("morolab.newroom is in no room" in p for p in problems), problems
+
+
+def test_every_room_on_disk_is_in_the_contract():
+    rooms = {p.stem if p.is_file() else p.name for p in PACKAGE.iterdir()
+             if (p.suffix == ".py" or (p / "__init__.py").exists()) and p.name != "__pycache__"}
+    listed = {room for layer in LAYERS for room in layer}
+    assert rooms <= listed, f"rooms missing from the contract: {sorted(rooms - listed)}"
+
+
+# ---- no logic written twice ------------------------------------------------------------------
+_TOKEN = re.compile(r"[A-Za-z_]\w*|\d+\.?\d*(?:e-?\d+)?|\"[^\"]*\"|'[^']*'|\S")
+_KEYWORDS = set(__import__("keyword").kwlist)
+
+
+def _shape(line: str) -> str:
+    """A line with its names, numbers and strings replaced by placeholders (keywords kept)."""
+    out = []
+    for tok in _TOKEN.findall(line):
+        if tok[0] in "\"'":
+            out.append("S")
+        elif tok[0].isdigit():
+            out.append("N")
+        elif tok[0].isalpha() or tok[0] == "_":
+            out.append(tok if tok in _KEYWORDS else "n")
+        else:
+            out.append(tok)
+    return " ".join(out)
+
+
+def _code_lines(path: Path) -> list[tuple[int, str]]:
+    """(line number, shape) of each line of logic: the lines of function bodies, without blanks,
+    comments, docstrings, imports or lone brackets (module and class level hold declarations)."""
+    text = path.read_text()
+    inside, skip = set(), set()
+    for node in ast.walk(ast.parse(text)):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            inside.update(range(node.body[0].lineno, node.end_lineno + 1))
+        if isinstance(node, (ast.Module, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            doc = node.body[0] if node.body else None
+            if isinstance(doc, ast.Expr) and isinstance(doc.value, ast.Constant) and isinstance(doc.value.value, str):
+                skip.update(range(doc.lineno, doc.end_lineno + 1))
+    out = []
+    for i, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("#", 1)[0].strip() if not raw.strip().startswith(("'", '"', "f'", 'f"')) else raw.strip()
+        if i not in inside or i in skip or not line or line.startswith(("import ", "from ", "@")) or len(line) <= 3:
+            continue
+        out.append((i, _shape(line)))
+    return out
+
+
+def find_clones(root: Path, window: int = 6) -> list[str]:
+    """Places where ``window`` consecutive logic lines have the same shape as elsewhere."""
+    seen: dict[tuple[str, ...], list[tuple[str, int]]] = defaultdict(list)
+    for path in sorted(root.rglob("*.py")):
+        lines = _code_lines(path)
+        for k in range(len(lines) - window + 1):
+            chunk = tuple(shape for _, shape in lines[k : k + window])
+            if len(set(chunk)) < 3:  # a run of near-identical lines is a table, not logic
+                continue
+            seen[chunk].append((str(path.relative_to(root.parent)), lines[k][0]))
+    clones = []
+    for places in seen.values():
+        if len(places) > 1:
+            clones.append(" ~ ".join(f"{f}:{n}" for f, n in places))
+    return clones
+
+
+def test_the_clone_finder_sees_a_copied_function(copy):
+    src = (copy / "planner" / "timing.py").read_text()
+    body = src[src.index("def durations("):src.index("def _total(")]
+    _append(copy / "planner" / "options.py", body.replace("def durations(", "def durations_again("))
+    assert any("options.py" in c and "timing.py" in c for c in find_clones(copy))
+
+
+def test_no_logic_is_written_twice_in_the_package():
+    clones = find_clones(PACKAGE)
+    assert not clones, "six or more lines of the same logic stand in two places:\n" + "\n".join(clones)

@@ -1,0 +1,220 @@
+"""What the house's design promises, as behaviour: one planner whose formulas the public functions
+share, an options object, pure results, one word for one thing, backends from URLs behind an
+interface every backend meets, and robots that say how they are drawn."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+import morolab as ml
+from morolab.backend import Backend
+from morolab.profiles import build_segment
+
+
+# ---- one planner, one formula ---------------------------------------------------------------
+def test_the_planner_passes_via_points_with_the_public_eq_18_19():
+    """Where a joint keeps its direction, the robot's via velocity is ml.via_velocities's."""
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        points = np.cumsum(rng.uniform(-40, 40, (5, 3)), axis=0)
+        points[np.abs(np.diff(points, axis=0, prepend=points[:1] - 10)) < 1.5] += 3.0
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ml.SmallMoveWarning)
+            move = ml.continuous_ptp(points, t1=None)
+        heuristic = ml.via_velocities(move.waypoints, move.breaks)
+        planned = np.array([seg.v1 for seg in move.segments[:-1]])
+        through = heuristic[1:-1] != 0
+        np.testing.assert_allclose(planned[through], heuristic[1:-1][through], err_msg="eq 18-19 differ")
+        rest = move.servos[0].v_min - move.boundary_margin
+        np.testing.assert_allclose(np.abs(planned[~through & move.moving[:-1]]), rest)
+
+
+def test_options_and_keywords_plan_the_same_move():
+    options = ml.PlanOptions(profile="quintic", servo="morobot", t1=0.4, boundary_margin=1.0)
+    a = ml.ptp([0, 0], [30, 12], options=options)
+    b = ml.ptp([0, 0], [30, 12], profile="quintic", servo="morobot", t1=0.4, boundary_margin=1.0)
+    np.testing.assert_array_equal(a.segments[0].coefficients, b.segments[0].coefficients)
+    assert ml.continuous_ptp([[0], [20], [40]], options=options, t1=None).profile == "quintic"
+    assert ml.ptp([0], [30], options=options, profile="cubic").profile == "cubic"  # keyword wins
+
+
+def test_an_unknown_planning_keyword_names_the_known_ones():
+    with pytest.raises(ml.InvalidInputError, match=r"ptp\(\) has no option 'profle'.*profile, servo, t1"):
+        ml.ptp([0], [30], profle="quintic")
+    with pytest.raises(ml.InvalidInputError, match="options must be a PlanOptions"):
+        ml.ptp([0], [30], options={"profile": "quintic"})
+
+
+def test_profile_names_are_checked_everywhere():
+    one = np.zeros(1)
+    with pytest.raises(ml.InvalidInputError, match="profile must be one of 'cubic', 'quintic', got 'Quintic'"):
+        build_segment("Quintic", one, one + 10, one, one, one, one, 1.0)
+    with pytest.raises(ml.InvalidInputError, match="profile must be one of"):
+        ml.PlanOptions(profile="septic").resolve(1)
+
+
+def test_linear_takes_a_resolution_or_a_count_not_both():
+    start, goal = [188.92, -3.77, 0], [137.38, 67.23, 0]
+    assert ml.linear(start, goal, robot="rrr-scara", n=8).path.n == 8
+    assert ml.linear(start, goal, robot="rrr-scara").path.resolution == 5.0  # the paper's default
+    with pytest.raises(ml.InvalidInputError, match="exactly one of resolution"):
+        ml.linear(start, goal, robot="rrr-scara", n=8, resolution=10)
+
+
+# ---- pure results, one word for one thing ---------------------------------------------------
+def test_a_trajectory_is_scheduled_by_the_planner_and_says_so():
+    move = ml.ptp([0], [10])
+    with pytest.raises(AttributeError, match=r"ml.schedule\(trajectory, slots=10\)"):
+        move.schedule(10)
+    with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+        move.nonsense  # noqa: B018
+
+
+def test_slots_are_per_segment_and_rows_count_them_all():
+    move = ml.continuous_ptp([[0, 0], [30, 20], [60, 10]])
+    sched = ml.schedule(move, slots=4)
+    assert sched.slots == 4 and sched.segments == 2 and sched.rows == 8 == len(sched.t)
+    assert repr(sched).startswith("Schedule(2 segments x 4 slots, 2 joints")
+
+
+def test_t1_max_is_always_one_segments_longest_time():
+    move = ml.continuous_ptp([[0, 0], [30, 20], [60, 10]])
+    for (a, b), limit in zip(zip(move.waypoints[:-1], move.waypoints[1:]), move.t1_max):
+        assert ml.t1_max(a, b) == pytest.approx(limit)
+    assert "t1,max per segment 0.7249, 0.3625 s" in repr(move)
+
+
+def test_stops_mean_stop_and_go_in_the_repr_and_the_metrics():
+    sim = ml.SimBackend("rrr-scara", seed=0)
+    clean = sim.run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10))
+    assert clean.metrics()["stops"] == 0 and repr(clean).endswith("0 stops)")
+    stepping = ml.linear_stepping(sim, [161.37, -113.63, 0], [161.37, -73.63, 0])
+    n = stepping.metrics()["stops"]
+    assert n > 3 and repr(stepping).endswith(f"{n} stops)")
+
+
+# ---- backends: one interface, built from URLs ------------------------------------------------
+def test_a_backend_must_implement_the_whole_interface():
+    class Half(Backend):
+        def reset(self, q): ...
+        def send(self, pwm): ...
+        def move_to(self, q, speed_rpm=25.0): ...
+        def wait(self, seconds): ...
+        def angles(self): ...
+        def now(self): ...
+        def recording(self, **extra): ...
+
+    with pytest.raises(TypeError, match="close.*is_still|is_still.*close"):
+        Half()
+
+
+def test_a_backend_closes_on_leaving_its_with_block():
+    with ml.open_backend("sim:rrr-scara") as sim:
+        sim.reset([0, 0, 0])
+        sim.send([40, 40, 40])
+        sim.wait(0.1)
+        assert not sim.is_still()
+    sim.wait(0.5)  # closing sent PWM 0: the joints coast to a stop
+    assert sim.is_still() and sim.recording().pwm[-1].tolist() == [0, 0, 0]
+
+
+def test_urls_build_the_same_backend_as_the_constructor():
+    a = ml.open_backend("sim:palletiser?seed=7&dt=0.0005")
+    b = ml.SimBackend("palletiser", seed=7, dt=0.0005)
+    assert repr(a) == repr(b) and a.servos == b.servos
+    assert ml.open_backend("sim", robot="delta-2d").robot.name == "delta-2d"
+    assert ml.open_backend("sim:rrr-scara?seed=none").servos != ml.open_backend("sim:rrr-scara?seed=none").servos
+
+
+@pytest.mark.parametrize(
+    "url, message",
+    [
+        ("usb:/dev/ttyACM0", "unknown backend 'usb'.*sim:..., serial:..., simavr:..."),
+        ("sim:rrr-scara?seed=x", "seed='x' is not a valid seed"),
+        ("sim:rrr-scara?speed=3", "has no parameter 'speed': a sim backend takes dt, robot, seed"),
+        ("", "a backend URL is text"),
+        ("sim:hexapod", "hexapod"),
+    ],
+)
+def test_a_bad_url_says_what_is_wrong(url, message):
+    with pytest.raises(ml.MorolabError, match=message):
+        ml.open_backend(url)
+
+
+def test_a_real_port_is_never_opened_under_test(monkeypatch):
+    monkeypatch.setenv("MOROLAB_TEST", "1")
+    with pytest.raises(ml.relay.RelayError, match="off limits while the test suite runs"):
+        ml.open_backend("serial:/dev/ttyACM0")
+
+
+def test_the_environment_picks_the_lessons_backend(monkeypatch):
+    monkeypatch.setenv("MOROLAB_BACKEND", "sim:?seed=5")
+    backend = ml.default_backend("palletiser", seed=0)
+    assert backend.robot.name == "palletiser"
+    assert backend.servos == ml.SimBackend("palletiser", seed=5).servos  # the URL's seed wins
+    monkeypatch.setenv("MOROLAB_BACKEND", "serial")
+    monkeypatch.setenv("MOROLAB_TEST", "1")
+    with pytest.raises(ml.relay.RelayError, match="off limits"):
+        ml.default_backend("rrr-scara")
+
+
+def test_a_new_backend_is_one_registration(monkeypatch):
+    made = []
+
+    def factory(path, params):
+        made.append((path, params))
+        return ml.SimBackend(path or "rrr-scara", seed=params.get("seed", 0))
+
+    monkeypatch.setitem(ml.backends.BACKENDS, "lab", ml.backends.BACKENDS["sim"])
+    ml.register_backend("lab", factory, {"seed": int})
+    assert ml.open_backend("lab:rrp-scara?seed=3").robot.name == "rrp-scara"
+    assert made == [("rrp-scara", {"seed": 3})]
+
+
+# ---- robots say how they are drawn --------------------------------------------------------
+class _Pendulum(ml.Robot):
+    """A sixth robot, one joint swinging a 100 mm arm in the x-z plane."""
+
+    name = "pendulum"
+    title = "pendulum"
+    joint_names = ("joint 1",)
+    limits = np.array([[-90.0, 90.0]])
+    view = "side"
+    wraps = (False,)
+
+    def _fk(self, q):
+        a = np.radians(q[..., 0])
+        return np.stack([100 * np.sin(a), np.zeros_like(a), -100 * np.cos(a)], axis=-1)
+
+    def links(self, q):
+        q = self.as_joints(q).reshape(1)
+        return [np.vstack([[0.0, 0.0, 0.0], self._fk(q)])]
+
+
+def test_a_sixth_robot_draws_without_touching_the_plotting_code():
+    fig = _Pendulum().draw([30.0])
+    ax = fig.axes[0]
+    assert ax.get_xlabel() == "x [mm]" and ax.get_ylabel() == "z [mm]"
+    x, z = ax.lines[0].get_data()
+    np.testing.assert_allclose([x[-1], z[-1]], [50.0, -100 * np.cos(np.radians(30))])
+
+
+def test_the_palletiser_projects_onto_its_arms_plane():
+    robot = ml.robot("palletiser")
+    q = np.array([90.0, 75.0, -25.0])
+    tcp = robot.fk(q)
+    reach, z = robot.project(tcp[None, :], q)
+    home_reach, home_z = robot.project(robot.fk(robot.home)[None, :], robot.home)
+    np.testing.assert_allclose([reach[0], z[0]], [home_reach[0], home_z[0]])  # turning the base changes nothing
+    assert robot.axis_labels() == ("reach along the arm [mm]", "z [mm]")
+
+
+def test_fk_without_the_check_gives_nan_for_a_linkage_driven_apart():
+    delta = ml.robot("delta-3d")
+    apart = np.array([49.3, -82.9, -165.2])  # far outside the limits: the arms cannot meet
+    with pytest.raises(ml.UnreachableError, match="do not assemble"):
+        delta.fk(apart)
+    assert np.isnan(delta.fk(apart, check=False)).all()
