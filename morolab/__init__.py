@@ -34,6 +34,7 @@ from .planner import (
     line_points,
     linear,
     ptp,
+    ptp_many,
     schedule,
     t1_max,
     via_velocities,
@@ -41,6 +42,7 @@ from .planner import (
 from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
+from .batch import MoveBatch
 from .recording import Event, Recording, metrics
 from .backend import Backend
 from .sim import ServoDynamics, SimBackend, servo_set
@@ -99,6 +101,8 @@ __all__ = [
     "evaluate",
     "line_points",
     "ptp",
+    "ptp_many",
+    "MoveBatch",
     "quintic",
     "quintic_coefficients",
     "schedule",

@@ -253,14 +253,16 @@ class Servo:
                 f"velocity {bad:.4g} °/s is beyond what servo '{self.name}' can run "
                 f"(|v| <= {self.v_max:.4g} °/s): plan a longer or shorter move."
             )
-        raw = np.where(v >= 0, self.forward.pwm(v), self.reverse.pwm(v))
-        # below the lines' zero crossing a line asks for PWM of the wrong sign: that is 0
-        along = np.maximum(np.where(v >= 0, raw, -raw), 0.0)
-        magnitude = np.floor(along + 0.5)
-        magnitude = np.where(speed >= self.v_min * (1 - 1e-12), np.maximum(magnitude, self.pwm_min), magnitude)
-        magnitude = np.minimum(magnitude, self.pwm_max)
-        pwm = np.where(v > 0, magnitude, np.where(v < 0, -magnitude, 0.0))
-        return pwm.astype(int)
+        # each direction's line (eq 17), as a magnitude along the direction of travel; below a
+        # line's zero crossing it would ask for PWM of the wrong sign: that is 0
+        f, r = self.forward, self.reverse
+        along = np.where(v >= 0, (v - f.intercept) / f.slope, (r.intercept - v) / r.slope)
+        np.maximum(along, 0.0, out=along)
+        along += 0.5
+        np.floor(along, out=along)
+        np.maximum(along, self.pwm_min, out=along, where=speed >= self.v_min * (1 - 1e-12))
+        np.minimum(along, self.pwm_max, out=along)
+        return (np.sign(v) * along).astype(int)
 
     def to_velocity(self, pwm) -> np.ndarray:
         """The calibrated velocity (°/s) at each PWM: 0 inside the dead band, else the line."""

@@ -120,12 +120,16 @@ def _quintic(q0, q1, v0, v1, a0, a1, t1) -> np.ndarray:
 
 def _derivative_coefficients(c: np.ndarray, derivative: int) -> np.ndarray:
     """Coefficients (ascending) of the ``derivative``-th time derivative, same last-axis length."""
-    c = np.array(c, dtype=float, copy=True)
+    c = np.asarray(c, dtype=float)
+    out = np.zeros(c.shape)
     n = c.shape[-1]
-    for _ in range(derivative):
-        powers = np.arange(1, n, dtype=float)
-        c = np.concatenate([c[..., 1:] * powers, np.zeros(c.shape[:-1] + (1,))], axis=-1)
-    return c
+    if derivative < n:
+        powers = np.arange(derivative, n, dtype=float)
+        factor = np.ones(n - derivative)
+        for step in range(derivative):  # the falling factorial k (k - 1) ... of each power k
+            factor *= powers - step
+        out[..., : n - derivative] = c[..., derivative:] * factor
+    return out
 
 
 def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True) -> np.ndarray:
@@ -169,12 +173,18 @@ def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True) -> np.ndarray:
     """Evaluate ascending coefficients ``d`` at ``t`` (no checks; see :func:`evaluate`)."""
     if outer:
         tt = t.reshape(t.shape + (1,) * (d.ndim - 1))
-        out = np.zeros(t.shape + d.shape[:-1])
+        shape = t.shape + d.shape[:-1]
     else:
         tt = t
-        out = np.zeros(np.broadcast_shapes(t.shape, d.shape[:-1]))
-    for k in range(d.shape[-1] - 1, -1, -1):  # Horner
-        out = out * tt + d[..., k]
+        shape = np.broadcast_shapes(t.shape, d.shape[:-1])
+    top = d.shape[-1] - 1
+    while top > 0 and not d[..., top].any():  # a derivative's zero padding costs nothing
+        top -= 1
+    out = np.empty(shape)
+    out[...] = d[..., top]
+    for k in range(top - 1, -1, -1):  # Horner, in place
+        out *= tt
+        out += d[..., k]
     return out
 
 
@@ -238,7 +248,7 @@ class Segment:
 
     def peak_velocity(self) -> np.ndarray:
         """The largest |v| each joint reaches over [0, t1] (°/s), found from the roots of a(t)."""
-        return _peak_abs(self.coefficients, self.t1)
+        return peak_speeds(self.coefficients, self.t1)
 
     def __repr__(self) -> str:
         return (
@@ -268,48 +278,85 @@ def _fmt(values: np.ndarray) -> str:
     return "[" + ", ".join(f"{x:.4g}" for x in np.asarray(values).ravel()) + "]"
 
 
-def _real_roots_in(poly: np.ndarray, lo: float, hi: float) -> list[np.ndarray]:
-    """Real roots inside (lo, hi) of each row's polynomial (ascending coefficients).
+def _roots_up_to_cubic(poly: np.ndarray) -> np.ndarray:
+    """Real roots of each row's polynomial of degree at most 3 (ascending coefficients, shape
+    (rows, 4)), in closed form: shape (rows, 3), NaN where a root is missing or complex.
 
-    Rows are grouped by their true degree and each group is solved at once through the
-    eigenvalues of its companion matrices, so many joints cost one numpy call per degree.
+    Rows are solved all at once: a row's true degree decides its formula (linear, quadratic, or
+    the trigonometric / Cardano cubic), and one Newton step polishes each cubic root.
     """
     rows = poly.shape[0]
-    scale = np.abs(poly).max(axis=1, keepdims=True)
-    significant = np.abs(poly) > 1e-12 * np.where(scale > 0, scale, 1.0)
-    degree = np.where(significant.any(axis=1), poly.shape[1] - 1 - np.argmax(significant[:, ::-1], axis=1), 0)
-    found: list[np.ndarray] = [np.empty(0)] * rows
-    for d in np.unique(degree):
-        if d < 1:
-            continue
-        idx = np.flatnonzero(degree == d)
-        if d == 1:  # a straight line (a cubic's acceleration): one root, no eigenvalues needed
-            for row in idx:
-                root = -poly[row, 0] / poly[row, 1]
-                found[row] = np.array([root]) if lo < root < hi else np.empty(0)
-            continue
-        monic = poly[idx, :d] / poly[idx, d : d + 1]
-        companion = np.zeros((idx.size, d, d))
-        companion[:, 0, :] = -monic[:, ::-1]
-        if d > 1:
-            companion[:, np.arange(1, d), np.arange(d - 1)] = 1.0
-        roots = np.linalg.eigvals(companion)
-        for r, row in zip(roots, idx):
-            real = r[np.abs(r.imag) <= 1e-9 * max(1.0, hi)].real
-            found[row] = real[(real > lo) & (real < hi)]
-    return found
+    out = np.full((rows, 3), np.nan)
+    scale = np.abs(poly).max(axis=1)
+    scale = np.where(scale > 0, scale, 1.0)
+    tiny = 1e-12 * scale
+    d, c, b, a = (poly[:, k] for k in range(4))
+    cubic = np.abs(a) > tiny
+    quad = ~cubic & (np.abs(b) > tiny)
+    line = ~cubic & ~quad & (np.abs(c) > tiny)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out[line, 0] = -d[line] / c[line]
+        disc = c[quad] ** 2 - 4 * b[quad] * d[quad]
+        root = np.sqrt(np.where(disc >= 0, disc, np.nan))
+        out[quad, 0] = (-c[quad] + root) / (2 * b[quad])
+        out[quad, 1] = (-c[quad] - root) / (2 * b[quad])
+        out[cubic] = _cubic_roots(b[cubic] / a[cubic], c[cubic] / a[cubic], d[cubic] / a[cubic])
+    return out
 
 
-def _peak_abs(coefficients: np.ndarray, t1: float) -> np.ndarray:
-    """max over [0, t1] of |v(t)| per row of ``coefficients`` (exact: checks a(t) = 0 roots)."""
-    vel = _derivative_coefficients(coefficients, 1)
-    acc = _derivative_coefficients(coefficients, 2)
-    ends = np.abs(_horner(vel, np.array([0.0, t1]))).max(axis=0)
-    peaks = ends.copy()
-    for j, roots in enumerate(_real_roots_in(acc, 0.0, t1)):
-        if roots.size:
-            peaks[j] = max(peaks[j], float(np.abs(_horner(vel[j], roots)).max()))
-    return peaks
+def _cubic_roots(b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """Real roots of x³ + b x² + c x + d per element: shape (n, 3), NaN for complex ones."""
+    p = c - b**2 / 3
+    q = 2 * b**3 / 27 - b * c / 3 + d
+    disc = (q / 2) ** 2 + (p / 3) ** 3
+    out = np.full((b.size, 3), np.nan)
+    three = disc <= 0  # three real roots: the trigonometric form
+    m = 2 * np.sqrt(np.maximum(-p[three] / 3, 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        arg = np.clip(np.where(m > 0, 3 * q[three] / (p[three] * m), 0.0), -1.0, 1.0)
+    theta = np.arccos(arg) / 3
+    for k in range(3):
+        out[three, k] = m * np.cos(theta - 2 * np.pi * k / 3)
+    one = ~three
+    root = np.sqrt(disc[one])
+    out[one, 0] = np.cbrt(-q[one] / 2 + root) + np.cbrt(-q[one] / 2 - root)
+    out -= (b / 3)[:, None]
+    f = ((out + b[:, None]) * out + c[:, None]) * out + d[:, None]
+    df = (3 * out + 2 * b[:, None]) * out + c[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        step = np.where(np.abs(df) > 1e-300, f / df, 0.0)
+    return out - step
+
+
+def peak_speeds(coefficients, t1) -> np.ndarray:
+    """The largest |v| (°/s) each polynomial reaches over [0, t1]: exact, from the roots of its
+    acceleration (cubics and quintics, whose accelerations are at most cubic).
+
+    ``coefficients`` has shape (..., n + 1) with n at most 5, ``t1`` (s) one time for all or one
+    per polynomial (shape ``coefficients.shape[:-1]`` or broadcastable to it). This is the
+    planner's speed check, for one segment or ten thousand at once.
+
+    >>> import morolab as ml
+    >>> c = ml.cubic_coefficients([0, 0], [10, -30], 0, 0, 1.0)
+    >>> peak_speeds(c, 1.0)                  # 1.5 Δq / t1 at the middle
+    array([15., 45.])
+    """
+    c = as_float_array(coefficients, "coefficients")
+    if c.ndim == 0 or not 2 <= c.shape[-1] <= 6:
+        raise InvalidInputError(f"peak_speeds takes cubic or quintic coefficients on the last axis, got shape {c.shape}.")
+    lead = c.shape[:-1]
+    flat = c.reshape(-1, c.shape[-1])
+    hi = np.broadcast_to(as_float_array(t1, "t1", unit="s"), lead).reshape(-1)
+    vel = _derivative_coefficients(flat, 1)
+    acc = np.zeros((flat.shape[0], 4))
+    width = min(4, flat.shape[1])
+    acc[:, :width] = _derivative_coefficients(flat, 2)[:, :width]
+    roots = _roots_up_to_cubic(acc)
+    inside = (roots > 0) & (roots < hi[:, None])
+    t = np.where(inside, roots, 0.0)
+    at_roots = np.abs(_horner(vel[:, None, :], t, outer=False)) * inside
+    ends = np.maximum(np.abs(vel[:, 0]), np.abs(_horner(vel, hi, outer=False)))
+    return np.maximum(ends, at_roots.max(axis=1)).reshape(lead)
 
 
 def _segment(profile: str, q0, q1, v0, v1, a0, a1, t1) -> Segment:
@@ -334,19 +381,35 @@ def _segment(profile: str, q0, q1, v0, v1, a0, a1, t1) -> Segment:
     return build_segment(profile, *(np.broadcast_to(a, shape) for a in arrays), t1f)
 
 
+def segment_coefficients(profile: str, q0, q1, v0, v1, a0, a1, t1):
+    """Coefficients of many segments at once, and the accelerations they start and end with:
+    ``q0 .. a1`` of shape (segments, joints), ``t1`` of shape (segments,). Returns
+    ``(coefficients, a0, a1)``, the first of shape (segments, joints, 4 or 6); a cubic's end
+    accelerations follow from its coefficients, a quintic's are the ones given.
+
+    No checks but the profile's name: the planner's fast path (students use :func:`cubic` and
+    :func:`quintic`).
+    """
+    if profile not in PROFILES:
+        raise InvalidInputError(f"profile must be one of {', '.join(map(repr, PROFILES))}, got {profile!r}.")
+    t = np.asarray(t1, dtype=float)[..., None]
+    if profile == "cubic":
+        coeffs = _cubic(q0, q1, v0, v1, t)
+        a0 = coeffs[..., 2] * 2
+        a1 = 2 * coeffs[..., 2] + 6 * coeffs[..., 3] * t
+        return coeffs, a0, a1
+    return _quintic(q0, q1, v0, v1, a0, a1, t), np.asarray(a0, dtype=float), np.asarray(a1, dtype=float)
+
+
 def build_segment(profile: str, q0, q1, v0, v1, a0, a1, t1: float) -> Segment:
     """A Segment from clean 1-D arrays of equal length and a positive t1 (no checks: the
     planner's fast path; students use :func:`cubic` and :func:`quintic`)."""
-    if profile not in PROFILES:
-        raise InvalidInputError(f"profile must be one of {', '.join(map(repr, PROFILES))}, got {profile!r}.")
-    if profile == "cubic":
-        coeffs = _cubic(q0, q1, v0, v1, t1)
-        a0 = coeffs[:, 2] * 2  # what a cubic starts and ends with, for plots and checks
-        a1 = _horner(_derivative_coefficients(coeffs, 2), np.array(t1))
-    else:
-        coeffs = _quintic(q0, q1, v0, v1, a0, a1, t1)
-    copy = [np.array(x, dtype=float) for x in (q0, q1, v0, v1, a0, a1)]
-    return Segment(profile, coeffs, float(t1), *copy)
+    row = [np.asarray(x, dtype=float)[None, :] for x in (q0, q1, v0, v1, a0, a1)]
+    coeffs, a0s, a1s = segment_coefficients(profile, *row, np.array([t1], dtype=float))
+    copy = [np.array(x[0], dtype=float) for x in row[:4]]
+    a0_row = np.broadcast_to(a0s, row[0].shape)[0].copy()
+    a1_row = np.broadcast_to(a1s, row[0].shape)[0].copy()
+    return Segment(profile, coeffs[0], float(t1), *copy, a0_row, a1_row)
 
 
 def cubic(q0, q1, v0, v1, t1) -> Segment:

@@ -107,7 +107,10 @@ class Trajectory:
         return np.vstack([self.segments[0].q0] + [s.q1 for s in self.segments])
 
     # ---- evaluation ----------------------------------------------------------------------
-    def _coefficient_stack(self) -> np.ndarray:
+    @property
+    def coefficients(self) -> np.ndarray:
+        """Every segment's coefficients, shape (segments, joints, n + 1), ascending powers of the
+        time since its segment's start (a cubic among quintics is padded with zeros)."""
         width = max(s.coefficients.shape[1] for s in self.segments)
         stack = np.zeros((len(self.segments), self.joints, width))
         for i, s in enumerate(self.segments):
@@ -134,7 +137,7 @@ class Trajectory:
         breaks = self.breaks
         index = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(self.segments) - 1)
         local = t - breaks[index]
-        coeffs = self._coefficient_stack()[index]  # t.shape + (joints, width)
+        coeffs = self.coefficients[index]  # t.shape + (joints, width)
         tt = local[..., None]  # each time against its own segment's polynomials
         return State(t, *(evaluate(coeffs, tt, d, outer=False) for d in range(4)))
 

@@ -309,3 +309,21 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
     anim = FuncAnimation(fig, frame, frames=len(t), interval=1000 / fps, blit=False)
     anim.figure = fig  # a public handle: plt.close(anim.figure) when done
     return anim
+
+
+def plot_batch(batch, *, bins: int = 40):
+    """Histograms of a batch's travel times and of each joint's peak velocity."""
+    plt = _pyplot()
+    fig, (ax_t, ax_v) = plt.subplots(1, 2, figsize=(8, 3.2))
+    ok = batch.ok
+    ax_t.hist(batch.t1[ok], bins=bins, color="tab:blue")
+    ax_t.set_xlabel("travel time t1 [s]")
+    ax_t.set_ylabel("moves")
+    peaks = batch.peak_velocity()[ok]
+    for j in range(peaks.shape[1]):
+        ax_v.hist(peaks[:, j], bins=bins, histtype="step", label=f"joint {j + 1}")
+    ax_v.set_xlabel("peak |v| [°/s]")
+    ax_v.legend(loc="best", fontsize="small")
+    fig.suptitle(f"{int(ok.sum())} of {len(batch)} {batch.profile} moves planned")
+    fig.tight_layout()
+    return fig

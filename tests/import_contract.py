@@ -24,6 +24,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("profiles", "motor"),
     ("symbolic", "robots"),
     ("trajectory", "recording"),  # the results: plain data
+    ("batch",),  # many moves' results as arrays, each row a Trajectory and a Schedule
     ("planner",),
     ("backend",),  # the interface every backend implements
     ("sim", "relay"),  # the backends, which know nothing of each other

@@ -23,3 +23,11 @@ def test_vectorised_kernel_matches_the_planner():
 def test_workload_plans_without_refusals():
     starts, goals = bench_planner.workload(200)
     bench_planner.run_morolab(starts, goals)  # raises if any move were refused
+
+
+def test_the_benchmarks_batch_is_the_planners_result():
+    starts, goals = bench_planner.workload(30)
+    batch = ml.ptp_many(starts, goals, slots=bench_planner.SLOTS)
+    assert batch.ok.all()
+    for i in range(30):
+        np.testing.assert_array_equal(batch.pwm[i], ml.schedule(ml.ptp(starts[i], goals[i]), bench_planner.SLOTS).pwm)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import morolab as ml
-from morolab.profiles import _peak_abs
+from morolab.profiles import peak_speeds
 
 
 def test_cubic_rest_to_rest_is_the_textbook_one():
@@ -56,7 +56,7 @@ def test_peak_velocity_is_exact():
             c[1, 2:] = 0  # a constant velocity
         t1 = rng.uniform(0.1, 3)
         dense = np.abs(ml.evaluate(c, np.linspace(0, t1, 200_001), 1)).max(axis=0)
-        peak = _peak_abs(c, t1)
+        peak = peak_speeds(c, t1)
         np.testing.assert_allclose(peak, dense, rtol=1e-6, err_msg=f"trial {trial}")
         assert (peak >= dense - 1e-9 * dense.max()).all()
 

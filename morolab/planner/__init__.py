@@ -1,7 +1,8 @@
 """The one planner: every step from waypoints to the Schedule a backend plays (paper 4.3).
 
 - :func:`t1_max`: the longest synchronised travel time, smallest joint distance / v_min (eq 16).
-- :func:`ptp`: point-to-point, every joint starting and stopping together (4.3.1).
+- :func:`ptp`: point-to-point, every joint starting and stopping together (4.3.1);
+  :func:`ptp_many`: N of them, planned and scheduled in one call.
 - :func:`continuous_ptp`: through via points without stopping (4.3.2, eq 18-19).
 - :func:`via_velocities`: the via-point heuristic on its own (eq 18-19).
 - :func:`linear`, :func:`line_points`, :func:`line_poses`: straight lines (4.3.3, eq 20-22).
@@ -21,6 +22,7 @@ import numpy as np
 
 from .._checks import as_vector
 from ..trajectory import Trajectory
+from .batch import ptp_many
 from .line import DEFAULT_RESOLUTION, LinePath, line_points, line_poses, linear
 from .moves import as_waypoints, plan_waypoints
 from .options import BOUNDARY_MARGIN, MIN_STEP, PlanOptions, options_from
@@ -37,6 +39,7 @@ __all__ = [
     "PlanOptions",
     "t1_max",
     "ptp",
+    "ptp_many",
     "continuous_ptp",
     "linear",
     "via_velocities",

@@ -4,8 +4,8 @@
    step is held and carried into the next segment);
 2. travel times under the floor (:mod:`.timing`, eq 16);
 3. boundary and via velocities (:mod:`.via`, eq 18-19);
-4. the polynomials (:func:`~morolab.profiles.build_segment`, eq 1-15);
-5. :func:`check_speed`: every segment within the servos' top speed.
+4. the polynomials (:func:`~morolab.profiles.segment_coefficients`, eq 1-15);
+5. :func:`speed_problems`: every segment within the servos' top speed.
 
 The rules, all in one place:
 
@@ -28,13 +28,13 @@ import numpy as np
 
 from .._checks import as_float_array
 from ..errors import InvalidInputError, MotorLimitError, NoMotionError, SmallMoveWarning
-from ..profiles import build_segment
+from ..profiles import Segment, peak_speeds, segment_coefficients
 from ..trajectory import Trajectory
 from .options import PlanOptions, Resolved
 from .timing import durations, floor_times
 from .via import through_velocities
 
-__all__ = ["Moves", "split_moves", "plan_waypoints", "check_speed", "as_waypoints"]
+__all__ = ["Moves", "split_moves", "plan_waypoints", "speed_problems", "as_waypoints", "no_motion_message", "held_notes"]
 
 
 def _joint(j: int) -> str:
@@ -75,6 +75,23 @@ def _segment_name(i: int, last: int) -> str:
     return f" in segment {i + 1} (point {i + 1} to point {i + 2})" if last > 1 else ""
 
 
+def no_motion_message(step: float, where: str, start: np.ndarray, goal: np.ndarray) -> str:
+    """Why a segment in which no joint moves a whole step is refused."""
+    return (
+        f"no joint moves at least {step:g}° {where}: from {np.round(start, 4).tolist()} to "
+        f"{np.round(goal, 4).tolist()}. Drop the repeated point or move it further."
+    )
+
+
+def held_notes(delta: np.ndarray, moves: np.ndarray, at: np.ndarray, step: float, where: str = "") -> list[str]:
+    """A note for each joint whose move below the servo's smallest step is held."""
+    return [
+        f"{_joint(j)} would move only {abs(delta[j]):.3g}°{where}, less than the servo's "
+        f"smallest step of {step:g}°: it holds at {at[j]:.4g}°."
+        for j in np.flatnonzero((~moves) & (delta != 0))
+    ]
+
+
 def split_moves(points: np.ndarray, step: float, *, skip_still: bool = False) -> Moves:
     """Step 1: per segment, the joints that move at least ``step`` degrees. A smaller move is
     held (noted) and carried forward; a segment where nothing moves is refused, or passed over
@@ -90,16 +107,8 @@ def split_moves(points: np.ndarray, step: float, *, skip_still: bool = False) ->
             if skip_still and (delta != 0).any():
                 notes.append(f"no joint would move {step:g}°{where}: that point is passed over.")
                 continue
-            raise NoMotionError(
-                f"no joint moves at least {step:g}° {where.strip() or 'in this move'}: from "
-                f"{np.round(at, 4).tolist()} to {np.round(points[i + 1], 4).tolist()}. "
-                "Drop the repeated point or move it further."
-            )
-        for j in np.flatnonzero((~moves) & (delta != 0)):
-            notes.append(
-                f"{_joint(j)} would move only {abs(delta[j]):.3g}°{where}, less than the servo's "
-                f"smallest step of {step:g}°: it holds at {at[j]:.4g}°."
-            )
+            raise NoMotionError(no_motion_message(step, where.strip() or "in this move", at, points[i + 1]))
+        notes += held_notes(delta, moves, at, step, where)
         starts.append(at)
         at = np.where(moves, points[i + 1], at)
         goals.append(at)
@@ -126,24 +135,37 @@ def warn_small_moves(notes: tuple[str, ...], stacklevel: int) -> None:
         )
 
 
-def check_speed(trajectory: Trajectory, moves: Moves, plan: Resolved) -> None:
-    """Step 5: refuse a segment whose exact velocity peak exceeds a servo's top speed."""
-    distance = np.abs(moves.goals - moves.starts)
-    count = len(trajectory.segments)
-    for i, seg in enumerate(trajectory.segments):
-        peak = seg.peak_velocity()
-        for j in np.flatnonzero(moves.moving[i]):
-            servo = plan.servos[j]
-            if peak[j] <= servo.v_max * (1 + 1e-9):
-                continue
-            shortest = int(np.argmin(floor_times(distance[i], moves.moving[i], plan.v_min)))
-            where = f" in segment {i + 1}" if count > 1 else ""
-            raise MotorLimitError(
-                f"{_joint(j)} would need {peak[j]:.1f} °/s{where} to move {distance[i, j]:.4g}° in "
-                f"{seg.t1:.4g} s, but servo '{servo.name}' reaches at most {servo.v_max:.1f} °/s. "
-                f"The time is set by {_joint(shortest)}'s {distance[i, shortest]:.4g}° move at v_min: "
-                "move the joints separately, or plan fewer, longer segments."
-            )
+def speed_problems(coefficients: np.ndarray, times: np.ndarray, starts: np.ndarray, goals: np.ndarray,
+                   moving: np.ndarray, plan: Resolved, *, many_segments: bool) -> list[str | None]:
+    """Step 5, for segments of shape (segments, joints): per segment None, or why it is refused
+    (a joint whose exact velocity peak exceeds its servo's top speed)."""
+    peaks = peak_speeds(coefficients, times[:, None])
+    v_max = np.array([s.v_max for s in plan.servos])
+    over = moving & (peaks > v_max * (1 + 1e-9))
+    distance = np.abs(goals - starts)
+    problems: list[str | None] = [None] * len(times)
+    for i in np.flatnonzero(over.any(axis=1)):
+        j = int(np.argmax(over[i]))
+        shortest = int(np.argmin(floor_times(distance[i], moving[i], plan.v_min)))
+        where = f" in segment {i + 1}" if many_segments else ""
+        problems[i] = (
+            f"{_joint(j)} would need {peaks[i, j]:.1f} °/s{where} to move {distance[i, j]:.4g}° in "
+            f"{times[i]:.4g} s, but servo '{plan.servos[j].name}' reaches at most {v_max[j]:.1f} °/s. "
+            f"The time is set by {_joint(shortest)}'s {distance[i, shortest]:.4g}° move at v_min: "
+            "move the joints separately, or plan fewer, longer segments."
+        )
+    return problems
+
+
+def segments_from(plan: Resolved, coefficients, times, starts, goals, v_start, v_end, a0, a1) -> tuple[Segment, ...]:
+    """The Segment objects of a plan's arrays (one row per segment)."""
+    a0 = np.broadcast_to(a0, starts.shape)
+    a1 = np.broadcast_to(a1, starts.shape)
+    return tuple(
+        Segment(plan.profile, coefficients[i], float(t), starts[i].copy(), goals[i].copy(), v_start[i].copy(),
+                v_end[i].copy(), a0[i].copy(), a1[i].copy())
+        for i, t in enumerate(times)
+    )
 
 
 def plan_waypoints(points: np.ndarray, options: PlanOptions, *, skip_still: bool = False,
@@ -158,11 +180,12 @@ def plan_waypoints(points: np.ndarray, options: PlanOptions, *, skip_still: bool
     direction = np.sign(moves.goals - moves.starts) * moves.moving
     slopes = (moves.goals - moves.starts) / times[:, None]
     v_start, v_end = through_velocities(slopes, direction * (plan.v_min - plan.boundary_margin))
-    zero = np.zeros(points.shape[1])  # quintic end accelerations
-    segments = tuple(
-        build_segment(plan.profile, moves.starts[i], moves.goals[i], v_start[i], v_end[i], zero, zero, float(t))
-        for i, t in enumerate(times)
-    )
-    trajectory = Trajectory(segments, plan.servos, moves.moving, limits, plan.boundary_margin, moves.notes)
-    check_speed(trajectory, moves, plan)
-    return trajectory
+    zero = np.zeros(moves.starts.shape)  # quintic end accelerations
+    coefficients, a0, a1 = segment_coefficients(plan.profile, moves.starts, moves.goals, v_start, v_end, zero, zero, times)
+    problems = speed_problems(coefficients, times, moves.starts, moves.goals, moves.moving, plan,
+                              many_segments=len(times) > 1)
+    first = next((p for p in problems if p is not None), None)
+    if first is not None:
+        raise MotorLimitError(first)
+    segments = segments_from(plan, coefficients, times, moves.starts, moves.goals, v_start, v_end, a0, a1)
+    return Trajectory(segments, plan.servos, moves.moving, limits, plan.boundary_margin, moves.notes)

@@ -11,36 +11,47 @@ from ..motor import PAPER, as_servos
 from ..profiles import evaluate
 from ..trajectory import Schedule, Trajectory
 
-__all__ = ["SAMPLINGS", "schedule"]
+__all__ = ["SAMPLINGS", "schedule", "sample_slots", "to_pwm"]
 
 #: Where in its slot a command samples the planned velocity.
 SAMPLINGS = ("midpoint", "start", "end")
-_OFFSET = {"midpoint": 0.5, "start": 0.0, "end": 1.0}
+#: Where in its slot each sampling choice samples, as a fraction of the slot.
+OFFSETS = {"midpoint": 0.5, "start": 0.0, "end": 1.0}
 
 
-def _slot_times(trajectory: Trajectory, k: int, offset: float):
-    """Per slot: its start time, the instant it samples, its segment, the planned velocity."""
-    rows_t, rows_s, rows_seg, rows_plan = [], [], [], []
-    for i, (begin, seg) in enumerate(zip(trajectory.breaks[:-1], trajectory.segments)):
-        dt = seg.t1 / k
-        local = (np.arange(k) + offset) * dt
-        rows_t.append(begin + np.arange(k) * dt)
-        rows_s.append(begin + local)
-        rows_seg.append(np.full(k, i))
-        rows_plan.append(evaluate(seg.coefficients, local, derivative=1))
-    return np.concatenate(rows_t), np.concatenate(rows_s), np.concatenate(rows_seg), np.vstack(rows_plan)
+def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, moving: np.ndarray,
+                 direction: np.ndarray, k: int, offset: float, v_min: np.ndarray):
+    """The k slots of each of S segments, all at once: ``coefficients`` (S, joints, n), their
+    travel times ``t1`` and start times ``begin`` (S,), which joints are ``moving`` and in which
+    ``direction`` (S, joints: +1 or -1 where moving, 0 where not). Returns per slot its start
+    time and sampled instant (S, k), and per slot and joint the planned velocity, the commanded
+    one after the floor, and whether the floor raised it (S, k, joints)."""
+    step = (t1 / k)[:, None]
+    local = (np.arange(k) + offset) * step  # (S, k)
+    t = begin[:, None] + np.arange(k) * step
+    planned = evaluate(coefficients[:, None, :, :], local[:, :, None], derivative=1, outer=False)
+    sign = direction[:, None, :]
+    velocity = planned * sign  # the speed in the direction of travel (negative if it backs up)
+    raised = (velocity < v_min) & moving[:, None, :]
+    np.maximum(velocity, v_min, out=velocity)  # the floor
+    velocity *= sign  # back to signed velocity; 0 for joints that do not move
+    return t, begin[:, None] + local, planned, velocity, raised
 
 
-def _to_pwm(velocity: np.ndarray, t: np.ndarray, servos) -> np.ndarray:
+def to_pwm(velocity: np.ndarray, t: np.ndarray, servos) -> np.ndarray:
     """Eq 17 per joint with that joint's servo; a speed beyond a servo's reach is refused."""
+    if len(set(servos)) == 1:  # one servo type on every joint: one call
+        groups = {servos[0]: slice(None)}
+    else:
+        groups = {s: [j for j, other in enumerate(servos) if other == s] for s in dict.fromkeys(servos)}
     pwm = np.zeros(velocity.shape, dtype=int)
-    for s in dict.fromkeys(servos):  # each distinct servo once, on all of its joints
-        cols = [j for j, other in enumerate(servos) if other == s]
+    for s, cols in groups.items():  # each distinct servo once, on all of its joints
         try:
             pwm[:, cols] = s.to_pwm(velocity[:, cols])
         except MotorLimitError:
-            row, col = np.unravel_index(int(np.argmax(np.abs(velocity[:, cols]))), (len(t), len(cols)))
-            j = cols[col]
+            speeds = np.abs(velocity[:, cols])
+            row, col = np.unravel_index(int(np.argmax(speeds)), speeds.shape)
+            j = np.arange(velocity.shape[1])[cols][col]
             raise MotorLimitError(
                 f"joint {j + 1} is commanded {velocity[row, j]:.1f} °/s at t = {t[row]:.4g} s, beyond servo "
                 f"'{s.name}''s {s.v_max:.1f} °/s: plan the move for this servo."
@@ -79,14 +90,19 @@ def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoi
     sampling = as_choice(sampling, "sampling", SAMPLINGS)
     servos = as_servos(servo if servo is not None else (trajectory.servos or PAPER), trajectory.joints)
     v_min = np.array([s.v_min for s in servos])
-    t, sample_t, segment, planned = _slot_times(trajectory, k, _OFFSET[sampling])
-    moving = trajectory.moving[segment]
-    direction = np.stack([np.sign(s.q1 - s.q0) for s in trajectory.segments])[segment] * moving
-    along = direction * planned  # speed in the direction of travel (negative if it backs up)
-    raised = moving & (along < v_min)
-    velocity = np.where(moving, direction * np.maximum(along, v_min), 0.0)
+    segs = trajectory.segments
+    coefficients = trajectory.coefficients
+    direction = np.stack([np.sign(seg.q1 - seg.q0) for seg in segs]) * trajectory.moving
+    t, sample_t, planned, velocity, raised = sample_slots(
+        coefficients, trajectory.durations, trajectory.breaks[:-1], trajectory.moving, direction, k,
+        OFFSETS[sampling], v_min,
+    )
+    rows = t.size
+    t, sample_t = t.ravel(), sample_t.ravel()
+    planned, velocity, raised = (x.reshape(rows, -1) for x in (planned, velocity, raised))
+    segment = np.repeat(np.arange(len(segs)), k)
     wp = trajectory.waypoints
     return Schedule(
-        t, sample_t, planned, velocity, _to_pwm(velocity, t, servos), raised, segment, trajectory.duration,
+        t, sample_t, planned, velocity, to_pwm(velocity, t, servos), raised, segment, trajectory.duration,
         k, sampling, servos, start=wp[0].copy(), goal=wp[-1].copy(), robot=trajectory.robot,
     )

@@ -9,7 +9,7 @@ from .._checks import as_float_array, as_positive, as_vector
 from ..errors import InvalidInputError, NoMotionError, TravelTimeError
 from .options import MIN_STEP, PlanOptions
 
-__all__ = ["floor_times", "t1_max", "durations"]
+__all__ = ["floor_times", "t1_max", "durations", "too_long_message", "TOLERANCE"]
 
 #: Relative slack when comparing an asked time with t1,max (rounding in the caller's arithmetic).
 TOLERANCE = 1e-9
@@ -77,13 +77,18 @@ def durations(t1, limits: np.ndarray) -> np.ndarray:
     return values.astype(float)
 
 
+def too_long_message(total: float, limit: float, what: str = "t1,max") -> str:
+    """Why a travel time longer than the floor allows is refused."""
+    return (
+        f"t1 = {total:g} s is longer than {what} = {limit:.4g} s: the joint with the "
+        "shortest move would fall below v_min and stall. Ask for a shorter t1, or leave it "
+        "out to use t1,max."
+    )
+
+
 def _total(value, limits: np.ndarray) -> np.ndarray:
     total = as_positive(value, "t1", why="a move needs time to happen.")
     if total > limits.sum() * (1 + TOLERANCE):
         what = "t1,max" if limits.size == 1 else "the sum of the segments' t1,max"
-        raise TravelTimeError(
-            f"t1 = {total:g} s is longer than {what} = {limits.sum():.4g} s: the joint with the "
-            "shortest move would fall below v_min and stall. Ask for a shorter t1, or leave it "
-            "out to use t1,max."
-        )
+        raise TravelTimeError(too_long_message(total, limits.sum(), what))
     return limits * min(1.0, total / limits.sum())

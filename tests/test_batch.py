@@ -1,0 +1,143 @@
+"""ptp_many: the same rules and the same results as N single ptp + schedule calls, refusals per
+move, and bad input refused for the whole batch with a clear message."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import morolab as ml
+
+
+def _single(start, goal, slots, **kw):
+    """What one ptp + schedule call gives: (trajectory, schedule) or the error it raises."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ml.SmallMoveWarning)
+        try:
+            move = ml.ptp(start, goal, **kw)
+            return move, ml.schedule(move, slots)
+        except ml.MorolabError as err:
+            return err, None
+
+
+def assert_rows_match(batch, starts, goals, slots=10, **kw):
+    starts = np.broadcast_to(np.asarray(starts, dtype=float), np.shape(goals))
+    for i, (a, b) in enumerate(zip(starts, np.asarray(goals, dtype=float))):
+        move, sched = _single(a, b, slots, **kw)
+        if isinstance(move, ml.MorolabError):
+            assert not batch.ok[i], f"move {i}: the single call refused ({move}) but the batch planned it"
+            assert batch.errors[i] is type(move) and batch.reasons[i] == str(move), (i, batch.reasons[i], str(move))
+            with pytest.raises(type(move)):
+                batch.trajectory(i)
+            continue
+        assert batch.ok[i], f"move {i}: the batch refused ({batch.reasons[i]}) what the single call planned"
+        got = batch.trajectory(i)
+        np.testing.assert_allclose(got.segments[0].coefficients, move.segments[0].coefficients, rtol=1e-12, atol=1e-12)
+        assert got.duration == pytest.approx(move.duration, rel=1e-14)
+        np.testing.assert_array_equal(got.moving, move.moving)
+        np.testing.assert_allclose(got.t1_max, move.t1_max, rtol=1e-14)
+        assert got.notes == move.notes and repr(got) == repr(move)
+        mine = batch.schedule(i)
+        np.testing.assert_array_equal(mine.pwm, sched.pwm, err_msg=f"move {i}: PWM differs")
+        np.testing.assert_array_equal(mine.raised, sched.raised)
+        np.testing.assert_allclose(mine.t, sched.t, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(mine.velocity, sched.velocity, rtol=1e-12, atol=1e-12)
+        assert repr(mine) == repr(sched)
+
+
+joint_moves = st.lists(
+    st.tuples(*[st.one_of(st.floats(-100, 100), st.sampled_from([0.0, 0.4, -0.9, 1.0, 150.0]))] * 6),
+    min_size=1, max_size=12,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(joint_moves, st.sampled_from(["cubic", "quintic"]), st.sampled_from([None, 0.05, 0.3, 1.0]),
+       st.sampled_from(["paper", "morobot"]), st.integers(1, 12))
+def test_a_batch_equals_its_single_moves(rows, profile, t1, servo, slots):
+    rows = np.array(rows)
+    starts, goals = rows[:, :3], rows[:, 3:]
+    batch = ml.ptp_many(starts, goals, profile=profile, t1=t1, servo=servo, slots=slots)
+    assert len(batch) == len(rows)
+    assert_rows_match(batch, starts, goals, slots, profile=profile, t1=t1, servo=servo)
+
+
+def test_every_kind_of_refusal_is_reported_per_move():
+    goals = np.array([[53, 18, 30], [0.5, 0.2, 0], [200, 1, 1], [90, 90, 90], [30, 10, 5]], dtype=float)
+    # one t1 per move: fits; nothing moves; longer than t1,max (1° at v_min); too fast; fits
+    per_move = ml.ptp_many([0, 0, 0], goals, t1=[0.6524, 0.1, 0.2, 0.05, 0.18])
+    assert {i: name for i, name, _ in per_move.refused} == {1: "NoMotionError", 2: "TravelTimeError", 3: "MotorLimitError"}
+    for i, t1 in enumerate([0.6524, 0.1, 0.2, 0.05, 0.18]):
+        alone = ml.ptp_many([0, 0, 0], goals[i : i + 1], t1=t1)
+        assert (alone.reasons[0], alone.ok[0]) == (per_move.reasons[i], per_move.ok[i])
+        assert_rows_match(alone, [0, 0, 0], goals[i : i + 1], t1=t1)
+
+
+def test_poses_are_solved_as_ptp_solves_them():
+    robot = ml.robot("rrr-scara")
+    rng = np.random.default_rng(3)
+    targets = np.column_stack([rng.uniform(-250, 250, 60), rng.uniform(-250, 250, 60), np.zeros(60)])
+    start = [209.0, 0.0, 0.0]
+    batch = ml.ptp_many(start, targets, robot=robot, profile="quintic")
+    assert 0 < batch.ok.sum() < len(targets)  # some targets are out of reach
+    assert {name for _, name, _ in batch.refused} <= {"UnreachableError", "NoMotionError", "MotorLimitError"}
+    assert_rows_match(batch, start, targets, robot=robot, profile="quintic")
+    assert batch.trajectory(int(np.argmax(batch.ok))).robot is robot
+
+
+def test_a_batch_plays_on_the_simulator_like_its_single_moves():
+    batch = ml.ptp_many([0, 0, 0], [[53, 18, 30], [-40, 20, 60]])
+    sim = ml.SimBackend("rrr-scara", seed=2)
+    for i in range(len(batch)):
+        a = sim.run(batch.schedule(i)).q
+        b = sim.run(ml.schedule(ml.ptp(batch.start[i], batch.goal[i]), 10)).q
+        np.testing.assert_array_equal(a, b)
+
+
+def test_a_batch_reads_well():
+    batch = ml.ptp_many([0, 0], [[30, 10], [0.1, 0.1]])
+    assert repr(batch) == "MoveBatch(2 cubic PTP moves, 2 joints, k = 10: 1 planned, 1 refused; t1 0.3625 to 0.3625 s)"
+    d = batch.to_dict()
+    assert d["t1"][1] is None and d["refused"][0]["error"] == "NoMotionError"
+    peaks = batch.peak_velocity()
+    assert np.isnan(peaks[1]).all() and peaks[0] == pytest.approx(batch.trajectory(0).peak_velocity())
+    fig = batch.plot()
+    assert len(fig.axes) == 2
+    assert len(batch.schedules()) == 1
+    with pytest.raises(IndexError, match="move 5 is not in this batch of 2"):
+        batch.trajectory(5)
+
+
+@pytest.mark.parametrize(
+    "starts, goals, kw, message",
+    [
+        ([0, 0], [[1, 2, 3]], {}, "same columns"),
+        ([[0, 0]] * 3, [[10, 10]] * 2, {}, "3 moves and goals 2"),
+        ([0, 0], [[10, 10]], {"t1": -1}, "t1 must be a positive time"),
+        ([0, 0], [[10, 10]], {"slots": 0}, "slots must be at least 1"),
+        ([0, 0], [[10, 10]], {"profil": "cubic"}, "has no option 'profil'"),
+        ([0, 0], [[10, 10]], {"branch": "left"}, "needs robot"),
+        ([150, 0], [[160, 0, 0]], {"robot": "rrr-scara"}, "same columns"),
+        ([0, 0], [[np.nan, 10]], {}, "must be finite"),
+    ],
+)
+def test_bad_input_refuses_the_whole_batch_clearly(starts, goals, kw, message):
+    with pytest.raises(ml.InvalidInputError, match=message):
+        ml.ptp_many(starts, goals, **kw)
+
+
+def test_the_batch_is_the_same_whatever_its_chunks(monkeypatch):
+    rng = np.random.default_rng(8)
+    starts = rng.uniform(-90, 90, (50, 3))
+    goals = starts + rng.choice([0.3, 2.0, 30.0, 120.0], (50, 3)) * rng.choice([-1, 1], (50, 3))
+    whole = ml.ptp_many(starts, goals, t1=0.4)
+    assert 0 < whole.ok.sum() < 50
+    monkeypatch.setattr(ml.planner.batch, "CHUNK", 7)
+    parts = ml.ptp_many(starts, goals, t1=0.4)
+    assert parts.reasons == whole.reasons and parts.notes == whole.notes
+    for name in ("ok", "t1", "t1_max", "coefficients", "pwm", "velocity", "raised", "slot_t", "goal", "moving"):
+        np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name), err_msg=name)
