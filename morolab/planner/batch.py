@@ -116,12 +116,12 @@ def _motion_limits(robot, coefficients, times, ok, out: _Refusals) -> None:
 def _commands(velocity: np.ndarray, slot_t: np.ndarray, ok: np.ndarray, servos, out: _Refusals) -> np.ndarray:
     """PWM of every planned move's slots; a move whose command the servo cannot make is refused."""
     n, k, joints = velocity.shape
-    pwm = np.zeros(velocity.shape, dtype=int)
-    rows = np.flatnonzero(ok)
+    commanded = velocity if ok.all() else np.where(ok[:, None, None], velocity, 0.0)
     try:
-        pwm[rows] = to_pwm(velocity[rows].reshape(-1, joints), slot_t[rows].ravel(), servos).reshape(-1, k, joints)
+        return to_pwm(commanded.reshape(-1, joints), slot_t.ravel(), servos).reshape(n, k, joints)
     except MotorLimitError:
-        for i in rows:
+        pwm = np.zeros(velocity.shape, dtype=int)
+        for i in np.flatnonzero(ok):
             try:
                 pwm[i] = to_pwm(velocity[i], slot_t[i], servos)
             except MotorLimitError as err:

@@ -29,12 +29,14 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, mo
     step = (t1 / k)[:, None]
     local = (np.arange(k) + offset) * step  # (S, k)
     t = begin[:, None] + np.arange(k) * step
-    planned = evaluate(coefficients[:, None, :, :], local[:, :, None], derivative=1, outer=False)
-    sign = direction[:, None, :]
+    # worked out as (S, joints, k), time running along the last axis, then handed out as (S, k, joints)
+    planned = evaluate(coefficients[:, :, None, :], local[:, None, :], derivative=1, outer=False)
+    sign = direction[:, :, None]
     velocity = planned * sign  # the speed in the direction of travel (negative if it backs up)
-    raised = (velocity < v_min) & moving[:, None, :]
-    np.maximum(velocity, v_min, out=velocity)  # the floor
+    raised = (velocity < v_min[:, None]) & moving[:, :, None]
+    np.maximum(velocity, v_min[:, None], out=velocity)  # the floor
     velocity *= sign  # back to signed velocity; 0 for joints that do not move
+    planned, velocity, raised = (np.ascontiguousarray(x.transpose(0, 2, 1)) for x in (planned, velocity, raised))
     return t, begin[:, None] + local, planned, velocity, raised
 
 

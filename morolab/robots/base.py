@@ -289,13 +289,16 @@ class Robot:
         raise first_error
 
     def _ik_path_branch(self, p: np.ndarray, branch: str, start) -> np.ndarray:
+        raw = self._ik(p, branch)  # every point at once; the turns are then chosen point by point
         out = np.empty((p.shape[0], self.joints))
         prev = None if start is None else self.as_joints(start, "start").reshape(self.joints)
-        for i, pose in enumerate(p):
-            try:
-                q = self.ik(pose, branch=branch, near=prev)
-            except UnreachableError as err:
-                raise UnreachableError(f"path point {i} of {p.shape[0] - 1} (0 = the start) is out: {err}") from None
+        for i in range(p.shape[0]):
+            q = self._nearest(raw[i : i + 1], None if prev is None else prev[None, :])[0]
+            if not (np.isfinite(q).all() and self.within_limits(q)):
+                try:  # the single pose's own words for why it is out
+                    self.ik(p[i], branch=branch, near=prev)
+                except UnreachableError as err:
+                    raise UnreachableError(f"path point {i} of {p.shape[0] - 1} (0 = the start) is out: {err}") from None
             if prev is not None:
                 jump = np.abs(q - prev)
                 if (jump > 180).any():
