@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._checks import as_scalar
 from ..errors import InvalidInputError
 from .base import Robot, acos_or_nan, wrap180
 
@@ -86,8 +87,6 @@ class RRRScara(_Scara):
     pose_units = ("mm", "mm", "°")
 
     def __init__(self, tool_mm: float = 0.0):
-        from .._checks import as_scalar
-
         self.d = as_scalar(tool_mm, "tool_mm", unit="mm")
         if self.d < 0:
             raise InvalidInputError(f"tool_mm is a length along the last link and cannot be negative, got {self.d}.")
