@@ -139,9 +139,19 @@ def speed_problems(coefficients: np.ndarray, times: np.ndarray, starts: np.ndarr
                    moving: np.ndarray, plan: Resolved, *, many_segments: bool) -> list[str | None]:
     """Step 5, for segments of shape (segments, joints): per segment None, or why it is refused
     (a joint whose exact velocity peak exceeds its servo's top speed)."""
-    peaks = peak_speeds(coefficients, times[:, None])
-    v_max = np.array([s.v_max for s in plan.servos])
-    over = moving & (peaks > v_max * (1 + 1e-9))
+    v_max = np.array([s.v_max for s in plan.servos]) * (1 + 1e-9)
+    # |v(t)| <= sum of |k c_k| t1^(k-1): where even that bound is within the servo, the exact
+    # peak (roots of the acceleration) need not be found
+    c = np.abs(coefficients[..., 1:]) * np.arange(1, coefficients.shape[-1])
+    bound = c[..., -1]
+    for power in range(c.shape[-1] - 2, -1, -1):
+        bound = bound * times[:, None] + c[..., power]
+    unsure = moving & (bound > v_max)
+    peaks = np.zeros(moving.shape)
+    rows = np.flatnonzero(unsure.any(axis=1))
+    if rows.size:
+        peaks[rows] = peak_speeds(coefficients[rows], times[rows, None])
+    over = unsure & (peaks > v_max)
     distance = np.abs(goals - starts)
     problems: list[str | None] = [None] * len(times)
     for i in np.flatnonzero(over.any(axis=1)):
@@ -150,7 +160,7 @@ def speed_problems(coefficients: np.ndarray, times: np.ndarray, starts: np.ndarr
         where = f" in segment {i + 1}" if many_segments else ""
         problems[i] = (
             f"{_joint(j)} would need {peaks[i, j]:.1f} °/s{where} to move {distance[i, j]:.4g}° in "
-            f"{times[i]:.4g} s, but servo '{plan.servos[j].name}' reaches at most {v_max[j]:.1f} °/s. "
+            f"{times[i]:.4g} s, but servo '{plan.servos[j].name}' reaches at most {plan.servos[j].v_max:.1f} °/s. "
             f"The time is set by {_joint(shortest)}'s {distance[i, shortest]:.4g}° move at v_min: "
             "move the joints separately, or plan fewer, longer segments."
         )

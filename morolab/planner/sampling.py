@@ -42,11 +42,10 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, mo
 
 def to_pwm(velocity: np.ndarray, t: np.ndarray, servos) -> np.ndarray:
     """Eq 17 per joint with that joint's servo; a speed beyond a servo's reach is refused."""
-    if len(set(servos)) == 1:  # one servo type on every joint: one call
+    groups = {s: [j for j, other in enumerate(servos) if other == s] for s in dict.fromkeys(servos)}
+    if len(groups) == 1:  # one servo type on every joint: its conversion on the whole array
         groups = {servos[0]: slice(None)}
-    else:
-        groups = {s: [j for j, other in enumerate(servos) if other == s] for s in dict.fromkeys(servos)}
-    pwm = np.zeros(velocity.shape, dtype=int)
+    pwm = np.empty(velocity.shape, dtype=int)
     for s, cols in groups.items():  # each distinct servo once, on all of its joints
         try:
             pwm[:, cols] = s.to_pwm(velocity[:, cols])
