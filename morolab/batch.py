@@ -6,14 +6,41 @@ per move (made by :func:`morolab.ptp_many`). Row i holds exactly what ``ml.ptp``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from .profiles import Segment, peak_speeds
 from .trajectory import Schedule, Trajectory
 
-__all__ = ["MoveBatch"]
+__all__ = ["MoveBatch", "Reasons"]
+
+
+class Reasons(Sequence):
+    """Why each move was refused ("" for a planned move), worded on first reading: the words for
+    an unreachable pose cost an IK explanation each, which a map of thousands of targets need
+    not pay unless someone asks."""
+
+    def __init__(self, texts: list[str], later: dict[int, Callable[[], str]] | None = None):
+        self._texts = list(texts)
+        self._later = dict(later or {})
+
+    def __len__(self) -> int:
+        return len(self._texts)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[k] for k in range(*i.indices(len(self)))]
+        if i in self._later or (i < 0 and i + len(self) in self._later):
+            k = i % len(self)
+            self._texts[k] = self._later.pop(k)()
+        return self._texts[i]
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Sequence) and len(other) == len(self) and all(a == b for a, b in zip(self, other))
+
+    def __repr__(self) -> str:
+        return f"Reasons({len(self)} moves, {sum(1 for i in range(len(self)) if i in self._later or self._texts[i])} refused)"
 
 
 @dataclass(frozen=True, repr=False)
@@ -64,7 +91,7 @@ class MoveBatch:
     pwm: np.ndarray
     raised: np.ndarray
     ok: np.ndarray
-    reasons: tuple[str, ...]
+    reasons: Sequence[str]
     errors: tuple[type | None, ...]
     notes: tuple[tuple[str, ...], ...] = field(default=())
     robot: Any = None

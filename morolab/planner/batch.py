@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._checks import as_choice, as_count, as_float_array
-from ..batch import MoveBatch
+from ..batch import MoveBatch, Reasons
 from ..errors import InvalidInputError, MotorLimitError, NoMotionError, TravelTimeError, UnreachableError
 from ..profiles import evaluate, segment_coefficients
 from ..robots import robot as get_robot
@@ -28,11 +28,19 @@ class _Refusals:
         self.reasons = [""] * n
         self.errors: list[type | None] = [None] * n
         self.ok = np.ones(n, dtype=bool)
+        self.later: dict[int, object] = {}
 
     def refuse(self, i: int, error: type, reason: str) -> None:
         if self.ok[i]:
             self.errors[i], self.reasons[i] = error, reason
             self.ok[i] = False
+
+    def refuse_later(self, i: int, error: type, words) -> None:
+        """Refuse move i now; ``words()`` gives the reason when it is first read."""
+        if self.ok[i]:
+            self.errors[i] = error
+            self.ok[i] = False
+            self.later[i] = words
 
     def part(self, start: int, stop: int) -> "_Part":
         return _Part(self, start, min(stop, len(self.ok)))
@@ -73,16 +81,27 @@ def _joints_from_poses(robot, p0: np.ndarray, p1: np.ndarray, branch, out: _Refu
     """IK of every start and goal pose, the goal's solution nearest its start's, as ptp does."""
     q0 = np.zeros((len(p0), robot.joints))
     q1 = np.zeros_like(q0)
-    reach = robot.reachable(p0, branch=branch) & robot.reachable(p1, branch=branch)
+    first = robot.reachable(p0, branch=branch)
+    reach = first & robot.reachable(p1, branch=branch)
     for i in np.flatnonzero(~reach):
-        try:
-            robot.ik(p1[i] if robot.reachable(p0[i], branch=branch) else p0[i], branch=branch)
-        except UnreachableError as err:
-            out.refuse(int(i), UnreachableError, str(err))
+        out.refuse_later(int(i), UnreachableError, _ik_words(robot, p0[i] if not first[i] else p1[i], branch))
     if reach.any():
         q0[reach] = robot.ik(p0[reach], branch=branch)
         q1[reach] = robot.ik(p1[reach], branch=branch, near=q0[reach])
     return q0, q1
+
+
+def _ik_words(robot, pose: np.ndarray, branch):
+    """What ptp would say of an unreachable pose: the robot's own IK error."""
+
+    def words() -> str:
+        try:
+            robot.ik(pose, branch=branch)
+        except UnreachableError as err:
+            return str(err)
+        return "unreachable"  # pragma: no cover - reachable() and ik() agree
+
+    return words
 
 
 def _travel_times(t1, limits: np.ndarray, out: _Refusals) -> np.ndarray:
@@ -194,7 +213,7 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
     return MoveBatch(
         plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, goal, moving, t1, limits,
         rest, rest.copy(), a0, a1, coefficients, slot_t, sample_t, planned, velocity, pwm, raised, out.ok.copy(),
-        tuple(out.reasons), tuple(out.errors), notes, r, poses,
+        Reasons(out.reasons, out.later), tuple(out.errors), notes, r, poses,
     )
 
 
