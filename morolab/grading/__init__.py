@@ -6,18 +6,22 @@ In an exercise notebook::
         # YOUR CODE HERE
         return [0.0, 0.0, 0.0, 0.0]
 
-    ml.grading.check("cubic", cubic_coefficients)      # prints what passes and what does not
+    ml.grading.check("cubic", cubic_coefficients)      # the visible cases: what passes and what not
 
-The instructor grades every submission with one command, ``morolab grade submissions/*.ipynb``,
-which runs each notebook in a fresh kernel and scores its functions on all cases, hidden ones
-included. ``morolab exercises`` writes ``exercises/`` from ``solutions/``.
+The instructor grades a class with one command, ``morolab grade submissions/ --csv grades.csv``:
+each notebook runs in a sandbox, the grader calls its functions through a narrow channel (plain
+numbers in and out) and scores them in its own process on visible and freshly drawn hidden cases.
+``morolab exercises`` writes ``exercises/`` from ``solutions/``.
 """
 
-from .checks import CaseResult, Report, check, grade_namespace, grading
+from .assignments import ASSIGNMENTS, Assignment, load_assignment
+from .checks import CaseResult, Report, check, grading
 from .exercises import EXERCISES, Case, Exercise
-from .notebooks import generate, grade_notebook, to_exercise
+from .grader import grade_notebook
+from .notebooks import generate, to_exercise
+from .sandbox import Limits, protections
 
 __all__ = [
-    "EXERCISES", "Case", "CaseResult", "Exercise", "Report",
-    "check", "grade_namespace", "grading", "generate", "grade_notebook", "to_exercise",
+    "ASSIGNMENTS", "Assignment", "EXERCISES", "Case", "CaseResult", "Exercise", "Limits", "Report",
+    "check", "generate", "grade_notebook", "grading", "load_assignment", "protections", "to_exercise",
 ]

@@ -1,21 +1,25 @@
-"""Running an exercise's cases: ``check`` for students in a notebook cell, ``grade_namespace`` for
-the grader. Neither ever raises: a failing or crashing function is a failed case with a message."""
+"""Running an exercise's cases: :func:`check` for students in a notebook cell (visible cases only),
+and :func:`run_cases`, which the grader uses with its sandboxed ``call``. Neither ever raises on
+the student's account: a failing, crashing or slow function is a failed case with a message."""
 
 from __future__ import annotations
 
 import os
 import signal
-import traceback
 from dataclasses import dataclass, field
 
-from ..errors import InvalidInputError
-from .exercises import EXERCISES, Exercise
+import numpy as np
 
-__all__ = ["CaseResult", "Report", "check", "grade_namespace", "grading"]
+from ..errors import InvalidInputError
+from .exercises import BACKEND, EXERCISES, CallFailed, Exercise
+from .runner import plain
+
+__all__ = ["CaseResult", "Report", "check", "grading", "run_cases", "exercise"]
 
 
 def grading() -> bool:
-    """True while an instructor's grader runs the notebook (hidden cases count then)."""
+    """True while the instructor's grader runs the notebook (its sandbox sets ``MOROLAB_GRADING``);
+    the students' :func:`check` cells then skip their work, since the grader scores on its own."""
     return bool(os.environ.get("MOROLAB_GRADING"))
 
 
@@ -25,33 +29,45 @@ class CaseResult:
     passed: bool
     message: str
     hidden: bool
+    weight: float = 1.0
 
 
 @dataclass
 class Report:
-    """The result of one exercise: points earned of points possible, and each case's outcome."""
+    """The result of one exercise: points earned of points possible, and each case's outcome.
+
+    ``earned`` is the points times the passed cases' share of the weights, never more than
+    ``points``. A hidden case shows only whether it passed.
+    """
 
     key: str
     title: str
     points: float
     cases: list[CaseResult] = field(default_factory=list)
     note: str = ""
+    kind: str = "function"
 
     @property
     def earned(self) -> float:
-        counted = [c for c in self.cases]
-        if not counted:
+        total = sum(c.weight for c in self.cases)
+        if self.kind == "manual" or total <= 0:
             return 0.0
-        return round(self.points * sum(c.passed for c in counted) / len(counted), 3)
+        share = sum(c.weight for c in self.cases if c.passed) / total
+        return round(min(self.points, max(0.0, self.points * share)), 3)
 
     def __str__(self) -> str:
+        if self.kind == "manual":
+            return f"{self.title}: graded by hand ({self.points:g} points)" + (f"\n  {self.note}" if self.note else "")
         lines = [f"{self.title}: {self.earned:g} / {self.points:g} points"]
         if self.note:
             lines.append(f"  {self.note}")
         for c in self.cases:
             mark = "ok  " if c.passed else "FAIL"
-            lines.append(f"  {mark} {c.name}{' (hidden)' if c.hidden else ''}" + ("" if c.passed else f": {c.message}"))
+            lines.append(f"  {mark} {c.name}{' (hidden)' if c.hidden else ''}" + ("" if c.passed or c.hidden else f": {c.message}"))
         return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        return f"Report({self.key!r}, {self.earned:g} / {self.points:g} points, {sum(c.passed for c in self.cases)} of {len(self.cases)} cases passed)"
 
     def _repr_pretty_(self, p, cycle):  # IPython shows the text, not the dataclass
         p.text(str(self))
@@ -59,84 +75,94 @@ class Report:
     def to_dict(self) -> dict:
         return {
             "key": self.key, "title": self.title, "points": self.points, "earned": self.earned, "note": self.note,
-            "cases": [c.__dict__ for c in self.cases],
+            "kind": self.kind, "cases": [dict(c.__dict__) for c in self.cases],
         }
 
 
-class _Timeout(Exception):
-    pass
-
-
-def _run_case(case, function, seconds: float) -> CaseResult:
-    def alarm(signum, frame):
-        raise _Timeout()
-
-    use_alarm = hasattr(signal, "setitimer")
-    previous = None
-    try:
-        if use_alarm:
-            try:
-                previous = signal.signal(signal.SIGALRM, alarm)
-                signal.setitimer(signal.ITIMER_REAL, seconds)
-            except ValueError:  # not in the main thread: run without a time limit
-                use_alarm = False
-        case.run(function)
-        return CaseResult(case.name, True, "", case.hidden)
-    except _Timeout:
-        return CaseResult(case.name, False, f"took longer than {seconds:g} s (an endless loop?)", case.hidden)
-    except AssertionError as err:
-        return CaseResult(case.name, False, str(err) or "wrong result", case.hidden)
-    except Exception as err:  # the student's code crashed: say where, briefly
-        last = traceback.format_exception_only(type(err), err)[-1].strip()
-        return CaseResult(case.name, False, f"your function raised {last}", case.hidden)
-    finally:
-        if use_alarm:
-            signal.setitimer(signal.ITIMER_REAL, 0)
-            if previous is not None:
-                signal.signal(signal.SIGALRM, previous)
-
-
-def _exercise(key: str) -> Exercise:
+def exercise(key: str) -> Exercise:
+    """The exercise named ``key``, or a clear error listing the names."""
     try:
         return EXERCISES[key]
-    except KeyError:
+    except (KeyError, TypeError):
         raise InvalidInputError(f"unknown exercise {key!r}: the exercises are {', '.join(EXERCISES)}.") from None
 
 
-def check(key: str, function, *, hidden: bool | None = None) -> Report:
-    """Run exercise ``key``'s cases against ``function`` and return the Report (it prints
-    itself in a notebook). Hidden cases run only while grading unless ``hidden`` says otherwise.
+def run_cases(ex: Exercise, call, rng, *, points: float | None = None, hidden: bool = True, weights=None) -> Report:
+    """Run ``ex``'s cases with ``call(*args, backend=None)`` (the student's function behind
+    whatever channel) and return the Report. ``weights`` maps case names to weights that replace
+    the exercise's own; ``hidden`` False leaves the hidden cases out."""
+    weights = weights or {}
+    report = Report(ex.key, ex.title, ex.points if points is None else float(points), kind=ex.kind)
+    for case in ex.cases:
+        if case.hidden and not hidden:
+            continue
+        weight = float(weights.get(case.name, case.weight))
+        try:
+            case.run(call, rng)
+            result = CaseResult(case.name, True, "", case.hidden, weight)
+        except AssertionError as err:
+            result = CaseResult(case.name, False, str(err) or "wrong result", case.hidden, weight)
+        except CallFailed as err:
+            result = CaseResult(case.name, False, str(err), case.hidden, weight)
+        report.cases.append(result)
+    return report
 
-    >>> import morolab as ml
+
+class _Timeout(BaseException):
+    pass
+
+
+def _local_call(function, ex: Exercise):
+    """``call`` for a student's check: the function itself, under an alarm, its answer turned into
+    plain numbers exactly as the grader's sandbox does."""
+
+    def call(*args, backend=None):
+        if backend is not None:
+            args = tuple(backend.backend if a == BACKEND else a for a in args)
+
+        def alarm(signum, frame):
+            raise _Timeout()
+
+        use_alarm = hasattr(signal, "setitimer")
+        if use_alarm:
+            try:
+                previous = signal.signal(signal.SIGALRM, alarm)
+                signal.setitimer(signal.ITIMER_REAL, ex.timeout)
+            except ValueError:  # not in the main thread: run without a time limit
+                use_alarm = False
+        try:
+            value = function(*args)
+        except _Timeout:
+            raise CallFailed(f"took longer than {ex.timeout:g} s (an endless loop?)") from None
+        except Exception as err:
+            raise CallFailed(f"your function raised {type(err).__name__}: {err}"[:300]) from None
+        finally:
+            if use_alarm:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+                signal.signal(signal.SIGALRM, previous)
+        try:
+            return plain(value)
+        except TypeError as err:
+            raise CallFailed(f"your function returned something that is not numbers: {err}") from None
+
+    return call
+
+
+def check(key: str, function) -> Report:
+    """Run exercise ``key``'s visible cases against ``function`` and return the Report (it prints
+    itself in a notebook). Hidden cases run only in the instructor's grader.
+
     >>> report = check("via", lambda d_k, d_k1: 0.5 * (d_k + d_k1) if d_k * d_k1 > 0 else 0.0)
     >>> report.earned, report.points
     (1.0, 1.0)
     """
-    exercise = _exercise(key)
-    hidden = grading() if hidden is None else hidden
-    report = Report(exercise.key, exercise.title, exercise.points)
+    ex = exercise(key)
+    if ex.kind == "manual":
+        return Report(ex.key, ex.title, ex.points, kind="manual", note="your instructor reads this answer")
+    if grading():
+        return Report(ex.key, ex.title, ex.points, note="the grader scores this exercise on its own")
     if not callable(function):
-        report.note = f"expected a function named {exercise.function}, got {type(function).__name__}"
+        report = Report(ex.key, ex.title, ex.points)
+        report.note = f"expected a function named {ex.function}, got {type(function).__name__}"
         return report
-    for case in exercise.cases:
-        if case.hidden and not hidden:
-            continue
-        report.cases.append(_run_case(case, function, exercise.timeout))
-    return report
-
-
-def grade_namespace(namespace: dict, keys=None) -> list[Report]:
-    """Grade every exercise (or ``keys``) against the functions defined in ``namespace`` (a
-    notebook's globals), hidden cases included. A missing function scores 0 and says so."""
-    reports = []
-    for key in keys or EXERCISES:
-        exercise = _exercise(key)
-        function = namespace.get(exercise.function)
-        if function is None:
-            report = Report(exercise.key, exercise.title, exercise.points,
-                            note=f"no function named {exercise.function} was defined")
-            report.cases = [CaseResult(c.name, False, "not attempted", c.hidden) for c in exercise.cases]
-        else:
-            report = check(key, function, hidden=True)
-        reports.append(report)
-    return reports
+    return run_cases(ex, _local_call(function, ex), np.random.default_rng(), hidden=False)

@@ -1,10 +1,12 @@
-"""The exercises' graded checks: small test cases run against the functions students write,
-each with its points, a time limit and a message a student understands.
+"""The exercises' graded cases: small tests run against the functions students write, each with
+a weight, a time limit and a message a student understands.
 
-A case compares the student's function with the package's one implementation of the same
-math (the reference answer is never a second copy). Cases marked hidden run only when the
-instructor grades (``MOROLAB_GRADING`` set), so a function hard-coded to the visible cases
-does not pass.
+A case asks for the student's function through ``call`` (in the student's own notebook, the
+function itself; under the instructor's grader, a request to the sandbox that returns plain
+numbers) and compares the answer, in the caller's process, with the package's one implementation
+of the same math, taken from ``morolab``'s public names. Visible cases have fixed inputs and say
+what they expected; hidden cases draw their inputs from the grading run's random generator (a new
+seed every run unless the instructor sets one) and are never shown, only counted.
 """
 
 from __future__ import annotations
@@ -14,182 +16,396 @@ from typing import Callable
 
 import numpy as np
 
-from .. import motor, planner, profiles
+from .runner import BACKEND
 
-__all__ = ["Case", "Exercise", "EXERCISES"]
+__all__ = ["Case", "Exercise", "EXERCISES", "CallFailed", "BACKEND"]
+
+
+class CallFailed(Exception):
+    """The student's function raised, ran too long, or returned something that is not numbers;
+    the message says which, for the student."""
 
 
 @dataclass(frozen=True)
 class Case:
-    """One test case: ``run(student_function)`` raises AssertionError with a message if it fails."""
+    """One test case. ``run(call, rng)`` raises AssertionError with a message when it fails;
+    ``rng`` is the grading run's generator (hidden cases draw their inputs from it)."""
 
     name: str
-    run: Callable[[Callable], None]
+    run: Callable
     hidden: bool = False
+    weight: float = 1.0
 
 
 @dataclass(frozen=True)
 class Exercise:
-    """An exercise: the function students define (by name), its points and its cases."""
+    """An exercise: the function students define (by name), its default points, its cases, the
+    morolab names its answer may not use, and ``kind``: ``"function"`` (graded by its cases) or
+    ``"manual"`` (an answer in words, graded by the instructor)."""
 
     key: str
     title: str
     function: str
     points: float
-    cases: tuple[Case, ...]
+    cases: tuple[Case, ...] = ()
     timeout: float = 2.0
+    forbidden: tuple[str, ...] = ()
+    kind: str = "function"
 
 
-def _close(got, expected, what: str, *, tol: float = 1e-6) -> None:
+def _numbers(got, what: str) -> np.ndarray:
+    def plain(x):
+        return type(x) in (int, float) or (type(x) is list and all(plain(y) for y in x))
+
+    if not plain(got):
+        raise AssertionError(f"{what}: expected numbers, got {got!r}"[:300])
     try:
-        got_arr = np.asarray(got, dtype=float)
-    except (TypeError, ValueError):
-        raise AssertionError(f"{what}: expected numbers, got {got!r}") from None
+        return np.asarray(got, dtype=float)
+    except ValueError:  # ragged lists
+        raise AssertionError(f"{what}: expected a list of numbers of one shape, got {got!r}"[:300]) from None
+
+
+def _close(got, expected, what: str, *, tol: float = 1e-6, hidden: bool = False) -> None:
+    arr = _numbers(got, what)
     expected = np.asarray(expected, dtype=float)
-    if got_arr.shape != expected.shape:
-        raise AssertionError(f"{what}: expected shape {expected.shape}, got {got_arr.shape} ({got!r})")
-    if not np.allclose(got_arr, expected, rtol=tol, atol=tol):
-        raise AssertionError(f"{what}: expected {np.round(expected, 4).tolist()}, got {np.round(got_arr, 4).tolist()}")
+    if arr.shape != expected.shape:
+        raise AssertionError(f"{what}: expected shape {expected.shape}, got {arr.shape}" + ("" if hidden else f" ({got!r})"[:200]))
+    if not np.allclose(arr, expected, rtol=tol, atol=tol, equal_nan=False) or not np.isfinite(arr).all():
+        raise AssertionError(f"{what}: expected {np.round(expected, 4).tolist()}, got {np.round(arr, 4).tolist()}")
 
 
-def _rng(seed: int) -> np.random.Generator:
-    return np.random.default_rng(seed)
+def _fixed(function: str, args_list, reference, *, tol=1e-6, wrap=None):
+    """A visible case: the function at each argument tuple against the reference."""
 
-
-# ---- 1. cubic coefficients (eq 3-6) -----------------------------------------------------------
-def _cubic_case(q0, q1, v0, v1, t1, label):
-    def run(f):
-        _close(f(q0, q1, v0, v1, t1), profiles.cubic_coefficients(q0, q1, v0, v1, t1), label)
+    def run(call, rng):
+        for args in args_list:
+            got = call(*args)
+            shown = f"{function}({', '.join(repr(a) for a in args)})"
+            if wrap is not None:
+                got, expected = wrap(got, reference(*args), shown)
+            else:
+                expected = reference(*args)
+            _close(got, expected, shown, tol=tol)
 
     return run
 
 
-def _cubic_random(f):
-    rng = _rng(11)
-    for _ in range(25):
-        q0, q1 = rng.uniform(-180, 180, 2)
-        v0, v1 = rng.uniform(-60, 60, 2)
-        t1 = rng.uniform(0.05, 5)
-        _close(f(q0, q1, v0, v1, t1), profiles.cubic_coefficients(q0, q1, v0, v1, t1),
-               f"cubic_coefficients({q0:.3f}, {q1:.3f}, {v0:.3f}, {v1:.3f}, {t1:.3f})")
+def _drawn(draw, reference, *, count: int = 20, tol=1e-6, wrap=None):
+    """A hidden case: ``count`` inputs drawn from the run's generator."""
+
+    def run(call, rng):
+        for _ in range(count):
+            args = draw(rng)
+            got, expected = call(*args), reference(*args)
+            if wrap is not None:
+                got, expected = wrap(got, expected, "a hidden input")
+            _close(got, expected, "a hidden input", tol=tol, hidden=True)
+
+    return run
+
+
+def _ml():
+    import morolab
+
+    return morolab
+
+
+# ---- E1: cubic coefficients (eq 3-6) and the travel time (eq 16) ---------------------------------
+def _cubic_ref(q0, q1, v0, v1, t1):
+    return _ml().cubic_coefficients(q0, q1, v0, v1, t1)
+
+
+def _cubic_draw(rng):
+    q0, q1 = rng.uniform(-180, 180, 2)
+    v0, v1 = rng.uniform(-60, 60, 2)
+    return [float(q0), float(q1), float(v0), float(v1), float(rng.uniform(0.05, 5))]
 
 
 CUBIC = Exercise(
     "cubic", "Cubic coefficients (eq 3-6)", "cubic_coefficients", 3.0,
     (
-        Case("the paper's Fig. 5 move: 10°, t1 = 0.3 s, v0 = v1 = 25 °/s",
-             _cubic_case(0.0, 10.0, 25.0, 25.0, 0.3, "cubic_coefficients(0, 10, 25, 25, 0.3)")),
-        Case("rest to rest: 0 -> 90° in 2 s", _cubic_case(0.0, 90.0, 0.0, 0.0, 2.0, "cubic_coefficients(0, 90, 0, 0, 2)")),
-        Case("a move that does not start at 0°", _cubic_case(30.0, -20.0, -25.0, -25.0, 1.5, "cubic_coefficients(30, -20, -25, -25, 1.5)")),
-        Case("25 random moves", _cubic_random, hidden=True),
+        Case("the paper's Fig. 5 move: 10°, t1 = 0.3 s, v0 = v1 = 25 °/s", _fixed("cubic_coefficients", [(0.0, 10.0, 25.0, 25.0, 0.3)], _cubic_ref)),
+        Case("rest to rest: 0 -> 90° in 2 s", _fixed("cubic_coefficients", [(0.0, 90.0, 0.0, 0.0, 2.0)], _cubic_ref)),
+        Case("a move that does not start at 0°", _fixed("cubic_coefficients", [(30.0, -20.0, -25.0, -25.0, 1.5)], _cubic_ref)),
+        Case("random moves", _drawn(_cubic_draw, _cubic_ref, count=25), hidden=True, weight=3.0),
     ),
+    forbidden=("cubic_coefficients", "cubic", "quintic_coefficients", "quintic", "ptp", "evaluate"),
 )
 
 
-# ---- 2. the longest synchronised travel time (eq 16) ----------------------------------------
-def _t1_case(start, goal, v_min, label):
-    def run(f):
-        _close(f(start, goal, v_min), planner.t1_max(start, goal, servo=motor.Servo("v", v_min, motor.PAPER.forward, motor.PAPER.reverse)), label)
-
-    return run
+def _t1_ref(start, goal, v_min):
+    ml = _ml()
+    return ml.t1_max(start, goal, servo=ml.Servo("v", v_min, ml.PAPER.forward, ml.PAPER.reverse))
 
 
-def _t1_random(f):
-    rng = _rng(16)
-    for _ in range(25):
-        start = rng.uniform(-90, 90, 3)
-        goal = start + rng.choice([-1, 1], 3) * rng.uniform(1.5, 80, 3)
-        v_min = rng.uniform(20, 30)
-        _t1_case(start.tolist(), goal.tolist(), v_min, f"t1_max({np.round(start, 2).tolist()}, {np.round(goal, 2).tolist()}, {v_min:.3f})")(f)
+def _t1_draw(joints_fixed=None, backwards=False, resting=False):
+    def draw(rng):
+        n = int(rng.integers(1, 5)) if joints_fixed is None else joints_fixed
+        start = rng.uniform(-90, 90, n)
+        sign = -np.ones(n) if backwards else rng.choice([-1, 1], n)
+        goal = start + sign * rng.uniform(1.5, 80, n)
+        if resting:  # one joint (not the first) moves less than the servo's 1° step
+            k = int(rng.integers(1, n))
+            goal[k] = start[k] + rng.uniform(-0.4, 0.4)
+        return [start.round(3).tolist(), goal.round(3).tolist(), float(rng.uniform(20, 30))]
+
+    return draw
 
 
 T1 = Exercise(
     "t1-max", "The longest synchronised travel time (eq 16)", "t1_max", 2.0,
     (
-        Case("joint 1 across its whole range: 200° at 27.59 °/s", _t1_case([-100.0], [100.0], 27.59, "t1_max([-100], [100], 27.59)")),
-        Case("the smallest move, 1°", _t1_case([0.0], [1.0], 27.59, "t1_max([0], [1], 27.59)")),
-        Case("three joints: the shortest move sets the time", _t1_case([0.0, 0.0, 0.0], [53.0, 18.0, 30.0], 27.59, "t1_max([0, 0, 0], [53, 18, 30], 27.59)")),
-        Case("a joint moving backwards counts by its distance", _t1_case([0.0, 0.0], [40.0, -10.0], 27.59, "t1_max([0, 0], [40, -10], 27.59)"), hidden=True),
-        Case("a joint that does not move is left out", _t1_case([0.0, 5.0, 0.0], [53.0, 5.0, 30.0], 27.59, "t1_max([0, 5, 0], [53, 5, 30], 27.59)"), hidden=True),
-        Case("25 random moves", _t1_random, hidden=True),
+        Case("joint 1 across its whole range: 200° at 27.59 °/s", _fixed("t1_max", [([-100.0], [100.0], 27.59)], _t1_ref)),
+        Case("the smallest move, 1°", _fixed("t1_max", [([0.0], [1.0], 27.59)], _t1_ref)),
+        Case("three joints: the shortest move sets the time", _fixed("t1_max", [([0.0, 0.0, 0.0], [53.0, 18.0, 30.0], 27.59)], _t1_ref)),
+        Case("joints moving backwards count by their distance", _drawn(_t1_draw(3, backwards=True), _t1_ref, count=5), hidden=True),
+        Case("a joint that moves less than 1° is left out", _drawn(_t1_draw(3, resting=True), _t1_ref, count=5), hidden=True),
+        Case("random moves", _drawn(_t1_draw(), _t1_ref, count=25), hidden=True, weight=2.0),
     ),
+    forbidden=("t1_max", "ptp", "continuous_ptp", "linear", "schedule"),
 )
 
 
-# ---- 3. velocity to PWM with the dead band (eq 17 and the floor) ---------------------------
-def _pwm_case(values, label):
-    def run(f):
-        got = [f(v) for v in values]
-        expected = [int(motor.PAPER.to_pwm(v)) for v in values]
-        for v, g, e in zip(values, got, expected):
-            if not isinstance(g, (int, np.integer)) or isinstance(g, bool):
-                raise AssertionError(f"velocity_to_pwm({v}) must return a whole number (the servo takes one), got {g!r}")
-            if g != e:
-                raise AssertionError(f"velocity_to_pwm({v}): expected {e}, got {g} ({label})")
-
-    return run
+# ---- E2: velocity to PWM, via points, line points ------------------------------------------------
+def _pwm_ref(v):
+    return int(_ml().PAPER.to_pwm(v))
 
 
-def _pwm_floor(f):
-    for v in np.linspace(27.59, 37.05, 12):
-        got = f(float(v))
-        if got != 8:
-            raise AssertionError(
-                f"velocity_to_pwm({v:.2f}) = {got!r}: speeds from v_min up to the line's 37.05 °/s at PWM 8 "
-                "need PWM 8, the slowest command that turns the motor"
-            )
+def _whole(got, expected, shown):
+    if type(got) is not int:
+        raise AssertionError(f"{shown} must return a whole number (the servo takes one), got {got!r}"[:300])
+    return got, expected
 
 
 PWM = Exercise(
     "pwm", "Velocity to PWM, out of the dead band (eq 17)", "velocity_to_pwm", 2.0,
     (
-        Case("speeds on the fitted line", _pwm_case([100.0, 200.0, 50.0], "eq 17, rounded")),
-        Case("negative speeds use the mirror line", _pwm_case([-100.0, -50.0], "the mirror of eq 17")),
-        Case("standing still is PWM 0", _pwm_case([0.0], "no motion")),
-        Case("v_min and just above get PWM 8, not the dead band", _pwm_floor),
-        Case("random speeds from v_min to 300 °/s, both ways", _pwm_case(
-            [float(x) for x in np.concatenate([np.linspace(27.59, 300, 20), -np.linspace(27.59, 300, 20)])], "random"), hidden=True),
+        Case("speeds on the fitted line", _fixed("velocity_to_pwm", [(100.0,), (200.0,), (50.0,)], _pwm_ref, wrap=_whole)),
+        Case("negative speeds use the mirror line", _fixed("velocity_to_pwm", [(-100.0,), (-50.0,)], _pwm_ref, wrap=_whole)),
+        Case("standing still is PWM 0", _fixed("velocity_to_pwm", [(0.0,)], _pwm_ref, wrap=_whole)),
+        Case("v_min and just above get PWM 8, not the dead band",
+             _fixed("velocity_to_pwm", [(float(v),) for v in np.linspace(27.59, 37.05, 6).round(3)], _pwm_ref, wrap=_whole)),
+        Case("random speeds from v_min to 300 °/s, both ways",
+             _drawn(lambda rng: [float(rng.choice([-1, 1]) * rng.uniform(27.59, 300))], _pwm_ref, count=30, wrap=_whole),
+             hidden=True, weight=2.0),
     ),
+    forbidden=("to_pwm", "PAPER", "MOROBOT", "schedule", "Servo", "servo_preset", "Line"),
 )
 
 
-# ---- 4. via-point velocity (eq 18) ------------------------------------------------------------
-def _via_case(d_k, d_k1, label):
-    def run(f):
-        q = np.array([0.0, d_k, d_k + d_k1])
-        expected = planner.via_velocities(q, np.array([0.0, 1.0, 2.0]))[1]
-        _close(f(d_k, d_k1), expected, label)
+def _via_ref(d_k, d_k1):
+    q = np.array([0.0, d_k, d_k + d_k1])
+    return _ml().via_velocities(q, np.array([0.0, 1.0, 2.0]))[1]
 
-    return run
+
+def _via_draw(signs):
+    def draw(rng):
+        s = signs if signs is not None else rng.choice([-1.0, 1.0], 2)
+        return [float(s[0] * rng.uniform(0.5, 60)), float(s[1] * rng.uniform(0.5, 60))]
+
+    return draw
 
 
 VIA = Exercise(
     "via", "The velocity at a via point (eq 18)", "via_velocity", 1.0,
     (
-        Case("the same direction on both sides: the mean of the slopes", _via_case(20.0, 40.0, "via_velocity(20, 40)")),
-        Case("a change of direction: stop", _via_case(20.0, -30.0, "via_velocity(20, -30)")),
-        Case("both slopes negative", _via_case(-15.0, -45.0, "via_velocity(-15, -45)"), hidden=True),
-        Case("a joint resting on one side", _via_case(0.0, 25.0, "via_velocity(0, 25)"), hidden=True),
+        Case("the same direction on both sides: the mean of the slopes", _fixed("via_velocity", [(20.0, 40.0)], _via_ref)),
+        Case("a change of direction: stop", _fixed("via_velocity", [(20.0, -30.0)], _via_ref)),
+        Case("both slopes negative", _drawn(_via_draw((-1.0, -1.0)), _via_ref, count=5), hidden=True),
+        Case("a joint resting on one side", _drawn(lambda rng: [0.0, float(rng.uniform(-40, 40))], _via_ref, count=3), hidden=True),
+        Case("random slopes", _drawn(_via_draw(None), _via_ref, count=10), hidden=True),
     ),
+    forbidden=("via_velocities", "continuous_ptp"),
 )
 
 
-# ---- 5. points on a line (eq 20-22) ------------------------------------------------------------
-def _line_case(start, goal, resolution, label):
-    def run(f):
-        _close(f(start, goal, resolution), planner.line_points(start, goal, resolution=resolution).points, label)
+def _line_ref(start, goal, resolution):
+    return _ml().line_points(start, goal, resolution=resolution).points
 
-    return run
+
+def _line_draw(rng):
+    start = rng.uniform(-100, 100, 3)
+    goal = start + rng.uniform(-80, 80, 3)
+    return [start.round(2).tolist(), goal.round(2).tolist(), float(rng.uniform(1, 15))]
 
 
 LINE = Exercise(
     "line", "Points on a straight line (eq 20-22)", "line_points", 2.0,
     (
         Case("the paper's Fig. 10 line: 123.76 mm at 5 mm gives 24 points after the start",
-             _line_case([0.0, 0.0, 0.0], [123.76, 0.0, 0.0], 5.0, "line_points([0, 0, 0], [123.76, 0, 0], 5)")),
-        Case("a 3-D line like Fig. 9's", _line_case([4.0, 5.0, 2.0], [10.0, 20.0, 5.0], 2.0, "line_points([4, 5, 2], [10, 20, 5], 2)")),
-        Case("a resolution that divides the length exactly", _line_case([0.0, 0.0, 0.0], [0.0, 30.0, 40.0], 10.0, "line_points([0, 0, 0], [0, 30, 40], 10)"), hidden=True),
+             _fixed("line_points", [([0.0, 0.0, 0.0], [123.76, 0.0, 0.0], 5.0)], _line_ref)),
+        Case("a 3-D line like Fig. 9's", _fixed("line_points", [([4.0, 5.0, 2.0], [10.0, 20.0, 5.0], 2.0)], _line_ref)),
+        Case("a resolution that divides the length exactly", _fixed("line_points", [([0.0, 0.0, 0.0], [0.0, 30.0, 40.0], 10.0)], _line_ref), hidden=True),
+        Case("random lines", _drawn(_line_draw, _line_ref, count=10), hidden=True),
     ),
+    forbidden=("line_points", "linear", "LinePath"),
 )
 
-EXERCISES: dict[str, Exercise] = {e.key: e for e in (CUBIC, T1, PWM, VIA, LINE)}
+
+# ---- E3: the quintic derived with sympy (eq 10-15) ------------------------------------------------
+def _quintic_ref(q0, q1, v0, v1, a0, a1, t1):
+    return _ml().quintic_coefficients(q0, q1, v0, v1, a0, a1, t1)
+
+
+def _quintic_draw(rng):
+    q0, q1 = rng.uniform(-180, 180, 2)
+    v0, v1 = rng.uniform(-60, 60, 2)
+    a0, a1 = rng.uniform(-200, 200, 2)
+    return [float(x) for x in (q0, q1, v0, v1, a0, a1, rng.uniform(0.2, 4))]
+
+
+QUINTIC = Exercise(
+    "quintic", "Quintic coefficients derived with sympy (eq 10-15)", "quintic_coefficients", 4.0,
+    (
+        Case("rest to rest: 0 -> 10° in 1 s", _fixed("quintic_coefficients", [(0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 1.0)], _quintic_ref, tol=1e-6)),
+        Case("with end velocities, like a via point", _fixed("quintic_coefficients", [(0.0, 10.0, 25.0, 25.0, 0.0, 0.0, 0.3)], _quintic_ref, tol=1e-6)),
+        Case("random boundary values, accelerations too", _drawn(_quintic_draw, _quintic_ref, count=8, tol=1e-6), hidden=True, weight=3.0),
+    ),
+    timeout=20.0,
+    forbidden=("quintic_coefficients", "quintic", "cubic_coefficients", "cubic", "symbolic", "evaluate", "ptp"),
+)
+
+
+# ---- E4: RRR SCARA inverse kinematics -----------------------------------------------------------
+def _wrapped(got, expected, shown):
+    arr = _numbers(got, shown)
+    expected = np.asarray(expected, dtype=float)
+    if arr.shape == expected.shape:  # angles equal up to whole turns count as equal
+        arr = expected + (arr - expected + 180.0) % 360.0 - 180.0
+    return arr.tolist(), expected
+
+
+def _ik_ref(x, y, rot_z):
+    return _ml().RRRScara().ik([x, y, rot_z], branch="positive")
+
+
+def _ik_draw(rng):
+    ml = _ml()
+    robot = ml.RRRScara()
+    q = [float(rng.uniform(-90, 90)), float(rng.uniform(10, 95)), float(rng.uniform(-150, 150))]
+    return [round(float(v), 3) for v in robot.fk(q)]
+
+
+IK = Exercise(
+    "scara-ik", "RRR SCARA inverse kinematics", "scara_ik", 3.0,
+    (
+        Case("the docstring's pose (161.37, -113.63, 0)", _fixed("scara_ik", [(161.37, -113.63, 0.0)], _ik_ref, tol=1e-4, wrap=_wrapped)),
+        Case("straight ahead, tool turned 30°", _fixed("scara_ik", [(190.0, 0.0, 30.0)], _ik_ref, tol=1e-4, wrap=_wrapped)),
+        Case("random reachable poses", _drawn(_ik_draw, _ik_ref, count=20, tol=1e-4, wrap=_wrapped), hidden=True, weight=2.0),
+    ),
+    forbidden=("ik", "ik_path", "fk", "plan_line", "linear", "linear_stepping"),
+)
+
+
+# ---- E5: the min-velocity stepping line, on the simulated robot ----------------------------------
+class SimHost:
+    """The simulator the grader holds for a stepping exercise, answering the sandbox's Backend
+    requests with plain numbers and refusing what a real servo would not take."""
+
+    def __init__(self, seed: int, joints: int = 3, sim_limit_s: float = 60.0, robot: str = "rrr-scara"):
+        ml = _ml()
+        self.backend = ml.SimBackend(robot, seed=seed)
+        self.joints, self.sim_limit_s, self.requests = joints, sim_limit_s, 0
+
+    def _vector(self, value, what):
+        arr = _numbers(value, what)
+        if arr.shape != (self.joints,) or not np.isfinite(arr).all():
+            raise ValueError(f"{what} needs {self.joints} finite numbers, got {value!r}"[:200])
+        return arr
+
+    def __call__(self, method: str, args: list):
+        self.requests += 1
+        if self.requests > 200_000:
+            raise ValueError("too many backend calls")
+        b = self.backend
+        if method == "now":
+            return float(b.now())
+        if method == "angles":
+            return [float(x) for x in b.angles()]
+        if method == "reset":
+            b.reset(self._vector(args[0], "reset(q)"))
+            return None
+        if method == "send":
+            pwm = self._vector(args[0], "send(pwm)")
+            if (np.abs(pwm) > 255).any() or (pwm != np.round(pwm)).any():
+                raise ValueError(f"send(pwm) takes whole numbers from -255 to 255, got {args[0]!r}"[:200])
+            b.send(pwm.astype(int))
+            return None
+        if method == "wait":
+            seconds = float(_numbers(args[0], "wait(seconds)"))
+            if not 0 < seconds <= 1.0:
+                raise ValueError(f"wait(seconds) takes 0 < seconds <= 1, got {seconds!r}")
+            if b.now() + seconds > self.sim_limit_s:
+                raise ValueError(f"the simulated robot has run for {self.sim_limit_s:g} s: stop it sooner")
+            b.wait(seconds)
+            return None
+        raise ValueError(f"the backend has no method {method!r} (reset, send, wait, now, angles)")
+
+
+def stepping_task(start, goal, resolution: float = 5.0):
+    """The joint targets and floor PWM for a stepping line from pose ``start`` to ``goal`` on the
+    RRR SCARA, from morolab's public planner (what the exercise gives the student)."""
+    ml = _ml()
+    robot = ml.RRRScara()
+    p0, p1 = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    path = ml.line_points(p0[:2], p1[:2], resolution=resolution)
+    poses = p0 + path.s[:, None] * (p1 - p0)
+    poses[:, :2] = path.points
+    targets = robot.ik_path(poses)
+    floor = [int(ml.PAPER.to_pwm(ml.PAPER.v_min))] * robot.joints
+    return targets.round(6).tolist(), floor, (p0, p1)
+
+
+def _stepping_metrics(backend, targets, line):
+    rec = backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping")
+    return rec.metrics()
+
+
+def _stepping_case(draw, hidden: bool):
+    def run(call, rng):
+        start, goal, seed = draw(rng)
+        targets, floor, line = stepping_task(start, goal)
+        host = SimHost(seed)
+        call(BACKEND, targets, floor, 1.5, backend=host)
+        got = _stepping_metrics(host.backend, targets, line)
+        ml = _ml()
+        ref_backend = ml.SimBackend("rrr-scara", seed=seed)
+        ref = ml.linear_stepping(ref_backend, start, goal, resolution=5.0, lead=1.5).metrics()
+        what = "a hidden line" if hidden else f"the line from {list(start)} to {list(goal)}"
+        final, ref_final = got.get("max_final_joint_error_deg", np.inf), ref["max_final_joint_error_deg"]
+        if not final <= ref_final + 1.0:
+            raise AssertionError(f"{what}: the joints end {final:.2f}° from the goal (the reference ends {ref_final:.2f}° away)")
+        dev, ref_dev = got.get("max_line_deviation_mm", np.inf), ref["max_line_deviation_mm"]
+        if not dev <= 1.5 * ref_dev + 1.0:
+            raise AssertionError(f"{what}: the TCP strays {dev:.1f} mm from the line (the reference {ref_dev:.1f} mm)")
+        stops, ref_stops = got.get("stops", 0), ref["stops"]
+        if stops > 2 * ref_stops + 3:
+            raise AssertionError(f"{what}: {stops} stop-and-go events (the reference has {ref_stops})")
+
+    return run
+
+
+def _random_line(rng):
+    x = float(rng.uniform(140, 170))
+    y0 = float(rng.uniform(-110, -40))
+    return [x, y0, 0.0], [x, y0 + float(rng.uniform(60, 110)), 0.0], int(rng.integers(1, 10_000))
+
+
+STEPPING = Exercise(
+    "stepping", "The min-velocity stepping line on a Backend (paper Fig. 13)", "stepping_line", 4.0,
+    (
+        Case("the paper's line on the simulated robot (seed 0)",
+             _stepping_case(lambda rng: ([161.37, -113.63, 0.0], [161.37, 10.0, 0.0], 0), False)),
+        Case("random lines on robots with other servo spreads", _stepping_case(_random_line, True), hidden=True, weight=2.0),
+    ),
+    timeout=30.0,
+    forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
+)
+
+
+# ---- E6: an open question, graded by hand ---------------------------------------------------------
+OVERSHOOT = Exercise(
+    "overshoot", "Why the simulated servo overshoots (answer in words)", "", 3.0, kind="manual",
+)
+
+EXERCISES: dict[str, Exercise] = {e.key: e for e in (CUBIC, T1, PWM, VIA, LINE, QUINTIC, IK, STEPPING, OVERSHOOT)}

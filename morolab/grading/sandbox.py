@@ -1,0 +1,296 @@
+"""The sandbox a submission runs in, and the narrow channel the grader talks to it through.
+
+Layers, each used where the machine has it (:func:`protections` says which are off):
+
+- bubblewrap (``bwrap``): new PID, network, IPC and UTS namespaces (no network at all, not even
+  the host's loopback), a root made of read-only binds of the system, the Python environment
+  and the morolab package only (no home folders, no submissions, no course files), and a
+  private scratch folder on a size-limited tmpfs holding only the one notebook;
+- an unprivileged user: when the grader runs as root, the runner is started through
+  ``setpriv`` as a uid of its own with no capabilities and ``no_new_privs``;
+- resource limits (CPU seconds, address space, file size, processes) set before the sandbox
+  starts, inherited by everything in it;
+- the whole process tree in its own session and process group, killed with SIGKILL when a
+  cell or call overruns its time (bwrap's ``--die-with-parent`` too).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import secrets
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Limits", "Sandbox", "SandboxError", "protections"]
+
+_RUNNER = Path(__file__).with_name("runner.py")
+_MAX_LINE = 4 * 1024 * 1024  # a reply longer than this is junk: the sandbox is stopped
+
+
+class SandboxError(Exception):
+    """The sandbox stopped answering (it ended, hung past its time, or flooded the channel)."""
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What one submission may use. Memory and file size in MB, CPU in seconds (for the whole
+    run of the notebook), processes counted for the sandbox's own user."""
+
+    cpu_s: int = 600
+    memory_mb: int = 2048
+    file_mb: int = 64
+    processes: int = 64
+    scratch_mb: int = 128
+
+
+@dataclass
+class _Layers:
+    argv: list[str] = field(default_factory=list)
+    off: list[str] = field(default_factory=list)
+    uid: int | None = None
+
+
+def _bind_roots() -> list[str]:
+    """The folders the runner needs read-only: the interpreter, the environment, and every
+    place on sys.path that holds installed packages (including an editable morolab)."""
+    import morolab
+
+    roots = {sys.base_prefix, sys.prefix, str(Path(morolab.__file__).resolve().parent)}
+    exe = Path(sys.executable).resolve()
+    roots.add(str(exe.parent.parent))
+    for entry in sys.path:
+        p = Path(entry or ".").resolve()
+        if p.is_dir() and ("site-packages" in p.parts or "dist-packages" in p.parts):
+            roots.add(str(p))
+    # only outermost folders, and never the system ones bound anyway
+    system = ("/usr", "/etc")
+    keep = sorted(r for r in roots if not r.startswith(system))
+    return [r for r in keep if not any(r != o and r.startswith(o.rstrip("/") + "/") for o in keep)]
+
+
+def _parents(path: str) -> list[str]:
+    parts = Path(path).parts
+    return [str(Path(*parts[: i + 1])) for i in range(1, len(parts) - 1)]
+
+
+def _layers(scratch_mb: int, uid: int) -> _Layers:
+    layers = _Layers()
+    bwrap = shutil.which("bwrap")
+    root = os.geteuid() == 0
+    setpriv = shutil.which("setpriv")
+    if bwrap:
+        argv = [bwrap, "--die-with-parent", "--new-session", "--unshare-pid", "--unshare-net",
+                "--unshare-ipc", "--unshare-uts", "--unshare-cgroup-try"]
+        if not root:
+            argv.append("--unshare-user")
+        argv += ["--ro-bind", "/usr", "/usr", "--ro-bind", "/etc", "/etc",
+                 "--dev", "/dev", "--proc", "/proc"]
+        for link in ("bin", "lib", "lib64", "sbin"):
+            target = Path("/") / link
+            if target.is_symlink():
+                argv += ["--symlink", os.readlink(target), str(target)]
+            elif target.is_dir():
+                argv += ["--ro-bind", str(target), str(target)]
+        made = set()
+        for bind in _bind_roots():
+            for parent in _parents(bind):
+                if parent not in made and parent not in ("/usr", "/etc"):
+                    argv += ["--perms", "0755", "--dir", parent]
+                    made.add(parent)
+            argv += ["--ro-bind", bind, bind]
+        argv += ["--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/tmp",
+                 "--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/scratch"]
+        layers.argv = argv
+    else:
+        layers.off.append("no bubblewrap (apt-get install bubblewrap): notebooks can read the files "
+                          "your user can read and reach the network")
+    if root and setpriv:
+        layers.uid = uid
+    elif root:
+        layers.off.append("no setpriv: notebooks run as root")
+    else:
+        layers.off.append("the grader is not root, so notebooks run as your own user")
+    return layers
+
+
+def protections() -> list[str]:
+    """The protection layers missing on this machine, each as a sentence (empty: all are on)."""
+    return _layers(1, 0).off
+
+
+def _limit(limits: Limits):
+    def apply():  # in the child, before bwrap starts
+        mb = 1024 * 1024
+        for which, value in ((resource.RLIMIT_CPU, limits.cpu_s), (resource.RLIMIT_AS, limits.memory_mb * mb),
+                             (resource.RLIMIT_FSIZE, limits.file_mb * mb), (resource.RLIMIT_CORE, 0)):
+            resource.setrlimit(which, (value, value))
+
+    return apply
+
+
+class Sandbox:
+    """One submission's runner, started in the sandbox, with the channel to it.
+
+    ``call`` sends a request and waits (up to ``deadline`` seconds) for the reply with its id;
+    backend requests arriving meanwhile go to ``on_backend``. Any failure of the sandbox itself
+    raises :class:`SandboxError` and leaves it stopped.
+    """
+
+    def __init__(self, notebook_text: str, *, limits: Limits = Limits(), uid: int | None = None):
+        self.limits = limits
+        self._dir = Path(tempfile.mkdtemp(prefix="morolab-grade-"))
+        uid = uid if uid is not None else 61000 + os.getpid() % 4000
+        layers = _layers(limits.scratch_mb, uid)
+        self.off = layers.off
+        env = {
+            "PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "HOME": "/scratch", "TMPDIR": "/tmp",
+            "MPLBACKEND": "Agg", "MPLCONFIGDIR": "/tmp/mpl", "IPYTHONDIR": "/tmp/ipython",
+            "MOROLAB_GRADING": "1", "MOROLAB_TEST": "1", "MOROLAB_OUTPUT": "/tmp/output.txt",
+            "PYTHONDONTWRITEBYTECODE": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+        }
+        python = [sys.executable, "-I", "-B"]
+        if layers.argv:
+            # the notebook is the scratch folder's one file (read-only); the runner is bound beside it
+            nb = self._dir / "notebook.ipynb"
+            nb.write_text(notebook_text, encoding="utf-8")
+            inner = layers.argv + ["--ro-bind", str(nb), "/scratch/notebook.ipynb", "--perms", "0755", "--dir", "/opt",
+                                   "--ro-bind", str(_RUNNER), "/opt/morolab-runner.py", "--chdir", "/scratch", "--"]
+            runner = "/opt/morolab-runner.py"
+        else:
+            scratch = self._dir / "scratch"
+            scratch.mkdir()
+            (scratch / "notebook.ipynb").write_text(notebook_text, encoding="utf-8")
+            env.update(HOME=str(scratch), TMPDIR=str(scratch), MPLCONFIGDIR=str(scratch / ".mpl"),
+                       IPYTHONDIR=str(scratch / ".ipython"), MOROLAB_OUTPUT=str(scratch / "output.txt"))
+            if layers.uid is not None:
+                os.chown(scratch, layers.uid, layers.uid)
+            inner, runner = [], str(_RUNNER)
+        if layers.uid is not None:
+            inner += [shutil.which("setpriv") or "setpriv", f"--reuid={layers.uid}", f"--regid={layers.uid}",
+                      "--clear-groups", "--inh-caps=-all", "--bounding-set=-all", "--no-new-privs"]
+        preexec = _limit(limits)
+        nproc = limits.processes
+
+        def start():
+            preexec()
+            if layers.uid is not None:  # counted for the sandbox's own uid, so root is unaffected
+                resource.setrlimit(resource.RLIMIT_NPROC, (nproc, nproc))
+
+        self.proc = subprocess.Popen(
+            inner + python + [runner], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL if not os.environ.get("MOROLAB_SANDBOX_DEBUG") else None,
+            env=env, cwd=str(self._dir), preexec_fn=start, start_new_session=True,
+        )
+        self._buffer = b""
+        self.junk = 0
+        os.set_blocking(self.proc.stdout.fileno(), False)
+        self._read_line(time.monotonic() + 30.0, expect_ready=True)
+
+    # ---- the channel -------------------------------------------------------------------------
+    def _read_line(self, deadline: float, expect_ready: bool = False) -> dict:
+        while True:
+            while b"\n" in self._buffer:
+                line, self._buffer = self._buffer.split(b"\n", 1)
+                try:
+                    message = json.loads(line)
+                except ValueError:
+                    self.junk += 1
+                    continue
+                if not isinstance(message, dict):
+                    self.junk += 1
+                    continue
+                if expect_ready and message.get("ready"):
+                    return message
+                if not expect_ready:
+                    return message
+            if len(self._buffer) > _MAX_LINE:
+                self.stop()
+                raise SandboxError("the notebook flooded the grader's channel")
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self.stop()
+                raise SandboxError("timeout")
+            ready, _, _ = select.select([self.proc.stdout], [], [], min(left, 1.0))
+            if ready:
+                chunk = os.read(self.proc.stdout.fileno(), 65536)
+                if not chunk:
+                    self.stop()
+                    raise SandboxError("ended")
+                self._buffer += chunk
+
+    def _write(self, message: dict) -> None:
+        try:
+            self.proc.stdin.write((json.dumps(message) + "\n").encode())
+            self.proc.stdin.flush()
+        except (BrokenPipeError, OSError, ValueError):
+            self.stop()
+            raise SandboxError("ended") from None
+
+    def request(self, message: dict, seconds: float, *, on_backend=None) -> dict:
+        """Send ``message`` with a fresh id and return the reply carrying that id (other lines are
+        ignored). ``seconds`` bounds the runner's own time; the grader waits 3 s more, then stops
+        the sandbox. Backend time is not counted against ``seconds``."""
+        rid = secrets.token_hex(12)
+        self._write({**message, "id": rid, "timeout": seconds})
+        deadline = time.monotonic() + seconds + 3.0
+        while True:
+            reply = self._read_line(deadline)
+            if reply.get("id") != rid:
+                self.junk += 1
+                continue
+            if "backend" in reply:
+                spent = time.monotonic()
+                try:
+                    if on_backend is None:
+                        raise ValueError("this exercise has no backend")
+                    answer = {"op": "backend", "value": on_backend(reply["backend"], reply.get("args") or [])}
+                except Exception as err:  # a bad backend request fails the student's call, not the grader
+                    answer = {"op": "backend", "error": f"{type(err).__name__}: {err}"[:300]}
+                self._write({**answer, "id": rid})
+                deadline += time.monotonic() - spent
+                continue
+            return reply
+
+    # ---- stopping ------------------------------------------------------------------------------
+    def stop(self) -> None:
+        """Kill the whole process tree (its process group) and remove the scratch files."""
+        proc = getattr(self, "proc", None)
+        if proc is not None and proc.poll() is None:
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:  # pragma: no cover - SIGKILL always lands
+                pass
+        if proc is not None:
+            for stream in (proc.stdin, proc.stdout):
+                try:
+                    stream.close()
+                except Exception:
+                    pass
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self._write({"op": "quit", "id": "quit", "timeout": 1})
+                self.proc.wait(2)
+            except (SandboxError, subprocess.TimeoutExpired):
+                pass
+        self.stop()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
