@@ -84,18 +84,27 @@ def build_parser() -> argparse.ArgumentParser:
     _add_plan_arguments(run)
     grade = commands.add_parser(
         "grade",
-        help="grade exercise notebooks: run each in a fresh kernel and score its functions",
+        help="grade a class's exercise notebooks in a sandbox: CSV, feedback per student, class summary",
         description=(
-            "Grade students' exercise notebooks. Each runs in a fresh kernel (cells that error or run too "
-            "long are interrupted and noted); then every exercise the notebook holds is scored on all its "
-            "cases, hidden ones too, whatever the notebook's own check cells say."
+            "Grade students' exercise notebooks. Each runs in a sandbox (its own unprivileged user, no network, "
+            "only its own notebook, the package read-only, limits on CPU, memory, files and processes); the grader "
+            "then calls its functions through a narrow channel and scores the answers in its own process, on visible "
+            "cases and on hidden ones drawn afresh for this run. The assignment, not the notebook, decides what is "
+            "graded. A broken notebook scores 0 with a reason; the batch always finishes."
         ),
     )
-    grade.add_argument("notebooks", nargs="+", metavar="NOTEBOOK", help="the submissions (.ipynb)")
-    grade.add_argument("--csv", metavar="FILE", help="also write one row per notebook: notebook, score, possible, per exercise")
+    grade.add_argument("notebooks", nargs="+", metavar="PATH",
+                       help="submissions: .ipynb files, a flat folder, or nbgrader's submitted/<student>/<assignment>/ tree")
+    grade.add_argument("--assignment", metavar="NAME|FILE", help="grade every notebook as this assignment (E1..E6, or a .toml/.json file)")
+    grade.add_argument("--roster", metavar="CSV", help="student ids for a flat folder: columns student,notebook")
+    grade.add_argument("--csv", metavar="FILE", help="write one row per student as each finishes")
+    grade.add_argument("--feedback", metavar="DIR", help="write DIR/<student>/<assignment>.md per submission and DIR/summary.{md,png}")
+    grade.add_argument("-j", "--jobs", type=int, default=None, metavar="N", help="grade N notebooks at a time (default: the cores)")
+    grade.add_argument("--seed", type=int, default=None, help="the hidden cases' seed, to repeat a run (default: a new one each run)")
     grade.add_argument("--cell-timeout", type=float, default=30.0, metavar="S", help="interrupt a cell after S seconds (default 30)")
     grade.add_argument("--timeout", type=float, default=300.0, metavar="S", help="stop a notebook after S seconds (default 300)")
-    grade.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    grade.add_argument("--quiet", action="store_true", help="no progress lines")
+    grade.add_argument("--json", action="store_true", help="print the results as JSON instead of a table")
     exercises = commands.add_parser(
         "exercises", help="write exercises/ from solutions/ (solutions stripped, stubs in)",
         description="Write each solutions/X.ipynb's student copy to exercises/X.ipynb.",
@@ -268,37 +277,53 @@ def _run(args) -> dict:
 
 
 def _grade(args) -> int:
-    import csv
+    import numpy as np
 
-    from .grading import grade_notebook
+    from .grading import batch, load_assignment, protections
 
-    results = []
-    for path in args.notebooks:
-        if not Path(path).is_file():
-            raise MorolabError(f"no notebook at {path}.")
-        results.append(grade_notebook(path, cell_timeout=args.cell_timeout, timeout=args.timeout))
+    if args.jobs is not None and args.jobs < 1:
+        raise MorolabError(f"--jobs must be 1 or more, got {args.jobs}.")
+    for raw in args.notebooks:
+        if not Path(raw).exists():
+            raise MorolabError(f"no notebook at {raw}.")
+    assignment = load_assignment(args.assignment) if args.assignment else None
+    subs, missing = batch.find_submissions(args.notebooks, roster=args.roster)
+    if not subs:
+        raise MorolabError(f"no notebooks (.ipynb) found in {', '.join(args.notebooks)}.")
+    seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**32)
+    off = protections()
+    for note in off:
+        print(f"morolab grade: protection off: {note}", file=sys.stderr)
+    print(f"morolab grade: {len(subs)} notebook{'s' * (len(subs) != 1)}, hidden cases seed {seed}", file=sys.stderr)
+    results = batch.grade_class(
+        subs, jobs=args.jobs, csv_path=args.csv, progress=None if args.quiet else sys.stderr, missing=missing,
+        assignment=assignment, seed=seed, cell_timeout=args.cell_timeout, timeout=args.timeout,
+    )
+    same = batch.identical_answers(results)
+    if args.feedback:
+        batch.write_feedback(results, args.feedback)
+        batch.write_summary(results, args.feedback, seed=seed, protections_off=off)
     if args.json:
-        print(json.dumps(results, indent=2))
-    else:
-        for r in results:
-            print(f"{r['notebook']}: {r['score']:g} / {r['possible']:g}")
-            for e in r["exercises"]:
-                failed = [c for c in e["cases"] if not c["passed"]]
-                detail = f" ({e['note']})" if e.get("note") else (f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else "")
-                print(f"  {e['title']}: {e['earned']:g} / {e['points']:g}{detail}")
-            for problem in r["problems"]:
-                print(f"  ! {problem}")
-    if args.csv:
-        keys = sorted({e["key"] for r in results for e in r["exercises"]})
-        try:
-            with open(args.csv, "w", newline="", encoding="utf-8") as f:
-                writer = csv.writer(f)
-                writer.writerow(["notebook", "score", "possible", *keys])
-                for r in results:
-                    earned = {e["key"]: e["earned"] for e in r["exercises"]}
-                    writer.writerow([r["notebook"], r["score"], r["possible"], *(earned.get(k, "") for k in keys)])
-        except OSError as err:
-            raise MorolabError(f"cannot write {args.csv}: {err}") from None
+        print(json.dumps({"seed": seed, "protections_off": off, "identical": same, "missing": missing, "results": results}, indent=2))
+        return 0
+    for r in results:
+        manual = f" (+{r['manual']:g} by hand)" if r.get("manual") else ""
+        print(f"{r['student']} ({r.get('assignment') or '?'}): {r['score']:g} / {r['possible']:g}{manual}")
+        for e in r["exercises"]:
+            if e.get("kind") == "manual":
+                print(f"  {e['title']}: manual ({e['points']:g} points)")
+                continue
+            failed = [c for c in e["cases"] if not c["passed"]]
+            detail = f" ({e['note']})" if e.get("note") else (f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else "")
+            print(f"  {e['title']}: {e['earned']:g} / {e['points']:g}{detail}")
+        for problem in r["problems"]:
+            print(f"  ! {problem}")
+        for flag in r["flags"]:
+            print(f"  ? {flag}")
+    for sid in missing:
+        print(f"{sid}: no notebook handed in")
+    for line in same:
+        print(f"? {line}")
     return 0
 
 
@@ -306,15 +331,20 @@ def _exercises(args) -> int:
     from .grading import generate
 
     stale = generate(args.solutions, args.exercises, check=args.check)
+    orphans = [p for p in stale if not (Path(args.solutions) / p.name).exists()]
+    for path in orphans:
+        print(f"no solution for {path}: remove it, or restore solutions/{path.name}")
     if args.check:
         for path in stale:
-            print(f"out of date: {path} (run: morolab exercises)")
+            if path not in orphans:
+                print(f"out of date: {path} (run: morolab exercises)")
         return 1 if stale else 0
     for path in stale:
-        print(f"wrote {path}")
+        if path not in orphans:
+            print(f"wrote {path}")
     if not stale:
         print(f"{args.exercises}/ is up to date")
-    return 0
+    return 1 if orphans else 0
 
 
 def _metrics_table(out: dict) -> str:
