@@ -27,19 +27,21 @@ _RESTARTS = 4
 
 def resolve_assignment(nb: dict, path: Path, *, assignment=None, hint: str | None = None, assignments=None):
     """Which assignment grades ``nb``, and how that was decided (a short note or ""): the one the
-    instructor gave; else the one its metadata names; else a folder or file name that is an
-    assignment's name; else the assignment whose functions the notebook defines."""
+    instructor gave; else the folder's (nbgrader's layout); else the one its metadata names; else
+    a file name that is an assignment's name; else the assignment whose functions it defines."""
     known = dict(ASSIGNMENTS)
     known.update(assignments or {})
     if assignment is not None:
         return (assignment if isinstance(assignment, Assignment) else load_assignment(assignment)), ""
+    if hint in known:
+        return known[hint], ""
     meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
     named = meta.get("assignment") if isinstance(meta, dict) else None
     if isinstance(named, str) and named in known:
         return known[named], ""
-    for name in (hint, path.parent.name, path.stem, path.stem.split("_")[0]):
+    for name in (path.stem, path.stem.split("_")[0]):
         if name in known:
-            return known[name], f"assignment {name} taken from the {'folder' if name != path.stem.split('_')[0] and name != path.stem else 'file'} name"
+            return known[name], f"assignment {name} taken from the file name"
     defined = _defined_functions(nb)
     fits = [a for a in known.values() if any(i.exercise.function in defined for i in a.items if i.exercise.function)]
     if len(fits) == 1:
@@ -48,6 +50,22 @@ def resolve_assignment(nb: dict, path: Path, *, assignment=None, hint: str | Non
     return None, ("the notebook names no assignment and its functions fit "
                   + (f"{len(fits)} assignments ({', '.join(a.name for a in fits)})" if fits else "none")
                   + ": give one with --assignment")
+
+
+def _mismatch(nb: dict, chosen: Assignment, assignments=None) -> list[str]:
+    """A flag when the notebook holds none of its assignment's functions but all of another's."""
+    defined = _defined_functions(nb)
+    own = [i.exercise.function for i in chosen.items if i.exercise.function]
+    if any(f in defined for f in own):
+        return []
+    known = dict(ASSIGNMENTS)
+    known.update(assignments or {})
+    for other in known.values():
+        theirs = [i.exercise.function for i in other.items if i.exercise.function]
+        if other is not chosen and theirs and all(f in defined for f in theirs):
+            return [f"the notebook is graded as {chosen.name} (its metadata or name), but it defines the functions of "
+                    f"{other.name}: grade it with --assignment {other.name} if that is what was set"]
+    return []
 
 
 def _code_cells(nb: dict) -> list[str]:
@@ -227,6 +245,8 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     if chosen is None:
         return result
     result.update(assignment=chosen.name, possible=chosen.possible, manual=chosen.manual)
+    if assignment is None:
+        result["flags"] += _mismatch(nb, chosen, assignments)
     meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
     if isinstance(meta, dict) and "exercises" in meta:
         result.setdefault("notes", []).append("the notebook's metadata lists exercises; the assignment decides what is graded")

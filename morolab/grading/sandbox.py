@@ -122,6 +122,22 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
     return layers
 
 
+def _kill_uid(uid: int) -> None:
+    """SIGKILL every process whose real uid is the sandbox's own (what slipped out of the process
+    group, e.g. by setsid, where there is no PID namespace to end with the sandbox)."""
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            for line in (entry / "status").read_text().splitlines():
+                if line.startswith("Uid:"):
+                    if int(line.split()[1]) == uid:
+                        os.kill(int(entry.name), signal.SIGKILL)
+                    break
+        except (OSError, ValueError):
+            continue
+
+
 def protections() -> list[str]:
     """The protection layers missing on this machine, each as a sentence (empty: all are on)."""
     return _layers(1, 0).off
@@ -148,9 +164,10 @@ class Sandbox:
     def __init__(self, notebook_text: str, *, limits: Limits = Limits(), uid: int | None = None):
         self.limits = limits
         self._dir = Path(tempfile.mkdtemp(prefix="morolab-grade-"))
-        uid = uid if uid is not None else 61000 + os.getpid() % 4000
+        uid = uid if uid is not None else 200_000 + os.getpid()  # one uid per grading process: never shared
         layers = _layers(limits.scratch_mb, uid)
         self.off = layers.off
+        self.uid = layers.uid
         env = {
             "PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "HOME": "/scratch", "TMPDIR": "/tmp",
             "MPLBACKEND": "Agg", "MPLCONFIGDIR": "/tmp/mpl", "IPYTHONDIR": "/tmp/ipython",
@@ -272,6 +289,8 @@ class Sandbox:
                 proc.wait(5)
             except subprocess.TimeoutExpired:  # pragma: no cover - SIGKILL always lands
                 pass
+        if getattr(self, "uid", None) is not None:
+            _kill_uid(self.uid)
         if proc is not None:
             for stream in (proc.stdin, proc.stdout):
                 try:
