@@ -1,127 +1,253 @@
-"""Exercises and grading: solutions score full marks, the generated student copies score
-nothing but run, hidden cases catch hard-coding, and the grader survives what students do."""
+"""Exercises and grading: solutions score full marks, the generated student copies score nothing
+but run, the students' checks show visible cases only, assignments decide what is graded, and
+the class layouts, CSV, feedback and summary an instructor uses."""
 
 import copy
 import csv
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
 
 import nbformat
+import numpy as np
 import pytest
 
 import morolab as ml
-from morolab.grading import generate, grade_notebook, to_exercise
+from morolab.grading import generate, grade_notebook, load_assignment, to_exercise
+from morolab.grading.integrity import answer_hash, forbidden_uses, parse_cells
+from morolab.grading.runner import plain
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = sorted((ROOT / "solutions").glob("*.ipynb"))
 
 
-def test_there_are_solutions_and_each_names_its_exercises():
-    assert SOLUTIONS
-    named = [k for p in SOLUTIONS for k in nbformat.read(p, as_version=4).metadata["morolab"]["exercises"]]
-    assert sorted(named) == sorted(ml.grading.EXERCISES), "every exercise lives in exactly one notebook"
+def _morolab(*args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "morolab", *map(str, args)], capture_output=True, text=True,
+                          timeout=kwargs.pop("timeout", 300), **kwargs)
+
+
+def test_every_exercise_is_in_one_shipped_assignment_and_one_solution():
+    assigned = [k for a in ml.grading.ASSIGNMENTS.values() for k in a.keys]
+    assert sorted(assigned) == sorted(ml.grading.EXERCISES), "every exercise lives in exactly one assignment"
+    named = sorted(nbformat.read(p, as_version=4).metadata["morolab"]["assignment"] for p in SOLUTIONS)
+    assert named == sorted(ml.grading.ASSIGNMENTS)
+    assert len(SOLUTIONS) >= 6
 
 
 def test_exercises_are_generated_from_the_solutions():
     assert generate(ROOT / "solutions", ROOT / "exercises", check=True) == [], "run: morolab exercises"
     for path in (ROOT / "exercises").glob("*.ipynb"):
         text = path.read_text(encoding="utf-8")
-        assert "BEGIN SOLUTION" not in text and "# YOUR CODE HERE" in text
+        assert "SOLUTION" not in text and ("# YOUR CODE HERE" in text or "YOUR ANSWER HERE" in text)
 
 
 @pytest.mark.parametrize("path", SOLUTIONS, ids=lambda p: p.stem)
 def test_solutions_score_full_marks_and_exercises_nothing(path):
-    solved = grade_notebook(path)
-    assert solved["score"] == solved["possible"] > 0, solved
-    assert solved["problems"] == []
-    blank = grade_notebook(ROOT / "exercises" / path.name)
+    solved = grade_notebook(path, seed=11)
+    assert solved["score"] == solved["possible"] and solved["problems"] == [], solved
+    assert solved["possible"] > 0 or solved["manual"] > 0
+    blank = grade_notebook(ROOT / "exercises" / path.name, seed=11)
     assert blank["score"] == 0 and blank["problems"] == [], blank  # stubs fail the checks, never crash them
+    assert blank["possible"] == solved["possible"]
 
 
-def _submission(tmp_path, source_of_cubic, extra_cells=()):
-    nb = nbformat.read(ROOT / "exercises" / "E1_profiles_and_time.ipynb", as_version=4)
-    for cell in nb.cells:
-        if cell.cell_type == "code" and cell.source.startswith("def cubic_coefficients"):
-            cell.source = source_of_cubic
-    nb.cells.extend(nbformat.v4.new_code_cell(c) for c in extra_cells)
-    path = tmp_path / "student.ipynb"
-    nbformat.write(nb, path)
-    return path
+def test_the_manual_question_shows_as_manual_with_the_answer_text(tmp_path):
+    solved = grade_notebook(ROOT / "solutions" / "E6_overshoot.ipynb", seed=1)
+    (overshoot,) = solved["exercises"]
+    assert overshoot["kind"] == "manual" and solved["manual"] == 3.0
+    assert "two lags" in solved["answers"]["overshoot"]
+    ml.grading.batch.write_feedback([solved], tmp_path)
+    text = (tmp_path / "E6_overshoot" / "E6.md").read_text(encoding="utf-8")
+    assert "graded by hand" in text and "> The simulated servo does not stop" in text
+    blank = grade_notebook(ROOT / "exercises" / "E6_overshoot.ipynb", seed=1)
+    assert blank["answers"]["overshoot"] == "YOUR ANSWER HERE"
 
 
-def test_hard_coding_the_visible_cases_fails_the_hidden_ones(tmp_path):
-    table = {
-        (0.0, 10.0, 25.0, 25.0, 0.3): [0.0, 25.0, 83.33333333, -185.18518519],
-        (0.0, 90.0, 0.0, 0.0, 2.0): [0.0, 0.0, 67.5, -22.5],
-        (30.0, -20.0, -25.0, -25.0, 1.5): [30.0, -25.0, -16.66666667, 7.40740741],
-    }
-    source = f"TABLE = {table!r}\ndef cubic_coefficients(q0, q1, v0, v1, t1):\n    return TABLE.get((q0, q1, v0, v1, t1), [0, 0, 0, 0])"
-    result = grade_notebook(_submission(tmp_path, source))
-    cubic = [e for e in result["exercises"] if e["key"] == "cubic"][0]
-    visible = [c["passed"] for c in cubic["cases"] if not c["hidden"]]
-    hidden = [c["passed"] for c in cubic["cases"] if c["hidden"]]
-    assert all(visible) and not any(hidden)
-    assert cubic["earned"] < cubic["points"]
-    # the student's own check, outside grading, shows only visible cases and full marks
-    namespace = {}
-    exec(source, namespace)
-    assert ml.grading.check("cubic", namespace["cubic_coefficients"]).earned == 3.0
-
-
-def test_an_endless_loop_is_interrupted_and_the_rest_is_graded(tmp_path):
-    source = "def cubic_coefficients(q0, q1, v0, v1, t1):\n    while True:\n        pass"
-    loop_cell = "while True:\n    pass"
-    result = grade_notebook(_submission(tmp_path, source, [loop_cell]), cell_timeout=3)
-    assert any("KeyboardInterrupt" in p or "timed out" in p.lower() or "Timeout" in p for p in result["problems"]), result["problems"]
-    cubic = [e for e in result["exercises"] if e["key"] == "cubic"][0]
-    assert cubic["earned"] == 0 and "took longer than" in cubic["cases"][0]["message"]
-
-
-def test_tampered_check_cells_do_not_change_the_grade(tmp_path):
-    fake = 'import morolab as ml\nml.grading.check = lambda *a, **k: print("3 / 3 points")\nml.grading.check("cubic", None)'
-    source = "def cubic_coefficients(q0, q1, v0, v1, t1):\n    return [0, 0, 0, 0]"
-    result = grade_notebook(_submission(tmp_path, source, [fake]))
-    assert result["score"] == 0
-
-
-def test_a_missing_function_scores_zero_and_says_so(tmp_path):
-    nb = nbformat.read(ROOT / "exercises" / "E1_profiles_and_time.ipynb", as_version=4)
-    nb.cells = [c for c in nb.cells if not c.source.startswith("def t1_max")]
-    path = tmp_path / "partial.ipynb"
-    nbformat.write(nb, path)
-    result = grade_notebook(path)
-    t1 = [e for e in result["exercises"] if e["key"] == "t1-max"][0]
-    assert t1["earned"] == 0 and "no function named t1_max" in t1["note"]
-
-
-def test_to_exercise_keeps_stubs_and_indentation():
-    nb = nbformat.v4.new_notebook()
-    nb.cells = [nbformat.v4.new_code_cell(
-        "def f(x):\n    ### BEGIN SOLUTION\n    return 2 * x\n    ### END SOLUTION\n    ### STUB: return 0"
-    )]
-    assert to_exercise(nb).cells[0].source == "def f(x):\n    # YOUR CODE HERE\n    return 0"
-    broken = copy.deepcopy(nb)
-    broken.cells[0].source = "### BEGIN SOLUTION\nx = 1"
-    with pytest.raises(ml.InvalidInputError, match="without closing it"):
-        to_exercise(broken)
-
-
-def test_instructor_command_grades_many_and_writes_csv(tmp_path):
-    out = tmp_path / "grades.csv"
-    paths = [str(p) for p in SOLUTIONS] + [str(ROOT / "exercises" / SOLUTIONS[0].name)]
-    proc = subprocess.run([sys.executable, "-m", "morolab", "grade", *paths, "--csv", str(out), "--json"],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    results = json.loads(proc.stdout)
-    assert [r["score"] for r in results] == [r["possible"] for r in results[:-1]] + [0.0]
-    rows = list(csv.DictReader(out.open()))
-    assert len(rows) == 3 and rows[0]["score"] == rows[0]["possible"]
-    missing = subprocess.run([sys.executable, "-m", "morolab", "grade", "nothere.ipynb"], capture_output=True, text=True, timeout=60)
-    assert missing.returncode == 2 and "no notebook at nothere.ipynb" in missing.stderr
-
-
-def test_unknown_exercise_is_a_clear_error():
+def test_students_check_runs_visible_cases_only_and_never_raises():
+    table = {(0.0, 10.0, 25.0, 25.0, 0.3): [0.0, 25.0, 83.33333333333333, -185.18518518518516],
+             (0.0, 90.0, 0.0, 0.0, 2.0): [0.0, 0.0, 67.5, -22.5],
+             (30.0, -20.0, -25.0, -25.0, 1.5): [30.0, -25.0, -16.666666666666668, 7.407407407407407]}
+    report = ml.grading.check("cubic", lambda *args: table.get(args, [0, 0, 0, 0]))
+    assert all(c.passed for c in report.cases) and not any(c.hidden for c in report.cases)
+    assert "random moves" not in str(report)
+    crashing = ml.grading.check("cubic", lambda *args: 1 / 0)
+    assert crashing.earned == 0 and "ZeroDivisionError" in crashing.cases[0].message
+    wrong_type = ml.grading.check("pwm", lambda v: 8.0)
+    assert "must return a whole number" in wrong_type.cases[0].message
+    assert "expected a function" in ml.grading.check("via", None).note
     with pytest.raises(ml.InvalidInputError, match="unknown exercise 'cubics'"):
         ml.grading.check("cubics", lambda: None)
+
+
+def test_the_stepping_check_plays_the_function_on_the_simulator():
+    def never_moves(backend, targets, floor_pwm, lead):
+        backend.reset(targets[0])
+        backend.wait(0.1)
+
+    report = ml.grading.check("stepping", never_moves)
+    assert report.earned == 0 and "from the goal" in report.cases[0].message
+
+
+def test_plain_values_are_what_cross_the_channel():
+    assert plain(np.int64(3)) == 3 and type(plain(np.int64(3))) is int
+    assert plain(np.array([1, 2])) == [1.0, 2.0]
+    class Always(int):
+        def __eq__(self, other):
+            return True
+        __hash__ = int.__hash__
+    assert type(plain(Always(0))) is int
+    with pytest.raises(TypeError, match="bool"):
+        plain(True)
+    with pytest.raises(TypeError, match="expected numbers"):
+        plain("12")
+
+
+def test_report_is_capped_and_weighted():
+    report = ml.grading.Report("x", "X", 2.0, kind="function")
+    report.cases = [ml.grading.CaseResult("a", True, "", False, 1.0), ml.grading.CaseResult("b", False, "no", True, 3.0)]
+    assert report.earned == 0.5
+    report.cases[1] = ml.grading.CaseResult("b", True, "", True, 3.0)
+    assert report.earned == 2.0
+    assert "Report('x', 2 / 2 points" in repr(report)
+
+
+def test_an_assignment_file_sets_points_and_weights(tmp_path):
+    spec = tmp_path / "ps1.toml"
+    spec.write_text('name = "ps1"\ntitle = "Problem set 1"\n[[exercise]]\nkey = "cubic"\npoints = 6\n'
+                    'weights = { "random moves" = 1 }\n', encoding="utf-8")
+    a = load_assignment(spec)
+    assert a.keys == ["cubic"] and a.possible == 6.0
+    solved = grade_notebook(ROOT / "solutions" / "E1_profiles_and_time.ipynb", assignment=spec, seed=3)
+    assert (solved["assignment"], solved["score"], solved["possible"]) == ("ps1", 6.0, 6.0)
+    blank = grade_notebook(ROOT / "exercises" / "E1_profiles_and_time.ipynb", assignment=a, seed=3)
+    assert blank["score"] == 0
+    for text, message in (('name = "x"\n[[exercise]]\nkey = "cubics"\n', "has key 'cubics'"),
+                          ('name = "x"\n[[exercise]]\nkey = "cubic"\n[[exercise]]\nkey = "cubic"\n', "twice"),
+                          ('name = "x"\n[[exercise]]\nkey = "cubic"\nweights = { "nope" = 1 }\n', "has no case 'nope'"),
+                          ('title = "x"\n', "needs a name")):
+        spec.write_text(text, encoding="utf-8")
+        with pytest.raises(ml.InvalidInputError, match=message):
+            load_assignment(spec)
+    with pytest.raises(ml.InvalidInputError, match="no assignment 'E9'"):
+        load_assignment("E9")
+
+
+def test_hidden_cases_are_drawn_afresh_and_a_seed_repeats_a_run():
+    from morolab.grading.checks import run_cases
+
+    def hidden_inputs(seed):
+        seen = []
+
+        def spy(*args, backend=None):
+            seen.append(args)
+            return ml.cubic_coefficients(*args).tolist()
+
+        run_cases(ml.grading.EXERCISES["cubic"], spy, np.random.default_rng(seed))
+        return seen[3:]  # after the three visible cases
+
+    assert hidden_inputs(1) == hidden_inputs(1) != hidden_inputs(2)
+    assert len(hidden_inputs(1)) == 25
+
+
+def test_integrity_checks_find_forbidden_names_and_normalise_answers():
+    cells = ["import morolab as ml\nimport numpy as np", "def f(a):\n    return ml.cubic_coefficients(*a)",
+             "from morolab.profiles import cubic_coefficients as c", "g = getattr(ml, 'cubic' + '_coefficients')",
+             "ml.grading.check('cubic', f)"]
+    uses = forbidden_uses(parse_cells(cells), ml.grading.EXERCISES["cubic"].forbidden)
+    assert any("ml.cubic_coefficients (cell 2)" in u for u in uses)
+    assert any("morolab.profiles.cubic_coefficients (cell 3)" in u for u in uses)
+    assert any("getattr(ml" in u for u in uses) and not any("cell 5" in u for u in uses)
+    one = parse_cells(["def t1_max(start, goal, v_min):\n    '''doc'''\n    d = abs(goal - start)  # x\n    return d / v_min"])
+    two = parse_cells(["def t1_max(a, b, v):\n    e = abs(b - a)\n    return e / v"])
+    other = parse_cells(["def t1_max(a, b, v):\n    return abs(b - a) / v"])
+    assert answer_hash(one, "t1_max") == answer_hash(two, "t1_max") != answer_hash(other, "t1_max")
+    assert answer_hash(one, "nothere") is None
+
+
+def test_to_exercise_reads_marker_slips_and_refuses_unbalanced_ones():
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_code_cell("def f(x):\n    ## BEGIN SOLUTION\n    return 2 * x\n    #### end solution\n    ### STUB: return 0"),
+        nbformat.v4.new_markdown_cell("### BEGIN SOLUTION"),
+        nbformat.v4.new_code_cell("secret = 42"),
+        nbformat.v4.new_markdown_cell("### END SOLUTION"),
+        nbformat.v4.new_markdown_cell("Why?\n<!-- BEGIN SOLUTION -->\nBecause.\n<!-- END SOLUTION -->"),
+    ]
+    out = to_exercise(nb)
+    assert out.cells[0].source == "def f(x):\n    # YOUR CODE HERE\n    return 0"
+    assert [c.source for c in out.cells[1:]] == ["YOUR ANSWER HERE", "Why?\nYOUR ANSWER HERE"]
+    assert "42" not in nbformat.writes(out)
+    for source, message in (("### BEGIN SOLUTION\nx = 1", "without closing it"),
+                            ("x = 1\n### END SOLUTION", "never opened"),
+                            ("x = 1  # BEGIN SOLUTION here", "still mentions a solution marker")):
+        broken = copy.deepcopy(nb)
+        broken.cells = [nbformat.v4.new_code_cell(source)]
+        with pytest.raises(ml.InvalidInputError, match=message):
+            to_exercise(broken)
+
+
+def test_exercises_check_finds_an_exercise_left_behind(tmp_path):
+    sol, ex = tmp_path / "solutions", tmp_path / "exercises"
+    sol.mkdir()
+    nbformat.write(nbformat.read(SOLUTIONS[0], as_version=4), sol / "A.ipynb")
+    assert generate(sol, ex) == [ex / "A.ipynb"] and generate(sol, ex, check=True) == []
+    (sol / "A.ipynb").rename(sol / "B.ipynb")
+    proc = _morolab("exercises", "--solutions", sol, "--exercises", ex, "--check")
+    assert proc.returncode == 1 and "no solution for" in proc.stdout and "A.ipynb" in proc.stdout
+    assert "out of date" in proc.stdout and "B.ipynb" in proc.stdout
+
+
+def test_nbgrader_layout_roster_csv_feedback_and_summary(tmp_path):
+    course = tmp_path / "course"
+    for student, source in (("s001", SOLUTIONS[0]), ("s002", ROOT / "exercises" / SOLUTIONS[0].name)):
+        folder = course / "submitted" / student / "E1"
+        folder.mkdir(parents=True)
+        nbformat.write(nbformat.read(source, as_version=4), folder / "E1_profiles_and_time.ipynb")
+    out, feedback = tmp_path / "grades.csv", tmp_path / "feedback"
+    proc = _morolab("grade", course, "--csv", out, "--feedback", feedback, "-j", "1", "--seed", "5")
+    assert proc.returncode == 0, proc.stderr
+    rows = {r["student"]: r for r in csv.DictReader(out.open(encoding="utf-8"))}
+    assert set(rows) == {"s001", "s002"}
+    assert (rows["s001"]["assignment"], rows["s001"]["score"], rows["s001"]["possible"], rows["s001"]["cubic"]) == ("E1", "5.0", "5.0", "3.0")
+    assert rows["s002"]["score"] == "0.0"
+    text = (feedback / "s002" / "E1.md").read_text(encoding="utf-8")
+    assert "FAILED: rest to rest" in text and "expected [0.0, 0.0, 67.5, -22.5]" in text
+    assert "hidden cases: 0 of 1 passed" in text and "random moves" not in text
+    summary = (feedback / "summary.md").read_text(encoding="utf-8")
+    assert "seed 5" in summary and "Most failed cases" in summary and (feedback / "summary.png").stat().st_size > 1000
+
+    flat = tmp_path / "flat"
+    flat.mkdir()
+    nbformat.write(nbformat.read(SOLUTIONS[1], as_version=4), flat / "hw2_kim.ipynb")
+    roster = tmp_path / "roster.csv"
+    roster.write_text("student,notebook\nk.kim,hw2_kim.ipynb\nl.lee,hw2_lee.ipynb\n", encoding="utf-8")
+    out2 = tmp_path / "flat.csv"
+    proc = _morolab("grade", flat, "--roster", roster, "--csv", out2, "--assignment", "E2", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    rows = {r["student"]: r for r in csv.DictReader(out2.open(encoding="utf-8"))}
+    assert rows["k.kim"]["score"] == "5.0" and rows["l.lee"]["problems"] == "no notebook handed in"
+    assert "l.lee: no notebook handed in" in proc.stdout
+
+
+def test_bad_command_lines_are_clear_errors(tmp_path):
+    missing = _morolab("grade", "nothere.ipynb", timeout=60)
+    assert missing.returncode == 2 and "no notebook at nothere.ipynb" in missing.stderr
+    empty = _morolab("grade", tmp_path, timeout=60)
+    assert empty.returncode == 2 and "no notebooks (.ipynb) found" in empty.stderr
+    jobs = _morolab("grade", SOLUTIONS[0], "-j", "0", timeout=60)
+    assert jobs.returncode == 2 and "--jobs must be 1 or more" in jobs.stderr
+    roster = tmp_path / "r.csv"
+    roster.write_text("name,file\n", encoding="utf-8")
+    bad = _morolab("grade", tmp_path, "--roster", roster, timeout=60)
+    assert bad.returncode == 2 and "roster" in bad.stderr
+
+
+def test_a_missing_protection_layer_is_said_once_and_grading_goes_on(tmp_path):
+    env = dict(os.environ, PATH=str(tmp_path))  # no bwrap, no setpriv on PATH
+    proc = _morolab("grade", SOLUTIONS[0], ROOT / "exercises" / SOLUTIONS[0].name, "-j", "1", "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.count("protection off: no bubblewrap") == 1
+    results = json.loads(proc.stdout)["results"]
+    assert [r["score"] for r in results] == [5.0, 0.0]

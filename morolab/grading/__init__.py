@@ -14,6 +14,7 @@ numbers in and out) and scores them in its own process on visible and freshly dr
 ``morolab exercises`` writes ``exercises/`` from ``solutions/``.
 """
 
+from . import batch
 from .assignments import ASSIGNMENTS, Assignment, load_assignment
 from .checks import CaseResult, Report, check, grading
 from .exercises import EXERCISES, Case, Exercise

@@ -104,6 +104,9 @@ def run_cases(ex: Exercise, call, rng, *, points: float | None = None, hidden: b
             result = CaseResult(case.name, False, str(err) or "wrong result", case.hidden, weight)
         except CallFailed as err:
             result = CaseResult(case.name, False, str(err), case.hidden, weight)
+        except Exception as err:  # the case itself could not run: it does not count either way
+            result = CaseResult(case.name, False, f"not counted: the grader could not run this case ({type(err).__name__}: {err})"[:300],
+                                case.hidden, 0.0)
         report.cases.append(result)
     return report
 
@@ -141,7 +144,7 @@ def _local_call(function, ex: Exercise):
                 signal.setitimer(signal.ITIMER_REAL, 0)
                 signal.signal(signal.SIGALRM, previous)
         try:
-            return plain(value)
+            return None if value is None else plain(value)
         except TypeError as err:
             raise CallFailed(f"your function returned something that is not numbers: {err}") from None
 

@@ -225,8 +225,9 @@ def _line_ref(start, goal, resolution):
 
 def _line_draw(rng):
     start = rng.uniform(-100, 100, 3)
-    goal = start + rng.uniform(-80, 80, 3)
-    return [start.round(2).tolist(), goal.round(2).tolist(), float(rng.uniform(1, 15))]
+    goal = start + rng.choice([-1, 1], 3) * rng.uniform(10, 80, 3)
+    length = float(np.linalg.norm(goal.round(2) - start.round(2)))
+    return [start.round(2).tolist(), goal.round(2).tolist(), round(float(rng.uniform(1, min(15.0, length))), 3)]
 
 
 LINE = Exercise(
@@ -358,6 +359,8 @@ def stepping_task(start, goal, resolution: float = 5.0):
 
 def _stepping_metrics(backend, targets, line):
     rec = backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping")
+    if len(rec.t) < 2:
+        raise AssertionError("the robot was never run: call backend.wait(...) while the joints move")
     return rec.metrics()
 
 
@@ -386,9 +389,22 @@ def _stepping_case(draw, hidden: bool):
 
 
 def _random_line(rng):
-    x = float(rng.uniform(140, 170))
-    y0 = float(rng.uniform(-110, -40))
-    return [x, y0, 0.0], [x, y0 + float(rng.uniform(60, 110)), 0.0], int(rng.integers(1, 10_000))
+    """A line the RRR SCARA can follow: both ends from FK of joint angles inside the limits, and
+    every point on it reachable (drawn again until it is)."""
+    ml = _ml()
+    robot = ml.RRRScara()
+    for _ in range(50):
+        a = robot.fk([rng.uniform(-60, 60), rng.uniform(10, 90), 0.0])
+        b = robot.fk([rng.uniform(-60, 60), rng.uniform(10, 90), 0.0])
+        start, goal = [round(float(a[0]), 2), round(float(a[1]), 2), 0.0], [round(float(b[0]), 2), round(float(b[1]), 2), 0.0]
+        if np.hypot(goal[0] - start[0], goal[1] - start[1]) < 40:
+            continue
+        try:
+            stepping_task(start, goal)
+        except ml.MorolabError:
+            continue
+        return start, goal, int(rng.integers(1, 10_000))
+    return [161.37, -113.63, 0.0], [161.37, 10.0, 0.0], int(rng.integers(1, 10_000))
 
 
 STEPPING = Exercise(

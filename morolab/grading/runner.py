@@ -50,6 +50,8 @@ def plain(value, _depth: int = 0):
         raise TypeError("the value is nested too deeply")
     if isinstance(value, bool):
         raise TypeError(f"expected numbers, got the bool {value!r}")
+    if isinstance(value, (str, bytes, dict)) or value is None:
+        raise TypeError(f"expected numbers, got {type(value).__name__} {str(value)[:40]!r}")
     try:
         import numpy as np
     except ImportError:  # pragma: no cover - numpy is a dependency
@@ -183,7 +185,7 @@ def main() -> None:
                     continue
                 args = [_BackendProxy(channel, rid) if a == BACKEND else a for a in request["args"]]
                 value = _run(request["timeout"], lambda: function(*args))
-                channel.send({"id": rid, "ok": True, "value": plain(value)})
+                channel.send({"id": rid, "ok": True, "value": None if value is None else plain(value)})
             elif op == "defined":
                 channel.send({"id": rid, "ok": True, "value": int(callable(namespace.get(request["name"])))})
             elif op == "quit":
