@@ -112,6 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
     exercises.add_argument("--solutions", default="solutions", metavar="DIR")
     exercises.add_argument("--exercises", default="exercises", metavar="DIR")
     exercises.add_argument("--check", action="store_true", help="write nothing; exit 1 if an exercise is missing or out of date")
+    exercises.add_argument("--nbgrader", metavar="SOURCE_DIR",
+                           help="instead, write nbgrader source notebooks to SOURCE_DIR/<assignment>/ (checks as autograded cells)")
     run.add_argument(
         "--backend", type=_backend_name, default="sim", metavar="sim|serial[:PORT]",
         help="where to play it: sim, the simulated robot (default), or serial for the Arduino relay "
@@ -329,6 +331,13 @@ def _grade(args) -> int:
 
 def _exercises(args) -> int:
     from .grading import generate
+
+    if args.nbgrader:
+        from .grading.nbgrader import write_sources
+
+        for path in write_sources(args.solutions, args.nbgrader):
+            print(f"wrote {path}")
+        return 0
 
     stale = generate(args.solutions, args.exercises, check=args.check)
     orphans = [p for p in stale if not (Path(args.solutions) / p.name).exists()]
