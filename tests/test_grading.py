@@ -251,3 +251,16 @@ def test_a_missing_protection_layer_is_said_once_and_grading_goes_on(tmp_path):
     assert proc.stderr.count("protection off: no bubblewrap") == 1
     results = json.loads(proc.stdout)["results"]
     assert [r["score"] for r in results] == [5.0, 0.0]
+
+
+def test_the_notebook_timeout_stops_the_cells_and_grading_goes_on(tmp_path):
+    nb = nbformat.read(ROOT / "solutions" / "E1_profiles_and_time.ipynb", as_version=4)
+    nb.cells.insert(2, nbformat.v4.new_code_cell("import time\ntime.sleep(2.5)"))
+    nb.cells.insert(3, nbformat.v4.new_code_cell("time.sleep(2.5)"))
+    path = tmp_path / "slow.ipynb"
+    nbformat.write(nb, path)
+    result = grade_notebook(path, timeout=4, cell_timeout=10, seed=1)
+    assert any("did not finish within 4 s" in p for p in result["problems"]), result["problems"]
+    assert result["score"] == 0  # the functions were defined after the time ran out
+    fast = grade_notebook(path, timeout=30, cell_timeout=10, seed=1)
+    assert fast["score"] == 5.0 and fast["problems"] == []

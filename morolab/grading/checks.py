@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import InvalidInputError
 from .exercises import BACKEND, EXERCISES, CallFailed, Exercise
-from .runner import plain
+from .runner import _BackendProxy, plain
 
 __all__ = ["CaseResult", "Report", "check", "grading", "run_cases", "exercise"]
 
@@ -115,13 +115,27 @@ class _Timeout(BaseException):
     pass
 
 
+class _LocalBackend(_BackendProxy):
+    """The simulator a student's check plays on, behind the same five methods and the same
+    validation as the grader's (so what passes here passes there)."""
+
+    def __init__(self, host):
+        self._host = host
+
+    def _ask(self, method, *args):
+        try:
+            return self._host(method, [plain(a) for a in args])
+        except ValueError as err:
+            raise RuntimeError(str(err)) from None
+
+
 def _local_call(function, ex: Exercise):
     """``call`` for a student's check: the function itself, under an alarm, its answer turned into
     plain numbers exactly as the grader's sandbox does."""
 
     def call(*args, backend=None):
         if backend is not None:
-            args = tuple(backend.backend if a == BACKEND else a for a in args)
+            args = tuple(_LocalBackend(backend) if a == BACKEND else a for a in args)
 
         def alarm(signum, frame):
             raise _Timeout()
@@ -168,4 +182,8 @@ def check(key: str, function) -> Report:
         report = Report(ex.key, ex.title, ex.points)
         report.note = f"expected a function named {ex.function}, got {type(function).__name__}"
         return report
-    return run_cases(ex, _local_call(function, ex), np.random.default_rng(), hidden=False)
+    report = run_cases(ex, _local_call(function, ex), np.random.default_rng(), hidden=False)
+    hidden = sum(c.hidden for c in ex.cases)
+    if hidden:
+        report.note = f"visible cases only: the grader also runs {hidden} hidden case{'s' * (hidden != 1)}, drawn afresh each time"
+    return report

@@ -104,85 +104,93 @@ def _manual_answer(nb: dict, key: str) -> str:
 
 class _Session:
     """The notebook's sandbox, started again (its cells replayed, the bad ones left out) when a
-    cell or call kills or hangs it."""
+    cell or call kills or hangs it.
 
-    def __init__(self, text: str, cells: list[str], *, cell_timeout: float, deadline: float, limits: Limits, problems: list):
-        self.text, self.cells, self.cell_timeout, self.deadline = text, cells, cell_timeout, deadline
+    ``timeout`` bounds the first run of the cells; a replay after a restart gets twice what that
+    run took plus 10 s; each call to a student's function has its own limit on top.
+    """
+
+    def __init__(self, text: str, cells: list[str], *, cell_timeout: float, timeout: float, limits: Limits, problems: list):
+        self.text, self.cells, self.cell_timeout, self.timeout = text, cells, cell_timeout, timeout
         self.limits, self.problems = limits, problems
         self.skipped: set[int] = set()
+        self.ran = 0  # cells run (or skipped) in the first run; replays go up to here
         self.restarts = 0
         self.box: Sandbox | None = None
         self.off: list[str] = []
-        self.errors: dict[int, str] = {}
+        self.replay_budget = timeout
 
-    def _time_left(self, want: float) -> float:
-        left = self.deadline - time.monotonic()
-        if left <= 0:
-            raise SandboxError("notebook timeout")
-        return min(want, left)
-
-    def _start(self, upto: int) -> None:
-        self.box = Sandbox(self.text, limits=self.limits)
-        self.off = self.box.off
-        for i in range(upto):
-            if i not in self.skipped:
-                self._cell(i, replay=True)
-
-    def _cell(self, i: int, replay: bool = False) -> None:
-        seconds = self._time_left(self.cell_timeout)
+    def _cell(self, i: int, deadline: float, replay: bool = False) -> None:
+        """Run cell ``i``; SandboxError("ended"/"timeout") when its sandbox had to be stopped."""
+        seconds = min(self.cell_timeout, deadline - time.monotonic())
+        if seconds <= 0:
+            raise SandboxError("out of time")
         try:
             reply = self.box.request({"op": "cell", "code": self.cells[i], "index": i + 1}, seconds)
         except SandboxError as err:
             self.skipped.add(i)
-            if str(err) == "notebook timeout":
-                raise
-            why = {"timeout": f"ran longer than {seconds:g} s and did not stop when interrupted, so its sandbox was killed",
+            why = {"timeout": f"ran longer than {seconds:.3g} s and did not stop when interrupted, so its sandbox was killed",
                    "ended": "ended the notebook's own process (os._exit, a signal, or running out of memory)"}.get(str(err), str(err))
             self.problems.append(f"code cell {i + 1} {why}; the notebook was run again without it")
             raise
         if not reply.get("ok") and not replay:
             error = str(reply.get("error", "an error"))
             if error == "timeout":
-                self.problems.append(f"code cell {i + 1} ran longer than {seconds:g} s and was interrupted (an endless loop?)")
+                self.problems.append(f"code cell {i + 1} ran longer than {seconds:.3g} s and was interrupted (an endless loop?)")
             else:
                 self.problems.append(f"code cell {i + 1} raised {error}"[:240])
 
-    def run_cells(self) -> None:
-        i = 0
-        self._start(0)
-        while i < len(self.cells):
-            try:
-                self._cell(i)
-                i += 1
-            except SandboxError as err:
-                if str(err) == "notebook timeout" or not self._restart(i + 1):
-                    return
-                i += 1
-
-    def _restart(self, upto: int) -> bool:
-        self.box.stop()
-        while self.restarts < _RESTARTS:
+    def _start(self) -> bool:
+        """A fresh sandbox with the cells run so far replayed (the skipped ones left out)."""
+        while self.restarts <= _RESTARTS:
             self.restarts += 1
+            deadline = time.monotonic() + self.replay_budget
             try:
-                self._start(upto)
+                self.box = Sandbox(self.text, limits=self.limits)
+                self.off = self.box.off
+                for i in range(self.ran):
+                    if i not in self.skipped:
+                        self._cell(i, deadline, replay=True)
                 return True
-            except SandboxError as err:
-                if str(err) == "notebook timeout":
-                    break
+            except SandboxError:
+                if self.box is not None:
+                    self.box.stop()
         self.box = None
+        self.problems.append("the notebook's process could not be started again: the rest was not graded")
         return False
+
+    def run_cells(self) -> None:
+        started = time.monotonic()
+        deadline = started + self.timeout
+        if not self._start():
+            return
+        self.restarts = 0
+        while self.ran < len(self.cells):
+            if time.monotonic() >= deadline:
+                self.problems.append(f"the notebook did not finish within {self.timeout:g} s: code cells "
+                                     f"{self.ran + 1} to {len(self.cells)} were not run")
+                break
+            i = self.ran
+            try:
+                self._cell(i, deadline)
+                self.ran += 1
+            except SandboxError:
+                self.ran += 1
+                self.box.stop()
+                self.replay_budget = min(self.timeout, 2 * (time.monotonic() - started) + 10.0)
+                if not self._start():
+                    return
+        self.replay_budget = min(self.timeout, 2 * (time.monotonic() - started) + 10.0)
 
     def call(self, name: str, args, seconds: float, backend=None):
         if self.box is None:
             raise CallFailed("not run: the notebook's process could not be started again")
-        wire = [a for a in args]
         try:
-            reply = self.box.request({"op": "call", "name": name, "args": wire}, self._time_left(seconds), on_backend=backend)
-        except SandboxError as err:
-            if str(err) != "notebook timeout":
-                self._restart(len(self.cells))
-            what = "the notebook ran out of time" if str(err) == "notebook timeout" else f"took longer than {seconds:g} s or ended its process"
-            raise CallFailed(f"your function {what}") from None
+            reply = self.box.request({"op": "call", "name": name, "args": list(args)}, seconds, on_backend=backend)
+        except SandboxError:
+            self.box.stop()
+            self._start()
+            raise CallFailed(f"your function took longer than {seconds:g} s and did not stop, or ended its process") from None
         if reply.get("ok"):
             return reply.get("value")
         error = str(reply.get("error", ""))
@@ -196,9 +204,10 @@ class _Session:
         if self.box is None:
             return False
         try:
-            reply = self.box.request({"op": "defined", "name": name}, self._time_left(5.0))
+            reply = self.box.request({"op": "defined", "name": name}, 5.0)
         except SandboxError:
-            self._restart(len(self.cells))
+            self.box.stop()
+            self._start()
             return False
         return reply.get("ok") is True and reply.get("value") == 1
 
@@ -252,17 +261,11 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
         result.setdefault("notes", []).append("the notebook's metadata lists exercises; the assignment decides what is graded")
     cells = _code_cells(nb)
     trees = parse_cells(cells)
-    session = _Session(text, cells, cell_timeout=cell_timeout, deadline=started + timeout, limits=limits or Limits(),
+    session = _Session(text, cells, cell_timeout=cell_timeout, timeout=timeout, limits=limits or Limits(),
                        problems=result["problems"])
     rng = np.random.default_rng(seed)
     try:
-        try:
-            session.run_cells()
-        except SandboxError as err:
-            if str(err) == "notebook timeout":
-                result["problems"].append(f"the notebook did not finish within {timeout:g} s: its sandbox was killed")
-            else:
-                result["problems"].append(f"the notebook's sandbox did not start: {err}")
+        session.run_cells()
         result["protections_off"] = session.off
         for item in chosen.items:
             ex = item.exercise

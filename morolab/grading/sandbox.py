@@ -16,6 +16,7 @@ Layers, each used where the machine has it (:func:`protections` says which are o
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import resource
@@ -109,7 +110,12 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
             argv += ["--ro-bind", bind, bind]
         argv += ["--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/tmp",
                  "--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/scratch"]
-        layers.argv = argv
+        problem = _bwrap_problem(tuple(argv))
+        if problem:
+            layers.off.append(f"bubblewrap cannot make its sandbox here ({problem}): notebooks can read the files "
+                              "your user can read and reach the network")
+        else:
+            layers.argv = argv
     else:
         layers.off.append("no bubblewrap (apt-get install bubblewrap): notebooks can read the files "
                           "your user can read and reach the network")
@@ -120,6 +126,16 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
     else:
         layers.off.append("the grader is not root, so notebooks run as your own user")
     return layers
+
+
+@functools.lru_cache(maxsize=4)
+def _bwrap_problem(argv: tuple) -> str:
+    """Why bubblewrap fails on this machine (its first line of complaint), or "" when it works."""
+    try:
+        proc = subprocess.run([*argv, "--", "/usr/bin/true"], capture_output=True, text=True, timeout=20)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return str(err)
+    return "" if proc.returncode == 0 else (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[0][:160]
 
 
 def _kill_uid(uid: int) -> None:
@@ -258,6 +274,7 @@ class Sandbox:
         rid = secrets.token_hex(12)
         self._write({**message, "id": rid, "timeout": seconds})
         deadline = time.monotonic() + seconds + 3.0
+        hard = deadline + max(3 * seconds, 60.0)  # backend time is not counted, up to this
         while True:
             reply = self._read_line(deadline)
             if reply.get("id") != rid:
@@ -272,7 +289,7 @@ class Sandbox:
                 except Exception as err:  # a bad backend request fails the student's call, not the grader
                     answer = {"op": "backend", "error": f"{type(err).__name__}: {err}"[:300]}
                 self._write({**answer, "id": rid})
-                deadline += time.monotonic() - spent
+                deadline = min(hard, deadline + time.monotonic() - spent)
                 continue
             return reply
 
