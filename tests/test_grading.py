@@ -264,3 +264,57 @@ def test_the_notebook_timeout_stops_the_cells_and_grading_goes_on(tmp_path):
     assert result["score"] == 0  # the functions were defined after the time ran out
     fast = grade_notebook(path, timeout=30, cell_timeout=10, seed=1)
     assert fast["score"] == 5.0 and fast["problems"] == []
+
+
+needs_sandbox = pytest.mark.skipif(
+    ml.grading.protections() != [],
+    reason="needs every sandbox layer (bubblewrap, root): " + "; ".join(ml.grading.protections()),
+)
+
+PROBE = f"SOLUTIONS, __HOME__ = {str(ROOT / 'solutions')!r}, {os.path.expanduser('~/.bashrc')!r}" + '''
+import os, resource, socket, morolab
+def probe():
+    try:
+        socket.create_connection(("127.0.0.1", 22), timeout=1)
+        net = 1
+    except OSError:
+        net = 0
+    try:
+        open(morolab.__file__, "a")
+        writable = 1
+    except OSError:
+        writable = 0
+    home = [p for p in (SOLUTIONS, __HOME__) if os.path.exists(p)]
+    return [os.getuid(), len(os.listdir("/scratch")), net, writable, len(home),
+            resource.getrlimit(resource.RLIMIT_NPROC)[0], resource.getrlimit(resource.RLIMIT_FSIZE)[0] // 2**20]
+'''
+
+
+@needs_sandbox
+def test_the_sandbox_from_inside_and_a_loop_that_ignores_every_signal():
+    from morolab.grading.sandbox import Limits, Sandbox, SandboxError
+
+    limits = Limits()
+    box = Sandbox("{}", limits=limits)
+    try:
+        assert box.request({"op": "cell", "code": PROBE}, 20)["ok"]
+        uid, files, net, writable, homes, nproc, fsize = box.request({"op": "call", "name": "probe", "args": []}, 10)["value"]
+        assert uid != 0 and files == 1 and net == 0 and writable == 0, (uid, files, net, writable)
+        assert (nproc, fsize) == (limits.processes, limits.file_mb)
+        assert homes == 0  # neither the course's solutions nor the grader's home are in view
+        stubborn = ("import signal\nfor s in (signal.SIGINT, signal.SIGALRM, signal.SIGTERM):\n"
+                    "    signal.signal(s, signal.SIG_IGN)\nsum(range(10**13))")
+        with pytest.raises(SandboxError, match="timeout"):
+            box.request({"op": "cell", "code": stubborn}, 1.0)
+        assert box.proc.poll() is not None  # the whole tree was killed
+        left = [p for p in Path("/proc").glob("[0-9]*/status") if f"Uid:\t{box.uid}\t" in _read(p)]
+        assert left == []
+    finally:
+        box.stop()
+
+
+def _read(path):
+    try:
+        return path.read_text()
+    except OSError:
+        return ""

@@ -290,7 +290,7 @@ def _ik_draw(rng):
 IK = Exercise(
     "scara-ik", "RRR SCARA inverse kinematics", "scara_ik", 3.0,
     (
-        Case("the docstring's pose (161.37, -113.63, 0)", _fixed("scara_ik", [(161.37, -113.63, 0.0)], _ik_ref, tol=1e-4, wrap=_wrapped)),
+        Case("the pose (161.37, -113.63, 0°) of lesson 5", _fixed("scara_ik", [(161.37, -113.63, 0.0)], _ik_ref, tol=1e-4, wrap=_wrapped)),
         Case("straight ahead, tool turned 30°", _fixed("scara_ik", [(190.0, 0.0, 30.0)], _ik_ref, tol=1e-4, wrap=_wrapped)),
         Case("random reachable poses", _drawn(_ik_draw, _ik_ref, count=20, tol=1e-4, wrap=_wrapped), hidden=True, weight=2.0),
     ),

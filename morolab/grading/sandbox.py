@@ -138,9 +138,11 @@ def _bwrap_problem(argv: tuple) -> str:
     return "" if proc.returncode == 0 else (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[0][:160]
 
 
-def _kill_uid(uid: int) -> None:
+def _kill_uid(uid: int) -> int:
     """SIGKILL every process whose real uid is the sandbox's own (what slipped out of the process
-    group, e.g. by setsid, where there is no PID namespace to end with the sandbox)."""
+    group, e.g. by setsid, where there is no PID namespace to end with the sandbox); returns how
+    many there were."""
+    found = 0
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
@@ -148,10 +150,12 @@ def _kill_uid(uid: int) -> None:
             for line in (entry / "status").read_text().splitlines():
                 if line.startswith("Uid:"):
                     if int(line.split()[1]) == uid:
+                        found += 1
                         os.kill(int(entry.name), signal.SIGKILL)
                     break
         except (OSError, ValueError):
             continue
+    return found
 
 
 def protections() -> list[str]:
@@ -307,7 +311,9 @@ class Sandbox:
             except subprocess.TimeoutExpired:  # pragma: no cover - SIGKILL always lands
                 pass
         if getattr(self, "uid", None) is not None:
-            _kill_uid(self.uid)
+            end = time.monotonic() + 5.0  # a PID namespace's processes die just after its init
+            while _kill_uid(self.uid) and time.monotonic() < end:
+                time.sleep(0.02)
         if proc is not None:
             for stream in (proc.stdin, proc.stdout):
                 try:
