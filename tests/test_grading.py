@@ -318,3 +318,24 @@ def _read(path):
         return path.read_text()
     except OSError:
         return ""
+
+
+class _DiesInAWorker(str):
+    """An assignment name that kills any grading process but this one (as the OOM killer might)."""
+
+    parent = os.getpid()
+
+    def __hash__(self):
+        if os.getpid() != _DiesInAWorker.parent:
+            os._exit(3)
+        return str.__hash__(self)
+
+
+def test_a_grading_process_that_dies_costs_no_row(tmp_path):
+    from morolab.grading.batch import Submission, grade_class
+
+    subs = [Submission(SOLUTIONS[0], "doomed", _DiesInAWorker("E1")), Submission(SOLUTIONS[1], "fine")]
+    out = tmp_path / "g.csv"
+    results = grade_class(subs, jobs=2, csv_path=out, progress=None, seed=1)
+    assert [(r["student"], r["score"]) for r in results] == [("doomed", 5.0), ("fine", 5.0)]
+    assert len(list(csv.DictReader(out.open(encoding="utf-8")))) == 2

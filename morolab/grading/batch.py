@@ -10,6 +10,7 @@ import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -159,15 +160,24 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
             for i, sub in enumerate(subs):
                 finished(i, _grade_one(sub, options), i + 1)
         else:
+            lost = []  # a grading process that died (the machine's OOM killer): graded again here
+            done = 0
             with ProcessPoolExecutor(max_workers=min(jobs, len(subs))) as pool:
                 futures = {pool.submit(_grade_one, sub, options): i for i, sub in enumerate(subs)}
-                for done, future in enumerate(as_completed(futures), start=1):
+                for future in as_completed(futures):
                     i = futures[future]
                     try:
                         result = future.result()
-                    except Exception as err:  # a worker that died: the row says so
+                    except BrokenProcessPool:
+                        lost.append(i)
+                        continue
+                    except Exception as err:
                         result = _failed_row(subs[i], err)
+                    done += 1
                     finished(i, result, done)
+            for i in sorted(lost):
+                done += 1
+                finished(i, _grade_one(subs[i], options), done)
     finally:
         if out is not None:
             out.close()
