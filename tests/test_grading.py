@@ -156,8 +156,8 @@ def test_integrity_checks_find_forbidden_names_and_normalise_answers():
              "from morolab.profiles import cubic_coefficients as c", "g = getattr(ml, 'cubic' + '_coefficients')",
              "ml.grading.check('cubic', f)"]
     uses = forbidden_uses(parse_cells(cells), ml.grading.EXERCISES["cubic"].forbidden)
-    assert any("ml.cubic_coefficients (cell 2)" in u for u in uses)
-    assert any("morolab.profiles.cubic_coefficients (cell 3)" in u for u in uses)
+    assert any("ml.cubic_coefficients (code cell 2)" in u for u in uses)
+    assert any("morolab.profiles.cubic_coefficients (code cell 3)" in u for u in uses)
     assert any("getattr(ml" in u for u in uses) and not any("cell 5" in u for u in uses)
     one = parse_cells(["def t1_max(start, goal, v_min):\n    '''doc'''\n    d = abs(goal - start)  # x\n    return d / v_min"])
     two = parse_cells(["def t1_max(a, b, v):\n    e = abs(b - a)\n    return e / v"])
@@ -339,3 +339,20 @@ def test_a_grading_process_that_dies_costs_no_row(tmp_path):
     results = grade_class(subs, jobs=2, csv_path=out, progress=None, seed=1)
     assert [(r["student"], r["score"]) for r in results] == [("doomed", 5.0), ("fine", 5.0)]
     assert len(list(csv.DictReader(out.open(encoding="utf-8")))) == 2
+
+
+def test_an_assignment_can_score_forbidden_calls_zero(tmp_path):
+    nb = nbformat.read(ROOT / "exercises" / "E1_profiles_and_time.ipynb", as_version=4)
+    for cell in nb.cells:
+        if cell.source.startswith("def cubic_coefficients"):
+            cell.source = "def cubic_coefficients(q0, q1, v0, v1, t1):\n    return ml.cubic_coefficients(q0, q1, v0, v1, t1)"
+    path = tmp_path / "lazy.ipynb"
+    nbformat.write(nb, path)
+    flagged = grade_notebook(path, seed=2)
+    assert flagged["score"] == 3.0 and "ml.cubic_coefficients (code cell 2)" in flagged["flags"][0]
+    strict = tmp_path / "strict.json"
+    strict.write_text(json.dumps({"name": "E1s", "on_forbidden": "zero", "exercise": ["cubic", "t1-max"]}), encoding="utf-8")
+    zeroed = grade_notebook(path, assignment=strict, seed=2)
+    assert zeroed["score"] == 0.0 and "scored 0" in zeroed["exercises"][0]["note"]
+    with pytest.raises(ml.InvalidInputError, match="hidden cases run only in the instructor's grader"):
+        ml.grading.check("cubic", lambda *a: [0, 0, 0, 0], hidden=True)

@@ -358,4 +358,5 @@ def test_integrity_flags_forbidden_calls_and_identical_answers(graded):
 @needs_sandbox
 def test_the_sandbox_layers_are_all_on_here(graded):
     assert "protection off" not in graded["stderr"]
+    assert "TCP" not in graded["stderr"]  # no kernels, no ports: nothing warns about unencrypted TCP
     assert graded["data"]["protections_off"] == []

@@ -13,6 +13,9 @@ small TOML or JSON file::
     [[exercise]]
     key = "t1-max"
 
+``on_forbidden = "zero"`` scores 0 an answer that uses a morolab function its exercise asks
+students to write (the default, ``"flag"``, keeps its score and flags it for the instructor).
+
 A notebook's metadata may name its assignment (``{"morolab": {"assignment": "E1"}}``); that is
 all it can say. Without it the grader goes by the folder (nbgrader's layout), the file name, or
 the functions the notebook defines, and says so.
@@ -48,6 +51,9 @@ class Assignment:
     name: str
     title: str
     items: tuple[Item, ...]
+    #: what an answer that uses a forbidden morolab function gets: "flag" (its score, and a flag
+    #: for the instructor) or "zero" (0 for that exercise, and the flag)
+    on_forbidden: str = "flag"
 
     @property
     def keys(self) -> list[str]:
@@ -96,7 +102,10 @@ class Assignment:
                 if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0:
                     raise InvalidInputError(f"{source}: the weight of {key}'s case {case!r} must be a number >= 0, got {w!r}.")
             items.append(Item(key, float(points), tuple((k, float(v)) for k, v in weights.items())))
-        return Assignment(name.strip(), str(data.get("title", name)).strip(), tuple(items))
+        on_forbidden = data.get("on_forbidden", "flag")
+        if on_forbidden not in ("flag", "zero"):
+            raise InvalidInputError(f"{source}: on_forbidden must be \"flag\" or \"zero\", got {on_forbidden!r}.")
+        return Assignment(name.strip(), str(data.get("title", name)).strip(), tuple(items), on_forbidden)
 
 
 ASSIGNMENTS: dict[str, Assignment] = {

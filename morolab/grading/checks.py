@@ -165,7 +165,7 @@ def _local_call(function, ex: Exercise):
     return call
 
 
-def check(key: str, function) -> Report:
+def check(key: str, function, *, hidden: bool = False) -> Report:
     """Run exercise ``key``'s visible cases against ``function`` and return the Report (it prints
     itself in a notebook). Hidden cases run only in the instructor's grader.
 
@@ -174,6 +174,9 @@ def check(key: str, function) -> Report:
     (1.0, 1.0)
     """
     ex = exercise(key)
+    if hidden:
+        raise InvalidInputError("hidden cases run only in the instructor's grader, drawn afresh each time: "
+                                "check(...) runs the visible ones; make the function right for every input.")
     if ex.kind == "manual":
         return Report(ex.key, ex.title, ex.points, kind="manual", note="your instructor reads this answer")
     if grading():

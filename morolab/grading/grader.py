@@ -287,13 +287,16 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
                 report = run_cases(ex, _refuse, case_rng, points=item.points, weights=dict(item.weights))
                 report.note = f"no function named {ex.function} was defined"
             entry = report.to_dict()
+            uses = forbidden_uses(trees, ex.forbidden)
+            if uses:
+                result["flags"].append(f"{ex.key}: uses morolab's own {', '.join(uses)}, which the exercise asks students to write themselves")
+                if chosen.on_forbidden == "zero":
+                    entry["earned"] = 0.0
+                    entry["note"] = f"scored 0: the answer uses {', '.join(uses)}, which this exercise asks you to write yourself"
             for case in entry["cases"]:
                 if case["hidden"]:  # hidden cases are only counted: their inputs are never shown
                     case["detail"], case["message"] = case["message"], ("" if case["passed"] else "failed")
             result["exercises"].append(entry)
-            uses = forbidden_uses(trees, ex.forbidden)
-            if uses:
-                result["flags"].append(f"{ex.key}: uses morolab's own {', '.join(uses)}, which the exercise asks students to write themselves")
             digest = answer_hash(trees, ex.function)
             if digest:
                 result["hashes"][ex.key] = digest

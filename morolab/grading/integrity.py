@@ -77,8 +77,8 @@ def forbidden_uses(trees, forbidden) -> list[str]:
                 chain = _chain(target)
                 if chain and chain[0] in aliases and not (isinstance(name, ast.Constant) and name.value not in forbidden):
                     hit = f"getattr({'.'.join(chain)}, {ast.unparse(name)})"
-            if hit and f"{hit} (cell {i})" not in found:
-                found.append(f"{hit} (cell {i})")
+            if hit and f"{hit} (code cell {i})" not in found:
+                found.append(f"{hit} (code cell {i})")
     return found
 
 
