@@ -305,6 +305,7 @@ def _grade(args) -> int:
     if args.feedback:
         batch.write_feedback(results, args.feedback)
         batch.write_summary(results, args.feedback, seed=seed, protections_off=off)
+        print(f"morolab grade: feedback in {args.feedback}/<student>/, class summary in {args.feedback}/summary.md", file=sys.stderr)
     if args.json:
         print(json.dumps({"seed": seed, "protections_off": off, "identical": same, "missing": missing, "results": results}, indent=2))
         return 0

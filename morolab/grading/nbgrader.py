@@ -4,7 +4,7 @@ Our markers are nbgrader's (``### BEGIN SOLUTION`` / ``### END SOLUTION``), so n
 the same answers. :func:`source_notebook` adds nbgrader's cell metadata: each answer cell becomes
 a solution cell, and each ``ml.grading.check("key", f)`` cell a locked, autograded test cell
 worth the exercise's points (all or nothing, as nbgrader scores a test cell), which passes when
-every visible case does. nbgrader then runs those checks in the student's own kernel, with no
+every visible case does; an answer in words becomes a manually graded answer cell. nbgrader then runs those checks in the student's own kernel, with no
 sandbox and no hidden cases: use it to hand out and collect, and ``morolab grade`` to score.
 """
 
@@ -31,8 +31,11 @@ def source_notebook(solution, assignment=None):
     for n, cell in enumerate(nb.cells):
         meta = {"schema_version": 3, "grade": False, "solution": False, "locked": False, "grade_id": f"cell-{n}"}
         check = _CHECK.match(cell.source.strip()) if cell.cell_type == "code" else None
+        answer = cell.metadata.get("morolab", {}).get("answer") if cell.cell_type == "markdown" else None
         if cell.cell_type == "code" and any(_marker(line) for line in cell.source.splitlines()):
             meta.update(solution=True)
+        elif answer in points:  # an answer in words: nbgrader's manually graded answer cell
+            meta.update(solution=True, grade=True, points=points[answer], grade_id=f"answer-{answer}")
         elif check:
             key, function = check.groups()
             if key not in points:

@@ -176,9 +176,11 @@ def _limit(limits: Limits):
 class Sandbox:
     """One submission's runner, started in the sandbox, with the channel to it.
 
-    ``call`` sends a request and waits (up to ``deadline`` seconds) for the reply with its id;
-    backend requests arriving meanwhile go to ``on_backend``. Any failure of the sandbox itself
-    raises :class:`SandboxError` and leaves it stopped.
+    :meth:`request` sends a request and waits for the reply with its id; backend requests
+    arriving meanwhile go to ``on_backend``. Any failure of the sandbox itself raises
+    :class:`SandboxError` and leaves it stopped. With ``MOROLAB_SANDBOX_DEBUG=1`` in the
+    environment, what bubblewrap or the runner print before the runner takes over its output
+    reaches the grader's stderr (to see why a sandbox does not start).
     """
 
     def __init__(self, notebook_text: str, *, limits: Limits = Limits(), uid: int | None = None):
