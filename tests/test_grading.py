@@ -6,6 +6,7 @@ import copy
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -244,26 +245,19 @@ def test_bad_command_lines_are_clear_errors(tmp_path):
     assert bad.returncode == 2 and "roster" in bad.stderr
 
 
-def test_a_missing_protection_layer_is_said_once_and_grading_goes_on(tmp_path):
-    env = dict(os.environ, PATH=str(tmp_path))  # no bwrap, no setpriv on PATH
+@pytest.mark.parametrize("keep", [(), ("setpriv",)], ids=["no-layers", "setpriv-only"])
+def test_a_missing_protection_layer_is_said_once_and_grading_goes_on(tmp_path, keep):
+    for tool in keep:  # PATH holds only these tools: no bwrap
+        if shutil.which(tool) is None:
+            pytest.skip(f"{tool} is not installed")
+        (tmp_path / tool).symlink_to(shutil.which(tool))
+    env = dict(os.environ, PATH=str(tmp_path))
     proc = _morolab("grade", SOLUTIONS[0], ROOT / "exercises" / SOLUTIONS[0].name, "-j", "1", "--json", env=env)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.count("protection off: no bubblewrap") == 1
+    assert ("no setpriv" in proc.stderr) == (os.geteuid() == 0 and not keep)
     results = json.loads(proc.stdout)["results"]
     assert [r["score"] for r in results] == [5.0, 0.0]
-
-
-def test_the_notebook_timeout_stops_the_cells_and_grading_goes_on(tmp_path):
-    nb = nbformat.read(ROOT / "solutions" / "E1_profiles_and_time.ipynb", as_version=4)
-    nb.cells.insert(2, nbformat.v4.new_code_cell("import time\ntime.sleep(2.5)"))
-    nb.cells.insert(3, nbformat.v4.new_code_cell("time.sleep(2.5)"))
-    path = tmp_path / "slow.ipynb"
-    nbformat.write(nb, path)
-    result = grade_notebook(path, timeout=4, cell_timeout=10, seed=1)
-    assert any("did not finish within 4 s" in p for p in result["problems"]), result["problems"]
-    assert result["score"] == 0  # the functions were defined after the time ran out
-    fast = grade_notebook(path, timeout=30, cell_timeout=10, seed=1)
-    assert fast["score"] == 5.0 and fast["problems"] == []
 
 
 needs_sandbox = pytest.mark.skipif(

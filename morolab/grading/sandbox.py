@@ -119,7 +119,10 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
     else:
         layers.off.append("no bubblewrap (apt-get install bubblewrap): notebooks can read the files "
                           "your user can read and reach the network")
-    if root and setpriv:
+    if root and setpriv and not layers.argv and _setpriv_problem(setpriv, uid):
+        layers.off.append(f"notebooks run as root: without bubblewrap, another user cannot run this Python "
+                          f"({_setpriv_problem(setpriv, uid)})")
+    elif root and setpriv:
         layers.uid = uid
     elif root:
         layers.off.append("no setpriv: notebooks run as root")
@@ -128,14 +131,24 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
     return layers
 
 
-@functools.lru_cache(maxsize=4)
 def _bwrap_problem(argv: tuple) -> str:
-    """Why bubblewrap fails on this machine (its first line of complaint), or "" when it works."""
+    """Why bubblewrap fails on this machine (its complaint), or "" when it works."""
+    return _run_problem((*argv, "--", "/usr/bin/true"))
+
+
+def _setpriv_problem(setpriv: str, uid: int) -> str:
+    """Why a process switched to another user cannot run this Python and import morolab ("" if it
+    can; any uid but root's has the same rights on these files, so nobody's stands for them)."""
+    return _run_problem((setpriv, "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-I", "-c", "import morolab"))
+
+
+@functools.lru_cache(maxsize=8)
+def _run_problem(argv: tuple) -> str:
     try:
-        proc = subprocess.run([*argv, "--", "/usr/bin/true"], capture_output=True, text=True, timeout=20)
+        proc = subprocess.run(list(argv), capture_output=True, text=True, timeout=60, cwd="/")
     except (OSError, subprocess.TimeoutExpired) as err:
-        return str(err)
-    return "" if proc.returncode == 0 else (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[0][:160]
+        return str(err)[:160]
+    return "" if proc.returncode == 0 else (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1][:160]
 
 
 def _kill_uid(uid: int) -> int:
@@ -207,12 +220,14 @@ class Sandbox:
         else:
             scratch = self._dir / "scratch"
             scratch.mkdir()
+            self._dir.chmod(0o711)  # the sandbox's user may enter, not list
             (scratch / "notebook.ipynb").write_text(notebook_text, encoding="utf-8")
+            shutil.copy(_RUNNER, self._dir / "runner.py")
             env.update(HOME=str(scratch), TMPDIR=str(scratch), MPLCONFIGDIR=str(scratch / ".mpl"),
                        IPYTHONDIR=str(scratch / ".ipython"), MOROLAB_OUTPUT=str(scratch / "output.txt"))
             if layers.uid is not None:
                 os.chown(scratch, layers.uid, layers.uid)
-            inner, runner = [], str(_RUNNER)
+            inner, runner = [], str(self._dir / "runner.py")
         if layers.uid is not None:
             inner += [shutil.which("setpriv") or "setpriv", f"--reuid={layers.uid}", f"--regid={layers.uid}",
                       "--clear-groups", "--inh-caps=-all", "--bounding-set=-all", "--no-new-privs"]
@@ -226,7 +241,7 @@ class Sandbox:
 
         self.proc = subprocess.Popen(
             inner + python + [runner], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL if not os.environ.get("MOROLAB_SANDBOX_DEBUG") else None,
-            env=env, cwd=str(self._dir), preexec_fn=start, start_new_session=True,
+            env=env, cwd=str(self._dir / "scratch") if not layers.argv else "/", preexec_fn=start, start_new_session=True,
         )
         self._buffer = b""
         self.junk = 0
