@@ -226,7 +226,8 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
                    limits: Limits | None = None, student: str | None = None, hint: str | None = None, assignments=None) -> dict:
     """Grade one submission and return a plain dict: ``student``, ``assignment``, ``score``,
     ``possible``, ``manual`` (points left to grade by hand), ``exercises`` (each with its cases),
-    ``problems`` (one line each), ``flags`` (integrity, for the instructor), ``hashes`` (per
+    ``problems`` (one line each), ``notes`` (how it was graded, e.g. where the assignment came
+    from), ``flags`` (integrity, for the instructor), ``hashes`` (per
     exercise, to compare across the class), ``answers`` (manual answers' text), ``protections_off``.
 
     Never raises on the student's account: an unreadable or broken notebook scores 0 with a reason.
@@ -235,7 +236,7 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     started = time.monotonic()
     seed = int(np.random.SeedSequence().entropy % 2**32) if seed is None else int(seed)
     result = {"notebook": str(path), "student": student or path.stem, "assignment": None, "score": 0.0, "possible": 0.0,
-              "manual": 0.0, "exercises": [], "problems": [], "flags": [], "hashes": {}, "answers": {},
+              "manual": 0.0, "exercises": [], "problems": [], "notes": [], "flags": [], "hashes": {}, "answers": {},
               "protections_off": [], "seed": seed, "seconds": 0.0}
     try:
         text = path.read_text(encoding="utf-8")
@@ -250,7 +251,7 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
         return result
     chosen, how = resolve_assignment(nb, path, assignment=assignment, hint=hint, assignments=assignments)
     if how:
-        result["problems" if chosen is None else "notes"] = [how]
+        result["problems" if chosen is None else "notes"].append(how)
     if chosen is None:
         return result
     result.update(assignment=chosen.name, possible=chosen.possible, manual=chosen.manual)
@@ -258,7 +259,7 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
         result["flags"] += _mismatch(nb, chosen, assignments)
     meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
     if isinstance(meta, dict) and "exercises" in meta:
-        result.setdefault("notes", []).append("the notebook's metadata lists exercises; the assignment decides what is graded")
+        result["notes"].append("the notebook's metadata lists exercises; the assignment decides what is graded")
     cells = _code_cells(nb)
     trees = parse_cells(cells)
     session = _Session(text, cells, cell_timeout=cell_timeout, timeout=timeout, limits=limits or Limits(),
