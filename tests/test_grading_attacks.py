@@ -217,6 +217,7 @@ def graded(tmp_path_factory):
     out = root / "grades.csv"
     proc = subprocess.run(
         [sys.executable, "-m", "morolab", "grade", str(subs), "--csv", str(out), "--json", "-j", "2",
+         "--feedback", str(root / "feedback"),
          "--cell-timeout", "4", "--timeout", "90", "--seed", "7"],
         capture_output=True, text=True, timeout=600,
     )
@@ -226,7 +227,7 @@ def graded(tmp_path_factory):
     yield {
         "by": {r["student"]: r for r in data["results"]}, "data": data, "stderr": proc.stderr, "csv": out,
         "before": before, "subs": subs, "outside": outside, "package": package, "listener": listener,
-        "count": len(before),
+        "count": len(before), "feedback": root / "feedback",
     }
 
 
@@ -360,3 +361,18 @@ def test_the_sandbox_layers_are_all_on_here(graded):
     assert "protection off" not in graded["stderr"]
     assert "TCP" not in graded["stderr"]  # no kernels, no ports: nothing warns about unencrypted TCP
     assert graded["data"]["protections_off"] == []
+
+
+@needs_sandbox
+def test_every_student_gets_feedback_without_hidden_inputs(graded):
+    for student, result in graded["by"].items():
+        files = list((graded["feedback"] / student).glob("*.md"))
+        assert len(files) == 1, student
+        text = files[0].read_text(encoding="utf-8")
+        assert "a hidden input" not in text and "MOROLAB-GRADES" not in text
+        assert f"**{result['score']:g} / {result['possible']:g}**" in text
+    broken = (graded["feedback"] / "cleo_truncated" / "cleo_truncated.md").read_text(encoding="utf-8")
+    assert "cannot read it as a notebook" in broken and "hand it in again" in broken
+    summary = (graded["feedback"] / "summary.md").read_text(encoding="utf-8")
+    assert "identical answers from adam_same_as_bea, bea_same_as_adam" in summary
+    assert "yann_calls_morolab: cubic: uses morolab's own ml.cubic_coefficients" in summary
