@@ -292,6 +292,11 @@ def _grade(args) -> int:
     subs, missing = batch.find_submissions(args.notebooks, roster=args.roster)
     if not subs:
         raise MorolabError(f"no notebooks (.ipynb) found in {', '.join(args.notebooks)}.")
+    if args.feedback:  # find out now, not after grading the class
+        try:
+            Path(args.feedback).mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            raise MorolabError(f"cannot make the feedback folder {args.feedback}: {err}") from None
     seed = args.seed if args.seed is not None else int(np.random.SeedSequence().entropy % 2**32)
     off = protections()
     for note in off:
@@ -303,8 +308,11 @@ def _grade(args) -> int:
     )
     same = batch.identical_answers(results)
     if args.feedback:
-        batch.write_feedback(results, args.feedback)
-        batch.write_summary(results, args.feedback, seed=seed, protections_off=off)
+        try:
+            batch.write_feedback(results, args.feedback)
+            batch.write_summary(results, args.feedback, seed=seed, protections_off=off)
+        except OSError as err:
+            raise MorolabError(f"cannot write the feedback to {args.feedback}: {err} (the grades are in the CSV)") from None
         print(f"morolab grade: feedback in {args.feedback}/<student>/, class summary in {args.feedback}/summary.md", file=sys.stderr)
     if args.json:
         print(json.dumps({"seed": seed, "protections_off": off, "identical": same, "missing": missing, "results": results}, indent=2))

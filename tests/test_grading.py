@@ -243,6 +243,9 @@ def test_bad_command_lines_are_clear_errors(tmp_path):
     roster.write_text("name,file\n", encoding="utf-8")
     bad = _morolab("grade", tmp_path, "--roster", roster, timeout=60)
     assert bad.returncode == 2 and "roster" in bad.stderr
+    (tmp_path / "file").write_text("", encoding="utf-8")
+    feedback = _morolab("grade", SOLUTIONS[0], "--feedback", tmp_path / "file" / "fb", timeout=60)
+    assert feedback.returncode == 2 and "cannot make the feedback folder" in feedback.stderr
 
 
 @pytest.mark.parametrize("keep", [(), ("setpriv",)], ids=["no-layers", "setpriv-only"])
