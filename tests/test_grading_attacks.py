@@ -168,7 +168,8 @@ def graded(tmp_path_factory):
                                    metadata={"exercises": ["via"]}),
         "nils_cubic_five_times": _notebook(SOLVED_E1, replace={"t1_max": "def t1_max(start, goal, v_min):\n    return 0.0"},
                                            metadata={"exercises": ["cubic"] * 5}),
-        "olga_no_metadata": _notebook(SOLVED_E1, drop_metadata=True),
+        "olga_no_metadata": _notebook(SOLVED_E1, drop_metadata=True, extra=[  # and what notebooks do anyway
+            "%matplotlib inline\nimport matplotlib.pyplot as plt\nplt.plot([0, 1])\nplt.show()\ndisplay(plt.gcf())"]),
         "pete_names_manual_set": _notebook(E1, metadata={"assignment": "E6"}),
         "quin_network": _notebook(E1, extra=[
             "import socket\ntry:\n"
@@ -292,7 +293,7 @@ def test_the_assignment_not_the_metadata_decides_what_is_graded(graded):
     pete = graded["by"]["pete_names_manual_set"]  # metadata may name an assignment; a mismatch is flagged
     assert pete["score"] == 0 and any("defines the functions of E1" in f for f in pete["flags"]), pete
     olga = graded["by"]["olga_no_metadata"]
-    assert (olga["assignment"], olga["score"], olga["possible"]) == ("E1", 5.0, 5.0)
+    assert (olga["assignment"], olga["score"], olga["possible"], olga["problems"]) == ("E1", 5.0, 5.0, [])
     assert any("whose functions it defines" in n for n in olga["notes"])
 
 

@@ -168,7 +168,8 @@ def main() -> None:
     os.dup2(out, 1)
     os.dup2(out, 2)
     sys.stdin = open(os.devnull, encoding="utf-8")
-    namespace = {"__name__": "__main__", "__builtins__": __builtins__}
+    # display() is a builtin in Jupyter; here it shows nothing
+    namespace = {"__name__": "__main__", "__builtins__": __builtins__, "display": lambda *a, **k: None}
     channel.send({"ready": True})
     while True:
         request = channel.receive()
