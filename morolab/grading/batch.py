@@ -120,6 +120,34 @@ def _clock(seconds: float) -> str:
     return f"{seconds // 60}:{seconds % 60:02d}"
 
 
+def _open_csv(csv_path, keys, options: dict, missing):
+    """The CSV file and its writer (None, None without a path), with its header and a row for each
+    student who handed nothing in."""
+    if not csv_path:
+        return None, None
+    try:
+        out = open(csv_path, "w", newline="", encoding="utf-8")
+    except OSError as err:
+        raise InvalidInputError(f"cannot write {csv_path}: {err}") from None
+    writer = csv.writer(out)
+    writer.writerow(["student", "assignment", "score", "possible", *keys, "manual_points", "flags", "problems", "notebook"])
+    for sid in missing:
+        writer.writerow([sid, options.get("assignment") or "", 0.0, "", *([""] * len(keys)), "", "", "no notebook handed in", ""])
+    out.flush()
+    return out, writer
+
+
+def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
+    """One line of the progress bar: counts, time spent and left, and the notebook's score."""
+    left = elapsed / done * (total - done)
+    width = 20
+    bar = "#" * round(width * done / total)
+    problems = result["problems"]
+    trouble = f"  ({len(problems)} problem{'s' * (len(problems) != 1)})" if problems else ""
+    return (f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
+            f"{result['student']} ({result.get('assignment') or '?'}): {result['score']:g} / {result['possible']:g}{trouble}")
+
+
 def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.stderr, missing=(), **options) -> list[dict]:
     """Grade ``subs`` with ``jobs`` notebooks at a time (default: the cores), writing each CSV
     row as it finishes and a progress line per notebook to ``progress``; returns the results in
@@ -127,17 +155,7 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     keys = _columns(subs, options)
     results: list[dict | None] = [None] * len(subs)
-    out = writer = None
-    if csv_path:
-        try:
-            out = open(csv_path, "w", newline="", encoding="utf-8")
-        except OSError as err:
-            raise InvalidInputError(f"cannot write {csv_path}: {err}") from None
-        writer = csv.writer(out)
-        writer.writerow(["student", "assignment", "score", "possible", *keys, "manual_points", "flags", "problems", "notebook"])
-        for sid in missing:
-            writer.writerow([sid, options.get("assignment") or "", 0.0, "", *([""] * len(keys)), "", "", "no notebook handed in", ""])
-        out.flush()
+    out, writer = _open_csv(csv_path, keys, options, missing)
     started = time.monotonic()
 
     def finished(i: int, result: dict, done: int) -> None:
@@ -146,14 +164,7 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
             writer.writerow(_row(result, keys))
             out.flush()
         if progress is not None:
-            elapsed = time.monotonic() - started
-            left = elapsed / done * (len(subs) - done)
-            width = 20
-            bar = "#" * round(width * done / len(subs))
-            trouble = f"  ({len(result['problems'])} problem{'s' * (len(result['problems']) != 1)})" if result["problems"] else ""
-            print(f"[{bar:<{width}}] {done}/{len(subs)}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
-                  f"{result['student']} ({result.get('assignment') or '?'}): {result['score']:g} / {result['possible']:g}{trouble}",
-                  file=progress, flush=True)
+            print(_progress_line(result, done, len(subs), time.monotonic() - started), file=progress, flush=True)
 
     try:
         if jobs == 1 or len(subs) == 1:

@@ -12,11 +12,27 @@ seed every run unless the instructor sets one) and are never shown, only counted
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 from typing import Callable
 
 import numpy as np
 
+from ..errors import MorolabError
+from ..motor import PAPER, Servo
+from ..planner import line_points, t1_max, via_velocities
+from ..profiles import cubic_coefficients, quintic_coefficients
+from ..robots import RRRScara
+from ..sim import SimBackend
+from ..stepping import linear_stepping
 from .runner import BACKEND
+
+#: The package's public functions the exercises are graded against: the one implementation of each.
+ml = SimpleNamespace(
+    MorolabError=MorolabError, PAPER=PAPER, Servo=Servo, line_points=line_points, t1_max=t1_max,
+    via_velocities=via_velocities, cubic_coefficients=cubic_coefficients,
+    quintic_coefficients=quintic_coefficients, RRRScara=RRRScara, SimBackend=SimBackend,
+    linear_stepping=linear_stepping,
+)
 
 __all__ = ["Case", "Exercise", "EXERCISES", "CallFailed", "BACKEND"]
 
@@ -104,15 +120,9 @@ def _drawn(draw, reference, *, count: int = 20, tol=1e-6, wrap=None):
     return run
 
 
-def _ml():
-    import morolab
-
-    return morolab
-
-
 # ---- E1: cubic coefficients (eq 3-6) and the travel time (eq 16) ---------------------------------
 def _cubic_ref(q0, q1, v0, v1, t1):
-    return _ml().cubic_coefficients(q0, q1, v0, v1, t1)
+    return ml.cubic_coefficients(q0, q1, v0, v1, t1)
 
 
 def _cubic_draw(rng):
@@ -134,7 +144,6 @@ CUBIC = Exercise(
 
 
 def _t1_ref(start, goal, v_min):
-    ml = _ml()
     return ml.t1_max(start, goal, servo=ml.Servo("v", v_min, ml.PAPER.forward, ml.PAPER.reverse))
 
 
@@ -168,7 +177,7 @@ T1 = Exercise(
 
 # ---- E2: velocity to PWM, via points, line points ------------------------------------------------
 def _pwm_ref(v):
-    return int(_ml().PAPER.to_pwm(v))
+    return int(ml.PAPER.to_pwm(v))
 
 
 def _whole(got, expected, shown):
@@ -195,7 +204,7 @@ PWM = Exercise(
 
 def _via_ref(d_k, d_k1):
     q = np.array([0.0, d_k, d_k + d_k1])
-    return _ml().via_velocities(q, np.array([0.0, 1.0, 2.0]))[1]
+    return ml.via_velocities(q, np.array([0.0, 1.0, 2.0]))[1]
 
 
 def _via_draw(signs):
@@ -220,7 +229,7 @@ VIA = Exercise(
 
 
 def _line_ref(start, goal, resolution):
-    return _ml().line_points(start, goal, resolution=resolution).points
+    return ml.line_points(start, goal, resolution=resolution).points
 
 
 def _line_draw(rng):
@@ -245,7 +254,7 @@ LINE = Exercise(
 
 # ---- E3: the quintic derived with sympy (eq 10-15) ------------------------------------------------
 def _quintic_ref(q0, q1, v0, v1, a0, a1, t1):
-    return _ml().quintic_coefficients(q0, q1, v0, v1, a0, a1, t1)
+    return ml.quintic_coefficients(q0, q1, v0, v1, a0, a1, t1)
 
 
 def _quintic_draw(rng):
@@ -277,11 +286,10 @@ def _wrapped(got, expected, shown):
 
 
 def _ik_ref(x, y, rot_z):
-    return _ml().RRRScara().ik([x, y, rot_z], branch="positive")
+    return ml.RRRScara().ik([x, y, rot_z], branch="positive")
 
 
 def _ik_draw(rng):
-    ml = _ml()
     robot = ml.RRRScara()
     q = [float(rng.uniform(-90, 90)), float(rng.uniform(10, 95)), float(rng.uniform(-150, 150))]
     return [round(float(v), 3) for v in robot.fk(q)]
@@ -304,7 +312,6 @@ class SimHost:
     requests with plain numbers and refusing what a real servo would not take."""
 
     def __init__(self, seed: int, joints: int = 3, sim_limit_s: float = 60.0, robot: str = "rrr-scara"):
-        ml = _ml()
         self.backend = ml.SimBackend(robot, seed=seed)
         self.joints, self.sim_limit_s, self.requests = joints, sim_limit_s, 0
 
@@ -346,7 +353,6 @@ class SimHost:
 def stepping_task(start, goal, resolution: float = 5.0):
     """The joint targets and floor PWM for a stepping line from pose ``start`` to ``goal`` on the
     RRR SCARA, from morolab's public planner (what the exercise gives the student)."""
-    ml = _ml()
     robot = ml.RRRScara()
     p0, p1 = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
     path = ml.line_points(p0[:2], p1[:2], resolution=resolution)
@@ -371,7 +377,6 @@ def _stepping_case(draw, hidden: bool):
         host = SimHost(seed)
         call(BACKEND, targets, floor, 1.5, backend=host)
         got = _stepping_metrics(host.backend, targets, line)
-        ml = _ml()
         ref_backend = ml.SimBackend("rrr-scara", seed=seed)
         ref = ml.linear_stepping(ref_backend, start, goal, resolution=5.0, lead=1.5).metrics()
         what = "a hidden line" if hidden else f"the line from {list(start)} to {list(goal)}"
@@ -391,7 +396,6 @@ def _stepping_case(draw, hidden: bool):
 def _random_line(rng):
     """A line the RRR SCARA can follow: both ends from FK of joint angles inside the limits, and
     every point on it reachable (drawn again until it is)."""
-    ml = _ml()
     robot = ml.RRRScara()
     for _ in range(50):
         a = robot.fk([rng.uniform(-60, 60), rng.uniform(10, 90), 0.0])

@@ -238,16 +238,8 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     result = {"notebook": str(path), "student": student or path.stem, "assignment": None, "score": 0.0, "possible": 0.0,
               "manual": 0.0, "exercises": [], "problems": [], "notes": [], "flags": [], "hashes": {}, "answers": {},
               "protections_off": [], "seed": seed, "seconds": 0.0}
-    try:
-        text = path.read_text(encoding="utf-8")
-        nb = json.loads(text)
-        if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
-            raise ValueError("it has no list of cells")
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        result["problems"].append(f"cannot read it as a notebook ({str(err).splitlines()[0][:120]}): re-save it in Jupyter and hand it in again")
-        if isinstance(assignment, (str, Assignment)):
-            a = assignment if isinstance(assignment, Assignment) else load_assignment(assignment)
-            result.update(assignment=a.name, possible=a.possible, manual=a.manual, exercises=_empty(a, "not graded: the notebook could not be read"))
+    text, nb = _read_notebook(path, assignment, result)
+    if nb is None:
         return result
     chosen, how = resolve_assignment(nb, path, assignment=assignment, hint=hint, assignments=assignments)
     if how:
@@ -269,43 +261,66 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
         session.run_cells()
         result["protections_off"] = session.off
         for item in chosen.items:
-            ex = item.exercise
-            if ex.kind == "manual":
-                answer = _manual_answer(nb, ex.key)
-                result["answers"][ex.key] = answer
-                report = Report(ex.key, ex.title, item.points, kind="manual",
-                                note="graded by hand" + ("" if answer else ": no answer found"))
-                result["exercises"].append(report.to_dict())
-                continue
-            case_rng = np.random.default_rng(rng.integers(2**32))
-
-            def call(*args, backend=None, _ex=ex):
-                return session.call(_ex.function, list(args), _ex.timeout, backend)
-
-            if session.defined(ex.function):
-                report = run_cases(ex, call, case_rng, points=item.points, weights=dict(item.weights))
-            else:
-                report = run_cases(ex, _refuse, case_rng, points=item.points, weights=dict(item.weights))
-                report.note = f"no function named {ex.function} was defined"
-            entry = report.to_dict()
-            uses = forbidden_uses(trees, ex.forbidden)
-            if uses:
-                result["flags"].append(f"{ex.key}: uses morolab's own {', '.join(uses)}, which the exercise asks students to write themselves")
-                if chosen.on_forbidden == "zero":
-                    entry["earned"] = 0.0
-                    entry["note"] = f"scored 0: the answer uses {', '.join(uses)}, which this exercise asks you to write yourself"
-            for case in entry["cases"]:
-                if case["hidden"]:  # hidden cases are only counted: their inputs are never shown
-                    case["detail"], case["message"] = case["message"], ("" if case["passed"] else "failed")
-            result["exercises"].append(entry)
-            digest = answer_hash(trees, ex.function)
-            if digest:
-                result["hashes"][ex.key] = digest
+            _grade_item(item, chosen, session, trees, nb, rng, result)
     finally:
         session.close()
     result["score"] = round(sum(min(e["earned"], e["points"]) for e in result["exercises"]), 3)
     result["seconds"] = round(time.monotonic() - started, 2)
     return result
+
+
+def _read_notebook(path: Path, assignment, result: dict):
+    """The notebook's text and JSON, or (None, None) with the reason in ``result`` (and the
+    assignment's exercises listed as not graded, where it is known)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+        nb = json.loads(text)
+        if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+            raise ValueError("it has no list of cells")
+        return text, nb
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        result["problems"].append(f"cannot read it as a notebook ({str(err).splitlines()[0][:120]}): re-save it in Jupyter and hand it in again")
+        if isinstance(assignment, (str, Assignment)):
+            a = assignment if isinstance(assignment, Assignment) else load_assignment(assignment)
+            result.update(assignment=a.name, possible=a.possible, manual=a.manual, exercises=_empty(a, "not graded: the notebook could not be read"))
+        return None, None
+
+
+def _grade_item(item, chosen, session, trees, nb, rng, result: dict) -> None:
+    """Score one exercise of the assignment into ``result``: a manual answer kept for the
+    instructor, or the cases run through the sandbox, with the integrity checks."""
+    ex = item.exercise
+    if ex.kind == "manual":
+        answer = _manual_answer(nb, ex.key)
+        result["answers"][ex.key] = answer
+        report = Report(ex.key, ex.title, item.points, kind="manual",
+                        note="graded by hand" + ("" if answer else ": no answer found"))
+        result["exercises"].append(report.to_dict())
+        return
+    case_rng = np.random.default_rng(rng.integers(2**32))
+
+    def call(*args, backend=None, _ex=ex):
+        return session.call(_ex.function, list(args), _ex.timeout, backend)
+
+    if session.defined(ex.function):
+        report = run_cases(ex, call, case_rng, points=item.points, weights=dict(item.weights))
+    else:
+        report = run_cases(ex, _refuse, case_rng, points=item.points, weights=dict(item.weights))
+        report.note = f"no function named {ex.function} was defined"
+    entry = report.to_dict()
+    uses = forbidden_uses(trees, ex.forbidden)
+    if uses:
+        result["flags"].append(f"{ex.key}: uses morolab's own {', '.join(uses)}, which the exercise asks students to write themselves")
+        if chosen.on_forbidden == "zero":
+            entry["earned"] = 0.0
+            entry["note"] = f"scored 0: the answer uses {', '.join(uses)}, which this exercise asks you to write yourself"
+    for case in entry["cases"]:
+        if case["hidden"]:  # hidden cases are only counted: their inputs are never shown
+            case["detail"], case["message"] = case["message"], ("" if case["passed"] else "failed")
+    result["exercises"].append(entry)
+    digest = answer_hash(trees, ex.function)
+    if digest:
+        result["hashes"][ex.key] = digest
 
 
 def _refuse(*args, backend=None):

@@ -63,9 +63,8 @@ class _Layers:
 def _bind_roots() -> list[str]:
     """The folders the runner needs read-only: the interpreter, the environment, and every
     place on sys.path that holds installed packages (including an editable morolab)."""
-    import morolab
-
-    roots = {sys.base_prefix, sys.prefix, str(Path(morolab.__file__).resolve().parent)}
+    package = Path(__file__).resolve().parents[1]  # the morolab package, editable or installed
+    roots = {sys.base_prefix, sys.prefix, str(package)}
     exe = Path(sys.executable).resolve()
     roots.add(str(exe.parent.parent))
     for entry in sys.path:
