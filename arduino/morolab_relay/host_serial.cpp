@@ -1,52 +1,106 @@
-// host_serial.cpp: framing of the host link (see host_serial.h and PROTOCOL.md).
+// host_serial.cpp: the UART0 driver and the framing of the host link (see host_serial.h and
+// PROTOCOL.md). The Arduino core's Serial is not used for the host port: its receive interrupt
+// cannot pick off real-time bytes.
 
 #include "host_serial.h"
 
+#include <avr/interrupt.h>
+#include <avr/io.h>
+
 #include "relay_config.h"
 
-#if RELAY_BODY_MAX + 4 > SERIAL_RX_BUFFER_SIZE
-#error "a whole frame (body, '*', two hex digits, newline) must fit the serial receive buffer"
-#endif
+static const uint8_t kRxMask = RELAY_RX_BUFFER - 1;
+static const uint8_t kTxMask = RELAY_TX_BUFFER - 1;
 
 // A line holds a body, '*' and two hex digits. Longer lines are cut and flagged.
 static const uint8_t kLineMax = RELAY_BODY_MAX + 3;
-// Outgoing bodies: replies with 7 servos and multi-turn angles may pass 48 bytes; never cut a
-// frame in the middle of a number.
-static const uint8_t kOutMax = 72;
+
+static volatile uint8_t rx_ring[RELAY_RX_BUFFER];
+static volatile uint8_t rx_head;   // written by the interrupt
+static uint8_t rx_tail;
+static volatile bool stop_flag;
+static volatile bool status_flag;
+static volatile uint32_t last_heard;
+
+static volatile uint8_t tx_ring[RELAY_TX_BUFFER];
+static uint8_t tx_head;
+static volatile uint8_t tx_tail;   // written by the interrupt
 
 static char line[kLineMax + 1];
 static uint8_t line_length;
 static bool line_overflow;
 static bool line_held;
-static uint32_t last_heard;
 
-static char out[kOutMax + 4];
+static char out[kHostFrameMax];
 static uint8_t out_length;
 
+ISR(USART0_RX_vect) {
+  bool broken = UCSR0A & ((1 << FE0) | (1 << DOR0));
+  uint8_t c = UDR0;
+  last_heard = millis();
+  if (broken) c = 0x7F;   // a byte that arrived damaged can only fail the frame it is in
+  if (c == '!') {
+    stop_flag = true;
+  } else if (c == '?') {
+    status_flag = true;
+  } else {
+    uint8_t next = (rx_head + 1) & kRxMask;
+    if (next != rx_tail) {   // a full ring drops the byte: the host broke the flow control
+      rx_ring[rx_head] = c;
+      rx_head = next;
+    }
+  }
+}
+
+ISR(USART0_UDRE_vect) {
+  uint8_t tail = tx_tail;
+  if (tail == tx_head) {
+    UCSR0B &= ~(1 << UDRIE0);
+    return;
+  }
+  UDR0 = tx_ring[tail];
+  tx_tail = (tail + 1) & kTxMask;
+}
+
 void host_serial_begin() {
-  RELAY_HOST_SERIAL.begin(RELAY_HOST_BAUD);
+  // 115200 baud at 16 MHz: double speed, UBRR = 16, as the Arduino core sets it.
+  uint16_t ubrr = (F_CPU / 4 / RELAY_HOST_BAUD - 1) / 2;
+  UCSR0A = 1 << U2X0;
+  UBRR0H = ubrr >> 8;
+  UBRR0L = ubrr & 0xFF;
+  UCSR0C = (1 << UCSZ01) | (1 << UCSZ00);   // 8N1
+  UCSR0B = (1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0);
+  rx_head = rx_tail = 0;
+  tx_head = tx_tail = 0;
+  stop_flag = status_flag = false;
   line_length = 0;
   line_overflow = false;
   line_held = false;
   last_heard = millis();
 }
 
-HostEvent host_serial_poll() {
-  while (RELAY_HOST_SERIAL.available() > 0) {
-    int c = RELAY_HOST_SERIAL.peek();
-    if (c == '!' || c == '?') {
-      RELAY_HOST_SERIAL.read();
-      last_heard = millis();
-      return c == '!' ? HOST_STOP : HOST_STATUS;
-    }
-    if (line_held) return HOST_NOTHING;
-    RELAY_HOST_SERIAL.read();
-    last_heard = millis();
+static bool take_flag(volatile bool *flag) {
+  uint8_t sreg = SREG;
+  cli();
+  bool set = *flag;
+  *flag = false;
+  SREG = sreg;
+  return set;
+}
+
+bool host_take_stop() { return take_flag(&stop_flag); }
+bool host_take_status() { return take_flag(&status_flag); }
+
+bool host_serial_poll() {
+  if (line_held) return true;
+  while (rx_tail != rx_head) {
+    uint8_t c = rx_ring[rx_tail];
+    rx_tail = (rx_tail + 1) & kRxMask;
     if (c == '\r') continue;
     if (c == '\n') {
       line[line_length] = '\0';
       line_held = true;
-      return HOST_LINE;
+      return true;
     }
     if (line_length < kLineMax) {
       line[line_length++] = (char)c;
@@ -54,7 +108,7 @@ HostEvent host_serial_poll() {
       line_overflow = true;
     }
   }
-  return HOST_NOTHING;
+  return false;
 }
 
 char *host_line() { return line; }
@@ -67,7 +121,17 @@ void host_line_release() {
   line_held = false;
 }
 
-uint32_t host_last_heard_ms() { return last_heard; }
+uint32_t host_last_heard_ms() {
+  uint8_t sreg = SREG;
+  cli();
+  uint32_t t = last_heard;
+  SREG = sreg;
+  return t;
+}
+
+uint8_t host_tx_room() {
+  return (uint8_t)((tx_tail - tx_head - 1) & kTxMask);
+}
 
 uint8_t host_crc8(const char *data, uint8_t length) {
   uint8_t crc = 0;
@@ -80,21 +144,24 @@ uint8_t host_crc8(const char *data, uint8_t length) {
   return crc;
 }
 
+// Room for the body: the frame's "*crc\n" takes 4 more bytes.
+static const uint8_t kOutBodyMax = kHostFrameMax - 4;
+
 void host_frame_begin() { out_length = 0; }
 
 static void frame_separator() {
-  if (out_length > 0 && out_length < kOutMax) out[out_length++] = ' ';
+  if (out_length > 0 && out_length < kOutBodyMax) out[out_length++] = ' ';
 }
 
 void host_frame_word(const char *text) {
   frame_separator();
-  while (*text && out_length < kOutMax) out[out_length++] = *text++;
+  while (*text && out_length < kOutBodyMax) out[out_length++] = *text++;
 }
 
 void host_frame_word_P(PGM_P text) {
   frame_separator();
   char c;
-  while ((c = (char)pgm_read_byte(text++)) != '\0' && out_length < kOutMax) out[out_length++] = c;
+  while ((c = (char)pgm_read_byte(text++)) != '\0' && out_length < kOutBodyMax) out[out_length++] = c;
 }
 
 void host_frame_number(int32_t value) {
@@ -103,20 +170,49 @@ void host_frame_number(int32_t value) {
   host_frame_word(digits);
 }
 
-void host_frame_send() {
+bool host_frame_send() {
   static const char kHex[] PROGMEM = "0123456789abcdef";
   uint8_t crc = host_crc8(out, out_length);
   out[out_length++] = '*';
   out[out_length++] = (char)pgm_read_byte(&kHex[crc >> 4]);
   out[out_length++] = (char)pgm_read_byte(&kHex[crc & 0x0F]);
   out[out_length++] = '\n';
-  RELAY_HOST_SERIAL.write((const uint8_t *)out, out_length);
+  uint8_t n = out_length;
   out_length = 0;
+  if (host_tx_room() < n) return false;
+  for (uint8_t i = 0; i < n; i++) {
+    tx_ring[tx_head] = out[i];
+    tx_head = (tx_head + 1) & kTxMask;
+  }
+  UCSR0B |= 1 << UDRIE0;   // the interrupt takes it from here
+  return true;
 }
 
-void host_send_P(PGM_P first, PGM_P second) {
+static void code_begin(Code code) {
   host_frame_begin();
-  host_frame_word_P(first);
-  if (second) host_frame_word_P(second);
-  host_frame_send();
+  host_frame_word_P(kind_word(code_kind(code)));
+  host_frame_word_P(code_word(code));
+}
+
+bool host_send_code(Code code) {
+  code_begin(code);
+  return host_frame_send();
+}
+
+bool host_send_code_number(Code code, int32_t number) {
+  code_begin(code);
+  host_frame_number(number);
+  return host_frame_send();
+}
+
+bool host_send_code_word(Code code, PGM_P word) {
+  code_begin(code);
+  host_frame_word_P(word);
+  return host_frame_send();
+}
+
+bool host_send_kind(Kind kind) {
+  host_frame_begin();
+  host_frame_word_P(kind_word(kind));
+  return host_frame_send();
 }

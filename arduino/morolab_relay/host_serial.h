@@ -1,32 +1,37 @@
-// host_serial.h: the USB link to the host, in frames.
+// host_serial.h: the USB link to the host (UART0), driven by its own interrupts.
 //
-// Reading: bytes are taken from the serial receive buffer one at a time. The real-time bytes '!'
-// and '?' are picked off at once, wherever they occur; everything else is gathered into a line
-// until '\n' ('\r' is dropped). A finished line is held, and no further bytes but real-time ones
-// are consumed, until the protocol releases it, so a command whose reply is deferred (READ)
-// never has its successor read over it.
+// Receiving: the receive interrupt takes every byte as it arrives. The real-time bytes '!' and
+// '?' never enter the receive ring: '!' raises the stop flag and '?' the status flag (any
+// number of '?' before the next report are one request), so neither can be lost or delayed
+// behind frames. Every other byte goes into a ring of RELAY_RX_BUFFER bytes; lines are gathered
+// from it by host_serial_poll() until '\n' ('\r' is dropped). A finished line is held, and no
+// further bytes are consumed, until the protocol releases it.
 //
-// Writing: a frame is built word by word, then sent with its CRC-8/SMBUS and newline.
+// Sending: frames are built word by word and queued in a ring of RELAY_TX_BUFFER bytes that the
+// transmit interrupt drains; nothing ever waits for the UART. Callers check host_tx_room()
+// first (host_frame_send() drops a frame that does not fit and returns false).
 
 #ifndef HOST_SERIAL_H
 #define HOST_SERIAL_H
 
 #include <Arduino.h>
 
-enum HostEvent : uint8_t {
-  HOST_NOTHING,  // no complete event in the receive buffer
-  HOST_STOP,     // the real-time byte '!'
-  HOST_STATUS,   // the real-time byte '?'
-  HOST_LINE,     // a line is ready: host_line(), then host_line_release()
-};
+#include "relay_codes.h"
+
+// The longest frame the relay sends, with "*crc\n": telemetry of 7 multi-turn angles.
+static const uint8_t kHostFrameMax = 80;
 
 void host_serial_begin();
 
-// Consumes received bytes up to the next event and returns it.
-HostEvent host_serial_poll();
+// Takes the real-time flags (each true at most once per request).
+bool host_take_stop();
+bool host_take_status();
 
-// The held line (NUL-terminated, without '\r' and '\n'), its length, and whether it was longer
-// than a frame can be (its excess was dropped). The protocol may modify the text in place.
+// Gathers received bytes into the line; true when a line is ready (and held).
+bool host_serial_poll();
+
+// The held line (without '\r' and '\n', NUL-terminated, but it may hold NUL bytes itself), its
+// length, and whether it was longer than a frame can be (its excess was dropped).
 char *host_line();
 uint8_t host_line_length();
 bool host_line_too_long();
@@ -34,6 +39,9 @@ void host_line_release();
 
 // millis() when the last byte of any kind came from the host.
 uint32_t host_last_heard_ms();
+
+// Bytes free in the transmit ring.
+uint8_t host_tx_room();
 
 // CRC-8/SMBUS: polynomial 0x07, initial value 0, no reflection, no final XOR.
 uint8_t host_crc8(const char *data, uint8_t length);
@@ -43,9 +51,13 @@ void host_frame_begin();
 void host_frame_word(const char *text);    // a word in RAM
 void host_frame_word_P(PGM_P text);        // a word in flash (PSTR)
 void host_frame_number(int32_t value);
-void host_frame_send();
+bool host_frame_send();
 
-// A one-word or two-word frame in one call, e.g. host_send_P(PSTR("ERR"), PSTR("CRC")).
-void host_send_P(PGM_P first, PGM_P second = nullptr);
+// "<kind> <code>" and "<kind> <code> <number>" frames (ERR, FAULT, WARN).
+bool host_send_code(Code code);
+bool host_send_code_number(Code code, int32_t number);
+bool host_send_code_word(Code code, PGM_P word);
+// A frame of one kind word alone (DONE, STOPPED).
+bool host_send_kind(Kind kind);
 
 #endif  // HOST_SERIAL_H

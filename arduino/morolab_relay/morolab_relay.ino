@@ -8,11 +8,17 @@
 //
 // Files (one concern each, GRBL style):
 //   relay_config.h     tunables and their guards
-//   host_serial.*      USB link: real-time bytes, lines, frame writer, CRC-8
+//   relay_codes.*      the one table of commands, frame kinds and codes (the host mirrors it)
+//   host_serial.*      USB link: UART0 interrupts, real-time bytes, lines, frame writer, CRC-8
 //   protocol.*         commands: parse, validate, act, reply
+//   relay_state.*      IDLE / PLAY / MOVE / FAULT and the clock
 //   setpoint_buffer.*  ring buffer of setpoints
-//   servo_bus.*        Smart Servo frames and the non-blocking bus scheduler
-//   player.*           playback clock, MOVE, telemetry, watchdog, joint limits
+//   player.*           playback of the buffer: GO, END, DONE, underrun
+//   move.*             MOVE and its arrival
+//   telemetry.*        read cycles and T frames
+//   limits.*           joint limits from the host, checked before motion
+//   safety.*           faults (watchdog, underrun, limits, lost servos), latched
+//   servo_bus.*        Smart Servo frames and the non-blocking, round-robin bus scheduler
 //
 // Opens and uploads from the Arduino IDE as is (board: Arduino Mega or Mega 2560); builds
 // without the IDE with script/firmware.
@@ -20,11 +26,14 @@
 #include <Arduino.h>
 
 #include "host_serial.h"
+#include "move.h"
 #include "player.h"
 #include "protocol.h"
 #include "relay_config.h"
+#include "safety.h"
 #include "servo_bus.h"
 #include "setpoint_buffer.h"
+#include "telemetry.h"
 
 void setup();
 void loop();
@@ -33,12 +42,18 @@ void setup() {
   host_serial_begin();       // the host link: USB serial at 115200 baud, 8N1
   servo_bus_begin();         // the servo bus: Serial2 at 115200 baud
   setpoint_buffer_clear();   // no setpoints yet
-  player_begin();            // every servo gets PWM 0: a reset never leaves a motor running
-  protocol_begin();          // SP sequence numbers count from 0
+  servo_bus_stop_all();      // every servo gets PWM 0: a reset never leaves a motor running
+  safety_begin();            // no fault; servos silent at boot are reported once the host speaks
+  protocol_begin();          // SP sequence numbers count from 0; no limits: no motion yet
 }
 
 void loop() {
-  servo_bus_poll();   // one frame at a time out, answers in, 20 ms timeouts
-  player_poll();      // the clock: setpoints, watchdog, limits, telemetry, DONE
-  protocol_poll();    // real-time bytes, command frames, replies
+  protocol_realtime();   // '!' first: it acts within one pass
+  servo_bus_poll();      // one frame at a time out, answers in, timeouts
+  uint32_t now = millis();
+  safety_poll(now);      // watchdog, lost servos, limits before motion; fault reports
+  player_poll(now);      // the clock: setpoints, underrun, DONE
+  move_poll(now);        // MOVE arrival, DONE
+  telemetry_poll(now);   // read cycles, T frames
+  protocol_poll();       // command frames and replies, STOPPED, status
 }

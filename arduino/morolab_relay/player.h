@@ -1,42 +1,23 @@
-// player.h: the relay's clock and state: plays the setpoint buffer by millis(), runs MOVEs,
-// sends telemetry, and keeps the robot safe (watchdog, underrun, joint limits).
+// player.h: setpoint playback by the board's clock (GO, END, DONE, underrun).
 //
-// States (PROTOCOL.md "?"): IDLE, PLAY (after GO), MOVE (after MOVE, until DONE) and FAULT
-// (after ERR UNDERRUN or ERR TIMEOUT: the stream was aborted; '!' or HELLO clears it).
+// The setpoint at the head of the buffer plays for its ms; then the next one starts, each
+// sent in full to every servo. After END and the last setpoint every servo gets PWM 0 and DONE
+// follows once those frames are out. A buffer that runs dry without END is FAULT UNDERRUN.
 
 #ifndef PLAYER_H
 #define PLAYER_H
 
 #include <Arduino.h>
 
-#include "relay_config.h"
+void player_poll(uint32_t now);
 
-enum PlayerState : uint8_t { STATE_IDLE, STATE_PLAY, STATE_MOVE, STATE_FAULT };
-
-// Boot: every servo gets PWM 0 (a reset mid-play must not leave motors running). Servos that
-// do not answer this first stop are not reported unless the host has spoken meanwhile.
-void player_begin();
-void player_poll();
-
-PlayerState player_state();
-PGM_P player_state_name();           // "IDLE", "PLAY", "MOVE", "FAULT" in flash
-uint32_t player_clock_ms();          // ms since GO or MOVE, 0 otherwise
-
-// What the protocol may do now (it replies ERR BUSY otherwise).
 bool player_accepts_setpoints();     // SP: IDLE or PLAY, and no END yet
-bool player_may_start();             // GO, MOVE: IDLE
-bool player_may_end();               // END: IDLE or PLAY
-bool player_may_reset();             // HELLO: IDLE or FAULT
-
-// true when angle is inside servo's joint limits (RELAY_LIMITS_MIN/MAX).
-bool player_target_allowed(uint8_t servo, int32_t angle);
-
-// Actions; the protocol calls them only after validating everything.
-void player_go();
+void player_go(uint32_t now);
 void player_end();
-void player_move(const int16_t *angles, uint16_t rpm);
-void player_stop();                  // '!': PWM 0 now, buffer cleared, IDLE
-void player_reset();                 // HELLO: buffer cleared, FAULT cleared, telemetry default
-void player_set_telemetry(uint16_t period_ms);
+void player_abort();                 // buffer cleared, END forgotten (a stop or a fault)
+bool player_ended();
+
+// The PWMs of the setpoint playing (all 0 when none plays).
+const int16_t *player_pwm();
 
 #endif  // PLAYER_H

@@ -5,14 +5,22 @@
 #include <Arduino.h>
 
 #include "host_serial.h"
+#include "limits.h"
+#include "move.h"
 #include "player.h"
+#include "relay_codes.h"
 #include "relay_config.h"
+#include "relay_state.h"
+#include "safety.h"
 #include "servo_bus.h"
 #include "setpoint_buffer.h"
+#include "telemetry.h"
 
 static uint16_t expected_seq;   // next SP sequence number, from the last HELLO or '!'
 static bool read_waiting;       // a READ waits for its read cycle: its reply is deferred
 static uint8_t read_cycle;      // the servo_bus_cycles_done() count that answers it
+static bool stopped_pending;    // STOPPED waits for room in the transmit ring
+static bool status_pending;     // so does the status report ('?'s coalesce)
 
 // Parsed command words (pointers into the held line).
 static char *words[RELAY_WORDS_MAX];
@@ -20,25 +28,24 @@ static uint8_t word_count;
 
 // ---- Replies ----------------------------------------------------------------------------------
 
-static void reply_error(PGM_P what) { host_send_P(PSTR("ERR"), what); }
+static void reply_error(Code code) { host_send_code(code); }
+static void reply_busy() { host_send_code_word(ERR_BUSY, relay_state_name()); }
 
-static void reply_error_number(PGM_P what, int32_t number) {
+// "OK <command>" followed by numbers.
+static void reply_ok(Command command, const int32_t *numbers = nullptr, uint8_t count = 0) {
   host_frame_begin();
-  host_frame_word_P(PSTR("ERR"));
-  host_frame_word_P(what);
-  host_frame_number(number);
+  host_frame_word_P(kind_word(KIND_OK));
+  host_frame_word_P(command_word(command));
+  for (uint8_t i = 0; i < count; i++) host_frame_number(numbers[i]);
   host_frame_send();
 }
-
-static void reply_ok(PGM_P what) { host_send_P(PSTR("OK"), what); }
 
 // ---- Parsing --------------------------------------------------------------------------------
 
 static int8_t hex_value(char c) {
   if (c >= '0' && c <= '9') return c - '0';
   if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-  return -1;
+  return -1;   // one case only: PROTOCOL.md's CRC digits are lowercase
 }
 
 // Splits body into words at single spaces; false on any character outside 0x21..0x7E (other
@@ -86,89 +93,138 @@ static bool parse_words(uint8_t first, uint8_t count, int32_t *values) {
 
 static bool in_range(int32_t v, int32_t low, int32_t high) { return v >= low && v <= high; }
 
-static bool is_command(PGM_P name) { return strcmp_P(words[0], name) == 0; }
 
 // ---- Commands -------------------------------------------------------------------------------
 // Each returns after sending its one reply (READ: after arranging for it).
 
 static void command_hello() {
-  if (word_count != 1) return reply_error(PSTR("PARSE"));
-  if (!player_may_reset()) return reply_error(PSTR("BUSY"));
-  player_reset();
+  if (word_count != 1) return reply_error(ERR_PARSE);
+  RelayState state = relay_state();
+  if (state != STATE_IDLE && state != STATE_FAULT) return reply_busy();
+  player_abort();
+  safety_clear();
+  safety_reset_watchdog();
+  limits_clear();
+  telemetry_reset();
+  servo_bus_rearm();
+  servo_bus_read_all();   // angles known before anything moves
   expected_seq = 0;
   host_frame_begin();
-  host_frame_word_P(PSTR("OK"));
-  host_frame_word_P(PSTR("HELLO"));
+  host_frame_word_P(kind_word(KIND_OK));
+  host_frame_word_P(command_word(COMMAND_HELLO));
   host_frame_word_P(PSTR(RELAY_FIRMWARE_NAME));
   host_frame_number(RELAY_PROTOCOL_VERSION);
   host_frame_number(RELAY_SERVO_COUNT);
+  host_frame_number(RELAY_RX_BUFFER);
   host_frame_send();
+}
+
+static const int32_t kAngleMax = 32000;   // limits and targets fit an int16_t
+
+static void command_limit() {
+  int32_t v[3];   // joint, low, high
+  if (word_count != 4 || !parse_words(1, 3, v)) return reply_error(ERR_PARSE);
+  if (!in_range(v[0], 1, RELAY_SERVO_COUNT) || !in_range(v[1], -kAngleMax, kAngleMax) ||
+      !in_range(v[2], -kAngleMax, kAngleMax) || v[1] >= v[2]) {
+    return reply_error(ERR_RANGE);
+  }
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  limits_set((uint8_t)(v[0] - 1), (int16_t)v[1], (int16_t)v[2]);
+  reply_ok(COMMAND_LIM, v, 3);
+}
+
+static void command_sum() {
+  int32_t v[4];   // joint a, joint b, low, high
+  if (word_count != 5 || !parse_words(1, 4, v)) return reply_error(ERR_PARSE);
+  if (!in_range(v[0], 1, RELAY_SERVO_COUNT) || !in_range(v[1], 1, RELAY_SERVO_COUNT) ||
+      v[0] == v[1] || !in_range(v[2], -kAngleMax, kAngleMax) ||
+      !in_range(v[3], -kAngleMax, kAngleMax) || v[2] >= v[3]) {
+    return reply_error(ERR_RANGE);
+  }
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  limits_set_sum((uint8_t)(v[0] - 1), (uint8_t)(v[1] - 1), (int16_t)v[2], (int16_t)v[3]);
+  reply_ok(COMMAND_SUM, v, 4);
+}
+
+static void command_watchdog() {
+  int32_t ms;
+  if (word_count != 2 || !parse_integer(words[1], &ms)) return reply_error(ERR_PARSE);
+  if (!in_range(ms, RELAY_WATCHDOG_MIN_MS, RELAY_WATCHDOG_MAX_MS)) return reply_error(ERR_RANGE);
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  safety_set_watchdog((uint16_t)ms);
+  reply_ok(COMMAND_WD, &ms, 1);
 }
 
 static void command_setpoint() {
   int32_t v[2 + RELAY_SERVO_COUNT];   // seq, ms, pwm...
   if (word_count != 3 + RELAY_SERVO_COUNT || !parse_words(1, 2 + RELAY_SERVO_COUNT, v)) {
-    return reply_error(PSTR("PARSE"));
+    return reply_error(ERR_PARSE);
   }
   if (!in_range(v[0], 0, 65535) || !in_range(v[1], RELAY_SETPOINT_MS_MIN, RELAY_SETPOINT_MS_MAX)) {
-    return reply_error(PSTR("RANGE"));
+    return reply_error(ERR_RANGE);
   }
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    if (!in_range(v[2 + j], -RELAY_PWM_MAX, RELAY_PWM_MAX)) return reply_error(PSTR("RANGE"));
+    if (!in_range(v[2 + j], -RELAY_PWM_MAX, RELAY_PWM_MAX)) return reply_error(ERR_RANGE);
   }
-  if (!player_accepts_setpoints()) return reply_error(PSTR("BUSY"));
-  if ((uint16_t)v[0] != expected_seq) return reply_error_number(PSTR("SEQ"), expected_seq);
-  if (setpoint_buffer_free() == 0) return reply_error(PSTR("FULL"));
+  if (!limits_ready()) return reply_error(ERR_CONFIG);
+  if (!player_accepts_setpoints()) return reply_busy();
+  if ((uint16_t)v[0] != expected_seq) {
+    return (void)host_send_code_number(ERR_SEQ, expected_seq);
+  }
+  if (setpoint_buffer_free() == 0) return reply_error(ERR_FULL);
 
   Setpoint sp;
   sp.ms = (uint16_t)v[1];
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) sp.pwm[j] = (int16_t)v[2 + j];
   setpoint_buffer_push(sp);
   expected_seq++;
-  host_frame_begin();
-  host_frame_word_P(PSTR("OK"));
-  host_frame_word_P(PSTR("SP"));
-  host_frame_number(v[0]);
-  host_frame_number(setpoint_buffer_free());
-  host_frame_send();
+  int32_t answer[2] = {v[0], setpoint_buffer_free()};
+  reply_ok(COMMAND_SP, answer, 2);
 }
 
 static void command_go() {
-  if (word_count != 1) return reply_error(PSTR("PARSE"));
-  if (!player_may_start()) return reply_error(PSTR("BUSY"));
-  reply_ok(PSTR("GO"));   // first, so that DONE or ERR UNDERRUN of an empty stream follow it
-  player_go();
+  if (word_count != 1) return reply_error(ERR_PARSE);
+  if (!limits_ready()) return reply_error(ERR_CONFIG);
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  reply_ok(COMMAND_GO);   // first, so that DONE or FAULT UNDERRUN of an empty stream follow it
+  uint32_t now = millis();
+  telemetry_start(now);
+  player_go(now);
 }
 
 static void command_end() {
-  if (word_count != 1) return reply_error(PSTR("PARSE"));
-  if (!player_may_end()) return reply_error(PSTR("BUSY"));
+  if (word_count != 1) return reply_error(ERR_PARSE);
+  RelayState state = relay_state();
+  if ((state != STATE_IDLE && state != STATE_PLAY) || player_ended()) return reply_busy();
   player_end();
-  reply_ok(PSTR("END"));
+  reply_ok(COMMAND_END);
 }
 
 static void command_move() {
   int32_t v[RELAY_SERVO_COUNT + 1];   // angles..., rpm
   if (word_count != 2 + RELAY_SERVO_COUNT || !parse_words(1, RELAY_SERVO_COUNT + 1, v)) {
-    return reply_error(PSTR("PARSE"));
+    return reply_error(ERR_PARSE);
   }
-  if (!in_range(v[RELAY_SERVO_COUNT], RELAY_RPM_MIN, RELAY_RPM_MAX)) {
-    return reply_error(PSTR("RANGE"));
-  }
+  if (!in_range(v[RELAY_SERVO_COUNT], RELAY_RPM_MIN, RELAY_RPM_MAX)) return reply_error(ERR_RANGE);
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    if (!player_target_allowed(j, v[j])) return reply_error_number(PSTR("LIMIT"), j + 1);
+    if (!in_range(v[j], -kAngleMax, kAngleMax)) return reply_error(ERR_RANGE);
   }
-  if (!player_may_start()) return reply_error(PSTR("BUSY"));
+  if (!limits_ready()) return reply_error(ERR_CONFIG);
+  uint8_t bad = limits_target_problem(v);
+  if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
+  if (relay_state() != STATE_IDLE) return reply_busy();
   int16_t angles[RELAY_SERVO_COUNT];
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) angles[j] = (int16_t)v[j];
-  player_move(angles, (uint16_t)v[RELAY_SERVO_COUNT]);
-  reply_ok(PSTR("MOVE"));
+  uint32_t now = millis();
+  telemetry_start(now);
+  move_start(now, angles, (uint16_t)v[RELAY_SERVO_COUNT]);
+  reply_ok(COMMAND_MOVE);
 }
 
 // READ's reply waits for a read cycle; a cycle already running serves it.
 static bool command_read() {
   if (word_count != 1) {
-    reply_error(PSTR("PARSE"));
+    reply_error(ERR_PARSE);
     return false;
   }
   read_cycle = servo_bus_cycles_done() + 1;
@@ -179,11 +235,11 @@ static bool command_read() {
 }
 
 static void finish_read() {
-  // Servos that did not answer were just reported with ERR SERVO <j> (player_poll runs
-  // first); their angle here is the last one read.
+  // Servos that did not answer were reported with WARN SERVO <j> (or FAULT SERVO while
+  // moving); their angle here is the last one read.
   host_frame_begin();
-  host_frame_word_P(PSTR("OK"));
-  host_frame_word_P(PSTR("READ"));
+  host_frame_word_P(kind_word(KIND_OK));
+  host_frame_word_P(command_word(COMMAND_READ));
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) host_frame_number(servo_bus_angle(j));
   host_frame_send();
   read_waiting = false;
@@ -191,16 +247,12 @@ static void finish_read() {
 
 static void command_telemetry() {
   int32_t ms;
-  if (word_count != 2 || !parse_integer(words[1], &ms)) return reply_error(PSTR("PARSE"));
+  if (word_count != 2 || !parse_integer(words[1], &ms)) return reply_error(ERR_PARSE);
   if (ms != 0 && !in_range(ms, RELAY_TELEMETRY_MIN_MS, RELAY_TELEMETRY_MAX_MS)) {
-    return reply_error(PSTR("RANGE"));
+    return reply_error(ERR_RANGE);
   }
-  player_set_telemetry((uint16_t)ms);
-  host_frame_begin();
-  host_frame_word_P(PSTR("OK"));
-  host_frame_word_P(PSTR("TEL"));
-  host_frame_number(ms);
-  host_frame_send();
+  telemetry_set((uint16_t)ms);
+  reply_ok(COMMAND_TEL, &ms, 1);
 }
 
 // Checks the frame around the body, then dispatches. Returns true when the reply is deferred
@@ -209,65 +261,68 @@ static bool handle_line() {
   char *line = host_line();
   uint8_t length = host_line_length();
   if (host_line_too_long()) {
-    reply_error(PSTR("LONG"));
+    reply_error(ERR_LONG);
     return false;
   }
   if (length == 0) return false;   // an empty line is not a frame
   int8_t high = length >= 3 ? hex_value(line[length - 2]) : -1;
   int8_t low = length >= 3 ? hex_value(line[length - 1]) : -1;
   if (length < 3 || line[length - 3] != '*' || high < 0 || low < 0) {
-    reply_error(PSTR("CRC"));
+    reply_error(ERR_CRC);
     return false;
   }
   uint8_t body_length = length - 3;
   if (body_length > RELAY_BODY_MAX) {
-    reply_error(PSTR("LONG"));
+    reply_error(ERR_LONG);
     return false;
   }
   if (host_crc8(line, body_length) != (uint8_t)((high << 4) | low)) {
-    reply_error(PSTR("CRC"));
+    reply_error(ERR_CRC);
     return false;
+  }
+  // Strict: every body byte printable ASCII (a NUL would end the words early otherwise).
+  for (uint8_t i = 0; i < body_length; i++) {
+    if (line[i] < 0x20 || line[i] > 0x7E) {
+      reply_error(ERR_PARSE);
+      return false;
+    }
   }
   line[body_length] = '\0';
   if (!split_words(line)) {
-    reply_error(PSTR("PARSE"));
+    reply_error(ERR_PARSE);
     return false;
   }
-  if (is_command(PSTR("SP"))) {
-    command_setpoint();
-  } else if (is_command(PSTR("HELLO"))) {
-    command_hello();
-  } else if (is_command(PSTR("GO"))) {
-    command_go();
-  } else if (is_command(PSTR("END"))) {
-    command_end();
-  } else if (is_command(PSTR("MOVE"))) {
-    command_move();
-  } else if (is_command(PSTR("READ"))) {
-    return command_read();
-  } else if (is_command(PSTR("TEL"))) {
-    command_telemetry();
-  } else {
-    reply_error(PSTR("PARSE"));
+  switch (command_from(words[0])) {
+    case COMMAND_HELLO: command_hello(); break;
+    case COMMAND_LIM: command_limit(); break;
+    case COMMAND_SUM: command_sum(); break;
+    case COMMAND_WD: command_watchdog(); break;
+    case COMMAND_SP: command_setpoint(); break;
+    case COMMAND_GO: command_go(); break;
+    case COMMAND_END: command_end(); break;
+    case COMMAND_MOVE: command_move(); break;
+    case COMMAND_READ: return command_read();
+    case COMMAND_TEL: command_telemetry(); break;
+    default: reply_error(ERR_PARSE); break;
   }
   return false;
 }
 
 // ---- Real-time bytes ------------------------------------------------------------------------
 
-static void realtime_stop() {
-  player_stop();
-  expected_seq = 0;
-  host_send_P(PSTR("STOPPED"));
-}
-
-static void realtime_status() {
+static void send_status() {
   host_frame_begin();
-  host_frame_word_P(PSTR("S"));
-  host_frame_word_P(player_state_name());
+  host_frame_word_P(kind_word(KIND_S));
+  host_frame_word_P(relay_state_name());
   host_frame_number(setpoint_buffer_count());
   host_frame_number(setpoint_buffer_free());
-  host_frame_number((int32_t)player_clock_ms());
+  host_frame_number((int32_t)relay_clock_ms());
+  Code fault = safety_fault_code();
+  if (fault == CODE_NONE) {
+    host_frame_word_P(PSTR("-"));
+  } else {
+    host_frame_word_P(code_word(fault));
+  }
   host_frame_send();
 }
 
@@ -276,22 +331,39 @@ static void realtime_status() {
 void protocol_begin() {
   expected_seq = 0;
   read_waiting = false;
+  stopped_pending = false;
+  status_pending = false;
+}
+
+void protocol_realtime() {
+  if (host_take_stop()) {
+    servo_bus_stop_all();
+    player_abort();
+    move_abort();
+    safety_clear();
+    relay_set_state(STATE_IDLE);
+    servo_bus_rearm();
+    expected_seq = 0;
+    stopped_pending = true;
+  }
+  if (host_take_status()) status_pending = true;
 }
 
 void protocol_poll() {
-  // A few events per pass, so that the player's clock is never starved by a busy host.
-  for (uint8_t events = 0; events < 4; events++) {
-    HostEvent event = host_serial_poll();
-    if (event == HOST_NOTHING) break;
-    if (event == HOST_STOP) {
-      realtime_stop();
-    } else if (event == HOST_STATUS) {
-      realtime_status();
-    } else if (!handle_line()) {
-      host_line_release();
-    }
+  if (stopped_pending && host_tx_room() >= kHostFrameMax) {
+    host_send_kind(KIND_STOPPED);
+    stopped_pending = false;
   }
-  if (read_waiting && (int8_t)(servo_bus_cycles_done() - read_cycle) >= 0) {
+  if (status_pending && host_tx_room() >= kHostFrameMax) {
+    send_status();
+    status_pending = false;
+  }
+  // One command per pass, and only when its longest reply fits the transmit ring.
+  if (!read_waiting && host_tx_room() >= kHostFrameMax && host_serial_poll()) {
+    if (!handle_line()) host_line_release();
+  }
+  if (read_waiting && (int8_t)(servo_bus_cycles_done() - read_cycle) >= 0 &&
+      host_tx_room() >= kHostFrameMax) {
     finish_read();
     host_line_release();
   }

@@ -11,7 +11,7 @@
 
 // Firmware name and protocol version, as HELLO reports them (PROTOCOL.md).
 #define RELAY_FIRMWARE_NAME "morolab-relay"
-#define RELAY_PROTOCOL_VERSION 1
+#define RELAY_PROTOCOL_VERSION 2
 
 // ---- Host link (USB serial) -------------------------------------------------------------------
 
@@ -25,6 +25,14 @@
 // Most words one command body may have (SP with 7 servos has 10).
 #define RELAY_WORDS_MAX 10
 
+// The receive ring the interrupt fills (a power of two, at most 256). The host may have this
+// many bytes of command frames in flight (PROTOCOL.md "Flow control"); HELLO reports it.
+#define RELAY_RX_BUFFER 128
+
+// The transmit ring the interrupt drains (a power of two, at most 256). A command is taken
+// from the receive ring only when its longest reply fits, so no reply is ever dropped.
+#define RELAY_TX_BUFFER 256
+
 // ---- Servo bus (Makeblock Smart Servos MS-12A) ------------------------------------------------
 
 // The port the servo daisy chain hangs on (Serial2: TX 16, RX 17) and its baud rate.
@@ -34,19 +42,18 @@
 // Number of servos, with bus ids 1..RELAY_SERVO_COUNT (PROTOCOL.md: servo j has bus id j).
 #define RELAY_SERVO_COUNT 3
 
-// Joint limits in whole degrees of each servo's own angle reading, one value per servo. The
-// defaults are the RRR SCARA's (morobot_s_rrr). MOVE targets outside them are refused; while
-// playing, a servo at or beyond a limit that is driven further out gets PWM 0.
-#define RELAY_LIMITS_MIN { -100, -100, -180 }
-#define RELAY_LIMITS_MAX {  100,  100,  180 }
-
 // The sign of the angle change that a positive PWM gives (+1 or -1). The limit checks use it to
 // tell "driven further out" from "driven back in".
 #define RELAY_PWM_DIRECTION 1
 
 // How long the relay waits for a servo's answer (ACK or angle reply) before it gives up on that
-// frame and reports ERR SERVO <j> (PROTOCOL.md: 20 ms).
-#define RELAY_SERVO_TIMEOUT_MS 20
+// frame (PROTOCOL.md: 5 ms). A frame and its answer take about 1.5 ms at 115200 baud.
+#define RELAY_SERVO_TIMEOUT_MS 5
+
+// A servo that misses this many answers in a row is lost: during PLAY or MOVE that is
+// FAULT SERVO <j> (PWM 0 to every servo, latched); otherwise WARN SERVO <j>. After one miss
+// the servo is asked again at once, so a lost servo is known within about 2 x 7 ms.
+#define RELAY_SERVO_LOST_MISSES 2
 
 // How many times an unanswered PWM 0 (a stop) is sent again, after every other servo had its
 // turn. Other frames are not repeated: the next setpoint or read replaces them.
@@ -63,11 +70,33 @@
 #define RELAY_SETPOINT_MS_MAX 1000
 #define RELAY_PWM_MAX 255
 
-// Watchdog (PROTOCOL.md): while playing without END, when the host has sent nothing for
-// RELAY_HOST_SILENCE_MS and the buffer holds less than RELAY_LOW_WATER_MS of setpoints, every
-// servo gets PWM 0 and the relay reports ERR TIMEOUT.
-#define RELAY_HOST_SILENCE_MS 80
-#define RELAY_LOW_WATER_MS 100
+// Heartbeat watchdog (PROTOCOL.md): while playing, when the host has sent nothing (not even
+// '?') for this long, every servo gets PWM 0 and the relay latches FAULT TIMEOUT, however much
+// is buffered. WD sets it within MIN..MAX.
+#define RELAY_WATCHDOG_DEFAULT_MS 100
+#define RELAY_WATCHDOG_MIN_MS 20
+#define RELAY_WATCHDOG_MAX_MS 100
+
+// ---- Limits before motion -----------------------------------------------------------------------
+
+// The host sends each joint's limits (LIM) and any rule on two joints' sum (SUM) after HELLO;
+// SP, GO and MOVE are refused (ERR CONFIG) until every joint has its limits. While playing, a
+// joint's predicted stopping point must stay inside them: from its last angle read, its speed
+// (the larger of the measured one and the one its PWM gives), the time a stop takes to reach it
+// and its braking distance. A setpoint that would carry it past is FAULT LIMIT <j>.
+//
+// The speed a PWM gives, in °/s: the paper's eq 17 line v = 3.5096 |p| + 8.974 (in thousandths),
+// with this much headroom in percent for a servo faster than the fit, capped at RELAY_V_MAX_DPS.
+#define RELAY_SPEED_SLOPE_MILLI 3510
+#define RELAY_SPEED_INTERCEPT_MILLI 8974
+#define RELAY_SPEED_HEADROOM_PERCENT 5
+#define RELAY_DEAD_BAND_PWM 8
+#define RELAY_V_MAX_DPS 330
+// How hard a Smart Servo brakes on PWM 0, °/s² (an assumption, the simulator's too: measure it
+// on each robot; a lower value stops earlier), and how long a stop takes to reach every servo
+// once decided (the frame on the bus finishing, then one PWM 0 frame per servo).
+#define RELAY_BRAKE_DPS2 1500
+#define RELAY_STOP_LATENCY_MS 12
 
 // While playing or moving, the servos' angles are read at least this often (ms), telemetry or
 // not: the joint-limit checks and the MOVE arrival check depend on fresh angles.
@@ -107,8 +136,20 @@
 #if RELAY_PWM_DIRECTION != 1 && RELAY_PWM_DIRECTION != -1
 #error "RELAY_PWM_DIRECTION must be 1 or -1"
 #endif
-#if RELAY_SERVO_TIMEOUT_MS < 2 || RELAY_SERVO_TIMEOUT_MS > 100
-#error "RELAY_SERVO_TIMEOUT_MS must be 2..100: a servo frame and its answer take about 1.5 ms"
+#if RELAY_SERVO_TIMEOUT_MS < 2 || RELAY_SERVO_TIMEOUT_MS > 20
+#error "RELAY_SERVO_TIMEOUT_MS must be 2..20: a servo frame and its answer take about 1.5 ms"
+#endif
+#if RELAY_SERVO_LOST_MISSES < 1 || RELAY_SERVO_LOST_MISSES > 5
+#error "RELAY_SERVO_LOST_MISSES must be 1..5"
+#endif
+#if (RELAY_RX_BUFFER & (RELAY_RX_BUFFER - 1)) || RELAY_RX_BUFFER < 64 || RELAY_RX_BUFFER > 256
+#error "RELAY_RX_BUFFER must be a power of two within 64..256"
+#endif
+#if (RELAY_TX_BUFFER & (RELAY_TX_BUFFER - 1)) || RELAY_TX_BUFFER < 128 || RELAY_TX_BUFFER > 256
+#error "RELAY_TX_BUFFER must be a power of two within 128..256"
+#endif
+#if RELAY_BRAKE_DPS2 < 100 || RELAY_V_MAX_DPS < 50 || RELAY_STOP_LATENCY_MS < 1
+#error "limit prediction constants are out of range"
 #endif
 #if (RELAY_SERVO_COUNT + 1) * RELAY_SERVO_TIMEOUT_MS > 100
 #error "a stop must reach every servo within 100 ms even when none answers: (servos + 1) x timeout <= 100"
@@ -125,8 +166,8 @@
 #if RELAY_PWM_MAX < 1 || RELAY_PWM_MAX > 255
 #error "RELAY_PWM_MAX must be 1..255 (PROTOCOL.md)"
 #endif
-#if RELAY_HOST_SILENCE_MS < 20 || RELAY_LOW_WATER_MS < 0
-#error "RELAY_HOST_SILENCE_MS must be at least 20 ms, RELAY_LOW_WATER_MS not negative"
+#if RELAY_WATCHDOG_MIN_MS < 10 || RELAY_WATCHDOG_MAX_MS > 100 || RELAY_WATCHDOG_DEFAULT_MS < RELAY_WATCHDOG_MIN_MS || RELAY_WATCHDOG_DEFAULT_MS > RELAY_WATCHDOG_MAX_MS
+#error "the watchdog acts within at most 100 ms: RELAY_WATCHDOG_* must lie within 10..100"
 #endif
 #if RELAY_POLL_MS < 5 || RELAY_POLL_MS > 100
 #error "RELAY_POLL_MS must be 5..100: limit checks need fresh angles"

@@ -81,17 +81,21 @@ static int16_t pwm_wanted[RELAY_SERVO_COUNT];
 static int16_t move_angle[RELAY_SERVO_COUNT];
 static uint16_t move_rpm[RELAY_SERVO_COUNT];
 static int32_t angle[RELAY_SERVO_COUNT];
+static uint32_t angle_stamp[RELAY_SERVO_COUNT];   // millis() when each angle was read
 static uint8_t stop_retries[RELAY_SERVO_COUNT];
+static uint8_t misses[RELAY_SERVO_COUNT];         // answers missed in a row
 
 static uint8_t pwm_dirty;      // servos whose PWM has to go out
 static uint8_t retry_mask;     // servos whose unanswered PWM 0 goes out again
 static uint8_t move_mask;      // servos with a move to send
 static uint8_t read_mask;      // servos still to read in this cycle
+static uint8_t probe_mask;     // servos that just missed an answer: asked again at once
 static uint8_t angle_known;
-static uint8_t answering;      // servos not (yet) reported as silent
-static uint8_t timeouts;       // newly silent servos, for servo_bus_take_timeouts()
+static uint8_t lost;           // servos that missed RELAY_SERVO_LOST_MISSES answers in a row
+static uint8_t lost_new;       // newly lost, for servo_bus_take_lost()
 static bool urgent;            // a stop: every PWM first
 static uint8_t writes_in_row;
+static uint8_t turn;           // round robin: the servo whose turn is next
 
 static bool cycle_running;
 static uint32_t cycle_started;
@@ -109,23 +113,31 @@ static uint8_t rx[16];
 static uint8_t rx_length;
 static bool rx_in_frame;
 
-static uint8_t lowest(uint8_t mask) {
-  uint8_t j = 0;
-  while (!(mask & 1)) {
-    mask >>= 1;
-    j++;
+// The first servo in mask at or after the round robin's turn, or 0xFF when mask is empty. The
+// turn moves past the servo served, so no servo waits while another is served twice.
+static uint8_t take_turn(uint8_t *mask) {
+  if (!*mask) return 0xFF;
+  for (uint8_t i = 0; i < RELAY_SERVO_COUNT; i++) {
+    uint8_t j = turn + i;
+    if (j >= RELAY_SERVO_COUNT) j -= RELAY_SERVO_COUNT;
+    if (*mask & (1 << j)) {
+      *mask &= ~(1 << j);
+      turn = (j + 1 >= RELAY_SERVO_COUNT) ? 0 : j + 1;
+      return j;
+    }
   }
-  return j;
+  return 0xFF;
 }
 
 // ---- Public ---------------------------------------------------------------------------------
 
 void servo_bus_begin() {
   RELAY_BUS_SERIAL.begin(RELAY_BUS_BAUD);
-  pwm_dirty = retry_mask = move_mask = read_mask = angle_known = timeouts = 0;
-  answering = kAll;
+  pwm_dirty = retry_mask = move_mask = read_mask = probe_mask = angle_known = 0;
+  lost = lost_new = 0;
   urgent = false;
   writes_in_row = 0;
+  turn = 0;
   cycle_running = false;
   cycles_done = 0;
   done_stamp = 0;
@@ -136,7 +148,9 @@ void servo_bus_begin() {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     pwm_wanted[j] = 0;
     angle[j] = 0;
+    angle_stamp[j] = 0;
     stop_retries[j] = 0;
+    misses[j] = 0;
   }
 }
 
@@ -147,6 +161,8 @@ void servo_bus_set_pwm(uint8_t servo, int16_t pwm) {
   retry_mask &= ~bit;
   stop_retries[servo] = pwm == 0 ? RELAY_STOP_RETRIES : 0;
 }
+
+int16_t servo_bus_pwm(uint8_t servo) { return pwm_wanted[servo]; }
 
 void servo_bus_stop_all() {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) servo_bus_set_pwm(j, 0);
@@ -179,17 +195,19 @@ uint8_t servo_bus_cycles_done() { return cycles_done; }
 uint32_t servo_bus_cycle_stamp() { return done_stamp; }
 uint8_t servo_bus_cycle_failed() { return done_failed; }
 int32_t servo_bus_angle(uint8_t servo) { return angle[servo]; }
+uint32_t servo_bus_angle_stamp(uint8_t servo) { return angle_stamp[servo]; }
 bool servo_bus_angle_known(uint8_t servo) { return angle_known & (1 << servo); }
 
-uint8_t servo_bus_take_timeouts() {
-  uint8_t t = timeouts;
-  timeouts = 0;
+uint8_t servo_bus_take_lost() {
+  uint8_t t = lost_new;
+  lost_new = 0;
   return t;
 }
 
 void servo_bus_rearm() {
-  answering = kAll;
-  timeouts = 0;
+  lost = 0;
+  lost_new = 0;
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) misses[j] = 0;
 }
 
 // ---- Scheduler ------------------------------------------------------------------------------
@@ -213,7 +231,7 @@ static void send(Job what, uint8_t servo) {
 }
 
 static void finish_cycle_if_done() {
-  if (cycle_running && read_mask == 0 && job != JOB_READ) {
+  if (cycle_running && read_mask == 0) {   // called with no job running
     cycle_running = false;
     done_stamp = cycle_started;
     done_failed = cycle_failures;
@@ -222,15 +240,21 @@ static void finish_cycle_if_done() {
 }
 
 static void job_finished(bool answered) {
-  uint8_t bit = 1 << job_servo;
+  uint8_t j = job_servo;
+  uint8_t bit = 1 << j;
   if (answered) {
-    answering |= bit;
+    misses[j] = 0;
+    lost &= ~bit;
   } else {
-    if (answering & bit) timeouts |= bit;
-    answering &= ~bit;
-    if (job == JOB_PWM && pwm_wanted[job_servo] == 0 && !(pwm_dirty & bit) &&
-        stop_retries[job_servo] > 0) {
-      stop_retries[job_servo]--;
+    if (misses[j] < 255) misses[j]++;
+    if (misses[j] >= RELAY_SERVO_LOST_MISSES) {
+      if (!(lost & bit)) lost_new |= bit;   // reported once per outage
+      lost |= bit;
+    } else {
+      probe_mask |= bit;   // ask again at once: a lost servo is known quickly
+    }
+    if (job == JOB_PWM && pwm_wanted[j] == 0 && !(pwm_dirty & bit) && stop_retries[j] > 0) {
+      stop_retries[j]--;
       retry_mask |= bit;
     }
     if (job == JOB_READ) cycle_failures |= bit;
@@ -249,6 +273,7 @@ static void frame_received(const uint8_t *f, uint8_t n) {
   if (job == JOB_READ) {
     if (n == 9 && f[1] == kServiceServo && f[2] == kReadAngle) {
       angle[job_servo] = unpack_long(&f[3]);
+      angle_stamp[job_servo] = millis();
       angle_known |= 1 << job_servo;
       job_finished(true);
     }
@@ -278,27 +303,26 @@ static void receive() {
 }
 
 static void start_next() {
-  uint8_t writes = pwm_dirty | move_mask;
-  if (writes && (urgent || !read_mask || writes_in_row < RELAY_SERVO_COUNT)) {
-    writes_in_row++;
-    if (pwm_dirty) {
-      uint8_t j = lowest(pwm_dirty);
-      pwm_dirty &= ~(1 << j);
+  uint8_t j;
+  if (urgent) {   // a stop: every PWM 0 first, servo after servo
+    if ((j = take_turn(&pwm_dirty)) != 0xFF) {
       if (!pwm_dirty) urgent = false;
-      send(JOB_PWM, j);
-    } else {
-      uint8_t j = lowest(move_mask);
-      move_mask &= ~(1 << j);
-      send(JOB_MOVE, j);
+      return send(JOB_PWM, j);
     }
-  } else if (read_mask) {
+    urgent = false;
+  }
+  if ((j = take_turn(&probe_mask)) != 0xFF) return send(JOB_READ, j);
+  uint8_t writes = pwm_dirty | move_mask;
+  if (writes && (!read_mask || writes_in_row < RELAY_SERVO_COUNT)) {
+    writes_in_row++;
+    if ((j = take_turn(&pwm_dirty)) != 0xFF) return send(JOB_PWM, j);
+    if ((j = take_turn(&move_mask)) != 0xFF) return send(JOB_MOVE, j);
+  }
+  if ((j = take_turn(&read_mask)) != 0xFF) {
     writes_in_row = 0;
-    uint8_t j = lowest(read_mask);
-    read_mask &= ~(1 << j);
-    send(JOB_READ, j);
-  } else if (retry_mask) {
-    uint8_t j = lowest(retry_mask);
-    retry_mask &= ~(1 << j);
+    return send(JOB_READ, j);
+  }
+  if ((j = take_turn(&retry_mask)) != 0xFF) {
     send(JOB_PWM, j);
     job_is_retry = true;
   }

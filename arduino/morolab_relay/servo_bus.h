@@ -6,11 +6,13 @@
 //   - a move to an angle (command 0x33);
 //   - a read cycle: the angle of every servo (command 0x36).
 // Each frame waits for its answer (an ACK on service 0x15, or the angle reply) for at most
-// RELAY_SERVO_TIMEOUT_MS; then the bus gives up on it, notes the servo as not answering and
-// goes on with the next. Received frames whose checksum fails are ignored.
-// Writes go before reads, but never more than RELAY_SERVO_COUNT writes in a row while a read is
-// waiting, so telemetry and limit checks keep going under a fast stream. After a stop, every
-// PWM 0 goes out before anything else.
+// RELAY_SERVO_TIMEOUT_MS; then the bus gives up on it, asks that servo again at once (an angle
+// read), and counts the miss: RELAY_SERVO_LOST_MISSES in a row and the servo is lost. Received
+// frames whose checksum fails are ignored.
+// Servos take turns (round robin) within each kind of work, so no servo's update waits while
+// another's is sent twice. Writes go before reads, but never more than RELAY_SERVO_COUNT writes
+// in a row while a read is waiting, so telemetry and limit checks keep going under a fast
+// stream. After a stop, every PWM 0 goes out before anything else.
 //
 // Servos are numbered 0..RELAY_SERVO_COUNT-1 here; bus id = number + 1.
 
@@ -25,6 +27,7 @@ void servo_bus_begin();
 void servo_bus_poll();
 
 void servo_bus_set_pwm(uint8_t servo, int16_t pwm);
+int16_t servo_bus_pwm(uint8_t servo);   // the PWM last asked for
 // PWM 0 to every servo, ahead of everything else; pending moves are dropped.
 void servo_bus_stop_all();
 void servo_bus_move(uint8_t servo, int16_t angle, uint16_t rpm);
@@ -42,11 +45,12 @@ uint8_t servo_bus_cycle_failed();     // bit j set: servo j did not answer in th
 
 // The last angle read from a servo in degrees, and whether any read succeeded yet.
 int32_t servo_bus_angle(uint8_t servo);
+uint32_t servo_bus_angle_stamp(uint8_t servo);   // millis() of that read
 bool servo_bus_angle_known(uint8_t servo);
 
-// Servos that stopped answering since the last call (bit j = servo j), each reported once per
-// outage: a servo counts as answering again after its next answer, or after servo_bus_rearm().
-uint8_t servo_bus_take_timeouts();
+// Servos lost since the last call (bit j = servo j), each reported once per outage: a servo
+// counts as answering again after its next answer, or after servo_bus_rearm().
+uint8_t servo_bus_take_lost();
 void servo_bus_rearm();
 
 // Frame builders (the Makeblock frame F0 id service payload checksum F7); each returns the

@@ -1,0 +1,94 @@
+// safety.cpp: see safety.h.
+
+#include "safety.h"
+
+#include "host_serial.h"
+#include "limits.h"
+#include "move.h"
+#include "player.h"
+#include "relay_config.h"
+#include "relay_state.h"
+#include "servo_bus.h"
+
+static Code fault_code = CODE_NONE;
+static uint8_t fault_servo;
+static bool fault_unreported;
+static uint8_t warn_pending;      // servos to report with WARN SERVO
+static uint16_t watchdog_ms = RELAY_WATCHDOG_DEFAULT_MS;
+static bool quiet;                // boot: servos silent before the host speaks are not reported
+static uint32_t boot_heard;
+
+void safety_begin() {
+  fault_code = CODE_NONE;
+  fault_unreported = false;
+  warn_pending = 0;
+  watchdog_ms = RELAY_WATCHDOG_DEFAULT_MS;
+  quiet = true;
+  boot_heard = host_last_heard_ms();
+}
+
+void safety_fault(Code code, uint8_t servo) {
+  servo_bus_stop_all();
+  player_abort();
+  move_abort();
+  relay_set_state(STATE_FAULT);
+  if (fault_code == CODE_NONE) {   // the first cause is the one latched and reported
+    fault_code = code;
+    fault_servo = servo;
+    fault_unreported = true;
+  }
+}
+
+Code safety_fault_code() { return fault_code; }
+
+void safety_clear() {
+  fault_code = CODE_NONE;
+  fault_unreported = false;
+  if (relay_state() == STATE_FAULT) relay_set_state(STATE_IDLE);
+}
+
+void safety_set_watchdog(uint16_t ms) { watchdog_ms = ms; }
+void safety_reset_watchdog() { watchdog_ms = RELAY_WATCHDOG_DEFAULT_MS; }
+
+static void report() {
+  if (fault_unreported && host_tx_room() >= kHostFrameMax) {
+    if (fault_servo == kNoServo) {
+      host_send_code(fault_code);
+    } else {
+      host_send_code_number(fault_code, fault_servo + 1);
+    }
+    fault_unreported = false;
+  }
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT && warn_pending; j++) {
+    if ((warn_pending & (1 << j)) && host_tx_room() >= kHostFrameMax) {
+      host_send_code_number(WARN_SERVO, j + 1);
+      warn_pending &= ~(1 << j);
+    }
+  }
+}
+
+void safety_poll(uint32_t now) {
+  // Quiet ends when the boot stop is out or the host speaks.
+  if (quiet && (host_last_heard_ms() != boot_heard || !servo_bus_writes_pending())) quiet = false;
+  uint8_t lost = servo_bus_take_lost();
+  if (lost && !quiet) {
+    for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+      if (!(lost & (1 << j))) continue;
+      if (relay_moving()) {
+        safety_fault(FAULT_SERVO, j);
+      } else if (fault_code != FAULT_SERVO || fault_servo != j) {
+        warn_pending |= 1 << j;
+      }
+    }
+  }
+  if (relay_state() == STATE_PLAY) {
+    if ((uint32_t)(now - host_last_heard_ms()) >= watchdog_ms) {
+      safety_fault(FAULT_TIMEOUT, kNoServo);
+    } else {
+      limits_track();
+      uint8_t j = limits_motion_problem(now, player_pwm());
+      if (j != kNoJoint) safety_fault(FAULT_LIMIT, j);
+    }
+  }
+  report();
+}
