@@ -1,12 +1,18 @@
 """The pyserial client of the Arduino Mega relay: a Backend that plays Schedules on real servos.
 
+Opening a RelayBackend shakes hands with the relay (protocol version 2, ``arduino/PROTOCOL.md``)
+and sends it the robot's joint limits, which the relay then checks before every motion. Every
+wait has a deadline, and every error says what the relay reported and what to do.
+
 >>> RelayBackend.__mro__[1].__name__
 'Backend'
 """
 
 from __future__ import annotations
 
+import math
 import time
+from collections import deque
 from typing import Any
 
 import numpy as np
@@ -14,8 +20,9 @@ import numpy as np
 from ..backend import Backend, Recording, detect_events
 from ..errors import InvalidInputError, MorolabError
 from . import protocol as proto
+from .protocol import Code
 
-__all__ = ["RelayBackend", "RelayError", "find_port", "MEGA_USB_IDS"]
+__all__ = ["RelayBackend", "RelayError", "find_port", "MEGA_USB_IDS", "HEARTBEAT_S"]
 
 #: USB (vendor, product) ids of Arduino Mega 2560 boards and the usual clones' USB chips.
 MEGA_USB_IDS = {
@@ -27,13 +34,27 @@ MEGA_USB_IDS = {
     (0x0403, 0x6001): "FTDI USB serial (Mega clone)",
 }
 
+#: The host speaks at least this often (s) while the robot plays: the relay's heartbeat
+#: watchdog stops every servo after 100 ms of silence (PROTOCOL.md "Safety").
+HEARTBEAT_S = 0.025
+
+#: Other firmware a Mega (or a board on its port) may answer with, by a word of its banner.
+_KNOWN_BANNERS = {"grbl": "GRBL", "marlin": "Marlin", "klipper": "Klipper", "firmata": "Firmata",
+                  "repetier": "Repetier", "smoothie": "Smoothieware"}
+
 
 class RelayError(MorolabError):
-    """The relay cannot be reached or answered wrongly; ``recording`` keeps what was recorded."""
+    """The relay cannot be reached or answered wrongly; ``recording`` keeps what was recorded,
+    ``reply`` the relay's frame that caused it (if any)."""
 
-    def __init__(self, message: str, recording: Recording | None = None):
+    def __init__(self, message: str, recording: Recording | None = None, reply: proto.Reply | None = None):
         super().__init__(message)
         self.recording = recording
+        self.reply = reply
+
+    @property
+    def code(self) -> Code | None:
+        return self.reply.code if self.reply is not None else None
 
 
 def _no_hardware_under_test() -> None:
@@ -64,20 +85,38 @@ def find_port() -> str:
     )
 
 
+def _whole_degree_limits(limits) -> list[tuple[int, int]]:
+    """Joint limits rounded inwards to whole degrees (the relay's angles are whole degrees)."""
+    return [(int(math.ceil(lo - 1e-9)), int(math.floor(hi + 1e-9))) for lo, hi in np.asarray(limits, dtype=float)]
+
+
 class RelayBackend(Backend):
     """Play plans on a real morobot through the relay firmware (``arduino/morolab_relay``).
 
-    ``port`` None finds the Mega by its USB ids. ``robot`` gives the TCP path of recordings.
-    Opening waits for the firmware's handshake (the Mega restarts when its port opens).
+    ``port`` None finds the Mega by its USB ids. ``robot`` gives the joint limits the relay
+    enforces (sent at the handshake) and the TCP path of recordings; ``limits`` (one (low, high)
+    row per joint, °) overrides them, or gives them when ``robot`` is None. ``watchdog_ms`` is
+    the relay's heartbeat period (20..100 ms). Opening waits for the firmware's handshake (the
+    Mega restarts when its port opens).
+
+    A PWM sent with :meth:`send` holds while the host keeps talking to the relay: :meth:`wait`,
+    :meth:`angles` and :meth:`run` do. A program that goes quiet for longer than the watchdog
+    period has every servo stopped by the relay, and its next call raises saying so.
     """
 
-    def __init__(self, port: str | None = None, *, robot="rrr-scara", baudrate: int = 115200,
-                 handshake_timeout: float = 5.0, telemetry_ms: int = 20, serial_port=None):
+    def __init__(self, port: str | None = None, *, robot="rrr-scara", limits=None, baudrate: int = 115200,
+                 handshake_timeout: float = 5.0, telemetry_ms: int = 20, watchdog_ms: int = 100, serial_port=None):
         import serial
 
         from ..robots import robot as get_robot
 
         self.robot = None if robot is None else get_robot(robot)
+        if limits is None and self.robot is None:
+            raise InvalidInputError("the relay needs the joints' limits: give robot=... or limits=[(low, high), ...] in degrees.")
+        self._limits = _whole_degree_limits(limits if limits is not None else self.robot.limits)
+        if not 20 <= int(watchdog_ms) <= 100:
+            raise InvalidInputError(f"watchdog_ms must lie within 20..100 ms, got {watchdog_ms!r}.")
+        self._closed = False
         if serial_port is not None:
             self.serial = serial_port
             self.port = getattr(serial_port, "port", "given port")
@@ -85,15 +124,10 @@ class RelayBackend(Backend):
             _no_hardware_under_test()
             self.port = port or find_port()
             try:
-                self.serial = serial.Serial(self.port, baudrate, timeout=0.05, write_timeout=1.0)
-            except PermissionError:
-                raise RelayError(
-                    f"permission denied on {self.port}: add yourself to the dialout group "
-                    "(sudo usermod -aG dialout $USER, then log in again)."
-                ) from None
+                self.serial = serial.Serial(self.port, baudrate, timeout=0.02, write_timeout=1.0)
             except (serial.SerialException, OSError) as err:
                 text = str(err)
-                if "Permission denied" in text or "Errno 13" in text:
+                if isinstance(err, PermissionError) or "Permission denied" in text or "Errno 13" in text:
                     raise RelayError(
                         f"permission denied on {self.port}: add yourself to the dialout group "
                         "(sudo usermod -aG dialout $USER, then log in again)."
@@ -101,98 +135,242 @@ class RelayBackend(Backend):
                 raise RelayError(f"cannot open {self.port}: {text}. Is the board connected?") from None
         self._lines = proto.LineReader()
         self._telemetry: list[tuple[float, list[int]]] = []
-        self._pending: list[proto.Reply] = []
         self._events_text: list[str] = []
+        self._faults: list[proto.Reply] = []
         self._t0 = time.monotonic()
+        self._t_go = None  # host time of the GO whose board clock stamps the telemetry
         self._seq = 0
+        self._last_sent = 0.0
+        self._held: list[int] | None = None
         self._commands: list[tuple[float, list[int]]] = []
-        self.joints = self._handshake(handshake_timeout)
-        if self.robot is not None and self.robot.joints != self.joints:
-            raise RelayError(f"the relay drives {self.joints} servos but the {self.robot.name} has {self.robot.joints}.")
-        self._command(f"TEL {int(telemetry_ms)}", "TEL")
+        self._status_seen: proto.Status | None = None
+        self._done = False
+        self._stopped = False
+        try:
+            hello = self._handshake(handshake_timeout)
+            self.joints = hello.servos
+            self.rx_buffer = hello.rx_buffer
+            if self.robot is not None and self.robot.joints != self.joints:
+                raise RelayError(f"the relay drives {self.joints} servos but the {self.robot.name} has {self.robot.joints}.")
+            if len(self._limits) != self.joints:
+                raise InvalidInputError(f"limits needs one (low, high) row per joint ({self.joints}), got {len(self._limits)}.")
+            self._configure(int(watchdog_ms), int(telemetry_ms))
+        except BaseException:
+            self._close_port()
+            raise
 
     def __repr__(self) -> str:
-        return f"RelayBackend({self.port!r}, {self.joints} servos)"
+        state = "closed" if self._closed else f"{self.joints} servos"
+        return f"RelayBackend({self.port!r}, {state})"
 
+    # ---- life cycle ------------------------------------------------------------------------
     def close(self) -> None:
+        """Stop every servo (PWM 0) and close the port. Safe to call more than once."""
+        if self._closed:
+            return
+        try:
+            self._write(b"!")
+            self._held = None
+        except RelayError:
+            pass  # the port is gone: the relay's watchdog stops the servos by itself
+        self._close_port()
+
+    def _close_port(self) -> None:
+        self._closed = True
         try:
             self.serial.close()
-        except Exception:  # pragma: no cover
+        except Exception:  # pragma: no cover - a port whose device vanished
             pass
 
-    def __enter__(self):
+    def __enter__(self) -> "RelayBackend":
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc) -> None:
         self.close()
 
     # ---- wire ------------------------------------------------------------------------------
     def _write(self, data: bytes) -> None:
         import serial
 
+        if self._closed:
+            raise RelayError(f"the connection to {self.port} is closed: open a new RelayBackend.")
         try:
             self.serial.write(data)
         except (serial.SerialException, OSError) as err:
             raise RelayError(f"lost the connection to {self.port}: {err}", self._partial()) from None
+        self._last_sent = time.monotonic()
 
-    def _read_replies(self, timeout: float) -> list[proto.Reply]:
+    def _read(self, timeout: float) -> tuple[list[proto.Reply], list[bytes]]:
+        """Frames (and lines that are not frames) within ``timeout`` s; returns at the first."""
         import serial
 
         deadline = time.monotonic() + timeout
         out: list[proto.Reply] = []
+        noise: list[bytes] = []
         while True:
             try:
                 data = self.serial.read(max(1, self.serial.in_waiting))
-            except (serial.SerialException, OSError) as err:
+            except (serial.SerialException, OSError, TypeError) as err:
                 raise RelayError(f"lost the connection to {self.port}: {err}", self._partial()) from None
             for line in self._lines.feed(data):
                 try:
                     reply = proto.decode(line)
                 except proto.FrameError:
-                    continue  # noise (e.g. the bootloader's bytes after a reset)
-                if reply.kind == "T":
-                    values = reply.ints
-                    self._telemetry.append((time.monotonic() - self._t0, values[1:]))
-                else:
-                    if reply.kind == "ERR" and reply.words and reply.words[0] in ("UNDERRUN", "TIMEOUT", "LIMIT", "SERVO"):
-                        self._events_text.append(" ".join(reply.words))
+                    noise.append(line)  # e.g. the bootloader's bytes after a reset
+                    continue
+                if not self._note(reply):
                     out.append(reply)
-            if out or time.monotonic() >= deadline:
-                return out
+            if out or noise or time.monotonic() >= deadline:
+                return out, noise
+
+    def _note(self, reply: proto.Reply) -> bool:
+        """Takes in the unsolicited frames (T, FAULT, WARN, S, DONE, STOPPED); True when it was one."""
+        if reply.kind == "T":
+            values = reply.ints
+            if len(values) == self.joints + 1:
+                if self._t_go is not None:
+                    t = self._t_go + values[0] / 1000.0
+                else:
+                    t = time.monotonic() - self._t0
+                self._telemetry.append((t, values[1:]))
+            return True
+        if reply.kind in ("FAULT", "WARN"):
+            self._events_text.append(str(reply))
+            if reply.kind == "FAULT":
+                self._faults.append(reply)
+            return True
+        if reply.kind == "S":
+            try:
+                self._status_seen = proto.Status.parse(reply)
+            except proto.FrameError:
+                self._events_text.append(f"unreadable status {str(reply)!r}")
+            return True
+        if reply.kind == "DONE":
+            self._done = True
+            return True
+        if reply.kind == "STOPPED":
+            self._stopped = True
+            return True
+        return False
+
+    def _replies(self, timeout: float) -> list[proto.Reply]:
+        return self._read(timeout)[0]
+
+    def _explain(self, reply: proto.Reply, what: str) -> str:
+        """A sentence for an ERR reply to ``what`` or a FAULT frame."""
+        code = reply.code
+        if code is None:
+            return f"the relay answered {what} with {str(reply)!r}, which this morolab does not know: is the firmware from this morolab?"
+        j = reply.joint
+        if code is Code.ERR_LIMIT:
+            lo, hi = self._limits[j - 1]
+            return (f"the relay refused {what}: joint {j}'s target is outside its limits [{lo}, {hi}]° "
+                    "(checked on the relay): choose a target inside them.")
+        if code is Code.ERR_BUSY:
+            state = reply.words[1] if len(reply.words) > 1 else "?"
+            advice = {
+                "PLAY": "a schedule is playing: wait for it, or stop it with backend.stop()",
+                "MOVE": "a MOVE is under way: wait for it (backend.wait), or stop it with backend.stop()",
+                "FAULT": "a fault is latched (every servo got PWM 0): backend.stop() clears it once you know why",
+            }.get(state, "stop it with backend.stop()")
+            return f"the relay refused {what}: it is in state {state}; {advice}."
+        if code is Code.ERR_FULL:
+            return f"the relay refused {what}: its setpoint buffer is full (the host ran ahead of the flow control)."
+        if code is Code.FAULT_LIMIT:
+            lo, hi = self._limits[j - 1]
+            return (f"FAULT LIMIT {j}: the relay stopped every servo because a setpoint would have carried "
+                    f"joint {j} past its limits [{lo}, {hi}]° at its speed (checked before motion). "
+                    "Plan the move inside the limits, or slower near them; backend.stop() clears the fault.")
+        if code is Code.FAULT_SERVO:
+            return (f"FAULT SERVO {j}: servo {j} stopped answering on the bus while the robot moved, so the "
+                    "relay stopped every servo. Check its cable and power; backend.stop() clears the fault.")
+        if code is Code.FAULT_UNDERRUN:
+            return ("FAULT UNDERRUN: the relay's setpoint buffer ran dry before the end of the schedule (the "
+                    "host fell behind), so it stopped every servo. Use longer slots, or a less busy computer.")
+        if code is Code.FAULT_TIMEOUT:
+            return ("FAULT TIMEOUT: the host sent nothing for the relay's watchdog period while the robot "
+                    "played, so the relay stopped every servo. A held PWM needs the host to keep talking "
+                    "(backend.wait keeps it alive); backend.stop() clears the fault.")
+        return f"the relay refused {what}: {str(reply)} ({code.meaning})."
+
+    def _raise_fault(self, during: str) -> None:
+        if self._faults:
+            reply = self._faults[-1]
+            self._held = None
+            raise RelayError(f"{self._explain(reply, during)} (during {during})", self._partial(), reply)
 
     def _command(self, body: str, expect: str, timeout: float = 1.0) -> proto.Reply:
+        """Send one command frame and wait for its reply (the other frames are noted)."""
+        what = body.split()[0]
         self._write(proto.encode(body))
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            for reply in self._read_replies(deadline - time.monotonic()):
-                if reply.kind == "OK" and reply.words and reply.words[0] == expect:
+            for reply in self._replies(deadline - time.monotonic()):
+                if reply.kind == "OK" and reply.words[:1] == (expect,):
                     return reply
-                if reply.kind == "ERR" and reply.words and reply.words[0] in ("UNDERRUN", "TIMEOUT", "LIMIT", "SERVO"):
-                    self._pending.append(reply)
-                    continue
                 if reply.kind == "ERR":
-                    raise RelayError(f"the relay refused {body.split()[0]}: {' '.join(reply.words)}", self._partial())
-                self._pending.append(reply)
-        raise RelayError(f"no answer to {body.split()[0]} from {self.port} within {timeout:g} s: is the relay running?", self._partial())
+                    raise RelayError(self._explain(reply, what), self._partial(), reply)
+                self._events_text.append(f"unexpected {str(reply)!r} while waiting for OK {expect}")
+        raise RelayError(f"no answer to {what} from {self.port} within {timeout:g} s: is the relay still connected and running?",
+                         self._partial())
 
-    def _handshake(self, timeout: float) -> int:
+    def _handshake(self, timeout: float) -> proto.Hello:
         deadline = time.monotonic() + timeout
+        heard: list[bytes] = []
         while time.monotonic() < deadline:
             self._write(proto.encode("HELLO"))
-            for reply in self._read_replies(0.5):
-                if reply.kind == "OK" and reply.words[:1] == ("HELLO",):
-                    name, version, servos = (reply.words + ("", "", ""))[1:4]
-                    if name != proto.FIRMWARE or version != str(proto.VERSION):
+            tried = time.monotonic()
+            while time.monotonic() - tried < 0.5 and time.monotonic() < deadline:
+                replies, noise = self._read(0.1)
+                heard.extend(n for n in noise if n.strip())
+                for reply in replies:
+                    if reply.kind == "ERR" and reply.code is Code.ERR_BUSY:
+                        state = reply.words[1] if len(reply.words) > 1 else "busy"
+                        self._write(b"!")
                         raise RelayError(
-                            f"{self.port} runs firmware {name!r} protocol {version!r}; morolab needs "
-                            f"{proto.FIRMWARE!r} protocol {proto.VERSION}: upload arduino/morolab_relay (see README)."
+                            f"the relay on {self.port} was in state {state} when morolab connected: another "
+                            "program (or an earlier run) was driving the robot. morolab sent the real-time "
+                            "stop, so every servo got PWM 0; open the RelayBackend again to use it.",
+                            reply=reply,
                         )
-                    self._seq = 0
-                    return int(servos)
+                    if reply.kind == "OK" and reply.words[:1] == ("HELLO",):
+                        try:
+                            hello = proto.Hello.parse(reply)
+                        except proto.FrameError as err:
+                            raise RelayError(f"{err} Upload the relay firmware of this morolab (arduino/morolab_relay, see README).",
+                                             reply=reply) from None
+                        if hello.name != proto.FIRMWARE or hello.version != proto.VERSION:
+                            raise RelayError(
+                                f"{self.port} runs firmware {hello.name!r} protocol {hello.version}; this morolab "
+                                f"speaks {proto.FIRMWARE!r} protocol {proto.VERSION}: upload the relay firmware "
+                                "of this morolab (arduino/morolab_relay, see README).",
+                                reply=reply,
+                            )
+                        self._seq = 0
+                        return hello
+                    heard.append(str(reply).encode())
+        if heard:
+            text = b" | ".join(h.strip() for h in heard[:3]).decode("ascii", errors="replace")
+            who = next((name for key, name in _KNOWN_BANNERS.items() if key in text.lower()), None)
+            who = f"that is {who}, not the morolab relay" if who else "that is not the morolab relay's handshake"
+            raise RelayError(f"no handshake from {self.port} within {timeout:g} s: it answered {text[:120]!r}; {who}. "
+                             "Upload arduino/morolab_relay to the board (see README), or check the port.")
         raise RelayError(
-            f"no handshake from {self.port} within {timeout:g} s: is the morolab relay firmware "
-            "uploaded (arduino/morolab_relay, see README)?"
+            f"no handshake from {self.port} within {timeout:g} s: nothing answered. Is the morolab relay "
+            "firmware uploaded (arduino/morolab_relay, see README), and is this the board's port?"
         )
+
+    def _configure(self, watchdog_ms: int, telemetry_ms: int) -> None:
+        """The robot's limits, its rule, the watchdog and telemetry periods."""
+        for j, (lo, hi) in enumerate(self._limits, start=1):
+            self._command(f"LIM {j} {lo} {hi}", "LIM")
+        elbow = getattr(self.robot, "elbow_range", None)
+        if elbow is not None and self.joints == 3:
+            # the palletiser's rule 20 <= 90 - q2 - q3 <= 135, as a rule on q2 + q3
+            lo, hi = elbow
+            self._command(f"SUM 2 3 {int(math.ceil(90 - hi))} {int(math.floor(90 - lo))}", "SUM")
+        self._command(f"WD {watchdog_ms}", "WD")
+        self._command(f"TEL {telemetry_ms}", "TEL")
 
     # ---- Backend primitives ----------------------------------------------------------------
     def now(self) -> float:
@@ -200,60 +378,129 @@ class RelayBackend(Backend):
 
     def angles(self) -> np.ndarray:
         reply = self._command("READ", "READ")
-        return np.array(reply.ints, dtype=int)
+        self._raise_fault("READ")
+        values = reply.ints
+        if len(values) != self.joints:
+            raise RelayError(f"the relay's READ answer {str(reply)!r} does not give {self.joints} angles.", self._partial(), reply)
+        return np.array(values, dtype=int)
 
     def reset(self, q) -> None:
         """A real robot cannot be put anywhere: start a new recording where it stands."""
         self._telemetry = []
         self._events_text = []
         self._commands = []
+        self._t_go = None
         self._t0 = time.monotonic()
 
     def send(self, pwm) -> None:
-        """Run at these PWMs now (clears the buffer with a real-time stop first)."""
+        """Run at these PWMs now (after a real-time stop that clears the buffer and any fault).
+
+        The PWMs hold while the host keeps talking: :meth:`wait` tops the relay's buffer up and
+        keeps its watchdog fed. If the program goes quiet for longer than the watchdog period
+        the relay stops every servo (FAULT TIMEOUT) and the next call raises.
+        """
         p = [int(x) for x in np.asarray(pwm).reshape(-1)]
+        if len(p) != self.joints or any(abs(x) > 255 for x in p):
+            raise InvalidInputError(f"send needs {self.joints} whole PWMs within -255..255, got {p}.")
+        self._raise_fault("send")
         self.stop()
         self._commands.append((self.now(), p))
-        if any(p):
-            for _ in range(2):
-                self._setpoint(1000, p)
+        self._held = p if any(p) else None
+        if self._held:
+            for _ in range(3):
+                self._setpoint(100, p)
             self._command("GO", "GO")
+            self._t_go = time.monotonic() - self._t0
 
     def stop(self) -> None:
-        """The real-time stop: every servo PWM 0 now, the buffer cleared."""
+        """The real-time stop: every servo PWM 0 now, the buffer cleared, a fault cleared."""
+        self._stopped = False
+        self._held = None
         self._write(b"!")
         deadline = time.monotonic() + 1.0
         while time.monotonic() < deadline:
-            for reply in self._read_replies(0.2):
-                if reply.kind == "STOPPED":
-                    self._seq = 0
-                    self._commands.append((self.now(), [0] * self.joints))
-                    return
-        raise RelayError(f"no answer to the stop from {self.port}", self._partial())
+            self._replies(0.05)
+            if self._stopped:
+                self._seq = 0
+                self._faults = []
+                self._commands.append((self.now(), [0] * self.joints))
+                return
+        raise RelayError(f"no answer to the stop from {self.port} within 1 s: is the relay still connected?", self._partial())
 
     def move_to(self, q, speed_rpm: float = 25.0) -> None:
-        a = [int(round(x)) for x in np.asarray(q, dtype=float).reshape(-1)]
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if q.size != self.joints or not np.isfinite(q).all():
+            raise InvalidInputError(f"move_to needs {self.joints} finite joint angles, got {q.tolist()}.")
+        if not 1 <= round(speed_rpm) <= 50:
+            raise InvalidInputError(f"speed_rpm must lie within 1..50 rpm, got {speed_rpm!r}.")
+        self._raise_fault("move_to")
+        self._done = False
+        a = [int(round(x)) for x in q]
         self._command("MOVE " + " ".join(map(str, a)) + f" {int(round(speed_rpm))}", "MOVE")
 
     def wait(self, seconds: float) -> None:
-        end = time.monotonic() + max(0.0, seconds)
-        while time.monotonic() < end:
-            self._pending.extend(self._read_replies(min(0.05, max(0.0, end - time.monotonic()))))
+        """Let ``seconds`` pass, keeping the relay's watchdog fed and a held PWM topped up."""
+        if not (seconds >= 0 and math.isfinite(seconds)):
+            raise InvalidInputError(f"wait needs a time of 0 s or more, got {seconds}.")
+        end = time.monotonic() + seconds
+        while True:
+            self._raise_fault("wait")
+            left = end - time.monotonic()
+            if left <= 0:
+                return
+            if time.monotonic() - self._last_sent >= HEARTBEAT_S:
+                status, self._status_seen = self._status_seen, None
+                if self._held is not None and status is not None and status.buffered < 3:
+                    self._setpoint(100, self._held)
+                else:
+                    self._write(b"?")
+            self._replies(min(HEARTBEAT_S, left))
+
+    def is_still(self) -> bool:
+        """True when no joint moves: the relay neither plays nor moves, and two angle reads 30 ms
+        apart agree."""
+        status = self._status()
+        if status.state in ("PLAY", "MOVE"):
+            return False
+        first = self.angles()
+        self.wait(0.03)
+        return bool((self.angles() == first).all())
+
+    def _all_still(self) -> bool:
+        return self.is_still()
 
     def _setpoint(self, ms: int, pwm: list[int]) -> int:
         reply = self._command(f"SP {self._seq} {ms} " + " ".join(map(str, pwm)), "SP")
         self._seq = (self._seq + 1) % 65536
-        return int(reply.words[2]) if len(reply.words) > 2 else 0
+        return int(reply.words[2]) if len(reply.words) > 2 and reply.words[2].isdigit() else 0
+
+    def _status(self, timeout: float = 1.0) -> proto.Status:
+        self._status_seen = None
+        self._write(b"?")
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self._replies(0.05)
+            if self._status_seen is not None:
+                return self._status_seen
+        raise RelayError(f"no status report from {self.port} within {timeout:g} s: is the relay still connected?", self._partial())
 
     # ---- playing a schedule ----------------------------------------------------------------
-    def run(self, schedule, *, settle: float = 0.5, final_stop: bool = True) -> Recording:
-        """Stream ``schedule`` into the relay's buffer and record the telemetry until DONE."""
+    def run(self, schedule, *, settle: float = 0.5, final_stop: bool = True, timeout: float | None = None) -> Recording:
+        """Stream ``schedule`` into the relay's buffer and record the telemetry until DONE.
+
+        Frames go out in a window counted against the relay's receive buffer (PROTOCOL.md
+        "Flow control"). Raises RelayError, with the Recording so far, when the relay reports a
+        fault (a servo lost, a limit, an underrun) or DONE does not come within ``timeout`` s
+        (default: the schedule's duration + 3 s).
+        """
         from ..trajectory import Schedule
 
         if not isinstance(schedule, Schedule):
             raise InvalidInputError(f"run() plays a Schedule (from trajectory.schedule()), got {type(schedule).__name__}.")
         if schedule.joints != self.joints:
             raise InvalidInputError(f"the schedule drives {schedule.joints} joints, the relay has {self.joints}.")
+        if not (settle >= 0 and math.isfinite(settle)):
+            raise InvalidInputError(f"settle must be 0 s or more, got {settle!r}.")
         self.stop()
         if schedule.start is not None:
             here = self.angles()
@@ -267,36 +514,86 @@ class RelayBackend(Backend):
         self.reset(schedule.start)
         edges = np.round(np.append(schedule.t, schedule.duration) * 1000).astype(int)
         rows = [(int(b - a), [int(x) for x in row]) for a, b, row in zip(edges[:-1], edges[1:], schedule.pwm) if b > a]
-        started = False
-        free = 1
-        for i, (ms, pwm) in enumerate(rows):
-            while free <= 0:
-                self._pending.extend(self._read_replies(0.01))
-                free = int(self._status()[2])
-            free = self._setpoint(ms, pwm)
-            self._commands.append((self.now(), pwm))
-            if not started and (i >= 3 or i == len(rows) - 1):
-                self._command("GO", "GO")
-                started = True
-        if final_stop:
-            self._command("END", "END")
-        deadline = time.monotonic() + schedule.duration + 2.0
-        done = False
-        while time.monotonic() < deadline and not done:
-            for reply in self._read_replies(0.05):
-                done = done or reply.kind == "DONE"
+        limit = (schedule.duration + 3.0) if timeout is None else float(timeout)
+        deadline = time.monotonic() + limit
+        self._done = False
+        self._stream(rows, final_stop, deadline, limit)
+        while not self._done:
+            self._raise_fault("run")
+            if time.monotonic() >= deadline:
+                self._write(b"!")
+                status = self._status_seen
+                said = f" (its last status: {status.state}, {status.buffered} setpoints buffered)" if status else ""
+                raise RelayError(f"the relay did not report DONE within {limit:g} s of the start{said}: morolab stopped "
+                                 "every servo. Is the relay still connected?", self._partial())
+            if time.monotonic() - self._last_sent >= HEARTBEAT_S:
+                self._write(b"?")
+            self._replies(HEARTBEAT_S)
+        self._raise_fault("run")
         self.wait(settle)
         return self.recording(goal=schedule.goal, mode="schedule on the relay")
 
-    def _status(self) -> tuple[str, ...]:
-        self._write(b"?")
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline:
-            for reply in self._read_replies(0.2):
-                if reply.kind == "S":
-                    return reply.words
-                self._pending.append(reply)
-        raise RelayError(f"no status report from {self.port}", self._partial())
+    def _stream(self, rows: list[tuple[int, list[int]]], final_stop: bool, deadline: float, limit: float) -> None:
+        """Send the setpoints, GO and END with a window of frames in flight."""
+        window = max(64, self.rx_buffer)
+        in_flight: deque[tuple[str, int]] = deque()  # (command, frame bytes) awaiting replies
+        free = None  # setpoints the relay can take, from its last OK SP, minus those in flight
+        t_row = 0.0
+        frames: list[tuple[str, bytes]] = []
+        for i, (ms, pwm) in enumerate(rows):
+            frames.append(("SP", proto.encode(f"SP {(self._seq + i) % 65536} {ms} " + " ".join(map(str, pwm)))))
+            self._commands.append((t_row, pwm))
+            t_row += ms / 1000.0
+            if i == min(3, len(rows) - 1):
+                frames.append(("GO", proto.encode("GO")))
+        if not rows:
+            frames.append(("GO", proto.encode("GO")))
+        if final_stop:
+            frames.append(("END", proto.encode("END")))
+        self._seq = (self._seq + len(rows)) % 65536
+        shift_commands = len(self._commands) - len(rows)
+        sent = 0
+        while sent < len(frames) or in_flight:
+            self._raise_fault("run")
+            if time.monotonic() >= deadline:
+                self._write(b"!")
+                raise RelayError(f"the relay did not take the schedule within {limit:g} s (its buffer stayed full): "
+                                 "morolab stopped every servo. Is the relay still playing?", self._partial())
+            progressed = False
+            while sent < len(frames):
+                what, frame = frames[sent]
+                bytes_in_flight = sum(n for _, n in in_flight)
+                sps_in_flight = sum(1 for c, _ in in_flight if c == "SP")
+                if bytes_in_flight + len(frame) > window:
+                    break
+                if what == "SP" and free is not None and free - sps_in_flight <= 0:
+                    break
+                if what == "SP" and free is None and sps_in_flight >= 1:
+                    break  # the first reply tells how much room there is
+                self._write(frame)
+                in_flight.append((what, len(frame)))
+                sent += 1
+                progressed = True
+            if not progressed and time.monotonic() - self._last_sent >= HEARTBEAT_S:
+                self._write(b"?")  # the buffer is full: keep the watchdog fed while it drains
+            for reply in self._replies(0.002 if progressed else HEARTBEAT_S):
+                if not in_flight:
+                    self._events_text.append(f"unexpected {str(reply)!r}")
+                    continue
+                what, _ = in_flight.popleft()
+                if reply.kind == "ERR":
+                    self._write(b"!")
+                    raise RelayError(self._explain(reply, what) + " morolab stopped every servo.", self._partial(), reply)
+                if what == "SP":
+                    free = int(reply.words[2]) if len(reply.words) > 2 and reply.words[2].isdigit() else 0
+                elif what == "GO":
+                    self._t_go = time.monotonic() - self._t0
+                    for k in range(shift_commands, len(self._commands)):
+                        t, pwm = self._commands[k]
+                        self._commands[k] = (self._t_go + t, pwm)
+            if free is not None and free <= 0 and self._status_seen is not None and not any(c == "SP" for c, _ in in_flight):
+                free = self._status_seen.free
+                self._status_seen = None
 
     # ---- recording -------------------------------------------------------------------------
     def _partial(self) -> Recording | None:
@@ -310,11 +607,14 @@ class RelayBackend(Backend):
             t = np.array([0.0])
             q = np.zeros((1, self.joints))
         else:
-            t = np.array([x[0] for x in self._telemetry])
-            q = np.array([x[1] for x in self._telemetry], dtype=float)
+            order = sorted(range(len(self._telemetry)), key=lambda i: self._telemetry[i][0])
+            t = np.array([self._telemetry[i][0] for i in order])
+            q = np.array([self._telemetry[i][1] for i in order], dtype=float)
+            keep = np.append(True, np.diff(t) > 0)
+            t, q = t[keep], q[keep]
         v = np.gradient(q, t, axis=0) if len(t) > 1 else np.zeros_like(q)
         pwm = np.zeros(q.shape, dtype=int)
-        for when, row in self._commands:
+        for when, row in sorted(self._commands, key=lambda c: c[0]):
             pwm[t >= when] = row
         tcp = None
         if self.robot is not None:

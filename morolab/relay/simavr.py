@@ -1,65 +1,212 @@
-"""The relay firmware running in simavr, with simulated Smart Servos on its servo bus: the whole
+"""The relay firmware running in simavr, with emulated Smart Servos on its servo bus: the whole
 path to a real morobot without a board (for tests, benchmarks, and trying the relay out).
 
+The harness (``arduino/sim/relay_sim.c``) runs the real firmware on a simulated ATmega2560,
+bridges its USB port (UART0) to a pty that pyserial opens, and answers its servo bus (UART2)
+itself, in simulated time, with servos that step the same model as :class:`morolab.SimBackend`
+(``tests/test_firmware.py`` holds the two to each other). Every bus frame, host byte and reply
+comes back stamped with the simulated time, so timing claims do not depend on a busy machine.
+
 Needs the firmware and harness built by ``script/firmware`` (Debian packages gcc-avr, avr-libc,
-arduino-core-avr, simavr, libsimavr-dev, libsimavrparts1, libsimavr-examples, libelf-dev, gcc).
+arduino-core-avr, simavr, libsimavr-dev, libsimavr-examples, libelf-dev, gcc).
 """
 
 from __future__ import annotations
 
 import os
 import subprocess
+import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import MorolabError
-from ..sim.bus import ServoBusEmulator
+import numpy as np
+
+from ..errors import InvalidInputError, MorolabError
 from . import protocol as proto
 from .client import RelayBackend
 
-__all__ = ["SimulatedMega", "FIRMWARE_ELF", "HARNESS"]
+__all__ = ["SimulatedMega", "BusLog", "FIRMWARE_ELF", "HARNESS", "SERVO_FIELDS"]
 
 _ROOT = Path(__file__).resolve().parents[2]
 FIRMWARE_ELF = _ROOT / "build" / "firmware" / "morolab_relay.elf"
 HARNESS = _ROOT / "build" / "sim" / "relay-sim"
 
+#: The servo parameters the harness takes per servo, in its order (the fields of
+#: ``morolab.sim.servo.ServoDynamics``; relay_sim.c's SERVO_FIELDS).
+SERVO_FIELDS = (
+    "dead_band", "v_at_dead_band", "slope", "intercept", "knee_pwm", "v_max", "gain",
+    "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max", "coast_decel",
+    "stop_decel", "regulator_gain", "arrive_band", "brake_decel", "counts_per_rev",
+)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """The emulated servos' true angles: ``t`` (s of simulated time), ``q[sample, joint]`` (°)."""
+
+    t: np.ndarray
+    q: np.ndarray
+
+
+class BusLog:
+    """What the harness reports, in simulated time (s since the CPU started)."""
+
+    def __init__(self, joints: int) -> None:
+        self.joints = joints
+        self._lock = threading.Lock()
+        self._pwm: list[tuple[float, int, int]] = []
+        self._moves: list[tuple[float, int, int, int]] = []
+        self._frames: list[tuple[float, bytes]] = []
+        self._host_in: list[tuple[float, int]] = []
+        self._host_out: list[tuple[float, str]] = []
+        self._q_t: list[float] = []
+        self._q: list[list[float]] = []
+
+    def _line(self, line: str) -> None:
+        kind, _, rest = line.partition(" ")
+        stamp, _, rest = rest.partition(" ")
+        try:
+            t = int(stamp) / 1e6
+        except ValueError:
+            return
+        with self._lock:
+            if kind == "Q":
+                self._q_t.append(t)
+                self._q.append([float(x) for x in rest.split()])
+            elif kind == "P":
+                dev, pwm = rest.split()
+                self._pwm.append((t, int(dev), int(pwm)))
+            elif kind == "H":
+                self._host_in.append((t, int(rest, 16)))
+            elif kind == "O":
+                self._host_out.append((t, rest))
+            elif kind == "M":
+                dev, angle, rpm = rest.split()
+                self._moves.append((t, int(dev), int(angle), int(rpm)))
+            elif kind == "F":
+                self._frames.append((t, bytes.fromhex(rest)))
+
+    # ---- what tests and benchmarks look at --------------------------------------------------
+    def pwm_frames(self, *, with_times: bool = False) -> list[tuple]:
+        """(bus id, PWM) of every PWM frame that reached the bus, in order (with ``with_times``:
+        (time s, bus id, PWM))."""
+        with self._lock:
+            return [x if with_times else x[1:] for x in self._pwm]
+
+    def moves(self) -> list[tuple[float, int, int, int]]:
+        """(time s, bus id, angle, rpm) of every move frame."""
+        with self._lock:
+            return list(self._moves)
+
+    def frames(self) -> list[bytes]:
+        """Every frame the relay sent on the bus, as bytes (after :meth:`SimulatedMega.log_frames`)."""
+        with self._lock:
+            return [f for _, f in self._frames]
+
+    def host_bytes(self, byte: bytes | None = None) -> list[float]:
+        """When the relay received each '\\n', '!' and '?' (or only ``byte``) from the host."""
+        with self._lock:
+            return [t for t, b in self._host_in if byte is None or b == byte[0]]
+
+    def host_lines(self) -> list[tuple[float, str]]:
+        """(time s, text) of every line the relay sent to the host."""
+        with self._lock:
+            return list(self._host_out)
+
+    def recording(self) -> Motion:
+        """The servos' true motion so far."""
+        with self._lock:
+            if not self._q:
+                return Motion(np.zeros(1), np.zeros((1, self.joints)))
+            return Motion(np.array(self._q_t), np.array(self._q))
+
+    def angles(self) -> np.ndarray:
+        return self.recording().q[-1]
+
+    def now(self) -> float:
+        """The latest simulated time reported (s)."""
+        with self._lock:
+            return self._q_t[-1] if self._q_t else 0.0
+
 
 class SimulatedMega:
-    """Start the harness on the firmware, put a :class:`ServoBusEmulator` on UART2, open UART0.
+    """Start the harness on the firmware with emulated servos, open the host port.
 
-    ``host`` is the pyserial port a host program would use; :meth:`backend` gives a
-    RelayBackend on it. Use as a context manager.
+    ``robot`` names the robot a :meth:`backend` drives; ``start`` the joints' angles at the start
+    (°); ``servos`` one object per servo with the :data:`SERVO_FIELDS` attributes (e.g.
+    ``morolab.SimBackend(...).servos``; default: the nominal Smart Servo); ``silent`` bus ids
+    that never answer. ``host`` is the pyserial port a host program would use. Use as a context
+    manager.
     """
 
-    def __init__(self, *, robot="rrr-scara", start=None, silent=(), seed: int | None = 0,
-                 elf: Path = FIRMWARE_ELF, harness: Path = HARNESS):
+    def __init__(self, *, robot="rrr-scara", start=None, servos=None, silent=(), joints: int = 3,
+                 elf: Path | str | None = None, harness: Path = HARNESS, free_run: bool = False):
         import serial
 
-        if not Path(elf).exists() or not Path(harness).exists():
+        elf = Path(elf) if elf is not None else Path(os.environ.get("MOROLAB_RELAY_ELF", FIRMWARE_ELF))
+        if not elf.exists() or not Path(harness).exists():
             raise MorolabError(f"the firmware or the simavr harness is not built ({elf}, {harness}): run script/firmware.")
         self.robot = robot
-        self.proc = subprocess.Popen(
-            [str(harness), str(elf)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-            text=True, start_new_session=True,
-        )
-        ports: dict[str, str] = {}
-        deadline = time.monotonic() + 10
-        while len(ports) < 2 and time.monotonic() < deadline:
-            line = self.proc.stdout.readline()
-            if not line:
-                break
-            name, _, path = line.strip().partition(" ")
-            ports[name] = path
-        if set(ports) != {"UART0", "UART2"}:
+        args = [str(harness), "--servos", str(joints)]
+        if free_run:
+            args.append("--free-run")
+        if start is not None:
+            start = [float(x) for x in np.asarray(start, dtype=float).reshape(-1)]
+            if len(start) != joints:
+                raise InvalidInputError(f"start needs {joints} joint angles, got {len(start)}.")
+            args += ["--start", ",".join(f"{x:.6f}" for x in start)]
+        if servos is not None:
+            servos = list(servos)
+            if len(servos) != joints:
+                raise InvalidInputError(f"servos needs {joints} servo models, got {len(servos)}.")
+            for s in servos:
+                try:
+                    args += ["--servo", ",".join(repr(float(getattr(s, f))) for f in SERVO_FIELDS)]
+                except AttributeError as err:
+                    raise InvalidInputError(f"a servo model needs the fields {', '.join(SERVO_FIELDS)}: {err}") from None
+        args.append(str(elf))
+        self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                     text=True, bufsize=1, start_new_session=True)
+        first = self.proc.stdout.readline().split()
+        if len(first) != 2 or first[0] != "UART0":
+            err = self.proc.stderr.read() if self.proc.poll() is not None else ""
             self.close()
-            raise MorolabError(f"the simavr harness did not give its ports (got {ports}).")
-        self.ports = ports
-        self.bus = ServoBusEmulator(ports["UART2"], robot=robot, start=start, silent=silent, seed=seed)
-        self.host = serial.Serial(ports["UART0"], 115200, timeout=0.05)
-        self._reader = proto.LineReader()
-        self.bus.start()
-        self.proc.stdin.write("start\n")  # the CPU starts only now that both ports are open
+            raise MorolabError(f"the simavr harness did not give its port (got {first}): {err.strip()}")
+        self.port = first[1]
+        self.bus = BusLog(joints)
+        self._reader_thread = threading.Thread(target=self._read_log, name="relay-sim-log", daemon=True)
+        self._reader_thread.start()
+        self._drain = threading.Thread(target=self.proc.stderr.read, name="relay-sim-stderr", daemon=True)
+        self._drain.start()
+        self.host = serial.Serial(self.port, 115200, timeout=0.05)
+        self._lines = proto.LineReader()
+        for bus_id in silent:
+            self.silence(bus_id, 0.0)
+        self._control("start")  # the CPU starts only now that the port is open
+
+    def _read_log(self) -> None:
+        try:
+            for line in self.proc.stdout:
+                self.bus._line(line.rstrip("\n"))
+        except (ValueError, OSError):  # the pipe closed under us at close()
+            pass
+
+    def _control(self, text: str) -> None:
+        self.proc.stdin.write(text + "\n")
         self.proc.stdin.flush()
+
+    def silence(self, bus_id: int, at: float) -> None:
+        """From simulated time ``at`` (s) on, servo ``bus_id`` answers nothing."""
+        self._control(f"silent {int(bus_id)} {int(round(at * 1000))}")
+
+    def revive(self, bus_id: int, at: float) -> None:
+        """From simulated time ``at`` (s) on, servo ``bus_id`` answers again."""
+        self._control(f"answer {int(bus_id)} {int(round(at * 1000))}")
+
+    def log_frames(self, on: bool = True) -> None:
+        """Keep every bus frame's bytes (BusLog.frames)."""
+        self._control(f"frames {1 if on else 0}")
 
     def backend(self, **kwargs) -> RelayBackend:
         return RelayBackend(serial_port=self.host, robot=self.robot, **kwargs)
@@ -71,25 +218,29 @@ class SimulatedMega:
     def replies(self, seconds: float = 0.5) -> list[proto.Reply]:
         """Every frame the relay sends within ``seconds`` (a line cut by the deadline is kept
         for the next call)."""
-        reader = self._reader
         out = []
         deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            for line in reader.feed(self.host.read(max(1, self.host.in_waiting))):
+        while True:
+            for line in self._lines.feed(self.host.read(max(1, self.host.in_waiting))):
                 try:
                     out.append(proto.decode(line))
                 except proto.FrameError:
                     out.append(proto.Reply("UNREADABLE", (line.decode(errors="replace"),)))
-        return out
+            if time.monotonic() >= deadline:
+                return out
 
     def command(self, body: str, seconds: float = 0.5) -> list[proto.Reply]:
         self.send(proto.encode(body))
         return self.replies(seconds)
 
+    def configure(self, limits=((-100, 100), (-100, 100), (-180, 180))) -> list[proto.Reply]:
+        """HELLO and a LIM per joint, as a host does at its handshake; the replies."""
+        out = self.command("HELLO", 0.3)
+        for j, (lo, hi) in enumerate(limits, start=1):
+            out += self.command(f"LIM {j} {int(lo)} {int(hi)}", 0.1)
+        return out
+
     def close(self) -> None:
-        bus = getattr(self, "bus", None)
-        if bus is not None:
-            bus.stop()
         host = getattr(self, "host", None)
         if host is not None:
             host.close()
@@ -99,6 +250,12 @@ class SimulatedMega:
                 self.proc.wait(timeout=5)
             except subprocess.TimeoutExpired:  # pragma: no cover
                 os.killpg(self.proc.pid, 9)
+                self.proc.wait(timeout=5)
+        for stream in (self.proc.stdin, self.proc.stdout, self.proc.stderr):
+            try:
+                stream.close()
+            except Exception:  # pragma: no cover - a pipe already gone
+                pass
 
     def __enter__(self) -> "SimulatedMega":
         return self
