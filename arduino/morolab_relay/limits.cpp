@@ -2,6 +2,7 @@
 
 #include "limits.h"
 
+#include "relay_state.h"
 #include "servo_bus.h"
 
 static int16_t low[RELAY_SERVO_COUNT];
@@ -98,29 +99,40 @@ static bool passes(int32_t a, int32_t v_command, int32_t v_measured, uint32_t ag
                    int32_t hi) {
   uint32_t next_read = RELAY_POLL_MS + kCycleMs;
   uint32_t reaction = (age_ms > next_read ? age_ms : next_read) + RELAY_STOP_LATENCY_MS;
+  if (reaction > 1000) reaction = 1000;
   for (int8_t d = -1; d <= 1; d += 2) {
     int32_t v = d * v_command;
     if (d * v_measured > v) v = d * v_measured;
     if (v <= 0) continue;
-    int32_t reach = (int32_t)(v * reaction / 1000) + v * v / (2L * RELAY_BRAKE_DPS2);
-    if (d > 0 && a + reach >= hi) return true;
-    if (d < 0 && a - reach <= lo) return true;
+    if (v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;
+    // room < v t + v^2 / 2b, without a division (all terms times 1000 * 2b; fits 32 bits):
+    int32_t room = d > 0 ? hi - a : a - lo;
+    if (room > 500) continue;   // far from the limit: nothing this fast can get there in time
+    if (room * (2000L * RELAY_BRAKE_DPS2) <= v * (int32_t)reaction * (2L * RELAY_BRAKE_DPS2) + 1000L * v * v) {
+      return true;
+    }
   }
   return false;
+}
+
+// How old a joint's angle is for the prediction: from its read, or from GO when it was read
+// before (the joint stood still at PWM 0 until GO).
+static uint32_t age(uint32_t now, uint8_t j) {
+  uint32_t stamp = servo_bus_angle_stamp(j), started = relay_clock_started();
+  return now - ((int32_t)(stamp - started) > 0 ? stamp : started);
 }
 
 uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm) {
   // A joint at PWM 0 is being stopped already: nothing sooner can be done for it.
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     if (!servo_bus_angle_known(j) || pwm[j] == 0) continue;
-    uint32_t age = now - servo_bus_angle_stamp(j);
-    if (passes(servo_bus_angle(j), limits_pwm_speed(pwm[j]), measured[j], age, low[j], high[j])) {
+    if (passes(servo_bus_angle(j), limits_pwm_speed(pwm[j]), measured[j], age(now, j), low[j], high[j])) {
       return j;
     }
   }
   if (sum_on && servo_bus_angle_known(sum_a) && servo_bus_angle_known(sum_b) &&
       (pwm[sum_a] != 0 || pwm[sum_b] != 0)) {
-    uint32_t age_a = now - servo_bus_angle_stamp(sum_a), age_b = now - servo_bus_angle_stamp(sum_b);
+    uint32_t age_a = age(now, sum_a), age_b = age(now, sum_b);
     if (passes(servo_bus_angle(sum_a) + servo_bus_angle(sum_b),
                (int32_t)limits_pwm_speed(pwm[sum_a]) + limits_pwm_speed(pwm[sum_b]),
                (int32_t)measured[sum_a] + measured[sum_b], age_a > age_b ? age_a : age_b, sum_low,

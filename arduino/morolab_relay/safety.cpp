@@ -17,6 +17,7 @@ static uint8_t warn_pending;      // servos to report with WARN SERVO
 static uint16_t watchdog_ms = RELAY_WATCHDOG_DEFAULT_MS;
 static bool quiet;                // boot: servos silent before the host speaks are not reported
 static uint32_t boot_heard;
+static uint32_t last_check;       // millis() of the last watchdog and limit check
 
 void safety_begin() {
   fault_code = CODE_NONE;
@@ -81,8 +82,10 @@ void safety_poll(uint32_t now) {
       }
     }
   }
-  if (relay_state() == STATE_PLAY) {
-    if ((uint32_t)(now - host_last_heard_ms()) >= watchdog_ms) {
+  if (relay_state() == STATE_PLAY && now != last_check) {   // once per millisecond
+    last_check = now;
+    // Signed: the receive interrupt may have stamped a byte after now was read.
+    if ((int32_t)(now - host_last_heard_ms()) >= (int32_t)watchdog_ms) {
       safety_fault(FAULT_TIMEOUT, kNoServo);
     } else {
       limits_track();

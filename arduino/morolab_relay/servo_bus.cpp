@@ -168,6 +168,13 @@ void servo_bus_stop_all() {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) servo_bus_set_pwm(j, 0);
   move_mask = 0;
   urgent = true;
+  // The frame waiting for its answer is given up (not counted as a miss): the stops go out
+  // now. A late answer is taken for the stop's only if it comes from the same servo, which
+  // is then there anyway.
+  if (job != JOB_NONE && !(job == JOB_PWM && pwm_wanted[job_servo] == 0)) {
+    if (job == JOB_READ && cycle_running) read_mask |= 1 << job_servo;
+    job = JOB_NONE;
+  }
 }
 
 void servo_bus_move(uint8_t servo, int16_t target, uint16_t rpm) {

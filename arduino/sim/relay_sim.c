@@ -15,8 +15,9 @@
  * Protocol with the caller (morolab/relay/simavr.py):
  *   1. stdout gets exactly one line, then is flushed:  UART0 /dev/pts/N  (the host port).
  *      Everything else simavr prints goes to stderr.
- *   2. The CPU starts only after a line arrives on stdin: open the port first (a pty drops what
- *      was written before its reader opened it, and pyserial's open flushes it anyway).
+ *   2. The CPU starts only after the line "start" arrives on stdin (commands before it act
+ *      first): open the port first (a pty drops what was written before its reader opened it,
+ *      and pyserial's open flushes it anyway).
  *   3. Then stdout carries one event per line, stamped with the simulated time in microseconds
  *      since the CPU started (flushed every 10 ms of wall time):
  *        P <us> <id> <pwm>          a PWM frame (command 0x35) reached servo id
@@ -25,10 +26,12 @@
  *        H <us> <byte>              the relay received '\n', '!' or '?' (hex) from the host
  *        O <us> <text>              a line the relay sent to the host (without its newline)
  *        Q <us> <q1> .. <qn>        the servos' true angles, degrees, every 2 ms
+ *        K <us> <n>                 the answer to "mark n": every event before it is out
  *   4. Commands on stdin, one per line, acted on when read:
  *        silent <id> <ms>   from simulated time ms on, servo id answers nothing
  *        answer <id> <ms>   from ms on, it answers again
  *        frames <0|1>       log every bus frame (F lines) or not
+ *        mark <n>           answer with a K line (the caller knows the log is complete)
  *   5. The simulation runs throttled to the wall clock (millis() matches the host's clock),
  *      unless --free-run is given.
  *   6. It exits with status 0 on SIGTERM or SIGINT, or when stdin closes; 1 if the firmware
@@ -386,20 +389,6 @@ static void host_out_hook(avr_irq_t *irq, uint32_t value, void *param) {
 
 /* ---- stdin: the start line, commands, EOF ------------------------------------------------ */
 
-/* Waits for one line on stdin. Returns 1 on a line, 0 on EOF, error or signal. */
-static int wait_for_go(void) {
-  char c;
-  for (;;) {
-    ssize_t n = read(STDIN_FILENO, &c, 1);
-    if (n == 1) {
-      if (c == '\n') return 1;
-      continue;
-    }
-    if (n < 0 && errno == EINTR && !stop_signal) continue;
-    return 0;
-  }
-}
-
 static void command(const char *line) {
   int id, ms;
   if (sscanf(line, "silent %d %d", &id, &ms) == 2 && id >= 1 && id <= servo_count) {
@@ -408,8 +397,33 @@ static void command(const char *line) {
     servos[id - 1].answer_from_us = (long long)ms * 1000;
   } else if (sscanf(line, "frames %d", &id) == 1) {
     log_frames = id != 0;
+  } else if (sscanf(line, "mark %d", &id) == 1) {
+    fprintf(out, "K %lld %d\n", sim_us(), id);
   } else {
     fprintf(stderr, "relay-sim: unknown command: %s\n", line);
+  }
+}
+
+/* Acts on the command lines before "start"; returns 1 on "start", 0 on EOF, error or signal. */
+static int wait_for_go(void) {
+  char line[256];
+  size_t n = 0;
+  char c;
+  for (;;) {
+    ssize_t got = read(STDIN_FILENO, &c, 1);
+    if (got == 1) {
+      if (c != '\n') {
+        if (n < sizeof line - 1) line[n++] = c;
+        continue;
+      }
+      line[n] = '\0';
+      n = 0;
+      if (strcmp(line, "start") == 0) return 1;
+      command(line);
+      continue;
+    }
+    if (got < 0 && errno == EINTR && !stop_signal) continue;
+    return 0;
   }
 }
 

@@ -10,6 +10,7 @@ wait has a deadline, and every error says what the relay reported and what to do
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections import deque
@@ -117,6 +118,7 @@ class RelayBackend(Backend):
         if not 20 <= int(watchdog_ms) <= 100:
             raise InvalidInputError(f"watchdog_ms must lie within 20..100 ms, got {watchdog_ms!r}.")
         self._closed = False
+        self._owns_port = serial_port is None
         if serial_port is not None:
             self.serial = serial_port
             self.port = getattr(serial_port, "port", "given port")
@@ -156,7 +158,10 @@ class RelayBackend(Backend):
                 raise InvalidInputError(f"limits needs one (low, high) row per joint ({self.joints}), got {len(self._limits)}.")
             self._configure(int(watchdog_ms), int(telemetry_ms))
         except BaseException:
-            self._close_port()
+            if self._owns_port:
+                self._close_port()
+            else:
+                self._closed = True
             raise
 
     def __repr__(self) -> str:
@@ -517,6 +522,20 @@ class RelayBackend(Backend):
         limit = (schedule.duration + 3.0) if timeout is None else float(timeout)
         deadline = time.monotonic() + limit
         self._done = False
+        # A cyclic garbage collection can pause Python for longer than the relay's watchdog
+        # period: none runs while the robot plays (objects are still freed as usual).
+        collecting = gc.isenabled()
+        gc.disable()
+        try:
+            self._play(rows, final_stop, deadline, limit)
+        finally:
+            if collecting:
+                gc.enable()
+        self._raise_fault("run")
+        self.wait(settle)
+        return self.recording(goal=schedule.goal, mode="schedule on the relay")
+
+    def _play(self, rows, final_stop: bool, deadline: float, limit: float) -> None:
         self._stream(rows, final_stop, deadline, limit)
         while not self._done:
             self._raise_fault("run")
@@ -529,9 +548,6 @@ class RelayBackend(Backend):
             if time.monotonic() - self._last_sent >= HEARTBEAT_S:
                 self._write(b"?")
             self._replies(HEARTBEAT_S)
-        self._raise_fault("run")
-        self.wait(settle)
-        return self.recording(goal=schedule.goal, mode="schedule on the relay")
 
     def _stream(self, rows: list[tuple[int, list[int]]], final_stop: bool, deadline: float, limit: float) -> None:
         """Send the setpoints, GO and END with a window of frames in flight."""
@@ -540,11 +556,14 @@ class RelayBackend(Backend):
         free = None  # setpoints the relay can take, from its last OK SP, minus those in flight
         t_row = 0.0
         frames: list[tuple[str, bytes]] = []
+        # GO once 200 ms are buffered (or the buffer is nearly full, or the rows end): a host
+        # that stalls briefly then never lets the buffer run dry.
+        go_at = min(len(rows) - 1, 27, int(np.searchsorted(np.cumsum([ms for ms, _ in rows]), 200))) if rows else -1
         for i, (ms, pwm) in enumerate(rows):
             frames.append(("SP", proto.encode(f"SP {(self._seq + i) % 65536} {ms} " + " ".join(map(str, pwm)))))
             self._commands.append((t_row, pwm))
             t_row += ms / 1000.0
-            if i == min(3, len(rows) - 1):
+            if i == go_at:
                 frames.append(("GO", proto.encode("GO")))
         if not rows:
             frames.append(("GO", proto.encode("GO")))

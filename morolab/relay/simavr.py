@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+from array import array
 import threading
 import time
 from dataclasses import dataclass
@@ -50,18 +51,23 @@ class Motion:
 
 
 class BusLog:
-    """What the harness reports, in simulated time (s since the CPU started)."""
+    """What the harness reports, in simulated time (s since the CPU started). Each accessor
+    first waits until the harness has reported everything up to now (while it runs)."""
 
-    def __init__(self, joints: int) -> None:
+    def __init__(self, joints: int, sync=None) -> None:
         self.joints = joints
+        self._sync = sync or (lambda: None)
         self._lock = threading.Lock()
-        self._pwm: list[tuple[float, int, int]] = []
+        # Flat arrays, not lists of tuples: thousands of lines a second must not give the
+        # garbage collector work (a long collection would silence the host for the watchdog).
+        self._pwm_t, self._pwm_dev, self._pwm_value = array("d"), array("i"), array("i")
         self._moves: list[tuple[float, int, int, int]] = []
         self._frames: list[tuple[float, bytes]] = []
-        self._host_in: list[tuple[float, int]] = []
+        self._host_in_t, self._host_in_byte = array("d"), array("i")
         self._host_out: list[tuple[float, str]] = []
-        self._q_t: list[float] = []
-        self._q: list[list[float]] = []
+        self._q_t, self._q = array("d"), array("d")
+        self._marks: dict[int, float] = {}
+        self._marked = threading.Condition(self._lock)
 
     def _line(self, line: str) -> None:
         kind, _, rest = line.partition(" ")
@@ -73,12 +79,15 @@ class BusLog:
         with self._lock:
             if kind == "Q":
                 self._q_t.append(t)
-                self._q.append([float(x) for x in rest.split()])
+                self._q.extend(float(x) for x in rest.split())
             elif kind == "P":
                 dev, pwm = rest.split()
-                self._pwm.append((t, int(dev), int(pwm)))
+                self._pwm_t.append(t)
+                self._pwm_dev.append(int(dev))
+                self._pwm_value.append(int(pwm))
             elif kind == "H":
-                self._host_in.append((t, int(rest, 16)))
+                self._host_in_t.append(t)
+                self._host_in_byte.append(int(rest, 16))
             elif kind == "O":
                 self._host_out.append((t, rest))
             elif kind == "M":
@@ -86,46 +95,60 @@ class BusLog:
                 self._moves.append((t, int(dev), int(angle), int(rpm)))
             elif kind == "F":
                 self._frames.append((t, bytes.fromhex(rest)))
+            elif kind == "K":
+                self._marks[int(rest)] = t
+                self._marked.notify_all()
 
     # ---- what tests and benchmarks look at --------------------------------------------------
     def pwm_frames(self, *, with_times: bool = False) -> list[tuple]:
         """(bus id, PWM) of every PWM frame that reached the bus, in order (with ``with_times``:
         (time s, bus id, PWM))."""
+        self._sync()
         with self._lock:
-            return [x if with_times else x[1:] for x in self._pwm]
+            rows = zip(self._pwm_t, self._pwm_dev, self._pwm_value)
+            return [x if with_times else x[1:] for x in rows]
 
     def moves(self) -> list[tuple[float, int, int, int]]:
         """(time s, bus id, angle, rpm) of every move frame."""
+        self._sync()
         with self._lock:
             return list(self._moves)
 
     def frames(self) -> list[bytes]:
         """Every frame the relay sent on the bus, as bytes (after :meth:`SimulatedMega.log_frames`)."""
+        self._sync()
         with self._lock:
             return [f for _, f in self._frames]
 
     def host_bytes(self, byte: bytes | None = None) -> list[float]:
         """When the relay received each '\\n', '!' and '?' (or only ``byte``) from the host."""
+        self._sync()
         with self._lock:
-            return [t for t, b in self._host_in if byte is None or b == byte[0]]
+            return [t for t, b in zip(self._host_in_t, self._host_in_byte) if byte is None or b == byte[0]]
 
     def host_lines(self) -> list[tuple[float, str]]:
         """(time s, text) of every line the relay sent to the host."""
+        self._sync()
         with self._lock:
             return list(self._host_out)
 
     def recording(self) -> Motion:
         """The servos' true motion so far."""
+        self._sync()
         with self._lock:
             if not self._q:
                 return Motion(np.zeros(1), np.zeros((1, self.joints)))
-            return Motion(np.array(self._q_t), np.array(self._q))
+            t = np.array(self._q_t)
+            return Motion(t, np.array(self._q).reshape(len(t), -1)[:, : self.joints])
 
     def angles(self) -> np.ndarray:
         return self.recording().q[-1]
 
     def now(self) -> float:
-        """The latest simulated time reported (s)."""
+        """The simulated time now (s), or the last one reported once the harness has stopped."""
+        t = self._sync()
+        if t is not None:
+            return t
         with self._lock:
             return self._q_t[-1] if self._q_t else 0.0
 
@@ -174,13 +197,14 @@ class SimulatedMega:
             self.close()
             raise MorolabError(f"the simavr harness did not give its port (got {first}): {err.strip()}")
         self.port = first[1]
-        self.bus = BusLog(joints)
+        self.bus = BusLog(joints, self._sync_if_running)
         self._reader_thread = threading.Thread(target=self._read_log, name="relay-sim-log", daemon=True)
         self._reader_thread.start()
         self._drain = threading.Thread(target=self.proc.stderr.read, name="relay-sim-stderr", daemon=True)
         self._drain.start()
-        self.host = serial.Serial(self.port, 115200, timeout=0.05)
+        self.host = serial.Serial(self.port, 115200, timeout=0.002)
         self._lines = proto.LineReader()
+        self._mark = 0
         for bus_id in silent:
             self.silence(bus_id, 0.0)
         self._control("start")  # the CPU starts only now that the port is open
@@ -203,6 +227,21 @@ class SimulatedMega:
     def revive(self, bus_id: int, at: float) -> None:
         """From simulated time ``at`` (s) on, servo ``bus_id`` answers again."""
         self._control(f"answer {int(bus_id)} {int(round(at * 1000))}")
+
+    def sync(self, timeout: float = 5.0) -> float:
+        """Wait until the harness has reported everything up to now; the simulated time (s)."""
+        self._mark += 1
+        mark = self._mark
+        self._control(f"mark {mark}")
+        with self.bus._marked:
+            if not self.bus._marked.wait_for(lambda: mark in self.bus._marks, timeout):
+                raise MorolabError(f"the simavr harness did not answer within {timeout:g} s: has it stopped?")
+            return self.bus._marks[mark]
+
+    def _sync_if_running(self) -> float | None:
+        if self.proc.poll() is None and not self.proc.stdin.closed:
+            return self.sync()
+        return None
 
     def log_frames(self, on: bool = True) -> None:
         """Keep every bus frame's bytes (BusLog.frames)."""
