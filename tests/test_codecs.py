@@ -1,6 +1,7 @@
 """Both wire codecs against their test vectors, and the servo-bus emulator on a real pty."""
 
 import os
+import re
 import time
 
 import pytest
@@ -55,11 +56,15 @@ def test_makeblock_reader_rejects_bad_checksums_and_noise():
 
 # ---- the relay's host protocol (arduino/PROTOCOL.md) ------------------------------------------
 HOST_VECTORS = [
-    ("HELLO", "HELLO*35"), ("OK HELLO morolab-relay 1 3", "OK HELLO morolab-relay 1 3*d5"),
+    ("HELLO", "HELLO*35"), ("OK HELLO morolab-relay 2 3 128", "OK HELLO morolab-relay 2 3 128*da"),
+    ("LIM 1 -100 100", "LIM 1 -100 100*96"), ("OK LIM 1 -100 100", "OK LIM 1 -100 100*11"),
+    ("SUM 2 3 -45 70", "SUM 2 3 -45 70*d0"), ("WD 100", "WD 100*5d"),
     ("SP 0 20 10 -8 0", "SP 0 20 10 -8 0*b7"), ("OK SP 0 31", "OK SP 0 31*e9"), ("READ", "READ*03"),
     ("OK READ 53 19 -34", "OK READ 53 19 -34*34"), ("GO", "GO*da"), ("END", "END*10"),
-    ("MOVE 53 18 30 25", "MOVE 53 18 30 25*1f"), ("ERR CRC", "ERR CRC*76"), ("T 120 12 5 -3", "T 120 12 5 -3*89"),
-    ("STOPPED", "STOPPED*5d"),
+    ("MOVE 53 18 30 25", "MOVE 53 18 30 25*1f"), ("ERR CRC", "ERR CRC*76"), ("ERR BUSY PLAY", "ERR BUSY PLAY*5a"),
+    ("FAULT LIMIT 1", "FAULT LIMIT 1*74"), ("WARN SERVO 2", "WARN SERVO 2*5c"),
+    ("S PLAY 12 20 840 -", "S PLAY 12 20 840 -*b5"), ("T 120 12 5 -3", "T 120 12 5 -3*89"),
+    ("STOPPED", "STOPPED*5d"), ("DONE", "DONE*53"),
 ]
 
 
@@ -80,7 +85,8 @@ def test_protocol_document_lists_the_same_vectors():
         assert f"| `{body}` | `{frame}` |" in doc
 
 
-@pytest.mark.parametrize("line", [b"HELLO*36\n", b"HELLO\n", b"HELLO*zz\n", b"*00\n", b"OK \xff*00\n"])
+@pytest.mark.parametrize("line", [b"HELLO*36\n", b"HELLO\n", b"HELLO*zz\n", b"*00\n", b"OK \xff*00\n",
+                                  b"SP 0 20 10 -8 0*B7\n", b"HELLO\x00junk*e0\n", b"OK  GO*00\n"])
 def test_host_decoder_refuses_bad_frames(line):
     with pytest.raises(proto.FrameError):
         proto.decode(line)
@@ -91,6 +97,43 @@ def test_host_encoder_refuses_long_or_binary_bodies():
         proto.encode("SP " + "1" * 60)
     with pytest.raises(proto.FrameError):
         proto.encode("HELLO\n")
+    for body in ("GO!", "S?", "HELLO\x00"):
+        with pytest.raises(proto.FrameError, match="other than the real-time bytes"):
+            proto.encode(body)
+
+
+CODES_H = os.path.join(os.path.dirname(__file__), "..", "arduino", "morolab_relay", "relay_codes.h")
+
+
+def _firmware_table(name: str) -> list[tuple[str, ...]]:
+    """The X(...) entries of one table macro in relay_codes.h, as tuples of their arguments."""
+    text = open(CODES_H, encoding="utf-8").read()
+    start = text.index(f"#define {name}(X)")
+    end = text.index("\n\n", start)
+    body = text[start:end]
+    return [tuple(part.strip().strip('"') for part in re.split(r",\s*(?=(?:[^\"]*\"[^\"]*\")*[^\"]*$)", args))
+            for args in re.findall(r"X\(([^)]*)\)", body.split("\n", 1)[1])]
+
+
+def test_the_host_enums_mirror_the_firmware_table():
+    """Commands, frame kinds and codes: the host's enums list what relay_codes.h lists, in its
+    order, with the same fields."""
+    assert _firmware_table("RELAY_COMMANDS") == [c.value for c in proto.Command]
+    assert _firmware_table("RELAY_KINDS") == [k.value for k in proto.Kind]
+    assert _firmware_table("RELAY_CODES") == [c.value for c in proto.Code]
+    assert {c.kind for c in proto.Code} <= {k.name for k in proto.Kind}
+    assert all(c.meaning for c in proto.Code)
+
+
+def test_decoded_frames_name_their_code_and_joint():
+    reply = proto.decode(b"FAULT SERVO 2*" + f"{proto.crc8(b'FAULT SERVO 2'):02x}".encode() + b"\n")
+    assert reply.code is proto.Code.FAULT_SERVO and reply.joint == 2
+    assert proto.decode(proto.encode("ERR BUSY PLAY")).code is proto.Code.ERR_BUSY
+    assert proto.decode(proto.encode("ERR NONSENSE")).code is None
+    status = proto.Status.parse(proto.decode(proto.encode("S PLAY 12 20 840 -")))
+    assert (status.state, status.buffered, status.free, status.ms, status.fault) == ("PLAY", 12, 20, 840, None)
+    with pytest.raises(proto.FrameError, match="is not 'S <state>"):
+        proto.Status.parse(proto.decode(proto.encode("S")))
 
 
 # ---- the servo-bus emulator on a real pty ----------------------------------------------------

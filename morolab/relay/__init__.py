@@ -3,7 +3,7 @@
 See ``arduino/PROTOCOL.md`` for the wire format and ``arduino/morolab_relay`` for the firmware.
 """
 
-from .client import MEGA_USB_IDS, RelayBackend, RelayError, find_port
-from .protocol import crc8, decode, encode
+from .client import HEARTBEAT_S, MEGA_USB_IDS, RelayBackend, RelayError, find_port
+from .protocol import Code, crc8, decode, encode
 
-__all__ = ["RelayBackend", "RelayError", "find_port", "MEGA_USB_IDS", "crc8", "encode", "decode"]
+__all__ = ["RelayBackend", "RelayError", "Code", "find_port", "MEGA_USB_IDS", "HEARTBEAT_S", "crc8", "encode", "decode"]

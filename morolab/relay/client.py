@@ -146,6 +146,7 @@ class RelayBackend(Backend):
         self._held: list[int] | None = None
         self._commands: list[tuple[float, list[int]]] = []
         self._status_seen: proto.Status | None = None
+        self._status_error: proto.FrameError | None = None
         self._done = False
         self._stopped = False
         try:
@@ -247,8 +248,8 @@ class RelayBackend(Backend):
         if reply.kind == "S":
             try:
                 self._status_seen = proto.Status.parse(reply)
-            except proto.FrameError:
-                self._events_text.append(f"unreadable status {str(reply)!r}")
+            except proto.FrameError as err:
+                self._status_error = err
             return True
         if reply.kind == "DONE":
             self._done = True
@@ -481,10 +482,13 @@ class RelayBackend(Backend):
 
     def _status(self, timeout: float = 1.0) -> proto.Status:
         self._status_seen = None
+        self._status_error = None
         self._write(b"?")
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self._replies(0.05)
+            if self._status_error is not None:
+                raise RelayError(f"{self._status_error} Is the firmware the one from this morolab?", self._partial())
             if self._status_seen is not None:
                 return self._status_seen
         raise RelayError(f"no status report from {self.port} within {timeout:g} s: is the relay still connected?", self._partial())

@@ -33,31 +33,39 @@ REALTIME = b"!?"
 
 
 class Command(enum.Enum):
-    """The commands (first word of a host frame) and their fields; ``OK <command>`` answers."""
+    """The commands (first word of a host frame): (word, fields); ``OK <command>`` answers."""
 
-    HELLO = "-> name version servos rx_buffer"
-    LIM = "joint low high"
-    SUM = "joint_a joint_b low high"
-    WD = "ms"
-    SP = "seq ms pwm... -> seq free"
-    GO = ""
-    END = ""
-    MOVE = "angle... rpm"
-    READ = "-> angle..."
-    TEL = "ms"
+    HELLO = ("HELLO", "-> name version servos rx_buffer")
+    LIM = ("LIM", "joint low high")
+    SUM = ("SUM", "joint_a joint_b low high")
+    WD = ("WD", "ms")
+    SP = ("SP", "seq ms pwm... -> seq free")
+    GO = ("GO", "")
+    END = ("END", "")
+    MOVE = ("MOVE", "angle... rpm")
+    READ = ("READ", "-> angle...")
+    TEL = ("TEL", "ms")
+
+    @property
+    def fields(self) -> str:
+        return self.value[1]
 
 
 class Kind(enum.Enum):
-    """The kinds of frame the relay sends (their first word)."""
+    """The kinds of frame the relay sends (their first word): (word, fields)."""
 
-    OK = "command fields..."
-    ERR = "code [field]: a command was refused"
-    FAULT = "code [joint]: every servo got PWM 0, latched"
-    WARN = "code joint: reported, nothing stopped"
-    S = "state buffered free ms fault"
-    T = "ms angle..."
-    DONE = ""
-    STOPPED = ""
+    OK = ("OK", "command fields...")
+    ERR = ("ERR", "code [field]: a command was refused")
+    FAULT = ("FAULT", "code [joint]: every servo got PWM 0, latched")
+    WARN = ("WARN", "code joint: reported, nothing stopped")
+    S = ("S", "state buffered free ms fault")
+    T = ("T", "ms angle...")
+    DONE = ("DONE", "")
+    STOPPED = ("STOPPED", "")
+
+    @property
+    def fields(self) -> str:
+        return self.value[1]
 
 
 class Code(enum.Enum):
