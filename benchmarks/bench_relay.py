@@ -1,10 +1,15 @@
-"""Highest setpoint rate the relay firmware sustains for 3 servos without underruns, against
-the servo bus's own limit at 115200 baud.
+"""How many setpoints per second the relay takes and plays for 3 servos, against the servo
+bus's own limit at 115200 baud, and how evenly the servos share the bus.
 
-The firmware runs in simavr (throttled to real time) with the Smart Servo emulator on its bus;
-the host streams a synchronised PTP schedule cut into ever shorter slots through RelayBackend
-(one frame in flight, the relay's flow control) and checks for underruns, that every PWM frame
-reached the bus, and how evenly the slots were played.
+The firmware runs in simavr with emulated Smart Servos on its bus; every figure is measured in
+simulated time from the harness's log (bus frames and host lines stamped by the simulated
+clock), so a busy machine does not change them.
+
+1. The host link: setpoints per second the relay accepts while the host fills its buffer, with
+   one frame in flight (protocol 1) and with the window of frames counted against the relay's
+   128-byte receive buffer (protocol 2).
+2. Playback: a synchronised PTP cut into ever shorter slots, streamed by RelayBackend.run: the
+   rate played, the frames each servo received, and faults.
 
 Needs script/firmware to have built the firmware and the harness.
 Run: python benchmarks/bench_relay.py
@@ -12,6 +17,7 @@ Run: python benchmarks/bench_relay.py
 
 from __future__ import annotations
 
+import time
 import warnings
 
 import numpy as np
@@ -20,64 +26,84 @@ import morolab as ml
 import morolab.relay
 from morolab.relay.simavr import SimulatedMega
 
-BAUD_BITS = 10 / 115200  # s per byte, 8N1
+BYTE_S = 10 / 115200  # s per byte, 8N1
 PWM_FRAME, ACK_FRAME = 9, 6  # bytes: setPwmMove and the servo's acknowledgement
 READ_REQUEST, ANGLE_REPLY = 7, 11
 
 
-def bus_limit(servos: int = 3) -> tuple[float, float]:
-    per_setpoint = servos * (PWM_FRAME + ACK_FRAME) * BAUD_BITS
-    telemetry = servos * (READ_REQUEST + ANGLE_REPLY) * BAUD_BITS
-    return per_setpoint, telemetry
+def bus_limit(servos: int = 3, poll_ms: float = 20.0) -> tuple[float, float]:
+    """Setpoints/s the bus carries by its bytes alone: without and with the 20 ms angle reads."""
+    per_setpoint = servos * (PWM_FRAME + ACK_FRAME) * BYTE_S
+    reads = servos * (READ_REQUEST + ANGLE_REPLY) * BYTE_S / (poll_ms / 1000)
+    return 1 / per_setpoint, (1 - reads) / per_setpoint
 
 
-def trial(slot_ms: float, telemetry_ms: int) -> dict:
+def link_rate(window: int | None, seconds: float = 1.5) -> float:
+    """Setpoints/s the relay accepts (OK SP in simulated time) while the host fills its buffer
+    before GO, where nothing but the link limits the rate."""
+    with SimulatedMega() as mega:
+        backend = mega.backend(telemetry_ms=0)
+        backend._window = window
+        rows = [(1, [0, 0, 0])] * int(seconds * 1000)
+        backend.stop()
+        backend.reset(None)
+        try:
+            backend._play(rows, True, time.monotonic() + 30, 30)  # the streaming half of run()
+        except ml.relay.RelayError:
+            pass  # an underrun: the host could not keep up with 1 ms setpoints, as expected
+        oks = [t for t, text in mega.bus.host_lines() if text.startswith("OK SP")]
+    t = np.array(oks[:27])  # filling the buffer before GO: only the link limits the rate
+    return (len(t) - 1) / (t[-1] - t[0])
+
+
+def playback(slot_ms: float, telemetry_ms: int) -> dict:
     goal = (60.0, 40.0, 50.0)
     t1 = ml.t1_max((0, 0, 0), goal)
     slots = max(1, int(round(t1 * 1000 / slot_ms)))
     sched = ml.ptp((0, 0, 0), goal).schedule(slots)
+    fault = ""
     with SimulatedMega() as mega:
         backend = mega.backend(telemetry_ms=telemetry_ms)
         try:
-            rec = backend.run(sched, settle=0.2)
-            notes = rec.notes
-        except ml.relay.RelayError as err:  # the relay fell into FAULT after an underrun
-            notes = (err.recording.notes if err.recording is not None else ()) + ("UNDERRUN",)
+            backend.run(sched, settle=0.1)
+        except ml.relay.RelayError as err:
+            fault = str(err.reply) if err.reply is not None else str(err)[:40]
+            if err.code is ml.relay.Code.FAULT_TIMEOUT:  # how long was this process silent?
+                heard = np.array(mega.bus.host_bytes())
+                fault += f" (host silent {1000 * np.diff(heard).max():.0f} ms)" if len(heard) > 1 else ""
         frames = mega.bus.pwm_frames(with_times=True)
-    underruns = [n for n in notes if n.startswith(("UNDERRUN", "TIMEOUT"))]
-    ones = [t for t, dev, p in frames if dev == 1]
-    spacing = np.diff(ones[:-1]) * 1000 if len(ones) > 2 else np.array([np.nan])
-    return {
-        "slot_ms": t1 * 1000 / slots,
-        "slots": slots,
-        "underruns": len(underruns),
-        "frames": len(frames),
-        "expected": 3 * (slots + 1) + 6,  # + PWM 0 at boot and at the stop before streaming
-        "spacing_ms": float(np.median(spacing)),
-        "late_ms": float(np.percentile(np.abs(spacing - t1 * 1000 / slots), 95)),
-    }
+    playing = [f for f in frames if f[2] != 0 or f[0] > frames[0][0] + 0.05]
+    per_servo = [sum(1 for _, dev, _ in playing if dev == j) for j in (1, 2, 3)]
+    ones = np.array([t for t, dev, _ in playing if dev == 1])
+    span = ones[-1] - ones[0] if len(ones) > 1 else np.nan
+    return {"slot_ms": t1 * 1000 / slots, "slots": slots, "per_servo": per_servo,
+            "rate": (per_servo[0] - 1) / span if span else np.nan, "fault": fault}
 
 
 def main() -> None:
     warnings.simplefilter("ignore")
-    per_setpoint, telemetry = bus_limit()
-    print(f"servo bus at 115200 baud: {PWM_FRAME}+{ACK_FRAME} bytes per servo per setpoint = "
-          f"{per_setpoint * 1000:.2f} ms for 3 servos -> at most {1 / per_setpoint:.0f} setpoints/s; "
-          f"angle reads for telemetry cost {telemetry * 1000:.2f} ms each")
+    bare, with_reads = bus_limit()
+    print(f"servo bus at 115200 baud: {PWM_FRAME}+{ACK_FRAME} bytes per servo per setpoint -> at most "
+          f"{bare:.0f} setpoints/s for 3 servos by bytes alone, {with_reads:.0f}/s beside the angle reads "
+          "every 20 ms (the emulated servos answer 150 µs after a frame; the firmware adds its loop)")
+
+    print("\nhost link, filling the relay's buffer:")
+    one = link_rate(1)
+    many = link_rate(None)
+    print(f"  one frame in flight (protocol 1): {one:6.0f} setpoints/s accepted")
+    print(f"  window of 128 bytes (protocol 2): {many:6.0f} setpoints/s accepted ({many / one:.1f}x)")
+
     for telemetry_ms in (20, 0):
-        print(f"\ntelemetry {'every %d ms' % telemetry_ms if telemetry_ms else 'off'}:")
-        print(f"{'slot ms':>8} {'rate /s':>8} {'underruns':>10} {'PWM frames':>12} {'median gap ms':>14} {'p95 |gap - slot| ms':>20}")
-        best = None
-        for slot_ms in (50, 20, 10, 8, 6, 5, 4):
-            r = trial(slot_ms, telemetry_ms)
-            ok = r["underruns"] == 0 and r["frames"] >= r["expected"]
-            print(f"{r['slot_ms']:8.2f} {1000 / r['slot_ms']:8.0f} {r['underruns']:10d} {r['frames']:>6}/{r['expected']:<5} "
-                  f"{r['spacing_ms']:14.2f} {r['late_ms']:20.2f}{'' if ok else '   <- not sustained'}")
-            if ok:
-                best = r
-        if best:
-            print(f"highest sustained: {1000 / best['slot_ms']:.0f} setpoints/s ({best['slot_ms']:.2f} ms slots); "
-                  f"the bus allows {1 / per_setpoint:.0f}/s for PWM frames alone")
+        print(f"\nplayback, telemetry {'every %d ms' % telemetry_ms if telemetry_ms else 'off'}:")
+        print(f"{'slot ms':>8} {'wanted /s':>10} {'played /s':>10} {'frames servo 1/2/3':>22} {'fault':>16}")
+        for slot_ms in (20, 10, 8, 6, 5, 4):
+            r = playback(slot_ms, telemetry_ms)
+            frames = "/".join(str(n) for n in r["per_servo"])
+            print(f"{r['slot_ms']:8.2f} {1000 / r['slot_ms']:10.0f} {r['rate']:10.0f} "
+                  f"{frames + ' of ' + str(r['slots'] + 1):>22} {r['fault'] or '-':>16}")
+    print("\n(FAULT TIMEOUT above means this Python process was not scheduled for 100 ms: the relay's "
+          "watchdog did its job on a loaded machine)")
+
 
 if __name__ == "__main__":
     main()

@@ -58,11 +58,17 @@ uint8_t limits_target_problem(const int32_t *angles) {
   return kNoJoint;
 }
 
+// The eq 17 line with its headroom in 1/1024 °/s: a multiply and a shift, no division (a 32-bit
+// division costs the AVR some 600 cycles, and this runs every millisecond).
+static const int32_t kSlopeQ10 =
+    (int32_t)RELAY_SPEED_SLOPE_MILLI * (100 + RELAY_SPEED_HEADROOM_PERCENT) * 1024L / 100000L;
+static const int32_t kInterceptQ10 =
+    (int32_t)RELAY_SPEED_INTERCEPT_MILLI * (100 + RELAY_SPEED_HEADROOM_PERCENT) * 1024L / 100000L + 1;
+
 int16_t limits_pwm_speed(int16_t pwm) {
   int16_t magnitude = pwm < 0 ? -pwm : pwm;
   if (magnitude < RELAY_DEAD_BAND_PWM) return 0;
-  int32_t v = ((int32_t)RELAY_SPEED_SLOPE_MILLI * magnitude + RELAY_SPEED_INTERCEPT_MILLI) / 1000;
-  v = v * (100 + RELAY_SPEED_HEADROOM_PERCENT) / 100;
+  int32_t v = (kSlopeQ10 * magnitude + kInterceptQ10 + 1023) >> 10;   // rounded up
   if (v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;
   return (int16_t)((pwm > 0) == (RELAY_PWM_DIRECTION > 0) ? v : -v);
 }

@@ -47,13 +47,17 @@ void setup() {
   protocol_begin();          // SP sequence numbers count from 0; no limits: no motion yet
 }
 
+// The bus is polled between the other steps too: a frame's answer is taken, and the next frame
+// sent, without waiting for the rest of the pass (the bus is the relay's bottleneck).
 void loop() {
   protocol_realtime();   // '!' first: it acts within one pass
   servo_bus_poll();      // one frame at a time out, answers in, timeouts
   uint32_t now = millis();
   safety_poll(now);      // watchdog, lost servos, limits before motion; fault reports
   player_poll(now);      // the clock: setpoints, underrun, DONE
+  servo_bus_poll();
   move_poll(now);        // MOVE arrival, DONE
   telemetry_poll(now);   // read cycles, T frames
+  servo_bus_poll();
   protocol_poll();       // command frames and replies, STOPPED, status
 }

@@ -149,6 +149,7 @@ class RelayBackend(Backend):
         self._status_error: proto.FrameError | None = None
         self._done = False
         self._stopped = False
+        self._window: int | None = None  # bytes in flight; None: the relay's receive buffer
         try:
             hello = self._handshake(handshake_timeout)
             self.joints = hello.servos
@@ -555,7 +556,7 @@ class RelayBackend(Backend):
 
     def _stream(self, rows: list[tuple[int, list[int]]], final_stop: bool, deadline: float, limit: float) -> None:
         """Send the setpoints, GO and END with a window of frames in flight."""
-        window = max(64, self.rx_buffer)
+        window = self._window if self._window is not None else max(64, self.rx_buffer)
         in_flight: deque[tuple[str, int]] = deque()  # (command, frame bytes) awaiting replies
         free = None  # setpoints the relay can take, from its last OK SP, minus those in flight
         t_row = 0.0
@@ -587,7 +588,7 @@ class RelayBackend(Backend):
                 what, frame = frames[sent]
                 bytes_in_flight = sum(n for _, n in in_flight)
                 sps_in_flight = sum(1 for c, _ in in_flight if c == "SP")
-                if bytes_in_flight + len(frame) > window:
+                if in_flight and bytes_in_flight + len(frame) > window:
                     break
                 if what == "SP" and free is not None and free - sps_in_flight <= 0:
                     break
@@ -609,6 +610,7 @@ class RelayBackend(Backend):
                     raise RelayError(self._explain(reply, what) + " morolab stopped every servo.", self._partial(), reply)
                 if what == "SP":
                     free = int(reply.words[2]) if len(reply.words) > 2 and reply.words[2].isdigit() else 0
+                    self._status_seen = None  # a status sent before this reply is older than it
                 elif what == "GO":
                     self._t_go = time.monotonic() - self._t0
                     for k in range(shift_commands, len(self._commands)):
