@@ -101,8 +101,9 @@ def main() -> None:
             frames = "/".join(str(n) for n in r["per_servo"])
             print(f"{r['slot_ms']:8.2f} {1000 / r['slot_ms']:10.0f} {r['rate']:10.0f} "
                   f"{frames + ' of ' + str(r['slots'] + 1):>22} {r['fault'] or '-':>16}")
-    print("\n(FAULT TIMEOUT above means this Python process was not scheduled for 100 ms: the relay's "
-          "watchdog did its job on a loaded machine)")
+
+    print("\n(a FAULT TIMEOUT above means this Python process went unscheduled for the watchdog's "
+          "100 ms on a loaded machine: the relay stopped the robot, as it should)")
 
 
 if __name__ == "__main__":

@@ -1,9 +1,12 @@
 """Smart Servos on a serial port: the Makeblock bus protocol, answered by the simulator's servos.
 
-:class:`ServoBusEmulator` opens a port (a pty of the AVR simulator's UART2, say), acknowledges
-every set-command as real servos do, answers angle reads, and moves its joints with the same
-:class:`~morolab.sim.servo.ServoDynamics` the in-process simulator uses, on the wall clock. So
-the relay firmware can be tested against servos that behave like the simulated robot.
+:class:`ServoBusEmulator` opens a port (a pty, or a USB-serial adapter wired to a relay's bus
+pins), acknowledges every set-command as real servos do, answers angle reads, and moves its
+joints with the same :class:`~morolab.sim.servo.ServoDynamics` the in-process simulator uses,
+on the wall clock. So
+the relay firmware can be tried against servos that behave like the simulated robot. (The
+firmware tests use the simavr harness's own emulation, in simulated time: wall-clock Python is
+too slow to show the bus's limit.)
 """
 
 from __future__ import annotations
