@@ -34,7 +34,10 @@ class Peer:
         self.thread.start()
 
     def _write(self, body):
-        os.write(self.master, proto.encode(body))
+        try:
+            os.write(self.master, proto.encode(body))
+        except OSError:  # closed under us at the end of a test
+            pass
 
     def _answer(self, reply: proto.Reply) -> None:
         word = reply.kind
@@ -90,6 +93,7 @@ class Peer:
 
     def close(self):
         self._stop = True
+        self.thread.join(timeout=1.0)
         self.port.close()
         for fd in (self.master, self.slave):
             try:
