@@ -254,9 +254,9 @@ class SimulatedMega:
     def send(self, data: bytes) -> None:
         self.host.write(data)
 
-    def replies(self, seconds: float = 0.5) -> list[proto.Reply]:
+    def replies(self, seconds: float = 0.5, *, until=None) -> list[proto.Reply]:
         """Every frame the relay sends within ``seconds`` (a line cut by the deadline is kept
-        for the next call)."""
+        for the next call); with ``until`` (a test on a Reply), up to the first that passes it."""
         out = []
         deadline = time.monotonic() + seconds
         while True:
@@ -265,12 +265,14 @@ class SimulatedMega:
                     out.append(proto.decode(line))
                 except proto.FrameError:
                     out.append(proto.Reply("UNREADABLE", (line.decode(errors="replace"),)))
-            if time.monotonic() >= deadline:
+            if time.monotonic() >= deadline or (until is not None and any(until(r) for r in out)):
                 return out
 
     def command(self, body: str, seconds: float = 0.5) -> list[proto.Reply]:
+        """Send one command frame; the frames that came back, up to its reply (OK or ERR) or for
+        at most ``seconds``."""
         self.send(proto.encode(body))
-        return self.replies(seconds)
+        return self.replies(seconds, until=lambda r: r.kind in ("OK", "ERR"))
 
     def configure(self, limits=((-100, 100), (-100, 100), (-180, 180))) -> list[proto.Reply]:
         """HELLO and a LIM per joint, as a host does at its handshake; the replies."""
