@@ -11,8 +11,11 @@ clock), so a busy machine does not change them.
 2. Playback: a synchronised PTP cut into ever shorter slots, streamed by RelayBackend.run: the
    rate played, the frames each servo received, and faults.
 
+3. With ``--soak SECONDS``: a long stream of 10 ms setpoints, counting what each servo received
+   and every FAULT or WARN (a servo emulation too slow for the bus would show false SERVO ones).
+
 Needs script/firmware to have built the firmware and the harness.
-Run: python benchmarks/bench_relay.py
+Run: python benchmarks/bench_relay.py [--soak 180]
 """
 
 from __future__ import annotations
@@ -80,7 +83,32 @@ def playback(slot_ms: float, telemetry_ms: int) -> dict:
             "rate": (per_servo[0] - 1) / span if span else np.nan, "fault": fault}
 
 
+def soak(seconds: float, slot_ms: int = 10) -> None:
+    """Stream ``seconds`` of ``slot_ms`` setpoints (small PWMs, signs flipping every 0.4 s)."""
+    flip = int(400 / slot_ms)
+    rows = [(slot_ms, [s * 15, -s * 15, s * 15]) for s in np.repeat([1, -1], flip).tolist() * int(seconds * 1000 / (2 * 400))]
+    with SimulatedMega() as mega:
+        backend = mega.backend()
+        backend.stop()
+        backend.reset(None)
+        fault = "-"
+        try:
+            backend._play(rows, True, time.monotonic() + seconds * 2 + 10, seconds * 2 + 10)
+        except ml.relay.RelayError as err:
+            fault = str(err.reply) if err.reply is not None else str(err)[:60]
+        lines = [text for _, text in mega.bus.host_lines() if text.startswith(("FAULT", "WARN"))]
+        frames = mega.bus.pwm_frames()
+    per_servo = [sum(1 for dev, p in frames if dev == j and p) for j in (1, 2, 3)]
+    print(f"\nsoak: {len(rows)} setpoints of {slot_ms} ms ({len(rows) * slot_ms / 1000:.0f} s): servos 1/2/3 received "
+          f"{per_servo[0]}/{per_servo[1]}/{per_servo[2]}; FAULT/WARN frames: {lines or 'none'}; run: {fault}")
+
+
 def main() -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description="setpoint rates through the relay firmware in simavr")
+    parser.add_argument("--soak", type=float, default=0.0, help="also stream this many seconds of 10 ms setpoints")
+    args = parser.parse_args()
     warnings.simplefilter("ignore")
     bare, with_reads = bus_limit()
     print(f"servo bus at 115200 baud: {PWM_FRAME}+{ACK_FRAME} bytes per servo per setpoint -> at most "
@@ -102,6 +130,8 @@ def main() -> None:
             print(f"{r['slot_ms']:8.2f} {1000 / r['slot_ms']:10.0f} {r['rate']:10.0f} "
                   f"{frames + ' of ' + str(r['slots'] + 1):>22} {r['fault'] or '-':>16}")
 
+    if args.soak > 0:
+        soak(args.soak)
     print("\n(a FAULT TIMEOUT above means this Python process went unscheduled for the watchdog's "
           "100 ms on a loaded machine: the relay stopped the robot, as it should)")
 
