@@ -33,7 +33,8 @@
  *        frames <0|1>       log every bus frame (F lines) or not
  *        mark <n>           answer with a K line (the caller knows the log is complete)
  *   5. The simulation runs throttled to the wall clock (millis() matches the host's clock),
- *      unless --free-run is given.
+ *      unless --free-run is given; after a stall of the machine it goes on from where it was
+ *      rather than racing to catch up.
  *   6. It exits with status 0 on SIGTERM or SIGINT, or when stdin closes; 1 if the firmware
  *      crashes or the ELF cannot be loaded; 2 on a usage error.
  *
@@ -67,7 +68,10 @@
 #define F_CPU_HZ 16000000UL
 #define RUN_BATCH 2000                 /* instructions between clock checks */
 #define AHEAD_NS 500000LL              /* sleep when the simulation is this far ahead */
-#define BEHIND_RESYNC_NS 100000000LL   /* give up catching up beyond 100 ms of lag */
+/* When the machine stalls the simulation, it does not race to catch up: a burst of simulated
+ * time with no host bytes in it would look to the firmware like a silent host (its watchdog
+ * acts after 100 ms). The simulated clock just falls behind the wall clock by the stall. */
+#define BEHIND_RESYNC_NS 2000000LL
 #define STDIN_CHECK_NS 10000000LL      /* look at stdin and flush stdout every 10 ms */
 
 #define MAX_SERVOS 7
@@ -605,7 +609,7 @@ int main(int argc, char **argv) {
           nanosleep(&ts, NULL);
           wall = now_ns();
         } else if (ahead < -BEHIND_RESYNC_NS) {
-          wall_start = wall - sim_ns;   /* the host machine stalled: do not race to catch up */
+          wall_start = wall - sim_ns;   /* the machine stalled: do not race to catch up */
         }
       }
       if (wall >= next_stdin_check) {
