@@ -362,8 +362,9 @@ void protocol_poll() {
   if (!read_waiting && host_tx_room() >= kHostFrameMax && host_serial_poll()) {
     if (!handle_line()) host_line_release();
   }
+  // READ's answer follows the WARN SERVO of a servo that did not answer it.
   if (read_waiting && (int8_t)(servo_bus_cycles_done() - read_cycle) >= 0 &&
-      host_tx_room() >= kHostFrameMax) {
+      !safety_reports_pending() && host_tx_room() >= kHostFrameMax) {
     finish_read();
     host_line_release();
   }

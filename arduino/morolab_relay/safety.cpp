@@ -41,6 +41,7 @@ void safety_fault(Code code, uint8_t servo) {
 }
 
 Code safety_fault_code() { return fault_code; }
+bool safety_reports_pending() { return fault_unreported || warn_pending || servo_bus_lost_pending(); }
 
 void safety_clear() {
   fault_code = CODE_NONE;

@@ -21,6 +21,7 @@ void safety_poll(uint32_t now);
 
 void safety_fault(Code code, uint8_t servo);   // servo 0-based, or kNoServo
 Code safety_fault_code();                      // CODE_NONE when no fault is latched
+bool safety_reports_pending();                 // a FAULT or WARN not sent yet
 void safety_clear();                           // '!' or HELLO
 
 void safety_set_watchdog(uint16_t ms);

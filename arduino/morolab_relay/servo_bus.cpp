@@ -205,6 +205,8 @@ int32_t servo_bus_angle(uint8_t servo) { return angle[servo]; }
 uint32_t servo_bus_angle_stamp(uint8_t servo) { return angle_stamp[servo]; }
 bool servo_bus_angle_known(uint8_t servo) { return angle_known & (1 << servo); }
 
+bool servo_bus_lost_pending() { return lost_new != 0; }
+
 uint8_t servo_bus_take_lost() {
   uint8_t t = lost_new;
   lost_new = 0;
@@ -238,7 +240,8 @@ static void send(Job what, uint8_t servo) {
 }
 
 static void finish_cycle_if_done() {
-  if (cycle_running && read_mask == 0) {   // called with no job running
+  // Called with no job running. A servo that missed in this cycle is asked again first.
+  if (cycle_running && read_mask == 0 && probe_mask == 0) {
     cycle_running = false;
     done_stamp = cycle_started;
     done_failed = cycle_failures;

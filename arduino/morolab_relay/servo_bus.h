@@ -51,6 +51,7 @@ bool servo_bus_angle_known(uint8_t servo);
 // Servos lost since the last call (bit j = servo j), each reported once per outage: a servo
 // counts as answering again after its next answer, or after servo_bus_rearm().
 uint8_t servo_bus_take_lost();
+bool servo_bus_lost_pending();   // lost servos not yet taken
 void servo_bus_rearm();
 
 // Frame builders (the Makeblock frame F0 id service payload checksum F7); each returns the

@@ -316,6 +316,7 @@ class RelayBackend(Backend):
                 if reply.kind == "OK" and reply.words[:1] == (expect,):
                     return reply
                 if reply.kind == "ERR":
+                    self._raise_fault(what)  # a fault refuses the command: say the fault
                     raise RelayError(self._explain(reply, what), self._partial(), reply)
                 self._events_text.append(f"unexpected {str(reply)!r} while waiting for OK {expect}")
         raise RelayError(f"no answer to {what} from {self.port} within {timeout:g} s: is the relay still connected and running?",
