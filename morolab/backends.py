@@ -52,9 +52,11 @@ def _open_serial(path: str, params: dict) -> Backend:
 
 def _open_simavr(path: str, params: dict) -> Backend:
     from .relay.simavr import SimulatedMega
+    from .robots import robot as get_robot
+    from .sim import servo_set
 
-    robot = path or params.pop("robot", "rrr-scara")
-    mega = SimulatedMega(robot=robot, seed=params.pop("seed", 0))
+    robot = get_robot(path or params.pop("robot", "rrr-scara"))
+    mega = SimulatedMega(robot=robot, servos=servo_set(robot.joints, seed=params.pop("seed", 0)))
     try:
         return mega.backend(owner=mega, **params)
     except BaseException:

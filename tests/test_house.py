@@ -218,3 +218,17 @@ def test_fk_without_the_check_gives_nan_for_a_linkage_driven_apart():
     with pytest.raises(ml.UnreachableError, match="do not assemble"):
         delta.fk(apart)
     assert np.isnan(delta.fk(apart, check=False)).all()
+
+
+def test_the_relay_firmware_in_simavr_opens_from_its_url():
+    from morolab.relay.simavr import FIRMWARE_ELF, HARNESS
+
+    if not (FIRMWARE_ELF.exists() and HARNESS.exists()):
+        pytest.skip("the firmware and its simavr harness are not built (script/firmware needs the AVR toolchain)")
+    with ml.open_backend("simavr:rrr-scara?seed=1") as relay:
+        assert isinstance(relay, ml.relay.RelayBackend) and relay.joints == 3
+        rec = relay.run_group_a(relay.angles(), [20, -10, 15], timeout=10)
+        assert relay.is_still()
+        assert rec.duration < 5  # is_still() ends the wait, not the 10 s timeout
+        np.testing.assert_allclose(relay.angles(), [20, -10, 15], atol=2)
+    assert not relay.serial.is_open

@@ -32,20 +32,26 @@ def _marker(line: str) -> str | None:
     return m.group(1).upper() if m else None
 
 
+def _toggle(inside: bool, mark: str, opened_twice: str, never_opened: str) -> bool:
+    """Whether a solution is open after a BEGIN or END marker; a marker that does not nest is
+    refused with the message given for its case."""
+    if mark == "BEGIN" and inside:
+        raise InvalidInputError(opened_twice)
+    if mark == "END" and not inside:
+        raise InvalidInputError(never_opened)
+    return mark == "BEGIN"
+
+
 def _strip_solution(source: str, *, markdown: bool = False, where: str = "a cell") -> str:
     out, inside, indent = [], False, ""
     for line in source.splitlines():
         mark = _marker(line)
-        if mark == "BEGIN":
+        if mark in ("BEGIN", "END"):
+            inside = _toggle(inside, mark, f"{where} opens a solution inside another: close the first with {END!r}.",
+                             f"{where} closes a solution it never opened: add {BEGIN!r} before it.")
             if inside:
-                raise InvalidInputError(f"{where} opens a solution inside another: close the first with {END!r}.")
-            inside, indent = True, line[: len(line) - len(line.lstrip())]
-            out.append(ANSWER if markdown else f"{indent}# YOUR CODE HERE")
-            continue
-        if mark == "END":
-            if not inside:
-                raise InvalidInputError(f"{where} closes a solution it never opened: add {BEGIN!r} before it.")
-            inside = False
+                indent = line[: len(line) - len(line.lstrip())]
+                out.append(ANSWER if markdown else f"{indent}# YOUR CODE HERE")
             continue
         if inside:
             continue
@@ -69,18 +75,12 @@ def to_exercise(solution):
     for n, cell in enumerate(nb.cells, start=1):
         lines = [x for x in cell.source.splitlines() if x.strip()]
         only = _marker(lines[0]) if len(lines) == 1 else None
-        if only == "BEGIN":  # a cell holding only the marker: the cells up to END are solution
-            if whole:
-                raise InvalidInputError(f"cell {n} opens a run of solution cells inside another.")
-            whole = True
-            if cell.cell_type == "markdown":
+        if only in ("BEGIN", "END"):  # a cell holding only a marker: the cells up to END are solution
+            whole = _toggle(whole, only, f"cell {n} opens a run of solution cells inside another.",
+                            f"cell {n} closes a run of solution cells it never opened.")
+            if whole and cell.cell_type == "markdown":
                 cell.source = ANSWER
                 cells.append(cell)
-            continue
-        if only == "END":
-            if not whole:
-                raise InvalidInputError(f"cell {n} closes a run of solution cells it never opened.")
-            whole = False
             continue
         if whole:
             continue
