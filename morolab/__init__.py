@@ -96,3 +96,5 @@ __all__ = [
     "t1_max",
     "via_velocities",
 ]
+from .control import ClosedLoop, MotorBelief, floor_aware_line  # noqa: E402  (beyond the paper: closed loop)
+__all__ += ["ClosedLoop", "MotorBelief", "floor_aware_line"]

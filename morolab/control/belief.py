@@ -34,6 +34,7 @@ __all__ = ["MotorBelief", "PRIOR"]
 #: doubts each: a particle draws every parameter uniformly in nominal x [1 - spread, 1 + spread].
 PRIOR = {
     "dead_band": (8, 0.25),
+    "v_floor": (None, 0.3),  # centred on the calibration's v_min
     "gain_forward": (1.0, 0.3),
     "gain_reverse": (1.0, 0.3),
     "tau_driver": (0.008, 0.3),
@@ -45,7 +46,7 @@ _A_MAX = 3000.0  # °/s², rarely reached; not estimated
 _STOP_DECEL = 1500.0  # °/s², PWM 0 is used only at rest
 _KNEE = 2.0  # PWM
 _DT = 0.001  # s, the belief's integration step
-_PARAMS = ("gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
+_PARAMS = ("v_floor", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
 
 
 @dataclass
@@ -81,6 +82,8 @@ class MotorBelief:
         self.v_min, self.slope, self.intercept = float(v_min), float(slope), float(intercept)
         self.rng = rng
         self.resamples = 0
+        #: relative spread (1 sd) added to the motor parameters at each resampling
+        self.roughen = 0.01
 
     # ---- construction ----------------------------------------------------------------------
     @classmethod
@@ -97,6 +100,7 @@ class MotorBelief:
         p = {}
         for name in _PARAMS:
             nominal, spread = prior[name]
+            nominal = v_min if name == "v_floor" else nominal
             p[name] = nominal * rng.uniform(1 - spread, 1 + spread, (J, N))
         nominal, spread = prior["dead_band"]
         low, high = int(math.floor(nominal * (1 - spread))), int(math.ceil(nominal * (1 + spread)))
@@ -126,7 +130,7 @@ class MotorBelief:
         mag = np.abs(pw)
         db = p["dead_band"]
         line = self.slope * mag + self.intercept
-        shortfall = self.slope * db + self.intercept - self.v_min
+        shortfall = self.slope * db + self.intercept - p["v_floor"]
         speed = line - shortfall * np.exp(-(mag - db) / _KNEE)
         speed = speed * np.where(pw < 0, -p["gain_reverse"], p["gain_forward"])
         return np.where(mag < db, 0.0, np.clip(speed, -300.0, 300.0))
@@ -158,7 +162,7 @@ class MotorBelief:
         if steps:
             self._advance(self.cloud, self._speed(pwm, self.cloud.p), pwm == 0, steps)
 
-    def update(self, readout, *, sigma: float = 0.03) -> None:
+    def update(self, readout, *, sigma: float = 0.03, project: bool = True) -> None:
         """Weigh the particles by the readout (whole degrees): a particle outside its joint's
         cell by more than ``sigma`` (°, the encoder's 0.088° counts and timing) loses its
         weight; the rest are projected into the cell; resample when the weights concentrate."""
@@ -172,7 +176,8 @@ class MotorBelief:
             w[lost] = 1.0
             total = w.sum(axis=1, keepdims=True)
         c.w = w / total
-        c.x = np.clip(c.x, n - 0.5, n + 0.5)
+        if project:
+            c.x = np.clip(c.x, n - 0.5, n + 0.5)
         ess = 1.0 / (c.w**2).sum(axis=1)
         for j in np.flatnonzero(ess < 0.5 * c.x.shape[1]):
             self._resample(j)
@@ -187,9 +192,7 @@ class MotorBelief:
         for name, a in c.p.items():
             a[j] = a[j, idx]
             if name != "dead_band":  # roughening keeps the cloud from collapsing to one motor
-                a[j] *= np.exp(0.01 * self.rng.standard_normal(N))
-            else:  # and a few particles keep trying the neighbouring dead bands
-                a[j] += np.where(self.rng.random(N) < 0.02, self.rng.choice([-1.0, 1.0], N), 0.0)
+                a[j] *= np.exp(self.roughen * self.rng.standard_normal(N))
         c.x[j] += 0.004 * self.rng.standard_normal(N)
         c.v[j] += 0.05 * self.rng.standard_normal(N)
         c.w[j] = 1.0 / N
@@ -230,9 +233,9 @@ class MotorBelief:
         J = self.cloud.x.shape[0]
         db = self.dead_band()
         levels = np.arange(0, top + 1)
-        means = {k: self.parameter(k)[:, None] for k in ("gain_forward", "gain_reverse")}
+        means = {k: self.parameter(k)[:, None] for k in ("gain_forward", "gain_reverse", "v_floor")}
         line = self.slope * levels[None, :] + self.intercept
-        shortfall = (self.slope * db + self.intercept - self.v_min)[:, None]
+        shortfall = self.slope * db[:, None] + self.intercept - means["v_floor"]
         speed = line - shortfall * np.exp(-(levels[None, :] - db[:, None]) / _KNEE)
         gain = np.where(np.asarray(sign)[:, None] < 0, means["gain_reverse"], means["gain_forward"])
         speed = np.where(levels[None, :] < db[:, None], 0.0, np.minimum(speed * gain, 300.0))

@@ -4,6 +4,7 @@ accurate as the servo's own regulator (beyond the paper)."""
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -43,13 +44,13 @@ class _Reference:
         return last * self.dt
 
 
-def _stretched(trajectory, decel_limit: float, dt: float = 0.002) -> tuple[_Reference, float]:
+def _stretched(trajectory, decel_limit: float, top_speed: float, dt: float = 0.002) -> tuple[_Reference, float]:
     """The trajectory, slowed evenly (factor k >= 1) so that no joint must slow down harder than
-    ``decel_limit`` °/s² (a coasting motor cannot shed more)."""
+    ``decel_limit`` °/s² (a coasting motor cannot shed more) or run faster than ``top_speed``."""
     probe = trajectory.sample(400)
     slowing = probe.a * probe.v < 0
     need = float(np.abs(probe.a)[slowing].max()) if slowing.any() else 0.0
-    k = max(1.0, math.sqrt(need / decel_limit))
+    k = max(1.0, math.sqrt(need / decel_limit), float(np.abs(probe.v).max()) / top_speed)
     n = int(math.ceil(k * trajectory.duration / dt)) + 1
     t = np.linspace(0.0, trajectory.duration, n)
     state = trajectory.at(t)
@@ -57,7 +58,7 @@ def _stretched(trajectory, decel_limit: float, dt: float = 0.002) -> tuple[_Refe
 
 
 def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.05, speed_max: float = 90.0,
-                     accel: float = 600.0, smooth: float = 0.12, dt: float = 0.002):
+                     accel: float = 600.0, joint_accel: float = 350.0, smooth: float = 0.12, dt: float = 0.002):
     """A time law for the straight line from pose ``start`` to pose ``goal`` under a velocity floor.
 
     Along the line (arc length s, mm) every joint's rate is ``dq/ds`` (°/mm). The TCP speed
@@ -66,7 +67,8 @@ def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.0
     share of the motion allows; capped at ``speed_max`` (mm/s) and at what keeps every joint under
     ``top`` (°/s). Where a joint's share is too small (near its reversal) it runs below its floor
     and the controller pulses it. The speed is smoothed over ``smooth`` seconds and limited to
-    ``accel`` mm/s² from rest at both ends.
+    ``accel`` mm/s² from rest at both ends, and wherever a joint would need more than
+    ``joint_accel`` °/s² to follow it.
 
     Returns ``(t, s, q, v)``: times (s), arc length (mm), joint angles (°) and velocities (°/s),
     sampled every ``dt`` seconds.
@@ -108,10 +110,13 @@ def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.0
     sdot = np.convolve(padded, kernel, mode="same")[width:-width]
     ds = s[1] - s[0]
     sdot[0] = sdot[-1] = 0.0
+    # the TCP's acceleration, also limited so that no joint speeds up or slows down harder than
+    # joint_accel (°/s²; a coasting motor sheds at most ~400 °/s²)
+    limit = np.minimum(accel, joint_accel / np.maximum(np.abs(rate), 1e-9).max(axis=1))
     for i in range(1, len(s)):
-        sdot[i] = min(sdot[i], math.sqrt(sdot[i - 1] ** 2 + 2 * accel * ds))
+        sdot[i] = min(sdot[i], math.sqrt(sdot[i - 1] ** 2 + 2 * limit[i] * ds))
     for i in range(len(s) - 2, -1, -1):
-        sdot[i] = min(sdot[i], math.sqrt(sdot[i + 1] ** 2 + 2 * accel * ds))
+        sdot[i] = min(sdot[i], math.sqrt(sdot[i + 1] ** 2 + 2 * limit[i] * ds))
     mean = 0.5 * (sdot[1:] + sdot[:-1])
     t_of_s = np.concatenate([[0.0], np.cumsum(ds / np.maximum(mean, 1e-6))])
     t = np.arange(0.0, t_of_s[-1] + dt, dt)
@@ -194,6 +199,8 @@ class ClosedLoop:
     - ``decel_limit`` (°/s²): plans that ask a joint to slow down harder are slowed evenly, 350:
       a motor coasting on a dead-band PWM sheds at most ~400 °/s², and PWM 0 would brake at
       1500 °/s² with a jerk.
+    - ``top_speed`` (°/s): nor faster than 240, 80 % of the Smart Servo's 300 °/s (50 rpm), to
+      leave room for corrections.
     - ``coast_pwm``: the dead-band PWM used instead of 0 to let a joint coast, 2 (any |PWM| below
       the dead band; 0 brakes).
     - ``cut_band`` (°): a predicted rest this far short of the goal is good enough to cut, 0.03.
@@ -222,6 +229,7 @@ class ClosedLoop:
     kp: float = 8.0
     lead: float = 0.03
     decel_limit: float = 350.0
+    top_speed: float = 240.0
     coast_pwm: int = 2
     cut_band: float = 0.03
     topup_band: float = 0.08
@@ -272,7 +280,7 @@ class ClosedLoop:
         if not isinstance(trajectory, Trajectory):
             raise InvalidInputError(f"run() plays a Trajectory (from ml.ptp, ml.continuous_ptp, ml.linear), got {type(trajectory).__name__}.")
         self._check_backend(backend, trajectory.joints)
-        ref, k = _stretched(trajectory, self.decel_limit)
+        ref, k = _stretched(trajectory, self.decel_limit, self.top_speed)
         goal = trajectory.waypoints[-1]
         line = None
         if trajectory.path is not None and trajectory.poses is not None:
@@ -296,8 +304,9 @@ class ClosedLoop:
             floor = np.maximum(speed_f[np.arange(robot.joints), db], speed_r[np.arange(robot.joints), db])
         else:
             floor = np.full(robot.joints, self.servo.v_min * 1.3)
-        t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(robot.joints, 0.8 * self.servo.v_max),
+        t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(robot.joints, self.top_speed),
                                       margin=self.line_margin, speed_max=self.line_speed, accel=self.line_accel,
+                                      joint_accel=self.decel_limit,
                                       smooth=self.line_smooth)
         ref = _Reference(float(t[1] - t[0]), q, v)
         line = np.array([p0, as_float_array(goal, "goal", unit="mm").reshape(-1)])
@@ -316,7 +325,10 @@ class ClosedLoop:
 
     def calibration(self, backend) -> MotorBelief | None:
         """What self-calibration learnt about ``backend``'s motors (None before it ran)."""
-        return self._memory.get(("calibration", id(backend)))
+        return self._calibrations().get(backend)
+
+    def _calibrations(self) -> "weakref.WeakKeyDictionary":
+        return self._memory.setdefault("calibrations", weakref.WeakKeyDictionary())
 
     # ---- the machinery --------------------------------------------------------------------------
     @staticmethod
@@ -335,10 +347,10 @@ class ClosedLoop:
     def _calibration(self, backend, q0) -> MotorBelief | None:
         if not self.calibrate:
             return None
-        key = ("calibration", id(backend))
-        if key not in self._memory:
-            self._memory[key] = self._self_calibrate(backend, q0)
-        return self._memory[key]
+        known = self._calibrations()
+        if backend not in known:
+            known[backend] = self._self_calibrate(backend, q0)
+        return known[backend]
 
     def _self_calibrate(self, backend, q0) -> MotorBelief:
         """Run every joint out and back through a PWM pattern, learning its motor on the way."""
@@ -351,19 +363,28 @@ class ClosedLoop:
             direction = np.where(np.asarray(q0) <= middle, 1.0, -1.0)
         else:
             direction = np.ones(J)
-        pattern = [(6, 0.06), (7, 0.06), (8, 0.06), (9, 0.06), (10, 0.15), (None, 0.25), (16, 0.08), (None, 0.3)]
+        # out, then back: a staircase through the possible dead bands (which one starts the
+        # motor), then what the moves use: runs at the floor and coasts, short floor pulses, and a
+        # faster run and its coast. Levels after the staircase count from the dead band learnt.
+        staircase = [(6, 0.06), (7, 0.06), (8, 0.06), (9, 0.06), (10, 0.08), (None, 0.25)]
+        uses = [(0, 0.12), (None, 0.2)] * 2 + [(0, 0.01), (None, 0.08), (0, 0.02), (None, 0.1)] * 2 + [(8, 0.08), (None, 0.3)]
         h = self.period / 2
         tick = 0
+        belief.roughen = 0.03  # explore the parameters while learning them
         for sign in (1.0, -1.0):
-            for level, seconds in pattern:
-                pwm = (direction * sign * (self.coast_pwm if level is None else level)).astype(int)
-                backend.send(pwm)
-                for _ in range(int(round(seconds / h))):
-                    if tick % 2 == 0:
-                        belief.update(backend.angles())
-                    belief.step(pwm, h)
-                    tick += 1
-                    backend.wait(h)
+            for part, relative in ((staircase, False), (uses, True)):
+                base = belief.dead_band() if relative else np.zeros(J, dtype=int)
+                for level, seconds in part:
+                    magnitude = self.coast_pwm if level is None else base + level
+                    pwm = (direction * sign * magnitude).astype(int)
+                    backend.send(pwm)
+                    for _ in range(max(1, int(round(seconds / h)))):
+                        if tick % 2 == 0:
+                            belief.update(backend.angles())
+                        belief.step(pwm, h)
+                        tick += 1
+                        backend.wait(h)
+        belief.roughen = 0.01
         backend.send(np.zeros(J, dtype=int))
         if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
             backend.move_to(q0)
@@ -425,7 +446,7 @@ class ClosedLoop:
         arr = {k: np.array(val) for k, val in log.items()}
         self._memory["trace"] = Trace(arr["t"], arr["t_ref"], arr["q_ref"], arr["q_hat"], arr["spread"], arr["readout"],
                                       arr["pwm"], stretch, tuple(topups))
-        notes = [f"plan slowed x{stretch:.2f} so no joint slows down harder than {self.decel_limit:g} °/s²"] if stretch > 1.0 else []
+        notes = [f"plan slowed x{stretch:.2f} so no joint slows down harder than {self.decel_limit:g} °/s² or runs faster than {self.top_speed:g} °/s"] if stretch > 1.0 else []
         if t_tick > timeout:
             notes.append(f"timed out after {timeout:.3g} s with joints still {state}")
         extra = {"line": line} if line is not None else {}
