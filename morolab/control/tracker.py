@@ -196,14 +196,18 @@ class ClosedLoop:
     - ``kp`` (1/s): position-error gain, 8: corrects a 1° error in ~0.12 s without making the
       PWM chatter on the estimate's noise.
     - ``lead`` (s): feedforward look-ahead, 0.03: the driver and rotor lags (8 + 25 ms).
-    - ``decel_limit`` (°/s²): plans that ask a joint to slow down harder are slowed evenly, 350:
-      a motor coasting on a dead-band PWM sheds at most ~400 °/s², and PWM 0 would brake at
-      1500 °/s² with a jerk.
+    - ``decel_limit`` (°/s²): plans (and lines) that ask a joint to speed up or slow down harder
+      are slowed evenly, 270: a motor coasting on a dead-band PWM sheds at most ~400 °/s² (300
+      if its coasting is 25 % weaker), and PWM 0 would brake at 1500 °/s² with a jerk; at 350
+      the weakest motors overshoot the end of a line by up to a degree.
     - ``top_speed`` (°/s): nor faster than 240, 80 % of the Smart Servo's 300 °/s (50 rpm), to
       leave room for corrections.
     - ``coast_pwm``: the dead-band PWM used instead of 0 to let a joint coast, 2 (any |PWM| below
       the dead band; 0 brakes).
     - ``cut_band`` (°): a predicted rest this far short of the goal is good enough to cut, 0.03.
+    - ``cut_speed``: the drive is cut only below 1.5 x the floor speed (unless the joint would
+      overshoot anyway): a coast from 70 °/s runs ~7° and a 10 % error in the believed
+      coasting deceleration would miss by most of a degree; from the floor it runs ~1.5°.
     - ``topup_band`` (°) and ``max_topups``: a joint at rest further than 0.08° (0.2 mm at the
       rrr-scara's TCP for joint 1) from its goal gets a top-up; at most 4, so no run can loop.
     - ``lag_band``, ``lag_span`` (°): the plan's clock runs at full rate while every joint is
@@ -228,10 +232,11 @@ class ClosedLoop:
     period: float = 0.010
     kp: float = 8.0
     lead: float = 0.03
-    decel_limit: float = 350.0
+    decel_limit: float = 270.0
     top_speed: float = 240.0
     coast_pwm: int = 2
     cut_band: float = 0.03
+    cut_speed: float = 1.5
     topup_band: float = 0.08
     max_topups: int = 4
     lag_band: float = 0.4
@@ -482,10 +487,13 @@ class ClosedLoop:
             coast = np.full(J, self.coast_pwm)
             rest_a = belief.rest_if([(current, h)])
             rest_b = belief.rest_if([(current, h), (np.where(near, out[0], coast), h)])
+            floor = speeds[np.arange(J), db]
             for j in np.flatnonzero(near):
                 g = goal[j]
                 d = direction[j]
                 short_a, short_b = d * (g - rest_a[j]), d * (g - rest_b[j])
+                if abs(v[j]) > self.cut_speed * floor[j] and short_a > -self.cut_band:
+                    continue  # still fast: a long coast is hard to predict; the plan slows it first
                 if short_a <= self.cut_band or (short_b <= self.cut_band and abs(short_a) <= abs(short_b)):
                     state[j] = "settle"
                     out[0][j] = out[1][j] = self.coast_pwm
