@@ -112,6 +112,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--linear-mode", choices=("synchronised", "stepping"), default="synchronised",
         help="linear moves: synchronised segments (paper Fig. 10) or min-velocity stepping (Fig. 13)",
     )
+    run.add_argument(
+        "--control", choices=("open", "closed"), default=None,
+        help="closed: track the plan on the angle readout (ml.ClosedLoop; lines become floor-aware "
+        "lines), the default on the simulator; open: play the PWM schedule as the paper does, the "
+        "default on the relay and with --group-a, --no-final-stop or --linear-mode stepping. The first "
+        "closed-loop move self-calibrates: each joint runs about 30° out and back",
+    )
     run.add_argument("--group-a", action="store_true", help="move with the servos' own move-to-angle commands instead (paper Fig. 2)")
     run.add_argument("--no-final-stop", action="store_true", help="leave out the closing PWM 0, as the published library did")
     run.add_argument("--seed", type=int, default=0, help="the simulated motors' random spread (default: 0)")
@@ -242,7 +249,21 @@ def _run(args) -> dict:
     else:
         backend = SimBackend(robot or args.robot, seed=args.seed)
         label = f"sim (seed {args.seed})"
-    if args.group_a:
+    paper_modes = [flag for flag, on in (("--group-a", args.group_a), ("--no-final-stop", args.no_final_stop),
+                                         ("--linear-mode stepping", args.move == "linear" and args.linear_mode == "stepping")) if on]
+    control = args.control or ("open" if paper_modes or args.backend.startswith("serial") else "closed")
+    if control == "closed" and paper_modes:
+        raise _OneLineError(f"morolab run: {paper_modes[0]} is one of the paper's open-loop moves, which --control closed replaces: give one or the other")
+    out["control"] = control
+    if control == "closed":
+        from .control import ClosedLoop
+
+        controller = ClosedLoop(servo=servo_preset(args.servo))
+        if args.move == "linear":
+            recording = controller.linear(backend, args.start, args.goal)
+        else:
+            recording = controller.run(backend, trajectory)
+    elif args.group_a:
         if args.via or args.move == "linear":
             raise _OneLineError("morolab run: --group-a moves straight to the goal: drop --via and --move linear")
         recording = backend.run_group_a(sched.start, sched.goal)

@@ -69,12 +69,13 @@ class MotorBelief:
     for the draws. Build it with :meth:`start` at the first readout; then :meth:`step` with
     every PWM sent and :meth:`update` with every readout.
 
-    >>> import morolab as ml
     >>> b = MotorBelief.start([0, 0, 0], v_min=27.59, slope=3.5096, intercept=8.974, particles=100)
-    >>> b.angle().round(1)
-    array([0., 0., 0.])
-    >>> b.step([20, 0, 0], 0.05); b.update([1, 0, 0]); b.angle()[0] > 0
-    True
+    >>> bool(abs(b.angle()).max() < 0.1), b.spread().round(1)     # the start is only known to ±0.5°
+    (True, array([0.3, 0.3, 0.3]))
+    >>> b.step([20, 0, 0], 0.05)                  # PWM 20 on joint 1 for 50 ms...
+    >>> b.update([1, 0, 0])                       # ...and the readout says it reached 1°
+    >>> bool(0.5 <= b.angle()[0] <= 1.5), bool(b.spread()[0] < 0.3)
+    (True, True)
     """
 
     def __init__(self, cloud: _Cloud, v_min: float, slope: float, intercept: float, rng):

@@ -75,7 +75,7 @@ def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.0
 
     >>> import morolab as ml
     >>> t, s, q, v = floor_aware_line(ml.robot("rrr-scara"), [161.37, -113.63, 0], [161.37, 10.13, 0], [27.6] * 3)
-    >>> round(float(s[-1]), 2), t[-1] < 3.0
+    >>> round(float(s[-1]), 2), bool(t[-1] < 3.0)
     (123.76, True)
     """
     p0 = as_float_array(start, "start", unit="mm").reshape(-1)

@@ -1,0 +1,222 @@
+"""Closed-loop tracking (morolab.control) on the simulator: the issue's goals on a few motor seeds
+and perturbed servo sets (benchmarks/bench_control.py prints the full table), the floor-aware
+line's time law, the belief's estimate, and bad input."""
+
+import json
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import morolab as ml
+from morolab.control import MotorBelief, floor_aware_line
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_control  # noqa: E402
+
+RRR = ml.robot("rrr-scara")
+FIG10 = bench_control.LINES[0]
+#: A few of the benchmark's moves and lines, on two motor seeds and two perturbed sets.
+PTP = [bench_control.PTP_MOVES[i] for i in (0, 1, 5)]
+LINES = [bench_control.LINES[i] for i in (0, 3)]
+
+
+@pytest.fixture(scope="module")
+def measured():
+    warnings.simplefilter("ignore", ml.SmallMoveWarning)
+    rows = bench_control.measure(2, 2, ptp_moves=PTP, lines=LINES)
+    return rows
+
+
+def _select(rows, kind, controller, key):
+    return np.array([r[key] for r in rows if r["kind"] == kind and r["controller"] == controller])
+
+
+def test_ptp_goals(measured):
+    """Median final TCP error <= 0.3 mm (group A's 0.34), worst <= 1 mm, and peak jerk at most
+    1.5x the open-loop plan's, over seeds and perturbed motors."""
+    err = _select(measured, "ptp", "closed loop", "final_tcp_error_mm")
+    assert len(err) == 12
+    assert np.median(err) <= 0.3, f"median final TCP error {np.median(err):.3f} mm, errors {err.round(3)}"
+    assert err.max() <= 1.0, f"worst final TCP error {err.max():.3f} mm"
+    for what, value, limit, met in bench_control.goals(measured):
+        if what.startswith("PTP"):
+            assert met, f"{what}: {value:.3f}, goal {limit}"
+    group_a = _select(measured, "ptp", "group A", "peak_jerk")
+    closed = _select(measured, "ptp", "closed loop", "peak_jerk")
+    assert (closed < group_a / 10).all(), "the closed loop should be far smoother than group A"
+
+
+def test_ptp_is_accurate_where_open_loop_is_not(measured):
+    open_loop = _select(measured, "ptp", "cubic open loop", "final_tcp_error_mm")
+    closed = _select(measured, "ptp", "closed loop", "final_tcp_error_mm")
+    assert np.median(open_loop) > 5 * np.median(closed)
+
+
+def test_line_goals(measured):
+    """Max line deviation <= 1 mm, median final error <= 0.3 mm, RMS jerk at most half of
+    stepping's (median; none above 0.75x), no slower than stepping (median)."""
+    results = {what: (value, limit, met) for what, value, limit, met in bench_control.goals(measured)}
+    for what, (value, limit, met) in results.items():
+        if what.startswith("line"):
+            assert met, f"{what}: {value:.3f}, goal {limit}"
+    stops = _select(measured, "line", "closed loop", "stops")
+    stepping_stops = _select(measured, "line", "stepping", "stops")
+    assert np.median(stops) < np.median(stepping_stops) / 2
+
+
+def test_perturbed_sets_stay_within_a_quarter_of_the_defaults():
+    nominal = ml.ServoDynamics()
+    seen_dead_bands = set()
+    for index in range(20):
+        for s, base in zip(bench_control.perturbed_servos(index), ml.servo_set(3, seed=index)):
+            seen_dead_bands.add(s.dead_band)
+            for name in bench_control.PERTURBED:
+                ratio = getattr(s, name) / getattr(base, name)
+                low, high = (0.74, 1.26) if name != "dead_band" else (6 / 8, 10 / 8)
+                assert low <= ratio <= high, f"{name} drawn x{ratio:.3f}"
+    assert seen_dead_bands - {nominal.dead_band}, "the ensemble should move the dead band too"
+
+
+def test_floor_aware_line_keeps_a_joint_at_its_floor_and_stays_on_the_line():
+    floor = np.array([26.0, 27.4, 27.6])
+    t, s, q, v = floor_aware_line(RRR, *FIG10, floor, top=np.full(3, 240.0))
+    tcp = RRR.fk(q)[:, :2]
+    a, b = np.array(FIG10[0][:2]), np.array(FIG10[1][:2])
+    d = (b - a) / np.linalg.norm(b - a)
+    off = np.abs((tcp - a) @ np.array([-d[1], d[0]]))
+    assert off.max() < 0.05, f"the reference leaves the line by {off.max():.3f} mm"
+    assert np.all(np.diff(s) >= -1e-9) and s[-1] == pytest.approx(123.76, abs=0.01)
+    assert np.abs(v).max() <= 240.0 + 1e-6
+    middle = slice(len(t) // 5, 4 * len(t) // 5)
+    share = (np.abs(v[middle]) / floor).max(axis=1)
+    assert np.mean(share >= 0.95) > 0.9, "in the middle of the line some joint should run at its floor"
+    stepping = ml.linear_stepping(ml.SimBackend(RRR), *FIG10).duration
+    assert t[-1] < stepping
+
+
+def test_belief_sees_finer_than_the_readout():
+    sim = ml.SimBackend(RRR, seed=3)
+    sim.reset([10.0, -5.0, 20.0])
+    belief = MotorBelief.start(sim.angles(), v_min=27.59, slope=3.5096, intercept=8.974, particles=300)
+    rng = np.random.default_rng(0)
+    estimates, readouts, samples = [], [], []
+    for k in range(300):
+        if k % 20 == 0:
+            pwm = rng.integers(8, 20, 3) * rng.choice([-1, 1], 3)
+        if k % 2 == 0:
+            belief.update(sim.angles())
+        sim.send(pwm)
+        belief.step(pwm, 0.005)
+        sim.wait(0.005)
+        if k > 100:
+            estimates.append(belief.angle())
+            readouts.append(sim.angles())
+            samples.append(int(round(sim.now() / sim.dt)))
+    truth = sim.recording().q[samples]  # the true angles, for scoring only
+    rms = np.sqrt(np.mean((np.array(estimates) - truth) ** 2))
+    readout_rms = np.sqrt(np.mean((np.array(readouts) - truth) ** 2))
+    assert rms < readout_rms / 2, f"belief {rms:.3f}° against the readout's {readout_rms:.3f}°"
+
+
+class _PrimitivesOnly:
+    """Forwards only the Backend's public primitives, to prove the controller needs no more."""
+
+    def __init__(self, backend):
+        self._b = backend
+        self.robot, self.joints = backend.robot, backend.joints
+        for name in ("reset", "send", "move_to", "wait", "angles", "now", "recording"):
+            setattr(self, name, getattr(backend, name))
+
+
+def test_controller_uses_only_the_backend_primitives():
+    backend = _PrimitivesOnly(ml.SimBackend(RRR, seed=4))
+    ctl = ml.ClosedLoop(calibrate=False)
+    rec = ctl.run(backend, ml.ptp(*PTP[0], robot=RRR))
+    assert rec.mode == "closed loop" and rec.metrics()["final_tcp_error_mm"] < 1.5
+    assert "Trace(" in repr(ctl.trace) and "top-ups" in repr(ctl.trace)
+    fig = ctl.plot()
+    assert len(fig.axes) == 6
+
+
+def test_repr_and_calibration_plot():
+    ctl = ml.ClosedLoop()
+    assert repr(ctl).startswith("ClosedLoop(readout every 10 ms, kp 8 1/s") and "self-calibrating" in repr(ctl)
+    sim = ml.SimBackend(RRR, seed=5)
+    assert ctl.calibration(sim) is None
+    rec = ctl.linear(sim, *FIG10)
+    belief = ctl.calibration(sim)
+    assert "MotorBelief(3 joints x 1500 particles" in repr(belief)
+    assert list(belief.dead_band()) == [s.dead_band for s in sim.servos]
+    assert len(belief.plot().axes) == 8
+    assert rec.mode == "closed loop, floor-aware line" and rec.line is not None
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"kp": -1}, "ClosedLoop.kp must be positive"),
+        ({"period": 0.5}, "period = 0.5 s"),
+        ({"coast_pwm": 7}, "must lie well inside the dead band"),
+        ({"max_topups": 2.5}, "must be a whole number"),
+        ({"servo": "paper"}, "servo must be a morolab Servo"),
+        ({"lead": float("nan")}, "ClosedLoop.lead must be a number"),
+    ],
+)
+def test_bad_options_are_refused(options, message):
+    with pytest.raises(ml.InvalidInputError, match=message):
+        ml.ClosedLoop(**options)
+
+
+def test_bad_moves_are_refused():
+    ctl = ml.ClosedLoop(calibrate=False)
+    sim = ml.SimBackend(RRR)
+    move = ml.ptp([0, 0, 0], [20, 10, 5])
+    with pytest.raises(ml.InvalidInputError, match="plays a Trajectory"):
+        ctl.run(sim, move.schedule(10))
+    with pytest.raises(ml.InvalidInputError, match="the plan drives 2 joints, the backend has 3"):
+        ctl.run(sim, ml.ptp([0, 0], [20, 10]))
+    with pytest.raises(ml.InvalidInputError, match="needs a Backend"):
+        ctl.run(object(), move)
+    with pytest.raises(ml.InvalidInputError, match="needs a backend with a robot"):
+        ctl.linear(ml.SimBackend(None, joints=3), *FIG10)
+    with pytest.raises(ml.InvalidInputError, match="needs at least 1 mm"):
+        floor_aware_line(RRR, [150, 0, 0], [150, 0.5, 0], [27.6] * 3)
+    with pytest.raises(ml.InvalidInputError, match="a rrr-scara pose has 3 coordinates"):
+        floor_aware_line(RRR, [150, 0], [150, 50], [27.6] * 3)
+    with pytest.raises(ml.UnreachableError):
+        ctl.linear(sim, [150, 0, 0], [300, 0, 0])
+    with pytest.raises(ml.InvalidInputError, match="nothing to plot yet"):
+        ml.ClosedLoop().plot()
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "morolab", "run", *args], capture_output=True, text=True, timeout=180)
+
+
+def test_cli_run_control_closed_and_open():
+    common = ["--robot", "rrr-scara", "--from", "209,0,0", "--to", "150,-100,0", "--json"]
+    closed = _cli(*common)  # closed is the simulator's default
+    assert closed.returncode == 0, closed.stderr
+    out = json.loads(closed.stdout)
+    assert out["control"] == "closed" and out["mode"] == "closed loop"
+    assert out["metrics"]["final_tcp_error_mm"] < 1.0
+    opened = json.loads(_cli(*common, "--control", "open").stdout)
+    assert opened["control"] == "open" and opened["mode"] == "schedule"
+    assert opened["metrics"]["final_tcp_error_mm"] > out["metrics"]["final_tcp_error_mm"]
+
+
+def test_cli_run_control_closed_line_and_conflicts():
+    line = ["--robot", "rrr-scara", "--from", "161.37,-113.63,0", "--to", "161.37,10.13,0", "--move", "linear"]
+    proc = _cli(*line, "--control", "closed", "--json")
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["mode"] == "closed loop, floor-aware line" and out["metrics"]["max_line_deviation_mm"] < 1.5
+    proc = _cli(*line, "--linear-mode", "stepping", "--control", "closed")
+    assert proc.returncode == 2 and "--linear-mode stepping is one of the paper's open-loop moves" in proc.stderr
+    assert len(proc.stderr.splitlines()) == 1
+    proc = _cli(*line, "--control", "shut")
+    assert proc.returncode == 2 and "invalid choice: 'shut'" in proc.stderr
