@@ -220,3 +220,18 @@ def test_cli_run_control_closed_line_and_conflicts():
     assert len(proc.stderr.splitlines()) == 1
     proc = _cli(*line, "--control", "shut")
     assert proc.returncode == 2 and "invalid choice: 'shut'" in proc.stderr
+
+
+def test_panel_switches_the_controller_on_and_off():
+    panel = ml.control.ControlPanel(control="open", move="line of Fig. 10")
+    stepping = dict(panel.metrics)
+    assert panel.recording.mode == "min-velocity stepping" and stepping["stops"] > 10
+    panel.control.value = "closed"
+    assert panel.recording.mode == "closed loop, floor-aware line"
+    assert panel.metrics["stops"] < stepping["stops"] and panel.metrics["rms_jerk"] < stepping["rms_jerk"]
+    panel.move.value = "PTP (209, 0) -> (150, -100)"
+    assert panel.recording.mode == "closed loop" and "max_line_deviation_mm" not in panel.metrics
+    assert repr(panel).startswith("ControlPanel(closed loop, PTP (209, 0) -> (150, -100): final")
+    assert "final TCP error" in panel.table.value
+    with pytest.raises(ml.InvalidInputError, match="unknown move 'circle'"):
+        ml.control.ControlPanel(move="circle")

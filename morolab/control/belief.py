@@ -83,8 +83,10 @@ class MotorBelief:
         self.v_min, self.slope, self.intercept = float(v_min), float(slope), float(intercept)
         self.rng = rng
         self.resamples = 0
-        #: relative spread (1 sd) added to the motor parameters at each resampling
-        self.roughen = 0.01
+        #: relative spread (1 sd) added to the motor parameters at each resampling: enough to keep
+        #: a learning cloud exploring; small while a move runs, because over a few hundred
+        #: resamplings it adds up to a random walk of parameters the move does not observe
+        self.roughen = 0.002
 
     # ---- construction ----------------------------------------------------------------------
     @classmethod

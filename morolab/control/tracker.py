@@ -58,7 +58,8 @@ def _stretched(trajectory, decel_limit: float, top_speed: float, dt: float = 0.0
 
 
 def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.05, speed_max: float = 90.0,
-                     accel: float = 600.0, joint_accel: float = 350.0, smooth: float = 0.12, dt: float = 0.002):
+                     accel: float = 600.0, joint_accel: float = 270.0, joint_decel: float = 160.0, smooth: float = 0.12,
+                     dt: float = 0.002):
     """A time law for the straight line from pose ``start`` to pose ``goal`` under a velocity floor.
 
     Along the line (arc length s, mm) every joint's rate is ``dq/ds`` (°/mm). The TCP speed
@@ -68,7 +69,7 @@ def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.0
     ``top`` (°/s). Where a joint's share is too small (near its reversal) it runs below its floor
     and the controller pulses it. The speed is smoothed over ``smooth`` seconds and limited to
     ``accel`` mm/s² from rest at both ends, and wherever a joint would need more than
-    ``joint_accel`` °/s² to follow it.
+    ``joint_accel`` °/s² to speed up (``joint_decel`` to slow down) to follow it.
 
     Returns ``(t, s, q, v)``: times (s), arc length (mm), joint angles (°) and velocities (°/s),
     sampled every ``dt`` seconds.
@@ -88,7 +89,8 @@ def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.0
     if length < 1.0:
         raise InvalidInputError(f"the line is {length:.3g} mm long: a floor-aware line needs at least 1 mm.")
     floor = as_float_array(floor, "floor", unit="°/s").reshape(-1)
-    for name, value in (("margin", margin), ("speed_max", speed_max), ("accel", accel), ("smooth", smooth)):
+    for name, value in (("margin", margin), ("speed_max", speed_max), ("accel", accel), ("smooth", smooth),
+                        ("joint_accel", joint_accel), ("joint_decel", joint_decel)):
         as_positive(value, name, unit="")
     m = max(200, int(length / 0.25))
     u = np.linspace(0.0, 1.0, m + 1)
@@ -111,12 +113,19 @@ def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.0
     ds = s[1] - s[0]
     sdot[0] = sdot[-1] = 0.0
     # the TCP's acceleration, also limited so that no joint speeds up or slows down harder than
-    # joint_accel (°/s²; a coasting motor sheds at most ~400 °/s²)
+    # joint_accel (°/s²; a coasting motor sheds at most ~400 °/s²): a joint's acceleration is
+    # q'' sdot² + q' s'' (the path's bend and the TCP's own acceleration), so lower the speed
+    # wherever the bend alone asks too much, and repeat until every joint can follow
     limit = np.minimum(accel, joint_accel / np.maximum(np.abs(rate), 1e-9).max(axis=1))
-    for i in range(1, len(s)):
-        sdot[i] = min(sdot[i], math.sqrt(sdot[i - 1] ** 2 + 2 * limit[i] * ds))
-    for i in range(len(s) - 2, -1, -1):
-        sdot[i] = min(sdot[i], math.sqrt(sdot[i + 1] ** 2 + 2 * limit[i] * ds))
+    bend = np.gradient(rate, s, axis=0)
+    for _ in range(40):
+        _limit_acceleration(sdot, limit, ds, joint_decel / joint_accel)
+        joint = bend * sdot[:, None] ** 2 + rate * np.gradient(0.5 * sdot**2, s)[:, None]
+        over = np.abs(joint).max(axis=1) > joint_accel * 1.02
+        if not over.any():
+            break
+        near = np.convolve(over.astype(float), np.ones(9), mode="same") > 0
+        sdot[near] *= 0.95
     mean = 0.5 * (sdot[1:] + sdot[:-1])
     t_of_s = np.concatenate([[0.0], np.cumsum(ds / np.maximum(mean, 1e-6))])
     t = np.arange(0.0, t_of_s[-1] + dt, dt)
@@ -124,6 +133,15 @@ def floor_aware_line(robot, start, goal, floor, *, top=None, margin: float = 1.0
     q_t = np.column_stack([np.interp(s_t, s, q[:, j]) for j in range(q.shape[1])])
     v_t = np.column_stack([np.interp(s_t, s, rate[:, j] * sdot) for j in range(q.shape[1])])
     return t, s_t, q_t, v_t
+
+
+def _limit_acceleration(sdot: np.ndarray, limit: np.ndarray, ds: float, slowing: float = 1.0) -> None:
+    """Lower ``sdot`` (in place) so that it rises by at most ``limit`` (mm/s²) and falls by at
+    most ``slowing * limit`` along the path (points ``ds`` mm apart)."""
+    for i in range(1, len(sdot)):
+        sdot[i] = min(sdot[i], math.sqrt(sdot[i - 1] ** 2 + 2 * limit[i] * ds))
+    for i in range(len(sdot) - 2, -1, -1):
+        sdot[i] = min(sdot[i], math.sqrt(sdot[i + 1] ** 2 + 2 * slowing * limit[i] * ds))
 
 
 # ---- what a run leaves behind for plots ---------------------------------------------------------
@@ -214,7 +232,9 @@ class ClosedLoop:
       within 0.4° of it and slows to a tenth as the worst lag grows by a further 1.5°.
     - ``line_margin``, ``line_speed`` (mm/s), ``line_accel`` (mm/s²), ``line_smooth`` (s): the
       floor-aware line's time law (:func:`floor_aware_line`): 5 % above the floor, at most
-      90 mm/s, 600 mm/s² from rest, smoothed over 0.12 s.
+      90 mm/s, 600 mm/s² from rest, smoothed over 0.12 s; ``line_decel`` (°/s²): a joint on a
+      line slows down at most 160 °/s², so it reaches its floor before the goal and is cut
+      near the floor (with 270, a few lines in a hundred overshoot at the end by half a degree).
     - ``particles``: per joint for a run, 300; ``calibration_particles`` for the self-calibration,
       1500; ``calibrate``: before its first move on a backend the controller runs each joint
       through a short PWM pattern (about 2 s, out and back) to learn its motor; without it the
@@ -245,6 +265,7 @@ class ClosedLoop:
     line_speed: float = 90.0
     line_accel: float = 600.0
     line_smooth: float = 0.12
+    line_decel: float = 160.0
     particles: int = 300
     calibration_particles: int = 1500
     calibrate: bool = True
@@ -311,7 +332,7 @@ class ClosedLoop:
             floor = np.full(robot.joints, self.servo.v_min * 1.3)
         t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(robot.joints, self.top_speed),
                                       margin=self.line_margin, speed_max=self.line_speed, accel=self.line_accel,
-                                      joint_accel=self.decel_limit,
+                                      joint_accel=self.decel_limit, joint_decel=self.line_decel,
                                       smooth=self.line_smooth)
         ref = _Reference(float(t[1] - t[0]), q, v)
         line = np.array([p0, as_float_array(goal, "goal", unit="mm").reshape(-1)])
@@ -389,7 +410,7 @@ class ClosedLoop:
                         belief.step(pwm, h)
                         tick += 1
                         backend.wait(h)
-        belief.roughen = 0.01
+        belief.roughen = 0.002
         backend.send(np.zeros(J, dtype=int))
         if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
             backend.move_to(q0)
@@ -482,7 +503,7 @@ class ClosedLoop:
         # the cut: coast from the half period whose predicted rest is nearest the goal
         near = np.array([
             state[j] == "track" and t_ref >= mono[j]
-            and abs(goal[j] - x[j]) < abs(v[j]) * 0.1 + 0.6 for j in range(J)])
+            and abs(goal[j] - x[j]) < abs(v[j]) * 0.08 + v[j] ** 2 / 500.0 + 0.6 for j in range(J)])  # a generous coast
         if near.any():
             coast = np.full(J, self.coast_pwm)
             rest_a = belief.rest_if([(current, h)])
@@ -492,7 +513,7 @@ class ClosedLoop:
                 g = goal[j]
                 d = direction[j]
                 short_a, short_b = d * (g - rest_a[j]), d * (g - rest_b[j])
-                if abs(v[j]) > self.cut_speed * floor[j] and short_a > -self.cut_band:
+                if abs(v[j]) > self.cut_speed * floor[j] and short_b > -self.cut_band:
                     continue  # still fast: a long coast is hard to predict; the plan slows it first
                 if short_a <= self.cut_band or (short_b <= self.cut_band and abs(short_a) <= abs(short_b)):
                     state[j] = "settle"
