@@ -45,6 +45,8 @@ PRIOR = {
 _A_MAX = 3000.0  # °/s², rarely reached; not estimated
 _STOP_DECEL = 1500.0  # °/s², PWM 0 is used only at rest
 _KNEE = 2.0  # PWM
+#: roughening of the motor parameters while a move runs (see MotorBelief.roughen)
+ROUGHEN_MOVING = 0.005
 _DT = 0.001  # s, the belief's integration step
 _PARAMS = ("v_floor", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
 
@@ -86,7 +88,7 @@ class MotorBelief:
         #: relative spread (1 sd) added to the motor parameters at each resampling: enough to keep
         #: a learning cloud exploring; small while a move runs, because over a few hundred
         #: resamplings it adds up to a random walk of parameters the move does not observe
-        self.roughen = 0.002
+        self.roughen = ROUGHEN_MOVING
 
     # ---- construction ----------------------------------------------------------------------
     @classmethod

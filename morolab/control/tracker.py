@@ -13,7 +13,7 @@ import numpy as np
 from .._checks import as_float_array, as_positive
 from ..errors import InvalidInputError
 from ..motor import PAPER, Servo
-from .belief import MotorBelief
+from .belief import ROUGHEN_MOVING, MotorBelief
 
 __all__ = ["ClosedLoop", "Trace", "floor_aware_line"]
 
@@ -324,10 +324,9 @@ class ClosedLoop:
         q0 = robot.ik_path(p0[None, :])[0]
         belief = self._calibration(backend, q0)
         if belief is not None:
-            levels_f, speed_f = belief.ladder(np.ones(robot.joints))
-            levels_r, speed_r = belief.ladder(-np.ones(robot.joints))
-            db = belief.dead_band()
-            floor = np.maximum(speed_f[np.arange(robot.joints), db], speed_r[np.arange(robot.joints), db])
+            at_dead_band = (np.arange(robot.joints), belief.dead_band())
+            floor = np.maximum(belief.ladder(np.ones(robot.joints))[1][at_dead_band],
+                               belief.ladder(-np.ones(robot.joints))[1][at_dead_band])
         else:
             floor = np.full(robot.joints, self.servo.v_min * 1.3)
         t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(robot.joints, self.top_speed),
@@ -410,7 +409,7 @@ class ClosedLoop:
                         belief.step(pwm, h)
                         tick += 1
                         backend.wait(h)
-        belief.roughen = 0.002
+        belief.roughen = ROUGHEN_MOVING
         backend.send(np.zeros(J, dtype=int))
         if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
             backend.move_to(q0)
@@ -492,7 +491,7 @@ class ClosedLoop:
             _, v_r = ref.at(t_ref + (ahead + self.lead) * rate)
             wanted[slot] = v_r * rate + self.kp * (q_r - (x + v * ahead))
         sign = np.where(wanted[0] != 0, np.sign(wanted[0]), direction)
-        levels, speeds = belief.ladder(sign)
+        _, speeds = belief.ladder(sign)
         db = belief.dead_band()
         floor_pwm = (direction * db).astype(int)
         for slot in range(2):
