@@ -48,6 +48,7 @@ from .backend import Backend
 from .sim import ServoDynamics, SimBackend, servo_set
 from .backends import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
+from .control import ClosedLoop, MotorBelief, floor_aware_line
 from . import grading, relay, widgets
 
 from .version import __version__
@@ -65,6 +66,9 @@ __all__ = [
     "line_poses",
     "Event",
     "open_backend",
+    "ClosedLoop",
+    "MotorBelief",
+    "floor_aware_line",
     "register_backend",
     "MorolabError",
     "MorolabWarning",

@@ -22,6 +22,7 @@ from .errors import MorolabError
 from .motor import SERVO_PRESETS, servo_preset
 from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp, linear, schedule
 from .backends import open_backend
+from .control import ClosedLoop
 from .robots import ROBOTS, robot as get_robot
 from .stepping import linear_stepping
 from .profiles import PROFILES
@@ -78,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name, (summary, description) in _MOVE_COMMANDS.items():
         _add_plan_arguments(commands.add_parser(name, help=summary, description=description))
-    run = commands.choices["run"]
+    _add_run_arguments(commands.choices["run"])
     grade = commands.add_parser(
         "grade",
         help="grade a class's exercise notebooks in a sandbox: CSV, feedback per student, class summary",
@@ -111,6 +112,11 @@ def build_parser() -> argparse.ArgumentParser:
     exercises.add_argument("--check", action="store_true", help="write nothing; exit 1 if an exercise is missing or out of date")
     exercises.add_argument("--nbgrader", metavar="SOURCE_DIR",
                            help="instead, write nbgrader source notebooks to SOURCE_DIR/<assignment>/ (checks as autograded cells)")
+    return parser
+
+
+def _add_run_arguments(run: argparse.ArgumentParser) -> None:
+    """What ``morolab run`` takes beyond ``morolab plan``'s arguments: where and how to play."""
     run.add_argument(
         "--backend", default="sim", metavar="URL",
         help="where to play it, as a backend URL: sim, the simulated robot (default; sim:?seed=3 and "
@@ -121,11 +127,17 @@ def build_parser() -> argparse.ArgumentParser:
         "--linear-mode", choices=("synchronised", "stepping"), default="synchronised",
         help="linear moves: synchronised segments (paper Fig. 10) or min-velocity stepping (Fig. 13)",
     )
+    run.add_argument(
+        "--control", choices=("open", "closed"), default=None,
+        help="closed: track the plan on the angle readout (ml.ClosedLoop; lines become floor-aware "
+        "lines), the default on the simulator; open: play the PWM schedule as the paper does, the "
+        "default on the relay and with --group-a, --no-final-stop or --linear-mode stepping. The first "
+        "closed-loop move self-calibrates: each joint runs about 30° out and back",
+    )
     run.add_argument("--group-a", action="store_true", help="move with the servos' own move-to-angle commands instead (paper Fig. 2)")
     run.add_argument("--no-final-stop", action="store_true", help="leave out the closing PWM 0, as the published library did")
     run.add_argument("--seed", type=int, default=0, help="the simulated motors' random spread (default: 0)")
     run.add_argument("--plot", metavar="FILE.png", help="draw the joints, PWM and TCP path against the target to this file")
-    return parser
 
 
 def _add_plan_arguments(parser: argparse.ArgumentParser) -> None:
@@ -239,8 +251,10 @@ def _run(args) -> dict:
     if robot is None:
         if not args.robot:
             raise _OneLineError("morolab run: give --robot NAME: the simulator needs the robot to follow the TCP")
+    control = _control(args)
+    out["control"] = control
     with open_backend(args.backend, robot=robot or args.robot, seed=args.seed) as backend:
-        recording = _play(args, backend, trajectory, sched)
+        recording = _play(args, backend, trajectory, sched, control)
         out["backend"] = repr(backend)
     out["mode"] = recording.mode
     out["metrics"] = recording.metrics()
@@ -254,8 +268,25 @@ def _run(args) -> dict:
     return out
 
 
-def _play(args, backend, trajectory, sched):
-    """Play the move the arguments ask for: group A, stepping, or the schedule."""
+def _control(args) -> str:
+    """Closed loop, unless the move is one of the paper's open-loop ones or goes to a relay (where
+    the closed loop has not been measured on hardware yet, and its calibration moves the joints)."""
+    paper_modes = [flag for flag, on in (("--group-a", args.group_a), ("--no-final-stop", args.no_final_stop),
+                                         ("--linear-mode stepping", args.move == "linear" and args.linear_mode == "stepping")) if on]
+    relay = args.backend.partition(":")[0] in ("serial", "simavr")
+    control = args.control or ("open" if paper_modes or relay else "closed")
+    if control == "closed" and paper_modes:
+        raise _OneLineError(f"morolab run: {paper_modes[0]} is one of the paper's open-loop moves, which --control closed replaces: give one or the other")
+    return control
+
+
+def _play(args, backend, trajectory, sched, control: str):
+    """Play the move the arguments ask for: closed loop, group A, stepping, or the schedule."""
+    if control == "closed":
+        controller = ClosedLoop(servo=servo_preset(args.servo))
+        if args.move == "linear":
+            return controller.linear(backend, args.start, args.goal)
+        return controller.run(backend, trajectory)
     if args.group_a:
         if args.via or args.move == "linear":
             raise _OneLineError("morolab run: --group-a moves straight to the goal: drop --via and --move linear")

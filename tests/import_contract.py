@@ -28,7 +28,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("planner",),
     ("backend",),  # the interface every backend implements
     ("sim", "relay"),  # the backends, which know nothing of each other
-    ("backends", "stepping", "control"),  # the URL registry; controllers above the interface
+    ("backends", "stepping"),  # the URL registry; the paper's stepping line, above the interface
+    ("control",),  # the closed loop, which compares itself with stepping
     ("widgets", "grading"),
     ("cli",),
     ("__init__", "__main__"),
