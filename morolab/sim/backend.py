@@ -11,7 +11,8 @@ from ..backend import Backend
 from ..recording import Recording, detect_events
 from ..robots import robot as get_robot
 from ..errors import InvalidInputError
-from .servo import ServoDynamics, servo_set
+from .servo import ServoArray, ServoDynamics, servo_set
+from .stepper import ServoStepper, check_dt
 
 __all__ = ["SimBackend"]
 
@@ -42,17 +43,9 @@ class SimBackend(Backend):
         self.servos = tuple(servos) if servos is not None else servo_set(self.joints, seed=seed)
         if len(self.servos) != self.joints or not all(isinstance(s, ServoDynamics) for s in self.servos):
             raise InvalidInputError(f"servos must be {self.joints} ServoDynamics, one per joint.")
-        self.dt = as_positive(dt, "dt")
-        if self.dt > 0.002:
-            raise InvalidInputError(f"dt = {self.dt} s is too coarse for the servo dynamics: use 0.002 s or less.")
-        s = self.servos
-        self._kd = [1.0 - math.exp(-self.dt / x.tau_driver) for x in s]
-        self._km = [1.0 - math.exp(-self.dt / x.tau_rotor) for x in s]
-        self._kc = [1.0 - math.exp(-self.dt / x.tau_coast) for x in s]
-        self._amax = [x.a_max * self.dt for x in s]
-        self._dmax = [x.coast_decel * self.dt for x in s]
-        self._brake = [x.brake_decel * self.dt for x in s]
-        self._stop = [x.stop_decel * self.dt for x in s]
+        self.dt = check_dt(as_positive(dt, "dt"))
+        self._stepper = ServoStepper(ServoArray([self.servos]), self.dt)
+        self._counts_per_rev = np.array([x.counts_per_rev for x in self.servos], dtype=float)
         self.reset(np.zeros(self.joints))
 
     def __repr__(self) -> str:
@@ -66,18 +59,10 @@ class SimBackend(Backend):
             raise InvalidInputError(f"reset needs {self.joints} joint angles, got {q.size}.")
         self._t = 0.0
         self._step = 0
-        self._pos = [float(x) for x in q]
-        self._vel = [0.0] * self.joints
-        self._drive = [0.0] * self.joints
-        self._pwm = [0] * self.joints
-        self._target_speed = [0.0] * self.joints
-        self._mode = ["pwm"] * self.joints  # "pwm", "regulate" (group A), "brake", "hold"
-        self._goal = [0.0] * self.joints
-        self._set_speed = [0.0] * self.joints
-        self._log_t = [0.0]
-        self._log_pwm = [list(self._pwm)]
-        self._log_q = [list(self._pos)]
-        self._log_v = [list(self._vel)]
+        self._stepper.reset(q[None, :])
+        self._log_pwm = [self._stepper.pwm[0].copy()]
+        self._log_q = [self._stepper.pos[0].copy()]
+        self._log_v = [self._stepper.vel[0].copy()]
 
     def send(self, pwm) -> None:
         p = as_float_array(pwm, "pwm").reshape(-1)
@@ -90,9 +75,7 @@ class SimBackend(Backend):
 
     def send_joint(self, j: int, pwm: int) -> None:
         """Command one joint's PWM (0-based joint index), as one bus frame does."""
-        self._pwm[j] = int(pwm)
-        self._mode[j] = "pwm"
-        self._target_speed[j] = float(self.servos[j].steady_speed(int(pwm)))
+        self._stepper.send_one((0, j), int(pwm))
 
     def move_to(self, q, speed_rpm: float = 25.0) -> None:
         q = as_float_array(q, "q", unit="°").reshape(-1)
@@ -104,30 +87,22 @@ class SimBackend(Backend):
 
     def move_joint(self, j: int, angle: float, speed_rpm: float) -> None:
         """Group A for one joint: regulate to ``angle`` (°) at ``speed_rpm``, then brake."""
-        self._goal[j] = float(angle)
-        self._set_speed[j] = min(float(speed_rpm) * 6.0, self.servos[j].v_max)
-        self._mode[j] = "regulate"
-        self._pwm[j] = 0
+        self._stepper.move((0, j), angle, float(speed_rpm) * 6.0)
 
     def now(self) -> float:
         return self._t
 
     def angles(self) -> np.ndarray:
         """Whole degrees, as the servo library reports them (from 4096 counts per revolution)."""
-        out = np.empty(self.joints, dtype=int)
-        for j, (pos, s) in enumerate(zip(self._pos, self.servos)):
-            counts = round(pos / 360.0 * s.counts_per_rev)
-            out[j] = round(counts * 360.0 / s.counts_per_rev)
-        return out
+        return _readout(self._stepper.pos[0], self._counts_per_rev)
 
     def counts(self) -> np.ndarray:
         """The encoder counts (4096 per revolution) of each joint."""
-        return np.array([round(p / 360.0 * s.counts_per_rev) for p, s in zip(self._pos, self.servos)])
+        return np.rint(self._stepper.pos[0] / 360.0 * self._counts_per_rev).astype(int)
 
     def is_still(self) -> bool:
         """True when every joint is at rest and nothing drives it (PWM 0, or arrived)."""
-        return all(m in ("hold", "pwm") and abs(v) < 0.5 and (m == "hold" or self._target_speed[j] == 0.0)
-                   for j, (m, v) in enumerate(zip(self._mode, self._vel)))
+        return bool(self._stepper.is_still()[0])
 
     def close(self) -> None:
         """Stop every servo (PWM 0). The simulator holds nothing else; it may be used again."""
@@ -137,64 +112,28 @@ class SimBackend(Backend):
     def wait(self, seconds: float) -> None:
         if seconds < 0 or not math.isfinite(seconds):
             raise InvalidInputError(f"wait needs a time of 0 s or more, got {seconds}.")
-        log_t, log_pwm, log_q, log_v = self._log_t, self._log_pwm, self._log_q, self._log_v
+        stepper = self._stepper
+        log_pwm, log_q, log_v = self._log_pwm, self._log_q, self._log_v
+        pwm = stepper.pwm[0].copy()
         for _ in range(int(round(seconds / self.dt))):
-            self._advance()
-            self._step += 1
-            self._t = self._step * self.dt
-            log_t.append(self._t)
-            log_pwm.append(list(self._pwm))
-            log_q.append(list(self._pos))
-            log_v.append(list(self._vel))
-
-    def _regulate(self, j: int, v: float) -> tuple[str, float]:
-        """Group A: joint j's own regulator aims at its goal angle, then brakes on arrival."""
-        s = self.servos[j]
-        err = self._goal[j] - self._pos[j]
-        if abs(err) <= s.arrive_band or (v != 0.0 and err * v < 0.0):
-            self._mode[j] = "brake"
-            return "brake", 0.0
-        speed = min(self._set_speed[j], max(s.v_at_dead_band, s.regulator_gain * abs(err)))
-        return "regulate", (speed if err > 0 else -speed)
-
-    def _advance(self) -> None:
-        """One integration step of every joint: driven towards its target speed with the
-        driver's and rotor's lags, limited acceleration and slower coasting, or braked."""
-        pos, vel, drive, mode = self._pos, self._vel, self._drive, self._mode
-        dt = self.dt
-        for j in range(self.joints):
-            v = vel[j]
-            m = mode[j]
-            if m == "pwm":
-                u = self._target_speed[j]
-                if self._pwm[j] == 0:
-                    m = "stop"
-            elif m == "regulate":
-                m, u = self._regulate(j, v)
-            if m == "stop" or m == "brake" or m == "hold":
-                drive[j] = 0.0
-                b = self._stop[j] if m == "stop" else self._brake[j]
-                new_v = 0.0 if abs(v) <= b else (v - b if v > 0 else v + b)
-                if m != "stop" and new_v == 0.0:
-                    mode[j] = "hold"
-            else:
-                d = drive[j] + (u - drive[j]) * self._kd[j]
-                drive[j] = d
-                # driving (speeding up, or reversing) vs coasting down on a lower PWM
-                coasting = d * v >= 0.0 and abs(d) < abs(v)
-                dv = (d - v) * (self._kc[j] if coasting else self._km[j])
-                a = self._dmax[j] if coasting else self._amax[j]
-                new_v = v + (a if dv > a else -a if dv < -a else dv)
-            pos[j] += 0.5 * (v + new_v) * dt
-            vel[j] = new_v
+            stepper.step()
+            log_pwm.append(pwm)
+            log_q.append(stepper.pos[0].copy())
+            log_v.append(stepper.vel[0].copy())
+        self._step += int(round(seconds / self.dt))
+        self._t = self._step * self.dt
 
     def recording(self, **extra) -> Recording:
-        t = np.array(self._log_t)
+        t = np.arange(len(self._log_q)) * self.dt
         q = np.array(self._log_q)
         v = np.array(self._log_v)
         pwm = np.array(self._log_pwm, dtype=int)
-        counts = np.array([s.counts_per_rev for s in self.servos], dtype=float)
-        readout = np.rint(np.rint(q / 360.0 * counts) * 360.0 / counts).astype(int)
+        readout = _readout(q, self._counts_per_rev)
         with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
             tcp = self.robot.fk(q, check=False) if self.robot is not None else None
         return Recording(t, pwm, q, readout, v, tcp, detect_events(t, v), robot=self.robot, **extra)
+
+
+def _readout(q: np.ndarray, counts_per_rev: np.ndarray) -> np.ndarray:
+    """Whole degrees from the encoder's counts, as the servo library reports an angle."""
+    return np.rint(np.rint(q / 360.0 * counts_per_rev) * 360.0 / counts_per_rev).astype(int)

@@ -8,7 +8,7 @@ so.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -16,7 +16,7 @@ from .._checks import as_count
 from ..errors import InvalidInputError
 from ..motor import TABLE_1
 
-__all__ = ["ServoDynamics", "servo_set"]
+__all__ = ["ServoDynamics", "ServoArray", "servo_set", "steady_speed"]
 
 
 @dataclass(frozen=True)
@@ -86,14 +86,71 @@ class ServoDynamics:
 
     def steady_speed(self, pwm) -> np.ndarray:
         """The speed (°/s) the motor settles at for each PWM: the true curve, not the fit."""
-        p = np.asarray(pwm, dtype=float)
-        mag = np.abs(p)
-        line = self.slope * mag + self.intercept
-        shortfall = (self.slope * self.dead_band + self.intercept) - self.v_at_dead_band
-        speed = (line - shortfall * np.exp(-(mag - self.dead_band) / self.knee_pwm)) * self.gain
-        speed = np.where(p < 0, speed * self.reverse_gain, speed)
-        speed = np.minimum(speed, self.v_max)
-        return np.where(mag < self.dead_band, 0.0, np.sign(p) * speed)
+        return steady_speed(pwm, self)
+
+
+def steady_speed(pwm, servo) -> np.ndarray:
+    """The true speed curve (°/s) of :class:`ServoDynamics` for ``pwm``, the one copy of it.
+
+    ``servo`` is a ServoDynamics (scalar parameters) or a :class:`ServoArray` (an array per
+    parameter, broadcast against ``pwm``).
+    """
+    p = np.asarray(pwm, dtype=float)
+    mag = np.abs(p)
+    line = servo.slope * mag + servo.intercept
+    shortfall = (servo.slope * servo.dead_band + servo.intercept) - servo.v_at_dead_band
+    speed = (line - shortfall * np.exp(-(mag - servo.dead_band) / servo.knee_pwm)) * servo.gain
+    speed = np.where(p < 0, speed * servo.reverse_gain, speed)
+    speed = np.minimum(speed, servo.v_max)
+    return np.where(mag < servo.dead_band, 0.0, np.sign(p) * speed)
+
+
+#: The names of ServoDynamics' parameters, in field order.
+PARAMETERS = tuple(f.name for f in fields(ServoDynamics))
+
+
+class ServoArray:
+    """Many simulated servos at once: each :class:`ServoDynamics` parameter as an array of shape
+    ``(sets, joints)``, one row per robot's servo set. What the vectorised stepper reads.
+
+    >>> import morolab as ml
+    >>> bank = ServoArray([ml.servo_set(3, seed=s) for s in range(4)])
+    >>> bank
+    ServoArray(4 sets x 3 joints)
+    >>> bank.gain.shape
+    (4, 3)
+    """
+
+    def __init__(self, sets):
+        rows = [tuple(row) for row in sets]
+        if not rows or not rows[0]:
+            raise InvalidInputError("a ServoArray needs at least one set of at least one ServoDynamics.")
+        joints = len(rows[0])
+        for i, row in enumerate(rows):
+            if len(row) != joints or not all(isinstance(s, ServoDynamics) for s in row):
+                raise InvalidInputError(
+                    f"servo set {i} must be {joints} ServoDynamics like the first set, got {len(row)} items "
+                    f"of types {sorted({type(s).__name__ for s in row})}."
+                )
+        self.sets = rows
+        unique = {s: k for k, s in enumerate(dict.fromkeys(s for row in rows for s in row))}
+        table = np.array([[getattr(s, name) for name in PARAMETERS] for s in unique], dtype=float)
+        index = np.array([[unique[s] for s in row] for row in rows])
+        for k, name in enumerate(PARAMETERS):
+            setattr(self, name, table[index, k])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(sets, joints)."""
+        return self.gain.shape
+
+    def __repr__(self) -> str:
+        n, j = self.shape
+        return f"ServoArray({n} set{'' if n == 1 else 's'} x {j} joint{'' if j == 1 else 's'})"
+
+    def steady_speed(self, pwm) -> np.ndarray:
+        """The speed (°/s) each servo settles at for ``pwm`` (broadcast against ``(sets, joints)``)."""
+        return steady_speed(pwm, self)
 
 
 def servo_set(joints: int, *, seed: int | None = 0, spread: float = 0.02, **overrides) -> tuple[ServoDynamics, ...]:

@@ -1,0 +1,189 @@
+"""The Smart Servo dynamics, stepped in numpy for many servos at once: the one implementation.
+
+A :class:`ServoStepper` holds the state of ``(sets, joints)`` servos (a set is one robot's
+servos) and advances all of them by one step ``dt`` per :meth:`ServoStepper.step`. The single
+simulator (:class:`~morolab.sim.SimBackend`) is a stepper with one set; the batch simulator
+(:func:`~morolab.sim.simulate_many`) is one with a set per move, so the two cannot drift apart.
+
+Each servo is in one of four modes:
+
+- ``PWM`` (group B): driven towards the true speed of its last PWM (:func:`steady_speed`)
+  through the driver's and rotor's lags, with limited acceleration, and slower while coasting
+  down to a lower speed; on PWM 0 it stops with the stop deceleration instead (no drive).
+- ``REGULATE`` (group A): its own regulator aims at a goal angle at a set speed; on arrival
+  (within ``arrive_band``, or once it runs past the goal) it switches to ``BRAKE``.
+- ``BRAKE``: the hard stop at the goal with the brake deceleration, then ``HOLD`` at rest.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InvalidInputError
+from .servo import ServoArray
+
+__all__ = ["ServoStepper", "PWM", "REGULATE", "BRAKE", "HOLD"]
+
+PWM, REGULATE, BRAKE, HOLD = 0, 1, 2, 3
+
+
+class ServoStepper:
+    """The state of ``servos.shape = (sets, joints)`` simulated servos, stepped together.
+
+    ``pos`` (°), ``vel`` (°/s), ``drive`` (°/s, the driver's lagged target), ``pwm``, ``mode``;
+    all of shape ``(sets, joints)``. Integration: the velocity changes once per step, the
+    position follows by the trapezoid rule.
+
+    >>> import morolab as ml
+    >>> from morolab.sim.servo import ServoArray
+    >>> stepper = ServoStepper(ServoArray([ml.servo_set(3, seed=s) for s in range(2)]), 0.001)
+    >>> stepper.send(np.array([[20, 0, -20], [20, 0, -20]]))
+    >>> for _ in range(1000):
+    ...     stepper.step()
+    >>> stepper.vel.round(1)
+    array([[  79.4,    0. ,  -79.2],
+           [  79.8,    0. ,  -80.9]])
+    """
+
+    def __init__(self, servos: ServoArray, dt: float):
+        self.servos = servos
+        self.dt = float(dt)
+        s = servos
+        self.kd = _lag(self.dt, s.tau_driver)
+        self.km = _lag(self.dt, s.tau_rotor)
+        self.kc = _lag(self.dt, s.tau_coast)
+        self.amax = s.a_max * self.dt
+        self.dmax = s.coast_decel * self.dt
+        self.brake = s.brake_decel * self.dt
+        self.stop = s.stop_decel * self.dt
+        self.reset(np.zeros(s.shape))
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.servos.shape
+
+    def reset(self, q) -> None:
+        """Every servo at rest at ``q`` (°, broadcast to ``(sets, joints)``), told PWM 0."""
+        shape = self.shape
+        self.pos = np.array(np.broadcast_to(np.asarray(q, dtype=float), shape))
+        self.vel = np.zeros(shape)
+        self.drive = np.zeros(shape)
+        self.pwm = np.zeros(shape, dtype=int)
+        self.target = np.zeros(shape)  # the speed the driver aims at (PWM's, or the regulator's)
+        self.mode = np.full(shape, PWM, dtype=np.int8)
+        self.goal = np.zeros(shape)
+        self.set_speed = np.zeros(shape)
+        self.braking = np.ones(shape, dtype=bool)  # stopping on PWM 0, braking or holding
+        self.decel = self.stop.copy()  # the braking servos' speed change per step
+        self._regulating = False
+        self._arriving = False
+
+    def send(self, pwm, where=None) -> None:
+        """Command PWM (whole numbers, shape ``(sets, joints)``) to the servos ``where`` is True
+        (a boolean mask of that shape; None: all of them)."""
+        pwm = np.asarray(pwm)
+        where = np.ones(self.shape, dtype=bool) if where is None else where
+        self.pwm = np.where(where, pwm, self.pwm)
+        self.mode[where] = PWM
+        self.target = np.where(where, self.servos.steady_speed(self.pwm), self.target)
+        self._set_braking(where, self.pwm == 0, self.stop)
+
+    def send_one(self, index: tuple[int, int], pwm: int) -> None:
+        """Command one servo's PWM: ``index`` is (set, joint)."""
+        self.pwm[index] = pwm
+        self.mode[index] = PWM
+        self.target[index] = float(self.servos.sets[index[0]][index[1]].steady_speed(pwm))
+        self.braking[index] = pwm == 0
+        self.decel[index] = self.stop[index]
+
+    def move(self, index: tuple[int, int], angle: float, speed: float) -> None:
+        """Group A for one servo: regulate to ``angle`` (°) at ``speed`` (°/s, capped at its
+        v_max), then brake there."""
+        self.goal[index] = float(angle)
+        self.set_speed[index] = min(float(speed), float(self.servos.v_max[index]))
+        self.mode[index] = REGULATE
+        self.pwm[index] = 0
+        self.braking[index] = False
+        self._regulating = True
+
+    def _set_braking(self, where, braking, decel) -> None:
+        self.braking = np.where(where, braking, self.braking)
+        self.decel = np.where(where, decel, self.decel)
+
+    def _regulate(self) -> None:
+        """Group A: each regulating servo's target speed towards its goal; arrivals brake."""
+        regulating = self.mode == REGULATE
+        if not regulating.any():
+            self._regulating = False
+            return
+        v = self.vel
+        err = self.goal - self.pos
+        arrive = regulating & ((np.abs(err) <= self.servos.arrive_band) | ((v != 0.0) & (err * v < 0.0)))
+        if arrive.any():
+            self.mode[arrive] = BRAKE
+            self._set_braking(arrive, True, self.brake)
+            self._arriving = True
+        s = self.servos
+        speed = np.minimum(self.set_speed, np.maximum(s.v_at_dead_band, s.regulator_gain * np.abs(err)))
+        self.target = np.where(regulating & ~arrive, np.where(err > 0, speed, -speed), self.target)
+
+    def step(self) -> None:
+        """One integration step of every servo."""
+        if self._regulating:
+            self._regulate()
+        v = self.vel
+        speed = np.abs(v)
+        # driving (speeding up, or reversing) vs coasting down on a lower PWM
+        d = self.target - self.drive
+        d *= self.kd
+        d += self.drive
+        coasting = d * v >= 0.0
+        coasting &= np.abs(d) < speed
+        dv = d - v
+        dv *= np.where(coasting, self.kc, self.km)
+        limit = np.where(coasting, self.dmax, self.amax)
+        np.minimum(dv, limit, out=dv)
+        np.negative(limit, out=limit)
+        np.maximum(dv, limit, out=dv)
+        dv += v
+        # stopping, braking or holding: no drive, a fixed deceleration down to rest
+        stopped = v - np.sign(v) * self.decel
+        stopped[speed <= self.decel] = 0.0
+        new_v = np.where(self.braking, stopped, dv)
+        self.drive = np.where(self.braking, 0.0, d)
+        if self._arriving:
+            self._hold(new_v)
+        v += new_v
+        v *= 0.5
+        v *= self.dt
+        self.pos += v
+        self.vel = new_v
+
+    def _hold(self, new_v: np.ndarray) -> None:
+        braking = self.mode == BRAKE
+        self.mode[braking & (new_v == 0.0)] = HOLD
+        self._arriving = bool((self.mode == BRAKE).any())
+
+    def is_still(self) -> np.ndarray:
+        """Per set: every servo at rest and nothing driving it (PWM without speed, or arrived)."""
+        m = self.mode
+        still = (np.abs(self.vel) < 0.5) & ((m == HOLD) | ((m == PWM) & (self.target == 0.0)))
+        return still.all(axis=1)
+
+
+def _lag(dt: float, tau: np.ndarray) -> np.ndarray:
+    """The fraction of the gap a first-order lag of time constant ``tau`` closes in ``dt``.
+
+    math.exp per value: numpy's vectorised exp may differ in the last bit with the array's
+    length, and a servo's coefficients must not depend on how many servos step with it.
+    """
+    return np.array([1.0 - math.exp(-dt / x) for x in tau.ravel()]).reshape(tau.shape)
+
+
+def check_dt(dt: float) -> float:
+    """The integration step the servo dynamics need: 2 ms or less."""
+    if dt > 0.002:
+        raise InvalidInputError(f"dt = {dt} s is too coarse for the servo dynamics: use 0.002 s or less.")
+    return dt
