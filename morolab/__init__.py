@@ -43,7 +43,7 @@ from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRSc
 from .trajectory import Schedule, Trajectory
 from .recording import Event, Recording, metrics
 from .backend import Backend
-from .sim import ServoDynamics, SimBackend, servo_set
+from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_many
 from .backends import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
 from . import grading, relay, widgets
@@ -90,6 +90,8 @@ __all__ = [
     "SimBackend",
     "ServoDynamics",
     "servo_set",
+    "simulate_many",
+    "BatchMetrics",
     "linear_stepping",
     "metrics",
     "default_backend",

@@ -12,7 +12,7 @@ import numpy as np
 
 __all__ = [
     "Recording", "Event", "metrics", "detect_events", "count_stops", "STILL",
-    "moving_state", "stop_counts", "sample_step", "tcp_jerk", "jerk_summary", "final_errors",
+    "moving_state", "sample_step", "MotionStats", "final_errors",
 ]
 
 #: Below this speed (°/s) a joint counts as standing still when events are detected.
@@ -85,21 +85,30 @@ class Recording:
         return plot_recording(self, **kwargs)
 
 
-def moving_state(v, still: float = STILL) -> np.ndarray:
+def moving_state(v, still: float = STILL, before=None) -> np.ndarray:
     """Whether each joint counts as moving at each sample, with a hysteresis of ``still`` °/s:
     it starts moving above ``still`` and stops below half of it (in between it keeps its state).
 
     ``v`` (°/s) has time on its first axis and any shape after it; so has the result (bool).
     Each sample takes the state of the latest sample at or before it that was above ``still``
-    or below ``still / 2``; before any such sample a joint stands still.
+    or below ``still / 2``; before any such sample, the state ``before`` (default: still).
 
     >>> moving_state(np.array([0.0, 3.0, 1.5, 0.5, 1.5])).tolist()
     [False, True, True, False, False]
     """
     speed = np.abs(np.asarray(v, dtype=float))
+    shape = speed.shape
+    speed = speed.reshape(len(speed), -1)
     above = speed > still
-    last = _latest(above | (speed < still / 2))
-    return np.take_along_axis(above, np.maximum(last, 0), axis=0) & (last >= 0)
+    keep = speed >= still / 2
+    state = np.empty(speed.shape, dtype=bool)
+    if len(speed):
+        start = np.zeros(speed.shape[1], dtype=bool) if before is None else np.reshape(before, -1) & keep[0]
+        np.bitwise_or(above[0], start, out=state[0])
+    for i in range(1, len(speed)):  # a loop over time: numpy's accumulate along it is slower
+        np.bitwise_and(state[i - 1], keep[i], out=state[i])
+        state[i] |= above[i]
+    return state.reshape(shape)
 
 
 def _latest(flags: np.ndarray) -> np.ndarray:
@@ -136,58 +145,114 @@ def detect_events(t: np.ndarray, v: np.ndarray, still: float = STILL) -> tuple[E
     return tuple(Event(float(t[i]), j, kind) for i, j, _, kind in rows)
 
 
-def stop_counts(state: np.ndarray) -> np.ndarray:
-    """Stop-and-go per run from :func:`moving_state` (time first, joints last): the starts of
-    each joint after its first, summed over the joints. The array form of :func:`count_stops`."""
-    state = np.asarray(state, dtype=bool)
-    starts = state[0].astype(int) + (state[1:] & ~state[:-1]).sum(axis=0)
-    return np.maximum(starts - 1, 0).sum(axis=-1)
-
-
 def sample_step(t) -> float:
     """The sampling interval (s) of times ``t``: the median step, as jerk is computed with."""
     return float(np.median(np.diff(np.asarray(t, dtype=float))))
 
 
-def _derivative(f: np.ndarray, dt: float, end: np.ndarray | None) -> np.ndarray:
-    """d/dt along axis 0: central differences inside, one-sided at the first sample and at each
-    run's last (``end[run]`` on axis 1; None: the array's last), as ``np.gradient`` does."""
+def _derivative(f: np.ndarray, dt: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """d/dt along axis 0 of ``f`` (time, run, coordinate), as ``np.gradient`` takes it: central
+    differences inside, one-sided at the first and last sample and at each run's ``end``."""
     g = np.empty_like(f)
     g[1:-1] = (f[2:] - f[:-2]) / (2.0 * dt)
     g[0] = (f[1] - f[0]) / dt
-    if end is None:
-        g[-1] = (f[-1] - f[-2]) / dt
-    else:
-        runs = np.arange(f.shape[1])
-        g[end, runs] = (f[end, runs] - f[end - 1, runs]) / dt
+    g[-1] = (f[-1] - f[-2]) / dt
+    runs = np.flatnonzero((end >= 1) & (end < len(f)))
+    e = end[runs]
+    g[e, runs] = (f[e, runs] - f[e - 1, runs]) / dt[runs]
     return g
 
 
-def tcp_jerk(tcp: np.ndarray, dt, end: np.ndarray | None = None) -> np.ndarray:
-    """|d³p/dt³| (mm/s³) of TCP positions ``tcp`` (time first, coordinates last; mm) sampled
-    every ``dt`` s.
+class MotionStats:
+    """Stop-and-go and the TCP's jerk of runs whose samples arrive in time order, block by block.
 
-    For a batch, ``tcp`` is (time, run, coordinate), ``end[run]`` each run's last sample and
-    ``dt`` a scalar or one step per run: runs of different lengths share one array, and values
-    after a run's end mean nothing.
+    The one implementation behind :func:`metrics` (one run, fed in one block) and the batch
+    simulator (many runs of different lengths stepped together, fed a few dozen steps at a
+    time, so that no history is kept). ``end[run]`` is each run's last sample index, ``dt``
+    the sample step (s; one, or one per run), ``joints`` how many joints each run has.
+
+    Per run: ``stops`` (the starts of each joint after its first, summed over the joints, as
+    :func:`count_stops` counts them), and ``peak`` and ``rms`` of |d³p/dt³| (mm/s³) of TCP
+    positions p, the derivatives taken as ``np.gradient`` takes them three times, over the
+    samples where any joint is faster than ``STILL / 2`` (over the whole run if none is).
     """
-    dt = np.asarray(dt, dtype=float)[..., None] if np.ndim(dt) else float(dt)
-    a = _derivative(_derivative(tcp, dt, end), dt, end)
-    return np.linalg.norm(_derivative(a, dt, end), axis=-1)
 
+    #: Samples kept from one block to the next: the jerk stencil reaches 3 each side.
+    CARRY = 6
 
-def jerk_summary(jerk: np.ndarray, v: np.ndarray, end: np.ndarray | None = None):
-    """(peak, rms) of ``jerk`` (time first) while anything moves, that is while any joint's
-    speed in ``v`` (time, ..., joint; °/s) is above ``STILL / 2``; over the whole run if nothing
-    does. With ``end`` (a batch, time x run), each run's samples up to its own end."""
-    valid = np.ones(jerk.shape, dtype=bool)
-    if end is not None:
-        valid = np.arange(len(jerk))[:, None] <= end[None, :]
-    window = (np.abs(v) > STILL / 2).any(axis=-1) & valid
-    window = np.where(window.any(axis=0), window, valid)
-    peak = np.where(window, jerk, -np.inf).max(axis=0)
-    rms = np.sqrt(np.where(window, jerk**2, 0.0).sum(axis=0) / window.sum(axis=0))
-    return peak, rms
+    def __init__(self, end, dt, joints: int):
+        self.end = np.asarray(end, dtype=np.int64).reshape(-1)
+        runs = len(self.end)
+        self.dt = np.array(np.broadcast_to(np.asarray(dt, dtype=float), (runs,)))
+        self.samples = 0  # how many samples have been fed
+        self.state = np.zeros((runs, joints), dtype=bool)
+        self.starts = np.zeros((runs, joints), dtype=np.int64)
+        self.carry: tuple[np.ndarray, np.ndarray] | None = None  # the last samples' TCP and moving flags
+        self.done = np.zeros(runs, dtype=np.int64)  # jerk accumulated for samples < done
+        self.moving = [np.full(runs, -np.inf), np.zeros(runs), np.zeros(runs, dtype=np.int64)]
+        self.overall = [np.full(runs, -np.inf), np.zeros(runs), np.zeros(runs, dtype=np.int64)]
+
+    def feed(self, v: np.ndarray, tcp: np.ndarray | None = None) -> None:
+        """The next samples: velocities ``v`` (time, run, joint; °/s) and, for the jerk, TCP
+        positions ``tcp`` (time, run, coordinate; mm)."""
+        index = self.samples + np.arange(len(v))
+        state = moving_state(v, STILL, self.state)
+        rises = state & ~np.concatenate([self.state[None], state[:-1]])
+        rises &= (index[:, None] <= self.end[None, :])[..., None]
+        self.starts += rises.sum(axis=0)
+        self.state = state[-1]
+        window = (np.abs(v) > STILL / 2).any(axis=-1)
+        if tcp is not None:
+            self._jerk(tcp, window)
+        self.samples += len(v)
+
+    def _jerk(self, tcp: np.ndarray, window: np.ndarray) -> None:
+        first = self.samples  # the sample index of tcp[0]
+        if self.carry is not None:
+            first -= len(self.carry[0])
+            tcp = np.concatenate([self.carry[0], tcp])
+            window = np.concatenate([self.carry[1], window])
+        self.carry = tcp[-self.CARRY:], window[-self.CARRY:]
+        last = first + len(tcp) - 1
+        if len(tcp) < 2:
+            return
+        end, dt = self.end - first, self.dt[:, None]
+        g = _derivative(_derivative(_derivative(tcp, dt, end), dt, end), dt, end)
+        jerk = np.linalg.norm(g, axis=-1)
+        # each run's samples whose stencil lies in what has arrived (all of it, up to its end)
+        upto = np.where(self.end <= last, self.end, last - 3)
+        local = np.arange(len(tcp))[:, None]
+        take = (local >= self.done - first) & (local <= upto - first)
+        self._add(self.moving, jerk, take & window)
+        self._add(self.overall, jerk, take)
+        self.done = np.maximum(self.done, upto + 1)
+
+    @staticmethod
+    def _add(part: list, jerk: np.ndarray, take: np.ndarray) -> None:
+        part[0] = np.maximum(part[0], np.where(take, jerk, -np.inf).max(axis=0))
+        part[1] = part[1] + np.where(take, jerk * jerk, 0.0).sum(axis=0)
+        part[2] = part[2] + take.sum(axis=0)
+
+    def finish_at_rest(self) -> None:
+        """Every run stands still from the last ``CARRY`` samples on, for good: the samples up
+        to each run's end have jerk 0 and nothing moving, and need not be fed."""
+        left = np.maximum(self.end + 1 - self.done, 0)
+        self.overall[0] = np.where(left > 0, np.maximum(self.overall[0], 0.0), self.overall[0])
+        self.overall[2] = self.overall[2] + left
+        self.done = np.maximum(self.done, self.end + 1)
+        self.samples = max(self.samples, int(self.end.max()) + 1)
+
+    @property
+    def stops(self) -> np.ndarray:
+        return np.maximum(self.starts - 1, 0).sum(axis=-1)
+
+    def jerk(self) -> tuple[np.ndarray, np.ndarray]:
+        """(peak, rms) of the jerk per run (mm/s³)."""
+        use = self.moving[2] > 0
+        peak = np.where(use, self.moving[0], self.overall[0])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rms = np.sqrt(np.where(use, self.moving[1], self.overall[1]) / np.where(use, self.moving[2], self.overall[2]))
+        return peak, rms
 
 
 def final_errors(robot, q_end: np.ndarray, goal: np.ndarray, tcp_end: np.ndarray | None = None):
@@ -248,7 +313,9 @@ def metrics(recording: Recording) -> dict:
             out["max_line_deviation_mm"] = float(np.linalg.norm(p - (a + s[:, None] * d), axis=1).max())
     out["stops"] = count_stops(r.events)
     if pos_cols is not None and len(r.t) > 5:
-        peak, rms = jerk_summary(tcp_jerk(r.tcp[:, pos_cols], sample_step(r.t)), r.v)
-        out["peak_jerk"] = float(peak)
-        out["rms_jerk"] = float(rms)
+        stats = MotionStats([len(r.t) - 1], sample_step(r.t), r.joints)
+        stats.feed(r.v[:, None], r.tcp[:, None][..., pos_cols])
+        peak, rms = stats.jerk()
+        out["peak_jerk"] = float(peak[0])
+        out["rms_jerk"] = float(rms[0])
     return out

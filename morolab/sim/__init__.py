@@ -5,9 +5,16 @@
 >>> rec = sim.run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30], robot=None), 10))
 >>> round(rec.metrics()["max_final_joint_error_deg"], 1) < 5
 True
+
+Many moves at once, the same dynamics and metrics as arrays:
+
+>>> batch = ml.simulate_many(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10), seeds=range(50))
+>>> len(batch), int(batch.stops.max())
+(50, 0)
 """
 
 from .backend import SimBackend
-from .servo import ServoDynamics, servo_set
+from .batch import BatchMetrics, simulate_many
+from .servo import ServoArray, ServoDynamics, servo_set
 
-__all__ = ["SimBackend", "ServoDynamics", "servo_set"]
+__all__ = ["SimBackend", "ServoDynamics", "ServoArray", "servo_set", "simulate_many", "BatchMetrics"]

@@ -133,9 +133,14 @@ class ServoArray:
                     f"of types {sorted({type(s).__name__ for s in row})}."
                 )
         self.sets = rows
-        unique = {s: k for k, s in enumerate(dict.fromkeys(s for row in rows for s in row))}
-        table = np.array([[getattr(s, name) for name in PARAMETERS] for s in unique], dtype=float)
-        index = np.array([[unique[s] for s in row] for row in rows])
+        unique: dict[int, int] = {}  # each distinct servo object once (a set repeated for many moves)
+        servos = []
+        for s in (s for row in rows for s in row):
+            if id(s) not in unique:
+                unique[id(s)] = len(servos)
+                servos.append(s)
+        table = np.array([[getattr(s, name) for name in PARAMETERS] for s in servos], dtype=float)
+        index = np.array([[unique[id(s)] for s in row] for row in rows])
         for k, name in enumerate(PARAMETERS):
             setattr(self, name, table[index, k])
 
@@ -147,6 +152,14 @@ class ServoArray:
     def __repr__(self) -> str:
         n, j = self.shape
         return f"ServoArray({n} set{'' if n == 1 else 's'} x {j} joint{'' if j == 1 else 's'})"
+
+    def take(self, sets) -> "ServoArray":
+        """The servo sets at indices ``sets``, as a ServoArray."""
+        out = object.__new__(ServoArray)
+        out.sets = [self.sets[i] for i in np.atleast_1d(sets)]
+        for name in PARAMETERS:
+            setattr(out, name, getattr(self, name)[sets])
+        return out
 
     def steady_speed(self, pwm) -> np.ndarray:
         """The speed (°/s) each servo settles at for ``pwm`` (broadcast against ``(sets, joints)``)."""

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from ..errors import InvalidInputError
-from .servo import ServoArray
+from .servo import ServoArray, steady_speed
 
 __all__ = ["ServoStepper", "PWM", "REGULATE", "BRAKE", "HOLD"]
 
@@ -39,12 +39,12 @@ class ServoStepper:
     >>> import morolab as ml
     >>> from morolab.sim.servo import ServoArray
     >>> stepper = ServoStepper(ServoArray([ml.servo_set(3, seed=s) for s in range(2)]), 0.001)
-    >>> stepper.send(np.array([[20, 0, -20], [20, 0, -20]]))
+    >>> stepper.send([0, 1], [[20, 0, -20], [20, 0, -20]])
     >>> for _ in range(1000):
     ...     stepper.step()
     >>> stepper.vel.round(1)
-    array([[  79.4,    0. ,  -79.2],
-           [  79.8,    0. ,  -80.9]])
+    array([[ 79.3,   0. , -80.2],
+           [ 79.7,   0. , -79.7]])
     """
 
     def __init__(self, servos: ServoArray, dt: float):
@@ -80,15 +80,17 @@ class ServoStepper:
         self._regulating = False
         self._arriving = False
 
-    def send(self, pwm, where=None) -> None:
-        """Command PWM (whole numbers, shape ``(sets, joints)``) to the servos ``where`` is True
-        (a boolean mask of that shape; None: all of them)."""
+    def send(self, sets, pwm, target=None) -> None:
+        """Command a PWM row (whole numbers, one per joint) to each of the servo ``sets``
+        (indices); ``target`` is their true speeds if known already (:func:`steady_speed`)."""
         pwm = np.asarray(pwm)
-        where = np.ones(self.shape, dtype=bool) if where is None else where
-        self.pwm = np.where(where, pwm, self.pwm)
-        self.mode[where] = PWM
-        self.target = np.where(where, self.servos.steady_speed(self.pwm), self.target)
-        self._set_braking(where, self.pwm == 0, self.stop)
+        if target is None:
+            target = steady_speed(pwm, self.servos.take(sets))
+        self.pwm[sets] = pwm
+        self.mode[sets] = PWM
+        self.target[sets] = target
+        self.braking[sets] = pwm == 0
+        self.decel[sets] = self.stop[sets]
 
     def send_one(self, index: tuple[int, int], pwm: int) -> None:
         """Command one servo's PWM: ``index`` is (set, joint)."""
@@ -108,10 +110,6 @@ class ServoStepper:
         self.braking[index] = False
         self._regulating = True
 
-    def _set_braking(self, where, braking, decel) -> None:
-        self.braking = np.where(where, braking, self.braking)
-        self.decel = np.where(where, decel, self.decel)
-
     def _regulate(self) -> None:
         """Group A: each regulating servo's target speed towards its goal; arrivals brake."""
         regulating = self.mode == REGULATE
@@ -123,7 +121,8 @@ class ServoStepper:
         arrive = regulating & ((np.abs(err) <= self.servos.arrive_band) | ((v != 0.0) & (err * v < 0.0)))
         if arrive.any():
             self.mode[arrive] = BRAKE
-            self._set_braking(arrive, True, self.brake)
+            self.braking[arrive] = True
+            self.decel[arrive] = self.brake[arrive]
             self._arriving = True
         s = self.servos
         speed = np.minimum(self.set_speed, np.maximum(s.v_at_dead_band, s.regulator_gain * np.abs(err)))

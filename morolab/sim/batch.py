@@ -1,0 +1,362 @@
+"""Many simulated moves in one call: :func:`simulate_many` plays N schedules (or one schedule
+on N sets of motors) on the same stepper the single simulator uses, and returns the metrics of
+every move as arrays (:class:`BatchMetrics`).
+
+Each move is played exactly as :meth:`SimBackend.run <morolab.sim.SimBackend.run>` plays it:
+every command waits for the same whole number of steps, the final stop, then ``settle``
+seconds; the metrics are the same array functions as :meth:`Recording.metrics
+<morolab.recording.Recording.metrics>`. Moves are stepped together in chunks, sorted by
+length, so memory stays bounded (about 30 MB per history array of a chunk) however many moves
+there are.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._checks import as_float_array, as_positive, as_scalar
+from ..errors import InvalidInputError
+from ..recording import MotionStats, final_errors
+from ..robots import robot as get_robot
+from ..trajectory import Schedule
+from .servo import ServoArray, ServoDynamics, servo_set, steady_speed
+from .stepper import ServoStepper, check_dt
+
+__all__ = ["simulate_many", "BatchMetrics"]
+
+#: Moves stepped together (more amortise numpy's cost per call, fewer stay in the CPU's cache).
+CHUNK = 4096
+#: Samples handed to the metrics at a time.
+BLOCK = 64
+
+
+@dataclass(frozen=True)
+class _Programs:
+    """N moves' commands, padded: ``pwm[n, k]`` is sent after ``step[n, k]`` steps where
+    ``valid[n, k]``; move n ends after ``end[n]`` steps."""
+
+    pwm: np.ndarray
+    step: np.ndarray
+    valid: np.ndarray
+    end: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+
+
+@dataclass(frozen=True, repr=False)
+class BatchMetrics:
+    """The metrics of N simulated moves, an array per metric (one value per move), with the
+    definitions of :func:`morolab.metrics`:
+
+    ``duration_s`` (s, the recording's length), ``final_joint_error_deg`` (moves x joints, °)
+    and ``max_final_joint_error_deg``, ``final_tcp_error_mm`` (mm; None without a robot),
+    ``stops`` (stop-and-go), ``peak_jerk`` and ``rms_jerk`` (mm/s³ of the TCP while anything
+    moves; None without a robot). ``seeds`` are the motor seeds used (None for given servos).
+
+    >>> import morolab as ml
+    >>> sched = ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10)
+    >>> batch = ml.simulate_many(sched, seeds=range(20))
+    >>> batch
+    BatchMetrics(20 moves on the rrr-scara: final TCP error median 1.92 mm (0.194 to 9.24), max joint error median 2.12°, 0 with stop-and-go, peak jerk median 9.16e+05 mm/s³)
+    >>> batch.final_tcp_error_mm.shape
+    (20,)
+    >>> batch[3]["stops"]
+    0
+    """
+
+    duration_s: np.ndarray
+    final_joint_error_deg: np.ndarray
+    max_final_joint_error_deg: np.ndarray
+    final_tcp_error_mm: np.ndarray | None
+    stops: np.ndarray
+    peak_jerk: np.ndarray | None
+    rms_jerk: np.ndarray | None
+    seeds: np.ndarray | None = None
+    robot: Any = None
+
+    #: The per-move metric names, as Recording.metrics() spells them.
+    NAMES = ("duration_s", "final_joint_error_deg", "max_final_joint_error_deg", "final_tcp_error_mm",
+             "stops", "peak_jerk", "rms_jerk")
+
+    def __len__(self) -> int:
+        return len(self.duration_s)
+
+    def __getitem__(self, i: int) -> dict:
+        """Move ``i``'s metrics as a dict, as ``Recording.metrics()`` gives them."""
+        if not isinstance(i, (int, np.integer)) or not -len(self) <= i < len(self):
+            raise InvalidInputError(f"a move's index must be a whole number from 0 to {len(self) - 1}, got {i!r}.")
+        out = {}
+        for name in self.NAMES:
+            values = getattr(self, name)
+            if values is not None:
+                value = values[i]
+                out[name] = value.tolist() if np.ndim(value) else value.item()
+        return out
+
+    def to_dict(self) -> dict:
+        """Plain lists per metric, for JSON."""
+        out = {name: None if getattr(self, name) is None else getattr(self, name).tolist() for name in self.NAMES}
+        out["seeds"] = None if self.seeds is None else self.seeds.tolist()
+        out["robot"] = None if self.robot is None else self.robot.name
+        return out
+
+    def __repr__(self) -> str:
+        n = len(self)
+        where = f" on the {self.robot.name}" if self.robot is not None else ""
+        parts = []
+        if self.final_tcp_error_mm is not None:
+            e = self.final_tcp_error_mm
+            parts.append(f"final TCP error median {np.median(e):.3g} mm ({e.min():.3g} to {e.max():.3g})")
+        parts.append(f"max joint error median {np.median(self.max_final_joint_error_deg):.3g}°")
+        parts.append(f"{int((self.stops > 0).sum())} with stop-and-go")
+        if self.peak_jerk is not None:
+            parts.append(f"peak jerk median {np.median(self.peak_jerk):.3g} mm/s³")
+        return f"BatchMetrics({n} move{'' if n == 1 else 's'}{where}: " + ", ".join(parts) + ")"
+
+
+def simulate_many(schedules, robot="rrr-scara", *, seeds=0, servo_sets=None, settle: float = 0.5,
+                  final_stop: bool = True, dt: float = 0.001) -> BatchMetrics:
+    """Simulate many moves at once and return their metrics as arrays (:class:`BatchMetrics`).
+
+    ``schedules`` is a Schedule (``ml.schedule(move, 10)``) or a list of them, of any lengths
+    and durations. Motors: ``seeds`` (one seed for all moves, or one per move; one schedule with
+    N seeds plays it on N sets of motors, as ``SimBackend(robot, seed=s)`` would), or
+    ``servo_sets`` (one tuple of ServoDynamics per joint, or a list of such sets) instead.
+    ``robot`` is a Robot, its name, or None for bare servos (then no TCP metrics). ``settle``,
+    ``final_stop`` and ``dt`` mean what they mean for ``SimBackend`` and ``Backend.run``.
+
+    The same moves played one by one on ``SimBackend`` give the same numbers (to about 1e-9,
+    the last bits of numpy's vectorised exp): both step the one implementation of the dynamics.
+
+    >>> import morolab as ml
+    >>> moves = [ml.schedule(ml.ptp([0, 0, 0], goal, profile=p), 10)
+    ...          for goal in [(53, 18, 30), (60, 20, -45)] for p in ("cubic", "quintic")]
+    >>> ml.simulate_many(moves).final_tcp_error_mm.round(2)
+    array([2.2 , 5.22, 2.02, 7.69])
+    """
+    r = None if robot is None else get_robot(robot)
+    items = _as_schedules(schedules)
+    joints = _check_joints(items, r)
+    settle = as_scalar(settle, "settle", unit="s")
+    if settle < 0:
+        raise InvalidInputError(f"settle must be 0 s or more, got {settle}.")
+    dt = check_dt(as_positive(dt, "dt"))
+    servos, seed_list = _servos(len(items), joints, seeds, servo_sets)
+    if len(items) == 1 and len(servos.sets) > 1:
+        items = items * len(servos.sets)
+    programs = _programs(items, joints, settle, dt, bool(final_stop))
+    columns = _run_chunks(programs, servos, dt, r)
+    return BatchMetrics(**columns, seeds=seed_list, robot=r)
+
+
+# ---- input -----------------------------------------------------------------------------------
+def _as_schedules(schedules) -> list[Schedule]:
+    if isinstance(schedules, Schedule):
+        return [schedules]
+    if isinstance(schedules, (str, bytes)) or not hasattr(schedules, "__iter__"):
+        hint = ": make it a Schedule with ml.schedule(move, 10)" if hasattr(schedules, "segments") else ""
+        raise InvalidInputError(
+            f"simulate_many plays Schedules (from ml.schedule(move, 10)): give one or a list of them, got "
+            f"{type(schedules).__name__}{hint}."
+        )
+    items = list(schedules)
+    if not items:
+        raise InvalidInputError("simulate_many got no schedules: give at least one.")
+    for i, s in enumerate(items):
+        if not isinstance(s, Schedule):
+            hint = " (a Trajectory: make it a Schedule with ml.schedule(move, 10))" if hasattr(s, "segments") else ""
+            raise InvalidInputError(f"schedules[{i}] must be a Schedule{hint}, got {type(s).__name__}.")
+    return items
+
+
+def _check_joints(items: list[Schedule], robot) -> int:
+    joints = items[0].joints
+    for i, s in enumerate(items):
+        if s.joints != joints:
+            raise InvalidInputError(f"schedules[{i}] drives {s.joints} joints, schedules[0] drives {joints}: "
+                                    "simulate moves of one robot at a time.")
+    if robot is not None and robot.joints != joints:
+        raise InvalidInputError(f"the schedules drive {joints} joints, the {robot.name} has {robot.joints}.")
+    return joints
+
+
+def _servos(moves: int, joints: int, seeds, servo_sets):
+    """The ServoArray (one set, or one per move) and the seeds behind it (None for given sets)."""
+    if servo_sets is not None:
+        if seeds not in (None, 0):
+            raise InvalidInputError("give seeds or servo_sets, not both.")
+        sets = [tuple(servo_sets)] if all(isinstance(s, ServoDynamics) for s in servo_sets) else list(servo_sets)
+        seed_list = None
+    elif seeds is None:  # fresh random motors for every move, as SimBackend(seed=None)
+        seed_list = None
+        sets = [servo_set(joints, seed=None) for _ in range(moves)]
+    else:
+        seed_list = _seeds(seeds)
+        sets = [servo_set(joints, seed=int(s)) for s in seed_list]
+    for i, row in enumerate(sets):
+        if len(row) != joints or not all(isinstance(s, ServoDynamics) for s in row):
+            raise InvalidInputError(f"servo set {i} must be {joints} ServoDynamics, one per joint (ml.servo_set({joints})).")
+    if len(sets) not in (1, moves) and moves != 1:
+        raise InvalidInputError(
+            f"{len(sets)} motor sets for {moves} schedules: give one set for all, one per schedule, "
+            "or a single schedule to play on every set."
+        )
+    count = max(moves, len(sets))
+    if seed_list is not None and len(seed_list) == 1:
+        seed_list = np.repeat(seed_list, count)
+    return ServoArray(sets if len(sets) == count else sets * count), seed_list
+
+
+def _seeds(seeds) -> np.ndarray:
+    values = np.atleast_1d(np.asarray(list(seeds) if not np.isscalar(seeds) else seeds))
+    if values.size == 0 or values.dtype.kind not in "iu" or (values < 0).any():
+        raise InvalidInputError(f"seeds must be whole numbers >= 0 (one, or one per move), got {seeds!r}.")
+    return values.astype(np.int64)
+
+
+def _programs(items: list[Schedule], joints: int, settle: float, dt: float, final_stop: bool) -> _Programs:
+    """Each command's step, counted as Backend.run counts them: ``wait(t - now)`` whole steps."""
+    n = len(items)
+    width = max(s.rows for s in items) + 1
+    pwm = np.zeros((n, width, joints), dtype=int)
+    t = np.zeros((n, width))
+    valid = np.zeros((n, width), dtype=bool)
+    for i, s in enumerate(items):
+        pwm[i, : s.rows] = s.pwm
+        t[i, : s.rows] = s.t
+        t[i, s.rows] = s.duration  # the final stop: PWM 0 at the end
+        valid[i, : s.rows + final_stop] = True
+    duration = np.array([s.duration for s in items])
+    step = np.zeros((n, width), dtype=np.int64)
+    now = np.zeros(n, dtype=np.int64)
+    for k in range(width):
+        waited = now + np.rint(np.maximum(0.0, t[:, k] - now * dt) / dt).astype(np.int64)
+        now = np.where(valid[:, k], waited, now)
+        step[:, k] = now
+    end = now + np.rint((np.maximum(0.0, duration - now * dt) + settle) / dt).astype(np.int64)
+    start = np.array([np.zeros(joints) if s.start is None else s.start for s in items], dtype=float)
+    goal = np.array([np.full(joints, np.nan) if s.goal is None else s.goal for s in items], dtype=float)
+    return _Programs(pwm, step, valid, end, start, goal)
+
+
+# ---- stepping --------------------------------------------------------------------------------
+def _run_chunks(programs: _Programs, servos: ServoArray, dt: float, robot) -> dict:
+    """Step the moves in chunks of similar length; the metrics of each, in the input order."""
+    p = programs
+    n = len(p.end)
+    order = np.argsort(p.end, kind="stable")
+    columns: dict[str, Any] = {}
+    for first in range(0, n, CHUNK):
+        idx = order[first: first + CHUNK]
+        for name, values in _Chunk(p, idx, servos.take(idx), dt, robot).run().items():
+            if name not in columns:
+                columns[name] = None if values is None else np.empty((n,) + values.shape[1:], values.dtype)
+            if values is not None:
+                columns[name][idx] = values
+    return columns
+
+
+class _Chunk:
+    """Moves stepped together; their samples go to :class:`MotionStats` a block at a time, so
+    nothing but a block of ``BLOCK`` samples is ever kept."""
+
+    def __init__(self, p: _Programs, idx: np.ndarray, servos: ServoArray, dt: float, robot):
+        self.end, self.goal, self.dt, self.robot = p.end[idx], p.goal[idx], dt, robot
+        self.stepper = ServoStepper(servos, dt)
+        self.stepper.reset(p.start[idx])
+        self.commands = _commands(p, idx, servos)
+        joints = p.start.shape[1]
+        # jerk with the step dt itself: a single Recording takes the median of its time steps,
+        # which differs from dt in the last bit or two (a relative 1e-16 in the jerk)
+        self.stats = MotionStats(self.end, dt, joints)
+        moves = len(idx)
+        self.q = np.empty((joints, BLOCK, moves))  # joint first: FK reads each joint's angles in one run
+        self.v = np.zeros((BLOCK, moves, joints))
+        self.fill = 0
+        self.q_end = np.empty_like(self.stepper.pos)
+        self.tcp_end = None
+        if robot is not None:
+            self.pos_cols = np.array([u == "mm" for u in robot.pose_units])
+            self.tcp_end = np.empty(self.stepper.pos.shape[:1] + (len(robot.pose_units),))
+
+    def run(self) -> dict:
+        stepper, (cmd_step, sets, pwm, target) = self.stepper, self.commands
+        steps = int(self.end.max())
+        bounds = np.flatnonzero(np.diff(cmd_step, prepend=-1, append=steps + 1))
+        due = cmd_step[bounds[:-1]].tolist() + [steps + 1]
+        last_command = int(cmd_step.max()) if len(cmd_step) else -1
+        self._record()
+        b = 0
+        for i in range(steps):
+            if i == due[b]:
+                lo, hi = bounds[b], bounds[b + 1]
+                stepper.send(sets[lo:hi], pwm[lo:hi], target[lo:hi])
+                b += 1
+            stepper.step()
+            self._record()
+            if self.fill == BLOCK:
+                at_rest = i > last_command and stepper.braking.all() and not self.v[-MotionStats.CARRY - 1:].any()
+                self._flush()
+                if at_rest:  # every servo at rest on PWM 0: nothing changes any more
+                    self._finish_at_rest()
+                    break
+        self._flush()
+        return self._metrics()
+
+    def _record(self) -> None:
+        self.q[:, self.fill] = self.stepper.pos.T
+        self.v[self.fill] = self.stepper.vel
+        self.fill += 1
+
+    def _flush(self) -> None:
+        if not self.fill:
+            return
+        q, v, first = np.moveaxis(self.q[:, : self.fill], 0, -1), self.v[: self.fill], self.stats.samples
+        tcp = None
+        if self.robot is not None:
+            with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
+                tcp = self.robot.fk(q, check=False)
+        ending = np.flatnonzero((self.end >= first) & (self.end < first + self.fill))
+        self.q_end[ending] = q[self.end[ending] - first, ending]
+        if tcp is not None:
+            self.tcp_end[ending] = tcp[self.end[ending] - first, ending]
+        self.stats.feed(v, None if tcp is None else tcp[..., self.pos_cols])
+        self.fill = 0
+
+    def _finish_at_rest(self) -> None:
+        left = np.flatnonzero(self.end >= self.stats.samples)
+        self.q_end[left] = self.stepper.pos[left]
+        if self.robot is not None:
+            self.tcp_end[left] = self.robot.fk(self.stepper.pos[left], check=False)
+        self.stats.finish_at_rest()
+
+    def _metrics(self) -> dict:
+        """Recording.metrics for every move of the chunk."""
+        joint_err, tcp_err = final_errors(self.robot, self.q_end, self.goal, self.tcp_end)
+        out: dict[str, Any] = {"duration_s": self.end * self.dt, "final_joint_error_deg": joint_err,
+                               "max_final_joint_error_deg": joint_err.max(axis=1), "final_tcp_error_mm": tcp_err,
+                               "stops": self.stats.stops, "peak_jerk": None, "rms_jerk": None}
+        if self.robot is not None:
+            peak, rms = self.stats.jerk()
+            short = self.end + 1 <= 5  # too short to tell, as Recording.metrics
+            out["peak_jerk"], out["rms_jerk"] = np.where(short, np.nan, peak), np.where(short, np.nan, rms)
+        return out
+
+
+def _commands(p: _Programs, idx: np.ndarray, servos: ServoArray):
+    """The chunk's commands in the order they are sent: (step, set in the chunk, PWM row, its
+    true speeds), only the last one where a move gets several at the same step."""
+    valid = p.valid[idx]
+    sets, k = np.nonzero(valid)
+    step = p.step[idx][sets, k]
+    # the last command of each (step, set) wins, as on the single simulator
+    order = np.lexsort((-k, sets, step))
+    sets, k, step = sets[order], k[order], step[order]
+    first = np.ones(len(step), dtype=bool)
+    first[1:] = (step[1:] != step[:-1]) | (sets[1:] != sets[:-1])
+    sets, k, step = sets[first], k[first], step[first]
+    pwm = p.pwm[idx][sets, k]
+    return step, sets, pwm, steady_speed(pwm, servos.take(sets))
