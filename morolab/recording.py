@@ -224,26 +224,40 @@ class MotionStats:
         local = np.arange(len(tcp))[:, None]
         take = (local >= self.done - first) & (local <= upto - first)
         self._add(self.moving, jerk, take & window)
-        self._add(self.overall, jerk, take)
+        # the whole run counts only for a run that never moves: skip the runs that have
+        unmoved = np.flatnonzero(self.moving[2] == 0)
+        if len(unmoved):
+            self._add(self.overall, jerk, take, unmoved)
         self.done = np.maximum(self.done, upto + 1)
 
     @staticmethod
-    def _add(part: list, jerk: np.ndarray, take: np.ndarray) -> None:
-        part[0] = np.maximum(part[0], np.where(take, jerk, -np.inf).max(axis=0))
-        part[1] = part[1] + np.where(take, jerk * jerk, 0.0).sum(axis=0)
-        part[2] = part[2] + take.sum(axis=0)
+    def _add(part: list, jerk: np.ndarray, take: np.ndarray, runs=slice(None)) -> None:
+        jerk, take = jerk[:, runs], take[:, runs]
+        part[0][runs] = np.maximum(part[0][runs], np.where(take, jerk, -np.inf).max(axis=0))
+        part[1][runs] = part[1][runs] + np.where(take, jerk * jerk, 0.0).sum(axis=0)
+        part[2][runs] = part[2][runs] + take.sum(axis=0)
 
     def finish_at_rest(self) -> None:
         """Every run stands still from the last ``CARRY`` samples on, for good: the samples up
         to each run's end have jerk 0 and nothing moving, and need not be fed."""
         left = np.maximum(self.end + 1 - self.done, 0)
         self.overall[0] = np.where(left > 0, np.maximum(self.overall[0], 0.0), self.overall[0])
-        self.overall[2] = self.overall[2] + left
+        self.overall[2] = self.overall[2] + left  # (a run that moved never uses these)
         self.done = np.maximum(self.done, self.end + 1)
         self.samples = max(self.samples, int(self.end.max()) + 1)
 
+    def drop(self, count: int) -> None:
+        """Forget the first ``count`` runs (finished ones): the others are then runs 0, 1, ..."""
+        for name in ("end", "dt", "state", "starts", "done"):
+            setattr(self, name, getattr(self, name)[count:].copy())
+        for part in (self.moving, self.overall):
+            part[:] = [x[count:].copy() for x in part]
+        if self.carry is not None:
+            self.carry = tuple(x[:, count:].copy() for x in self.carry)
+
     @property
     def stops(self) -> np.ndarray:
+        """Stop-and-go per run: the starts of each joint after its first, summed over the joints."""
         return np.maximum(self.starts - 1, 0).sum(axis=-1)
 
     def jerk(self) -> tuple[np.ndarray, np.ndarray]:

@@ -102,6 +102,16 @@ def test_stop_and_go_is_counted_as_the_single_run_counts_it():
     assert_same(ml.simulate_many([halting, sched]), 0, single)
 
 
+def test_a_move_that_never_moves_judges_its_whole_run():
+    """PWM inside the dead band: nothing moves, and the jerk is taken over the whole run."""
+    sched = ml.schedule(ml.ptp(RRR.zero, (53, 18, 30)), 10)
+    dead = replace(sched, pwm=np.where(sched.pwm != 0, 5, 0))
+    single = ml.SimBackend(RRR).run(dead).metrics()
+    assert single["peak_jerk"] == 0 and single["max_final_joint_error_deg"] == 53  # it stayed home
+    result = ml.simulate_many([dead, sched])
+    assert_same(result, 0, single)
+
+
 def test_chunks_and_blocks_do_not_change_the_results(monkeypatch):
     moves = workspace_moves(9, profile="cubic", seed=3)
     whole = ml.simulate_many(moves, seeds=range(9), settle=0.2)
@@ -176,6 +186,7 @@ def test_bad_input_is_refused_with_what_to_do():
         (dict(schedules=sched, servo_sets=[ml.servo_set(2)]), "servo set 0 must be 3 ServoDynamics"),
         (dict(schedules=sched, settle=-1), "settle must be 0 s or more"),
         (dict(schedules=sched, dt=0.01), "too coarse"),
+        (dict(schedules=sched, final_stop="no"), "final_stop must be True or False"),
         (dict(schedules=sched, robot="r2d2"), "r2d2"),
     ]
     for kwargs, message in cases:

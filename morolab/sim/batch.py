@@ -5,9 +5,12 @@ every move as arrays (:class:`BatchMetrics`).
 Each move is played exactly as :meth:`SimBackend.run <morolab.sim.SimBackend.run>` plays it:
 every command waits for the same whole number of steps, the final stop, then ``settle``
 seconds; the metrics are the same array functions as :meth:`Recording.metrics
-<morolab.recording.Recording.metrics>`. Moves are stepped together in chunks, sorted by
-length, so memory stays bounded (about 30 MB per history array of a chunk) however many moves
-there are.
+<morolab.recording.Recording.metrics>`, fed a block of samples at a time
+(:class:`~morolab.recording.MotionStats`), so no history is kept.
+
+Moves are sorted by length and stepped together in chunks of ``CHUNK``; a move that has ended
+leaves its chunk's stepper, so none is stepped far past its end. Memory is a few arrays of
+``BLOCK x CHUNK x joints`` floats (some 20 MB at the peak) however many moves there are.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from .stepper import ServoStepper, check_dt
 __all__ = ["simulate_many", "BatchMetrics"]
 
 #: Moves stepped together (more amortise numpy's cost per call, fewer stay in the CPU's cache).
-CHUNK = 4096
+CHUNK = 1024
 #: Samples handed to the metrics at a time.
 BLOCK = 64
 
@@ -144,6 +147,8 @@ def simulate_many(schedules, robot="rrr-scara", *, seeds=0, servo_sets=None, set
     if settle < 0:
         raise InvalidInputError(f"settle must be 0 s or more, got {settle}.")
     dt = check_dt(as_positive(dt, "dt"))
+    if not isinstance(final_stop, (bool, np.bool_)):
+        raise InvalidInputError(f"final_stop must be True or False, got {final_stop!r}.")
     servos, seed_list = _servos(len(items), joints, seeds, servo_sets)
     if len(items) == 1 and len(servos.sets) > 1:
         items = items * len(servos.sets)
@@ -260,27 +265,31 @@ def _run_chunks(programs: _Programs, servos: ServoArray, dt: float, robot) -> di
 
 
 class _Chunk:
-    """Moves stepped together; their samples go to :class:`MotionStats` a block at a time, so
-    nothing but a block of ``BLOCK`` samples is ever kept."""
+    """Moves stepped together, sorted by length; their samples go to :class:`MotionStats` a
+    block at a time, so that nothing but a block of ``BLOCK`` samples is kept, and the moves
+    that have ended leave the stepper (the first ``self.first``), so that none is stepped past
+    its end for long."""
 
     def __init__(self, p: _Programs, idx: np.ndarray, servos: ServoArray, dt: float, robot):
         self.end, self.goal, self.dt, self.robot = p.end[idx], p.goal[idx], dt, robot
         self.stepper = ServoStepper(servos, dt)
         self.stepper.reset(p.start[idx])
         self.commands = _commands(p, idx, servos)
-        joints = p.start.shape[1]
+        moves, joints = len(idx), p.start.shape[1]
         # jerk with the step dt itself: a single Recording takes the median of its time steps,
-        # which differs from dt in the last bit or two (a relative 1e-16 in the jerk)
+        # which differs from dt in the last bit or two (a relative 1e-13 in the jerk)
         self.stats = MotionStats(self.end, dt, joints)
-        moves = len(idx)
         self.q = np.empty((joints, BLOCK, moves))  # joint first: FK reads each joint's angles in one run
         self.v = np.zeros((BLOCK, moves, joints))
         self.fill = 0
-        self.q_end = np.empty_like(self.stepper.pos)
-        self.tcp_end = None
+        self.first = 0  # moves before this one have ended and left
+        self.was_moving = np.ones(moves, dtype=bool)  # at the last sample of the block before
+        self.last_tcp = None  # the pose at that sample
+        self.out = {"q_end": np.empty((moves, joints)), "stops": np.zeros(moves, dtype=np.int64),
+                    "peak": np.zeros(moves), "rms": np.zeros(moves)}
         if robot is not None:
             self.pos_cols = np.array([u == "mm" for u in robot.pose_units])
-            self.tcp_end = np.empty(self.stepper.pos.shape[:1] + (len(robot.pose_units),))
+            self.out["tcp_end"] = np.empty((moves, len(robot.pose_units)))
 
     def run(self) -> dict:
         stepper, (cmd_step, sets, pwm, target) = self.stepper, self.commands
@@ -293,7 +302,7 @@ class _Chunk:
         for i in range(steps):
             if i == due[b]:
                 lo, hi = bounds[b], bounds[b + 1]
-                stepper.send(sets[lo:hi], pwm[lo:hi], target[lo:hi])
+                stepper.send(sets[lo:hi] - self.first, pwm[lo:hi], target[lo:hi])
                 b += 1
             stepper.step()
             self._record()
@@ -303,7 +312,9 @@ class _Chunk:
                 if at_rest:  # every servo at rest on PWM 0: nothing changes any more
                     self._finish_at_rest()
                     break
+                self._retire()
         self._flush()
+        self._retire(len(self.end) - self.first)
         return self._metrics()
 
     def _record(self) -> None:
@@ -315,41 +326,76 @@ class _Chunk:
         if not self.fill:
             return
         q, v, first = np.moveaxis(self.q[:, : self.fill], 0, -1), self.v[: self.fill], self.stats.samples
-        tcp = None
-        if self.robot is not None:
-            with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
-                tcp = self.robot.fk(q, check=False)
-        ending = np.flatnonzero((self.end >= first) & (self.end < first + self.fill))
-        self.q_end[ending] = q[self.end[ending] - first, ending]
+        tcp = None if self.robot is None else self._tcp(q, v)
+        end = self.end[self.first:]
+        ending = np.flatnonzero((end >= first) & (end < first + self.fill))
+        self.out["q_end"][self.first + ending] = q[end[ending] - first, ending]
         if tcp is not None:
-            self.tcp_end[ending] = tcp[self.end[ending] - first, ending]
+            self.out["tcp_end"][self.first + ending] = tcp[end[ending] - first, ending]
         self.stats.feed(v, None if tcp is None else tcp[..., self.pos_cols])
         self.fill = 0
 
+    def _tcp(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The robot's FK of the block's joint angles (time, move, joint); a move that stood
+        still through the block and the sample before it keeps its last pose, uncomputed."""
+        moving = (v != 0.0).any(axis=(0, 2)) | self.was_moving
+        self.was_moving = v[-1].any(axis=-1)
+        with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
+            if self.last_tcp is None or moving.mean() > 0.9:
+                tcp = self.robot.fk(q, check=False)
+            else:
+                tcp = np.empty(q.shape[:2] + self.last_tcp.shape[1:])
+                tcp[:, ~moving] = self.last_tcp[~moving]
+                tcp[:, moving] = self.robot.fk(q[:, moving], check=False)
+        self.last_tcp = tcp[-1]
+        return tcp
+
+    def _retire(self, count: int | None = None) -> None:
+        """The moves that have ended hand in their metrics and leave the stepper; only when
+        enough have (an eighth of those left), as leaving copies the others' state."""
+        if count is None:
+            count = int(np.searchsorted(self.end, self.stats.samples)) - self.first
+            if count < max(1, (len(self.end) - self.first) // 8):
+                return
+        done = slice(self.first, self.first + count)
+        self.out["stops"][done] = self.stats.stops[:count]
+        peak, rms = self.stats.jerk()
+        self.out["peak"][done], self.out["rms"][done] = peak[:count], rms[:count]
+        if count < len(self.end) - self.first:
+            self.stepper.drop(count)
+            self.stats.drop(count)
+            self.q = self.q[:, :, count:].copy()
+            self.v = self.v[:, count:].copy()
+            self.was_moving = self.was_moving[count:]
+            self.last_tcp = None if self.last_tcp is None else self.last_tcp[count:]
+        self.first += count
+
     def _finish_at_rest(self) -> None:
-        left = np.flatnonzero(self.end >= self.stats.samples)
-        self.q_end[left] = self.stepper.pos[left]
+        left = self.first + np.flatnonzero(self.end[self.first:] >= self.stats.samples)
+        pos = self.stepper.pos[left - self.first]
+        self.out["q_end"][left] = pos
         if self.robot is not None:
-            self.tcp_end[left] = self.robot.fk(self.stepper.pos[left], check=False)
+            self.out["tcp_end"][left] = self.robot.fk(pos, check=False)
         self.stats.finish_at_rest()
 
     def _metrics(self) -> dict:
         """Recording.metrics for every move of the chunk."""
-        joint_err, tcp_err = final_errors(self.robot, self.q_end, self.goal, self.tcp_end)
-        out: dict[str, Any] = {"duration_s": self.end * self.dt, "final_joint_error_deg": joint_err,
-                               "max_final_joint_error_deg": joint_err.max(axis=1), "final_tcp_error_mm": tcp_err,
-                               "stops": self.stats.stops, "peak_jerk": None, "rms_jerk": None}
+        out = self.out
+        joint_err, tcp_err = final_errors(self.robot, out["q_end"], self.goal, out.get("tcp_end"))
+        metrics: dict[str, Any] = {"duration_s": self.end * self.dt, "final_joint_error_deg": joint_err,
+                                   "max_final_joint_error_deg": joint_err.max(axis=1), "final_tcp_error_mm": tcp_err,
+                                   "stops": out["stops"], "peak_jerk": None, "rms_jerk": None}
         if self.robot is not None:
-            peak, rms = self.stats.jerk()
             short = self.end + 1 <= 5  # too short to tell, as Recording.metrics
-            out["peak_jerk"], out["rms_jerk"] = np.where(short, np.nan, peak), np.where(short, np.nan, rms)
-        return out
+            metrics["peak_jerk"] = np.where(short, np.nan, out["peak"])
+            metrics["rms_jerk"] = np.where(short, np.nan, out["rms"])
+        return metrics
 
 
 def _commands(p: _Programs, idx: np.ndarray, servos: ServoArray):
     """The chunk's commands in the order they are sent: (step, set in the chunk, PWM row, its
     true speeds), only the last one where a move gets several at the same step."""
-    valid = p.valid[idx]
+    valid = p.valid[idx] & (p.step[idx] < p.end[idx, None])  # one at the end changes none of its samples
     sets, k = np.nonzero(valid)
     step = p.step[idx][sets, k]
     # the last command of each (step, set) wins, as on the single simulator

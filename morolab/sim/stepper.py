@@ -50,6 +50,7 @@ class ServoStepper:
     def __init__(self, servos: ServoArray, dt: float):
         self.servos = servos
         self.dt = float(dt)
+        self.half_dt = 0.5 * self.dt
         s = servos
         self.kd = _lag(self.dt, s.tau_driver)
         self.km = _lag(self.dt, s.tau_rotor)
@@ -155,8 +156,7 @@ class ServoStepper:
         if self._arriving:
             self._hold(new_v)
         v += new_v
-        v *= 0.5
-        v *= self.dt
+        v *= self.half_dt  # 0.5 * (v + new_v) * dt to the last bit: halving is exact
         self.pos += v
         self.vel = new_v
 
@@ -164,6 +164,17 @@ class ServoStepper:
         braking = self.mode == BRAKE
         self.mode[braking & (new_v == 0.0)] = HOLD
         self._arriving = bool((self.mode == BRAKE).any())
+
+    #: Everything the stepper holds per servo.
+    PER_SERVO = ("kd", "km", "kc", "amax", "dmax", "brake", "stop", "pos", "vel", "drive", "pwm", "target",
+                 "mode", "goal", "set_speed", "braking", "decel")
+
+    def drop(self, count: int) -> None:
+        """Forget the first ``count`` servo sets (finished moves of a batch): the others are
+        then sets 0, 1, ..."""
+        self.servos = self.servos.take(np.arange(count, self.shape[0]))
+        for name in self.PER_SERVO:
+            setattr(self, name, getattr(self, name)[count:].copy())
 
     def is_still(self) -> np.ndarray:
         """Per set: every servo at rest and nothing driving it (PWM without speed, or arrived)."""
