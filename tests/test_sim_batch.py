@@ -1,9 +1,10 @@
 """The batch simulator gives what N single simulator runs give, and refuses what it cannot play.
 
-Tolerance: the batch steps the same stepper as SimBackend (one implementation of the dynamics),
-so joint angles, durations, final errors and stops agree to 1e-9 (in practice exactly); the jerk
-agrees to a relative 1e-9: the batch differentiates with the step dt itself, a single Recording
-with the median of its time steps, which differs from dt in the last bits (1e-13 in the jerk).
+The dynamics exist twice, for speed: SimBackend's loop over one robot's joints and the numpy
+ServoStepper the batch steps; a test here holds them equal to the last bit. Through the batch,
+durations, final errors and stops agree to 1e-9 (in practice exactly); the jerk agrees to a
+relative 1e-9: the batch differentiates with the step dt itself, a single Recording with the
+median of its time steps, which differs from dt in the last bits (1e-13 in the jerk).
 """
 
 import json
@@ -16,6 +17,7 @@ import pytest
 import morolab as ml
 from morolab.recording import MotionStats, count_stops, moving_state
 from morolab.sim import ServoArray, batch
+from morolab.sim.stepper import ServoStepper
 
 RRR = ml.robot("rrr-scara")
 RTOL = 1e-9
@@ -150,6 +152,55 @@ def test_streamed_motion_stats_match_the_whole_recording_and_the_events():
     state = moving_state(rec.v)
     starts = state & ~np.vstack([np.zeros((1, 3), dtype=bool), state[:-1]])
     assert [e.kind for e in rec.events].count("start") == starts.sum()
+
+
+def random_program(seed, joints=3, length=40):
+    """Primitive commands a backend gets: PWM (stops, the dead band, reversals, full speed),
+    group A moves (which arrive, brake and hold), and waits."""
+    rng = np.random.default_rng(seed)
+    program = []
+    for _ in range(length):
+        j = int(rng.integers(joints))
+        kind = rng.choice(["pwm", "pwm", "zero", "move", "wait"])
+        if kind == "pwm":
+            program.append(("pwm", j, int(rng.choice([-255, -40, -9, -7, 5, 8, 12, 60, 140]))))
+        elif kind == "zero":
+            program.append(("pwm", j, 0))
+        elif kind == "move":
+            program.append(("move", j, float(rng.uniform(-90, 90)), float(rng.choice([5, 25, 50, 80]))))
+        program.append(("wait", int(rng.integers(1, 200))))
+    return program
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_stepper_is_the_single_simulator_to_the_last_bit(seed):
+    """ServoStepper (numpy, many robots) and SimBackend (a loop over one robot's joints) are
+    the dynamics written twice, for speed: the same program gives the same floats, bit for bit."""
+    sim = ml.SimBackend(None, joints=3, seed=seed)
+    stepper = ServoStepper(ServoArray([sim.servos]), sim.dt)
+    start = np.array([10.0, -20.0, 35.5])
+    sim.reset(start)
+    stepper.reset(start[None])
+    q, v, still = [stepper.pos[0].copy()], [stepper.vel[0].copy()], []
+    for op, *args in random_program(seed):
+        if op == "pwm":
+            sim.send_joint(*args)
+            stepper.send_one((0, args[0]), args[1])
+        elif op == "move":
+            sim.move_joint(*args)
+            stepper.move((0, args[0]), args[1], args[2] * 6.0)
+        else:
+            sim.wait(args[0] * sim.dt)
+            for _ in range(args[0]):
+                stepper.step()
+                q.append(stepper.pos[0].copy())
+                v.append(stepper.vel[0].copy())
+            still.append((sim.is_still(), bool(stepper.is_still()[0])))
+    rec = sim.recording()
+    np.testing.assert_array_equal(np.array(q), rec.q)
+    np.testing.assert_array_equal(np.array(v), rec.v)
+    assert all(a == b for a, b in still)
+    assert {e.kind for e in rec.events} >= {"start", "stop"} and any(a for a, _ in still)
 
 
 def test_servo_array_holds_every_parameter_per_set():

@@ -1,4 +1,13 @@
-"""The simulated morobot: Smart Servo dynamics stepped at 1 kHz (or finer), and the robot's FK."""
+"""The simulated morobot: Smart Servo dynamics stepped at 1 kHz (or finer), and the robot's FK.
+
+The dynamics are written twice, on purpose: here as a loop over one robot's joints in plain
+Python floats, and in :class:`~morolab.sim.stepper.ServoStepper` in numpy for many robots at
+once (:func:`~morolab.sim.simulate_many`). numpy costs some 0.4 µs a call whatever an array's
+size, and a step takes about 30 calls: for one robot of three joints the loop is 4 to 7 times
+faster (benchmarks/bench_sim.py), and every lesson, controller and the servo bus emulator step
+one robot. The two perform the same floating-point operations in the same order, and
+tests/test_sim_batch.py holds them equal to the last bit on PWM, stop, group A and brake moves.
+"""
 
 from __future__ import annotations
 
@@ -11,8 +20,8 @@ from ..backend import Backend
 from ..recording import Recording, detect_events
 from ..robots import robot as get_robot
 from ..errors import InvalidInputError
-from .servo import ServoArray, ServoDynamics, servo_set
-from .stepper import ServoStepper, check_dt
+from .servo import ServoDynamics, servo_set
+from .stepper import check_dt, lag
 
 __all__ = ["SimBackend"]
 
@@ -44,8 +53,14 @@ class SimBackend(Backend):
         if len(self.servos) != self.joints or not all(isinstance(s, ServoDynamics) for s in self.servos):
             raise InvalidInputError(f"servos must be {self.joints} ServoDynamics, one per joint.")
         self.dt = check_dt(as_positive(dt, "dt"))
-        self._stepper = ServoStepper(ServoArray([self.servos]), self.dt)
-        self._counts_per_rev = np.array([x.counts_per_rev for x in self.servos], dtype=float)
+        s = self.servos
+        self._kd = lag(self.dt, np.array([x.tau_driver for x in s])).tolist()
+        self._km = lag(self.dt, np.array([x.tau_rotor for x in s])).tolist()
+        self._kc = lag(self.dt, np.array([x.tau_coast for x in s])).tolist()
+        self._amax = [x.a_max * self.dt for x in s]
+        self._dmax = [x.coast_decel * self.dt for x in s]
+        self._brake = [x.brake_decel * self.dt for x in s]
+        self._stop = [x.stop_decel * self.dt for x in s]
         self.reset(np.zeros(self.joints))
 
     def __repr__(self) -> str:
@@ -59,10 +74,18 @@ class SimBackend(Backend):
             raise InvalidInputError(f"reset needs {self.joints} joint angles, got {q.size}.")
         self._t = 0.0
         self._step = 0
-        self._stepper.reset(q[None, :])
-        self._log_pwm = [self._stepper.pwm[0].copy()]
-        self._log_q = [self._stepper.pos[0].copy()]
-        self._log_v = [self._stepper.vel[0].copy()]
+        self._pos = [float(x) for x in q]
+        self._vel = [0.0] * self.joints
+        self._drive = [0.0] * self.joints
+        self._pwm = [0] * self.joints
+        self._target_speed = [0.0] * self.joints
+        self._mode = ["pwm"] * self.joints  # "pwm", "regulate" (group A), "brake", "hold"
+        self._goal = [0.0] * self.joints
+        self._set_speed = [0.0] * self.joints
+        self._log_t = [0.0]
+        self._log_pwm = [list(self._pwm)]
+        self._log_q = [list(self._pos)]
+        self._log_v = [list(self._vel)]
 
     def send(self, pwm) -> None:
         p = as_float_array(pwm, "pwm").reshape(-1)
@@ -75,7 +98,9 @@ class SimBackend(Backend):
 
     def send_joint(self, j: int, pwm: int) -> None:
         """Command one joint's PWM (0-based joint index), as one bus frame does."""
-        self._stepper.send_one((0, j), int(pwm))
+        self._pwm[j] = int(pwm)
+        self._mode[j] = "pwm"
+        self._target_speed[j] = float(self.servos[j].steady_speed(int(pwm)))
 
     def move_to(self, q, speed_rpm: float = 25.0) -> None:
         q = as_float_array(q, "q", unit="°").reshape(-1)
@@ -87,22 +112,30 @@ class SimBackend(Backend):
 
     def move_joint(self, j: int, angle: float, speed_rpm: float) -> None:
         """Group A for one joint: regulate to ``angle`` (°) at ``speed_rpm``, then brake."""
-        self._stepper.move((0, j), angle, float(speed_rpm) * 6.0)
+        self._goal[j] = float(angle)
+        self._set_speed[j] = min(float(speed_rpm) * 6.0, self.servos[j].v_max)
+        self._mode[j] = "regulate"
+        self._pwm[j] = 0
 
     def now(self) -> float:
         return self._t
 
     def angles(self) -> np.ndarray:
         """Whole degrees, as the servo library reports them (from 4096 counts per revolution)."""
-        return _readout(self._stepper.pos[0], self._counts_per_rev)
+        out = np.empty(self.joints, dtype=int)
+        for j, (pos, s) in enumerate(zip(self._pos, self.servos)):
+            counts = round(pos / 360.0 * s.counts_per_rev)
+            out[j] = round(counts * 360.0 / s.counts_per_rev)
+        return out
 
     def counts(self) -> np.ndarray:
         """The encoder counts (4096 per revolution) of each joint."""
-        return np.rint(self._stepper.pos[0] / 360.0 * self._counts_per_rev).astype(int)
+        return np.array([round(p / 360.0 * s.counts_per_rev) for p, s in zip(self._pos, self.servos)])
 
     def is_still(self) -> bool:
         """True when every joint is at rest and nothing drives it (PWM 0, or arrived)."""
-        return bool(self._stepper.is_still()[0])
+        return all(m in ("hold", "pwm") and abs(v) < 0.5 and (m == "hold" or self._target_speed[j] == 0.0)
+                   for j, (m, v) in enumerate(zip(self._mode, self._vel)))
 
     def close(self) -> None:
         """Stop every servo (PWM 0). The simulator holds nothing else; it may be used again."""
@@ -112,28 +145,67 @@ class SimBackend(Backend):
     def wait(self, seconds: float) -> None:
         if seconds < 0 or not math.isfinite(seconds):
             raise InvalidInputError(f"wait needs a time of 0 s or more, got {seconds}.")
-        stepper = self._stepper
-        log_pwm, log_q, log_v = self._log_pwm, self._log_q, self._log_v
-        pwm = stepper.pwm[0].copy()
+        log_t, log_pwm, log_q, log_v = self._log_t, self._log_pwm, self._log_q, self._log_v
         for _ in range(int(round(seconds / self.dt))):
-            stepper.step()
-            log_pwm.append(pwm)
-            log_q.append(stepper.pos[0].copy())
-            log_v.append(stepper.vel[0].copy())
-        self._step += int(round(seconds / self.dt))
-        self._t = self._step * self.dt
+            self._advance()
+            self._step += 1
+            self._t = self._step * self.dt
+            log_t.append(self._t)
+            log_pwm.append(list(self._pwm))
+            log_q.append(list(self._pos))
+            log_v.append(list(self._vel))
+
+    def _regulate(self, j: int, v: float) -> tuple[str, float]:
+        """Group A: joint j's own regulator aims at its goal angle, then brakes on arrival."""
+        s = self.servos[j]
+        err = self._goal[j] - self._pos[j]
+        if abs(err) <= s.arrive_band or (v != 0.0 and err * v < 0.0):
+            self._mode[j] = "brake"
+            return "brake", 0.0
+        speed = min(self._set_speed[j], max(s.v_at_dead_band, s.regulator_gain * abs(err)))
+        return "regulate", (speed if err > 0 else -speed)
+
+    def _advance(self) -> None:
+        """One integration step of every joint: driven towards its target speed with the
+        driver's and rotor's lags, limited acceleration and slower coasting, or braked.
+
+        The scalar twin of :meth:`ServoStepper.step <morolab.sim.stepper.ServoStepper.step>`
+        (see the module's docstring for why there are two): change one, change both."""
+        pos, vel, drive, mode = self._pos, self._vel, self._drive, self._mode
+        dt = self.dt
+        for j in range(self.joints):
+            v = vel[j]
+            m = mode[j]
+            if m == "pwm":
+                u = self._target_speed[j]
+                if self._pwm[j] == 0:
+                    m = "stop"
+            elif m == "regulate":
+                m, u = self._regulate(j, v)
+            if m == "stop" or m == "brake" or m == "hold":
+                drive[j] = 0.0
+                b = self._stop[j] if m == "stop" else self._brake[j]
+                new_v = 0.0 if abs(v) <= b else (v - b if v > 0 else v + b)
+                if m != "stop" and new_v == 0.0:
+                    mode[j] = "hold"
+            else:
+                d = drive[j] + (u - drive[j]) * self._kd[j]
+                drive[j] = d
+                # driving (speeding up, or reversing) vs coasting down on a lower PWM
+                coasting = d * v >= 0.0 and abs(d) < abs(v)
+                dv = (d - v) * (self._kc[j] if coasting else self._km[j])
+                a = self._dmax[j] if coasting else self._amax[j]
+                new_v = v + (a if dv > a else -a if dv < -a else dv)
+            pos[j] += 0.5 * (v + new_v) * dt
+            vel[j] = new_v
 
     def recording(self, **extra) -> Recording:
-        t = np.arange(len(self._log_q)) * self.dt
+        t = np.array(self._log_t)
         q = np.array(self._log_q)
         v = np.array(self._log_v)
         pwm = np.array(self._log_pwm, dtype=int)
-        readout = _readout(q, self._counts_per_rev)
+        counts = np.array([s.counts_per_rev for s in self.servos], dtype=float)
+        readout = np.rint(np.rint(q / 360.0 * counts) * 360.0 / counts).astype(int)
         with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
             tcp = self.robot.fk(q, check=False) if self.robot is not None else None
         return Recording(t, pwm, q, readout, v, tcp, detect_events(t, v), robot=self.robot, **extra)
-
-
-def _readout(q: np.ndarray, counts_per_rev: np.ndarray) -> np.ndarray:
-    """Whole degrees from the encoder's counts, as the servo library reports an angle."""
-    return np.rint(np.rint(q / 360.0 * counts_per_rev) * 360.0 / counts_per_rev).astype(int)

@@ -1,9 +1,12 @@
-"""The Smart Servo dynamics, stepped in numpy for many servos at once: the one implementation.
+"""The Smart Servo dynamics, stepped in numpy for many servos at once.
 
 A :class:`ServoStepper` holds the state of ``(sets, joints)`` servos (a set is one robot's
-servos) and advances all of them by one step ``dt`` per :meth:`ServoStepper.step`. The single
-simulator (:class:`~morolab.sim.SimBackend`) is a stepper with one set; the batch simulator
-(:func:`~morolab.sim.simulate_many`) is one with a set per move, so the two cannot drift apart.
+servos) and advances all of them by one step ``dt`` per :meth:`ServoStepper.step`; the batch
+simulator (:func:`~morolab.sim.simulate_many`) steps one set per move. The single simulator
+(:class:`~morolab.sim.SimBackend`) has the same dynamics as a scalar loop, which is 4 to 7 times
+faster for one robot (numpy's cost per call, not per value, dominates there); the two perform
+the same floating-point operations in the same order, and tests/test_sim_batch.py holds them
+equal to the last bit. Change one, change both.
 
 Each servo is in one of four modes:
 
@@ -24,7 +27,7 @@ import numpy as np
 from ..errors import InvalidInputError
 from .servo import ServoArray, steady_speed
 
-__all__ = ["ServoStepper", "PWM", "REGULATE", "BRAKE", "HOLD"]
+__all__ = ["ServoStepper", "PWM", "REGULATE", "BRAKE", "HOLD", "lag", "check_dt"]
 
 PWM, REGULATE, BRAKE, HOLD = 0, 1, 2, 3
 
@@ -52,9 +55,9 @@ class ServoStepper:
         self.dt = float(dt)
         self.half_dt = 0.5 * self.dt
         s = servos
-        self.kd = _lag(self.dt, s.tau_driver)
-        self.km = _lag(self.dt, s.tau_rotor)
-        self.kc = _lag(self.dt, s.tau_coast)
+        self.kd = lag(self.dt, s.tau_driver)
+        self.km = lag(self.dt, s.tau_rotor)
+        self.kc = lag(self.dt, s.tau_coast)
         self.amax = s.a_max * self.dt
         self.dmax = s.coast_decel * self.dt
         self.brake = s.brake_decel * self.dt
@@ -183,7 +186,7 @@ class ServoStepper:
         return still.all(axis=1)
 
 
-def _lag(dt: float, tau: np.ndarray) -> np.ndarray:
+def lag(dt: float, tau: np.ndarray) -> np.ndarray:
     """The fraction of the gap a first-order lag of time constant ``tau`` closes in ``dt``.
 
     math.exp per value: numpy's vectorised exp may differ in the last bit with the array's
