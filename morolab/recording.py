@@ -97,18 +97,13 @@ def moving_state(v, still: float = STILL, before=None) -> np.ndarray:
     [False, True, True, False, False]
     """
     speed = np.abs(np.asarray(v, dtype=float))
-    shape = speed.shape
-    speed = speed.reshape(len(speed), -1)
     above = speed > still
-    keep = speed >= still / 2
-    state = np.empty(speed.shape, dtype=bool)
-    if len(speed):
-        start = np.zeros(speed.shape[1], dtype=bool) if before is None else np.reshape(before, -1) & keep[0]
-        np.bitwise_or(above[0], start, out=state[0])
-    for i in range(1, len(speed)):  # a loop over time: numpy's accumulate along it is slower
-        np.bitwise_and(state[i - 1], keep[i], out=state[i])
-        state[i] |= above[i]
-    return state.reshape(shape)
+    # per sample 2 * index + (above?) where it decides, -1 where not: the running maximum is the
+    # latest decision, and its lowest bit what that decision was
+    code = np.arange(0, 2 * len(speed), 2, dtype=np.int32 if len(speed) < 2**30 else np.int64)
+    code = code.reshape((-1,) + (1,) * (speed.ndim - 1)) + above
+    latest = np.maximum.accumulate(np.where(above | (speed < still / 2), code, -1), axis=0)
+    return np.where(latest >= 0, (latest & 1).astype(bool), False if before is None else before)
 
 
 def _latest(flags: np.ndarray) -> np.ndarray:
