@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot", "plot_tcp_path", "plot_recording"]
+__all__ = ["plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot", "plot_tcp_path", "plot_recording",
+           "plot_batch"]
 
 _PANELS = {
     "q": ("q", "position [°]"),
@@ -309,3 +310,34 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
     anim = FuncAnimation(fig, frame, frames=len(t), interval=1000 / fps, blit=False)
     anim.figure = fig  # a public handle: plt.close(anim.figure) when done
     return anim
+
+
+_BATCH_UNITS = {"duration_s": "s", "final_joint_error_deg": "°", "max_final_joint_error_deg": "°",
+                "final_tcp_error_mm": "mm", "stops": "stops", "peak_jerk": "mm/s³", "rms_jerk": "mm/s³"}
+
+
+def plot_batch(batch, metric: str = "final_tcp_error_mm", *, bins: int = 40, ax=None):
+    """The spread of one metric over a batch of simulated moves: a histogram, with its median
+    (per joint for ``final_joint_error_deg``)."""
+    from ._checks import as_choice
+
+    as_choice(metric, "metric", tuple(_BATCH_UNITS))
+    values = getattr(batch, metric)
+    if values is None:
+        from .errors import InvalidInputError
+
+        raise InvalidInputError(f"this batch has no {metric}: it was simulated without a robot (robot=None).")
+    fig, ax = _axes(ax, figsize=(6, 3.2))
+    columns = values.reshape(len(values), -1)
+    for j in range(columns.shape[1]):
+        label = f"joint {j + 1}" if columns.shape[1] > 1 else None
+        ax.hist(columns[:, j], bins=bins, histtype="step" if columns.shape[1] > 1 else "bar", alpha=0.8, label=label)
+        ax.axvline(np.median(columns[:, j]), color=f"C{j}", ls="--", lw=1)
+    ax.set_xlabel(f"{metric.replace('_', ' ')} [{_BATCH_UNITS[metric]}]")
+    ax.set_ylabel("moves")
+    where = f" on the {batch.robot.name}" if batch.robot is not None else ""
+    ax.set_title(f"{len(values)} simulated moves{where} (dashed: median)", fontsize=10)
+    if columns.shape[1] > 1:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -219,6 +219,14 @@ def test_result_is_readable_and_plain_data():
     data = json.loads(json.dumps(result.to_dict()))
     assert data["seeds"] == [0, 1, 2] and len(data["final_joint_error_deg"]) == 3 and data["robot"] == "rrr-scara"
     assert result[-1] == result[2] and isinstance(result[0]["stops"], int)
+    fig = result.plot("final_tcp_error_mm")
+    assert fig.axes[0].get_xlabel() == "final tcp error mm [mm]" and len(fig.axes[0].patches) > 0
+    fig = result.plot("final_joint_error_deg", bins=5)
+    assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["joint 1", "joint 2", "joint 3"]
+    with pytest.raises(ml.InvalidInputError, match="metric must be one of"):
+        result.plot("accuracy")
+    with pytest.raises(ml.InvalidInputError, match="simulated without a robot"):
+        ml.simulate_many(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10), robot=None).plot()
 
 
 def test_bad_input_is_refused_with_what_to_do():

@@ -99,6 +99,18 @@ class BatchMetrics:
                 out[name] = value.tolist() if np.ndim(value) else value.item()
         return out
 
+    def plot(self, metric: str = "final_tcp_error_mm", **kwargs):
+        """A histogram of ``metric`` (one of ``NAMES``) over the moves, with its median;
+        returns the Figure.
+
+        >>> import morolab as ml
+        >>> sched = ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10)
+        >>> fig = ml.simulate_many(sched, seeds=range(30)).plot("final_tcp_error_mm")
+        """
+        from ..viz import plot_batch
+
+        return plot_batch(self, metric, **kwargs)
+
     def to_dict(self) -> dict:
         """Plain lists per metric, for JSON."""
         out = {name: None if getattr(self, name) is None else getattr(self, name).tolist() for name in self.NAMES}
@@ -139,6 +151,14 @@ def simulate_many(schedules, robot="rrr-scara", *, seeds=0, servo_sets=None, set
     ...          for goal in [(53, 18, 30), (60, 20, -45)] for p in ("cubic", "quintic")]
     >>> ml.simulate_many(moves).final_tcp_error_mm.round(2)
     array([2.2 , 5.22, 2.02, 7.69])
+
+    Every move on every motor set (a table's spread over the motors): repeat the moves and
+    pair each copy with its seed.
+
+    >>> seeds = range(25)
+    >>> spread = ml.simulate_many([m for m in moves for _ in seeds], seeds=[s for _ in moves for s in seeds])
+    >>> spread.final_tcp_error_mm.reshape(len(moves), len(seeds)).mean(axis=1).round(1)
+    array([2.7, 4.9, 2.9, 7.2])
     """
     r = None if robot is None else get_robot(robot)
     items = _as_schedules(schedules)
