@@ -143,8 +143,9 @@ def simulate_many(schedules, robot="rrr-scara", *, seeds=0, servo_sets=None, set
     ``robot`` is a Robot, its name, or None for bare servos (then no TCP metrics). ``settle``,
     ``final_stop`` and ``dt`` mean what they mean for ``SimBackend`` and ``Backend.run``.
 
-    The same moves played one by one on ``SimBackend`` give the same numbers (to about 1e-9,
-    the last bits of numpy's vectorised exp): both step the one implementation of the dynamics.
+    The same moves played one by one on ``SimBackend`` give the same numbers: its loop and the
+    batch's numpy stepper are the dynamics written twice for speed (see :mod:`morolab.sim.backend`)
+    and agree to the last bit; the metrics are the same functions (the jerk agrees to 1e-13).
 
     >>> import morolab as ml
     >>> moves = [ml.schedule(ml.ptp([0, 0, 0], goal, profile=p), 10)
@@ -205,14 +206,21 @@ def _check_joints(items: list[Schedule], robot) -> int:
                                     "simulate moves of one robot at a time.")
     if robot is not None and robot.joints != joints:
         raise InvalidInputError(f"the schedules drive {joints} joints, the {robot.name} has {robot.joints}.")
+    for i, s in enumerate(items):
+        if s.robot is not None and robot is not None and s.robot.name != robot.name:
+            raise InvalidInputError(f"schedules[{i}] was planned for the {s.robot.name}: simulate it with "
+                                    f"robot={s.robot.name!r}, not on the {robot.name}.")
     return joints
 
 
 def _servos(moves: int, joints: int, seeds, servo_sets):
     """The ServoArray (one set, or one per move) and the seeds behind it (None for given sets)."""
     if servo_sets is not None:
-        if seeds not in (None, 0):
+        if not (isinstance(seeds, int) and seeds == 0):  # 0 is the default
             raise InvalidInputError("give seeds or servo_sets, not both.")
+        if isinstance(servo_sets, (ServoDynamics, str)) or not hasattr(servo_sets, "__iter__"):
+            raise InvalidInputError(f"servo_sets must be a set of ServoDynamics (ml.servo_set({joints})) or a list "
+                                    f"of such sets, got {type(servo_sets).__name__}.")
         sets = [tuple(servo_sets)] if all(isinstance(s, ServoDynamics) for s in servo_sets) else list(servo_sets)
         seed_list = None
     elif seeds is None:  # fresh random motors for every move, as SimBackend(seed=None)
@@ -222,7 +230,7 @@ def _servos(moves: int, joints: int, seeds, servo_sets):
         seed_list = _seeds(seeds)
         sets = [servo_set(joints, seed=int(s)) for s in seed_list]
     for i, row in enumerate(sets):
-        if len(row) != joints or not all(isinstance(s, ServoDynamics) for s in row):
+        if not hasattr(row, "__len__") or len(row) != joints or not all(isinstance(s, ServoDynamics) for s in row):
             raise InvalidInputError(f"servo set {i} must be {joints} ServoDynamics, one per joint (ml.servo_set({joints})).")
     if len(sets) not in (1, moves) and moves != 1:
         raise InvalidInputError(
