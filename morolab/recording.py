@@ -1,6 +1,11 @@
 """What a backend hands back after playing a plan: the :class:`Recording`, its events (starts,
 stops, reversals) and the :func:`metrics` that judge a run. Plain data, like the planner's
 Trajectory and Schedule; it imports nothing above it.
+
+The metrics are array functions, so that one run and a batch of thousands share them:
+:func:`final_errors`, :func:`moving_state` (the hysteresis behind events and stop-and-go) and
+:class:`MotionStats` (stop-and-go and TCP jerk, fed samples block by block), which
+:func:`metrics` and :func:`morolab.simulate_many` both use.
 """
 
 from __future__ import annotations

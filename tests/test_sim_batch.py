@@ -91,6 +91,13 @@ def test_moves_of_different_lengths_settle_and_no_final_stop(settle, final_stop)
         assert_same(result, i, ml.SimBackend(RRR, seed=i).run(sched, settle=settle, final_stop=final_stop).metrics())
 
 
+def test_a_finer_step_is_the_single_simulator_at_that_step():
+    moves = workspace_moves(3, profile="quintic", seed=11)
+    result = ml.simulate_many(moves, seeds=[3, 4, 5], dt=0.0005, settle=0.25)
+    for i, sched in enumerate(moves):
+        assert_same(result, i, ml.SimBackend(RRR, seed=3 + i, dt=0.0005).run(sched, settle=0.25).metrics())
+
+
 def test_stop_and_go_is_counted_as_the_single_run_counts_it():
     """Commands that stop a joint in the middle of a move (PWM 0 for a few slots) and start it
     again: stop-and-go, counted alike."""

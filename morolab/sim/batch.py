@@ -10,7 +10,7 @@ seconds; the metrics are the same array functions as :meth:`Recording.metrics
 
 Moves are sorted by length and stepped together in chunks of ``CHUNK``; a move that has ended
 leaves its chunk's stepper, so none is stepped far past its end. Memory is a few arrays of
-``BLOCK x CHUNK x joints`` floats (some 20 MB at the peak) however many moves there are.
+``BLOCK x CHUNK x joints`` floats (some 25 MB at the peak) however many moves there are.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_float_array, as_positive, as_scalar
+from .._checks import as_positive, as_scalar
 from ..errors import InvalidInputError
 from ..recording import MotionStats, final_errors
 from ..robots import robot as get_robot
