@@ -145,6 +145,15 @@ def detect_events(t: np.ndarray, v: np.ndarray, still: float = STILL) -> tuple[E
     return tuple(Event(float(t[i]), j, kind) for i, j, _, kind in rows)
 
 
+def _any_joint(flags: np.ndarray) -> np.ndarray:
+    """``flags.any(axis=-1)`` for a few joints on the last axis, one column at a time: numpy's
+    reduction over a short last axis is several times slower."""
+    out = flags[..., 0].copy()
+    for j in range(1, flags.shape[-1]):
+        out |= flags[..., j]
+    return out
+
+
 def sample_step(t) -> float:
     """The sampling interval (s) of times ``t``: the median step, as jerk is computed with."""
     return float(np.median(np.diff(np.asarray(t, dtype=float))))
@@ -201,7 +210,7 @@ class MotionStats:
         rises &= (index[:, None] <= self.end[None, :])[..., None]
         self.starts += rises.sum(axis=0)
         self.state = state[-1]
-        window = (np.abs(v) > STILL / 2).any(axis=-1)
+        window = _any_joint(np.abs(v) > STILL / 2)
         if tcp is not None:
             self._jerk(tcp, window)
         self.samples += len(v)

@@ -366,8 +366,8 @@ class _Chunk:
     def _tcp(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The robot's FK of the block's joint angles (time, move, joint); a move that stood
         still through the block and the sample before it keeps its last pose, uncomputed."""
-        moving = (v != 0.0).any(axis=(0, 2)) | self.was_moving
-        self.was_moving = v[-1].any(axis=-1)
+        moving = (np.abs(v).max(axis=0) != 0.0).any(axis=-1) | self.was_moving
+        self.was_moving = (v[-1] != 0.0).any(axis=-1)
         with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
             if self.last_tcp is None or moving.mean() > 0.9:
                 tcp = self.robot.fk(q, check=False)
