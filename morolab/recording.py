@@ -289,7 +289,10 @@ def final_errors(robot, q_end: np.ndarray, goal: np.ndarray, tcp_end: np.ndarray
         with np.errstate(invalid="ignore"):
             tcp_end = robot.fk(q_end, check=False)
     pos_cols = np.array([u == "mm" for u in robot.pose_units])
-    return joint, np.linalg.norm((tcp_end - robot.fk(goal))[..., pos_cols], axis=-1)
+    known = np.isfinite(goal).all(axis=-1)  # a batch's move without a goal has NaN errors
+    goal_tcp = np.full(np.shape(tcp_end), np.nan)
+    goal_tcp[known] = robot.fk(np.asarray(goal)[known])
+    return joint, np.linalg.norm((tcp_end - goal_tcp)[..., pos_cols], axis=-1)
 
 
 def count_stops(events) -> int:

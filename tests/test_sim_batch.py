@@ -121,6 +121,16 @@ def test_a_move_that_never_moves_judges_its_whole_run():
     assert_same(result, 0, single)
 
 
+def test_a_schedule_without_start_or_goal_starts_at_zero_and_has_no_final_error():
+    sched = ml.schedule(ml.ptp(RRR.zero, (53, 18, 30)), 10)
+    bare = replace(sched, start=None, goal=None)
+    result = ml.simulate_many([bare, sched])
+    assert np.isnan(result.final_joint_error_deg[0]).all() and np.isnan(result.final_tcp_error_mm[0])
+    single = ml.SimBackend(RRR).run(bare).metrics()
+    assert "final_tcp_error_mm" not in single and result[0]["peak_jerk"] == pytest.approx(single["peak_jerk"], rel=RTOL)
+    assert result[1]["final_tcp_error_mm"] == pytest.approx(ml.SimBackend(RRR).run(sched).metrics()["final_tcp_error_mm"], rel=RTOL)
+
+
 def test_chunks_and_blocks_do_not_change_the_results(monkeypatch):
     moves = workspace_moves(9, profile="cubic", seed=3)
     whole = ml.simulate_many(moves, seeds=range(9), settle=0.2)

@@ -58,6 +58,7 @@ class BatchMetrics:
     and ``max_final_joint_error_deg``, ``final_tcp_error_mm`` (mm; None without a robot),
     ``stops`` (stop-and-go), ``peak_jerk`` and ``rms_jerk`` (mm/s³ of the TCP while anything
     moves; None without a robot). ``seeds`` are the motor seeds used (None for given servos).
+    A schedule without a ``goal`` has NaN final errors (its Recording's metrics leave them out).
 
     >>> import morolab as ml
     >>> sched = ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10)
