@@ -174,7 +174,7 @@ def simulate_many(schedules, robot="rrr-scara", *, seeds=0, servo_sets=None, set
     servos, seed_list = _servos(len(items), joints, seeds, servo_sets)
     if len(items) == 1 and len(servos.sets) > 1:
         items = items * len(servos.sets)
-    programs = _programs(items, joints, settle, dt, bool(final_stop))
+    programs = _programs(**_padded(items, joints), settle=settle, dt=dt, final_stop=bool(final_stop))
     columns = _run_chunks(programs, servos, dt, r)
     return BatchMetrics(**columns, seeds=seed_list, robot=r)
 
@@ -251,28 +251,39 @@ def _seeds(seeds) -> np.ndarray:
     return values.astype(np.int64)
 
 
-def _programs(items: list[Schedule], joints: int, settle: float, dt: float, final_stop: bool) -> _Programs:
-    """Each command's step, counted as Backend.run counts them: ``wait(t - now)`` whole steps."""
-    n = len(items)
-    width = max(s.rows for s in items) + 1
-    pwm = np.zeros((n, width, joints), dtype=int)
-    t = np.zeros((n, width))
-    valid = np.zeros((n, width), dtype=bool)
+def _padded(items: list[Schedule], joints: int) -> dict:
+    """The schedules as padded arrays: ``t`` (moves, rows) and ``pwm`` (moves, rows, joints)
+    with ``rows[n]`` of them real, ``duration`` (moves,), ``start`` and ``goal`` (moves,
+    joints; 0 and NaN where a schedule has none). What :func:`_programs` needs, and all that a
+    batch of schedules held as arrays would have to offer."""
+    n, width = len(items), max(s.rows for s in items)
+    out = {"t": np.zeros((n, width)), "pwm": np.zeros((n, width, joints), dtype=int),
+           "rows": np.array([s.rows for s in items]), "duration": np.array([s.duration for s in items])}
     for i, s in enumerate(items):
-        pwm[i, : s.rows] = s.pwm
-        t[i, : s.rows] = s.t
-        t[i, s.rows] = s.duration  # the final stop: PWM 0 at the end
-        valid[i, : s.rows + final_stop] = True
-    duration = np.array([s.duration for s in items])
-    step = np.zeros((n, width), dtype=np.int64)
+        out["pwm"][i, : s.rows] = s.pwm
+        out["t"][i, : s.rows] = s.t
+    out["start"] = np.array([np.zeros(joints) if s.start is None else s.start for s in items], dtype=float)
+    out["goal"] = np.array([np.full(joints, np.nan) if s.goal is None else s.goal for s in items], dtype=float)
+    return out
+
+
+def _programs(t, pwm, rows, duration, start, goal, *, settle: float, dt: float, final_stop: bool) -> _Programs:
+    """Each command's step, counted as Backend.run counts them (``wait(t - now)`` whole steps),
+    the final stop (PWM 0 at ``duration``) after each move's rows, then ``settle``."""
+    n, width = t.shape
+    index = np.arange(width + 1)
+    valid = index[None, :] < (rows + final_stop)[:, None]
+    t = np.hstack([t, np.zeros((n, 1))])
+    t[np.arange(n), rows] = duration  # the final stop, on the column after the last row
+    pwm = np.concatenate([pwm, np.zeros((n, 1, pwm.shape[2]), dtype=pwm.dtype)], axis=1)
+    pwm[index[None, :] >= rows[:, None]] = 0
+    step = np.zeros((n, width + 1), dtype=np.int64)
     now = np.zeros(n, dtype=np.int64)
-    for k in range(width):
+    for k in range(width + 1):
         waited = now + np.rint(np.maximum(0.0, t[:, k] - now * dt) / dt).astype(np.int64)
         now = np.where(valid[:, k], waited, now)
         step[:, k] = now
     end = now + np.rint((np.maximum(0.0, duration - now * dt) + settle) / dt).astype(np.int64)
-    start = np.array([np.zeros(joints) if s.start is None else s.start for s in items], dtype=float)
-    goal = np.array([np.full(joints, np.nan) if s.goal is None else s.goal for s in items], dtype=float)
     return _Programs(pwm, step, valid, end, start, goal)
 
 
