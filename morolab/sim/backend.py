@@ -3,7 +3,7 @@
 The dynamics are written twice, on purpose: here as a loop over one robot's joints in plain
 Python floats, and in :class:`~morolab.sim.stepper.ServoStepper` in numpy for many robots at
 once (:func:`~morolab.sim.simulate_many`). numpy costs some 0.4 µs a call whatever an array's
-size, and a step takes about 30 calls: for one robot of three joints the loop is 4 to 7 times
+size, and a step takes about 30 calls: for one robot of three joints the loop is 3 to 7 times
 faster (benchmarks/bench_sim.py), and every lesson, controller and the servo bus emulator step
 one robot. The two perform the same floating-point operations in the same order, and
 tests/test_sim_batch.py holds them equal to the last bit on PWM, stop, group A and brake moves.

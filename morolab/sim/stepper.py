@@ -3,7 +3,7 @@
 A :class:`ServoStepper` holds the state of ``(sets, joints)`` servos (a set is one robot's
 servos) and advances all of them by one step ``dt`` per :meth:`ServoStepper.step`; the batch
 simulator (:func:`~morolab.sim.simulate_many`) steps one set per move. The single simulator
-(:class:`~morolab.sim.SimBackend`) has the same dynamics as a scalar loop, which is 4 to 7 times
+(:class:`~morolab.sim.SimBackend`) has the same dynamics as a scalar loop, which is 3 to 7 times
 faster for one robot (numpy's cost per call, not per value, dominates there); the two perform
 the same floating-point operations in the same order, and tests/test_sim_batch.py holds them
 equal to the last bit. Change one, change both.
