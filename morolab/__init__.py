@@ -45,7 +45,7 @@ from .trajectory import Schedule, Trajectory
 from .batch import MoveBatch
 from .recording import Event, Recording, metrics
 from .backend import Backend
-from .sim import ServoDynamics, SimBackend, servo_set
+from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_many
 from .backends import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
 from .control import ClosedLoop, MotorBelief, floor_aware_line
@@ -96,6 +96,8 @@ __all__ = [
     "SimBackend",
     "ServoDynamics",
     "servo_set",
+    "simulate_many",
+    "BatchMetrics",
     "linear_stepping",
     "metrics",
     "default_backend",

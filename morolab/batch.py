@@ -165,9 +165,9 @@ class MoveBatch:
 
     def plot(self, **kwargs):
         """Histograms of the travel times and of each joint's peak velocity; returns the Figure."""
-        from .viz import plot_batch
+        from .viz import plot_move_batch
 
-        return plot_batch(self, **kwargs)
+        return plot_move_batch(self, **kwargs)
 
     def __repr__(self) -> str:
         n = len(self)

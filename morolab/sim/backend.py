@@ -1,4 +1,13 @@
-"""The simulated morobot: Smart Servo dynamics stepped at 1 kHz (or finer), and the robot's FK."""
+"""The simulated morobot: Smart Servo dynamics stepped at 1 kHz (or finer), and the robot's FK.
+
+The dynamics are written twice, on purpose: here as a loop over one robot's joints in plain
+Python floats, and in :class:`~morolab.sim.stepper.ServoStepper` in numpy for many robots at
+once (:func:`~morolab.sim.simulate_many`). numpy costs some 0.4 µs a call whatever an array's
+size, and a step takes about 30 calls: for one robot of three joints the loop is 3 to 7 times
+faster (benchmarks/bench_sim.py), and every lesson, controller and the servo bus emulator step
+one robot. The two perform the same floating-point operations in the same order, and
+tests/test_sim_batch.py holds them equal to the last bit on PWM, stop, group A and brake moves.
+"""
 
 from __future__ import annotations
 
@@ -12,6 +21,7 @@ from ..recording import Recording, detect_events
 from ..robots import robot as get_robot
 from ..errors import InvalidInputError
 from .servo import ServoDynamics, servo_set
+from .stepper import check_dt, lag
 
 __all__ = ["SimBackend"]
 
@@ -42,13 +52,11 @@ class SimBackend(Backend):
         self.servos = tuple(servos) if servos is not None else servo_set(self.joints, seed=seed)
         if len(self.servos) != self.joints or not all(isinstance(s, ServoDynamics) for s in self.servos):
             raise InvalidInputError(f"servos must be {self.joints} ServoDynamics, one per joint.")
-        self.dt = as_positive(dt, "dt")
-        if self.dt > 0.002:
-            raise InvalidInputError(f"dt = {self.dt} s is too coarse for the servo dynamics: use 0.002 s or less.")
+        self.dt = check_dt(as_positive(dt, "dt"))
         s = self.servos
-        self._kd = [1.0 - math.exp(-self.dt / x.tau_driver) for x in s]
-        self._km = [1.0 - math.exp(-self.dt / x.tau_rotor) for x in s]
-        self._kc = [1.0 - math.exp(-self.dt / x.tau_coast) for x in s]
+        self._kd = lag(self.dt, np.array([x.tau_driver for x in s])).tolist()
+        self._km = lag(self.dt, np.array([x.tau_rotor for x in s])).tolist()
+        self._kc = lag(self.dt, np.array([x.tau_coast for x in s])).tolist()
         self._amax = [x.a_max * self.dt for x in s]
         self._dmax = [x.coast_decel * self.dt for x in s]
         self._brake = [x.brake_decel * self.dt for x in s]
@@ -159,7 +167,10 @@ class SimBackend(Backend):
 
     def _advance(self) -> None:
         """One integration step of every joint: driven towards its target speed with the
-        driver's and rotor's lags, limited acceleration and slower coasting, or braked."""
+        driver's and rotor's lags, limited acceleration and slower coasting, or braked.
+
+        The scalar twin of :meth:`ServoStepper.step <morolab.sim.stepper.ServoStepper.step>`
+        (see the module's docstring for why there are two): change one, change both."""
         pos, vel, drive, mode = self._pos, self._vel, self._drive, self._mode
         dt = self.dt
         for j in range(self.joints):
