@@ -205,27 +205,40 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
         out, poses = _Refusals(len(p0)), np.stack([p0, p1], axis=1)
         q0, q1 = _joints_from_poses(r, p0, p1, branch, out)
     plan = chosen.resolve(q0.shape[1])
-    parts = [_plan_chunk(plan, q0[i : i + CHUNK], q1[i : i + CHUNK], r, k, OFFSETS[sampling], out.part(i, i + CHUNK))
-             for i in range(0, len(q0), CHUNK)]
-    arrays = [np.concatenate(column) for column in zip(*(part[:-1] for part in parts))]
-    notes = tuple(note for part in parts for note in part[-1])
-    goal, moving, t1, limits, rest, a0, a1, coefficients, slot_t, sample_t, planned, velocity, pwm, raised = arrays
+    n, joints = q0.shape
+    width = 4 if plan.profile == "cubic" else 6
+    arrays = {name: np.empty(shape, dtype=dtype) for name, shape, dtype in (
+        ("goal", (n, joints), float), ("moving", (n, joints), bool), ("t1", (n,), float), ("t1_max", (n,), float),
+        ("rest", (n, joints), float), ("a0", (n, joints), float), ("a1", (n, joints), float),
+        ("coefficients", (n, joints, width), float), ("slot_t", (n, k), float), ("sample_t", (n, k), float),
+        ("planned", (n, k, joints), float), ("velocity", (n, k, joints), float), ("pwm", (n, k, joints), int),
+        ("raised", (n, k, joints), bool))}
+    notes: list = []
+    for i in range(0, n, CHUNK):
+        rows = slice(i, min(n, i + CHUNK))
+        notes += _plan_chunk(plan, q0[rows], q1[rows], r, k, OFFSETS[sampling], out.part(i, i + CHUNK),
+                             {name: a[rows] for name, a in arrays.items()})
+    a = arrays
     return MoveBatch(
-        plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, goal, moving, t1, limits,
-        rest, rest.copy(), a0, a1, coefficients, slot_t, sample_t, planned, velocity, pwm, raised, out.ok.copy(),
-        Reasons(out.reasons, out.later), tuple(out.errors), notes, r, poses,
+        plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, a["goal"], a["moving"], a["t1"], a["t1_max"],
+        a["rest"], a["rest"].copy(), a["a0"], a["a1"], a["coefficients"], a["slot_t"], a["sample_t"], a["planned"],
+        a["velocity"], a["pwm"], a["raised"], out.ok.copy(), Reasons(out.reasons, out.later), tuple(out.errors),
+        tuple(notes), r, poses,
     )
 
 
-def _plan_chunk(plan: Resolved, q0, q1, robot, k: int, offset: float, out: "_Part"):
-    """Everything for a chunk of moves small enough for the processor's cache."""
+def _plan_chunk(plan: Resolved, q0, q1, robot, k: int, offset: float, out: "_Part", into: dict) -> list:
+    """Everything for a chunk of moves small enough for the processor's cache, written into the
+    batch's arrays (``into``: views of this chunk's rows); returns the chunk's notes."""
     goal, moving, limits, times, direction, rest, coefficients, a0, a1, notes = _plan_rows(plan, q0, q1, out)
     if robot is not None:
         _motion_limits(robot, coefficients, times, out.ok.copy(), out)
     slot_t, sample_t, planned, velocity, raised = sample_slots(
         coefficients, times, np.zeros(len(times)), moving, direction, k, offset, plan.v_min)
-    pwm = _commands(velocity, slot_t, out.ok.copy(), plan.servos, out)
+    into["pwm"][...] = _commands(velocity, slot_t, out.ok.copy(), plan.servos, out)
     nan = np.where(out.ok, 0.0, np.nan)
-    a0, a1 = (np.broadcast_to(a, q0.shape).copy() for a in (a0, a1))
-    return (goal, moving, times + nan, limits, rest, a0, a1, coefficients + nan[:, None, None],
-            slot_t, sample_t, planned, velocity, pwm, raised, notes)
+    for name, value in (("goal", goal), ("moving", moving), ("t1", times + nan), ("t1_max", limits), ("rest", rest),
+                        ("a0", a0), ("a1", a1), ("coefficients", coefficients + nan[:, None, None]), ("slot_t", slot_t),
+                        ("sample_t", sample_t), ("planned", planned), ("velocity", velocity), ("raised", raised)):
+        into[name][...] = value
+    return notes

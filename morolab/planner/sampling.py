@@ -36,7 +36,7 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, mo
     raised = (velocity < v_min[:, None]) & moving[:, :, None]
     np.maximum(velocity, v_min[:, None], out=velocity)  # the floor
     velocity *= sign  # back to signed velocity; 0 for joints that do not move
-    planned, velocity, raised = (np.ascontiguousarray(x.transpose(0, 2, 1)) for x in (planned, velocity, raised))
+    planned, velocity, raised = (x.transpose(0, 2, 1) for x in (planned, velocity, raised))  # views
     return t, begin[:, None] + local, planned, velocity, raised
 
 
