@@ -1,11 +1,21 @@
 """Plots of morolab's results. Computing never plots: these are called by the ``.plot()``
-methods and return the matplotlib Figure, so a lesson can keep it and update it in place."""
+methods and return a :class:`Plot`, a handle holding the matplotlib figure, its axes and the
+lines drawn on each, so a lesson can keep it and change it. In a notebook a Plot shows as its
+figure.
+
+Every figure fits a notebook column of 800-1000 px at 100 dpi: at most 8 inches wide; wider
+comparisons are grids of two columns.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot", "plot_tcp_path", "plot_recording"]
+__all__ = ["Plot", "Animation", "plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot",
+           "plot_tcp_path", "plot_recording", "animate", "robot_view"]
+
+#: The widest figure (inches) a lesson draws: 800 px at matplotlib's 100 dpi.
+MAX_WIDTH = 8.0
 
 _PANELS = {
     "q": ("q", "position [°]"),
@@ -13,6 +23,69 @@ _PANELS = {
     "a": ("a", "acceleration [°/s²]"),
     "j": ("jerk", "jerk [°/s³]"),
 }
+
+
+class Plot:
+    """What the plotting functions return: ``figure`` (a matplotlib Figure), ``axes`` (its
+    axes, in the figure's order) and ``lines`` (per axes, the lines drawn on it). Other
+    attributes are the figure's (``plot.savefig(...)``); in a notebook it shows as the figure.
+
+    >>> import morolab as ml
+    >>> plot = ml.ptp([0, 0, 0], [53, 18, 30]).plot("qv")
+    >>> plot
+    Plot('cubic trajectory, 0.652 s', 2 axes, 6 lines)
+    >>> [len(lines) for lines in plot.lines], plot.axes[1].get_ylabel()
+    ([3, 3], 'velocity [°/s]')
+    """
+
+    def __init__(self, figure):
+        self.figure = figure
+
+    @property
+    def axes(self) -> np.ndarray:
+        return np.array(self.figure.axes, dtype=object)
+
+    @property
+    def lines(self) -> list[list]:
+        return [list(ax.get_lines()) for ax in self.figure.axes]
+
+    @property
+    def title(self) -> str:
+        titles = [ax.get_title() for ax in self.figure.axes if ax.get_title()]
+        sup = self.figure.get_suptitle() if hasattr(self.figure, "get_suptitle") else ""
+        return sup or (titles[0] if titles else "")
+
+    def __getattr__(self, name):
+        if name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self.figure, name)
+
+    def __repr__(self) -> str:
+        n_lines = sum(len(lines) for lines in self.lines)
+        return f"Plot({self.title!r}, {len(self.figure.axes)} axes, {n_lines} lines)"
+
+    def _ipython_display_(self):
+        import matplotlib.pyplot as plt
+        from IPython.display import display
+
+        fig = self.figure
+        if plt.isinteractive() and fig in [m.canvas.figure for m in _gcf_managers()]:
+            return  # pyplot's notebook backend shows it at the end of the cell, once
+        display(fig.canvas if _is_widget(fig.canvas) else fig)
+
+
+def _gcf_managers():
+    from matplotlib._pylab_helpers import Gcf
+
+    return Gcf.get_all_fig_managers()
+
+
+def _is_widget(canvas) -> bool:
+    try:
+        import ipywidgets
+    except ImportError:  # pragma: no cover - ipywidgets is a dependency
+        return False
+    return isinstance(canvas, ipywidgets.DOMWidget)
 
 
 def _pyplot():
@@ -28,14 +101,34 @@ def _axes(ax, rows: int = 1, **kwargs):
     return fig, axes[0, 0] if rows == 1 else axes[:, 0]
 
 
-def plot_trajectory(trajectory, quantities: str = "qvaj", *, points: int = 400):
+def _finish(*axes, legend: bool = True, loc: str = "best"):
+    """The grid and the legend every 2-D axes of morolab's figures gets."""
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if legend and ax.get_legend_handles_labels()[0]:
+            ax.legend(loc=loc, fontsize="small")
+
+
+def robot_view(robot) -> str:
+    """How ``robot`` is drawn: "top" (the SCARAs, x-y), "side-xz" (the palletiser, in the arm's
+    own vertical plane), "xz" (the 2D delta) or "3d" (the 3D delta).
+
+    >>> import morolab as ml
+    >>> [robot_view(ml.robot(name)) for name in ml.ROBOTS]
+    ['top', 'top', 'side-xz', 'xz', '3d']
+    """
+    view = getattr(robot, "view", "top")
+    return {"side": {"palletiser": "side-xz"}.get(robot.name, "xz")}.get(view, view)  # robots' older "side"
+
+def plot_trajectory(trajectory, quantities: str = "qvaj", *, points: int = 400) -> Plot:
     """Position, velocity, acceleration and jerk of each joint against time."""
     from ._checks import as_choice
 
     for letter in quantities:
         as_choice(letter, "each letter of quantities", tuple(_PANELS))
     plt = _pyplot()
-    fig, axes = plt.subplots(len(quantities), 1, sharex=True, squeeze=False, figsize=(7, 1.9 * len(quantities) + 0.6))
+    fig, axes = plt.subplots(len(quantities), 1, sharex=True, squeeze=False,
+                             figsize=(7, 1.7 * len(quantities) + 0.7))
     axes = axes[:, 0]
     state = trajectory.sample(points)
     for ax, letter in zip(axes, quantities):
@@ -46,18 +139,17 @@ def plot_trajectory(trajectory, quantities: str = "qvaj", *, points: int = 400):
         for b in trajectory.breaks[1:-1]:
             ax.axvline(b, color="0.6", lw=0.8, ls=":")
         ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="best", fontsize="small")
+        _finish(ax, legend=ax is axes[0])
     axes[-1].set_xlabel("time [s]")
     axes[0].set_title(f"{trajectory.profile} trajectory, {trajectory.duration:.3g} s")
     fig.tight_layout()
-    return fig
+    return Plot(fig)
 
 
-def plot_schedule(schedule, trajectory=None, *, joints=None):
+def plot_schedule(schedule, trajectory=None, *, joints=None) -> Plot:
     """Commanded velocity (steps) and PWM per joint, with the region below v_min shaded."""
     plt = _pyplot()
-    fig, (ax_v, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.4))
+    fig, (ax_v, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.2))
     chosen = range(schedule.joints) if joints is None else [j - 1 for j in joints]
     t_steps = np.append(schedule.t, schedule.duration)
     v_min = max(s.v_min for s in schedule.servos)
@@ -80,14 +172,12 @@ def plot_schedule(schedule, trajectory=None, *, joints=None):
     ax_p.set_ylabel("PWM")
     ax_p.set_xlabel("time [s]")
     ax_v.set_title(f"{len(schedule.t)} slots, sampled at slot {schedule.sampling}s; ^ = raised to v_min")
-    for ax in (ax_v, ax_p):
-        ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+    _finish(ax_v, ax_p)
     fig.tight_layout()
-    return fig
+    return Plot(fig)
 
 
-def plot_servo(servo, ax=None, *, pwm_range: int = 60):
+def plot_servo(servo, ax=None, *, pwm_range: int = 60) -> Plot:
     """Velocity against PWM: the calibration lines, the dead band and v_min."""
     fig, ax = _axes(ax, figsize=(6, 4))
     pwm = np.arange(-pwm_range, pwm_range + 1)
@@ -99,12 +189,11 @@ def plot_servo(servo, ax=None, *, pwm_range: int = 60):
     ax.axhline(-servo.v_min, color="tab:green", lw=0.8)
     ax.set_xlabel("PWM")
     ax.set_ylabel("velocity [°/s]")
-    ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize="small")
-    return fig
+    _finish(ax)
+    return Plot(fig)
 
 
-def plot_line(path, ax=None):
+def plot_line(path, ax=None) -> Plot:
     """A line and its intermediate points in 3-D (2-D paths get z = 0)."""
     plt = _pyplot()
     if ax is None:
@@ -121,25 +210,26 @@ def plot_line(path, ax=None):
     ax.set_zlabel("z [mm]")
     ax.set_title(f"n = {path.n}, {path.spacing:.3g} mm apart")
     ax.legend(loc="best", fontsize="small")
-    return fig
+    return Plot(fig)
 
 
-def _robot_axes(robot, ax):
+def _robot_axes(robot, ax, size=(5.5, 5)):
     plt = _pyplot()
     if ax is not None:
         return ax.figure, ax
-    if robot.view == "3d":
-        fig = plt.figure(figsize=(5.5, 5))
+    if robot_view(robot) == "3d":
+        fig = plt.figure(figsize=size)
         return fig, fig.add_subplot(projection="3d")
-    fig, ax = plt.subplots(figsize=(5.5, 5))
+    fig, ax = plt.subplots(figsize=size)
     return fig, ax
 
 
 def _view_coords(robot, pts: np.ndarray, q=None):
     """Project 3-D points (mm) onto the robot's drawing plane."""
-    if robot.view == "top":
+    view = robot_view(robot)
+    if view == "top":
         return pts[:, 0], pts[:, 1]
-    if robot.view == "side" and robot.name == "palletiser":
+    if view == "side-xz":
         # the arm's own vertical plane: distance from the base axis against height; with q the
         # projection on the arm's heading (exact for the arm), without it each point's own reach
         rel = pts[:, :2] - [robot.x_offset, 0.0]
@@ -147,45 +237,58 @@ def _view_coords(robot, pts: np.ndarray, q=None):
             return np.hypot(rel[:, 0], rel[:, 1]) + robot.x_offset, pts[:, 2]
         heading = np.radians(q[0])
         return rel @ np.array([np.cos(heading), np.sin(heading)]) + robot.x_offset, pts[:, 2]
-    if robot.view == "side":
+    if view == "xz":
         return pts[:, 0], pts[:, 2]
     return pts[:, 0], pts[:, 1], pts[:, 2]
 
 
-def _view_labels(robot):
-    if robot.view == "top":
-        return "x [mm]", "y [mm]"
-    if robot.name == "palletiser":
-        return "reach along the arm [mm]", "z [mm]"
-    return "x [mm]", "z [mm]"
+_VIEW_LABELS = {"top": ("x [mm]", "y [mm]"), "side-xz": ("reach along the arm [mm]", "z [mm]"),
+                "xz": ("x [mm]", "z [mm]"), "3d": ("x [mm]", "y [mm]", "z [mm]")}
 
 
-def plot_robot(robot, q, ax=None):
-    """The robot's links at joint angles ``q``: top view for the SCARAs, side view for the
-    palletiser and the 2D delta, 3-D for the 3D delta."""
-    q = robot._joint_array(q).reshape(robot.joints)
-    fig, ax = _robot_axes(robot, ax)
-    for k, line in enumerate(robot.links(q)):
-        coords = _view_coords(robot, line, q)
-        ax.plot(*coords, "-o", color="tab:blue" if k == 0 else "tab:gray", lw=2.5 if k == 0 else 1.5, ms=4)
-    tcp = robot.fk(q)
-    if robot.view == "3d":
-        ax.scatter(*tcp, color="tab:red", s=30, label="TCP")
-        ax.set_xlabel("x [mm]")
-        ax.set_ylabel("y [mm]")
-        ax.set_zlabel("z [mm]")
+def _label_view(robot, ax, *, aspect: str = "datalim"):
+    """Axis labels, equal scales and grid for a robot's drawing plane (or its 3-D box)."""
+    view = robot_view(robot)
+    labels = _VIEW_LABELS[view]
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    if view == "3d":
+        ax.set_zlabel(labels[2])
         ax.invert_zaxis()  # the library's z grows downward from the top of the delta
     else:
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.set_xlabel(_view_labels(robot)[0])
-        ax.set_ylabel(_view_labels(robot)[1])
+        ax.set_aspect("equal", adjustable=aspect)
         ax.grid(alpha=0.3)
+
+
+def _draw_links(robot, ax, q):
+    artists = []
+    for k, line in enumerate(robot.links(q)):
+        (artist,) = ax.plot(*_view_coords(robot, line, q), "-o", color="tab:blue" if k == 0 else "tab:gray",
+                            lw=2.5 if k == 0 else 1.5, ms=4)
+        artists.append(artist)
+    return artists
+
+
+def plot_robot(robot, q, ax=None) -> Plot:
+    """The robot's links at joint angles ``q``: top view for the SCARAs, side view for the
+    palletiser (its arm's plane) and the 2D delta, 3-D for the 3D delta."""
+    q = robot._joint_array(q).reshape(robot.joints)
+    fig, ax = _robot_axes(robot, ax)
+    _draw_links(robot, ax, q)
+    if robot_view(robot) == "3d":
+        ax.scatter(*robot.fk(q), color="tab:red", s=30, label="TCP")
+    _label_view(robot, ax)
     angles = ", ".join(f"{v:.4g}" for v in q)
     ax.set_title(f"{robot.title} at ({angles})°")
-    return fig
+    return Plot(fig)
 
 
-def plot_tcp_path(trajectory, *, points: int = 400, ax=None):
+def _path(ax, robot, pts, *args, **kwargs):
+    """Plot 3-D points in the robot's view (projected on its plane, or in 3-D)."""
+    return ax.plot(*_view_coords(robot, np.atleast_2d(pts)), *args, **kwargs)
+
+
+def plot_tcp_path(trajectory, *, points: int = 400, ax=None) -> Plot:
     """The planned TCP path of a move planned for a robot, with its waypoints."""
     robot = trajectory.robot
     if robot is None:
@@ -193,34 +296,26 @@ def plot_tcp_path(trajectory, *, points: int = 400, ax=None):
 
         raise InvalidInputError("plot_path needs a trajectory planned for a robot (robot=...).")
     t = np.linspace(0.0, trajectory.duration, points)
-    path = trajectory.tcp(t)
     fig, ax = _robot_axes(robot, ax)
     plot_robot(robot, trajectory.waypoints[0], ax=ax)
-    through = robot.fk(trajectory.waypoints)
-    if robot.view == "3d":
-        ax.plot(path[:, 0], path[:, 1], path[:, 2], color="tab:orange", label="planned TCP path")
-        ax.scatter(through[:, 0], through[:, 1], through[:, 2], color="k", s=12, label="waypoints")
-    else:
-        ax.plot(*_view_coords(robot, path), color="tab:orange", label="planned TCP path")
-        ax.plot(*_view_coords(robot, through), "k.", label="waypoints")
+    _path(ax, robot, trajectory.tcp(t), color="tab:orange", label="planned TCP path")
+    _path(ax, robot, robot.fk(trajectory.waypoints), "k.", label="waypoints")
     if trajectory.path is not None:
         ends = robot.fk(trajectory.waypoints[[0, -1]]) if trajectory.poses is None else np.asarray(trajectory.poses)[[0, -1]]
-        if robot.view == "3d":
-            ax.plot(ends[:, 0], ends[:, 1], ends[:, 2], ":", color="0.3", label="the line")
-        else:
-            ax.plot(*_view_coords(robot, ends), ":", color="0.3", label="the line")
+        _path(ax, robot, ends, ":", color="0.3", label="the line")
     ax.legend(loc="best", fontsize="small")
     ax.set_title(f"{robot.title}: {trajectory.profile}, {trajectory.duration:.3g} s")
-    return fig
+    return Plot(fig)
 
 
-def plot_recording(recording, *, target=None):
+def plot_recording(recording, *, target=None) -> Plot:
     """What a backend recorded: joint angles (true and read out) and PWM against time, and the TCP
-    path against the target path (a linear move's line, or ``target``: a planned Trajectory)."""
+    path against the target path (a linear move's line, or ``target``: a planned Trajectory).
+    With a path the figure is a 2x2 grid: angles and PWM on the left, the path on the right."""
     plt = _pyplot()
     has_path = recording.robot is not None and recording.tcp is not None
-    fig = plt.figure(figsize=(11 if has_path else 7, 5.5))
-    grid = fig.add_gridspec(2, 2 if has_path else 1, width_ratios=[1.3, 1] if has_path else None)
+    fig = plt.figure(figsize=(MAX_WIDTH if has_path else 7, 5.5))
+    grid = fig.add_gridspec(2, 2 if has_path else 1, width_ratios=[1.15, 1] if has_path else None)
     ax_q = fig.add_subplot(grid[0, 0])
     ax_p = fig.add_subplot(grid[1, 0], sharex=ax_q)
     for j in range(recording.joints):
@@ -233,40 +328,75 @@ def plot_recording(recording, *, target=None):
     ax_q.set_ylabel("angle [°] (thin: readout)")
     ax_p.set_ylabel("PWM")
     ax_p.set_xlabel("time [s]")
-    ax_q.legend(loc="best", fontsize="small")
-    for ax in (ax_q, ax_p):
-        ax.grid(alpha=0.3)
+    _finish(ax_q)
+    _finish(ax_p, legend=False)
     ax_q.set_title(f"{recording.mode}, {recording.duration:.3g} s", fontsize="medium")
     if has_path:
         robot = recording.robot
-        ax = fig.add_subplot(grid[:, 1], projection="3d" if robot.view == "3d" else None)
-        pick = (0, 1) if robot.view == "top" else (0, 2)
-        cols = [0, 1, 2] if robot.view == "3d" else list(pick)
-        ax.plot(*(recording.tcp[:, c] for c in cols), color="tab:blue", label="TCP (simulated)")
+        view = robot_view(robot)
+        ax = fig.add_subplot(grid[:, 1], projection="3d" if view == "3d" else None)
+        flat = view if view != "side-xz" else "xz"  # a path of many headings: drawn in x-z
+
+        def coords(p):
+            p = np.atleast_2d(p)
+            return {"top": (p[:, 0], p[:, 1]), "xz": (p[:, 0], p[:, 2])}.get(flat, (p[:, 0], p[:, 1], p[:, 2]))
+
+        ax.plot(*coords(recording.tcp), color="tab:blue", label="TCP (simulated)")
         if recording.line is not None:
-            ax.plot(*(recording.line[:, c] for c in cols), ":", color="0.3", label="target line")
+            ax.plot(*coords(recording.line), ":", color="0.3", label="target line")
         if target is not None:
-            planned = target.tcp(np.linspace(0, target.duration, 300))
-            ax.plot(*(planned[:, c] for c in cols), "--", color="tab:orange", label="planned")
+            ax.plot(*coords(target.tcp(np.linspace(0, target.duration, 300))), "--", color="tab:orange", label="planned")
         if recording.goal is not None:
-            g = robot.fk(recording.goal)
-            ax.plot(*([g[c]] for c in cols), "x", color="tab:red", ms=9, label="goal")
-        if robot.view != "3d":
-            ax.set_aspect("equal", adjustable="datalim")
-            labels = _view_labels(robot) if robot.name != "palletiser" else ("x [mm]", "z [mm]")
+            ax.plot(*coords(robot.fk(recording.goal)), "x", color="tab:red", ms=9, label="goal")
+        if view != "3d":
+            labels = _VIEW_LABELS[flat]
             ax.set_xlabel(labels[0])
             ax.set_ylabel(labels[1])
-            ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize="small")
+            ax.set_aspect("equal", adjustable="datalim")
+            _finish(ax)
+        else:
+            ax.legend(loc="best", fontsize="small")
         ax.set_title("TCP path")
     fig.tight_layout()
-    return fig
+    return Plot(fig)
 
 
-def animate(robot, motion, *, fps: int = 20, trail: bool = True):
+#: Text glyphs for the animation player's buttons, in place of an icon font from the web.
+_PLAYER_ICONS = {
+    "fa fa-minus": "&#x2212;", "fa fa-fast-backward": "&#x23EE;", "fa fa-step-backward": "&#x23F4;&#x23F4;",
+    "fa fa-play fa-flip-horizontal": "&#x25C0;", "fa fa-pause": "&#x23F8;", "fa fa-play": "&#x25B6;",
+    "fa fa-step-forward": "&#x23F5;&#x23F5;", "fa fa-fast-forward": "&#x23ED;", "fa fa-plus": "+",
+}
+
+
+class Animation:
+    """A robot's motion as a self-contained HTML player (frames and controls in the notebook,
+    nothing loaded from the web). ``animation`` is the matplotlib FuncAnimation, ``figure`` its
+    figure (closed once the frames are drawn), ``html`` the player."""
+
+    def __init__(self, animation):
+        import re
+
+        self.animation = animation
+        self.figure = animation._fig
+        page = animation.to_jshtml()
+        _pyplot().close(self.figure)
+        page = re.sub(r'<link rel="stylesheet"\s+href="[^"]*font-awesome[^"]*">', "", page)
+        for cls, glyph in _PLAYER_ICONS.items():
+            page = page.replace(f'<i class="{cls}"></i>', glyph)
+        self.html = page
+        self.frames = animation._save_count if hasattr(animation, "_save_count") else None
+
+    def _repr_html_(self) -> str:
+        return self.html
+
+    def __repr__(self) -> str:
+        return f"Animation({self.figure.axes[0].get_title() or 'robot'}, {len(self.html) // 1024} KiB of HTML)"
+
+
+def animate(robot, motion, *, fps: int = 20, trail: bool = True) -> Animation:
     """An animation of ``robot`` following ``motion``: a Trajectory planned for it, or a
-    Recording of a run. Returns a matplotlib FuncAnimation; in a notebook show it with
-    ``IPython.display.HTML(anim.to_jshtml())``."""
+    Recording of a run. Returns an :class:`Animation`, which a notebook shows as a player."""
     from matplotlib.animation import FuncAnimation
 
     from .backend import Recording
@@ -283,41 +413,34 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
         raise InvalidInputError(f"animate needs a Trajectory or a Recording, got {type(motion).__name__}.")
     if q.shape[1] != robot.joints:
         raise InvalidInputError(f"the motion has {q.shape[1]} joints, the {robot.name} has {robot.joints}.")
-    import matplotlib.pyplot as plt
-
-    with plt.ioff():  # the animation is shown as HTML, not as a live figure too
-        fig, ax = _robot_axes(robot, None)
+    plt = _pyplot()
+    view = robot_view(robot)
+    with plt.ioff():  # shown as HTML, not as a live figure too
+        fig, ax = _robot_axes(robot, None, size=(5, 4.5))
     with np.errstate(invalid="ignore"):
         tcp = robot._fk(q)
     links = [robot.links(row) for row in q]
     all_pts = np.vstack([np.vstack(frame) for frame in links])
-    drawn = []
-    for k, line in enumerate(links[0]):
-        coords = _view_coords(robot, line, q[0])
-        (artist,) = ax.plot(*coords, "-o", color="tab:blue" if k == 0 else "tab:gray", lw=2.5 if k == 0 else 1.5, ms=4)
-        drawn.append(artist)
-    (path,) = ax.plot([], [], color="tab:orange", lw=1) if robot.view != "3d" else ax.plot([], [], [], color="tab:orange", lw=1)
-    if robot.view != "3d":
+    drawn = _draw_links(robot, ax, q[0])
+    (path,) = ax.plot([], [], color="tab:orange", lw=1) if view != "3d" else ax.plot([], [], [], color="tab:orange", lw=1)
+    if view != "3d":
         x, y = _view_coords(robot, all_pts, q[0])
         pad = 10.0
         ax.set_xlim(np.nanmin(x) - pad, np.nanmax(x) + pad)
         ax.set_ylim(np.nanmin(y) - pad, np.nanmax(y) + pad)
-        ax.set_aspect("equal", adjustable="box")
-        ax.set_xlabel(_view_labels(robot)[0])
-        ax.set_ylabel(_view_labels(robot)[1])
-        ax.grid(alpha=0.3)
+    _label_view(robot, ax, aspect="box")
     title = ax.set_title("")
 
     def frame(i):
         for artist, line in zip(drawn, links[i]):
             coords = _view_coords(robot, line, q[i])
-            if robot.view == "3d":
+            if view == "3d":
                 artist.set_data(coords[0], coords[1])
                 artist.set_3d_properties(coords[2])
             else:
                 artist.set_data(*coords)
         if trail:
-            if robot.view == "3d":
+            if view == "3d":
                 path.set_data(tcp[: i + 1, 0], tcp[: i + 1, 1])
                 path.set_3d_properties(tcp[: i + 1, 2])
             else:
@@ -325,6 +448,4 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True):
         title.set_text(f"{robot.title}, t = {t[i]:.2f} s")
         return [*drawn, path, title]
 
-    anim = FuncAnimation(fig, frame, frames=len(t), interval=1000 / fps, blit=False)
-    anim.figure = fig  # a public handle: plt.close(anim.figure) when done
-    return anim
+    return Animation(FuncAnimation(fig, frame, frames=len(t), interval=1000 / fps, blit=False))

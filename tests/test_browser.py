@@ -1,320 +1,301 @@
-"""Lesson 4 in a real browser: JupyterLab in Debian's chromium, driven by Playwright.
+"""The course as a student sees it: JupyterLab in Debian's chromium, driven by Playwright.
 
-The headless notebook tests (nbval) prove the lesson's code runs; they cannot see whether the
-widget front ends load. This test serves a copy of notebooks/04_synchronisation.ipynb from a
-private JupyterLab, runs all cells in chromium, moves the TravelTimeExplorer's t1 slider by
-typing in its readout box and checks that the plotted velocity profile changed, both on the
-ipympl canvas and in the kernel (a scratch cell prints ``panel.t1.value`` and
-``panel.trajectory.duration``).
+The headless notebook tests (nbval) prove the lessons' code runs; they cannot see the page. These
+tests serve a copy of the lessons and exercises from one private JupyterLab in its dark theme,
+in a 1366 px window with the file browser open (a notebook column of about 930 px), and:
+
+- open every lesson and exercise, run all cells and fail on any error output, any broken widget,
+  any output wider than its cell (or an image shown smaller than it was drawn), any panel
+  figure narrower than a readable width, any status line or label whose contrast is too low
+  against the dark theme, and any request that leaves the local server (a CDN);
+- check lesson 6's via-point panel after Run All: the text's defaults, 40° and 20°, both
+  reversals; then type a via point onto the start angle and see the refusal in the panel;
+- type a travel time into lesson 4's panel and see the figure and the kernel follow;
+- save lesson 6, reopen it in a fresh page with a fresh kernel that runs nothing, and see every
+  figure (images, and the panel drawn from its saved widget state), with no "model not found".
 
 It needs /usr/bin/chromium (Debian's ``chromium`` package) and the ``playwright`` Python
-package (no ``playwright install``: the Debian browser is used). Without them it skips, naming
-what is missing; with CI=true it never skips.
+package (no ``playwright install``). Without them it skips, naming what is missing; with CI=true
+it never skips.
 """
 
 import json
 import os
 import re
-import secrets
 import shutil
-import signal
-import socket
-import subprocess
-import sys
 import time
-import urllib.request
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-NOTEBOOK = ROOT / "notebooks" / "04_synchronisation.ipynb"
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]
-#: Where Jupyter, IPython and matplotlib keep state; each points into the test's tmp_path.
-STATE_DIRS = [
-    "JUPYTER_CONFIG_DIR", "JUPYTER_DATA_DIR", "JUPYTER_RUNTIME_DIR", "JUPYTERLAB_SETTINGS_DIR",
-    "JUPYTERLAB_WORKSPACES_DIR", "IPYTHONDIR", "MPLCONFIGDIR",
-]
-#: The front ends the lesson needs; they live in the venv's share/jupyter/labextensions.
-LABEXTENSIONS = ["@jupyter-widgets/jupyterlab-manager", "jupyter-matplotlib"]
+import labdriver
 
-T1_NEW = 0.4  # s; t1,max of the lesson's move (0, 0, 0) -> (53, 18, 30) is 0.6524 s
-SERVER_START_S = 30
-UI_TIMEOUT_MS = 20_000
+ROOT = labdriver.ROOT
+LESSONS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+EXERCISES = sorted((ROOT / "exercises").glob("*.ipynb"))
+#: The dark theme; and every cell laid out (no windowing), so that every output can be measured.
+SETTINGS = {"@jupyterlab/apputils-extension:themes": {"theme": "JupyterLab Dark"},
+            "@jupyterlab/notebook-extension:tracker": {"windowingMode": "none"}}
+#: Lessons with a live panel, and the number of panel figures each shows.
+PANEL_FIGURES = {"04_synchronisation": 1, "06_continuous_ptp": 2, "07_linear_movement": 1}
+#: The narrowest panel figure (px) whose axes still read well (tick labels do not run together).
+MIN_FIGURE_PX = 320
+#: WCAG's minimum contrast for normal text.
+MIN_CONTRAST = 4.5
 
 
-def _require(missing: list[str]):
-    if missing:
-        message = (f"needs {' and '.join(missing)}: install Debian's chromium package "
-                   f"(apt-get install chromium) and pip install playwright (no 'playwright install')")
+def _require():
+    lack = labdriver.missing()
+    if lack:
+        message = labdriver.missing_message(lack)
         if os.environ.get("CI") == "true":
             pytest.fail(message)
         pytest.skip(message)
 
 
-def _browser_missing() -> list[str]:
-    missing = []
-    if not os.access(CHROMIUM, os.X_OK):
-        missing.append(CHROMIUM)
-    try:
-        import playwright.sync_api  # noqa: F401
-    except ImportError:
-        missing.append("the playwright Python package")
-    return missing
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _server_env(tmp_path: Path) -> dict:
-    env = dict(os.environ)
-    env.pop("MPLBACKEND", None)  # conftest sets Agg for the in-process tests; not for the kernel
-    for name in STATE_DIRS:
-        path = tmp_path / "state" / name.lower()
-        path.mkdir(parents=True)
-        env[name] = str(path)
-    # No news / update toast over the notebook.
-    settings = Path(env["JUPYTERLAB_SETTINGS_DIR"]) / "@jupyterlab" / "apputils-extension"
-    settings.mkdir(parents=True)
-    (settings / "notification.jupyterlab-settings").write_text(
-        json.dumps({"fetchNews": "false", "checkForUpdates": False}))
-    return env
-
-
-def _check_labextensions_found(env: dict):
-    """JUPYTER_DATA_DIR is isolated, but the venv's share/jupyter stays on the data path
-    (jupyter_core adds sys.prefix/share/jupyter, first in a venv): the widget and ipympl front
-    ends must still be found there."""
-    probe = ("import json, os; from jupyter_core.paths import jupyter_path; "
-             "print(json.dumps([p for p in jupyter_path('labextensions') if os.path.isdir(p)]))")
-    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True,
-                         timeout=30, check=True).stdout
-    paths = json.loads(out)
-    for ext in LABEXTENSIONS:
-        found = [p for p in paths if (Path(p) / ext / "package.json").is_file()]
-        assert found, f"front-end extension {ext} not on the labextensions path {paths}"
+@pytest.fixture(scope="module")
+def course(tmp_path_factory):
+    """One private JupyterLab (dark theme) serving a copy of notebooks/ and exercises/, and one
+    browser page: (lab, browser)."""
+    _require()
+    scratch = tmp_path_factory.mktemp("lab")
+    root = scratch / "root"
+    for folder in ("notebooks", "exercises"):
+        shutil.copytree(ROOT / folder, root / folder)
+    with labdriver.Lab(root, scratch, SETTINGS) as lab:
+        paths = labdriver.labextension_paths(lab.env)
+        for ext in labdriver.LABEXTENSIONS:
+            assert any((Path(p) / ext / "package.json").is_file() for p in paths), \
+                f"front-end extension {ext} not on the labextensions path {paths}"
+        with labdriver.Browser() as browser:
+            yield lab, browser
 
 
 @pytest.fixture
-def lab(tmp_path, request):
-    """A private JupyterLab on 127.0.0.1 serving a copy of lesson 4: (base_url, token, log)."""
-    _require(_browser_missing())
-    root = tmp_path / "root"
-    root.mkdir()
-    shutil.copy(NOTEBOOK, root / NOTEBOOK.name)
-    env = _server_env(tmp_path)
-    _check_labextensions_found(env)
-    port, token = _free_port(), secrets.token_hex(24)
-    log_path = tmp_path / "jupyterlab.log"
-    log = open(log_path, "w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "jupyterlab", "--no-browser", f"--port={port}",
-         f"--ServerApp.token={token}", "--ServerApp.ip=127.0.0.1", f"--ServerApp.root_dir={root}",
-         "--allow-root", "--ServerApp.port_retries=0", "--LabApp.news_url=None"],
-        cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-        start_new_session=True,  # its own process group: the kernel dies with it
-    )
-
-    def stop():
-        for sig, wait in ((signal.SIGTERM, 5), (signal.SIGKILL, 5)):
-            try:
-                os.killpg(proc.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                proc.wait(wait)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-        log.close()
-
-    request.addfinalizer(stop)
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + SERVER_START_S
-    while True:
-        try:
-            with urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2) as r:
-                if r.status == 200:
-                    break
-        except OSError:
-            pass
-        if proc.poll() is not None or time.monotonic() > deadline:
-            pytest.fail(f"JupyterLab did not come up (exit {proc.poll()}):\n{log_path.read_text()[-3000:]}")
-        time.sleep(0.2)
-    return base, token, log_path
+def page(course):
+    """The course's page, its console and request logs cleared; every kernel shut down after."""
+    lab, browser = course
+    browser.console.clear()
+    browser.requests.clear()
+    yield browser.page
+    for session in lab.api("GET", "/api/sessions") or []:
+        lab.api("DELETE", f"/api/sessions/{session['id']}")
 
 
-#: A signature of the ipympl canvas: its size, how many pixels carry ink (not white, not
-#: transparent), a hash of every pixel; with stash=true it keeps a copy, with diff=true it counts
-#: the pixels that differ from the copy.
-CANVAS_JS = """(c, opts) => {
-    const w = c.width, h = c.height;
-    if (!w || !h) return {w, h, ink: 0, hash: 0, diff: null};
-    const d = c.getContext('2d').getImageData(0, 0, w, h).data;
-    let ink = 0, hash = 2166136261;
-    for (let i = 0; i < d.length; i += 4) {
-        if (d[i + 3] > 0 && (d[i] < 200 || d[i + 1] < 200 || d[i + 2] < 200)) ink++;
-        hash = Math.imul(hash ^ (d[i] | d[i + 1] << 8 | d[i + 2] << 16), 16777619) >>> 0;
-    }
-    let diff = null;
-    const old = window.__morolabCanvas;
-    if (opts.diff && old && old.length === d.length) {
-        diff = 0;
-        for (let i = 0; i < d.length; i += 4)
-            if (d[i] !== old[i] || d[i + 1] !== old[i + 1] || d[i + 2] !== old[i + 2]) diff++;
-    }
-    if (opts.stash) window.__morolabCanvas = new Uint8ClampedArray(d);
-    return {w, h, ink, hash, diff};
+def _evidence(course, tmp_path):
+    lab, browser = course
+    print(browser.evidence(tmp_path))
+    print(f"server log ({lab.log_path}):\n{lab.log_tail()}")
+
+
+#: Everything a student would see as broken, measured in the open notebook.
+PAGE_CHECKS_JS = """(args) => {
+    const [minFigure] = args;
+    const nb = document.querySelector('.jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook');
+    const problems = [];
+    const cells = [...nb.querySelectorAll('.jp-Cell')];
+    const luminance = (rgb) => {
+        const c = rgb.map(v => { v /= 255; return v <= 0.03928 ? v / 12.92 : Math.pow((v + 0.055) / 1.055, 2.4); });
+        return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2];
+    };
+    const parse = (s) => (s.match(/[\\d.]+/g) || []).map(Number);
+    const background = (el) => {
+        for (let e = el; e; e = e.parentElement) {
+            const c = parse(getComputedStyle(e).backgroundColor);
+            if (c.length >= 3 && (c.length < 4 || c[3] > 0.5)) return c.slice(0, 3);
+        }
+        return [255, 255, 255];
+    };
+    const contrast = (el) => {
+        const a = luminance(parse(getComputedStyle(el).color).slice(0, 3)), b = luminance(background(el));
+        return (Math.max(a, b) + 0.05) / (Math.min(a, b) + 0.05);
+    };
+    cells.forEach((cell, i) => {
+        const where = `cell ${i + 1}`;
+        for (const out of cell.querySelectorAll('.jp-OutputArea-output')) {
+            const area = out.getBoundingClientRect();
+            if (out.scrollWidth > out.clientWidth + 2)
+                problems.push(`${where}: output ${out.scrollWidth} px wide in a ${out.clientWidth} px cell`);
+            for (const el of out.querySelectorAll('img, canvas, svg, .widget-box, table')) {
+                const r = el.getBoundingClientRect();
+                if (r.width > 0 && r.right > area.right + 2)
+                    problems.push(`${where}: ${el.tagName.toLowerCase()} ends at ${Math.round(r.right)} px, its cell at ${Math.round(area.right)} px`);
+            }
+            for (const img of out.querySelectorAll('img')) {
+                const shown = img.getBoundingClientRect().width;
+                if (img.naturalWidth > shown + 2)
+                    problems.push(`${where}: a ${img.naturalWidth} px figure squeezed into ${Math.round(shown)} px`);
+            }
+            for (const fig of out.querySelectorAll('.bqplot')) {
+                const w = fig.getBoundingClientRect().width;
+                if (w < minFigure) problems.push(`${where}: a panel figure only ${Math.round(w)} px wide`);
+            }
+            for (const el of out.querySelectorAll('.morolab-panel .widget-html-content, .morolab-panel .widget-label, .morolab-panel .widget-readout')) {
+                if (!el.textContent.trim()) continue;
+                const c = contrast(el);
+                if (c < args[1]) problems.push(`${where}: "${el.textContent.trim().slice(0, 40)}" has contrast ${c.toFixed(2)}:1`);
+            }
+            for (const el of out.querySelectorAll('.widget-label')) {
+                if (el.scrollWidth > el.clientWidth + 1)
+                    problems.push(`${where}: the label "${el.textContent}" is cut off`);
+            }
+        }
+    });
+    const text = nb.innerText;
+    for (const bad of ['Error displaying widget', 'Failed to load model class', 'Traceback (most recent call last)'])
+        if (text.includes(bad)) problems.push(`the page reads "${bad}"`);
+    problems.push(...[...nb.querySelectorAll('.jp-OutputArea-output[data-mime-type="application/vnd.jupyter.error"]')]
+        .map(e => `error output: ${e.innerText.slice(0, 300)}`));
+    problems.push(...[...nb.querySelectorAll('.jupyter-widgets-error-widget')].map(e => 'a widget error box'));
+    const reprs = [...nb.querySelectorAll('.jp-OutputArea-output')].filter(o => /^(VBox|HBox|Figure)\\(/.test(o.innerText.trim()));
+    problems.push(...reprs.map(o => `a widget shown as text: ${o.innerText.slice(0, 60)}`));
+    const measured = (sel) => [...nb.querySelectorAll(sel)].filter(e => e.getBoundingClientRect().width > 0).length;
+    return {problems, images: measured('.jp-OutputArea-output img'), figures: measured('.jp-OutputArea-output .bqplot'),
+            allImages: nb.querySelectorAll('.jp-OutputArea-output img').length,
+            imageOutputs: nb.querySelectorAll('.jp-OutputArea-output[data-mime-type="image/png"]').length};
 }"""
 
 
-def _settled_canvas(canvas, *, stash=False, diff=False, unlike=None, timeout=15.0, min_ink=2000):
-    """Wait until the canvas has ink, looks the same twice 0.3 s apart and (if given) differs
-    from the signature `unlike`; returns the signature."""
-    deadline = time.monotonic() + timeout
-    last = None
-    while time.monotonic() < deadline:
-        sig = canvas.evaluate(CANVAS_JS, {"stash": False, "diff": False})
-        if (last is not None and sig["ink"] >= min_ink and sig["hash"] == last["hash"]
-                and (unlike is None or sig["hash"] != unlike["hash"])):
-            return canvas.evaluate(CANVAS_JS, {"stash": stash, "diff": diff})
-        last = sig
-        time.sleep(0.3)
-    raise AssertionError(f"canvas did not settle{' into a new picture' if unlike else ''} "
-                         f"within {timeout} s: last {last}, before {unlike}")
+def _check_page(page, lab, browser, panel_figures: int | None = None) -> list[str]:
+    found = page.evaluate(PAGE_CHECKS_JS, [MIN_FIGURE_PX, MIN_CONTRAST])
+    problems = found["problems"]
+    # every figure was measured: each image output laid out, each panel figure drawn
+    if found["images"] != found["allImages"] or found["images"] < found["imageOutputs"]:
+        problems.append(f"measured {found['images']} of {found['allImages']} images "
+                        f"({found['imageOutputs']} image outputs)")
+    if panel_figures is not None and found["figures"] != panel_figures:
+        problems.append(f"{found['figures']} panel figures drawn, expected {panel_figures}")
+    outside = [u for u in browser.requests
+               if not u.startswith(lab.base) and not u.startswith(("data:", "blob:", "about:"))]
+    problems += [f"a request that leaves the server: {u}" for u in outside]
+    return problems
 
 
-def _run_scratch_cell(page, code: str) -> str:
-    """Append a code cell at the end of the notebook, run it, return its output text."""
-    cells = page.locator(".jp-Notebook .jp-Cell")
-    n = cells.count()
-    cells.nth(n - 1).locator(".jp-InputArea-prompt").click()
-    page.locator('.jp-NotebookPanel-toolbar [data-command="notebook:insert-cell-below"]').click()
-    new = cells.nth(n)
-    new.wait_for()
-    editor = new.locator(".cm-content")
-    editor.click()
-    page.keyboard.insert_text(code)  # no key events: no bracket auto-closing, no shortcuts
-    page.keyboard.press("Shift+Enter")
-    output = new.locator(".jp-OutputArea-output")
-    output.filter(has_text=re.compile("END|Error")).first.wait_for()
-    return "\n".join(output.all_inner_texts())
+@pytest.mark.parametrize("notebook", LESSONS + EXERCISES, ids=lambda p: p.stem)
+def test_notebook_runs_and_fits_in_the_browser(course, page, notebook, tmp_path):
+    lab, browser = course
+    try:
+        labdriver.open_notebook(page, lab, f"{notebook.parent.name}/{notebook.name}")
+        assert set(labdriver.LABEXTENSIONS) <= labdriver.served_extensions(page)
+        labdriver.run_all(page)
+        time.sleep(1.0)  # the last outputs' front ends (widgets, images) settle
+        problems = _check_page(page, lab, browser, PANEL_FIGURES.get(notebook.stem, 0))
+        assert not problems, f"{notebook.name}:\n" + "\n".join(problems)
+        if notebook.stem.startswith("06"):
+            _lesson_6_defaults_and_refusal(page)
+    except BaseException:
+        _evidence(course, tmp_path)
+        raise
 
 
-def test_travel_time_panel_redraws_in_chromium(lab, tmp_path):
-    from playwright.sync_api import sync_playwright
-
-    base, token, log_path = lab
-    console = []
-    with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, timeout=30_000)
-        page = browser.new_page(viewport={"width": 1400, "height": 1000})
-        page.set_default_timeout(UI_TIMEOUT_MS)
-        page.on("console", lambda m: console.append(f"{m.type}: {m.text}") if m.type in ("error", "warning") else None)
-        page.on("pageerror", lambda e: console.append(f"pageerror: {e}"))
-        try:
-            _drive(page, base, token)
-        except BaseException:
-            shot = tmp_path / "failure.png"
-            try:
-                page.screenshot(path=str(shot), full_page=True)
-                (tmp_path / "failure.html").write_text(page.content())
-            except Exception as err:  # the browser may be gone
-                shot = f"(no screenshot: {err})"
-            print(f"screenshot: {shot}\nbrowser console:\n" + "\n".join(console[-30:]))
-            print(f"server log ({log_path}):\n" + log_path.read_text()[-3000:])
-            raise
-        finally:
-            browser.close()
+def _panel(page, label: str):
+    return page.locator(".morolab-panel").filter(has=page.locator(".widget-label", has_text=label)).first
 
 
-def _drive(page, base, token):
-    page.goto(f"{base}/lab/tree/{NOTEBOOK.name}?reset&token={token}")
-    config = json.loads(page.locator("#jupyter-config-data").text_content())
-    served = {ext["name"] for ext in config["federated_extensions"]}
-    assert set(LABEXTENSIONS) <= served, f"server offers front ends {served}, not all of {LABEXTENSIONS}"
+def _slider(panel, page, label: str):
+    return panel.locator(".widget-slider").filter(has=page.locator(".widget-label", has_text=label))
 
-    # The kernel must exist and be idle before Run All, or the "Select Kernel" dialog pops up.
-    kernel_status = page.locator('.jp-StatusBar-TextItem[title^="Change kernel"]')
-    page.wait_for_function(
-        "el => el && el.textContent.trim().endsWith('| Idle') && !el.textContent.startsWith('No Kernel')",
-        arg=kernel_status.element_handle(), timeout=UI_TIMEOUT_MS)
 
-    page.locator(".lm-MenuBar-itemLabel", has_text=re.compile(r"^Run$")).click()
-    page.locator('.lm-Menu-item[data-command="runmenu:run-all"]').click()
-
-    # Run All is done when every code cell shows an execution count (none "[*]" or "[ ]") and
-    # the lesson's self-tests printed their "ok".
-    outputs = page.locator(".jp-OutputArea-output")
-    outputs.filter(has_text="ok: the panel follows its sliders").wait_for()
-    page.wait_for_function("""() => {
-        const prompts = [...document.querySelectorAll('.jp-Notebook .jp-CodeCell .jp-InputArea-prompt')];
-        return prompts.length > 0 && prompts.every(p => /\\[\\d+\\]/.test(p.textContent));
-    }""")
-
-    # The panel: the output with the "t1 [s]" slider and an ipympl canvas. A broken front end
-    # shows instead the plain-text "VBox(...)" repr (no widget manager), or an error widget where
-    # the figure should be: "Failed to load model class 'MPLCanvasModel'...", which ipywidgets 8
-    # in JupyterLab 4 may render as an icon reading "Click to show javascript error." and keep
-    # the message for the click (seen when ipympl's front end does not load).
-    panel = outputs.filter(has=page.locator(".widget-label", has_text="t1 [s]")).filter(
-        has=page.locator(".jupyter-matplotlib-canvas-div canvas"))
-    broken = (page.get_by_text("Failed to load model class")
-              .or_(page.locator(".jupyter-widgets-error-widget"))
-              .or_(outputs.filter(has_text="VBox(")))
-    panel.or_(broken).first.wait_for()
-    assert broken.count() == 0, f"widget front end broken: {broken.all_inner_texts()}"
-    for label in ("t1 [s]", "margin [°/s]", "slots k"):
-        assert panel.locator(".widget-slider .widget-label", has_text=label).count() == 1, label
-    t1 = panel.locator(".widget-slider").filter(has=page.locator(".widget-label", has_text="t1 [s]"))
-    handle, readout = t1.locator(".noUi-handle"), t1.locator(".widget-readout")
-    message = panel.locator(".widget-html")  # written by the kernel after each re-plan
-    canvas = panel.locator(".jupyter-matplotlib-canvas-div canvas").first
-
-    # After Run All the lesson's self-test put t1 back at t1,max.
-    panel.scroll_into_view_if_needed()
-    page.wait_for_function("el => el.textContent.includes('t1 = 0.652 s')", arg=message.element_handle())
-    t1_before = float(readout.inner_text())  # shown as .3f; aria-valuenow is rounded further
-    assert t1_before == pytest.approx(0.652, abs=1e-9), t1_before
-    kernel_before = _kernel_state(page)
-    assert kernel_before["t1"] == pytest.approx(t1_before, abs=1e-3), kernel_before
-    assert kernel_before["duration"] == pytest.approx(kernel_before["t1"], abs=1e-9), kernel_before
-    panel.scroll_into_view_if_needed()
-    before = _settled_canvas(canvas, stash=True)
-
-    # Move t1 the way a student can: type into the readout box and press Enter.
+def _type(slider, value: str):
+    readout = slider.locator(".widget-readout")
     readout.click()
-    readout.fill(f"{T1_NEW}")
+    readout.fill(value)
     readout.press("Enter")
 
-    page.wait_for_function(f"el => el.textContent.includes('t1 = {T1_NEW:.3f} s')", arg=message.element_handle())
-    assert float(readout.inner_text()) == pytest.approx(T1_NEW, abs=1e-9)
-    assert float(handle.get_attribute("aria-valuenow")) == pytest.approx(T1_NEW, abs=0.05)
-    after = _settled_canvas(canvas, diff=True, unlike=before)
-    assert (after["w"], after["h"]) == (before["w"], before["h"]), (before, after)
-    print(f"canvas before {before}, after {after}")
-    assert after["diff"] > 500, f"only {after['diff']} pixels changed: {before} -> {after}"
 
-    # The kernel agrees: the slider's value and the plan's duration moved.
-    kernel_after = _kernel_state(page)
-    assert kernel_after["t1"] == pytest.approx(T1_NEW, abs=1e-9)
-    assert kernel_after["duration"] == pytest.approx(T1_NEW, abs=1e-9)
-    assert kernel_after["peak"] > kernel_before["peak"] + 20, (kernel_before, kernel_after)
+def _lesson_6_defaults_and_refusal(page):
+    """After Run All the panel shows the text's defaults; a refused plan says why in the panel."""
+    panel = _panel(page, "via point 1")
+    panel.scroll_into_view_if_needed()
+    status = panel.locator(".widget-html-content").first
+    assert "via points 40° and 20°: reversal, reversal" in status.text_content(), status.text_content()
+    via1, via2 = _slider(panel, page, "via point 1"), _slider(panel, page, "via point 2")
+    assert via1.locator(".widget-readout").text_content() == "40" and via2.locator(".widget-readout").text_content() == "20"
+    assert panel.locator(".bqplot").count() == 2
+    _type(via1, "0")  # the start angle: no move in segment 1
+    page.wait_for_function("el => el.textContent.includes('Not re-planned')", arg=status.element_handle())
+    assert "segment 1" in status.text_content()
+    titles = panel.locator(".bqplot .mainheading")
+    assert "still showing the last plan (via points 40°, 20°)" in titles.first.text_content()
+    _type(via1, "60")
+    page.wait_for_function("el => el.textContent.includes('via points 60° and 20°')", arg=status.element_handle())
+    assert "Not re-planned" not in status.text_content()
 
-    assert broken.count() == 0, f"widget front end broken: {broken.all_inner_texts()}"
+
+#: The path of joint 1's planned velocity in a TravelTimeExplorer (its first Lines mark, first line).
+CURVE_JS = "el => [...el.querySelectorAll('.bqplot path.line')].map(p => p.getAttribute('d') || '').join('|')"
 
 
-def _kernel_state(page) -> dict:
-    code = ('import json as _json; print("MOROLAB-STATE " + _json.dumps({"t1": panel.t1.value, '
-            '"duration": panel.trajectory.duration, "peak": float(panel.curves[0].get_ydata().max())}) '
-            '+ " END")')
-    text = _run_scratch_cell(page, code)
-    assert "MOROLAB-STATE" in text, text
-    return json.loads(text.split("MOROLAB-STATE", 1)[1].rsplit("END", 1)[0])
+def test_travel_time_panel_follows_a_typed_value(course, page, tmp_path):
+    lab, browser = course
+    try:
+        labdriver.open_notebook(page, lab, "notebooks/04_synchronisation.ipynb")
+        labdriver.run_all(page)
+        panel = _panel(page, "travel time t1")
+        panel.scroll_into_view_if_needed()
+        status = panel.locator(".widget-html-content").first
+        page.wait_for_function("el => el.textContent.includes('t1 = 0.652 s')", arg=status.element_handle())
+        t1 = _slider(panel, page, "travel time t1")
+        assert float(t1.locator(".widget-readout").text_content()) == pytest.approx(0.652, abs=1e-9)
+        before = panel.evaluate(CURVE_JS)
+        assert before.count("L") > 50, "the figure has no curves"
+        _type(t1, "0.4")
+        page.wait_for_function("el => el.textContent.includes('t1 = 0.400 s')", arg=status.element_handle())
+        page.wait_for_function(f"el => ({CURVE_JS})(el) !== {json.dumps(before)}", arg=panel.element_handle())
+        state = labdriver.kernel_json(page, '{"t1": panel.t1.value, "duration": panel.trajectory.duration, '
+                                             '"peak": float(max(panel.curves.y[0]))}')
+        assert state["t1"] == pytest.approx(0.4, abs=1e-9) and state["duration"] == pytest.approx(0.4, abs=1e-9)
+        assert state["peak"] > 180, state  # joint 1 peaks near 186 °/s at t1 = 0.4 s
+        problems = _check_page(page, lab, browser, 1)
+        assert not problems, "\n".join(problems)
+    except BaseException:
+        _evidence(course, tmp_path)
+        raise
+
+
+def test_saved_lesson_shows_its_figures_when_reopened(course, page, tmp_path):
+    lab, browser = course
+    name = "notebooks/06_continuous_ptp.ipynb"
+    saved = lab.root / name
+    try:
+        labdriver.open_notebook(page, lab, name)
+        labdriver.run_all(page)
+        time.sleep(1.0)
+        page.locator(".lm-MenuBar-itemLabel", has_text=re.compile(r"^File$")).click()
+        page.locator('.lm-Menu-item[data-command="docmanager:save"]').click()
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            nb = json.loads(saved.read_text())
+            if "widgets" in nb["metadata"]:
+                break
+            time.sleep(0.3)
+        state = nb["metadata"]["widgets"]["application/vnd.jupyter.widget-state+json"]["state"]
+        pngs = sum("image/png" in o.get("data", {}) for c in nb["cells"] for o in c.get("outputs", []))
+        views = [o["data"]["application/vnd.jupyter.widget-view+json"]["model_id"]
+                 for c in nb["cells"] for o in c.get("outputs", [])
+                 if "application/vnd.jupyter.widget-view+json" in o.get("data", {})]
+        assert pngs >= 2, f"only {pngs} static figures saved as images"
+        assert views and all(v in state for v in views), "the panel's widget state was not saved"
+        assert any(m["model_name"] == "FigureModel" for m in state.values())
+
+        # Reopen the saved file in a fresh page with a fresh kernel that has run nothing: every
+        # figure must come from the file (images, and the panel's saved widget state).
+        for session in lab.api("GET", "/api/sessions") or []:
+            lab.api("DELETE", f"/api/sessions/{session['id']}")
+        labdriver.open_notebook(page, lab, name)
+        page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Cell").first.wait_for()
+        page.wait_for_function("""() => document.querySelectorAll(
+            '.jp-NotebookPanel:not(.lm-mod-hidden) .bqplot path.line').length >= 2""")
+        prompts = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-CodeCell .jp-InputArea-prompt")
+        assert "[*]" not in " ".join(prompts.all_text_contents()), "a cell ran on reopening"
+        images = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-OutputArea-output img")
+        assert images.count() == pngs
+        page.wait_for_function("""() => [...document.querySelectorAll('.jp-NotebookPanel:not(.lm-mod-hidden) .jp-OutputArea-output img')]
+            .every(i => i.complete && i.naturalWidth > 0)""")
+        panel = _panel(page, "via point 1")
+        assert "via points 40° and 20°" in panel.text_content()
+        problems = _check_page(page, lab, browser, 2)
+        assert not problems, "\n".join(problems)
+    except BaseException:
+        _evidence(course, tmp_path)
+        raise
