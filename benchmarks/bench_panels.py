@@ -4,8 +4,8 @@ Serves the lessons from a private JupyterLab, opens each panel's lesson in Debia
 runs all cells, then moves every control of the panel the way a student does (arrow keys on a
 slider's handle, a click on a toggle or checkbox) and times, in the page, from the key press
 (or pointer press) to the last redraw of the panel's figure: the last paint of an ipympl canvas,
-or the last change to a bqplot figure's SVG. A move counts as finished when the figure has been
-quiet for 0.7 s. Then it drags each slider's handle across a third of its track for two seconds
+or the last change to the panel's figure (a bqplot figure's SVG) or status line, counted once per
+animation frame. A move counts as finished when the panel has been quiet for 0.7 s. Then it drags each slider's handle across a third of its track for two seconds
 and counts the frames drawn while the mouse moves.
 
 A drag's "first frame" is timed from the first mouse move; a slider that sends its value only on
@@ -14,7 +14,7 @@ release (continuous_update=False) draws nothing while it moves.
 Prints, per control: median and 95th percentile of the latency (ms) over the moves, the drag's
 frames per second and the time from releasing the mouse to the last frame. Run, not asserted:
 
-    .venv/bin/python benchmarks/bench_panels.py [--moves 24] [--lessons 4,6,7] [--root DIR]
+    .venv/bin/python benchmarks/bench_panels.py [--moves 24] [--lessons 4,6,7] [--settle 12] [--root DIR]
 
 ``--root`` serves another copy of the course (a folder holding notebooks/); with PYTHONPATH
 pointing at another copy of the package, the kernels import that one (how the "before" figures
@@ -53,20 +53,25 @@ MOVE_TIMEOUT_S = 8.0
 HOOKS = """
 window.__redraws = [];
 window.__t0 = null;
+let frame = 0, lastFrame = -1;
+const tick = () => { frame++; requestAnimationFrame(tick); };
+requestAnimationFrame(tick);
+const record = () => { if (frame !== lastFrame) { lastFrame = frame; window.__redraws.push(performance.now()); } };
 const inPanel = el => el && el.closest && el.closest('[data-bench]');
+const isControl = el => el.closest('.widget-slider, .widget-toggle-buttons, .widget-checkbox, .widget-readout');
 const proto = CanvasRenderingContext2D.prototype, draw = proto.drawImage, put = proto.putImageData;
 proto.drawImage = function (...a) {
-    if (inPanel(this.canvas) && this.canvas.closest('.jupyter-matplotlib')) window.__redraws.push(performance.now());
+    if (inPanel(this.canvas) && this.canvas.closest('.jupyter-matplotlib')) record();
     return draw.apply(this, a);
 };
 proto.putImageData = function (...a) {
-    if (inPanel(this.canvas) && this.canvas.closest('.jupyter-matplotlib')) window.__redraws.push(performance.now());
+    if (inPanel(this.canvas) && this.canvas.closest('.jupyter-matplotlib')) record();
     return put.apply(this, a);
 };
 new MutationObserver(muts => {
     for (const m of muts) {
         const el = m.target.nodeType === 1 ? m.target : m.target.parentElement;
-        if (inPanel(el) && el.closest('.bqplot')) { window.__redraws.push(performance.now()); return; }
+        if (inPanel(el) && !isControl(el)) { record(); return; }
     }
 }).observe(document, {subtree: true, childList: true, attributes: true, characterData: true});
 for (const type of ['keydown', 'pointerdown'])
@@ -109,7 +114,7 @@ def _panel(page, pattern):
     return outputs.filter(has=page.locator(".widget-label", has_text=re.compile(pattern))).first
 
 
-def bench_lesson(page, lab, lesson: int, moves: int) -> list[tuple]:
+def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tuple]:
     notebook, controls = PANELS[lesson]
     labdriver.open_notebook(page, lab, f"notebooks/{notebook}")
     labdriver.run_all(page)
@@ -117,7 +122,7 @@ def bench_lesson(page, lab, lesson: int, moves: int) -> list[tuple]:
     panel = _panel(page, first[2])
     panel.scroll_into_view_if_needed()
     panel.evaluate("el => el.setAttribute('data-bench', '1')")
-    time.sleep(1.5)
+    time.sleep(settle)  # a student reads before touching the panel (lesson 7 prepares its values)
     rows = []
     for name, kind, pattern in controls:
         times, missed = [], 0
@@ -125,8 +130,8 @@ def bench_lesson(page, lab, lesson: int, moves: int) -> list[tuple]:
             slider = panel.locator(".widget-slider").filter(has=page.locator(".widget-label", has_text=re.compile(pattern)))
             handle = slider.locator(".noUi-handle")
             value = float(handle.get_attribute("aria-valuenow"))
-            top = float(handle.get_attribute("aria-valuemax"))
-            first_key = "ArrowLeft" if value >= top else "ArrowRight"
+            lo, hi = float(handle.get_attribute("aria-valuemin")), float(handle.get_attribute("aria-valuemax"))
+            first_key = "ArrowLeft" if value - lo > hi - value else "ArrowRight"  # towards the room
             other = "ArrowRight" if first_key == "ArrowLeft" else "ArrowLeft"
             handle.focus()
             for i in range(moves):
@@ -172,7 +177,7 @@ def _drag(page, slider, handle, seconds: float = 2.0, steps: int = 40):
     during = [t for t in redraws if start <= t <= end]
     fps = len(during) / ((end - start) / 1000)
     first = (redraws[0] - start) if redraws else None
-    tail = (redraws[-1] - end) if redraws else None
+    tail = max(0.0, redraws[-1] - end) if redraws else None  # 0: up to date when released
     return fps, first, tail
 
 
@@ -181,6 +186,8 @@ def main(argv=None):
     parser.add_argument("--moves", type=int, default=24, help="moves per control (default 24)")
     parser.add_argument("--lessons", default="4,6,7", help="lessons to measure (default 4,6,7)")
     parser.add_argument("--root", type=Path, default=labdriver.ROOT, help="the course folder to serve")
+    parser.add_argument("--settle", type=float, default=12.0,
+                        help="seconds between Run All and the first move (default 12)")
     parser.add_argument("--scale", type=float, default=1.0, help="device pixel ratio (2 for a high-DPI screen)")
     args = parser.parse_args(argv)
     lack = labdriver.missing()
@@ -189,7 +196,8 @@ def main(argv=None):
     lessons = [int(x) for x in args.lessons.split(",")]
     load = os.getloadavg()
     print(f"bench_panels: {args.moves} moves per control, {os.cpu_count()} CPUs, load average "
-          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the start, device scale {args.scale:g}")
+          f"{load[0]:.2f} {load[1]:.2f} {load[2]:.2f} at the start, device scale {args.scale:g}, "
+          f"{args.settle:g} s after Run All")
     scratch = Path(tempfile.mkdtemp(prefix="morolab-bench-"))
     try:
         root = scratch / "root"
@@ -204,7 +212,7 @@ def main(argv=None):
                     b.page.set_default_timeout(labdriver.UI_TIMEOUT_MS)
                 b.page.add_init_script(HOOKS)
                 for lesson in lessons:
-                    rows += bench_lesson(b.page, lab, lesson, args.moves)
+                    rows += bench_lesson(b.page, lab, lesson, args.moves, args.settle)
         print(f"{'lesson':>6} {'control':<11} {'moves':>5} {'median ms':>9} {'p95 ms':>7} "
               f"{'drag fps':>8} {'drag 1st ms':>11} {'release->last ms':>16}")
         for lesson, name, times, missed, drag in rows:

@@ -372,7 +372,13 @@ _PLAYER_ICONS = {
 class Animation:
     """A robot's motion as a self-contained HTML player (frames and controls in the notebook,
     nothing loaded from the web). ``animation`` is the matplotlib FuncAnimation, ``figure`` its
-    figure (closed once the frames are drawn), ``html`` the player."""
+    figure (closed once the frames are drawn), ``html`` the player.
+
+    >>> import morolab as ml
+    >>> anim = animate(ml.robot("rrr-scara"), ml.ptp([0, 0, 0], [30, 20, 10]), fps=5)
+    >>> "<img" in anim.html, "https://" in anim.html, "fa-play" in anim.html
+    (True, False, False)
+    """
 
     def __init__(self, animation):
         import re
@@ -385,7 +391,6 @@ class Animation:
         for cls, glyph in _PLAYER_ICONS.items():
             page = page.replace(f'<i class="{cls}"></i>', glyph)
         self.html = page
-        self.frames = animation._save_count if hasattr(animation, "_save_count") else None
 
     def _repr_html_(self) -> str:
         return self.html

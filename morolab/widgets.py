@@ -18,10 +18,8 @@ the status line says why and the figure's title says that it still shows the las
 
 from __future__ import annotations
 
-import atexit
 import html
-import threading
-import weakref
+import time
 
 import numpy as np
 
@@ -55,8 +53,10 @@ def snap(value: float, slider) -> float:
     """
     lo, hi, step = float(slider.min), float(slider.max), float(slider.step or 0)
     v = min(max(float(value), lo), hi)
-    if step <= 0 or v >= hi - step / 2:
-        return hi if v >= hi - (step / 2 if step > 0 else 0) else v
+    if step <= 0:
+        return v
+    if v >= hi - step / 2:
+        return hi  # the top of a range that is not a whole number of steps (t1,max) stays reachable
     decimals = max(0, -int(np.floor(np.log10(step))) + 3)
     return round(lo + round((v - lo) / step) * step, decimals)
 
@@ -79,14 +79,15 @@ def _scales() -> dict:
 
 
 def _figure(scales: dict, x_label: str, y_label: str, marks, *, height: int = 330, title: str = ""):
-    """A bqplot figure that fills its cell's width (never narrower than MIN_FIGURE_WIDTH)."""
+    """A bqplot figure that fills its cell's width (never narrower than MIN_FIGURE_WIDTH), with
+    room above the plot for a title (where a refused plan is announced)."""
     import bqplot as bq
 
     axes = [bq.Axis(scale=scales["x"], label=x_label, grid_lines="dashed", label_offset="36px"),
             bq.Axis(scale=scales["y"], label=y_label, side="left", grid_lines="dashed",
                     label_offset="46px", tick_format=".3~g")]
     return bq.Figure(marks=marks, axes=axes, title=title, animation_duration=0, padding_y=0.05,
-                     fig_margin={"top": 36 if title else 14, "bottom": 48, "left": 66, "right": 14},
+                     fig_margin={"top": 30, "bottom": 48, "left": 66, "right": 14},
                      layout=_w().Layout(width="100%", min_width=f"{MIN_FIGURE_WIDTH}px", height=f"{height}px"))
 
 
@@ -103,10 +104,12 @@ def _scatter(scales: dict, color: str, marker: str = "circle", size: int = 24, f
                       fill=fill, stroke=color, scales=scales)
 
 
-def _set(mark, x, y):
+def _set(mark, x, y, **traits):
     """New data for a mark in one message (x and y together, never a frame with one of them)."""
     with mark.hold_sync():
         mark.x, mark.y = x, y
+        for name, value in traits.items():
+            setattr(mark, name, value)
 
 
 def _legend(entries) -> str:
@@ -124,16 +127,6 @@ def _legend(entries) -> str:
     items = [f"<span style='margin-right:1.2em;white-space:nowrap'><span style='{shapes[s].format(c=c)}'></span> "
              f"{html.escape(text)}</span>" for c, s, text in entries]
     return f"<div style='font-size:90%;line-height:1.8'>{''.join(items)}</div>"
-
-
-_PRECOMPUTING: "weakref.WeakSet[LineExplorer]" = weakref.WeakSet()
-
-
-@atexit.register
-def _stop_precomputing():
-    """Background work stops before the interpreter does (a thread inside numpy at exit aborts)."""
-    for panel in list(_PRECOMPUTING):
-        panel.stop()
 
 
 class _Panel:
@@ -179,7 +172,7 @@ class _Panel:
         self.error = None
         self.message.value = f"<span role='status'>{html.escape(text)}</span>"
         for fig in self.figures:
-            fig.title = getattr(fig, "_morolab_title", "")
+            fig.title = ""
 
     def _refuse(self, err: Exception, shown: str):
         """The planner refused the controls' values: say why, and say which plan is still drawn."""
@@ -232,9 +225,9 @@ class TravelTimeExplorer(_Panel):
                            stroke_width=0, opacities=[0.0])
         self.curves = _lines(sc, n, colors=colors, stroke_width=1.2, opacities=[0.55] * n)
         self.steps = _lines(sc, n, colors=colors, stroke_width=2)
-        self.dots = [_scatter(sc, c, size=20) for c in colors]
-        self.raised = [_scatter(sc, c, "triangle-up", size=48, fill=False) for c in colors]
-        marks = [self.band, self.curves, self.steps, *self.dots, *self.raised]
+        self.dots = _scatter(sc, colors[0], size=20)  # every joint's in one mark, coloured per point
+        self.raised = _scatter(sc, colors[0], "triangle-up", size=48, fill=False)
+        marks = [self.band, self.curves, self.steps, self.dots, self.raised]
         self.figure = _figure(sc, "time [s]", "velocity [°/s]", marks)
         self.figures = [self.figure]
         self.legend = w.HTML(_legend(
@@ -270,13 +263,16 @@ class TravelTimeExplorer(_Panel):
         state = traj.sample(200)
         t_steps = np.repeat(np.append(sched.t, sched.duration), 2)[1:-1]
         v_steps = np.repeat(sched.velocity, 2, axis=0)
-        _set(self.band, [0.0, traj.duration], [[-self.v_min] * 2, [self.v_min] * 2])
+        if self.band.x[-1] != traj.duration:
+            _set(self.band, [0.0, traj.duration], [[-self.v_min] * 2, [self.v_min] * 2])
         _set(self.curves, state.t, state.v.T)
         _set(self.steps, t_steps, v_steps.T)
-        for j in range(traj.joints):
-            up = sched.raised[:, j]
-            _set(self.dots[j], sched.sample_t, sched.planned[:, j])
-            _set(self.raised[j], sched.sample_t[up], sched.velocity[up, j])
+        joint = np.repeat(np.arange(traj.joints)[None, :], len(sched.t), axis=0)  # (slots, joints)
+        colors = [COLORS[j % len(COLORS)] for j in joint.T.ravel()]
+        _set(self.dots, np.tile(sched.sample_t, traj.joints), sched.planned.T.ravel(), colors=colors)
+        up = sched.raised.T.ravel()
+        _set(self.raised, np.tile(sched.sample_t, traj.joints)[up], sched.velocity.T.ravel()[up],
+             colors=[c for c, u in zip(colors, up) if u] or [COLORS[0]])
         pwm = np.abs(sched.pwm[sched.pwm != 0])
         self._say(
             f"t1 = {traj.duration:.3f} s (t1,max = {self.t1_max:.3f} s); peak velocity "
@@ -369,8 +365,10 @@ class LineExplorer(_Panel):
     figure draws how far the TCP is from the line against how far along the line it is.
 
     Every resolution on the slider is worked out once and kept: the first visit of a value
-    costs a simulation (about 0.1 s), later ones only the drawing; ``precompute=True`` works
-    out the others in a background thread as soon as the panel exists.
+    costs a simulation (about 0.1 s), later ones only the drawing. With ``precompute=True``, in
+    a running kernel, the others are worked out one at a time whenever the kernel is idle and
+    the slider has rested for a second, nearest first (about 6 s for all 57 on an idle machine),
+    so that dragging the slider soon finds them all ready.
 
     >>> panel = LineExplorer()
     >>> panel.path.n
@@ -401,22 +399,11 @@ class LineExplorer(_Panel):
         self.path = None
         self.results: dict[str, dict] = {}
         self._cache: dict[float, tuple] = {}
-        self._lock = threading.Lock()
-        self._stopping = threading.Event()
-        self._worker = None
+        self._moved = 0.0  # time.monotonic() of the slider's last move
         self.resolution.observe(lambda change: self.update(), names="value")
         self.update()
         if precompute:
-            self._worker = threading.Thread(target=self._precompute, daemon=True, name="LineExplorer")
-            _PRECOMPUTING.add(self)
-            self._worker.start()
-
-    def stop(self):
-        """Stop working out the other resolutions in the background (they are then worked out
-        when the slider reaches them)."""
-        self._stopping.set()
-        if self._worker is not None:
-            self._worker.join(5.0)
+            self._precompute_when_idle()
 
     def _controls(self):
         return [self.resolution]
@@ -430,9 +417,8 @@ class LineExplorer(_Panel):
 
         from . import SimBackend, linear, linear_stepping
 
-        with self._lock:
-            if resolution in self._cache:
-                return self._cache[resolution]
+        if resolution in self._cache:
+            return self._cache[resolution]
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SmallMoveWarning)
             traj = linear(self.start, self.goal, robot=self.robot, resolution=resolution)
@@ -454,23 +440,43 @@ class LineExplorer(_Panel):
             out[mode] = (s[keep] * np.linalg.norm(d), off[keep], rec.metrics())
         along_points = (traj.poses[:, pos] - a) @ d / np.linalg.norm(d)
         result = (traj, along_points, out)
-        with self._lock:
-            self._cache[resolution] = result
+        self._cache[resolution] = result
         return result
 
-    def _precompute(self):
-        here = snap(self.resolution.value, self.resolution)
+    def _precompute_when_idle(self, delay: float = 0.05, rest: float = 1.0):
+        """Work out the next resolution not yet kept (nearest the slider's first), then come back
+        when the kernel's event loop is free again. Outside a running loop it does nothing."""
+        import asyncio
+
+        try:
+            loop = asyncio.get_running_loop()
+        except RuntimeError:
+            return
         values = np.arange(self.resolution.min, self.resolution.max + 1e-9, self.resolution.step)
-        for v in sorted(values, key=lambda v: abs(v - here)):
-            if self._stopping.is_set():
+
+        refused: set[float] = set()
+
+        def step():
+            if time.monotonic() - self._moved < rest:  # the student is moving it: keep out of the way
+                loop.call_later(rest, step)
                 return
+            here = snap(self.resolution.value, self.resolution)
+            todo = [v for v in (snap(float(x), self.resolution) for x in values)
+                    if v not in self._cache and v not in refused]
+            if not todo:
+                return
+            nearest = min(todo, key=lambda v: abs(v - here))
             try:
-                self._work(snap(float(v), self.resolution))
+                self._work(nearest)
             except MorolabError:
-                continue
+                refused.add(nearest)  # the slider will say why when it gets there
+            loop.call_later(delay, step)
+
+        loop.call_later(delay, step)
 
     def update(self):
         """Re-plan (or take the kept result) for the slider's resolution and redraw."""
+        self._moved = time.monotonic()
         res = snap(self.resolution.value, self.resolution)
         try:
             traj, along_points, out = self._work(res)
