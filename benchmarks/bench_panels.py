@@ -176,7 +176,7 @@ def _drag(page, slider, handle, seconds: float = 2.0, steps: int = 40):
     redraws = _wait_quiet(page)
     during = [t for t in redraws if start <= t <= end]
     fps = len(during) / ((end - start) / 1000)
-    first = (redraws[0] - start) if redraws else None
+    first = max(0.0, redraws[0] - start) if redraws else None  # 0: drawn as the mouse pressed
     tail = max(0.0, redraws[-1] - end) if redraws else None  # 0: up to date when released
     return fps, first, tail
 
