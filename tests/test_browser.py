@@ -13,6 +13,9 @@ in a 1366 px window with the file browser open (a notebook column of about 930 p
 - type a travel time into lesson 4's panel and see the figure and the kernel follow;
 - save lesson 6, reopen it in a fresh page with a fresh kernel that runs nothing, and see every
   figure (images, and the panel drawn from its saved widget state), with no "model not found".
+  (With "No Kernel" chosen, JupyterLab's widget manager does not read saved widget state at
+  all: it asks the kernel first and gives up when there is none. Static figures are images and
+  show either way.)
 
 It needs /usr/bin/chromium (Debian's ``chromium`` package) and the ``playwright`` Python
 package (no ``playwright install``). Without them it skips, naming what is missing; with CI=true
