@@ -296,6 +296,9 @@ class ViaPointExplorer(_Panel):
     >>> panel.via1.value = 0.0                      # the start angle again: refused, and said so
     >>> panel.error
     'no joint moves at least 1° in segment 1 (point 1 to point 2): from [0.0] to [0.0]. Drop the repeated point or move it further.'
+    >>> panel.via1.value, panel.via2.value = 40.0, 69.00000000000003   # float noise from a browser
+    >>> panel.error, float(panel.trajectory.waypoints[2, 0])          # planned at 69°, 1° from the goal
+    (None, 69.0)
     """
 
     def __init__(self, start: float = 0.0, via=(40.0, 20.0), goal: float = 70.0, *, rest_at_zero: bool = True):
