@@ -221,8 +221,12 @@ class TravelTimeExplorer(_Panel):
         n = self.start.size
         colors = COLORS[:n]
         sc = _scales()
+        # one time axis, 0..t1,max, for every t1: a shorter move is seen to be shorter, and the
+        # band below v_min is drawn once
+        sc["x"].min, sc["x"].max = 0.0, float(self.t1_max)
         self.band = _lines(sc, 2, colors=[BAND], fill="between", fill_colors=[BAND], fill_opacities=[0.12],
                            stroke_width=0, opacities=[0.0])
+        self.band.x, self.band.y = [0.0, float(self.t1_max)], [[-self.v_min] * 2, [self.v_min] * 2]
         self.curves = _lines(sc, n, colors=colors, stroke_width=1.2, opacities=[0.55] * n)
         self.steps = _lines(sc, n, colors=colors, stroke_width=2)
         self.dots = _scatter(sc, colors[0], size=20)  # every joint's in one mark, coloured per point
@@ -263,8 +267,6 @@ class TravelTimeExplorer(_Panel):
         state = traj.sample(200)
         t_steps = np.repeat(np.append(sched.t, sched.duration), 2)[1:-1]
         v_steps = np.repeat(sched.velocity, 2, axis=0)
-        if self.band.x[-1] != traj.duration:
-            _set(self.band, [0.0, traj.duration], [[-self.v_min] * 2, [self.v_min] * 2])
         _set(self.curves, state.t, state.v.T)
         _set(self.steps, t_steps, v_steps.T)
         joint = np.repeat(np.arange(traj.joints)[None, :], len(sched.t), axis=0)  # (slots, joints)
