@@ -280,7 +280,11 @@ class MotorBelief:
         names = ["dead_band", *_PARAMS]
         J = self.cloud.x.shape[0]
         if axes is None:
-            fig, axes = plt.subplots(1, len(names), figsize=(2.2 * len(names), 2.4))
+            cols = min(3, len(names))  # at most 8 inches wide: a notebook column
+            rows = -(-len(names) // cols)
+            fig, axes = plt.subplots(rows, cols, figsize=(2.5 * cols, 2.2 * rows), squeeze=False)
+            for ax in np.ravel(axes)[len(names):]:
+                ax.set_visible(False)
         else:
             fig = np.ravel(axes)[0].figure
         for ax, name in zip(np.ravel(axes), names):

@@ -54,7 +54,7 @@ class ControlPanel:
         self.table = w.HTML()
         self.output = w.Output()
         with plt.ioff():
-            self.figure, self.axes = plt.subplots(1, 2, figsize=(10, 3.8))
+            self.figure, self.axes = plt.subplots(2, 1, figsize=(7, 6.4))
         plt.close(self.figure)  # shown through the Output only
         self.recording = None
         self.metrics: dict = {}

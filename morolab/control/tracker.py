@@ -189,7 +189,7 @@ class Trace:
         import matplotlib.pyplot as plt
 
         joints = range(self.q_ref.shape[1]) if joint is None else [joint]
-        fig, axes = plt.subplots(2, len(joints), figsize=(4 * len(joints), 5), squeeze=False, sharex=True)
+        fig, axes = plt.subplots(2, len(joints), figsize=(min(8.0, 3.5 * len(joints)), 5), squeeze=False, sharex=True)
         for col, j in enumerate(joints):
             ax = axes[0, col]
             ax.plot(self.t, self.q_ref[:, j], label="reference")
