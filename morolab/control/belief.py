@@ -284,7 +284,8 @@ class MotorBelief:
             rows = -(-len(names) // cols)
             fig, axes = plt.subplots(rows, cols, figsize=(2.5 * cols, 2.2 * rows), squeeze=False)
             for ax in np.ravel(axes)[len(names):]:
-                ax.set_visible(False)
+                ax.remove()
+            axes = np.ravel(axes)[: len(names)]
         else:
             fig = np.ravel(axes)[0].figure
         for ax, name in zip(np.ravel(axes), names):
