@@ -132,7 +132,7 @@ def _derivative_coefficients(c: np.ndarray, derivative: int) -> np.ndarray:
     return out
 
 
-def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True) -> np.ndarray:
+def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True, out: np.ndarray | None = None) -> np.ndarray:
     """Evaluate polynomials (ascending coefficients on the last axis) at times ``t``.
 
     ``coefficients`` has shape ``(..., n + 1)`` (for example ``(joints, 4)``). With ``outer``
@@ -140,7 +140,8 @@ def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True) -> np.
     ``t.shape + coefficients.shape[:-1]``, one row per time, one column per joint. With
     ``outer=False`` the times broadcast element by element against ``coefficients.shape[:-1]``
     instead (each polynomial at its own times: many segments at once).
-    ``derivative`` 0 gives position, 1 velocity, 2 acceleration, 3 jerk.
+    ``derivative`` 0 gives position, 1 velocity, 2 acceleration, 3 jerk. ``out``, an array of
+    the result's shape, receives the values instead of a new array.
 
     >>> c = cubic_coefficients([0, 0], [10, -10], 0, 0, 1.0)
     >>> evaluate(c, [0.0, 0.5, 1.0])
@@ -166,11 +167,12 @@ def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True) -> np.
                 f"with outer=False, t (shape {t.shape}) must broadcast against the coefficients' "
                 f"leading shape {c.shape[:-1]}."
             ) from None
-    return _horner(_derivative_coefficients(c, derivative), t, outer)
+    return _horner(_derivative_coefficients(c, derivative), t, outer, out)
 
 
-def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True) -> np.ndarray:
-    """Evaluate ascending coefficients ``d`` at ``t`` (no checks; see :func:`evaluate`)."""
+def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True, out: np.ndarray | None = None) -> np.ndarray:
+    """Evaluate ascending coefficients ``d`` at ``t`` (no checks; see :func:`evaluate`), into
+    ``out`` when given (an array of the result's shape)."""
     if outer:
         tt = t.reshape(t.shape + (1,) * (d.ndim - 1))
         shape = t.shape + d.shape[:-1]
@@ -180,7 +182,7 @@ def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True) -> np.ndarray:
     top = d.shape[-1] - 1
     while top > 0 and not d[..., top].any():  # a derivative's zero padding costs nothing
         top -= 1
-    out = np.empty(shape)
+    out = np.empty(shape) if out is None else out
     out[...] = d[..., top]
     for k in range(top - 1, -1, -1):  # Horner, in place
         out *= tt
@@ -328,6 +330,18 @@ def _cubic_roots(b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
     return out - step
 
 
+def _cubic_peaks(c: np.ndarray, t1: np.ndarray) -> np.ndarray:
+    """max |v| over [0, t1] of cubics ``c`` (rows, 4): at the ends, or where a = 2 c2 + 6 c3 t = 0."""
+    c1, c2, c3 = c[:, 1], c[:, 2], c[:, 3]
+    end = np.abs(c1 + t1 * (2 * c2 + 3 * c3 * t1))
+    peaks = np.maximum(np.abs(c1), end)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        root = -c2 / (3 * c3)
+        inside = (root > 0) & (root < t1)  # False where c3 = 0 (NaN or infinite root)
+        at_root = np.abs(c1 + root * (2 * c2 + 3 * c3 * root))
+    return np.where(inside, np.maximum(peaks, at_root), peaks)
+
+
 def peak_speeds(coefficients, t1) -> np.ndarray:
     """The largest |v| (°/s) each polynomial reaches over [0, t1]: exact, from the roots of its
     acceleration (cubics and quintics, whose accelerations are at most cubic).
@@ -347,6 +361,8 @@ def peak_speeds(coefficients, t1) -> np.ndarray:
     lead = c.shape[:-1]
     flat = c.reshape(-1, c.shape[-1])
     hi = np.broadcast_to(as_float_array(t1, "t1", unit="s"), lead).reshape(-1)
+    if flat.shape[1] <= 4:  # a cubic: its acceleration is a line, with one root in closed form
+        return _cubic_peaks(np.pad(flat, ((0, 0), (0, 4 - flat.shape[1]))), hi).reshape(lead)
     vel = _derivative_coefficients(flat, 1)
     acc = np.zeros((flat.shape[0], 4))
     width = min(4, flat.shape[1])

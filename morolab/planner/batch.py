@@ -134,11 +134,16 @@ def _motion_limits(robot, coefficients, times, ok, out: _Refusals) -> None:
 
 def _commands(velocity: np.ndarray, slot_t: np.ndarray, ok: np.ndarray, servos, out: _Refusals) -> np.ndarray:
     """PWM of every planned move's slots; a move whose command the servo cannot make is refused."""
-    n, k, joints = velocity.shape
-    commanded = velocity if ok.all() else np.where(ok[:, None, None], velocity, 0.0)
+    native = velocity.transpose(0, 2, 1)  # (moves, joints, slots): how sample_slots lays it out
+    if not ok.all():
+        native = np.where(ok[:, None, None], native, 0.0)
     try:
-        return to_pwm(commanded.reshape(-1, joints), slot_t.ravel(), servos).reshape(n, k, joints)
-    except MotorLimitError:
+        pwm = np.empty(native.shape, dtype=int)
+        for servo in dict.fromkeys(servos):  # each distinct servo once, on all of its joints
+            cols = [j for j, other in enumerate(servos) if other == servo]
+            pwm[:, cols] = servo.to_pwm(native[:, cols]) if len(cols) < len(servos) else servo.to_pwm(native)
+        return pwm.transpose(0, 2, 1)
+    except MotorLimitError:  # find the moves, with the single call's words for each
         pwm = np.zeros(velocity.shape, dtype=int)
         for i in np.flatnonzero(ok):
             try:
@@ -210,9 +215,10 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
     arrays = {name: np.empty(shape, dtype=dtype) for name, shape, dtype in (
         ("goal", (n, joints), float), ("moving", (n, joints), bool), ("t1", (n,), float), ("t1_max", (n,), float),
         ("rest", (n, joints), float), ("a0", (n, joints), float), ("a1", (n, joints), float),
-        ("coefficients", (n, joints, width), float), ("slot_t", (n, k), float), ("sample_t", (n, k), float),
-        ("planned", (n, k, joints), float), ("velocity", (n, k, joints), float), ("pwm", (n, k, joints), int),
-        ("raised", (n, k, joints), bool))}
+        ("coefficients", (n, joints, width), float), ("slot_t", (n, k), float), ("sample_t", (n, k), float))}
+    for name, dtype in (("planned", float), ("velocity", float), ("pwm", int), ("raised", bool)):
+        # (moves, slots, joints) to read, laid out (moves, joints, slots) as the slots are worked out
+        arrays[name] = np.empty((n, joints, k), dtype=dtype).transpose(0, 2, 1)
     notes: list = []
     for i in range(0, n, CHUNK):
         rows = slice(i, min(n, i + CHUNK))
@@ -234,11 +240,11 @@ def _plan_chunk(plan: Resolved, q0, q1, robot, k: int, offset: float, out: "_Par
     if robot is not None:
         _motion_limits(robot, coefficients, times, out.ok.copy(), out)
     slot_t, sample_t, planned, velocity, raised = sample_slots(
-        coefficients, times, np.zeros(len(times)), moving, direction, k, offset, plan.v_min)
+        coefficients, times, np.zeros(len(times)), moving, direction, k, offset, plan.v_min, out=into)
     into["pwm"][...] = _commands(velocity, slot_t, out.ok.copy(), plan.servos, out)
     nan = np.where(out.ok, 0.0, np.nan)
     for name, value in (("goal", goal), ("moving", moving), ("t1", times + nan), ("t1_max", limits), ("rest", rest),
                         ("a0", a0), ("a1", a1), ("coefficients", coefficients + nan[:, None, None]), ("slot_t", slot_t),
-                        ("sample_t", sample_t), ("planned", planned), ("velocity", velocity), ("raised", raised)):
+                        ("sample_t", sample_t)):  # the slots' arrays are written in place
         into[name][...] = value
     return notes

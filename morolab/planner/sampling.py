@@ -20,20 +20,22 @@ OFFSETS = {"midpoint": 0.5, "start": 0.0, "end": 1.0}
 
 
 def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, moving: np.ndarray,
-                 direction: np.ndarray, k: int, offset: float, v_min: np.ndarray):
+                 direction: np.ndarray, k: int, offset: float, v_min: np.ndarray, out: dict | None = None):
     """The k slots of each of S segments, all at once: ``coefficients`` (S, joints, n), their
     travel times ``t1`` and start times ``begin`` (S,), which joints are ``moving`` and in which
     ``direction`` (S, joints: +1 or -1 where moving, 0 where not). Returns per slot its start
     time and sampled instant (S, k), and per slot and joint the planned velocity, the commanded
-    one after the floor, and whether the floor raised it (S, k, joints)."""
+    one after the floor, and whether the floor raised it (S, k, joints). ``out`` may hold arrays
+    of that shape (``planned``, ``velocity``, ``raised``) to write into instead of new ones."""
     step = (t1 / k)[:, None]
     local = (np.arange(k) + offset) * step  # (S, k)
     t = begin[:, None] + np.arange(k) * step
     # worked out as (S, joints, k), time running along the last axis, then handed out as (S, k, joints)
-    planned = evaluate(coefficients[:, :, None, :], local[:, None, :], derivative=1, outer=False)
+    native = {name: None if out is None else out[name].transpose(0, 2, 1) for name in ("planned", "velocity", "raised")}
+    planned = evaluate(coefficients[:, :, None, :], local[:, None, :], derivative=1, outer=False, out=native["planned"])
     sign = direction[:, :, None]
-    velocity = planned * sign  # the speed in the direction of travel (negative if it backs up)
-    raised = (velocity < v_min[:, None]) & moving[:, :, None]
+    velocity = np.multiply(planned, sign, out=native["velocity"])  # the speed in the direction of travel
+    raised = np.logical_and(velocity < v_min[:, None], moving[:, :, None], out=native["raised"])
     np.maximum(velocity, v_min[:, None], out=velocity)  # the floor
     velocity *= sign  # back to signed velocity; 0 for joints that do not move
     planned, velocity, raised = (x.transpose(0, 2, 1) for x in (planned, velocity, raised))  # views
