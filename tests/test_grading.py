@@ -353,3 +353,20 @@ def test_an_assignment_can_score_forbidden_calls_zero(tmp_path):
     assert zeroed["score"] == 0.0 and "scored 0" in zeroed["exercises"][0]["note"]
     with pytest.raises(ml.InvalidInputError, match="hidden cases run only in the instructor's grader"):
         ml.grading.check("cubic", lambda *a: [0, 0, 0, 0], hidden=True)
+
+
+def test_an_environment_under_tmp_is_bound_onto_the_sandboxs_private_tmp(monkeypatch):
+    """A clone (and its .venv) under /tmp must stay visible inside the sandbox: the private /tmp
+    is mounted first and the environment bound onto it, not hidden under it."""
+    import shutil as _shutil
+
+    from morolab.grading import sandbox
+
+    if _shutil.which("bwrap") is None:
+        pytest.skip("bubblewrap is not installed (script/bootstrap --test installs it as root)")
+    monkeypatch.setattr(sandbox, "_bind_roots", lambda: ["/tmp/course/.venv", "/opt/lab/morolab"])
+    monkeypatch.setattr(sandbox, "_bwrap_problem", lambda argv: None)
+    argv = sandbox._layers(64, 12345).argv
+    tmpfs = argv.index("/tmp", argv.index("--tmpfs"))
+    bind = max(i for i, a in enumerate(argv) if a == "/tmp/course/.venv")
+    assert tmpfs < bind, argv

@@ -100,15 +100,17 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
                 argv += ["--symlink", os.readlink(target), str(target)]
             elif target.is_dir():
                 argv += ["--ro-bind", str(target), str(target)]
+        # the private /tmp first: an environment that lives under /tmp is bound onto it afterwards,
+        # instead of being hidden by it
+        argv += ["--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/tmp",
+                 "--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/scratch"]
         made = set()
         for bind in _bind_roots():
             for parent in _parents(bind):
-                if parent not in made and parent not in ("/usr", "/etc"):
+                if parent not in made and parent not in ("/usr", "/etc", "/tmp"):
                     argv += ["--perms", "0755", "--dir", parent]
                     made.add(parent)
             argv += ["--ro-bind", bind, bind]
-        argv += ["--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/tmp",
-                 "--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/scratch"]
         problem = _bwrap_problem(tuple(argv))
         if problem:
             layers.off.append(f"bubblewrap cannot make its sandbox here ({problem}): notebooks can read the files "
