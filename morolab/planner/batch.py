@@ -134,15 +134,9 @@ def _motion_limits(robot, coefficients, times, ok, out: _Refusals) -> None:
 
 def _commands(velocity: np.ndarray, slot_t: np.ndarray, ok: np.ndarray, servos, out: _Refusals) -> np.ndarray:
     """PWM of every planned move's slots; a move whose command the servo cannot make is refused."""
-    native = velocity.transpose(0, 2, 1)  # (moves, joints, slots): how sample_slots lays it out
-    if not ok.all():
-        native = np.where(ok[:, None, None], native, 0.0)
+    commanded = velocity if ok.all() else np.where(ok[:, None, None], velocity, 0.0)
     try:
-        pwm = np.empty(native.shape, dtype=int)
-        for servo in dict.fromkeys(servos):  # each distinct servo once, on all of its joints
-            cols = [j for j, other in enumerate(servos) if other == servo]
-            pwm[:, cols] = servo.to_pwm(native[:, cols]) if len(cols) < len(servos) else servo.to_pwm(native)
-        return pwm.transpose(0, 2, 1)
+        return to_pwm(commanded, slot_t, servos)
     except MotorLimitError:  # find the moves, with the single call's words for each
         pwm = np.zeros(velocity.shape, dtype=int)
         for i in np.flatnonzero(ok):

@@ -43,21 +43,26 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, mo
 
 
 def to_pwm(velocity: np.ndarray, t: np.ndarray, servos) -> np.ndarray:
-    """Eq 17 per joint with that joint's servo; a speed beyond a servo's reach is refused."""
+    """Eq 17 per joint with that joint's servo; a speed beyond a servo's reach is refused.
+
+    ``velocity`` has the joints on its last axis and any shape before it (slots, or moves and
+    slots); ``t`` gives each command's time, with that leading shape. The PWM keeps the
+    velocity's memory layout.
+    """
     groups = {s: [j for j, other in enumerate(servos) if other == s] for s in dict.fromkeys(servos)}
     if len(groups) == 1:  # one servo type on every joint: its conversion on the whole array
         groups = {servos[0]: slice(None)}
-    pwm = np.empty(velocity.shape, dtype=int)
+    pwm = np.empty_like(velocity, dtype=int)
     for s, cols in groups.items():  # each distinct servo once, on all of its joints
         try:
-            pwm[:, cols] = s.to_pwm(velocity[:, cols])
+            pwm[..., cols] = s.to_pwm(velocity[..., cols])
         except MotorLimitError:
-            speeds = np.abs(velocity[:, cols])
-            row, col = np.unravel_index(int(np.argmax(speeds)), speeds.shape)
-            j = np.arange(velocity.shape[1])[cols][col]
+            speeds = np.abs(velocity[..., cols])
+            where = np.unravel_index(int(np.argmax(speeds)), speeds.shape)
+            j = int(np.arange(velocity.shape[-1])[cols][where[-1]])
             raise MotorLimitError(
-                f"joint {j + 1} is commanded {velocity[row, j]:.1f} °/s at t = {t[row]:.4g} s, beyond servo "
-                f"'{s.name}''s {s.v_max:.1f} °/s: plan the move for this servo."
+                f"joint {j + 1} is commanded {velocity[where[:-1] + (j,)]:.1f} °/s at t = {t[where[:-1]]:.4g} s, "
+                f"beyond servo '{s.name}''s {s.v_max:.1f} °/s: plan the move for this servo."
             ) from None
     return pwm
 
