@@ -37,7 +37,8 @@ class Backend(ABC):
     ``with`` closes it (PWM 0 to every servo, the port released) however the block ends.
 
     ``max_hold`` (s) is how long a command given by :meth:`send` is promised to keep running
-    without another one: forever on the simulator; on the relay as long as its watchdog allows.
+    while the program says nothing to the backend: forever on the simulator; on the relay its
+    watchdog period (its own :meth:`wait` and :meth:`angles` keep a command running longer).
     """
 
     robot: Any = None

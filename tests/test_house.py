@@ -232,3 +232,13 @@ def test_the_relay_firmware_in_simavr_opens_from_its_url():
         assert rec.duration < 5  # is_still() ends the wait, not the 10 s timeout
         np.testing.assert_allclose(relay.angles(), [20, -10, 15], atol=2)
     assert not relay.serial.is_open
+
+
+def test_every_backend_says_how_long_a_sent_command_holds():
+    from morolab.relay.simavr import FIRMWARE_ELF, HARNESS
+
+    assert ml.SimBackend("rrr-scara").max_hold == float("inf")
+    if not (FIRMWARE_ELF.exists() and HARNESS.exists()):
+        pytest.skip("the firmware and its simavr harness are not built (script/firmware needs the AVR toolchain)")
+    with ml.open_backend("simavr:rrr-scara") as relay:
+        assert relay.max_hold == 0.1  # the relay's default watchdog period, 100 ms
