@@ -119,9 +119,6 @@ class RelayBackend(Backend):
         self._limits = _whole_degree_limits(limits if limits is not None else self.robot.limits)
         if not 20 <= int(watchdog_ms) <= 100:
             raise InvalidInputError(f"watchdog_ms must lie within 20..100 ms, got {watchdog_ms!r}.")
-        # what the Backend interface promises for send(): a PWM runs on while the host is quiet
-        # for at most the watchdog period (wait(), angles() and run() keep it fed)
-        self.max_hold = int(watchdog_ms) / 1000.0
         self._closed = False
         self._owns_port = serial_port is None
         if serial_port is not None:
@@ -386,6 +383,9 @@ class RelayBackend(Backend):
             lo, hi = elbow
             self._command(f"SUM 2 3 {int(math.ceil(90 - hi))} {int(math.floor(90 - lo))}", "SUM")
         self._command(f"WD {watchdog_ms}", "WD")
+        # what the Backend interface promises for send(): a PWM runs on while the host is quiet
+        # for at most the watchdog period (wait(), angles() and run() keep it fed)
+        self.max_hold = watchdog_ms / 1000.0
         self._command(f"TEL {telemetry_ms}", "TEL")
 
     # ---- Backend primitives ----------------------------------------------------------------
