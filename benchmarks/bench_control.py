@@ -152,6 +152,17 @@ def goals(rows) -> list[tuple[str, float, float, bool]]:
     ]
 
 
+def print_rows(rows, who: str) -> None:
+    """One line per run: its kind, servo set, move, ``who`` ran it and its metrics."""
+    header = f"{'kind':4} {'servo set':13} {'move':>4} {who:22} {'time s':>7} {'final mm':>9} {'line dev':>9} {'stops':>5} {'peak jerk':>10} {'rms jerk':>10}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        dev = f"{r['max_line_deviation_mm']:9.2f}" if "max_line_deviation_mm" in r else " " * 9
+        print(f"{r['kind']:4} {r['set']:13} {r['move']:>4} {r[who]:22} {r['duration_s']:7.2f} "
+              f"{r['final_tcp_error_mm']:9.3f} {dev} {r['stops']:5d} {r['peak_jerk']:10.3g} {r['rms_jerk']:10.3g}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="motor seeds (default 10)")
@@ -160,13 +171,7 @@ def main() -> None:
     warnings.simplefilter("ignore", ml.SmallMoveWarning)
     start = time.perf_counter()
     rows = measure(args.seeds, args.perturbed, progress=lambda label: None)
-    header = f"{'kind':4} {'servo set':13} {'move':>4} {'controller':22} {'time s':>7} {'final mm':>9} {'line dev':>9} {'stops':>5} {'peak jerk':>10} {'rms jerk':>10}"
-    print(header)
-    print("-" * len(header))
-    for r in rows:
-        dev = f"{r['max_line_deviation_mm']:9.2f}" if "max_line_deviation_mm" in r else " " * 9
-        print(f"{r['kind']:4} {r['set']:13} {r['move']:>4} {r['controller']:22} {r['duration_s']:7.2f} "
-              f"{r['final_tcp_error_mm']:9.3f} {dev} {r['stops']:5d} {r['peak_jerk']:10.3g} {r['rms_jerk']:10.3g}")
+    print_rows(rows, "controller")
     print()
     for kind, controllers in (("ptp", ("group A", "cubic open loop", "quintic open loop", "closed loop")),
                               ("line", ("synchronised open loop", "stepping", "closed loop"))):

@@ -48,7 +48,7 @@ from .backend import Backend
 from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_many
 from .backends import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
-from .control import ClosedLoop, MotorBelief, floor_aware_line
+from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
 from . import grading, relay, widgets
 
 from .version import __version__
@@ -67,6 +67,7 @@ __all__ = [
     "Event",
     "open_backend",
     "ClosedLoop",
+    "OnBoardLoop",
     "MotorBelief",
     "floor_aware_line",
     "register_backend",

@@ -39,11 +39,21 @@ class Backend(ABC):
     ``max_hold`` (s) is how long a command given by :meth:`send` is promised to keep running
     while the program says nothing to the backend: forever on the simulator; on the relay its
     watchdog period (its own :meth:`wait` and :meth:`angles` keep a command running longer).
+
+    ``remote`` is True where commands and readouts cross a link with its own latency (the relay's
+    USB): a controller then plays a timed pattern with :meth:`run`, by the board's clock, rather
+    than command by command; ``schedule_start`` is where on the recording's time axis the last
+    :meth:`run` started (0 where a run starts its recording).
     """
 
     robot: Any = None
     joints: int = 0
     max_hold: float = math.inf
+    remote: bool = False
+
+    @property
+    def schedule_start(self) -> float:
+        return 0.0
 
     # ---- primitives (subclasses implement) ---------------------------------------------------
     @abstractmethod

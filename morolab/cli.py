@@ -22,7 +22,7 @@ from .errors import MorolabError
 from .motor import SERVO_PRESETS, servo_preset
 from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp, linear, schedule
 from .backends import open_backend
-from .control import ClosedLoop
+from .control import ClosedLoop, OnBoardLoop
 from .robots import ROBOTS, robot as get_robot
 from .stepping import linear_stepping
 from .profiles import PROFILES
@@ -128,11 +128,13 @@ def _add_run_arguments(run: argparse.ArgumentParser) -> None:
         help="linear moves: synchronised segments (paper Fig. 10) or min-velocity stepping (Fig. 13)",
     )
     run.add_argument(
-        "--control", choices=("open", "closed"), default=None,
+        "--control", choices=("open", "closed", "onboard"), default=None,
         help="closed: track the plan on the angle readout (ml.ClosedLoop; lines become floor-aware "
-        "lines), the default on the simulator; open: play the PWM schedule as the paper does, the "
-        "default on the relay and with --group-a, --no-final-stop or --linear-mode stepping. The first "
-        "closed-loop move self-calibrates: each joint runs about 30° out and back",
+        "lines), the default on the simulator; onboard: the relay firmware tracks it itself "
+        "(ml.OnBoardLoop; on the simulator its Python mirror runs); open: play the PWM schedule as "
+        "the paper does, the default on the relay and with --group-a, --no-final-stop or "
+        "--linear-mode stepping. The first closed-loop move self-calibrates: each joint runs about "
+        "30° out and back",
     )
     run.add_argument("--group-a", action="store_true", help="move with the servos' own move-to-angle commands instead (paper Fig. 2)")
     run.add_argument("--no-final-stop", action="store_true", help="leave out the closing PWM 0, as the published library did")
@@ -275,15 +277,16 @@ def _control(args) -> str:
                                          ("--linear-mode stepping", args.move == "linear" and args.linear_mode == "stepping")) if on]
     relay = args.backend.partition(":")[0] in ("serial", "simavr")
     control = args.control or ("open" if paper_modes or relay else "closed")
-    if control == "closed" and paper_modes:
-        raise _OneLineError(f"morolab run: {paper_modes[0]} is one of the paper's open-loop moves, which --control closed replaces: give one or the other")
+    if control != "open" and paper_modes:
+        raise _OneLineError(f"morolab run: {paper_modes[0]} is one of the paper's open-loop moves, which --control {control} replaces: give one or the other")
     return control
 
 
 def _play(args, backend, trajectory, sched, control: str):
     """Play the move the arguments ask for: closed loop, group A, stepping, or the schedule."""
-    if control == "closed":
-        controller = ClosedLoop(servo=servo_preset(args.servo))
+    if control in ("closed", "onboard"):
+        servo = servo_preset(args.servo)
+        controller = ClosedLoop(servo=servo) if control == "closed" else OnBoardLoop(servo=servo)
         if args.move == "linear":
             return controller.linear(backend, args.start, args.goal)
         return controller.run(backend, trajectory)

@@ -1,4 +1,7 @@
 import os
+import shutil
+import subprocess
+from pathlib import Path
 
 import matplotlib
 import pytest
@@ -13,3 +16,39 @@ def _close_figures():
     import matplotlib.pyplot as plt
 
     plt.close("all")
+
+
+# ---- the relay firmware, built from source for simavr (tests/test_firmware.py, test_onboard.py) ----
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = "gcc-avr avr-libc arduino-core-avr simavr libsimavr2 libsimavr-dev libsimavr-examples libelf-dev g++"
+
+
+def _tools_missing() -> list[str]:
+    missing = []
+    if not shutil.which("avr-gcc"):
+        missing.append("avr-gcc")
+    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino").is_dir():
+        missing.append("the Arduino AVR core")
+    if not Path("/usr/include/simavr/sim_avr.h").exists():
+        missing.append("libsimavr headers")
+    if not shutil.which("c++"):
+        missing.append("a C++ compiler (the tracking controller's replay build)")
+    return missing
+
+
+@pytest.fixture(scope="session")
+def firmware():
+    missing = _tools_missing()
+    if missing:
+        message = f"needs {', '.join(missing)}: install the Debian packages {PACKAGES} (script/bootstrap does, as root)"
+        if os.environ.get("CI") == "true":
+            pytest.fail(message)
+        pytest.skip(message)
+    build = subprocess.run(["bash", str(ROOT / "script" / "firmware")], capture_output=True, text=True, timeout=300)
+    assert build.returncode == 0, build.stdout + build.stderr
+    from morolab.relay.simavr import FIRMWARE_ELF, HARNESS
+
+    assert FIRMWARE_ELF.exists() and HARNESS.exists()
+    return build.stdout
+
+

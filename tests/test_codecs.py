@@ -56,7 +56,7 @@ def test_makeblock_reader_rejects_bad_checksums_and_noise():
 
 # ---- the relay's host protocol (arduino/PROTOCOL.md) ------------------------------------------
 HOST_VECTORS = [
-    ("HELLO", "HELLO*35"), ("OK HELLO morolab-relay 2 3 128", "OK HELLO morolab-relay 2 3 128*da"),
+    ("HELLO", "HELLO*35"), ("OK HELLO morolab-relay 3 3 128", "OK HELLO morolab-relay 3 3 128*05"),
     ("LIM 1 -100 100", "LIM 1 -100 100*96"), ("OK LIM 1 -100 100", "OK LIM 1 -100 100*11"),
     ("SUM 2 3 -45 70", "SUM 2 3 -45 70*d0"), ("WD 100", "WD 100*5d"),
     ("SP 0 20 10 -8 0", "SP 0 20 10 -8 0*b7"), ("OK SP 0 31", "OK SP 0 31*e9"), ("READ", "READ*03"),
@@ -65,6 +65,11 @@ HOST_VECTORS = [
     ("FAULT LIMIT 1", "FAULT LIMIT 1*74"), ("WARN SERVO 2", "WARN SERVO 2*5c"),
     ("S PLAY 12 20 840 -", "S PLAY 12 20 840 -*b5"), ("T 120 12 5 -3", "T 120 12 5 -3*89"),
     ("STOPPED", "STOPPED*5d"), ("DONE", "DONE*53"),
+    ("PWM 0 20 -8 0", "PWM 0 20 -8 0*c1"), ("OK PWM", "OK PWM*f8"),
+    ("MOT 1 8 2759 1000 1000 80 250 500 400", "MOT 1 8 2759 1000 1000 80 250 500 400*f9"),
+    ("CO 1 0 53000 0 159000 -106000", "CO 1 0 53000 0 159000 -106000*f2"), ("SEG 0 1000", "SEG 0 1000*1e"),
+    ("OK SEG 0 39", "OK SEG 0 39*b5"), ("RUN 0 0 0", "RUN 0 0 0*c6"), ("OK RUN", "OK RUN*0d"),
+    ("E 120 5312 1900 -3400 1850", "E 120 5312 1900 -3400 1850*0f"), ("S TRACK 0 32 120 -", "S TRACK 0 32 120 -*1c"),
 ]
 
 

@@ -10,7 +10,6 @@ To see a defect test fail on another build of the firmware, point MOROLAB_RELAY_
 import gc
 import os
 import random
-import shutil
 import subprocess
 import time
 from collections import deque
@@ -26,33 +25,7 @@ from morolab.relay.simavr import FIRMWARE_ELF as ELF, HARNESS, SimulatedMega
 from morolab.sim import makeblock as mb
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = "gcc-avr avr-libc arduino-core-avr simavr libsimavr2 libsimavr-dev libsimavr-examples libelf-dev"
 SCARA_LIMITS = ((-100, 100), (-100, 100), (-180, 180))
-
-
-def _tools_missing() -> list[str]:
-    missing = []
-    if not shutil.which("avr-gcc"):
-        missing.append("avr-gcc")
-    if not Path("/usr/share/arduino/hardware/arduino/avr/cores/arduino").is_dir():
-        missing.append("the Arduino AVR core")
-    if not Path("/usr/include/simavr/sim_avr.h").exists():
-        missing.append("libsimavr headers")
-    return missing
-
-
-@pytest.fixture(scope="session")
-def firmware():
-    missing = _tools_missing()
-    if missing:
-        message = f"needs {', '.join(missing)}: install the Debian packages {PACKAGES} (script/bootstrap does, as root)"
-        if os.environ.get("CI") == "true":
-            pytest.fail(message)
-        pytest.skip(message)
-    build = subprocess.run(["bash", str(ROOT / "script" / "firmware")], capture_output=True, text=True, timeout=300)
-    assert build.returncode == 0, build.stdout + build.stderr
-    assert ELF.exists() and HARNESS.exists()
-    return build.stdout
 
 
 @pytest.fixture
@@ -151,7 +124,7 @@ def test_firmware_builds_and_fits_in_the_mega(firmware):
 def test_handshake_and_configuration(relay):
     backend = relay.backend()
     assert (backend.joints, backend.rx_buffer) == (3, 128)
-    assert "OK HELLO morolab-relay 2 3 128" in kinds(relay.command("HELLO"))
+    assert "OK HELLO morolab-relay 3 3 128" in kinds(relay.command("HELLO"))
     # a fresh HELLO forgets the limits: no motion until the host sends them again
     assert kinds(relay.command("SP 0 20 10 10 10")) == ["ERR CONFIG"]
     assert kinds(relay.command("GO")) == ["ERR CONFIG"]
@@ -356,7 +329,7 @@ def test_garbage_and_bad_frames_get_error_replies_and_change_nothing(relay):
     relay.send(b"\n")
     assert all(r.kind in ("ERR", "UNREADABLE") for r in relay.replies(0.3))
     assert not any(p for _, p in relay.bus.pwm_frames()), "no bad frame may move a servo"
-    assert "OK HELLO morolab-relay 2 3 128" in kinds(relay.command("HELLO"))
+    assert "OK HELLO morolab-relay 3 3 128" in kinds(relay.command("HELLO"))
     assert kinds(relay.command("READ"))[0].startswith("OK READ")
 
 
@@ -365,7 +338,7 @@ def test_an_unanswering_servo_is_reported_while_idle(firmware):
         r.configure(SCARA_LIMITS)
         replies = kinds(r.command("READ", 0.5))
         assert "WARN SERVO 2" in replies and any(k.startswith("OK READ") for k in replies), replies
-        assert "OK HELLO morolab-relay 2 3 128" in kinds(r.command("HELLO"))  # still answering the host
+        assert "OK HELLO morolab-relay 3 3 128" in kinds(r.command("HELLO"))  # still answering the host
 
 
 def test_move_to_beyond_a_limit_is_said_at_once(relay):
@@ -392,7 +365,7 @@ def test_the_palletisers_rule_is_sent_and_enforced(firmware):
 def test_reconnecting_while_the_relay_plays_stops_it_and_says_so(relay):
     backend = relay.backend()
     backend.send([20, -20, 20])
-    with pytest.raises(ml.relay.RelayError, match=r"was in state PLAY when morolab connected.*every servo got PWM 0"):
+    with pytest.raises(ml.relay.RelayError, match=r"was in state DRIVE when morolab connected.*every servo got PWM 0"):
         relay.backend()
     relay.replies(0.2)
     relay.sync()

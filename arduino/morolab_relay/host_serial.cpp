@@ -18,6 +18,7 @@ static const uint8_t kLineMax = RELAY_BODY_MAX + 3;
 static volatile uint8_t rx_ring[RELAY_RX_BUFFER];
 static volatile uint8_t rx_head;   // written by the interrupt
 static uint8_t rx_tail;
+static volatile uint8_t stop_count;   // '!' bytes since HELLO (mod 256)
 static volatile bool stop_flag;
 static volatile bool status_flag;
 static volatile uint32_t last_heard;
@@ -41,6 +42,7 @@ ISR(USART0_RX_vect) {
   if (broken) c = 0x7F;   // a byte that arrived damaged can only fail the frame it is in
   if (c == '!') {
     stop_flag = true;
+    stop_count++;
   } else if (c == '?') {
     status_flag = true;
   } else {
@@ -89,6 +91,9 @@ static bool take_flag(volatile bool *flag) {
 }
 
 bool host_take_stop() { return take_flag(&stop_flag); }
+
+uint8_t host_stop_count() { return stop_count; }   // one byte: read atomically
+void host_reset_stop_count() { stop_count = 0; }
 bool host_take_status() { return take_flag(&status_flag); }
 
 bool host_serial_poll() {

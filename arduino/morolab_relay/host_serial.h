@@ -25,6 +25,10 @@ void host_serial_begin();
 
 // Takes the real-time flags (each true at most once per request).
 bool host_take_stop();
+// '!' bytes received since host_reset_stop_count() (HELLO), mod 256: a PWM frame carries the
+// count it expects, so a PWM sent before a stop and taken after it is refused.
+uint8_t host_stop_count();
+void host_reset_stop_count();
 bool host_take_status();
 
 // Gathers received bytes into the line; true when a line is ready (and held).

@@ -15,6 +15,8 @@
 //   setpoint_buffer.*  ring buffer of setpoints
 //   player.*           playback of the buffer: GO, END, DONE, underrun
 //   move.*             MOVE and its arrival
+//   track_core.*       the on-board tracking controller's arithmetic (mirrored in Python)
+//   tracker.*          on-board tracking: models, segments, RUN, the ticks
 //   telemetry.*        read cycles and T frames
 //   limits.*           joint limits from the host, checked before motion
 //   safety.*           faults (watchdog, underrun, limits, lost servos), latched
@@ -34,6 +36,7 @@
 #include "servo_bus.h"
 #include "setpoint_buffer.h"
 #include "telemetry.h"
+#include "tracker.h"
 
 void setup();
 void loop();
@@ -45,6 +48,7 @@ void setup() {
   servo_bus_stop_all();      // every servo gets PWM 0: a reset never leaves a motor running
   safety_begin();            // no fault; servos silent at boot are reported once the host speaks
   protocol_begin();          // SP sequence numbers count from 0; no limits: no motion yet
+  tracker_begin();           // no motor models, no segments
 }
 
 // The bus is polled between the other steps too: a frame's answer is taken, and the next frame
@@ -57,6 +61,8 @@ void loop() {
   player_poll(now);      // the clock: setpoints, underrun, DONE
   servo_bus_poll();
   move_poll(now);        // MOVE arrival, DONE
+  servo_bus_poll();
+  tracker_poll(now);     // on-board tracking: models, readouts, decisions, DONE
   telemetry_poll(now);   // read cycles, T frames
   servo_bus_poll();
   protocol_poll();       // command frames and replies, STOPPED, status

@@ -72,6 +72,22 @@ void player_go(uint32_t now) {
   start_setpoint();
 }
 
+void player_drive(uint32_t now, const int16_t *pwm) {
+  setpoint_buffer_clear();
+  bool any = false;
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    if (pwm[j] != playing[j] || relay_state() != STATE_DRIVE) servo_bus_set_pwm(j, pwm[j]);
+    playing[j] = pwm[j];
+    any = any || pwm[j] != 0;
+  }
+  if (!any) {
+    relay_set_state(STATE_IDLE);
+  } else if (relay_state() != STATE_DRIVE) {
+    relay_set_state(STATE_DRIVE);
+    segment_started = now;
+  }
+}
+
 void player_end() { ended = true; }
 bool player_ended() { return ended; }
 

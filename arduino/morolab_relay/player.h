@@ -17,7 +17,10 @@ void player_end();
 void player_abort();                 // buffer cleared, END forgotten (a stop or a fault)
 bool player_ended();
 
-// The PWMs of the setpoint playing (all 0 when none plays).
+// PWM: hold these PWMs from now on (DRIVE), until the next PWM, '!' or a fault; all 0 ends it.
+void player_drive(uint32_t now, const int16_t *pwm);
+
+// The PWMs of the setpoint playing, or held by PWM (all 0 when none plays).
 const int16_t *player_pwm();
 
 #endif  // PLAYER_H

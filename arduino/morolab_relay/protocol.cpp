@@ -15,8 +15,10 @@
 #include "servo_bus.h"
 #include "setpoint_buffer.h"
 #include "telemetry.h"
+#include "tracker.h"
 
 static uint16_t expected_seq;   // next SP sequence number, from the last HELLO or '!'
+static uint16_t expected_seg;   // next SEG sequence number, from the last HELLO, '!' or RUN
 static bool read_waiting;       // a READ waits for its read cycle: its reply is deferred
 static uint8_t read_cycle;      // the servo_bus_cycles_done() count that answers it
 static bool stopped_pending;    // STOPPED waits for room in the transmit ring
@@ -108,7 +110,10 @@ static void command_hello() {
   telemetry_reset();
   servo_bus_rearm();
   servo_bus_read_all();   // angles known before anything moves
+  tracker_clear();
+  host_reset_stop_count();
   expected_seq = 0;
+  expected_seg = 0;
   host_frame_begin();
   host_frame_word_P(kind_word(KIND_OK));
   host_frame_word_P(command_word(COMMAND_HELLO));
@@ -255,6 +260,87 @@ static void command_telemetry() {
   reply_ok(COMMAND_TEL, &ms, 1);
 }
 
+static void command_pwm() {
+  int32_t v[1 + RELAY_SERVO_COUNT];   // stops, pwm...
+  if (word_count != 2 + RELAY_SERVO_COUNT || !parse_words(1, 1 + RELAY_SERVO_COUNT, v)) return reply_error(ERR_PARSE);
+  if (!in_range(v[0], 0, 255)) return reply_error(ERR_RANGE);
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    if (!in_range(v[1 + j], -RELAY_PWM_MAX, RELAY_PWM_MAX)) return reply_error(ERR_RANGE);
+  }
+  if (!limits_ready()) return reply_error(ERR_CONFIG);
+  RelayState state = relay_state();
+  if (state != STATE_IDLE && state != STATE_DRIVE) return reply_busy();
+  uint8_t stops = host_stop_count();
+  if ((uint8_t)v[0] != stops) return (void)host_send_code_number(ERR_SEQ, stops);   // sent before a stop
+  int16_t pwm[RELAY_SERVO_COUNT];
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) pwm[j] = (int16_t)v[1 + j];
+  uint32_t now = millis();
+  if (state == STATE_IDLE) telemetry_start(now);
+  player_drive(now, pwm);
+  reply_ok(COMMAND_PWM);
+}
+
+static void command_model() {
+  int32_t v[9];   // joint, dead band, floor, gain forward, gain reverse, three lags, coasting
+  if (word_count != 10 || !parse_words(1, 9, v)) return reply_error(ERR_PARSE);
+  if (!in_range(v[0], 1, RELAY_SERVO_COUNT) || !in_range(v[1], 1, 40) || !in_range(v[2], 100, 20000) ||
+      !in_range(v[3], 200, 5000) || !in_range(v[4], 200, 5000) || !in_range(v[5], 5, 5000) ||
+      !in_range(v[6], 5, 5000) || !in_range(v[7], 5, 5000) || !in_range(v[8], 10, 20000)) {
+    return reply_error(ERR_RANGE);
+  }
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  tracker_set_model((uint8_t)(v[0] - 1), &v[1]);
+  reply_ok(COMMAND_MOT, v, 1);
+}
+
+static void command_coefficients() {
+  int32_t v[6];   // joint, first, up to four coefficients
+  if (word_count < 4 || word_count > 7 || !parse_words(1, word_count - 1, v)) return reply_error(ERR_PARSE);
+  uint8_t n = word_count - 3;
+  if (!in_range(v[0], 1, RELAY_SERVO_COUNT) || !in_range(v[1], 0, 5) || v[1] + n > 6) return reply_error(ERR_RANGE);
+  for (uint8_t i = 0; i < n; i++) {
+    if (!in_range(v[2 + i], -RELAY_TRACK_COEFFICIENT_MAX, RELAY_TRACK_COEFFICIENT_MAX)) return reply_error(ERR_RANGE);
+  }
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  if (tracker_segments_free() == 0) return reply_error(ERR_FULL);
+  tracker_stage((uint8_t)(v[0] - 1), (uint8_t)v[1], &v[2], n);
+  reply_ok(COMMAND_CO, v, 1);
+}
+
+static void command_segment() {
+  int32_t v[2];   // seq, ms
+  if (word_count != 3 || !parse_words(1, 2, v)) return reply_error(ERR_PARSE);
+  if (!in_range(v[0], 0, 65535) || !in_range(v[1], 1, RELAY_TRACK_SEGMENT_MS_MAX)) return reply_error(ERR_RANGE);
+  if (!tracker_staged()) return reply_error(ERR_CONFIG);
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  if ((uint16_t)v[0] != expected_seg) return (void)host_send_code_number(ERR_SEQ, expected_seg);
+  if (!tracker_commit((uint16_t)v[1])) return reply_error(ERR_FULL);
+  expected_seg++;
+  int32_t answer[2] = {v[0], tracker_segments_free()};
+  reply_ok(COMMAND_SEG, answer, 2);
+}
+
+static void command_run() {
+  int32_t v[RELAY_SERVO_COUNT];
+  if (word_count != 1 + RELAY_SERVO_COUNT || !parse_words(1, RELAY_SERVO_COUNT, v)) return reply_error(ERR_PARSE);
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    if (!in_range(v[j], 0, 600000L)) return reply_error(ERR_RANGE);
+  }
+  if (!limits_ready() || !tracker_models_ready() || tracker_segments() == 0) return reply_error(ERR_CONFIG);
+  int32_t goal[RELAY_SERVO_COUNT];
+  tracker_goal(goal);
+  uint8_t bad = limits_target_problem(goal);
+  if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
+  if (relay_state() != STATE_IDLE) return reply_busy();
+  uint32_t mono[RELAY_SERVO_COUNT];
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) mono[j] = (uint32_t)v[j];
+  reply_ok(COMMAND_RUN);
+  uint32_t now = millis();
+  telemetry_start(now);
+  tracker_run(now, mono);
+  expected_seg = 0;
+}
+
 // Checks the frame around the body, then dispatches. Returns true when the reply is deferred
 // (the line stays held until then).
 static bool handle_line() {
@@ -303,6 +389,11 @@ static bool handle_line() {
     case COMMAND_MOVE: command_move(); break;
     case COMMAND_READ: return command_read();
     case COMMAND_TEL: command_telemetry(); break;
+    case COMMAND_PWM: command_pwm(); break;
+    case COMMAND_MOT: command_model(); break;
+    case COMMAND_CO: command_coefficients(); break;
+    case COMMAND_SEG: command_segment(); break;
+    case COMMAND_RUN: command_run(); break;
     default: reply_error(ERR_PARSE); break;
   }
   return false;
@@ -340,10 +431,12 @@ void protocol_realtime() {
     servo_bus_stop_all();
     player_abort();
     move_abort();
+    tracker_abort();
     safety_clear();
     relay_set_state(STATE_IDLE);
     servo_bus_rearm();
     expected_seq = 0;
+    expected_seg = 0;
     stopped_pending = true;
   }
   if (host_take_status()) status_pending = true;

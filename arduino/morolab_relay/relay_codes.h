@@ -20,7 +20,12 @@
   X(END, "")                                               \
   X(MOVE, "angle... rpm")                                  \
   X(READ, "-> angle...")                                   \
-  X(TEL, "ms")
+  X(TEL, "ms")                                             \
+  X(PWM, "stops pwm...")                                   \
+  X(MOT, "joint dead_band floor gain_fwd gain_rev tau_d tau_r tau_c decel") \
+  X(CO, "joint first coefficient...")                      \
+  X(SEG, "seq ms -> seq free")                             \
+  X(RUN, "mono_ms...")
 
 // Frame kinds (the first word of a relay frame).
 #define RELAY_KINDS(X)                                     \
@@ -30,6 +35,7 @@
   X(WARN, "code joint: reported, nothing stopped")         \
   X(S, "state buffered free ms fault")                     \
   X(T, "ms angle...")                                      \
+  X(E, "ms estimate... tick_us")                         \
   X(DONE, "")                                              \
   X(STOPPED, "")
 

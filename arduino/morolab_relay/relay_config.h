@@ -11,7 +11,7 @@
 
 // Firmware name and protocol version, as HELLO reports them (PROTOCOL.md).
 #define RELAY_FIRMWARE_NAME "morolab-relay"
-#define RELAY_PROTOCOL_VERSION 2
+#define RELAY_PROTOCOL_VERSION 3
 
 // ---- Host link (USB serial) -------------------------------------------------------------------
 
@@ -122,6 +122,53 @@
 #define RELAY_MOVE_TOLERANCE_DEG 1
 #define RELAY_MOVE_SETTLE_MS 500
 
+// ---- On-board tracking (PROTOCOL.md "On-board tracking"; morolab/control/onboard.py) -----------
+
+// Segments the relay holds for one tracked move (MOT, CO, SEG, then RUN). One segment is
+// 2 + 4 x 6 x RELAY_SERVO_COUNT bytes: 40 x 74 = 2960 bytes with 3 servos.
+#define RELAY_TRACK_SEGMENTS 40
+// Longest segment, ms, and the largest coefficient, millidegrees (CO).
+#define RELAY_TRACK_SEGMENT_MS_MAX 30000
+#define RELAY_TRACK_COEFFICIENT_MAX 9999999L
+
+// The controller's constants. The Python mirror (morolab/control/onboard.py) has the same values
+// and a test reads this header to prove it: change them together.
+// The readout and control period, ms: three angle reads take about 5 ms of the bus, leaving room
+// for one PWM write per servo.
+#define RELAY_TRACK_PERIOD_MS 10
+// A decision's PWMs act this long after it (the writes go out within 0-4.5 ms).
+#define RELAY_TRACK_COMMAND_DELAY_MS 3
+// Position-error gain, 1/1000 s^-1 (8 /s: a 1 degree error is corrected in about 0.12 s).
+#define RELAY_TRACK_KP_MILLI 8000
+// Feedforward look-ahead, ms (the driver and rotor lags).
+#define RELAY_TRACK_LEAD_MS 30
+// A PWM inside the dead band: the motor coasts (PWM 0 brakes at 1500 deg/s^2, with a jerk).
+#define RELAY_TRACK_COAST_PWM 2
+// A predicted rest this close short of the goal is good enough to cut, millidegrees.
+#define RELAY_TRACK_CUT_BAND_MDEG 30
+// The drive is cut only below this many percent of the floor speed (unless it overshoots anyway).
+#define RELAY_TRACK_CUT_SPEED_PERCENT 150
+// A joint at rest further than this from its goal gets a floor pulse, millidegrees; at most
+// RELAY_TRACK_MAX_TOPUPS of them, each at most RELAY_TRACK_MAX_PULSE_MS long.
+#define RELAY_TRACK_TOPUP_BAND_MDEG 80
+#define RELAY_TRACK_MAX_TOPUPS 4
+#define RELAY_TRACK_MAX_PULSE_MS 40
+// The plan's clock runs at full rate while every joint lags it by less than LAG_BAND and slows
+// to a tenth as the worst lag grows by LAG_SPAN more, millidegrees.
+#define RELAY_TRACK_LAG_BAND_MDEG 400
+#define RELAY_TRACK_LAG_SPAN_MDEG 1500
+// The estimate's interval widens by this much of the modelled speed, percent, plus DRIFT
+// (millidegrees per second): how far the model is trusted between readouts.
+#define RELAY_TRACK_SPEED_DOUBT_PERCENT 5
+#define RELAY_TRACK_DRIFT_MDPS 300
+// A joint believed slower than this is at rest, millidegrees per second.
+#define RELAY_TRACK_REST_SPEED_MDPS 300
+// E frames (the estimates, and how long the tick's decision took) every this many ticks.
+#define RELAY_TRACK_E_EVERY 2
+// The calibration line every motor model bends from (the paper's eq 17), in millionths.
+#define RELAY_TRACK_SLOPE_MICRO 3509600L
+#define RELAY_TRACK_INTERCEPT_MICRO 8974000L
+
 // ---- Guards -------------------------------------------------------------------------------------
 
 #if RELAY_SERVO_COUNT < 1 || RELAY_SERVO_COUNT > 7
@@ -177,6 +224,15 @@
 #endif
 #if RELAY_TELEMETRY_DEFAULT_MS != 0 && (RELAY_TELEMETRY_DEFAULT_MS < RELAY_TELEMETRY_MIN_MS || RELAY_TELEMETRY_DEFAULT_MS > RELAY_TELEMETRY_MAX_MS)
 #error "RELAY_TELEMETRY_DEFAULT_MS must be 0 or within RELAY_TELEMETRY_MIN_MS..RELAY_TELEMETRY_MAX_MS"
+#endif
+#if RELAY_TRACK_SEGMENTS < 1 || RELAY_TRACK_SEGMENTS > 64
+#error "RELAY_TRACK_SEGMENTS must be 1..64 (the Mega has 8 KB of RAM)"
+#endif
+#if RELAY_TRACK_PERIOD_MS < 5 || RELAY_TRACK_PERIOD_MS > 50 || RELAY_TRACK_COMMAND_DELAY_MS >= RELAY_TRACK_PERIOD_MS
+#error "the tracker's period must be 5..50 ms and longer than its command delay"
+#endif
+#if RELAY_TRACK_MAX_PULSE_MS > 255 || RELAY_TRACK_COAST_PWM >= RELAY_DEAD_BAND_PWM
+#error "top-up pulses fit a byte, and the coasting PWM lies inside the dead band"
 #endif
 #if RELAY_RPM_MIN < 1 || RELAY_RPM_MAX > 16383 || RELAY_RPM_MIN > RELAY_RPM_MAX
 #error "MOVE speed range is wrong: 1..16383 rpm fit the servo frame"

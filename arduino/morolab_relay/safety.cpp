@@ -9,6 +9,7 @@
 #include "relay_config.h"
 #include "relay_state.h"
 #include "servo_bus.h"
+#include "tracker.h"
 
 static Code fault_code = CODE_NONE;
 static uint8_t fault_servo;
@@ -32,6 +33,7 @@ void safety_fault(Code code, uint8_t servo) {
   servo_bus_stop_all();
   player_abort();
   move_abort();
+  tracker_abort();
   relay_set_state(STATE_FAULT);
   if (fault_code == CODE_NONE) {   // the first cause is the one latched and reported
     fault_code = code;
@@ -83,14 +85,14 @@ void safety_poll(uint32_t now) {
       }
     }
   }
-  if (relay_state() == STATE_PLAY && now != last_check) {   // once per millisecond
+  if (relay_driving() && now != last_check) {   // once per millisecond
     last_check = now;
     // Signed: the receive interrupt may have stamped a byte after now was read.
     if ((int32_t)(now - host_last_heard_ms()) >= (int32_t)watchdog_ms) {
       safety_fault(FAULT_TIMEOUT, kNoServo);
     } else {
       limits_track();
-      uint8_t j = limits_motion_problem(now, player_pwm());
+      uint8_t j = limits_motion_problem(now, relay_state() == STATE_TRACK ? tracker_pwm() : player_pwm());
       if (j != kNoJoint) safety_fault(FAULT_LIMIT, j);
     }
   }

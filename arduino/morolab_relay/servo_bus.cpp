@@ -109,6 +109,8 @@ static bool job_is_retry;
 static uint8_t job_servo;
 static uint32_t job_sent;
 
+static ServoPwmListener pwm_listener;
+
 static uint8_t rx[16];
 static uint8_t rx_length;
 static bool rx_in_frame;
@@ -153,6 +155,8 @@ void servo_bus_begin() {
     misses[j] = 0;
   }
 }
+
+void servo_bus_on_pwm_sent(ServoPwmListener listener) { pwm_listener = listener; }
 
 void servo_bus_set_pwm(uint8_t servo, int16_t pwm) {
   uint8_t bit = 1 << servo;
@@ -227,6 +231,7 @@ static void send(Job what, uint8_t servo) {
   uint8_t n;
   if (what == JOB_PWM) {
     n = servo_frame_pwm(frame, id, pwm_wanted[servo]);
+    if (pwm_listener) pwm_listener(servo, pwm_wanted[servo], millis());
   } else if (what == JOB_MOVE) {
     n = servo_frame_move(frame, id, move_angle[servo], move_rpm[servo]);
   } else {

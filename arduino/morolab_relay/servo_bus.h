@@ -35,6 +35,11 @@ void servo_bus_move(uint8_t servo, int16_t angle, uint16_t rpm);
 // stop excepted: they go on in the background).
 bool servo_bus_writes_pending();
 
+// Called with (servo, pwm, millis()) as each PWM frame goes out on the bus (the tracker steps its
+// models with each PWM from then on). One listener; nullptr for none.
+typedef void (*ServoPwmListener)(uint8_t servo, int16_t pwm, uint32_t at);
+void servo_bus_on_pwm_sent(ServoPwmListener listener);
+
 // Starts a read cycle over every servo; does nothing while one runs.
 void servo_bus_read_all();
 bool servo_bus_reading();

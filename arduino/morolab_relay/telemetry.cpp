@@ -60,11 +60,16 @@ static void send_frame(uint32_t stamp) {
 
 void telemetry_poll(uint32_t now) {
   uint8_t done = servo_bus_cycles_done();
+  bool tracking = relay_state() == STATE_TRACK;   // the tracker reads every period itself
   if (done != seen_cycles) {
     seen_cycles = done;
-    if (relay_moving() && period_ms && own_is_telemetry && done == own_cycle) {
+    if (tracking && period_ms && (int32_t)(now - next_due) >= 0) {
+      send_frame(servo_bus_cycle_stamp());
+      next_due += period_ms;
+      if ((int32_t)(now - next_due) >= 0) next_due = now + period_ms;
+    } else if (relay_moving() && period_ms && own_is_telemetry && done == own_cycle) {
       send_frame(servo_bus_cycle_stamp());
     }
   }
-  if (relay_moving()) schedule_reads(now);
+  if (relay_moving() && !tracking) schedule_reads(now);
 }

@@ -249,21 +249,52 @@ class MotorBelief:
     def rest_if(self, plan: list[tuple[np.ndarray, float]], *, particles: int = 48) -> np.ndarray:
         """Where each joint would come to rest (°, mean over a subset of particles) if the PWM
         ``plan`` [(pwm per joint, seconds), ...] were sent from now and then left to coast."""
+        sub = self._subset(particles)
+        for pwm, seconds in plan:
+            pwm = np.asarray(pwm, dtype=float)
+            self._advance(sub, self._speed(pwm, sub.p), pwm == 0, int(round(seconds / _DT)))
+        return self._coast_to_rest(sub, 1)[0]
+
+    def rests_after(self, plan: list[tuple[np.ndarray, float]], pulse, step: float, counts, *,
+                    particles: int = 48) -> np.ndarray:
+        """:meth:`rest_if` for several pulse lengths at once: the plan, then ``pulse`` (PWM per
+        joint) for ``n * step`` seconds for each ``n`` in ``counts`` (ascending), then coasting.
+        Shape (len(counts), joints). One pulse is stepped, and its states coast together."""
+        sub = self._subset(particles)
+        for pwm, seconds in plan:
+            pwm = np.asarray(pwm, dtype=float)
+            self._advance(sub, self._speed(pwm, sub.p), pwm == 0, int(round(seconds / _DT)))
+        pulse = np.asarray(pulse, dtype=float)
+        u = self._speed(pulse, sub.p)
+        snapshots, done = [], 0
+        for n in counts:
+            self._advance(sub, u, pulse == 0, int(round((n - done) * step / _DT)))
+            done = n
+            snapshots.append(sub.copy())
+        batch = _Cloud(*(np.concatenate([getattr(c, k) for c in snapshots], axis=1) for k in ("x", "v", "d", "w")),
+                       {k: np.concatenate([c.p[k] for c in snapshots], axis=1) for k in sub.p})
+        return self._coast_to_rest(batch, len(snapshots))
+
+    def _subset(self, particles: int) -> _Cloud:
+        """The ``particles`` heaviest particles of each joint (all of them when there are fewer)."""
         c = self.cloud
         N = c.x.shape[1]
         pick = np.argsort(c.w, axis=1)[:, -particles:] if N > particles else np.tile(np.arange(N), (c.x.shape[0], 1))
         take = lambda a: np.take_along_axis(a, pick, axis=1)  # noqa: E731
-        sub = _Cloud(take(c.x), take(c.v), take(c.d), take(c.w), {k: take(a) for k, a in c.p.items()})
-        for pwm, seconds in plan:
-            pwm = np.asarray(pwm, dtype=float)
-            self._advance(sub, self._speed(pwm, sub.p), pwm == 0, int(round(seconds / _DT)))
-        still = np.zeros(c.x.shape[0], dtype=bool)
+        return _Cloud(take(c.x), take(c.v), take(c.d), take(c.w), {k: take(a) for k, a in c.p.items()})
+
+    def _coast_to_rest(self, sub: _Cloud, groups: int) -> np.ndarray:
+        """Coast ``sub`` (``groups`` equal blocks of particles side by side) until it has all but
+        stopped; each block's weighted mean angle per joint, shape (groups, joints)."""
+        still = np.zeros(sub.x.shape[0], dtype=bool)
         for _ in range(8):  # coast in 25-ms chunks until the subset has all but stopped
             self._advance(sub, np.zeros_like(sub.x), still, 25)
             if (np.abs(sub.v) < 0.05).all():
                 break
-        w = sub.w / sub.w.sum(axis=1, keepdims=True)
-        return (w * sub.x).sum(axis=1)
+        J = sub.x.shape[0]
+        w = sub.w.reshape(J, groups, -1)
+        x = sub.x.reshape(J, groups, -1)
+        return ((w * x).sum(axis=2) / w.sum(axis=2)).T
 
     def __repr__(self) -> str:
         J, N = self.cloud.x.shape

@@ -13,6 +13,7 @@ import numpy as np
 from .._checks import as_float_array, as_positive
 from ..errors import InvalidInputError
 from ..motor import PAPER, Servo
+from ..trajectory import Schedule
 from .belief import ROUGHEN_MOVING, MotorBelief
 
 __all__ = ["ClosedLoop", "Trace", "floor_aware_line"]
@@ -161,6 +162,15 @@ def _limit_acceleration(sdot: np.ndarray, limit: np.ndarray, ds: float, slowing:
         sdot[i] = min(sdot[i], math.sqrt(sdot[i - 1] ** 2 + 2 * limit[i] * ds))
     for i in range(len(sdot) - 2, -1, -1):
         sdot[i] = min(sdot[i], math.sqrt(sdot[i + 1] ** 2 + 2 * slowing * limit[i] * ds))
+
+
+def check_backend(backend, joints: int) -> None:
+    """A controller's backend: the primitives it uses, and as many joints as the plan."""
+    for name in ("reset", "send", "wait", "angles", "now", "recording"):
+        if not callable(getattr(backend, name, None)):
+            raise InvalidInputError(f"the controller needs a Backend (ml.SimBackend, ml.relay.RelayBackend); {backend!r} has no {name}().")
+    if backend.joints != joints:
+        raise InvalidInputError(f"the plan drives {joints} joints, the backend has {backend.joints}.")
 
 
 # ---- what a run leaves behind for plots ---------------------------------------------------------
@@ -324,7 +334,7 @@ class ClosedLoop:
 
         if not isinstance(trajectory, Trajectory):
             raise InvalidInputError(f"run() plays a Trajectory (from ml.ptp, ml.continuous_ptp, ml.linear), got {type(trajectory).__name__}.")
-        self._check_backend(backend, trajectory.joints)
+        check_backend(backend, trajectory.joints)
         ref, k = _stretched(trajectory, self.decel_limit, self.top_speed)
         goal = trajectory.waypoints[-1]
         line = None
@@ -338,7 +348,7 @@ class ClosedLoop:
         robot = backend.robot
         if robot is None:
             raise InvalidInputError("a linear move needs a backend with a robot (its IK turns the line into joint angles).")
-        self._check_backend(backend, robot.joints)
+        check_backend(backend, robot.joints)
         p0 = as_float_array(start, "start", unit="mm").reshape(-1)
         q0 = robot.ik_path(p0[None, :])[0]
         belief = self._calibration(backend, q0)
@@ -375,13 +385,6 @@ class ClosedLoop:
         return self._memory.setdefault("calibrations", weakref.WeakKeyDictionary())
 
     # ---- the machinery --------------------------------------------------------------------------
-    @staticmethod
-    def _check_backend(backend, joints: int) -> None:
-        for name in ("reset", "send", "wait", "angles", "now", "recording"):
-            if not callable(getattr(backend, name, None)):
-                raise InvalidInputError(f"the controller needs a Backend (ml.SimBackend, ml.relay.RelayBackend); {backend!r} has no {name}().")
-        if backend.joints != joints:
-            raise InvalidInputError(f"the plan drives {joints} joints, the backend has {backend.joints}.")
 
     def _new_belief(self, readout, particles: int) -> MotorBelief:
         s = self.servo
@@ -389,15 +392,20 @@ class ClosedLoop:
                                  particles=particles, seed=self.seed)
 
     def _calibration(self, backend, q0) -> MotorBelief | None:
-        if not self.calibrate:
-            return None
+        return self.learn(backend, q0) if self.calibrate else None
+
+    def learn(self, backend, q0) -> MotorBelief:
+        """Self-calibrate on ``backend`` from joint angles ``q0`` (about 3 s of PWM patterns,
+        out and back), or return what an earlier run there learnt."""
         known = self._calibrations()
         if backend not in known:
             known[backend] = self._self_calibrate(backend, q0)
         return known[backend]
 
     def _self_calibrate(self, backend, q0) -> MotorBelief:
-        """Run every joint out and back through a PWM pattern, learning its motor on the way."""
+        """Run every joint out and back through a PWM pattern, learning its motor on the way:
+        live, command by command; on a remote backend (the relay) each part of the pattern is
+        played as a schedule by the board's clock and learnt from its stamped telemetry."""
         J = backend.joints
         backend.reset(q0)
         belief = self._new_belief(backend.angles(), self.calibration_particles)
@@ -412,28 +420,64 @@ class ClosedLoop:
         # faster run and its coast. Levels after the staircase count from the dead band learnt.
         staircase = [(6, 0.06), (7, 0.06), (8, 0.06), (9, 0.06), (10, 0.08), (None, 0.25)]
         uses = [(0, 0.12), (None, 0.2)] * 2 + [(0, 0.01), (None, 0.08), (0, 0.02), (None, 0.1)] * 2 + [(8, 0.08), (None, 0.3)]
-        h = self.period / 2
-        tick = 0
         belief.roughen = 0.03  # explore the parameters while learning them
+        clock = {"start": backend.now(), "tick": 0, "stepped": 0}
         for sign in (1.0, -1.0):
             for part, relative in ((staircase, False), (uses, True)):
                 base = belief.dead_band() if relative else np.zeros(J, dtype=int)
-                for level, seconds in part:
-                    magnitude = self.coast_pwm if level is None else base + level
-                    pwm = (direction * sign * magnitude).astype(int)
-                    backend.send(pwm)
-                    for _ in range(max(1, int(round(seconds / h)))):
-                        if tick % 2 == 0:
-                            belief.update(backend.angles())
-                        belief.step(pwm, h)
-                        tick += 1
-                        backend.wait(h)
+                pattern = [((direction * sign * (self.coast_pwm if level is None else base + level)).astype(int), seconds)
+                           for level, seconds in part]
+                if getattr(backend, "remote", False):
+                    self._learn_from_run(backend, belief, pattern)
+                else:
+                    self._learn_live(backend, belief, pattern, clock)
         belief.roughen = ROUGHEN_MOVING
         backend.send(np.zeros(J, dtype=int))
         if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
             backend.move_to(q0)
             backend.wait(0.8)
         return belief
+
+    def _learn_live(self, backend, belief, pattern, clock) -> None:
+        """Send each (PWM, seconds) of ``pattern`` and learn from the readout every period, on a
+        schedule of half periods; the belief is stepped by the milliseconds that really passed."""
+        h = self.period / 2
+        for pwm, seconds in pattern:
+            backend.send(pwm)
+            for _ in range(max(1, int(round(seconds / h)))):
+                if clock["tick"] % 2 == 0:
+                    belief.update(backend.angles())
+                clock["tick"] += 1
+                backend.wait(max(0.0, clock["start"] + clock["tick"] * h - backend.now()))
+                passed = int(round((backend.now() - clock["start"]) * 1000))
+                belief.step(pwm, (passed - clock["stepped"]) / 1000)
+                clock["stepped"] = passed
+
+    def _learn_from_run(self, backend, belief, pattern, settle: float = 0.25) -> None:
+        """Play ``pattern`` as a schedule (the board times every PWM), then step the belief along
+        it and update it with each stamped readout of the recording."""
+        J = backend.joints
+        edges = np.concatenate([[0.0], np.cumsum([seconds for _, seconds in pattern])])
+        rows = np.array([pwm for pwm, _ in pattern], dtype=int)
+        zeros = np.zeros((len(rows), J))
+        sched = Schedule(t=edges[:-1], sample_t=edges[:-1], planned=zeros, velocity=zeros, pwm=rows,
+                         raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
+                         slots=len(rows), sampling="calibration pattern", servos=(self.servo,) * J)
+        rec = backend.run(sched, settle=settle)
+        changes = [(int(round(t * 1000)), pwm) for t, pwm in sched.commands()]
+        stepped, k = 0, 0
+        for t, readout in zip(rec.t - backend.schedule_start, rec.readout):
+            if t < 0:
+                continue  # read before the pattern began: the robot stood still
+            ms = int(round(t * 1000))
+            while stepped < ms:
+                while k + 1 < len(changes) and changes[k + 1][0] <= stepped:
+                    k += 1
+                until = changes[k + 1][0] if k + 1 < len(changes) else ms
+                n = max(1, min(ms, until) - stepped)
+                belief.step(changes[k][1], n / 1000)
+                stepped += n
+            belief.update(readout)
 
     def _track(self, backend, ref: _Reference, goal, stretch: float, *, line, settle: float, mode: str):
         J = backend.joints
@@ -578,9 +622,10 @@ class ClosedLoop:
                 continue
             best_n, best = 0, abs(error)
             sign_j = int(np.sign(error))
-            for n in (1, 2, 3, 4, 6, 8):
-                pulse = np.where(np.arange(J) == j, sign_j * db, self.coast_pwm).astype(int)
-                rest = belief.rest_if([(current, h), (pulse, n * h)])[j]
+            counts = (1, 2, 3, 4, 6, 8)
+            pulse = np.where(np.arange(J) == j, sign_j * db, self.coast_pwm).astype(int)
+            rests = belief.rests_after([(current, h)], pulse, h, counts)[:, j]
+            for n, rest in zip(counts, rests):
                 miss = abs(goal[j] - rest)
                 if miss < best - 1e-3:
                     best_n, best = n, miss

@@ -46,6 +46,11 @@ _KNOWN_BANNERS = {"grbl": "GRBL", "marlin": "Marlin", "klipper": "Klipper", "fir
                   "repetier": "Repetier", "smoothie": "Smoothieware"}
 
 
+#: A telemetry frame is stamped with the start of its read cycle; its angles are read over the next
+#: 5 ms (three servos, about 1.7 ms each): the recording puts them in the middle.
+READ_CYCLE_MIDDLE_MS = 3
+
+
 class RelayError(MorolabError):
     """The relay cannot be reached or answered wrongly; ``recording`` keeps what was recorded,
     ``reply`` the relay's frame that caused it (if any)."""
@@ -103,7 +108,8 @@ class RelayBackend(Backend):
     Mega restarts when its port opens).
 
     A PWM sent with :meth:`send` holds while the host keeps talking to the relay: :meth:`wait`,
-    :meth:`angles` and :meth:`run` do. A program that goes quiet for longer than the watchdog
+    :meth:`angles` and :meth:`run` do. :meth:`track` lets the relay track a plan on board;
+    ``estimates`` then holds the relay's own estimates, (time s, angles °, decision µs). A program that goes quiet for longer than the watchdog
     period has every servo stopped by the relay, and its next call raises saying so.
     """
 
@@ -137,21 +143,7 @@ class RelayBackend(Backend):
                         "(sudo usermod -aG dialout $USER, then log in again)."
                     ) from None
                 raise RelayError(f"cannot open {self.port}: {text}. Is the board connected?") from None
-        self._lines = proto.LineReader()
-        self._telemetry: list[tuple[float, list[int]]] = []
-        self._events_text: list[str] = []
-        self._faults: list[proto.Reply] = []
-        self._t0 = time.monotonic()
-        self._t_go = None  # host time of the GO whose board clock stamps the telemetry
-        self._seq = 0
-        self._last_sent = 0.0
-        self._held: list[int] | None = None
-        self._commands: list[tuple[float, list[int]]] = []
-        self._status_seen: proto.Status | None = None
-        self._status_error: proto.FrameError | None = None
-        self._done = False
-        self._stopped = False
-        self._window: int | None = None  # bytes in flight; None: the relay's receive buffer
+        self._link_state()
         try:
             hello = self._handshake(handshake_timeout)
             self.joints = hello.servos
@@ -168,6 +160,34 @@ class RelayBackend(Backend):
                 self._closed = True
             raise
 
+    remote = True
+
+    @property
+    def schedule_start(self) -> float:
+        """Host time (s since the last reset) at which the board's clock of the last GO, RUN or
+        PWM from rest started: where a run's schedule starts on its recording's time axis."""
+        return self._t_go if self._t_go is not None else 0.0
+
+    def _link_state(self) -> None:
+        """What the host keeps of the link: replies, telemetry, counters."""
+        self._lines = proto.LineReader()
+        self._telemetry: list[tuple[float, list[int]]] = []
+        self.estimates: list[tuple[float, list[float], int]] = []
+        self._events_text: list[str] = []
+        self._faults: list[proto.Reply] = []
+        self._t0 = time.monotonic()
+        self._t_go = None  # host time of the GO whose board clock stamps the telemetry
+        self._seq = 0
+        self._last_sent = 0.0
+        self._commands: list[tuple[float, list[int]]] = []
+        self._status_seen: proto.Status | None = None
+        self._status_error: proto.FrameError | None = None
+        self._done = self._stopped = False
+        self._driving = False  # the relay holds the PWMs of our last send (state DRIVE)
+        self._pwm_in_flight, self._telemetry_heard, self._telemetry_ms = 0, 0.0, 0
+        self._stops = 0  # '!' sent since HELLO (mod 256): a PWM frame carries it
+        self._window: int | None = None  # bytes in flight; None: the relay's receive buffer
+
     def __repr__(self) -> str:
         state = "closed" if self._closed else f"{self.joints} servos"
         return f"RelayBackend({self.port!r}, {state})"
@@ -178,7 +198,7 @@ class RelayBackend(Backend):
         if self._closed:
             return
         try:
-            self._write(b"!")
+            self._realtime_stop()
             self._held = None
         except RelayError:
             pass  # the port is gone: the relay's watchdog stops the servos by itself
@@ -212,6 +232,11 @@ class RelayBackend(Backend):
             raise RelayError(f"lost the connection to {self.port}: {err}", self._partial()) from None
         self._last_sent = time.monotonic()
 
+    def _realtime_stop(self) -> None:
+        """The real-time stop byte; the relay counts them, and a PWM carries the count."""
+        self._write(b"!")
+        self._stops = (self._stops + 1) % 256
+
     def _read(self, timeout: float) -> tuple[list[proto.Reply], list[bytes]]:
         """Frames (and lines that are not frames) within ``timeout`` s; returns at the first."""
         import serial
@@ -237,14 +262,27 @@ class RelayBackend(Backend):
 
     def _note(self, reply: proto.Reply) -> bool:
         """Takes in the unsolicited frames (T, FAULT, WARN, S, DONE, STOPPED); True when it was one."""
+        if reply.kind == "OK" and reply.words[:1] == ("PWM",) and self._pwm_in_flight:
+            self._pwm_in_flight -= 1
+            return True
+        if reply.kind == "ERR" and self._pwm_in_flight:
+            self._pwm_in_flight -= 1
+            self._faults.append(reply)  # a refused PWM: the next call raises, saying why
+            return True
         if reply.kind == "T":
             values = reply.ints
+            self._telemetry_heard = time.monotonic()
             if len(values) == self.joints + 1:
-                if self._t_go is not None:
-                    t = self._t_go + values[0] / 1000.0
+                if self._t_go is not None:  # the angles were read during the cycle the frame stamps
+                    t = self._t_go + (values[0] + READ_CYCLE_MIDDLE_MS) / 1000.0
                 else:
                     t = time.monotonic() - self._t0
                 self._telemetry.append((t, values[1:]))
+            return True
+        if reply.kind == "E":
+            values = reply.ints
+            if len(values) == self.joints + 2 and self._t_go is not None:
+                self.estimates.append((self._t_go + values[0] / 1000.0, [x / 100.0 for x in values[1:-1]], values[-1]))
             return True
         if reply.kind in ("FAULT", "WARN"):
             self._events_text.append(str(reply))
@@ -308,7 +346,6 @@ class RelayBackend(Backend):
     def _raise_fault(self, during: str) -> None:
         if self._faults:
             reply = self._faults[-1]
-            self._held = None
             raise RelayError(f"{self._explain(reply, during)} (during {during})", self._partial(), reply)
 
     def _command(self, body: str, expect: str, timeout: float = 1.0) -> proto.Reply:
@@ -339,7 +376,7 @@ class RelayBackend(Backend):
                 for reply in replies:
                     if reply.kind == "ERR" and reply.code is Code.ERR_BUSY:
                         state = reply.words[1] if len(reply.words) > 1 else "busy"
-                        self._write(b"!")
+                        self._realtime_stop()
                         raise RelayError(
                             f"the relay on {self.port} was in state {state} when morolab connected: another "
                             "program (or an earlier run) was driving the robot. morolab sent the real-time "
@@ -360,6 +397,7 @@ class RelayBackend(Backend):
                                 reply=reply,
                             )
                         self._seq = 0
+                        self._stops = 0
                         return hello
                     heard.append(str(reply).encode())
         if heard:
@@ -387,12 +425,21 @@ class RelayBackend(Backend):
         # for at most the watchdog period (wait(), angles() and run() keep it fed)
         self.max_hold = watchdog_ms / 1000.0
         self._command(f"TEL {telemetry_ms}", "TEL")
+        self._telemetry_ms = telemetry_ms
 
     # ---- Backend primitives ----------------------------------------------------------------
     def now(self) -> float:
         return time.monotonic() - self._t0
 
     def angles(self) -> np.ndarray:
+        """The servos' angles (whole degrees): while the relay drives (after :meth:`send`) the
+        newest telemetry frame if it arrived within 1.5 telemetry periods (no round trip), else
+        a READ."""
+        if self._driving and self._telemetry_ms:
+            self._replies(0.0)
+            if self._telemetry and time.monotonic() - self._telemetry_heard <= 1.5 * self._telemetry_ms / 1000:
+                self._raise_fault("READ")
+                return np.array(self._telemetry[-1][1], dtype=int)
         reply = self._command("READ", "READ")
         self._raise_fault("READ")
         values = reply.ints
@@ -403,36 +450,45 @@ class RelayBackend(Backend):
     def reset(self, q) -> None:
         """A real robot cannot be put anywhere: start a new recording where it stands."""
         self._telemetry = []
+        self.estimates = []
         self._events_text = []
         self._commands = []
         self._t_go = None
         self._t0 = time.monotonic()
 
     def send(self, pwm) -> None:
-        """Run at these PWMs now (after a real-time stop that clears the buffer and any fault).
+        """Run at these PWMs now: the relay holds them (state DRIVE) until the next send, a stop
+        or a fault. From any other state (a schedule playing, a MOVE, a latched fault) the
+        real-time stop comes first.
 
-        The PWMs hold while the host keeps talking: :meth:`wait` tops the relay's buffer up and
-        keeps its watchdog fed. If the program goes quiet for longer than the watchdog period
-        the relay stops every servo (FAULT TIMEOUT) and the next call raises.
+        The PWMs hold while the host keeps talking: :meth:`wait` and :meth:`angles` keep the
+        relay's watchdog fed. If the program goes quiet for longer than the watchdog period the
+        relay stops every servo (FAULT TIMEOUT) and the next call raises.
         """
         p = [int(x) for x in np.asarray(pwm).reshape(-1)]
         if len(p) != self.joints or any(abs(x) > 255 for x in p):
             raise InvalidInputError(f"send needs {self.joints} whole PWMs within -255..255, got {p}.")
         self._raise_fault("send")
-        self.stop()
+        if not self._driving:
+            self.stop()
         self._commands.append((self.now(), p))
-        self._held = p if any(p) else None
-        if self._held:
-            for _ in range(3):
-                self._setpoint(100, p)
-            self._command("GO", "GO")
-            self._t_go = time.monotonic() - self._t0
+        frame = f"PWM {self._stops} " + " ".join(map(str, p))
+        if not self._driving:
+            self._command(frame, "PWM")
+            self._t_go = time.monotonic() - self._t0  # the board's clock starts with DRIVE
+        else:  # while driving, PWMs go out without waiting for their OK (a few in flight at most)
+            while self._pwm_in_flight >= 4:
+                self._raise_fault("send")
+                self._replies(0.01)
+            self._pwm_in_flight += 1
+            self._write(proto.encode(frame))
+        self._driving = any(p)
 
     def stop(self) -> None:
         """The real-time stop: every servo PWM 0 now, the buffer cleared, a fault cleared."""
         self._stopped = False
-        self._held = None
-        self._write(b"!")
+        self._driving = False
+        self._realtime_stop()
         deadline = time.monotonic() + 1.0
         while time.monotonic() < deadline:
             self._replies(0.05)
@@ -450,6 +506,8 @@ class RelayBackend(Backend):
         if not 1 <= round(speed_rpm) <= 50:
             raise InvalidInputError(f"speed_rpm must lie within 1..50 rpm, got {speed_rpm!r}.")
         self._raise_fault("move_to")
+        if self._driving:
+            self.stop()
         self._done = False
         a = [int(round(x)) for x in q]
         self._command("MOVE " + " ".join(map(str, a)) + f" {int(round(speed_rpm))}", "MOVE")
@@ -465,18 +523,14 @@ class RelayBackend(Backend):
             if left <= 0:
                 return
             if time.monotonic() - self._last_sent >= HEARTBEAT_S:
-                status, self._status_seen = self._status_seen, None
-                if self._held is not None and status is not None and status.buffered < 3:
-                    self._setpoint(100, self._held)
-                else:
-                    self._write(b"?")
+                self._write(b"?")
             self._replies(min(HEARTBEAT_S, left))
 
     def is_still(self) -> bool:
         """True when no joint moves: the relay neither plays nor moves, and two angle reads 30 ms
         apart agree."""
         status = self._status()
-        if status.state in ("PLAY", "MOVE"):
+        if status.state in ("PLAY", "MOVE", "DRIVE", "TRACK"):
             return False
         first = self.angles()
         self.wait(0.03)
@@ -547,7 +601,7 @@ class RelayBackend(Backend):
         while not self._done:
             self._raise_fault("run")
             if time.monotonic() >= deadline:
-                self._write(b"!")
+                self._realtime_stop()
                 status = self._status_seen
                 said = f" (its last status: {status.state}, {status.buffered} setpoints buffered)" if status else ""
                 raise RelayError(f"the relay did not report DONE within {limit:g} s of the start{said}: morolab stopped "
@@ -587,7 +641,7 @@ class RelayBackend(Backend):
         while sent < len(frames) or in_flight:
             self._raise_fault("run")
             if time.monotonic() >= deadline:
-                self._write(b"!")
+                self._realtime_stop()
                 raise RelayError(f"the relay did not take the schedule within {limit:g} s (its buffer stayed full): "
                                  "morolab stopped every servo. Is the relay still playing?", self._partial())
             progressed = False
@@ -613,7 +667,7 @@ class RelayBackend(Backend):
                     continue
                 what, _ = in_flight.popleft()
                 if reply.kind == "ERR":
-                    self._write(b"!")
+                    self._realtime_stop()
                     raise RelayError(self._explain(reply, what) + " morolab stopped every servo.", self._partial(), reply)
                 if what == "SP":
                     free = int(reply.words[2]) if len(reply.words) > 2 and reply.words[2].isdigit() else 0
@@ -626,6 +680,70 @@ class RelayBackend(Backend):
             if free is not None and free <= 0 and self._status_seen is not None and not any(c == "SP" for c, _ in in_flight):
                 free = self._status_seen.free
                 self._status_seen = None
+
+    # ---- on-board tracking -----------------------------------------------------------------
+    def track(self, plan, *, start=None, settle: float = 0.3, mode: str = "on-board closed loop", line=None,
+              timeout: float | None = None) -> Recording:
+        """Let the relay track ``plan`` on board (an :class:`~morolab.control.onboard.OnBoardPlan`,
+        which :class:`~morolab.OnBoardLoop` builds): upload each joint's motor model and the
+        segments, RUN, and record until DONE. The relay reads the servos every 10 ms and sets
+        the PWMs itself; the host only keeps the watchdog fed. ``start`` (°): where the plan
+        starts; a robot standing more than 3° away is refused."""
+        self._check_track(plan)
+        self._raise_fault("track")
+        self.stop()
+        if start is not None:
+            here = self.angles()
+            off = np.abs(here - np.asarray(start, dtype=float))
+            if (off > 3.0).any():
+                raise RelayError(f"the robot stands at {here.tolist()}° but the plan starts at "
+                                 f"{np.round(np.asarray(start, dtype=float), 1).tolist()}°: move it there first "
+                                 "(backend.move_to(start)), or plan from where it is.")
+        self.reset(start)
+        for body in plan.frames():
+            self._command(body, body.split()[0])
+        limit = 3.0 * plan.duration + 6.0 if timeout is None else float(timeout)
+        deadline = time.monotonic() + limit
+        self._done = False
+        collecting = gc.isenabled()
+        gc.disable()  # no collection may silence the host for the watchdog's period
+        try:
+            self._command("RUN " + " ".join(str(int(m)) for m in plan.mono_ms), "RUN")
+            self._t_go = time.monotonic() - self._t0
+            self._commands.append((self.now(), [0] * self.joints))
+            while not self._done:
+                self._raise_fault("track")
+                if time.monotonic() >= deadline:
+                    self._realtime_stop()
+                    raise RelayError(f"the relay did not report DONE within {limit:g} s of RUN: morolab stopped every "
+                                     "servo. Is the relay still connected?", self._partial())
+                if time.monotonic() - self._last_sent >= HEARTBEAT_S:
+                    self._write(b"?")
+                self._replies(HEARTBEAT_S)
+        finally:
+            if collecting:
+                gc.enable()
+        self.wait(settle)
+        extra = {"line": line} if line is not None else {}
+        return self.recording(goal=plan.goal, mode=mode, **extra)
+
+    def _check_track(self, plan) -> None:
+        """A plan the relay can take: its segment count, and motor models on the relay's line."""
+        try:
+            segments, models, joints = len(plan.durations_ms), plan.models, plan.joints
+        except AttributeError:
+            raise InvalidInputError(f"track() takes an OnBoardPlan (ml.OnBoardLoop().plan(...)), got {type(plan).__name__}.") from None
+        if joints != self.joints:
+            raise InvalidInputError(f"the plan drives {joints} joints, the relay {self.joints}.")
+        if segments > proto.TRACK_SEGMENTS:
+            raise InvalidInputError(f"the plan has {segments} segments; the relay holds {proto.TRACK_SEGMENTS} per move: "
+                                    "use fewer via points, or split the move.")
+        for j, m in enumerate(models, start=1):
+            if abs(m.slope - proto.TRACK_SLOPE) > 1e-6 or abs(m.intercept - proto.TRACK_INTERCEPT) > 1e-6:
+                raise InvalidInputError(
+                    f"joint {j}'s motor model bends from the line {m.slope:g} |p| + {m.intercept:g}; the relay's "
+                    f"tracker uses the paper's eq 17 ({proto.TRACK_SLOPE:g} |p| + {proto.TRACK_INTERCEPT:g}): "
+                    "use the paper's calibration (ml.PAPER) on board, or track from the host (ml.ClosedLoop).")
 
     # ---- recording -------------------------------------------------------------------------
     def _partial(self) -> Recording | None:

@@ -21,12 +21,17 @@ from dataclasses import dataclass
 from ..errors import MorolabError
 
 __all__ = [
-    "VERSION", "FIRMWARE", "MAX_BODY", "REALTIME", "Command", "Kind", "Code", "crc8", "encode",
+    "VERSION", "FIRMWARE", "TRACK_SEGMENTS", "TRACK_SLOPE", "TRACK_INTERCEPT", "MAX_BODY", "REALTIME", "Command", "Kind", "Code", "crc8", "encode",
     "decode", "Reply", "Hello", "Status", "FrameError", "LineReader",
 ]
 
-VERSION = 2
+VERSION = 3
 FIRMWARE = "morolab-relay"
+#: Segments the relay holds for one tracked move, and the calibration line its motor models bend
+#: from (relay_config.h RELAY_TRACK_SEGMENTS, RELAY_TRACK_SLOPE_MICRO, RELAY_TRACK_INTERCEPT_MICRO).
+TRACK_SEGMENTS = 40
+TRACK_SLOPE = 3.5096
+TRACK_INTERCEPT = 8.974
 MAX_BODY = 48
 #: The real-time bytes: never inside a frame body.
 REALTIME = b"!?"
@@ -53,6 +58,11 @@ class Command(_Described):
     MOVE = ("MOVE", "angle... rpm")
     READ = ("READ", "-> angle...")
     TEL = ("TEL", "ms")
+    PWM = ("PWM", "stops pwm...")
+    MOT = ("MOT", "joint dead_band floor gain_fwd gain_rev tau_d tau_r tau_c decel")
+    CO = ("CO", "joint first coefficient...")
+    SEG = ("SEG", "seq ms -> seq free")
+    RUN = ("RUN", "mono_ms...")
 
 
 class Kind(_Described):
@@ -64,6 +74,7 @@ class Kind(_Described):
     WARN = ("WARN", "code joint: reported, nothing stopped")
     S = ("S", "state buffered free ms fault")
     T = ("T", "ms angle...")
+    E = ("E", "ms estimate... tick_us")
     DONE = ("DONE", "")
     STOPPED = ("STOPPED", "")
 

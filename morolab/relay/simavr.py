@@ -254,6 +254,35 @@ class SimulatedMega:
             return self.sync()
         return None
 
+    def true_recording(self, recording, *, since=("OK RUN", "OK GO", "OK PWM")):
+        """``recording`` (a RelayBackend's, whose angles are the readout) with the emulated
+        servos' true motion instead, from the relay's last reply that starts with one of
+        ``since`` (RUN, GO or a PWM from rest) on: the angles every 2 ms, their velocity, the
+        TCP path and the PWMs the servos got, as the simulator records them."""
+        from dataclasses import replace
+
+        from ..recording import detect_events
+
+        motion = self.bus.recording()
+        starts = [t for t, text in self.bus.host_lines() if text.startswith(tuple(since))]
+        t0 = starts[-1] if starts else 0.0
+        keep = motion.t >= t0 - 1e-9
+        t, q = motion.t[keep] - t0, motion.q[keep]
+        if len(t) < 2:
+            raise MorolabError("the harness has not reported the servos' motion for this recording yet.")
+        v = np.gradient(q, t, axis=0)
+        pwm = np.zeros(q.shape, dtype=int)
+        for when, dev, p in self.bus.pwm_frames(with_times=True):
+            if dev <= q.shape[1]:
+                pwm[t >= when - t0, dev - 1] = p
+        tcp = None
+        robot = recording.robot
+        if robot is not None:
+            with np.errstate(invalid="ignore"):
+                tcp = robot.fk(q, check=False)
+        return replace(recording, t=t, q=q, v=v, pwm=pwm, readout=np.rint(q).astype(int), tcp=tcp,
+                       events=detect_events(t, v))
+
     def log_frames(self, on: bool = True) -> None:
         """Keep every bus frame's bytes (BusLog.frames)."""
         self._control(f"frames {1 if on else 0}")

@@ -1,0 +1,547 @@
+"""The relay's on-board tracking controller, and its mirror in Python.
+
+The relay firmware (``arduino/morolab_relay/tracker.*``) closes the loop itself: the host sends
+each joint's motor model and the plan's segments as polynomial coefficients, and the Mega reads
+the servos' angles every 10 ms on its own bus, estimates each joint's angle between the readout's
+whole degrees, and sets the PWMs, so neither the USB link's latency nor the host's pace reaches
+the loop. This module holds the same algorithm, step for step, so that it can be read, plotted and
+run against any Backend (the simulator) from Python; ``tests/test_onboard.py`` holds the firmware's
+C to it on the same inputs.
+
+The algorithm, per joint, at every 10-ms tick:
+
+1. **Estimate.** A model of the motor (:class:`MotorModel`: steady speed per PWM through a driver
+   and a rotor lag, coasting at a limited deceleration, PWM 0 braking) is stepped every
+   millisecond with the PWM really in force. It carries an interval that must hold the true
+   angle: it widens by ``SPEED_DOUBT`` of the modelled speed plus ``DRIFT`` °/s, and every readout
+   (the 1° cell it names) cuts it. A readout that leaves the cell pins the angle to the cell's
+   edge within one period's travel. The estimate is the interval's middle.
+2. **Track.** The commanded speed is the plan's velocity ``LEAD`` ahead plus ``KP`` times the
+   error against the plan's position at the middle of the next command window, turned into a PWM
+   on the believed motor curve; a speed below the floor or between two PWM levels is made by a
+   sigma-delta between the neighbouring levels (a dead-band PWM that coasts and the floor, or
+   PWM n and n + 1). The plan's clock slows when a joint lags behind it.
+3. **Cut.** Near the goal the drive is cut at the millisecond whose predicted coast comes to rest
+   on the goal (:func:`rest`, a closed form of the model's coast).
+4. **Top up.** A joint at rest further than ``TOPUP_BAND`` from its goal gets a floor pulse whose
+   predicted rest is nearest the goal, at most ``MAX_TOPUPS`` times.
+
+The constants below are the firmware's (``relay_config.h``, ``RELAY_TRACK_*``); a test reads the
+header to prove they agree.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import as_float_array
+from ..errors import InvalidInputError
+from ..motor import PAPER
+
+__all__ = ["MotorModel", "OnBoardPlan", "TrackCore", "TrackJoint", "rest", "reference", "normalised", "TRACK_CONSTANTS"]
+
+# ---- the firmware's constants (relay_config.h RELAY_TRACK_*) ------------------------------------
+PERIOD_MS = 10  # readout and control period
+KP = 8.0  # 1/s, position-error gain
+LEAD_MS = 30  # feedforward look-ahead (driver and rotor lags)
+COAST_PWM = 2  # a dead-band PWM: the motor coasts (PWM 0 brakes)
+CUT_BAND = 0.03  # °, a predicted rest this far short of the goal is good enough to cut
+CUT_SPEED = 1.5  # the drive is cut only below 1.5 x the floor (unless it would overshoot anyway)
+TOPUP_BAND = 0.08  # °, a joint at rest further than this from its goal gets a top-up
+MAX_TOPUPS = 4
+LAG_BAND = 0.4  # °, the plan's clock runs at full rate while every joint is this close...
+LAG_SPAN = 1.5  # °, ...and slows to a tenth as the worst lag grows by this much more
+SPEED_DOUBT = 0.05  # the estimate's interval widens by 5 % of the modelled speed...
+DRIFT = 0.3  # °/s, ...plus this
+CELL = 0.5 + 180.0 / 4096  # °, half a readout cell plus half an encoder count
+REST_SPEED = 0.3  # °/s, a joint slower than this (believed) is at rest
+A_MAX = 3000.0  # °/s², the model's acceleration limit
+STOP_DECEL = 1500.0  # °/s², PWM 0 brakes
+KNEE = 2.0  # PWM over which the curve joins the calibration line
+KNEE_LEVELS = 16  # the knee's term counts up to 15 PWM above the dead band (e^-7.5: nothing beyond)
+MAX_PULSE_MS = 40  # longest top-up pulse
+
+TRACK_CONSTANTS = {
+    "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "COAST_PWM": COAST_PWM,
+    "CUT_BAND_MDEG": int(round(CUT_BAND * 1000)), "CUT_SPEED_PERCENT": int(CUT_SPEED * 100),
+    "TOPUP_BAND_MDEG": int(round(TOPUP_BAND * 1000)), "MAX_TOPUPS": MAX_TOPUPS,
+    "LAG_BAND_MDEG": int(LAG_BAND * 1000), "LAG_SPAN_MDEG": int(LAG_SPAN * 1000),
+    "SPEED_DOUBT_PERCENT": int(SPEED_DOUBT * 100), "DRIFT_MDPS": int(DRIFT * 1000),
+    "REST_SPEED_MDPS": int(REST_SPEED * 1000), "MAX_PULSE_MS": MAX_PULSE_MS,
+}
+
+
+# ---- the motor model --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class MotorModel:
+    """What the controller believes about one joint's motor, in the units the relay takes (the
+    ``MOT`` frame): ``dead_band`` (PWM), ``floor`` (°/s at the dead band), ``gain_forward`` and
+    ``gain_reverse`` (relative to the calibration line), ``tau_driver``, ``tau_rotor`` and
+    ``tau_coast`` (s), ``coast_decel`` (°/s²); ``slope`` and ``intercept`` are the calibration
+    line (eq 17). Values are rounded to the wire's resolution, so the mirror and the firmware
+    compute with the same numbers.
+
+    >>> m = MotorModel.nominal()
+    >>> m
+    MotorModel(dead band 8, floor 27.59 °/s, gains 1/1, lags 8/25/50 ms, coast 400 °/s²)
+    >>> round(m.steady(8), 2), round(m.steady(-20), 2), m.steady(5)
+    (27.59, -79.14, 0.0)
+    """
+
+    dead_band: int = 8
+    floor: float = 27.59
+    gain_forward: float = 1.0
+    gain_reverse: float = 1.0
+    tau_driver: float = 0.008
+    tau_rotor: float = 0.025
+    tau_coast: float = 0.05
+    coast_decel: float = 400.0
+    slope: float = PAPER.forward.slope
+    intercept: float = PAPER.forward.intercept
+
+    def __post_init__(self) -> None:
+        checks = {"dead_band": (1, 40), "floor": (1.0, 200.0), "gain_forward": (0.2, 5.0), "gain_reverse": (0.2, 5.0),
+                  "tau_driver": (0.0005, 0.5), "tau_rotor": (0.0005, 0.5), "tau_coast": (0.0005, 0.5),
+                  "coast_decel": (10.0, 20000.0)}
+        for name, (low, high) in checks.items():
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
+                raise InvalidInputError(f"MotorModel.{name} must lie within {low:g}..{high:g}, got {value!r}.")
+        quantised = {"dead_band": int(round(self.dead_band)), "floor": round(self.floor, 2),
+                     "gain_forward": round(self.gain_forward, 3), "gain_reverse": round(self.gain_reverse, 3),
+                     "tau_driver": round(self.tau_driver, 4), "tau_rotor": round(self.tau_rotor, 4),
+                     "tau_coast": round(self.tau_coast, 4), "coast_decel": float(round(self.coast_decel))}
+        for name, value in quantised.items():
+            object.__setattr__(self, name, value)
+
+    @classmethod
+    def nominal(cls, servo=PAPER) -> "MotorModel":
+        """The nominal motor of ``servo``'s calibration (no self-calibration)."""
+        return cls(dead_band=int(servo.pwm_min), floor=float(servo.v_min), slope=servo.forward.slope,
+                   intercept=servo.forward.intercept)
+
+    @classmethod
+    def from_belief(cls, belief) -> list["MotorModel"]:
+        """One model per joint: a :class:`MotorBelief`'s most likely dead band and mean parameters."""
+        db = belief.dead_band()
+        p = {k: belief.parameter(k) for k in ("v_floor", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor",
+                                              "tau_coast", "coast_decel")}
+        return [cls(dead_band=int(db[j]), floor=float(p["v_floor"][j]), gain_forward=float(p["gain_forward"][j]),
+                    gain_reverse=float(p["gain_reverse"][j]), tau_driver=float(p["tau_driver"][j]),
+                    tau_rotor=float(p["tau_rotor"][j]), tau_coast=float(p["tau_coast"][j]),
+                    coast_decel=float(p["coast_decel"][j]), slope=belief.slope, intercept=belief.intercept)
+                for j in range(len(db))]
+
+    def frame(self, joint: int) -> str:
+        """The ``MOT`` command body for joint ``joint`` (1-based)."""
+        return (f"MOT {joint} {self.dead_band} {round(self.floor * 100)} {round(self.gain_forward * 1000)} "
+                f"{round(self.gain_reverse * 1000)} {round(self.tau_driver * 10000)} {round(self.tau_rotor * 10000)} "
+                f"{round(self.tau_coast * 10000)} {round(self.coast_decel)}")
+
+    def steady(self, pwm: int) -> float:
+        """The steady speed (°/s, signed) this motor is believed to reach at ``pwm``."""
+        mag = abs(int(pwm))
+        if mag < self.dead_band:
+            return 0.0
+        shortfall = self.slope * self.dead_band + self.intercept - self.floor
+        above = mag - self.dead_band
+        knee = math.exp(-above / KNEE) if above < KNEE_LEVELS else 0.0
+        speed = self.slope * mag + self.intercept - shortfall * knee
+        speed = min(speed * (self.gain_reverse if pwm < 0 else self.gain_forward), 300.0)
+        return -speed if pwm < 0 else speed
+
+    def level(self, speed: float) -> tuple[int, float]:
+        """The highest PWM magnitude whose believed speed is at most ``speed`` (°/s, >= the floor)
+        in the direction of its sign, and the fraction of the way to the next level up."""
+        negative = speed < 0
+        s = abs(speed)
+        gain = self.gain_reverse if negative else self.gain_forward
+        k = int((s / gain - self.intercept) / self.slope)  # the line's level: at or above the curve's
+        k = min(max(k, self.dead_band), 254)
+        sign = -1 if negative else 1
+        low = abs(self.steady(sign * k))
+        while k > self.dead_band and low > s:
+            k -= 1
+            low = abs(self.steady(sign * k))
+        high = abs(self.steady(sign * (k + 1)))
+        while k < 254 and high <= s:
+            k += 1
+            low, high = high, abs(self.steady(sign * (k + 1)))
+        frac = 0.0 if high <= low else min(1.0, max(0.0, (s - low) / (high - low)))
+        return k, frac
+
+    def __repr__(self) -> str:
+        return (f"MotorModel(dead band {self.dead_band}, floor {self.floor:g} °/s, gains {self.gain_forward:g}/"
+                f"{self.gain_reverse:g}, lags {self.tau_driver * 1000:g}/{self.tau_rotor * 1000:g}/"
+                f"{self.tau_coast * 1000:g} ms, coast {self.coast_decel:g} °/s²)")
+
+
+def rest(model: MotorModel, v: float, d: float) -> float:
+    """How far (°, signed) a joint moving at ``v`` °/s with driver state ``d`` °/s runs on once
+    its PWM drops into the dead band: the driver decays (``d * tau_driver``) while the rotor coasts,
+    at ``coast_decel`` down to ``coast_decel * tau_coast`` and exponentially below it.
+
+    >>> round(rest(MotorModel.nominal(), 27.59, 27.59), 3)
+    1.672
+    """
+    s = abs(v)
+    knee = model.coast_decel * model.tau_coast
+    coast = s * model.tau_coast if s <= knee else (s * s - knee * knee) / (2.0 * model.coast_decel) + knee * model.tau_coast
+    return d * model.tau_driver + (coast if v >= 0 else -coast)
+
+
+# ---- one joint's estimator and controller ----------------------------------------------------
+#: The estimator counts in whole units, as the firmware does (an AVR has no floating-point unit):
+#: angles in 1e-6 °, speeds in 0.001 °/s (so one millisecond at speed v moves v angle units),
+#: the lags' gains in 1/2048, products rounded.
+ANGLE_UNIT = 1_000_000  # per degree
+SPEED_UNIT = 1000  # per °/s
+GAIN_BITS = 11
+GAIN_ONE = 1 << GAIN_BITS
+A_STEP = int(A_MAX)  # speed units per ms: 3000 °/s² for 1 ms is 3 °/s
+STOP_STEP = int(STOP_DECEL)
+CELL_UNITS = int(round(CELL * ANGLE_UNIT))
+DOUBT_Q16 = int(SPEED_DOUBT * 65536)
+DRIFT_UNITS = int(round(DRIFT * ANGLE_UNIT / 1000))  # 0.3 °/s for 1 ms: 300 angle units
+
+
+def lag_gain(tau: float) -> int:
+    """1 - exp(-1 ms / tau) in 1/2048: how far a first-order lag moves toward its input in 1 ms."""
+    return int(math.floor(GAIN_ONE * (1.0 - math.exp(-0.001 / tau)) + 0.5))
+
+
+def _gain(x: int, k: int) -> int:
+    """``x * k / 2048``, rounded (half up), in whole units."""
+    return (x * k + (GAIN_ONE >> 1)) >> GAIN_BITS
+
+
+def units(value: float, per: int) -> int:
+    """``value`` in whole units (``per`` units per 1), rounded half up as the firmware does."""
+    return int(math.floor(value * per + 0.5))
+
+
+class TrackJoint:
+    """One joint of the on-board controller: the model stepped every millisecond, the interval
+    the readout cuts, and the tracking state (``track``, ``settle``, ``pulse``, ``done``,
+    ``idle``). Mirrors ``struct TrackJoint`` and the track_joint_* functions of the firmware's
+    track_core.cpp, in the same whole units (:data:`ANGLE_UNIT`, :data:`SPEED_UNIT`)."""
+
+    def __init__(self, model: MotorModel, readout: int, goal: float, active: bool, mono_ms: int):
+        self.m = model
+        self.kd, self.kr, self.kc = lag_gain(model.tau_driver), lag_gain(model.tau_rotor), lag_gain(model.tau_coast)
+        self.coast_step = int(model.coast_decel)  # speed units per ms
+        self.xu = int(readout) * ANGLE_UNIT
+        self.lo, self.hi = self.xu - CELL_UNITS, self.xu + CELL_UNITS
+        self.vu = self.du = self.uu = 0
+        self.pwm = 0  # in force at the motor (as far as the model knows)
+        self.goal, self.mono_ms = float(goal), int(mono_ms)
+        self.state = "track" if active else "idle"
+        self.acc = 0.0
+        self.topups = 0
+        self.until = 0  # ms: the end of a top-up pulse
+        self.pwm_out = 0  # the PWM this joint was last told
+
+    @property
+    def x(self) -> float:
+        """The estimated angle, °."""
+        return self.xu / ANGLE_UNIT
+
+    @property
+    def v(self) -> float:
+        """The modelled speed, °/s."""
+        return self.vu / SPEED_UNIT
+
+    @property
+    def d(self) -> float:
+        """The modelled driver state, °/s."""
+        return self.du / SPEED_UNIT
+
+    def apply(self, pwm: int) -> None:
+        """The motor got ``pwm`` now."""
+        self.pwm = int(pwm)
+        self.uu = units(self.m.steady(self.pwm), SPEED_UNIT)
+
+    def step(self) -> None:
+        """One millisecond of the model, the interval widened by its doubt."""
+        v, d = self.vu, self.du
+        if self.pwm == 0:  # PWM 0 brakes
+            d = 0
+            nv = v - min(v, STOP_STEP) if v >= 0 else v + min(-v, STOP_STEP)
+        else:
+            d += _gain(self.uu - d, self.kd)
+            coasting = ((d >= 0 and v >= 0) or (d <= 0 and v <= 0)) and abs(d) < abs(v)
+            lim = self.coast_step if coasting else A_STEP
+            dv = _gain(d - v, self.kc if coasting else self.kr)
+            nv = v + min(max(dv, -lim), lim)
+        move = (v + nv) >> 1
+        doubt = ((abs(nv) * DOUBT_Q16) >> 16) + DRIFT_UNITS
+        self.xu += move
+        self.lo += move - doubt
+        self.hi += move + doubt
+        self.vu, self.du = nv, d
+
+    def observe(self, readout: int, age_ms: int = 0) -> None:
+        """Cut the interval with the readout's cell (moved on by the travel since the angle was
+        read, ``age_ms`` ago); a readout outside it pins the angle to the cell's near edge,
+        within one period's travel."""
+        shift = self.vu * int(age_ms)
+        low = int(readout) * ANGLE_UNIT - CELL_UNITS + shift
+        high = int(readout) * ANGLE_UNIT + CELL_UNITS + shift
+        lo, hi = max(self.lo, low), min(self.hi, high)
+        if lo > hi:
+            reach = abs(self.vu) * PERIOD_MS + ANGLE_UNIT // 20
+            if self.hi < low:
+                lo, hi = low, min(high, low + reach)
+            else:
+                lo, hi = max(low, high - reach), high
+        self.lo, self.hi = lo, hi
+        self.xu = (lo + hi) >> 1
+
+
+@dataclass(frozen=True)
+class OnBoardPlan:
+    """What the host sends for one on-board move: a model per joint, the segments (duration in ms,
+    and per joint the coefficients of the polynomial in the segment's normalised time
+    ``tau = t / T``, in millidegrees), and per joint the time from which the plan only heads for
+    its goal (ms)."""
+
+    models: tuple[MotorModel, ...]
+    durations_ms: tuple[int, ...]
+    coefficients: np.ndarray  # (segments, joints, 6), millidegrees, whole numbers
+    mono_ms: tuple[int, ...]
+
+    @property
+    def joints(self) -> int:
+        return len(self.models)
+
+    @property
+    def duration(self) -> float:
+        """The plan's duration, s."""
+        return sum(self.durations_ms) / 1000.0
+
+    @property
+    def goal(self) -> np.ndarray:
+        """Each joint's angle at the end of the last segment (°)."""
+        return self.coefficients[-1].sum(axis=1) / 1000.0
+
+    def frames(self) -> list[str]:
+        """Every command body that uploads this plan (MOT per joint, then CO and SEG per segment)."""
+        out = [m.frame(j + 1) for j, m in enumerate(self.models)]
+        for seq, (ms, c) in enumerate(zip(self.durations_ms, self.coefficients)):
+            for j in range(self.joints):
+                top = 6 if c[j, 4:].any() else 4
+                out.append("CO {} 0 {}".format(j + 1, " ".join(str(int(x)) for x in c[j, :4])))
+                if top == 6:
+                    out.append("CO {} 4 {}".format(j + 1, " ".join(str(int(x)) for x in c[j, 4:])))
+            out.append(f"SEG {seq} {ms}")
+        return out
+
+    def at(self, t_ms: float) -> tuple[np.ndarray, np.ndarray]:
+        """The plan's angles (°) and velocities (°/s) at ``t_ms`` ms, as the firmware evaluates them."""
+        return reference(self.durations_ms, self.coefficients, t_ms)
+
+    def __repr__(self) -> str:
+        return f"OnBoardPlan({self.joints} joints, {len(self.durations_ms)} segments, {self.duration:.3g} s)"
+
+
+def reference(durations_ms, coefficients, t_ms: float) -> tuple[np.ndarray, np.ndarray]:
+    """Angles (°) and velocities (°/s) of the segment polynomials at ``t_ms`` (clamped to the
+    plan), by Horner's rule for the polynomial and its derivative at once on the normalised
+    coefficients, as the firmware does."""
+    t = max(0.0, float(t_ms))
+    i = 0
+    while i < len(durations_ms) - 1 and t >= durations_ms[i]:
+        t -= durations_ms[i]
+        i += 1
+    T = float(durations_ms[i])
+    tau = min(t / T, 1.0)
+    c = coefficients[i] / 1000.0
+    nonzero = np.flatnonzero(c[:, 1:].any(axis=0))
+    top = int(nonzero.max()) + 1 if nonzero.size else 0
+    q = c[:, top].copy()
+    v = np.zeros(c.shape[0])
+    for k in range(top - 1, -1, -1):
+        v = v * tau + q
+        q = q * tau + c[:, k]
+    return q, v * 1000.0 / T
+
+
+def normalised(coefficients, t1: float) -> np.ndarray:
+    """A segment's coefficients c0..cn (ascending powers of seconds) as whole millidegrees of the
+    polynomial in tau = t / t1, padded to six: what a ``CO`` frame carries."""
+    c = as_float_array(coefficients, "coefficients")
+    scaled = c * (float(t1) ** np.arange(c.shape[-1]))
+    out = np.zeros(c.shape[:-1] + (6,))
+    out[..., : c.shape[-1]] = np.rint(scaled * 1000.0)
+    return out
+
+
+#: How long after a decision its PWMs act (the firmware's writes go out 0-4.5 ms after it decides;
+#: the mirror sends them 3 ms after the readout).
+COMMAND_DELAY_MS = 3
+
+
+class TrackCore:
+    """The whole on-board tracker for one move: every joint's :class:`TrackJoint`, the plan's
+    clock and the decisions of each tick. Mirrors the firmware's track_core.cpp function for
+    function: :meth:`change` (a PWM reached a servo at a time), :meth:`advance` (step the models
+    to a time), :meth:`observe` (a readout), :meth:`decide` (one tick)."""
+
+    def __init__(self, plan: OnBoardPlan, readout):
+        self.plan = plan
+        self.total = sum(plan.durations_ms)
+        goal = plan.goal
+        travel = np.abs(plan.coefficients[:, :, 1:]).sum(axis=(0, 2)) / 1000.0  # a joint the polynomials do not move is idle
+        active = travel > 0.05
+        self.joints = [TrackJoint(m, int(readout[j]), goal[j], bool(active[j]), plan.mono_ms[j])
+                       for j, m in enumerate(plan.models)]
+        self.changes: list[list[tuple[int, int]]] = [[] for _ in self.joints]
+        self.model_ms = 0
+        self.t_ref = 0.0  # ms of the plan
+        self.rate = 1.0
+
+    def change(self, joint: int, pwm: int, at_ms: int) -> None:
+        """Servo ``joint`` got ``pwm`` at ``at_ms`` (ms since the start)."""
+        self.changes[joint].append((int(at_ms), int(pwm)))
+
+    def advance(self, to_ms: int) -> list[tuple[int, int, int]]:
+        """Step every joint's model to ``to_ms``, applying each PWM change at its millisecond;
+        the changes applied, as (joint, ms, pwm)."""
+        applied = []
+        for t in range(self.model_ms, int(to_ms)):
+            for j, tj in enumerate(self.joints):
+                while self.changes[j] and self.changes[j][0][0] <= t:
+                    ms, pwm = self.changes[j].pop(0)
+                    tj.apply(pwm)
+                    applied.append((j, t, pwm))
+                tj.step()
+        self.model_ms = max(self.model_ms, int(to_ms))
+        return applied
+
+    def observe(self, joint: int, readout: int, age_ms: int = 0) -> None:
+        """Joint ``joint``'s readout, read ``age_ms`` ago."""
+        self.joints[joint].observe(int(readout), age_ms)
+
+    def finished(self) -> bool:
+        return self.t_ref >= self.total and all(tj.state in ("done", "idle") for tj in self.joints)
+
+    def decide(self, now: int) -> tuple[list[int], dict[int, tuple[int, int]]]:
+        """One tick at ``now`` ms: the PWM per joint for the window from now + COMMAND_DELAY_MS,
+        and the timed writes {joint: (ms after the window starts, PWM)}; then the plan's clock
+        moves on by one period at its rate."""
+        P = PERIOD_MS
+        ahead_ms = COMMAND_DELAY_MS + P / 2  # the middle of the command window
+        mid = self.t_ref + ahead_ms * self.rate  # at the last tick's rate
+        q_mid, v_mid = self.plan.at(mid)
+        v_lead = self.plan.at(mid + LEAD_MS * self.rate)[1]
+        lag = 0.0
+        for tj, qr, vr in zip(self.joints, q_mid, v_mid):
+            if tj.state == "track" and vr != 0:
+                lag = max(lag, math.copysign(1.0, vr) * (qr - (tj.x + tj.v * ahead_ms / 1000.0)))
+        self.rate = min(1.0, max(0.1, 1.0 - (lag - LAG_BAND) / LAG_SPAN))
+        out, timed = [], {}
+        for j, tj in enumerate(self.joints):
+            ahead = copy.copy(tj)  # where the joint will be when the command acts
+            ahead.xu += tj.vu * COMMAND_DELAY_MS
+            pwm, write = self._joint(tj, ahead, q_mid[j], v_lead[j], now)
+            tj.pwm_out = pwm
+            out.append(pwm)
+            if write is not None:
+                timed[j] = write
+        self.t_ref = min(float(self.total), self.t_ref + P * self.rate)
+        return out, timed
+
+    def _joint(self, tj: TrackJoint, ahead: TrackJoint, q_r: float, v_r: float, now: int):
+        direction = 1.0 if tj.goal - tj.x >= 0 else -1.0
+        if tj.state == "track":
+            wanted = v_r * self.rate + KP * (q_r - (ahead.x + ahead.v * PERIOD_MS / 2000.0))
+            pwm = _level(tj, wanted, direction)
+            cut = _cut(tj, ahead, pwm, self.t_ref, direction)
+            return cut if cut is not None else (pwm, None)
+        if tj.state == "pulse":
+            if now < tj.until:
+                return tj.pwm_out, None  # the pulse runs on; its end is a timed write
+            tj.state = "settle"
+        if tj.state == "settle" and self.t_ref >= self.total:
+            return _top_up(tj, ahead, now)
+        return COAST_PWM, None
+
+
+def _level(tj: TrackJoint, speed: float, direction: float) -> int:
+    """The PWM for ``speed`` (°/s) by a sigma-delta between the neighbouring levels."""
+    m = tj.m
+    sign = 1 if (speed > 0 or (speed == 0 and direction > 0)) else -1
+    floor = abs(m.steady(sign * m.dead_band))
+    s = abs(speed)
+    if s < floor:
+        low, high, frac = COAST_PWM, m.dead_band, s / floor
+    else:
+        low, frac = m.level(sign * s)
+        high = low + 1
+    tj.acc += frac
+    if tj.acc >= 0.5:
+        tj.acc -= 1.0
+        return sign * high
+    return sign * low
+
+
+def _cut(tj: TrackJoint, ahead: TrackJoint, pwm: int, t_ref: float, direction: float):
+    """Near the goal: (PWM, (ms, coast)) cutting the drive at the millisecond whose predicted
+    rest is on the goal, or None to keep tracking."""
+    m = tj.m
+    if t_ref < tj.mono_ms or abs(tj.goal - tj.x) >= abs(tj.v) * 0.08 + tj.v * tj.v / 500.0 + 0.6:
+        return None
+    rest_now = ahead.x + rest(m, ahead.v, ahead.d)
+    later = copy.copy(ahead)
+    later.apply(pwm)
+    for _ in range(PERIOD_MS):
+        later.step()
+    rest_later = later.x + rest(m, later.v, later.d)
+    short_now = direction * (tj.goal - rest_now)
+    short_later = direction * (tj.goal - rest_later)
+    floor = abs(m.steady(int(direction) * m.dead_band))
+    if abs(tj.v) > CUT_SPEED * floor and short_later > -CUT_BAND:
+        return None  # still fast: the plan slows it first
+    if short_now <= CUT_BAND:
+        tj.state = "settle"
+        return COAST_PWM, None
+    if short_later <= CUT_BAND:
+        tj.state = "settle"
+        span = short_now - short_later
+        ms = int(round(PERIOD_MS * short_now / span)) if span > 0 else PERIOD_MS
+        return pwm, (min(max(ms, 1), PERIOD_MS), COAST_PWM)
+    return None
+
+
+def _top_up(tj: TrackJoint, ahead: TrackJoint, now: int):
+    """A joint at rest away from its goal: the floor pulse whose predicted rest is nearest the
+    goal, as (PWM now, (ms, coast)); or done."""
+    if abs(tj.v) > REST_SPEED or abs(tj.d) > REST_SPEED:
+        return COAST_PWM, None
+    error = tj.goal - tj.x
+    if abs(error) <= TOPUP_BAND or tj.topups >= MAX_TOPUPS:
+        tj.state = "done"
+        return COAST_PWM, None
+    sign = 1 if error > 0 else -1
+    pulse = copy.copy(ahead)
+    pulse.apply(sign * tj.m.dead_band)
+    best_ms, best = 0, abs(error)
+    for ms in range(1, MAX_PULSE_MS + 1):
+        pulse.step()
+        landing = pulse.x + rest(tj.m, pulse.v, pulse.d)
+        miss = abs(tj.goal - landing)
+        if miss < best - 1e-3:
+            best_ms, best = ms, miss
+        if sign * (tj.goal - landing) < 0:
+            break
+    if best_ms == 0:
+        tj.state = "done"
+        return COAST_PWM, None
+    tj.topups += 1
+    tj.state = "pulse"
+    tj.until = now + COMMAND_DELAY_MS + best_ms
+    return sign * tj.m.dead_band, (best_ms, COAST_PWM)

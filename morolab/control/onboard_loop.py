@@ -1,0 +1,249 @@
+"""The on-board controller as a student uses it: :class:`OnBoardLoop` plans what the relay gets
+(motor models and segment coefficients) and runs it, on the Mega through a relay whose firmware
+tracks on board, or step for step in Python against any other Backend."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._checks import as_float_array
+from ..errors import InvalidInputError
+from ..motor import PAPER, Servo
+from ..profiles import cubic_coefficients
+from . import onboard as ob
+from .tracker import ClosedLoop, _Reference, _stretched, check_backend, floor_aware_line
+
+__all__ = ["OnBoardLoop"]
+
+#: In the mirror: the readout is taken this long after each tick (the firmware's three angle
+#: reads take about 5 ms; the middle one is read about 2-3 ms in)...
+READ_DELAY_MS = 2
+#: ...and the PWMs decided from it reach the servos this long after the readout.
+COMMAND_DELAY_MS = 3
+#: Knots of a line's segments, s apart (a cubic between knots follows the floor-aware time law
+#: within a few thousandths of a degree).
+LINE_KNOTS_S = 0.1
+
+
+@dataclass(frozen=True)
+class OnBoardLoop:
+    """Closed-loop tracking with the loop closed on the relay board (beyond the paper).
+
+    ``run(backend, trajectory)`` and ``linear(backend, start, goal)`` as :class:`ClosedLoop`.
+    On a :class:`~morolab.relay.RelayBackend` the relay gets each joint's motor model and the
+    plan's segments, and tracks on board every 10 ms from its own servo-bus readings (USB
+    latency and the host's pace do not reach the loop); on any other backend the same
+    algorithm (:mod:`morolab.control.onboard`) runs in Python, step for step.
+
+    With ``where="host"`` the Python version runs on a relay too (through its USB link, at the
+    host's pace): the two implementations on the same robot.
+
+    With ``calibrate`` the motors are first learnt by :class:`ClosedLoop`'s self-calibration
+    (about 3 s, once per backend) and the relay tracks with that model; without it, with the
+    nominal model of ``servo``. The plan is slowed as ClosedLoop slows it: no joint slows down
+    harder than ``decel_limit`` °/s² or runs faster than ``top_speed`` °/s. The gains and bands
+    are the firmware's (``relay_config.h``, listed in :data:`onboard.TRACK_CONSTANTS`).
+
+    >>> import morolab as ml
+    >>> sim = ml.SimBackend("rrr-scara", seed=0)
+    >>> rec = ml.OnBoardLoop(calibrate=False).run(sim, ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara"))
+    >>> rec.metrics()["final_tcp_error_mm"] < 1.0
+    True
+    """
+
+    calibrate: bool = True
+    where: str = "board"
+    decel_limit: float = 270.0
+    top_speed: float = 240.0
+    servo: Servo = PAPER
+    seed: int = 0
+    _memory: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.where not in ("board", "host"):
+            raise InvalidInputError(f"OnBoardLoop.where must be 'board' (on the relay, when it is one) or 'host' (in Python), got {self.where!r}.")
+        for name in ("decel_limit", "top_speed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or not math.isfinite(value):
+                raise InvalidInputError(f"OnBoardLoop.{name} must be a positive number, got {value!r}.")
+        if not isinstance(self.servo, Servo):
+            raise InvalidInputError(f"servo must be a morolab Servo (ml.PAPER, ml.servo_preset(...)), got {self.servo!r}.")
+
+    def __repr__(self) -> str:
+        return (f"OnBoardLoop(readout every {ob.PERIOD_MS} ms on board, kp {ob.KP:g} 1/s, lead {ob.LEAD_MS} ms, "
+                f"{'self-calibrating' if self.calibrate else 'nominal motor model'})")
+
+    # ---- public moves ---------------------------------------------------------------------------
+    def run(self, backend, trajectory, *, settle: float = 0.3, models=None):
+        """Track ``trajectory`` (from ml.ptp, ml.continuous_ptp, ml.linear); the Recording.
+        ``models``: one :class:`MotorModel` per joint (default: learnt or nominal, see
+        :meth:`models`)."""
+        from ..trajectory import Trajectory
+
+        if not isinstance(trajectory, Trajectory):
+            raise InvalidInputError(f"run() plays a Trajectory (from ml.ptp, ml.continuous_ptp, ml.linear), got {type(trajectory).__name__}.")
+        check_backend(backend, trajectory.joints)
+        models = self._models(backend, trajectory.waypoints[0], models)
+        plan = self.plan(trajectory, models)
+        line = None
+        if trajectory.path is not None and trajectory.poses is not None:
+            line = np.array([trajectory.poses[0], trajectory.poses[-1]])
+        return self._play(backend, plan, line=line, settle=settle, mode="on-board closed loop")
+
+    def linear(self, backend, start, goal, *, settle: float = 0.3, models=None):
+        """The floor-aware straight line from pose ``start`` to pose ``goal``, tracked on board
+        (``models`` as for :meth:`run`)."""
+        robot = backend.robot
+        if robot is None:
+            raise InvalidInputError("a linear move needs a backend with a robot (its IK turns the line into joint angles).")
+        check_backend(backend, robot.joints)
+        p0 = as_float_array(start, "start", unit="mm").reshape(-1)
+        models = self._models(backend, robot.ik_path(p0[None, :])[0], models)
+        plan = self.line_plan(robot, start, goal, models)
+        line = np.array([p0, as_float_array(goal, "goal", unit="mm").reshape(-1)])
+        return self._play(backend, plan, line=line, settle=settle, mode="on-board closed loop, floor-aware line")
+
+    # ---- what the relay gets ---------------------------------------------------------------------
+    def models(self, backend, q0) -> tuple[ob.MotorModel, ...]:
+        """Each joint's motor model: self-calibrated on ``backend`` (from ``q0``), or nominal."""
+        if not self.calibrate:
+            return tuple(ob.MotorModel.nominal(self.servo) for _ in range(backend.joints))
+        learner = self._memory.setdefault("learner", ClosedLoop(servo=self.servo, seed=self.seed))
+        return tuple(ob.MotorModel.from_belief(learner.learn(backend, q0)))
+
+    def _models(self, backend, q0, given) -> tuple[ob.MotorModel, ...]:
+        if given is None:
+            return self.models(backend, q0)
+        given = tuple(given)
+        if len(given) != backend.joints or not all(isinstance(m, ob.MotorModel) for m in given):
+            raise InvalidInputError(f"models needs one MotorModel per joint ({backend.joints}), got {given!r}.")
+        return given
+
+    def plan(self, trajectory, models) -> ob.OnBoardPlan:
+        """The segments of ``trajectory``, slowed as needed, as the relay takes them."""
+        ref, k = _stretched(trajectory, self.decel_limit, self.top_speed)
+        rows = [(seg.coefficients, seg.t1, seg.t1 * k) for seg in trajectory.segments]
+        return _plan(rows, models, ref, trajectory.waypoints[-1])
+
+    def line_plan(self, robot, start, goal, models) -> ob.OnBoardPlan:
+        """The floor-aware line (the time law of :func:`floor_aware_line` for the models' floors)
+        as cubic segments between knots LINE_KNOTS_S apart."""
+        floor = np.array([max(m.floor, abs(m.steady(-m.dead_band))) for m in models])
+        learner = ClosedLoop(servo=self.servo)
+        t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(len(models), self.top_speed),
+                                      margin=learner.line_margin, speed_max=learner.line_speed,
+                                      accel=learner.line_accel, joint_accel=self.decel_limit,
+                                      joint_decel=learner.line_decel, smooth=learner.line_smooth)
+        step = max(1, int(round(LINE_KNOTS_S / (t[1] - t[0]))))
+        knots = np.unique(np.concatenate([np.arange(0, len(t), step), [len(t) - 1]]))
+        rows = []
+        for a, b in zip(knots[:-1], knots[1:]):
+            T = float(t[b] - t[a])
+            rows.append((cubic_coefficients(q[a], q[b], v[a], v[b], T), T, T))
+        return _plan(rows, models, _Reference(float(t[1] - t[0]), q, v), q[-1])
+
+    # ---- playing ---------------------------------------------------------------------------------
+    def _play(self, backend, plan: ob.OnBoardPlan, *, line, settle: float, mode: str):
+        track = getattr(backend, "track", None) if self.where == "board" else None
+        start = plan.at(0.0)[0]
+        if callable(track):  # the relay's firmware tracks on board
+            return track(plan, start=start, settle=settle, mode=mode, line=line)
+        backend.reset(start)
+        notes = HostTracker(plan, backend).run()
+        backend.send(np.zeros(plan.joints, dtype=int))
+        backend.wait(settle)
+        extra = {"line": line} if line is not None else {}
+        return backend.recording(goal=plan.goal, mode=mode, notes=tuple(notes), **extra)
+
+
+def _plan(rows, models, ref: _Reference, goal) -> ob.OnBoardPlan:
+    """Segments (coefficients in seconds, their travel time t1 s, the duration s they are
+    played in) as whole-millidegree normalised coefficients, each segment starting where the
+    last one ends and ending on its own end."""
+    durations, coefficients = [], []
+    end = None
+    for c, T, played in rows:
+        ms = max(1, int(round(played * 1000)))
+        b = ob.normalised(c, T)
+        top = np.where(b.any(axis=0))[0].max(initial=1)
+        target = np.rint(_end_of(c, T) * 1000.0)
+        if end is not None:
+            b[:, 0] = end
+        b[:, top] += target - b.sum(axis=1)  # the end lands exactly on the segment's end
+        durations.append(ms)
+        coefficients.append(b)
+        end = target
+    mono = ref.monotone_from(np.asarray(goal, dtype=float))
+    scale = sum(durations) / 1000.0 / max(ref.duration, 1e-9)
+    return ob.OnBoardPlan(tuple(models), tuple(durations), np.array(coefficients), tuple(int(round(m * scale * 1000)) for m in mono))
+
+
+def _end_of(c: np.ndarray, T: float) -> np.ndarray:
+    return (c * (T ** np.arange(c.shape[-1]))).sum(axis=-1)
+
+
+class HostTracker:
+    """The firmware's tracker (:class:`onboard.TrackCore`) run in Python against a Backend:
+    the readout at each tick + READ_DELAY_MS, the PWMs out COMMAND_DELAY_MS later, timed writes
+    to the millisecond."""
+
+    def __init__(self, plan: ob.OnBoardPlan, backend):
+        self.backend = backend
+        self.first = backend.angles()
+        self.core = ob.TrackCore(plan, self.first)
+        self.sent = [0] * plan.joints
+        #: per tick: (now ms, readout, PWM changes the model took in (joint, ms, pwm), the
+        #: decision's PWMs and timed writes, or None when the move was finished)
+        self.log: list[tuple] = []
+
+    def run(self) -> list[str]:
+        core = self.core
+        timeout = 3 * core.total + 4000
+        tick = 0
+        timed: list[tuple[int, int, int]] = []  # (ms, joint, pwm)
+        while True:
+            now = tick * ob.PERIOD_MS + READ_DELAY_MS
+            timed = self._flush(timed, now)
+            self._wait_until(now)
+            readout = self.backend.angles()
+            applied = core.advance(now)
+            for j in range(len(core.joints)):
+                core.observe(j, int(readout[j]))
+            if core.finished():
+                self.log.append((now, readout.tolist(), applied, None, None))
+                return []
+            if now > timeout:
+                return [f"timed out after {timeout / 1000:.3g} s with joints still {[tj.state for tj in core.joints]}"]
+            out, writes = core.decide(now)
+            self.log.append((now, readout.tolist(), applied, list(out), dict(writes)))
+            at = now + ob.COMMAND_DELAY_MS
+            timed = self._flush(timed, at)
+            self._wait_until(at)
+            self._send(dict(enumerate(out)), at)
+            timed = sorted(timed + [(at + ms, j, p) for j, (ms, p) in writes.items()])
+            tick += 1
+
+    def _flush(self, timed, until: int):
+        """Send the timed writes due before ``until``."""
+        while timed and timed[0][0] < until:
+            ms, j, p = timed.pop(0)
+            self._wait_until(ms)
+            self._send({j: p}, ms)
+        return timed
+
+    def _send(self, pwms: dict, ms: int) -> None:
+        changed = {j: p for j, p in pwms.items() if p != self.sent[j]}
+        if not changed:
+            return
+        for j, p in changed.items():
+            self.sent[j] = p
+            self.core.change(j, p, ms)
+        self.backend.send(np.array(self.sent, dtype=int))
+
+    def _wait_until(self, ms: int) -> None:
+        left = ms / 1000.0 - self.backend.now()
+        if left > 0:
+            self.backend.wait(left)

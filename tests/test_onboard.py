@@ -1,0 +1,299 @@
+"""The on-board tracking controller (issue 13's last part): the firmware's C
+(arduino/morolab_relay/track_core.cpp) held to its Python mirror (morolab.control.onboard) decision
+for decision, the mirror's goals on the simulator, the relay's new commands, and the real firmware
+tracking in simavr, within twice the host-side controller's figures.
+
+benchmarks/bench_onboard.py prints the whole table (every move, servo set and implementation).
+"""
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import morolab as ml
+from morolab.control import onboard as ob
+from morolab.control.onboard_loop import HostTracker, OnBoardLoop
+from morolab.relay import protocol as proto
+from morolab.relay.simavr import SimulatedMega
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import bench_control  # noqa: E402
+import bench_onboard  # noqa: E402
+
+REPLAY = ROOT / "build" / "sim"
+CONFIG = ROOT / "arduino" / "morolab_relay" / "relay_config.h"
+
+
+# ---- one algorithm: the constants, and the C against the mirror on the same readouts -----------
+
+def _config() -> dict[str, str]:
+    return dict(re.findall(r"^#define RELAY_(TRACK_\w+) (\S+)", CONFIG.read_text(), flags=re.M))
+
+
+def test_the_firmware_and_the_mirror_share_their_constants():
+    header = _config()
+    for name, value in ob.TRACK_CONSTANTS.items():
+        assert int(header["TRACK_" + name].rstrip("L")) == value, name
+    assert int(header["TRACK_COMMAND_DELAY_MS"]) == ob.COMMAND_DELAY_MS
+    assert int(header["TRACK_SEGMENTS"]) == proto.TRACK_SEGMENTS
+    assert int(header["TRACK_SLOPE_MICRO"].rstrip("L")) == round(proto.TRACK_SLOPE * 1e6)
+    assert int(header["TRACK_INTERCEPT_MICRO"].rstrip("L")) == round(proto.TRACK_INTERCEPT * 1e6)
+    assert (proto.TRACK_SLOPE, proto.TRACK_INTERCEPT) == (ml.PAPER.forward.slope, ml.PAPER.forward.intercept)
+
+
+def _true_models(servos) -> tuple[ob.MotorModel, ...]:
+    """What a perfect calibration would give: each simulated servo's own parameters."""
+    return tuple(ob.MotorModel(dead_band=s.dead_band, floor=s.v_at_dead_band, gain_forward=s.gain,
+                               gain_reverse=s.gain * s.reverse_gain, tau_driver=s.tau_driver, tau_rotor=s.tau_rotor,
+                               tau_coast=s.tau_coast, coast_decel=s.coast_decel) for s in servos)
+
+
+def _replay_input(plan: ob.OnBoardPlan, tracker: HostTracker) -> str:
+    rows = [str(len(plan.durations_ms))]
+    rows += [" ".join(m.frame(1).split()[2:]) for m in plan.models]
+    rows += [f"{ms} " + " ".join(str(int(x)) for x in c.reshape(-1)) for ms, c in zip(plan.durations_ms, plan.coefficients)]
+    rows.append(" ".join(map(str, plan.mono_ms)))
+    rows.append(" ".join(str(int(x)) for x in tracker.first))
+    for now, readout, applied, _, _ in tracker.log:
+        rows.append(f"{now} " + " ".join(map(str, readout)) + f" {len(applied)} " + " ".join(f"{j} {ms} {p}" for j, ms, p in applied))
+    rows.append("-1")
+    return "\n".join(rows) + "\n"
+
+
+def _agreement(real: str, plan: ob.OnBoardPlan, tracker: HostTracker) -> tuple[int, int]:
+    """(ticks decided alike, ticks) when the C replays what the mirror saw."""
+    out = subprocess.run([str(REPLAY / f"track-replay-{real}")], input=_replay_input(plan, tracker),
+                         capture_output=True, text=True, check=True, timeout=60).stdout
+    lines = [line.split() for line in out.splitlines() if line[:1] in ("D", "F")]
+    assert len(lines) == len(tracker.log)
+    J = plan.joints
+    alike = 0
+    for words, (now, _, _, pwm, writes) in zip(lines, tracker.log):
+        assert int(words[1]) == now
+        if words[0] == "F":
+            alike += pwm is None
+            continue
+        timed = [writes[j][0] if j in writes else -1 for j in range(J)] if writes is not None else None
+        alike += pwm == [int(x) for x in words[2:2 + J]] and timed == [int(x) for x in words[2 + J:2 + 2 * J]]
+    return alike, len(lines)
+
+
+def _mirror_runs():
+    """Mirror runs on the simulator: PTP moves and a line, nominal and true motor models."""
+    robot = ml.robot("rrr-scara")
+    loop = OnBoardLoop(calibrate=False)
+    cases = [(ml.servo_set(3, seed=0), None), (bench_control.perturbed_servos(3), "true")]
+    for servos, models in cases:
+        sim = ml.SimBackend(robot, servos=servos)
+        chosen = _true_models(servos) if models else tuple(ob.MotorModel.nominal() for _ in servos)
+        plans = [loop.plan(ml.ptp(a, b, robot=robot), chosen) for a, b in bench_control.PTP_MOVES[:3]]
+        plans.append(loop.line_plan(robot, *bench_control.LINES[0], chosen))
+        for plan in plans:
+            sim.reset(plan.at(0.0)[0])
+            tracker = HostTracker(plan, sim)
+            tracker.run()
+            yield plan, tracker
+
+
+@pytest.fixture(scope="module")
+def mirror_runs():
+    return list(_mirror_runs())
+
+
+def test_the_firmware_controller_decides_exactly_as_its_mirror(firmware, mirror_runs):
+    """Built with double, the firmware's controller makes every decision of the mirror, tick for
+    tick, on the readouts the mirror saw (PTP and a line; nominal and a perturbed set's models)."""
+    for plan, tracker in mirror_runs:
+        alike, ticks = _agreement("double", plan, tracker)
+        assert alike == ticks > 50
+
+
+def test_in_the_megas_float_the_controller_still_decides_as_its_mirror(firmware, mirror_runs):
+    """In the Mega's 32-bit float a sigma-delta now and then tips the other way: at least 97 % of
+    the ticks are decided alike, and no run ends more than a few ticks apart."""
+    total = same = 0
+    for plan, tracker in mirror_runs:
+        alike, ticks = _agreement("float", plan, tracker)
+        same, total = same + alike, total + ticks
+    assert same >= 0.97 * total
+
+
+def test_the_estimate_is_whole_units_and_pinned_by_the_readout():
+    """The estimator counts in 1e-6 degree and 0.001 deg/s; a readout that leaves its cell pins
+    the angle to the cell's edge within one period's travel."""
+    joint = ob.TrackJoint(ob.MotorModel.nominal(), readout=0, goal=10.0, active=True, mono_ms=0)
+    assert isinstance(joint.xu, int) and joint.x == 0.0
+    joint.apply(20)
+    for _ in range(40):
+        joint.step()
+    assert 50 < joint.v < 80 and isinstance(joint.vu, int)
+    joint.observe(3)  # the readout has moved on to 3: the angle is just past 2.5°
+    assert 2.5 < joint.x < 2.5 + abs(joint.v) * 0.01 + 0.06
+
+
+# ---- the mirror on the simulator ------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def measured():
+    return bench_control.measure(2, 2, ptp_moves=[bench_control.PTP_MOVES[i] for i in (0, 1, 5)],
+                                 lines=[bench_control.LINES[i] for i in (0, 3)], controller=OnBoardLoop())
+
+
+def test_the_on_board_algorithm_meets_the_goals_on_the_simulator(measured):
+    """The issue's goals for the mirror (the on-board algorithm run from Python) on 2 motor seeds
+    and 2 perturbed sets, self-calibrated."""
+    missed = [f"{what}: {value:.3f} (goal {limit:g})" for what, value, limit, met in bench_control.goals(measured) if not met]
+    assert not missed, missed
+
+
+# ---- the relay's new commands, in the firmware --------------------------------------------------
+
+def _kinds(replies):
+    return [str(r) for r in replies]
+
+
+@pytest.fixture
+def mega(firmware):
+    m = SimulatedMega()
+    m.configure()
+    yield m
+    m.close()
+
+
+def _upload(mega, frames):
+    for body in frames:
+        assert _kinds(mega.command(body))[-1].startswith("OK"), body
+
+
+def test_track_commands_are_checked_before_anything_moves(mega):
+    plan = OnBoardLoop(calibrate=False).plan(ml.ptp([0, 0, 0], [20, -10, 5]), [ob.MotorModel.nominal()] * 3)
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # no models, no segments
+    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500")) == ["ERR PARSE"]
+    assert _kinds(mega.command("MOT 4 8 2759 1000 1000 80 250 500 400")) == ["ERR RANGE"]
+    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 0")) == ["ERR RANGE"]
+    assert _kinds(mega.command("CO 1 3 1 2 3 4")) == ["ERR RANGE"]  # past the sixth coefficient
+    assert _kinds(mega.command("CO 1 0 10000000")) == ["ERR RANGE"]
+    assert _kinds(mega.command("SEG 0 500")) == ["ERR CONFIG"]  # no joint has coefficients
+    _upload(mega, plan.frames()[:3])
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # models but no segment
+    assert _kinds(mega.command("CO 1 0 0 0 0 0")) == ["OK CO 1"]
+    assert _kinds(mega.command("SEG 0 500")) == ["ERR CONFIG"]  # joints 2 and 3 have none
+    assert _kinds(mega.command("CO 2 0 0 0 0 0")) == ["OK CO 2"]
+    assert _kinds(mega.command("CO 3 0 0 200000 0 0")) == ["OK CO 3"]
+    assert _kinds(mega.command("SEG 1 500")) == ["ERR SEQ 0"]
+    assert _kinds(mega.command("SEG 0 500")) == [f"OK SEG 0 {proto.TRACK_SEGMENTS - 1}"]
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR LIMIT 3"]  # its goal, 200°, is past joint 3's 180°
+    assert not mega.bus.pwm_frames() or all(p == 0 for _, p in mega.bus.pwm_frames()), "nothing may move"
+
+
+def test_the_segments_are_bounded_and_a_stop_clears_them(mega):
+    _upload(mega, [m.frame(j + 1) for j, m in enumerate([ob.MotorModel.nominal()] * 3)])
+    for seq in range(proto.TRACK_SEGMENTS):
+        for j in (1, 2, 3):
+            mega.send(proto.encode(f"CO {j} 0 0"))
+        mega.send(proto.encode(f"SEG {seq} 10"))
+        mega.replies(0.02)
+    mega.send(proto.encode("CO 1 0 0"))
+    assert _kinds(mega.replies(0.3, until=lambda r: r.kind == "ERR")) [-1] == "ERR FULL"
+    mega.send(b"!")
+    assert "STOPPED" in _kinds(mega.replies(0.3, until=lambda r: r.kind == "STOPPED"))
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # the segments are gone
+
+
+def test_a_pwm_sent_before_a_stop_is_refused_after_it(mega):
+    """PWM carries the number of stops the host has sent: one that was still in the relay's
+    receive buffer when a stop came cannot start the robot again."""
+    assert _kinds(mega.command("PWM 0 20 0 0")) == ["OK PWM"]
+    mega.send(proto.encode("PWM 0 30 0 0")[:-1] + b"!\n")  # the stop arrives before the frame is complete
+    replies = []
+    for _ in range(20):  # the stop and the refusal, in either order
+        replies += _kinds(mega.replies(0.05))
+        if "STOPPED" in replies and "ERR SEQ 1" in replies:
+            break
+    assert "STOPPED" in replies and "ERR SEQ 1" in replies and "OK PWM" not in replies
+    mega.replies(0.1)
+    mega.sync()
+    assert [p for _, p in mega.bus.pwm_frames()[-3:]] == [0, 0, 0]
+    assert _kinds(mega.command("PWM 1 20 0 0")) == ["OK PWM"]
+
+
+def test_an_old_host_is_told_to_upload_this_firmware(firmware, monkeypatch):
+    """A host of protocol 2 (the check it has always made, with its version) refuses a relay of
+    protocol 3 with a sentence that says what to do."""
+    monkeypatch.setattr(proto, "VERSION", 2)
+    with SimulatedMega() as mega:
+        with pytest.raises(ml.relay.RelayError, match=r"protocol 3; this morolab speaks 'morolab-relay' protocol 2: upload the relay firmware"):
+            mega.backend()
+
+
+def test_a_silent_host_stops_an_on_board_move(firmware):
+    """On board, the loop does not need the host; the watchdog still does: a host that goes
+    quiet for 100 ms during RUN gets every servo stopped."""
+    plan = OnBoardLoop(calibrate=False).plan(ml.ptp([0, 0, 0], [60, -40, 30]), [ob.MotorModel.nominal()] * 3)
+    with SimulatedMega() as mega:
+        mega.configure()
+        _upload(mega, plan.frames())
+        assert _kinds(mega.command("RUN " + " ".join(map(str, plan.mono_ms)))) == ["OK RUN"]
+        replies = _kinds(mega.replies(0.5, until=lambda r: r.kind == "FAULT"))
+        assert "FAULT TIMEOUT" in replies
+        mega.sync()
+        lines = mega.bus.host_lines()
+        t_fault = next(t for t, text in lines if text.startswith("FAULT TIMEOUT"))
+        t_run = next(t for t, text in lines if text.startswith("OK RUN"))
+        assert 0.09 < t_fault - t_run < 0.13
+        zeros = {dev for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_fault - 0.001 and p == 0}
+        assert zeros == {1, 2, 3}
+
+
+# ---- the real firmware tracking in simavr -------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def on_board(firmware):
+    """The firmware tracking on board: seed 0 (nominal models) and a perturbed set (self-calibrated
+    through the relay), 3 PTP moves and the Fig. 10 line each; the mirror on the simulator and
+    the mirror from the host through the relay on the same moves."""
+    return bench_onboard.measure(sets=[("seed 0", ml.servo_set(3, seed=0), False),
+                                       ("perturbed 1", bench_control.perturbed_servos(1), True)],
+                                 ptp_moves=[bench_control.PTP_MOVES[i] for i in (0, 2, 5)],
+                                 lines=bench_control.LINES[:1])
+
+
+def test_on_board_tracking_is_within_twice_the_host_side_figures(on_board):
+    """The issue's check on the firmware: its figures within 2x of the host-side controller's on
+    the simulator (bench_control: PTP 0.15 mm median / 0.77 mm worst, lines 0.91 mm deviation)."""
+    missed = [f"{what}: {value:.3f} (limit {limit:g})" for what, value, limit, met in bench_onboard.goals(on_board) if not met]
+    assert not missed, missed
+
+
+def test_host_side_and_on_board_agree_in_the_harness(on_board):
+    """The two implementations on the same moves, servos and firmware: each on-board run's final
+    TCP error within the stated tolerance of the host-side run's (the mirror, from Python)."""
+    for row in bench_onboard.agreement(on_board):
+        assert row["within"], row
+
+
+# ---- the command line ---------------------------------------------------------------------------
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "morolab", "run", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_runs_the_on_board_controller_on_the_simulator_and_in_the_firmware(firmware):
+    import json
+
+    common = ["--robot", "rrr-scara", "--from", "209,0,0", "--to", "150,-100,0", "--control", "onboard", "--json"]
+    for backend in ("sim", "simavr"):
+        proc = _cli(*common, "--backend", backend)
+        assert proc.returncode == 0, proc.stderr
+        out = json.loads(proc.stdout)
+        assert out["control"] == "onboard" and out["mode"] == "on-board closed loop", out
+        # the relay's recording holds the whole-degree readout, so its metrics carry up to half a
+        # degree of rounding per joint (2.6 mm per degree of joint 1 at the TCP)
+        assert out["metrics"]["final_tcp_error_mm"] < (1.0 if backend == "sim" else 2.5), (backend, out["metrics"])
+    proc = _cli(*common, "--group-a")
+    assert proc.returncode == 2 and "--group-a is one of the paper's open-loop moves, which --control onboard replaces" in proc.stderr
