@@ -2,7 +2,7 @@
 
 Every line the relay can see gets exactly one reply (OK or ERR), no bad frame may put a non-zero
 PWM on the servo bus, and the relay still answers HELLO afterwards. Frames that would be a
-well-formed GO or MOVE are left out, so that no frame can legitimately start a motion: any
+well-formed GO, MOVE, PWM or RUN are left out, so that no frame can legitimately start a motion: any
 non-zero PWM is a bug. tests/test_firmware.py runs 10,000 frames; script/fuzz-relay runs more.
 
 Run: python tests/fuzz_relay.py [--frames N] [--seed S] [--budget SECONDS]
@@ -23,6 +23,8 @@ from morolab.relay.simavr import SimulatedMega
 TEMPLATES = [
     "HELLO", "READ", "END", "GO", "TEL 20", "TEL 0", "WD 50", "LIM 1 -100 100", "LIM 3 -180 180",
     "SUM 2 3 -45 70", "SP 0 20 10 -8 0", "SP 1 1000 255 -255 0", "MOVE 53 18 30 25", "MOVE -10 0 170 50",
+    "PWM 0 20 -8 0", "PWM 1 0 0 0", "MOT 1 8 2759 1000 1000 80 250 500 400", "MOT 3 10 3000 1200 800 100 300 600 350",
+    "CO 1 0 53000 0 159000 -106000", "CO 2 4 -1200 300", "SEG 0 1000", "SEG 1 30000", "RUN 0 0 0", "RUN 120 0 900",
 ]
 WINDOW = 100  # bytes of unanswered lines in the relay's 128-byte receive ring
 
@@ -93,12 +95,12 @@ def relay_lines(data: bytes) -> list[bytes]:
 
 
 def starts_motion(line: bytes) -> bool:
-    """True for a well-formed GO or MOVE frame (left out of the fuzz)."""
+    """True for a well-formed GO, MOVE, PWM or RUN frame (left out of the fuzz)."""
     try:
         reply = proto.decode(line)
     except proto.FrameError:
         return False
-    return reply.kind in ("GO", "MOVE")
+    return reply.kind in ("GO", "MOVE", "PWM", "RUN")
 
 
 def generate(rng: random.Random, n: int) -> list[bytes]:
