@@ -12,7 +12,9 @@ The open-loop baselines and stepping get each motor's own dead band as their low
 :func:`calibrated`); the closed loop learns it itself (self-calibration, once per servo set).
 
 Then the issue's goals, each with the figure measured. Every number comes from
-``Recording.metrics()``. Run: python benchmarks/bench_control.py [--seeds 10] [--perturbed 20]
+``Recording.metrics()``. With ``--controller onboard`` the closed loop is the relay's on-board
+algorithm run from Python (``ml.OnBoardLoop`` on the simulator) instead of ``ml.ClosedLoop``.
+Run: python benchmarks/bench_control.py [--seeds 10] [--perturbed 20] [--controller onboard]
 """
 
 from __future__ import annotations
@@ -167,10 +169,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10, help="motor seeds (default 10)")
     parser.add_argument("--perturbed", type=int, default=20, help="perturbed servo sets (default 20)")
+    parser.add_argument("--controller", choices=("closed", "onboard"), default="closed",
+                        help="the closed loop measured: ml.ClosedLoop (default) or the on-board algorithm "
+                        "run from Python (ml.OnBoardLoop on the simulator; bench_onboard.py runs the firmware)")
     args = parser.parse_args()
     warnings.simplefilter("ignore", ml.SmallMoveWarning)
     start = time.perf_counter()
-    rows = measure(args.seeds, args.perturbed, progress=lambda label: None)
+    controller = ml.OnBoardLoop() if args.controller == "onboard" else None
+    rows = measure(args.seeds, args.perturbed, controller=controller, progress=lambda label: None)
     print_rows(rows, "controller")
     print()
     for kind, controllers in (("ptp", ("group A", "cubic open loop", "quintic open loop", "closed loop")),

@@ -297,3 +297,49 @@ def test_cli_runs_the_on_board_controller_on_the_simulator_and_in_the_firmware(f
         assert out["metrics"]["final_tcp_error_mm"] < (1.0 if backend == "sim" else 2.5), (backend, out["metrics"])
     proc = _cli(*common, "--group-a")
     assert proc.returncode == 2 and "--group-a is one of the paper's open-loop moves, which --control onboard replaces" in proc.stderr
+
+
+# ---- what a student might pass ------------------------------------------------------------------
+
+def test_bad_input_is_refused_with_a_reason():
+    sim = ml.SimBackend("rrr-scara", seed=0)
+    move = ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara")
+    with pytest.raises(ml.InvalidInputError, match="OnBoardLoop.where must be 'board'"):
+        OnBoardLoop(where="usb")
+    with pytest.raises(ml.InvalidInputError, match="OnBoardLoop.decel_limit must be a positive number"):
+        OnBoardLoop(decel_limit=0)
+    with pytest.raises(ml.InvalidInputError, match="run\\(\\) plays a Trajectory"):
+        OnBoardLoop(calibrate=False).run(sim, ml.schedule(move, 10))
+    with pytest.raises(ml.InvalidInputError, match="models needs one MotorModel per joint \\(3\\)"):
+        OnBoardLoop().run(sim, move, models=[ob.MotorModel.nominal()])
+    with pytest.raises(ml.InvalidInputError, match="MotorModel.dead_band must lie within 1..40"):
+        ob.MotorModel(dead_band=0)
+    with pytest.raises(ml.InvalidInputError, match="nothing to plot"):
+        OnBoardLoop().plot()
+
+
+def test_the_relay_refuses_a_plan_it_cannot_take(firmware):
+    loop = OnBoardLoop(calibrate=False)
+    many = ml.continuous_ptp([[0, 0, 0]] + [[5 * (i % 2) + 10, 0, 0] for i in range(45)], profile="cubic")
+    with SimulatedMega() as mega:
+        relay = mega.backend()
+        with pytest.raises(ml.InvalidInputError, match="the plan has 45 segments; the relay holds 40 per move"):
+            relay.track(loop.plan(many, [ob.MotorModel.nominal()] * 3))
+        other = ob.MotorModel(slope=3.0)
+        with pytest.raises(ml.InvalidInputError, match="tracker uses the paper's eq 17"):
+            relay.track(loop.plan(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))
+        with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[0, 0, 0\]° but the plan starts at \[30.0, 0.0, 0.0\]°"):
+            relay.track(loop.plan(ml.ptp([30, 0, 0], [40, 0, 0]), [ob.MotorModel.nominal()] * 3), start=[30, 0, 0])
+        assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
+
+
+def test_the_plan_and_the_trace_plot():
+    sim = ml.SimBackend("rrr-scara", seed=0)
+    loop = OnBoardLoop(calibrate=False)
+    move = ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara")
+    loop.run(sim, move)
+    assert repr(loop.trace).startswith("Trace(") and loop.trace.spread.max() <= ob.CELL + 1e-9
+    assert len(loop.plot().axes) == 6
+    plan = loop.plan(move, [ob.MotorModel.nominal()] * 3)
+    assert len(plan.plot().axes) == 2
+    assert repr(loop).startswith("OnBoardLoop(readout every 10 ms on board")

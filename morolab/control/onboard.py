@@ -307,7 +307,17 @@ class OnBoardPlan:
     """What the host sends for one on-board move: a model per joint, the segments (duration in ms,
     and per joint the coefficients of the polynomial in the segment's normalised time
     ``tau = t / T``, in millidegrees), and per joint the time from which the plan only heads for
-    its goal (ms)."""
+    its goal (ms). Build one with :meth:`OnBoardLoop.plan` or :meth:`OnBoardLoop.line_plan`.
+
+    >>> import morolab as ml
+    >>> plan = ml.OnBoardLoop().plan(ml.ptp([0, 0, 0], [20, -10, 5]), [MotorModel.nominal()] * 3)
+    >>> plan
+    OnBoardPlan(3 joints, 1 segments, 0.586 s)
+    >>> plan.frames()[3:5]
+    ['CO 1 0 0 4531 46408 -30939', 'CO 2 0 0 -4531 -16408 10939']
+    >>> [round(float(x), 3) for x in plan.at(sum(plan.durations_ms))[0]]
+    [20.0, -10.0, 5.0]
+    """
 
     models: tuple[MotorModel, ...]
     durations_ms: tuple[int, ...]
@@ -346,6 +356,30 @@ class OnBoardPlan:
 
     def __repr__(self) -> str:
         return f"OnBoardPlan({self.joints} joints, {len(self.durations_ms)} segments, {self.duration:.3g} s)"
+
+    def plot(self, axes=None):
+        """Each joint's planned angle and velocity as the relay evaluates them, with the segments'
+        ends marked; returns the Figure."""
+        import matplotlib.pyplot as plt
+
+        t = np.linspace(0.0, sum(self.durations_ms), 400)
+        q, v = (np.array(x) for x in zip(*(self.at(ms) for ms in t)))
+        if axes is None:
+            fig, axes = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+        else:
+            fig = axes[0].figure
+        for j in range(self.joints):
+            axes[0].plot(t / 1000, q[:, j], label=f"joint {j + 1}")
+            axes[1].plot(t / 1000, v[:, j])
+        for edge in np.cumsum(self.durations_ms)[:-1] / 1000:
+            for ax in axes:
+                ax.axvline(edge, color="0.85", lw=0.6, zorder=0)
+        axes[0].set_ylabel("q [°]")
+        axes[1].set_ylabel("v [°/s]")
+        axes[1].set_xlabel("t [s]")
+        axes[0].legend(fontsize=8)
+        fig.tight_layout()
+        return fig
 
 
 def reference(durations_ms, coefficients, t_ms: float) -> tuple[np.ndarray, np.ndarray]:

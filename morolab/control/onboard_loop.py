@@ -14,7 +14,7 @@ from ..errors import InvalidInputError
 from ..motor import PAPER, Servo
 from ..profiles import cubic_coefficients
 from . import onboard as ob
-from .tracker import ClosedLoop, _Reference, _stretched, check_backend, floor_aware_line
+from .tracker import ClosedLoop, Trace, _Reference, _stretched, check_backend, floor_aware_line
 
 __all__ = ["OnBoardLoop"]
 
@@ -106,6 +106,20 @@ class OnBoardLoop:
         line = np.array([p0, as_float_array(goal, "goal", unit="mm").reshape(-1)])
         return self._play(backend, plan, line=line, settle=settle, mode="on-board closed loop, floor-aware line")
 
+    @property
+    def trace(self) -> Trace | None:
+        """The last run in Python as a :class:`~morolab.control.Trace` (readout, estimate, its
+        interval as the spread, PWMs), or None (no run yet, or the last ran on the board: the
+        relay's own estimates are then in its ``estimates``)."""
+        return self._memory.get("trace")
+
+    def plot(self, joint: int | None = None):
+        """Plan, estimate, readout and PWM of the last run in Python; returns the Figure."""
+        if self.trace is None:
+            raise InvalidInputError("nothing to plot: run a move with this OnBoardLoop on a backend first "
+                                    "(a run on the board leaves its estimates in relay.estimates).")
+        return self.trace.plot(joint)
+
     # ---- what the relay gets ---------------------------------------------------------------------
     def models(self, backend, q0) -> tuple[ob.MotorModel, ...]:
         """Each joint's motor model: self-calibrated on ``backend`` (from ``q0``), or nominal."""
@@ -150,9 +164,12 @@ class OnBoardLoop:
         track = getattr(backend, "track", None) if self.where == "board" else None
         start = plan.at(0.0)[0]
         if callable(track):  # the relay's firmware tracks on board
+            self._memory.pop("trace", None)
             return track(plan, start=start, settle=settle, mode=mode, line=line)
         backend.reset(start)
-        notes = HostTracker(plan, backend).run()
+        tracker = HostTracker(plan, backend)
+        notes = tracker.run()
+        self._memory["trace"] = tracker.trace()
         backend.send(np.zeros(plan.joints, dtype=int))
         backend.wait(settle)
         extra = {"line": line} if line is not None else {}
@@ -198,6 +215,8 @@ class HostTracker:
         #: per tick: (now ms, readout, PWM changes the model took in (joint, ms, pwm), the
         #: decision's PWMs and timed writes, or None when the move was finished)
         self.log: list[tuple] = []
+        #: per tick: (now ms, plan clock ms, estimate °, interval half-width °) for the Trace
+        self.views: list[tuple] = []
 
     def run(self) -> list[str]:
         core = self.core
@@ -212,6 +231,8 @@ class HostTracker:
             applied = core.advance(now)
             for j in range(len(core.joints)):
                 core.observe(j, int(readout[j]))
+            self.views.append((now, core.t_ref, [tj.x for tj in core.joints],
+                               [(tj.hi - tj.lo) / 2 / ob.ANGLE_UNIT for tj in core.joints]))
             if core.finished():
                 self.log.append((now, readout.tolist(), applied, None, None))
                 return []
@@ -225,6 +246,18 @@ class HostTracker:
             self._send(dict(enumerate(out)), at)
             timed = sorted(timed + [(at + ms, j, p) for j, (ms, p) in writes.items()])
             tick += 1
+
+    def trace(self) -> Trace:
+        """The run as a :class:`~morolab.control.Trace`: readout, estimate and its interval, the
+        plan, the PWMs decided, at every tick."""
+        views, log = self.views, self.log
+        t = np.array([v[0] for v in views]) / 1000.0
+        t_ref = np.array([v[1] for v in views]) / 1000.0
+        q_ref = np.array([self.core.plan.at(v[1])[0] for v in views])
+        pwm = [entry[3] if entry[3] is not None else [0] * len(self.sent) for entry in log]
+        return Trace(t, t_ref, q_ref, np.array([v[2] for v in views]), np.array([v[3] for v in views]),
+                     np.array([entry[1] for entry in log]), np.array(pwm), 1.0,
+                     tuple(tj.topups for tj in self.core.joints))
 
     def _flush(self, timed, until: int):
         """Send the timed writes due before ``until``."""
