@@ -140,8 +140,10 @@
 #define RELAY_TRACK_COMMAND_DELAY_MS 3
 // Position-error gain, 1/1000 s^-1 (8 /s: a 1 degree error is corrected in about 0.12 s).
 #define RELAY_TRACK_KP_MILLI 8000
-// Feedforward look-ahead, ms (the driver and rotor lags).
+// Feedforward look-ahead, ms: the driver and rotor lags while a joint speeds up, the driver and
+// coasting lags while it slows down (the plan's speed at the later instant is the lower one).
 #define RELAY_TRACK_LEAD_MS 30
+#define RELAY_TRACK_LEAD_COAST_MS 60
 // A PWM inside the dead band: the motor coasts (PWM 0 brakes at 1500 deg/s^2, with a jerk).
 #define RELAY_TRACK_COAST_PWM 2
 // A predicted rest this close short of the goal is good enough to cut, millidegrees.
@@ -153,6 +155,10 @@
 #define RELAY_TRACK_TOPUP_BAND_MDEG 80
 #define RELAY_TRACK_MAX_TOPUPS 4
 #define RELAY_TRACK_MAX_PULSE_MS 40
+// A pulse's length is chosen in steps of this many ms; a predicted landing steps the model at most
+// LANDING_STEPS ms (while the drive outruns the rotor, or the coast is limited) before its closed form.
+#define RELAY_TRACK_PULSE_STEP_MS 2
+#define RELAY_TRACK_LANDING_STEPS 60
 // The plan's clock runs at full rate while every joint lags it by less than LAG_BAND and slows
 // to a tenth as the worst lag grows by LAG_SPAN more, millidegrees.
 #define RELAY_TRACK_LAG_BAND_MDEG 400

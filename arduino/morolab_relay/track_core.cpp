@@ -139,9 +139,9 @@ void track_joint_step(TrackJoint *j, const TrackModel *m) {
     nv = v >= 0 ? v - (v < kStopStep ? v : kStopStep) : v + (-v < kStopStep ? -v : kStopStep);
   } else {
     d += gain(j->u - d, m->kd);
-    bool coasting = ((d >= 0 && v >= 0) || (d <= 0 && v <= 0)) && abs32(d) < abs32(v);
-    int32_t lim = coasting ? m->coast_step : kAStep;
-    int32_t dv = gain(d - v, coasting ? m->kc : m->kr);
+    bool slowing = ((d >= 0 && v >= 0) || (d <= 0 && v <= 0)) && abs32(d) < abs32(v);   // as coasting()
+    int32_t lim = slowing ? m->coast_step : kAStep;
+    int32_t dv = gain(d - v, slowing ? m->kc : m->kr);
     nv = v + (dv < -lim ? -lim : (dv > lim ? lim : dv));
   }
   int32_t move = (v + nv) >> 1;
@@ -253,9 +253,23 @@ static int16_t level(TrackJoint *j, const TrackModel *m, real speed, real direct
   return sign * low;
 }
 
-// Where a joint comes to rest if its drive drops into the dead band now, degrees.
-static real rest_from(const TrackJoint *j, const TrackModel *m) {
-  return track_joint_angle(j) + track_rest(m, track_joint_speed(j), track_joint_drive(j));
+static bool coasting(const TrackJoint *j) {
+  int32_t d = j->d, v = j->v;
+  return ((d >= 0 && v >= 0) || (d <= 0 && v <= 0)) && abs32(d) < abs32(v);
+}
+
+// Where a joint comes to rest if its drive drops into the dead band now, degrees: the model is
+// stepped while the drive still outruns the rotor or the coast is limited by its deceleration
+// (at most RELAY_TRACK_LANDING_STEPS ms), then track_rest closes the last part.
+real track_joint_landing(const TrackJoint *joint, const TrackModel *m) {
+  TrackJoint j = *joint;
+  track_joint_apply(&j, m, RELAY_TRACK_COAST_PWM);
+  real knee = m->coast_decel * m->tau_coast * kSpeedUnit;
+  for (uint8_t i = 0; i < RELAY_TRACK_LANDING_STEPS; i++) {
+    if (coasting(&j) && (real)abs32(j.v) <= knee) break;
+    track_joint_step(&j, m);
+  }
+  return track_joint_angle(&j) + track_rest(m, track_joint_speed(&j), track_joint_drive(&j));
 }
 
 // Near the goal: true when the drive is cut (now, or by the timed write), with the window's PWM.
@@ -264,11 +278,11 @@ static bool cut(TrackJoint *j, const TrackModel *m, const TrackJoint *ahead, int
   real x = track_joint_angle(j), v = track_joint_speed(j);
   real near = absr(v) * (real)0.08 + v * v * ((real)1 / 500) + (real)0.6;
   if (t_ref < (real)j->mono_ms || absr(j->goal - x) >= near) return false;
-  real rest_now = rest_from(ahead, m);
+  real rest_now = track_joint_landing(ahead, m);
   TrackJoint later = *ahead;
   track_joint_apply(&later, m, *pwm);
   for (uint8_t i = 0; i < RELAY_TRACK_PERIOD_MS; i++) track_joint_step(&later, m);
-  real rest_later = rest_from(&later, m);
+  real rest_later = track_joint_landing(&later, m);
   real short_now = direction * (j->goal - rest_now);
   real short_later = direction * (j->goal - rest_later);
   real floor_speed = absr(track_steady(m, (int16_t)direction * m->dead_band));
@@ -307,7 +321,8 @@ static int16_t top_up(TrackJoint *j, const TrackModel *m, const TrackJoint *ahea
   real best = absr(error);
   for (uint8_t ms = 1; ms <= RELAY_TRACK_MAX_PULSE_MS; ms++) {
     track_joint_step(&pulse, m);
-    real landing = rest_from(&pulse, m);
+    if (ms % RELAY_TRACK_PULSE_STEP_MS) continue;
+    real landing = track_joint_landing(&pulse, m);
     real miss = absr(j->goal - landing);
     if (miss < best - (real)1e-3) {
       best_ms = ms;
@@ -341,8 +356,8 @@ int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, Track
     real wanted = c->v_lead[index] * c->rate + kKp * (c->q_mid[index] - x_mid);
     pwm = level(j, m, wanted, direction);
     cut(j, m, &ahead, &pwm, c->t_ref, direction, write);
-  } else if (j->state == JOINT_PULSE && now < j->until) {
-    pwm = j->pwm_out;   // the pulse runs on; its end is a timed write
+  } else if (j->state == JOINT_PULSE && now + RELAY_TRACK_COMMAND_DELAY_MS < j->until) {
+    pwm = j->pwm_out;   // the pulse runs on into this window; its end is a timed write
   } else {
     if (j->state == JOINT_PULSE) j->state = JOINT_SETTLE;
     if (j->state == JOINT_SETTLE && c->t_ref >= (real)c->total_ms) pwm = top_up(j, m, &ahead, now, write);
@@ -355,11 +370,16 @@ int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, Track
 // TrackCore.decide in the mirror), evaluated ahead of the tick, while the bus is busy.
 void track_core_prepare(TrackCore *c, uint8_t part) {
   real mid = c->t_ref + kAheadMs * c->rate;
+  real unused[RELAY_SERVO_COUNT], v_slow[RELAY_SERVO_COUNT];
   if (part == 0) {
     track_reference(c->segments, c->count, mid, c->q_mid, c->v_mid);
-  } else {
-    real unused[RELAY_SERVO_COUNT];
+  } else if (part == 1) {
     track_reference(c->segments, c->count, mid + RELAY_TRACK_LEAD_MS * c->rate, unused, c->v_lead);
+  } else {   // slowing down, a joint coasts: its lag is the longer one
+    track_reference(c->segments, c->count, mid + RELAY_TRACK_LEAD_COAST_MS * c->rate, unused, v_slow);
+    for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+      if (absr(v_slow[j]) < absr(c->v_lead[j])) c->v_lead[j] = v_slow[j];
+    }
   }
 }
 
@@ -380,8 +400,7 @@ void track_core_end_tick(TrackCore *c) {
 }
 
 void track_core_decide(TrackCore *c, uint32_t now, int16_t *pwm, TrackWrite *writes) {
-  track_core_prepare(c, 0);
-  track_core_prepare(c, 1);
+  for (uint8_t part = 0; part < kPrepareParts; part++) track_core_prepare(c, part);
   track_core_begin_tick(c);
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) pwm[j] = track_core_decide_joint(c, j, now, &writes[j]);
   track_core_end_tick(c);

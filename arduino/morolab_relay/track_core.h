@@ -72,6 +72,7 @@ void track_joint_start(TrackJoint *j, int32_t readout, real goal, bool active, u
 void track_joint_apply(TrackJoint *j, const TrackModel *m, int16_t pwm);
 void track_joint_step(TrackJoint *j, const TrackModel *m);
 void track_joint_observe(TrackJoint *j, int32_t readout, int32_t age_ms);
+real track_joint_landing(const TrackJoint *j, const TrackModel *m);   // where it rests if it coasts now
 real track_joint_angle(const TrackJoint *j);   // degrees
 real track_joint_speed(const TrackJoint *j);   // deg/s
 real track_joint_drive(const TrackJoint *j);   // deg/s
@@ -96,10 +97,11 @@ void track_core_start(TrackCore *c, const TrackModel *models, const TrackSegment
 bool track_core_finished(const TrackCore *c);
 // One tick at `now` ms: a PWM per joint for the window from now + RELAY_TRACK_COMMAND_DELAY_MS, and
 // the timed writes within it; then the plan's clock moves on by one period. The tick in steps,
-// so that the firmware can serve the bus in between: prepare (the reference, in two parts, ahead
+// so that the firmware can serve the bus in between: prepare (the reference, in three parts, ahead
 // of the tick), begin (the clock's rate from the joints' lag), each joint's decision, end (the
 // clock moves on); track_core_decide does them all.
-void track_core_prepare(TrackCore *c, uint8_t part);
+static const uint8_t kPrepareParts = 3;
+void track_core_prepare(TrackCore *c, uint8_t part);   // part 0 .. kPrepareParts - 1, in order
 void track_core_begin_tick(TrackCore *c);
 int16_t track_core_decide_joint(TrackCore *c, uint8_t joint, uint32_t now, TrackWrite *write);
 void track_core_end_tick(TrackCore *c);

@@ -26,7 +26,7 @@ static uint8_t timed_due;
 static bool finishing, done_pending;
 static uint16_t tick_us;               // how long the last decision took
 static uint8_t ticks;
-static uint8_t prepare_part;           // the next tick's reference: parts still to evaluate (0, 1; 2 = ready)
+static uint8_t prepare_part;           // the next tick's reference: the part to evaluate next (kPrepareParts: ready)
 
 // PWM changes seen on the bus, applied to the models at their millisecond.
 static const uint8_t kChanges = 4;
@@ -127,9 +127,8 @@ void tracker_run(uint32_t now, const uint32_t *mono_ms) {
     change_count[j] = 0;
   }
   track_core_start(&core, models, segments, count, mono_ms, readout);
-  track_core_prepare(&core, 0);
-  track_core_prepare(&core, 1);
-  prepare_part = 2;
+  for (uint8_t part = 0; part < kPrepareParts; part++) track_core_prepare(&core, part);
+  prepare_part = kPrepareParts;
   started = now;
   next_tick = 0;
   tick_reading = false;
@@ -225,7 +224,7 @@ void tracker_poll(uint32_t now) {
       set(j, timed_pwm[j]);
     }
   }
-  if (prepare_part < 2) {   // one part per pass: the bus is served in between
+  if (prepare_part < kPrepareParts) {   // one part per pass: the bus is served in between
     track_core_prepare(&core, prepare_part++);
     return;
   }

@@ -47,7 +47,8 @@ __all__ = ["MotorModel", "OnBoardPlan", "TrackCore", "TrackJoint", "rest", "refe
 # ---- the firmware's constants (relay_config.h RELAY_TRACK_*) ------------------------------------
 PERIOD_MS = 10  # readout and control period
 KP = 8.0  # 1/s, position-error gain
-LEAD_MS = 30  # feedforward look-ahead (driver and rotor lags)
+LEAD_MS = 30  # feedforward look-ahead while a joint speeds up (driver and rotor lags)...
+LEAD_COAST_MS = 60  # ...and while it slows down (it coasts: the driver's and the coasting lag)
 COAST_PWM = 2  # a dead-band PWM: the motor coasts (PWM 0 brakes)
 CUT_BAND = 0.03  # °, a predicted rest this far short of the goal is good enough to cut
 CUT_SPEED = 1.5  # the drive is cut only below 1.5 x the floor (unless it would overshoot anyway)
@@ -63,15 +64,18 @@ A_MAX = 3000.0  # °/s², the model's acceleration limit
 STOP_DECEL = 1500.0  # °/s², PWM 0 brakes
 KNEE = 2.0  # PWM over which the curve joins the calibration line
 KNEE_LEVELS = 16  # the knee's term counts up to 15 PWM above the dead band (e^-7.5: nothing beyond)
-MAX_PULSE_MS = 40  # longest top-up pulse
+MAX_PULSE_MS = 40  # longest top-up pulse...
+PULSE_STEP_MS = 2  # ...in steps of this
+LANDING_STEPS = 60  # a landing's prediction steps the model at most this long before its closed form
 
 TRACK_CONSTANTS = {
-    "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "COAST_PWM": COAST_PWM,
+    "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "LEAD_COAST_MS": LEAD_COAST_MS, "COAST_PWM": COAST_PWM,
     "CUT_BAND_MDEG": int(round(CUT_BAND * 1000)), "CUT_SPEED_PERCENT": int(CUT_SPEED * 100),
     "TOPUP_BAND_MDEG": int(round(TOPUP_BAND * 1000)), "MAX_TOPUPS": MAX_TOPUPS,
     "LAG_BAND_MDEG": int(LAG_BAND * 1000), "LAG_SPAN_MDEG": int(LAG_SPAN * 1000),
     "SPEED_DOUBT_PERCENT": int(SPEED_DOUBT * 100), "DRIFT_MDPS": int(DRIFT * 1000),
-    "REST_SPEED_MDPS": int(REST_SPEED * 1000), "MAX_PULSE_MS": MAX_PULSE_MS,
+    "REST_SPEED_MDPS": int(REST_SPEED * 1000), "MAX_PULSE_MS": MAX_PULSE_MS, "PULSE_STEP_MS": PULSE_STEP_MS,
+    "LANDING_STEPS": LANDING_STEPS,
 }
 
 
@@ -273,7 +277,7 @@ class TrackJoint:
             nv = v - min(v, STOP_STEP) if v >= 0 else v + min(-v, STOP_STEP)
         else:
             d += _gain(self.uu - d, self.kd)
-            coasting = ((d >= 0 and v >= 0) or (d <= 0 and v <= 0)) and abs(d) < abs(v)
+            coasting = ((d >= 0 and v >= 0) or (d <= 0 and v <= 0)) and abs(d) < abs(v)  # as coasting()
             lim = self.coast_step if coasting else A_STEP
             dv = _gain(d - v, self.kc if coasting else self.kr)
             nv = v + min(max(dv, -lim), lim)
@@ -283,6 +287,24 @@ class TrackJoint:
         self.lo += move - doubt
         self.hi += move + doubt
         self.vu, self.du = nv, d
+
+    def coasting(self) -> bool:
+        """The model slows on a lower drive (the driver state below the speed, same sign)."""
+        d, v = self.du, self.vu
+        return ((d >= 0 and v >= 0) or (d <= 0 and v <= 0)) and abs(d) < abs(v)
+
+    def landing(self) -> float:
+        """Where the joint comes to rest (°) if its PWM drops into the dead band now: the model
+        is stepped while the drive still outruns the rotor or the coast is limited by its
+        deceleration (at most LANDING_STEPS ms), then :func:`rest` closes the last part."""
+        j = copy.copy(self)
+        j.apply(COAST_PWM)
+        knee = self.m.coast_decel * self.m.tau_coast * SPEED_UNIT
+        for _ in range(LANDING_STEPS):
+            if j.coasting() and abs(j.vu) <= knee:
+                break
+            j.step()
+        return j.x + rest(self.m, j.v, j.d)
 
     def observe(self, readout: int, age_ms: int = 0) -> None:
         """Cut the interval with the readout's cell (moved on by the travel since the angle was
@@ -471,7 +493,9 @@ class TrackCore:
         ahead_ms = COMMAND_DELAY_MS + P / 2  # the middle of the command window
         mid = self.t_ref + ahead_ms * self.rate  # at the last tick's rate
         q_mid, v_mid = self.plan.at(mid)
-        v_lead = self.plan.at(mid + LEAD_MS * self.rate)[1]
+        v_fast = self.plan.at(mid + LEAD_MS * self.rate)[1]
+        v_slow = self.plan.at(mid + LEAD_COAST_MS * self.rate)[1]
+        v_lead = np.where(np.abs(v_slow) < np.abs(v_fast), v_slow, v_fast)  # slowing down: the coasting lag
         lag = 0.0
         for tj, qr, vr in zip(self.joints, q_mid, v_mid):
             if tj.state == "track" and vr != 0:
@@ -497,8 +521,8 @@ class TrackCore:
             cut = _cut(tj, ahead, pwm, self.t_ref, direction)
             return cut if cut is not None else (pwm, None)
         if tj.state == "pulse":
-            if now < tj.until:
-                return tj.pwm_out, None  # the pulse runs on; its end is a timed write
+            if now + COMMAND_DELAY_MS < tj.until:
+                return tj.pwm_out, None  # the pulse runs on into this window; its end is a timed write
             tj.state = "settle"
         if tj.state == "settle" and self.t_ref >= self.total:
             return _top_up(tj, ahead, now)
@@ -529,12 +553,12 @@ def _cut(tj: TrackJoint, ahead: TrackJoint, pwm: int, t_ref: float, direction: f
     m = tj.m
     if t_ref < tj.mono_ms or abs(tj.goal - tj.x) >= abs(tj.v) * 0.08 + tj.v * tj.v / 500.0 + 0.6:
         return None
-    rest_now = ahead.x + rest(m, ahead.v, ahead.d)
+    rest_now = ahead.landing()
     later = copy.copy(ahead)
     later.apply(pwm)
     for _ in range(PERIOD_MS):
         later.step()
-    rest_later = later.x + rest(m, later.v, later.d)
+    rest_later = later.landing()
     short_now = direction * (tj.goal - rest_now)
     short_later = direction * (tj.goal - rest_later)
     floor = abs(m.steady(int(direction) * m.dead_band))
@@ -566,7 +590,9 @@ def _top_up(tj: TrackJoint, ahead: TrackJoint, now: int):
     best_ms, best = 0, abs(error)
     for ms in range(1, MAX_PULSE_MS + 1):
         pulse.step()
-        landing = pulse.x + rest(tj.m, pulse.v, pulse.d)
+        if ms % PULSE_STEP_MS:
+            continue
+        landing = pulse.landing()
         miss = abs(tj.goal - landing)
         if miss < best - 1e-3:
             best_ms, best = ms, miss
