@@ -26,6 +26,10 @@ static const real kAheadMs = RELAY_TRACK_COMMAND_DELAY_MS + (real)RELAY_TRACK_PE
 static real knee_table[kKneeLevels];
 static bool knee_ready;
 
+static void (*idle_hook)();   // called between the long searches' steps (the firmware serves its bus)
+
+void track_core_on_idle(void (*hook)()) { idle_hook = hook; }
+
 static real absr(real x) { return x < 0 ? -x : x; }
 static real minr(real a, real b) { return a < b ? a : b; }
 static real maxr(real a, real b) { return a > b ? a : b; }
@@ -322,6 +326,7 @@ static int16_t top_up(TrackJoint *j, const TrackModel *m, const TrackJoint *ahea
   for (uint8_t ms = 1; ms <= RELAY_TRACK_MAX_PULSE_MS; ms++) {
     track_joint_step(&pulse, m);
     if (ms % RELAY_TRACK_PULSE_STEP_MS) continue;
+    if (idle_hook) idle_hook();
     real landing = track_joint_landing(&pulse, m);
     real miss = absr(j->goal - landing);
     if (miss < best - (real)1e-3) {

@@ -92,6 +92,10 @@ struct TrackCore {
   TrackJoint joints[RELAY_SERVO_COUNT];
 };
 
+// A function the controller calls between the steps of its longest search (a top-up's pulse
+// length): the firmware serves its bus there. None by default.
+void track_core_on_idle(void (*hook)());
+
 void track_core_start(TrackCore *c, const TrackModel *models, const TrackSegment *segments, uint8_t count,
                       const uint32_t *mono_ms, const int32_t *readout);
 bool track_core_finished(const TrackCore *c);

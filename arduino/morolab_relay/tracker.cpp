@@ -54,6 +54,7 @@ static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
 
 void tracker_begin() {
   servo_bus_on_pwm_sent(on_pwm_sent);
+  track_core_on_idle(servo_bus_poll);
   tracker_clear();
 }
 
