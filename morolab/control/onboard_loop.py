@@ -14,7 +14,7 @@ from ..errors import InvalidInputError
 from ..motor import PAPER, Servo
 from ..profiles import cubic_coefficients
 from . import onboard as ob
-from .tracker import ClosedLoop, Trace, _Reference, _stretched, check_backend, floor_aware_line
+from .tracker import ClosedLoop, Trace, _Reference, _stretched, check_backend, floor_aware_line, quiet_collector
 
 __all__ = ["OnBoardLoop"]
 
@@ -219,6 +219,11 @@ class HostTracker:
         self.views: list[tuple] = []
 
     def run(self) -> list[str]:
+        """Track until every joint is done (or the plan's time x 3 + 4 s); the notes."""
+        with quiet_collector(self.backend):
+            return self._run()
+
+    def _run(self) -> list[str]:
         core = self.core
         timeout = 3 * core.total + 4000
         tick = 0

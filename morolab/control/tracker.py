@@ -3,6 +3,8 @@ accurate as the servo's own regulator (beyond the paper)."""
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import math
 import weakref
 from dataclasses import dataclass, field, fields
@@ -162,6 +164,20 @@ def _limit_acceleration(sdot: np.ndarray, limit: np.ndarray, ds: float, slowing:
         sdot[i] = min(sdot[i], math.sqrt(sdot[i - 1] ** 2 + 2 * limit[i] * ds))
     for i in range(len(sdot) - 2, -1, -1):
         sdot[i] = min(sdot[i], math.sqrt(sdot[i + 1] ** 2 + 2 * slowing * limit[i] * ds))
+
+
+@contextlib.contextmanager
+def quiet_collector(backend):
+    """No cyclic garbage collection while a loop runs on a remote backend: a long collection
+    would silence the host for longer than the relay's watchdog period."""
+    collecting = gc.isenabled()
+    if getattr(backend, "remote", False):
+        gc.disable()
+    try:
+        yield
+    finally:
+        if collecting:
+            gc.enable()
 
 
 def check_backend(backend, joints: int) -> None:
@@ -340,7 +356,8 @@ class ClosedLoop:
         line = None
         if trajectory.path is not None and trajectory.poses is not None:
             line = np.array([trajectory.poses[0], trajectory.poses[-1]])
-        return self._track(backend, ref, goal, k, line=line, settle=settle, mode="closed loop")
+        with quiet_collector(backend):
+            return self._track(backend, ref, goal, k, line=line, settle=settle, mode="closed loop")
 
     def linear(self, backend, start, goal, *, settle: float = 0.3):
         """The floor-aware linear move from pose ``start`` to pose ``goal``: the time law of
@@ -364,7 +381,8 @@ class ClosedLoop:
                                       smooth=self.line_smooth)
         ref = _Reference(float(t[1] - t[0]), q, v)
         line = np.array([p0, as_float_array(goal, "goal", unit="mm").reshape(-1)])
-        return self._track(backend, ref, q[-1], 1.0, line=line, settle=settle, mode="closed loop, floor-aware line")
+        with quiet_collector(backend):
+            return self._track(backend, ref, q[-1], 1.0, line=line, settle=settle, mode="closed loop, floor-aware line")
 
     @property
     def trace(self) -> Trace | None:

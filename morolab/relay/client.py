@@ -436,6 +436,8 @@ class RelayBackend(Backend):
         newest telemetry frame if it arrived within 1.5 telemetry periods (no round trip), else
         a READ."""
         if self._driving and self._telemetry_ms:
+            if time.monotonic() - self._last_sent >= HEARTBEAT_S:
+                self._write(b"?")  # reading telemetry sends nothing: keep the watchdog fed
             self._replies(0.0)
             if self._telemetry and time.monotonic() - self._telemetry_heard <= 1.5 * self._telemetry_ms / 1000:
                 self._raise_fault("READ")
