@@ -33,6 +33,7 @@ import numpy as np
 
 import morolab as ml
 from morolab.control.onboard_loop import OnBoardLoop
+from morolab.relay.protocol import Code
 from morolab.relay.simavr import SimulatedMega
 
 import bench_control
@@ -53,14 +54,26 @@ HOST_FIGURES = {
 AGREEMENT_MM = 1.0
 
 
-def _run_on_mega(servos, start, go):
+#: Runs started again because the host went quiet for the relay's watchdog period (the relay
+#: stopped the robot, as it must): on a busy machine the host process can stall for 100 ms.
+RETRIES = []
+
+
+def _run_on_mega(servos, start, go, attempts: int = 3):
     """``go(backend)`` on a fresh simulated Mega whose servos stand at ``start``; the true Recording."""
-    with SimulatedMega(start=start, servos=servos) as mega:
-        backend = mega.backend(telemetry_ms=10)
-        recording = go(backend)
-        truth = mega.true_recording(recording, since=("OK RUN", "STOPPED"))
-        ticks = [e[2] for e in backend.estimates]
-    return truth, ticks
+    for attempt in range(attempts):
+        with SimulatedMega(start=start, servos=servos) as mega:
+            backend = mega.backend(telemetry_ms=10)
+            try:
+                recording = go(backend)
+            except ml.relay.RelayError as err:
+                if err.code is not Code.FAULT_TIMEOUT or attempt == attempts - 1:
+                    raise
+                RETRIES.append(str(err).split(":")[0])
+                continue
+            truth = mega.true_recording(recording, since=("OK RUN", "STOPPED"))
+            ticks = [e[2] for e in backend.estimates]
+            return truth, ticks
 
 
 def _calibrated_models(servos, start):
@@ -183,7 +196,8 @@ def main() -> None:
     print()
     for what, value, limit, met in goals(rows):
         print(f"{'met ' if met else 'MISSED'} on board {what}: {value:.3f} (2x the host-side {HOST_FIGURES[what]:g} = {limit:g})")
-    print(f"\n{len(rows)} rows in {time.perf_counter() - start:.0f} s")
+    print(f"\n{len(rows)} rows in {time.perf_counter() - start:.0f} s; {len(RETRIES)} runs started again after the "
+          "host stalled past the relay's watchdog (FAULT TIMEOUT)")
 
 
 if __name__ == "__main__":
