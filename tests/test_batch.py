@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import morolab as ml
@@ -58,6 +58,8 @@ joint_moves = st.lists(
 @settings(max_examples=60, deadline=None)
 @given(joint_moves, st.sampled_from(["cubic", "quintic"]), st.sampled_from([None, 0.05, 0.3, 1.0]),
        st.sampled_from(["paper", "morobot"]), st.integers(1, 12))
+# ptp once took t1 as t1,max * (t1 / t1,max), an ulp off the batch's t1: this peak printed 2670.3, not 2670.2
+@example([(72.79, 0.0, 0.0, 1.0, 0.0, 0.0)], "quintic", 0.05, "paper", 1)
 def test_a_batch_equals_its_single_moves(rows, profile, t1, servo, slots):
     rows = np.array(rows)
     starts, goals = rows[:, :3], rows[:, 3:]

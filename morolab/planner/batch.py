@@ -114,7 +114,7 @@ def _travel_times(t1, limits: np.ndarray, out: _Refusals) -> np.ndarray:
     for i in np.flatnonzero(asked > limits * (1 + TOLERANCE)):
         if np.isfinite(limits[i]):
             out.refuse(int(i), TravelTimeError, too_long_message(asked[i], limits[i]))
-    return asked
+    return np.minimum(asked, limits)  # as ptp: the time asked, at most t1,max
 
 
 def _motion_limits(robot, coefficients, times, ok, out: _Refusals) -> None:

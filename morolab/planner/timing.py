@@ -91,4 +91,6 @@ def _total(value, limits: np.ndarray) -> np.ndarray:
     if total > limits.sum() * (1 + TOLERANCE):
         what = "t1,max" if limits.size == 1 else "the sum of the segments' t1,max"
         raise TravelTimeError(too_long_message(total, limits.sum(), what))
+    if limits.size == 1:  # one segment takes the time asked (at most its t1,max), not limit * (asked / limit)
+        return np.minimum(limits, total)
     return limits * min(1.0, total / limits.sum())
