@@ -89,7 +89,7 @@ def _cubic(q0, q1, v0, v1, t1) -> np.ndarray:
     dq = q1 - q0
     c2 = (3 * dq - (2 * v0 + v1) * t1) / t1**2
     c3 = (-2 * dq + (v0 + v1) * t1) / t1**3
-    return np.stack(np.broadcast_arrays(q0, v0, c2, c3), axis=-1)
+    return _stack_last((q0, v0, c2, c3))
 
 
 def quintic_coefficients(q0, q1, v0, v1, a0, a1, t1) -> np.ndarray:
@@ -115,7 +115,19 @@ def _quintic(q0, q1, v0, v1, a0, a1, t1) -> np.ndarray:
     c3 = (20 * dq - (12 * v0 + 8 * v1) * t1 - (3 * a0 - a1) * t1**2) / (2 * t1**3)
     c4 = (-30 * dq + (16 * v0 + 14 * v1) * t1 + (3 * a0 - 2 * a1) * t1**2) / (2 * t1**4)
     c5 = (12 * dq - 6 * (v0 + v1) * t1 - (a0 - a1) * t1**2) / (2 * t1**5)
-    return np.stack(np.broadcast_arrays(q0, v0, a0 / 2, c3, c4, c5), axis=-1)
+    return _stack_last((q0, v0, a0 / 2, c3, c4, c5))
+
+
+def _stack_last(arrays: tuple) -> np.ndarray:
+    """The arrays (broadcast together) stacked on a new last axis, laid out as they are: a batch
+    laid out joint by joint (column-major, as the batch planner keeps it) gives one block per
+    coefficient, which every later step reads at full speed."""
+    arrays = np.broadcast_arrays(*arrays)
+    column_major = any(a.ndim > 1 and a.flags.f_contiguous and not a.flags.c_contiguous for a in arrays)
+    out = np.empty(arrays[0].shape + (len(arrays),), order="F" if column_major else "C")
+    for k, a in enumerate(arrays):
+        out[..., k] = a
+    return out
 
 
 def _derivative_coefficients(c: np.ndarray, derivative: int) -> np.ndarray:
@@ -156,8 +168,7 @@ def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True, out: n
     c = as_float_array(coefficients, "coefficients")
     if c.ndim == 0 or c.shape[-1] < 1:
         raise InvalidInputError("coefficients must have the polynomial's coefficients on their last axis.")
-    if isinstance(derivative, bool) or derivative not in (0, 1, 2, 3):
-        raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative!r}.")
+    _check_derivative(derivative)
     t = as_float_array(t, "t", unit="s")
     if not outer:
         try:
@@ -168,6 +179,50 @@ def evaluate(coefficients, t, derivative: int = 0, *, outer: bool = True, out: n
                 f"leading shape {c.shape[:-1]}."
             ) from None
     return _horner(_derivative_coefficients(c, derivative), t, outer, out)
+
+
+def _check_derivative(derivative) -> None:
+    if isinstance(derivative, bool) or derivative not in (0, 1, 2, 3):
+        raise InvalidInputError(f"derivative must be 0, 1, 2 or 3, got {derivative!r}.")
+
+
+def at_fractions(coefficients, t1, fractions, derivative: int = 0, *, out: np.ndarray | None = None) -> np.ndarray:
+    """Each segment's polynomials at the same fractions of its own travel time, all at once.
+
+    ``coefficients`` has shape (segments, ..., n + 1) (for example (moves, joints, 4)), ``t1``
+    one travel time per segment (s), ``fractions`` the instants as fractions of it (0 to 1).
+    Each polynomial is rewritten in the fraction s = t / t1 (the k-th coefficient times
+    t1^k), so that every segment is evaluated at the same s: one pass per power over a block
+    of all the segments, however many there are. The result has shape ``fractions.shape +
+    coefficients.shape[:-1]``: a block per fraction. ``derivative`` and ``out`` as in
+    :func:`evaluate`.
+
+    >>> c = cubic_coefficients([0, 0], [10, 40], 0, 0, [[1.0], [2.0]])  # 2 segments, 2 joints
+    >>> at_fractions(c, [1.0, 2.0], [0.5], derivative=1)  # the velocities half way through
+    array([[[15. , 60. ],
+            [ 7.5, 30. ]]])
+    """
+    c = as_float_array(coefficients, "coefficients")
+    if c.ndim < 2 or c.shape[-1] < 1:
+        raise InvalidInputError(
+            f"coefficients must have shape (segments, ..., n + 1), one row of polynomials per segment, got {c.shape}."
+        )
+    _check_derivative(derivative)
+    t = as_float_array(t1, "t1", unit="s")
+    if t.shape != c.shape[:1]:
+        raise InvalidInputError(f"t1 needs one travel time per segment ({c.shape[0]}), got shape {t.shape}.")
+    s = as_float_array(fractions, "fractions")
+    lead = c.shape[:-1]
+    times = np.empty_like(c[..., 0])  # one t1 per polynomial, laid out as they are
+    times[...] = t.reshape(t.shape + (1,) * (c.ndim - 2))
+    terms, power = [], None
+    for k in range(c.shape[-1] - derivative):  # the power s^k: (k + derivative)! / k! c[k + derivative] t1^k
+        term = c[..., k + derivative] * float(np.prod(np.arange(k + 1, k + derivative + 1)))
+        if k:
+            power = times if k == 1 else power * times
+            term *= power
+        terms.append(term)
+    return _horner_terms(terms or [np.zeros(lead)], s.reshape(s.shape + (1,) * len(lead)), s.shape + lead, out)
 
 
 def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True, out: np.ndarray | None = None) -> np.ndarray:
@@ -182,11 +237,22 @@ def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True, out: np.ndarray | 
     top = d.shape[-1] - 1
     while top > 0 and not d[..., top].any():  # a derivative's zero padding costs nothing
         top -= 1
+    return _horner_terms([d[..., k] for k in range(top + 1)], tt, shape, out)
+
+
+def _horner_terms(terms: list, t: np.ndarray, shape: tuple, out: np.ndarray | None = None) -> np.ndarray:
+    """Horner's rule, in place, from the highest power down: ``terms`` are the coefficients of
+    the powers 0, 1, ... (arrays that broadcast against ``t``), the result of ``shape`` goes
+    into ``out`` when given."""
     out = np.empty(shape) if out is None else out
-    out[...] = d[..., top]
-    for k in range(top - 1, -1, -1):  # Horner, in place
-        out *= tt
-        out += d[..., k]
+    if len(terms) == 1:
+        out[...] = terms[0]
+        return out
+    np.multiply(terms[-1], t, out=out)
+    out += terms[-2]
+    for term in terms[-3::-1]:
+        out *= t
+        out += term
     return out
 
 
@@ -342,6 +408,29 @@ def _cubic_peaks(c: np.ndarray, t1: np.ndarray) -> np.ndarray:
     return np.where(inside, np.maximum(peaks, at_root), peaks)
 
 
+def _acceleration_roots(acc: list) -> list:
+    """Real roots of accelerations of degree at most 3 (their coefficients ``acc``, ascending,
+    one array per power over all rows), one array per root, NaN where missing. One that is 0 at
+    t = 0, as every quintic the planner makes (a0 = 0), is t (d1 + d2 t + d3 t²): its other
+    roots come from that quadratic in closed form; the rest go through the cubic formula."""
+    acc = acc + [np.zeros_like(acc[0])] * (4 - len(acc))
+    still = acc[0] == 0
+    if still.all():
+        return _deflated_roots(*acc[1:])
+    roots = np.full((len(still), 3), np.nan)
+    roots[still, :2] = np.stack(_deflated_roots(*(a[still] for a in acc[1:])), axis=1)
+    roots[~still] = _roots_up_to_cubic(np.stack([a[~still] for a in acc], axis=1))
+    return list(roots.T)
+
+
+def _deflated_roots(c: np.ndarray, b: np.ndarray, a: np.ndarray) -> list:
+    """The two roots of c + b t + a t² in the stable form, which loses no digits when b² dwarfs
+    4 a c; NaN where complex or missing."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = -0.5 * (b + np.copysign(np.sqrt(b * b - 4 * a * c), b))
+        return [np.where(a != 0, q / a, -c / b), c / q]
+
+
 def peak_speeds(coefficients, t1) -> np.ndarray:
     """The largest |v| (°/s) each polynomial reaches over [0, t1]: exact, from the roots of its
     acceleration (cubics and quintics, whose accelerations are at most cubic).
@@ -359,20 +448,18 @@ def peak_speeds(coefficients, t1) -> np.ndarray:
     if c.ndim == 0 or not 2 <= c.shape[-1] <= 6:
         raise InvalidInputError(f"peak_speeds takes cubic or quintic coefficients on the last axis, got shape {c.shape}.")
     lead = c.shape[:-1]
-    flat = c.reshape(-1, c.shape[-1])
-    hi = np.broadcast_to(as_float_array(t1, "t1", unit="s"), lead).reshape(-1)
+    order = "F" if c.flags.f_contiguous and not c.flags.c_contiguous else "C"  # rows as they lie, no copy
+    flat = c.reshape(-1, c.shape[-1], order=order)
+    hi = np.broadcast_to(as_float_array(t1, "t1", unit="s"), lead).reshape(-1, order=order)
     if flat.shape[1] <= 4:  # a cubic: its acceleration is a line, with one root in closed form
-        return _cubic_peaks(np.pad(flat, ((0, 0), (0, 4 - flat.shape[1]))), hi).reshape(lead)
-    vel = _derivative_coefficients(flat, 1)
-    acc = np.zeros((flat.shape[0], 4))
-    width = min(4, flat.shape[1])
-    acc[:, :width] = _derivative_coefficients(flat, 2)[:, :width]
-    roots = _roots_up_to_cubic(acc)
-    inside = (roots > 0) & (roots < hi[:, None])
-    t = np.where(inside, roots, 0.0)
-    at_roots = np.abs(_horner(vel[:, None, :], t, outer=False)) * inside
-    ends = np.maximum(np.abs(vel[:, 0]), np.abs(_horner(vel, hi, outer=False)))
-    return np.maximum(ends, at_roots.max(axis=1)).reshape(lead)
+        flat = flat if flat.shape[1] == 4 else np.pad(flat, ((0, 0), (0, 4 - flat.shape[1])))
+        return _cubic_peaks(flat, hi).reshape(lead, order=order)
+    vel = [k * flat[:, k] for k in range(1, flat.shape[1])]  # one array per power, over all rows
+    peaks = np.maximum(np.abs(vel[0]), np.abs(_horner_terms(vel, hi, hi.shape)))  # the ends
+    for root in _acceleration_roots([k * vel[k] for k in range(1, len(vel))]):
+        inside = (root > 0) & (root < hi)
+        np.maximum(peaks, np.abs(_horner_terms(vel, np.where(inside, root, 0.0), hi.shape)) * inside, out=peaks)
+    return peaks.reshape(lead, order=order)
 
 
 def _segment(profile: str, q0, q1, v0, v1, a0, a1, t1) -> Segment:
