@@ -253,16 +253,13 @@ class Servo:
                 f"velocity {bad:.4g} °/s is beyond what servo '{self.name}' can run "
                 f"(|v| <= {self.v_max:.4g} °/s): plan a longer or shorter move."
             )
-        # each direction's line (eq 17), as a magnitude along the direction of travel; below a
-        # line's zero crossing it would ask for PWM of the wrong sign: that is 0
+        # each direction's line (eq 17); below v_min no floor (the motor would not move)
         f, r = self.forward, self.reverse
-        along = np.where(v >= 0, (v - f.intercept) / f.slope, (r.intercept - v) / r.slope)
-        np.maximum(along, 0.0, out=along)
-        along += 0.5
-        np.floor(along, out=along)
-        np.maximum(along, self.pwm_min, out=along, where=speed >= self.v_min * (1 - 1e-12))
-        np.minimum(along, self.pwm_max, out=along)
-        return (np.sign(v) * along).astype(int)
+        ahead = v >= 0
+        low = np.where(speed >= self.v_min * (1 - 1e-12), self.pwm_min, 0)
+        pwm = line_pwm(v, np.where(ahead, f.intercept, r.intercept), np.where(ahead, f.slope, r.slope), np.sign(v),
+                       low, self.pwm_max)
+        return pwm if pwm.ndim else pwm[()]
 
     def to_velocity(self, pwm) -> np.ndarray:
         """The calibrated velocity (°/s) at each PWM: 0 inside the dead band, else the line."""
@@ -328,6 +325,80 @@ def _direction_lines(p: np.ndarray, v: np.ndarray, pwm_min: int, mirror: bool) -
             src = lines[have]
             lines[missing] = Line(src.slope, -src.intercept, src.r2)
     return lines
+
+
+def line_pwm(velocity, intercept, slope, sign, low, high, out: np.ndarray | None = None) -> np.ndarray:
+    """Eq 17 in whole numbers, the one copy every PWM comes from: the PWM ``(velocity -
+    intercept) / slope`` on the line of the direction ``sign`` (+1 forward, -1 reverse, 0 for
+    PWM 0), rounded half away from zero, its magnitude kept within ``low`` .. ``high``. All
+    arrays broadcast against ``velocity``; ``out`` (integers) receives the result if given.
+
+    Rounding and sign are one step: adding half the sign and truncating (the cast to whole
+    numbers) rounds the magnitude half up and keeps the sign, and since a truncation commutes
+    with a clip to whole bounds, the clip to the signed bounds comes first, in the same pass.
+    A line whose zero crossing lies above a slow speed gives it the wrong sign: ``low`` (0, or
+    ``pwm_min`` out of the dead band) clips it. No checks: it is the motor model's own step
+    (:meth:`Servo.to_pwm` for any velocity, :func:`floored_pwm` for the planner's commands).
+
+    >>> line_pwm(np.array([100.0, -100.0]), np.array([8.974, -8.974]), 3.5096, np.array([1, -1]), 8, 255)
+    array([ 26, -26])
+    """
+    v = np.asarray(velocity, dtype=float)
+    ahead = np.asarray(sign) > 0
+    least, most = np.where(ahead, low, high) * sign, np.where(ahead, high, low) * sign  # signed bounds
+    shape = np.broadcast_shapes(v.shape, np.shape(intercept), np.shape(slope), np.shape(sign))
+    x = np.subtract(v, intercept, out=np.empty_like(v) if shape == v.shape else np.empty(shape))  # v's layout
+    x /= slope
+    x += np.multiply(sign, 0.5)
+    np.maximum(x, least, out=x)  # a clip, as two passes (numpy's clip against arrays is slower)
+    out = np.empty(shape, dtype=int) if out is None else out
+    return np.minimum(x, most, out=out, casting="unsafe")
+
+
+def floored_pwm(velocity: np.ndarray, direction: np.ndarray, servos: Sequence["Servo"], out: np.ndarray | None = None) -> np.ndarray:
+    """The PWM of commands already raised to the velocity floor, as :meth:`Servo.to_pwm` gives
+    it, for many slots at once: ``velocity`` (°/s) has the joints on its last axis and one
+    servo per joint in ``servos``; ``direction`` (broadcasting against it) is +1 or -1 for a
+    moving joint, whose velocity has that sign and at least its servo's v_min (the planner's
+    floor), and 0 for one that does not move (PWM 0). The line is chosen per joint and
+    direction, not per value, and every moving command is out of the dead band: no speed check
+    (the planner makes it). No checks: the planner's fast path; students use :meth:`Servo.to_pwm`.
+
+    >>> floored_pwm(np.array([[27.59, -100.0, 0.0]]), np.array([1, -1, 0]), (PAPER,) * 3)
+    array([[  8, -26,   0]])
+    """
+    back = direction < 0
+    intercept = np.where(back, _per_joint([s.reverse.intercept for s in servos], back),
+                         _per_joint([s.forward.intercept for s in servos], back))
+    slope = np.where(back, _per_joint([s.reverse.slope for s in servos], back),
+                     _per_joint([s.forward.slope for s in servos], back))
+    low, high = (_per_joint([getattr(s, name) for s in servos], back) for name in ("pwm_min", "pwm_max"))
+    return line_pwm(velocity, intercept, slope, direction, low, high, out)
+
+
+def floor_bounds(direction: np.ndarray, servos: Sequence["Servo"]) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity floor as bounds to clip a planned velocity with: a joint moving in
+    ``direction`` +1 is commanded at least its servo's v_min, one moving in -1 at most -v_min,
+    one that does not move (0) exactly 0. ``direction`` has one column per servo.
+
+    >>> low, high = floor_bounds(np.array([1, -1, 0]), (PAPER,) * 3)
+    >>> np.clip([10.0, -50.0, 3.0], low, high)
+    array([ 27.59, -50.  ,   0.  ])
+    """
+    along = direction * _per_joint([s.v_min for s in servos], direction)  # v_min along the way, 0 standing still
+    return (np.where(direction < 0, np.full_like(along, -np.inf), along),
+            np.where(direction > 0, np.full_like(along, np.inf), along))
+
+
+def _per_joint(values: list, like: np.ndarray):
+    """One number for every joint when they agree, else the values spread over an array shaped
+    and laid out as ``like`` (a per-joint row broadcast over slots and moves would make numpy
+    step three values at a time)."""
+    if all(v == values[0] for v in values):
+        return values[0]
+    spread = np.empty_like(like, dtype=np.asarray(values).dtype)
+    spread[...] = values
+    return spread
 
 
 def as_servos(servo: Any, joints: int) -> tuple[Servo, ...]:
