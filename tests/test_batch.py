@@ -143,3 +143,18 @@ def test_the_batch_is_the_same_whatever_its_chunks(monkeypatch):
     assert parts.reasons == whole.reasons and parts.notes == whole.notes
     for name in ("ok", "t1", "t1_max", "coefficients", "pwm", "velocity", "raised", "slot_t", "goal", "moving"):
         np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name), err_msg=name)
+
+
+@settings(max_examples=40, deadline=None)
+@given(joint_moves, st.sampled_from(["cubic", "quintic"]), st.sampled_from(["paper", "morobot", "mixed"]),
+       st.sampled_from(["midpoint", "start", "end"]))
+def test_the_commands_are_the_servos_own_pwm(rows, profile, servo, sampling):
+    """Schedules and batches turn their floored velocities into PWM on the planner's fast path;
+    it gives exactly what each joint's Servo.to_pwm gives for those velocities."""
+    servos = (ml.PAPER, ml.MOROBOT, ml.Servo.paper(1)) if servo == "mixed" else servo
+    rows = np.array(rows)
+    batch = ml.ptp_many(rows[:, :3], rows[:, 3:], profile=profile, servo=servos, sampling=sampling)
+    for i in np.flatnonzero(batch.ok):
+        sched = batch.schedule(int(i))
+        for j, s in enumerate(batch.servos):
+            np.testing.assert_array_equal(sched.pwm[:, j], s.to_pwm(sched.velocity[:, j]), err_msg=f"move {i} joint {j}")

@@ -3,6 +3,8 @@ and :func:`schedule` (the same functions, on arrays of moves), with refusals rep
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .._checks import as_choice, as_count, as_float_array
@@ -12,13 +14,29 @@ from ..profiles import evaluate, segment_coefficients
 from ..robots import robot as get_robot
 from .moves import held_notes, no_motion_message, speed_problems
 from .options import PlanOptions, Resolved, options_from
-from .sampling import OFFSETS, SAMPLINGS, sample_slots, to_pwm
+from .sampling import OFFSETS, SAMPLINGS, SLOT_ARRAYS, sample_slots, slot_arrays, speed_message
 from .timing import TOLERANCE, floor_times, too_long_message
 
 __all__ = ["ptp_many", "CHUNK"]
 
-#: Moves planned together: small enough that a chunk's slot arrays stay in the processor's cache.
+#: Moves whose slots are worked out together: few enough that a chunk's slot arrays stay in the
+#: processor's cache (the moves themselves are planned all at once).
 CHUNK = 2048
+
+
+class _Rows(NamedTuple):
+    """Steps 1-5 for every move of a batch, one row per move."""
+
+    goal: np.ndarray
+    moving: np.ndarray
+    t1_max: np.ndarray
+    t1: np.ndarray
+    direction: np.ndarray
+    rest: np.ndarray
+    coefficients: np.ndarray
+    a0: np.ndarray
+    a1: np.ndarray
+    notes: list
 
 
 class _Refusals:
@@ -70,7 +88,7 @@ def _pairs(starts, goals, name0: str, name1: str, width: int | None = None) -> t
     if width is not None and a.shape[1] != width:
         raise InvalidInputError(f"{name0} needs {width} values per move, got {a.shape[1]}.")
     try:
-        return tuple(np.array(x) for x in np.broadcast_arrays(a, b))
+        return tuple(np.array(x, order="F") for x in np.broadcast_arrays(a, b))  # joint by joint: see ptp_many
     except ValueError:
         raise InvalidInputError(
             f"{name0} has {a.shape[0]} moves and {name1} {b.shape[0]}: give as many of each, or one for all."
@@ -132,22 +150,24 @@ def _motion_limits(robot, coefficients, times, ok, out: _Refusals) -> None:
         ))
 
 
-def _commands(velocity: np.ndarray, slot_t: np.ndarray, ok: np.ndarray, servos, out: _Refusals) -> np.ndarray:
-    """PWM of every planned move's slots; a move whose command the servo cannot make is refused."""
-    commanded = velocity if ok.all() else np.where(ok[:, None, None], velocity, 0.0)
-    try:
-        return to_pwm(commanded, slot_t, servos)
-    except MotorLimitError:  # find the moves, with the single call's words for each
-        pwm = np.zeros(velocity.shape, dtype=int)
-        for i in np.flatnonzero(ok):
-            try:
-                pwm[i] = to_pwm(velocity[i], slot_t[i], servos)
-            except MotorLimitError as err:
-                out.refuse(int(i), MotorLimitError, str(err))
-    return pwm
+def _schedule_rows(plan: Resolved, rows: _Rows, k: int, offset: float, out: _Refusals) -> dict[str, np.ndarray]:
+    """The slots of every move, a chunk at a time, written into the batch's arrays; a refused move
+    gets no commands, and one whose command the servo cannot make is refused with the single
+    call's words."""
+    n, joints = rows.goal.shape
+    arrays = slot_arrays(n, k, joints)
+    direction = rows.direction * out.ok[:, None]
+    for i in range(0, n, CHUNK):
+        part = slice(i, min(n, i + CHUNK))
+        got, too_fast = sample_slots(rows.coefficients[part], rows.t1[part], np.zeros(part.stop - i), direction[part],
+                                     k, offset, plan.servos, {name: a[:, part] for name, a in arrays.items()})
+        for m in np.flatnonzero(too_fast):
+            out.refuse(i + int(m), MotorLimitError, speed_message(got["velocity"][m], got["slot_t"][m], plan.servos))
+            got["pwm"][m] = 0
+    return {name: arrays[name].swapaxes(0, 1) for name in SLOT_ARRAYS}
 
 
-def _plan_rows(plan: Resolved, q0: np.ndarray, q1: np.ndarray, out: _Refusals):
+def _plan_rows(plan: Resolved, q0: np.ndarray, q1: np.ndarray, out: _Refusals) -> _Rows:
     """Steps 1-5 of :mod:`.moves` on N one-segment moves at once."""
     delta = q1 - q0
     moving = np.abs(delta) >= plan.min_step
@@ -158,17 +178,17 @@ def _plan_rows(plan: Resolved, q0: np.ndarray, q1: np.ndarray, out: _Refusals):
     notes = [()] * len(q0)
     for i in np.flatnonzero(held.any(axis=1)):
         notes[i] = tuple(held_notes(delta[i], moving[i], q0[i], plan.min_step))
-    limits = floor_times(np.abs(goal - q0), moving, plan.v_min).min(axis=1)
+    travel = goal - q0
+    limits = floor_times(np.abs(travel), moving, plan.v_min).min(axis=1)
     times = _travel_times(plan.t1, limits, out)
-    times = np.where(out.ok & np.isfinite(times), times, 1.0)  # refused rows: any finite time
-    direction = np.sign(goal - q0) * moving
+    np.putmask(times, ~(out.ok & np.isfinite(times)), 1.0)  # refused rows: any finite time
+    direction = np.sign(travel) * moving
     rest = direction * (plan.v_min - plan.boundary_margin)
     zero = np.zeros_like(q0)
     coefficients, a0, a1 = segment_coefficients(plan.profile, q0, goal, rest, rest, zero, zero, times)
-    for i, problem in enumerate(speed_problems(coefficients, times, q0, goal, moving, plan, many_segments=False)):
-        if problem is not None:
-            out.refuse(i, MotorLimitError, problem)
-    return goal, moving, limits, times, direction, rest, coefficients, a0, a1, notes
+    for i, problem in speed_problems(coefficients, times, q0, goal, moving, plan, many_segments=False).items():
+        out.refuse(i, MotorLimitError, problem)
+    return _Rows(goal, moving, limits, times, direction, rest, coefficients, a0, a1, notes)
 
 
 def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int = 10,
@@ -204,41 +224,18 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
         out, poses = _Refusals(len(p0)), np.stack([p0, p1], axis=1)
         q0, q1 = _joints_from_poses(r, p0, p1, branch, out)
     plan = chosen.resolve(q0.shape[1])
-    n, joints = q0.shape
-    width = 4 if plan.profile == "cubic" else 6
-    arrays = {name: np.empty(shape, dtype=dtype) for name, shape, dtype in (
-        ("goal", (n, joints), float), ("moving", (n, joints), bool), ("t1", (n,), float), ("t1_max", (n,), float),
-        ("rest", (n, joints), float), ("a0", (n, joints), float), ("a1", (n, joints), float),
-        ("coefficients", (n, joints, width), float), ("slot_t", (n, k), float), ("sample_t", (n, k), float))}
-    for name, dtype in (("planned", float), ("velocity", float), ("pwm", int), ("raised", bool)):
-        # (moves, slots, joints) to read, laid out (moves, joints, slots) as the slots are worked out
-        arrays[name] = np.empty((n, joints, k), dtype=dtype).transpose(0, 2, 1)
-    notes: list = []
-    for i in range(0, n, CHUNK):
-        rows = slice(i, min(n, i + CHUNK))
-        notes += _plan_chunk(plan, q0[rows], q1[rows], r, k, OFFSETS[sampling], out.part(i, i + CHUNK),
-                             {name: a[rows] for name, a in arrays.items()})
-    a = arrays
+    q0, q1 = np.asfortranarray(q0), np.asfortranarray(q1)  # joint by joint: every pass runs over all the moves
+    rows = _plan_rows(plan, q0, q1, out)
+    if r is not None:
+        for i in range(0, len(q0), CHUNK):
+            part = slice(i, i + CHUNK)
+            _motion_limits(r, rows.coefficients[part], rows.t1[part], out.ok[part].copy(), out.part(i, i + CHUNK))
+    slots = _schedule_rows(plan, rows, k, OFFSETS[sampling], out)
+    refused = ~out.ok
+    rows.coefficients[refused] = np.nan
     return MoveBatch(
-        plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, a["goal"], a["moving"], a["t1"], a["t1_max"],
-        a["rest"], a["rest"].copy(), a["a0"], a["a1"], a["coefficients"], a["slot_t"], a["sample_t"], a["planned"],
-        a["velocity"], a["pwm"], a["raised"], out.ok.copy(), Reasons(out.reasons, out.later), tuple(out.errors),
-        tuple(notes), r, poses,
+        plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, rows.goal, rows.moving,
+        np.where(refused, np.nan, rows.t1), rows.t1_max, rows.rest, rows.rest.copy(order="K"), rows.a0, rows.a1,
+        rows.coefficients, *(slots[name] for name in SLOT_ARRAYS), out.ok.copy(), Reasons(out.reasons, out.later), tuple(out.errors),
+        tuple(rows.notes), r, poses,
     )
-
-
-def _plan_chunk(plan: Resolved, q0, q1, robot, k: int, offset: float, out: "_Part", into: dict) -> list:
-    """Everything for a chunk of moves small enough for the processor's cache, written into the
-    batch's arrays (``into``: views of this chunk's rows); returns the chunk's notes."""
-    goal, moving, limits, times, direction, rest, coefficients, a0, a1, notes = _plan_rows(plan, q0, q1, out)
-    if robot is not None:
-        _motion_limits(robot, coefficients, times, out.ok.copy(), out)
-    slot_t, sample_t, planned, velocity, raised = sample_slots(
-        coefficients, times, np.zeros(len(times)), moving, direction, k, offset, plan.v_min, out=into)
-    into["pwm"][...] = _commands(velocity, slot_t, out.ok.copy(), plan.servos, out)
-    nan = np.where(out.ok, 0.0, np.nan)
-    for name, value in (("goal", goal), ("moving", moving), ("t1", times + nan), ("t1_max", limits), ("rest", rest),
-                        ("a0", a0), ("a1", a1), ("coefficients", coefficients + nan[:, None, None]), ("slot_t", slot_t),
-                        ("sample_t", sample_t)):  # the slots' arrays are written in place
-        into[name][...] = value
-    return notes

@@ -136,29 +136,19 @@ def warn_small_moves(notes: tuple[str, ...], stacklevel: int) -> None:
 
 
 def speed_problems(coefficients: np.ndarray, times: np.ndarray, starts: np.ndarray, goals: np.ndarray,
-                   moving: np.ndarray, plan: Resolved, *, many_segments: bool) -> list[str | None]:
-    """Step 5, for segments of shape (segments, joints): per segment None, or why it is refused
-    (a joint whose exact velocity peak exceeds its servo's top speed)."""
+                   moving: np.ndarray, plan: Resolved, *, many_segments: bool) -> dict[int, str]:
+    """Step 5, for segments of shape (segments, joints): why each refused segment is refused,
+    by its index (a joint whose exact velocity peak exceeds its servo's top speed)."""
     v_max = np.array([s.v_max for s in plan.servos]) * (1 + 1e-9)
-    # |v(t)| <= sum of |k c_k| t1^(k-1): where even that bound is within the servo, the exact
-    # peak (roots of the acceleration) need not be found
-    c = np.abs(coefficients[..., 1:]) * np.arange(1, coefficients.shape[-1])
-    bound = c[..., -1]
-    for power in range(c.shape[-1] - 2, -1, -1):
-        bound = bound * times[:, None] + c[..., power]
-    unsure = moving & (bound > v_max)
-    peaks = np.zeros(moving.shape)
-    rows = np.flatnonzero(unsure.any(axis=1))
-    if rows.size:
-        peaks[rows] = peak_speeds(coefficients[rows], times[rows, None])
-    over = unsure & (peaks > v_max)
+    peaks = peak_speeds(coefficients, times[:, None])  # in closed form, for every segment at once
+    over = moving & (peaks > v_max)
     distance = np.abs(goals - starts)
-    problems: list[str | None] = [None] * len(times)
+    problems: dict[int, str] = {}
     for i in np.flatnonzero(over.any(axis=1)):
         j = int(np.argmax(over[i]))
         shortest = int(np.argmin(floor_times(distance[i], moving[i], plan.v_min)))
         where = f" in segment {i + 1}" if many_segments else ""
-        problems[i] = (
+        problems[int(i)] = (
             f"{_joint(j)} would need {peaks[i, j]:.1f} °/s{where} to move {distance[i, j]:.4g}° in "
             f"{times[i]:.4g} s, but servo '{plan.servos[j].name}' reaches at most {plan.servos[j].v_max:.1f} °/s. "
             f"The time is set by {_joint(shortest)}'s {distance[i, shortest]:.4g}° move at v_min: "
@@ -194,8 +184,7 @@ def plan_waypoints(points: np.ndarray, options: PlanOptions, *, skip_still: bool
     coefficients, a0, a1 = segment_coefficients(plan.profile, moves.starts, moves.goals, v_start, v_end, zero, zero, times)
     problems = speed_problems(coefficients, times, moves.starts, moves.goals, moves.moving, plan,
                               many_segments=len(times) > 1)
-    first = next((p for p in problems if p is not None), None)
-    if first is not None:
-        raise MotorLimitError(first)
+    if problems:
+        raise MotorLimitError(problems[min(problems)])
     segments = segments_from(plan, coefficients, times, moves.starts, moves.goals, v_start, v_end, a0, a1)
     return Trajectory(segments, plan.servos, moves.moving, limits, plan.boundary_margin, moves.notes)

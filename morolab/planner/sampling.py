@@ -7,64 +7,80 @@ import numpy as np
 
 from .._checks import as_choice, as_count
 from ..errors import InvalidInputError, MotorLimitError
-from ..motor import PAPER, as_servos
-from ..profiles import evaluate
+from ..motor import PAPER, as_servos, floor_bounds, floored_pwm
+from ..profiles import at_fractions
 from ..trajectory import Schedule, Trajectory
 
-__all__ = ["SAMPLINGS", "schedule", "sample_slots", "to_pwm"]
+__all__ = ["SAMPLINGS", "SLOT_ARRAYS", "schedule", "slot_arrays", "sample_slots", "speed_message"]
 
 #: Where in its slot a command samples the planned velocity.
 SAMPLINGS = ("midpoint", "start", "end")
 #: Where in its slot each sampling choice samples, as a fraction of the slot.
 OFFSETS = {"midpoint": 0.5, "start": 0.0, "end": 1.0}
+#: What :func:`sample_slots` works out for each slot: its start time and sampled instant (S, k);
+#: per joint the planned velocity, the commanded one after the floor, its PWM, and whether the
+#: floor raised it (S, k, joints).
+SLOT_ARRAYS = ("slot_t", "sample_t", "planned", "velocity", "pwm", "raised")
 
 
-def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, moving: np.ndarray,
-                 direction: np.ndarray, k: int, offset: float, v_min: np.ndarray, out: dict | None = None):
+def slot_arrays(segments: int, k: int, joints: int) -> dict[str, np.ndarray]:
+    """The :data:`SLOT_ARRAYS` for :func:`sample_slots` to write into, of shape (k, segments,
+    joints) and (k, segments), laid out slot by slot and joint by joint: one slot's values of
+    one joint for all segments lie together, as the batch planner keeps its per-move arrays
+    (column-major), so every step is a pass over long runs."""
+    arrays = {name: np.empty((k, segments), dtype=float) for name in SLOT_ARRAYS[:2]}
+    for name, dtype in zip(SLOT_ARRAYS[2:], (float, float, int, bool)):
+        arrays[name] = np.empty((k, joints, segments), dtype=dtype).transpose(0, 2, 1)
+    return arrays
+
+
+def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, direction: np.ndarray, k: int,
+                 offset: float, servos, out: dict | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
     """The k slots of each of S segments, all at once: ``coefficients`` (S, joints, n), their
-    travel times ``t1`` and start times ``begin`` (S,), which joints are ``moving`` and in which
-    ``direction`` (S, joints: +1 or -1 where moving, 0 where not). Returns per slot its start
-    time and sampled instant (S, k), and per slot and joint the planned velocity, the commanded
-    one after the floor, and whether the floor raised it (S, k, joints). ``out`` may hold arrays
-    of that shape (``planned``, ``velocity``, ``raised``) to write into instead of new ones."""
-    step = (t1 / k)[:, None]
-    local = (np.arange(k) + offset) * step  # (S, k)
-    t = begin[:, None] + np.arange(k) * step
-    # worked out as (S, joints, k), time running along the last axis, then handed out as (S, k, joints)
-    native = {name: None if out is None else out[name].transpose(0, 2, 1) for name in ("planned", "velocity", "raised")}
-    planned = evaluate(coefficients[:, :, None, :], local[:, None, :], derivative=1, outer=False, out=native["planned"])
-    sign = direction[:, :, None]
-    velocity = np.multiply(planned, sign, out=native["velocity"])  # the speed in the direction of travel
-    raised = np.logical_and(velocity < v_min[:, None], moving[:, :, None], out=native["raised"])
-    np.maximum(velocity, v_min[:, None], out=velocity)  # the floor
-    velocity *= sign  # back to signed velocity; 0 for joints that do not move
-    planned, velocity, raised = (x.transpose(0, 2, 1) for x in (planned, velocity, raised))  # views
-    return t, begin[:, None] + local, planned, velocity, raised
+    travel times ``t1`` and start times ``begin`` (S,), and each joint's ``direction`` (S,
+    joints: +1 or -1 where it moves, 0 where not); ``offset`` is where in its slot a command
+    samples (:data:`OFFSETS`), ``servos`` one per joint. ``out`` may hold arrays from
+    :func:`slot_arrays` (or views of their segments) to write into instead of new ones.
 
-
-def to_pwm(velocity: np.ndarray, t: np.ndarray, servos) -> np.ndarray:
-    """Eq 17 per joint with that joint's servo; a speed beyond a servo's reach is refused.
-
-    ``velocity`` has the joints on its last axis and any shape before it (slots, or moves and
-    slots); ``t`` gives each command's time, with that leading shape. The PWM keeps the
-    velocity's memory layout.
+    A moving joint's command is its planned velocity raised to its servo's v_min in its
+    direction of travel (the floor); a joint that does not move is commanded 0. Returns the
+    :data:`SLOT_ARRAYS` by name, as (S, k, ...) views, and per segment whether a command is
+    too fast for a servo (its PWM is not to be sent: :func:`speed_message` says why).
     """
+    into = slot_arrays(len(t1), k, coefficients.shape[1]) if out is None else out
+    step = t1 / k
+    for name, first in (("slot_t", 0.0), ("sample_t", offset)):  # begin + (i + first) t1 / k
+        np.multiply((np.arange(k) + first)[:, None], step, out=into[name])
+        into[name] += begin
+    planned = at_fractions(coefficients, t1, (np.arange(k) + offset) / k, derivative=1, out=into["planned"])
+    low, high = floor_bounds(direction, servos)
+    velocity = np.minimum(np.maximum(planned, low, out=into["velocity"]), high, out=into["velocity"])
+    raised = np.not_equal(velocity, planned, out=into["raised"])
+    raised &= direction != 0
+    top = np.array([s.v_max + 1e-9 * s.v_max for s in servos])  # what Servo.to_pwm refuses
+    too_fast = np.zeros(len(t1), dtype=bool)
+    if max(velocity.max(), -velocity.min()) > top.min():  # then find the segments
+        too_fast = (np.maximum(velocity.max(axis=0), -velocity.min(axis=0)) > top).any(axis=1)
+    pwm = floored_pwm(velocity, direction, servos, out=into["pwm"])
+    return {name: into[name].swapaxes(0, 1) for name in SLOT_ARRAYS}, too_fast
+
+
+def speed_message(velocity: np.ndarray, t: np.ndarray, servos) -> str | None:
+    """Why commands are beyond a servo's reach (None if none is): the fastest command of the
+    first servo (in joint order) that cannot run one. ``velocity`` has the joints on its last
+    axis and any shape before it (slots, or segments and slots); ``t`` gives each command's
+    time, with that leading shape."""
     groups = {s: [j for j, other in enumerate(servos) if other == s] for s in dict.fromkeys(servos)}
-    if len(groups) == 1:  # one servo type on every joint: its conversion on the whole array
-        groups = {servos[0]: slice(None)}
-    pwm = np.empty_like(velocity, dtype=int)
     for s, cols in groups.items():  # each distinct servo once, on all of its joints
-        try:
-            pwm[..., cols] = s.to_pwm(velocity[..., cols])
-        except MotorLimitError:
-            speeds = np.abs(velocity[..., cols])
+        speeds = np.abs(velocity[..., cols])
+        if (speeds > s.v_max + 1e-9 * s.v_max).any():
             where = np.unravel_index(int(np.argmax(speeds)), speeds.shape)
-            j = int(np.arange(velocity.shape[-1])[cols][where[-1]])
-            raise MotorLimitError(
+            j = cols[where[-1]]
+            return (
                 f"joint {j + 1} is commanded {velocity[where[:-1] + (j,)]:.1f} °/s at t = {t[where[:-1]]:.4g} s, "
                 f"beyond servo '{s.name}''s {s.v_max:.1f} °/s: plan the move for this servo."
-            ) from None
-    return pwm
+            )
+    return None
 
 
 def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoint", servo=None) -> Schedule:
@@ -97,20 +113,17 @@ def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoi
     k = as_count(slots, "slots")
     sampling = as_choice(sampling, "sampling", SAMPLINGS)
     servos = as_servos(servo if servo is not None else (trajectory.servos or PAPER), trajectory.joints)
-    v_min = np.array([s.v_min for s in servos])
     segs = trajectory.segments
-    coefficients = trajectory.coefficients
     direction = np.stack([np.sign(seg.q1 - seg.q0) for seg in segs]) * trajectory.moving
-    t, sample_t, planned, velocity, raised = sample_slots(
-        coefficients, trajectory.durations, trajectory.breaks[:-1], trajectory.moving, direction, k,
-        OFFSETS[sampling], v_min,
-    )
-    rows = t.size
-    t, sample_t = t.ravel(), sample_t.ravel()
-    planned, velocity, raised = (x.reshape(rows, -1) for x in (planned, velocity, raised))
-    segment = np.repeat(np.arange(len(segs)), k)
+    slots, too_fast = sample_slots(trajectory.coefficients, trajectory.durations, trajectory.breaks[:-1], direction, k,
+                                   OFFSETS[sampling], servos)
+    rows = too_fast.size * k
+    t, sample_t = (slots[name].ravel() for name in SLOT_ARRAYS[:2])
+    planned, velocity, pwm, raised = (slots[name].reshape(rows, -1) for name in SLOT_ARRAYS[2:])
+    if too_fast.any():
+        raise MotorLimitError(speed_message(velocity, t, servos))
     wp = trajectory.waypoints
     return Schedule(
-        t, sample_t, planned, velocity, to_pwm(velocity, t, servos), raised, segment, trajectory.duration,
-        k, sampling, servos, start=wp[0].copy(), goal=wp[-1].copy(), robot=trajectory.robot,
+        t, sample_t, planned, velocity, pwm, raised, np.repeat(np.arange(len(segs)), k), trajectory.duration, k,
+        sampling, servos, start=wp[0].copy(), goal=wp[-1].copy(), robot=trajectory.robot,
     )

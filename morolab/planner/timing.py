@@ -21,7 +21,7 @@ def floor_times(distance: np.ndarray, moving: np.ndarray, v_min: np.ndarray) -> 
     A segment's t1,max is the minimum over the last axis: any longer, and the joint with the
     shortest way would have to run below v_min.
     """
-    return np.where(moving, distance / v_min, np.inf)
+    return np.divide(distance, v_min, out=np.full_like(distance, np.inf, dtype=float), where=moving)
 
 
 def t1_max(start, goal, *, servo="paper", min_step: float = MIN_STEP) -> float:
