@@ -344,8 +344,8 @@ def line_pwm(velocity, intercept, slope, sign, low, high, out: np.ndarray | None
     array([ 26, -26])
     """
     v = np.asarray(velocity, dtype=float)
-    ahead = np.asarray(sign) > 0
-    least, most = np.where(ahead, low, high) * sign, np.where(ahead, high, low) * sign  # signed bounds
+    signed = (np.multiply(sign, low), np.multiply(sign, high))  # the bounds, signed: [low, high] or [-high, -low]
+    least, most = np.minimum(*signed), np.maximum(*signed)  # (no np.where: its branches stall on mixed signs)
     shape = np.broadcast_shapes(v.shape, np.shape(intercept), np.shape(slope), np.shape(sign))
     x = np.subtract(v, intercept, out=np.empty_like(v) if shape == v.shape else np.empty(shape))  # v's layout
     x /= slope
@@ -368,10 +368,10 @@ def floored_pwm(velocity: np.ndarray, direction: np.ndarray, servos: Sequence["S
     array([[  8, -26,   0]])
     """
     back = direction < 0
-    intercept = np.where(back, _per_joint([s.reverse.intercept for s in servos], back),
-                         _per_joint([s.forward.intercept for s in servos], back))
-    slope = np.where(back, _per_joint([s.reverse.slope for s in servos], back),
-                     _per_joint([s.forward.slope for s in servos], back))
+    ahead = ~back  # which line each joint's command takes, as 1 or 0: x * 1 + y * 0 is exactly x
+    intercept, slope = (_per_joint([getattr(s.forward, name) for s in servos], back) * ahead
+                        + _per_joint([getattr(s.reverse, name) for s in servos], back) * back
+                        for name in ("intercept", "slope"))
     low, high = (_per_joint([getattr(s, name) for s in servos], back) for name in ("pwm_min", "pwm_max"))
     return line_pwm(velocity, intercept, slope, direction, low, high, out)
 
@@ -386,8 +386,8 @@ def floor_bounds(direction: np.ndarray, servos: Sequence["Servo"]) -> tuple[np.n
     array([ 27.59, -50.  ,   0.  ])
     """
     along = direction * _per_joint([s.v_min for s in servos], direction)  # v_min along the way, 0 standing still
-    return (np.where(direction < 0, np.full_like(along, -np.inf), along),
-            np.where(direction > 0, np.full_like(along, np.inf), along))
+    beyond = direction * np.finfo(float).max  # as good as infinity for a finite velocity, and 0 standing still
+    return np.minimum(along, beyond), np.maximum(along, beyond)  # (no np.where: it stalls on mixed signs)
 
 
 def _per_joint(values: list, like: np.ndarray):
