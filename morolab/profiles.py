@@ -18,6 +18,7 @@ call: pass arrays of equal shape and get one row of coefficients per element.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal, NamedTuple
 
@@ -32,6 +33,8 @@ __all__ = [
     "cubic_coefficients",
     "quintic_coefficients",
     "evaluate",
+    "at_fractions",
+    "speed_bound",
     "State",
     "Segment",
     "cubic",
@@ -202,27 +205,66 @@ def at_fractions(coefficients, t1, fractions, derivative: int = 0, *, out: np.nd
     array([[[15. , 60. ],
             [ 7.5, 30. ]]])
     """
+    c, t = _per_segment(coefficients, t1)
+    _check_derivative(derivative)
+    s = as_float_array(fractions, "fractions")
+    lead = c.shape[:-1]
+    terms = _fraction_terms(c, t, derivative) or [np.zeros(lead)]
+    return _horner_terms(terms, s.reshape(s.shape + (1,) * len(lead)), s.shape + lead, out)
+
+
+def speed_bound(coefficients, t1) -> np.ndarray:
+    """An upper bound on the |v| (°/s) each segment's polynomials reach over [0, t1], at the cost
+    of a few passes: the largest |Bernstein coefficient| of the velocity (a polynomial on
+    [0, 1] stays within its Bernstein coefficients), about twice the true peak at worst for
+    the planner's moves. Where even the bound is within a servo, :func:`peak_speeds` need not
+    be asked. ``coefficients`` and ``t1`` as in :func:`at_fractions`.
+
+    >>> c = cubic_coefficients([[0, 0]], [[10, -30]], 0, 0, [[1.0]])  # one segment, 2 joints: peaks 15, 45 °/s
+    >>> speed_bound(c, [1.0])
+    array([[30., 90.]])
+    """
+    c, t = _per_segment(coefficients, t1)
+    terms = _fraction_terms(c, t, 1)  # the velocity's coefficients in s, its degree n = len - 1
+    if not terms:
+        return np.zeros(c.shape[:-1])
+    n, bound = len(terms) - 1, np.abs(terms[0])
+    for i in range(1, n + 1):  # Bernstein coefficient i = sum over j <= i of C(i, j) / C(n, j) b_j
+        beta = terms[0].copy(order="K")
+        for j in range(1, i + 1):
+            weight = math.comb(i, j) / math.comb(n, j)
+            beta += terms[j] if weight == 1 else terms[j] * weight
+        np.maximum(bound, np.abs(beta, out=beta), out=bound)
+    return bound
+
+
+def _per_segment(coefficients, t1) -> tuple[np.ndarray, np.ndarray]:
+    """Coefficients (segments, ..., n + 1) and one travel time per segment, checked."""
     c = as_float_array(coefficients, "coefficients")
     if c.ndim < 2 or c.shape[-1] < 1:
         raise InvalidInputError(
             f"coefficients must have shape (segments, ..., n + 1), one row of polynomials per segment, got {c.shape}."
         )
-    _check_derivative(derivative)
     t = as_float_array(t1, "t1", unit="s")
     if t.shape != c.shape[:1]:
         raise InvalidInputError(f"t1 needs one travel time per segment ({c.shape[0]}), got shape {t.shape}.")
-    s = as_float_array(fractions, "fractions")
-    lead = c.shape[:-1]
-    times = np.empty_like(c[..., 0])  # one t1 per polynomial, laid out as they are
+    return c, t
+
+
+def _fraction_terms(c: np.ndarray, t: np.ndarray, derivative: int) -> list:
+    """The ``derivative``-th time derivative of each polynomial as one in the fraction s = t / t1:
+    its coefficient of s^k is (k + derivative)! / k! c[k + derivative] t1^k, one array per power,
+    laid out as the polynomials are."""
+    times = np.empty_like(c[..., 0])  # one t1 per polynomial
     times[...] = t.reshape(t.shape + (1,) * (c.ndim - 2))
     terms, power = [], None
-    for k in range(c.shape[-1] - derivative):  # the power s^k: (k + derivative)! / k! c[k + derivative] t1^k
+    for k in range(c.shape[-1] - derivative):
         term = c[..., k + derivative] * float(np.prod(np.arange(k + 1, k + derivative + 1)))
         if k:
             power = times if k == 1 else power * times
             term *= power
         terms.append(term)
-    return _horner_terms(terms or [np.zeros(lead)], s.reshape(s.shape + (1,) * len(lead)), s.shape + lead, out)
+    return terms
 
 
 def _horner(d: np.ndarray, t: np.ndarray, outer: bool = True, out: np.ndarray | None = None) -> np.ndarray:

@@ -19,9 +19,11 @@ from .timing import TOLERANCE, floor_times, too_long_message
 
 __all__ = ["ptp_many", "CHUNK"]
 
-#: Moves whose slots are worked out together: few enough that a chunk's slot arrays stay in the
-#: processor's cache (the moves themselves are planned all at once).
-CHUNK = 2048
+#: Moves whose slots are worked out together (the moves themselves are planned all at once): it
+#: bounds the temporary arrays (a few MB) of a huge batch. Fewer would not pay: a chunk is a strided
+#: slice of the batch's slot arrays, which numpy copies through buffers, and each chunk repeats
+#: some fifty calls (measured: 2048 moves a chunk cost 0.2 us a move more than one chunk of 10,000).
+CHUNK = 16384
 
 
 class _Rows(NamedTuple):

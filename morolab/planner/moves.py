@@ -28,7 +28,7 @@ import numpy as np
 
 from .._checks import as_float_array
 from ..errors import InvalidInputError, MotorLimitError, NoMotionError, SmallMoveWarning
-from ..profiles import Segment, peak_speeds, segment_coefficients
+from ..profiles import Segment, peak_speeds, segment_coefficients, speed_bound
 from ..trajectory import Trajectory
 from .options import PlanOptions, Resolved
 from .timing import durations, floor_times
@@ -140,8 +140,12 @@ def speed_problems(coefficients: np.ndarray, times: np.ndarray, starts: np.ndarr
     """Step 5, for segments of shape (segments, joints): why each refused segment is refused,
     by its index (a joint whose exact velocity peak exceeds its servo's top speed)."""
     v_max = np.array([s.v_max for s in plan.servos]) * (1 + 1e-9)
-    peaks = peak_speeds(coefficients, times[:, None])  # in closed form, for every segment at once
-    over = moving & (peaks > v_max)
+    unsure = moving & (speed_bound(coefficients, times) > v_max)  # where the bound is within, the peak is
+    peaks = np.zeros_like(unsure, dtype=float)  # laid out as the moves are (a batch: joint by joint)
+    rows = np.flatnonzero(unsure.any(axis=1))
+    if rows.size:
+        peaks[rows] = peak_speeds(coefficients[rows], times[rows, None])
+    over = unsure & (peaks > v_max)
     distance = np.abs(goals - starts)
     problems: dict[int, str] = {}
     for i in np.flatnonzero(over.any(axis=1)):
