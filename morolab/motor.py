@@ -355,7 +355,8 @@ def line_pwm(velocity, intercept, slope, sign, low, high, out: np.ndarray | None
     return np.minimum(x, most, out=out, casting="unsafe")
 
 
-def floored_pwm(velocity: np.ndarray, direction: np.ndarray, servos: Sequence["Servo"], out: np.ndarray | None = None) -> np.ndarray:
+def floored_pwm(velocity: np.ndarray, direction: np.ndarray, servos: Sequence["Servo"],
+                out: np.ndarray | None = None) -> np.ndarray:
     """The PWM of commands already raised to the velocity floor, as :meth:`Servo.to_pwm` gives
     it, for many slots at once: ``velocity`` (°/s) has the joints on its last axis and one
     servo per joint in ``servos``; ``direction`` (broadcasting against it) is +1 or -1 for a

@@ -157,4 +157,5 @@ def test_the_commands_are_the_servos_own_pwm(rows, profile, servo, sampling):
     for i in np.flatnonzero(batch.ok):
         sched = batch.schedule(int(i))
         for j, s in enumerate(batch.servos):
-            np.testing.assert_array_equal(sched.pwm[:, j], s.to_pwm(sched.velocity[:, j]), err_msg=f"move {i} joint {j}")
+            own = s.to_pwm(sched.velocity[:, j])
+            np.testing.assert_array_equal(sched.pwm[:, j], own, err_msg=f"move {i}, joint {j}")

@@ -238,6 +238,6 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
     return MoveBatch(
         plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, rows.goal, rows.moving,
         np.where(refused, np.nan, rows.t1), rows.t1_max, rows.rest, rows.rest.copy(order="K"), rows.a0, rows.a1,
-        rows.coefficients, *(slots[name] for name in SLOT_ARRAYS), out.ok.copy(), Reasons(out.reasons, out.later), tuple(out.errors),
-        tuple(rows.notes), r, poses,
+        rows.coefficients, *(slots[name] for name in SLOT_ARRAYS), out.ok.copy(), Reasons(out.reasons, out.later),
+        tuple(out.errors), tuple(rows.notes), r, poses,
     )

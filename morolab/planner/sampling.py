@@ -56,10 +56,11 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, di
     too fast for a servo (its PWM is not to be sent: :func:`speed_message` says why).
     """
     into = slot_arrays(len(t1), k, coefficients.shape[1]) if out is None else out
-    step = t1 / k
+    step, later = t1 / k, np.any(begin)  # a batch's moves all begin at 0
     for name, first in (("slot_t", 0.0), ("sample_t", offset)):  # begin + (i + first) t1 / k
         np.multiply((np.arange(k) + first)[:, None], step, out=into[name])
-        into[name] += begin
+        if later:
+            into[name] += begin
     planned = at_fractions(coefficients, t1, (np.arange(k) + offset) / k, derivative=1, out=into["planned"])
     low, high = floor_bounds(direction, servos)
     velocity = np.minimum(np.maximum(planned, low, out=into["velocity"]), high, out=into["velocity"])
@@ -69,7 +70,7 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, di
     too_fast = np.zeros(len(t1), dtype=bool)
     if max(velocity.max(), -velocity.min()) > top.min():  # then find the segments
         too_fast = (np.maximum(velocity.max(axis=0), -velocity.min(axis=0)) > top).any(axis=1)
-    pwm = floored_pwm(velocity, direction, servos, out=into["pwm"])
+    floored_pwm(velocity, direction, servos, out=into["pwm"])
     return {name: into[name].swapaxes(0, 1) for name in SLOT_ARRAYS}, too_fast
 
 
