@@ -245,20 +245,23 @@ class Servo:
         :class:`~morolab.errors.MotorLimitError`.
         """
         v = as_float_array(velocity, "velocity", unit="°/s")
-        speed = np.abs(v)
-        tol = 1e-9 * self.v_max
-        if (speed > self.v_max + tol).any():
-            bad = float(v.flat[int(np.argmax(speed))])
+        top = self.v_max
+        if v.size and max(v.max(), -v.min()) > top + 1e-9 * top:
+            bad = float(v.flat[int(np.argmax(np.abs(v)))])
             raise MotorLimitError(
                 f"velocity {bad:.4g} °/s is beyond what servo '{self.name}' can run "
-                f"(|v| <= {self.v_max:.4g} °/s): plan a longer or shorter move."
+                f"(|v| <= {top:.4g} °/s): plan a longer or shorter move."
             )
         # each direction's line (eq 17); below v_min no floor (the motor would not move)
         f, r = self.forward, self.reverse
-        ahead = v >= 0
-        low = np.where(speed >= self.v_min * (1 - 1e-12), self.pwm_min, 0)
-        pwm = line_pwm(v, np.where(ahead, f.intercept, r.intercept), np.where(ahead, f.slope, r.slope), np.sign(v),
-                       low, self.pwm_max)
+        sign = np.sign(v)
+        if f.slope == r.slope and f.intercept == -r.intercept:  # mirror images (the paper's): one line, signed
+            intercept, slope = sign * f.intercept, f.slope
+        else:
+            back = v < 0
+            intercept, slope = np.where(back, r.intercept, f.intercept), np.where(back, r.slope, f.slope)
+        low = (np.abs(v) >= self.v_min * (1 - 1e-12)) * float(self.pwm_min)
+        pwm = line_pwm(v, intercept, slope, sign, low, self.pwm_max)
         return pwm if pwm.ndim else pwm[()]
 
     def to_velocity(self, pwm) -> np.ndarray:
@@ -343,16 +346,15 @@ def line_pwm(velocity, intercept, slope, sign, low, high, out: np.ndarray | None
     >>> line_pwm(np.array([100.0, -100.0]), np.array([8.974, -8.974]), 3.5096, np.array([1, -1]), 8, 255)
     array([ 26, -26])
     """
-    v = np.asarray(velocity, dtype=float)
-    signed = (np.multiply(sign, low), np.multiply(sign, high))  # the bounds, signed: [low, high] or [-high, -low]
-    least, most = np.minimum(*signed), np.maximum(*signed)  # (no np.where: its branches stall on mixed signs)
-    shape = np.broadcast_shapes(v.shape, np.shape(intercept), np.shape(slope), np.shape(sign))
-    x = np.subtract(v, intercept, out=np.empty_like(v) if shape == v.shape else np.empty(shape))  # v's layout
+    x = np.asarray(np.subtract(velocity, intercept))  # laid out as the velocities are
     x /= slope
+    # the bounds, signed: [low, high] going forward, [-high, -low] in reverse, [0, 0] standing
+    # still (a minimum and a maximum: np.where's branches stall on a mix of signs)
+    least, most = np.multiply(sign, low, dtype=float), np.multiply(sign, high, dtype=float)
+    least, most = np.minimum(least, most), np.maximum(least, most)
     x += np.multiply(sign, 0.5)
     np.maximum(x, least, out=x)  # a clip, as two passes (numpy's clip against arrays is slower)
-    out = np.empty(shape, dtype=int) if out is None else out
-    return np.minimum(x, most, out=out, casting="unsafe")
+    return np.minimum(x, most, out=np.empty(x.shape, dtype=int) if out is None else out, casting="unsafe")
 
 
 def floored_pwm(velocity: np.ndarray, direction: np.ndarray, servos: Sequence["Servo"],
