@@ -370,13 +370,20 @@ def floored_pwm(velocity: np.ndarray, direction: np.ndarray, servos: Sequence["S
     >>> floored_pwm(np.array([[27.59, -100.0, 0.0]]), np.array([1, -1, 0]), (PAPER,) * 3)
     array([[  8, -26,   0]])
     """
-    back = direction < 0
-    ahead = ~back  # which line each joint's command takes, as 1 or 0: x * 1 + y * 0 is exactly x
-    intercept, slope = (_per_joint([getattr(s.forward, name) for s in servos], back) * ahead
-                        + _per_joint([getattr(s.reverse, name) for s in servos], back) * back
-                        for name in ("intercept", "slope"))
-    low, high = (_per_joint([getattr(s, name) for s in servos], back) for name in ("pwm_min", "pwm_max"))
+    c = _constants(servos)
+    if c["mirrored"]:  # the reverse line is the forward one mirrored (the paper's): one line, signed
+        intercept, slope = direction * _per_joint(c["forward intercept"], direction), _per_joint(c["forward slope"], direction)
+    else:  # each joint's line as x * 1 + y * 0, which is exactly x
+        back = direction < 0
+        ahead = ~back
+        intercept, slope = (_per_joint(c["forward " + name], back) * ahead + _per_joint(c["reverse " + name], back) * back
+                            for name in ("intercept", "slope"))
+    low, high = (_per_joint(c[name], direction) for name in ("pwm_min", "pwm_max"))
     return line_pwm(velocity, intercept, slope, direction, low, high, out)
+
+
+#: The largest float: beyond any velocity, and (unlike infinity) 0 when multiplied by 0.
+_BEYOND = float(np.finfo(float).max)
 
 
 def floor_bounds(direction: np.ndarray, servos: Sequence["Servo"]) -> tuple[np.ndarray, np.ndarray]:
@@ -388,19 +395,35 @@ def floor_bounds(direction: np.ndarray, servos: Sequence["Servo"]) -> tuple[np.n
     >>> np.clip([10.0, -50.0, 3.0], low, high)
     array([ 27.59, -50.  ,   0.  ])
     """
-    along = direction * _per_joint([s.v_min for s in servos], direction)  # v_min along the way, 0 standing still
-    beyond = direction * np.finfo(float).max  # as good as infinity for a finite velocity, and 0 standing still
+    along = direction * _per_joint(_constants(servos)["v_min"], direction)  # v_min along the way, 0 standing still
+    beyond = direction * _BEYOND  # as good as infinity for a finite velocity, and 0 standing still
     return np.minimum(along, beyond), np.maximum(along, beyond)  # (no np.where: it stalls on mixed signs)
 
 
-def _per_joint(values: list, like: np.ndarray):
-    """One number for every joint when they agree, else the values spread over an array shaped
-    and laid out as ``like`` (a per-joint row broadcast over slots and moves would make numpy
-    step three values at a time)."""
-    if all(v == values[0] for v in values):
-        return values[0]
-    spread = np.empty_like(like, dtype=np.asarray(values).dtype)
-    spread[...] = values
+def _constants(servos: Sequence["Servo"]) -> dict:
+    """The per-joint constants of the planner's floor and PWM for these servos: one number where
+    every joint's servo agrees, else a tuple with one per joint."""
+    first = servos[0]
+    same = all(s is first or s == first for s in servos)
+    values = {"v_min": [s.v_min for s in servos], "pwm_min": [s.pwm_min for s in servos],
+              "pwm_max": [s.pwm_max for s in servos]}
+    for side in ("forward", "reverse"):
+        for name in ("intercept", "slope"):
+            values[f"{side} {name}"] = [getattr(getattr(s, side), name) for s in servos]
+    constants = {name: v[0] if same or all(x == v[0] for x in v) else tuple(v) for name, v in values.items()}
+    constants["mirrored"] = all(s.forward.slope == s.reverse.slope and s.forward.intercept == -s.reverse.intercept
+                                for s in (servos[:1] if same else servos))
+    return constants
+
+
+def _per_joint(value, like: np.ndarray):
+    """A constant of :func:`_constants` as one number, or its joints' values spread over an
+    array shaped and laid out as ``like`` (a per-joint row broadcast over slots and moves would
+    make numpy step three values at a time)."""
+    if not isinstance(value, tuple):
+        return value
+    spread = np.empty_like(like, dtype=np.asarray(value).dtype)
+    spread[...] = value
     return spread
 
 

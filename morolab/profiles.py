@@ -259,7 +259,7 @@ def _fraction_terms(c: np.ndarray, t: np.ndarray, derivative: int) -> list:
     times[...] = t.reshape(t.shape + (1,) * (c.ndim - 2))
     terms, power = [], None
     for k in range(c.shape[-1] - derivative):
-        term = c[..., k + derivative] * float(np.prod(np.arange(k + 1, k + derivative + 1)))
+        term = c[..., k + derivative] * float(math.prod(range(k + 1, k + derivative + 1)))
         if k:
             power = times if k == 1 else power * times
             term *= power

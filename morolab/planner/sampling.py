@@ -3,6 +3,8 @@ raised to the floor, then turned into PWM (paper 4.3.1 B and eq 17)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._checks import as_choice, as_count
@@ -34,11 +36,11 @@ def slot_arrays(segments: int, k: int, joints: int) -> dict[str, np.ndarray]:
     4 kB at a time and handed back on every batch (a third of the batch's time went there)."""
     shapes = [(k, segments)] * 2 + [(k, joints, segments)] * 4
     dtypes = [np.dtype(x) for x in (float, float, float, float, int, bool)]
-    sizes = [-(-int(np.prod(shape)) * d.itemsize // 64) * 64 for shape, d in zip(shapes, dtypes)]  # 64-byte aligned
-    block, arrays, at = np.empty(sum(sizes), dtype=np.uint8), {}, 0
-    for name, shape, dtype, size in zip(SLOT_ARRAYS, shapes, dtypes, sizes):
-        view = block[at : at + int(np.prod(shape)) * dtype.itemsize].view(dtype).reshape(shape)
-        arrays[name], at = view if len(shape) == 2 else view.transpose(0, 2, 1), at + size
+    nbytes = [-(-math.prod(shape) * d.itemsize // 64) * 64 for shape, d in zip(shapes, dtypes)]  # 64-byte aligned
+    block, arrays, at = np.empty(sum(nbytes), dtype=np.uint8), {}, 0
+    for name, shape, dtype, n in zip(SLOT_ARRAYS, shapes, dtypes, nbytes):
+        view = np.ndarray(shape, dtype, buffer=block, offset=at)
+        arrays[name], at = view if len(shape) == 2 else view.transpose(0, 2, 1), at + n
     return arrays
 
 
@@ -56,20 +58,21 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, di
     too fast for a servo (its PWM is not to be sent: :func:`speed_message` says why).
     """
     into = slot_arrays(len(t1), k, coefficients.shape[1]) if out is None else out
-    step, later = t1 / k, np.any(begin)  # a batch's moves all begin at 0
-    for name, first in (("slot_t", 0.0), ("sample_t", offset)):  # begin + (i + first) t1 / k
-        np.multiply((np.arange(k) + first)[:, None], step, out=into[name])
+    step, later, i = t1 / k, np.any(begin), np.arange(k, dtype=float)  # a batch's moves all begin at 0
+    for name, first in (("slot_t", i), ("sample_t", i + offset)):  # begin + (i + first) t1 / k
+        np.multiply(first[:, None], step, out=into[name])
         if later:
             into[name] += begin
-    planned = at_fractions(coefficients, t1, (np.arange(k) + offset) / k, derivative=1, out=into["planned"])
+    planned = at_fractions(coefficients, t1, (i + offset) / k, derivative=1, out=into["planned"])
     low, high = floor_bounds(direction, servos)
     velocity = np.minimum(np.maximum(planned, low, out=into["velocity"]), high, out=into["velocity"])
     raised = np.not_equal(velocity, planned, out=into["raised"])
     raised &= direction != 0
-    top = np.array([s.v_max + 1e-9 * s.v_max for s in servos])  # what Servo.to_pwm refuses
+    top = [s.v_max for s in servos]
     too_fast = np.zeros(len(t1), dtype=bool)
-    if max(velocity.max(), -velocity.min()) > top.min():  # then find the segments
-        too_fast = (np.maximum(velocity.max(axis=0), -velocity.min(axis=0)) > top).any(axis=1)
+    if max(velocity.max(), -velocity.min()) > min(v + 1e-9 * v for v in top):  # what Servo.to_pwm refuses
+        top = np.array(top)
+        too_fast = (np.maximum(velocity.max(axis=0), -velocity.min(axis=0)) > top + 1e-9 * top).any(axis=1)
     floored_pwm(velocity, direction, servos, out=into["pwm"])
     return {name: into[name].swapaxes(0, 1) for name in SLOT_ARRAYS}, too_fast
 
