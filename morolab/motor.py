@@ -245,24 +245,24 @@ class Servo:
         :class:`~morolab.errors.MotorLimitError`.
         """
         v = as_float_array(velocity, "velocity", unit="°/s")
-        speed = np.abs(v)
-        tol = 1e-9 * self.v_max
-        if (speed > self.v_max + tol).any():
-            bad = float(v.flat[int(np.argmax(speed))])
+        top = self.v_max
+        if v.size and max(v.max(), -v.min()) > top + 1e-9 * top:
+            bad = float(v.flat[int(np.argmax(np.abs(v)))])
             raise MotorLimitError(
                 f"velocity {bad:.4g} °/s is beyond what servo '{self.name}' can run "
-                f"(|v| <= {self.v_max:.4g} °/s): plan a longer or shorter move."
+                f"(|v| <= {top:.4g} °/s): plan a longer or shorter move."
             )
-        # each direction's line (eq 17), as a magnitude along the direction of travel; below a
-        # line's zero crossing it would ask for PWM of the wrong sign: that is 0
+        # each direction's line (eq 17); below v_min no floor (the motor would not move)
         f, r = self.forward, self.reverse
-        along = np.where(v >= 0, (v - f.intercept) / f.slope, (r.intercept - v) / r.slope)
-        np.maximum(along, 0.0, out=along)
-        along += 0.5
-        np.floor(along, out=along)
-        np.maximum(along, self.pwm_min, out=along, where=speed >= self.v_min * (1 - 1e-12))
-        np.minimum(along, self.pwm_max, out=along)
-        return (np.sign(v) * along).astype(int)
+        sign = np.sign(v)
+        if f.slope == r.slope and f.intercept == -r.intercept:  # mirror images (the paper's): one line, signed
+            intercept, slope = sign * f.intercept, f.slope
+        else:
+            back = v < 0
+            intercept, slope = np.where(back, r.intercept, f.intercept), np.where(back, r.slope, f.slope)
+        low = (np.abs(v) >= self.v_min * (1 - 1e-12)) * float(self.pwm_min)
+        pwm = line_pwm(v, intercept, slope, sign, low, self.pwm_max)
+        return pwm if pwm.ndim else pwm[()]
 
     def to_velocity(self, pwm) -> np.ndarray:
         """The calibrated velocity (°/s) at each PWM: 0 inside the dead band, else the line."""
@@ -328,6 +328,103 @@ def _direction_lines(p: np.ndarray, v: np.ndarray, pwm_min: int, mirror: bool) -
             src = lines[have]
             lines[missing] = Line(src.slope, -src.intercept, src.r2)
     return lines
+
+
+def line_pwm(velocity, intercept, slope, sign, low, high, out: np.ndarray | None = None) -> np.ndarray:
+    """Eq 17 in whole numbers, the one copy every PWM comes from: the PWM ``(velocity -
+    intercept) / slope`` on the line of the direction ``sign`` (+1 forward, -1 reverse, 0 for
+    PWM 0), rounded half away from zero, its magnitude kept within ``low`` .. ``high``. All
+    arrays broadcast against ``velocity``; ``out`` (integers) receives the result if given.
+
+    Rounding and sign are one step: adding half the sign and truncating (the cast to whole
+    numbers) rounds the magnitude half up and keeps the sign, and since a truncation commutes
+    with a clip to whole bounds, the clip to the signed bounds comes first, in the same pass.
+    A line whose zero crossing lies above a slow speed gives it the wrong sign: ``low`` (0, or
+    ``pwm_min`` out of the dead band) clips it. No checks: it is the motor model's own step
+    (:meth:`Servo.to_pwm` for any velocity, :func:`floored_pwm` for the planner's commands).
+
+    >>> line_pwm(np.array([100.0, -100.0]), np.array([8.974, -8.974]), 3.5096, np.array([1, -1]), 8, 255)
+    array([ 26, -26])
+    """
+    x = np.asarray(np.subtract(velocity, intercept))  # laid out as the velocities are
+    x /= slope
+    # the bounds, signed: [low, high] going forward, [-high, -low] in reverse, [0, 0] standing
+    # still (a minimum and a maximum: np.where's branches stall on a mix of signs)
+    least, most = np.multiply(sign, low, dtype=float), np.multiply(sign, high, dtype=float)
+    least, most = np.minimum(least, most), np.maximum(least, most)
+    x += np.multiply(sign, 0.5)
+    np.maximum(x, least, out=x)  # a clip, as two passes (numpy's clip against arrays is slower)
+    return np.minimum(x, most, out=np.empty(x.shape, dtype=int) if out is None else out, casting="unsafe")
+
+
+def floored_pwm(velocity: np.ndarray, direction: np.ndarray, servos: Sequence["Servo"],
+                out: np.ndarray | None = None) -> np.ndarray:
+    """The PWM of commands already raised to the velocity floor, as :meth:`Servo.to_pwm` gives
+    it, for many slots at once: ``velocity`` (°/s) has the joints on its last axis and one
+    servo per joint in ``servos``; ``direction`` (broadcasting against it) is +1 or -1 for a
+    moving joint, whose velocity has that sign and at least its servo's v_min (the planner's
+    floor), and 0 for one that does not move (PWM 0). The line is chosen per joint and
+    direction, not per value, and every moving command is out of the dead band: no speed check
+    (the planner makes it). No checks: the planner's fast path; students use :meth:`Servo.to_pwm`.
+
+    >>> floored_pwm(np.array([[27.59, -100.0, 0.0]]), np.array([1, -1, 0]), (PAPER,) * 3)
+    array([[  8, -26,   0]])
+    """
+    c = _constants(servos)
+    if c["mirrored"]:  # the reverse line is the forward one mirrored (the paper's): one line, signed
+        intercept, slope = direction * _per_joint(c["forward intercept"], direction), _per_joint(c["forward slope"], direction)
+    else:  # each joint's line as x * 1 + y * 0, which is exactly x
+        back = direction < 0
+        ahead = ~back
+        intercept, slope = (_per_joint(c["forward " + name], back) * ahead + _per_joint(c["reverse " + name], back) * back
+                            for name in ("intercept", "slope"))
+    low, high = (_per_joint(c[name], direction) for name in ("pwm_min", "pwm_max"))
+    return line_pwm(velocity, intercept, slope, direction, low, high, out)
+
+
+#: The largest float: beyond any velocity, and (unlike infinity) 0 when multiplied by 0.
+_BEYOND = float(np.finfo(float).max)
+
+
+def floor_bounds(direction: np.ndarray, servos: Sequence["Servo"]) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity floor as bounds to clip a planned velocity with: a joint moving in
+    ``direction`` +1 is commanded at least its servo's v_min, one moving in -1 at most -v_min,
+    one that does not move (0) exactly 0. ``direction`` has one column per servo.
+
+    >>> low, high = floor_bounds(np.array([1, -1, 0]), (PAPER,) * 3)
+    >>> np.clip([10.0, -50.0, 3.0], low, high)
+    array([ 27.59, -50.  ,   0.  ])
+    """
+    along = direction * _per_joint(_constants(servos)["v_min"], direction)  # v_min along the way, 0 standing still
+    beyond = direction * _BEYOND  # as good as infinity for a finite velocity, and 0 standing still
+    return np.minimum(along, beyond), np.maximum(along, beyond)  # (no np.where: it stalls on mixed signs)
+
+
+def _constants(servos: Sequence["Servo"]) -> dict:
+    """The per-joint constants of the planner's floor and PWM for these servos: one number where
+    every joint's servo agrees, else a tuple with one per joint."""
+    first = servos[0]
+    same = all(s is first or s == first for s in servos)
+    values = {"v_min": [s.v_min for s in servos], "pwm_min": [s.pwm_min for s in servos],
+              "pwm_max": [s.pwm_max for s in servos]}
+    for side in ("forward", "reverse"):
+        for name in ("intercept", "slope"):
+            values[f"{side} {name}"] = [getattr(getattr(s, side), name) for s in servos]
+    constants = {name: v[0] if same or all(x == v[0] for x in v) else tuple(v) for name, v in values.items()}
+    constants["mirrored"] = all(s.forward.slope == s.reverse.slope and s.forward.intercept == -s.reverse.intercept
+                                for s in (servos[:1] if same else servos))
+    return constants
+
+
+def _per_joint(value, like: np.ndarray):
+    """A constant of :func:`_constants` as one number, or its joints' values spread over an
+    array shaped and laid out as ``like`` (a per-joint row broadcast over slots and moves would
+    make numpy step three values at a time)."""
+    if not isinstance(value, tuple):
+        return value
+    spread = np.empty_like(like, dtype=np.asarray(value).dtype)
+    spread[...] = value
+    return spread
 
 
 def as_servos(servo: Any, joints: int) -> tuple[Servo, ...]:

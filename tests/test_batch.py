@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import morolab as ml
@@ -58,6 +58,8 @@ joint_moves = st.lists(
 @settings(max_examples=60, deadline=None)
 @given(joint_moves, st.sampled_from(["cubic", "quintic"]), st.sampled_from([None, 0.05, 0.3, 1.0]),
        st.sampled_from(["paper", "morobot"]), st.integers(1, 12))
+# ptp once took t1 as t1,max * (t1 / t1,max), an ulp off the batch's t1: this peak printed 2670.3, not 2670.2
+@example([(72.79, 0.0, 0.0, 1.0, 0.0, 0.0)], "quintic", 0.05, "paper", 1)
 def test_a_batch_equals_its_single_moves(rows, profile, t1, servo, slots):
     rows = np.array(rows)
     starts, goals = rows[:, :3], rows[:, 3:]
@@ -141,3 +143,19 @@ def test_the_batch_is_the_same_whatever_its_chunks(monkeypatch):
     assert parts.reasons == whole.reasons and parts.notes == whole.notes
     for name in ("ok", "t1", "t1_max", "coefficients", "pwm", "velocity", "raised", "slot_t", "goal", "moving"):
         np.testing.assert_array_equal(getattr(parts, name), getattr(whole, name), err_msg=name)
+
+
+@settings(max_examples=40, deadline=None)
+@given(joint_moves, st.sampled_from(["cubic", "quintic"]), st.sampled_from(["paper", "morobot", "mixed"]),
+       st.sampled_from(["midpoint", "start", "end"]))
+def test_the_commands_are_the_servos_own_pwm(rows, profile, servo, sampling):
+    """Schedules and batches turn their floored velocities into PWM on the planner's fast path;
+    it gives exactly what each joint's Servo.to_pwm gives for those velocities."""
+    servos = (ml.PAPER, ml.MOROBOT, ml.Servo.paper(1)) if servo == "mixed" else servo
+    rows = np.array(rows)
+    batch = ml.ptp_many(rows[:, :3], rows[:, 3:], profile=profile, servo=servos, sampling=sampling)
+    for i in np.flatnonzero(batch.ok):
+        sched = batch.schedule(int(i))
+        for j, s in enumerate(batch.servos):
+            own = s.to_pwm(sched.velocity[:, j])
+            np.testing.assert_array_equal(sched.pwm[:, j], own, err_msg=f"move {i}, joint {j}")
