@@ -36,17 +36,20 @@ static uint8_t change_count[RELAY_SERVO_COUNT];
 
 static const uint8_t kAll = (uint8_t)((1u << RELAY_SERVO_COUNT) - 1);
 
+// The oldest change of a servo's queue goes into its model now, and off the queue.
+static void apply_oldest_change(uint8_t servo) {
+  track_joint_apply(&core.joints[servo], &models[servo], change_pwm[servo][0]);
+  for (uint8_t i = 1; i < change_count[servo]; i++) {
+    change_ms[servo][i - 1] = change_ms[servo][i];
+    change_pwm[servo][i - 1] = change_pwm[servo][i];
+  }
+  change_count[servo]--;
+}
+
 static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
   if (relay_state() != STATE_TRACK) return;
+  if (change_count[servo] == kChanges) apply_oldest_change(servo);   // full: the oldest is overdue anyway
   uint8_t n = change_count[servo];
-  if (n == kChanges) {   // full: the oldest is overdue anyway, apply it now
-    track_joint_apply(&core.joints[servo], &models[servo], change_pwm[servo][0]);
-    for (uint8_t i = 1; i < kChanges; i++) {
-      change_ms[servo][i - 1] = change_ms[servo][i];
-      change_pwm[servo][i - 1] = change_pwm[servo][i];
-    }
-    n--;
-  }
   change_ms[servo][n] = at - started + 1;   // the frame's last byte reaches the servo ~0.8 ms on
   change_pwm[servo][n] = pwm;
   change_count[servo] = n + 1;
@@ -144,16 +147,8 @@ void tracker_run(uint32_t now, const uint32_t *mono_ms) {
 static void advance(uint32_t ms) {
   while (model_ms < ms) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-      TrackJoint *tj = &core.joints[j];
-      while (change_count[j] && change_ms[j][0] <= model_ms) {
-        track_joint_apply(tj, &models[j], change_pwm[j][0]);
-        for (uint8_t i = 1; i < change_count[j]; i++) {
-          change_ms[j][i - 1] = change_ms[j][i];
-          change_pwm[j][i - 1] = change_pwm[j][i];
-        }
-        change_count[j]--;
-      }
-      track_joint_step(tj, &models[j]);
+      while (change_count[j] && change_ms[j][0] <= model_ms) apply_oldest_change(j);
+      track_joint_step(&core.joints[j], &models[j]);
     }
     model_ms++;
   }

@@ -250,9 +250,7 @@ class MotorBelief:
         """Where each joint would come to rest (°, mean over a subset of particles) if the PWM
         ``plan`` [(pwm per joint, seconds), ...] were sent from now and then left to coast."""
         sub = self._subset(particles)
-        for pwm, seconds in plan:
-            pwm = np.asarray(pwm, dtype=float)
-            self._advance(sub, self._speed(pwm, sub.p), pwm == 0, int(round(seconds / _DT)))
+        self._follow(sub, plan)
         return self._coast_to_rest(sub, 1)[0]
 
     def rests_after(self, plan: list[tuple[np.ndarray, float]], pulse, step: float, counts, *,
@@ -261,9 +259,7 @@ class MotorBelief:
         joint) for ``n * step`` seconds for each ``n`` in ``counts`` (ascending), then coasting.
         Shape (len(counts), joints). One pulse is stepped, and its states coast together."""
         sub = self._subset(particles)
-        for pwm, seconds in plan:
-            pwm = np.asarray(pwm, dtype=float)
-            self._advance(sub, self._speed(pwm, sub.p), pwm == 0, int(round(seconds / _DT)))
+        self._follow(sub, plan)
         pulse = np.asarray(pulse, dtype=float)
         u = self._speed(pulse, sub.p)
         snapshots, done = [], 0
@@ -274,6 +270,12 @@ class MotorBelief:
         batch = _Cloud(*(np.concatenate([getattr(c, k) for c in snapshots], axis=1) for k in ("x", "v", "d", "w")),
                        {k: np.concatenate([c.p[k] for c in snapshots], axis=1) for k in sub.p})
         return self._coast_to_rest(batch, len(snapshots))
+
+    def _follow(self, sub: _Cloud, plan: list[tuple[np.ndarray, float]]) -> None:
+        """Step ``sub`` through the PWM ``plan`` [(pwm per joint, seconds), ...]."""
+        for pwm, seconds in plan:
+            pwm = np.asarray(pwm, dtype=float)
+            self._advance(sub, self._speed(pwm, sub.p), pwm == 0, int(round(seconds / _DT)))
 
     def _subset(self, particles: int) -> _Cloud:
         """The ``particles`` heaviest particles of each joint (all of them when there are fewer)."""

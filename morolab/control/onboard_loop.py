@@ -19,10 +19,9 @@ from .tracker import ClosedLoop, Trace, _Reference, _stretched, check_backend, f
 __all__ = ["OnBoardLoop"]
 
 #: In the mirror: the readout is taken this long after each tick (the firmware's three angle
-#: reads take about 5 ms; the middle one is read about 2-3 ms in)...
+#: reads take about 5 ms; the middle one is read about 2-3 ms in); the PWMs decided from it go
+#: out onboard.COMMAND_DELAY_MS later.
 READ_DELAY_MS = 2
-#: ...and the PWMs decided from it reach the servos this long after the readout.
-COMMAND_DELAY_MS = 3
 #: Knots of a line's segments, s apart (a cubic between knots follows the floor-aware time law
 #: within a few thousandths of a degree).
 LINE_KNOTS_S = 0.1
@@ -204,7 +203,7 @@ def _end_of(c: np.ndarray, T: float) -> np.ndarray:
 
 class HostTracker:
     """The firmware's tracker (:class:`onboard.TrackCore`) run in Python against a Backend:
-    the readout at each tick + READ_DELAY_MS, the PWMs out COMMAND_DELAY_MS later, timed writes
+    the readout at each tick + READ_DELAY_MS, the PWMs out onboard.COMMAND_DELAY_MS later, timed writes
     to the millisecond."""
 
     def __init__(self, plan: ob.OnBoardPlan, backend):

@@ -199,7 +199,6 @@ class RelayBackend(Backend):
             return
         try:
             self._realtime_stop()
-            self._held = None
         except RelayError:
             pass  # the port is gone: the relay's watchdog stops the servos by itself
         self._close_port()
@@ -540,11 +539,6 @@ class RelayBackend(Backend):
 
     def _all_still(self) -> bool:
         return self.is_still()
-
-    def _setpoint(self, ms: int, pwm: list[int]) -> int:
-        reply = self._command(f"SP {self._seq} {ms} " + " ".join(map(str, pwm)), "SP")
-        self._seq = (self._seq + 1) % 65536
-        return int(reply.words[2]) if len(reply.words) > 2 and reply.words[2].isdigit() else 0
 
     def _status(self, timeout: float = 1.0) -> proto.Status:
         self._status_seen = None
