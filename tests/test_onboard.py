@@ -9,6 +9,7 @@ benchmarks/bench_onboard.py prints the whole table (every move, servo set and im
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -220,6 +221,18 @@ def test_a_pwm_sent_before_a_stop_is_refused_after_it(mega):
     mega.sync()
     assert [p for _, p in mega.bus.pwm_frames()[-3:]] == [0, 0, 0]
     assert _kinds(mega.command("PWM 1 20 0 0")) == ["OK PWM"]
+
+
+def test_a_pwm_refused_for_a_latched_fault_reports_the_fault(firmware):
+    """A PWM sent while driving goes out without waiting for its reply; if the relay has latched
+    a fault meanwhile it answers ERR BUSY FAULT, and the next call names the fault itself."""
+    with SimulatedMega() as mega:
+        backend = mega.backend()
+        backend.send([10, 0, 0])
+        time.sleep(0.3)  # the host goes quiet: FAULT TIMEOUT
+        backend.send([12, 0, 0])  # in flight when the fault's report arrives
+        with pytest.raises(ml.relay.RelayError, match="^FAULT TIMEOUT: the host sent nothing"):
+            backend.wait(0.2)
 
 
 def test_an_old_host_is_told_to_upload_this_firmware(firmware, monkeypatch):

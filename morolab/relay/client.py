@@ -266,8 +266,9 @@ class RelayBackend(Backend):
             return True
         if reply.kind == "ERR" and self._pwm_in_flight:
             self._pwm_in_flight -= 1
-            self._faults.append(reply)  # a refused PWM: the next call raises, saying why
-            return True
+            if not (reply.code is Code.ERR_BUSY and any(f.kind == "FAULT" for f in self._faults)):
+                self._faults.append(reply)  # a refused PWM: the next call raises, saying why
+            return True  # (refused because a fault is latched: the fault is the reason to give)
         if reply.kind == "T":
             values = reply.ints
             self._telemetry_heard = time.monotonic()
