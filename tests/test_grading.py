@@ -179,7 +179,10 @@ def test_to_exercise_reads_marker_slips_and_refuses_unbalanced_ones():
     out = to_exercise(nb)
     assert out.cells[0].source == "def f(x):\n    # YOUR CODE HERE\n    return 0"
     assert [c.source for c in out.cells[1:]] == ["YOUR ANSWER HERE", "Why?\nYOUR ANSWER HERE"]
-    assert "42" not in nbformat.writes(out)
+    bare = copy.deepcopy(out)  # the cells' random hex ids may hold "42" by chance: name them in letters
+    for i, cell in enumerate(bare.cells):
+        cell.id = f"cell-{chr(ord('a') + i)}"
+    assert "42" not in nbformat.writes(bare)
     for source, message in (("### BEGIN SOLUTION\nx = 1", "without closing it"),
                             ("x = 1\n### END SOLUTION", "never opened"),
                             ("x = 1  # BEGIN SOLUTION here", "still mentions a solution marker")):
