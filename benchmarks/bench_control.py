@@ -49,7 +49,7 @@ LINES = [
 ]
 #: Dynamics parameters the perturbed sets draw within ±25 % (dead band, gains, lags, coasting,
 #: acceleration and braking), from the simulator's public ServoDynamics fields.
-PERTURBED = ("dead_band", "gain", "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max",
+PERTURBED = ("pwm_min", "gain", "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max",
              "coast_decel", "stop_decel")
 
 
@@ -61,7 +61,7 @@ def perturbed_servos(index: int, joints: int = 3, spread: float = 0.25) -> tuple
     out = []
     for s in ml.servo_set(joints, seed=index):
         draws = {name: getattr(s, name) * rng.uniform(1 - spread, 1 + spread) for name in PERTURBED}
-        draws["dead_band"] = int(round(draws["dead_band"]))
+        draws["pwm_min"] = int(round(draws["pwm_min"]))
         out.append(replace(s, **draws))
     return tuple(out)
 
@@ -78,7 +78,7 @@ def calibrated(sim) -> tuple[ml.Servo, ...]:
     """The paper's calibration with each motor's own dead band as its lowest PWM: what a user
     who measured the dead band gives the open-loop baselines (with PWM 8, a motor whose dead
     band is 9 or 10 would not turn at all)."""
-    return tuple(replace(ml.PAPER, name=f"paper, dead band {s.dead_band}", pwm_min=s.dead_band) for s in sim.servos)
+    return tuple(replace(ml.PAPER, name=f"paper, dead band {s.pwm_min}", pwm_min=s.pwm_min) for s in sim.servos)
 
 
 def ptp_rows(sim, ctl, start, goal) -> dict[str, dict]:

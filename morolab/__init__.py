@@ -23,7 +23,7 @@ from .errors import (
     TravelTimeError,
     UnreachableError,
 )
-from .motor import MOROBOT, PAPER, TABLE_1, Line, Servo, servo_preset
+from .motor import MOROBOT, PAPER, TABLE_1, PwmLine, Servo, servo_preset
 from .planner import (
     BOUNDARY_MARGIN,
     MIN_STEP,
@@ -42,11 +42,11 @@ from .planner import (
 from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
-from .batch import MoveBatch
+from .move_batch import MoveBatch
 from .recording import Event, Recording, metrics
 from .backend import Backend
 from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_many
-from .backends import default_backend, open_backend, register_backend
+from .urls import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
 from . import grading, relay, widgets
@@ -60,7 +60,7 @@ __all__ = [
     "PAPER",
     "TABLE_1",
     "InvalidInputError",
-    "Line",
+    "PwmLine",
     "LinePath",
     "PlanOptions",
     "line_poses",

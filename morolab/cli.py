@@ -21,7 +21,7 @@ from .version import __version__
 from .errors import MorolabError
 from .motor import SERVO_PRESETS, servo_preset
 from .planner import BOUNDARY_MARGIN, SAMPLINGS, continuous_ptp, linear, schedule
-from .backends import open_backend
+from .urls import open_backend
 from .control import ClosedLoop, OnBoardLoop
 from .robots import ROBOTS, robot as get_robot
 from .stepping import linear_stepping

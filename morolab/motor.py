@@ -38,7 +38,7 @@ import numpy as np
 from ._checks import as_count, as_float_array, as_scalar
 from .errors import InvalidInputError, MotorLimitError
 
-__all__ = ["Line", "Servo", "TABLE_1", "PAPER", "MOROBOT", "SERVO_PRESETS", "servo_preset"]
+__all__ = ["PwmLine", "Servo", "TABLE_1", "PAPER", "MOROBOT", "SERVO_PRESETS", "servo_preset"]
 
 #: Paper Table 1: per-motor time (ms, mean and standard deviation of 20 runs) to turn 50° at
 #: PWM 8, and the velocity the paper prints (°/s). Motor 3 gives the paper's v_min.
@@ -50,12 +50,12 @@ TABLE_1: dict[int, dict[str, float]] = {
 
 
 @dataclass(frozen=True)
-class Line:
+class PwmLine:
     """A straight calibration line ``v = slope · PWM + intercept`` (°/s against PWM).
 
     ``r2`` is the coefficient of determination when the line was fitted to data.
 
-    >>> round(Line(3.5096, 8.974).velocity(8), 4)
+    >>> round(PwmLine(3.5096, 8.974).velocity(8), 4)
     37.0508
     """
 
@@ -76,7 +76,7 @@ class Line:
         return f"v = {self.slope:.5g}·PWM {sign} {abs(self.intercept):.5g}"
 
 
-def _fit_line(pwm: np.ndarray, velocity: np.ndarray, direction: str) -> Line:
+def _fit_line(pwm: np.ndarray, velocity: np.ndarray, direction: str) -> PwmLine:
     if np.unique(pwm).size < 2:
         raise InvalidInputError(
             f"fitting the {direction} direction needs measurements at two or more different PWM "
@@ -92,7 +92,7 @@ def _fit_line(pwm: np.ndarray, velocity: np.ndarray, direction: str) -> Line:
             f"the {direction} measurements give a line whose velocity falls as |PWM| rises "
             f"(slope {slope:.4g} °/s per PWM): check the signs of the PWM and velocity values."
         )
-    return Line(float(slope), float(intercept), r2)
+    return PwmLine(float(slope), float(intercept), r2)
 
 
 @dataclass(frozen=True, repr=False)
@@ -109,8 +109,8 @@ class Servo:
 
     name: str
     v_min: float
-    forward: Line
-    reverse: Line
+    forward: PwmLine
+    reverse: PwmLine
     pwm_min: int = 8
     pwm_max: int = 255
     v_limit: float | None = None
@@ -119,8 +119,8 @@ class Servo:
         if not isinstance(self.name, str):
             raise InvalidInputError(f"a Servo's name must be text, got {self.name!r}.")
         for label, line in (("forward", self.forward), ("reverse", self.reverse)):
-            if not isinstance(line, Line):
-                raise InvalidInputError(f"{label} must be a Line(slope, intercept), got {line!r}.")
+            if not isinstance(line, PwmLine):
+                raise InvalidInputError(f"{label} must be a PwmLine(slope, intercept), got {line!r}.")
         object.__setattr__(self, "v_min", as_scalar(self.v_min, "v_min", unit="°/s"))
         if self.v_min <= 0:
             raise InvalidInputError(f"v_min must be a positive velocity in °/s, got {self.v_min}.")
@@ -159,7 +159,7 @@ class Servo:
             v_min, name = TABLE_1[motor]["velocity"], f"paper motor {motor}"
         else:
             raise InvalidInputError(f"motor must be 1, 2 or 3 (Table 1's motors) or None, got {motor!r}.")
-        return cls(name, v_min, Line(3.5096, 8.974), Line(3.5096, -8.974))
+        return cls(name, v_min, PwmLine(3.5096, 8.974), PwmLine(3.5096, -8.974))
 
     @classmethod
     def morobot(cls) -> "Servo":
@@ -172,8 +172,8 @@ class Servo:
         return cls(
             "morobot",
             25.58854,
-            Line(4.6109, -12.0),
-            Line(4.6109, 9.1866),
+            PwmLine(4.6109, -12.0),
+            PwmLine(4.6109, 9.1866),
             v_limit=140.0,
         )
 
@@ -311,9 +311,9 @@ def servo_preset(name: str) -> Servo:
         ) from None
 
 
-def _direction_lines(p: np.ndarray, v: np.ndarray, pwm_min: int, mirror: bool) -> dict[str, Line]:
+def _direction_lines(p: np.ndarray, v: np.ndarray, pwm_min: int, mirror: bool) -> dict[str, PwmLine]:
     """One fitted line per direction; a missing direction is refused, or mirrored."""
-    lines: dict[str, Line | None] = {"forward": None, "reverse": None}
+    lines: dict[str, PwmLine | None] = {"forward": None, "reverse": None}
     for direction, mask in (("forward", p > 0), ("reverse", p < 0)):
         if mask.any():
             lines[direction] = _fit_line(p[mask], v[mask], direction)
@@ -326,7 +326,7 @@ def _direction_lines(p: np.ndarray, v: np.ndarray, pwm_min: int, mirror: bool) -
                     "mirror=True to use the mirror image of the other direction."
                 )
             src = lines[have]
-            lines[missing] = Line(src.slope, -src.intercept, src.r2)
+            lines[missing] = PwmLine(src.slope, -src.intercept, src.r2)
     return lines
 
 

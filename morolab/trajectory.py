@@ -27,6 +27,10 @@ def _plural(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
 
 
+#: How a Schedule's repr names the three standard sampling instants; any other is quoted as given.
+_SAMPLING_WORDS = {"midpoint": "slot midpoints", "start": "slot starts", "end": "slot ends"}
+
+
 def _t1_max_text(limits: np.ndarray) -> str:
     """t1,max is always one segment's longest travel time (eq 16): one value, a list, or a range."""
     if limits.size == 1:
@@ -349,7 +353,7 @@ class Schedule:
             span = f"PWM {mags.min()}..{mags.max()}"
         else:
             span = "no PWM"
-        where = {"midpoint": "slot midpoints", "start": "slot starts", "end": "slot ends"}[self.sampling]
+        where = _SAMPLING_WORDS.get(self.sampling, repr(self.sampling))
         return (
             f"Schedule({_plural(self.segments, 'segment')} x {_plural(self.slots, 'slot')}, {_plural(self.joints, 'joint')}, "
             f"{self.duration:.4g} s, sampling at {where}, {span}, {int(self.raised.sum())} raised to v_min)"

@@ -24,11 +24,11 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("profiles", "motor"),
     ("symbolic", "robots"),
     ("trajectory", "recording"),  # the results: plain data
-    ("batch",),  # many moves' results as arrays, each row a Trajectory and a Schedule
+    ("move_batch",),  # many moves' results as arrays, each row a Trajectory and a Schedule
     ("planner",),
     ("backend",),  # the interface every backend implements
     ("sim", "relay"),  # the backends, which know nothing of each other
-    ("backends", "stepping"),  # the URL registry; the paper's stepping line, above the interface
+    ("urls", "stepping"),  # the URL registry; the paper's stepping line, above the interface
     ("control",),  # the closed loop, which compares itself with stepping
     ("widgets", "grading"),
     ("cli",),

@@ -39,7 +39,7 @@ def _append(path: Path, text: str) -> None:
     [
         ("profiles.py", "from .trajectory import Trajectory", "room 'profiles' imports 'trajectory'"),
         ("trajectory.py", "def f():\n    from .planner import schedule", "room 'trajectory' imports 'planner'"),
-        ("sim/backend.py", "from ..relay import RelayBackend", "room 'sim' imports 'relay'"),
+        ("sim/sim_backend.py", "from ..relay import RelayBackend", "room 'sim' imports 'relay'"),
         ("backend.py", "import morolab.sim", "room 'backend' imports 'sim'"),
         ("planner/moves.py", "from ..profiles import _horner", "private name _horner"),
         ("viz.py", "def f(robot):\n    return robot._fk", "reaches for the private robot._fk"),

@@ -359,7 +359,7 @@ def test_to_velocity_beyond_255_is_refused(pwm, shown):
 def test_servo_with_a_textual_v_min_is_refused():
     """Building a Servo by hand with v_min as text gives a morolab error, not a numpy TypeError."""
     with pytest.raises(ml.InvalidInputError, match="v_min must be a number.*got the text .27."):
-        ml.Servo("hand-made", "27", ml.Line(3.5, 9.0), ml.Line(3.5, -9.0))
+        ml.Servo("hand-made", "27", ml.PwmLine(3.5, 9.0), ml.PwmLine(3.5, -9.0))
 
 
 # ---- evaluating outside the move ------------------------------------------------------------

@@ -138,7 +138,7 @@ def test_the_batch_is_the_same_whatever_its_chunks(monkeypatch):
     goals = starts + rng.choice([0.3, 2.0, 30.0, 120.0], (50, 3)) * rng.choice([-1, 1], (50, 3))
     whole = ml.ptp_many(starts, goals, t1=0.4)
     assert 0 < whole.ok.sum() < 50
-    monkeypatch.setattr(ml.planner.batch, "CHUNK", 7)
+    monkeypatch.setattr(ml.planner.batch_plan, "MOVES_PER_CHUNK", 7)
     parts = ml.ptp_many(starts, goals, t1=0.4)
     assert parts.reasons == whole.reasons and parts.notes == whole.notes
     for name in ("ok", "t1", "t1_max", "coefficients", "pwm", "velocity", "raised", "slot_t", "goal", "moving"):

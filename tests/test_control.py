@@ -73,12 +73,12 @@ def test_perturbed_sets_stay_within_a_quarter_of_the_defaults():
     seen_dead_bands = set()
     for index in range(20):
         for s, base in zip(bench_control.perturbed_servos(index), ml.servo_set(3, seed=index)):
-            seen_dead_bands.add(s.dead_band)
+            seen_dead_bands.add(s.pwm_min)
             for name in bench_control.PERTURBED:
                 ratio = getattr(s, name) / getattr(base, name)
-                low, high = (0.74, 1.26) if name != "dead_band" else (6 / 8, 10 / 8)
+                low, high = (0.74, 1.26) if name != "pwm_min" else (6 / 8, 10 / 8)
                 assert low <= ratio <= high, f"{name} drawn x{ratio:.3f}"
-    assert seen_dead_bands - {nominal.dead_band}, "the ensemble should move the dead band too"
+    assert seen_dead_bands - {nominal.pwm_min}, "the ensemble should move the dead band too"
 
 
 def test_floor_aware_line_keeps_a_joint_at_its_floor_and_stays_on_the_line():
@@ -151,7 +151,7 @@ def test_repr_and_calibration_plot():
     rec = ctl.linear(sim, *FIG10)
     belief = ctl.calibration(sim)
     assert "MotorBelief(3 joints x 1500 particles" in repr(belief)
-    assert list(belief.dead_band()) == [s.dead_band for s in sim.servos]
+    assert list(belief.pwm_min()) == [s.pwm_min for s in sim.servos]
     assert len(belief.plot().axes) == 8
     assert rec.mode == "closed loop, floor-aware line" and rec.line is not None
 

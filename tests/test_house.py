@@ -80,6 +80,15 @@ def test_slots_are_per_segment_and_rows_count_them_all():
     assert repr(sched).startswith("Schedule(2 segments x 4 slots, 2 joints")
 
 
+def test_a_schedule_with_its_own_sampling_name_still_has_a_repr():
+    # the closed loop's calibration pattern is a Schedule sampled at none of the standard instants
+    sched = ml.schedule(ml.ptp([0], [10]), slots=2)
+    fields = {name: getattr(sched, name) for name in sched.__dataclass_fields__}
+    pattern = type(sched)(**dict(fields, sampling="calibration pattern"))
+    assert "sampling at 'calibration pattern'" in repr(pattern)
+    assert "sampling at slot midpoints" in repr(sched)
+
+
 def test_t1_max_is_always_one_segments_longest_time():
     move = ml.continuous_ptp([[0, 0], [30, 20], [60, 10]])
     for (a, b), limit in zip(zip(move.waypoints[:-1], move.waypoints[1:]), move.t1_max):
@@ -168,7 +177,7 @@ def test_a_new_backend_is_one_registration(monkeypatch):
         made.append((path, params))
         return ml.SimBackend(path or "rrr-scara", seed=params.get("seed", 0))
 
-    monkeypatch.setitem(ml.backends.BACKENDS, "lab", ml.backends.BACKENDS["sim"])
+    monkeypatch.setitem(ml.urls.BACKENDS, "lab", ml.urls.BACKENDS["sim"])
     ml.register_backend("lab", factory, {"seed": int})
     assert ml.open_backend("lab:rrp-scara?seed=3").robot.name == "rrp-scara"
     assert made == [("rrp-scara", {"seed": 3})]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import morolab as ml
-from morolab.motor import Line, Servo
+from morolab.motor import PwmLine, Servo
 
 
 def test_paper_preset_lines_mirror_each_other():
@@ -90,7 +90,7 @@ def test_fit_mirror_fills_a_missing_direction():
 
 
 def test_line_str_and_servo_repr_are_readable():
-    assert str(Line(3.5096, -8.974)) == "v = 3.5096·PWM - 8.974"
+    assert str(PwmLine(3.5096, -8.974)) == "v = 3.5096·PWM - 8.974"
     assert "v_min=27.59 °/s" in repr(ml.PAPER) and "|v| <= 140 °/s" in repr(ml.MOROBOT)
 
 

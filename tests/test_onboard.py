@@ -49,12 +49,12 @@ def test_the_firmware_and_the_mirror_share_their_constants():
 
 def _true_models(servos) -> tuple[ob.MotorModel, ...]:
     """What a perfect calibration would give: each simulated servo's own parameters."""
-    return tuple(ob.MotorModel(dead_band=s.dead_band, floor=s.v_at_dead_band, gain_forward=s.gain,
+    return tuple(ob.MotorModel(pwm_min=s.pwm_min, v_min=s.v_min, gain_forward=s.gain,
                                gain_reverse=s.gain * s.reverse_gain, tau_driver=s.tau_driver, tau_rotor=s.tau_rotor,
                                tau_coast=s.tau_coast, coast_decel=s.coast_decel) for s in servos)
 
 
-def _replay_input(plan: ob.OnBoardPlan, tracker: HostTracker) -> str:
+def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
     rows = [str(len(plan.durations_ms))]
     rows += [" ".join(m.frame(1).split()[2:]) for m in plan.models]
     rows += [f"{ms} " + " ".join(str(int(x)) for x in c.reshape(-1)) for ms, c in zip(plan.durations_ms, plan.coefficients)]
@@ -66,7 +66,7 @@ def _replay_input(plan: ob.OnBoardPlan, tracker: HostTracker) -> str:
     return "\n".join(rows) + "\n"
 
 
-def _agreement(real: str, plan: ob.OnBoardPlan, tracker: HostTracker) -> tuple[int, int]:
+def _agreement(real: str, plan: ob.BoardProgram, tracker: HostTracker) -> tuple[int, int]:
     """(ticks decided alike, ticks) when the C replays what the mirror saw."""
     out = subprocess.run([str(REPLAY / f"track-replay-{real}")], input=_replay_input(plan, tracker),
                          capture_output=True, text=True, check=True, timeout=60).stdout
@@ -92,8 +92,8 @@ def _mirror_runs():
     for servos, models in cases:
         sim = ml.SimBackend(robot, servos=servos)
         chosen = _true_models(servos) if models else tuple(ob.MotorModel.nominal() for _ in servos)
-        plans = [loop.plan(ml.ptp(a, b, robot=robot), chosen) for a, b in bench_control.PTP_MOVES[:3]]
-        plans.append(loop.line_plan(robot, *bench_control.LINES[0], chosen))
+        plans = [loop.program(ml.ptp(a, b, robot=robot), chosen) for a, b in bench_control.PTP_MOVES[:3]]
+        plans.append(loop.line_program(robot, *bench_control.LINES[0], chosen))
         for plan in plans:
             sim.reset(plan.at(0.0)[0])
             tracker = HostTracker(plan, sim)
@@ -172,7 +172,7 @@ def _upload(mega, frames):
 
 
 def test_track_commands_are_checked_before_anything_moves(mega):
-    plan = OnBoardLoop(calibrate=False).plan(ml.ptp([0, 0, 0], [20, -10, 5]), [ob.MotorModel.nominal()] * 3)
+    plan = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [20, -10, 5]), [ob.MotorModel.nominal()] * 3)
     assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # no models, no segments
     assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500")) == ["ERR PARSE"]
     assert _kinds(mega.command("MOT 4 8 2759 1000 1000 80 250 500 400")) == ["ERR RANGE"]
@@ -247,7 +247,7 @@ def test_an_old_host_is_told_to_upload_this_firmware(firmware, monkeypatch):
 def test_a_silent_host_stops_an_on_board_move(firmware):
     """On board, the loop does not need the host; the watchdog still does: a host that goes
     quiet for 100 ms during RUN gets every servo stopped."""
-    plan = OnBoardLoop(calibrate=False).plan(ml.ptp([0, 0, 0], [60, -40, 30]), [ob.MotorModel.nominal()] * 3)
+    plan = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [60, -40, 30]), [ob.MotorModel.nominal()] * 3)
     with SimulatedMega() as mega:
         mega.configure()
         _upload(mega, plan.frames())
@@ -325,8 +325,8 @@ def test_bad_input_is_refused_with_a_reason():
         OnBoardLoop(calibrate=False).run(sim, ml.schedule(move, 10))
     with pytest.raises(ml.InvalidInputError, match="models needs one MotorModel per joint \\(3\\)"):
         OnBoardLoop().run(sim, move, models=[ob.MotorModel.nominal()])
-    with pytest.raises(ml.InvalidInputError, match="MotorModel.dead_band must lie within 1..40"):
-        ob.MotorModel(dead_band=0)
+    with pytest.raises(ml.InvalidInputError, match="MotorModel.pwm_min must lie within 1..40"):
+        ob.MotorModel(pwm_min=0)
     with pytest.raises(ml.InvalidInputError, match="nothing to plot"):
         OnBoardLoop().plot()
 
@@ -336,13 +336,13 @@ def test_the_relay_refuses_a_plan_it_cannot_take(firmware):
     many = ml.continuous_ptp([[0, 0, 0]] + [[5 * (i % 2) + 10, 0, 0] for i in range(45)], profile="cubic")
     with SimulatedMega() as mega:
         relay = mega.backend()
-        with pytest.raises(ml.InvalidInputError, match="the plan has 45 segments; the relay holds 40 per move"):
-            relay.track(loop.plan(many, [ob.MotorModel.nominal()] * 3))
+        with pytest.raises(ml.InvalidInputError, match="the program has 45 segments; the relay holds 40 per move"):
+            relay.track(loop.program(many, [ob.MotorModel.nominal()] * 3))
         other = ob.MotorModel(slope=3.0)
         with pytest.raises(ml.InvalidInputError, match="tracker uses the paper's eq 17"):
-            relay.track(loop.plan(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))
+            relay.track(loop.program(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))
         with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[0, 0, 0\]° but the plan starts at \[30.0, 0.0, 0.0\]°"):
-            relay.track(loop.plan(ml.ptp([30, 0, 0], [40, 0, 0]), [ob.MotorModel.nominal()] * 3), start=[30, 0, 0])
+            relay.track(loop.program(ml.ptp([30, 0, 0], [40, 0, 0]), [ob.MotorModel.nominal()] * 3), start=[30, 0, 0])
         assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
 
 
@@ -353,6 +353,6 @@ def test_the_plan_and_the_trace_plot():
     loop.run(sim, move)
     assert repr(loop.trace).startswith("Trace(") and loop.trace.spread.max() <= ob.CELL + 1e-9
     assert len(loop.plot().axes) == 6
-    plan = loop.plan(move, [ob.MotorModel.nominal()] * 3)
+    plan = loop.program(move, [ob.MotorModel.nominal()] * 3)
     assert len(plan.plot().axes) == 2
     assert repr(loop).startswith("OnBoardLoop(readout every 10 ms on board")

@@ -119,7 +119,7 @@ def test_true_motor_curve_meets_table1_at_pwm8_and_the_fit_far_above():
     assert s.steady_speed(7) == 0.0 and s.steady_speed(-7) == 0.0
     assert s.steady_speed(-30) == pytest.approx(-s.steady_speed(30))
     assert s.steady_speed(255) == s.v_max
-    assert [m.v_at_dead_band for m in servo_set(3, spread=0)] == [26.0, 27.37, 27.59]
+    assert [m.v_min for m in servo_set(3, spread=0)] == [26.0, 27.37, 27.59]
 
 
 def test_recording_is_1khz_with_whole_degree_readout_and_fk_tcp():
@@ -225,8 +225,8 @@ def test_cli_run_bad_input_is_one_line():
 
 
 def test_servo_set_honours_explicit_values():
-    servos = servo_set(3, v_at_dead_band=30.0, gain=2.0, spread=0.1)
-    assert [s.v_at_dead_band for s in servos] == [30.0] * 3 and [s.gain for s in servos] == [2.0] * 3
+    servos = servo_set(3, v_min=30.0, gain=2.0, spread=0.1)
+    assert [s.v_min for s in servos] == [30.0] * 3 and [s.gain for s in servos] == [2.0] * 3
 
 
 def test_stepping_that_runs_out_of_time_says_so():

@@ -16,7 +16,7 @@ import pytest
 
 import morolab as ml
 from morolab.recording import MotionStats, count_stops, moving_state
-from morolab.sim import ServoArray, batch
+from morolab.sim import ServoArray, batch_run
 from morolab.sim.stepper import ServoStepper
 
 RRR = ml.robot("rrr-scara")
@@ -134,8 +134,8 @@ def test_a_schedule_without_start_or_goal_starts_at_zero_and_has_no_final_error(
 def test_chunks_and_blocks_do_not_change_the_results(monkeypatch):
     moves = workspace_moves(9, profile="cubic", seed=3)
     whole = ml.simulate_many(moves, seeds=range(9), settle=0.2)
-    monkeypatch.setattr(batch, "CHUNK", 4)
-    monkeypatch.setattr(batch, "BLOCK", 9)
+    monkeypatch.setattr(batch_run, "RUNS_PER_CHUNK", 4)
+    monkeypatch.setattr(batch_run, "BLOCK", 9)
     pieces = ml.simulate_many(moves, seeds=range(9), settle=0.2)
     for name in ml.BatchMetrics.NAMES:
         np.testing.assert_allclose(getattr(pieces, name), getattr(whole, name), rtol=1e-12, atol=1e-12, err_msg=name)

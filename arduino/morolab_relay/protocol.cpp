@@ -281,7 +281,7 @@ static void command_pwm() {
 }
 
 static void command_model() {
-  int32_t v[9];   // joint, dead band, floor, gain forward, gain reverse, three lags, coasting
+  int32_t v[9];   // joint, pwm_min, v_min, gain forward, gain reverse, three lags, coasting
   if (word_count != 10 || !parse_words(1, 9, v)) return reply_error(ERR_PARSE);
   if (!in_range(v[0], 1, RELAY_SERVO_COUNT) || !in_range(v[1], 1, 40) || !in_range(v[2], 100, 20000) ||
       !in_range(v[3], 200, 5000) || !in_range(v[4], 200, 5000) || !in_range(v[5], 5, 5000) ||

@@ -22,7 +22,7 @@
   X(READ, "-> angle...")                                   \
   X(TEL, "ms")                                             \
   X(PWM, "stops pwm...")                                   \
-  X(MOT, "joint dead_band floor gain_fwd gain_rev tau_d tau_r tau_c decel") \
+  X(MOT, "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel") \
   X(CO, "joint first coefficient...")                      \
   X(SEG, "seq ms -> seq free")                             \
   X(RUN, "mono_ms...")

@@ -38,10 +38,10 @@ static int16_t lag_gain(real tau) { return (int16_t)floor(2048 * (1 - exp(-kDt /
 
 // ---- the model ------------------------------------------------------------------------------
 
-void track_model_set(TrackModel *m, uint8_t dead_band, real floor, real gain_forward, real gain_reverse,
+void track_model_set(TrackModel *m, uint8_t pwm_min, real v_min, real gain_forward, real gain_reverse,
                      real tau_driver, real tau_rotor, real tau_coast, real coast_decel) {
-  m->dead_band = dead_band;
-  m->floor = floor;
+  m->pwm_min = pwm_min;
+  m->v_min = v_min;
   m->gain_forward = gain_forward;
   m->gain_reverse = gain_reverse;
   m->tau_driver = tau_driver;
@@ -61,9 +61,9 @@ void track_model_set(TrackModel *m, uint8_t dead_band, real floor, real gain_for
 
 real track_steady(const TrackModel *m, int16_t pwm) {
   int16_t mag = pwm < 0 ? -pwm : pwm;
-  if (mag < m->dead_band) return 0;
-  real shortfall = kSlope * m->dead_band + kIntercept - m->floor;
-  int16_t above = mag - m->dead_band;
+  if (mag < m->pwm_min) return 0;
+  real shortfall = kSlope * m->pwm_min + kIntercept - m->v_min;
+  int16_t above = mag - m->pwm_min;
   real knee = above < kKneeLevels ? knee_table[above] : 0;
   real speed = kSlope * mag + kIntercept - shortfall * knee;
   speed = minr(speed * (pwm < 0 ? m->gain_reverse : m->gain_forward), kVMax);
@@ -75,11 +75,11 @@ int16_t track_level(const TrackModel *m, real speed, real *frac) {
   real s = absr(speed);
   real gain = negative ? m->gain_reverse : m->gain_forward;
   int16_t k = (int16_t)((s / gain - kIntercept) / kSlope);
-  if (k < m->dead_band) k = m->dead_band;
+  if (k < m->pwm_min) k = m->pwm_min;
   if (k > 254) k = 254;
   int16_t sign = negative ? -1 : 1;
   real low = absr(track_steady(m, sign * k));
-  while (k > m->dead_band && low > s) {
+  while (k > m->pwm_min && low > s) {
     k--;
     low = absr(track_steady(m, sign * k));
   }
@@ -238,12 +238,12 @@ bool track_core_finished(const TrackCore *c) {
 // The PWM for speed (deg/s) by a sigma-delta between the neighbouring levels.
 static int16_t level(TrackJoint *j, const TrackModel *m, real speed, real direction) {
   int16_t sign = (speed > 0 || (speed == 0 && direction > 0)) ? 1 : -1;
-  real floor_speed = absr(track_steady(m, sign * m->dead_band));
+  real floor_speed = absr(track_steady(m, sign * m->pwm_min));
   real s = absr(speed), frac;
   int16_t low, high;
   if (s < floor_speed) {
     low = RELAY_TRACK_COAST_PWM;
-    high = m->dead_band;
+    high = m->pwm_min;
     frac = s / floor_speed;
   } else {
     low = track_level(m, sign * s, &frac);
@@ -289,7 +289,7 @@ static bool cut(TrackJoint *j, const TrackModel *m, const TrackJoint *ahead, int
   real rest_later = track_joint_landing(&later, m);
   real short_now = direction * (j->goal - rest_now);
   real short_later = direction * (j->goal - rest_later);
-  real floor_speed = absr(track_steady(m, (int16_t)direction * m->dead_band));
+  real floor_speed = absr(track_steady(m, (int16_t)direction * m->pwm_min));
   if (absr(v) > kCutSpeed * floor_speed && short_later > -kCutBand) return false;   // still fast
   if (short_now <= kCutBand) {
     j->state = JOINT_SETTLE;
@@ -320,7 +320,7 @@ static int16_t top_up(TrackJoint *j, const TrackModel *m, const TrackJoint *ahea
   }
   int16_t sign = error > 0 ? 1 : -1;
   TrackJoint pulse = *ahead;
-  track_joint_apply(&pulse, m, sign * m->dead_band);
+  track_joint_apply(&pulse, m, sign * m->pwm_min);
   uint8_t best_ms = 0;
   real best = absr(error);
   for (uint8_t ms = 1; ms <= RELAY_TRACK_MAX_PULSE_MS; ms++) {
@@ -345,7 +345,7 @@ static int16_t top_up(TrackJoint *j, const TrackModel *m, const TrackJoint *ahea
   write->due = 1;
   write->after = best_ms;
   write->pwm = RELAY_TRACK_COAST_PWM;
-  return sign * m->dead_band;
+  return sign * m->pwm_min;
 }
 
 int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, TrackWrite *write) {

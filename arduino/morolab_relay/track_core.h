@@ -29,8 +29,8 @@ static const int32_t kAngleUnit = 1000000L;
 static const int32_t kSpeedUnit = 1000;
 
 struct TrackModel {
-  uint8_t dead_band;
-  real floor, gain_forward, gain_reverse, tau_driver, tau_rotor, tau_coast, coast_decel;
+  uint8_t pwm_min;
+  real v_min, gain_forward, gain_reverse, tau_driver, tau_rotor, tau_coast, coast_decel;
   int16_t kd, kr, kc;   // 1 - exp(-1 ms / tau), in 1/2048
   int32_t coast_step;   // speed units shed per ms while coasting
   real half_per_decel;  // 1 / (2 coast_decel)
@@ -61,7 +61,7 @@ struct TrackWrite {
 };
 
 // ---- the model (one joint) ----
-void track_model_set(TrackModel *m, uint8_t dead_band, real floor, real gain_forward, real gain_reverse,
+void track_model_set(TrackModel *m, uint8_t pwm_min, real v_min, real gain_forward, real gain_reverse,
                      real tau_driver, real tau_rotor, real tau_coast, real coast_decel);
 real track_steady(const TrackModel *m, int16_t pwm);
 int16_t track_level(const TrackModel *m, real speed, real *frac);

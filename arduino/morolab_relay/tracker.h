@@ -20,7 +20,7 @@ void tracker_begin();
 void tracker_clear();    // HELLO: no models, no segments
 void tracker_abort();    // '!' or a fault: the move ends, the segments are dropped (models kept)
 
-// MOT: joint (0-based), dead band (PWM), floor (0.01 deg/s), gains (1/1000), lags (0.1 ms),
+// MOT: joint (0-based), pwm_min (PWM), v_min (0.01 deg/s), gains (1/1000), lags (0.1 ms),
 // coasting deceleration (deg/s^2). Values already range-checked.
 void tracker_set_model(uint8_t joint, const int32_t *values);
 bool tracker_models_ready();

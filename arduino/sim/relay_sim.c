@@ -98,7 +98,7 @@ static long long sim_us(void) { return (long long)(avr->cycle / (F_CPU_HZ / 1000
 
 /* The fields of morolab.sim.servo.ServoDynamics, in the order --servo gives them. */
 #define SERVO_FIELDS(X)                                                                      \
-  X(dead_band) X(v_at_dead_band) X(slope) X(intercept) X(knee_pwm) X(v_max) X(gain)           \
+  X(pwm_min) X(v_min) X(slope) X(intercept) X(knee_pwm) X(v_max) X(gain)           \
   X(reverse_gain) X(tau_driver) X(tau_rotor) X(tau_coast) X(a_max) X(coast_decel)             \
   X(stop_decel) X(regulator_gain) X(arrive_band) X(brake_decel) X(counts_per_rev)
 
@@ -133,8 +133,8 @@ static int log_frames;
 
 static void servo_defaults(servo_params_t *p, int j) {
   static const double table1[3] = {26.0, 27.37, 27.59};
-  p->dead_band = 8;
-  p->v_at_dead_band = table1[j % 3];
+  p->pwm_min = 8;
+  p->v_min = table1[j % 3];
   p->slope = 3.5096;
   p->intercept = 8.974;
   p->knee_pwm = 2.0;
@@ -170,10 +170,10 @@ static void servo_prepare(servo_t *s) {
 /* ServoDynamics.steady_speed */
 static double steady_speed(const servo_params_t *p, int pwm) {
   double mag = fabs((double)pwm);
-  if (mag < p->dead_band) return 0.0;
+  if (mag < p->pwm_min) return 0.0;
   double line = p->slope * mag + p->intercept;
-  double shortfall = (p->slope * p->dead_band + p->intercept) - p->v_at_dead_band;
-  double speed = (line - shortfall * exp(-(mag - p->dead_band) / p->knee_pwm)) * p->gain;
+  double shortfall = (p->slope * p->pwm_min + p->intercept) - p->v_min;
+  double speed = (line - shortfall * exp(-(mag - p->pwm_min) / p->knee_pwm)) * p->gain;
   if (pwm < 0) speed *= p->reverse_gain;
   if (speed > p->v_max) speed = p->v_max;
   return pwm < 0 ? -speed : speed;
@@ -194,7 +194,7 @@ static void servo_step(servo_t *s) {
       s->mode = m = MODE_BRAKE;
     } else {
       double speed = s->p.regulator_gain * fabs(err);
-      if (speed < s->p.v_at_dead_band) speed = s->p.v_at_dead_band;
+      if (speed < s->p.v_min) speed = s->p.v_min;
       if (speed > s->set_speed) speed = s->set_speed;
       u = err > 0 ? speed : -speed;
     }

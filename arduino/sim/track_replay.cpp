@@ -7,7 +7,7 @@
 //
 // stdin, whitespace-separated integers:
 //   segments
-//   per joint: the MOT frame's numbers (dead_band floor gain_fwd gain_rev tau_d tau_r tau_c decel)
+//   per joint: the MOT frame's numbers (pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel)
 //   per segment: ms, then per joint six coefficients (millidegrees, powers of tau = t / ms)
 //   per joint: mono_ms;  per joint: the first readout
 //   then per tick: now, per joint its readout, the number of PWM changes, and each change

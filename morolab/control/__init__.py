@@ -4,10 +4,10 @@ for the velocity floor. Sits above the Backend interface: it uses only a backend
 whose firmware tracks on board, :class:`OnBoardLoop` hands the loop to the board (track)."""
 
 from .belief import PRIOR, MotorBelief
-from .onboard import MotorModel, OnBoardPlan
+from .onboard import MotorModel, BoardProgram
 from .onboard_loop import OnBoardLoop
 from .panel import PANEL_MOVES, ControlPanel
 from .tracker import ClosedLoop, Trace, floor_aware_line
 
-__all__ = ["ClosedLoop", "ControlPanel", "MotorBelief", "MotorModel", "OnBoardLoop", "OnBoardPlan", "PANEL_MOVES", "PRIOR",
+__all__ = ["ClosedLoop", "ControlPanel", "MotorBelief", "MotorModel", "OnBoardLoop", "BoardProgram", "PANEL_MOVES", "PRIOR",
            "Trace", "floor_aware_line"]

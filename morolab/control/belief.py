@@ -10,7 +10,7 @@ the angle to about a tenth of a degree, and on the motor's dead band, gains and 
 The model (the controller's assumption about a Smart Servo, the structure that
 :mod:`morolab.sim.servo` states; a real servo's may differ):
 
-- a steady speed per PWM ``p``: 0 inside the dead band ``|p| < dead_band``; above it the
+- a steady speed per PWM ``p``: 0 inside the dead band ``|p| < pwm_min``; above it the
   calibration line ``slope * |p| + intercept`` bent down to ``v_min`` at the dead band over a
   knee of 2 PWM, times a gain per direction;
 - the speed follows it through a driver lag ``tau_driver`` and a rotor lag ``tau_rotor``, or
@@ -33,8 +33,8 @@ __all__ = ["MotorBelief", "PRIOR"]
 #: assumption about the hardware, see morolab.sim.servo) and how far, as a factor, the controller
 #: doubts each: a particle draws every parameter uniformly in nominal x [1 - spread, 1 + spread].
 PRIOR = {
-    "dead_band": (8, 0.25),
-    "v_floor": (None, 0.3),  # centred on the calibration's v_min
+    "pwm_min": (8, 0.25),
+    "v_min": (None, 0.3),  # centred on the calibration's v_min
     "gain_forward": (1.0, 0.3),
     "gain_reverse": (1.0, 0.3),
     "tau_driver": (0.008, 0.3),
@@ -48,7 +48,7 @@ _KNEE = 2.0  # PWM
 #: roughening of the motor parameters while a move runs (see MotorBelief.roughen)
 ROUGHEN_MOVING = 0.005
 _DT = 0.001  # s, the belief's integration step
-_PARAMS = ("v_floor", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
+_PARAMS = ("v_min", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
 
 
 @dataclass
@@ -82,7 +82,7 @@ class MotorBelief:
 
     def __init__(self, cloud: _Cloud, v_min: float, slope: float, intercept: float, rng):
         self.cloud = cloud
-        self.v_min, self.slope, self.intercept = float(v_min), float(slope), float(intercept)
+        self.calibrated_v_min, self.slope, self.intercept = float(v_min), float(slope), float(intercept)
         self.rng = rng
         self.resamples = 0
         #: relative spread (1 sd) added to the motor parameters at each resampling: enough to keep
@@ -105,11 +105,11 @@ class MotorBelief:
         p = {}
         for name in _PARAMS:
             nominal, spread = prior[name]
-            nominal = v_min if name == "v_floor" else nominal
+            nominal = v_min if name == "v_min" else nominal
             p[name] = nominal * rng.uniform(1 - spread, 1 + spread, (J, N))
-        nominal, spread = prior["dead_band"]
+        nominal, spread = prior["pwm_min"]
         low, high = int(math.floor(nominal * (1 - spread))), int(math.ceil(nominal * (1 + spread)))
-        p["dead_band"] = rng.integers(low, high + 1, (J, N)).astype(float)
+        p["pwm_min"] = rng.integers(low, high + 1, (J, N)).astype(float)
         x = n0[:, None] + rng.uniform(-0.5, 0.5, (J, N))
         z = np.zeros((J, N))
         return cls(_Cloud(x, z.copy(), z.copy(), np.full((J, N), 1.0 / N), p), v_min, slope, intercept, rng)
@@ -126,16 +126,16 @@ class MotorBelief:
         x = n0[:, None] + self.rng.uniform(-0.5, 0.5, (J, particles))
         z = np.zeros((J, particles))
         return MotorBelief(_Cloud(x, z.copy(), z.copy(), np.full((J, particles), 1.0 / particles), p),
-                           self.v_min, self.slope, self.intercept, self.rng)
+                           self.calibrated_v_min, self.slope, self.intercept, self.rng)
 
     # ---- the model ---------------------------------------------------------------------------
     def _speed(self, pwm: np.ndarray, p: dict) -> np.ndarray:
         """Steady speed (°/s) per particle for each joint's PWM (shape (J,) -> (J, N))."""
         pw = np.asarray(pwm, dtype=float)[:, None]
         mag = np.abs(pw)
-        db = p["dead_band"]
+        db = p["pwm_min"]
         line = self.slope * mag + self.intercept
-        shortfall = self.slope * db + self.intercept - p["v_floor"]
+        shortfall = self.slope * db + self.intercept - p["v_min"]
         speed = line - shortfall * np.exp(-(mag - db) / _KNEE)
         speed = speed * np.where(pw < 0, -p["gain_reverse"], p["gain_forward"])
         return np.where(mag < db, 0.0, np.clip(speed, -300.0, 300.0))
@@ -196,7 +196,7 @@ class MotorBelief:
             a[j] = a[j, idx]
         for name, a in c.p.items():
             a[j] = a[j, idx]
-            if name != "dead_band":  # roughening keeps the cloud from collapsing to one motor
+            if name != "pwm_min":  # roughening keeps the cloud from collapsing to one motor
                 a[j] *= np.exp(self.roughen * self.rng.standard_normal(N))
         c.x[j] += 0.004 * self.rng.standard_normal(N)
         c.v[j] += 0.05 * self.rng.standard_normal(N)
@@ -223,9 +223,9 @@ class MotorBelief:
             raise InvalidInputError(f"no motor parameter {name!r}: use one of {', '.join(sorted(self.cloud.p))}.")
         return (self.cloud.w * self.cloud.p[name]).sum(axis=1)
 
-    def dead_band(self) -> np.ndarray:
+    def pwm_min(self) -> np.ndarray:
         """Each joint's most likely dead band (the smallest PWM that turns it)."""
-        db = self.cloud.p["dead_band"]
+        db = self.cloud.p["pwm_min"]
         out = []
         for j in range(db.shape[0]):
             values = np.unique(db[j])
@@ -236,11 +236,11 @@ class MotorBelief:
         """Per joint, the PWM levels that turn it (dead band .. ``top``) in direction ``sign``,
         and the believed steady speed (°/s, positive) at each: shapes (J, L)."""
         J = self.cloud.x.shape[0]
-        db = self.dead_band()
+        db = self.pwm_min()
         levels = np.arange(0, top + 1)
-        means = {k: self.parameter(k)[:, None] for k in ("gain_forward", "gain_reverse", "v_floor")}
+        means = {k: self.parameter(k)[:, None] for k in ("gain_forward", "gain_reverse", "v_min")}
         line = self.slope * levels[None, :] + self.intercept
-        shortfall = self.slope * db[:, None] + self.intercept - means["v_floor"]
+        shortfall = self.slope * db[:, None] + self.intercept - means["v_min"]
         speed = line - shortfall * np.exp(-(levels[None, :] - db[:, None]) / _KNEE)
         gain = np.where(np.asarray(sign)[:, None] < 0, means["gain_reverse"], means["gain_forward"])
         speed = np.where(levels[None, :] < db[:, None], 0.0, np.minimum(speed * gain, 300.0))
@@ -300,7 +300,7 @@ class MotorBelief:
 
     def __repr__(self) -> str:
         J, N = self.cloud.x.shape
-        db = self.dead_band().tolist()
+        db = self.pwm_min().tolist()
         g = self.parameter("gain_forward").round(3).tolist()
         tc = (self.parameter("tau_coast") * 1000).round(1).tolist()
         return (f"MotorBelief({J} joints x {N} particles, angle {self.angle().round(2).tolist()}° "
@@ -310,7 +310,7 @@ class MotorBelief:
         """Histograms of each joint's believed motor parameters; returns the Figure."""
         import matplotlib.pyplot as plt
 
-        names = ["dead_band", *_PARAMS]
+        names = ["pwm_min", *_PARAMS]
         J = self.cloud.x.shape[0]
         if axes is None:
             cols = min(3, len(names))  # at most 8 inches wide: a notebook column

@@ -42,7 +42,7 @@ from .._checks import as_float_array
 from ..errors import InvalidInputError
 from ..motor import PAPER
 
-__all__ = ["MotorModel", "OnBoardPlan", "TrackCore", "TrackJoint", "rest", "reference", "normalised", "TRACK_CONSTANTS"]
+__all__ = ["MotorModel", "BoardProgram", "TrackCore", "TrackJoint", "rest", "reference", "normalised", "TRACK_CONSTANTS"]
 
 # ---- the firmware's constants (relay_config.h RELAY_TRACK_*) ------------------------------------
 PERIOD_MS = 10  # readout and control period
@@ -83,7 +83,7 @@ TRACK_CONSTANTS = {
 @dataclass(frozen=True)
 class MotorModel:
     """What the controller believes about one joint's motor, in the units the relay takes (the
-    ``MOT`` frame): ``dead_band`` (PWM), ``floor`` (°/s at the dead band), ``gain_forward`` and
+    ``MOT`` frame): ``pwm_min`` (PWM), ``v_min`` (°/s at pwm_min), ``gain_forward`` and
     ``gain_reverse`` (relative to the calibration line), ``tau_driver``, ``tau_rotor`` and
     ``tau_coast`` (s), ``coast_decel`` (°/s²); ``slope`` and ``intercept`` are the calibration
     line (eq 17). Values are rounded to the wire's resolution, so the mirror and the firmware
@@ -91,13 +91,13 @@ class MotorModel:
 
     >>> m = MotorModel.nominal()
     >>> m
-    MotorModel(dead band 8, floor 27.59 °/s, gains 1/1, lags 8/25/50 ms, coast 400 °/s²)
+    MotorModel(pwm_min 8, v_min 27.59 °/s, gains 1/1, lags 8/25/50 ms, coast 400 °/s²)
     >>> round(m.steady(8), 2), round(m.steady(-20), 2), m.steady(5)
     (27.59, -79.14, 0.0)
     """
 
-    dead_band: int = 8
-    floor: float = 27.59
+    pwm_min: int = 8
+    v_min: float = 27.59
     gain_forward: float = 1.0
     gain_reverse: float = 1.0
     tau_driver: float = 0.008
@@ -108,14 +108,14 @@ class MotorModel:
     intercept: float = PAPER.forward.intercept
 
     def __post_init__(self) -> None:
-        checks = {"dead_band": (1, 40), "floor": (1.0, 200.0), "gain_forward": (0.2, 5.0), "gain_reverse": (0.2, 5.0),
+        checks = {"pwm_min": (1, 40), "v_min": (1.0, 200.0), "gain_forward": (0.2, 5.0), "gain_reverse": (0.2, 5.0),
                   "tau_driver": (0.0005, 0.5), "tau_rotor": (0.0005, 0.5), "tau_coast": (0.0005, 0.5),
                   "coast_decel": (10.0, 20000.0)}
         for name, (low, high) in checks.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
                 raise InvalidInputError(f"MotorModel.{name} must lie within {low:g}..{high:g}, got {value!r}.")
-        quantised = {"dead_band": int(round(self.dead_band)), "floor": round(self.floor, 2),
+        quantised = {"pwm_min": int(round(self.pwm_min)), "v_min": round(self.v_min, 2),
                      "gain_forward": round(self.gain_forward, 3), "gain_reverse": round(self.gain_reverse, 3),
                      "tau_driver": round(self.tau_driver, 4), "tau_rotor": round(self.tau_rotor, 4),
                      "tau_coast": round(self.tau_coast, 4), "coast_decel": float(round(self.coast_decel))}
@@ -125,16 +125,16 @@ class MotorModel:
     @classmethod
     def nominal(cls, servo=PAPER) -> "MotorModel":
         """The nominal motor of ``servo``'s calibration (no self-calibration)."""
-        return cls(dead_band=int(servo.pwm_min), floor=float(servo.v_min), slope=servo.forward.slope,
+        return cls(pwm_min=int(servo.pwm_min), v_min=float(servo.v_min), slope=servo.forward.slope,
                    intercept=servo.forward.intercept)
 
     @classmethod
     def from_belief(cls, belief) -> list["MotorModel"]:
         """One model per joint: a :class:`MotorBelief`'s most likely dead band and mean parameters."""
-        db = belief.dead_band()
-        p = {k: belief.parameter(k) for k in ("v_floor", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor",
+        db = belief.pwm_min()
+        p = {k: belief.parameter(k) for k in ("v_min", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor",
                                               "tau_coast", "coast_decel")}
-        return [cls(dead_band=int(db[j]), floor=float(p["v_floor"][j]), gain_forward=float(p["gain_forward"][j]),
+        return [cls(pwm_min=int(db[j]), v_min=float(p["v_min"][j]), gain_forward=float(p["gain_forward"][j]),
                     gain_reverse=float(p["gain_reverse"][j]), tau_driver=float(p["tau_driver"][j]),
                     tau_rotor=float(p["tau_rotor"][j]), tau_coast=float(p["tau_coast"][j]),
                     coast_decel=float(p["coast_decel"][j]), slope=belief.slope, intercept=belief.intercept)
@@ -142,17 +142,17 @@ class MotorModel:
 
     def frame(self, joint: int) -> str:
         """The ``MOT`` command body for joint ``joint`` (1-based)."""
-        return (f"MOT {joint} {self.dead_band} {round(self.floor * 100)} {round(self.gain_forward * 1000)} "
+        return (f"MOT {joint} {self.pwm_min} {round(self.v_min * 100)} {round(self.gain_forward * 1000)} "
                 f"{round(self.gain_reverse * 1000)} {round(self.tau_driver * 10000)} {round(self.tau_rotor * 10000)} "
                 f"{round(self.tau_coast * 10000)} {round(self.coast_decel)}")
 
     def steady(self, pwm: int) -> float:
         """The steady speed (°/s, signed) this motor is believed to reach at ``pwm``."""
         mag = abs(int(pwm))
-        if mag < self.dead_band:
+        if mag < self.pwm_min:
             return 0.0
-        shortfall = self.slope * self.dead_band + self.intercept - self.floor
-        above = mag - self.dead_band
+        shortfall = self.slope * self.pwm_min + self.intercept - self.v_min
+        above = mag - self.pwm_min
         knee = math.exp(-above / KNEE) if above < KNEE_LEVELS else 0.0
         speed = self.slope * mag + self.intercept - shortfall * knee
         speed = min(speed * (self.gain_reverse if pwm < 0 else self.gain_forward), 300.0)
@@ -165,10 +165,10 @@ class MotorModel:
         s = abs(speed)
         gain = self.gain_reverse if negative else self.gain_forward
         k = int((s / gain - self.intercept) / self.slope)  # the line's level: at or above the curve's
-        k = min(max(k, self.dead_band), 254)
+        k = min(max(k, self.pwm_min), 254)
         sign = -1 if negative else 1
         low = abs(self.steady(sign * k))
-        while k > self.dead_band and low > s:
+        while k > self.pwm_min and low > s:
             k -= 1
             low = abs(self.steady(sign * k))
         high = abs(self.steady(sign * (k + 1)))
@@ -179,7 +179,7 @@ class MotorModel:
         return k, frac
 
     def __repr__(self) -> str:
-        return (f"MotorModel(dead band {self.dead_band}, floor {self.floor:g} °/s, gains {self.gain_forward:g}/"
+        return (f"MotorModel(pwm_min {self.pwm_min}, v_min {self.v_min:g} °/s, gains {self.gain_forward:g}/"
                 f"{self.gain_reverse:g}, lags {self.tau_driver * 1000:g}/{self.tau_rotor * 1000:g}/"
                 f"{self.tau_coast * 1000:g} ms, coast {self.coast_decel:g} °/s²)")
 
@@ -325,19 +325,19 @@ class TrackJoint:
 
 
 @dataclass(frozen=True)
-class OnBoardPlan:
+class BoardProgram:
     """What the host sends for one on-board move: a model per joint, the segments (duration in ms,
     and per joint the coefficients of the polynomial in the segment's normalised time
     ``tau = t / T``, in millidegrees), and per joint the time from which the plan only heads for
-    its goal (ms). Build one with :meth:`OnBoardLoop.plan` or :meth:`OnBoardLoop.line_plan`.
+    its goal (ms). Build one with :meth:`OnBoardLoop.program` or :meth:`OnBoardLoop.line_program`.
 
     >>> import morolab as ml
-    >>> plan = ml.OnBoardLoop().plan(ml.ptp([0, 0, 0], [20, -10, 5]), [MotorModel.nominal()] * 3)
-    >>> plan
-    OnBoardPlan(3 joints, 1 segments, 0.586 s)
-    >>> plan.frames()[3:5]
+    >>> program = ml.OnBoardLoop().program(ml.ptp([0, 0, 0], [20, -10, 5]), [MotorModel.nominal()] * 3)
+    >>> program
+    BoardProgram(3 joints, 1 segments, 0.586 s)
+    >>> program.frames()[3:5]
     ['CO 1 0 0 4531 46408 -30939', 'CO 2 0 0 -4531 -16408 10939']
-    >>> [round(float(x), 3) for x in plan.at(sum(plan.durations_ms))[0]]
+    >>> [round(float(x), 3) for x in program.at(sum(program.durations_ms))[0]]
     [20.0, -10.0, 5.0]
     """
 
@@ -361,7 +361,7 @@ class OnBoardPlan:
         return self.coefficients[-1].sum(axis=1) / 1000.0
 
     def frames(self) -> list[str]:
-        """Every command body that uploads this plan (MOT per joint, then CO and SEG per segment)."""
+        """Every command body that uploads this program (MOT per joint, then CO and SEG per segment)."""
         out = [m.frame(j + 1) for j, m in enumerate(self.models)]
         for seq, (ms, c) in enumerate(zip(self.durations_ms, self.coefficients)):
             for j in range(self.joints):
@@ -377,7 +377,7 @@ class OnBoardPlan:
         return reference(self.durations_ms, self.coefficients, t_ms)
 
     def __repr__(self) -> str:
-        return f"OnBoardPlan({self.joints} joints, {len(self.durations_ms)} segments, {self.duration:.3g} s)"
+        return f"BoardProgram({self.joints} joints, {len(self.durations_ms)} segments, {self.duration:.3g} s)"
 
     def plot(self, axes=None):
         """Each joint's planned angle and velocity as the relay evaluates them, with the segments'
@@ -447,14 +447,14 @@ class TrackCore:
     function: :meth:`change` (a PWM reached a servo at a time), :meth:`advance` (step the models
     to a time), :meth:`observe` (a readout), :meth:`decide` (one tick)."""
 
-    def __init__(self, plan: OnBoardPlan, readout):
-        self.plan = plan
-        self.total = sum(plan.durations_ms)
-        goal = plan.goal
-        travel = np.abs(plan.coefficients[:, :, 1:]).sum(axis=(0, 2)) / 1000.0  # a joint the polynomials do not move is idle
+    def __init__(self, program: BoardProgram, readout):
+        self.program = program
+        self.total = sum(program.durations_ms)
+        goal = program.goal
+        travel = np.abs(program.coefficients[:, :, 1:]).sum(axis=(0, 2)) / 1000.0  # a joint the polynomials do not move is idle
         active = travel > 0.05
-        self.joints = [TrackJoint(m, int(readout[j]), goal[j], bool(active[j]), plan.mono_ms[j])
-                       for j, m in enumerate(plan.models)]
+        self.joints = [TrackJoint(m, int(readout[j]), goal[j], bool(active[j]), program.mono_ms[j])
+                       for j, m in enumerate(program.models)]
         self.changes: list[list[tuple[int, int]]] = [[] for _ in self.joints]
         self.model_ms = 0
         self.t_ref = 0.0  # ms of the plan
@@ -492,9 +492,9 @@ class TrackCore:
         P = PERIOD_MS
         ahead_ms = COMMAND_DELAY_MS + P / 2  # the middle of the command window
         mid = self.t_ref + ahead_ms * self.rate  # at the last tick's rate
-        q_mid, v_mid = self.plan.at(mid)
-        v_fast = self.plan.at(mid + LEAD_MS * self.rate)[1]
-        v_slow = self.plan.at(mid + LEAD_COAST_MS * self.rate)[1]
+        q_mid, v_mid = self.program.at(mid)
+        v_fast = self.program.at(mid + LEAD_MS * self.rate)[1]
+        v_slow = self.program.at(mid + LEAD_COAST_MS * self.rate)[1]
         v_lead = np.where(np.abs(v_slow) < np.abs(v_fast), v_slow, v_fast)  # slowing down: the coasting lag
         lag = 0.0
         for tj, qr, vr in zip(self.joints, q_mid, v_mid):
@@ -533,10 +533,10 @@ def _level(tj: TrackJoint, speed: float, direction: float) -> int:
     """The PWM for ``speed`` (°/s) by a sigma-delta between the neighbouring levels."""
     m = tj.m
     sign = 1 if (speed > 0 or (speed == 0 and direction > 0)) else -1
-    floor = abs(m.steady(sign * m.dead_band))
+    floor = abs(m.steady(sign * m.pwm_min))
     s = abs(speed)
     if s < floor:
-        low, high, frac = COAST_PWM, m.dead_band, s / floor
+        low, high, frac = COAST_PWM, m.pwm_min, s / floor
     else:
         low, frac = m.level(sign * s)
         high = low + 1
@@ -561,7 +561,7 @@ def _cut(tj: TrackJoint, ahead: TrackJoint, pwm: int, t_ref: float, direction: f
     rest_later = later.landing()
     short_now = direction * (tj.goal - rest_now)
     short_later = direction * (tj.goal - rest_later)
-    floor = abs(m.steady(int(direction) * m.dead_band))
+    floor = abs(m.steady(int(direction) * m.pwm_min))
     if abs(tj.v) > CUT_SPEED * floor and short_later > -CUT_BAND:
         return None  # still fast: the plan slows it first
     if short_now <= CUT_BAND:
@@ -586,7 +586,7 @@ def _top_up(tj: TrackJoint, ahead: TrackJoint, now: int):
         return COAST_PWM, None
     sign = 1 if error > 0 else -1
     pulse = copy.copy(ahead)
-    pulse.apply(sign * tj.m.dead_band)
+    pulse.apply(sign * tj.m.pwm_min)
     best_ms, best = 0, abs(error)
     for ms in range(1, MAX_PULSE_MS + 1):
         pulse.step()
@@ -604,4 +604,4 @@ def _top_up(tj: TrackJoint, ahead: TrackJoint, now: int):
     tj.topups += 1
     tj.state = "pulse"
     tj.until = now + COMMAND_DELAY_MS + best_ms
-    return sign * tj.m.dead_band, (best_ms, COAST_PWM)
+    return sign * tj.m.pwm_min, (best_ms, COAST_PWM)

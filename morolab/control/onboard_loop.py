@@ -86,11 +86,11 @@ class OnBoardLoop:
             raise InvalidInputError(f"run() plays a Trajectory (from ml.ptp, ml.continuous_ptp, ml.linear), got {type(trajectory).__name__}.")
         check_backend(backend, trajectory.joints)
         models = self._models(backend, trajectory.waypoints[0], models)
-        plan = self.plan(trajectory, models)
+        program = self.program(trajectory, models)
         line = None
         if trajectory.path is not None and trajectory.poses is not None:
             line = np.array([trajectory.poses[0], trajectory.poses[-1]])
-        return self._play(backend, plan, line=line, settle=settle, mode="on-board closed loop")
+        return self._play(backend, program, line=line, settle=settle, mode="on-board closed loop")
 
     def linear(self, backend, start, goal, *, settle: float = 0.3, models=None):
         """The floor-aware straight line from pose ``start`` to pose ``goal``, tracked on board
@@ -101,9 +101,9 @@ class OnBoardLoop:
         check_backend(backend, robot.joints)
         p0 = as_float_array(start, "start", unit="mm").reshape(-1)
         models = self._models(backend, robot.ik_path(p0[None, :])[0], models)
-        plan = self.line_plan(robot, start, goal, models)
+        program = self.line_program(robot, start, goal, models)
         line = np.array([p0, as_float_array(goal, "goal", unit="mm").reshape(-1)])
-        return self._play(backend, plan, line=line, settle=settle, mode="on-board closed loop, floor-aware line")
+        return self._play(backend, program, line=line, settle=settle, mode="on-board closed loop, floor-aware line")
 
     @property
     def trace(self) -> Trace | None:
@@ -135,16 +135,16 @@ class OnBoardLoop:
             raise InvalidInputError(f"models needs one MotorModel per joint ({backend.joints}), got {given!r}.")
         return given
 
-    def plan(self, trajectory, models) -> ob.OnBoardPlan:
+    def program(self, trajectory, models) -> ob.BoardProgram:
         """The segments of ``trajectory``, slowed as needed, as the relay takes them."""
         ref, k = _stretched(trajectory, self.decel_limit, self.top_speed)
         rows = [(seg.coefficients, seg.t1, seg.t1 * k) for seg in trajectory.segments]
-        return _plan(rows, models, ref, trajectory.waypoints[-1])
+        return _program(rows, models, ref, trajectory.waypoints[-1])
 
-    def line_plan(self, robot, start, goal, models) -> ob.OnBoardPlan:
+    def line_program(self, robot, start, goal, models) -> ob.BoardProgram:
         """The floor-aware line (the time law of :func:`floor_aware_line` for the models' floors)
         as cubic segments between knots LINE_KNOTS_S apart."""
-        floor = np.array([max(m.floor, abs(m.steady(-m.dead_band))) for m in models])
+        floor = np.array([max(m.v_min, abs(m.steady(-m.pwm_min))) for m in models])
         learner = ClosedLoop(servo=self.servo)
         t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(len(models), self.top_speed),
                                       margin=learner.line_margin, speed_max=learner.line_speed,
@@ -156,26 +156,26 @@ class OnBoardLoop:
         for a, b in zip(knots[:-1], knots[1:]):
             T = float(t[b] - t[a])
             rows.append((cubic_coefficients(q[a], q[b], v[a], v[b], T), T, T))
-        return _plan(rows, models, _Reference(float(t[1] - t[0]), q, v), q[-1])
+        return _program(rows, models, _Reference(float(t[1] - t[0]), q, v), q[-1])
 
     # ---- playing ---------------------------------------------------------------------------------
-    def _play(self, backend, plan: ob.OnBoardPlan, *, line, settle: float, mode: str):
+    def _play(self, backend, program: ob.BoardProgram, *, line, settle: float, mode: str):
         track = getattr(backend, "track", None) if self.where == "board" else None
-        start = plan.at(0.0)[0]
+        start = program.at(0.0)[0]
         if callable(track):  # the relay's firmware tracks on board
             self._memory.pop("trace", None)
-            return track(plan, start=start, settle=settle, mode=mode, line=line)
+            return track(program, start=start, settle=settle, mode=mode, line=line)
         backend.reset(start)
-        tracker = HostTracker(plan, backend)
+        tracker = HostTracker(program, backend)
         notes = tracker.run()
         self._memory["trace"] = tracker.trace()
-        backend.send(np.zeros(plan.joints, dtype=int))
+        backend.send(np.zeros(program.joints, dtype=int))
         backend.wait(settle)
         extra = {"line": line} if line is not None else {}
-        return backend.recording(goal=plan.goal, mode=mode, notes=tuple(notes), **extra)
+        return backend.recording(goal=program.goal, mode=mode, notes=tuple(notes), **extra)
 
 
-def _plan(rows, models, ref: _Reference, goal) -> ob.OnBoardPlan:
+def _program(rows, models, ref: _Reference, goal) -> ob.BoardProgram:
     """Segments (coefficients in seconds, their travel time t1 s, the duration s they are
     played in) as whole-millidegree normalised coefficients, each segment starting where the
     last one ends and ending on its own end."""
@@ -194,7 +194,7 @@ def _plan(rows, models, ref: _Reference, goal) -> ob.OnBoardPlan:
         end = target
     mono = ref.monotone_from(np.asarray(goal, dtype=float))
     scale = sum(durations) / 1000.0 / max(ref.duration, 1e-9)
-    return ob.OnBoardPlan(tuple(models), tuple(durations), np.array(coefficients), tuple(int(round(m * scale * 1000)) for m in mono))
+    return ob.BoardProgram(tuple(models), tuple(durations), np.array(coefficients), tuple(int(round(m * scale * 1000)) for m in mono))
 
 
 def _end_of(c: np.ndarray, T: float) -> np.ndarray:
@@ -206,11 +206,11 @@ class HostTracker:
     the readout at each tick + READ_DELAY_MS, the PWMs out onboard.COMMAND_DELAY_MS later, timed writes
     to the millisecond."""
 
-    def __init__(self, plan: ob.OnBoardPlan, backend):
+    def __init__(self, program: ob.BoardProgram, backend):
         self.backend = backend
         self.first = backend.angles()
-        self.core = ob.TrackCore(plan, self.first)
-        self.sent = [0] * plan.joints
+        self.core = ob.TrackCore(program, self.first)
+        self.sent = [0] * program.joints
         #: per tick: (now ms, readout, PWM changes the model took in (joint, ms, pwm), the
         #: decision's PWMs and timed writes, or None when the move was finished)
         self.log: list[tuple] = []
@@ -257,7 +257,7 @@ class HostTracker:
         views, log = self.views, self.log
         t = np.array([v[0] for v in views]) / 1000.0
         t_ref = np.array([v[1] for v in views]) / 1000.0
-        q_ref = np.array([self.core.plan.at(v[1])[0] for v in views])
+        q_ref = np.array([self.core.program.at(v[1])[0] for v in views])
         pwm = [entry[3] if entry[3] is not None else [0] * len(self.sent) for entry in log]
         return Trace(t, t_ref, q_ref, np.array([v[2] for v in views]), np.array([v[3] for v in views]),
                      np.array([entry[1] for entry in log]), np.array(pwm), 1.0,

@@ -370,9 +370,9 @@ class ClosedLoop:
         q0 = robot.ik_path(p0[None, :])[0]
         belief = self._calibration(backend, q0)
         if belief is not None:
-            at_dead_band = (np.arange(robot.joints), belief.dead_band())
-            floor = np.maximum(belief.ladder(np.ones(robot.joints))[1][at_dead_band],
-                               belief.ladder(-np.ones(robot.joints))[1][at_dead_band])
+            at_pwm_min = (np.arange(robot.joints), belief.pwm_min())
+            floor = np.maximum(belief.ladder(np.ones(robot.joints))[1][at_pwm_min],
+                               belief.ladder(-np.ones(robot.joints))[1][at_pwm_min])
         else:
             floor = np.full(robot.joints, self.servo.v_min * 1.3)
         t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(robot.joints, self.top_speed),
@@ -442,7 +442,7 @@ class ClosedLoop:
         clock = {"start": backend.now(), "tick": 0, "stepped": 0}
         for sign in (1.0, -1.0):
             for part, relative in ((staircase, False), (uses, True)):
-                base = belief.dead_band() if relative else np.zeros(J, dtype=int)
+                base = belief.pwm_min() if relative else np.zeros(J, dtype=int)
                 pattern = [((direction * sign * (self.coast_pwm if level is None else base + level)).astype(int), seconds)
                            for level, seconds in part]
                 if getattr(backend, "remote", False):
@@ -583,7 +583,7 @@ class ClosedLoop:
             wanted[slot] = v_r * rate + self.kp * (q_r - (x + v * ahead))
         sign = np.where(wanted[0] != 0, np.sign(wanted[0]), direction)
         _, speeds = belief.ladder(sign)
-        db = belief.dead_band()
+        db = belief.pwm_min()
         for slot in range(2):
             for j in range(J):
                 if state[j] == "track":

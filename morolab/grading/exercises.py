@@ -198,7 +198,7 @@ PWM = Exercise(
              _drawn(lambda rng: [float(rng.choice([-1, 1]) * rng.uniform(27.59, 300))], _pwm_ref, count=30, wrap=_whole),
              hidden=True, weight=2.0),
     ),
-    forbidden=("to_pwm", "PAPER", "MOROBOT", "schedule", "Servo", "servo_preset", "Line"),
+    forbidden=("to_pwm", "PAPER", "MOROBOT", "schedule", "Servo", "servo_preset", "PwmLine"),
 )
 
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._checks import as_vector
 from ..trajectory import Trajectory
-from .batch import ptp_many
+from .batch_plan import ptp_many
 from .line import DEFAULT_RESOLUTION, LinePath, line_points, line_poses, linear
 from .moves import as_waypoints, plan_waypoints
 from .options import BOUNDARY_MARGIN, MIN_STEP, PlanOptions, options_from

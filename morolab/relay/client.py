@@ -185,7 +185,7 @@ class RelayBackend(Backend):
         self._done = self._stopped = False
         self._driving = False  # the relay holds the PWMs of our last send (state DRIVE)
         self._pwm_in_flight, self._telemetry_heard, self._telemetry_ms = 0, 0.0, 0
-        self._stops = 0  # '!' sent since HELLO (mod 256): a PWM frame carries it
+        self._stop_bytes = 0  # '!' sent since HELLO (mod 256): a PWM frame carries it
         self._window: int | None = None  # bytes in flight; None: the relay's receive buffer
 
     def __repr__(self) -> str:
@@ -234,7 +234,7 @@ class RelayBackend(Backend):
     def _realtime_stop(self) -> None:
         """The real-time stop byte; the relay counts them, and a PWM carries the count."""
         self._write(b"!")
-        self._stops = (self._stops + 1) % 256
+        self._stop_bytes = (self._stop_bytes + 1) % 256
 
     def _read(self, timeout: float) -> tuple[list[proto.Reply], list[bytes]]:
         """Frames (and lines that are not frames) within ``timeout`` s; returns at the first."""
@@ -397,7 +397,7 @@ class RelayBackend(Backend):
                                 reply=reply,
                             )
                         self._seq = 0
-                        self._stops = 0
+                        self._stop_bytes = 0
                         return hello
                     heard.append(str(reply).encode())
         if heard:
@@ -474,7 +474,7 @@ class RelayBackend(Backend):
         if not self._driving:
             self.stop()
         self._commands.append((self.now(), p))
-        frame = f"PWM {self._stops} " + " ".join(map(str, p))
+        frame = f"PWM {self._stop_bytes} " + " ".join(map(str, p))
         if not self._driving:
             self._command(frame, "PWM")
             self._t_go = time.monotonic() - self._t0  # the board's clock starts with DRIVE
@@ -679,14 +679,14 @@ class RelayBackend(Backend):
                 self._status_seen = None
 
     # ---- on-board tracking -----------------------------------------------------------------
-    def track(self, plan, *, start=None, settle: float = 0.3, mode: str = "on-board closed loop", line=None,
+    def track(self, program, *, start=None, settle: float = 0.3, mode: str = "on-board closed loop", line=None,
               timeout: float | None = None) -> Recording:
-        """Let the relay track ``plan`` on board (an :class:`~morolab.control.onboard.OnBoardPlan`,
+        """Let the relay track ``program`` on board (an :class:`~morolab.control.onboard.BoardProgram`,
         which :class:`~morolab.OnBoardLoop` builds): upload each joint's motor model and the
         segments, RUN, and record until DONE. The relay reads the servos every 10 ms and sets
         the PWMs itself; the host only keeps the watchdog fed. ``start`` (°): where the plan
         starts; a robot standing more than 3° away is refused."""
-        self._check_track(plan)
+        self._check_track(program)
         self._raise_fault("track")
         self.stop()
         if start is not None:
@@ -697,15 +697,15 @@ class RelayBackend(Backend):
                                  f"{np.round(np.asarray(start, dtype=float), 1).tolist()}°: move it there first "
                                  "(backend.move_to(start)), or plan from where it is.")
         self.reset(start)
-        for body in plan.frames():
+        for body in program.frames():
             self._command(body, body.split()[0])
-        limit = 3.0 * plan.duration + 6.0 if timeout is None else float(timeout)
+        limit = 3.0 * program.duration + 6.0 if timeout is None else float(timeout)
         deadline = time.monotonic() + limit
         self._done = False
         collecting = gc.isenabled()
         gc.disable()  # no collection may silence the host for the watchdog's period
         try:
-            self._command("RUN " + " ".join(str(int(m)) for m in plan.mono_ms), "RUN")
+            self._command("RUN " + " ".join(str(int(m)) for m in program.mono_ms), "RUN")
             self._t_go = time.monotonic() - self._t0
             self._commands.append((self.now(), [0] * self.joints))
             while not self._done:
@@ -722,18 +722,18 @@ class RelayBackend(Backend):
                 gc.enable()
         self.wait(settle)
         extra = {"line": line} if line is not None else {}
-        return self.recording(goal=plan.goal, mode=mode, **extra)
+        return self.recording(goal=program.goal, mode=mode, **extra)
 
-    def _check_track(self, plan) -> None:
-        """A plan the relay can take: its segment count, and motor models on the relay's line."""
+    def _check_track(self, program) -> None:
+        """A program the relay can take: its segment count, and motor models on the relay's line."""
         try:
-            segments, models, joints = len(plan.durations_ms), plan.models, plan.joints
+            segments, models, joints = len(program.durations_ms), program.models, program.joints
         except AttributeError:
-            raise InvalidInputError(f"track() takes an OnBoardPlan (ml.OnBoardLoop().plan(...)), got {type(plan).__name__}.") from None
+            raise InvalidInputError(f"track() takes an BoardProgram (ml.OnBoardLoop().program(...)), got {type(program).__name__}.") from None
         if joints != self.joints:
-            raise InvalidInputError(f"the plan drives {joints} joints, the relay {self.joints}.")
+            raise InvalidInputError(f"the program drives {joints} joints, the relay {self.joints}.")
         if segments > proto.TRACK_SEGMENTS:
-            raise InvalidInputError(f"the plan has {segments} segments; the relay holds {proto.TRACK_SEGMENTS} per move: "
+            raise InvalidInputError(f"the program has {segments} segments; the relay holds {proto.TRACK_SEGMENTS} per move: "
                                     "use fewer via points, or split the move.")
         for j, m in enumerate(models, start=1):
             if abs(m.slope - proto.TRACK_SLOPE) > 1e-6 or abs(m.intercept - proto.TRACK_INTERCEPT) > 1e-6:

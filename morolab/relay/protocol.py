@@ -59,7 +59,7 @@ class Command(_Described):
     READ = ("READ", "-> angle...")
     TEL = ("TEL", "ms")
     PWM = ("PWM", "stops pwm...")
-    MOT = ("MOT", "joint dead_band floor gain_fwd gain_rev tau_d tau_r tau_c decel")
+    MOT = ("MOT", "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel")
     CO = ("CO", "joint first coefficient...")
     SEG = ("SEG", "seq ms -> seq free")
     RUN = ("RUN", "mono_ms...")

@@ -36,7 +36,7 @@ HARNESS = _ROOT / "build" / "sim" / "relay-sim"
 #: The servo parameters the harness takes per servo, in its order (the fields of
 #: ``morolab.sim.servo.ServoDynamics``; relay_sim.c's SERVO_FIELDS).
 SERVO_FIELDS = (
-    "dead_band", "v_at_dead_band", "slope", "intercept", "knee_pwm", "v_max", "gain",
+    "pwm_min", "v_min", "slope", "intercept", "knee_pwm", "v_max", "gain",
     "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max", "coast_decel",
     "stop_decel", "regulator_gain", "arrive_band", "brake_decel", "counts_per_rev",
 )

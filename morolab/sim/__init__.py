@@ -13,8 +13,8 @@ Many moves at once, the same dynamics and metrics as arrays:
 (50, 0)
 """
 
-from .backend import SimBackend
-from .batch import BatchMetrics, simulate_many
+from .sim_backend import SimBackend
+from .batch_run import BatchMetrics, simulate_many
 from .servo import ServoArray, ServoDynamics, servo_set
 
 __all__ = ["SimBackend", "ServoDynamics", "ServoArray", "servo_set", "simulate_many", "BatchMetrics"]

@@ -16,7 +16,7 @@ import time
 
 from ..errors import InvalidInputError
 from . import makeblock as mb
-from .backend import SimBackend
+from .sim_backend import SimBackend
 
 __all__ = ["ServoBusEmulator"]
 

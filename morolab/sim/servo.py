@@ -23,8 +23,8 @@ __all__ = ["ServoDynamics", "ServoArray", "servo_set", "steady_speed"]
 class ServoDynamics:
     """Physical parameters of one simulated Smart Servo.
 
-    Speed at a steady PWM ``p`` (|p| >= ``dead_band``):
-    ``line(p) - (line(8) - v_at_dead_band) * exp(-(|p| - 8) / knee_pwm)`` times ``gain``, capped
+    Speed at a steady PWM ``p`` (|p| >= ``pwm_min``):
+    ``line(p) - (line(8) - v_min) * exp(-(|p| - 8) / knee_pwm)`` times ``gain``, capped
     at ``v_max``; 0 inside the dead band. The line is the paper's Fig. 6 fit; the knee bends it
     down to Table 1's measured speed at PWM 8, which is why the fit disagrees with Table 1.
     The velocity follows that speed through two lags (driver, then rotor) and an acceleration
@@ -33,9 +33,9 @@ class ServoDynamics:
 
     #: |PWM| below which the motor does not turn (paper 4.1: "the minimum PWM value at which the
     #: motors rotate reliably is 8").
-    dead_band: int = 8
+    pwm_min: int = 8
     #: Speed at PWM 8, °/s (paper Table 1; 27.59 for motor 3, the paper's v_min).
-    v_at_dead_band: float = 27.59
+    v_min: float = 27.59
     #: The paper's fit above the dead band, v = slope * PWM + intercept (eq 17, Fig. 6), °/s.
     slope: float = 3.5096
     intercept: float = 8.974
@@ -76,12 +76,12 @@ class ServoDynamics:
     counts_per_rev: int = 4096
 
     def __post_init__(self) -> None:
-        for name in ("v_at_dead_band", "slope", "knee_pwm", "v_max", "gain", "reverse_gain", "tau_driver",
+        for name in ("v_min", "slope", "knee_pwm", "v_max", "gain", "reverse_gain", "tau_driver",
                      "tau_rotor", "tau_coast", "a_max", "coast_decel", "stop_decel", "regulator_gain", "arrive_band", "brake_decel"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise InvalidInputError(f"ServoDynamics.{name} must be a positive number, got {value!r}.")
-        as_count(self.dead_band, "dead_band")
+        as_count(self.pwm_min, "pwm_min")
         as_count(self.counts_per_rev, "counts_per_rev")
 
     def steady_speed(self, pwm) -> np.ndarray:
@@ -98,11 +98,11 @@ def steady_speed(pwm, servo) -> np.ndarray:
     p = np.asarray(pwm, dtype=float)
     mag = np.abs(p)
     line = servo.slope * mag + servo.intercept
-    shortfall = (servo.slope * servo.dead_band + servo.intercept) - servo.v_at_dead_band
-    speed = (line - shortfall * np.exp(-(mag - servo.dead_band) / servo.knee_pwm)) * servo.gain
+    shortfall = (servo.slope * servo.pwm_min + servo.intercept) - servo.v_min
+    speed = (line - shortfall * np.exp(-(mag - servo.pwm_min) / servo.knee_pwm)) * servo.gain
     speed = np.where(p < 0, speed * servo.reverse_gain, speed)
     speed = np.minimum(speed, servo.v_max)
-    return np.where(mag < servo.dead_band, 0.0, np.sign(p) * speed)
+    return np.where(mag < servo.pwm_min, 0.0, np.sign(p) * speed)
 
 
 #: The names of ServoDynamics' parameters, in field order.
@@ -172,7 +172,7 @@ def servo_set(joints: int, *, seed: int | None = 0, spread: float = 0.02, **over
 
     The same seed gives the same motors. ``overrides`` set any other parameter for all joints.
 
-    >>> [round(s.v_at_dead_band, 2) for s in servo_set(3, spread=0)]
+    >>> [round(s.v_min, 2) for s in servo_set(3, spread=0)]
     [26.0, 27.37, 27.59]
     """
     joints = as_count(joints, "joints")
@@ -184,8 +184,8 @@ def servo_set(joints: int, *, seed: int | None = 0, spread: float = 0.02, **over
     out = []
     for j, g in zip(range(joints), gains):
         per_joint = {}
-        if "v_at_dead_band" not in overrides:  # an explicit value wins over Table 1
-            per_joint["v_at_dead_band"] = TABLE_1[j % 3 + 1]["velocity"]
+        if "v_min" not in overrides:  # an explicit value wins over Table 1
+            per_joint["v_min"] = TABLE_1[j % 3 + 1]["velocity"]
         if "gain" not in overrides:
             per_joint["gain"] = float(max(0.5, g))
         out.append(replace(base, **per_joint))

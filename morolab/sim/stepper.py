@@ -129,7 +129,7 @@ class ServoStepper:
             self.decel[arrive] = self.brake[arrive]
             self._arriving = True
         s = self.servos
-        speed = np.minimum(self.set_speed, np.maximum(s.v_at_dead_band, s.regulator_gain * np.abs(err)))
+        speed = np.minimum(self.set_speed, np.maximum(s.v_min, s.regulator_gain * np.abs(err)))
         self.target = np.where(regulating & ~arrive, np.where(err > 0, speed, -speed), self.target)
 
     def step(self) -> None:

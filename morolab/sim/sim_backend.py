@@ -162,7 +162,7 @@ class SimBackend(Backend):
         if abs(err) <= s.arrive_band or (v != 0.0 and err * v < 0.0):
             self._mode[j] = "brake"
             return "brake", 0.0
-        speed = min(self._set_speed[j], max(s.v_at_dead_band, s.regulator_gain * abs(err)))
+        speed = min(self._set_speed[j], max(s.v_min, s.regulator_gain * abs(err)))
         return "regulate", (speed if err > 0 else -speed)
 
     def _advance(self) -> None:

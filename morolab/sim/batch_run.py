@@ -8,9 +8,9 @@ seconds; the metrics are the same array functions as :meth:`Recording.metrics
 <morolab.recording.Recording.metrics>`, fed a block of samples at a time
 (:class:`~morolab.recording.MotionStats`), so no history is kept.
 
-Moves are sorted by length and stepped together in chunks of ``CHUNK``; a move that has ended
+Moves are sorted by length and stepped together in chunks of ``RUNS_PER_CHUNK``; a move that has ended
 leaves its chunk's stepper, so none is stepped far past its end. Memory is a few arrays of
-``BLOCK x CHUNK x joints`` floats (some 25 MB at the peak) however many moves there are.
+``BLOCK x RUNS_PER_CHUNK x joints`` floats (some 25 MB at the peak) however many moves there are.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from .._checks import as_positive, as_scalar
 from ..errors import InvalidInputError
 from ..recording import MotionStats, final_errors
 from ..robots import robot as get_robot
-from ..batch import MoveBatch
+from ..move_batch import MoveBatch
 from ..trajectory import Schedule
 from .servo import ServoArray, ServoDynamics, servo_set, steady_speed
 from .stepper import ServoStepper, check_dt
@@ -32,7 +32,7 @@ from .stepper import ServoStepper, check_dt
 __all__ = ["simulate_many", "BatchMetrics"]
 
 #: Moves stepped together (more amortise numpy's cost per call, fewer stay in the CPU's cache).
-CHUNK = 1024
+RUNS_PER_CHUNK = 1024
 #: Samples handed to the metrics at a time.
 BLOCK = 64
 
@@ -147,7 +147,7 @@ def simulate_many(schedules, robot="rrr-scara", *, seeds=0, servo_sets=None, set
     ``final_stop`` and ``dt`` mean what they mean for ``SimBackend`` and ``Backend.run``.
 
     The same moves played one by one on ``SimBackend`` give the same numbers: its loop and the
-    batch's numpy stepper are the dynamics written twice for speed (see :mod:`morolab.sim.backend`)
+    batch's numpy stepper are the dynamics written twice for speed (see :mod:`morolab.sim.sim_backend`)
     and agree to the last bit; the metrics are the same functions (the jerk agrees to 1e-13).
 
     >>> import morolab as ml
@@ -298,8 +298,8 @@ def _run_chunks(programs: _Programs, servos: ServoArray, dt: float, robot) -> di
     n = len(p.end)
     order = np.argsort(p.end, kind="stable")
     columns: dict[str, Any] = {}
-    for first in range(0, n, CHUNK):
-        idx = order[first: first + CHUNK]
+    for first in range(0, n, RUNS_PER_CHUNK):
+        idx = order[first: first + RUNS_PER_CHUNK]
         for name, values in _Chunk(p, idx, servos.take(idx), dt, robot).run().items():
             if name not in columns:
                 columns[name] = None if values is None else np.empty((n,) + values.shape[1:], values.dtype)

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._checks import as_choice, as_count, as_float_array
-from ..batch import MoveBatch, Reasons
+from ..move_batch import MoveBatch, Reasons
 from ..errors import InvalidInputError, MotorLimitError, NoMotionError, TravelTimeError, UnreachableError
 from ..profiles import evaluate, segment_coefficients
 from ..robots import robot as get_robot
@@ -17,13 +17,13 @@ from .options import PlanOptions, Resolved, options_from
 from .sampling import OFFSETS, SAMPLINGS, SLOT_ARRAYS, sample_slots, slot_arrays, speed_message
 from .timing import TOLERANCE, floor_times, too_long_message
 
-__all__ = ["ptp_many", "CHUNK"]
+__all__ = ["ptp_many", "MOVES_PER_CHUNK"]
 
 #: Moves whose slots are worked out together (the moves themselves are planned all at once): it
 #: bounds the temporary arrays (a few MB) of a huge batch. Fewer would not pay: a chunk is a strided
 #: slice of the batch's slot arrays, which numpy copies through buffers, and each chunk repeats
 #: some fifty calls (measured: 2048 moves a chunk cost 0.2 us a move more than one chunk of 10,000).
-CHUNK = 16384
+MOVES_PER_CHUNK = 16384
 
 
 class _Rows(NamedTuple):
@@ -159,8 +159,8 @@ def _schedule_rows(plan: Resolved, rows: _Rows, k: int, offset: float, out: _Ref
     n, joints = rows.goal.shape
     arrays = slot_arrays(n, k, joints)
     direction = rows.direction * out.ok[:, None]
-    for i in range(0, n, CHUNK):
-        part = slice(i, min(n, i + CHUNK))
+    for i in range(0, n, MOVES_PER_CHUNK):
+        part = slice(i, min(n, i + MOVES_PER_CHUNK))
         got, too_fast = sample_slots(rows.coefficients[part], rows.t1[part], np.zeros(part.stop - i), direction[part],
                                      k, offset, plan.servos, {name: a[:, part] for name, a in arrays.items()})
         for m in np.flatnonzero(too_fast):
@@ -229,9 +229,9 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
     q0, q1 = np.asfortranarray(q0), np.asfortranarray(q1)  # joint by joint: every pass runs over all the moves
     rows = _plan_rows(plan, q0, q1, out)
     if r is not None:
-        for i in range(0, len(q0), CHUNK):
-            part = slice(i, i + CHUNK)
-            _motion_limits(r, rows.coefficients[part], rows.t1[part], out.ok[part].copy(), out.part(i, i + CHUNK))
+        for i in range(0, len(q0), MOVES_PER_CHUNK):
+            part = slice(i, i + MOVES_PER_CHUNK)
+            _motion_limits(r, rows.coefficients[part], rows.t1[part], out.ok[part].copy(), out.part(i, i + MOVES_PER_CHUNK))
     slots = _schedule_rows(plan, rows, k, OFFSETS[sampling], out)
     refused = ~out.ok
     rows.coefficients[refused] = np.nan
