@@ -81,11 +81,8 @@ def _gcf_managers():
 
 
 def _is_widget(canvas) -> bool:
-    try:
-        import ipywidgets
-    except ImportError:  # pragma: no cover - ipywidgets is a dependency
-        return False
-    return isinstance(canvas, ipywidgets.DOMWidget)
+    """An ipympl canvas is a widget (shown as such); told by its class, so viz needs no widget toolkit."""
+    return type(canvas).__module__.split(".")[0] == "ipympl"
 
 
 def _pyplot():

@@ -10,6 +10,69 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 matplotlib.use("Agg")
 
 
+# ---- markers: which tests need what (script/test --quick runs the rest) ----------------------
+# A test is marked by what it needs, found from the test itself, so a new test is marked too:
+# firmware (the relay firmware in simavr: it asks for the ``firmware`` fixture), browser
+# (chromium), grading (the sandboxed grader), notebooks (nbval), slow (pure Python, but more than
+# a few seconds: listed here by name, each with what makes it slow).
+MARKERS = {
+    "firmware": "runs the relay firmware in simavr (needs the AVR toolchain and simavr)",
+    "browser": "drives JupyterLab in chromium",
+    "grading": "grades notebooks in the grader's sandbox",
+    "notebooks": "executes a notebook under nbval",
+    "slow": "pure Python, but takes more than a few seconds",
+}
+#: Slow pure-Python tests: those that ask for one of these fixtures (the closed loop measured over
+#: the motor ensemble)...
+SLOW_FIXTURES = {"measured"}
+#: ...and these, by file and name, each with what makes it slow.
+SLOW = {
+    "test_robots.py": {"test_ik_of_fk_returns_q_or_the_documented_other_branch"},  # 100,000s of poses
+    "test_profiles.py": {"test_peak_velocity_is_exact"},  # peaks of many random segments by root finding
+    "test_sim.py": {"test_table2_ordering_holds_for_most_motor_sets"},  # 100 motor sets played
+}
+
+
+def pytest_configure(config):
+    for name, meaning in MARKERS.items():
+        config.addinivalue_line("markers", f"{name}: {meaning}")
+
+
+def _kind(item) -> str | None:
+    """The marker a test gets from what it needs (None: a quick pure-Python test)."""
+    path = Path(str(item.fspath))
+    fixtures = set(getattr(item, "fixturenames", ()))
+    if path.suffix == ".ipynb":
+        return "notebooks"
+    if "firmware" in fixtures:
+        return "firmware"
+    if path.name == "test_browser.py":
+        return "browser"
+    if path.name.startswith("test_grading"):
+        return "grading"
+    if fixtures & SLOW_FIXTURES or getattr(item, "originalname", None) in SLOW.get(path.name, ()):
+        return "slow"
+    return None
+
+
+def pytest_collection_modifyitems(config, items):
+    counts: dict[str, int] = {}
+    for item in items:
+        kind = _kind(item)
+        if kind is not None:
+            item.add_marker(kind)
+        counts[kind or "quick"] = counts.get(kind or "quick", 0) + 1
+    config.stash[_COUNTS] = counts
+
+
+_COUNTS = pytest.StashKey[dict]()
+
+
+def pytest_report_collectionfinish(config, start_path, items):
+    counts = config.stash.get(_COUNTS, {})
+    return "tests by kind: " + ", ".join(f"{n} {kind}" for kind, n in sorted(counts.items()))
+
+
 @pytest.fixture(autouse=True)
 def _close_figures():
     yield

@@ -4,6 +4,7 @@ fails when a forbidden import is added, and no logic is written twice in the pac
 from __future__ import annotations
 
 import ast
+import functools
 import re
 import shutil
 from collections import defaultdict
@@ -17,8 +18,14 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "morolab"
 
 
+@functools.lru_cache(maxsize=1)
+def _package_problems() -> list[str]:
+    """What the contract finds in the package itself (a broken copy must find that, and more)."""
+    return check_package(PACKAGE)
+
+
 def test_the_package_keeps_its_contract():
-    problems = check_package(PACKAGE)
+    problems = _package_problems()
     assert not problems, "the import contract is broken:\n" + "\n".join(problems)
 
 
@@ -43,15 +50,48 @@ def _append(path: Path, text: str) -> None:
         ("backend.py", "import morolab.sim", "room 'backend' imports 'sim'"),
         ("planner/moves.py", "from ..profiles import _horner", "private name _horner"),
         ("viz.py", "def f(robot):\n    return robot._fk", "reaches for the private robot._fk"),
-        ("planner/via.py", "from .. import widgets", "room 'planner' imports 'widgets'"),
+        ("planner/via_points.py", "from .. import widgets", "room 'planner' imports 'widgets'"),
     ],
     ids=["up", "up-in-a-function", "sideways", "absolute", "private-import", "private-reach", "from-package"],
 )
 def test_the_contract_fails_when_a_forbidden_import_is_added(copy, module, line, expected):
-    assert check_package(copy) == check_package(PACKAGE)  # the copy starts as clean as the package
+    assert check_package(copy) == _package_problems()  # the copy starts as clean as the package
     _append(copy / module, line)
     problems = check_package(copy)
     assert any(expected in p for p in problems), problems
+
+
+@pytest.mark.parametrize(
+    "module, line, expected",
+    [
+        ("planner/timing.py", "import matplotlib.pyplot as plt", "room 'planner' imports matplotlib, which only viz may use"),
+        ("viz.py", "def f():\n    import ipywidgets", "room 'viz' imports ipywidgets, which only widgets may use"),
+        ("sim/servo.py", "import serial", "room 'sim' imports serial, which only relay, sim.bus may use"),
+        ("profiles.py", "from sympy import symbols", "room 'profiles' imports sympy, which only symbolic may use"),
+        ("motor.py", "import scipy", "imports scipy, a package no room may use yet"),
+    ],
+    ids=["matplotlib", "widgets-in-viz", "pyserial", "sympy", "unknown-package"],
+)
+def test_the_contract_fails_when_a_toolkit_leaves_its_room(copy, module, line, expected):
+    assert check_package(copy) == _package_problems()
+    _append(copy / module, line)
+    assert any(expected in p for p in check_package(copy)), check_package(copy)
+
+
+@pytest.mark.parametrize(
+    "new, expected",
+    [
+        ("sim/timing.py", "2 modules named 'timing'"),
+        ("planner/profile.py", "module names 'profile' and 'profiles' are a letter apart"),
+        ("_motor.py", "module names '_motor' and 'motor' are a letter apart"),
+        ("robots/scala.py", "module names 'scala' and 'scara' are a letter apart"),
+    ],
+    ids=["same-name", "plural", "underscore", "one-letter"],
+)
+def test_the_contract_fails_on_module_names_a_newcomer_confuses(copy, new, expected):
+    assert check_package(copy) == _package_problems()
+    (copy / new).write_text('"""A module of its own."""\n')
+    assert any(expected in p for p in check_package(copy)), check_package(copy)
 
 
 def test_the_contract_fails_on_a_long_function_and_an_unknown_room(copy):
@@ -137,4 +177,69 @@ def test_the_clone_finder_sees_a_copied_function(copy):
 
 def test_no_logic_is_written_twice_in_the_package():
     clones = find_clones(PACKAGE)
+    assert not clones, "six or more lines of the same logic stand in two places:\n" + "\n".join(clones)
+
+
+# ---- and none in the firmware or its harness -------------------------------------------------
+_C_TOKEN = re.compile(r"[A-Za-z_]\w*|0[xX][0-9a-fA-F]+|\d+\.?\d*[uUlLfF]*|\"(?:\\.|[^\"\\])*\"|'(?:\\.|[^'\\])*'|\S")
+_C_KEYWORDS = {"if", "else", "for", "while", "do", "return", "switch", "case", "break", "continue", "static",
+               "const", "struct", "sizeof", "void", "int", "unsigned", "char", "bool", "true", "false"}
+
+
+def _c_shape(line: str) -> str:
+    out = []
+    for tok in _C_TOKEN.findall(line):
+        if tok[0] in "\"'":
+            out.append("S")
+        elif tok[0].isdigit():
+            out.append("N")
+        elif tok[0].isalpha() or tok[0] == "_":
+            out.append(tok if tok in _C_KEYWORDS else "n")
+        else:
+            out.append(tok)
+    return " ".join(out)
+
+
+def _c_code_lines(path: Path) -> list[tuple[int, str]]:
+    """(line number, shape) of each line of C/C++ logic: the indented lines of function bodies,
+    without comments, blank lines, lone braces, preprocessor lines and data-table rows (lines of
+    numbers, strings and commas). Declarations at file level (signatures among them) are not logic."""
+    text = re.sub(r"/\*.*?\*/", lambda m: "\n" * m.group(0).count("\n"), path.read_text(), flags=re.S)
+    out = []
+    for i, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("//", 1)[0].strip()
+        if not raw[:1].isspace() or len(line) <= 3 or line.startswith("#"):
+            continue
+        shape = _c_shape(line)
+        if set(shape.split()) <= {"N", "S", ",", "{", "}", "-", "(", ")", "n"} and "N" in shape and "(" not in shape:
+            continue  # a row of a data table
+        out.append((i, shape))
+    return out
+
+
+def find_c_clones(root: Path, window: int = 6) -> list[str]:
+    """Places in the firmware and its harness where ``window`` consecutive logic lines have the
+    same shape as elsewhere."""
+    seen: dict[tuple[str, ...], list[tuple[str, int]]] = defaultdict(list)
+    files = sorted(p for p in root.rglob("*") if p.suffix in (".c", ".cpp", ".h", ".ino"))
+    for path in files:
+        lines = _c_code_lines(path)
+        for k in range(len(lines) - window + 1):
+            chunk = tuple(shape for _, shape in lines[k : k + window])
+            if len(set(chunk)) < 3:
+                continue
+            seen[chunk].append((str(path.relative_to(root.parent)), lines[k][0]))
+    return [" ~ ".join(f"{f}:{n}" for f, n in places) for places in seen.values() if len(places) > 1]
+
+
+def test_the_c_clone_finder_sees_a_copied_function(tmp_path):
+    source = (ROOT / "arduino" / "morolab_relay" / "track_core.cpp").read_text()
+    (tmp_path / "fw").mkdir()
+    (tmp_path / "fw" / "a.cpp").write_text(source)
+    (tmp_path / "fw" / "b.cpp").write_text(source.replace("track_", "copied_"))
+    assert any("a.cpp" in c and "b.cpp" in c for c in find_c_clones(tmp_path / "fw"))
+
+
+def test_no_logic_is_written_twice_in_the_firmware():
+    clones = find_c_clones(ROOT / "arduino")
     assert not clones, "six or more lines of the same logic stand in two places:\n" + "\n".join(clones)

@@ -29,7 +29,7 @@ from .options import BOUNDARY_MARGIN, MIN_STEP, PlanOptions, options_from
 from .poses import as_pose, as_poses, joints_for_poses, no_branch
 from .sampling import SAMPLINGS, schedule
 from .timing import t1_max
-from .via import via_velocities
+from .via_points import via_velocities
 
 __all__ = [
     "MIN_STEP",

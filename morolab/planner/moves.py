@@ -32,7 +32,7 @@ from ..profiles import Segment, peak_speeds, segment_coefficients, speed_bound
 from ..trajectory import Trajectory
 from .options import PlanOptions, Resolved
 from .timing import durations, floor_times
-from .via import through_velocities
+from .via_points import through_velocities
 
 __all__ = ["Moves", "split_moves", "plan_waypoints", "speed_problems", "as_waypoints", "no_motion_message", "held_notes"]
 
