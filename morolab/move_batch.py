@@ -6,41 +6,139 @@ per move (made by :func:`morolab.ptp_many`). Row i holds exactly what ``ml.ptp``
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
 from .profiles import Segment, peak_speeds
 from .trajectory import Schedule, Trajectory
 
-__all__ = ["MoveBatch", "Reasons"]
+__all__ = ["MoveBatch", "Reasons", "Refusal", "Notes"]
 
 
-class Reasons(Sequence):
-    """Why each move was refused ("" for a planned move), worded on first reading: the words for
-    an unreachable pose cost an IK explanation each, which a map of thousands of targets need
-    not pay unless someone asks."""
+def _row(numbers: Mapping[str, np.ndarray], k: int) -> dict:
+    """Row k of each array of ``numbers``, by name: one move's numbers, as its words take them."""
+    return {name: values[k] for name, values in numbers.items()}
 
-    def __init__(self, texts: list[str], later: dict[int, Callable[[], str]] | None = None):
-        self._texts = list(texts)
-        self._later = dict(later or {})
+
+@dataclass(frozen=True)
+class Refusal:
+    """One way moves are refused: the ``error`` the single call raises and the ``words`` it
+    says, a function of one move's ``numbers``. Each array of ``numbers`` holds one row per move
+    of the batch, or, with ``rows`` (move indices, ascending), one row per move listed there.
+
+    >>> import numpy as np
+    >>> too_long = Refusal(ValueError, lambda t: f"t = {t:g} s is too long", {"t": np.array([2.5, 4.0])},
+    ...                    rows=np.array([3, 7]))
+    >>> too_long.reason(7)
+    't = 4 s is too long'
+    """
+
+    error: type
+    words: Callable[..., str]
+    numbers: Mapping[str, np.ndarray]
+    rows: np.ndarray | None = None
+
+    def reason(self, i: int) -> str:
+        """The sentence for move i (one of ``rows``, when they are given)."""
+        return self.words(**_row(self.numbers, i if self.rows is None else int(np.searchsorted(self.rows, i))))
+
+
+class _Worded(Sequence):
+    """A sentence (or tuple of them) per move, worded on first reading and kept."""
+
+    def __init__(self, n: int):
+        self._n, self._read = n, {}
+
+    def _words(self, i: int):
+        raise NotImplementedError  # pragma: no cover - each subclass words its moves
 
     def __len__(self) -> int:
-        return len(self._texts)
+        return self._n
 
     def __getitem__(self, i):
         if isinstance(i, slice):
-            return [self[k] for k in range(*i.indices(len(self)))]
-        if i in self._later or (i < 0 and i + len(self) in self._later):
-            k = i % len(self)
-            self._texts[k] = self._later.pop(k)()
-        return self._texts[i]
+            return [self[k] for k in range(*i.indices(self._n))]
+        if not -self._n <= i < self._n:
+            raise IndexError(f"move {i} is not in this batch of {self._n}.")
+        i = int(i) % self._n
+        if i not in self._read:
+            self._read[i] = self._words(i)
+        return self._read[i]
 
     def __eq__(self, other) -> bool:
         return isinstance(other, Sequence) and len(other) == len(self) and all(a == b for a, b in zip(self, other))
 
+
+class Reasons(_Worded):
+    """Why each move was refused ("" for a planned move), the single call's error message.
+
+    Kept as a code per move, ``codes`` (0: planned; c: refused for ``kinds[c - 1]``, a
+    :class:`Refusal` holding the numbers in arrays), and worded only when read: a batch of ten
+    thousand moves pays nothing for the sentences nobody asks for. ``errors[i]`` is the error
+    class of move i (None for a planned move).
+
+    >>> import morolab as ml
+    >>> reasons = ml.ptp_many([0, 0, 0], [[53, 18, 30], [90, 1, 1], [0.2, 0, 0]]).reasons
+    >>> reasons
+    Reasons(3 moves, 2 refused)
+    >>> reasons.codes, [kind.error.__name__ for kind in reasons.kinds]
+    (array([0, 2, 1], dtype=uint8), ['NoMotionError', 'MotorLimitError'])
+    >>> reasons[1].split(", but")[0]
+    'joint 1 would need 3712.2 °/s to move 90° in 0.03625 s'
+    >>> reasons.errors[1].__name__, reasons[0]
+    ('MotorLimitError', '')
+    """
+
+    def __init__(self, codes: np.ndarray, kinds: Sequence[Refusal]):
+        super().__init__(len(codes))
+        self.codes = np.asarray(codes)
+        self.kinds = tuple(kinds)
+        self.errors = _Errors(self.codes, (None,) + tuple(k.error for k in self.kinds))
+
+    def _words(self, i: int) -> str:
+        code = int(self.codes[i])
+        return self.kinds[code - 1].reason(i) if code else ""
+
     def __repr__(self) -> str:
-        return f"Reasons({len(self)} moves, {sum(1 for i in range(len(self)) if i in self._later or self._texts[i])} refused)"
+        return f"Reasons({len(self)} moves, {int(np.count_nonzero(self.codes))} refused)"
+
+
+class _Errors(Sequence):
+    """The error class of each move's code (None for a planned move)."""
+
+    def __init__(self, codes: np.ndarray, classes: tuple):
+        self._codes, self._classes = codes, classes
+
+    def __len__(self) -> int:
+        return len(self._codes)
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self._classes[c] for c in self._codes[i]]
+        return self._classes[self._codes[i]]
+
+    def __iter__(self):
+        return iter(np.array(self._classes, dtype=object)[self._codes].tolist())
+
+    def __repr__(self) -> str:
+        return repr(tuple(self))
+
+
+class Notes(_Worded):
+    """The notes on each move's held joints (a tuple of sentences; () where none is held): the
+    moves ``held`` (a mask), worded when read by ``words`` from one move's ``numbers``, arrays
+    with one row per move."""
+
+    def __init__(self, held: np.ndarray, words: Callable[..., tuple[str, ...]], numbers: Mapping[str, np.ndarray]):
+        super().__init__(len(held))
+        self.held, self.words, self.numbers = held, words, numbers
+
+    def _words(self, i: int) -> tuple[str, ...]:
+        return self.words(**_row(self.numbers, i)) if self.held[i] else ()
+
+    def __repr__(self) -> str:
+        return f"Notes({len(self)} moves, {int(np.count_nonzero(self.held))} with held joints)"
 
 
 @dataclass(frozen=True, repr=False)
@@ -53,7 +151,9 @@ class MoveBatch:
     ``coefficients`` (N, joints, 4 or 6). Per move and slot (N, k, joints): the schedule's
     ``planned`` and commanded ``velocity``, ``pwm`` and ``raised``; ``slot_t`` and ``sample_t``
     (N, k). ``ok`` marks the moves that were planned; ``reasons[i]`` says why move i was
-    refused (the single call's error message) and ``errors[i]`` names that error.
+    refused (the single call's error message, worded when read from a code per move and its
+    numbers: :class:`Reasons`) and ``errors[i]`` names that error; ``notes[i]`` holds the
+    notes ``ml.ptp`` makes on the move's held joints.
 
     >>> import morolab as ml
     >>> batch = ml.ptp_many([0, 0, 0], [[53, 18, 30], [10, 0.4, 5], [0.2, 0, 0]], slots=10)
@@ -91,9 +191,8 @@ class MoveBatch:
     pwm: np.ndarray
     raised: np.ndarray
     ok: np.ndarray
-    reasons: Sequence[str]
-    errors: tuple[type | None, ...]
-    notes: tuple[tuple[str, ...], ...] = field(default=())
+    reasons: Reasons
+    notes: Sequence[tuple[str, ...]] = field(default=())
     robot: Any = None
     poses: np.ndarray | None = None
 
@@ -103,6 +202,11 @@ class MoveBatch:
     @property
     def joints(self) -> int:
         return self.start.shape[1]
+
+    @property
+    def errors(self) -> Sequence[type | None]:
+        """The error class each move was refused with (None for a planned move)."""
+        return self.reasons.errors
 
     @property
     def refused(self) -> list[tuple[int, str, str]]:

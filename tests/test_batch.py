@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import example, given, settings
+from hypothesis import event, example, given, settings
 from hypothesis import strategies as st
 
 import morolab as ml
@@ -24,28 +24,43 @@ def _single(start, goal, slots, **kw):
             return err, None
 
 
+def assert_same_bits(mine, theirs, what: str) -> None:
+    """Equal to the last bit: the same dtype, shape and bytes (so -0.0 is not 0.0, and NaN is NaN)."""
+    a, b = np.asarray(mine), np.asarray(theirs)
+    assert (a.dtype, a.shape) == (b.dtype, b.shape), f"{what}: {a.dtype} {a.shape} against {b.dtype} {b.shape}"
+    assert np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes(), f"{what}: {a!r} against {b!r}"
+
+
+SEGMENT_FIELDS = ("coefficients", "t1", "q0", "q1", "v0", "v1", "a0", "a1")
+SCHEDULE_ARRAYS = ("t", "sample_t", "planned", "velocity", "pwm", "raised", "segment", "start", "goal")
+
+
 def assert_rows_match(batch, starts, goals, slots=10, **kw):
+    """Every row of the batch is the single ptp + schedule call's result to the last bit, or its
+    refusal: the same error class and the same sentence."""
     starts = np.broadcast_to(np.asarray(starts, dtype=float), np.shape(goals))
     for i, (a, b) in enumerate(zip(starts, np.asarray(goals, dtype=float))):
         move, sched = _single(a, b, slots, **kw)
         if isinstance(move, ml.MorolabError):
             assert not batch.ok[i], f"move {i}: the single call refused ({move}) but the batch planned it"
             assert batch.errors[i] is type(move) and batch.reasons[i] == str(move), (i, batch.reasons[i], str(move))
-            with pytest.raises(type(move)):
+            with pytest.raises(type(move)) as raised:
                 batch.trajectory(i)
+            assert str(raised.value) == str(move)
             continue
         assert batch.ok[i], f"move {i}: the batch refused ({batch.reasons[i]}) what the single call planned"
+        assert batch.errors[i] is None and batch.reasons[i] == ""
         got = batch.trajectory(i)
-        np.testing.assert_allclose(got.segments[0].coefficients, move.segments[0].coefficients, rtol=1e-12, atol=1e-12)
-        assert got.duration == pytest.approx(move.duration, rel=1e-14)
-        np.testing.assert_array_equal(got.moving, move.moving)
-        np.testing.assert_allclose(got.t1_max, move.t1_max, rtol=1e-14)
-        assert got.notes == move.notes and repr(got) == repr(move)
+        for name in SEGMENT_FIELDS:
+            assert_same_bits(getattr(got.segments[0], name), getattr(move.segments[0], name), f"move {i}: {name}")
+        for name in ("moving", "t1_max", "poses"):
+            assert_same_bits(getattr(got, name), getattr(move, name), f"move {i}: {name}")
+        assert got.notes == move.notes and repr(got) == repr(move) and got.robot is move.robot
         mine = batch.schedule(i)
-        np.testing.assert_array_equal(mine.pwm, sched.pwm, err_msg=f"move {i}: PWM differs")
-        np.testing.assert_array_equal(mine.raised, sched.raised)
-        np.testing.assert_allclose(mine.t, sched.t, rtol=1e-13, atol=1e-15)
-        np.testing.assert_allclose(mine.velocity, sched.velocity, rtol=1e-12, atol=1e-12)
+        for name in SCHEDULE_ARRAYS:
+            assert_same_bits(getattr(mine, name), getattr(sched, name), f"move {i}: schedule's {name}")
+        assert (mine.duration, mine.slots, mine.sampling, mine.servos) == (sched.duration, sched.slots, sched.sampling,
+                                                                         sched.servos)
         assert repr(mine) == repr(sched)
 
 
@@ -66,6 +81,65 @@ def test_a_batch_equals_its_single_moves(rows, profile, t1, servo, slots):
     batch = ml.ptp_many(starts, goals, profile=profile, t1=t1, servo=servo, slots=slots)
     assert len(batch) == len(rows)
     assert_rows_match(batch, starts, goals, slots, profile=profile, t1=t1, servo=servo)
+
+
+@st.composite
+def ordinary_moves(draw):
+    """Moves as an ordinary workload has them, unfiltered: start and goal uniform in [-90, 90]°
+    per joint, so some are too fast for the servo; a joint may also move less than a degree
+    (held) or not at all, and a move may have no joint that moves a whole degree."""
+    n = draw(st.integers(1, 40))
+    angle = st.floats(-90, 90, allow_nan=False)
+    twitch = st.one_of(st.just(0.0), st.floats(-0.999, 0.999, allow_nan=False))
+    starts = np.array(draw(st.lists(st.tuples(angle, angle, angle), min_size=n, max_size=n)))
+    goals = starts.copy()
+    for i in range(n):
+        for j in range(3):
+            small = draw(st.integers(0, 5)) == 0  # one joint in six twitches or holds
+            goals[i, j] = starts[i, j] + draw(twitch) if small else draw(angle)
+    return starts, goals
+
+
+@settings(max_examples=60, deadline=None)
+@given(ordinary_moves(), st.sampled_from(["cubic", "quintic"]))
+# refused for speed, a joint held, and no joint moving a whole degree, in one batch
+@example((np.array([[-90.0, 0, 90], [10, 20, 30], [5, 5, 5]]),
+          np.array([[90.0, 1, -90], [10.4, 60, -30], [5.5, 5, 4.2]])), "cubic")
+def test_an_ordinary_workload_equals_its_single_moves(moves, profile):
+    """ptp_many on unfiltered moves: row i is ml.schedule(ml.ptp(starts[i], goals[i]), 10) to the
+    last bit, and a refused row carries the single call's error class and sentence."""
+    starts, goals = moves
+    batch = ml.ptp_many(starts, goals, profile=profile)
+    np.testing.assert_array_equal(batch.reasons.codes != 0, ~batch.ok)
+    for name in sorted({e.__name__ for e in batch.errors if e is not None} | ({"held"} if any(batch.notes) else set())):
+        event(name)  # --hypothesis-show-statistics: how many examples had each
+    assert_rows_match(batch, starts, goals, 10, profile=profile)
+
+
+def test_the_reasons_are_worded_only_when_read(monkeypatch):
+    """A batch keeps a code and numbers per refused move; the sentence is made when read, once."""
+    worded = []
+
+    def counted(*args, **kwargs):
+        worded.append(args)
+        return ml.planner.moves.speed_words(*args, **kwargs)
+
+    monkeypatch.setattr(ml.planner.batch_plan, "speed_words", counted)
+    batch = ml.ptp_many([0, 0, 0], [[90, 1, 1], [53, 18, 30], [-90, -2, 1]])
+    assert list(batch.ok) == [False, True, False] and worded == []
+    assert batch.reasons.codes[0] == batch.reasons.codes[2] != 0
+    kind = batch.reasons.kinds[batch.reasons.codes[2] - 1]
+    assert kind.error is ml.MotorLimitError and list(kind.rows) == [0, 2] and kind.numbers["joint"].tolist() == [0, 0]
+    first = batch.reasons[2]
+    assert first.startswith("joint 1 would need") and len(worded) == 1
+    assert batch.reasons[-1] is first and len(worded) == 1  # kept, not worded again
+    assert batch.reasons[:2] == [batch.reasons[0], ""] and len(worded) == 2
+    assert repr(batch.reasons) == "Reasons(3 moves, 2 refused)"
+    assert list(batch.errors) == [ml.MotorLimitError, None, ml.MotorLimitError]
+    assert batch.errors[1:] == [None, ml.MotorLimitError]
+    assert repr(batch.notes) == "Notes(3 moves, 0 with held joints)" and batch.notes[1] == ()
+    with pytest.raises(IndexError, match="move 3 is not in this batch of 3"):
+        batch.reasons[3]
 
 
 def test_every_kind_of_refusal_is_reported_per_move():

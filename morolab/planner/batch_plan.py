@@ -3,16 +3,17 @@ and :func:`schedule` (the same functions, on arrays of moves), with refusals rep
 
 from __future__ import annotations
 
+from functools import partial
 from typing import NamedTuple
 
 import numpy as np
 
 from .._checks import as_choice, as_count, as_float_array
-from ..move_batch import MoveBatch, Reasons
+from ..move_batch import MoveBatch, Notes, Reasons, Refusal
 from ..errors import InvalidInputError, MotorLimitError, NoMotionError, TravelTimeError, UnreachableError
 from ..profiles import evaluate, segment_coefficients
 from ..robots import robot as get_robot
-from .moves import held_notes, no_motion_message, speed_problems
+from .moves import held_notes, no_motion_message, speed_problems, speed_words
 from .options import PlanOptions, Resolved, options_from
 from .sampling import OFFSETS, SAMPLINGS, SLOT_ARRAYS, sample_slots, slot_arrays, speed_message
 from .timing import TOLERANCE, floor_times, too_long_message
@@ -38,43 +39,32 @@ class _Rows(NamedTuple):
     coefficients: np.ndarray
     a0: np.ndarray
     a1: np.ndarray
-    notes: list
+    notes: Notes
 
 
 class _Refusals:
-    """The first reason each move is refused for, and its error class."""
+    """The first reason each move is refused for: a code per move, each code a :class:`Refusal`
+    (its error class, its words and their numbers, in arrays)."""
 
     def __init__(self, n: int):
-        self.reasons = [""] * n
-        self.errors: list[type | None] = [None] * n
         self.ok = np.ones(n, dtype=bool)
-        self.later: dict[int, object] = {}
+        self.codes = np.zeros(n, dtype=np.uint8)
+        self.kinds: list[Refusal] = []
 
-    def refuse(self, i: int, error: type, reason: str) -> None:
-        if self.ok[i]:
-            self.errors[i], self.reasons[i] = error, reason
-            self.ok[i] = False
+    def refuse(self, refused: np.ndarray, kind: Refusal) -> None:
+        """Refuse the moves marked in ``refused`` (a mask over the batch) that no earlier step
+        refused, for ``kind``."""
+        new = refused & self.ok
+        if new.any():
+            self.kinds.append(kind)
+            self.codes[new] = len(self.kinds)
+            self.ok &= ~new
 
-    def refuse_later(self, i: int, error: type, words) -> None:
-        """Refuse move i now; ``words()`` gives the reason when it is first read."""
-        if self.ok[i]:
-            self.errors[i] = error
-            self.ok[i] = False
-            self.later[i] = words
-
-    def part(self, start: int, stop: int) -> "_Part":
-        return _Part(self, start, min(stop, len(self.ok)))
-
-
-class _Part:
-    """The refusals of moves start..stop of a batch, indexed from 0."""
-
-    def __init__(self, whole: _Refusals, start: int, stop: int):
-        self.whole, self.start = whole, start
-        self.ok = whole.ok[start:stop]  # a view: refusals show at once
-
-    def refuse(self, i: int, error: type, reason: str) -> None:
-        self.whole.refuse(self.start + i, error, reason)
+    def refuse_rows(self, kind: Refusal) -> None:
+        """Refuse the moves of ``kind.rows``."""
+        refused = np.zeros_like(self.ok)
+        refused[kind.rows] = True
+        self.refuse(refused, kind)
 
 
 def _pairs(starts, goals, name0: str, name1: str, width: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -103,25 +93,21 @@ def _joints_from_poses(robot, p0: np.ndarray, p1: np.ndarray, branch, out: _Refu
     q1 = np.zeros_like(q0)
     first = robot.reachable(p0, branch=branch)
     reach = first & robot.reachable(p1, branch=branch)
-    for i in np.flatnonzero(~reach):
-        out.refuse_later(int(i), UnreachableError, _ik_words(robot, p0[i] if not first[i] else p1[i], branch))
+    out.refuse(~reach, Refusal(UnreachableError, partial(_ik_words, robot, branch),
+                               {"pose": np.where(first[:, None], p1, p0)}))  # ptp solves the start first
     if reach.any():
         q0[reach] = robot.ik(p0[reach], branch=branch)
         q1[reach] = robot.ik(p1[reach], branch=branch, near=q0[reach])
     return q0, q1
 
 
-def _ik_words(robot, pose: np.ndarray, branch):
-    """What ptp would say of an unreachable pose: the robot's own IK error."""
-
-    def words() -> str:
-        try:
-            robot.ik(pose, branch=branch)
-        except UnreachableError as err:
-            return str(err)
-        return "unreachable"  # pragma: no cover - reachable() and ik() agree
-
-    return words
+def _ik_words(robot, branch, pose: np.ndarray) -> str:
+    """What ptp says of an unreachable pose: the robot's own IK error."""
+    try:
+        robot.ik(pose, branch=branch)
+    except UnreachableError as err:
+        return str(err)
+    return "unreachable"  # pragma: no cover - reachable() and ik() agree
 
 
 def _travel_times(t1, limits: np.ndarray, out: _Refusals) -> np.ndarray:
@@ -131,25 +117,42 @@ def _travel_times(t1, limits: np.ndarray, out: _Refusals) -> np.ndarray:
     asked = np.broadcast_to(as_float_array(t1, "t1", unit="s"), limits.shape).astype(float)
     if (asked <= 0).any():
         raise InvalidInputError(f"t1 must be a positive time in seconds, got {float(asked[asked <= 0][0]):g}.")
-    for i in np.flatnonzero(asked > limits * (1 + TOLERANCE)):
-        if np.isfinite(limits[i]):
-            out.refuse(int(i), TravelTimeError, too_long_message(asked[i], limits[i]))
+    too_long = (asked > limits * (1 + TOLERANCE)) & np.isfinite(limits)  # no finite limit: nothing moves
+    out.refuse(too_long, Refusal(TravelTimeError, too_long_message, {"total": asked, "limit": limits}))
     return np.minimum(asked, limits)  # as ptp: the time asked, at most t1,max
 
 
-def _motion_limits(robot, coefficients, times, ok, out: _Refusals) -> None:
-    """Refuse a move that leaves the robot's joint limits between its in-limit ends."""
-    s = np.linspace(0.0, 1.0, 33)
-    t = times[:, None] * s[None, :]
+def _motion_limits(robot, coefficients, times, ok) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The moves (of those ``ok``) that leave the robot's joint limits between their in-limit
+    ends, sampled at the instants :meth:`Trajectory.on` checks, and where each first does: its
+    indices, the time and the joint angles there."""
+    t = np.linspace(0.0, times, 33, axis=1)
     q = evaluate(coefficients[:, None, :, :], t[:, :, None], outer=False)  # (N, 33, joints)
     bad = ~robot.within_limits(np.nan_to_num(q)) & ok[:, None]
-    for i in np.flatnonzero(bad.any(axis=1)):
-        k = int(np.argmax(bad[i]))
-        out.refuse(int(i), UnreachableError, (
-            f"the planned motion breaks the {robot.name}'s limits at t = {t[i, k]:.4g} s although every "
-            f"waypoint is inside: {robot.limit_problem(q[i, k])}. Move the via points away from the "
-            "limit, or use fewer of them."
-        ))
+    rows = np.flatnonzero(bad.any(axis=1))
+    k = np.argmax(bad[rows], axis=1)
+    return rows, t[rows, k], q[rows, k]
+
+
+def _limit_words(robot, t: float, q: np.ndarray) -> str:
+    """What Trajectory.on says of a move that swings out of the limits at time t, at angles q."""
+    return (
+        f"the planned motion breaks the {robot.name}'s limits at t = {t:.4g} s although every "
+        f"waypoint is inside: {robot.limit_problem(q)}. Move the via points away from the "
+        "limit, or use fewer of them."
+    )
+
+
+def _check_motion(robot, rows: "_Rows", out: _Refusals) -> None:
+    """The motion-limit check of every move, a chunk at a time, refusing those that break them."""
+    found = []
+    for i in range(0, len(rows.t1), MOVES_PER_CHUNK):
+        part = slice(i, i + MOVES_PER_CHUNK)
+        bad, t, q = _motion_limits(robot, rows.coefficients[part], rows.t1[part], out.ok[part])
+        found.append((bad + i, t, q))
+    bad, t, q = (np.concatenate(x) for x in zip(*found))
+    if bad.size:
+        out.refuse_rows(Refusal(UnreachableError, partial(_limit_words, robot), {"t": t, "q": q}, rows=bad))
 
 
 def _schedule_rows(plan: Resolved, rows: _Rows, k: int, offset: float, out: _Refusals) -> dict[str, np.ndarray]:
@@ -159,27 +162,34 @@ def _schedule_rows(plan: Resolved, rows: _Rows, k: int, offset: float, out: _Ref
     n, joints = rows.goal.shape
     arrays = slot_arrays(n, k, joints)
     direction = rows.direction * out.ok[:, None]
+    too_fast = np.zeros(n, dtype=bool)
     for i in range(0, n, MOVES_PER_CHUNK):
         part = slice(i, min(n, i + MOVES_PER_CHUNK))
-        got, too_fast = sample_slots(rows.coefficients[part], rows.t1[part], np.zeros(part.stop - i), direction[part],
-                                     k, offset, plan.servos, {name: a[:, part] for name, a in arrays.items()})
-        for m in np.flatnonzero(too_fast):
-            out.refuse(i + int(m), MotorLimitError, speed_message(got["velocity"][m], got["slot_t"][m], plan.servos))
-            got["pwm"][m] = 0
-    return {name: arrays[name].swapaxes(0, 1) for name in SLOT_ARRAYS}
+        _, too_fast[part] = sample_slots(rows.coefficients[part], rows.t1[part], np.zeros(part.stop - i),
+                                         direction[part], k, offset, plan.servos,
+                                         {name: a[:, part] for name, a in arrays.items()})
+    slots = {name: arrays[name].swapaxes(0, 1) for name in SLOT_ARRAYS}
+    if too_fast.any():
+        out.refuse(too_fast, Refusal(MotorLimitError, partial(speed_message, servos=plan.servos),
+                                     {"velocity": slots["velocity"], "t": slots["slot_t"]}))
+        slots["pwm"][too_fast] = 0
+    return slots
+
+
+def _held_words(step: float, delta: np.ndarray, moves: np.ndarray, at: np.ndarray) -> tuple[str, ...]:
+    """The notes ptp makes on a move's held joints."""
+    return tuple(held_notes(delta, moves, at, step))
 
 
 def _plan_rows(plan: Resolved, q0: np.ndarray, q1: np.ndarray, out: _Refusals) -> _Rows:
     """Steps 1-5 of :mod:`.moves` on N one-segment moves at once."""
     delta = q1 - q0
     moving = np.abs(delta) >= plan.min_step
-    for i in np.flatnonzero(~moving.any(axis=1)):
-        out.refuse(int(i), NoMotionError, no_motion_message(plan.min_step, "in this move", q0[i], q1[i]))
+    out.refuse(~moving.any(axis=1), Refusal(NoMotionError, partial(no_motion_message, plan.min_step, "in this move"),
+                                            {"start": q0, "goal": q1}))
     goal = np.where(moving, q1, q0)
-    held = ~moving & (delta != 0)
-    notes = [()] * len(q0)
-    for i in np.flatnonzero(held.any(axis=1)):
-        notes[i] = tuple(held_notes(delta[i], moving[i], q0[i], plan.min_step))
+    held = (~moving & (delta != 0)).any(axis=1)
+    notes = Notes(held, partial(_held_words, plan.min_step), {"delta": delta, "moves": moving, "at": q0})
     travel = goal - q0
     limits = floor_times(np.abs(travel), moving, plan.v_min).min(axis=1)
     times = _travel_times(plan.t1, limits, out)
@@ -188,8 +198,10 @@ def _plan_rows(plan: Resolved, q0: np.ndarray, q1: np.ndarray, out: _Refusals) -
     rest = direction * (plan.v_min - plan.boundary_margin)
     zero = np.zeros_like(q0)
     coefficients, a0, a1 = segment_coefficients(plan.profile, q0, goal, rest, rest, zero, zero, times)
-    for i, problem in speed_problems(coefficients, times, q0, goal, moving, plan, many_segments=False).items():
-        out.refuse(i, MotorLimitError, problem)
+    problems = speed_problems(coefficients, times, q0, goal, moving, plan)
+    if problems.rows.size:
+        words = partial(speed_words, plan.servos)
+        out.refuse_rows(Refusal(MotorLimitError, words, problems.numbers(), rows=problems.rows))
     return _Rows(goal, moving, limits, times, direction, rest, coefficients, a0, a1, notes)
 
 
@@ -229,15 +241,13 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
     q0, q1 = np.asfortranarray(q0), np.asfortranarray(q1)  # joint by joint: every pass runs over all the moves
     rows = _plan_rows(plan, q0, q1, out)
     if r is not None:
-        for i in range(0, len(q0), MOVES_PER_CHUNK):
-            part = slice(i, i + MOVES_PER_CHUNK)
-            _motion_limits(r, rows.coefficients[part], rows.t1[part], out.ok[part].copy(), out.part(i, i + MOVES_PER_CHUNK))
+        _check_motion(r, rows, out)
     slots = _schedule_rows(plan, rows, k, OFFSETS[sampling], out)
     refused = ~out.ok
     rows.coefficients[refused] = np.nan
     return MoveBatch(
         plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, rows.goal, rows.moving,
         np.where(refused, np.nan, rows.t1), rows.t1_max, rows.rest, rows.rest.copy(order="K"), rows.a0, rows.a1,
-        rows.coefficients, *(slots[name] for name in SLOT_ARRAYS), out.ok.copy(), Reasons(out.reasons, out.later),
-        tuple(out.errors), tuple(rows.notes), r, poses,
+        rows.coefficients, *(slots[name] for name in SLOT_ARRAYS), out.ok.copy(), Reasons(out.codes, out.kinds),
+        rows.notes, r, poses,
     )

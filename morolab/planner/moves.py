@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,7 +35,8 @@ from .options import PlanOptions, Resolved
 from .timing import durations, floor_times
 from .via import through_velocities
 
-__all__ = ["Moves", "split_moves", "plan_waypoints", "speed_problems", "as_waypoints", "no_motion_message", "held_notes"]
+__all__ = ["Moves", "split_moves", "plan_waypoints", "SpeedProblems", "speed_problems", "speed_words", "as_waypoints",
+           "no_motion_message", "held_notes"]
 
 
 def _joint(j: int) -> str:
@@ -135,10 +137,29 @@ def warn_small_moves(notes: tuple[str, ...], stacklevel: int) -> None:
         )
 
 
+class SpeedProblems(NamedTuple):
+    """The segments that need more speed than a servo has (``rows``, ascending) and, one per
+    row, the numbers :func:`speed_words` says why with: the first ``joint`` too fast and the
+    ``peak`` (°/s) it would need to move ``distance`` (°) in ``time`` (s), and the ``shortest``
+    joint, whose ``shortest_distance`` (°) at v_min set that time."""
+
+    rows: np.ndarray
+    joint: np.ndarray
+    peak: np.ndarray
+    distance: np.ndarray
+    time: np.ndarray
+    shortest: np.ndarray
+    shortest_distance: np.ndarray
+
+    def numbers(self) -> dict[str, np.ndarray]:
+        """Everything but the rows, by the names :func:`speed_words` takes."""
+        return dict(zip(self._fields[1:], self[1:]))
+
+
 def speed_problems(coefficients: np.ndarray, times: np.ndarray, starts: np.ndarray, goals: np.ndarray,
-                   moving: np.ndarray, plan: Resolved, *, many_segments: bool) -> dict[int, str]:
-    """Step 5, for segments of shape (segments, joints): why each refused segment is refused,
-    by its index (a joint whose exact velocity peak exceeds its servo's top speed)."""
+                   moving: np.ndarray, plan: Resolved) -> SpeedProblems:
+    """Step 5, for segments of shape (segments, joints): the segments in which a joint's exact
+    velocity peak exceeds its servo's top speed, with the numbers that say why, all on arrays."""
     v_max = np.array([s.v_max for s in plan.servos]) * (1 + 1e-9)
     unsure = moving & (speed_bound(coefficients, times) > v_max)  # where the bound is within, the peak is
     peaks = np.zeros_like(unsure, dtype=float)  # laid out as the moves are (a batch: joint by joint)
@@ -146,19 +167,26 @@ def speed_problems(coefficients: np.ndarray, times: np.ndarray, starts: np.ndarr
     if rows.size:
         peaks[rows] = peak_speeds(coefficients[rows], times[rows, None])
     over = unsure & (peaks > v_max)
-    distance = np.abs(goals - starts)
-    problems: dict[int, str] = {}
-    for i in np.flatnonzero(over.any(axis=1)):
-        j = int(np.argmax(over[i]))
-        shortest = int(np.argmin(floor_times(distance[i], moving[i], plan.v_min)))
-        where = f" in segment {i + 1}" if many_segments else ""
-        problems[int(i)] = (
-            f"{_joint(j)} would need {peaks[i, j]:.1f} °/s{where} to move {distance[i, j]:.4g}° in "
-            f"{times[i]:.4g} s, but servo '{plan.servos[j].name}' reaches at most {plan.servos[j].v_max:.1f} °/s. "
-            f"The time is set by {_joint(shortest)}'s {distance[i, shortest]:.4g}° move at v_min: "
-            "move the joints separately, or plan fewer, longer segments."
-        )
-    return problems
+    rows = np.flatnonzero(over.any(axis=1))
+    joint = np.argmax(over[rows], axis=1)
+    distance = np.abs(goals[rows] - starts[rows])
+    shortest = np.argmin(floor_times(distance, moving[rows], plan.v_min), axis=1)
+    each = np.arange(rows.size)
+    return SpeedProblems(rows, joint, peaks[rows, joint], distance[each, joint], times[rows], shortest,
+                         distance[each, shortest])
+
+
+def speed_words(servos, joint: int, peak: float, distance: float, time: float, shortest: int,
+                shortest_distance: float, segment: int | None = None) -> str:
+    """Why a segment (numbered from 0, or None for a single move) is too fast for a servo: the
+    numbers of :class:`SpeedProblems` in a sentence."""
+    where = "" if segment is None else f" in segment {segment + 1}"
+    return (
+        f"{_joint(joint)} would need {peak:.1f} °/s{where} to move {distance:.4g}° in "
+        f"{time:.4g} s, but servo '{servos[joint].name}' reaches at most {servos[joint].v_max:.1f} °/s. "
+        f"The time is set by {_joint(shortest)}'s {shortest_distance:.4g}° move at v_min: "
+        "move the joints separately, or plan fewer, longer segments."
+    )
 
 
 def segments_from(plan: Resolved, coefficients, times, starts, goals, v_start, v_end, a0, a1) -> tuple[Segment, ...]:
@@ -186,9 +214,9 @@ def plan_waypoints(points: np.ndarray, options: PlanOptions, *, skip_still: bool
     v_start, v_end = through_velocities(slopes, direction * (plan.v_min - plan.boundary_margin))
     zero = np.zeros(moves.starts.shape)  # quintic end accelerations
     coefficients, a0, a1 = segment_coefficients(plan.profile, moves.starts, moves.goals, v_start, v_end, zero, zero, times)
-    problems = speed_problems(coefficients, times, moves.starts, moves.goals, moves.moving, plan,
-                              many_segments=len(times) > 1)
-    if problems:
-        raise MotorLimitError(problems[min(problems)])
+    problems = speed_problems(coefficients, times, moves.starts, moves.goals, moves.moving, plan)
+    if problems.rows.size:
+        first = {name: values[0] for name, values in problems.numbers().items()}
+        raise MotorLimitError(speed_words(plan.servos, **first, segment=problems.rows[0] if len(times) > 1 else None))
     segments = segments_from(plan, coefficients, times, moves.starts, moves.goals, v_start, v_end, a0, a1)
     return Trajectory(segments, plan.servos, moves.moving, limits, plan.boundary_margin, moves.notes)
