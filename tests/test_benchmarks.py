@@ -31,3 +31,15 @@ def test_the_benchmarks_batch_is_the_planners_result():
     assert batch.ok.all()
     for i in range(30):
         np.testing.assert_array_equal(batch.pwm[i], ml.schedule(ml.ptp(starts[i], goals[i]), bench_planner.SLOTS).pwm)
+
+
+def test_the_unfiltered_workload_is_ordinary_and_its_batch_the_planners_result():
+    """The unfiltered workload keeps what an ordinary one has (moves refused for speed, joints
+    held), and its batch is the single calls' results, refusals included."""
+    from test_batch import assert_rows_match
+
+    starts, goals = bench_planner.unfiltered(400)
+    batch = ml.ptp_many(starts, goals, slots=bench_planner.SLOTS)
+    assert {e.__name__ for e in batch.errors if e is not None} == {"MotorLimitError"} and 0 < batch.ok.sum() < 400
+    assert any(batch.notes)
+    assert_rows_match(batch, starts, goals, bench_planner.SLOTS)
