@@ -165,6 +165,44 @@ def test_poses_are_solved_as_ptp_solves_them():
     assert batch.trajectory(int(np.argmax(batch.ok))).robot is robot
 
 
+class DiscScara(type(ml.robot("rrr-scara"))):
+    """The RRR SCARA with one more rule, not linear in the joints: q1 and q2 within a disc."""
+
+    name = "disc-scara"
+
+    def _extra_ok(self, q):
+        return q[..., 0] ** 2 + q[..., 1] ** 2 <= 80.0**2
+
+    def _extra_problem(self, q):
+        return f"q1² + q2² would be {q[0] ** 2 + q[1] ** 2:.5g}, beyond 80²"
+
+
+@pytest.mark.parametrize("robot, forbidden, words", [
+    # joint 2 moves less than a degree and holds, which leaves the goal's elbow (90 - q2 - q3) at 19.74°
+    ("palletiser", [[79.86000334687385, 222.2922266508021, 98.86293475883298],
+                    [60.3061948620629, 19.624529692053994, 24.8372435691397]],
+     "the waypoints (row 1) (21.3108, 52.1632, 18.0939)° is not allowed on the palletiser"),
+    # both ends inside the disc, the motion between them not: the joints' profiles differ
+    (DiscScara(), [[87.76849239205964, -157.73372758122156, -6.54824485781532],
+                   [136.66028304020674, -126.37330756990565, -129.97912137428742]],
+     "the planned motion breaks the disc-scara's limits at t = 0.2767 s although every waypoint is inside"),
+])
+def test_a_move_the_robots_rules_forbid_is_refused_as_ptp_refuses_it(robot, forbidden, words):
+    """A robot's rule beyond its joint ranges can break at a goal whose held joint keeps its
+    start, or on the way between allowed ends: such a move is refused with ptp's words (its
+    waypoint check, then its motion check), the others are planned as ptp plans them."""
+    robot = ml.robot(robot)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (400, robot.joints))
+    poses = robot.fk(q[robot.within_limits(q)])
+    half = len(poses) // 2
+    starts, goals = np.vstack([poses[:half], forbidden[:1]]), np.vstack([poses[half : 2 * half], forbidden[1:]])
+    batch = ml.ptp_many(starts, goals, robot=robot)
+    assert batch.errors[-1] is ml.UnreachableError and batch.reasons[-1].startswith(words)
+    assert batch.ok.any() and "MotorLimitError" in {name for _, name, _ in batch.refused}
+    assert_rows_match(batch, starts, goals, robot=robot)
+
+
 def test_a_batch_plays_on_the_simulator_like_its_single_moves():
     batch = ml.ptp_many([0, 0, 0], [[53, 18, 30], [-40, 20, 60]])
     sim = ml.SimBackend("rrr-scara", seed=2)

@@ -93,7 +93,7 @@ def _joints_from_poses(robot, p0: np.ndarray, p1: np.ndarray, branch, out: _Refu
     q1 = np.zeros_like(q0)
     first = robot.reachable(p0, branch=branch)
     reach = first & robot.reachable(p1, branch=branch)
-    out.refuse(~reach, Refusal(UnreachableError, partial(_ik_words, robot, branch),
+    out.refuse(~reach, Refusal(UnreachableError, partial(_robot_words, partial(robot.ik, branch=branch)),
                                {"pose": np.where(first[:, None], p1, p0)}))  # ptp solves the start first
     if reach.any():
         q0[reach] = robot.ik(p0[reach], branch=branch)
@@ -101,13 +101,13 @@ def _joints_from_poses(robot, p0: np.ndarray, p1: np.ndarray, branch, out: _Refu
     return q0, q1
 
 
-def _ik_words(robot, branch, pose: np.ndarray) -> str:
-    """What ptp says of an unreachable pose: the robot's own IK error."""
+def _robot_words(check, **numbers) -> str:
+    """What a robot's own ``check`` raises for one move's numbers: the single call's words."""
     try:
-        robot.ik(pose, branch=branch)
+        check(**numbers)
     except UnreachableError as err:
         return str(err)
-    return "unreachable"  # pragma: no cover - reachable() and ik() agree
+    return "unreachable"  # pragma: no cover - the batch refuses only what the robot's check refuses
 
 
 def _travel_times(t1, limits: np.ndarray, out: _Refusals) -> np.ndarray:
@@ -143,8 +143,14 @@ def _limit_words(robot, t: float, q: np.ndarray) -> str:
     )
 
 
-def _check_motion(robot, rows: "_Rows", out: _Refusals) -> None:
-    """The motion-limit check of every move, a chunk at a time, refusing those that break them."""
+def _check_motion(robot, q0: np.ndarray, rows: "_Rows", out: _Refusals) -> None:
+    """What :meth:`Trajectory.on` checks, for every move: its start and its goal (where a held
+    joint keeps its start, which a rule on several joints may forbid), then the motion between
+    them, a chunk at a time; a move that breaks them is refused with its words."""
+    waypoints = np.stack([q0, rows.goal], axis=1)  # (N, 2, joints)
+    out.refuse(~robot.within_limits(waypoints).all(axis=1),
+               Refusal(UnreachableError, partial(_robot_words, partial(robot.check_joints, name="the waypoints")),
+                       {"q": waypoints}))
     found = []
     for i in range(0, len(rows.t1), MOVES_PER_CHUNK):
         part = slice(i, i + MOVES_PER_CHUNK)
@@ -241,7 +247,7 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
     q0, q1 = np.asfortranarray(q0), np.asfortranarray(q1)  # joint by joint: every pass runs over all the moves
     rows = _plan_rows(plan, q0, q1, out)
     if r is not None:
-        _check_motion(r, rows, out)
+        _check_motion(r, q0, rows, out)
     slots = _schedule_rows(plan, rows, k, OFFSETS[sampling], out)
     refused = ~out.ok
     rows.coefficients[refused] = np.nan
