@@ -165,6 +165,24 @@ def test_poses_are_solved_as_ptp_solves_them():
     assert batch.trajectory(int(np.argmax(batch.ok))).robot is robot
 
 
+@pytest.mark.parametrize("name", sorted(ml.ROBOTS))
+def test_every_robots_poses_are_planned_as_ptp_plans_them(name):
+    """Poses of every robot, some moves with a joint that moves less than a degree (held) or
+    goals out of reach: row for row the single calls' results or refusals."""
+    robot = ml.robot(name)
+    rng = np.random.default_rng(5)
+    q0 = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (80, robot.joints))
+    q1 = rng.uniform(robot.limits[:, 0], robot.limits[:, 1], (80, robot.joints))
+    twitch = rng.random(q1.shape) < 0.2
+    q1 = np.where(twitch, q0 + rng.uniform(-0.9, 0.9, q1.shape), q1)
+    keep = robot.within_limits(q0) & robot.within_limits(q1)
+    starts, goals = robot.fk(q0[keep]), robot.fk(q1[keep])
+    goals[::9] *= 3  # far out of reach
+    batch = ml.ptp_many(starts, goals, robot=robot)
+    assert batch.ok.any() and not batch.ok.all() and any(batch.notes)
+    assert_rows_match(batch, starts, goals, robot=robot)
+
+
 class DiscScara(type(ml.robot("rrr-scara"))):
     """The RRR SCARA with one more rule, not linear in the joints: q1 and q2 within a disc."""
 
