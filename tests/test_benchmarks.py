@@ -20,9 +20,12 @@ def test_vectorised_kernel_matches_the_planner():
         np.testing.assert_allclose(velocities[:, i, :], planned, rtol=1e-12, err_msg=f"segment {i}")
 
 
-def test_workload_plans_without_refusals():
+def test_the_filtered_workload_has_no_refusals_and_no_held_joints():
     starts, goals = bench_planner.workload(200)
-    bench_planner.run_morolab(starts, goals)  # raises if any move were refused
+    batch = ml.ptp_many(starts, goals, slots=bench_planner.SLOTS)
+    assert batch.ok.all(), [reason for reason in batch.refused][:3]
+    assert not any(batch.notes), "the filtered workload moves every joint a whole degree"
+    bench_planner.run_morolab(starts[:20], goals[:20])  # the single calls the benchmark times refuse none either
 
 
 def test_the_benchmarks_batch_is_the_planners_result():
