@@ -305,7 +305,7 @@ def _play(args, backend, trajectory, sched, control: str):
 def _grade(args) -> int:
     import numpy as np
 
-    from .grading import batch, load_assignment, protections
+    from .grading import classroom, hand_ins, load_assignment, protections, reports
 
     if args.jobs is not None and args.jobs < 1:
         raise MorolabError(f"--jobs must be 1 or more, got {args.jobs}.")
@@ -313,7 +313,7 @@ def _grade(args) -> int:
         if not Path(raw).exists():
             raise MorolabError(f"no notebook at {raw}.")
     assignment = load_assignment(args.assignment) if args.assignment else None
-    subs, missing = batch.find_submissions(args.notebooks, roster=args.roster)
+    subs, missing = hand_ins.find_submissions(args.notebooks, roster=args.roster)
     if not subs:
         raise MorolabError(f"no notebooks (.ipynb) found in {', '.join(args.notebooks)}.")
     if args.feedback:  # find out now, not after grading the class
@@ -326,15 +326,15 @@ def _grade(args) -> int:
     for note in off:
         print(f"morolab grade: protection off: {note}", file=sys.stderr)
     print(f"morolab grade: {len(subs)} notebook{'s' * (len(subs) != 1)}, hidden cases seed {seed}", file=sys.stderr)
-    results = batch.grade_class(
+    results = classroom.grade_class(
         subs, jobs=args.jobs, csv_path=args.csv, progress=None if args.quiet else sys.stderr, missing=missing,
         assignment=assignment, seed=seed, cell_timeout=args.cell_timeout, timeout=args.timeout,
     )
-    same = batch.identical_answers(results)
+    same = reports.identical_answers(results)
     if args.feedback:
         try:
-            batch.write_feedback(results, args.feedback)
-            batch.write_summary(results, args.feedback, seed=seed, protections_off=off)
+            reports.write_feedback(results, args.feedback)
+            reports.write_summary(results, args.feedback, seed=seed, protections_off=off)
         except OSError as err:
             raise MorolabError(f"cannot write the feedback to {args.feedback}: {err} (the grades are in the CSV)") from None
         print(f"morolab grade: feedback in {args.feedback}/<student>/, class summary in {args.feedback}/summary.md", file=sys.stderr)

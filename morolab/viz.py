@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["Plot", "Animation", "plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot",
-           "plot_tcp_path", "plot_recording", "animate", "robot_view", "plot_move_batch", "plot_batch_metrics"]
+           "plot_tcp_path", "plot_recording", "animate", "robot_view", "plot_move_batch", "plot_batch_metrics",
+           "plot_class_scores"]
 
 #: The widest figure (inches) a lesson draws: 800 px at matplotlib's 100 dpi.
 MAX_WIDTH = 8.0
@@ -482,5 +483,33 @@ def plot_batch_metrics(batch, metric: str = "final_tcp_error_mm", *, bins: int =
     where = f" on the {batch.robot.name}" if batch.robot is not None else ""
     ax.set_title(f"{len(values)} simulated moves{where} (dashed: median)", fontsize=10)
     _finish(ax, legend=columns.shape[1] > 1)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_class_scores(scores, points) -> Plot:
+    """Histograms of a class's scores, one per exercise: ``scores`` maps each exercise's key to the
+    points every submission earned, ``points`` to the points it is worth. Drawn on a figure of its
+    own, outside pyplot (nothing to close), for a report saved to a file.
+
+    >>> plot_class_scores({"cubic": [3.0, 0.0, 1.5], "t1-max": [2.0, 2.0, 0.0]}, {"cubic": 3.0, "t1-max": 2.0})
+    Plot('cubic', 2 axes, 0 lines)
+    """
+    from matplotlib.figure import Figure
+
+    keys = list(scores) or ["none"]
+    columns = min(3, len(keys))
+    rows = -(-len(keys) // columns)
+    fig = Figure(figsize=(min(MAX_WIDTH, 2.7 * columns), 2.4 * rows))
+    axes = fig.subplots(rows, columns, squeeze=False).ravel()
+    for ax in axes[len(keys):]:
+        ax.set_visible(False)
+    for ax, key in zip(axes, keys):
+        values = list(scores.get(key, []))
+        top = points.get(key, 1.0) or 1.0
+        ax.hist(values, bins=min(10, max(1, len(set(values)))), range=(0, top), color="tab:blue", edgecolor="white")
+        ax.set_title(key)
+        ax.set_xlabel("points")
+        ax.set_ylabel("submissions")
     fig.tight_layout()
     return Plot(fig)

@@ -59,7 +59,7 @@ def test_the_manual_question_shows_as_manual_with_the_answer_text(tmp_path):
     (overshoot,) = solved["exercises"]
     assert overshoot["kind"] == "manual" and solved["manual"] == 3.0
     assert "two lags" in solved["answers"]["overshoot"]
-    ml.grading.batch.write_feedback([solved], tmp_path)
+    ml.grading.reports.write_feedback([solved], tmp_path)
     text = (tmp_path / "E6_overshoot" / "E6.md").read_text(encoding="utf-8")
     assert "graded by hand" in text and "> The simulated servo does not stop" in text
     blank = grade_notebook(ROOT / "exercises" / "E6_overshoot.ipynb", seed=1)
@@ -84,11 +84,16 @@ def test_students_check_runs_visible_cases_only_and_never_raises():
 
 def test_the_stepping_check_plays_the_function_on_the_simulator():
     def never_moves(backend, targets, floor_pwm, lead):
-        backend.reset(targets[0])
         backend.wait(0.1)
 
     report = ml.grading.check("stepping", never_moves)
     assert report.earned == 0 and "from the goal" in report.cases[0].message
+
+    def resets(backend, targets, floor_pwm, lead):  # the grader sets the start, as in the sandbox
+        backend.reset(targets[-1])
+
+    report = ml.grading.check("stepping", resets)
+    assert report.earned == 0 and "the grader puts the robot at the line's start" in report.cases[0].message
 
 
 def test_plain_values_are_what_cross_the_channel():
@@ -332,7 +337,8 @@ class _DiesInAWorker(str):
 
 
 def test_a_grading_process_that_dies_costs_no_row(tmp_path):
-    from morolab.grading.batch import Submission, grade_class
+    from morolab.grading.classroom import grade_class
+    from morolab.grading.hand_ins import Submission
 
     subs = [Submission(SOLUTIONS[0], "doomed", _DiesInAWorker("E1")), Submission(SOLUTIONS[1], "fine")]
     out = tmp_path / "g.csv"
@@ -348,8 +354,10 @@ def test_an_assignment_can_score_forbidden_calls_zero(tmp_path):
             cell.source = "def cubic_coefficients(q0, q1, v0, v1, t1):\n    return ml.cubic_coefficients(q0, q1, v0, v1, t1)"
     path = tmp_path / "lazy.ipynb"
     nbformat.write(nb, path)
-    flagged = grade_notebook(path, seed=2)
-    assert flagged["score"] == 3.0 and "ml.cubic_coefficients (code cell 2)" in flagged["flags"][0]
+    flagged = grade_notebook(path, seed=2)  # morolab's own is withheld in the sandbox, and the use is flagged
+    assert flagged["score"] == 0.0 and "ml.cubic_coefficients (code cell 2)" in flagged["flags"][0]
+    cubic = flagged["exercises"][0]["cases"][0]
+    assert "this is the function you are asked to write" in cubic["message"], cubic
     strict = tmp_path / "strict.json"
     strict.write_text(json.dumps({"name": "E1s", "on_forbidden": "zero", "exercise": ["cubic", "t1-max"]}), encoding="utf-8")
     zeroed = grade_notebook(path, assignment=strict, seed=2)

@@ -351,7 +351,7 @@ def test_hidden_cases_catch_hard_coding_and_are_not_shown(graded):
 @needs_sandbox
 def test_integrity_flags_forbidden_calls_and_identical_answers(graded):
     yann = graded["by"]["yann_calls_morolab"]
-    assert yann["score"] == 3.0 and any("ml.cubic_coefficients" in f for f in yann["flags"]), yann["flags"]
+    assert yann["score"] == 0.0 and any("ml.cubic_coefficients" in f for f in yann["flags"]), yann["flags"]  # withheld too
     assert graded["by"]["alice"]["flags"] == []
     same = graded["data"]["identical"]
     assert any(line.startswith("t1-max:") and "adam_same_as_bea" in line and "bea_same_as_adam" in line for line in same), same

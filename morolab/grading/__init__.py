@@ -12,9 +12,14 @@ The instructor grades a class with one command, ``morolab grade submissions/ --c
 each notebook runs in a sandbox, the grader calls its functions through a narrow channel (plain
 numbers in and out) and scores them in its own process on visible and freshly drawn hidden cases.
 ``morolab exercises`` writes ``exercises/`` from ``solutions/``.
+
+The rooms of the grader: ``exercises`` (the cases), ``checks`` (running them), ``runner`` (the
+program inside the sandbox), ``sandbox`` and ``builds`` (what the notebook runs in and sees),
+``session`` and ``grader`` (one notebook), ``integrity`` (flags), ``hand_ins`` (who handed in
+what), ``classroom`` (a class, N at a time), ``reports`` (CSV, feedback, summary).
 """
 
-from . import batch
+from . import classroom, hand_ins, reports
 from .assignments import ASSIGNMENTS, Assignment, load_assignment
 from .checks import CaseResult, Report, check, grading
 from .exercises import EXERCISES, Case, Exercise

@@ -87,7 +87,8 @@ class Assignment:
             entry = {"key": entry} if isinstance(entry, str) else entry
             key = entry.get("key") if isinstance(entry, dict) else None
             if key not in EXERCISES:
-                raise InvalidInputError(f"{source}: exercise {i + 1} has key {key!r}; the exercises are {', '.join(EXERCISES)}.")
+                raise InvalidInputError(f"{source}: exercise {i + 1} has key {key!r}; "
+                                        f"the exercises are {', '.join(EXERCISES)}.")
             if key in seen:
                 raise InvalidInputError(f"{source} lists exercise {key!r} twice: list each once and set its points.")
             seen.add(key)
@@ -98,9 +99,11 @@ class Assignment:
             names = {c.name for c in EXERCISES[key].cases}
             for case, w in weights.items():
                 if case not in names:
-                    raise InvalidInputError(f"{source}: {key} has no case {case!r}; its cases are: {'; '.join(sorted(names))}.")
+                    raise InvalidInputError(f"{source}: {key} has no case {case!r}; "
+                                            f"its cases are: {'; '.join(sorted(names))}.")
                 if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0:
-                    raise InvalidInputError(f"{source}: the weight of {key}'s case {case!r} must be a number >= 0, got {w!r}.")
+                    raise InvalidInputError(f"{source}: the weight of {key}'s case {case!r} must be a number >= 0, "
+                                            f"got {w!r}.")
             items.append(Item(key, float(points), tuple((k, float(v)) for k, v in weights.items())))
         on_forbidden = data.get("on_forbidden", "flag")
         if on_forbidden not in ("flag", "zero"):
@@ -140,7 +143,8 @@ def load_assignment(spec: str | Path) -> Assignment:
             try:
                 import tomllib
             except ImportError:  # Python 3.10
-                raise InvalidInputError(f"{path}: TOML needs Python 3.11; write the assignment as JSON instead.") from None
+                raise InvalidInputError(f"{path}: TOML needs Python 3.11; write the assignment as JSON "
+                                        "instead.") from None
             data = tomllib.loads(text)
         else:
             data = json.loads(text)

@@ -1,6 +1,9 @@
 """Running an exercise's cases: :func:`check` for students in a notebook cell (visible cases only),
-and :func:`run_cases`, which the grader uses with its sandboxed ``call``. Neither ever raises on
-the student's account: a failing, crashing or slow function is a failed case with a message."""
+and :func:`run_case`, which the grader uses with its sandboxed ``call``. Neither ever raises on
+the student's account, and both fail closed: a failing, crashing or slow function, an answer that
+is not numbers of the asked shape, or anything else that stops its reading or comparison is a
+failed case with a message. Only the grader's own failure (:class:`ReferenceFailed`) leaves a
+case uncounted, and the report says so for the instructor."""
 
 from __future__ import annotations
 
@@ -11,10 +14,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InvalidInputError
-from .exercises import BACKEND, EXERCISES, CallFailed, Exercise
+from .exercises import BACKEND, EXERCISES, CallFailed, Exercise, ReferenceFailed
 from .runner import _BackendProxy, plain
 
-__all__ = ["CaseResult", "Report", "check", "grading", "run_cases", "exercise"]
+__all__ = ["CaseResult", "Report", "check", "grading", "run_case", "run_cases", "exercise", "NOT_AN_ANSWER"]
+
+#: What a student reads when their function returned something that is not an answer.
+NOT_AN_ANSWER = "your function returned something that is not numbers"
 
 
 def grading() -> bool:
@@ -25,11 +31,14 @@ def grading() -> bool:
 
 @dataclass(frozen=True)
 class CaseResult:
+    """One case's outcome; ``uncounted`` marks the grader's own failure (weight 0)."""
+
     name: str
     passed: bool
     message: str
     hidden: bool
     weight: float = 1.0
+    uncounted: bool = False
 
 
 @dataclass
@@ -63,11 +72,14 @@ class Report:
             lines.append(f"  {self.note}")
         for c in self.cases:
             mark = "ok  " if c.passed else "FAIL"
-            lines.append(f"  {mark} {c.name}{' (hidden)' if c.hidden else ''}" + ("" if c.passed or c.hidden else f": {c.message}"))
+            why = "" if c.passed or c.hidden else f": {c.message}"
+            lines.append(f"  {mark} {c.name}{' (hidden)' if c.hidden else ''}{why}")
         return "\n".join(lines)
 
     def __repr__(self) -> str:
-        return f"Report({self.key!r}, {self.earned:g} / {self.points:g} points, {sum(c.passed for c in self.cases)} of {len(self.cases)} cases passed)"
+        passed = sum(c.passed for c in self.cases)
+        return (f"Report({self.key!r}, {self.earned:g} / {self.points:g} points, "
+                f"{passed} of {len(self.cases)} cases passed)")
 
     def _repr_pretty_(self, p, cycle):  # IPython shows the text, not the dataclass
         p.text(str(self))
@@ -87,27 +99,33 @@ def exercise(key: str) -> Exercise:
         raise InvalidInputError(f"unknown exercise {key!r}: the exercises are {', '.join(EXERCISES)}.") from None
 
 
+def run_case(case, call, rng, weight: float) -> CaseResult:
+    """Run one case with ``call(*args, backend=None)`` (the student's function behind whatever
+    channel) and return its outcome, failing closed: only :class:`ReferenceFailed` (the grader's
+    inputs or reference could not be computed) leaves it uncounted."""
+    try:
+        case.run(call, rng)
+        return CaseResult(case.name, True, "", case.hidden, weight)
+    except ReferenceFailed as err:
+        return CaseResult(case.name, False, f"not counted: the grader could not compute this case ({err})"[:300],
+                          case.hidden, 0.0, uncounted=True)
+    except (AssertionError, CallFailed) as err:
+        message = str(err) or "wrong result"
+    except Exception as err:  # the answer broke its own reading or comparison: it fails
+        message = f"your answer could not be read or compared ({type(err).__name__})"
+    return CaseResult(case.name, False, message[:300], case.hidden, weight)
+
+
 def run_cases(ex: Exercise, call, rng, *, points: float | None = None, hidden: bool = True, weights=None) -> Report:
-    """Run ``ex``'s cases with ``call(*args, backend=None)`` (the student's function behind
-    whatever channel) and return the Report. ``weights`` maps case names to weights that replace
-    the exercise's own; ``hidden`` False leaves the hidden cases out."""
+    """Run ``ex``'s cases with ``call`` (see :func:`run_case`) and return the Report. ``weights``
+    maps case names to weights that replace the exercise's own; ``hidden`` False leaves the
+    hidden cases out."""
     weights = weights or {}
     report = Report(ex.key, ex.title, ex.points if points is None else float(points), kind=ex.kind)
     for case in ex.cases:
         if case.hidden and not hidden:
             continue
-        weight = float(weights.get(case.name, case.weight))
-        try:
-            case.run(call, rng)
-            result = CaseResult(case.name, True, "", case.hidden, weight)
-        except AssertionError as err:
-            result = CaseResult(case.name, False, str(err) or "wrong result", case.hidden, weight)
-        except CallFailed as err:
-            result = CaseResult(case.name, False, str(err), case.hidden, weight)
-        except Exception as err:  # the case itself could not run: it does not count either way
-            result = CaseResult(case.name, False, f"not counted: the grader could not run this case ({type(err).__name__}: {err})"[:300],
-                                case.hidden, 0.0)
-        report.cases.append(result)
+        report.cases.append(run_case(case, call, rng, float(weights.get(case.name, case.weight))))
     return report
 
 
@@ -160,7 +178,7 @@ def _local_call(function, ex: Exercise):
         try:
             return None if value is None else plain(value)
         except TypeError as err:
-            raise CallFailed(f"your function returned something that is not numbers: {err}") from None
+            raise CallFailed(f"{NOT_AN_ANSWER}: {err}"[:300]) from None
 
     return call
 
@@ -188,5 +206,6 @@ def check(key: str, function, *, hidden: bool = False) -> Report:
     report = run_cases(ex, _local_call(function, ex), np.random.default_rng(), hidden=False)
     hidden = sum(c.hidden for c in ex.cases)
     if hidden:
-        report.note = f"visible cases only: the grader also runs {hidden} hidden case{'s' * (hidden != 1)}, drawn afresh each time"
+        report.note = (f"visible cases only: the grader also runs {hidden} hidden case{'s' * (hidden != 1)}, "
+                       "drawn afresh each time")
     return report

@@ -7,10 +7,16 @@ numbers) and compares the answer, in the caller's process, with the package's on
 of the same math, taken from ``morolab``'s public names. Visible cases have fixed inputs and say
 what they expected; hidden cases draw their inputs from the grading run's random generator (a new
 seed every run unless the instructor sets one) and are never shown, only counted.
+
+Failing closed: the answer is read strictly (:func:`answer`: numbers only, in the asked shape),
+and any failure to obtain, read or compare it fails the case. Only the grader's own failure (its
+inputs or its reference cannot be computed, :class:`ReferenceFailed`) leaves a case uncounted.
 """
 
 from __future__ import annotations
 
+import math
+import sys
 from dataclasses import dataclass
 from types import SimpleNamespace
 from typing import Callable
@@ -25,6 +31,7 @@ from ..robots import RRRScara
 from ..sim import SimBackend
 from ..stepping import linear_stepping
 from .runner import BACKEND
+from .sandbox import Violation
 
 #: The package's public functions the exercises are graded against: the one implementation of each.
 ml = SimpleNamespace(
@@ -34,12 +41,25 @@ ml = SimpleNamespace(
     linear_stepping=linear_stepping,
 )
 
-__all__ = ["Case", "Exercise", "EXERCISES", "CallFailed", "BACKEND"]
+__all__ = ["Case", "Exercise", "EXERCISES", "CallFailed", "ReferenceFailed", "BACKEND", "answer", "SimHost"]
 
 
 class CallFailed(Exception):
     """The student's function raised, ran too long, or returned something that is not numbers;
     the message says which, for the student."""
+
+
+class ReferenceFailed(Exception):
+    """The grader could not draw a case's inputs or compute its own expected answer: its failure,
+    not the student's. The case is not counted and the instructor is told."""
+
+
+def _grader(fn, *args):
+    """``fn(*args)`` on the grader's account: any error is a :class:`ReferenceFailed`."""
+    try:
+        return fn(*args)
+    except Exception as err:
+        raise ReferenceFailed(f"{type(err).__name__}: {err}"[:300]) from None
 
 
 @dataclass(frozen=True)
@@ -56,8 +76,9 @@ class Case:
 @dataclass(frozen=True)
 class Exercise:
     """An exercise: the function students define (by name), its default points, its cases, the
-    morolab names its answer may not use, and ``kind``: ``"function"`` (graded by its cases) or
-    ``"manual"`` (an answer in words, graded by the instructor)."""
+    morolab names its answer may not use, what the sandbox's package build withholds
+    (``"module:qualified.name"``: the package's implementations of the same math), and ``kind``:
+    ``"function"`` (graded by its cases) or ``"manual"`` (an answer in words, graded by hand)."""
 
     key: str
     title: str
@@ -67,55 +88,98 @@ class Exercise:
     timeout: float = 2.0
     forbidden: tuple[str, ...] = ()
     kind: str = "function"
+    withheld: tuple[str, ...] = ()
 
 
-def _numbers(got, what: str) -> np.ndarray:
-    def plain(x):
-        return type(x) in (int, float) or (type(x) is list and all(plain(y) for y in x))
-
-    if not plain(got):
-        raise AssertionError(f"{what}: expected numbers, got {got!r}"[:300])
-    try:
-        return np.asarray(got, dtype=float)
-    except ValueError:  # ragged lists
-        raise AssertionError(f"{what}: expected a list of numbers of one shape, got {got!r}"[:300]) from None
+def _shape_words(shape: tuple) -> str:
+    if not shape:
+        return "a number"
+    if len(shape) == 1:
+        return f"a list of {shape[0]} numbers"
+    return f"{shape[0]} lists of " + " ".join(f"{n}" for n in shape[1:]) + " numbers"
 
 
-def _close(got, expected, what: str, *, tol: float = 1e-6, hidden: bool = False) -> None:
-    arr = _numbers(got, what)
-    expected = np.asarray(expected, dtype=float)
-    if arr.shape != expected.shape:
-        raise AssertionError(f"{what}: expected shape {expected.shape}, got {arr.shape}" + ("" if hidden else f" ({got!r})"[:200]))
-    if not np.allclose(arr, expected, rtol=tol, atol=tol, equal_nan=False) or not np.isfinite(arr).all():
-        raise AssertionError(f"{what}: expected {np.round(expected, 4).tolist()}, got {np.round(arr, 4).tolist()}")
+def _kind(x) -> str:
+    """What a piece of the answer is, in words, without quoting it."""
+    if type(x) is list:
+        return f"a list of {len(x)} items"
+    names = {bool: "a bool", str: "text", type(None): "nothing (None)", dict: "a table", int: "a whole number",
+             float: "a number"}
+    return names.get(type(x), type(x).__name__)
 
 
-def _fixed(function: str, args_list, reference, *, tol=1e-6, wrap=None):
+def _is_number(x) -> bool:
+    if type(x) is int:
+        return -sys.float_info.max <= x <= sys.float_info.max
+    return type(x) is float and math.isfinite(x)
+
+
+def answer(got, shape: tuple, what: str) -> np.ndarray:
+    """The student's answer (plain data off the channel) as a float array of ``shape``, or an
+    AssertionError saying what was wrong: numbers only (ints within float range, finite floats;
+    no bools, no text), nested exactly as ``shape`` asks. Walks level by level, never deeper
+    than ``shape``, so no value of any nesting or size can make the reading itself fail.
+
+    >>> answer([1, 2.5], (2,), "f(1)")
+    array([1. , 2.5])
+    >>> answer(["1.5", 2], (2,), "f(1)")
+    Traceback (most recent call last):
+      ...
+    AssertionError: f(1): expected finite numbers, got text
+    """
+    level = [got]
+    for size in shape:
+        deeper = []
+        for item in level:
+            if type(item) is not list or len(item) != size:
+                raise AssertionError(f"{what}: expected {_shape_words(tuple(shape))}, got {_kind(item)}")
+            deeper.extend(item)
+        level = deeper
+    for x in level:
+        if type(x) is list:
+            where = " where a number belongs" if shape else ""
+            raise AssertionError(f"{what}: expected {_shape_words(tuple(shape))}, got {_kind(x)}{where}")
+        if not _is_number(x):
+            raise AssertionError(f"{what}: expected finite numbers, got {_kind(x)}")
+    return np.array(level, dtype=float).reshape(shape)
+
+
+def _close(tol: float = 1e-6):
+    """A judge: the answer equals the expected array within ``tol`` (relative and absolute)."""
+
+    def judge(got, expected: np.ndarray, what: str) -> None:
+        arr = answer(got, expected.shape, what)
+        if not np.allclose(arr, expected, rtol=tol, atol=tol):
+            raise AssertionError(f"{what}: expected {np.round(expected, 4).tolist()}, got {np.round(arr, 4).tolist()}")
+
+    return judge
+
+
+def _expected(reference, args) -> np.ndarray:
+    return _grader(lambda: np.asarray(reference(*args), dtype=float))
+
+
+def _fixed(function: str, args_list, reference, *, tol=1e-6, judge=None):
     """A visible case: the function at each argument tuple against the reference."""
+    judge = judge or _close(tol)
 
     def run(call, rng):
         for args in args_list:
-            got = call(*args)
-            shown = f"{function}({', '.join(repr(a) for a in args)})"
-            if wrap is not None:
-                got, expected = wrap(got, reference(*args), shown)
-            else:
-                expected = reference(*args)
-            _close(got, expected, shown, tol=tol)
+            expected = _expected(reference, args)
+            judge(call(*args), expected, f"{function}({', '.join(repr(a) for a in args)})")
 
     return run
 
 
-def _drawn(draw, reference, *, count: int = 20, tol=1e-6, wrap=None):
+def _drawn(draw, reference, *, count: int = 20, tol=1e-6, judge=None):
     """A hidden case: ``count`` inputs drawn from the run's generator."""
+    judge = judge or _close(tol)
 
     def run(call, rng):
         for _ in range(count):
-            args = draw(rng)
-            got, expected = call(*args), reference(*args)
-            if wrap is not None:
-                got, expected = wrap(got, expected, "a hidden input")
-            _close(got, expected, "a hidden input", tol=tol, hidden=True)
+            args = _grader(draw, rng)
+            expected = _expected(reference, args)
+            judge(call(*args), expected, "a hidden input")
 
     return run
 
@@ -134,12 +198,16 @@ def _cubic_draw(rng):
 CUBIC = Exercise(
     "cubic", "Cubic coefficients (eq 3-6)", "cubic_coefficients", 3.0,
     (
-        Case("the paper's Fig. 5 move: 10°, t1 = 0.3 s, v0 = v1 = 25 °/s", _fixed("cubic_coefficients", [(0.0, 10.0, 25.0, 25.0, 0.3)], _cubic_ref)),
+        Case("the paper's Fig. 5 move: 10°, t1 = 0.3 s, v0 = v1 = 25 °/s",
+             _fixed("cubic_coefficients", [(0.0, 10.0, 25.0, 25.0, 0.3)], _cubic_ref)),
         Case("rest to rest: 0 -> 90° in 2 s", _fixed("cubic_coefficients", [(0.0, 90.0, 0.0, 0.0, 2.0)], _cubic_ref)),
-        Case("a move that does not start at 0°", _fixed("cubic_coefficients", [(30.0, -20.0, -25.0, -25.0, 1.5)], _cubic_ref)),
+        Case("a move that does not start at 0°",
+             _fixed("cubic_coefficients", [(30.0, -20.0, -25.0, -25.0, 1.5)], _cubic_ref)),
         Case("random moves", _drawn(_cubic_draw, _cubic_ref, count=25), hidden=True, weight=3.0),
     ),
     forbidden=("cubic_coefficients", "cubic", "quintic_coefficients", "quintic", "ptp", "evaluate"),
+    withheld=("profiles:cubic_coefficients", "profiles:_cubic", "symbolic:coefficients", "symbolic:paper_coefficients",
+              "symbolic:numeric"),
 )
 
 
@@ -164,14 +232,19 @@ def _t1_draw(joints_fixed=None, backwards=False, resting=False):
 T1 = Exercise(
     "t1-max", "The longest synchronised travel time (eq 16)", "t1_max", 2.0,
     (
-        Case("joint 1 across its whole range: 200° at 27.59 °/s", _fixed("t1_max", [([-100.0], [100.0], 27.59)], _t1_ref)),
+        Case("joint 1 across its whole range: 200° at 27.59 °/s",
+             _fixed("t1_max", [([-100.0], [100.0], 27.59)], _t1_ref)),
         Case("the smallest move, 1°", _fixed("t1_max", [([0.0], [1.0], 27.59)], _t1_ref)),
-        Case("three joints: the shortest move sets the time", _fixed("t1_max", [([0.0, 0.0, 0.0], [53.0, 18.0, 30.0], 27.59)], _t1_ref)),
-        Case("joints moving backwards count by their distance", _drawn(_t1_draw(3, backwards=True), _t1_ref, count=5), hidden=True),
-        Case("a joint that moves less than 1° is left out", _drawn(_t1_draw(3, resting=True), _t1_ref, count=5), hidden=True),
+        Case("three joints: the shortest move sets the time",
+             _fixed("t1_max", [([0.0, 0.0, 0.0], [53.0, 18.0, 30.0], 27.59)], _t1_ref)),
+        Case("joints moving backwards count by their distance",
+             _drawn(_t1_draw(3, backwards=True), _t1_ref, count=5), hidden=True),
+        Case("a joint that moves less than 1° is left out",
+             _drawn(_t1_draw(3, resting=True), _t1_ref, count=5), hidden=True),
         Case("random moves", _drawn(_t1_draw(), _t1_ref, count=25), hidden=True, weight=2.0),
     ),
     forbidden=("t1_max", "ptp", "continuous_ptp", "linear", "schedule"),
+    withheld=("planner.timing:t1_max", "planner.timing:floor_times"),
 )
 
 
@@ -180,25 +253,33 @@ def _pwm_ref(v):
     return int(ml.PAPER.to_pwm(v))
 
 
-def _whole(got, expected, shown):
+def _whole(got, expected: np.ndarray, what: str) -> None:
+    """A judge for a PWM: a whole number (an int, as the servo takes), equal to the expected one."""
     if type(got) is not int:
-        raise AssertionError(f"{shown} must return a whole number (the servo takes one), got {got!r}"[:300])
-    return got, expected
+        raise AssertionError(f"{what} must return a whole number (the servo takes one), got {_kind(got)}")
+    if not _is_number(got) or got != int(expected):
+        shown = got if abs(got) < 10**6 else "a huge number"
+        raise AssertionError(f"{what}: expected {int(expected)}, got {shown}")
 
 
 PWM = Exercise(
     "pwm", "Velocity to PWM, out of the dead band (eq 17)", "velocity_to_pwm", 2.0,
     (
-        Case("speeds on the fitted line", _fixed("velocity_to_pwm", [(100.0,), (200.0,), (50.0,)], _pwm_ref, wrap=_whole)),
-        Case("negative speeds use the mirror line", _fixed("velocity_to_pwm", [(-100.0,), (-50.0,)], _pwm_ref, wrap=_whole)),
-        Case("standing still is PWM 0", _fixed("velocity_to_pwm", [(0.0,)], _pwm_ref, wrap=_whole)),
+        Case("speeds on the fitted line",
+             _fixed("velocity_to_pwm", [(100.0,), (200.0,), (50.0,)], _pwm_ref, judge=_whole)),
+        Case("negative speeds use the mirror line",
+             _fixed("velocity_to_pwm", [(-100.0,), (-50.0,)], _pwm_ref, judge=_whole)),
+        Case("standing still is PWM 0", _fixed("velocity_to_pwm", [(0.0,)], _pwm_ref, judge=_whole)),
         Case("v_min and just above get PWM 8, not the dead band",
-             _fixed("velocity_to_pwm", [(float(v),) for v in np.linspace(27.59, 37.05, 6).round(3)], _pwm_ref, wrap=_whole)),
+             _fixed("velocity_to_pwm", [(float(v),) for v in np.linspace(27.59, 37.05, 6).round(3)], _pwm_ref,
+                    judge=_whole)),
         Case("random speeds from v_min to 300 °/s, both ways",
-             _drawn(lambda rng: [float(rng.choice([-1, 1]) * rng.uniform(27.59, 300))], _pwm_ref, count=30, wrap=_whole),
+             _drawn(lambda rng: [float(rng.choice([-1, 1]) * rng.uniform(27.59, 300))], _pwm_ref, count=30,
+                    judge=_whole),
              hidden=True, weight=2.0),
     ),
     forbidden=("to_pwm", "PAPER", "MOROBOT", "schedule", "Servo", "servo_preset", "Line"),
+    withheld=("motor:Servo.to_pwm", "motor:Line.pwm", "motor:line_pwm"),
 )
 
 
@@ -218,13 +299,16 @@ def _via_draw(signs):
 VIA = Exercise(
     "via", "The velocity at a via point (eq 18)", "via_velocity", 1.0,
     (
-        Case("the same direction on both sides: the mean of the slopes", _fixed("via_velocity", [(20.0, 40.0)], _via_ref)),
+        Case("the same direction on both sides: the mean of the slopes",
+             _fixed("via_velocity", [(20.0, 40.0)], _via_ref)),
         Case("a change of direction: stop", _fixed("via_velocity", [(20.0, -30.0)], _via_ref)),
         Case("both slopes negative", _drawn(_via_draw((-1.0, -1.0)), _via_ref, count=5), hidden=True),
-        Case("a joint resting on one side", _drawn(lambda rng: [0.0, float(rng.uniform(-40, 40))], _via_ref, count=3), hidden=True),
+        Case("a joint resting on one side",
+             _drawn(lambda rng: [0.0, float(rng.uniform(-40, 40))], _via_ref, count=3), hidden=True),
         Case("random slopes", _drawn(_via_draw(None), _via_ref, count=10), hidden=True),
     ),
     forbidden=("via_velocities", "continuous_ptp"),
+    withheld=("planner.via:via_velocities", "planner.via:through_velocities"),
 )
 
 
@@ -245,10 +329,12 @@ LINE = Exercise(
         Case("the paper's Fig. 10 line: 123.76 mm at 5 mm gives 24 points after the start",
              _fixed("line_points", [([0.0, 0.0, 0.0], [123.76, 0.0, 0.0], 5.0)], _line_ref)),
         Case("a 3-D line like Fig. 9's", _fixed("line_points", [([4.0, 5.0, 2.0], [10.0, 20.0, 5.0], 2.0)], _line_ref)),
-        Case("a resolution that divides the length exactly", _fixed("line_points", [([0.0, 0.0, 0.0], [0.0, 30.0, 40.0], 10.0)], _line_ref), hidden=True),
+        Case("a resolution that divides the length exactly",
+             _fixed("line_points", [([0.0, 0.0, 0.0], [0.0, 30.0, 40.0], 10.0)], _line_ref), hidden=True),
         Case("random lines", _drawn(_line_draw, _line_ref, count=10), hidden=True),
     ),
     forbidden=("line_points", "linear", "LinePath"),
+    withheld=("planner.line:line_points", "planner.line:_count"),
 )
 
 
@@ -267,22 +353,27 @@ def _quintic_draw(rng):
 QUINTIC = Exercise(
     "quintic", "Quintic coefficients derived with sympy (eq 10-15)", "quintic_coefficients", 4.0,
     (
-        Case("rest to rest: 0 -> 10° in 1 s", _fixed("quintic_coefficients", [(0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 1.0)], _quintic_ref, tol=1e-6)),
-        Case("with end velocities, like a via point", _fixed("quintic_coefficients", [(0.0, 10.0, 25.0, 25.0, 0.0, 0.0, 0.3)], _quintic_ref, tol=1e-6)),
-        Case("random boundary values, accelerations too", _drawn(_quintic_draw, _quintic_ref, count=8, tol=1e-6), hidden=True, weight=3.0),
+        Case("rest to rest: 0 -> 10° in 1 s",
+             _fixed("quintic_coefficients", [(0.0, 10.0, 0.0, 0.0, 0.0, 0.0, 1.0)], _quintic_ref, tol=1e-6)),
+        Case("with end velocities, like a via point",
+             _fixed("quintic_coefficients", [(0.0, 10.0, 25.0, 25.0, 0.0, 0.0, 0.3)], _quintic_ref, tol=1e-6)),
+        Case("random boundary values, accelerations too",
+             _drawn(_quintic_draw, _quintic_ref, count=8, tol=1e-6), hidden=True, weight=3.0),
     ),
     timeout=20.0,
     forbidden=("quintic_coefficients", "quintic", "cubic_coefficients", "cubic", "symbolic", "evaluate", "ptp"),
+    withheld=("profiles:quintic_coefficients", "profiles:_quintic", "symbolic:coefficients",
+              "symbolic:paper_coefficients", "symbolic:numeric", "symbolic:boundary_conditions"),
 )
 
 
 # ---- E4: RRR SCARA inverse kinematics -----------------------------------------------------------
-def _wrapped(got, expected, shown):
-    arr = _numbers(got, shown)
-    expected = np.asarray(expected, dtype=float)
-    if arr.shape == expected.shape:  # angles equal up to whole turns count as equal
-        arr = expected + (arr - expected + 180.0) % 360.0 - 180.0
-    return arr.tolist(), expected
+def _angles(got, expected: np.ndarray, what: str) -> None:
+    """A judge for joint angles: equal within 1e-4° up to whole turns."""
+    arr = answer(got, expected.shape, what)
+    turned = expected + (arr - expected + 180.0) % 360.0 - 180.0
+    if not np.allclose(turned, expected, rtol=1e-4, atol=1e-4):
+        raise AssertionError(f"{what}: expected {np.round(expected, 4).tolist()}, got {np.round(arr, 4).tolist()}")
 
 
 def _ik_ref(x, y, rot_z):
@@ -298,56 +389,77 @@ def _ik_draw(rng):
 IK = Exercise(
     "scara-ik", "RRR SCARA inverse kinematics", "scara_ik", 3.0,
     (
-        Case("the pose (161.37, -113.63, 0°) of lesson 5", _fixed("scara_ik", [(161.37, -113.63, 0.0)], _ik_ref, tol=1e-4, wrap=_wrapped)),
-        Case("straight ahead, tool turned 30°", _fixed("scara_ik", [(190.0, 0.0, 30.0)], _ik_ref, tol=1e-4, wrap=_wrapped)),
-        Case("random reachable poses", _drawn(_ik_draw, _ik_ref, count=20, tol=1e-4, wrap=_wrapped), hidden=True, weight=2.0),
+        Case("the pose (161.37, -113.63, 0°) of lesson 5",
+             _fixed("scara_ik", [(161.37, -113.63, 0.0)], _ik_ref, judge=_angles)),
+        Case("straight ahead, tool turned 30°", _fixed("scara_ik", [(190.0, 0.0, 30.0)], _ik_ref, judge=_angles)),
+        Case("random reachable poses", _drawn(_ik_draw, _ik_ref, count=20, judge=_angles), hidden=True, weight=2.0),
     ),
     forbidden=("ik", "ik_path", "fk", "plan_line", "linear", "linear_stepping"),
+    withheld=("robots.scara:RRRScara._ik", "robots.scara:_two_link"),
 )
 
 
 # ---- E5: the min-velocity stepping line, on the simulated robot ----------------------------------
+#: How long the grader lets the robot run on with its last commands before judging a stepping line.
+SETTLE_S = 0.5
+
+
 class SimHost:
-    """The simulator the grader holds for a stepping exercise, answering the sandbox's Backend
-    requests with plain numbers and refusing what a real servo would not take."""
+    """The simulated robot the grader holds for a stepping exercise. The grader sets the start
+    (``start``: the line's first joint targets); the student's code can only send PWM, wait and
+    read the time and the angles, and every request counts against budgets nothing it does
+    lifts: ``sim_limit_s`` of simulated time and ``max_requests`` requests per case. A request a
+    real servo would refuse is refused (the student's call raises); a spent request budget stops
+    the sandbox (:class:`~morolab.grading.sandbox.Violation`). The judgement
+    (:meth:`judged`) covers everything the robot did."""
 
-    def __init__(self, seed: int, joints: int = 3, sim_limit_s: float = 60.0, robot: str = "rrr-scara"):
+    def __init__(self, seed: int, start, *, robot: str = "rrr-scara", sim_limit_s: float = 60.0,
+                 max_requests: int = 50_000):
         self.backend = ml.SimBackend(robot, seed=seed)
-        self.joints, self.sim_limit_s, self.requests = joints, sim_limit_s, 0
+        self.backend.reset(np.asarray(start, dtype=float))
+        self.joints = self.backend.joints
+        self.sim_limit_s, self.max_requests, self.requests = sim_limit_s, max_requests, 0
 
-    def _vector(self, value, what):
-        arr = _numbers(value, what)
-        if arr.shape != (self.joints,) or not np.isfinite(arr).all():
-            raise ValueError(f"{what} needs {self.joints} finite numbers, got {value!r}"[:200])
-        return arr
+    def _arg(self, args: list, shape: tuple, what: str) -> np.ndarray:
+        if len(args) != 1:
+            raise ValueError(f"{what} takes one argument, got {len(args)}")
+        try:
+            return answer(args[0], shape, what)
+        except AssertionError as err:
+            raise ValueError(str(err)) from None
 
     def __call__(self, method: str, args: list):
         self.requests += 1
-        if self.requests > 200_000:
-            raise ValueError("too many backend calls")
+        if self.requests > self.max_requests:
+            raise Violation(f"it made more than {self.max_requests} backend requests in one case")
         b = self.backend
-        if method == "now":
-            return float(b.now())
-        if method == "angles":
-            return [float(x) for x in b.angles()]
-        if method == "reset":
-            b.reset(self._vector(args[0], "reset(q)"))
-            return None
+        if method in ("now", "angles"):
+            if args:
+                raise ValueError(f"{method}() takes no arguments")
+            return float(b.now()) if method == "now" else [float(x) for x in b.angles()]
         if method == "send":
-            pwm = self._vector(args[0], "send(pwm)")
+            pwm = self._arg(args, (self.joints,), "send(pwm)")
             if (np.abs(pwm) > 255).any() or (pwm != np.round(pwm)).any():
-                raise ValueError(f"send(pwm) takes whole numbers from -255 to 255, got {args[0]!r}"[:200])
+                raise ValueError(f"send(pwm) takes whole numbers from -255 to 255, got {np.round(pwm, 3).tolist()}")
             b.send(pwm.astype(int))
             return None
         if method == "wait":
-            seconds = float(_numbers(args[0], "wait(seconds)"))
-            if not 0 < seconds <= 1.0:
-                raise ValueError(f"wait(seconds) takes 0 < seconds <= 1, got {seconds!r}")
-            if b.now() + seconds > self.sim_limit_s:
+            seconds = float(self._arg(args, (), "wait(seconds)"))
+            if not b.dt <= seconds <= 1.0:
+                raise ValueError(f"wait(seconds) takes {b.dt:g} to 1 s, got {seconds:g}")
+            if b.now() + seconds > self.sim_limit_s + 1e-9:
                 raise ValueError(f"the simulated robot has run for {self.sim_limit_s:g} s: stop it sooner")
             b.wait(seconds)
             return None
-        raise ValueError(f"the backend has no method {method!r} (reset, send, wait, now, angles)")
+        if method == "reset":
+            raise ValueError("the grader sets the start (targets[0]): the robot cannot be reset")
+        raise ValueError(f"the backend has no method {str(method)[:40]!r} (send, wait, now, angles)")
+
+    def judged(self, targets, line) -> dict:
+        """The metrics of everything the robot did since the grader set it at the start, taken
+        after it ran on for :data:`SETTLE_S` with the last commands it got."""
+        self.backend.wait(SETTLE_S)
+        return _stepping_metrics(self.backend, targets, line)
 
 
 def stepping_task(start, goal, resolution: float = 5.0):
@@ -363,32 +475,40 @@ def stepping_task(start, goal, resolution: float = 5.0):
     return targets.round(6).tolist(), floor, (p0, p1)
 
 
-def _stepping_metrics(backend, targets, line):
-    rec = backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping")
-    if len(rec.t) < 2:
-        raise AssertionError("the robot was never run: call backend.wait(...) while the joints move")
-    return rec.metrics()
+def _stepping_metrics(backend, targets, line) -> dict:
+    return backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping").metrics()
+
+
+def _stepping_reference(start, goal, seed: int, targets, line) -> dict:
+    """The package's stepping line on a fresh simulator with the same motors, judged the same way."""
+    backend = ml.SimBackend("rrr-scara", seed=seed)
+    ml.linear_stepping(backend, start, goal, resolution=5.0, lead=1.5)
+    backend.wait(SETTLE_S)
+    return _stepping_metrics(backend, targets, line)
+
+
+def _judge_stepping(got: dict, ref: dict, what: str) -> None:
+    final, ref_final = got.get("max_final_joint_error_deg", np.inf), ref["max_final_joint_error_deg"]
+    if not final <= ref_final + 1.0:
+        raise AssertionError(f"{what}: the joints end {final:.2f}° from the goal "
+                             f"(the reference ends {ref_final:.2f}° away)")
+    dev, ref_dev = got.get("max_line_deviation_mm", np.inf), ref["max_line_deviation_mm"]
+    if not dev <= 1.5 * ref_dev + 1.0:
+        raise AssertionError(f"{what}: the TCP strays {dev:.1f} mm from the line (the reference {ref_dev:.1f} mm)")
+    stops, ref_stops = got.get("stops", np.inf), ref["stops"]
+    if not stops <= 2 * ref_stops + 3:
+        raise AssertionError(f"{what}: {stops} stop-and-go events (the reference has {ref_stops})")
 
 
 def _stepping_case(draw, hidden: bool):
     def run(call, rng):
-        start, goal, seed = draw(rng)
-        targets, floor, line = stepping_task(start, goal)
-        host = SimHost(seed)
+        start, goal, seed = _grader(draw, rng)
+        targets, floor, line = _grader(stepping_task, start, goal)
+        ref = _grader(_stepping_reference, start, goal, seed, targets, line)
+        host = _grader(SimHost, seed, targets[0])
         call(BACKEND, targets, floor, 1.5, backend=host)
-        got = _stepping_metrics(host.backend, targets, line)
-        ref_backend = ml.SimBackend("rrr-scara", seed=seed)
-        ref = ml.linear_stepping(ref_backend, start, goal, resolution=5.0, lead=1.5).metrics()
         what = "a hidden line" if hidden else f"the line from {list(start)} to {list(goal)}"
-        final, ref_final = got.get("max_final_joint_error_deg", np.inf), ref["max_final_joint_error_deg"]
-        if not final <= ref_final + 1.0:
-            raise AssertionError(f"{what}: the joints end {final:.2f}° from the goal (the reference ends {ref_final:.2f}° away)")
-        dev, ref_dev = got.get("max_line_deviation_mm", np.inf), ref["max_line_deviation_mm"]
-        if not dev <= 1.5 * ref_dev + 1.0:
-            raise AssertionError(f"{what}: the TCP strays {dev:.1f} mm from the line (the reference {ref_dev:.1f} mm)")
-        stops, ref_stops = got.get("stops", 0), ref["stops"]
-        if stops > 2 * ref_stops + 3:
-            raise AssertionError(f"{what}: {stops} stop-and-go events (the reference has {ref_stops})")
+        _judge_stepping(host.judged(targets, line), ref, what)
 
     return run
 
@@ -400,7 +520,8 @@ def _random_line(rng):
     for _ in range(50):
         a = robot.fk([rng.uniform(-60, 60), rng.uniform(10, 90), 0.0])
         b = robot.fk([rng.uniform(-60, 60), rng.uniform(10, 90), 0.0])
-        start, goal = [round(float(a[0]), 2), round(float(a[1]), 2), 0.0], [round(float(b[0]), 2), round(float(b[1]), 2), 0.0]
+        start = [round(float(a[0]), 2), round(float(a[1]), 2), 0.0]
+        goal = [round(float(b[0]), 2), round(float(b[1]), 2), 0.0]
         if np.hypot(goal[0] - start[0], goal[1] - start[1]) < 40:
             continue
         try:
@@ -416,10 +537,12 @@ STEPPING = Exercise(
     (
         Case("the paper's line on the simulated robot (seed 0)",
              _stepping_case(lambda rng: ([161.37, -113.63, 0.0], [161.37, 10.0, 0.0], 0), False)),
-        Case("random lines on robots with other servo spreads", _stepping_case(_random_line, True), hidden=True, weight=2.0),
+        Case("random lines on robots with other servo spreads",
+             _stepping_case(_random_line, True), hidden=True, weight=2.0),
     ),
     timeout=30.0,
     forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
+    withheld=("stepping:linear_stepping", "stepping:_step_to"),
 )
 
 

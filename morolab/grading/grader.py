@@ -1,9 +1,12 @@
-"""Grading one submission: its cells run in a sandbox, then the grader calls the student's
-functions through the narrow channel and scores the answers in its own process.
+"""Grading one submission: its cells run in a sandbox that sees a build of morolab without the
+assignment's own functions and without the grader, then the grader calls the student's functions
+through the narrow channel and scores the answers in its own process.
 
 Nothing the notebook prints, stores or claims is read as a score. A cell that errors is noted; a
 cell that runs too long is interrupted (Python loops) or its sandbox is killed and started again
 without it (loops in C, a process that ends itself), and grading goes on with what was defined.
+Every visible case of the assignment runs before any hidden one, so nothing a message shows the
+student can hold a hidden input.
 """
 
 from __future__ import annotations
@@ -15,14 +18,15 @@ from pathlib import Path
 import numpy as np
 
 from .assignments import ASSIGNMENTS, Assignment, load_assignment
-from .checks import Report, run_cases
-from .exercises import EXERCISES, CallFailed
-from .integrity import answer_hash, forbidden_uses, parse_cells
-from .sandbox import Limits, Sandbox, SandboxError
+from .builds import build_package
+from .checks import Report, run_case
+from .exercises import CallFailed
+from .hand_ins import HandInError, read_hand_in
+from .integrity import answer_hash, dynamic_uses, forbidden_uses, parse_cells
+from .sandbox import Limits
+from .session import Session
 
 __all__ = ["grade_notebook", "resolve_assignment"]
-
-_RESTARTS = 4
 
 
 def resolve_assignment(nb: dict, path: Path, *, assignment=None, hint: str | None = None, assignments=None):
@@ -102,142 +106,36 @@ def _manual_answer(nb: dict, key: str) -> str:
     return ""
 
 
-class _Session:
-    """The notebook's sandbox, started again (its cells replayed, the bad ones left out) when a
-    cell or call kills or hangs it.
-
-    ``timeout`` bounds the first run of the cells; a replay after a restart gets twice what that
-    run took plus 10 s; each call to a student's function has its own limit on top.
-    """
-
-    def __init__(self, text: str, cells: list[str], *, cell_timeout: float, timeout: float, limits: Limits, problems: list):
-        self.text, self.cells, self.cell_timeout, self.timeout = text, cells, cell_timeout, timeout
-        self.limits, self.problems = limits, problems
-        self.skipped: set[int] = set()
-        self.ran = 0  # cells run (or skipped) in the first run; replays go up to here
-        self.restarts = 0
-        self.box: Sandbox | None = None
-        self.off: list[str] = []
-        self.replay_budget = timeout
-
-    def _cell(self, i: int, deadline: float, replay: bool = False) -> None:
-        """Run cell ``i``; SandboxError("ended"/"timeout") when its sandbox had to be stopped."""
-        seconds = min(self.cell_timeout, deadline - time.monotonic())
-        if seconds <= 0:
-            raise SandboxError("out of time")
-        try:
-            reply = self.box.request({"op": "cell", "code": self.cells[i], "index": i + 1}, seconds)
-        except SandboxError as err:
-            self.skipped.add(i)
-            why = {"timeout": f"ran longer than {seconds:.3g} s and did not stop when interrupted, so its sandbox was killed",
-                   "ended": "ended the notebook's own process (os._exit, a signal, or running out of memory)"}.get(str(err), str(err))
-            self.problems.append(f"code cell {i + 1} {why}; the notebook was run again without it")
-            raise
-        if not reply.get("ok") and not replay:
-            error = str(reply.get("error", "an error"))
-            if error == "timeout":
-                self.problems.append(f"code cell {i + 1} ran longer than {seconds:.3g} s and was interrupted (an endless loop?)")
-            else:
-                self.problems.append(f"code cell {i + 1} raised {error}"[:240])
-
-    def _start(self) -> bool:
-        """A fresh sandbox with the cells run so far replayed (the skipped ones left out)."""
-        while self.restarts <= _RESTARTS:
-            self.restarts += 1
-            deadline = time.monotonic() + self.replay_budget
-            try:
-                self.box = Sandbox(self.text, limits=self.limits)
-                self.off = self.box.off
-                for i in range(self.ran):
-                    if i not in self.skipped:
-                        self._cell(i, deadline, replay=True)
-                return True
-            except SandboxError:
-                if self.box is not None:
-                    self.box.stop()
-        self.box = None
-        self.problems.append("the notebook's process could not be started again: the rest was not graded")
-        return False
-
-    def run_cells(self) -> None:
-        started = time.monotonic()
-        deadline = started + self.timeout
-        if not self._start():
-            return
-        self.restarts = 0
-        while self.ran < len(self.cells):
-            if time.monotonic() >= deadline:
-                self.problems.append(f"the notebook did not finish within {self.timeout:g} s: code cells "
-                                     f"{self.ran + 1} to {len(self.cells)} were not run")
-                break
-            i = self.ran
-            try:
-                self._cell(i, deadline)
-                self.ran += 1
-            except SandboxError:
-                self.ran += 1
-                self.box.stop()
-                self.replay_budget = min(self.timeout, 2 * (time.monotonic() - started) + 10.0)
-                if not self._start():
-                    return
-        self.replay_budget = min(self.timeout, 2 * (time.monotonic() - started) + 10.0)
-
-    def call(self, name: str, args, seconds: float, backend=None):
-        if self.box is None:
-            raise CallFailed("not run: the notebook's process could not be started again")
-        try:
-            reply = self.box.request({"op": "call", "name": name, "args": list(args)}, seconds, on_backend=backend)
-        except SandboxError:
-            self.box.stop()
-            self._start()
-            raise CallFailed(f"your function took longer than {seconds:g} s and did not stop, or ended its process") from None
-        if reply.get("ok"):
-            return reply.get("value")
-        error = str(reply.get("error", ""))
-        if error == "missing":
-            raise CallFailed(f"no function named {name} was defined")
-        if error == "timeout":
-            raise CallFailed(f"took longer than {seconds:g} s (an endless loop?)")
-        raise CallFailed(f"your function raised {error}"[:300])
-
-    def defined(self, name: str) -> bool:
-        if self.box is None:
-            return False
-        try:
-            reply = self.box.request({"op": "defined", "name": name}, 5.0)
-        except SandboxError:
-            self.box.stop()
-            self._start()
-            return False
-        return reply.get("ok") is True and reply.get("value") == 1
-
-    def close(self) -> None:
-        if self.box is not None:
-            self.box.close()
-
-
 def _empty(assignment: Assignment | None, note: str) -> list[dict]:
     if assignment is None:
         return []
-    return [Report(i.key, i.exercise.title, i.points, note=note, kind=i.exercise.kind).to_dict() for i in assignment.items]
+    return [Report(i.key, i.exercise.title, i.points, note=note, kind=i.exercise.kind).to_dict()
+            for i in assignment.items]
 
 
-def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeout: float = 30.0, timeout: float = 300.0,
-                   limits: Limits | None = None, student: str | None = None, hint: str | None = None, assignments=None) -> dict:
+def _blank(path: Path, student: str | None, seed: int) -> dict:
+    return {"notebook": str(path), "student": student or path.stem, "assignment": None, "score": 0.0, "possible": 0.0,
+            "manual": 0.0, "exercises": [], "problems": [], "notes": [], "flags": [], "hashes": {}, "answers": {},
+            "protections_off": [], "seed": seed, "seconds": 0.0, "grader_cpu_s": 0.0}
+
+
+def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeout: float = 30.0,
+                   timeout: float = 300.0, limits: Limits | None = None, student: str | None = None,
+                   hint: str | None = None, assignments=None, builds=None) -> dict:
     """Grade one submission and return a plain dict: ``student``, ``assignment``, ``score``,
     ``possible``, ``manual`` (points left to grade by hand), ``exercises`` (each with its cases),
     ``problems`` (one line each), ``notes`` (how it was graded, e.g. where the assignment came
-    from), ``flags`` (integrity, for the instructor), ``hashes`` (per
-    exercise, to compare across the class), ``answers`` (manual answers' text), ``protections_off``.
+    from), ``flags`` (integrity, for the instructor), ``hashes`` (per exercise, to compare across
+    the class), ``answers`` (manual answers' text), ``protections_off``, ``seconds`` and
+    ``grader_cpu_s`` (the grader's own CPU time for it). ``timeout`` bounds the notebook's whole
+    run; ``builds`` is a folder for the package builds the sandbox sees (a temporary one by default).
 
     Never raises on the student's account: an unreadable or broken notebook scores 0 with a reason.
     """
     path = Path(path)
-    started = time.monotonic()
+    started, cpu = time.monotonic(), time.process_time()
     seed = int(np.random.SeedSequence().entropy % 2**32) if seed is None else int(seed)
-    result = {"notebook": str(path), "student": student or path.stem, "assignment": None, "score": 0.0, "possible": 0.0,
-              "manual": 0.0, "exercises": [], "problems": [], "notes": [], "flags": [], "hashes": {}, "answers": {},
-              "protections_off": [], "seed": seed, "seconds": 0.0}
+    result = _blank(path, student, seed)
     text, nb = _read_notebook(path, assignment, result)
     if nb is None:
         return result
@@ -254,18 +152,21 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
         result["notes"].append("the notebook's metadata lists exercises; the assignment decides what is graded")
     cells = _code_cells(nb)
     trees = parse_cells(cells)
-    session = _Session(text, cells, cell_timeout=cell_timeout, timeout=timeout, limits=limits or Limits(),
-                       problems=result["problems"])
-    rng = np.random.default_rng(seed)
+    package = build_package([i.exercise for i in chosen.items], builds)
+    session = Session(text, cells, cell_timeout=cell_timeout, timeout=timeout, limits=limits or Limits(),
+                      problems=result["problems"], package=package)
     try:
         session.run_cells()
         result["protections_off"] = session.off
-        for item in chosen.items:
-            _grade_item(item, chosen, session, trees, nb, rng, result)
+        reports = _run_exercises(chosen, session, np.random.default_rng(seed))
     finally:
         session.close()
+    for item in chosen.items:
+        _record(item, chosen, reports.get(item.key), trees, nb, result)
+    _dynamic_flags(chosen, trees, result)
     result["score"] = round(sum(min(e["earned"], e["points"]) for e in result["exercises"]), 3)
     result["seconds"] = round(time.monotonic() - started, 2)
+    result["grader_cpu_s"] = round(time.process_time() - cpu, 2)
     return result
 
 
@@ -273,47 +174,78 @@ def _read_notebook(path: Path, assignment, result: dict):
     """The notebook's text and JSON, or (None, None) with the reason in ``result`` (and the
     assignment's exercises listed as not graded, where it is known)."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_hand_in(path)
         nb = json.loads(text)
         if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
             raise ValueError("it has no list of cells")
         return text, nb
-    except (OSError, UnicodeDecodeError, ValueError) as err:
-        result["problems"].append(f"cannot read it as a notebook ({str(err).splitlines()[0][:120]}): re-save it in Jupyter and hand it in again")
-        if isinstance(assignment, (str, Assignment)):
-            a = assignment if isinstance(assignment, Assignment) else load_assignment(assignment)
-            result.update(assignment=a.name, possible=a.possible, manual=a.manual, exercises=_empty(a, "not graded: the notebook could not be read"))
-        return None, None
+    except HandInError as err:
+        result["problems"].append(f"not graded: the hand-in {err}")
+    except (ValueError, RecursionError) as err:
+        reason = str(err).splitlines()[0][:120] if str(err) else type(err).__name__
+        result["problems"].append(f"cannot read it as a notebook ({reason}): re-save it in Jupyter and hand it in "
+                                  "again")
+    if isinstance(assignment, (str, Assignment)):
+        a = assignment if isinstance(assignment, Assignment) else load_assignment(assignment)
+        result.update(assignment=a.name, possible=a.possible, manual=a.manual,
+                      exercises=_empty(a, "not graded: the notebook could not be read"))
+    return None, None
 
 
-def _grade_item(item, chosen, session, trees, nb, rng, result: dict) -> None:
-    """Score one exercise of the assignment into ``result``: a manual answer kept for the
-    instructor, or the cases run through the sandbox, with the integrity checks."""
+def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Report]:
+    """Each graded exercise's Report: every visible case of the assignment first, then every
+    hidden one, so no hidden input exists in the notebook's process while a case whose message
+    the student reads runs."""
+    plans = []
+    for item in chosen.items:
+        ex = item.exercise
+        if ex.kind == "manual":
+            continue
+        case_rng = np.random.default_rng(rng.integers(2**32))
+        defined = session.defined(ex.function)
+        note = "" if defined else f"no function named {ex.function} was defined"
+        report = Report(ex.key, ex.title, item.points, kind=ex.kind, note=note)
+
+        def call(*args, backend=None, _ex=ex):
+            return session.call(_ex.function, list(args), _ex.timeout, backend)
+
+        plans.append((item, report, call if defined else _refuse, case_rng, {}))
+    for hidden in (False, True):
+        for item, report, call, case_rng, outcomes in plans:
+            weights = dict(item.weights)
+            for index, case in enumerate(item.exercise.cases):
+                if case.hidden == hidden:
+                    outcomes[index] = run_case(case, call, case_rng, float(weights.get(case.name, case.weight)))
+    for item, report, _, _, outcomes in plans:
+        report.cases = [outcomes[i] for i in sorted(outcomes)]
+    return {item.key: report for item, report, *_ in plans}
+
+
+def _record(item, chosen, report, trees, nb, result: dict) -> None:
+    """One exercise's entry in ``result``: a manual answer kept for the instructor, or the
+    cases' report with the integrity checks, hidden cases' messages kept from the student."""
     ex = item.exercise
     if ex.kind == "manual":
         answer = _manual_answer(nb, ex.key)
         result["answers"][ex.key] = answer
-        report = Report(ex.key, ex.title, item.points, kind="manual",
-                        note="graded by hand" + ("" if answer else ": no answer found"))
+        note = "graded by hand" + ("" if answer else ": no answer found")
+        report = Report(ex.key, ex.title, item.points, kind="manual", note=note)
         result["exercises"].append(report.to_dict())
         return
-    case_rng = np.random.default_rng(rng.integers(2**32))
-
-    def call(*args, backend=None, _ex=ex):
-        return session.call(_ex.function, list(args), _ex.timeout, backend)
-
-    if session.defined(ex.function):
-        report = run_cases(ex, call, case_rng, points=item.points, weights=dict(item.weights))
-    else:
-        report = run_cases(ex, _refuse, case_rng, points=item.points, weights=dict(item.weights))
-        report.note = f"no function named {ex.function} was defined"
     entry = report.to_dict()
     uses = forbidden_uses(trees, ex.forbidden)
     if uses:
-        result["flags"].append(f"{ex.key}: uses morolab's own {', '.join(uses)}, which the exercise asks students to write themselves")
+        named = ", ".join(uses)
+        result["flags"].append(f"{ex.key}: uses morolab's own {named}, which the exercise asks students to write "
+                               "themselves")
         if chosen.on_forbidden == "zero":
             entry["earned"] = 0.0
-            entry["note"] = f"scored 0: the answer uses {', '.join(uses)}, which this exercise asks you to write yourself"
+            entry["note"] = f"scored 0: the answer uses {named}, which this exercise asks you to write yourself"
+    uncounted = [c["name"] for c in entry["cases"] if c.get("uncounted")]
+    if uncounted:
+        result["problems"].append(f"{ex.key}: the grader could not compute its own answer for {', '.join(uncounted)}, "
+                                  "so those cases were not counted: this exercise's grade is wrong for everyone (a bug "
+                                  "in the grader: report it)")
     for case in entry["cases"]:
         if case["hidden"]:  # hidden cases are only counted: their inputs are never shown
             case["detail"], case["message"] = case["message"], ("" if case["passed"] else "failed")
@@ -321,6 +253,22 @@ def _grade_item(item, chosen, session, trees, nb, rng, result: dict) -> None:
     digest = answer_hash(trees, ex.function)
     if digest:
         result["hashes"][ex.key] = digest
+
+
+def _dynamic_flags(chosen: Assignment, trees, result: dict) -> None:
+    """A flag for code that reaches for things dynamically (what it uses cannot be read from its
+    source); with ``on_forbidden = "zero"`` every exercise it could answer scores 0."""
+    uses = dynamic_uses(trees)
+    if not uses:
+        return
+    shown = ", ".join(uses[:6]) + (f" and {len(uses) - 6} more" if len(uses) > 6 else "")
+    result["flags"].append(f"the notebook reaches for code or files dynamically ({shown}): what it uses cannot be "
+                           "read from its source")
+    if chosen.on_forbidden == "zero":
+        for entry in result["exercises"]:
+            if entry.get("kind") != "manual":
+                entry["earned"] = 0.0
+                entry["note"] = f"scored 0: the notebook uses {shown}, which this assignment does not allow"
 
 
 def _refuse(*args, backend=None):

@@ -1,6 +1,17 @@
-"""Integrity flags for the instructor to look at (never a grade by themselves): answers that use a
-morolab function the exercise asks students to write themselves, and answers identical across
-the class once names, comments and docstrings are set aside."""
+"""Integrity flags for the instructor to look at (never a grade by themselves, unless the
+assignment says ``on_forbidden = "zero"``): answers that use a morolab function the exercise asks
+students to write themselves, code that reaches for things dynamically (where no reading of the
+source can tell what it uses), and answers identical across the class once names, comments and
+docstrings are set aside.
+
+A forbidden name is caught however it is reached by name: ``ml.cubic_coefficients``,
+``from morolab.profiles import cubic_coefficients as c``, an alias (``m = ml``,
+``def f(m): m.cubic_coefficients``), ``getattr(x, "cubic_coefficients")``. Dynamic access is
+flagged wherever it appears: ``exec``, ``eval``, ``compile``, ``__import__``, importlib, ``vars``,
+``globals``, ``getattr`` with a computed name, ``sys.modules``, pickle, marshal, base64, reading
+files (the package's among them), sympy's parsing of text, and reaching into the grader
+(``ml.grading.exercises``).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +20,26 @@ import hashlib
 
 from .runner import strip_magics
 
-__all__ = ["forbidden_uses", "answer_hash", "parse_cells"]
+__all__ = ["forbidden_uses", "dynamic_uses", "answer_hash", "parse_cells"]
+
+#: Built-in functions that run or reach code by a name computed at run time.
+DYNAMIC_CALLS = frozenset({"exec", "eval", "compile", "__import__", "vars", "globals", "locals", "open",
+                           "breakpoint", "attrgetter", "methodcaller"})
+#: Modules whose use hides what a notebook calls, or reads code or data from files.
+DYNAMIC_MODULES = frozenset({"importlib", "imp", "pickle", "cPickle", "marshal", "base64", "binascii", "codecs",
+                             "zlib", "bz2", "lzma", "gzip", "zipfile", "tarfile", "zipimport", "pkgutil", "runpy",
+                             "inspect", "dis", "types", "ctypes", "gc", "builtins", "__builtin__", "linecache",
+                             "shelve", "copyreg", "dill", "cloudpickle", "joblib", "io", "pathlib", "glob", "shutil",
+                             "subprocess", "site", "sysconfig", "operator", "code", "codeop"})
+#: Attributes that open a module's or a function's insides.
+DYNAMIC_ATTRIBUTES = frozenset({"__dict__", "__file__", "__path__", "__spec__", "__loader__", "__code__", "__globals__",
+                                "__builtins__", "__subclasses__", "__closure__", "__getattribute__", "__reduce__",
+                                "__reduce_ex__", "__wrapped__", "__func__", "__self__", "__module__", "f_back",
+                                "f_globals", "f_locals", "f_code", "gi_frame", "tb_frame", "_getframe", "modules",
+                                "meta_path", "path_hooks", "read_text", "read_bytes", "get_data", "getsource",
+                                "__import__", "sympify", "parse_expr", "lambdastr"})
+#: What the students' notebooks may use of the grading room: the check and the flag.
+STUDENT_GRADING = frozenset({"check", "grading"})
 
 
 def parse_cells(sources: list[str]) -> list[ast.Module | None]:
@@ -18,67 +48,143 @@ def parse_cells(sources: list[str]) -> list[ast.Module | None]:
     for source in sources:
         try:
             trees.append(ast.parse(strip_magics(source)))
-        except (SyntaxError, ValueError):
+        except (SyntaxError, ValueError, RecursionError, MemoryError):
             trees.append(None)
     return trees
 
 
-def _morolab_aliases(trees) -> set[str]:
-    aliases = {"morolab"}
+def _root(node):
+    """The name an attribute chain starts from, through calls and subscripts (``ml.robot(x).ik``
+    starts from ``ml``), and the chain as text; (None, "") when it starts elsewhere."""
+    names = []
+    while True:
+        if isinstance(node, ast.Attribute):
+            names.append(node.attr)
+            node = node.value
+        elif isinstance(node, ast.Call):
+            node = node.func
+        elif isinstance(node, ast.Subscript):
+            node = node.value
+        elif isinstance(node, ast.Name):
+            return node.id, ".".join([node.id, *names[::-1]])
+        else:
+            return None, ""
+
+
+def _other_modules(trees) -> set[str]:
+    """Names bound by importing a module that is not morolab (``np``, ``sp``, ``math``):
+    attributes reached from these are not morolab's."""
+    names, morolab = set(), set()
     for tree in trees:
         for node in ast.walk(tree) if tree is not None else ():
             if isinstance(node, ast.Import):
                 for a in node.names:
-                    if a.name.split(".")[0] == "morolab":
-                        aliases.add((a.asname or a.name).split(".")[0])
-            elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "morolab":
+                    bound = (a.asname or a.name).split(".")[0]
+                    (morolab if a.name.split(".")[0] == "morolab" else names).add(bound)
+            elif isinstance(node, ast.ImportFrom):
                 for a in node.names:
-                    aliases.add(a.asname or a.name)
-    return aliases
+                    (morolab if (node.module or "").split(".")[0] == "morolab" else names).add(a.asname or a.name)
+    return names - morolab - _rebound(trees)
 
 
-def _chain(node) -> list[str]:
-    names = []
-    while isinstance(node, ast.Attribute):
-        names.append(node.attr)
-        node = node.value
-    if isinstance(node, ast.Name):
-        names.append(node.id)
-        return names[::-1]
-    return []
+def _rebound(trees) -> set[str]:
+    """Names the notebook also assigns or takes as parameters: no longer known to be a module."""
+    out = set()
+    for tree in trees:
+        for node in ast.walk(tree) if tree is not None else ():
+            if isinstance(node, ast.Name) and isinstance(node.ctx, (ast.Store, ast.Del)):
+                out.add(node.id)
+            elif isinstance(node, ast.arg):
+                out.add(node.arg)
+    return out
+
+
+def _import_hits(node, forbidden: set[str]) -> list[str]:
+    hits = []
+    if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "morolab":
+        parts = set((node.module or "").split("."))
+        for a in node.names:
+            if a.name == "*":
+                hits.append(f"from {node.module} import *")
+            elif a.name in forbidden or parts & forbidden:
+                hits.append(f"{node.module}.{a.name}")
+    elif isinstance(node, ast.Import):
+        hits += [a.name for a in node.names if a.name.split(".")[0] == "morolab" and set(a.name.split(".")) & forbidden]
+    return hits
 
 
 def forbidden_uses(trees, forbidden) -> list[str]:
-    """Where the notebook reaches a forbidden morolab name: ``ml.cubic_coefficients``,
-    ``from morolab import cubic_coefficients``, ``getattr(ml, "cubic_coefficients")`` or a star
-    import from morolab. Returns short descriptions (cell numbers count from 1, code cells only)."""
+    """Where the notebook reaches a forbidden morolab name (see the module's note). An attribute
+    counts unless its chain starts from another module (``np.linalg.solve``). Returns short
+    descriptions (cell numbers count from 1, code cells only)."""
     forbidden = set(forbidden)
     if not forbidden:
         return []
-    aliases = _morolab_aliases(trees)
-    found = []
+    safe = _other_modules(trees)
+    found: list[str] = []
+    for i, tree in enumerate(trees, start=1):
+        for node in ast.walk(tree) if tree is not None else ():
+            hits = _import_hits(node, forbidden)
+            if isinstance(node, ast.Attribute) and node.attr in forbidden:
+                root, _ = _root(node)
+                if root not in safe:
+                    hits.append(ast.unparse(node)[:80])
+            elif _is_call(node, "getattr") and len(node.args) >= 2:
+                name = node.args[1]  # a computed name may be any of them
+                if not isinstance(name, ast.Constant) or name.value in forbidden:
+                    hits.append(f"getattr({ast.unparse(node.args[0])}, {ast.unparse(name)})"[:120])
+            found += [f"{hit} (code cell {i})" for hit in hits if f"{hit} (code cell {i})" not in found]
+    return found
+
+
+def _is_call(node, name: str) -> bool:
+    return isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == name
+
+
+def _dynamic(node) -> str | None:
+    """What is dynamic about one node, or None."""
+    if isinstance(node, ast.Name) and node.id in DYNAMIC_CALLS | {"getattr", "__builtins__"}:
+        if node.id != "getattr":
+            return node.id
+    elif isinstance(node, (ast.Import, ast.ImportFrom)):
+        modules = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+        bad = [m for m in modules if m.split(".")[0] in DYNAMIC_MODULES]
+        if bad:
+            return f"import {bad[0]}"
+        if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[:2] == ["morolab", "grading"]:
+            hidden = [a.name for a in node.names if a.name not in STUDENT_GRADING]
+            return f"from {node.module} import {hidden[0]}" if hidden else None
+        grader = [a.name for a in node.names if isinstance(node, ast.Import) and a.name.startswith("morolab.grading.")]
+        return f"import {grader[0]}" if grader else None
+    elif isinstance(node, ast.Attribute):
+        if node.attr in DYNAMIC_ATTRIBUTES:
+            return _root(node)[1] or f"….{node.attr}"
+        root, chain = _root(node.value)
+        if chain.split(".")[-1:] == ["grading"] and node.attr not in STUDENT_GRADING:
+            return f"{chain}.{node.attr}"
+        if root == "sys" and node.attr == "path":
+            return "sys.path"
+    elif isinstance(node, ast.Constant) and isinstance(node.value, str) and node.value in DYNAMIC_ATTRIBUTES:
+        return repr(node.value)
+    return None
+
+
+def dynamic_uses(trees) -> list[str]:
+    """Where the notebook reaches for code by a name computed at run time, opens files or
+    objects' insides, or reaches into the grader (see the module's note): short descriptions with
+    their cells. ``getattr`` counts unless it is called with a constant name."""
+    found: list[str] = []
     for i, tree in enumerate(trees, start=1):
         if tree is None:
             continue
+        plain_getattr = {id(n.func) for n in ast.walk(tree) if _is_call(n, "getattr") and len(n.args) >= 2
+                         and isinstance(n.args[1], ast.Constant) and isinstance(n.args[1].value, str)}
         for node in ast.walk(tree):
-            hit = None
-            if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "morolab":
-                for a in node.names:
-                    if a.name == "*":
-                        hit = f"from {node.module} import *"
-                    elif a.name in forbidden or set((node.module or "").split(".")) & forbidden:
-                        hit = f"{node.module}.{a.name}"
-            elif isinstance(node, ast.Attribute) and node.attr in forbidden:
-                chain = _chain(node)
-                if chain and chain[0] in aliases:
-                    hit = ".".join(chain)
-            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "getattr" and len(node.args) >= 2:
-                target, name = node.args[0], node.args[1]
-                chain = _chain(target)
-                if chain and chain[0] in aliases and not (isinstance(name, ast.Constant) and name.value not in forbidden):
-                    hit = f"getattr({'.'.join(chain)}, {ast.unparse(name)})"
-            if hit and f"{hit} (code cell {i})" not in found:
-                found.append(f"{hit} (code cell {i})")
+            what = _dynamic(node)
+            if isinstance(node, ast.Name) and node.id == "getattr" and id(node) not in plain_getattr:
+                what = "getattr with a computed name"
+            if what and f"{what} (code cell {i})" not in found:
+                found.append(f"{what} (code cell {i})")
     return found
 
 
@@ -112,7 +218,8 @@ def answer_hash(trees, function: str) -> str | None:
         return None
     node = ast.parse(ast.unparse(found)).body[0]  # a copy
     body = node.body
-    if body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None), ast.Constant) and isinstance(body[0].value.value, str):
+    first = body[0] if body else None
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
         node.body = body[1:] or [ast.Pass()]
     node.returns = None
     node.decorator_list = []

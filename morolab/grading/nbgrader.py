@@ -4,8 +4,9 @@ Our markers are nbgrader's (``### BEGIN SOLUTION`` / ``### END SOLUTION``), so n
 the same answers. :func:`source_notebook` adds nbgrader's cell metadata: each answer cell becomes
 a solution cell, and each ``ml.grading.check("key", f)`` cell a locked, autograded test cell
 worth the exercise's points (all or nothing, as nbgrader scores a test cell), which passes when
-every visible case does; an answer in words becomes a manually graded answer cell. nbgrader then runs those checks in the student's own kernel, with no
-sandbox and no hidden cases: use it to hand out and collect, and ``morolab grade`` to score.
+every visible case does; an answer in words becomes a manually graded answer cell. nbgrader then
+runs those checks in the student's own kernel, with no sandbox and no hidden cases: use it to hand
+out and collect, and ``morolab grade`` to score.
 """
 
 from __future__ import annotations

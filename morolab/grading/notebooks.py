@@ -92,7 +92,8 @@ def to_exercise(solution):
         else:
             cell.source = _strip_solution(cell.source, markdown=True, where=where)
         if _LEFT.search(cell.source):
-            raise InvalidInputError(f"{where} still mentions a solution marker after stripping: write it on a line of its own, as {BEGIN!r}.")
+            raise InvalidInputError(f"{where} still mentions a solution marker after stripping: write it on a line of "
+                                    f"its own, as {BEGIN!r}.")
         cells.append(cell)
     if whole:
         raise InvalidInputError(f"a cell holding only {BEGIN!r} opens solution cells that no {END!r} cell closes.")
@@ -100,7 +101,8 @@ def to_exercise(solution):
     return nb
 
 
-def generate(solutions: str | Path = "solutions", exercises: str | Path = "exercises", *, check: bool = False) -> list[Path]:
+def generate(solutions: str | Path = "solutions", exercises: str | Path = "exercises", *,
+             check: bool = False) -> list[Path]:
     """Write ``exercises/X.ipynb`` for every ``solutions/X.ipynb``; with ``check``, write nothing
     and return the exercises that are missing, out of date, or left without a solution (an
     exercise whose solution was renamed or removed)."""

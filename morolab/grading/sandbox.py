@@ -31,14 +31,28 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Limits", "Sandbox", "SandboxError", "protections"]
+__all__ = ["Limits", "Sandbox", "SandboxError", "Violation", "protections"]
 
 _RUNNER = Path(__file__).with_name("runner.py")
+_PACKAGE = Path(__file__).resolve().parents[1]  # the morolab package, editable or installed
 _MAX_LINE = 4 * 1024 * 1024  # a reply longer than this is junk: the sandbox is stopped
+_WRITE_S = 5.0  # a sandbox that takes longer than this to read a request has stopped reading
 
 
 class SandboxError(Exception):
-    """The sandbox stopped answering (it ended, hung past its time, or flooded the channel)."""
+    """The sandbox was stopped. ``kind`` says why: ``"ended"`` (its process ended),
+    ``"timeout"`` (it overran its time), ``"protocol"`` (it broke the channel's protocol) or
+    ``"budget"`` (it cost the grader more work than a case may); ``why`` says how, for the last
+    two."""
+
+    def __init__(self, kind: str, why: str = ""):
+        super().__init__(why or kind)
+        self.kind, self.why = kind, why
+
+
+class Violation(Exception):
+    """Raised by a request's backend handler for a rule the sandbox may not go on after (a
+    budget spent): the sandbox is stopped and the request fails with this message."""
 
 
 @dataclass(frozen=True)
@@ -63,8 +77,7 @@ class _Layers:
 def _bind_roots() -> list[str]:
     """The folders the runner needs read-only: the interpreter, the environment, and every
     place on sys.path that holds installed packages (including an editable morolab)."""
-    package = Path(__file__).resolve().parents[1]  # the morolab package, editable or installed
-    roots = {sys.base_prefix, sys.prefix, str(package)}
+    roots = {sys.base_prefix, sys.prefix, str(_PACKAGE)}
     exe = Path(sys.executable).resolve()
     roots.add(str(exe.parent.parent))
     for entry in sys.path:
@@ -140,7 +153,8 @@ def _bwrap_problem(argv: tuple) -> str:
 def _setpriv_problem(setpriv: str, uid: int) -> str:
     """Why a process switched to another user cannot run this Python and import morolab ("" if it
     can; any uid but root's has the same rights on these files, so nobody's stands for them)."""
-    return _run_problem((setpriv, "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-I", "-c", "import morolab"))
+    return _run_problem((setpriv, "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-I", "-c",
+                         "import morolab"))
 
 
 @functools.lru_cache(maxsize=8)
@@ -149,7 +163,9 @@ def _run_problem(argv: tuple) -> str:
         proc = subprocess.run(list(argv), capture_output=True, text=True, timeout=60, cwd="/")
     except (OSError, subprocess.TimeoutExpired) as err:
         return str(err)[:160]
-    return "" if proc.returncode == 0 else (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1][:160]
+    if proc.returncode == 0:
+        return ""
+    return (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1][:160]
 
 
 def _kill_uid(uid: int) -> int:
@@ -187,48 +203,41 @@ def _limit(limits: Limits):
     return apply
 
 
+def _environment(scratch: Path | None) -> dict:
+    """The runner's whole environment: paths inside the sandbox, or in ``scratch`` without one."""
+    env = {
+        "PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "HOME": "/scratch", "TMPDIR": "/tmp",
+        "MPLBACKEND": "Agg", "MPLCONFIGDIR": "/tmp/mpl", "IPYTHONDIR": "/tmp/ipython",
+        "MOROLAB_GRADING": "1", "MOROLAB_TEST": "1", "MOROLAB_OUTPUT": "/tmp/output.txt",
+        "PYTHONDONTWRITEBYTECODE": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
+    }
+    if scratch is not None:
+        env.update(HOME=str(scratch), TMPDIR=str(scratch), MPLCONFIGDIR=str(scratch / ".mpl"),
+                   IPYTHONDIR=str(scratch / ".ipython"), MOROLAB_OUTPUT=str(scratch / "output.txt"))
+    return env
+
+
 class Sandbox:
     """One submission's runner, started in the sandbox, with the channel to it.
 
     :meth:`request` sends a request and waits for the reply with its id; backend requests
-    arriving meanwhile go to ``on_backend``. Any failure of the sandbox itself raises
-    :class:`SandboxError` and leaves it stopped. With ``MOROLAB_SANDBOX_DEBUG=1`` in the
-    environment, what bubblewrap or the runner print before the runner takes over its output
-    reaches the grader's stderr (to see why a sandbox does not start).
+    arriving meanwhile go to ``on_backend``. Anything else on the channel (a line that is not a
+    well-formed reply to that request) is a protocol violation: the sandbox is stopped. Any
+    failure of the sandbox raises :class:`SandboxError` and leaves it stopped. ``package`` is the
+    build of morolab the notebook sees instead of the installed package. With
+    ``MOROLAB_SANDBOX_DEBUG=1`` in the environment, what bubblewrap or the runner print before the
+    runner takes over its output reaches the grader's stderr (to see why a sandbox does not start).
     """
 
-    def __init__(self, notebook_text: str, *, limits: Limits = Limits(), uid: int | None = None):
+    def __init__(self, notebook_text: str, *, limits: Limits = Limits(), uid: int | None = None,
+                 package: Path | None = None):
         self.limits = limits
         self._dir = Path(tempfile.mkdtemp(prefix="morolab-grade-"))
         uid = uid if uid is not None else 200_000 + os.getpid()  # one uid per grading process: never shared
         layers = _layers(limits.scratch_mb, uid)
         self.off = layers.off
         self.uid = layers.uid
-        env = {
-            "PATH": "/usr/bin:/bin", "LANG": "C.UTF-8", "HOME": "/scratch", "TMPDIR": "/tmp",
-            "MPLBACKEND": "Agg", "MPLCONFIGDIR": "/tmp/mpl", "IPYTHONDIR": "/tmp/ipython",
-            "MOROLAB_GRADING": "1", "MOROLAB_TEST": "1", "MOROLAB_OUTPUT": "/tmp/output.txt",
-            "PYTHONDONTWRITEBYTECODE": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-        }
-        python = [sys.executable, "-I", "-B"]
-        if layers.argv:
-            # the notebook is the scratch folder's one file (read-only); the runner is bound beside it
-            nb = self._dir / "notebook.ipynb"
-            nb.write_text(notebook_text, encoding="utf-8")
-            inner = layers.argv + ["--ro-bind", str(nb), "/scratch/notebook.ipynb", "--perms", "0755", "--dir", "/opt",
-                                   "--ro-bind", str(_RUNNER), "/opt/morolab-runner.py", "--chdir", "/scratch", "--"]
-            runner = "/opt/morolab-runner.py"
-        else:
-            scratch = self._dir / "scratch"
-            scratch.mkdir()
-            self._dir.chmod(0o711)  # the sandbox's user may enter, not list
-            (scratch / "notebook.ipynb").write_text(notebook_text, encoding="utf-8")
-            shutil.copy(_RUNNER, self._dir / "runner.py")
-            env.update(HOME=str(scratch), TMPDIR=str(scratch), MPLCONFIGDIR=str(scratch / ".mpl"),
-                       IPYTHONDIR=str(scratch / ".ipython"), MOROLAB_OUTPUT=str(scratch / "output.txt"))
-            if layers.uid is not None:
-                os.chown(scratch, layers.uid, layers.uid)
-            inner, runner = [], str(self._dir / "runner.py")
+        inner, runner, env, cwd = self._inside(layers, notebook_text, package)
         if layers.uid is not None:
             inner += [shutil.which("setpriv") or "setpriv", f"--reuid={layers.uid}", f"--regid={layers.uid}",
                       "--clear-groups", "--inh-caps=-all", "--bounding-set=-all", "--no-new-privs"]
@@ -240,35 +249,63 @@ class Sandbox:
             if layers.uid is not None:  # counted for the sandbox's own uid, so root is unaffected
                 resource.setrlimit(resource.RLIMIT_NPROC, (nproc, nproc))
 
+        debug = os.environ.get("MOROLAB_SANDBOX_DEBUG")
         self.proc = subprocess.Popen(
-            inner + python + [runner], stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL if not os.environ.get("MOROLAB_SANDBOX_DEBUG") else None,
-            env=env, cwd=str(self._dir / "scratch") if not layers.argv else "/", preexec_fn=start, start_new_session=True,
+            inner + [sys.executable, "-I", "-B", runner], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=None if debug else subprocess.DEVNULL, env=env, cwd=cwd, preexec_fn=start, start_new_session=True,
         )
         self._buffer = b""
-        self.junk = 0
         os.set_blocking(self.proc.stdout.fileno(), False)
-        self._read_line(time.monotonic() + 30.0, expect_ready=True)
+        os.set_blocking(self.proc.stdin.fileno(), False)
+        ready = self._read_line(time.monotonic() + 30.0)
+        if ready != {"ready": True}:
+            self._violate("it spoke before the grader asked anything")
+
+    def _inside(self, layers: _Layers, notebook_text: str, package: Path | None):
+        """The command line before the interpreter, the runner's path, its environment and working
+        folder: bubblewrap's binds (the package build mounted where the package is, the notebook
+        the scratch folder's one file), or without bubblewrap a scratch folder of the grader's."""
+        if layers.argv:
+            nb = self._dir / "notebook.ipynb"
+            nb.write_text(notebook_text, encoding="utf-8")
+            build = ["--ro-bind", str(package), str(_PACKAGE)] if package is not None else []
+            inner = layers.argv + build + ["--ro-bind", str(nb), "/scratch/notebook.ipynb", "--perms", "0755",
+                                           "--dir", "/opt", "--ro-bind", str(_RUNNER), "/opt/morolab-runner.py",
+                                           "--chdir", "/scratch", "--"]
+            return inner, "/opt/morolab-runner.py", _environment(None), "/"
+        scratch = self._dir / "scratch"
+        scratch.mkdir()
+        self._dir.chmod(0o711)  # the sandbox's user may enter, not list
+        (scratch / "notebook.ipynb").write_text(notebook_text, encoding="utf-8")
+        shutil.copy(_RUNNER, self._dir / "runner.py")
+        env = _environment(scratch)
+        if package is not None:
+            env["MOROLAB_PACKAGE_BUILD"] = str(package.parent)
+        if layers.uid is not None:
+            os.chown(scratch, layers.uid, layers.uid)
+        return [], str(self._dir / "runner.py"), env, str(scratch)
 
     # ---- the channel -------------------------------------------------------------------------
-    def _read_line(self, deadline: float, expect_ready: bool = False) -> dict:
+    def _violate(self, why: str):
+        self.stop()
+        raise SandboxError("protocol", why)
+
+    def _message(self, line: bytes) -> dict:
+        try:
+            message = json.loads(line)
+        except Exception:  # not JSON, or nested past what the parser takes
+            self._violate("it wrote a line that is not a JSON object on the grader's channel")
+        if not isinstance(message, dict):
+            self._violate("it wrote a line that is not a JSON object on the grader's channel")
+        return message
+
+    def _read_line(self, deadline: float) -> dict:
         while True:
-            while b"\n" in self._buffer:
+            if b"\n" in self._buffer:
                 line, self._buffer = self._buffer.split(b"\n", 1)
-                try:
-                    message = json.loads(line)
-                except ValueError:
-                    self.junk += 1
-                    continue
-                if not isinstance(message, dict):
-                    self.junk += 1
-                    continue
-                if expect_ready and message.get("ready"):
-                    return message
-                if not expect_ready:
-                    return message
+                return self._message(line)
             if len(self._buffer) > _MAX_LINE:
-                self.stop()
-                raise SandboxError("the notebook flooded the grader's channel")
+                self._violate("it flooded the grader's channel")
             left = deadline - time.monotonic()
             if left <= 0:
                 self.stop()
@@ -281,39 +318,75 @@ class Sandbox:
                     raise SandboxError("ended")
                 self._buffer += chunk
 
-    def _write(self, message: dict) -> None:
-        try:
-            self.proc.stdin.write((json.dumps(message) + "\n").encode())
-            self.proc.stdin.flush()
-        except (BrokenPipeError, OSError, ValueError):
-            self.stop()
-            raise SandboxError("ended") from None
+    def _write(self, message: dict, deadline: float) -> None:
+        """Write one line without ever blocking: a sandbox that does not read it by ``deadline``
+        has stopped reading the channel (a protocol violation)."""
+        data = memoryview((json.dumps(message) + "\n").encode())
+        fd = self.proc.stdin.fileno()
+        while data:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                self._violate("it stopped reading the grader's replies")
+            _, ready, _ = select.select([], [fd], [], min(left, 1.0))
+            if not ready:
+                continue
+            try:
+                data = data[os.write(fd, data):]
+            except BlockingIOError:
+                continue
+            except OSError:  # the pipe is closed: the runner ended
+                self.stop()
+                raise SandboxError("ended") from None
 
-    def request(self, message: dict, seconds: float, *, on_backend=None) -> dict:
-        """Send ``message`` with a fresh id and return the reply carrying that id (other lines are
-        ignored). ``seconds`` bounds the runner's own time; the grader waits 3 s more, then stops
-        the sandbox. Backend time is not counted against ``seconds``."""
+    def request(self, message: dict, seconds: float, *, on_backend=None, until: float | None = None,
+                cpu_s: float | None = None) -> dict:
+        """Send ``message`` with a fresh id and return the reply carrying that id. ``seconds``
+        bounds the runner's own time; the grader waits 3 s more, then stops the sandbox. Time
+        spent answering backend requests extends the wait, up to ``until`` (a monotonic
+        deadline: the notebook's whole time) and at most by max(3 ``seconds``, 60 s); the grader's
+        own CPU time spent on them stops the sandbox past ``cpu_s``."""
         rid = secrets.token_hex(12)
-        self._write({**message, "id": rid, "timeout": seconds})
-        deadline = time.monotonic() + seconds + 3.0
-        hard = deadline + max(3 * seconds, 60.0)  # backend time is not counted, up to this
+        now, cpu = time.monotonic(), time.process_time()
+        deadline, hard = now + seconds + 3.0, now + seconds + 3.0 + max(3 * seconds, 60.0)
+        if until is not None:
+            deadline, hard = min(deadline, until), min(hard, until)
+        self._write({**message, "id": rid, "timeout": seconds}, min(deadline, now + _WRITE_S))
         while True:
             reply = self._read_line(deadline)
             if reply.get("id") != rid:
-                self.junk += 1
-                continue
-            if "backend" in reply:
-                spent = time.monotonic()
-                try:
-                    if on_backend is None:
-                        raise ValueError("this exercise has no backend")
-                    answer = {"op": "backend", "value": on_backend(reply["backend"], reply.get("args") or [])}
-                except Exception as err:  # a bad backend request fails the student's call, not the grader
-                    answer = {"op": "backend", "error": f"{type(err).__name__}: {err}"[:300]}
-                self._write({**answer, "id": rid})
-                deadline = min(hard, deadline + time.monotonic() - spent)
-                continue
-            return reply
+                self._violate("it wrote a reply to a request the grader did not make")
+            if "backend" not in reply:
+                return self._checked(reply)
+            spent = time.monotonic()
+            self._write({**self._answer(reply, on_backend), "id": rid}, spent + _WRITE_S)
+            deadline = min(hard, deadline + time.monotonic() - spent)
+            if cpu_s is not None and time.process_time() - cpu > cpu_s:
+                self.stop()
+                raise SandboxError("budget", f"answering its backend requests cost the grader more than {cpu_s:g} s "
+                                             "of CPU")
+
+    def _checked(self, reply: dict) -> dict:
+        """A reply of the runner's form (ok, and a text where it says why not), or a violation."""
+        texts = all(isinstance(reply.get(k, ""), str) for k in ("error", "answer"))
+        if not isinstance(reply.get("ok"), bool) or not texts:
+            self._violate("it wrote a reply that is not of the runner's form")
+        return reply
+
+    def _answer(self, reply: dict, on_backend) -> dict:
+        """The grader's answer to one backend request: its value, or the reason it is refused (a
+        :class:`Violation` stops the sandbox instead)."""
+        method, args = reply.get("backend"), reply.get("args", [])
+        if not isinstance(method, str) or not isinstance(args, list):
+            self._violate("it wrote a backend request that is not of the runner's form")
+        try:
+            if on_backend is None:
+                raise ValueError("this exercise has no backend")
+            return {"op": "backend", "value": on_backend(method, args)}
+        except Violation as err:
+            self.stop()
+            raise SandboxError("budget", str(err)) from None
+        except Exception as err:  # a refused backend request fails the student's call, not the grader
+            return {"op": "backend", "error": f"{type(err).__name__}: {err}"[:300]}
 
     # ---- stopping ------------------------------------------------------------------------------
     def stop(self) -> None:
@@ -343,7 +416,7 @@ class Sandbox:
     def close(self) -> None:
         if self.proc.poll() is None:
             try:
-                self._write({"op": "quit", "id": "quit", "timeout": 1})
+                self._write({"op": "quit", "id": "quit", "timeout": 1}, time.monotonic() + 1.0)
                 self.proc.wait(2)
             except (SandboxError, subprocess.TimeoutExpired):
                 pass

@@ -1,0 +1,139 @@
+"""Grading a class: the submissions graded N at a time, each CSV row written as its notebook
+finishes, a progress line per notebook. A broken notebook, or one that is not read, is a row with
+0 and a reason; the batch always finishes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+from .builds import build_package
+from .exercises import EXERCISES
+from .grader import grade_notebook, resolve_assignment
+from .hand_ins import Submission, read_hand_in
+from .reports import csv_row, open_csv
+
+__all__ = ["grade_class"]
+
+
+def _failed_row(sub: Submission, problem: str) -> dict:
+    return {"notebook": str(sub.path), "student": sub.student, "assignment": sub.hint, "score": 0.0, "possible": 0.0,
+            "manual": 0.0, "exercises": [], "flags": list(sub.flags), "hashes": {}, "answers": {},
+            "protections_off": [], "problems": [problem[:300]], "notes": []}
+
+
+def _grade_one(sub: Submission, options: dict) -> dict:
+    if sub.problem:
+        return _failed_row(sub, sub.problem)
+    try:
+        result = grade_notebook(sub.path, student=sub.student, hint=sub.hint, **options)
+    except Exception as err:  # the grader's own failure: still a row, with the reason
+        return _failed_row(sub, f"the grader failed on this notebook: {type(err).__name__}: {err}")
+    result["flags"] = list(sub.flags) + result["flags"]
+    return result
+
+
+def _assignments(subs, options) -> list:
+    """The assignment each readable submission is graded as (None where none fits)."""
+    chosen = options.get("assignment")
+    found = []
+    for sub in subs:
+        try:
+            nb = json.loads(read_hand_in(sub.path)) if not sub.problem else {}
+            a, _ = resolve_assignment(nb if isinstance(nb, dict) else {}, sub.path, assignment=chosen, hint=sub.hint,
+                                      assignments=options.get("assignments"))
+        except Exception:  # unreadable: its own row says why
+            a = None
+        found.append(a)
+    return found
+
+
+def _columns(assignments) -> list[str]:
+    keys: list[str] = []
+    for a in assignments:
+        keys += [k for k in (a.keys if a else []) if k not in keys]
+    return keys or list(EXERCISES)
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 60}:{seconds % 60:02d}"
+
+
+def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
+    """One line of the progress bar: counts, time spent and left, and the notebook's score."""
+    left = elapsed / done * (total - done)
+    width = 20
+    bar = "#" * round(width * done / total)
+    problems = result["problems"]
+    trouble = f"  ({len(problems)} problem{'s' * (len(problems) != 1)})" if problems else ""
+    return (f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
+            f"{result['student']} ({result.get('assignment') or '?'}): "
+            f"{result['score']:g} / {result['possible']:g}{trouble}")
+
+
+def _run_pool(subs, jobs: int, options: dict, finished) -> None:
+    """Grade ``subs`` in ``jobs`` processes, calling ``finished(i, result)`` as each is done; a
+    grading process that died (the machine's OOM killer) has its notebooks graded again here."""
+    if jobs == 1 or len(subs) == 1:
+        for i, sub in enumerate(subs):
+            finished(i, _grade_one(sub, options))
+        return
+    lost = []
+    with ProcessPoolExecutor(max_workers=min(jobs, len(subs))) as pool:
+        futures = {pool.submit(_grade_one, sub, options): i for i, sub in enumerate(subs)}
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                result = future.result()
+            except BrokenProcessPool:
+                lost.append(i)
+                continue
+            except Exception as err:
+                result = _failed_row(subs[i], f"the grader failed on this notebook: {type(err).__name__}: {err}")
+            finished(i, result)
+    for i in sorted(lost):
+        finished(i, _grade_one(subs[i], options))
+
+
+def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.stderr, missing=(),
+                **options) -> list[dict]:
+    """Grade ``subs`` with ``jobs`` notebooks at a time (default: the cores), writing each CSV
+    row as it finishes and a progress line per notebook to ``progress``; returns the results in
+    the order given. ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
+    jobs = max(1, int(jobs or os.cpu_count() or 1))
+    assignments = _assignments(subs, options)
+    keys = _columns(assignments)
+    results: list[dict | None] = [None] * len(subs)
+    builds = Path(tempfile.mkdtemp(prefix="morolab-builds-"))
+    os.chmod(builds, 0o755)
+    options = {**options, "builds": builds}
+    out, writer = None, None
+    started, done = time.monotonic(), [0]
+
+    def finished(i: int, result: dict) -> None:
+        results[i] = result
+        done[0] += 1
+        if writer is not None:
+            writer.writerow(csv_row(result, keys))
+            out.flush()
+        if progress is not None:
+            print(_progress_line(result, done[0], len(subs), time.monotonic() - started), file=progress, flush=True)
+
+    try:
+        out, writer = open_csv(csv_path, keys, options.get("assignment"), missing)
+        for a in {a.name: a for a in assignments if a is not None}.values():  # each build once, before the pool
+            build_package([i.exercise for i in a.items], builds)
+        _run_pool(subs, jobs, options, finished)
+    finally:
+        if out is not None:
+            out.close()
+        shutil.rmtree(builds, ignore_errors=True)
+    return results  # type: ignore[return-value]

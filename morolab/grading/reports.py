@@ -1,0 +1,228 @@
+"""What grading a class writes: the CSV (a row per notebook), a feedback file per submission and
+the class summary (``summary.md``, ``summary.png``).
+
+Every output is the grader's and lies inside the folder it was given: names made from ids are
+reduced to letters, digits, ``-`` and ``_`` (never ``.`` or ``..``, never the summary's names),
+every path is resolved and checked to lie inside the folder, each is written by one writer only
+(two submissions that would share a file get distinct ones), and files are opened without
+following links. CSV cells that a spreadsheet would read as a formula (a leading ``=``, ``+``,
+``-``, ``@``, tab or carriage return: OWASP's rule) are quoted with a leading ``'``.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import os
+from pathlib import Path
+
+from ..errors import InvalidInputError
+from ..viz import plot_class_scores
+from .assignments import ASSIGNMENTS
+
+__all__ = ["csv_cell", "open_csv", "csv_row", "feedback_text", "feedback_paths", "write_feedback", "write_summary",
+           "identical_answers", "SUMMARY"]
+
+#: The class summary's files, at the top of the feedback folder.
+SUMMARY = ("summary.md", "summary.png")
+_FORMULA = ("=", "+", "-", "@", "\t", "\r")
+
+
+def csv_cell(value):
+    """A CSV cell that no spreadsheet reads as a formula: text starting (after spaces) with one
+    of ``= + - @``, a tab or a carriage return gets a leading ``'``; numbers stay numbers.
+
+    >>> csv_cell("=2+3"), csv_cell("alice"), csv_cell(-1.5)
+    ("'=2+3", 'alice', -1.5)
+    """
+    if isinstance(value, str) and value.lstrip(" ").startswith(_FORMULA):
+        return "'" + value
+    return value
+
+
+def _writer(out):
+    return csv.writer(out, quoting=csv.QUOTE_MINIMAL)
+
+
+def open_csv(csv_path, keys, assignment, missing):
+    """The CSV file and its writer (None, None without a path), with its header and a row for each
+    student who handed nothing in."""
+    if not csv_path:
+        return None, None
+    try:
+        out = open(csv_path, "w", newline="", encoding="utf-8")
+    except OSError as err:
+        raise InvalidInputError(f"cannot write {csv_path}: {err}") from None
+    writer = _writer(out)
+    header = ["student", "assignment", "score", "possible", *keys, "manual_points", "flags", "problems", "notebook"]
+    writer.writerow([csv_cell(c) for c in header])
+    name = getattr(assignment, "name", assignment) or ""
+    for sid in missing:
+        row = [sid, name, 0.0, "", *([""] * len(keys)), "", "", "no notebook handed in", ""]
+        writer.writerow([csv_cell(c) for c in row])
+    out.flush()
+    return out, writer
+
+
+def csv_row(result: dict, keys: list[str]) -> list:
+    """One notebook's row, each cell escaped with :func:`csv_cell`."""
+    earned = {e["key"]: ("manual" if e.get("kind") == "manual" else min(e["earned"], e["points"]))
+              for e in result["exercises"]}
+    row = [result["student"], result.get("assignment") or "", result["score"], result["possible"],
+           *(earned.get(k, "") for k in keys), result.get("manual", 0),
+           "; ".join(result.get("flags", [])), "; ".join(result.get("problems", [])), result["notebook"]]
+    return [csv_cell(c) for c in row]
+
+
+def identical_answers(results) -> list[str]:
+    """Answers (per exercise) that are the same, once normalised, in two or more submissions that
+    earned points for them: one line per group, for the instructor to look at."""
+    groups: dict[tuple[str, str], list[str]] = {}
+    for r in results:
+        earned = {e["key"]: e["earned"] for e in r["exercises"]}
+        for key, digest in r.get("hashes", {}).items():
+            if earned.get(key, 0) > 0:
+                groups.setdefault((key, digest), []).append(r["student"])
+    return [f"{key}: identical answers from {', '.join(sorted(names))}"
+            for (key, _), names in sorted(groups.items()) if len(names) > 1]
+
+
+def _exercise_lines(e: dict, answers: dict) -> list[str]:
+    if e.get("kind") == "manual":
+        answer = answers.get(e["key"], "")
+        quoted = [f"> {line}" for line in answer.splitlines()] if answer else ["(no answer found)"]
+        return [f"## {e['title']}: graded by hand ({e['points']:g} points)", "", *quoted, ""]
+    lines = [f"## {e['title']}: {e['earned']:g} / {e['points']:g}", ""]
+    if e.get("note"):
+        lines += [e["note"], ""]
+    visible = [c for c in e["cases"] if not c["hidden"]]
+    hidden = [c for c in e["cases"] if c["hidden"]]
+    for c in visible:
+        why = "" if c["passed"] else f" — {c['message']}"
+        lines.append(f"- {'passed' if c['passed'] else 'FAILED'}: {c['name']}{why}")
+    if hidden:  # counted, never described: their inputs stay hidden
+        advice = ("" if all(c["passed"] for c in hidden)
+                  else " (make the function right for every input, not only the visible ones)")
+        lines.append(f"- hidden cases: {sum(c['passed'] for c in hidden)} of {len(hidden)} passed{advice}")
+    return lines + [""]
+
+
+def feedback_text(r: dict) -> str:
+    """One submission's feedback in Markdown: per exercise, each visible case's message and the
+    hidden cases' pass count (never their inputs), manual answers quoted, and the problems."""
+    known = ASSIGNMENTS.get(r.get("assignment"))
+    title = known.title if known is not None else (r.get("assignment") or "unknown assignment")
+    hand = f" (plus {r['manual']:g} points your instructor grades by hand)" if r.get("manual") else ""
+    lines = [f"# {title}", "", f"Student: {r['student']}  ", f"Notebook: {Path(r['notebook']).name}  ",
+             f"Score: **{r['score']:g} / {r['possible']:g}**{hand}", ""]
+    for e in r["exercises"]:
+        lines += _exercise_lines(e, r.get("answers", {}))
+    if r["problems"]:
+        lines += ["## Problems while running your notebook", ""] + [f"- {p}" for p in r["problems"]] + [""]
+    return "\n".join(lines)
+
+
+def _safe(name: str) -> str:
+    """A file name from an id: letters, digits, ``-`` and ``_`` only (so never ``.``, ``..`` or a
+    name with a suffix), at most 80 characters (a longer id keeps a hash of itself)."""
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(name)) or "unnamed"
+    if len(safe) > 80:
+        safe = safe[:67] + "-" + hashlib.sha256(str(name).encode()).hexdigest()[:12]
+    return safe
+
+
+def _unique(parent: str, name: str, suffix: str, used: set[str]) -> str:
+    """``name`` (then ``name-2``, ``name-3`` ...) so that ``parent/name + suffix`` is new in ``used``
+    (compared without case, as some file systems do)."""
+    n, candidate = 1, name
+    while f"{parent}/{candidate}{suffix}".casefold() in used:
+        n += 1
+        candidate = f"{name}-{n}"
+    used.add(f"{parent}/{candidate}{suffix}".casefold())
+    return candidate
+
+
+def feedback_paths(results, folder) -> list[Path]:
+    """Where each result's feedback goes: ``folder/<student>/<assignment>.md``, one file per result
+    (a second submission of the same student and assignment gets ``<assignment>-2.md``), every
+    name safe (see :func:`_safe`) and distinct from the summary's."""
+    folder = Path(folder)
+    used = {f"/{name}".casefold() for name in SUMMARY}
+    owners: dict[str, str] = {}  # each student id's own folder: ids that reduce alike get distinct ones
+    paths = []
+    for r in results:
+        sid = str(r["student"])
+        if sid not in owners:
+            owners[sid] = _unique("", _safe(sid), "", used)
+        stem = _safe(r.get("assignment") or Path(r["notebook"]).stem)
+        paths.append(folder / owners[sid] / (_unique(owners[sid], stem, ".md", used) + ".md"))
+    return paths
+
+
+def _write_inside(folder: Path, target: Path, data: bytes) -> None:
+    """Write ``data`` to ``target``, which must lie inside ``folder`` once resolved; never through
+    a link."""
+    root = folder.resolve()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    where = target.parent.resolve() / target.name
+    if root not in where.parents:
+        raise OSError(f"{target} lies outside {folder}: not written")
+    fd = os.open(where, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0), 0o644)
+    with os.fdopen(fd, "wb") as out:
+        out.write(data)
+
+
+def write_feedback(results, folder) -> list[Path]:
+    """One Markdown file per submission (:func:`feedback_paths`, :func:`feedback_text`)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for r, target in zip(results, feedback_paths(results, folder)):
+        _write_inside(folder, target, feedback_text(r).encode("utf-8"))
+        written.append(target)
+    return written
+
+
+def _tally(results):
+    """Per exercise the points each submission earned, the points possible, and the failed cases."""
+    per: dict[str, list[float]] = {}
+    points: dict[str, float] = {}
+    failures: dict[tuple[str, str], int] = {}
+    for r in results:
+        for e in r["exercises"]:
+            if e.get("kind") == "manual":
+                continue
+            per.setdefault(e["key"], []).append(e["earned"])
+            points[e["key"]] = e["points"]
+            for c in e["cases"]:
+                if not c["passed"]:
+                    what = (e["key"], c["name"] + (" (hidden)" if c["hidden"] else ""))
+                    failures[what] = failures.get(what, 0) + 1
+    return per, points, failures
+
+
+def write_summary(results, folder, *, seed=None, protections_off=()) -> tuple[Path, Path]:
+    """The class summary: ``summary.md`` (scores, most failed cases, integrity flags, identical
+    answers, problems) and ``summary.png`` (a histogram of scores per exercise)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    per, points, failures = _tally(results)
+    md, png = (folder / name for name in SUMMARY)
+    image = io.BytesIO()
+    plot_class_scores(per, points).savefig(image, format="png", dpi=80)
+    _write_inside(folder, png, image.getvalue())
+    drawn = f", hidden cases drawn with seed {seed}" if seed is not None else ""
+    lines = ["# Class summary", "", f"{len(results)} submissions graded{drawn}.", ""]
+    lines += [f"- protection off: {note}" for note in protections_off]
+    lines += ["", "| exercise | mean | of | submissions |", "|---|---|---|---|"]
+    lines += [f"| {key} | {sum(values) / len(values):.2f} | {points[key]:g} | {len(values)} |"
+              for key, values in per.items()]
+    lines += ["", "![scores per exercise](summary.png)", "", "## Most failed cases", ""]
+    lines += [f"- {n} × {key}: {case}" for (key, case), n in sorted(failures.items(), key=lambda kv: -kv[1])[:10]]
+    flags = [f"{r['student']}: {f}" for r in results for f in r.get("flags", [])] + identical_answers(results)
+    lines += ["", "## Integrity flags (to look at, not verdicts)", ""] + ([f"- {f}" for f in flags] or ["none"])
+    broken = [f"{r['student']}: {p}" for r in results for p in r["problems"]]
+    lines += ["", "## Problems", ""] + ([f"- {p}" for p in broken] or ["none"])
+    _write_inside(folder, md, ("\n".join(lines) + "\n").encode("utf-8"))
+    return md, png
