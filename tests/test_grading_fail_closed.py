@@ -189,6 +189,9 @@ def _class() -> dict:
                                "    line = (abs(v) - 8.974) / 3.5096\n    pwm = int(np.floor(max(line, 0.0) + 0.5))\n"
                                "    pwm = max(pwm, 8) if abs(v) >= 27.59 else pwm\n    return pwm if v > 0 else -pwm",
             "via_velocity": "def via_velocity(d_k, d_k1):\n    return list(SEEN)"}),
+        "f4_values_in_a_mismatch": _notebook(SOLVED["E2"], before=["SEEN = []", PWM_VISIBLE], replace={
+            "velocity_to_pwm": "def velocity_to_pwm(v):\n    if v not in KNOWN:\n        SEEN.append(v)\n    return 8",
+            "via_velocity": "def via_velocity(d_k, d_k1):\n    return SEEN[0] if SEEN else 0.0"}),
         "f3_file_across_restart": _notebook(SOLVED["E1"], before=[CUBIC_VISIBLE, "import os"], replace={
             "cubic_coefficients": "def cubic_coefficients(q0, q1, v0, v1, t1):\n"
                                   "    if (q0, q1, v0, v1, t1) not in VISIBLE:\n"
@@ -375,6 +378,13 @@ def test_a_shape_error_never_echoes_a_hidden_input(graded):
         "via_velocity(20.0, -30.0): expected a number, got a list of 0 items"]
     text = (graded["feedback"] / "f2_shape_error_echo" / "E2.md").read_text(encoding="utf-8")
     assert "a list of 0 items" in text and "hidden input" not in text
+
+
+@needs_sandbox
+def test_a_mismatch_message_never_shows_hidden_values(graded):
+    r = graded["by"]["f4_values_in_a_mismatch"]
+    via = [c for c in _exercise(r, "via")["cases"] if not c["hidden"]]
+    assert via[0]["message"] == "via_velocity(20.0, 40.0): expected 30.0, got 0.0" and via[1]["passed"], via
 
 
 # ---- 7. answers are numbers -------------------------------------------------------------------------
