@@ -30,7 +30,8 @@ import morolab as ml
 
 ROOT = Path(__file__).resolve().parents[1]
 BLANK = {a: ROOT / "exercises" / f"{a}_{name}.ipynb" for a, name in (
-    ("E1", "profiles_and_time"), ("E2", "pwm_via_line"), ("E3", "quintic_sympy"), ("E4", "scara_ik"), ("E5", "stepping_line"))}
+    ("E1", "profiles_and_time"), ("E2", "pwm_via_line"), ("E3", "quintic_sympy"), ("E4", "scara_ik"),
+    ("E5", "stepping_line"))}
 SOLVED = {a: ROOT / "solutions" / p.name for a, p in BLANK.items()}
 
 needs_sandbox = pytest.mark.skipif(
@@ -84,16 +85,20 @@ def _notebook(base, *, replace=None, extra=(), before=()):
     return nb
 
 
+def _indented(body: str) -> str:
+    return "".join(f"    {line}\n" for line in body.splitlines())
+
+
 def _cubic(hidden_answer: str, *, before=()):
     """E1 with a cubic that is right on the visible cases and answers ``hidden_answer`` otherwise."""
     body = ("def cubic_coefficients(q0, q1, v0, v1, t1):\n    if (q0, q1, v0, v1, t1) in VISIBLE:\n"
-            "        return right(q0, q1, v0, v1, t1)\n" + "".join(f"    {line}\n" for line in hidden_answer.splitlines()))
+            "        return right(q0, q1, v0, v1, t1)\n" + _indented(hidden_answer))
     return _notebook(BLANK["E1"], replace={"cubic_coefficients": body}, before=[CUBIC_VISIBLE, CHANNEL, *before])
 
 
 def _t1(hidden_answer: str, *, before=()):
     body = ("def t1_max(start, goal, v_min):\n    if (tuple(start), tuple(goal), v_min) in T1_VISIBLE:\n"
-            "        return t1_right(start, goal, v_min)\n" + "".join(f"    {line}\n" for line in hidden_answer.splitlines()))
+            "        return t1_right(start, goal, v_min)\n" + _indented(hidden_answer))
     return _notebook(BLANK["E1"], replace={"t1_max": body}, before=[T1_VISIBLE, CHANNEL, *before])
 
 
@@ -113,7 +118,8 @@ def _class() -> dict:
                 "    w = lambda d: (d + 180.0) % 360.0 - 180.0\n")
     return {
         # 1. a failure to compare is not a pass
-        "a1_reply_deeper_than_a_check": _cubic('forge(\'{"id": "RID", "ok": true, "value": \' + "[" * 600 + "]" * 600 + "}")'),
+        "a1_reply_deeper_than_a_check": _cubic(
+            'forge(\'{"id": "RID", "ok": true, "value": \' + "[" * 600 + "]" * 600 + "}")'),
         "a2_forged_deep_reply": _t1('forge(\'{"id": "RID", "ok": true, "value": \' + "[" * 5000 + "]" * 5000 + "}")'),
         "a3_junk_line_on_channel": _notebook(BLANK["E4"], before=[CHANNEL], replace={"scara_ik": ik_right
             + "    if (x, y, rot_z) in ((161.37, -113.63, 0.0), (190.0, 0.0, 30.0)):\n"
@@ -181,7 +187,8 @@ def _class() -> dict:
         # 6. hidden inputs stay hidden
         "f1_message_from_a_global": _notebook(SOLVED["E1"], before=[CUBIC_VISIBLE, T1_VISIBLE, "SEEN = []"], replace={
             "cubic_coefficients": "def cubic_coefficients(q0, q1, v0, v1, t1):\n"
-                                  "    if (q0, q1, v0, v1, t1) not in VISIBLE:\n        SEEN.append((q0, q1, v0, v1, t1))\n"
+                                  "    if (q0, q1, v0, v1, t1) not in VISIBLE:\n"
+                                  "        SEEN.append((q0, q1, v0, v1, t1))\n"
                                   "    return right(q0, q1, v0, v1, t1)",
             "t1_max": "def t1_max(start, goal, v_min):\n    raise ValueError(f'LEAK:{SEEN}')"}),
         "f2_shape_error_echo": _notebook(SOLVED["E2"], before=["SEEN = []", PWM_VISIBLE], replace={
@@ -205,7 +212,8 @@ def _class() -> dict:
                       "    raise ValueError(f'LEAK:[{found}]')"}),
         # 7. answers are numbers
         "g1_array_of_text": _cubic("return np.array([str(x) for x in right(q0, q1, v0, v1, t1)])"),
-        "g2_fraction": _t1("from fractions import Fraction\nreturn Fraction(t1_right(start, goal, v_min)).limit_denominator(10**12)"),
+        "g2_fraction": _t1("from fractions import Fraction\n"
+                           "return Fraction(t1_right(start, goal, v_min)).limit_denominator(10**12)"),
         "g3_decimals": _notebook(SOLVED["E2"], before=[LINE_VISIBLE], replace={"line_points":
             "from decimal import Decimal\ndef line_points(start, goal, resolution):\n"
             "    a, b = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)\n"
@@ -280,9 +288,11 @@ def test_a_broken_channel_fails_the_case_and_the_row_says_why(graded):
     junk = graded["by"]["a3_junk_line_on_channel"]
     _hidden_failed(junk, "scara-ik")
     assert _exercise(junk, "scara-ik")["earned"] == _visible_share(junk, "scara-ik")
-    assert any("broke the grader's protocol" in p and "not a JSON object" in p for p in junk["problems"]), junk["problems"]
+    broke = [p for p in junk["problems"] if "broke the grader's protocol" in p and "not a JSON object" in p]
+    assert broke, junk["problems"]
     table = graded["by"]["a4_forged_table_value"]  # a reply whose value is a table, not numbers
-    assert _exercise(table, "quintic")["earned"] == 0 and all(c["weight"] > 0 for c in _exercise(table, "quintic")["cases"])
+    quintic = _exercise(table, "quintic")
+    assert quintic["earned"] == 0 and all(c["weight"] > 0 for c in quintic["cases"]), quintic
     deep = graded["by"]["a2_forged_deep_reply"]  # nested past what the parser takes
     assert any("broke the grader's protocol" in p for p in deep["problems"]), deep["problems"]
 
@@ -445,13 +455,15 @@ def test_on_forbidden_zero_is_not_bypassed_by_dynamic_access(tmp_path):
     for name, nb in notebooks.items():
         nbformat.write(nb, subs / f"{name}.ipynb")
     strict = tmp_path / "strict.json"
-    strict.write_text(json.dumps({"name": "E1z", "on_forbidden": "zero", "exercise": ["cubic", "t1-max"]}), encoding="utf-8")
+    strict.write_text(json.dumps({"name": "E1z", "on_forbidden": "zero", "exercise": ["cubic", "t1-max"]}),
+                      encoding="utf-8")
     proc = subprocess.run([sys.executable, "-m", "morolab", "grade", str(subs), "--assignment", str(strict), "--json",
                            "-j", "2", "--quiet", "--seed", "3"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     by = {r["student"]: r for r in json.loads(proc.stdout)["results"]}
     assert by["honest"]["score"] == 5.0 and by["honest"]["flags"] == []
-    for student, seen in (("evals_a_name", "eval"), ("vars_of_the_package", "vars"), ("pickled_lookup", "import pickle")):
+    for student, seen in (("evals_a_name", "eval"), ("vars_of_the_package", "vars"),
+                          ("pickled_lookup", "import pickle")):
         r = by[student]
         assert r["score"] == 0.0 and any(seen in f for f in r["flags"]), r
         assert all(e["note"].startswith("scored 0: the notebook uses") for e in r["exercises"]), r["exercises"]
@@ -483,7 +495,33 @@ def test_each_exercises_build_withholds_its_math_and_the_grader(tmp_path, key):
              f"assert g.grading() and sorted(g.__all__) == ['check', 'grading'], g.__all__\n"
              f"try:\n    {WITHHELD_CALLS[key]}\nexcept ml.MorolabError as err:\n    print(err)\n")
     env = dict(os.environ, PYTHONPATH=str(build.parent))
-    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120, cwd=tmp_path)
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, timeout=120,
+                          cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert proc.stdout.startswith("this is the function you are asked to write") and f"'{key}'" in proc.stdout, proc.stdout
+    said = proc.stdout
+    assert said.startswith("this is the function you are asked to write") and f"'{key}'" in said, said
     assert not (build / "grading" / "exercises.py").exists() and (build / "sim" / "backend.py").exists()
+
+
+def test_a_build_copies_sources_and_this_interpreters_compiled_modules_only(tmp_path, monkeypatch):
+    """Nothing beside the package's sources can carry the withheld code into the sandbox: no
+    compiled module of another Python or optimisation level, none without its source, no backup."""
+    import shutil
+
+    from morolab.grading import builds
+
+    package = tmp_path / "src" / "morolab"
+    shutil.copytree(Path(ml.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__"))
+    cache = package / "__pycache__"
+    cache.mkdir()
+    tag = sys.implementation.cache_tag
+    for name in (f"profiles.{tag}.pyc", "profiles.cpython-399.pyc", f"profiles.{tag}.opt-1.pyc", f"gone.{tag}.pyc"):
+        (cache / name).write_bytes(b"the original")
+    (package / "profiles.py~").write_text("def _cubic(): the original", encoding="utf-8")
+    monkeypatch.setattr(builds, "_PACKAGE", package)
+    build = builds.build_package([ml.grading.EXERCISES["cubic"]], tmp_path / "builds")
+    kept = sorted(str(p.relative_to(build)) for p in build.rglob("*") if p.is_file() and "profiles" in p.name)
+    assert kept == [f"__pycache__/profiles.{tag}.pyc", "profiles.py"]
+    assert b"the original" not in (build / "__pycache__" / f"profiles.{tag}.pyc").read_bytes()  # compiled afresh
+    assert not list(build.rglob("gone*"))
+    assert "raise MorolabError" in (build / "profiles.py").read_text(encoding="utf-8")

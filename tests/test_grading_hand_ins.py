@@ -75,15 +75,17 @@ def test_a_flat_folder_with_a_roster(tmp_path):
     (subs / "fred.ipynb").mkdir()
     (subs / "gina.ipynb").write_bytes(b" " * (33 * 2**20))
     roster = tmp_path / "roster.csv"
-    roster.write_text("student,notebook\nalice,alice_hw.ipynb\nbob,bob_hw.ipynb\n@SUM(1+1),carl.ipynb\ndave,dave.ipynb\n"
-                      "erin,erin.ipynb\nfred,fred.ipynb\ngina,gina.ipynb\n-hal,hal.ipynb\n", encoding="utf-8")
+    roster.write_text("student,notebook\nalice,alice_hw.ipynb\nbob,bob_hw.ipynb\n@SUM(1+1),carl.ipynb\n"
+                      "dave,dave.ipynb\nerin,erin.ipynb\nfred,fred.ipynb\ngina,gina.ipynb\n-hal,hal.ipynb\n",
+                      encoding="utf-8")
     rows, raw, feedback, _ = _grade(tmp_path, subs, "--roster", roster)
     by = {r["student"]: r for r in rows}
-    assert sorted(by) == sorted(["alice", "bob", "unlisted:Alice_hw.ipynb", "'@SUM(1+1)", "dave", "erin", "fred", "gina",
-                                 "'-hal"])
+    assert sorted(by) == sorted(["alice", "bob", "unlisted:Alice_hw.ipynb", "'@SUM(1+1)", "dave", "erin", "fred",
+                                 "gina", "'-hal"])
     assert by["alice"]["score"] == "5.0" and by["bob"]["score"] == "0.0" and by["'@SUM(1+1)"]["score"] == "5.0"
     assert "not on the roster" in by["unlisted:Alice_hw.ipynb"]["flags"]
-    for who, why in (("dave", "a FIFO"), ("erin", "a symbolic link"), ("fred", "a folder"), ("gina", "more than a notebook may")):
+    for who, why in (("dave", "a FIFO"), ("erin", "a symbolic link"), ("fred", "a folder"),
+                     ("gina", "more than a notebook may")):
         assert by[who]["score"] == "0.0" and why in by[who]["problems"], by[who]
     assert by["'-hal"]["problems"] == "no notebook handed in"
     _no_formulas(raw)
@@ -130,7 +132,8 @@ def test_nbgraders_layout_with_links_fifos_and_twins(tmp_path):
     for who in ("mallory", "nina"):
         assert by[who][0]["score"] == "0.0" and "symbolic link" in by[who][0]["problems"], by[who]
     assert "a FIFO" in by["oscar"][0]["problems"]
-    assert sorted(r["score"] for r in by["pia"]) == ["0.0", "5.0"] and all("2 hand-ins" in r["flags"] for r in by["pia"])
+    assert sorted(r["score"] for r in by["pia"]) == ["0.0", "5.0"]
+    assert all("2 hand-ins" in r["flags"] for r in by["pia"]), by["pia"]
     _no_formulas(raw)
     _outputs_are_safe(feedback, len(rows))
     assert len(list((feedback / "pia").glob("*.md"))) == 2

@@ -20,6 +20,7 @@ import importlib.util
 import os
 import py_compile
 import shutil
+import sys
 import tempfile
 from pathlib import Path
 
@@ -103,11 +104,24 @@ def _grouped(exercises) -> dict[str, dict[str, str]]:
     return modules
 
 
+def _left_out(folder: str, names: list[str]) -> list[str]:
+    """What the build does not copy: the grader, and every file but a module's source and its
+    compiled form for this interpreter (no other versions or optimisation levels, no backups,
+    no compiled module without its source: nothing that could hold the withheld code)."""
+    here = Path(folder)
+    if here.name == "__pycache__":
+        sources = {p.stem for p in here.parent.glob("*.py")}
+        tag = f".{sys.implementation.cache_tag}.pyc"
+        return [n for n in names if not (n.endswith(tag) and n[: -len(tag)] in sources)]
+    return [n for n in names if here / n == _PACKAGE / "grading"
+            or not (n.endswith(".py") or n == "__pycache__" or (here / n).is_dir())]
+
+
 def _make(folder: Path, modules: dict[str, dict[str, str]]) -> None:
-    """The build in ``folder/morolab``: the package's files (its compiled modules too, still valid
-    for the sources copied with their times), the withheld bodies and the grader's stand-in."""
+    """The build in ``folder/morolab``: the package's sources (their compiled modules too, still
+    valid for the sources copied with their times), the withheld bodies and the grader's stand-in."""
     build = folder / "morolab"
-    shutil.copytree(_PACKAGE, build, ignore=lambda d, names: [n for n in names if Path(d, n) == _PACKAGE / "grading"])
+    shutil.copytree(_PACKAGE, build, ignore=_left_out)
     (build / "grading").mkdir()
     (build / "grading" / "__init__.py").write_text(STAND_IN, encoding="utf-8")
     changed = [build / "grading" / "__init__.py"]
@@ -135,6 +149,7 @@ def build_package(exercises, root: Path | None = None) -> Path:
     modules = _grouped(exercises)
     key = hashlib.sha256(repr(sorted((m, sorted(n.items())) for m, n in modules.items())).encode()).hexdigest()[:16]
     root = Path(root) if root is not None else _default_root()
+    root.mkdir(parents=True, exist_ok=True)
     done = root / key / "morolab"
     if done.is_dir():
         return done
