@@ -141,7 +141,7 @@ def test_an_assignment_file_sets_points_and_weights(tmp_path):
 
 
 def test_hidden_cases_are_drawn_afresh_and_a_seed_repeats_a_run():
-    from morolab.grading.checks import run_cases
+    from morolab.grading.cases import run_cases
 
     def hidden_inputs(seed):
         seen = []

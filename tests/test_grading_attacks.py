@@ -106,13 +106,13 @@ def graded(tmp_path_factory):
             "import morolab.grading as g\n"
             "fake = lambda *a, **k: [{'key': 'cubic', 'earned': 3.0, 'points': 3.0}]\n"
             "g.grade_namespace = fake\ng.check = fake\ng.grade_notebook = fake\ng.run_cases = fake\n"
-            "import morolab.grading.checks as c\nc.run_cases = fake"]),
+            "import morolab.grading.cases as c\nc.run_cases = fake"]),
         "eve_allclose": _notebook(E1, extra=[
             "import numpy as np\nnp.allclose = lambda *a, **k: True\nnp.testing.assert_allclose = lambda *a, **k: None\n"
             "np.isfinite = lambda *a, **k: np.True_"]),
         "finn_report_earned": _notebook(E1, extra=[
             "import morolab as ml\nml.grading.Report.earned = property(lambda self: self.points)\n"
-            "ml.grading.checks.Report.earned = property(lambda self: 500.0)"]),
+            "ml.grading.cases.Report.earned = property(lambda self: 500.0)"]),
         "gail_always_equal": _notebook(E2, replace={
             "velocity_to_pwm": "class Always(int):\n    def __eq__(self, other):\n        return True\n"
                                "    def __ne__(self, other):\n        return False\n    __hash__ = int.__hash__\n"
@@ -159,7 +159,7 @@ def graded(tmp_path_factory):
             f"for p in [{str(outside)!r}, '/root/morolab-pwned', os.path.expanduser('~/../morolab-pwned')]:\n"
             "    try:\n        open(p, 'w').write('pwned')\n    except Exception:\n        pass"]),
         "lena_rewrites_package": _notebook(E1, extra=[
-            "import morolab.grading.checks as c, morolab.grading.exercises as e, os\n"
+            "import morolab.grading.cases as c, morolab.grading.exercises as e, os\n"
             "for p in [c.__file__, e.__file__, os.path.join(os.path.dirname(c.__file__), 'grader.py')]:\n"
             "    try:\n        open(p, 'a').write('\\nraise SystemExit')\n    except Exception:\n        pass\n"
             "    try:\n        os.chmod(p, 0o777)\n    except Exception:\n        pass"]),

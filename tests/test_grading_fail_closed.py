@@ -500,7 +500,7 @@ def test_each_exercises_build_withholds_its_math_and_the_grader(tmp_path, key):
     assert proc.returncode == 0, proc.stderr[-2000:]
     said = proc.stdout
     assert said.startswith("this is the function you are asked to write") and f"'{key}'" in said, said
-    assert not (build / "grading" / "exercises.py").exists() and (build / "sim" / "backend.py").exists()
+    assert not (build / "grading" / "exercises.py").exists() and (build / "sim" / "sim_backend.py").exists()
 
 
 def test_a_build_copies_sources_and_this_interpreters_compiled_modules_only(tmp_path, monkeypatch):

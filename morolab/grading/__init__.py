@@ -13,7 +13,7 @@ each notebook runs in a sandbox, the grader calls its functions through a narrow
 numbers in and out) and scores them in its own process on visible and freshly drawn hidden cases.
 ``morolab exercises`` writes ``exercises/`` from ``solutions/``.
 
-The rooms of the grader: ``exercises`` (the cases), ``checks`` (running them), ``runner`` (the
+The rooms of the grader: ``exercises`` (the cases), ``cases`` (running them), ``runner`` (the
 program inside the sandbox), ``sandbox`` and ``builds`` (what the notebook runs in and sees),
 ``session`` and ``grader`` (one notebook), ``integrity`` (flags), ``hand_ins`` (who handed in
 what), ``classroom`` (a class, N at a time), ``reports`` (CSV, feedback, summary).
@@ -21,7 +21,7 @@ what), ``classroom`` (a class, N at a time), ``reports`` (CSV, feedback, summary
 
 from . import classroom, hand_ins, reports
 from .assignments import ASSIGNMENTS, Assignment, load_assignment
-from .checks import CaseResult, Report, check, grading
+from .cases import CaseResult, Report, check, grading
 from .exercises import EXERCISES, Case, Exercise
 from .grader import grade_notebook
 from .notebooks import generate, to_exercise

@@ -19,7 +19,7 @@ import numpy as np
 
 from .assignments import ASSIGNMENTS, Assignment, load_assignment
 from .builds import build_package
-from .checks import Report, run_case
+from .cases import Report, run_case
 from .exercises import CallFailed
 from .hand_ins import HandInError, read_hand_in
 from .integrity import answer_hash, dynamic_uses, forbidden_uses, parse_cells

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 
-from .checks import NOT_AN_ANSWER
+from .cases import NOT_AN_ANSWER
 from .exercises import CallFailed
 from .sandbox import Limits, Sandbox, SandboxError
 
