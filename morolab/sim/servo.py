@@ -16,7 +16,7 @@ from .._checks import as_count
 from ..errors import InvalidInputError
 from ..motor import TABLE_1
 
-__all__ = ["ServoDynamics", "ServoArray", "servo_set", "steady_speed"]
+__all__ = ["ServoDynamics", "ServoArray", "servo_set", "steady_speed", "NOMINAL", "PARAMETERS"]
 
 
 @dataclass(frozen=True)
@@ -107,6 +107,9 @@ def steady_speed(pwm, servo) -> np.ndarray:
 
 #: The names of ServoDynamics' parameters, in field order.
 PARAMETERS = tuple(f.name for f in fields(ServoDynamics))
+#: The nominal Smart Servo: the one source of the model's constants (the controller's belief and
+#: the on-board mirror read theirs from here).
+NOMINAL = ServoDynamics()
 
 
 class ServoArray:
@@ -144,6 +147,34 @@ class ServoArray:
         for k, name in enumerate(PARAMETERS):
             setattr(self, name, table[index, k])
 
+    @classmethod
+    def of(cls, **parameters) -> "ServoArray":
+        """Servos given parameter by parameter: each a number or an array (ServoDynamics' field
+        names; those left out take the nominal :class:`ServoDynamics`' value), broadcast to one
+        shape of two axes. What the controller's belief steps: one servo per joint and particle.
+
+        >>> bank = ServoArray.of(gain=[[1.0, 1.1], [0.9, 1.0]], tau_coast=0.06)
+        >>> bank, bank.tau_coast.tolist(), float(bank.v_max[0, 0])
+        (ServoArray(2 sets x 2 joints), [[0.06, 0.06], [0.06, 0.06]], 300.0)
+        """
+        unknown = sorted(set(parameters) - set(PARAMETERS))
+        if unknown:
+            raise InvalidInputError(f"a ServoArray has no parameter {unknown[0]!r}: use the fields of ServoDynamics "
+                                    f"({', '.join(PARAMETERS)}).")
+        values = {name: np.asarray(parameters.get(name, getattr(NOMINAL, name)), dtype=float) for name in PARAMETERS}
+        shape = np.broadcast_shapes(*(v.shape for v in values.values()))
+        if len(shape) != 2:
+            raise InvalidInputError(f"a ServoArray's parameters broadcast to two axes (sets, joints), "
+                                    f"got shape {shape}.")
+        out = object.__new__(cls)
+        out.sets = None  # no ServoDynamics behind these servos
+        for name, value in values.items():
+            if not (np.isfinite(value).all() and (value > 0).all()):
+                raise InvalidInputError(f"ServoArray.of: {name} must be positive numbers, "
+                                        f"got {value.ravel()[:6].tolist()}.")
+            setattr(out, name, np.array(np.broadcast_to(value, shape)))
+        return out
+
     @property
     def shape(self) -> tuple[int, int]:
         """(sets, joints)."""
@@ -156,7 +187,7 @@ class ServoArray:
     def take(self, sets) -> "ServoArray":
         """The servo sets at indices ``sets``, as a ServoArray."""
         out = object.__new__(ServoArray)
-        out.sets = [self.sets[i] for i in np.atleast_1d(sets)]
+        out.sets = None if self.sets is None else [self.sets[i] for i in np.atleast_1d(sets)]
         for name in PARAMETERS:
             setattr(out, name, getattr(self, name)[sets])
         return out

@@ -54,15 +54,22 @@ class ServoStepper:
         self.servos = servos
         self.dt = float(dt)
         self.half_dt = 0.5 * self.dt
-        s = servos
-        self.kd = lag(self.dt, s.tau_driver)
-        self.km = lag(self.dt, s.tau_rotor)
-        self.kc = lag(self.dt, s.tau_coast)
-        self.amax = s.a_max * self.dt
-        self.dmax = s.coast_decel * self.dt
-        self.brake = s.brake_decel * self.dt
-        self.stop = s.stop_decel * self.dt
-        self.reset(np.zeros(s.shape))
+        for name, value in self._coefficients(slice(None)).items():
+            setattr(self, name, value)
+        self.reset(np.zeros(servos.shape))
+
+    def _coefficients(self, rows) -> dict[str, np.ndarray]:
+        """The per-step coefficients of the servo sets ``rows``, from their parameters."""
+        s, dt = self.servos, self.dt
+        return {"kd": lag(dt, s.tau_driver[rows]), "km": lag(dt, s.tau_rotor[rows]), "kc": lag(dt, s.tau_coast[rows]),
+                "amax": s.a_max[rows] * dt, "dmax": s.coast_decel[rows] * dt, "brake": s.brake_decel[rows] * dt,
+                "stop": s.stop_decel[rows] * dt}
+
+    def retune(self, rows) -> None:
+        """Take up new parameters of the servo sets ``rows`` (changed in place in :attr:`servos`),
+        keeping every servo's state; they act from the next :meth:`send`."""
+        for name, value in self._coefficients(rows).items():
+            getattr(self, name)[rows] = value
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -192,7 +199,8 @@ def lag(dt: float, tau: np.ndarray) -> np.ndarray:
     math.exp per value: numpy's vectorised exp may differ in the last bit with the array's
     length, and a servo's coefficients must not depend on how many servos step with it.
     """
-    return np.array([1.0 - math.exp(-dt / x) for x in tau.ravel()]).reshape(tau.shape)
+    tau = np.asarray(tau, dtype=float)
+    return 1.0 - np.fromiter(map(math.exp, (-dt / tau).ravel().tolist()), float, count=tau.size).reshape(tau.shape)
 
 
 def check_dt(dt: float) -> float:
