@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["Plot", "Animation", "plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot",
-           "plot_tcp_path", "plot_recording", "animate", "robot_view", "plot_move_batch", "plot_batch_metrics"]
+           "plot_tcp_path", "plot_recording", "plot_trace", "plot_belief", "plot_board_program", "animate",
+           "robot_view", "plot_move_batch", "plot_batch_metrics"]
 
 #: The widest figure (inches) a lesson draws: 800 px at matplotlib's 100 dpi.
 MAX_WIDTH = 8.0
@@ -341,6 +342,76 @@ def plot_recording(recording, *, target=None) -> Plot:
         else:
             ax.legend(loc="best", fontsize="small")
         ax.set_title("TCP path")
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_trace(trace, joint: int | None = None) -> Plot:
+    """A closed loop's view of its run (a Trace): per joint the reference, the estimate and the
+    readout above, the PWM in force below; ``joint`` (0-based) draws one joint only."""
+    joints = range(trace.q_ref.shape[1]) if joint is None else [joint]
+    fig, axes = _pyplot().subplots(2, len(joints), figsize=(min(MAX_WIDTH, 3.5 * len(joints)), 5), squeeze=False,
+                                   sharex=True)
+    for col, j in enumerate(joints):
+        ax = axes[0, col]
+        ax.plot(trace.t, trace.q_ref[:, j], label="reference")
+        ax.plot(trace.t, trace.q_hat[:, j], label="estimate")
+        ax.step(trace.t, trace.readout[:, j], where="post", lw=0.8, label="readout")
+        ax.set_title(f"joint {j + 1}")
+        ax.set_ylabel("q [°]")
+        axes[1, col].step(trace.t, trace.pwm[:, j], where="post")
+        axes[1, col].set_ylabel("PWM")
+        axes[1, col].set_xlabel("t [s]")
+    _finish(*axes[0, :1])
+    _finish(*axes[0, 1:], *axes[1], legend=False)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_belief(belief, *, axes=None) -> Plot:
+    """Histograms of each joint's believed motor parameters: every particle's value
+    (``belief.samples(name)`` for each of ``belief.PARAMETERS``) weighted by ``belief.weights``."""
+    names = list(belief.PARAMETERS)
+    weights = belief.weights
+    if axes is None:
+        cols = min(3, len(names))  # at most 8 inches wide: a notebook column
+        rows = -(-len(names) // cols)
+        fig, grid = _pyplot().subplots(rows, cols, figsize=(2.5 * cols, 2.2 * rows), squeeze=False)
+        for ax in np.ravel(grid)[len(names):]:
+            ax.remove()
+        axes = np.ravel(grid)[: len(names)]
+    else:
+        fig = np.ravel(axes)[0].figure
+    for ax, name in zip(np.ravel(axes), names):
+        values = belief.samples(name)
+        for j in range(values.shape[0]):
+            ax.hist(values[j], bins=20, weights=weights[j], alpha=0.5, label=f"joint {j + 1}")
+        ax.set_title(name, fontsize=8)
+        ax.tick_params(labelsize=7)
+    np.ravel(axes)[0].legend(fontsize=7)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_board_program(program, *, axes=None) -> Plot:
+    """What the relay tracks on board (a BoardProgram): each joint's planned angle and velocity
+    as ``program.at(ms)`` evaluates them, with the segments' ends marked."""
+    t = np.linspace(0.0, sum(program.durations_ms), 400)
+    q, v = (np.array(x) for x in zip(*(program.at(ms) for ms in t)))
+    if axes is None:
+        fig, axes = _pyplot().subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    else:
+        fig = axes[0].figure
+    for j in range(program.joints):
+        axes[0].plot(t / 1000, q[:, j], label=f"joint {j + 1}")
+        axes[1].plot(t / 1000, v[:, j])
+    for edge in np.cumsum(program.durations_ms)[:-1] / 1000:
+        for ax in axes:
+            ax.axvline(edge, color="0.85", lw=0.6, zorder=0)
+    axes[0].set_ylabel("q [°]")
+    axes[1].set_ylabel("v [°/s]")
+    axes[1].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8)
     fig.tight_layout()
     return Plot(fig)
 

@@ -2,65 +2,126 @@
 that is narrowed by the whole-degree angle readout.
 
 The readout says only which 1° cell a joint is in. A joint's true angle and speed, and the
-motor's own parameters, are not known; each particle is one guess of all of them, stepped
-through the same motor model with the PWM that was really sent. A readout removes the guesses
-that would have left the cell it reports, so after a few cell changes the survivors agree on
-the angle to about a tenth of a degree, and on the motor's dead band, gains and lags.
+motor's own parameters, are not known; each particle is one guess of all of them. The particles
+are simulated Smart Servos: a :class:`~morolab.sim.servo.ServoArray` of shape (joints,
+particles) stepped by the simulator's own :class:`~morolab.sim.stepper.ServoStepper` with the
+PWM that was really sent, so the controller assumes exactly the model that
+:mod:`morolab.sim.servo` states (a real servo's may differ). A readout removes the guesses that
+would have left the cell it reports, so after a few cell changes the survivors agree on the
+angle to about a tenth of a degree, and on the motor's dead band, gains and lags.
 
-The model (the controller's assumption about a Smart Servo, the structure that
-:mod:`morolab.sim.servo` states; a real servo's may differ):
-
-- a steady speed per PWM ``p``: 0 inside the dead band ``|p| < pwm_min``; above it the
-  calibration line ``slope * |p| + intercept`` bent down to ``v_min`` at the dead band over a
-  knee of 2 PWM, times a gain per direction;
-- the speed follows it through a driver lag ``tau_driver`` and a rotor lag ``tau_rotor``, or
-  ``tau_coast`` with at most ``coast_decel`` while it slows on a lower PWM (coasting);
-- PWM 0 brakes at ``stop_decel``.
+What is estimated (:data:`PRIOR`): the dead band ``pwm_min``, ``v_min``, the gains forward and
+reverse, the driver, rotor and coasting lags and the coasting deceleration. The rest (the
+acceleration limit, PWM 0's braking, the knee, the top speed) is the simulator's nominal
+:data:`~morolab.sim.servo.NOMINAL`; the calibration line is the planner's (eq 17).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..sim.servo import NOMINAL, PARAMETERS, ServoArray, steady_speed
+from ..sim.stepper import ServoStepper
 
 __all__ = ["MotorBelief", "PRIOR"]
 
-#: Nominal motor (the values the simulator states for its nominal Smart Servo; each one is an
-#: assumption about the hardware, see morolab.sim.servo) and how far, as a factor, the controller
-#: doubts each: a particle draws every parameter uniformly in nominal x [1 - spread, 1 + spread].
+#: The nominal motor (the simulator's nominal Smart Servo, :data:`~morolab.sim.servo.NOMINAL`;
+#: each value is an assumption about the hardware, see morolab.sim.servo) and how far, as a
+#: factor, the controller doubts each: a particle draws every parameter uniformly in
+#: nominal x [1 - spread, 1 + spread]. ``gain_reverse`` is the reverse speed's gain (the
+#: simulator's gain x reverse_gain).
 PRIOR = {
-    "pwm_min": (8, 0.25),
+    "pwm_min": (NOMINAL.pwm_min, 0.25),
     "v_min": (None, 0.3),  # centred on the calibration's v_min
-    "gain_forward": (1.0, 0.3),
-    "gain_reverse": (1.0, 0.3),
-    "tau_driver": (0.008, 0.3),
-    "tau_rotor": (0.025, 0.3),
-    "tau_coast": (0.05, 0.3),
-    "coast_decel": (400.0, 0.3),
+    "gain_forward": (NOMINAL.gain, 0.3),
+    "gain_reverse": (NOMINAL.gain * NOMINAL.reverse_gain, 0.3),
+    "tau_driver": (NOMINAL.tau_driver, 0.3),
+    "tau_rotor": (NOMINAL.tau_rotor, 0.3),
+    "tau_coast": (NOMINAL.tau_coast, 0.3),
+    "coast_decel": (NOMINAL.coast_decel, 0.3),
 }
-_A_MAX = 3000.0  # °/s², rarely reached; not estimated
-_STOP_DECEL = 1500.0  # °/s², PWM 0 is used only at rest
-_KNEE = 2.0  # PWM
 #: roughening of the motor parameters while a move runs (see MotorBelief.roughen)
 ROUGHEN_MOVING = 0.005
 _DT = 0.001  # s, the belief's integration step
+#: The estimated parameters that vary continuously (roughened at each resampling), in draw order.
 _PARAMS = ("v_min", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
 
 
-@dataclass
 class _Cloud:
-    x: np.ndarray  # (J, N) angle, °
-    v: np.ndarray  # speed, °/s
-    d: np.ndarray  # driver state, °/s
-    w: np.ndarray  # weights (sum 1 per joint)
-    p: dict  # parameter arrays (J, N)
+    """The particles: their motors (a ServoArray, shape (joints, particles)), their weights, and
+    a ServoStepper over those motors holding each particle's angle, speed and driver state."""
 
-    def copy(self) -> "_Cloud":
-        return _Cloud(self.x.copy(), self.v.copy(), self.d.copy(), self.w.copy(), {k: a.copy() for k, a in self.p.items()})
+    def __init__(self, servos: ServoArray, x, v, d, w):
+        self.servos = servos
+        self.stepper = ServoStepper(servos, _DT)
+        self.stepper.pos, self.stepper.vel, self.stepper.drive = (np.array(a, dtype=float) for a in (x, v, d))
+        self.w = w
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.stepper.pos
+
+    @x.setter
+    def x(self, value) -> None:
+        self.stepper.pos = value
+
+    @property
+    def v(self) -> np.ndarray:
+        return self.stepper.vel
+
+    @property
+    def d(self) -> np.ndarray:
+        return self.stepper.drive
+
+    def samples(self, name: str) -> np.ndarray:
+        """One of the belief's parameters (:data:`PRIOR`'s names) per joint and particle."""
+        s = self.servos
+        if name == "gain_forward":
+            return s.gain
+        if name == "gain_reverse":
+            return s.gain * s.reverse_gain
+        return getattr(s, name)
+
+    def taken(self, pick: np.ndarray) -> "_Cloud":
+        """The particles ``pick[joint]`` (indices per joint) as a cloud of their own."""
+        take = lambda a: np.take_along_axis(a, pick, axis=1)  # noqa: E731
+        servos = ServoArray.of(**{name: take(getattr(self.servos, name)) for name in PARAMETERS})
+        return _Cloud(servos, take(self.x), take(self.v), take(self.d), take(self.w))
+
+    def drive(self, pwm, seconds: float) -> None:
+        """Step every particle ``seconds`` with each joint's ``pwm`` held."""
+        pwm = np.asarray(pwm).astype(int).reshape(-1, 1)
+        self.stepper.send(slice(None), pwm, target=steady_speed(pwm, self.servos))
+        self.run(int(round(seconds / _DT)))
+
+    def coast(self, steps: int) -> None:
+        """Step every particle ``steps`` ms on a dead-band PWM (no drive, no brake: coasting)."""
+        self.stepper.send(slice(None), np.ones((self.x.shape[0], 1), dtype=int), target=0.0)
+        self.run(steps)
+
+    def run(self, steps: int) -> None:
+        for _ in range(steps):
+            self.stepper.step()
+
+    def resample(self, j: int, idx: np.ndarray, rng, roughen: float) -> None:
+        """Joint ``j``'s particles become the particles ``idx``, their parameters roughened
+        (a relative spread of ``roughen``, one draw per parameter and particle, in the order of
+        _PARAMS) and their states jittered."""
+        s, N = self.servos, len(idx)
+        for a in (self.x, self.v, self.d, *(getattr(s, name) for name in PARAMETERS)):
+            a[j] = a[j, idx]
+        factor = {name: np.exp(roughen * rng.standard_normal(N)) for name in _PARAMS}
+        for name in ("v_min", "tau_driver", "tau_rotor", "tau_coast", "coast_decel"):
+            getattr(s, name)[j] *= factor[name]
+        s.gain[j] *= factor["gain_forward"]
+        s.reverse_gain[j] *= factor["gain_reverse"] / factor["gain_forward"]  # the reverse speed's gain x its factor
+        self.stepper.retune(j)
+        self.x[j] += 0.004 * rng.standard_normal(N)
+        self.v[j] += 0.05 * rng.standard_normal(N)
+        self.w[j] = 1.0 / N
 
 
 class MotorBelief:
@@ -79,6 +140,9 @@ class MotorBelief:
     >>> bool(0.5 <= b.angle()[0] <= 1.5), bool(b.spread()[0] < 0.3)
     (True, True)
     """
+
+    #: The parameters a belief estimates, as :meth:`parameter` and :meth:`samples` name them.
+    PARAMETERS = ("pwm_min", *_PARAMS)
 
     def __init__(self, cloud: _Cloud, v_min: float, slope: float, intercept: float, rng):
         self.cloud = cloud
@@ -109,10 +173,37 @@ class MotorBelief:
             p[name] = nominal * rng.uniform(1 - spread, 1 + spread, (J, N))
         nominal, spread = prior["pwm_min"]
         low, high = int(math.floor(nominal * (1 - spread))), int(math.ceil(nominal * (1 + spread)))
-        p["pwm_min"] = rng.integers(low, high + 1, (J, N)).astype(float)
+        pwm_min = rng.integers(low, high + 1, (J, N)).astype(float)
         x = n0[:, None] + rng.uniform(-0.5, 0.5, (J, N))
+        servos = ServoArray.of(pwm_min=pwm_min, v_min=p["v_min"], slope=slope, intercept=intercept,
+                               gain=p["gain_forward"], reverse_gain=p["gain_reverse"] / p["gain_forward"],
+                               **{name: p[name] for name in ("tau_driver", "tau_rotor", "tau_coast", "coast_decel")})
         z = np.zeros((J, N))
-        return cls(_Cloud(x, z.copy(), z.copy(), np.full((J, N), 1.0 / N), p), v_min, slope, intercept, rng)
+        return cls(_Cloud(servos, x, z, z, np.full((J, N), 1.0 / N)), v_min, slope, intercept, rng)
+
+    @classmethod
+    def certain(cls, servos, q, *, particles: int = 10) -> "MotorBelief":
+        """A belief that knows everything: every particle of joint j is the simulated motor
+        ``servos[j]`` (a :class:`~morolab.ServoDynamics`) at rest at angle ``q[j]`` (°). It then
+        predicts what the simulator does (tests/test_control.py holds the two to the same path).
+
+        >>> import morolab as ml
+        >>> b = MotorBelief.certain(ml.servo_set(3), [0, 0, 0])
+        >>> b.step([20, -20, 0], 0.2)
+        >>> b.speed().round(1)
+        array([ 79.3, -78.9,   0. ])
+        """
+        servos = tuple(servos)
+        q = np.asarray(q, dtype=float).reshape(-1)
+        if len(servos) != q.size:
+            raise InvalidInputError(f"a certain belief needs one ServoDynamics per joint angle: {len(servos)} servos, "
+                                    f"{q.size} angles.")
+        fields = {name: np.repeat([[float(getattr(s, name))] for s in servos], particles, axis=1)
+                  for name in PARAMETERS}
+        z = np.zeros((q.size, particles))
+        cloud = _Cloud(ServoArray.of(**fields), q[:, None] + z, z, z, np.full(z.shape, 1.0 / particles))
+        s = servos[0]
+        return cls(cloud, s.v_min, s.slope, s.intercept, np.random.default_rng(0))
 
     def reseed(self, readout, particles: int) -> "MotorBelief":
         """A new belief for a new move: this one's motor parameters (resampled to ``particles``)
@@ -121,51 +212,18 @@ class MotorBelief:
         J = c.x.shape[0]
         n0 = np.asarray(readout, dtype=float).reshape(-1)
         idx = np.stack([self.rng.choice(c.x.shape[1], size=particles, p=c.w[j]) for j in range(J)])
-        take = lambda a: np.take_along_axis(a, idx, axis=1)  # noqa: E731
-        p = {k: take(a) for k, a in c.p.items()}
-        x = n0[:, None] + self.rng.uniform(-0.5, 0.5, (J, particles))
-        z = np.zeros((J, particles))
-        return MotorBelief(_Cloud(x, z.copy(), z.copy(), np.full((J, particles), 1.0 / particles), p),
-                           self.calibrated_v_min, self.slope, self.intercept, self.rng)
+        cloud = c.taken(idx)
+        cloud.x = n0[:, None] + self.rng.uniform(-0.5, 0.5, (J, particles))
+        cloud.v[:] = 0.0
+        cloud.d[:] = 0.0
+        cloud.w = np.full((J, particles), 1.0 / particles)
+        return MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng)
 
-    # ---- the model ---------------------------------------------------------------------------
-    def _speed(self, pwm: np.ndarray, p: dict) -> np.ndarray:
-        """Steady speed (°/s) per particle for each joint's PWM (shape (J,) -> (J, N))."""
-        pw = np.asarray(pwm, dtype=float)[:, None]
-        mag = np.abs(pw)
-        db = p["pwm_min"]
-        line = self.slope * mag + self.intercept
-        shortfall = self.slope * db + self.intercept - p["v_min"]
-        speed = line - shortfall * np.exp(-(mag - db) / _KNEE)
-        speed = speed * np.where(pw < 0, -p["gain_reverse"], p["gain_forward"])
-        return np.where(mag < db, 0.0, np.clip(speed, -300.0, 300.0))
-
-    @staticmethod
-    def _advance(c: _Cloud, u: np.ndarray, braking: np.ndarray, steps: int) -> None:
-        kd = 1.0 - np.exp(-_DT / c.p["tau_driver"])
-        km = 1.0 - np.exp(-_DT / c.p["tau_rotor"])
-        kc = 1.0 - np.exp(-_DT / c.p["tau_coast"])
-        dmax = c.p["coast_decel"] * _DT
-        amax = _A_MAX * _DT
-        brake = braking[:, None]
-        x, v, d = c.x, c.v, c.d
-        for _ in range(steps):
-            d = np.where(brake, 0.0, d + (u - d) * kd)
-            coasting = (d * v >= 0.0) & (np.abs(d) < np.abs(v))
-            lim = np.where(coasting, dmax, amax)
-            dv = np.clip((d - v) * np.where(coasting, kc, km), -lim, lim)
-            stop = np.sign(v) * np.minimum(np.abs(v), _STOP_DECEL * _DT)
-            nv = np.where(brake, v - stop, v + dv)
-            x = x + 0.5 * (v + nv) * _DT
-            v = nv
-        c.x, c.v, c.d = x, v, d
-
+    # ---- stepping and updating ---------------------------------------------------------------
     def step(self, pwm, seconds: float) -> None:
         """Advance every particle by ``seconds`` with each joint's ``pwm`` held."""
-        pwm = np.asarray(pwm, dtype=float).reshape(-1)
-        steps = int(round(seconds / _DT))
-        if steps:
-            self._advance(self.cloud, self._speed(pwm, self.cloud.p), pwm == 0, steps)
+        if int(round(seconds / _DT)):
+            self.cloud.drive(pwm, seconds)
 
     def update(self, readout, *, sigma: float = 0.03, project: bool = True) -> None:
         """Weigh the particles by the readout (whole degrees): a particle outside its joint's
@@ -192,15 +250,7 @@ class MotorBelief:
         N = c.x.shape[1]
         positions = (self.rng.random() + np.arange(N)) / N
         idx = np.minimum(np.searchsorted(np.cumsum(c.w[j]), positions), N - 1)
-        for a in (c.x, c.v, c.d):
-            a[j] = a[j, idx]
-        for name, a in c.p.items():
-            a[j] = a[j, idx]
-            if name != "pwm_min":  # roughening keeps the cloud from collapsing to one motor
-                a[j] *= np.exp(self.roughen * self.rng.standard_normal(N))
-        c.x[j] += 0.004 * self.rng.standard_normal(N)
-        c.v[j] += 0.05 * self.rng.standard_normal(N)
-        c.w[j] = 1.0 / N
+        c.resample(j, idx, self.rng, self.roughen)  # roughening keeps the cloud from collapsing to one motor
         self.resamples += 1
 
     # ---- what the controller asks -------------------------------------------------------------
@@ -212,20 +262,33 @@ class MotorBelief:
         """The estimated speed of each joint (°/s)."""
         return (self.cloud.w * self.cloud.v).sum(axis=1)
 
+    def fastest(self) -> np.ndarray:
+        """Each joint's fastest particle's |speed| (°/s): below a few °/s every guess is at rest."""
+        return np.abs(self.cloud.v).max(axis=1)
+
     def spread(self) -> np.ndarray:
         """The standard deviation of each joint's angle estimate (°)."""
         m = self.angle()[:, None]
         return np.sqrt((self.cloud.w * (self.cloud.x - m) ** 2).sum(axis=1))
 
+    @property
+    def weights(self) -> np.ndarray:
+        """Each particle's weight, shape (joints, particles), summing to 1 per joint."""
+        return self.cloud.w
+
+    def samples(self, name: str) -> np.ndarray:
+        """Every particle's value of a motor parameter, shape (joints, particles)."""
+        if name not in self.PARAMETERS:
+            raise InvalidInputError(f"no motor parameter {name!r}: use one of {', '.join(sorted(self.PARAMETERS))}.")
+        return self.cloud.samples(name)
+
     def parameter(self, name: str) -> np.ndarray:
         """Each joint's weighted mean of a motor parameter (see :data:`PRIOR` for the names)."""
-        if name not in self.cloud.p:
-            raise InvalidInputError(f"no motor parameter {name!r}: use one of {', '.join(sorted(self.cloud.p))}.")
-        return (self.cloud.w * self.cloud.p[name]).sum(axis=1)
+        return (self.cloud.w * self.samples(name)).sum(axis=1)
 
     def pwm_min(self) -> np.ndarray:
         """Each joint's most likely dead band (the smallest PWM that turns it)."""
-        db = self.cloud.p["pwm_min"]
+        db = self.cloud.servos.pwm_min
         out = []
         for j in range(db.shape[0]):
             values = np.unique(db[j])
@@ -234,23 +297,25 @@ class MotorBelief:
 
     def ladder(self, sign: np.ndarray, top: int = 255) -> tuple[np.ndarray, np.ndarray]:
         """Per joint, the PWM levels that turn it (dead band .. ``top``) in direction ``sign``,
-        and the believed steady speed (°/s, positive) at each: shapes (J, L)."""
+        and the believed steady speed (°/s, positive) at each: shapes (J, L). The speed curve is
+        the simulator's (:func:`~morolab.sim.servo.steady_speed`) for the weighted mean motor
+        with the most likely dead band."""
         J = self.cloud.x.shape[0]
-        db = self.pwm_min()
         levels = np.arange(0, top + 1)
-        means = {k: self.parameter(k)[:, None] for k in ("gain_forward", "gain_reverse", "v_min")}
-        line = self.slope * levels[None, :] + self.intercept
-        shortfall = self.slope * db[:, None] + self.intercept - means["v_min"]
-        speed = line - shortfall * np.exp(-(levels[None, :] - db[:, None]) / _KNEE)
-        gain = np.where(np.asarray(sign)[:, None] < 0, means["gain_reverse"], means["gain_forward"])
-        speed = np.where(levels[None, :] < db[:, None], 0.0, np.minimum(speed * gain, 300.0))
+        w = self.cloud.w
+        mean = {name: (w * getattr(self.cloud.servos, name)).sum(axis=1, keepdims=True) for name in PARAMETERS}
+        mean["pwm_min"] = self.pwm_min()[:, None].astype(float)
+        mean["reverse_gain"] = self.parameter("gain_reverse")[:, None] / mean["gain"]
+        direction = np.where(np.asarray(sign)[:, None] < 0, -1, 1)
+        speed = np.abs(steady_speed(direction * levels[None, :], ServoArray.of(**mean)))
         return np.broadcast_to(levels, (J, levels.size)), speed
 
     def rest_if(self, plan: list[tuple[np.ndarray, float]], *, particles: int = 48) -> np.ndarray:
         """Where each joint would come to rest (°, mean over a subset of particles) if the PWM
         ``plan`` [(pwm per joint, seconds), ...] were sent from now and then left to coast."""
         sub = self._subset(particles)
-        self._follow(sub, plan)
+        for pwm, seconds in plan:
+            sub.drive(pwm, seconds)
         return self._coast_to_rest(sub, 1)[0]
 
     def rests_after(self, plan: list[tuple[np.ndarray, float]], pulse, step: float, counts, *,
@@ -259,38 +324,32 @@ class MotorBelief:
         joint) for ``n * step`` seconds for each ``n`` in ``counts`` (ascending), then coasting.
         Shape (len(counts), joints). One pulse is stepped, and its states coast together."""
         sub = self._subset(particles)
-        self._follow(sub, plan)
-        pulse = np.asarray(pulse, dtype=float)
-        u = self._speed(pulse, sub.p)
+        for pwm, seconds in plan:
+            sub.drive(pwm, seconds)
+        sub.drive(pulse, 0.0)
         snapshots, done = [], 0
         for n in counts:
-            self._advance(sub, u, pulse == 0, int(round((n - done) * step / _DT)))
+            sub.run(int(round((n - done) * step / _DT)))
             done = n
-            snapshots.append(sub.copy())
-        batch = _Cloud(*(np.concatenate([getattr(c, k) for c in snapshots], axis=1) for k in ("x", "v", "d", "w")),
-                       {k: np.concatenate([c.p[k] for c in snapshots], axis=1) for k in sub.p})
-        return self._coast_to_rest(batch, len(snapshots))
-
-    def _follow(self, sub: _Cloud, plan: list[tuple[np.ndarray, float]]) -> None:
-        """Step ``sub`` through the PWM ``plan`` [(pwm per joint, seconds), ...]."""
-        for pwm, seconds in plan:
-            pwm = np.asarray(pwm, dtype=float)
-            self._advance(sub, self._speed(pwm, sub.p), pwm == 0, int(round(seconds / _DT)))
+            snapshots.append((sub.x.copy(), sub.v.copy(), sub.d.copy()))
+        groups = len(snapshots)
+        tiled = ServoArray.of(**{name: np.tile(getattr(sub.servos, name), (1, groups)) for name in PARAMETERS})
+        x, v, d = (np.concatenate(parts, axis=1) for parts in zip(*snapshots))
+        return self._coast_to_rest(_Cloud(tiled, x, v, d, np.tile(sub.w, (1, groups))), groups)
 
     def _subset(self, particles: int) -> _Cloud:
         """The ``particles`` heaviest particles of each joint (all of them when there are fewer)."""
         c = self.cloud
         N = c.x.shape[1]
         pick = np.argsort(c.w, axis=1)[:, -particles:] if N > particles else np.tile(np.arange(N), (c.x.shape[0], 1))
-        take = lambda a: np.take_along_axis(a, pick, axis=1)  # noqa: E731
-        return _Cloud(take(c.x), take(c.v), take(c.d), take(c.w), {k: take(a) for k, a in c.p.items()})
+        return c.taken(pick)
 
-    def _coast_to_rest(self, sub: _Cloud, groups: int) -> np.ndarray:
+    @staticmethod
+    def _coast_to_rest(sub: _Cloud, groups: int) -> np.ndarray:
         """Coast ``sub`` (``groups`` equal blocks of particles side by side) until it has all but
         stopped; each block's weighted mean angle per joint, shape (groups, joints)."""
-        still = np.zeros(sub.x.shape[0], dtype=bool)
         for _ in range(8):  # coast in 25-ms chunks until the subset has all but stopped
-            self._advance(sub, np.zeros_like(sub.x), still, 25)
+            sub.coast(25)
             if (np.abs(sub.v) < 0.05).all():
                 break
         J = sub.x.shape[0]
@@ -307,25 +366,7 @@ class MotorBelief:
                 f"± {self.spread().round(3).tolist()}°, dead band {db}, gain {g}, tau_coast {tc} ms)")
 
     def plot(self, axes=None):
-        """Histograms of each joint's believed motor parameters; returns the Figure."""
-        import matplotlib.pyplot as plt
+        """Histograms of each joint's believed motor parameters; returns a :class:`~morolab.viz.Plot`."""
+        from ..viz import plot_belief
 
-        names = ["pwm_min", *_PARAMS]
-        J = self.cloud.x.shape[0]
-        if axes is None:
-            cols = min(3, len(names))  # at most 8 inches wide: a notebook column
-            rows = -(-len(names) // cols)
-            fig, axes = plt.subplots(rows, cols, figsize=(2.5 * cols, 2.2 * rows), squeeze=False)
-            for ax in np.ravel(axes)[len(names):]:
-                ax.remove()
-            axes = np.ravel(axes)[: len(names)]
-        else:
-            fig = np.ravel(axes)[0].figure
-        for ax, name in zip(np.ravel(axes), names):
-            for j in range(J):
-                ax.hist(self.cloud.p[name][j], bins=20, weights=self.cloud.w[j], alpha=0.5, label=f"joint {j + 1}")
-            ax.set_title(name, fontsize=8)
-            ax.tick_params(labelsize=7)
-        np.ravel(axes)[0].legend(fontsize=7)
-        fig.tight_layout()
-        return fig
+        return plot_belief(self, axes=axes)

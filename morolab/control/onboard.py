@@ -41,6 +41,7 @@ import numpy as np
 from .._checks import as_float_array
 from ..errors import InvalidInputError
 from ..motor import PAPER
+from ..sim.servo import NOMINAL
 
 __all__ = ["MotorModel", "BoardProgram", "TrackCore", "TrackJoint", "rest", "reference", "normalised", "TRACK_CONSTANTS"]
 
@@ -60,9 +61,10 @@ SPEED_DOUBT = 0.05  # the estimate's interval widens by 5 % of the modelled spee
 DRIFT = 0.3  # °/s, ...plus this
 CELL = 0.5 + 180.0 / 4096  # °, half a readout cell plus half an encoder count
 REST_SPEED = 0.3  # °/s, a joint slower than this (believed) is at rest
-A_MAX = 3000.0  # °/s², the model's acceleration limit
-STOP_DECEL = 1500.0  # °/s², PWM 0 brakes
-KNEE = 2.0  # PWM over which the curve joins the calibration line
+# the servo model's own constants are the simulator's nominal Smart Servo's (morolab.sim.servo)
+A_MAX = NOMINAL.a_max  # °/s², the model's acceleration limit (3000)
+STOP_DECEL = NOMINAL.stop_decel  # °/s², PWM 0 brakes (1500)
+KNEE = NOMINAL.knee_pwm  # PWM over which the curve joins the calibration line (2)
 KNEE_LEVELS = 16  # the knee's term counts up to 15 PWM above the dead band (e^-7.5: nothing beyond)
 MAX_PULSE_MS = 40  # longest top-up pulse...
 PULSE_STEP_MS = 2  # ...in steps of this
@@ -381,27 +383,10 @@ class BoardProgram:
 
     def plot(self, axes=None):
         """Each joint's planned angle and velocity as the relay evaluates them, with the segments'
-        ends marked; returns the Figure."""
-        import matplotlib.pyplot as plt
+        ends marked; returns a :class:`~morolab.viz.Plot`."""
+        from ..viz import plot_board_program
 
-        t = np.linspace(0.0, sum(self.durations_ms), 400)
-        q, v = (np.array(x) for x in zip(*(self.at(ms) for ms in t)))
-        if axes is None:
-            fig, axes = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
-        else:
-            fig = axes[0].figure
-        for j in range(self.joints):
-            axes[0].plot(t / 1000, q[:, j], label=f"joint {j + 1}")
-            axes[1].plot(t / 1000, v[:, j])
-        for edge in np.cumsum(self.durations_ms)[:-1] / 1000:
-            for ax in axes:
-                ax.axvline(edge, color="0.85", lw=0.6, zorder=0)
-        axes[0].set_ylabel("q [°]")
-        axes[1].set_ylabel("v [°/s]")
-        axes[1].set_xlabel("t [s]")
-        axes[0].legend(fontsize=8)
-        fig.tight_layout()
-        return fig
+        return plot_board_program(self, axes=axes)
 
 
 def reference(durations_ms, coefficients, t_ms: float) -> tuple[np.ndarray, np.ndarray]:
