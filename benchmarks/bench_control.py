@@ -11,7 +11,8 @@ parameters are each drawn within ±25 % of the defaults) and every move, one row
 The open-loop baselines and stepping get each motor's own dead band as their lowest PWM (see
 :func:`calibrated`); the closed loop learns it itself (self-calibration, once per servo set).
 
-Then the issue's goals, each with the figure measured. Every number comes from
+Then the closed loop's CPU time per move (lesson 9 simulates a move per click), and the issue's
+goals, each with the figure measured. Every number comes from
 ``Recording.metrics()``. With ``--controller onboard`` the closed loop is the relay's on-board
 algorithm run from Python (``ml.OnBoardLoop`` on the simulator) instead of ``ml.ClosedLoop``.
 Run: python benchmarks/bench_control.py [--seeds 10] [--perturbed 20] [--controller onboard]
@@ -92,7 +93,9 @@ def ptp_rows(sim, ctl, start, goal) -> dict[str, dict]:
         "cubic open loop": sim.run(ml.schedule(cubic, 10, servo=servos)).metrics(),
         "quintic open loop": sim.run(ml.schedule(quintic, 10, servo=servos)).metrics(),
     }
+    cpu = time.process_time()
     rows["closed loop"] = ctl.run(sim, cubic).metrics()
+    rows["closed loop"]["cpu_s"] = time.process_time() - cpu
     rows["closed loop"]["plan_s"] = cubic.duration
     return rows
 
@@ -104,7 +107,9 @@ def line_rows(sim, ctl, start, goal) -> dict[str, dict]:
     rec = sim.run(ml.schedule(synced, 10, servo=calibrated(sim)))
     rows = {"synchronised open loop": replace(rec, line=np.array([start, goal], dtype=float)).metrics()}
     rows["stepping"] = ml.linear_stepping(sim, start, goal, servo=calibrated(sim)).metrics()
+    cpu = time.process_time()
     rows["closed loop"] = ctl.linear(sim, start, goal).metrics()
+    rows["closed loop"]["cpu_s"] = time.process_time() - cpu
     return rows
 
 
@@ -193,10 +198,17 @@ def main() -> None:
                 print(f"{kind:4} {subset:9} {c:22}: final median {np.median(err):.3f} / worst {err.max():.3f} mm, "
                       f"time median {dur:.2f} s, peak jerk median {np.median([r['peak_jerk'] for r in sel]):.3g}, "
                       f"rms jerk median {np.median([r['rms_jerk'] for r in sel]):.3g}{devs}")
-    closed = [r for r in rows if r["kind"] == "ptp" and r["controller"] == "closed loop"]
-    longer = np.array([r["duration_s"] - r["plan_s"] for r in closed])
+    closed_ptp = [r for r in rows if r["kind"] == "ptp" and r["controller"] == "closed loop"]
+    longer = np.array([r["duration_s"] - r["plan_s"] for r in closed_ptp])
     print(f"\nclosed-loop PTP takes {np.median(longer):.2f} s longer than its plan (median; worst {longer.max():.2f} s), "
           f"counting the {0.3:g} s settle the recording ends with")
+    closed = [r for r in rows if r["controller"] == "closed loop"]
+    for kind in ("ptp", "line"):  # a set's first PTP move self-calibrates: counted on its own below
+        cpu = [r["cpu_s"] for r in closed if r["kind"] == kind and not (kind == "ptp" and r["move"] == 0)]
+        print(f"closed-loop {kind} CPU time per move (what a lesson waits for a simulated move): "
+              f"median {np.median(cpu):.3f} s, worst {np.max(cpu):.3f} s")
+    calibrating = [r["cpu_s"] for r in closed if r["kind"] == "ptp" and r["move"] == 0]
+    print(f"the first move on a servo set, self-calibration included: median {np.median(calibrating):.3f} s")
     print()
     for what, value, limit, met in goals(rows):
         print(f"{'met ' if met else 'MISSED'} {what}: {value:.3f} (goal {limit:g})")

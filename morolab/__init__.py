@@ -43,11 +43,12 @@ from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quint
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
 from .move_batch import MoveBatch
-from .recording import Event, Recording, metrics
+from .recording import Event, Recording, Trace, metrics
 from .backend import Backend
 from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_many
 from .urls import default_backend, open_backend, register_backend
-from .stepping import linear_stepping
+from .controller import Controller, OpenLoop
+from .stepping import Stepping, linear_stepping
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
 from . import grading, relay, widgets
 
@@ -66,8 +67,12 @@ __all__ = [
     "line_poses",
     "Event",
     "open_backend",
+    "Controller",
+    "OpenLoop",
+    "Stepping",
     "ClosedLoop",
     "OnBoardLoop",
+    "Trace",
     "MotorBelief",
     "floor_aware_line",
     "register_backend",

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
-    "Recording", "Event", "metrics", "detect_events", "count_stops", "STILL",
+    "Recording", "Event", "Trace", "metrics", "detect_events", "count_stops", "STILL",
     "moving_state", "sample_step", "MotionStats", "final_errors",
 ]
 
@@ -37,6 +37,44 @@ class Event:
 
 
 @dataclass(frozen=True, repr=False)
+class Trace:
+    """A closed loop's view of one run, at each readout: time ``t`` (s), the reference clock
+    ``t_ref`` (s of the plan), the reference ``q_ref`` (°), the estimate ``q_hat`` (°) and its
+    ``spread`` (°), the ``readout`` (°) and the ``pwm`` in force; ``stretch``, how much the plan
+    was slowed (1: not at all), and ``topups``, the top-up pulses per joint. A closed loop's
+    :class:`Recording` carries it (``recording.trace``); an open-loop one has None.
+
+    >>> import morolab as ml
+    >>> rec = ml.ClosedLoop(calibrate=False).run(ml.SimBackend("rrr-scara"), ml.ptp([0, 0, 0], [20, -10, 5]))
+    >>> rec.trace
+    Trace(90 readouts over 0.89 s, plan slowed x3.24, top-ups per joint [0, 1, 1])
+    >>> rec.trace.q_hat.shape, ml.OpenLoop().run(ml.SimBackend("rrr-scara"), ml.ptp([0, 0, 0], [20, -10, 5])).trace
+    ((90, 3), None)
+    """
+
+    t: np.ndarray
+    t_ref: np.ndarray
+    q_ref: np.ndarray
+    q_hat: np.ndarray
+    spread: np.ndarray
+    readout: np.ndarray
+    pwm: np.ndarray
+    stretch: float = 1.0
+    topups: tuple[int, ...] = ()
+
+    def __repr__(self) -> str:
+        return (f"Trace({len(self.t)} readouts over {self.t[-1]:.3g} s, plan slowed x{self.stretch:.2f}, "
+                f"top-ups per joint {list(self.topups)})")
+
+    def plot(self, joint: int | None = None):
+        """Reference, estimate and readout per joint (or only ``joint``, 0-based), and the PWM;
+        returns a :class:`~morolab.viz.Plot`."""
+        from .viz import plot_trace
+
+        return plot_trace(self, joint)
+
+
+@dataclass(frozen=True, repr=False)
 class Recording:
     """What a backend recorded while it played a plan.
 
@@ -44,7 +82,8 @@ class Recording:
     angles ``q`` (°, what the shaft really did, where the backend knows it), the ``readout`` (whole
     degrees, what the servo reports) and the velocity ``v`` (°/s); ``tcp`` the TCP path through
     the robot's FK (None without a robot). ``events`` lists starts, stops and reversals;
-    ``goal`` is the plan's final joint angles, ``line`` the (start, goal) of a linear move.
+    ``goal`` is the plan's final joint angles, ``line`` the (start, goal) of a linear move;
+    ``trace`` is a closed loop's own view of the run (:class:`Trace`), None for open loop.
     Its repr counts ``stops`` as :func:`metrics` does: stop-and-go, a joint stopping and
     starting again.
     """
@@ -61,6 +100,7 @@ class Recording:
     line: np.ndarray | None = None
     mode: str = "schedule"
     notes: tuple[str, ...] = field(default=())
+    trace: Trace | None = None
 
     @property
     def joints(self) -> int:
@@ -84,7 +124,8 @@ class Recording:
         )
 
     def plot(self, **kwargs):
-        """Joint angles and PWM against time, and the TCP path against the target; returns the Figure."""
+        """Joint angles and PWM against time, and the TCP path against the target; returns a
+        :class:`~morolab.viz.Plot`."""
         from .viz import plot_recording
 
         return plot_recording(self, **kwargs)

@@ -27,9 +27,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("move_batch",),  # many moves' results as arrays, each row a Trajectory and a Schedule
     ("planner",),
     ("backend",),  # the interface every backend implements
-    ("sim", "relay"),  # the backends, which know nothing of each other
-    ("urls", "stepping"),  # the URL registry; the paper's stepping line, above the interface
-    ("control",),  # the closed loop, which compares itself with stepping
+    ("sim", "relay", "controller"),  # the backends, and the controller interface, which know nothing of each other
+    ("urls", "stepping"),  # the URL registry; the paper's stepping, a controller
+    ("control",),  # the closed loops, controllers beyond the paper
     ("widgets", "grading"),
     ("cli",),
     ("__init__", "__main__"),

@@ -1,6 +1,7 @@
 """Closed-loop tracking (morolab.control) on the simulator: the issue's goals on a few motor seeds
 and perturbed servo sets (benchmarks/bench_control.py prints the full table), the floor-aware
-line's time law, the belief's estimate, and bad input."""
+line's time law, the belief's estimate and its model (the simulator's own), the loop's per-joint
+state, and bad input."""
 
 import json
 import subprocess
@@ -12,7 +13,10 @@ import numpy as np
 import pytest
 
 import morolab as ml
-from morolab.control import MotorBelief, floor_aware_line
+from morolab.control import LineTiming, MotorBelief, floor_aware_line
+from morolab.control import onboard as ob
+from morolab.control.closed_loop import JointLoop
+from morolab.sim.servo import NOMINAL
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import bench_control  # noqa: E402
@@ -123,6 +127,73 @@ def test_belief_sees_finer_than_the_readout():
     assert rms < readout_rms / 2, f"belief {rms:.3f}° against the readout's {readout_rms:.3f}°"
 
 
+@pytest.mark.parametrize("servo_set", ["seed 2", "perturbed 3", "perturbed 7"])
+def test_the_belief_steps_the_simulators_own_dynamics(servo_set):
+    """Same motors, same PWM sequence, same path: a belief certain of the simulator's servos
+    predicts the simulator's angles and speeds to the last bit, through drive, reversals,
+    coasting on a dead-band PWM and PWM 0's braking, in steps from 1 to 50 ms."""
+    kind, index = servo_set.split()
+    servos = ml.servo_set(3, seed=int(index)) if kind == "seed" else bench_control.perturbed_servos(int(index))
+    q0 = np.array([10.3, -20.7, 5.5])
+    sim = ml.SimBackend(None, joints=3, servos=servos)
+    sim.reset(q0)
+    belief = MotorBelief.certain(servos, q0, particles=1)
+    rng = np.random.default_rng(int(index))
+    predicted, samples = [], []
+    for _ in range(80):
+        pwm = rng.choice([0, 2, 7, 8, 9, 12, 30, 80, 200], 3) * rng.choice([-1, 1], 3)
+        seconds = float(rng.choice([0.001, 0.005, 0.02, 0.05]))
+        sim.send(pwm)
+        sim.wait(seconds)
+        belief.step(pwm, seconds)
+        predicted.append(np.concatenate([belief.angle(), belief.speed()]))
+        samples.append(int(round(sim.now() / sim.dt)))
+    rec = sim.recording()
+    truth = np.hstack([rec.q[samples], rec.v[samples]])
+    assert np.ptp(rec.q, axis=0).min() > 10, "the sequence should move every joint"
+    np.testing.assert_array_equal(np.array(predicted), truth, err_msg="the belief's model and the simulator's differ")
+
+
+def test_the_beliefs_prior_and_the_mirrors_constants_are_the_simulators():
+    """One nominal servo: the belief's prior is centred on the simulator's nominal ServoDynamics,
+    and the on-board mirror's model constants are read from it (and match the firmware's C)."""
+    for name in ("tau_driver", "tau_rotor", "tau_coast", "coast_decel", "pwm_min"):
+        assert ml.control.PRIOR[name][0] == getattr(NOMINAL, name), name
+    assert ml.control.PRIOR["gain_forward"][0] == NOMINAL.gain
+    assert (ob.A_MAX, ob.STOP_DECEL, ob.KNEE) == (NOMINAL.a_max, NOMINAL.stop_decel, NOMINAL.knee_pwm)
+    core = (Path(__file__).resolve().parents[1] / "arduino" / "morolab_relay" / "track_core.cpp").read_text()
+    assert f"kAStep = {int(NOMINAL.a_max)};" in core and f"kStopStep = {int(NOMINAL.stop_decel)};" in core
+    assert f"kVMax = {NOMINAL.v_max:g};" in core
+
+
+def test_the_beliefs_speed_ladder_is_the_simulators_speed_curve():
+    """MotorBelief.ladder is steady_speed of the believed motor: certain of a servo, the ladder
+    is that servo's true curve, both ways."""
+    servos = bench_control.perturbed_servos(5)
+    belief = MotorBelief.certain(servos, [0, 0, 0], particles=3)
+    levels = np.arange(256)
+    for sign in (1, -1):
+        _, speeds = belief.ladder(np.full(3, sign))
+        for j, s in enumerate(servos):
+            np.testing.assert_allclose(speeds[j], np.abs(s.steady_speed(sign * levels)), rtol=1e-12, atol=1e-12)
+
+
+def test_a_joints_loop_state_makes_a_speed_between_two_levels_and_a_pulse():
+    """JointLoop: the sigma-delta between neighbouring levels averages to the wanted speed, and a
+    top-up pulse of n half periods is n floor PWMs, then coasting, then settling."""
+    ladder = np.abs(ml.ServoDynamics().steady_speed(np.arange(256)))
+    joint = JointLoop("track")
+    wanted = 0.5 * (ladder[20] + ladder[21])
+    levels = [joint.level(wanted, 1.0, ladder, 8, 2) for _ in range(400)]
+    assert set(levels) == {20, 21}
+    assert np.mean(ladder[levels]) == pytest.approx(wanted, rel=1e-3)
+    below = [joint.level(0.25 * ladder[8], -1.0, ladder, 8, 2) for _ in range(400)]
+    assert set(below) == {-2, -8} and below.count(-8) == pytest.approx(100, abs=2)
+    joint = JointLoop("pulse", pulse_left=3)
+    assert joint.pulse(-9, 2) == [-9, -9] and joint.state == "pulse"
+    assert joint.pulse(-9, 2) == [-9, 2] and joint.state == "settle"
+
+
 class _PrimitivesOnly:
     """Forwards only the Backend's public primitives, to prove the controller needs no more."""
 
@@ -139,8 +210,9 @@ def test_controller_uses_only_the_backend_primitives():
     rec = ctl.run(backend, ml.ptp(*PTP[0], robot=RRR))
     assert rec.mode == "closed loop" and rec.metrics()["final_tcp_error_mm"] < 1.5
     assert "Trace(" in repr(ctl.trace) and "top-ups" in repr(ctl.trace)
-    fig = ctl.plot()
-    assert len(fig.axes) == 6
+    plot = ctl.plot()
+    assert isinstance(plot, ml.viz.Plot) and len(plot.axes) == 6
+    assert rec.trace is ctl.trace
 
 
 def test_repr_and_calibration_plot():
@@ -152,19 +224,21 @@ def test_repr_and_calibration_plot():
     belief = ctl.calibration(sim)
     assert "MotorBelief(3 joints x 1500 particles" in repr(belief)
     assert list(belief.pwm_min()) == [s.pwm_min for s in sim.servos]
-    assert len(belief.plot().axes) == 8
+    assert isinstance(belief.plot(), ml.viz.Plot) and len(belief.plot().axes) == 8
     assert rec.mode == "closed loop, floor-aware line" and rec.line is not None
 
 
 @pytest.mark.parametrize(
     "options, message",
     [
-        ({"kp": -1}, "ClosedLoop.kp must be positive"),
+        ({"kp": -1}, "ClosedLoop.kp must be a positive number"),
         ({"period": 0.5}, "period = 0.5 s"),
         ({"coast_pwm": 7}, "must lie well inside the dead band"),
         ({"max_topups": 2.5}, "must be a whole number"),
         ({"servo": "paper"}, "servo must be a morolab Servo"),
-        ({"lead": float("nan")}, "ClosedLoop.lead must be a number"),
+        ({"lead": float("nan")}, "ClosedLoop.lead must be a positive number, got nan"),
+        ({"seed": -1}, "ClosedLoop.seed must be a whole number"),
+        ({"line_speed": 0}, "ClosedLoop.line_speed must be a positive number"),
     ],
 )
 def test_bad_options_are_refused(options, message):
@@ -188,6 +262,10 @@ def test_bad_moves_are_refused():
         floor_aware_line(RRR, [150, 0, 0], [150, 0.5, 0], [27.6] * 3)
     with pytest.raises(ml.InvalidInputError, match="a rrr-scara pose has 3 coordinates"):
         floor_aware_line(RRR, [150, 0], [150, 50], [27.6] * 3)
+    with pytest.raises(ml.InvalidInputError, match="LineTiming.speed_max must be a positive"):
+        LineTiming(speed_max=-5)
+    with pytest.raises(ml.InvalidInputError, match="timing must be a LineTiming"):
+        floor_aware_line(RRR, *FIG10, [27.6] * 3, timing={"speed_max": 60})
     with pytest.raises(ml.UnreachableError):
         ctl.linear(sim, [150, 0, 0], [300, 0, 0])
     with pytest.raises(ml.InvalidInputError, match="nothing to plot yet"):
@@ -224,15 +302,28 @@ def test_cli_run_control_closed_line_and_conflicts():
 
 
 def test_panel_switches_the_controller_on_and_off():
-    panel = ml.control.ControlPanel(control="open", move="line of Fig. 10")
+    sim = ml.SimBackend(RRR, seed=0)
+    panel = ml.widgets.ControlPanel(sim, control="open", move="line of Fig. 10")
     stepping = dict(panel.metrics)
-    assert panel.recording.mode == "min-velocity stepping" and stepping["stops"] > 10
+    assert panel.backend is sim and panel.recording.mode == "min-velocity stepping" and stepping["stops"] > 10
     panel.control.value = "closed"
-    assert panel.recording.mode == "closed loop, floor-aware line"
+    assert panel.recording.mode == "closed loop, floor-aware line" and panel.recording.trace is not None
     assert panel.metrics["stops"] < stepping["stops"] and panel.metrics["rms_jerk"] < stepping["rms_jerk"]
     panel.move.value = "PTP (209, 0) -> (150, -100)"
     assert panel.recording.mode == "closed loop" and "max_line_deviation_mm" not in panel.metrics
     assert repr(panel).startswith("ControlPanel(closed loop, PTP (209, 0) -> (150, -100): final")
     assert "final TCP error" in panel.table.value
+    path = panel.figures[0].marks[1]
+    np.testing.assert_array_equal(path.x, panel.recording.tcp[:, 0])
     with pytest.raises(ml.InvalidInputError, match="unknown move 'circle'"):
-        ml.control.ControlPanel(move="circle")
+        ml.widgets.ControlPanel(sim, move="circle")
+    with pytest.raises(ml.InvalidInputError, match="the panel's moves are for the rrr-scara"):
+        ml.widgets.ControlPanel(ml.SimBackend("palletiser"))
+    with pytest.raises(ml.InvalidInputError, match="needs a Backend .* or a backend URL"):
+        ml.widgets.ControlPanel(object())
+
+
+def test_panel_takes_a_backend_url():
+    panel = ml.widgets.ControlPanel("sim:rrr-scara?seed=2", control="open", move="PTP (209, 0) -> (180, 60)")
+    assert panel.backend.servos == ml.SimBackend("rrr-scara", seed=2).servos
+    assert panel.recording.mode == "schedule" and panel.recording.trace is None

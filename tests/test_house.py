@@ -183,6 +183,101 @@ def test_a_new_backend_is_one_registration(monkeypatch):
     assert made == [("rrp-scara", {"seed": 3})]
 
 
+# ---- one shape for playing: every controller meets one interface ----------------------------
+CONTROLLERS = {
+    "open loop": lambda: ml.OpenLoop(slots=10),
+    "stepping": lambda: ml.Stepping(),
+    "closed loop": lambda: ml.ClosedLoop(calibrate=False),
+    "on-board loop": lambda: ml.OnBoardLoop(calibrate=False),
+}
+TRACED = {"open loop": False, "stepping": False, "closed loop": True, "on-board loop": True}
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_every_controller_plays_the_same_move_through_the_same_call(name):
+    """run(backend, trajectory) and linear(backend, start, goal) on every controller; each
+    hands back a Recording of the move, with a trace where the controller closes the loop."""
+    controller = CONTROLLERS[name]()
+    assert isinstance(controller, ml.Controller)
+    sim = ml.SimBackend("rrr-scara", seed=1)
+    move = ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara")
+    line = ([161.37, -113.63, 0], [161.37, -43.63, 0])
+    played = {}
+    for call, play in (("run", lambda: controller.run(sim, move)), ("linear", lambda: controller.linear(sim, *line))):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ml.SmallMoveWarning)
+            rec = played[call] = play()
+        assert isinstance(rec, ml.Recording), f"{name}.{call}"
+        assert (rec.trace is not None) == TRACED[name], f"{name}.{call}: trace {rec.trace!r}"
+        if rec.trace is not None:
+            assert isinstance(rec.trace, ml.Trace) and rec.trace is controller.trace
+            assert rec.trace.q_hat.shape[1] == 3 and isinstance(rec.trace.plot(), ml.viz.Plot)
+    np.testing.assert_allclose(played["run"].goal, move.waypoints[-1], atol=1e-3)
+    assert played["run"].metrics()["final_tcp_error_mm"] < 10.0
+    assert played["linear"].line is not None and played["linear"].metrics()["max_line_deviation_mm"] < 30.0
+
+
+def test_the_paper_s_calls_are_thin_calls_of_the_controllers():
+    """backend.run(schedule) is what OpenLoop plays; ml.linear_stepping is Stepping().linear."""
+    move = ml.ptp([0, 0, 0], [53, 18, 30])
+    by_backend = ml.SimBackend("rrr-scara", seed=3).run(ml.schedule(move, 7))
+    by_controller = ml.OpenLoop(slots=7).run(ml.SimBackend("rrr-scara", seed=3), move)
+    np.testing.assert_array_equal(by_backend.q, by_controller.q)
+    line = ([161.37, -113.63, 0], [161.37, -73.63, 0])
+    a = ml.linear_stepping(ml.SimBackend("rrr-scara", seed=3), *line, resolution=8, lead=1.0)
+    b = ml.Stepping(resolution=8, lead=1.0).linear(ml.SimBackend("rrr-scara", seed=3), *line)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert a.mode == b.mode == "min-velocity stepping"
+
+
+def test_stepping_runs_a_trajectory_stopping_at_each_waypoint():
+    points = [[0, 0, 0], [30, -20, 10], [10, 10, 40]]
+    move = ml.continuous_ptp(points)
+    rec = ml.Stepping().run(ml.SimBackend("rrr-scara", seed=0), move)
+    assert rec.mode == "min-velocity stepping" and rec.trace is None
+    np.testing.assert_allclose(rec.q[-1], points[-1], atol=2.0)
+    # joint 3 keeps its direction through the via point (0 -> 10 -> 40): stepping stops it there
+    at_via = np.abs(rec.q[:, 2] - 10.0) < 1.5
+    assert at_via.any() and (np.abs(rec.v[at_via, 2]) < 2.0).any()
+    assert rec.metrics()["stops"] >= 1
+    played = ml.OpenLoop().run(ml.SimBackend("rrr-scara", seed=0), move)  # the plan itself passes through
+    assert (np.abs(played.v[np.abs(played.q[:, 2] - 10.0) < 1.5, 2]) > 2.0).all()
+
+
+def test_a_controller_must_implement_both_moves_and_refuses_what_it_cannot_play():
+    class RunOnly(ml.Controller):
+        def run(self, backend, trajectory): ...
+
+    with pytest.raises(TypeError, match="linear"):
+        RunOnly()
+    sim = ml.SimBackend("rrr-scara")
+    move = ml.ptp([0, 0, 0], [20, 10, 5])
+    for name, make in CONTROLLERS.items():
+        with pytest.raises(ml.InvalidInputError, match="run\\(\\) plays a Trajectory.*backend.run\\(schedule\\)"):
+            make().run(sim, ml.schedule(move, 10))
+        with pytest.raises(ml.InvalidInputError, match="needs a backend with a robot"):
+            make().linear(ml.SimBackend(None, joints=3), [150, 0, 0], [150, 50, 0])
+    with pytest.raises(ml.InvalidInputError, match="OpenLoop.slots must be at least 1"):
+        ml.OpenLoop(slots=0)
+    with pytest.raises(ml.InvalidInputError, match="OpenLoop.sampling must be one of"):
+        ml.OpenLoop(sampling="middle")
+    with pytest.raises(ml.InvalidInputError, match="lead must be a positive"):
+        ml.Stepping(lead=0)
+
+
+def test_every_result_plots_to_a_plot():
+    """.plot() returns a viz.Plot on every result, the closed loop's Trace, BoardProgram and
+    MotorBelief included."""
+    sim = ml.SimBackend("rrr-scara", seed=0)
+    move = ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara")
+    loop = ml.ClosedLoop(calibrate=False)
+    rec = loop.run(sim, move)
+    program = ml.OnBoardLoop(calibrate=False).program(move, [ml.control.MotorModel.nominal()] * 3)
+    belief = ml.MotorBelief.start([0, 0, 0], v_min=27.59, slope=3.5096, intercept=8.974, particles=20)
+    for thing in (move, ml.schedule(move, 10), rec, rec.trace, loop, program, belief):
+        assert isinstance(thing.plot(), ml.viz.Plot), type(thing).__name__
+
+
 # ---- robots say how they are drawn --------------------------------------------------------
 class _Pendulum(ml.Robot):
     """A sixth robot, one joint swinging a 100 mm arm in the x-z plane."""

@@ -4,19 +4,19 @@ tracks on board, or step for step in Python against any other Backend."""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from .._checks import as_float_array
 from ..errors import InvalidInputError
-from ..motor import PAPER, Servo
 from ..profiles import cubic_coefficients
+from ..recording import Recording, Trace
 from . import onboard as ob
-from .tracker import ClosedLoop, Trace, _Reference, _stretched, check_backend, floor_aware_line, quiet_collector
+from .feedback import FeedbackLoop, quiet_collector
+from .reference import Reference
 
-__all__ = ["OnBoardLoop"]
+__all__ = ["OnBoardLoop", "HostTracker"]
 
 #: In the mirror: the readout is taken this long after each tick (the firmware's three angle
 #: reads take about 5 ms; the middle one is read about 2-3 ms in); the PWMs decided from it go
@@ -27,8 +27,8 @@ READ_DELAY_MS = 2
 LINE_KNOTS_S = 0.1
 
 
-@dataclass(frozen=True)
-class OnBoardLoop:
+@dataclass(frozen=True, kw_only=True)
+class OnBoardLoop(FeedbackLoop):
     """Closed-loop tracking with the loop closed on the relay board (beyond the paper).
 
     ``run(backend, trajectory)`` and ``linear(backend, start, goal)`` as :class:`ClosedLoop`.
@@ -40,92 +40,65 @@ class OnBoardLoop:
     With ``where="host"`` the Python version runs on a relay too (through its USB link, at the
     host's pace): the two implementations on the same robot.
 
-    With ``calibrate`` the motors are first learnt by :class:`ClosedLoop`'s self-calibration
-    (about 3 s, once per backend) and the relay tracks with that model; without it, with the
-    nominal model of ``servo``. The plan is slowed as ClosedLoop slows it: no joint slows down
-    harder than ``decel_limit`` °/s² or runs faster than ``top_speed`` °/s. The gains and bands
-    are the firmware's (``relay_config.h``, listed in :data:`onboard.TRACK_CONSTANTS`).
+    With ``calibrate`` the motors are first learnt by the same self-calibration as
+    :class:`ClosedLoop`'s (about 3 s, once per backend) and the relay tracks with that model;
+    without it, with the nominal model of ``servo``. The plan is slowed and a line timed as
+    ClosedLoop does it, with the settings the two share
+    (:class:`~morolab.control.feedback.FeedbackLoop`: ``decel_limit``, ``top_speed``, the
+    ``line_*`` time law). The gains and bands are the firmware's (``relay_config.h``, listed in
+    :data:`onboard.TRACK_CONSTANTS`).
 
     >>> import morolab as ml
     >>> sim = ml.SimBackend("rrr-scara", seed=0)
     >>> rec = ml.OnBoardLoop(calibrate=False).run(sim, ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara"))
-    >>> rec.metrics()["final_tcp_error_mm"] < 1.0
-    True
+    >>> rec.metrics()["final_tcp_error_mm"] < 1.0, rec.trace is not None
+    (True, True)
     """
 
-    calibrate: bool = True
     where: str = "board"
-    decel_limit: float = 270.0
-    top_speed: float = 240.0
-    servo: Servo = PAPER
-    seed: int = 0
-    _memory: dict = field(default_factory=dict, repr=False, compare=False)
+
+    #: The readout period (s) and the coasting PWM: the firmware's (self-calibration uses them).
+    period = ob.PERIOD_MS / 1000
+    coast_pwm = ob.COAST_PWM
 
     def __post_init__(self) -> None:
         if self.where not in ("board", "host"):
-            raise InvalidInputError(f"OnBoardLoop.where must be 'board' (on the relay, when it is one) or 'host' (in Python), got {self.where!r}.")
-        for name in ("decel_limit", "top_speed"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value > 0 or not math.isfinite(value):
-                raise InvalidInputError(f"OnBoardLoop.{name} must be a positive number, got {value!r}.")
-        if not isinstance(self.servo, Servo):
-            raise InvalidInputError(f"servo must be a morolab Servo (ml.PAPER, ml.servo_preset(...)), got {self.servo!r}.")
+            raise InvalidInputError(f"OnBoardLoop.where must be 'board' (on the relay, when it is one) or 'host' "
+                                    f"(in Python), got {self.where!r}.")
+        super().__post_init__()
 
     def __repr__(self) -> str:
         return (f"OnBoardLoop(readout every {ob.PERIOD_MS} ms on board, kp {ob.KP:g} 1/s, lead {ob.LEAD_MS} ms, "
                 f"{'self-calibrating' if self.calibrate else 'nominal motor model'})")
 
     # ---- public moves ---------------------------------------------------------------------------
-    def run(self, backend, trajectory, *, settle: float = 0.3, models=None):
+    def run(self, backend, trajectory, *, settle: float = 0.3, models=None) -> Recording:
         """Track ``trajectory`` (from ml.ptp, ml.continuous_ptp, ml.linear); the Recording.
         ``models``: one :class:`MotorModel` per joint (default: learnt or nominal, see
         :meth:`models`)."""
-        from ..trajectory import Trajectory
-
-        if not isinstance(trajectory, Trajectory):
-            raise InvalidInputError(f"run() plays a Trajectory (from ml.ptp, ml.continuous_ptp, ml.linear), got {type(trajectory).__name__}.")
-        check_backend(backend, trajectory.joints)
+        trajectory = self.check_trajectory(trajectory)
+        self.check_backend(backend, trajectory.joints)
         models = self._models(backend, trajectory.waypoints[0], models)
         program = self.program(trajectory, models)
-        line = None
-        if trajectory.path is not None and trajectory.poses is not None:
-            line = np.array([trajectory.poses[0], trajectory.poses[-1]])
-        return self._play(backend, program, line=line, settle=settle, mode="on-board closed loop")
+        return self._play(backend, program, line=self.line_of(trajectory), settle=settle, mode="on-board closed loop")
 
-    def linear(self, backend, start, goal, *, settle: float = 0.3, models=None):
+    def linear(self, backend, start, goal, *, settle: float = 0.3, models=None) -> Recording:
         """The floor-aware straight line from pose ``start`` to pose ``goal``, tracked on board
         (``models`` as for :meth:`run`)."""
-        robot = backend.robot
-        if robot is None:
-            raise InvalidInputError("a linear move needs a backend with a robot (its IK turns the line into joint angles).")
-        check_backend(backend, robot.joints)
+        robot = self.robot_of(backend)
+        self.check_backend(backend, robot.joints)
         p0 = as_float_array(start, "start", unit="mm").reshape(-1)
         models = self._models(backend, robot.ik_path(p0[None, :])[0], models)
         program = self.line_program(robot, start, goal, models)
         line = np.array([p0, as_float_array(goal, "goal", unit="mm").reshape(-1)])
         return self._play(backend, program, line=line, settle=settle, mode="on-board closed loop, floor-aware line")
 
-    @property
-    def trace(self) -> Trace | None:
-        """The last run in Python as a :class:`~morolab.control.Trace` (readout, estimate, its
-        interval as the spread, PWMs), or None (no run yet, or the last ran on the board: the
-        relay's own estimates are then in its ``estimates``)."""
-        return self._memory.get("trace")
-
-    def plot(self, joint: int | None = None):
-        """Plan, estimate, readout and PWM of the last run in Python; returns the Figure."""
-        if self.trace is None:
-            raise InvalidInputError("nothing to plot: run a move with this OnBoardLoop on a backend first "
-                                    "(a run on the board leaves its estimates in relay.estimates).")
-        return self.trace.plot(joint)
-
     # ---- what the relay gets ---------------------------------------------------------------------
     def models(self, backend, q0) -> tuple[ob.MotorModel, ...]:
         """Each joint's motor model: self-calibrated on ``backend`` (from ``q0``), or nominal."""
         if not self.calibrate:
             return tuple(ob.MotorModel.nominal(self.servo) for _ in range(backend.joints))
-        learner = self._memory.setdefault("learner", ClosedLoop(servo=self.servo, seed=self.seed))
-        return tuple(ob.MotorModel.from_belief(learner.learn(backend, q0)))
+        return tuple(ob.MotorModel.from_belief(self.learn(backend, q0)))
 
     def _models(self, backend, q0, given) -> tuple[ob.MotorModel, ...]:
         if given is None:
@@ -137,7 +110,7 @@ class OnBoardLoop:
 
     def program(self, trajectory, models) -> ob.BoardProgram:
         """The segments of ``trajectory``, slowed as needed, as the relay takes them."""
-        ref, k = _stretched(trajectory, self.decel_limit, self.top_speed)
+        ref, k = self.reference(trajectory)
         rows = [(seg.coefficients, seg.t1, seg.t1 * k) for seg in trajectory.segments]
         return _program(rows, models, ref, trajectory.waypoints[-1])
 
@@ -145,37 +118,35 @@ class OnBoardLoop:
         """The floor-aware line (the time law of :func:`floor_aware_line` for the models' floors)
         as cubic segments between knots LINE_KNOTS_S apart."""
         floor = np.array([max(m.v_min, abs(m.steady(-m.pwm_min))) for m in models])
-        learner = ClosedLoop(servo=self.servo)
-        t, s, q, v = floor_aware_line(robot, start, goal, floor, top=np.full(len(models), self.top_speed),
-                                      margin=learner.line_margin, speed_max=learner.line_speed,
-                                      accel=learner.line_accel, joint_accel=self.decel_limit,
-                                      joint_decel=learner.line_decel, smooth=learner.line_smooth)
-        step = max(1, int(round(LINE_KNOTS_S / (t[1] - t[0]))))
+        ref = self.line_reference(robot, start, goal, floor)
+        q, v, t = ref.q, ref.v, ref.times
+        step = max(1, int(round(LINE_KNOTS_S / ref.dt)))
         knots = np.unique(np.concatenate([np.arange(0, len(t), step), [len(t) - 1]]))
         rows = []
         for a, b in zip(knots[:-1], knots[1:]):
             T = float(t[b] - t[a])
             rows.append((cubic_coefficients(q[a], q[b], v[a], v[b], T), T, T))
-        return _program(rows, models, _Reference(float(t[1] - t[0]), q, v), q[-1])
+        return _program(rows, models, ref, q[-1])
 
     # ---- playing ---------------------------------------------------------------------------------
-    def _play(self, backend, program: ob.BoardProgram, *, line, settle: float, mode: str):
+    def _play(self, backend, program: ob.BoardProgram, *, line, settle: float, mode: str) -> Recording:
         track = getattr(backend, "track", None) if self.where == "board" else None
         start = program.at(0.0)[0]
         if callable(track):  # the relay's firmware tracks on board
-            self._memory.pop("trace", None)
+            self._remember(None)
             return track(program, start=start, settle=settle, mode=mode, line=line)
         backend.reset(start)
         tracker = HostTracker(program, backend)
         notes = tracker.run()
-        self._memory["trace"] = tracker.trace()
+        trace = tracker.trace()
+        self._remember(trace)
         backend.send(np.zeros(program.joints, dtype=int))
         backend.wait(settle)
         extra = {"line": line} if line is not None else {}
-        return backend.recording(goal=program.goal, mode=mode, notes=tuple(notes), **extra)
+        return backend.recording(goal=program.goal, mode=mode, notes=tuple(notes), trace=trace, **extra)
 
 
-def _program(rows, models, ref: _Reference, goal) -> ob.BoardProgram:
+def _program(rows, models, ref: Reference, goal) -> ob.BoardProgram:
     """Segments (coefficients in seconds, their travel time t1 s, the duration s they are
     played in) as whole-millidegree normalised coefficients, each segment starting where the
     last one ends and ending on its own end."""
@@ -194,7 +165,8 @@ def _program(rows, models, ref: _Reference, goal) -> ob.BoardProgram:
         end = target
     mono = ref.monotone_from(np.asarray(goal, dtype=float))
     scale = sum(durations) / 1000.0 / max(ref.duration, 1e-9)
-    return ob.BoardProgram(tuple(models), tuple(durations), np.array(coefficients), tuple(int(round(m * scale * 1000)) for m in mono))
+    mono_ms = tuple(int(round(m * scale * 1000)) for m in mono)
+    return ob.BoardProgram(tuple(models), tuple(durations), np.array(coefficients), mono_ms)
 
 
 def _end_of(c: np.ndarray, T: float) -> np.ndarray:

@@ -1,0 +1,113 @@
+"""Self-calibration: a few seconds of open-loop PWM patterns at start-up, out and back, that teach
+the belief each joint's motor (its dead band, gains, lags and coasting) before the first move.
+
+On a backend whose commands act at once (the simulator) the pattern is sent command by command
+and learnt from the readout every period; on a remote one (the relay, ``backend.remote``) each
+part is played as a schedule by the board's clock and learnt from its stamped telemetry.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..trajectory import Schedule
+from .belief import ROUGHEN_MOVING, MotorBelief
+
+__all__ = ["prior_belief", "self_calibrate", "STAIRCASE", "USES"]
+
+#: Out, then back: a staircase through the possible dead bands (which PWM starts the motor),
+#: then what the moves use: runs at the floor and coasts, short floor pulses, and a faster run
+#: and its coast. (level, seconds) per part; a level None is the coasting PWM, and the levels
+#: of USES count from the dead band the staircase taught.
+STAIRCASE = ((6, 0.06), (7, 0.06), (8, 0.06), (9, 0.06), (10, 0.08), (None, 0.25))
+USES = ((0, 0.12), (None, 0.2)) * 2 + ((0, 0.01), (None, 0.08), (0, 0.02), (None, 0.1)) * 2 + ((8, 0.08), (None, 0.3))
+#: How widely the parameters are explored while they are learnt (MotorBelief.roughen).
+ROUGHEN_LEARNING = 0.03
+
+
+def prior_belief(servo, readout, particles: int, seed: int) -> MotorBelief:
+    """A belief from the prior around ``servo``'s calibration (its v_min and eq 17's line)."""
+    return MotorBelief.start(readout, v_min=servo.v_min, slope=servo.forward.slope, intercept=servo.forward.intercept,
+                             particles=particles, seed=seed)
+
+
+def self_calibrate(loop, backend, q0) -> MotorBelief:
+    """Run every joint of ``backend`` out and back from ``q0`` (°) through the PWM patterns,
+    learning its motor on the way; ``loop`` gives the settings (``servo``, ``seed``,
+    ``calibration_particles``, ``period``, ``coast_pwm``). About 3 s of motion, and the way back.
+
+    >>> import morolab as ml
+    >>> sim = ml.SimBackend("rrr-scara", servos=ml.servo_set(3, pwm_min=9))
+    >>> belief = self_calibrate(ml.ClosedLoop(), sim, [0, 0, 0])
+    >>> belief.pwm_min(), round(sim.now(), 1)
+    (array([9, 9, 9]), 4.8)
+    """
+    J = backend.joints
+    backend.reset(q0)
+    belief = prior_belief(loop.servo, backend.angles(), loop.calibration_particles, loop.seed)
+    robot = backend.robot
+    if robot is not None:
+        middle = robot.limits.mean(axis=1)
+        direction = np.where(np.asarray(q0) <= middle, 1.0, -1.0)
+    else:
+        direction = np.ones(J)
+    belief.roughen = ROUGHEN_LEARNING
+    clock = {"start": backend.now(), "tick": 0, "stepped": 0}
+    for sign in (1.0, -1.0):
+        for part, relative in ((STAIRCASE, False), (USES, True)):
+            base = belief.pwm_min() if relative else np.zeros(J, dtype=int)
+            pattern = [((direction * sign * (loop.coast_pwm if level is None else base + level)).astype(int), seconds)
+                       for level, seconds in part]
+            if getattr(backend, "remote", False):
+                _learn_from_run(backend, belief, pattern, loop.servo)
+            else:
+                _learn_live(backend, belief, pattern, clock, loop.period)
+    belief.roughen = ROUGHEN_MOVING
+    backend.send(np.zeros(J, dtype=int))
+    if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
+        backend.move_to(q0)
+        backend.wait(0.8)
+    return belief
+
+
+def _learn_live(backend, belief: MotorBelief, pattern, clock: dict, period: float) -> None:
+    """Send each (PWM, seconds) of ``pattern`` and learn from the readout every ``period``, on a
+    schedule of half periods; the belief is stepped by the milliseconds that really passed."""
+    h = period / 2
+    for pwm, seconds in pattern:
+        backend.send(pwm)
+        for _ in range(max(1, int(round(seconds / h)))):
+            if clock["tick"] % 2 == 0:
+                belief.update(backend.angles())
+            clock["tick"] += 1
+            backend.wait(max(0.0, clock["start"] + clock["tick"] * h - backend.now()))
+            passed = int(round((backend.now() - clock["start"]) * 1000))
+            belief.step(pwm, (passed - clock["stepped"]) / 1000)
+            clock["stepped"] = passed
+
+
+def _learn_from_run(backend, belief: MotorBelief, pattern, servo, settle: float = 0.25) -> None:
+    """Play ``pattern`` as a schedule (the board times every PWM), then step the belief along
+    it and update it with each stamped readout of the recording."""
+    J = backend.joints
+    edges = np.concatenate([[0.0], np.cumsum([seconds for _, seconds in pattern])])
+    rows = np.array([pwm for pwm, _ in pattern], dtype=int)
+    zeros = np.zeros((len(rows), J))
+    sched = Schedule(t=edges[:-1], sample_t=edges[:-1], planned=zeros, velocity=zeros, pwm=rows,
+                     raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
+                     slots=len(rows), sampling="calibration pattern", servos=(servo,) * J)
+    rec = backend.run(sched, settle=settle)
+    changes = [(int(round(t * 1000)), pwm) for t, pwm in sched.commands()]
+    stepped, k = 0, 0
+    for t, readout in zip(rec.t - backend.schedule_start, rec.readout):
+        if t < 0:
+            continue  # read before the pattern began: the robot stood still
+        ms = int(round(t * 1000))
+        while stepped < ms:
+            while k + 1 < len(changes) and changes[k + 1][0] <= stepped:
+                k += 1
+            until = changes[k + 1][0] if k + 1 < len(changes) else ms
+            n = max(1, min(ms, until) - stepped)
+            belief.step(changes[k][1], n / 1000)
+            stepped += n
+        belief.update(readout)

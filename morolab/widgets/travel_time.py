@@ -1,0 +1,112 @@
+"""Lesson 4's panel: how travel time, start and stop speed and the slot count shape a
+synchronised move under the velocity floor (paper eq 16 and Fig. 5)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import MorolabError
+from ..motor import PAPER, as_servos
+from ..planner import BOUNDARY_MARGIN, ptp, schedule, t1_max
+from .panels import BAND, COLORS, Panel, figure, ipw, legend_html, lines, scales, scatter, set_marks, slider, snap
+
+__all__ = ["TravelTimeExplorer"]
+
+
+class TravelTimeExplorer(Panel):
+    """Lesson 4: how travel time, start and stop speed and the slot count shape a synchronised
+    move under the velocity floor (paper eq 16 and Fig. 5).
+
+    Controls: ``t1`` (s, at most t1,max), ``rest_speed`` (°/s at start and stop, v_min minus the
+    planner's ``boundary_margin``; 25 °/s is Fig. 5's), ``slots`` (k) and ``profile``. The figure
+    shows each joint's planned velocity, the commanded velocity per slot (steps), the sampled
+    values (dots; open triangles where the floor raised them), and shades the speeds below
+    v_min, where the PWM would fall into the dead band.
+
+    >>> panel = TravelTimeExplorer([0, 0, 0], [53, 18, 30])
+    >>> round(panel.t1.max, 4), panel.slots.value, panel.rest_speed.value
+    (0.6524, 10, 25.0)
+    >>> panel.t1.value = 0.4
+    >>> round(panel.trajectory.duration, 3)
+    0.4
+    >>> panel
+    TravelTimeExplorer(t1 = 0.400 s (t1,max = 0.652 s); peak velocity 186, 55, 100 °/s; PWM 8..50; 0 slot(s) raised to v_min)
+    """
+
+    def __init__(self, start, goal, *, profile: str = "cubic", servo=PAPER, slots: int = 10):
+        w = ipw()
+        self.start, self.goal, self.servo = np.asarray(start, float), np.asarray(goal, float), servo
+        self.t1_max = t1_max(self.start, self.goal, servo=servo)
+        self.v_min = min(s.v_min for s in as_servos(servo, self.start.size))
+        lo = max(0.005, np.floor(0.2 * self.t1_max / 0.005) * 0.005)
+        self.t1 = slider("float", "travel time t1", "s", value=self.t1_max, min=lo, max=self.t1_max, step=0.005,
+                          fmt=".3f", tip="at most t1,max (eq 16)")
+        self.rest_speed = slider("float", "start/stop speed", "°/s", value=round(self.v_min - BOUNDARY_MARGIN, 6),
+                                  min=0.0, max=self.v_min, step=0.5, fmt=".2f",
+                                  tip="v_min - boundary_margin: 0 is rest to rest, 25 is Fig. 5")
+        self.slots = slider("int", "slots k", "", value=slots, min=1, max=40, step=1, tip="PWM commands per joint")
+        self.profile = w.ToggleButtons(options=["cubic", "quintic"], value=profile, description="profile",
+                                       style={"description_width": "11em", "button_width": "7em"})
+        n = self.start.size
+        colors = COLORS[:n]
+        sc = scales()
+        # one time axis, 0..t1,max, for every t1: a shorter move is seen to be shorter, and the
+        # band below v_min is drawn once
+        sc["x"].min, sc["x"].max = 0.0, float(self.t1_max)
+        self.band = lines(sc, 2, colors=[BAND], fill="between", fill_colors=[BAND], fill_opacities=[0.12],
+                           stroke_width=0, opacities=[0.0])
+        self.band.x, self.band.y = [0.0, float(self.t1_max)], [[-self.v_min] * 2, [self.v_min] * 2]
+        self.curves = lines(sc, n, colors=colors, stroke_width=1.2, opacities=[0.55] * n)
+        self.steps = lines(sc, n, colors=colors, stroke_width=2)
+        self.dots = scatter(sc, colors[0], size=20)  # every joint's in one mark, coloured per point
+        self.raised = scatter(sc, colors[0], "triangle-up", size=48, fill=False)
+        marks = [self.band, self.curves, self.steps, self.dots, self.raised]
+        self.figure = figure(sc, "time [s]", "velocity [°/s]", marks)
+        self.figures = [self.figure]
+        self.legend = w.HTML(legend_html(
+            [(c, "line", f"joint {j + 1}") for j, c in enumerate(colors)]
+            + [("#888", "line", "thin: planned, thick: commanded"), ("#888", "dot", "sampled"),
+               ("#888", "triangle", "raised to v_min"), (BAND, "band", f"|v| < v_min = {self.v_min:g} °/s")]))
+        self._init_status()
+        self.trajectory = self.schedule = None
+        for control in self._controls():
+            control.observe(lambda change: self.update(), names="value")
+        self.update()
+
+    def _controls(self):
+        return [self.profile, self.t1, self.rest_speed, self.slots]
+
+    @property
+    def boundary_margin(self) -> float:
+        """The planner's ``boundary_margin`` (°/s) for the start/stop speed set."""
+        return round(self.v_min - snap(self.rest_speed.value, self.rest_speed), 9)
+
+    def update(self):
+        """Re-plan from the controls and redraw."""
+        t1 = snap(self.t1.value, self.t1)
+        try:
+            traj = ptp(self.start, self.goal, profile=self.profile.value, servo=self.servo,
+                       t1=t1, boundary_margin=self.boundary_margin)
+            sched = schedule(traj, int(self.slots.value))
+        except MorolabError as err:
+            last = self.trajectory
+            self._refuse(err, "" if last is None else f"t1 = {last.duration:.3f} s")
+            return
+        self.trajectory, self.schedule = traj, sched
+        state = traj.sample(200)
+        t_steps = np.repeat(np.append(sched.t, sched.duration), 2)[1:-1]
+        v_steps = np.repeat(sched.velocity, 2, axis=0)
+        set_marks(self.curves, state.t, state.v.T)
+        set_marks(self.steps, t_steps, v_steps.T)
+        joint = np.repeat(np.arange(traj.joints)[None, :], len(sched.t), axis=0)  # (slots, joints)
+        colors = [COLORS[j % len(COLORS)] for j in joint.T.ravel()]
+        set_marks(self.dots, np.tile(sched.sample_t, traj.joints), sched.planned.T.ravel(), colors=colors)
+        up = sched.raised.T.ravel()
+        set_marks(self.raised, np.tile(sched.sample_t, traj.joints)[up], sched.velocity.T.ravel()[up],
+             colors=[c for c, u in zip(colors, up) if u] or [COLORS[0]])
+        pwm = np.abs(sched.pwm[sched.pwm != 0])
+        self._say(
+            f"t1 = {traj.duration:.3f} s (t1,max = {self.t1_max:.3f} s); peak velocity "
+            f"{', '.join(f'{v:.0f}' for v in traj.peak_velocity())} °/s; PWM {pwm.min()}..{pwm.max()}; "
+            f"{int(sched.raised.sum())} slot(s) raised to v_min"
+        )
