@@ -40,7 +40,7 @@ EXERCISES = sorted((ROOT / "exercises").glob("*.ipynb"))
 SETTINGS = {"@jupyterlab/apputils-extension:themes": {"theme": "JupyterLab Dark"},
             "@jupyterlab/notebook-extension:tracker": {"windowingMode": "none"}}
 #: Lessons with a live panel, and the number of panel figures each shows.
-PANEL_FIGURES = {"04_synchronisation": 1, "06_continuous_ptp": 2, "07_linear_movement": 1}
+PANEL_FIGURES = {"04_synchronisation": 1, "06_continuous_ptp": 2, "07_linear_movement": 1, "09_beyond_the_paper": 2}
 #: The narrowest panel figure (px) whose axes still read well (tick labels do not run together).
 MIN_FIGURE_PX = 320
 #: WCAG's minimum contrast for normal text.
