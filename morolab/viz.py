@@ -82,11 +82,9 @@ def _gcf_managers():
 
 
 def _is_widget(canvas) -> bool:
-    try:
-        import ipywidgets
-    except ImportError:  # pragma: no cover - ipywidgets is a dependency
-        return False
-    return isinstance(canvas, ipywidgets.DOMWidget)
+    """Whether the canvas is a Jupyter widget (ipympl's), which shows as itself: told by its
+    classes' names, so that viz never imports the widget toolkit."""
+    return any(cls.__name__ == "DOMWidget" for cls in type(canvas).__mro__)
 
 
 def _pyplot():

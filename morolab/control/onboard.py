@@ -59,7 +59,7 @@ LAG_BAND = 0.4  # °, the plan's clock runs at full rate while every joint is th
 LAG_SPAN = 1.5  # °, ...and slows to a tenth as the worst lag grows by this much more
 SPEED_DOUBT = 0.05  # the estimate's interval widens by 5 % of the modelled speed...
 DRIFT = 0.3  # °/s, ...plus this
-CELL = 0.5 + 180.0 / 4096  # °, half a readout cell plus half an encoder count
+CELL = 0.5 + 180.0 / NOMINAL.counts_per_rev  # °, half a readout cell plus half an encoder count (4096 per turn)
 REST_SPEED = 0.3  # °/s, a joint slower than this (believed) is at rest
 # the servo model's own constants are the simulator's nominal Smart Servo's (morolab.sim.servo)
 A_MAX = NOMINAL.a_max  # °/s², the model's acceleration limit (3000)
