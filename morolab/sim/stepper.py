@@ -158,11 +158,14 @@ class ServoStepper:
         np.negative(limit, out=limit)
         np.maximum(dv, limit, out=dv)
         dv += v
-        # stopping, braking or holding: no drive, a fixed deceleration down to rest
-        stopped = v - np.sign(v) * self.decel
-        stopped[speed <= self.decel] = 0.0
-        new_v = np.where(self.braking, stopped, dv)
-        self.drive = np.where(self.braking, 0.0, d)
+        if self.braking.any():
+            # stopping, braking or holding: no drive, a fixed deceleration down to rest
+            stopped = v - np.sign(v) * self.decel
+            stopped[speed <= self.decel] = 0.0
+            new_v = np.where(self.braking, stopped, dv)
+            self.drive = np.where(self.braking, 0.0, d)
+        else:  # every servo driven (the common case while a move runs): the same values, fewer calls
+            new_v, self.drive = dv, d
         if self._arriving:
             self._hold(new_v)
         v += new_v
