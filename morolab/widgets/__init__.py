@@ -20,6 +20,6 @@ from .control_panel import PANEL_MOVES, ControlPanel
 from .line_explorer import LineExplorer
 from .panels import snap
 from .travel_time import TravelTimeExplorer
-from .via_points import ViaPointExplorer
+from .via_explorer import ViaPointExplorer
 
 __all__ = ["TravelTimeExplorer", "ViaPointExplorer", "LineExplorer", "ControlPanel", "PANEL_MOVES", "snap"]
