@@ -73,6 +73,11 @@ class Trace:
 
         return plot_trace(self, joint)
 
+    def to_dict(self) -> dict:
+        """Plain lists for JSON, one row per readout."""
+        arrays = {name: getattr(self, name).tolist() for name in ("t", "t_ref", "q_ref", "q_hat", "spread", "readout", "pwm")}
+        return {**arrays, "stretch": float(self.stretch), "topups": [int(n) for n in self.topups]}
+
 
 @dataclass(frozen=True, repr=False)
 class Recording:
@@ -129,6 +134,34 @@ class Recording:
         from .viz import plot_recording
 
         return plot_recording(self, **kwargs)
+
+    def to_dict(self) -> dict:
+        """Plain lists for JSON: the samples, the events, the metrics and the trace (None for an
+        open-loop run).
+
+        >>> import json, morolab as ml
+        >>> rec = ml.SimBackend("rrr-scara", seed=0).run(ml.schedule(ml.ptp([0, 0, 0], [20, -10, 5]), 10))
+        >>> d = rec.to_dict()
+        >>> d["mode"], d["robot"], len(d["t"]) == len(d["q"]), d["trace"]
+        ('schedule', 'rrr-scara', True, None)
+        >>> len(json.dumps(d)) > 1000
+        True
+        """
+        def plain(a):
+            return None if a is None else np.asarray(a).tolist()
+
+        samples = {name: plain(getattr(self, name)) for name in ("t", "pwm", "q", "readout", "v", "tcp")}
+        return {
+            "mode": self.mode,
+            "robot": None if self.robot is None else self.robot.name,
+            **samples,
+            "events": [{"t": float(e.t), "joint": int(e.joint), "kind": e.kind} for e in self.events],
+            "goal": plain(self.goal),
+            "line": plain(self.line),
+            "notes": list(self.notes),
+            "metrics": {k: plain(v) if isinstance(v, np.ndarray) else v for k, v in self.metrics().items()},
+            "trace": None if self.trace is None else self.trace.to_dict(),
+        }
 
 
 def moving_state(v, still: float = STILL, before=None) -> np.ndarray:
