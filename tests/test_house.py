@@ -346,3 +346,19 @@ def test_every_backend_says_how_long_a_sent_command_holds():
         pytest.skip("the firmware and its simavr harness are not built (script/firmware needs the AVR toolchain)")
     with ml.open_backend("simavr:rrr-scara") as relay:
         assert relay.max_hold == 0.1  # the relay's default watchdog period, 100 ms
+
+
+def test_the_public_names_are_listed_once_in_groups_and_all_exist():
+    import ast
+    from pathlib import Path
+
+    names = ml.__all__
+    assert len(names) == len(set(names)), [n for n in names if names.count(n) > 1]
+    assert [n for n in names if not hasattr(ml, n)] == []
+    source = (Path(ml.__file__)).read_text()
+    comments = [line.strip() for line in source[source.index("__all__ = ["):].splitlines() if line.strip().startswith("#")]
+    assert len(comments) >= 6, "the public names are grouped under comments saying what a student does with them"
+    # every name the package imports from its rooms for the student is listed
+    imported = {alias.asname or alias.name for node in ast.parse(source).body
+                if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module for alias in node.names}
+    assert imported - {"__version__"} <= set(names), sorted(imported - set(names) - {"__version__"})
