@@ -286,7 +286,7 @@ class Servo:
         )
 
     def plot(self, ax=None, **kwargs):
-        """Draw velocity against PWM: the lines, the dead band, v_min; returns the Figure."""
+        """Draw velocity against PWM: the lines, the dead band, v_min; returns a :class:`~morolab.viz.Plot`."""
         from .viz import plot_servo
 
         return plot_servo(self, ax=ax, **kwargs)

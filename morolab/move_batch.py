@@ -268,7 +268,7 @@ class MoveBatch:
         }
 
     def plot(self, **kwargs):
-        """Histograms of the travel times and of each joint's peak velocity; returns the Figure."""
+        """Histograms of the travel times and of each joint's peak velocity; returns a :class:`~morolab.viz.Plot`."""
         from .viz import plot_move_batch
 
         return plot_move_batch(self, **kwargs)

@@ -2,7 +2,7 @@
 :class:`Schedule` (the PWM commands sent slot by slot).
 
 Both are frozen dataclasses holding plain numpy arrays, with a readable repr, a ``.plot()`` that
-returns a matplotlib Figure, and ``to_dict()`` for JSON. The planner (:mod:`morolab.planner`)
+returns a :class:`~morolab.viz.Plot`, and ``to_dict()`` for JSON. The planner (:mod:`morolab.planner`)
 builds them; nothing here plans, and nothing here calls the planner: a Trajectory becomes a
 Schedule by ``ml.schedule(trajectory, slots)``.
 """
@@ -200,7 +200,7 @@ class Trajectory:
         """Stacked plots of position, velocity, acceleration and jerk per joint.
 
         ``quantities`` picks and orders the panels from ``q``, ``v``, ``a``, ``j``.
-        Returns the matplotlib Figure.
+        Returns a :class:`~morolab.viz.Plot` (its figure, axes and lines).
         """
         from .viz import plot_trajectory
 

@@ -64,7 +64,7 @@ class LinePath:
         )
 
     def plot(self, ax=None):
-        """The line and its points in 3-D (paper Fig. 9); returns the Figure."""
+        """The line and its points in 3-D (paper Fig. 9); returns a :class:`~morolab.viz.Plot`."""
         from ..viz import plot_line
 
         return plot_line(self, ax=ax)

@@ -350,7 +350,7 @@ class Robot:
         return pts[:, 0], pts[:, 1], pts[:, 2]
 
     def draw(self, q=None, ax=None):
-        """Draw the robot at ``q`` (default: home) in its natural view; returns the Figure."""
+        """Draw the robot at ``q`` (default: home) in its natural view; returns a :class:`~morolab.viz.Plot`."""
         from ..viz import plot_robot
 
         return plot_robot(self, self.home if q is None else q, ax=ax)

@@ -103,7 +103,7 @@ class BatchMetrics:
 
     def plot(self, metric: str = "final_tcp_error_mm", **kwargs):
         """A histogram of ``metric`` (one of ``NAMES``) over the moves, with its median;
-        returns the Figure.
+        returns a :class:`~morolab.viz.Plot`.
 
         >>> import morolab as ml
         >>> sched = ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10)
