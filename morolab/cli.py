@@ -93,7 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     grade.add_argument("notebooks", nargs="+", metavar="PATH",
                        help="submissions: .ipynb files, a flat folder, or nbgrader's submitted/<student>/<assignment>/ tree")
-    grade.add_argument("--assignment", metavar="NAME|FILE", help="grade every notebook as this assignment (E1..E6, or a .toml/.json file)")
+    grade.add_argument("--assignment", metavar="NAME|FILE",
+                       help="grade every notebook as this assignment (E1..E6, or a .toml/.json file)")
     grade.add_argument("--roster", metavar="CSV", help="student ids for a flat folder: columns student,notebook")
     grade.add_argument("--csv", metavar="FILE", help="write one row per student as each finishes")
     grade.add_argument("--feedback", metavar="DIR", help="write DIR/<student>/<assignment>.md per submission and DIR/summary.{md,png}")
@@ -101,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
     grade.add_argument("--seed", type=int, default=None, help="the hidden cases' seed, to repeat a run (default: a new one each run)")
     grade.add_argument("--cell-timeout", type=float, default=30.0, metavar="S", help="interrupt a cell after S seconds (default 30)")
     grade.add_argument("--timeout", type=float, default=300.0, metavar="S", help="stop a notebook after S seconds (default 300)")
+    grade.add_argument("--manual", metavar="CSV|DB",
+                       help="add the points given by hand: a CSV (student, one column per question graded by hand) "
+                            "or nbgrader's gradebook.db")
     grade.add_argument("--quiet", action="store_true", help="no progress lines")
     grade.add_argument("--json", action="store_true", help="print the results as JSON instead of a table")
     exercises = commands.add_parser(
@@ -112,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     exercises.add_argument("--check", action="store_true", help="write nothing; exit 1 if an exercise is missing or out of date")
     exercises.add_argument("--nbgrader", metavar="SOURCE_DIR",
                            help="instead, write nbgrader source notebooks to SOURCE_DIR/<assignment>/ (checks as autograded cells)")
+    exercises.add_argument("--roster", metavar="CSV",
+                           help="instead, write each student's own copy to EXERCISES/<student>/, with their own "
+                                "numbers (grade with an assignment that says variants = true)")
     return parser
 
 
@@ -316,6 +323,7 @@ def _grade(args) -> int:
     subs, missing = hand_ins.find_submissions(args.notebooks, roster=args.roster)
     if not subs:
         raise MorolabError(f"no notebooks (.ipynb) found in {', '.join(args.notebooks)}.")
+    manual = _manual_scores(args.manual, subs, assignment) if args.manual else None
     if args.feedback:  # find out now, not after grading the class
         try:
             Path(args.feedback).mkdir(parents=True, exist_ok=True)
@@ -328,7 +336,7 @@ def _grade(args) -> int:
     print(f"morolab grade: {len(subs)} notebook{'s' * (len(subs) != 1)}, hidden cases seed {seed}", file=sys.stderr)
     results = classroom.grade_class(
         subs, jobs=args.jobs, csv_path=args.csv, progress=None if args.quiet else sys.stderr, missing=missing,
-        assignment=assignment, seed=seed, cell_timeout=args.cell_timeout, timeout=args.timeout,
+        assignment=assignment, seed=seed, cell_timeout=args.cell_timeout, timeout=args.timeout, manual=manual,
     )
     same = reports.identical_answers(results)
     if args.feedback:
@@ -341,12 +349,24 @@ def _grade(args) -> int:
     if args.json:
         print(json.dumps({"seed": seed, "protections_off": off, "identical": same, "missing": missing, "results": results}, indent=2))
         return 0
+    _print_grades(results, missing, same)
+    return 0
+
+
+def _print_grades(results, missing, same) -> None:
+    """The class's grades as a table: per notebook its score, each exercise, problems and flags."""
+    from .grading import reports
+
     for r in results:
-        manual = f" (+{r['manual']:g} by hand)" if r.get("manual") else ""
-        print(f"{r['student']} ({r.get('assignment') or '?'}): {r['score']:g} / {r['possible']:g}{manual}")
+        score, possible = reports.totals(r)
+        by_hand = "" if not r.get("manual") else (f" (+{r['manual']:g} by hand)" if r.get("manual_earned") is None
+                                                  else f" ({r['manual_earned']:g} of it by hand)")
+        print(f"{r['student']} ({r.get('assignment') or '?'}): {score:g} / {possible:g}{by_hand}")
         for e in r["exercises"]:
             if e.get("kind") == "manual":
-                print(f"  {e['title']}: manual ({e['points']:g} points)")
+                given = f"{e['earned']:g} / {e['points']:g} given by hand" if e.get("graded") else \
+                    f"manual ({e['points']:g} points, not graded yet)"
+                print(f"  {e['title']}: {given}")
                 continue
             failed = [c for c in e["cases"] if not c["passed"]]
             detail = f" ({e['note']})" if e.get("note") else (f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else "")
@@ -359,12 +379,30 @@ def _grade(args) -> int:
         print(f"{sid}: no notebook handed in")
     for line in same:
         print(f"? {line}")
-    return 0
+
+
+def _manual_scores(path: str, subs, assignment):
+    """The hand-given points in ``path``, checked against the hand-ins before anything is graded."""
+    from .grading import classroom, manual
+
+    scores = manual.read_manual(path)
+    chosen = classroom.assignments_of(subs, assignment)
+    manual.check_manual(path, scores, {(s.student, a.name if a else None): a for s, a in zip(subs, chosen)},
+                        strict=not str(path).endswith(".db"))
+    return scores
 
 
 def _exercises(args) -> int:
     from .grading import generate
 
+    if args.roster:
+        from .grading.hand_ins import read_students
+        from .grading.variants import student_copies
+
+        students = read_students(args.roster)
+        written = student_copies(args.solutions, args.exercises, students)
+        print(f"wrote {len(written)} notebooks: {args.exercises}/<student>/ for {len(students)} students")
+        return 0
     if args.nbgrader:
         from .grading.nbgrader import write_sources
 

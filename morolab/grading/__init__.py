@@ -13,10 +13,13 @@ each notebook runs in a sandbox, the grader calls its functions through a narrow
 numbers in and out) and scores them in its own process on visible and freshly drawn hidden cases.
 ``morolab exercises`` writes ``exercises/`` from ``solutions/``.
 
-The rooms of the grader: ``exercises`` (the cases), ``cases`` (running them), ``runner`` (the
-program inside the sandbox), ``sandbox`` and ``builds`` (what the notebook runs in and sees),
-``session`` and ``grader`` (one notebook), ``integrity`` (flags), ``hand_ins`` (who handed in
-what), ``classroom`` (a class, N at a time), ``reports`` (CSV, feedback, summary).
+The rooms of the grader: ``kit`` (what an exercise is made of), ``sets_paper``, ``sets_robot``
+and ``sets_design`` (the exercises, listed in ``exercises``), ``assignments`` (what is graded),
+``cases`` (running them), ``runner`` (the program inside the sandbox), ``sandbox`` and ``builds``
+(what the notebook runs in and sees), ``session`` and ``grader`` (one notebook), ``variants``
+(each student's own numbers), ``integrity`` (flags), ``hand_ins`` (who handed in what),
+``classroom`` (a class, N at a time), ``manual`` (points given by hand), ``reports`` (CSV,
+feedback, summary).
 """
 
 from . import classroom, hand_ins, reports

@@ -1,17 +1,24 @@
 """Assignments: what is graded, decided by the instructor, never by the notebook.
 
-An assignment names its exercises with their points and, optionally, weights per case. The
-package ships one per exercise set (``E1`` ... ``E6``); an instructor can write their own as a
-small TOML or JSON file::
+An assignment names its exercises with their points and, optionally, weights per case, weights
+per criterion (for an exercise judged on several, such as E5's stepping line), a rubric for an
+exercise graded by hand, and whether each student gets numbers of their own. The package ships
+one per exercise set (``E1`` ... ``E6``); an instructor can write their own as a small TOML or
+JSON file::
 
     name = "ps1"
     title = "Problem set 1"
+    variants = true                  # each student's own servo, move or line, from their id
     [[exercise]]
     key = "cubic"
     points = 4
     weights = { "random moves" = 5 }
     [[exercise]]
-    key = "t1-max"
+    key = "stepping"
+    criteria = { "final error" = 2, "line deviation" = 1, "stops" = 1 }
+    [[exercise]]
+    key = "overshoot"
+    rubric = [{ points = 2, for = "the lags" }, { points = 1, for = "a remedy" }]
 
 ``on_forbidden = "zero"`` scores 0 an answer that uses a morolab function its exercise asks
 students to write (the default, ``"flag"``, keeps its score and flags it for the instructor).
@@ -35,13 +42,26 @@ __all__ = ["Assignment", "ASSIGNMENTS", "load_assignment"]
 
 @dataclass(frozen=True)
 class Item:
+    """One exercise of an assignment: its points, weights per case, weights per criterion (an
+    exercise judged on several), and for an exercise graded by hand its rubric: (points, what
+    earns them) lines."""
+
     key: str
     points: float
     weights: tuple[tuple[str, float], ...] = ()
+    criteria: tuple[tuple[str, float], ...] = ()
+    rubric: tuple[tuple[float, str], ...] = ()
 
     @property
     def exercise(self):
         return EXERCISES[self.key]
+
+    @property
+    def criteria_weights(self) -> dict[str, float]:
+        """Each criterion's weight: the assignment's where it gives one, else the exercise's."""
+        chosen = dict(self.exercise.criteria)
+        chosen.update(self.criteria)
+        return chosen
 
 
 @dataclass(frozen=True)
@@ -54,6 +74,9 @@ class Assignment:
     #: what an answer that uses a forbidden morolab function gets: "flag" (its score, and a flag
     #: for the instructor) or "zero" (0 for that exercise, and the flag)
     on_forbidden: str = "flag"
+    #: whether each student gets parameters of their own (drawn from their id), where an
+    #: exercise has parameters; otherwise everyone gets the exercise's default ones
+    variants: bool = False
 
     @property
     def keys(self) -> list[str]:
@@ -69,8 +92,15 @@ class Assignment:
         return sum(i.points for i in self.items if i.exercise.kind == "manual")
 
     @staticmethod
-    def of(name: str, title: str, *keys: str) -> "Assignment":
-        return Assignment(name, title, tuple(Item(k, EXERCISES[k].points) for k in keys))
+    def of(name: str, title: str, *keys: str, **stated) -> "Assignment":
+        """An assignment of exercises ``keys`` at their own points; ``stated`` maps a key to the
+        criteria weights or the rubric the assignment states for it."""
+        items = []
+        for k in keys:
+            extra = stated.get(k.replace("-", "_"), {})
+            items.append(Item(k, EXERCISES[k].points, criteria=tuple(extra.get("criteria", ())),
+                              rubric=tuple(extra.get("rubric", ()))))
+        return Assignment(name, title, tuple(items))
 
     @staticmethod
     def from_dict(data: dict, source: str = "the assignment") -> "Assignment":
@@ -84,42 +114,103 @@ class Assignment:
             raise InvalidInputError(f"{source} lists no exercises: add [[exercise]] tables with a key.")
         items, seen = [], set()
         for i, entry in enumerate(entries):
-            entry = {"key": entry} if isinstance(entry, str) else entry
-            key = entry.get("key") if isinstance(entry, dict) else None
-            if key not in EXERCISES:
-                raise InvalidInputError(f"{source}: exercise {i + 1} has key {key!r}; "
-                                        f"the exercises are {', '.join(EXERCISES)}.")
-            if key in seen:
-                raise InvalidInputError(f"{source} lists exercise {key!r} twice: list each once and set its points.")
-            seen.add(key)
-            points = entry.get("points", EXERCISES[key].points)
-            if isinstance(points, bool) or not isinstance(points, (int, float)) or not 0 <= points <= 1000:
-                raise InvalidInputError(f"{source}: {key}'s points must be a number from 0 to 1000, got {points!r}.")
-            weights = entry.get("weights", {}) or {}
-            names = {c.name for c in EXERCISES[key].cases}
-            for case, w in weights.items():
-                if case not in names:
-                    raise InvalidInputError(f"{source}: {key} has no case {case!r}; "
-                                            f"its cases are: {'; '.join(sorted(names))}.")
-                if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0:
-                    raise InvalidInputError(f"{source}: the weight of {key}'s case {case!r} must be a number >= 0, "
-                                            f"got {w!r}.")
-            items.append(Item(key, float(points), tuple((k, float(v)) for k, v in weights.items())))
+            item = _item(entry, i, source)
+            if item.key in seen:
+                raise InvalidInputError(f"{source} lists exercise {item.key!r} twice: list each once and set its "
+                                        "points.")
+            seen.add(item.key)
+            items.append(item)
         on_forbidden = data.get("on_forbidden", "flag")
         if on_forbidden not in ("flag", "zero"):
             raise InvalidInputError(f"{source}: on_forbidden must be \"flag\" or \"zero\", got {on_forbidden!r}.")
-        return Assignment(name.strip(), str(data.get("title", name)).strip(), tuple(items), on_forbidden)
+        variants = data.get("variants", False)
+        if not isinstance(variants, bool):
+            raise InvalidInputError(f"{source}: variants must be true or false, got {variants!r}.")
+        return Assignment(name.strip(), str(data.get("title", name)).strip(), tuple(items), on_forbidden, variants)
 
+
+def _number(value, low: float, high: float) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float)) and low <= value <= high
+
+
+def _weights(table, names, what: str, where: str) -> tuple[tuple[str, float], ...]:
+    """A table of weights by name (cases or criteria), each name known and each weight >= 0."""
+    if not isinstance(table, dict):
+        raise InvalidInputError(f"{where}: {what} weights must be a table of name = weight, got {table!r}.")
+    for name, w in table.items():
+        if name not in names:
+            raise InvalidInputError(f"{where} has no {what} {name!r}; its {what}s are: {'; '.join(sorted(names))}.")
+        if not _number(w, 0, float("inf")):
+            raise InvalidInputError(f"{where}: the weight of {what} {name!r} must be a number >= 0, got {w!r}.")
+    return tuple((k, float(v)) for k, v in table.items())
+
+
+def _rubric(lines, points: float, where: str) -> tuple[tuple[float, str], ...]:
+    """A manual exercise's rubric: a list of {points, for} lines whose points add up to the
+    exercise's."""
+    if not isinstance(lines, list) or not lines:
+        raise InvalidInputError(f"{where}: a rubric is a list of {{ points = 1, for = \"what earns it\" }} lines.")
+    out = []
+    for n, line in enumerate(lines, start=1):
+        said = str(line.get("for", "")).strip() if isinstance(line, dict) else ""
+        if not said or not _number(line.get("points"), 0, 1000):
+            raise InvalidInputError(f"{where}: rubric line {n} needs points (a number) and for (what earns them), "
+                                    f"got {line!r}.")
+        out.append((float(line["points"]), str(line["for"]).strip()))
+    if abs(sum(p for p, _ in out) - points) > 1e-9:
+        raise InvalidInputError(f"{where}: the rubric's points add up to {sum(p for p, _ in out):g}, but the exercise "
+                                f"is worth {points:g}: make them agree.")
+    return tuple(out)
+
+
+def _item(entry, i: int, source: str) -> Item:
+    """One [[exercise]] entry, checked."""
+    entry = {"key": entry} if isinstance(entry, str) else entry
+    key = entry.get("key") if isinstance(entry, dict) else None
+    if key not in EXERCISES:
+        raise InvalidInputError(f"{source}: exercise {i + 1} has key {key!r}; the exercises are "
+                                f"{', '.join(EXERCISES)}.")
+    ex, where = EXERCISES[key], f"{source}: {key}"
+    points = entry.get("points", ex.points)
+    if not _number(points, 0, 1000):
+        raise InvalidInputError(f"{where}'s points must be a number from 0 to 1000, got {points!r}.")
+    weights = _weights(entry.get("weights", {}) or {}, {c.name for c in ex.cases}, "case", where)
+    criteria = ()
+    if "criteria" in entry:
+        if not ex.criteria:
+            raise InvalidInputError(f"{where} is not judged on criteria: leave criteria out.")
+        criteria = _weights(entry["criteria"], dict(ex.criteria), "criterion", where)
+        if not sum(w for _, w in {**dict(ex.criteria), **dict(criteria)}.items()) > 0:
+            raise InvalidInputError(f"{where}: at least one criterion needs a weight above 0.")
+    rubric = ()
+    if "rubric" in entry:
+        if ex.kind != "manual":
+            raise InvalidInputError(f"{where} is graded by its cases, not by hand: a rubric is for a manual exercise.")
+        rubric = _rubric(entry["rubric"], float(points), where)
+    return Item(key, float(points), weights, criteria, rubric)
+
+
+#: E6's rubric: what earns each of its 3 points.
+OVERSHOOT_RUBRIC = (
+    (1.0, "the servo keeps turning after PWM 0: its speed follows the command through lags (driver, rotor) and an "
+          "acceleration limit, so the shaft coasts on"),
+    (1.0, "the overshoot grows with the speed the joint had when it was stopped, and the whole-degree readout adds up "
+          "to a degree"),
+    (1.0, "a remedy that follows from it: slower final speeds (the velocity floor), or stopping early by the expected "
+          "coast"),
+)
 
 ASSIGNMENTS: dict[str, Assignment] = {
     a.name: a
     for a in (
-        Assignment.of("E1", "Exercise set 1: cubic profiles and the travel time", "cubic", "t1-max"),
+        Assignment.of("E1", "Exercise set 1: cubic profiles and the travel time", "cubic", "cubic-peak", "t1-max"),
         Assignment.of("E2", "Exercise set 2: PWM, via points and lines", "pwm", "via", "line"),
-        Assignment.of("E3", "Exercise set 3: the quintic with sympy", "quintic"),
+        Assignment.of("E3", "Exercise set 3: the quintic with sympy", "quintic", "quintic-acceleration"),
         Assignment.of("E4", "Exercise set 4: RRR SCARA inverse kinematics", "scara-ik"),
-        Assignment.of("E5", "Exercise set 5: the stepping line on a Backend", "stepping"),
-        Assignment.of("E6", "Exercise set 6: the simulator's overshoot", "overshoot"),
+        Assignment.of("E5", "Exercise set 5: the stepping line on a Backend", "stepping",
+                      stepping={"criteria": (("final error", 2.0), ("line deviation", 1.0), ("stops", 1.0))}),
+        Assignment.of("E6", "Exercise set 6: the simulator's overshoot", "overshoot",
+                      overshoot={"rubric": OVERSHOOT_RUBRIC}),
     )
 }
 
@@ -128,7 +219,7 @@ def load_assignment(spec: str | Path) -> Assignment:
     """An assignment by name (``"E1"``) or from a ``.toml`` / ``.json`` file.
 
     >>> load_assignment("E1").keys
-    ['cubic', 't1-max']
+    ['cubic', 'cubic-peak', 't1-max']
     """
     if str(spec) in ASSIGNMENTS:
         return ASSIGNMENTS[str(spec)]

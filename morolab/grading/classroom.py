@@ -18,9 +18,10 @@ from .builds import build_package
 from .exercises import EXERCISES
 from .grader import grade_notebook, resolve_assignment
 from .hand_ins import Submission, read_hand_in
-from .reports import csv_row, open_csv
+from .manual import apply_manual
+from .reports import csv_row, open_csv, totals
 
-__all__ = ["grade_class"]
+__all__ = ["grade_class", "assignments_of"]
 
 
 def _failed_row(sub: Submission, problem: str) -> dict:
@@ -40,15 +41,15 @@ def _grade_one(sub: Submission, options: dict) -> dict:
     return result
 
 
-def _assignments(subs, options) -> list:
-    """The assignment each readable submission is graded as (None where none fits)."""
-    chosen = options.get("assignment")
+def assignments_of(subs, chosen=None, assignments=None) -> list:
+    """The assignment each readable submission is graded as (None where none fits): ``chosen``
+    (the instructor's) or the one :func:`~morolab.grading.grader.resolve_assignment` finds."""
     found = []
     for sub in subs:
         try:
             nb = json.loads(read_hand_in(sub.path)) if not sub.problem else {}
             a, _ = resolve_assignment(nb if isinstance(nb, dict) else {}, sub.path, assignment=chosen, hint=sub.hint,
-                                      assignments=options.get("assignments"))
+                                      assignments=assignments)
         except Exception:  # unreadable: its own row says why
             a = None
         found.append(a)
@@ -73,10 +74,11 @@ def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
     width = 20
     bar = "#" * round(width * done / total)
     problems = result["problems"]
+    score, possible = totals(result)
     trouble = f"  ({len(problems)} problem{'s' * (len(problems) != 1)})" if problems else ""
     return (f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
             f"{result['student']} ({result.get('assignment') or '?'}): "
-            f"{result['score']:g} / {result['possible']:g}{trouble}")
+            f"{score:g} / {possible:g}{trouble}")
 
 
 def _run_pool(subs, jobs: int, options: dict, finished) -> None:
@@ -103,13 +105,15 @@ def _run_pool(subs, jobs: int, options: dict, finished) -> None:
         finished(i, _grade_one(subs[i], options))
 
 
-def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.stderr, missing=(),
+def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.stderr, missing=(), manual=None,
                 **options) -> list[dict]:
     """Grade ``subs`` with ``jobs`` notebooks at a time (default: the cores), writing each CSV
     row as it finishes and a progress line per notebook to ``progress``; returns the results in
-    the order given. ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
+    the order given. ``manual`` holds the points given by hand (from
+    :func:`~morolab.grading.manual.read_manual`, checked), added to each result as it finishes.
+    ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
     jobs = max(1, int(jobs or os.cpu_count() or 1))
-    assignments = _assignments(subs, options)
+    assignments = assignments_of(subs, options.get("assignment"), options.get("assignments"))
     keys = _columns(assignments)
     results: list[dict | None] = [None] * len(subs)
     builds = Path(tempfile.mkdtemp(prefix="morolab-builds-"))
@@ -119,6 +123,8 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
     started, done = time.monotonic(), [0]
 
     def finished(i: int, result: dict) -> None:
+        if manual:
+            apply_manual([result], manual)
         results[i] = result
         done[0] += 1
         if writer is not None:

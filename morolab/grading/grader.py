@@ -25,6 +25,7 @@ from .hand_ins import HandInError, read_hand_in
 from .integrity import answer_hash, dynamic_uses, forbidden_uses, parse_cells
 from .sandbox import Limits
 from .session import Session
+from .variants import parameter_source, parametrised, run_with_parameters, student_params
 
 __all__ = ["grade_notebook", "resolve_assignment"]
 
@@ -116,7 +117,8 @@ def _empty(assignment: Assignment | None, note: str) -> list[dict]:
 def _blank(path: Path, student: str | None, seed: int) -> dict:
     return {"notebook": str(path), "student": student or path.stem, "assignment": None, "score": 0.0, "possible": 0.0,
             "manual": 0.0, "exercises": [], "problems": [], "notes": [], "flags": [], "hashes": {}, "answers": {},
-            "protections_off": [], "seed": seed, "seconds": 0.0, "grader_cpu_s": 0.0}
+            "protections_off": [], "seed": seed, "seconds": 0.0, "grader_cpu_s": 0.0, "parameters": {},
+            "manual_earned": None}
 
 
 def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeout: float = 30.0,
@@ -150,7 +152,8 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
     if isinstance(meta, dict) and "exercises" in meta:
         result["notes"].append("the notebook's metadata lists exercises; the assignment decides what is graded")
-    cells = _code_cells(nb)
+    params = _parameters(chosen, nb, result)
+    cells = _code_cells(nb if params is None else params[1])
     trees = parse_cells(cells)
     package = build_package([i.exercise for i in chosen.items], builds)
     session = Session(text, cells, cell_timeout=cell_timeout, timeout=timeout, limits=limits or Limits(),
@@ -158,7 +161,7 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     try:
         session.run_cells()
         result["protections_off"] = session.off
-        reports = _run_exercises(chosen, session, np.random.default_rng(seed))
+        reports = _run_exercises(chosen, session, np.random.default_rng(seed), params[0] if params else {})
     finally:
         session.close()
     for item in chosen.items:
@@ -168,6 +171,25 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     result["seconds"] = round(time.monotonic() - started, 2)
     result["grader_cpu_s"] = round(time.process_time() - cpu, 2)
     return result
+
+
+def _parameters(chosen: Assignment, nb: dict, result: dict):
+    """The student's own numbers for the assignment's exercises that give them (by key) and the
+    notebook to run, its parameters cell holding them; None where no exercise gives any. A
+    notebook whose cell held other numbers, or none, is flagged."""
+    exercises = parametrised([i.exercise for i in chosen.items])
+    if not exercises:
+        return None
+    student = result["student"]
+    params = {ex.key: student_params(ex, student, chosen.variants) for ex in exercises}
+    run, problem = run_with_parameters(nb, parameter_source(exercises, params, own=chosen.variants))
+    result["parameters"] = {ex.parameters.name: params[ex.key] for ex in exercises}
+    whose = f"{student}'s own" if chosen.variants else "the exercise's"
+    if problem:
+        said = "holds other numbers than" if problem == "other" else "has no parameters cell, so it lacks"
+        result["flags"].append(f"the notebook {said} {whose} (a copy of another student's notebook, or an edited "
+                               f"cell?): it was graded with {whose} numbers")
+    return params, run
 
 
 def _read_notebook(path: Path, assignment, result: dict):
@@ -192,10 +214,10 @@ def _read_notebook(path: Path, assignment, result: dict):
     return None, None
 
 
-def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Report]:
+def _run_exercises(chosen: Assignment, session: Session, rng, params: dict) -> dict[str, Report]:
     """Each graded exercise's Report: every visible case of the assignment first, then every
     hidden one, so no hidden input exists in the notebook's process while a case whose message
-    the student reads runs."""
+    the student reads runs. ``params`` are the student's own numbers, by exercise key."""
     plans = []
     for item in chosen.items:
         ex = item.exercise
@@ -212,10 +234,11 @@ def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Repor
         plans.append((item, report, call if defined else _refuse, case_rng, {}))
     for hidden in (False, True):
         for item, report, call, case_rng, outcomes in plans:
-            weights = dict(item.weights)
+            weights, criteria = dict(item.weights), tuple(item.criteria_weights.items())
             for index, case in enumerate(item.exercise.cases):
                 if case.hidden == hidden:
-                    outcomes[index] = run_case(case, call, case_rng, float(weights.get(case.name, case.weight)))
+                    outcomes[index] = run_case(case, call, case_rng, float(weights.get(case.name, case.weight)),
+                                               params.get(item.key), criteria)
     for item, report, _, _, outcomes in plans:
         report.cases = [outcomes[i] for i in sorted(outcomes)]
     return {item.key: report for item, report, *_ in plans}
@@ -229,8 +252,9 @@ def _record(item, chosen, report, trees, nb, result: dict) -> None:
         answer = _manual_answer(nb, ex.key)
         result["answers"][ex.key] = answer
         note = "graded by hand" + ("" if answer else ": no answer found")
-        report = Report(ex.key, ex.title, item.points, kind="manual", note=note)
-        result["exercises"].append(report.to_dict())
+        entry = Report(ex.key, ex.title, item.points, kind="manual", note=note).to_dict()
+        entry.update(rubric=[list(line) for line in item.rubric], graded=None)
+        result["exercises"].append(entry)
         return
     entry = report.to_dict()
     uses = forbidden_uses(trees, ex.forbidden)
@@ -247,8 +271,10 @@ def _record(item, chosen, report, trees, nb, result: dict) -> None:
                                   "so those cases were not counted: this exercise's grade is wrong for everyone (a bug "
                                   "in the grader: report it)")
     for case in entry["cases"]:
-        if case["hidden"]:  # hidden cases are only counted: their inputs are never shown
+        if case["hidden"]:  # a hidden case shows its category only: its inputs are never shown
             case["detail"], case["message"] = case["message"], ("" if case["passed"] else "failed")
+            for part in case["parts"]:
+                part["detail"], part["message"] = part["message"], ("" if part["passed"] else "failed")
     result["exercises"].append(entry)
     digest = answer_hash(trees, ex.function)
     if digest:

@@ -20,7 +20,8 @@ from pathlib import Path
 
 from ..errors import InvalidInputError
 
-__all__ = ["Submission", "HandInError", "MAX_NOTEBOOK_MB", "find_submissions", "read_hand_in", "read_roster"]
+__all__ = ["Submission", "HandInError", "MAX_NOTEBOOK_MB", "find_submissions", "read_hand_in", "read_roster",
+           "read_students"]
 
 #: The largest notebook the grader reads (a notebook with its outputs cleared is far smaller).
 MAX_NOTEBOOK_MB = 32
@@ -91,11 +92,7 @@ def read_hand_in(path) -> str:
         raise HandInError("is not text in UTF-8: re-save it in Jupyter and hand it in again") from None
 
 
-def read_roster(path) -> dict[str, str]:
-    """A roster CSV: a ``student`` (or ``id``) column and a ``notebook`` (or ``file``) column
-    giving each student's file name. Returns file name -> student id; a file name given to two
-    students is refused."""
-    path = Path(path)
+def _roster_rows(path: Path) -> list[dict]:
     try:
         with path.open(encoding="utf-8-sig") as f:
             rows = list(csv.DictReader(f))
@@ -104,9 +101,32 @@ def read_roster(path) -> dict[str, str]:
     if not rows:
         raise InvalidInputError(f"the roster {path} is empty: give a header row 'student,notebook' and one row per "
                                 "student.")
+    return rows
+
+
+def _column(rows: list[dict], *names: str) -> str | None:
     cols = {c.strip().lower(): c for c in rows[0] if c}
-    sid = cols.get("student") or cols.get("id") or cols.get("student_id")
-    nb = cols.get("notebook") or cols.get("file")
+    return next((cols[n] for n in names if n in cols), None)
+
+
+def read_students(path) -> list[str]:
+    """The student ids of a roster CSV (its ``student``, ``id`` or ``student_id`` column), in its
+    order, each once; the notebook column may be missing."""
+    path = Path(path)
+    rows = _roster_rows(path)
+    sid = _column(rows, "student", "id", "student_id")
+    if not sid:
+        raise InvalidInputError(f"the roster {path} needs a column 'student' (found {', '.join(rows[0])}).")
+    return list(dict.fromkeys(s for s in ((r.get(sid) or "").strip() for r in rows) if s))
+
+
+def read_roster(path) -> dict[str, str]:
+    """A roster CSV: a ``student`` (or ``id``) column and a ``notebook`` (or ``file``) column
+    giving each student's file name. Returns file name -> student id; a file name given to two
+    students is refused."""
+    path = Path(path)
+    rows = _roster_rows(path)
+    sid, nb = _column(rows, "student", "id", "student_id"), _column(rows, "notebook", "file")
     if not sid or not nb:
         raise InvalidInputError(f"the roster {path} needs columns 'student' and 'notebook' "
                                 f"(found {', '.join(rows[0])}).")

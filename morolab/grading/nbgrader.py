@@ -21,7 +21,7 @@ from .notebooks import _marker
 
 __all__ = ["source_notebook", "write_sources"]
 
-_CHECK = re.compile(r"""^\s*ml\.grading\.check\(\s*["']([\w-]+)["']\s*,\s*(\w+)\s*\)\s*$""")
+_CHECK = re.compile(r"""^\s*ml\.grading\.check\(\s*["']([\w-]+)["']\s*,\s*(\w+)\s*(?:,\s*(\w+)\s*)?\)\s*$""")
 
 
 def source_notebook(solution, assignment=None):
@@ -33,15 +33,18 @@ def source_notebook(solution, assignment=None):
         meta = {"schema_version": 3, "grade": False, "solution": False, "locked": False, "grade_id": f"cell-{n}"}
         check = _CHECK.match(cell.source.strip()) if cell.cell_type == "code" else None
         answer = cell.metadata.get("morolab", {}).get("answer") if cell.cell_type == "markdown" else None
-        if cell.cell_type == "code" and any(_marker(line) for line in cell.source.splitlines()):
+        if cell.cell_type == "code" and cell.metadata.get("morolab", {}).get("parameters"):
+            meta.update(locked=True)  # the student's numbers: read-only in nbgrader as in our grader
+        elif cell.cell_type == "code" and any(_marker(line) for line in cell.source.splitlines()):
             meta.update(solution=True)
         elif answer in points:  # an answer in words: nbgrader's manually graded answer cell
             meta.update(solution=True, grade=True, points=points[answer], grade_id=f"answer-{answer}")
         elif check:
-            key, function = check.groups()
+            key, function, params = check.groups()
             if key not in points:
                 raise InvalidInputError(f"cell {n + 1} checks {key!r}, which assignment {name!r} does not grade.")
-            cell.source = (f'report = ml.grading.check("{key}", {function})\nprint(report)\n'
+            given = f", {params}" if params else ""
+            cell.source = (f'report = ml.grading.check("{key}", {function}{given})\nprint(report)\n'
                            f'assert report.earned == report.points, "some cases fail: see above"')
             meta.update(grade=True, locked=True, points=points[key], grade_id=f"check-{key}")
         cell.metadata["nbgrader"] = meta

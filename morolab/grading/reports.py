@@ -14,15 +14,17 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
+import json
 import os
 from pathlib import Path
 
 from ..errors import InvalidInputError
 from ..viz import plot_class_scores
 from .assignments import ASSIGNMENTS
+from .exercises import EXERCISES
 
-__all__ = ["csv_cell", "open_csv", "csv_row", "feedback_text", "feedback_paths", "write_feedback", "write_summary",
-           "identical_answers", "SUMMARY"]
+__all__ = ["csv_cell", "open_csv", "csv_row", "totals", "feedback_text", "feedback_paths", "folder_names",
+           "write_feedback", "write_summary", "identical_answers", "SUMMARY"]
 
 #: The class summary's files, at the top of the feedback folder.
 SUMMARY = ("summary.md", "summary.png")
@@ -65,12 +67,28 @@ def open_csv(csv_path, keys, assignment, missing):
     return out, writer
 
 
+def totals(result: dict) -> tuple[float, float]:
+    """A result's score and points possible, hand-given points included: the automatic score
+    plus the points given by hand so far, of every point of the assignment."""
+    return (round(result["score"] + (result.get("manual_earned") or 0.0), 3),
+            round(result["possible"] + result.get("manual", 0.0), 3))
+
+
+def _earned_cell(e: dict):
+    if e.get("kind") == "manual":
+        return e["earned"] if e.get("graded") else ""
+    return min(e["earned"], e["points"])
+
+
 def csv_row(result: dict, keys: list[str]) -> list:
-    """One notebook's row, each cell escaped with :func:`csv_cell`."""
-    earned = {e["key"]: ("manual" if e.get("kind") == "manual" else min(e["earned"], e["points"]))
-              for e in result["exercises"]}
-    row = [result["student"], result.get("assignment") or "", result["score"], result["possible"],
-           *(earned.get(k, "") for k in keys), result.get("manual", 0),
+    """One notebook's row, each cell escaped with :func:`csv_cell`: ``score`` and ``possible``
+    count the hand-given points (a question not graded by hand yet is an empty cell, and so is
+    ``manual_points`` until one is)."""
+    earned = {e["key"]: _earned_cell(e) for e in result["exercises"]}
+    score, possible = totals(result)
+    manual = result.get("manual_earned")
+    row = [result["student"], result.get("assignment") or "", score, possible,
+           *(earned.get(k, "") for k in keys), "" if manual is None else manual,
            "; ".join(result.get("flags", [])), "; ".join(result.get("problems", [])), result["notebook"]]
     return [csv_cell(c) for c in row]
 
@@ -88,34 +106,91 @@ def identical_answers(results) -> list[str]:
             for (key, _), names in sorted(groups.items()) if len(names) > 1]
 
 
-def _exercise_lines(e: dict, answers: dict) -> list[str]:
-    if e.get("kind") == "manual":
-        answer = answers.get(e["key"], "")
-        quoted = [f"> {line}" for line in answer.splitlines()] if answer else ["(no answer found)"]
-        return [f"## {e['title']}: graded by hand ({e['points']:g} points)", "", *quoted, ""]
-    lines = [f"## {e['title']}: {e['earned']:g} / {e['points']:g}", ""]
-    if e.get("note"):
-        lines += [e["note"], ""]
-    visible = [c for c in e["cases"] if not c["hidden"]]
-    hidden = [c for c in e["cases"] if c["hidden"]]
-    for c in visible:
-        why = "" if c["passed"] else f" — {c['message']}"
-        lines.append(f"- {'passed' if c['passed'] else 'FAILED'}: {c['name']}{why}")
-    if hidden:  # counted, never described: their inputs stay hidden
-        advice = ("" if all(c["passed"] for c in hidden)
-                  else " (make the function right for every input, not only the visible ones)")
-        lines.append(f"- hidden cases: {sum(c['passed'] for c in hidden)} of {len(hidden)} passed{advice}")
+def _manual_lines(e: dict, answers: dict) -> list[str]:
+    """A question graded by hand: its rubric, the answer quoted, the points and comment given."""
+    answer = answers.get(e["key"], "")
+    given = f"{e['earned']:g} / {e['points']:g}, graded by hand" if e.get("graded") else \
+        f"graded by hand ({e['points']:g} points)"
+    lines = [f"## {e['title']}: {given}", ""]
+    if e.get("rubric"):
+        lines += ["Rubric:", ""] + [f"- {p:g} point{'s' * (p != 1)} for {what}" for p, what in e["rubric"]] + [""]
+    lines += ["Your answer:", ""] + ([f"> {line}" for line in answer.splitlines()] if answer else ["(no answer found)"])
+    if e.get("comment"):
+        lines += ["", f"Your instructor's comment: {e['comment']}"]
     return lines + [""]
 
 
+def _parts(c: dict) -> str:
+    """A case judged on criteria: what each criterion earned, and why not all (for a hidden case
+    only the criterion's name and share)."""
+    said = []
+    for p in c.get("parts", []):
+        share = p.get("score", float(p["passed"]))
+        mark = "passed" if p["passed"] else ("failed" if share == 0 else f"{share:.0%}")
+        why = f" ({p['message']})" if not p["passed"] and not c["hidden"] and p["message"] else ""
+        said.append(f"{p['criterion']} {mark}{why}")
+    return "; ".join(said)
+
+
+def _case_line(c: dict, rules: dict) -> str:
+    """One case in the feedback: a visible case with its message, a hidden one by its category
+    and, where it failed, the visible case that checks the same rule."""
+    share = c.get("score")
+    mark = "passed" if c["passed"] else (f"PARTLY passed ({share:.0%} of it)" if share else "FAILED")
+    if c.get("parts"):
+        return f"- {mark}: {c['name']} — {_parts(c)}"
+    if c["hidden"]:
+        same = rules.get(c["name"])
+        return f"- {mark}: {c['name']}" + (f" (the visible case '{same}' checks the same rule)"
+                                           if same and not c["passed"] else "")
+    return f"- {mark}: {c['name']}" + ("" if c["passed"] else f" — {c['message']}")
+
+
+def _rules(key: str) -> dict:
+    """For each hidden case of exercise ``key`` with a rule, the first visible case of that rule."""
+    ex = EXERCISES.get(key)
+    visible = {} if ex is None else {c.rule: c.name for c in reversed(ex.cases) if not c.hidden and c.rule}
+    return {} if ex is None else {c.name: visible.get(c.rule) for c in ex.cases if c.hidden and c.rule}
+
+
+def _exercise_lines(e: dict, answers: dict) -> list[str]:
+    if e.get("kind") == "manual":
+        return _manual_lines(e, answers)
+    lines = [f"## {e['title']}: {e['earned']:g} / {e['points']:g}", ""]
+    if e.get("note"):
+        lines += [e["note"], ""]
+    rules = _rules(e["key"])
+    lines += [_case_line(c, rules) for c in e["cases"] if not c["hidden"]]
+    hidden = [c for c in e["cases"] if c["hidden"]]
+    if hidden:  # by category, never their inputs
+        passed = sum(c["passed"] for c in hidden)
+        lines += ["", f"Hidden cases, drawn afresh for each grading and never shown, by category "
+                      f"({passed} of {len(hidden)} passed):", ""]
+        lines += [_case_line(c, rules) for c in hidden]
+    return lines + [""]
+
+
+def _score_line(r: dict) -> str:
+    score, possible = totals(r)
+    if not r.get("manual"):
+        return f"Score: **{score:g} / {possible:g}**"
+    if r.get("manual_earned") is None:
+        return (f"Score: **{r['score']:g} / {r['possible']:g}** (plus {r['manual']:g} points your instructor grades "
+                "by hand)")
+    return f"Score: **{score:g} / {possible:g}** ({r['manual_earned']:g} of {r['manual']:g} given by hand)"
+
+
 def feedback_text(r: dict) -> str:
-    """One submission's feedback in Markdown: per exercise, each visible case's message and the
-    hidden cases' pass count (never their inputs), manual answers quoted, and the problems."""
+    """One submission's feedback in Markdown: per exercise, each visible case's message, the
+    hidden cases by category (never their inputs), criteria where a case has several, manual
+    answers quoted with their rubric and points, the student's own numbers, and the problems."""
     known = ASSIGNMENTS.get(r.get("assignment"))
     title = known.title if known is not None else (r.get("assignment") or "unknown assignment")
-    hand = f" (plus {r['manual']:g} points your instructor grades by hand)" if r.get("manual") else ""
     lines = [f"# {title}", "", f"Student: {r['student']}  ", f"Notebook: {Path(r['notebook']).name}  ",
-             f"Score: **{r['score']:g} / {r['possible']:g}**{hand}", ""]
+             _score_line(r), ""]
+    if r.get("parameters"):
+        lines += ["Graded with these numbers:", ""] + [f"- `{name} = {json.dumps(value)}`"
+                                                       for name, value in r["parameters"].items()] + [""]
     for e in r["exercises"]:
         lines += _exercise_lines(e, r.get("answers", {}))
     if r["problems"]:
@@ -143,20 +218,34 @@ def _unique(parent: str, name: str, suffix: str, used: set[str]) -> str:
     return candidate
 
 
+def _owners(students, used: set[str]) -> dict[str, str]:
+    """Each student id's own folder name: safe (see :func:`_safe`), distinct from the others and
+    from the names in ``used`` (to which they are added); ids that reduce alike get ``-2`` ..."""
+    owners: dict[str, str] = {}
+    for sid in map(str, students):
+        if sid not in owners:
+            owners[sid] = _unique("", _safe(sid), "", used)
+    return owners
+
+
+def folder_names(students) -> list[str]:
+    """A folder name per student id, as the feedback folder names them (see :func:`_owners`)."""
+    owners = _owners(students, {f"/{name}".casefold() for name in SUMMARY})
+    return [owners[str(sid)] for sid in students]
+
+
 def feedback_paths(results, folder) -> list[Path]:
     """Where each result's feedback goes: ``folder/<student>/<assignment>.md``, one file per result
     (a second submission of the same student and assignment gets ``<assignment>-2.md``), every
     name safe (see :func:`_safe`) and distinct from the summary's."""
     folder = Path(folder)
     used = {f"/{name}".casefold() for name in SUMMARY}
-    owners: dict[str, str] = {}  # each student id's own folder: ids that reduce alike get distinct ones
+    owners = _owners([r["student"] for r in results], used)
     paths = []
     for r in results:
-        sid = str(r["student"])
-        if sid not in owners:
-            owners[sid] = _unique("", _safe(sid), "", used)
+        own = owners[str(r["student"])]
         stem = _safe(r.get("assignment") or Path(r["notebook"]).stem)
-        paths.append(folder / owners[sid] / (_unique(owners[sid], stem, ".md", used) + ".md"))
+        paths.append(folder / own / (_unique(own, stem, ".md", used) + ".md"))
     return paths
 
 

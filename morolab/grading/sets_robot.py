@@ -1,0 +1,219 @@
+"""The exercise played on the grader's simulated robot (set E5): the paper's min-velocity stepping
+line written against the Backend interface, judged on three criteria (final error, line
+deviation, stops) against the package's own stepping line on the same motors."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..errors import MorolabError
+from ..motor import PAPER
+from ..planner import line_points
+from ..robots import RRRScara
+from ..sim import SimBackend
+from ..stepping import linear_stepping
+from .kit import BACKEND, Case, Exercise, Parameters, answer, on_grader
+from .sandbox import Violation
+
+ml = SimpleNamespace(MorolabError=MorolabError, PAPER=PAPER, line_points=line_points, RRRScara=RRRScara,
+                     SimBackend=SimBackend, linear_stepping=linear_stepping)
+
+__all__ = ["STEPPING", "SimHost", "stepping_task", "covered", "SETTLE_S", "STEPPING_CRITERIA"]
+
+#: How long the grader lets the robot run on with its last commands before judging a stepping line.
+SETTLE_S = 0.5
+#: What a stepping line is judged on, each against the reference, with its default weight.
+STEPPING_CRITERIA = (("final error", 2.0), ("line deviation", 1.0), ("stops", 1.0))
+
+
+class SimHost:
+    """The simulated robot the grader holds for a stepping exercise. The grader sets the start
+    (``start``: the line's first joint targets); the student's code can only send PWM, wait and
+    read the time and the angles, and every request counts against budgets nothing it does
+    lifts: ``sim_limit_s`` of simulated time and ``max_requests`` requests per case. A request a
+    real servo would refuse is refused (the student's call raises); a spent request budget stops
+    the sandbox (:class:`~morolab.grading.sandbox.Violation`). The judgement
+    (:meth:`judged`) covers everything the robot did."""
+
+    def __init__(self, seed: int, start, *, robot: str = "rrr-scara", sim_limit_s: float = 60.0,
+                 max_requests: int = 50_000):
+        self.backend = ml.SimBackend(robot, seed=seed)
+        self.backend.reset(np.asarray(start, dtype=float))
+        self.joints = self.backend.joints
+        self.sim_limit_s, self.max_requests, self.requests = sim_limit_s, max_requests, 0
+
+    def _arg(self, args: list, shape: tuple, what: str) -> np.ndarray:
+        if len(args) != 1:
+            raise ValueError(f"{what} takes one argument, got {len(args)}")
+        try:
+            return answer(args[0], shape, what)
+        except AssertionError as err:
+            raise ValueError(str(err)) from None
+
+    def __call__(self, method: str, args: list):
+        self.requests += 1
+        if self.requests > self.max_requests:
+            raise Violation(f"it made more than {self.max_requests} backend requests in one case")
+        b = self.backend
+        if method in ("now", "angles"):
+            if args:
+                raise ValueError(f"{method}() takes no arguments")
+            return float(b.now()) if method == "now" else [float(x) for x in b.angles()]
+        if method == "send":
+            pwm = self._arg(args, (self.joints,), "send(pwm)")
+            if (np.abs(pwm) > 255).any() or (pwm != np.round(pwm)).any():
+                raise ValueError(f"send(pwm) takes whole numbers from -255 to 255, got {np.round(pwm, 3).tolist()}")
+            b.send(pwm.astype(int))
+            return None
+        if method == "wait":
+            seconds = float(self._arg(args, (), "wait(seconds)"))
+            if not b.dt <= seconds <= 1.0:
+                raise ValueError(f"wait(seconds) takes {b.dt:g} to 1 s, got {seconds:g}")
+            if b.now() + seconds > self.sim_limit_s + 1e-9:
+                raise ValueError(f"the simulated robot has run for {self.sim_limit_s:g} s: stop it sooner")
+            b.wait(seconds)
+            return None
+        if method == "reset":
+            raise ValueError("the grader sets the start (targets[0]): the robot cannot be reset")
+        raise ValueError(f"the backend has no method {str(method)[:40]!r} (send, wait, now, angles)")
+
+    def judged(self, targets, line) -> dict:
+        """The metrics of everything the robot did since the grader set it at the start, taken
+        after it ran on for :data:`SETTLE_S` with the last commands it got, with ``covered``:
+        how much of the line the TCP got along (see :func:`covered`)."""
+        self.backend.wait(SETTLE_S)
+        return _stepping_metrics(self.backend, targets, line)
+
+
+def stepping_task(start, goal, resolution: float = 5.0):
+    """The joint targets and floor PWM for a stepping line from pose ``start`` to ``goal`` on the
+    RRR SCARA, from morolab's public planner (what the exercise gives the student)."""
+    robot = ml.RRRScara()
+    p0, p1 = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    path = ml.line_points(p0[:2], p1[:2], resolution=resolution)
+    poses = p0 + path.s[:, None] * (p1 - p0)
+    poses[:, :2] = path.points
+    targets = robot.ik_path(poses)
+    floor = [int(ml.PAPER.to_pwm(ml.PAPER.v_min))] * robot.joints
+    return targets.round(6).tolist(), floor, (p0, p1)
+
+
+def covered(tcp: np.ndarray, line) -> float:
+    """How far along the line from ``line[0]`` to ``line[1]`` (poses; x, y in mm) the TCP got at
+    its furthest, as a share of the line's length (0: it never left the start; 1: it got to the
+    goal's end of the line)."""
+    a, b = (np.asarray(p, dtype=float)[:2] for p in line)
+    length = float(np.linalg.norm(b - a))
+    if tcp is None or not len(tcp) or length == 0:
+        return 0.0
+    return float(np.clip(((np.asarray(tcp)[:, :2] - a) @ (b - a)).max() / length**2, 0.0, 1.0))
+
+
+def _stepping_metrics(backend, targets, line) -> dict:
+    rec = backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping")
+    return {**rec.metrics(), "covered": covered(rec.tcp, line)}
+
+
+def _stepping_reference(start, goal, seed: int, targets, line) -> dict:
+    """The package's stepping line on a fresh simulator with the same motors, judged the same way."""
+    backend = ml.SimBackend("rrr-scara", seed=seed)
+    ml.linear_stepping(backend, start, goal, resolution=5.0, lead=1.5)
+    backend.wait(SETTLE_S)
+    return _stepping_metrics(backend, targets, line)
+
+
+#: The least share of the line a run must cover for its deviation and stops to be judged.
+COVERED = 0.9
+
+
+def _graded(value: float, full: float, none: float, said: str, unit: str = ""):
+    """A criterion's score: 1 up to ``full``, nothing from ``none`` on, in proportion between;
+    "" where it is met in full, else (score, why)."""
+    if value <= full:
+        return ""
+    score = 0.0 if not value < none else (none - value) / (none - full)
+    return round(score, 3), f"{said}; full marks up to {full:.3g}{unit}, none from {none:.3g}{unit}"
+
+
+def _judge_stepping(got: dict, ref: dict) -> dict:
+    """Each criterion's score against the reference's own figures: full marks within a margin of
+    the reference, nothing beyond a wider one, in proportion between. The deviation is judged
+    only on a run that covered the line, and the stops are worth at most what the deviation
+    earned (stopping little on a line not followed is no merit)."""
+    final, ref_final = got.get("max_final_joint_error_deg", np.inf), ref["max_final_joint_error_deg"]
+    dev, ref_dev = got.get("max_line_deviation_mm", np.inf), ref["max_line_deviation_mm"]
+    stops, ref_stops = got.get("stops", np.inf), ref["stops"]
+    judged = {"final error": _graded(final, ref_final + 1.0, ref_final + 5.0, f"the joints end {final:.2f}° from "
+                                     f"the goal, the reference {ref_final:.2f}°", "°")}
+    if got.get("covered", 0.0) < COVERED:
+        short = (0.0, f"the TCP got only {got.get('covered', 0.0):.0%} of the way along the line, so how it strays "
+                      "and stops is not judged")
+        return {**judged, "line deviation": short, "stops": short}
+    judged["line deviation"] = _graded(dev, 1.5 * ref_dev + 1.0, 4 * ref_dev + 4.0, f"the TCP strays {dev:.1f} mm "
+                                       f"from the line, the reference {ref_dev:.1f} mm", " mm")
+    judged["stops"] = _graded(stops, 2 * ref_stops + 3, 4 * ref_stops + 6,
+                              f"{stops} stop-and-go events, the reference {ref_stops}")
+    deviation = 1.0 if judged["line deviation"] == "" else judged["line deviation"][0]
+    stop_score = 1.0 if judged["stops"] == "" else judged["stops"][0]
+    if stop_score > deviation:
+        judged["stops"] = (deviation, "the stops are worth at most what the line deviation earned")
+    return judged
+
+
+def _stepping_case(draw):
+    def run(call, rng, params):
+        start, goal, seed = on_grader(draw, rng, params)
+        targets, floor, line = on_grader(stepping_task, start, goal)
+        ref = on_grader(_stepping_reference, start, goal, seed, targets, line)
+        host = on_grader(SimHost, seed, targets[0])
+        call(BACKEND, targets, floor, 1.5, backend=host)
+        return _judge_stepping(host.judged(targets, line), ref)
+
+    return run
+
+
+def _random_line(rng):
+    """A line the RRR SCARA can follow: both ends from FK of joint angles inside the limits, and
+    every point on it reachable (drawn again until it is)."""
+    robot = ml.RRRScara()
+    for _ in range(50):
+        a = robot.fk([rng.uniform(-60, 60), rng.uniform(10, 90), 0.0])
+        b = robot.fk([rng.uniform(-60, 60), rng.uniform(10, 90), 0.0])
+        start = [round(float(a[0]), 2), round(float(a[1]), 2), 0.0]
+        goal = [round(float(b[0]), 2), round(float(b[1]), 2), 0.0]
+        if np.hypot(goal[0] - start[0], goal[1] - start[1]) < 40:
+            continue
+        try:
+            stepping_task(start, goal)
+        except ml.MorolabError:
+            continue
+        return start, goal, int(rng.integers(1, 10_000))
+    return [161.37, -113.63, 0.0], [161.37, 10.0, 0.0], int(rng.integers(1, 10_000))
+
+
+def _line_of(params) -> dict:
+    """A student's own line: a reachable line of the RRR SCARA and a motor seed."""
+    start, goal, seed = params
+    return {"start": start, "goal": goal, "seed": seed}
+
+
+STEPPING = Exercise(
+    "stepping", "The min-velocity stepping line on a Backend (paper Fig. 13)", "stepping_line", 4.0,
+    (
+        Case("your line (LINE) on the simulated robot",
+             _stepping_case(lambda rng, params: (params["start"], params["goal"], params["seed"])),
+             rule="judged against the reference"),
+        Case("random lines on robots with other servo spreads",
+             _stepping_case(lambda rng, params: _random_line(rng)), hidden=True, weight=2.0,
+             rule="judged against the reference"),
+    ),
+    timeout=30.0,
+    forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
+    withheld=("stepping:linear_stepping", "stepping:_step_to"),
+    criteria=STEPPING_CRITERIA,
+    parameters=Parameters("LINE", {"start": [161.37, -113.63, 0.0], "goal": [161.37, 10.0, 0.0], "seed": 0},
+                          lambda rng: _line_of(_random_line(rng)),
+                          "your line: its start and goal poses (x, y in mm, rotZ in °) and the motors' seed"),
+)
