@@ -94,7 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
     grade.add_argument("notebooks", nargs="+", metavar="PATH",
                        help="submissions: .ipynb files, a flat folder, or nbgrader's submitted/<student>/<assignment>/ tree")
     grade.add_argument("--assignment", metavar="NAME|FILE",
-                       help="grade every notebook as this assignment (E1..E6, or a .toml/.json file)")
+                       help="grade every notebook as this assignment (E1..E11, or a .toml/.json file)")
     grade.add_argument("--roster", metavar="CSV", help="student ids for a flat folder: columns student,notebook")
     grade.add_argument("--csv", metavar="FILE", help="write one row per student as each finishes")
     grade.add_argument("--feedback", metavar="DIR", help="write DIR/<student>/<assignment>.md per submission and DIR/summary.{md,png}")

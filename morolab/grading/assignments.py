@@ -3,7 +3,7 @@
 An assignment names its exercises with their points and, optionally, weights per case, weights
 per criterion (for an exercise judged on several, such as E5's stepping line), a rubric for an
 exercise graded by hand, and whether each student gets numbers of their own. The package ships
-one per exercise set (``E1`` ... ``E6``); an instructor can write their own as a small TOML or
+one per exercise set (``E1`` ... ``E11``); an instructor can write their own as a small TOML or
 JSON file::
 
     name = "ps1"
@@ -211,6 +211,13 @@ ASSIGNMENTS: dict[str, Assignment] = {
                       stepping={"criteria": (("final error", 2.0), ("line deviation", 1.0), ("stops", 1.0))}),
         Assignment.of("E6", "Exercise set 6: the simulator's overshoot", "overshoot",
                       overshoot={"rubric": OVERSHOOT_RUBRIC}),
+        Assignment.of("E7", "Exercise set 7: a travel time for a speed limit", "peak-speed", "t1-for-peak"),
+        Assignment.of("E8", "Exercise set 8: reading a schedule", "read-schedule",
+                      read_schedule={"criteria": (("profile", 1.0), ("boundary speed", 1.0), ("k", 1.0))}),
+        Assignment.of("E9", "Exercise set 9: a servo for synchronised lines", "sync-v-min"),
+        Assignment.of("E10", "Exercise set 10: the slots and the sampling instant", "slot-velocities",
+                      "choose-slots"),
+        Assignment.of("E11", "Exercise set 11: fitting eq 17, and where it fails", "fit-line", "trusted-from"),
     )
 }
 
