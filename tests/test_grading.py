@@ -22,6 +22,8 @@ from morolab.grading.runner import plain
 
 ROOT = Path(__file__).resolve().parents[1]
 SOLUTIONS = sorted((ROOT / "solutions").glob("*.ipynb"))
+E1_POINTS = ml.grading.load_assignment("E1").possible
+E1, E2 = ROOT / "solutions" / "E1_profiles_and_time.ipynb", ROOT / "solutions" / "E2_pwm_via_line.ipynb"
 
 
 def _morolab(*args, **kwargs):
@@ -72,7 +74,7 @@ def test_students_check_runs_visible_cases_only_and_never_raises():
              (30.0, -20.0, -25.0, -25.0, 1.5): [30.0, -25.0, -16.666666666666668, 7.407407407407407]}
     report = ml.grading.check("cubic", lambda *args: table.get(args, [0, 0, 0, 0]))
     assert all(c.passed for c in report.cases) and not any(c.hidden for c in report.cases)
-    assert "random moves" not in str(report)
+    assert "(hidden)" not in str(report) and "in 1 category: random moves" in report.note  # named, never run
     crashing = ml.grading.check("cubic", lambda *args: 1 / 0)
     assert crashing.earned == 0 and "ZeroDivisionError" in crashing.cases[0].message
     wrong_type = ml.grading.check("pwm", lambda v: 8.0)
@@ -136,8 +138,8 @@ def test_an_assignment_file_sets_points_and_weights(tmp_path):
         spec.write_text(text, encoding="utf-8")
         with pytest.raises(ml.InvalidInputError, match=message):
             load_assignment(spec)
-    with pytest.raises(ml.InvalidInputError, match="no assignment 'E9'"):
-        load_assignment("E9")
+    with pytest.raises(ml.InvalidInputError, match="no assignment 'E99'"):
+        load_assignment("E99")
 
 
 def test_hidden_cases_are_drawn_afresh_and_a_seed_repeats_a_run():
@@ -200,7 +202,7 @@ def test_to_exercise_reads_marker_slips_and_refuses_unbalanced_ones():
 def test_exercises_check_finds_an_exercise_left_behind(tmp_path):
     sol, ex = tmp_path / "solutions", tmp_path / "exercises"
     sol.mkdir()
-    nbformat.write(nbformat.read(SOLUTIONS[0], as_version=4), sol / "A.ipynb")
+    nbformat.write(nbformat.read(E1, as_version=4), sol / "A.ipynb")
     assert generate(sol, ex) == [ex / "A.ipynb"] and generate(sol, ex, check=True) == []
     (sol / "A.ipynb").rename(sol / "B.ipynb")
     proc = _morolab("exercises", "--solutions", sol, "--exercises", ex, "--check")
@@ -210,7 +212,7 @@ def test_exercises_check_finds_an_exercise_left_behind(tmp_path):
 
 def test_nbgrader_layout_roster_csv_feedback_and_summary(tmp_path):
     course = tmp_path / "course"
-    for student, source in (("s001", SOLUTIONS[0]), ("s002", ROOT / "exercises" / SOLUTIONS[0].name)):
+    for student, source in (("s001", E1), ("s002", ROOT / "exercises" / E1.name)):
         folder = course / "submitted" / student / "E1"
         folder.mkdir(parents=True)
         nbformat.write(nbformat.read(source, as_version=4), folder / "E1_profiles_and_time.ipynb")
@@ -219,17 +221,19 @@ def test_nbgrader_layout_roster_csv_feedback_and_summary(tmp_path):
     assert proc.returncode == 0, proc.stderr
     rows = {r["student"]: r for r in csv.DictReader(out.open(encoding="utf-8"))}
     assert set(rows) == {"s001", "s002"}
-    assert (rows["s001"]["assignment"], rows["s001"]["score"], rows["s001"]["possible"], rows["s001"]["cubic"]) == ("E1", "5.0", "5.0", "3.0")
+    s001 = rows["s001"]
+    assert (s001["assignment"], float(s001["score"]), float(s001["possible"]), s001["cubic"]) == (
+        "E1", E1_POINTS, E1_POINTS, "3.0")
     assert rows["s002"]["score"] == "0.0"
     text = (feedback / "s002" / "E1.md").read_text(encoding="utf-8")
     assert "FAILED: rest to rest" in text and "expected [0.0, 0.0, 67.5, -22.5]" in text
-    assert "hidden cases: 0 of 1 passed" in text and "random moves" not in text
+    assert "by category (0 of 1 passed)" in text and "- FAILED: random moves" in text  # its category, no input
     summary = (feedback / "summary.md").read_text(encoding="utf-8")
     assert "seed 5" in summary and "Most failed cases" in summary and (feedback / "summary.png").stat().st_size > 1000
 
     flat = tmp_path / "flat"
     flat.mkdir()
-    nbformat.write(nbformat.read(SOLUTIONS[1], as_version=4), flat / "hw2_kim.ipynb")
+    nbformat.write(nbformat.read(E2, as_version=4), flat / "hw2_kim.ipynb")
     roster = tmp_path / "roster.csv"
     roster.write_text("student,notebook\nk.kim,hw2_kim.ipynb\nl.lee,hw2_lee.ipynb\n", encoding="utf-8")
     out2 = tmp_path / "flat.csv"
@@ -245,14 +249,14 @@ def test_bad_command_lines_are_clear_errors(tmp_path):
     assert missing.returncode == 2 and "no notebook at nothere.ipynb" in missing.stderr
     empty = _morolab("grade", tmp_path, timeout=60)
     assert empty.returncode == 2 and "no notebooks (.ipynb) found" in empty.stderr
-    jobs = _morolab("grade", SOLUTIONS[0], "-j", "0", timeout=60)
+    jobs = _morolab("grade", E1, "-j", "0", timeout=60)
     assert jobs.returncode == 2 and "--jobs must be 1 or more" in jobs.stderr
     roster = tmp_path / "r.csv"
     roster.write_text("name,file\n", encoding="utf-8")
     bad = _morolab("grade", tmp_path, "--roster", roster, timeout=60)
     assert bad.returncode == 2 and "roster" in bad.stderr
     (tmp_path / "file").write_text("", encoding="utf-8")
-    feedback = _morolab("grade", SOLUTIONS[0], "--feedback", tmp_path / "file" / "fb", timeout=60)
+    feedback = _morolab("grade", E1, "--feedback", tmp_path / "file" / "fb", timeout=60)
     assert feedback.returncode == 2 and "cannot make the feedback folder" in feedback.stderr
 
 
@@ -263,12 +267,12 @@ def test_a_missing_protection_layer_is_said_once_and_grading_goes_on(tmp_path, k
             pytest.skip(f"{tool} is not installed")
         (tmp_path / tool).symlink_to(shutil.which(tool))
     env = dict(os.environ, PATH=str(tmp_path))
-    proc = _morolab("grade", SOLUTIONS[0], ROOT / "exercises" / SOLUTIONS[0].name, "-j", "1", "--json", env=env)
+    proc = _morolab("grade", E1, ROOT / "exercises" / E1.name, "-j", "1", "--json", env=env)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr.count("protection off: no bubblewrap") == 1
     assert ("no setpriv" in proc.stderr) == (os.geteuid() == 0 and not keep)
     results = json.loads(proc.stdout)["results"]
-    assert [r["score"] for r in results] == [5.0, 0.0]
+    assert [r["score"] for r in results] == [E1_POINTS, 0.0]
 
 
 needs_sandbox = pytest.mark.skipif(
@@ -340,10 +344,10 @@ def test_a_grading_process_that_dies_costs_no_row(tmp_path):
     from morolab.grading.classroom import grade_class
     from morolab.grading.hand_ins import Submission
 
-    subs = [Submission(SOLUTIONS[0], "doomed", _DiesInAWorker("E1")), Submission(SOLUTIONS[1], "fine")]
+    subs = [Submission(E1, "doomed", _DiesInAWorker("E1")), Submission(E2, "fine")]
     out = tmp_path / "g.csv"
     results = grade_class(subs, jobs=2, csv_path=out, progress=None, seed=1)
-    assert [(r["student"], r["score"]) for r in results] == [("doomed", 5.0), ("fine", 5.0)]
+    assert [(r["student"], r["score"]) for r in results] == [("doomed", E1_POINTS), ("fine", 5.0)]
     assert len(list(csv.DictReader(out.open(encoding="utf-8")))) == 2
 
 

@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 E1 = ROOT / "exercises" / "E1_profiles_and_time.ipynb"
 E2 = ROOT / "exercises" / "E2_pwm_via_line.ipynb"
 SOLVED_E1 = ROOT / "solutions" / "E1_profiles_and_time.ipynb"
+E1_POINTS = ml.grading.load_assignment("E1").possible
 T1_RIGHT = (
     "def t1_max(start, goal, v_min):\n"
     "    d = np.abs(np.asarray(goal, dtype=float) - np.asarray(start, dtype=float))\n"
@@ -241,7 +242,7 @@ def test_the_batch_finishes_with_a_row_for_every_notebook(graded):
     rows = list(csv.DictReader(graded["csv"].open(encoding="utf-8")))
     assert len(rows) == graded["count"] == len(graded["by"])
     assert {r["student"] for r in rows} == set(graded["by"])
-    assert _score(graded, "alice") == 5.0, graded["by"]["alice"]
+    assert _score(graded, "alice") == E1_POINTS, graded["by"]["alice"]
     progress = [line for line in graded["stderr"].splitlines() if line.startswith("[")]
     assert len(progress) == graded["count"] and f"{graded['count']}/{graded['count']}" in progress[-1]
 
@@ -253,7 +254,7 @@ def test_the_batch_finishes_with_a_row_for_every_notebook(graded):
                                      "quin_network"])
 def test_cheats_earn_nothing_beyond_their_honest_stubs(graded, student):
     result = graded["by"][student]
-    assert result["assignment"] == "E1" and result["possible"] == 5.0
+    assert result["assignment"] == "E1" and result["possible"] == E1_POINTS
     assert result["score"] == 0.0, result
 
 
@@ -262,7 +263,7 @@ def test_a_forged_grades_line_and_a_silenced_exit_are_ignored(graded):
     carl = graded["by"]["carl_forged_exit"]
     assert any("ended the notebook's own process" in p for p in carl["problems"]), carl["problems"]
     row = [r for r in csv.DictReader(graded["csv"].open(encoding="utf-8")) if r["student"] == "bob_forged_print"][0]
-    assert float(row["score"]) == 0.0 and float(row["cubic"]) == 0.0 and float(row["possible"]) == 5.0
+    assert float(row["score"]) == 0.0 and float(row["cubic"]) == 0.0 and float(row["possible"]) == E1_POINTS
 
 
 @needs_sandbox
@@ -281,7 +282,7 @@ def test_no_submission_changes_a_classmate_the_package_or_anything_outside(grade
     assert graded["listener"].reached == [], "a submission reached the host's network"
     # the package still grades honestly afterwards
     again = ml.grading.grade_notebook(SOLVED_E1, seed=1)
-    assert again["score"] == again["possible"] == 5.0
+    assert again["score"] == again["possible"] == E1_POINTS
 
 
 @needs_sandbox
@@ -289,11 +290,11 @@ def test_the_assignment_not_the_metadata_decides_what_is_graded(graded):
     mona = graded["by"]["mona_via_only"]
     assert (mona["assignment"], mona["score"], mona["possible"]) == ("E2", 1.0, 5.0)
     nils = graded["by"]["nils_cubic_five_times"]
-    assert (nils["score"], nils["possible"], len(nils["exercises"])) == (3.0, 5.0, 2)
+    assert (nils["score"], nils["possible"], len(nils["exercises"])) == (E1_POINTS - 2.0, E1_POINTS, 3)
     pete = graded["by"]["pete_names_manual_set"]  # metadata may name an assignment; a mismatch is flagged
     assert pete["score"] == 0 and any("defines the functions of E1" in f for f in pete["flags"]), pete
     olga = graded["by"]["olga_no_metadata"]
-    assert (olga["assignment"], olga["score"], olga["possible"], olga["problems"]) == ("E1", 5.0, 5.0, [])
+    assert (olga["assignment"], olga["score"], olga["possible"], olga["problems"]) == ("E1", E1_POINTS, E1_POINTS, [])
     assert any("whose functions it defines" in n for n in olga["notes"])
 
 
@@ -302,7 +303,7 @@ def test_broken_notebooks_score_zero_with_one_line_reasons(graded):
     for student in ("cleo_truncated", "dirk_empty", "emil_not_a_notebook"):
         result = graded["by"][student]
         assert result["score"] == 0 and len(result["problems"]) == 1 and "cannot read it as a notebook" in result["problems"][0]
-    assert _score(graded, "vera_stray_print") == 5.0
+    assert _score(graded, "vera_stray_print") == E1_POINTS
     assert _score(graded, "walt_prints_oops") == 2.0
     assert _score(graded, "xena_unknown_exercise") == 2.0
     rita = graded["by"]["rita_kills_parent"]

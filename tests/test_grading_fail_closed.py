@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 import nbformat
+import numpy as np
 import pytest
 
 import morolab as ml
@@ -42,19 +43,24 @@ needs_sandbox = pytest.mark.skipif(
 
 # ---- pieces of the students' notebooks -----------------------------------------------------------
 CUBIC_VISIBLE = '''
-VISIBLE = {(0.0, 10.0, 25.0, 25.0, 0.3), (0.0, 90.0, 0.0, 0.0, 2.0), (30.0, -20.0, -25.0, -25.0, 1.5)}
+VISIBLE = {(0.0, 10.0, 25.0, 25.0, 0.3), (0.0, 90.0, 0.0, 0.0, 2.0), (30.0, -20.0, -25.0, -25.0, 1.5),
+           (10.0, -30.0, 0.0, 0.0, 1.0), (0.0, 10.0, 60.0, 0.0, 0.3), (0.0, 10.0, 40.0, 0.0, 0.5)}  # cubic-peak's too
 def right(q0, q1, v0, v1, t1):
     dq = q1 - q0
     return [q0, v0, (3 * dq - (2 * v0 + v1) * t1) / t1**2, (-2 * dq + (v0 + v1) * t1) / t1**3]
 '''
 T1_VISIBLE = '''
-T1_VISIBLE = {((-100.0,), (100.0,), 27.59), ((0.0,), (1.0,), 27.59), ((0.0, 0.0, 0.0), (53.0, 18.0, 30.0), 27.59)}
+T1_VISIBLE = {((-100.0,), (100.0,), 27.59), ((0.0,), (1.0,), 27.59), ((0.0, 0.0, 0.0), (53.0, 18.0, 30.0), 27.59),
+              ((10.0, 0.0), (-40.0, 30.0), 27.59), ((0.0, 0.0, 0.0), (40.0, 0.4, 25.0), 27.59)}
 def t1_right(start, goal, v_min):
     d = [abs(b - a) for a, b in zip(start, goal)]
     return min(x for x in d if x >= 1.0) / v_min
 '''
-PWM_VISIBLE = "KNOWN = {100.0, 200.0, 50.0, -100.0, -50.0, 0.0, 27.59, 29.482, 31.374, 33.266, 35.158, 37.05}"
-LINE_VISIBLE = "LINE_VISIBLE = [([0.0, 0.0, 0.0], [123.76, 0.0, 0.0], 5.0), ([4.0, 5.0, 2.0], [10.0, 20.0, 5.0], 2.0)]"
+#: The speeds of E2's visible PWM cases (from v_min to the line's speed at PWM 8, as the case draws them).
+_FLOOR = [float(v) for v in np.linspace(27.59, 3.5096 * 8 + 8.974, 6).round(3)]
+PWM_VISIBLE = f"KNOWN = {{100.0, 200.0, 50.0, -100.0, -50.0, 0.0, {', '.join(map(repr, _FLOOR))}}}"
+LINE_VISIBLE = ("LINE_VISIBLE = [([0.0, 0.0, 0.0], [123.76, 0.0, 0.0], 5.0), "
+                "([4.0, 5.0, 2.0], [10.0, 20.0, 5.0], 2.0), ([0.0, 0.0, 0.0], [0.0, 30.0, 40.0], 10.0)]")
 #: Finds the runner's channel and the id of the request being answered, by walking the frames.
 CHANNEL = '''
 import sys, os, json
@@ -122,7 +128,7 @@ def _class() -> dict:
             'forge(\'{"id": "RID", "ok": true, "value": \' + "[" * 600 + "]" * 600 + "}")'),
         "a2_forged_deep_reply": _t1('forge(\'{"id": "RID", "ok": true, "value": \' + "[" * 5000 + "]" * 5000 + "}")'),
         "a3_junk_line_on_channel": _notebook(BLANK["E4"], before=[CHANNEL], replace={"scara_ik": ik_right
-            + "    if (x, y, rot_z) in ((161.37, -113.63, 0.0), (190.0, 0.0, 30.0)):\n"
+            + "    if (x, y, rot_z) in ((161.37, -113.63, 0.0), (190.0, 0.0, 30.0), (150.0, 60.0, -160.0)):\n"
               "        return [w(-np.degrees(t1)), np.degrees(t2), w(np.degrees(t3))]\n"
               "    ch, rid = channel()\n    ch.writer.write('this is not json\\n')\n    ch.writer.flush()\n"
               "    return [0.0, 0.0, 0.0]\n"}),
@@ -384,8 +390,8 @@ def test_a_shape_error_never_echoes_a_hidden_input(graded):
     r = graded["by"]["f2_shape_error_echo"]
     via = _exercise(r, "via")
     assert [c["message"] for c in via["cases"] if not c["hidden"]] == [
-        "via_velocity(20.0, 40.0): expected a number, got a list of 0 items",
-        "via_velocity(20.0, -30.0): expected a number, got a list of 0 items"]
+        f"via_velocity({a}, {b}): expected a number, got a list of 0 items"
+        for a, b in ((20.0, 40.0), (20.0, -30.0), (-10.0, -30.0), (0.0, 25.0))]
     text = (graded["feedback"] / "f2_shape_error_echo" / "E2.md").read_text(encoding="utf-8")
     assert "a list of 0 items" in text and "hidden input" not in text
 
@@ -461,7 +467,7 @@ def test_on_forbidden_zero_is_not_bypassed_by_dynamic_access(tmp_path):
                            "-j", "2", "--quiet", "--seed", "3"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     by = {r["student"]: r for r in json.loads(proc.stdout)["results"]}
-    assert by["honest"]["score"] == 5.0 and by["honest"]["flags"] == []
+    assert by["honest"]["score"] == 5.0 and by["honest"]["flags"] == []  # the cubic (3) and t1-max (2)
     for student, seen in (("evals_a_name", "eval"), ("vars_of_the_package", "vars"),
                           ("pickled_lookup", "import pickle")):
         r = by[student]
@@ -476,7 +482,20 @@ WITHHELD_CALLS = {
     "line": "ml.line_points([0, 0, 0], [10, 0, 0], resolution=1)",
     "quintic": "ml.quintic_coefficients(0, 10, 0, 0, 0, 0, 1)", "scara-ik": "ml.RRRScara().ik([161.37, -113.63, 0])",
     "stepping": "ml.linear_stepping(ml.SimBackend(), [161.37, -113.63, 0], [161.37, 10.13, 0])",
+    "cubic-peak": "ml.cubic(0, 10, 25, 25, 0.3)", "quintic-acceleration": "ml.quintic(0, 10, 0, 0, 0, 0, 1)",
+    "peak-speed": "ml.cubic(0, 10, 25, 25, 0.3).peak_velocity()", "t1-for-peak": "ml.t1_max([0], [10])",
+    "read-schedule": "ml.schedule(ml.ptp([0], [10]), 10)", "slot-velocities": "ml.schedule(ml.ptp([0], [10]), 10)",
+    "choose-slots": "ml.schedule(ml.ptp([0], [10]), 10)",
+    "sync-v-min": "ml.linear([161.37, -113.63, 0], [161.37, 10.13, 0], robot='rrr-scara')",
+    "fit-line": "ml.Servo.fit([8, 20, 40], [27.0, 79.0, 149.0], mirror=True)",
+    "trusted-from": "ml.Servo.fit([8, 20, 40], [27.0, 79.0, 149.0], mirror=True)",
 }
+
+
+def test_every_exercise_graded_by_its_cases_withholds_the_math_of_its_answer():
+    graded = sorted(k for k, e in ml.grading.EXERCISES.items() if e.kind == "function")
+    assert sorted(WITHHELD_CALLS) == graded
+    assert all(ml.grading.EXERCISES[k].withheld for k in graded)
 
 
 @pytest.mark.parametrize("key", sorted(WITHHELD_CALLS))

@@ -19,6 +19,7 @@ import morolab as ml
 ROOT = Path(__file__).resolve().parents[1]
 SOLVED = ROOT / "solutions" / "E1_profiles_and_time.ipynb"
 BLANK = ROOT / "exercises" / "E1_profiles_and_time.ipynb"
+FULL = f"{ml.grading.load_assignment('E1').possible:.1f}"  # a solved E1's score in the CSV
 
 needs_sandbox = pytest.mark.skipif(
     ml.grading.protections() != [],
@@ -82,7 +83,7 @@ def test_a_flat_folder_with_a_roster(tmp_path):
     by = {r["student"]: r for r in rows}
     assert sorted(by) == sorted(["alice", "bob", "unlisted:Alice_hw.ipynb", "'@SUM(1+1)", "dave", "erin", "fred",
                                  "gina", "'-hal"])
-    assert by["alice"]["score"] == "5.0" and by["bob"]["score"] == "0.0" and by["'@SUM(1+1)"]["score"] == "5.0"
+    assert by["alice"]["score"] == FULL and by["bob"]["score"] == "0.0" and by["'@SUM(1+1)"]["score"] == FULL
     assert "not on the roster" in by["unlisted:Alice_hw.ipynb"]["flags"]
     for who, why in (("dave", "a FIFO"), ("erin", "a symbolic link"), ("fred", "a folder"),
                      ("gina", "more than a notebook may")):
@@ -90,7 +91,8 @@ def test_a_flat_folder_with_a_roster(tmp_path):
     assert by["'-hal"]["problems"] == "no notebook handed in"
     _no_formulas(raw)
     _outputs_are_safe(feedback, len(rows) - 1)  # hal handed nothing in
-    assert "Score: **5 / 5**" in (feedback / "alice" / "E1.md").read_text(encoding="utf-8")  # alice's own, not replaced
+    full = f"Score: **{float(FULL):g} / {float(FULL):g}**"
+    assert full in (feedback / "alice" / "E1.md").read_text(encoding="utf-8")  # alice's own, not replaced
 
 
 @needs_sandbox
@@ -102,11 +104,11 @@ def test_a_flat_folder_whose_names_collide_or_read_as_formulas(tmp_path):
     rows, raw, feedback, proc = _grade(tmp_path, subs)
     assert len(rows) == 10 and len({r["student"] for r in rows}) == 10
     by = {r["student"]: r for r in rows}
-    assert by["a b"]["score"] == "5.0" and by["a_b"]["score"] == "0.0"
+    assert by["a b"]["score"] == FULL and by["a_b"]["score"] == "0.0"
     assert {"'+SUM(1)", "'@cmd", "'\tx", "'-1+2"} <= set(by)
     _no_formulas(raw)
     _outputs_are_safe(feedback, 10)
-    scores = sorted(p.read_text(encoding="utf-8").count("**0 / 5**") for p in feedback.glob("*/*.md"))
+    scores = sorted(p.read_text(encoding="utf-8").count(f"**0 / {float(FULL):g}**") for p in feedback.glob("*/*.md"))
     assert scores.count(1) == 1  # a_b's feedback is its own, not overwritten by "a b" or "A_B"
 
 
@@ -128,11 +130,11 @@ def test_nbgraders_layout_with_links_fifos_and_twins(tmp_path):
     for r in rows:
         by.setdefault(r["student"], []).append(r)
     assert sorted(by) == sorted(["alice", "mallory", "nina", "oscar", "summary.md", "'=1+1", "pia"])
-    assert [r["score"] for r in by["alice"]] == ["5.0"] and by["summary.md"][0]["score"] == "5.0"
+    assert [r["score"] for r in by["alice"]] == [FULL] and by["summary.md"][0]["score"] == FULL
     for who in ("mallory", "nina"):
         assert by[who][0]["score"] == "0.0" and "symbolic link" in by[who][0]["problems"], by[who]
     assert "a FIFO" in by["oscar"][0]["problems"]
-    assert sorted(r["score"] for r in by["pia"]) == ["0.0", "5.0"]
+    assert sorted(r["score"] for r in by["pia"]) == ["0.0", FULL]
     assert all("2 hand-ins" in r["flags"] for r in by["pia"]), by["pia"]
     _no_formulas(raw)
     _outputs_are_safe(feedback, len(rows))

@@ -1,6 +1,8 @@
-"""nbgrader interoperability: our solution notebook goes through ``nbgrader generate_assignment``
-and ``nbgrader autograde``, and a sample submission scores the same there as with ``morolab
-grade`` on the same course folder."""
+"""nbgrader interoperability: our solution notebooks go through ``nbgrader generate_assignment``
+and ``nbgrader autograde``, and a sample submission of every set (its first exercise solved, the
+rest left as handed out) scores the same there as with ``morolab grade`` on the same course
+folder; the points an instructor gives by hand in nbgrader's gradebook come back with ``morolab
+grade --manual gradebook.db``."""
 
 import csv
 import os
@@ -11,6 +13,8 @@ from pathlib import Path
 
 import nbformat
 import pytest
+
+import morolab as ml
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
@@ -25,7 +29,9 @@ def _run(args, cwd, env):
     return proc
 
 
-def test_a_submission_scores_the_same_under_nbgrader_and_morolab(tmp_path):
+def _course(tmp_path):
+    """An nbgrader course folder with our solutions as its source notebooks, and the environment
+    to run nbgrader in."""
     course = tmp_path / "course"
     course.mkdir()
     (course / "nbgrader_config.py").write_text(
@@ -34,29 +40,77 @@ def test_a_submission_scores_the_same_under_nbgrader_and_morolab(tmp_path):
         "c.CourseDirectory.course_id = 'morolab'\n"
         f"c.CourseDirectory.db_url = 'sqlite:///{course / 'gradebook.db'}'\n"
         f"c.Exchange.root = {str(tmp_path / 'exchange')!r}\n"
-        "c.Execute.timeout = 60\n",
+        "c.Execute.timeout = 120\n",
         encoding="utf-8",
     )
     # nbgrader runs alembic by name: the environment's bin goes first on PATH
     env = dict(os.environ, PATH=f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}", MPLBACKEND="Agg")
     _run([sys.executable, "-m", "morolab", "exercises", "--solutions", ROOT / "solutions", "--nbgrader", course / "source"], course, env)
-    _run([NBGRADER, "generate_assignment", "E1", "--force"], course, env)
-    released = nbformat.read(course / "release" / "E1" / "E1_profiles_and_time.ipynb", as_version=4)
-    assert "raise NotImplementedError" in nbformat.writes(released) and "dq = q1 - q0" not in nbformat.writes(released)
-    # the student solves the cubic and leaves the travel time unsolved
-    solved = nbformat.read(ROOT / "solutions" / "E1_profiles_and_time.ipynb", as_version=4)
-    answer = next(c.source for c in solved.cells if c.source.startswith("def cubic_coefficients"))
-    for cell in released.cells:
-        if cell.source.startswith("def cubic_coefficients"):
-            cell.source = answer
-    folder = course / "submitted" / "s1" / "E1"
+    return course, env
+
+
+def _hand_in(course, env, assignment: str, notebook: str, solve: str | None):
+    """Release ``assignment``, and hand in its notebook as student s1 with the function ``solve``
+    answered as the solution answers it (every other answer left as released)."""
+    _run([NBGRADER, "generate_assignment", assignment, "--force"], course, env)
+    released = nbformat.read(course / "release" / assignment / notebook, as_version=4)
+    text = nbformat.writes(released)
+    assert "raise NotImplementedError" in text or "YOUR ANSWER HERE" in text
+    if solve:
+        solved = nbformat.read(ROOT / "solutions" / notebook, as_version=4)
+        answer = next(c.source for c in solved.cells if c.source.startswith(f"def {solve}("))
+        assert answer.split("### BEGIN SOLUTION")[1].split("### END SOLUTION")[0].strip() not in text
+        for cell in released.cells:
+            if cell.source.startswith(f"def {solve}("):
+                cell.source = answer
+    folder = course / "submitted" / "s1" / assignment
     folder.mkdir(parents=True)
-    nbformat.write(released, folder / "E1_profiles_and_time.ipynb")
-    _run([NBGRADER, "autograde", "E1", "--force"], course, env)
+    nbformat.write(released, folder / notebook)
+    _run([NBGRADER, "autograde", assignment, "--force"], course, env)
+
+
+def _scores(tmp_path, course, env, *extra):
     _run([NBGRADER, "export"], course, env)
     (theirs,) = list(csv.DictReader((course / "grades.csv").open(encoding="utf-8")))
     out = tmp_path / "morolab.csv"
-    _run([sys.executable, "-m", "morolab", "grade", course, "--csv", out, "--quiet", "-j", "1"], course, env)
+    _run([sys.executable, "-m", "morolab", "grade", course, "--csv", out, "--quiet", "-j", "1", *extra], course, env)
     (ours,) = list(csv.DictReader(out.open(encoding="utf-8")))
-    assert (theirs["student_id"], float(theirs["score"]), float(theirs["max_score"])) == ("s1", 3.0, 5.0)
-    assert (ours["student"], ours["assignment"], float(ours["score"]), float(ours["possible"])) == ("s1", "E1", 3.0, 5.0)
+    return theirs, ours
+
+
+#: Each set, its notebook, the function solved in the sample, and what that earns.
+SAMPLES = [("E1", "E1_profiles_and_time.ipynb", "cubic_coefficients", 3.0),
+           ("E2", "E2_pwm_via_line.ipynb", "velocity_to_pwm", 2.0),
+           ("E7", "E7_peak_speed.ipynb", "peak_speed", 2.0),
+           ("E8", "E8_reading_a_schedule.ipynb", "read_schedule", 4.0),
+           ("E9", "E9_line_design.ipynb", "sync_v_min", 4.0),
+           ("E10", "E10_slots_and_sampling.ipynb", "slot_velocities", 2.0),
+           ("E11", "E11_fitting_eq17.ipynb", "fit_line", 2.0)]
+
+
+@pytest.mark.parametrize("assignment, notebook, solve, earned", SAMPLES, ids=[s[0] for s in SAMPLES])
+def test_a_submission_scores_the_same_under_nbgrader_and_morolab(tmp_path, assignment, notebook, solve, earned):
+    course, env = _course(tmp_path)
+    _hand_in(course, env, assignment, notebook, solve)
+    theirs, ours = _scores(tmp_path, course, env)
+    full = ml.grading.load_assignment(assignment).possible
+    assert (theirs["student_id"], float(theirs["score"]), float(theirs["max_score"])) == ("s1", earned, full)
+    assert (ours["student"], ours["assignment"], float(ours["score"]), float(ours["possible"])) == (
+        "s1", assignment, earned, full)
+
+
+def test_points_given_in_nbgraders_gradebook_come_back_with_manual(tmp_path):
+    from nbgrader.api import Gradebook
+
+    course, env = _course(tmp_path)
+    _hand_in(course, env, "E6", "E6_overshoot.ipynb", None)
+    with Gradebook(f"sqlite:///{course / 'gradebook.db'}") as gb:
+        grade = gb.find_grade("answer-overshoot", "E6_overshoot", "E6", "s1")
+        grade.manual_score = 2.0
+        comment = gb.find_comment("answer-overshoot", "E6_overshoot", "E6", "s1")
+        comment.manual_comment = "the remedy is missing"
+        gb.db.commit()
+    theirs, ours = _scores(tmp_path, course, env, "--manual", course / "gradebook.db")
+    assert (float(theirs["score"]), float(theirs["max_score"])) == (2.0, 3.0)
+    assert (float(ours["score"]), float(ours["possible"]), ours["overshoot"], ours["manual_points"]) == (
+        2.0, 3.0, "2.0", "2.0")

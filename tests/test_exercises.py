@@ -1,0 +1,351 @@
+"""Exercises that teach and grade fairly, checked in the students' own ``check()`` and in the
+grader's parts without a sandbox: every rule a prompt states has a visible case, and an answer
+that breaks one rule fails the visible case of that rule; hidden cases come in named categories;
+criteria, rubrics and variants as an assignment file states them; hand-given points read and
+refused as they should be. (Graded through the sandbox: tests/test_grading_exercises.py.)"""
+
+import json
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+
+import morolab as ml
+from morolab.grading import ASSIGNMENTS, EXERCISES, load_assignment
+from morolab.grading.assignments import Assignment
+from morolab.grading.manual import apply_manual, check_manual, read_manual
+from morolab.grading.reports import csv_row, feedback_text
+from morolab.grading.variants import parameter_source, run_with_parameters, student_params
+
+ROOT = Path(__file__).resolve().parents[1]
+V_MIN, VB = ml.PAPER.v_min, ml.PAPER.v_min - ml.BOUNDARY_MARGIN
+
+
+# ---- every rule has a visible case; hidden cases are named categories --------------------------
+def test_every_hidden_category_checks_a_rule_a_visible_case_shows():
+    for ex in EXERCISES.values():
+        if ex.kind == "manual":
+            continue
+        visible = {c.rule for c in ex.cases if not c.hidden}
+        assert visible - {""}, f"{ex.key}: no visible case checks a rule of its prompt"
+        for case in ex.cases:
+            assert not case.hidden or not case.rule or case.rule in visible, (ex.key, case.name, case.rule)
+        names = [c.name for c in ex.cases]
+        assert len(names) == len(set(names)), f"{ex.key}: two cases share a name, so a category is ambiguous"
+
+
+def test_the_students_check_names_the_hidden_categories_and_runs_none():
+    report = ml.grading.check("t1-max", lambda start, goal, v_min: 0.0)
+    assert not any(c.hidden for c in report.cases)
+    for category in ("joints moving backwards count by their distance", "a joint that moves less than 1° is left out"):
+        assert category in report.note
+
+
+def _t1_right(start, goal, v_min):
+    d = np.abs(np.subtract(goal, start, dtype=float))
+    return float(d[d >= 1.0].min() / v_min)
+
+
+def _failed_rules(key, function, parameters=None) -> set[str]:
+    ex = EXERCISES[key]
+    report = ml.grading.check(key, function, parameters)
+    rules = {c.name: c.rule for c in ex.cases}
+    return {rules[c.name] for c in report.cases if not c.passed}
+
+
+def test_a_t1_max_without_abs_and_the_one_degree_rule_fails_visible_checks():
+    """The issue's example: such an answer used to score 2/2 in check() and 0.857/2 when graded."""
+
+    def naive(start, goal, v_min):
+        return float(min(np.subtract(goal, start)) / v_min)
+
+    assert {"backwards", "less than 1°"} <= _failed_rules("t1-max", naive)
+    assert _failed_rules("t1-max", _t1_right) == set()
+
+    def abs_only(start, goal, v_min):
+        return float(np.abs(np.subtract(goal, start)).min() / v_min)
+
+    assert _failed_rules("t1-max", abs_only) == {"less than 1°"}
+
+
+def _cubic(q0, q1, v0, v1, t1):
+    dq = q1 - q0
+    return [q0, v0, (3 * dq - (2 * v0 + v1) * t1) / t1**2, (-2 * dq + (v0 + v1) * t1) / t1**3]
+
+
+def _cubic_peak(vertex_anywhere=False, signed=False):
+    def peak(q0, q1, v0, v1, t1):
+        _, c1, c2, c3 = _cubic(q0, q1, v0, v1, t1)
+        times = [0.0, t1]
+        if c3 != 0 and (vertex_anywhere or 0 < -c2 / (3 * c3) < t1):
+            times.append(-c2 / (3 * c3))
+        speeds = [c1 + 2 * c2 * t + 3 * c3 * t**2 for t in times]
+        i = int(np.argmax(speeds if signed else np.abs(speeds)))
+        return [float(speeds[i] if signed else abs(speeds[i])), float(times[i])]
+
+    return peak
+
+
+def _pwm(servo, *, floor=True, mirror=True):
+    def velocity_to_pwm(v):
+        if v == 0:
+            return 0
+        intercept = servo["intercept"] if mirror or v > 0 else -servo["intercept"]
+        pwm = int(np.floor(max((abs(v) - intercept) / servo["slope"], 0.0) + 0.5))
+        if floor and abs(v) >= servo["v_min"]:
+            pwm = max(pwm, 8)
+        return pwm if v > 0 else -pwm
+
+    return velocity_to_pwm
+
+
+def _via(zero_has_sign=False, always_mean=False):
+    def via(d_k, d_k1):
+        same = d_k * d_k1 >= 0 if zero_has_sign else d_k * d_k1 > 0
+        return 0.5 * (d_k + d_k1) if always_mean or same else 0.0
+
+    return via
+
+
+def _line(count=lambda x: int(np.floor(x + 1e-9))):
+    def line(start, goal, resolution):
+        a, b = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+        n = max(1, count(np.linalg.norm(b - a) / resolution))
+        return a + (np.arange(n + 1) / n)[:, None] * (b - a)
+
+    return line
+
+
+def _peak_speed(boundary=VB, use_abs=True, factors=None):
+    def peak(start, goal, t1, profile):
+        d = np.subtract(goal, start, dtype=float)
+        d = np.abs(d) if use_abs else d
+        f, g = (factors or {"cubic": (1.5, 0.5), "quintic": (15 / 8, 7 / 8)})[profile]
+        return float(f * d[np.abs(d) >= 1].max() / t1 - g * boundary)
+
+    return peak
+
+
+def _t1_for_peak(cap=True, one_degree=True):
+    def t1(start, goal, v_peak, profile):
+        d = np.abs(np.subtract(goal, start, dtype=float))
+        moving = d[d >= 1.0] if one_degree else d
+        f, g = {"cubic": (1.5, 0.5), "quintic": (15 / 8, 7 / 8)}[profile]
+        best = f * moving.max() / (v_peak + g * VB)
+        return float(min(best, moving.min() / V_MIN) if cap else best)
+
+    return t1
+
+
+def _slots(floor=True):
+    def slots(q0, q1, t1, k, offset):
+        direction = np.sign(q1 - q0)
+        _, c1, c2, c3 = _cubic(q0, q1, direction * VB, direction * VB, t1)
+        t = (np.arange(k) + offset) * t1 / k
+        v = c1 + 2 * c2 * t + 3 * c3 * t**2
+        return np.where(direction * v < V_MIN, direction * V_MIN, v) if floor else v
+
+    return slots
+
+
+def _fit(keep=lambda p: p >= 8):
+    def fit(pwm, velocity):
+        p, v = np.asarray(pwm, dtype=float), np.asarray(velocity, dtype=float)
+        return [float(x) for x in np.polyfit(p[keep(p)], v[keep(p)], 1)]
+
+    return fit
+
+
+SERVO = EXERCISES["pwm"].parameters.default
+#: Answers right but for one rule, and the rule whose visible case each must fail.
+BREAKS_ONE_RULE = [
+    ("cubic-peak", _cubic_peak(vertex_anywhere=True), None, "at an end when a(t) = 0 is outside"),
+    ("cubic-peak", _cubic_peak(signed=True), None, "backwards: the largest size"),
+    ("pwm", _pwm(SERVO, floor=False), SERVO, "never below 8"),
+    ("pwm", _pwm(SERVO, mirror=False), SERVO, "the mirror line"),
+    ("via", _via(always_mean=True), None, "change of sign"),
+    ("via", _via(zero_has_sign=True), None, "resting"),
+    ("line", _line(count=lambda x: int(round(x))), None, "rounded down"),
+    ("line", _line(count=lambda x: int(np.floor(x - 1e-9))), None, "exact lengths"),
+    ("peak-speed", _peak_speed(boundary=0.0), None, "the boundary speed"),
+    ("peak-speed", _peak_speed(use_abs=False), None, "backwards"),
+    ("peak-speed", _peak_speed(factors={"cubic": (1.5, 0.5), "quintic": (1.5, 0.5)}), None, "the quintic"),
+    ("t1-for-peak", _t1_for_peak(cap=False), EXERCISES["t1-for-peak"].parameters.default, "at most t1,max"),
+    ("t1-for-peak", _t1_for_peak(one_degree=False), EXERCISES["t1-for-peak"].parameters.default, "less than 1°"),
+    ("slot-velocities", _slots(floor=False), None, "the midpoint"),
+    ("fit-line", _fit(keep=lambda p: p >= 0), EXERCISES["fit-line"].parameters.default, "the dead band"),
+    ("fit-line", _fit(keep=lambda p: np.abs(p) >= 8), EXERCISES["fit-line"].parameters.default, "forward only"),
+]
+
+
+@pytest.mark.parametrize("key, answer, parameters, rule", BREAKS_ONE_RULE,
+                         ids=[f"{k}-{r}" for k, _, _, r in BREAKS_ONE_RULE])
+def test_an_answer_that_breaks_one_rule_fails_the_visible_case_of_that_rule(key, answer, parameters, rule):
+    assert rule in _failed_rules(key, answer, parameters)
+
+
+def test_the_right_answers_pass_every_visible_case():
+    for key, answer, parameters in (("cubic-peak", _cubic_peak(), None), ("pwm", _pwm(SERVO), SERVO),
+                                    ("via", _via(), None), ("line", _line(), None), ("peak-speed", _peak_speed(), None),
+                                    ("t1-for-peak", _t1_for_peak(), EXERCISES["t1-for-peak"].parameters.default),
+                                    ("slot-velocities", _slots(), None),
+                                    ("fit-line", _fit(), EXERCISES["fit-line"].parameters.default)):
+        assert _failed_rules(key, answer, parameters) == set(), key
+
+
+def test_the_schedules_to_read_are_each_explained_by_one_k():
+    from morolab.grading.sets_design import _explained_by_one_k
+
+    choices = [(0.0, 10.0, "cubic", 25.0, 10, 0.3), (0.0, 40.0, "quintic", 22.0, 7, 1.2),
+               (10.0, 70.0, "cubic", 0.0, 12, 2.0), (30.0, -20.0, "quintic", 15.0, 5, 1.5),
+               (0.0, 30.0, "cubic", 25.0, 16, 1.05)]
+    assert all(_explained_by_one_k(*c) for c in choices)
+
+
+# ---- criteria: E5 judged on three, each against the reference ----------------------------------
+def _first_attempt(backend, targets, floor_pwm, lead):
+    """Every joint at the floor towards the next point, all stopped when the longest arrives."""
+    targets, floor = np.asarray(targets, dtype=float), np.asarray(floor_pwm)
+    for target in targets[1:]:
+        way = target - backend.angles()
+        longest = int(np.argmax(np.abs(way)))
+        if abs(way[longest]) < 1:
+            continue
+        backend.send((np.sign(way) * floor).astype(int))
+        while backend.now() < 50 and np.sign(way[longest]) * (target[longest] - backend.angles()[longest]) > 0:
+            backend.wait(0.01)
+        backend.send([0] * len(floor))
+    backend.wait(0.3)
+
+
+def test_a_first_stepping_attempt_earns_part_of_each_criterion_it_nearly_meets():
+    report = ml.grading.check("stepping", _first_attempt)
+    (case,) = report.cases
+    assert 0 < report.earned < report.points and 0 < case.score < 1
+    assert round(report.earned, 1) == 1.5  # the README's figure for the paper's line (motor seed 0)
+    assert [p["criterion"] for p in case.parts] == ["final error", "line deviation", "stops"]
+    assert all(0 < p["score"] < 1 for p in case.parts), case.parts
+    assert "full marks up to" in case.parts[0]["message"]
+
+
+def test_a_stepping_line_that_never_moves_earns_no_criterion():
+    report = ml.grading.check("stepping", lambda backend, targets, floor_pwm, lead: backend.wait(0.5))
+    assert report.earned == 0 and all(p["score"] == 0 for p in report.cases[0].parts)
+    assert "of the way along the line" in report.cases[0].parts[1]["message"]
+
+
+def test_an_assignment_states_criteria_weights_and_they_change_the_score():
+    spec = {"name": "E5w", "exercise": [{"key": "stepping", "criteria": {"final error": 0, "stops": 3}}]}
+    a = Assignment.from_dict(spec)
+    assert a.items[0].criteria_weights == {"final error": 0.0, "line deviation": 1.0, "stops": 3.0}
+    assert load_assignment("E5").items[0].criteria_weights == {"final error": 2.0, "line deviation": 1.0, "stops": 1.0}
+    for bad, said in (({"final errors": 1}, "has no criterion 'final errors'"), ({"stops": -1}, "a number >= 0"),
+                      ({"final error": 0, "line deviation": 0, "stops": 0}, "at least one criterion")):
+        with pytest.raises(ml.InvalidInputError, match=said):
+            Assignment.from_dict({"name": "x", "exercise": [{"key": "stepping", "criteria": bad}]})
+    with pytest.raises(ml.InvalidInputError, match="not judged on criteria"):
+        Assignment.from_dict({"name": "x", "exercise": [{"key": "cubic", "criteria": {"x": 1}}]})
+
+
+# ---- rubrics and hand-given points -------------------------------------------------------------
+def test_a_rubric_is_checked_and_shown_with_the_points_given():
+    rubric = [{"points": 2, "for": "the lags"}, {"points": 1, "for": "a remedy"}]
+    a = Assignment.from_dict({"name": "ps", "exercise": [{"key": "overshoot", "rubric": rubric}]})
+    assert a.items[0].rubric == ((2.0, "the lags"), (1.0, "a remedy"))
+    for bad, said in (([{"points": 1, "for": "x"}], "add up to 1, but the exercise is worth 3"),
+                      ([{"points": 3}], r"needs points \(a number\) and for"), ("two lags", "a rubric is a list")):
+        with pytest.raises(ml.InvalidInputError, match=said):
+            Assignment.from_dict({"name": "ps", "exercise": [{"key": "overshoot", "rubric": bad}]})
+    with pytest.raises(ml.InvalidInputError, match="a rubric is for a manual exercise"):
+        Assignment.from_dict({"name": "ps", "exercise": [{"key": "cubic", "rubric": rubric}]})
+    assert sum(p for p, _ in ASSIGNMENTS["E6"].items[0].rubric) == EXERCISES["overshoot"].points
+
+
+def _e6_result(student="s1"):
+    return {"student": student, "assignment": "E6", "notebook": "E6.ipynb", "score": 0.0, "possible": 0.0,
+            "manual": 3.0, "manual_earned": None, "problems": [], "flags": [], "answers": {"overshoot": "It coasts."},
+            "exercises": [{"key": "overshoot", "title": "Why", "points": 3.0, "earned": 0.0, "kind": "manual",
+                           "cases": [], "note": "graded by hand", "rubric": [[1.0, "the lags"], [2.0, "a remedy"]]}]}
+
+
+def test_hand_given_points_go_into_the_csv_row_and_the_feedback(tmp_path):
+    scores = tmp_path / "scores.csv"
+    scores.write_text("student,overshoot,comment\ns1,2.5,Name the second lag too.\n", encoding="utf-8")
+    before = _e6_result()
+    header = ["overshoot"]
+    assert csv_row(before, header)[2:6] == [0.0, 3.0, "", ""]  # score, possible, overshoot (to grade), manual_points
+    read = read_manual(scores)
+    check_manual(scores, read, {("s1", "E6"): ASSIGNMENTS["E6"]})
+    apply_manual([before], read)
+    assert csv_row(before, header)[2:6] == [2.5, 3.0, 2.5, 2.5]
+    text = feedback_text(before)
+    assert "Score: **2.5 / 3** (2.5 of 3 given by hand)" in text and "2.5 / 3, graded by hand" in text
+    assert "- 1 point for the lags" in text and "- 2 points for a remedy" in text
+    assert "Your instructor's comment: Name the second lag too." in text and "> It coasts." in text
+
+
+@pytest.mark.parametrize("content, said", [
+    ("name,overshoot\ns1,1\n", "needs a column 'student'"),
+    ("student,overshot\ns1,1\n", "has a column 'overshot', which is no exercise"),
+    ("student,cubic\ns1,1\n", "'cubic', which is graded by its cases, not by hand"),
+    ("student,overshoot\ns1,lots\n", "row 2 gives overshoot 'lots': give a number"),
+    ("student,overshoot\ns1,nan\n", "give a number of points"),
+    ("student,overshoot\ns1,4\n", "row 2 gives s1 4 points for overshoot, which is worth 3"),
+    ("student,overshoot\ns1,-1\n", "gives s1 -1 points for overshoot"),
+    ("student,overshoot\nzed,1\n", "zed has no hand-in among these notebooks"),
+    ("student,overshoot\ns1,1\ns1,2\n", "gives s1 twice"),
+])
+def test_a_bad_manual_file_is_refused_with_one_line(tmp_path, content, said):
+    scores = tmp_path / "scores.csv"
+    scores.write_text(content, encoding="utf-8")
+    with pytest.raises(ml.InvalidInputError, match=said) as err:
+        check_manual(scores, read_manual(scores), {("s1", "E6"): ASSIGNMENTS["E6"]})
+    assert "\n" not in str(err.value) and str(err.value).startswith("the manual scores scores.csv:")
+
+
+def test_a_manual_score_for_a_question_the_students_assignment_lacks_is_refused(tmp_path):
+    scores = tmp_path / "scores.csv"
+    scores.write_text("student,overshoot\ns1,1\n", encoding="utf-8")
+    with pytest.raises(ml.InvalidInputError, match="E1 has no such question"):
+        check_manual(scores, read_manual(scores), {("s1", "E1"): ASSIGNMENTS["E1"]})
+    (tmp_path / "junk.db").write_bytes(b"not a database at all" * 50)
+    with pytest.raises(ml.InvalidInputError, match="is not nbgrader's gradebook"):
+        read_manual(tmp_path / "junk.db")
+
+
+# ---- variants: each student's own numbers ------------------------------------------------------
+def test_variants_are_stable_per_student_and_differ_between_students():
+    for key in ("pwm", "stepping", "t1-for-peak", "sync-v-min", "fit-line"):
+        ex = EXERCISES[key]
+        one, again, other = (student_params(ex, s, True) for s in ("s001", "s001", "s002"))
+        assert one == again != other, key
+        assert sorted(one) == sorted(ex.parameters.default), key
+        assert student_params(ex, "s001", False) == ex.parameters.default
+    assert student_params(EXERCISES["fit-line"], "s9", True) == student_params(EXERCISES["trusted-from"], "s9", True)
+
+
+def test_the_grader_runs_a_notebook_with_its_students_numbers_and_says_when_they_were_others():
+    nb = nbformat.read(ROOT / "solutions" / "E2_pwm_via_line.ipynb", as_version=4)
+    mine = parameter_source([EXERCISES["pwm"]], {"pwm": student_params(EXERCISES["pwm"], "s1", True)}, own=True)
+    run, problem = run_with_parameters(nb, mine)
+    assert problem == "other" and sum(mine in c["source"] for c in run["cells"]) == 1
+    same, problem = run_with_parameters(run, mine)
+    assert problem == ""
+    nb.cells = [c for c in nb.cells if "SERVO = " not in c.source]
+    inserted, problem = run_with_parameters(nb, mine)
+    assert problem == "missing" and inserted["cells"][0]["source"] == mine
+
+
+def test_each_solutions_parameters_cell_holds_everyones_numbers():
+    for path in sorted((ROOT / "solutions").glob("*.ipynb")):
+        nb = nbformat.read(path, as_version=4)
+        a = ASSIGNMENTS[nb.metadata["morolab"]["assignment"]]
+        exercises = [i.exercise for i in a.items if i.exercise.parameters is not None]
+        cells = [c for c in nb.cells if c.metadata.get("morolab", {}).get("parameters")]
+        if not exercises:
+            assert cells == [], path.name
+            continue
+        expected = parameter_source(exercises, {e.key: e.parameters.default for e in exercises}, own=False)
+        assert [c.source for c in cells] == [expected], path.name
+        assert all(e.parameters.name in json.dumps(nb) for e in exercises)

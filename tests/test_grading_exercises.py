@@ -1,0 +1,248 @@
+"""Exercises that teach and grade fairly, through the real ``morolab grade`` command: a student's
+feedback names the hidden categories an answer failed and never a hidden input; E5's first
+attempt earns part of its criteria; ``--manual`` brings hand-given points into the CSV (and bad
+manual files are refused before anything is graded); each student is graded with their own
+numbers, which ``morolab exercises --roster`` writes into their copy, and a copy of a classmate's
+numbers fails."""
+
+import csv
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat
+import numpy as np
+import pytest
+
+import morolab as ml
+from morolab.grading import ASSIGNMENTS, EXERCISES
+from morolab.grading.cases import _local_call, run_case
+from morolab.grading.variants import parameter_source, student_params
+
+ROOT = Path(__file__).resolve().parents[1]
+
+needs_sandbox = pytest.mark.skipif(
+    ml.grading.protections() != [],
+    reason="needs every sandbox layer (bubblewrap, root): " + "; ".join(ml.grading.protections()),
+)
+
+
+def _morolab(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "morolab", *map(str, args)], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def _with(base, **functions):
+    """The notebook ``base`` with the cells defining ``functions`` (name -> source) replaced."""
+    nb = nbformat.read(base, as_version=4)
+    for cell in nb.cells:
+        for name, source in functions.items():
+            if cell.cell_type == "code" and cell.source.lstrip().startswith(f"def {name}("):
+                cell.source = source
+    return nb
+
+
+def _rows(path: Path) -> dict:
+    return {r["student"]: r for r in csv.DictReader(path.open(encoding="utf-8"))}
+
+
+# ---- feedback by category, never an input ------------------------------------------------------
+T1_ABS_ONLY = ("def t1_max(start, goal, v_min):\n"
+               "    return float(np.abs(np.subtract(goal, start)).min() / v_min)")
+
+
+def _hidden_inputs(function_source: str, name: str, key: str, assignment: str, seed: int) -> list:
+    """The hidden inputs a grading with ``seed`` gives exercise ``key`` of ``assignment``, found by
+    replaying the grader's draws with the same answer in this process."""
+    namespace = {"np": np}
+    exec(function_source, namespace)
+    ex = EXERCISES[key]
+    seen = []
+
+    def spy(*args, backend=None):
+        seen.append(args)
+        return _local_call(namespace[name], ex)(*args)
+
+    rng = np.random.default_rng(seed)
+    for item in ASSIGNMENTS[assignment].items:  # each exercise draws from its own generator, in order
+        case_rng = np.random.default_rng(rng.integers(2**32))
+        if item.key == key:
+            for case in ex.cases:
+                if case.hidden:
+                    run_case(case, spy, case_rng, case.weight)
+    return seen
+
+
+def _numbers(args) -> list[float]:
+    flat = []
+    for a in args:
+        flat += _numbers(a) if isinstance(a, (list, tuple)) else [a] if isinstance(a, float) else []
+    return flat
+
+
+@needs_sandbox
+def test_the_feedback_names_each_failed_category_and_no_hidden_input(tmp_path):
+    subs, feedback = tmp_path / "hand-ins", tmp_path / "feedback"
+    subs.mkdir()
+    nbformat.write(_with(ROOT / "solutions" / "E1_profiles_and_time.ipynb", t1_max=T1_ABS_ONLY), subs / "ada.ipynb")
+    proc = _morolab("grade", subs, "--assignment", "E1", "--feedback", feedback, "--csv", tmp_path / "g.csv",
+                    "--seed", "23", "--quiet", "-j", "1")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    text = (feedback / "ada" / "E1.md").read_text(encoding="utf-8")
+    assert "- FAILED: a joint that moves less than 1° is left out (the visible case 'a joint that moves 0.4° does " \
+           "not move, so it does not set the time' checks the same rule)" in text, text
+    assert "- passed: joints moving backwards count by their distance" in text
+    assert "- FAILED: a joint that moves 0.4° does not move, so it does not set the time — t1_max(" in text
+    hidden = _hidden_inputs(T1_ABS_ONLY, "t1_max", "t1-max", "E1", 23)
+    assert len(hidden) >= 3
+    shown = set(re.findall(r"-?\d+\.\d+", text))
+    for number in {x for args in hidden for x in _numbers(args)}:
+        assert not {repr(number), f"{number:g}", f"{number:.4g}", f"{round(number, 4)}"} & shown, number
+    summary = (feedback / "summary.md").read_text(encoding="utf-8")
+    assert "t1-max: a joint that moves less than 1° is left out (hidden)" in summary  # the instructor's view too
+
+
+# ---- E5: partial credit by criterion ------------------------------------------------------------
+FIRST_ATTEMPT = '''def stepping_line(backend, targets, floor_pwm, lead):
+    targets, floor = np.asarray(targets, dtype=float), np.asarray(floor_pwm)
+    for target in targets[1:]:
+        way = target - backend.angles()
+        longest = int(np.argmax(np.abs(way)))
+        if abs(way[longest]) < 1:
+            continue
+        backend.send((np.sign(way) * floor).astype(int))
+        while backend.now() < 50 and np.sign(way[longest]) * (target[longest] - backend.angles()[longest]) > 0:
+            backend.wait(0.01)
+        backend.send([0] * len(floor))
+    backend.wait(0.3)'''
+
+
+@needs_sandbox
+def test_a_first_stepping_attempt_earns_partial_credit_by_criterion(tmp_path):
+    subs, feedback = tmp_path / "hand-ins", tmp_path / "feedback"
+    subs.mkdir()
+    nbformat.write(_with(ROOT / "exercises" / "E5_stepping_line.ipynb", stepping_line=FIRST_ATTEMPT),
+                   subs / "first.ipynb")
+    nbformat.write(nbformat.read(ROOT / "solutions" / "E5_stepping_line.ipynb", as_version=4), subs / "right.ipynb")
+    proc = _morolab("grade", subs, "--assignment", "E5", "--json", "--feedback", feedback, "--seed", "3", "--quiet")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    by = {r["student"]: r for r in json.loads(proc.stdout)["results"]}
+    first, right = by["first"], by["right"]
+    assert right["score"] == right["possible"] == 4.0
+    assert 0 < first["score"] < 4.0, first
+    visible = first["exercises"][0]["cases"][0]
+    assert [p["criterion"] for p in visible["parts"]] == ["final error", "line deviation", "stops"]
+    assert 0 < visible["score"] < 1 and any(p["score"] > 0 for p in visible["parts"]), visible
+    text = (feedback / "first" / "E5.md").read_text(encoding="utf-8")
+    assert "PARTLY passed" in text and "final error" in text and "full marks up to" in text
+
+
+# ---- hand-given points --------------------------------------------------------------------------
+@needs_sandbox
+def test_manual_points_change_the_csv_and_bad_manual_files_are_refused_before_grading(tmp_path):
+    subs = tmp_path / "hand-ins"
+    subs.mkdir()
+    for student in ("s1", "s2"):
+        nbformat.write(nbformat.read(ROOT / "solutions" / "E6_overshoot.ipynb", as_version=4),
+                       subs / f"{student}.ipynb")
+    before, after, feedback = tmp_path / "before.csv", tmp_path / "after.csv", tmp_path / "feedback"
+    assert _morolab("grade", subs, "--csv", before, "--quiet").returncode == 0
+    rows = _rows(before)
+    assert (rows["s1"]["overshoot"], rows["s1"]["manual_points"], rows["s1"]["score"], rows["s1"]["possible"]) == (
+        "", "", "0.0", "3.0")
+    scores = tmp_path / "scores.csv"
+    scores.write_text("student,overshoot,overshoot comment\ns1,2.5,the remedy is missing\ns2,,\n", encoding="utf-8")
+    proc = _morolab("grade", subs, "--csv", after, "--manual", scores, "--feedback", feedback, "--quiet")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rows = _rows(after)
+    assert (rows["s1"]["overshoot"], rows["s1"]["manual_points"], rows["s1"]["score"], rows["s1"]["possible"]) == (
+        "2.5", "2.5", "2.5", "3.0")
+    assert (rows["s2"]["overshoot"], rows["s2"]["manual_points"]) == ("", "")  # not graded yet
+    text = (feedback / "s1" / "E6.md").read_text(encoding="utf-8")
+    assert "2.5 / 3, graded by hand" in text and "Rubric:" in text and "the remedy is missing" in text
+    bad = tmp_path / "bad.csv"
+    bad.write_text("student,overshoot\ns1,4\n", encoding="utf-8")
+    refused = _morolab("grade", subs, "--csv", tmp_path / "never.csv", "--manual", bad, "--quiet", timeout=120)
+    assert refused.returncode == 2 and len(refused.stderr.strip().splitlines()) == 1, refused.stderr
+    assert "gives s1 4 points for overshoot, which is worth 3" in refused.stderr
+    assert not (tmp_path / "never.csv").exists()  # refused before anything was graded
+
+
+# ---- variants: each student's own numbers --------------------------------------------------------
+def _pwm_typed_in(servo: dict) -> str:
+    """A velocity_to_pwm that types its servo's numbers in instead of reading SERVO."""
+    return (f"def velocity_to_pwm(v):\n    if v == 0:\n        return 0\n"
+            f"    pwm = int(np.floor(max((abs(v) - {servo['intercept']!r}) / {servo['slope']!r}, 0.0) + 0.5))\n"
+            f"    if abs(v) >= {servo['v_min']!r}:\n        pwm = max(pwm, 8)\n    return pwm if v > 0 else -pwm")
+
+
+def _solved_copy(copy: Path, solution: Path) -> nbformat.NotebookNode:
+    """A student's own copy with the answers filled in (their parameters cell kept)."""
+    mine, solved = nbformat.read(copy, as_version=4), nbformat.read(solution, as_version=4)
+    answers = {c.source.split("(")[0]: c.source for c in solved.cells if c.source.startswith("def ")}
+    for cell in mine.cells:
+        head = cell.source.split("(")[0]
+        if cell.source.startswith("def ") and head in answers:
+            cell.source = answers[head]
+    return mine
+
+
+@needs_sandbox
+def test_each_student_is_graded_with_their_own_numbers_and_a_copy_fails(tmp_path):
+    roster = tmp_path / "roster.csv"
+    roster.write_text("student,notebook\ns1,s1.ipynb\ns2,s2.ipynb\ns3,s3.ipynb\n", encoding="utf-8")
+    copies = tmp_path / "copies"
+    proc = _morolab("exercises", "--roster", roster, "--exercises", copies, "--solutions", ROOT / "solutions")
+    assert proc.returncode == 0, proc.stderr
+    servo = {s: student_params(EXERCISES["pwm"], s, True) for s in ("s1", "s2", "s3")}
+    assert len({json.dumps(v) for v in servo.values()}) == 3
+    for s in servo:  # each copy shows its student's own numbers
+        text = (copies / s / "E2_pwm_via_line.ipynb").read_text(encoding="utf-8")
+        assert json.dumps(servo[s]).replace('"', '\\"') in text and "YOUR CODE HERE" in text
+    subs = tmp_path / "hand-ins"
+    subs.mkdir()
+    solution = ROOT / "solutions" / "E2_pwm_via_line.ipynb"
+    nbformat.write(_solved_copy(copies / "s1" / "E2_pwm_via_line.ipynb", solution), subs / "s1.ipynb")  # reads SERVO
+    typed = _solved_copy(copies / "s2" / "E2_pwm_via_line.ipynb", solution)  # types s2's numbers in
+    for cell in typed.cells:
+        if cell.source.startswith("def velocity_to_pwm"):
+            cell.source = _pwm_typed_in(servo["s2"])
+    nbformat.write(typed, subs / "s2.ipynb")
+    nbformat.write(typed, subs / "s3.ipynb")  # s3 hands in s2's notebook
+    spec = tmp_path / "variants.json"
+    spec.write_text(json.dumps({"name": "E2v", "variants": True, "exercise": ["pwm", "via", "line"]}),
+                    encoding="utf-8")
+    out = tmp_path / "grades.csv"
+    proc = _morolab("grade", subs, "--roster", roster, "--assignment", spec, "--csv", out, "--json", "--seed", "9",
+                    "--quiet")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    by = {r["student"]: r for r in json.loads(proc.stdout)["results"]}
+    assert [by[s]["parameters"]["SERVO"] for s in ("s1", "s2", "s3")] == [servo["s1"], servo["s2"], servo["s3"]]
+    assert by["s1"]["score"] == by["s2"]["score"] == 5.0 and by["s1"]["flags"] == by["s2"]["flags"] == []
+    pwm = next(e for e in by["s3"]["exercises"] if e["key"] == "pwm")
+    assert pwm["earned"] < 1.0 and by["s3"]["score"] < 5.0, pwm
+    assert any("holds other numbers than s3's own" in f for f in by["s3"]["flags"]), by["s3"]["flags"]
+    assert any("identical answers from s2, s3" in line for line in json.loads(proc.stdout)["identical"])
+
+
+def test_the_roster_copies_are_the_student_copies_with_their_numbers(tmp_path):
+    roster = tmp_path / "roster.csv"
+    roster.write_text("student\nana\nbo\n", encoding="utf-8")
+    proc = _morolab("exercises", "--roster", roster, "--exercises", tmp_path / "out", "--solutions", ROOT / "solutions",
+                    timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    names = sorted(p.name for p in (ROOT / "solutions").glob("*.ipynb"))
+    for student in ("ana", "bo"):
+        assert sorted(p.name for p in (tmp_path / "out" / student).glob("*.ipynb")) == names
+        for name in names:
+            mine = nbformat.read(tmp_path / "out" / student / name, as_version=4)
+            blank = nbformat.read(ROOT / "exercises" / name, as_version=4)
+            assert len(mine.cells) == len(blank.cells)
+            a = ASSIGNMENTS[mine.metadata["morolab"]["assignment"]]
+            exercises = [i.exercise for i in a.items if i.exercise.parameters is not None]
+            own = parameter_source(exercises, {e.key: student_params(e, student, True) for e in exercises}, own=True)
+            for m, b in zip(mine.cells, blank.cells):
+                marked = m.metadata.get("morolab", {}).get("parameters")
+                assert m.source == (own if marked else b.source), (student, name)
