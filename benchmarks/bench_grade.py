@@ -1,11 +1,11 @@
 """Grading a class: 40 submissions graded by the real ``morolab grade`` command with ``-j 1`` and
 ``-j 2``; prints the wall time, seconds per notebook and the speed-up.
 
-The class cycles through every exercise set: each set's solution, its blank student copy, and
-(for E1) a notebook with an endless loop and one that kills its own process, so the figures
-include the sandbox restarts an instructor meets in a real batch.
+The class cycles through every exercise set (or those of ``--sets``): each set's solution, its
+blank student copy, and (for E1) a notebook with an endless loop and one that kills its own
+process, so the figures include the sandbox restarts an instructor meets in a real batch.
 
-Run: python benchmarks/bench_grade.py [--count 40] [--jobs 1 2]
+Run: python benchmarks/bench_grade.py [--count 40] [--jobs 1 2] [--sets E1 E2 ...]
 """
 
 from __future__ import annotations
@@ -23,10 +23,13 @@ import nbformat
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def write_class(folder: Path, count: int) -> list[Path]:
-    """``count`` submissions in ``folder``, cycling through solutions, blanks and troublemakers."""
+def write_class(folder: Path, count: int, sets=None) -> list[Path]:
+    """``count`` submissions in ``folder``, cycling through solutions, blanks and troublemakers
+    (of the exercise sets named in ``sets``, or all)."""
     kinds = []
     for solution in sorted((ROOT / "solutions").glob("*.ipynb")):
+        if sets and solution.stem.split("_")[0] not in sets:
+            continue
         kinds.append(nbformat.read(solution, as_version=4))
         kinds.append(nbformat.read(ROOT / "exercises" / solution.name, as_version=4))
     for trouble in ("while True:\n    pass", "import os\nos._exit(0)"):
@@ -58,12 +61,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--count", type=int, default=40)
     parser.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--sets", nargs="+", default=None, metavar="E1", help="only these exercise sets")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "submissions"
         folder.mkdir()
-        write_class(folder, args.count)
-        print(f"{args.count} submissions (solutions, blanks, a loop, a self-kill), morolab grade -j N:")
+        write_class(folder, args.count, args.sets)
+        which = ", ".join(args.sets) if args.sets else "every set"
+        print(f"{args.count} submissions of {which} (solutions, blanks, a loop, a self-kill), morolab grade -j N:")
         print(f"{'jobs':>5} {'wall s':>8} {'s / notebook':>13} {'speed-up':>9}")
         first = None
         for jobs in args.jobs:
