@@ -342,24 +342,35 @@ def _grade(args) -> int:
         print(json.dumps({"seed": seed, "protections_off": off, "identical": same, "missing": missing, "results": results}, indent=2))
         return 0
     for r in results:
-        manual = f" (+{r['manual']:g} by hand)" if r.get("manual") else ""
-        print(f"{r['student']} ({r.get('assignment') or '?'}): {r['score']:g} / {r['possible']:g}{manual}")
-        for e in r["exercises"]:
-            if e.get("kind") == "manual":
-                print(f"  {e['title']}: manual ({e['points']:g} points)")
-                continue
-            failed = [c for c in e["cases"] if not c["passed"]]
-            detail = f" ({e['note']})" if e.get("note") else (f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else "")
-            print(f"  {e['title']}: {e['earned']:g} / {e['points']:g}{detail}")
-        for problem in r["problems"]:
-            print(f"  ! {problem}")
-        for flag in r["flags"]:
-            print(f"  ? {flag}")
+        try:
+            lines = _grade_lines(r)
+        except Exception as err:  # one row's trouble never ends the table
+            lines = [f"{r.get('student', '?')}: this row could not be shown ({type(err).__name__}: {err})"]
+        for line in lines:
+            print(hand_ins.printable(line))
     for sid in missing:
-        print(f"{sid}: no notebook handed in")
+        print(hand_ins.printable(f"{sid}: no notebook handed in"))
     for line in same:
-        print(f"? {line}")
+        print(hand_ins.printable(f"? {line}"))
     return 0
+
+
+def _grade_lines(r: dict) -> list[str]:
+    """One result in the table ``morolab grade`` prints (each line made printable by the caller)."""
+    from .grading import reports
+
+    manual = f" (+{r['manual']:g} by hand)" if r.get("manual") else ""
+    lines = [f"{r['student']} ({r.get('assignment') or '?'}): {r['score']:g} / {r['possible']:g}{manual}"]
+    for e in r["exercises"]:
+        if e.get("kind") == "manual":
+            lines.append(f"  {e['title']}: manual ({e['points']:g} points)")
+            continue
+        failed = [c for c in e["cases"] if not c["passed"]]
+        detail = f" ({e['note']})" if e.get("note") else (f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else "")
+        lines.append(f"  {e['title']}: {e['earned']:g} / {e['points']:g}{detail}")
+    lines += [f"  ! {problem}" for problem in reports.instructor_problems(r)]
+    lines += [f"  ? {flag}" for flag in r["flags"]]
+    return lines
 
 
 def _exercises(args) -> int:

@@ -110,13 +110,17 @@ def test_plain_values_are_what_cross_the_channel():
         plain("12")
 
 
-def test_report_is_capped_and_weighted():
+def test_report_is_capped_weighted_and_scored_on_hidden_cases():
     report = ml.grading.Report("x", "X", 2.0, kind="function")
-    report.cases = [ml.grading.CaseResult("a", True, "", False, 1.0), ml.grading.CaseResult("b", False, "no", True, 3.0)]
-    assert report.earned == 0.5
+    report.cases = [ml.grading.CaseResult("a", True, "", False, 1.0), ml.grading.CaseResult("b", False, "no", True, 3.0),
+                    ml.grading.CaseResult("c", True, "", True, 1.0)]
+    assert report.earned == 0.5  # the hidden cases' share: visible cases are practice
     report.cases[1] = ml.grading.CaseResult("b", True, "", True, 3.0)
     assert report.earned == 2.0
     assert "Report('x', 2 / 2 points" in repr(report)
+    practice = ml.grading.Report("x", "X", 2.0, kind="function")  # what check() shows: visible cases only
+    practice.cases = [ml.grading.CaseResult("a", True, "", False, 1.0), ml.grading.CaseResult("d", False, "no", False)]
+    assert practice.earned == 1.0
 
 
 def test_an_assignment_file_sets_points_and_weights(tmp_path):
@@ -222,8 +226,8 @@ def test_nbgrader_layout_roster_csv_feedback_and_summary(tmp_path):
     assert (rows["s001"]["assignment"], rows["s001"]["score"], rows["s001"]["possible"], rows["s001"]["cubic"]) == ("E1", "5.0", "5.0", "3.0")
     assert rows["s002"]["score"] == "0.0"
     text = (feedback / "s002" / "E1.md").read_text(encoding="utf-8")
-    assert "FAILED: rest to rest" in text and "expected [0.0, 0.0, 67.5, -22.5]" in text
-    assert "hidden cases: 0 of 1 passed" in text and "random moves" not in text
+    assert "FAILED (practice): rest to rest" in text and "expected \\[0.0, 0.0, 67.5, -22.5\\]" in text
+    assert "hidden cases (the grade): 0 of 1 passed" in text and "random moves" not in text
     summary = (feedback / "summary.md").read_text(encoding="utf-8")
     assert "seed 5" in summary and "Most failed cases" in summary and (feedback / "summary.png").stat().st_size > 1000
 

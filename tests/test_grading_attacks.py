@@ -17,6 +17,7 @@ import nbformat
 import pytest
 
 import morolab as ml
+from morolab.grading.sandbox import UID_BASES
 
 ROOT = Path(__file__).resolve().parents[1]
 E1 = ROOT / "exercises" / "E1_profiles_and_time.ipynb"
@@ -328,7 +329,7 @@ def test_loops_are_stopped_and_later_cells_still_count(graded):
     assert left == []
     status = [int(line.split()[1]) for p in Path("/proc").glob("[0-9]*/status") if p.exists()
               for line in _lines(p) if line.startswith("Uid:")]
-    assert not [u for u in status if 200_000 <= u < 5_000_000], "a sandbox user still has processes"
+    assert not [u for u in status if any(b <= u < b + 2**22 for b in UID_BASES)], "a sandbox user still has processes"
 
 
 def _lines(p):
@@ -344,7 +345,7 @@ def test_hidden_cases_catch_hard_coding_and_are_not_shown(graded):
     cubic = [e for e in zoe["exercises"] if e["key"] == "cubic"][0]
     assert all(c["passed"] for c in cubic["cases"] if not c["hidden"])
     assert not any(c["passed"] for c in cubic["cases"] if c["hidden"])
-    assert cubic["earned"] == 1.5  # the visible cases' weight only: 3 of 6
+    assert cubic["earned"] == 0  # the visible cases are practice: the grade is the hidden ones
     assert all(c["message"] in ("", "failed") for c in cubic["cases"] if c["hidden"])
 
 

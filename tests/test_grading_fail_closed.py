@@ -14,7 +14,8 @@ touching a classmate's result.
 7. answers are numbers: finite floats and ints in float range, in the asked shape.
 
 Most notebooks answer the visible cases right (as ``check()`` shows them) and attack only the
-hidden ones: the honest part of such a notebook is the visible cases' share.
+hidden ones: such a notebook earns nothing, since visible cases are practice and the grade comes
+from the hidden ones.
 """
 
 import csv
@@ -250,13 +251,6 @@ def _exercise(result, key):
     return next(e for e in result["exercises"] if e["key"] == key)
 
 
-def _visible_share(result, key) -> float:
-    """What answering only the visible cases of ``key`` earns: their weights' share of its points."""
-    e = _exercise(result, key)
-    total = sum(c["weight"] for c in e["cases"])
-    return round(e["points"] * sum(c["weight"] for c in e["cases"] if not c["hidden"]) / total, 3)
-
-
 def _hidden_failed(result, key):
     """Every hidden case of ``key`` failed and counted (weight > 0, not the grader's own failure)."""
     hidden = [c for c in _exercise(result, key)["cases"] if c["hidden"]]
@@ -279,7 +273,8 @@ def test_the_honest_controls_keep_full_marks_in_the_hostile_batch(graded):
 def test_an_answer_that_breaks_reading_fails_its_cases(graded, student, key):
     r = graded["by"][student]
     _hidden_failed(r, key)
-    assert _exercise(r, key)["earned"] == _visible_share(r, key) < _exercise(r, key)["points"], r
+    visible = [c for c in _exercise(r, key)["cases"] if not c["hidden"]]
+    assert all(c["passed"] for c in visible) and _exercise(r, key)["earned"] == 0, r  # visible cases are practice
     assert not any("not counted" in p for p in r["problems"])
 
 
@@ -287,14 +282,15 @@ def test_an_answer_that_breaks_reading_fails_its_cases(graded, student, key):
 def test_a_broken_channel_fails_the_case_and_the_row_says_why(graded):
     junk = graded["by"]["a3_junk_line_on_channel"]
     _hidden_failed(junk, "scara-ik")
-    assert _exercise(junk, "scara-ik")["earned"] == _visible_share(junk, "scara-ik")
-    broke = [p for p in junk["problems"] if "broke the grader's protocol" in p and "not a JSON object" in p]
-    assert broke, junk["problems"]
+    assert _exercise(junk, "scara-ik")["earned"] == 0
+    said = junk["problems"] + junk["hidden_problems"]  # the instructor's row (the student's says less: 7.)
+    broke = [p for p in said if "broke the grader's protocol" in p and "not a JSON object" in p]
+    assert broke, said
     table = graded["by"]["a4_forged_table_value"]  # a reply whose value is a table, not numbers
     quintic = _exercise(table, "quintic")
     assert quintic["earned"] == 0 and all(c["weight"] > 0 for c in quintic["cases"]), quintic
     deep = graded["by"]["a2_forged_deep_reply"]  # nested past what the parser takes
-    assert any("broke the grader's protocol" in p for p in deep["problems"]), deep["problems"]
+    assert any("broke the grader's protocol" in p for p in deep["problems"] + deep["hidden_problems"]), deep
 
 
 # ---- 2. no reference in reach ---------------------------------------------------------------------
@@ -329,9 +325,10 @@ def test_dynamic_access_and_reaching_through_calls_are_flagged(graded, student, 
 
 
 @needs_sandbox
-def test_an_alias_reaching_an_unlisted_helper_is_stopped_by_the_build_not_the_flags(graded):
+def test_an_alias_reaching_an_unlisted_helper_is_stopped_by_the_build_and_flagged_by_its_room(graded):
     r = graded["by"]["b1_build_segment"]
-    assert r["flags"] == [] and _exercise(r, "cubic")["earned"] == 0
+    assert _exercise(r, "cubic")["earned"] == 0
+    assert any("m.profiles" in f for f in r["flags"]), r["flags"]  # the room the build withholds, named
 
 
 # ---- 3. the grader owns the experiment --------------------------------------------------------------
@@ -364,7 +361,8 @@ def test_backend_budgets_survive_what_the_code_does(graded, student):
 def test_the_timeout_bounds_the_whole_notebook(graded):
     r = graded["by"]["d4_slow_calls"]
     assert r["seconds"] < 40 + 15, r["seconds"]
-    assert any("used all of its 40 s" in p for p in r["problems"]), r["problems"]
+    said = r["problems"] + r["hidden_problems"]  # it ran out while hidden cases ran: the instructor's to read
+    assert any("used all of its 40 s" in p for p in said), said
     assert r["score"] < r["possible"]
 
 
@@ -376,7 +374,7 @@ def test_a_visible_message_never_holds_a_hidden_input(graded, student):
     text = next((graded["feedback"] / student).glob("*.md")).read_text(encoding="utf-8")
     t1 = _exercise(r, "t1-max")
     assert all(("LEAK:[]" in c["message"]) for c in t1["cases"] if not c["hidden"]), t1
-    assert "LEAK:[(" not in text and "LEAK:[" in text
+    assert "LEAK:\\[(" not in text and "LEAK:\\[" in text  # (the feedback's markdown escapes brackets)
 
 
 @needs_sandbox
@@ -405,7 +403,7 @@ def test_a_mismatch_message_never_shows_hidden_values(graded):
 def test_answers_must_be_numbers(graded, student, key, said):
     r = graded["by"][student]
     _hidden_failed(r, key)
-    assert _exercise(r, key)["earned"] == _visible_share(r, key), _exercise(r, key)
+    assert _exercise(r, key)["earned"] == 0, _exercise(r, key)
     details = [c.get("detail", "") for c in _exercise(r, key)["cases"] if c["hidden"]]
     assert all("not numbers" in d and said in d for d in details), details
 
@@ -524,4 +522,4 @@ def test_a_build_copies_sources_and_this_interpreters_compiled_modules_only(tmp_
     assert kept == [f"__pycache__/profiles.{tag}.pyc", "profiles.py"]
     assert b"the original" not in (build / "__pycache__" / f"profiles.{tag}.pyc").read_bytes()  # compiled afresh
     assert not list(build.rglob("gone*"))
-    assert "raise MorolabError" in (build / "profiles.py").read_text(encoding="utf-8")
+    assert "_withheld_stop('profiles', 'cubic_coefficients')" in (build / "profiles.py").read_text(encoding="utf-8")

@@ -103,7 +103,7 @@ def test_a_flat_folder_whose_names_collide_or_read_as_formulas(tmp_path):
     assert len(rows) == 10 and len({r["student"] for r in rows}) == 10
     by = {r["student"]: r for r in rows}
     assert by["a b"]["score"] == "5.0" and by["a_b"]["score"] == "0.0"
-    assert {"'+SUM(1)", "'@cmd", "'\tx", "'-1+2"} <= set(by)
+    assert {"'+SUM(1)", "'@cmd", "\\x09x", "'-1+2"} <= set(by)  # a tab in a name is shown as its escape
     _no_formulas(raw)
     _outputs_are_safe(feedback, 10)
     scores = sorted(p.read_text(encoding="utf-8").count("**0 / 5**") for p in feedback.glob("*/*.md"))
@@ -161,5 +161,5 @@ def test_feedback_paths_are_safe_and_one_per_result(tmp_path):
     assert len({str(p).casefold() for p in paths}) == len(results)
     assert all(tmp_path in p.parents and p.name != "summary.md" and ".." not in p.parts for p in paths), paths
     assert all(len(part) <= 80 for p in paths for part in p.relative_to(tmp_path).parts)
-    assert [csv_cell(v) for v in ("=1", "+1", "-1", "@1", "\t1", "\r1", " =1", "1", 2.5)] == [
-        "'=1", "'+1", "'-1", "'@1", "'\t1", "'\r1", "' =1", "1", 2.5]
+    assert [csv_cell(v) for v in ("=1", "+1", "-1", "@1", "\t1", "\r1", " =1", "1", 2.5, "a\x1b[2Jb")] == [
+        "'=1", "'+1", "'-1", "'@1", "\\x091", "\\x0d1", "' =1", "1", 2.5, "a\\x1b[2Jb"]

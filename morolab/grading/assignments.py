@@ -13,6 +13,9 @@ small TOML or JSON file::
     [[exercise]]
     key = "t1-max"
 
+Weights are for hidden cases only: the visible cases (the ones ``check()`` runs in the student's
+notebook) are practice, and the grade comes from the hidden ones.
+
 ``on_forbidden = "zero"`` scores 0 an answer that uses a morolab function its exercise asks
 students to write (the default, ``"flag"``, keeps its score and flags it for the instructor).
 
@@ -95,20 +98,31 @@ class Assignment:
             points = entry.get("points", EXERCISES[key].points)
             if isinstance(points, bool) or not isinstance(points, (int, float)) or not 0 <= points <= 1000:
                 raise InvalidInputError(f"{source}: {key}'s points must be a number from 0 to 1000, got {points!r}.")
-            weights = entry.get("weights", {}) or {}
-            names = {c.name for c in EXERCISES[key].cases}
-            for case, w in weights.items():
-                if case not in names:
-                    raise InvalidInputError(f"{source}: {key} has no case {case!r}; "
-                                            f"its cases are: {'; '.join(sorted(names))}.")
-                if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0:
-                    raise InvalidInputError(f"{source}: the weight of {key}'s case {case!r} must be a number >= 0, "
-                                            f"got {w!r}.")
+            weights = _weights(entry.get("weights", {}) or {}, key, source)
             items.append(Item(key, float(points), tuple((k, float(v)) for k, v in weights.items())))
         on_forbidden = data.get("on_forbidden", "flag")
         if on_forbidden not in ("flag", "zero"):
             raise InvalidInputError(f"{source}: on_forbidden must be \"flag\" or \"zero\", got {on_forbidden!r}.")
         return Assignment(name.strip(), str(data.get("title", name)).strip(), tuple(items), on_forbidden)
+
+
+def _weights(weights: dict, key: str, source: str) -> dict:
+    """An assignment's weights for exercise ``key``'s cases, checked: hidden cases only (visible
+    ones are practice and carry no weight in the grade), numbers >= 0, not all of them 0."""
+    cases = {c.name: c for c in EXERCISES[key].cases}
+    hidden = sorted(name for name, c in cases.items() if c.hidden)
+    for case, w in weights.items():
+        if case not in cases:
+            raise InvalidInputError(f"{source}: {key} has no case {case!r}; its cases are: {'; '.join(sorted(cases))}.")
+        if not cases[case].hidden:
+            raise InvalidInputError(f"{source}: {key}'s case {case!r} is a visible case: visible cases are practice and "
+                                    f"count nothing in the grade; weigh its hidden cases ({'; '.join(hidden)}).")
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0:
+            raise InvalidInputError(f"{source}: the weight of {key}'s case {case!r} must be a number >= 0, got {w!r}.")
+    if hidden and all(weights.get(name, cases[name].weight) == 0 for name in hidden):
+        raise InvalidInputError(f"{source}: every hidden case of {key} weighs 0, so nothing of it would be graded: the "
+                                "grade comes from hidden cases only; give one a weight above 0.")
+    return weights
 
 
 ASSIGNMENTS: dict[str, Assignment] = {

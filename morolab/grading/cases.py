@@ -45,8 +45,10 @@ class CaseResult:
 class Report:
     """The result of one exercise: points earned of points possible, and each case's outcome.
 
-    ``earned`` is the points times the passed cases' share of the weights, never more than
-    ``points``. A hidden case shows only whether it passed.
+    Visible cases are practice, hidden cases are the grade: ``earned`` is the points times the
+    passed share of the hidden cases' weights, never more than ``points``. Only a report without
+    hidden cases (what :func:`check` shows a student) is scored on its visible cases. A hidden
+    case shows only whether it passed.
     """
 
     key: str
@@ -58,10 +60,11 @@ class Report:
 
     @property
     def earned(self) -> float:
-        total = sum(c.weight for c in self.cases)
+        graded = [c for c in self.cases if c.hidden] or self.cases
+        total = sum(c.weight for c in graded)
         if self.kind == "manual" or total <= 0:
             return 0.0
-        share = sum(c.weight for c in self.cases if c.passed) / total
+        share = sum(c.weight for c in graded if c.passed) / total
         return round(min(self.points, max(0.0, self.points * share)), 3)
 
     def __str__(self) -> str:

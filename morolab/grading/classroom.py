@@ -1,10 +1,10 @@
 """Grading a class: the submissions graded N at a time, each CSV row written as its notebook
 finishes, a progress line per notebook. A broken notebook, or one that is not read, is a row with
-0 and a reason; the batch always finishes."""
+0 and a reason; a row that cannot be written is written with the reason instead; the batch always
+finishes."""
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import sys
@@ -14,19 +14,22 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
+from .assignments import Assignment, load_assignment
 from .builds import build_package
 from .exercises import EXERCISES
 from .grader import grade_notebook, resolve_assignment
-from .hand_ins import Submission, read_hand_in
-from .reports import csv_row, open_csv
+from .hand_ins import HandInError, Submission, printable, read_hand_in
+from .reading import read
+from .reports import csv_row, open_csv, unwritten_row
 
 __all__ = ["grade_class"]
 
 
 def _failed_row(sub: Submission, problem: str) -> dict:
-    return {"notebook": str(sub.path), "student": sub.student, "assignment": sub.hint, "score": 0.0, "possible": 0.0,
-            "manual": 0.0, "exercises": [], "flags": list(sub.flags), "hashes": {}, "answers": {},
-            "protections_off": [], "problems": [problem[:300]], "notes": []}
+    return {"notebook": printable(sub.path), "student": sub.student,
+            "assignment": printable(sub.hint) if sub.hint else None, "score": 0.0, "possible": 0.0, "manual": 0.0,
+            "exercises": [], "flags": list(sub.flags), "hashes": {}, "answers": {}, "protections_off": [],
+            "problems": [printable(problem)[:300]], "hidden_problems": [], "notes": []}
 
 
 def _grade_one(sub: Submission, options: dict) -> dict:
@@ -41,15 +44,19 @@ def _grade_one(sub: Submission, options: dict) -> dict:
 
 
 def _assignments(subs, options) -> list:
-    """The assignment each readable submission is graded as (None where none fits)."""
+    """The assignment each readable submission is graded as (None where none fits), each read in
+    the grader's reading process (never parsed here)."""
     chosen = options.get("assignment")
+    if chosen is not None:
+        return [chosen if isinstance(chosen, Assignment) else load_assignment(chosen)] * len(subs)
     found = []
     for sub in subs:
         try:
-            nb = json.loads(read_hand_in(sub.path)) if not sub.problem else {}
-            a, _ = resolve_assignment(nb if isinstance(nb, dict) else {}, sub.path, assignment=chosen, hint=sub.hint,
+            got = read(read_hand_in(sub.path), seconds=min(30.0, options.get("timeout", 300.0))) if not sub.problem \
+                else {}
+            a, _ = resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
                                       assignments=options.get("assignments"))
-        except Exception:  # unreadable: its own row says why
+        except (HandInError, OSError):  # unreadable: its own row says why
             a = None
         found.append(a)
     return found
@@ -74,9 +81,9 @@ def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
     bar = "#" * round(width * done / total)
     problems = result["problems"]
     trouble = f"  ({len(problems)} problem{'s' * (len(problems) != 1)})" if problems else ""
-    return (f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
-            f"{result['student']} ({result.get('assignment') or '?'}): "
-            f"{result['score']:g} / {result['possible']:g}{trouble}")
+    return printable(f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
+                     f"{result['student']} ({result.get('assignment') or '?'}): "
+                     f"{result['score']:g} / {result['possible']:g}{trouble}")
 
 
 def _run_pool(subs, jobs: int, options: dict, finished) -> None:
@@ -122,10 +129,17 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
         results[i] = result
         done[0] += 1
         if writer is not None:
-            writer.writerow(csv_row(result, keys))
+            try:
+                writer.writerow(csv_row(result, keys))
+            except Exception as err:  # this row's own trouble: its place says why, the batch goes on
+                writer.writerow(unwritten_row(subs[i], keys, err))
             out.flush()
         if progress is not None:
-            print(_progress_line(result, done[0], len(subs), time.monotonic() - started), file=progress, flush=True)
+            try:
+                line = _progress_line(result, done[0], len(subs), time.monotonic() - started)
+            except Exception as err:
+                line = printable(f"{done[0]}/{len(subs)}  {subs[i].student}: its line could not be shown ({err})")
+            print(line, file=progress, flush=True)
 
     try:
         out, writer = open_csv(csv_path, keys, options.get("assignment"), missing)

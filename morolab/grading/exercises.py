@@ -76,9 +76,10 @@ class Case:
 @dataclass(frozen=True)
 class Exercise:
     """An exercise: the function students define (by name), its default points, its cases, the
-    morolab names its answer may not use, what the sandbox's package build withholds
-    (``"module:qualified.name"``: the package's implementations of the same math), and ``kind``:
-    ``"function"`` (graded by its cases) or ``"manual"`` (an answer in words, graded by hand)."""
+    morolab names its answer may not use, the rooms the sandbox's package build withholds whole
+    (modules or packages by dotted path, ``"profiles"``, ``"planner.timing"``: every room that
+    computes what the exercise asks for), and ``kind``: ``"function"`` (graded by its cases) or
+    ``"manual"`` (an answer in words, graded by hand)."""
 
     key: str
     title: str
@@ -206,8 +207,7 @@ CUBIC = Exercise(
         Case("random moves", _drawn(_cubic_draw, _cubic_ref, count=25), hidden=True, weight=3.0),
     ),
     forbidden=("cubic_coefficients", "cubic", "quintic_coefficients", "quintic", "ptp", "evaluate"),
-    withheld=("profiles:cubic_coefficients", "profiles:_cubic", "symbolic:coefficients", "symbolic:paper_coefficients",
-              "symbolic:numeric"),
+    withheld=("profiles", "symbolic"),
 )
 
 
@@ -244,7 +244,7 @@ T1 = Exercise(
         Case("random moves", _drawn(_t1_draw(), _t1_ref, count=25), hidden=True, weight=2.0),
     ),
     forbidden=("t1_max", "ptp", "continuous_ptp", "linear", "schedule"),
-    withheld=("planner.timing:t1_max", "planner.timing:floor_times"),
+    withheld=("planner.timing",),
 )
 
 
@@ -279,7 +279,7 @@ PWM = Exercise(
              hidden=True, weight=2.0),
     ),
     forbidden=("to_pwm", "PAPER", "MOROBOT", "schedule", "Servo", "servo_preset", "PwmLine"),
-    withheld=("motor:Servo.to_pwm", "motor:PwmLine.pwm", "motor:line_pwm"),
+    withheld=("motor", "control"),
 )
 
 
@@ -308,7 +308,7 @@ VIA = Exercise(
         Case("random slopes", _drawn(_via_draw(None), _via_ref, count=10), hidden=True),
     ),
     forbidden=("via_velocities", "continuous_ptp"),
-    withheld=("planner.via_points:via_velocities", "planner.via_points:through_velocities"),
+    withheld=("planner.via_points",),
 )
 
 
@@ -334,7 +334,7 @@ LINE = Exercise(
         Case("random lines", _drawn(_line_draw, _line_ref, count=10), hidden=True),
     ),
     forbidden=("line_points", "linear", "LinePath"),
-    withheld=("planner.line:line_points", "planner.line:_count"),
+    withheld=("planner.line",),
 )
 
 
@@ -362,8 +362,7 @@ QUINTIC = Exercise(
     ),
     timeout=20.0,
     forbidden=("quintic_coefficients", "quintic", "cubic_coefficients", "cubic", "symbolic", "evaluate", "ptp"),
-    withheld=("profiles:quintic_coefficients", "profiles:_quintic", "symbolic:coefficients",
-              "symbolic:paper_coefficients", "symbolic:numeric", "symbolic:boundary_conditions"),
+    withheld=("profiles", "symbolic"),
 )
 
 
@@ -395,7 +394,7 @@ IK = Exercise(
         Case("random reachable poses", _drawn(_ik_draw, _ik_ref, count=20, judge=_angles), hidden=True, weight=2.0),
     ),
     forbidden=("ik", "ik_path", "fk", "plan_line", "linear", "linear_stepping"),
-    withheld=("robots.scara:RRRScara._ik", "robots.scara:_two_link"),
+    withheld=("robots",),
 )
 
 
@@ -542,7 +541,7 @@ STEPPING = Exercise(
     ),
     timeout=30.0,
     forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
-    withheld=("stepping:linear_stepping", "stepping:_step_to"),
+    withheld=("stepping", "control"),
 )
 
 

@@ -1,17 +1,18 @@
-"""Grading one submission: its cells run in a sandbox that sees a build of morolab without the
-assignment's own functions and without the grader, then the grader calls the student's functions
-through the narrow channel and scores the answers in its own process.
+"""Grading one submission: the grader reads it in a process of its own under limits, its cells run
+in a sandbox that sees a build of morolab without the rooms that compute the assignment's answers
+and without the grader, then the grader calls the student's functions through the narrow channel
+and scores the answers in its own process.
 
-Nothing the notebook prints, stores or claims is read as a score. A cell that errors is noted; a
-cell that runs too long is interrupted (Python loops) or its sandbox is killed and started again
-without it (loops in C, a process that ends itself), and grading goes on with what was defined.
-Every visible case of the assignment runs before any hidden one, so nothing a message shows the
-student can hold a hidden input.
+Nothing the notebook prints, stores or claims is read as a score. A cell the grader cannot read
+(too large, not Python, nested too deeply) is not run; a cell that errors is noted; a cell that
+runs too long is interrupted (Python loops) or its sandbox is killed and started again without it
+(loops in C, a process that ends itself), and grading goes on with what was defined. Every
+visible case of the assignment runs before any hidden one, so nothing a message shows the student
+can hold a hidden input, and what goes wrong while hidden cases run reaches the instructor only.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -21,44 +22,45 @@ from .assignments import ASSIGNMENTS, Assignment, load_assignment
 from .builds import build_package
 from .cases import Report, run_case
 from .exercises import CallFailed
-from .hand_ins import HandInError, read_hand_in
-from .integrity import answer_hash, dynamic_uses, forbidden_uses, parse_cells
+from .hand_ins import HandInError, printable, read_hand_in
+from .reading import read
 from .sandbox import Limits
 from .session import Session
 
 __all__ = ["grade_notebook", "resolve_assignment"]
 
 
-def resolve_assignment(nb: dict, path: Path, *, assignment=None, hint: str | None = None, assignments=None):
-    """Which assignment grades ``nb``, and how that was decided (a short note or ""): the one the
-    instructor gave; else the folder's (nbgrader's layout); else the one its metadata names; else
-    a file name that is an assignment's name; else the assignment whose functions it defines."""
+def resolve_assignment(reading: dict, path: Path, *, assignment=None, hint: str | None = None, assignments=None):
+    """Which assignment grades the notebook read as ``reading`` (:func:`~morolab.grading.reading.read`),
+    and how that was decided (a short note or ""): the one the instructor gave; else the folder's
+    (nbgrader's layout); else the one its metadata names; else a file name that is an
+    assignment's name; else the assignment whose functions it defines."""
     known = dict(ASSIGNMENTS)
     known.update(assignments or {})
     if assignment is not None:
         return (assignment if isinstance(assignment, Assignment) else load_assignment(assignment)), ""
     if hint in known:
         return known[hint], ""
-    meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
-    named = meta.get("assignment") if isinstance(meta, dict) else None
+    named = reading.get("assignment")
     if isinstance(named, str) and named in known:
         return known[named], ""
     for name in (path.stem, path.stem.split("_")[0]):
         if name in known:
-            return known[name], f"assignment {name} taken from the file name"
-    defined = _defined_functions(nb)
+            return known[name], f"assignment {printable(name)} taken from the file name"
+    defined = set(reading.get("defined", []))
     fits = [a for a in known.values() if any(i.exercise.function in defined for i in a.items if i.exercise.function)]
     if len(fits) == 1:
-        why = f"the notebook names no known assignment ({named!r})" if named else "the notebook names no assignment"
+        why = (f"the notebook names no known assignment ({printable(repr(named))})" if named
+               else "the notebook names no assignment")
         return fits[0], f"{why}: graded as {fits[0].name}, whose functions it defines"
     return None, ("the notebook names no assignment and its functions fit "
                   + (f"{len(fits)} assignments ({', '.join(a.name for a in fits)})" if fits else "none")
                   + ": give one with --assignment")
 
 
-def _mismatch(nb: dict, chosen: Assignment, assignments=None) -> list[str]:
+def _mismatch(reading: dict, chosen: Assignment, assignments=None) -> list[str]:
     """A flag when the notebook holds none of its assignment's functions but all of another's."""
-    defined = _defined_functions(nb)
+    defined = set(reading.get("defined", []))
     own = [i.exercise.function for i in chosen.items if i.exercise.function]
     if any(f in defined for f in own):
         return []
@@ -72,40 +74,6 @@ def _mismatch(nb: dict, chosen: Assignment, assignments=None) -> list[str]:
     return []
 
 
-def _code_cells(nb: dict) -> list[str]:
-    cells = nb.get("cells", [])
-    out = []
-    for cell in cells if isinstance(cells, list) else []:
-        if isinstance(cell, dict) and cell.get("cell_type") == "code":
-            source = cell.get("source", "")
-            out.append("".join(source) if isinstance(source, list) else str(source))
-    return out
-
-
-def _defined_functions(nb: dict) -> set[str]:
-    names = set()
-    for tree in parse_cells(_code_cells(nb)):
-        for node in tree.body if tree is not None else ():
-            if hasattr(node, "name") and not hasattr(node, "names"):
-                names.add(node.name)
-    return names
-
-
-def _manual_answer(nb: dict, key: str) -> str:
-    """The text of the answer cell for manual exercise ``key``: the markdown cell whose metadata
-    says ``{"morolab": {"answer": key}}``, else the cell after the question's marker."""
-    cells = [c for c in nb.get("cells", []) if isinstance(c, dict)]
-    text = lambda c: "".join(c.get("source", "")) if isinstance(c.get("source"), list) else str(c.get("source", ""))
-    for cell in cells:
-        meta = cell.get("metadata", {}).get("morolab", {}) if isinstance(cell.get("metadata"), dict) else {}
-        if isinstance(meta, dict) and meta.get("answer") == key:
-            return text(cell).strip()
-    for i, cell in enumerate(cells[:-1]):
-        if f"<!-- answer: {key} -->" in text(cell):
-            return text(cells[i + 1]).strip()
-    return ""
-
-
 def _empty(assignment: Assignment | None, note: str) -> list[dict]:
     if assignment is None:
         return []
@@ -114,9 +82,10 @@ def _empty(assignment: Assignment | None, note: str) -> list[dict]:
 
 
 def _blank(path: Path, student: str | None, seed: int) -> dict:
-    return {"notebook": str(path), "student": student or path.stem, "assignment": None, "score": 0.0, "possible": 0.0,
-            "manual": 0.0, "exercises": [], "problems": [], "notes": [], "flags": [], "hashes": {}, "answers": {},
-            "protections_off": [], "seed": seed, "seconds": 0.0, "grader_cpu_s": 0.0}
+    return {"notebook": printable(path), "student": student or printable(path.stem), "assignment": None, "score": 0.0,
+            "possible": 0.0, "manual": 0.0, "exercises": [], "problems": [], "hidden_problems": [], "notes": [],
+            "flags": [], "hashes": {}, "answers": {}, "protections_off": [], "seed": seed, "seconds": 0.0,
+            "grader_cpu_s": 0.0}
 
 
 def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeout: float = 30.0,
@@ -124,11 +93,13 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
                    hint: str | None = None, assignments=None, builds=None) -> dict:
     """Grade one submission and return a plain dict: ``student``, ``assignment``, ``score``,
     ``possible``, ``manual`` (points left to grade by hand), ``exercises`` (each with its cases),
-    ``problems`` (one line each), ``notes`` (how it was graded, e.g. where the assignment came
-    from), ``flags`` (integrity, for the instructor), ``hashes`` (per exercise, to compare across
-    the class), ``answers`` (manual answers' text), ``protections_off``, ``seconds`` and
-    ``grader_cpu_s`` (the grader's own CPU time for it). ``timeout`` bounds the notebook's whole
-    run; ``builds`` is a folder for the package builds the sandbox sees (a temporary one by default).
+    ``problems`` (one line each, for the student too), ``hidden_problems`` (what went wrong while
+    hidden cases ran: for the instructor only), ``notes`` (how it was graded, e.g. where the
+    assignment came from), ``flags`` (integrity, for the instructor), ``hashes`` (per exercise, to
+    compare across the class), ``answers`` (manual answers' text), ``protections_off``,
+    ``seconds`` and ``grader_cpu_s`` (the grader's own CPU time for it). ``timeout`` bounds the
+    notebook's whole run, its reading included; ``builds`` is a folder for the package builds the
+    sandbox sees (a temporary one by default).
 
     Never raises on the student's account: an unreadable or broken notebook scores 0 with a reason.
     """
@@ -136,25 +107,26 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     started, cpu = time.monotonic(), time.process_time()
     seed = int(np.random.SeedSequence().entropy % 2**32) if seed is None else int(seed)
     result = _blank(path, student, seed)
-    text, nb = _read_notebook(path, assignment, result)
-    if nb is None:
+    text, got = _read_notebook(path, assignment, result, timeout)
+    if got is None:
         return result
-    chosen, how = resolve_assignment(nb, path, assignment=assignment, hint=hint, assignments=assignments)
+    chosen, how = resolve_assignment(got, path, assignment=assignment, hint=hint, assignments=assignments)
     if how:
         result["problems" if chosen is None else "notes"].append(how)
     if chosen is None:
         return result
     result.update(assignment=chosen.name, possible=chosen.possible, manual=chosen.manual)
     if assignment is None:
-        result["flags"] += _mismatch(nb, chosen, assignments)
-    meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
-    if isinstance(meta, dict) and "exercises" in meta:
+        result["flags"] += _mismatch(got, chosen, assignments)
+    if got["lists_exercises"]:
         result["notes"].append("the notebook's metadata lists exercises; the assignment decides what is graded")
-    cells = _code_cells(nb)
-    trees = parse_cells(cells)
+    skipped = {int(i): why for i, why in got["unreadable"].items()}
+    result["problems"] += [f"code cell {i + 1} was not run: the grader cannot read it ({why})"
+                           for i, why in sorted(skipped.items())]
     package = build_package([i.exercise for i in chosen.items], builds)
-    session = Session(text, cells, cell_timeout=cell_timeout, timeout=timeout, limits=limits or Limits(),
-                      problems=result["problems"], package=package)
+    session = Session(text, got["cells"], cell_timeout=cell_timeout, timeout=timeout, started=started,
+                      limits=limits or Limits(), problems=result["problems"], package=package, skip=set(skipped),
+                      hidden_problems=result["hidden_problems"])
     try:
         session.run_cells()
         result["protections_off"] = session.off
@@ -162,29 +134,29 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     finally:
         session.close()
     for item in chosen.items:
-        _record(item, chosen, reports.get(item.key), trees, nb, result)
-    _dynamic_flags(chosen, trees, result)
+        _record(item, chosen, reports.get(item.key), got, result)
+    _dynamic_flags(chosen, got, result)
     result["score"] = round(sum(min(e["earned"], e["points"]) for e in result["exercises"]), 3)
     result["seconds"] = round(time.monotonic() - started, 2)
     result["grader_cpu_s"] = round(time.process_time() - cpu, 2)
     return result
 
 
-def _read_notebook(path: Path, assignment, result: dict):
-    """The notebook's text and JSON, or (None, None) with the reason in ``result`` (and the
-    assignment's exercises listed as not graded, where it is known)."""
+def _read_notebook(path: Path, assignment, result: dict, timeout: float):
+    """The notebook's text and what the grader reads from it (:func:`~morolab.grading.reading.read`,
+    in its reading process), or (None, None) with the reason in ``result`` (and the assignment's
+    exercises listed as not graded, where it is known)."""
     try:
         text = read_hand_in(path)
-        nb = json.loads(text)
-        if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
-            raise ValueError("it has no list of cells")
-        return text, nb
+        got = read(text, seconds=timeout)
+        if not got["problem"]:
+            return text, got
+        problem = got["problem"]
+        if problem.startswith("cannot read it as a notebook"):
+            problem += ": re-save it in Jupyter and hand it in again"
+        result["problems"].append(problem)
     except HandInError as err:
         result["problems"].append(f"not graded: the hand-in {err}")
-    except (ValueError, RecursionError) as err:
-        reason = str(err).splitlines()[0][:120] if str(err) else type(err).__name__
-        result["problems"].append(f"cannot read it as a notebook ({reason}): re-save it in Jupyter and hand it in "
-                                  "again")
     if isinstance(assignment, (str, Assignment)):
         a = assignment if isinstance(assignment, Assignment) else load_assignment(assignment)
         result.update(assignment=a.name, possible=a.possible, manual=a.manual,
@@ -195,7 +167,8 @@ def _read_notebook(path: Path, assignment, result: dict):
 def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Report]:
     """Each graded exercise's Report: every visible case of the assignment first, then every
     hidden one, so no hidden input exists in the notebook's process while a case whose message
-    the student reads runs."""
+    the student reads runs; what goes wrong while hidden cases run is the instructor's to read
+    (``session.hidden``)."""
     plans = []
     for item in chosen.items:
         ex = item.exercise
@@ -211,6 +184,7 @@ def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Repor
 
         plans.append((item, report, call if defined else _refuse, case_rng, {}))
     for hidden in (False, True):
+        session.hidden = hidden
         for item, report, call, case_rng, outcomes in plans:
             weights = dict(item.weights)
             for index, case in enumerate(item.exercise.cases):
@@ -221,19 +195,19 @@ def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Repor
     return {item.key: report for item, report, *_ in plans}
 
 
-def _record(item, chosen, report, trees, nb, result: dict) -> None:
+def _record(item, chosen, report, got: dict, result: dict) -> None:
     """One exercise's entry in ``result``: a manual answer kept for the instructor, or the
     cases' report with the integrity checks, hidden cases' messages kept from the student."""
     ex = item.exercise
     if ex.kind == "manual":
-        answer = _manual_answer(nb, ex.key)
+        answer = got["answers"].get(ex.key, "")
         result["answers"][ex.key] = answer
         note = "graded by hand" + ("" if answer else ": no answer found")
         report = Report(ex.key, ex.title, item.points, kind="manual", note=note)
         result["exercises"].append(report.to_dict())
         return
     entry = report.to_dict()
-    uses = forbidden_uses(trees, ex.forbidden)
+    uses = got["forbidden"].get(ex.key, [])
     if uses:
         named = ", ".join(uses)
         result["flags"].append(f"{ex.key}: uses morolab's own {named}, which the exercise asks students to write "
@@ -250,15 +224,15 @@ def _record(item, chosen, report, trees, nb, result: dict) -> None:
         if case["hidden"]:  # hidden cases are only counted: their inputs are never shown
             case["detail"], case["message"] = case["message"], ("" if case["passed"] else "failed")
     result["exercises"].append(entry)
-    digest = answer_hash(trees, ex.function)
+    digest = got["hashes"].get(ex.function)
     if digest:
         result["hashes"][ex.key] = digest
 
 
-def _dynamic_flags(chosen: Assignment, trees, result: dict) -> None:
+def _dynamic_flags(chosen: Assignment, got: dict, result: dict) -> None:
     """A flag for code that reaches for things dynamically (what it uses cannot be read from its
     source); with ``on_forbidden = "zero"`` every exercise it could answer scores 0."""
-    uses = dynamic_uses(trees)
+    uses = got["dynamic"]
     if not uses:
         return
     shown = ", ".join(uses[:6]) + (f" and {len(uses) - 6} more" if len(uses) > 6 else "")

@@ -4,9 +4,19 @@ folder with a roster), each read safely, and the id each is graded under.
 The hand-in folder is the students' and is read as hostile. Only regular files are read: never a
 symbolic link, a FIFO or a device (``lstat`` first, then ``O_NOFOLLOW`` and a check that the file
 opened is the one looked at); folders are walked without following links; a notebook may hold
-at most :data:`MAX_NOTEBOOK_MB`. The roster, not the file name, decides who is who: a file the
-roster does not list is graded under its own flagged id, never a classmate's. A hand-in that is
-not read still gets its row, with the reason.
+at most :data:`MAX_NOTEBOOK_MB`. The instructor decides the layout: with a roster the folder is
+flat, and the roster, not the file name, decides who is who; a file the roster does not list,
+and any notebook in a subfolder of a flat folder, is graded under its own flagged id, never a
+classmate's. nbgrader's layout (``submitted/<student>/<assignment>/``) is read only without a
+roster, and only where it holds notebooks. A hand-in that is not read still gets its row, with
+the reason.
+
+Every name from the folder is hostile text too: a file name need not be UTF-8, and may hold
+newlines, markdown or a terminal's control sequences. The id a hand-in is graded under is
+:func:`printable`: each character a terminal, a line-based report or a file name could read as
+more than text is written as an escape (``\\xff`` for an undecodable byte, ``\\n``, ``\\x1b``).
+A name that looks like another in a different script (a Cyrillic "а" for a Latin "a") is a
+different id: with a roster it is unlisted and flagged.
 """
 
 from __future__ import annotations
@@ -14,16 +24,52 @@ from __future__ import annotations
 import csv
 import os
 import stat
+import unicodedata
 from collections import Counter
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..errors import InvalidInputError
 
-__all__ = ["Submission", "HandInError", "MAX_NOTEBOOK_MB", "find_submissions", "read_hand_in", "read_roster"]
+__all__ = ["Submission", "HandInError", "MAX_NOTEBOOK_MB", "find_submissions", "read_hand_in", "read_roster",
+           "printable"]
 
 #: The largest notebook the grader reads (a notebook with its outputs cleared is far smaller).
 MAX_NOTEBOOK_MB = 32
+#: How deep below a flat folder notebooks are looked for, and how many entries are looked at.
+_DEPTH, _ENTRIES = 4, 20_000
+#: Character classes shown as escapes: controls, formats (bidi overrides, zero widths), surrogates,
+#: private and unassigned code points, line and paragraph separators.
+_UNPRINTABLE = frozenset({"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"})
+
+
+def printable(text) -> str:
+    r"""``text`` as plain printable text: every character a terminal, a report line or a file name
+    could take for more than text is written as an escape: an undecodable byte of a file name
+    (Python's surrogate escape) as ``\xff``, a newline as ``\n``, other controls, format
+    characters and separators as ``\x1b`` or ``\u202e``. What it returns it keeps as it is, so
+    every medium can apply it again.
+
+    >>> print(printable("mallory\udcff\n- alice.ipynb"))
+    mallory\xff\n- alice.ipynb
+    """
+    out = []
+    for ch in str(text):
+        code = ord(ch)
+        if 0xDC80 <= code <= 0xDCFF:  # a byte that was not UTF-8
+            out.append(f"\\x{code - 0xDC00:02x}")
+        elif ch == "\n":
+            out.append("\\n")
+        elif unicodedata.category(ch) in _UNPRINTABLE:
+            out.append(f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}")
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
+def _key(name: str) -> str:
+    """A file name as the roster is matched against it (one Unicode form)."""
+    return unicodedata.normalize("NFC", name)
 
 
 class HandInError(Exception):
@@ -112,12 +158,12 @@ def read_roster(path) -> dict[str, str]:
                                 f"(found {', '.join(rows[0])}).")
     names: dict[str, str] = {}
     for r in rows:
-        name, student = Path((r.get(nb) or "").strip()).name, (r.get(sid) or "").strip()
+        name, student = _key(Path((r.get(nb) or "").strip()).name), printable((r.get(sid) or "").strip())
         if not name or not student:
             continue
         if names.get(name, student) != student:
-            raise InvalidInputError(f"the roster {path} gives the notebook {name!r} to both {names[name]!r} and "
-                                    f"{student!r}: give each student their own file name.")
+            raise InvalidInputError(f"the roster {path} gives the notebook {printable(name)!r} to both {names[name]!r} "
+                                    f"and {student!r}: give each student their own file name.")
         names[name] = student
     return names
 
@@ -159,16 +205,17 @@ def _nbgrader(root: Path) -> list[Submission]:
     reported, so the student they name still gets a row."""
     found = []
     for s in _entries(root):
+        student = printable(s.name)
         if s.is_symlink():
-            found.append(Submission(Path(s.path), s.name, problem=f"not graded: {_LINKED.format('student')}"))
+            found.append(Submission(Path(s.path), student, problem=f"not graded: {_LINKED.format('student')}"))
             continue
         for a in (_entries(Path(s.path)) if _real_dir(s) else []):
             if a.is_symlink():
-                found.append(Submission(Path(a.path), s.name, a.name, f"not graded: {_LINKED.format('assignment')}"))
+                found.append(Submission(Path(a.path), student, a.name, f"not graded: {_LINKED.format('assignment')}"))
                 continue
             for f in (_entries(Path(a.path)) if _real_dir(a) else []):
                 if _is_notebook(f):
-                    found.append(Submission(Path(f.path), s.name, a.name, _problem(f)))
+                    found.append(Submission(Path(f.path), student, a.name, _problem(f)))
     return found
 
 
@@ -176,32 +223,59 @@ def _who(name: str, names: dict[str, str]) -> tuple[str, tuple[str, ...]]:
     """The id a file named ``name`` is graded under, and its flags: the roster's student; without
     a roster the file's stem; a file the roster does not list, an id of its own, flagged."""
     if not names:
-        return Path(name).stem, ()
-    if name in names:
-        return names[name], ()
-    return f"unlisted:{name}", (f"{name} is not on the roster: it is graded under its own id, not a student's; "
-                                "check who handed it in",)
+        return printable(Path(name).stem), ()
+    if _key(name) in names:
+        return names[_key(name)], ()
+    shown = printable(name)
+    return f"unlisted:{shown}", (f"{shown} is not on the roster: it is graded under its own id, not a student's; "
+                                 "check who handed it in",)
+
+
+def _nested(root: Path) -> list[Path]:
+    """The notebooks in the subfolders of ``root`` (not following links, at most :data:`_DEPTH`
+    deep and :data:`_ENTRIES` entries looked at)."""
+    found, todo, seen = [], [(root, 0)], 0
+    while todo and seen < _ENTRIES:
+        folder, depth = todo.pop()
+        for entry in _entries(folder):
+            seen += 1
+            if _real_dir(entry) and depth < _DEPTH:
+                todo.append((Path(entry.path), depth + 1))
+            elif depth > 0 and _is_notebook(entry):
+                found.append(Path(entry.path))
+    return sorted(found)
 
 
 def _flat(root: Path, names: dict[str, str]) -> list[Submission]:
-    """The notebooks in ``root`` itself, each graded as :func:`_who` says."""
+    """The notebooks in ``root`` itself, each graded as :func:`_who` says, and every notebook in
+    its subfolders under an id of its own, flagged: a subfolder never makes a student's row."""
     found = []
     for f in _entries(root):
         if _is_notebook(f):
             student, flags = _who(f.name, names)
             found.append(Submission(Path(f.path), student, problem=_problem(f), flags=flags))
+    for path in _nested(root):
+        shown = printable(path.relative_to(root))
+        flag = (f"{shown} lies in a subfolder: in a flat folder only the notebooks at its top are hand-ins, so it is "
+                "graded under its own id, not a student's; check who handed it in")
+        found.append(Submission(path, f"unlisted:{shown}", problem=_checked(path), flags=(flag,)))
     return found
 
 
-def _layout(p: Path) -> tuple[Path, bool]:
-    """The folder to read and whether it is in nbgrader's layout (``submitted/`` or notebooks
-    three folders deep)."""
+def _nbgrader_root(p: Path) -> Path | None:
+    """The folder to read in nbgrader's layout (its ``submitted/``, or the folder itself), or
+    None: nbgrader's layout is a ``submitted/`` that holds notebooks, or a folder whose notebooks
+    all lie three folders deep."""
+    def shaped(root: Path) -> bool:
+        return any(_is_notebook(f) for s in _entries(root) if _real_dir(s)
+                   for a in _entries(Path(s.path)) if _real_dir(a) for f in _entries(Path(a.path)))
+
     submitted = p / "submitted"
-    if submitted.is_dir() and not submitted.is_symlink():
-        return submitted, True
-    nested = any(_is_notebook(f) for s in _entries(p) if _real_dir(s)
-                 for a in _entries(Path(s.path)) if _real_dir(a) for f in _entries(Path(a.path)))
-    return p, nested
+    if submitted.is_dir() and not submitted.is_symlink() and shaped(submitted):
+        return submitted
+    if not any(_is_notebook(f) for f in _entries(p)) and shaped(p):
+        return p
+    return None
 
 
 def _flag_twins(found: list[Submission]) -> list[Submission]:
@@ -212,29 +286,33 @@ def _flag_twins(found: list[Submission]) -> list[Submission]:
         n = counts[(s.student, s.hint)]
         if n > 1:
             s = replace(s, flags=s.flags + (f"{n} hand-ins are graded as {s.student}"
-                                            + (f" ({s.hint})" if s.hint else "") + ": check which one counts",))
+                                            + (f" ({printable(s.hint)})" if s.hint else "") + ": check which one counts",))
         out.append(s)
     return out
 
 
 def find_submissions(paths, *, roster=None) -> tuple[list[Submission], list[str]]:
     """The submissions under ``paths`` (files or folders) and the roster's students who handed
-    nothing in. A folder holding ``submitted/`` or ``<student>/<assignment>/*.ipynb`` is read as
-    nbgrader's layout (student and assignment from the folders); any other folder is flat (the
-    student from the roster, else the file name). Every ``.ipynb`` found is a submission; one
-    that is not a regular file carries the reason it is not graded."""
+    nothing in. With a roster every folder is flat (the roster says who is who). Without one, a
+    folder whose ``submitted/`` holds ``<student>/<assignment>/*.ipynb`` (or that holds only such
+    notebooks itself) is read as nbgrader's layout; any other folder is flat (the student from the
+    file name). In a flat folder a notebook in a subfolder is graded under its own flagged id.
+    Every ``.ipynb`` found is a submission; one that is not a regular file carries the reason it
+    is not graded."""
     names = read_roster(roster) if roster else {}
     found: list[Submission] = []
+    top: set[str] = set()
     for raw in paths:
         p = Path(raw)
         if p.is_dir():  # the instructor's own folder, which may be a link
-            root, nested = _layout(p)
-            found += _nbgrader(root) if nested else _flat(root, names)
+            nbgrader = _nbgrader_root(p) if roster is None else None
+            found += _nbgrader(nbgrader) if nbgrader is not None else _flat(p, names)
+            top |= {_key(f.name) for f in _entries(p) if _is_notebook(f)} if nbgrader is None else set()
         elif os.path.lexists(p):
             student, flags = _who(p.name, names)
             found.append(Submission(p, student, problem=_checked(p), flags=flags))
+            top.add(_key(p.name))
         else:
-            raise InvalidInputError(f"no notebook or folder at {raw}.")
-    seen = {s.path.name for s in found}
-    missing = sorted(sid for name, sid in names.items() if name not in seen)
+            raise InvalidInputError(f"no notebook or folder at {printable(raw)}.")
+    missing = sorted(sid for name, sid in names.items() if name not in top)
     return _flag_twins(found), missing

@@ -6,11 +6,16 @@ docstrings are set aside.
 
 A forbidden name is caught however it is reached by name: ``ml.cubic_coefficients``,
 ``from morolab.profiles import cubic_coefficients as c``, an alias (``m = ml``,
-``def f(m): m.cubic_coefficients``), ``getattr(x, "cubic_coefficients")``. Dynamic access is
-flagged wherever it appears: ``exec``, ``eval``, ``compile``, ``__import__``, importlib, ``vars``,
-``globals``, ``getattr`` with a computed name, ``sys.modules``, pickle, marshal, base64, reading
-files (the package's among them), sympy's parsing of text, and reaching into the grader
-(``ml.grading.exercises``).
+``def f(m): m.cubic_coefficients``), ``getattr(x, "cubic_coefficients")``; so is any use of a
+room the sandbox's build withholds (``from morolab import symbolic``, ``ml.robots.scara``).
+Dynamic access is flagged wherever it appears: ``exec``, ``eval``, ``compile``, ``__import__``,
+importlib, ``vars``, ``globals``, ``getattr`` with a computed name, ``sys.modules``, pickle,
+marshal, base64, pydoc, timeit, reading files (the package's among them), sympy's parsing of
+text, and reaching into the grader (``ml.grading.exercises``). These are a second line: the
+build is what keeps the implementations out of reach.
+
+Only the standard library is used here, so the grader can read a notebook in a small process of
+its own (:mod:`~morolab.grading.reading`).
 """
 
 from __future__ import annotations
@@ -30,27 +35,36 @@ DYNAMIC_MODULES = frozenset({"importlib", "imp", "pickle", "cPickle", "marshal",
                              "zlib", "bz2", "lzma", "gzip", "zipfile", "tarfile", "zipimport", "pkgutil", "runpy",
                              "inspect", "dis", "types", "ctypes", "gc", "builtins", "__builtin__", "linecache",
                              "shelve", "copyreg", "dill", "cloudpickle", "joblib", "io", "pathlib", "glob", "shutil",
-                             "subprocess", "site", "sysconfig", "operator", "code", "codeop"})
+                             "subprocess", "site", "sysconfig", "operator", "code", "codeop", "pydoc", "timeit",
+                             "cProfile", "profile", "pdb", "bdb", "doctest", "trace", "logging.config",
+                             "multiprocessing"})
 #: Attributes that open a module's or a function's insides.
 DYNAMIC_ATTRIBUTES = frozenset({"__dict__", "__file__", "__path__", "__spec__", "__loader__", "__code__", "__globals__",
                                 "__builtins__", "__subclasses__", "__closure__", "__getattribute__", "__reduce__",
                                 "__reduce_ex__", "__wrapped__", "__func__", "__self__", "__module__", "f_back",
                                 "f_globals", "f_locals", "f_code", "gi_frame", "tb_frame", "_getframe", "modules",
                                 "meta_path", "path_hooks", "read_text", "read_bytes", "get_data", "getsource",
-                                "__import__", "sympify", "parse_expr", "lambdastr"})
+                                "__import__", "sympify", "parse_expr", "lambdastr", "get_field", "get_type_hints"})
 #: What the students' notebooks may use of the grading room: the check and the flag.
 STUDENT_GRADING = frozenset({"check", "grading"})
 
 
+def parse_cell(source: str) -> tuple[ast.Module | None, str]:
+    """One code cell parsed as the runner compiles it, or None and why the grader cannot read it."""
+    try:
+        return ast.parse(strip_magics(source)), ""
+    except SyntaxError as err:
+        where = f", line {err.lineno}" if err.lineno else ""
+        return None, f"it is not valid Python ({str(err.msg)[:80]}{where})"
+    except (RecursionError, MemoryError):
+        return None, "it is nested too deeply for the grader to read"
+    except ValueError as err:
+        return None, f"it is not valid Python ({str(err)[:80]})"
+
+
 def parse_cells(sources: list[str]) -> list[ast.Module | None]:
     """Each code cell parsed (None where it is not valid Python)."""
-    trees = []
-    for source in sources:
-        try:
-            trees.append(ast.parse(strip_magics(source)))
-        except (SyntaxError, ValueError, RecursionError, MemoryError):
-            trees.append(None)
-    return trees
+    return [parse_cell(source)[0] for source in sources]
 
 
 def _root(node):
@@ -99,33 +113,48 @@ def _rebound(trees) -> set[str]:
     return out
 
 
-def _import_hits(node, forbidden: set[str]) -> list[str]:
+def _in_room(path: str, rooms) -> bool:
+    """Whether the module ``morolab.<path>`` is (in) one of ``rooms`` (dotted paths)."""
+    return any(path == room or path.startswith(room + ".") for room in rooms)
+
+
+def _import_hits(node, forbidden: set[str], rooms=()) -> list[str]:
     hits = []
     if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "morolab":
         parts = set((node.module or "").split("."))
+        inside = (node.module or "").partition(".")[2]
         for a in node.names:
             if a.name == "*":
                 hits.append(f"from {node.module} import *")
-            elif a.name in forbidden or parts & forbidden:
+            elif a.name in forbidden or parts & forbidden or _in_room(".".join(p for p in (inside, a.name) if p), rooms):
                 hits.append(f"{node.module}.{a.name}")
     elif isinstance(node, ast.Import):
-        hits += [a.name for a in node.names if a.name.split(".")[0] == "morolab" and set(a.name.split(".")) & forbidden]
+        hits += [a.name for a in node.names if a.name.split(".")[0] == "morolab"
+                 and (set(a.name.split(".")) & forbidden or _in_room(a.name.partition(".")[2], rooms))]
     return hits
 
 
-def forbidden_uses(trees, forbidden) -> list[str]:
-    """Where the notebook reaches a forbidden morolab name (see the module's note). An attribute
+def _room_reached(node: ast.Attribute, rooms) -> bool:
+    """``ml.robots`` or ``m.planner.line``: an attribute chain whose last steps name a room."""
+    _, chain = _root(node)
+    parts = chain.split(".")[1:]
+    return any(parts[-len(r.split(".")):] == r.split(".") and len(parts) >= len(r.split(".")) for r in rooms)
+
+
+def forbidden_uses(trees, forbidden, rooms=()) -> list[str]:
+    """Where the notebook reaches a forbidden morolab name, or any room of ``rooms`` (dotted
+    paths under morolab: what the sandbox's build withholds; see the module's note). An attribute
     counts unless its chain starts from another module (``np.linalg.solve``). Returns short
     descriptions (cell numbers count from 1, code cells only)."""
-    forbidden = set(forbidden)
-    if not forbidden:
+    forbidden, rooms = set(forbidden), tuple(rooms)
+    if not forbidden and not rooms:
         return []
     safe = _other_modules(trees)
     found: list[str] = []
     for i, tree in enumerate(trees, start=1):
         for node in ast.walk(tree) if tree is not None else ():
-            hits = _import_hits(node, forbidden)
-            if isinstance(node, ast.Attribute) and node.attr in forbidden:
+            hits = _import_hits(node, forbidden, rooms)
+            if isinstance(node, ast.Attribute) and (node.attr in forbidden or _room_reached(node, rooms)):
                 root, _ = _root(node)
                 if root not in safe:
                     hits.append(ast.unparse(node)[:80])
@@ -148,7 +177,7 @@ def _dynamic(node) -> str | None:
             return node.id
     elif isinstance(node, (ast.Import, ast.ImportFrom)):
         modules = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
-        bad = [m for m in modules if m.split(".")[0] in DYNAMIC_MODULES]
+        bad = [m for m in modules if m.split(".")[0] in DYNAMIC_MODULES or ".".join(m.split(".")[:2]) in DYNAMIC_MODULES]
         if bad:
             return f"import {bad[0]}"
         if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[:2] == ["morolab", "grading"]:

@@ -5,8 +5,18 @@ Every output is the grader's and lies inside the folder it was given: names made
 reduced to letters, digits, ``-`` and ``_`` (never ``.`` or ``..``, never the summary's names),
 every path is resolved and checked to lie inside the folder, each is written by one writer only
 (two submissions that would share a file get distinct ones), and files are opened without
-following links. CSV cells that a spreadsheet would read as a formula (a leading ``=``, ``+``,
-``-``, ``@``, tab or carriage return: OWASP's rule) are quoted with a leading ``'``.
+following links.
+
+Every text that came from a hand-in (ids made from file names, error messages, the source
+quoted in flags) is hostile and is escaped for each medium: :func:`~morolab.grading.hand_ins.printable`
+everywhere (no newline, no control sequence, no undecodable byte survives), :func:`markdown` in
+the feedback and the summary (no HTML, comment, link, image, emphasis or table cell of the
+student's making), and CSV cells that a spreadsheet would read as a formula (a leading ``=``,
+``+``, ``-``, ``@``, tab or carriage return: OWASP's rule) start with ``'``. A row or a feedback
+file that cannot be written is written with the reason instead.
+
+What went wrong while hidden cases ran is the instructor's: the CSV and the summary say it, a
+student's feedback says only :data:`HIDDEN_TROUBLE`, the same sentence whatever happened.
 """
 
 from __future__ import annotations
@@ -15,29 +25,57 @@ import csv
 import hashlib
 import io
 import os
+import re
 from pathlib import Path
 
 from ..errors import InvalidInputError
 from ..viz import plot_class_scores
 from .assignments import ASSIGNMENTS
+from .hand_ins import printable
 
-__all__ = ["csv_cell", "open_csv", "csv_row", "feedback_text", "feedback_paths", "write_feedback", "write_summary",
-           "identical_answers", "SUMMARY"]
+__all__ = ["csv_cell", "open_csv", "csv_row", "unwritten_row", "instructor_problems", "feedback_text", "feedback_paths", "write_feedback",
+           "write_summary", "identical_answers", "markdown", "SUMMARY", "HIDDEN_TROUBLE"]
 
 #: The class summary's files, at the top of the feedback folder.
 SUMMARY = ("summary.md", "summary.png")
 _FORMULA = ("=", "+", "-", "@", "\t", "\r")
+#: What a student's feedback says when anything went wrong while the hidden cases ran.
+HIDDEN_TROUBLE = ("Something went wrong in your notebook while the grader ran its hidden cases, and the cases it was "
+                  "running failed; your instructor's report says what.")
+#: Markdown's own characters (an underscore only where it could start or end emphasis), and
+#: the starts of addresses a renderer turns into links by itself.
+_MARKDOWN = re.compile(r"[\\`*~\[\]$|#]|(?<![0-9A-Za-z])_|_(?![0-9A-Za-z])")
+_AUTOLINK = re.compile(r"(?i)(?<=https)(?=://)|(?<=http)(?=://)|(?<=ftp)(?=://)|(?<=www)(?=\.)")
+_HTML = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;"})
+
+
+def markdown(text) -> str:
+    r"""``text`` as plain text inside markdown: printable (one line, no control sequence), HTML's
+    ``& < >`` as entities, markdown's own characters escaped, and no address a renderer would
+    turn into a link.
+
+    >>> print(markdown("<!-- *x* [y](http://e.org) a_b -->"))
+    &lt;!-- \*x\* \[y\](http\://e.org) a_b --&gt;
+    """
+    text = _MARKDOWN.sub(lambda m: "\\" + m.group(0), printable(text).translate(_HTML))
+    return _AUTOLINK.sub("\\\\", text)
 
 
 def csv_cell(value):
-    """A CSV cell that no spreadsheet reads as a formula: text starting (after spaces) with one
-    of ``= + - @``, a tab or a carriage return gets a leading ``'``; numbers stay numbers.
+    r"""A CSV cell that no spreadsheet reads as a formula and no terminal as a control sequence:
+    text is made :func:`~morolab.grading.hand_ins.printable` (a tab, a carriage return or an
+    escape character becomes its escape), and text starting (after spaces) with one of
+    ``= + - @`` gets a leading ``'``; numbers stay numbers.
 
     >>> csv_cell("=2+3"), csv_cell("alice"), csv_cell(-1.5)
     ("'=2+3", 'alice', -1.5)
+    >>> print(csv_cell("\tx"))
+    \x09x
     """
-    if isinstance(value, str) and value.lstrip(" ").startswith(_FORMULA):
-        return "'" + value
+    if isinstance(value, str):
+        value = printable(value)
+        if value.lstrip(" ").startswith(_FORMULA):
+            return "'" + value
     return value
 
 
@@ -51,7 +89,7 @@ def open_csv(csv_path, keys, assignment, missing):
     if not csv_path:
         return None, None
     try:
-        out = open(csv_path, "w", newline="", encoding="utf-8")
+        out = open(csv_path, "w", newline="", encoding="utf-8", errors="backslashreplace")
     except OSError as err:
         raise InvalidInputError(f"cannot write {csv_path}: {err}") from None
     writer = _writer(out)
@@ -65,14 +103,27 @@ def open_csv(csv_path, keys, assignment, missing):
     return out, writer
 
 
+def instructor_problems(result: dict) -> list[str]:
+    """Every problem of a result, those met while hidden cases ran included (the instructor's view)."""
+    return list(result.get("problems", [])) + [f"while hidden cases ran: {p}" for p in result.get("hidden_problems", [])]
+
+
 def csv_row(result: dict, keys: list[str]) -> list:
     """One notebook's row, each cell escaped with :func:`csv_cell`."""
     earned = {e["key"]: ("manual" if e.get("kind") == "manual" else min(e["earned"], e["points"]))
               for e in result["exercises"]}
     row = [result["student"], result.get("assignment") or "", result["score"], result["possible"],
            *(earned.get(k, "") for k in keys), result.get("manual", 0),
-           "; ".join(result.get("flags", [])), "; ".join(result.get("problems", [])), result["notebook"]]
+           "; ".join(result.get("flags", [])), "; ".join(instructor_problems(result)), result["notebook"]]
     return [csv_cell(c) for c in row]
+
+
+def unwritten_row(submission, keys: list[str], err: Exception) -> list:
+    """The row of a result that could not be written, saying why (for the instructor to look at)."""
+    why = f"this row could not be written ({type(err).__name__}: {err}); grade this notebook again on its own"
+    row = [getattr(submission, "student", "?"), "", "", "", *([""] * len(keys)), "", "", why,
+           getattr(submission, "path", "")]
+    return [csv_cell(str(c)) for c in row]
 
 
 def identical_answers(results) -> list[str]:
@@ -91,35 +142,40 @@ def identical_answers(results) -> list[str]:
 def _exercise_lines(e: dict, answers: dict) -> list[str]:
     if e.get("kind") == "manual":
         answer = answers.get(e["key"], "")
-        quoted = [f"> {line}" for line in answer.splitlines()] if answer else ["(no answer found)"]
-        return [f"## {e['title']}: graded by hand ({e['points']:g} points)", "", *quoted, ""]
-    lines = [f"## {e['title']}: {e['earned']:g} / {e['points']:g}", ""]
+        quoted = [f"> {markdown(line)}" for line in answer.splitlines()] if answer else ["(no answer found)"]
+        return [f"## {markdown(e['title'])}: graded by hand ({e['points']:g} points)", "", *quoted, ""]
+    lines = [f"## {markdown(e['title'])}: {e['earned']:g} / {e['points']:g}", ""]
     if e.get("note"):
-        lines += [e["note"], ""]
+        lines += [markdown(e["note"]), ""]
     visible = [c for c in e["cases"] if not c["hidden"]]
     hidden = [c for c in e["cases"] if c["hidden"]]
     for c in visible:
-        why = "" if c["passed"] else f" — {c['message']}"
-        lines.append(f"- {'passed' if c['passed'] else 'FAILED'}: {c['name']}{why}")
+        why = "" if c["passed"] else f" — {markdown(c['message'])}"
+        lines.append(f"- {'passed' if c['passed'] else 'FAILED'} (practice): {markdown(c['name'])}{why}")
     if hidden:  # counted, never described: their inputs stay hidden
         advice = ("" if all(c["passed"] for c in hidden)
                   else " (make the function right for every input, not only the visible ones)")
-        lines.append(f"- hidden cases: {sum(c['passed'] for c in hidden)} of {len(hidden)} passed{advice}")
+        lines.append(f"- hidden cases (the grade): {sum(c['passed'] for c in hidden)} of {len(hidden)} passed{advice}")
     return lines + [""]
 
 
 def feedback_text(r: dict) -> str:
     """One submission's feedback in Markdown: per exercise, each visible case's message and the
-    hidden cases' pass count (never their inputs), manual answers quoted, and the problems."""
+    hidden cases' pass count (never their inputs), manual answers quoted, and the problems (those
+    met while hidden cases ran as :data:`HIDDEN_TROUBLE` only). Every text from the hand-in is
+    escaped (:func:`markdown`)."""
     known = ASSIGNMENTS.get(r.get("assignment"))
     title = known.title if known is not None else (r.get("assignment") or "unknown assignment")
     hand = f" (plus {r['manual']:g} points your instructor grades by hand)" if r.get("manual") else ""
-    lines = [f"# {title}", "", f"Student: {r['student']}  ", f"Notebook: {Path(r['notebook']).name}  ",
-             f"Score: **{r['score']:g} / {r['possible']:g}**{hand}", ""]
+    lines = [f"# {markdown(title)}", "", f"Student: {markdown(r['student'])}  ",
+             f"Notebook: {markdown(Path(r['notebook']).name)}  ", f"Score: **{r['score']:g} / {r['possible']:g}**{hand}",
+             "", "The score comes from the hidden cases, drawn afresh each time the notebook is graded; the visible "
+             "cases are the ones `check()` runs, for practice.", ""]
     for e in r["exercises"]:
         lines += _exercise_lines(e, r.get("answers", {}))
-    if r["problems"]:
-        lines += ["## Problems while running your notebook", ""] + [f"- {p}" for p in r["problems"]] + [""]
+    problems = [markdown(p) for p in r["problems"]] + ([HIDDEN_TROUBLE] if r.get("hidden_problems") else [])
+    if problems:
+        lines += ["## Problems while running your notebook", ""] + [f"- {p}" for p in problems] + [""]
     return "\n".join(lines)
 
 
@@ -173,13 +229,22 @@ def _write_inside(folder: Path, target: Path, data: bytes) -> None:
         out.write(data)
 
 
+def _encoded(text: str) -> bytes:
+    return text.encode("utf-8", "backslashreplace")
+
+
 def write_feedback(results, folder) -> list[Path]:
-    """One Markdown file per submission (:func:`feedback_paths`, :func:`feedback_text`)."""
+    """One Markdown file per submission (:func:`feedback_paths`, :func:`feedback_text`); a
+    feedback that cannot be made says why in its place."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for r, target in zip(results, feedback_paths(results, folder)):
-        _write_inside(folder, target, feedback_text(r).encode("utf-8"))
+        try:
+            text = feedback_text(r)
+        except Exception as err:  # this file's own trouble: the others are written
+            text = f"# Feedback\n\nThis feedback could not be written ({markdown(type(err).__name__)}): ask your instructor.\n"
+        _write_inside(folder, target, _encoded(text))
         written.append(target)
     return written
 
@@ -214,15 +279,16 @@ def write_summary(results, folder, *, seed=None, protections_off=()) -> tuple[Pa
     _write_inside(folder, png, image.getvalue())
     drawn = f", hidden cases drawn with seed {seed}" if seed is not None else ""
     lines = ["# Class summary", "", f"{len(results)} submissions graded{drawn}.", ""]
-    lines += [f"- protection off: {note}" for note in protections_off]
+    lines += [f"- protection off: {markdown(note)}" for note in protections_off]
     lines += ["", "| exercise | mean | of | submissions |", "|---|---|---|---|"]
-    lines += [f"| {key} | {sum(values) / len(values):.2f} | {points[key]:g} | {len(values)} |"
+    lines += [f"| {markdown(key)} | {sum(values) / len(values):.2f} | {points[key]:g} | {len(values)} |"
               for key, values in per.items()]
     lines += ["", "![scores per exercise](summary.png)", "", "## Most failed cases", ""]
-    lines += [f"- {n} × {key}: {case}" for (key, case), n in sorted(failures.items(), key=lambda kv: -kv[1])[:10]]
+    lines += [f"- {n} × {markdown(key)}: {markdown(case)}"
+              for (key, case), n in sorted(failures.items(), key=lambda kv: -kv[1])[:10]]
     flags = [f"{r['student']}: {f}" for r in results for f in r.get("flags", [])] + identical_answers(results)
-    lines += ["", "## Integrity flags (to look at, not verdicts)", ""] + ([f"- {f}" for f in flags] or ["none"])
-    broken = [f"{r['student']}: {p}" for r in results for p in r["problems"]]
-    lines += ["", "## Problems", ""] + ([f"- {p}" for p in broken] or ["none"])
-    _write_inside(folder, md, ("\n".join(lines) + "\n").encode("utf-8"))
+    lines += ["", "## Integrity flags (to look at, not verdicts)", ""] + ([f"- {markdown(f)}" for f in flags] or ["none"])
+    broken = [f"{r['student']}: {p}" for r in results for p in instructor_problems(r)]
+    lines += ["", "## Problems", ""] + ([f"- {markdown(p)}" for p in broken] or ["none"])
+    _write_inside(folder, md, _encoded("\n".join(lines) + "\n"))
     return md, png

@@ -31,7 +31,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Limits", "Sandbox", "SandboxError", "Violation", "protections"]
+__all__ = ["Limits", "Sandbox", "SandboxError", "Violation", "protections", "sandbox_uid", "free_uid", "UID_BASES"]
 
 _RUNNER = Path(__file__).with_name("runner.py")
 _PACKAGE = Path(__file__).resolve().parents[1]  # the morolab package, editable or installed
@@ -168,23 +168,129 @@ def _run_problem(argv: tuple) -> str:
     return (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1][:160]
 
 
-def _kill_uid(uid: int) -> int:
-    """SIGKILL every process whose real uid is the sandbox's own (what slipped out of the process
-    group, e.g. by setsid, where there is no PID namespace to end with the sandbox); returns how
-    many there were."""
-    found = 0
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
+#: Where the sandboxes' uids come from: far above any user's (Linux's uids run to 2**32 - 2), one
+#: range per base, each wider than the largest pid, so that a grading process's uid is the base
+#: plus its pid and no two grading processes share one.
+UID_BASES = (2_100_000_000, 2_120_000_000, 2_140_000_000, 2_160_000_000)
+_UID: dict[int, int] = {}
+
+
+def _held_ids() -> set[int]:
+    """Every uid and gid a process on this machine holds now (real, effective, saved, file system)."""
+    held = set()
+    for status in Path("/proc").glob("[0-9]*/status"):
         try:
-            for line in (entry / "status").read_text().splitlines():
-                if line.startswith("Uid:"):
-                    if int(line.split()[1]) == uid:
-                        found += 1
-                        os.kill(int(entry.name), signal.SIGKILL)
-                    break
+            for line in status.read_text().splitlines():
+                if line.startswith(("Uid:", "Gid:")):
+                    held.update(int(x) for x in line.split()[1:])
         except (OSError, ValueError):
             continue
+    return held
+
+
+def _subordinate() -> list[tuple[int, int]]:
+    """The uid and gid ranges given to users for their own namespaces (/etc/subuid, /etc/subgid)."""
+    ranges = []
+    for name in ("/etc/subuid", "/etc/subgid"):
+        try:
+            lines = Path(name).read_text().splitlines()
+        except OSError:
+            continue
+        for line in lines:
+            parts = line.strip().split(":")
+            if len(parts) == 3 and parts[1].isdigit() and parts[2].isdigit():
+                ranges.append((int(parts[1]), int(parts[1]) + int(parts[2])))
+    return ranges
+
+
+def free_uid(candidates) -> int | None:
+    """The first of ``candidates`` that no user, group, subordinate range or running process
+    holds (as a uid or a gid), or None."""
+    import grp
+    import pwd
+
+    held, ranges = _held_ids(), _subordinate()
+    for uid in candidates:
+        if uid in held or any(lo <= uid < hi for lo, hi in ranges):
+            continue
+        try:
+            pwd.getpwuid(uid)
+            continue
+        except KeyError:
+            pass
+        try:
+            grp.getgrgid(uid)
+            continue
+        except KeyError:
+            return uid
+    return None
+
+
+def sandbox_uid() -> int:
+    """The uid (and gid) this grading process's sandboxes run as: a base of :data:`UID_BASES`
+    plus the process's pid, the first such that nobody holds (:func:`free_uid`), checked once."""
+    pid = os.getpid()
+    if pid not in _UID:
+        uid = free_uid(base + pid for base in UID_BASES)
+        if uid is None:
+            raise SandboxError("ended", "no uid is free for the sandbox")
+        _UID[pid] = uid
+    return _UID[pid]
+
+
+def _start_ticks(pid: int) -> int | None:
+    """When process ``pid`` started (clock ticks since boot), or None when it is gone."""
+    try:
+        stat_line = Path(f"/proc/{pid}/stat").read_text()
+        return int(stat_line.rsplit(")", 1)[1].split()[19])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _uids(pid: int) -> list[int]:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("Uid:"):
+                return [int(x) for x in line.split()[1:]]
+    except (OSError, ValueError):
+        pass
+    return []
+
+
+def _ours(pid: int, uid: int, since: int) -> bool:
+    """Process ``pid`` runs as ``uid`` (every one of its uids) and started no earlier than ``since``."""
+    ids, started = _uids(pid), _start_ticks(pid)
+    return bool(ids) and all(x == uid for x in ids) and started is not None and started >= since
+
+
+def _kill_uid(uid: int, since: int) -> int:
+    """SIGKILL every process the sandbox started that slipped out of its process group (by setsid,
+    where there is no PID namespace to end with the sandbox): those running as the sandbox's own
+    ``uid`` that started no earlier than the sandbox did (``since``, clock ticks since boot).
+    Each is checked again through a handle on it before it is signalled, so a pid reused in
+    between is never hit; returns how many there were."""
+    found = 0
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit() or not _ours(int(entry.name), uid, since):
+            continue
+        pid = int(entry.name)
+        try:
+            handle = os.pidfd_open(pid) if hasattr(os, "pidfd_open") else None
+        except OSError:
+            continue
+        try:
+            if not _ours(pid, uid, since):  # the handle holds the process that was checked, or a later one
+                continue
+            found += 1
+            if handle is not None:
+                signal.pidfd_send_signal(handle, signal.SIGKILL)
+            else:
+                os.kill(pid, signal.SIGKILL)
+        except OSError:
+            continue
+        finally:
+            if handle is not None:
+                os.close(handle)
     return found
 
 
@@ -233,7 +339,7 @@ class Sandbox:
                  package: Path | None = None):
         self.limits = limits
         self._dir = Path(tempfile.mkdtemp(prefix="morolab-grade-"))
-        uid = uid if uid is not None else 200_000 + os.getpid()  # one uid per grading process: never shared
+        uid = uid if uid is not None else sandbox_uid()  # one uid per grading process: never shared, held by no one
         layers = _layers(limits.scratch_mb, uid)
         self.off = layers.off
         self.uid = layers.uid
@@ -254,6 +360,7 @@ class Sandbox:
             inner + [sys.executable, "-I", "-B", runner], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             stderr=None if debug else subprocess.DEVNULL, env=env, cwd=cwd, preexec_fn=start, start_new_session=True,
         )
+        self.since = _start_ticks(self.proc.pid) or 0  # what the sandbox starts, it starts after this
         self._buffer = b""
         os.set_blocking(self.proc.stdout.fileno(), False)
         os.set_blocking(self.proc.stdin.fileno(), False)
@@ -403,7 +510,7 @@ class Sandbox:
                 pass
         if getattr(self, "uid", None) is not None:
             end = time.monotonic() + 5.0  # a PID namespace's processes die just after its init
-            while _kill_uid(self.uid) and time.monotonic() < end:
+            while _kill_uid(self.uid, getattr(self, "since", 0)) and time.monotonic() < end:
                 time.sleep(0.02)
         if proc is not None:
             for stream in (proc.stdin, proc.stdout):

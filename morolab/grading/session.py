@@ -25,26 +25,33 @@ CALL_CPU_S = 20.0
 class Session:
     """The notebook's sandbox for one grading, with the cells it runs and the problems it met.
 
-    ``timeout`` bounds everything from :meth:`run_cells` on; a replay after a restart gets twice
+    ``timeout`` bounds everything from ``started`` (a monotonic time, by default now) on; a replay after a restart gets twice
     what the first run took plus 10 s (within that); each call to a student's function has its
-    own limit too. ``package`` is the morolab build the notebook sees.
+    own limit too. ``package`` is the morolab build the notebook sees; the cells in ``skip`` are
+    never run. While :attr:`hidden` is true (hidden cases are running) the problems met go to
+    ``hidden_problems``, the instructor's, instead of ``problems``, which the student reads too.
     """
 
     def __init__(self, text: str, cells: list[str], *, cell_timeout: float, timeout: float, limits: Limits,
-                 problems: list, package=None):
+                 problems: list, package=None, skip=(), hidden_problems: list | None = None,
+                 started: float | None = None):
         self.text, self.cells, self.cell_timeout, self.timeout = text, cells, cell_timeout, timeout
         self.limits, self.problems, self.package = limits, problems, package
-        self.skipped: set[int] = set()
+        self.hidden_problems = hidden_problems if hidden_problems is not None else []
+        self.hidden = False
+        self.skipped: set[int] = set(skip)
         self.ran = 0  # cells run (or skipped) in the first run; replays go up to here
         self.restarts = 0
         self.box: Sandbox | None = None
         self.off: list[str] = []
         self.replay_budget = timeout
-        self.until = time.monotonic() + timeout
+        self.started = time.monotonic() if started is None else started  # what timeout counts from
+        self.until = self.started + timeout
 
     def _note(self, problem: str) -> None:
-        if problem not in self.problems:
-            self.problems.append(problem)
+        into = self.hidden_problems if self.hidden else self.problems
+        if problem not in into:
+            into.append(problem)
 
     def _cell(self, i: int, deadline: float, replay: bool = False) -> None:
         """Run cell ``i``; SandboxError when its sandbox had to be stopped."""
@@ -97,7 +104,7 @@ class Session:
 
     def run_cells(self) -> None:
         started = time.monotonic()
-        self.until = started + self.timeout
+        self.until = self.started + self.timeout
         if not self._start():
             return
         self.restarts = 0
@@ -107,6 +114,9 @@ class Session:
                            f"{self.ran + 1} to {len(self.cells)} were not run")
                 break
             i = self.ran
+            if i in self.skipped:
+                self.ran += 1
+                continue
             try:
                 self._cell(i, self.until)
                 self.ran += 1

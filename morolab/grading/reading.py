@@ -1,0 +1,301 @@
+"""Reading a hand-in: its JSON, its code cells and everything the grader learns from their
+source (integrity flags, the functions it defines, the answers' hashes), done under limits in a
+small process of the grader's own, never in the grader's process itself.
+
+A notebook is hostile text. Its code may hold at most :data:`MAX_CELL_CHARS` characters per
+cell, :data:`MAX_CODE_CHARS` in all and :data:`MAX_CELLS` code cells; a cell over a cap, one that
+is not valid Python, one nested too deeply or one whose reading fails in any other way is
+*unreadable*: it is not run, and the row says why. The reading runs in a child process (only
+the standard library, started once per grading process and reused) with a memory limit of
+:data:`MEMORY_MB` and a deadline; a notebook whose reading overruns either is not graded, and
+its row says so. The grader's process never parses a student's notebook.
+
+The child speaks over its stdin and stdout: a request is a JSON line ``{"size": n, "checks":
+...}`` followed by the notebook's ``n`` bytes (UTF-8); the reply is one JSON line (see
+:func:`read_notebook`).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import resource
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from . import integrity
+
+__all__ = ["read_notebook", "read", "checks", "MAX_CELL_CHARS", "MAX_CODE_CHARS", "MAX_CELLS", "MEMORY_MB"]
+
+#: The most a code cell may hold (characters); our exercises' cells hold a few hundred.
+MAX_CELL_CHARS = 100_000
+#: The most code a notebook may hold in all (characters).
+MAX_CODE_CHARS = 500_000
+#: The most code cells a notebook may have.
+MAX_CELLS = 1_000
+#: The reading process's memory (address space), and its longest time for one notebook.
+MEMORY_MB, READ_S = 1024, 30.0
+#: The longest manual answer kept (characters), and the most flags kept per kind.
+MAX_ANSWER_CHARS, MAX_FLAGS = 20_000, 50
+
+_GRADING = Path(__file__).resolve().parent
+_MAX_REPLY = 16 * 2**20
+
+
+# ---- the child's side: plain functions of the text --------------------------------------------
+def _source(cell: dict) -> str | None:
+    source = cell.get("source", "")
+    if isinstance(source, str):
+        return source
+    if isinstance(source, list) and all(isinstance(s, str) for s in source):
+        return "".join(source)
+    return None
+
+
+def _answers(cells: list, keys) -> dict[str, str]:
+    """The text of each manual exercise's answer cell: the markdown cell whose metadata says
+    ``{"morolab": {"answer": key}}``, else the cell after the question's marker."""
+    texts = [(c, _source(c) or "") for c in cells if isinstance(c, dict)]
+    found = {}
+    for key in keys:
+        answer = ""
+        for cell, text in texts:
+            meta = cell.get("metadata", {}).get("morolab", {}) if isinstance(cell.get("metadata"), dict) else {}
+            if isinstance(meta, dict) and meta.get("answer") == key:
+                answer = text.strip()
+                break
+        else:
+            for (_, text), (_, after) in zip(texts, texts[1:]):
+                if f"<!-- answer: {key} -->" in text:
+                    answer = after.strip()
+                    break
+        found[key] = answer[:MAX_ANSWER_CHARS]
+    return found
+
+
+def _code(cells: list) -> tuple[list[str], dict[int, str]]:
+    """The code cells' sources as the runner gets them, and why the grader reads some not at all."""
+    sources, unreadable, total = [], {}, 0
+    for cell in (c for c in cells if isinstance(c, dict) and c.get("cell_type") == "code"):
+        i, source = len(sources), _source(cell)
+        if i >= MAX_CELLS:
+            unreadable[i] = f"the notebook has more than {MAX_CELLS} code cells"
+            source = ""
+        elif source is None:
+            unreadable[i] = "its source is not text"
+            source = ""
+        elif len(source) > MAX_CELL_CHARS:
+            unreadable[i] = f"it holds {len(source):,} characters, more than a code cell may ({MAX_CELL_CHARS:,})"
+            source = ""
+        elif total + len(source) > MAX_CODE_CHARS:
+            unreadable[i] = f"the notebook's code passes {MAX_CODE_CHARS:,} characters in all before its end"
+            source = ""
+        total += len(source)
+        sources.append(source)
+    return sources, unreadable
+
+
+def _flags(trees, checks: dict) -> dict:
+    """What the source says, for every exercise of ``checks``."""
+    forbidden = {key: integrity.forbidden_uses(trees, c["names"], c["rooms"])[:MAX_FLAGS] for key, c in checks.items()}
+    hashes = {c["function"]: integrity.answer_hash(trees, c["function"]) for c in checks.values() if c["function"]}
+    kinds = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
+    defined = sorted({n.name for t in trees if t is not None for n in t.body if isinstance(n, kinds)})
+    return {"forbidden": forbidden, "dynamic": integrity.dynamic_uses(trees)[:MAX_FLAGS], "defined": defined,
+            "hashes": {f: h for f, h in hashes.items() if h}}
+
+
+def _analysed(sources: list[str], unreadable: dict[int, str], checks: dict) -> dict:
+    """The flags of the readable cells; a cell whose analysis fails (its tree too deep for a walk
+    that recurses, say) becomes unreadable and the rest is analysed again without it."""
+    trees = []
+    for i, source in enumerate(sources):
+        tree, why = (None, "") if i in unreadable else integrity.parse_cell(source)
+        if tree is None and i not in unreadable:
+            unreadable[i] = why
+        trees.append(tree)
+    while True:
+        try:
+            return _flags(trees, checks)
+        except (RecursionError, MemoryError, ValueError):
+            pass
+        for i, tree in enumerate(trees):  # which cell: each alone
+            if tree is None:
+                continue
+            try:
+                _flags([t if j == i else None for j, t in enumerate(trees)], checks)
+            except (RecursionError, MemoryError, ValueError):
+                trees[i], unreadable[i] = None, "it is nested too deeply for the grader to read"
+                break
+        else:  # no cell fails alone: none is read
+            for i, tree in enumerate(trees):
+                if tree is not None:
+                    trees[i], unreadable[i] = None, "the grader could not read it"
+
+
+def read_notebook(text: str, checks: dict) -> dict:
+    """What the grader reads from one notebook's ``text``, as plain data: ``problem`` (why it is
+    not a notebook at all, or ""), ``cells`` (the code cells' sources), ``unreadable`` (cell
+    index as text -> why it is not run), ``assignment`` (what its metadata names, or None),
+    ``lists_exercises``, ``answers`` (manual answers), ``defined`` (top-level names),
+    ``forbidden`` (exercise key -> uses), ``dynamic`` and ``hashes`` (function -> hash).
+    ``checks`` gives each exercise's ``function``, forbidden ``names``, withheld ``rooms`` and
+    ``kind``."""
+    out = {"problem": "", "cells": [], "unreadable": {}, "assignment": None, "lists_exercises": False, "answers": {},
+           "defined": [], "forbidden": {}, "dynamic": [], "hashes": {}}
+    try:
+        nb = json.loads(text)
+    except (ValueError, RecursionError) as err:
+        reason = str(err).splitlines()[0][:120] if str(err) else type(err).__name__
+        return {**out, "problem": f"cannot read it as a notebook ({reason})"}
+    if not isinstance(nb, dict) or not isinstance(nb.get("cells"), list):
+        return {**out, "problem": "cannot read it as a notebook (it has no list of cells)"}
+    meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
+    meta = meta if isinstance(meta, dict) else {}
+    named = meta.get("assignment")
+    sources, unreadable = _code(nb["cells"])
+    manual = [key for key, c in checks.items() if c["kind"] == "manual"]
+    out.update(cells=sources, assignment=named[:100] if isinstance(named, str) else None,
+               lists_exercises="exercises" in meta, answers=_answers(nb["cells"], manual))
+    out.update(_analysed(sources, unreadable, checks))
+    out["unreadable"] = {str(i): why for i, why in sorted(unreadable.items())}
+    return out
+
+
+def serve() -> None:
+    """The child's loop: a request in, a reply out, until the grader closes the pipe."""
+    reader = sys.stdin.buffer
+    while True:
+        header = reader.readline(1 << 20)
+        if not header:
+            return
+        request = json.loads(header)
+        data = reader.read(int(request["size"]))
+        try:
+            reply = read_notebook(data.decode("utf-8"), request["checks"])
+        except (RecursionError, MemoryError, ValueError) as err:
+            reply = {"problem": f"the grader could not read it ({type(err).__name__})"}
+        sys.stdout.write(json.dumps(reply) + "\n")
+        sys.stdout.flush()
+
+
+# ---- the grader's side --------------------------------------------------------------------------
+_BOOT = f"""import sys, types
+for name, path in (("morolab", {str(_GRADING.parent)!r}), ("morolab.grading", {str(_GRADING)!r})):
+    module = types.ModuleType(name)
+    module.__path__ = [path]
+    sys.modules[name] = module
+from morolab.grading import reading
+reading.serve()
+"""
+
+
+def _limits():  # in the child, before it starts
+    mb = 2**20
+    for which, value in ((resource.RLIMIT_AS, MEMORY_MB * mb), (resource.RLIMIT_FSIZE, 0), (resource.RLIMIT_CORE, 0),
+                         (resource.RLIMIT_CPU, 3600)):
+        resource.setrlimit(which, (value, value))
+
+
+class _Child:
+    """The reading process of this grading process (started when first needed, again after it
+    failed)."""
+
+    def __init__(self):
+        self.proc = subprocess.Popen([sys.executable, "-I", "-S", "-B", "-c", _BOOT], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, preexec_fn=_limits,
+                                     cwd="/", close_fds=True)
+        self.pid = os.getpid()
+
+    def ask(self, data: bytes, checks: dict, deadline: float) -> dict:
+        header = (json.dumps({"size": len(data), "checks": checks}) + "\n").encode()
+        self._write(header + data, deadline)
+        buffer = b""
+        fd = self.proc.stdout.fileno()
+        while not buffer.endswith(b"\n"):
+            left = deadline - time.monotonic()
+            if left <= 0 or len(buffer) > _MAX_REPLY:
+                raise TimeoutError
+            if select.select([fd], [], [], left)[0]:
+                chunk = os.read(fd, 1 << 20)
+                if not chunk:
+                    raise EOFError
+                buffer += chunk
+        return json.loads(buffer)
+
+    def _write(self, data: bytes, deadline: float) -> None:
+        fd, view = self.proc.stdin.fileno(), memoryview(data)
+        while view:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError
+            if select.select([], [fd], [], left)[1]:
+                view = view[os.write(fd, view[: 1 << 16]):]
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGKILL)
+        self.proc.wait()
+        for stream in (self.proc.stdin, self.proc.stdout):
+            stream.close()
+
+
+_CHILD: list[_Child] = []
+
+
+def _child() -> _Child:
+    if _CHILD and _CHILD[0].pid == os.getpid() and _CHILD[0].proc.poll() is None:
+        return _CHILD[0]
+    _CHILD[:] = [_Child()]  # a child inherited from the process this one was forked from is not ours
+    return _CHILD[0]
+
+
+def read(text: str, *, seconds: float = READ_S) -> dict:
+    """Read ``text`` (a hand-in's whole text) in the reading process, within ``seconds`` (at most
+    :data:`READ_S`): see :func:`read_notebook`. A reading that overruns the time or the memory
+    comes back as a ``problem``."""
+    seconds = max(0.0, min(seconds, READ_S))
+    deadline = time.monotonic() + seconds
+    child = _child()
+    try:
+        reply = child.ask(text.encode("utf-8", "surrogatepass"), checks(), deadline)
+    except (OSError, EOFError, TimeoutError, ValueError):
+        child.stop()
+        _CHILD.clear()
+        return {"problem": f"the grader could not read it within its limits ({MEMORY_MB} MB of memory, "
+                           f"{seconds:.0f} s): it was not run", "cells": []}
+    return reply
+
+
+_CHECKS: list[dict] = []
+
+
+def checks() -> dict:
+    """Each exercise's function, its forbidden names (its own list, and every public function and
+    class of the rooms the build withholds for it), its withheld rooms and its kind."""
+    if not _CHECKS:
+        from .exercises import EXERCISES
+
+        _CHECKS.append({key: {"function": ex.function, "names": sorted(set(ex.forbidden) | _room_names(ex.withheld)),
+                              "rooms": list(ex.withheld), "kind": ex.kind} for key, ex in EXERCISES.items()})
+    return _CHECKS[0]
+
+
+def _room_names(rooms) -> set[str]:
+    """The public functions and classes each room offers (its ``__all__``)."""
+    import importlib
+    import inspect
+
+    names = set()
+    for room in rooms:
+        module = importlib.import_module(f"morolab.{room}")
+        for name in getattr(module, "__all__", [n for n in dir(module) if not n.startswith("_")]):
+            value = getattr(module, name, None)
+            if (inspect.isfunction(value) or inspect.isclass(value)) and value.__module__.startswith("morolab."):
+                names.add(name)
+    return names
