@@ -43,46 +43,49 @@ from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quint
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
 from .move_batch import MoveBatch
-from .recording import Event, Recording, metrics
+from .recording import Event, Recording, Trace, metrics
 from .backend import Backend
 from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_many
 from .urls import default_backend, open_backend, register_backend
-from .stepping import linear_stepping
+from .controller import Controller, OpenLoop
+from .stepping import Stepping, linear_stepping
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
 from . import grading, relay, widgets
 
 from .version import __version__
 
 __all__ = [
+    # plan a move: joint or task-space waypoints in, a Trajectory out, a Schedule of PWM from it
+    "ptp",
+    "continuous_ptp",
+    "linear",
+    "schedule",
+    "ptp_many",
+    "PlanOptions",
+    "t1_max",
+    "via_velocities",
+    "line_points",
+    "line_poses",
+    "LinePath",
     "BOUNDARY_MARGIN",
     "MIN_STEP",
-    "MOROBOT",
-    "PAPER",
-    "TABLE_1",
-    "InvalidInputError",
-    "PwmLine",
-    "LinePath",
-    "PlanOptions",
-    "line_poses",
-    "Event",
-    "open_backend",
-    "ClosedLoop",
-    "OnBoardLoop",
-    "MotorBelief",
-    "floor_aware_line",
-    "register_backend",
-    "MorolabError",
-    "MorolabWarning",
-    "MotorLimitError",
-    "NoMotionError",
-    "Schedule",
+    # the profiles' polynomials (eq 1-15)
+    "cubic",
+    "quintic",
+    "cubic_coefficients",
+    "quintic_coefficients",
+    "evaluate",
     "Segment",
-    "Servo",
-    "SmallMoveWarning",
     "State",
-    "Trajectory",
-    "TravelTimeError",
-    "UnreachableError",
+    # the motors: the planner's calibration of a Smart Servo (Table 1, eq 17)
+    "Servo",
+    "PwmLine",
+    "PAPER",
+    "MOROBOT",
+    "TABLE_1",
+    "servo_preset",
+    # the robots
+    "robot",
     "ROBOTS",
     "Robot",
     "RRRScara",
@@ -90,30 +93,40 @@ __all__ = [
     "Palletiser",
     "Delta2D",
     "Delta3D",
-    "robot",
-    "linear",
-    "Backend",
+    # the results
+    "Trajectory",
+    "Schedule",
     "Recording",
+    "Trace",
+    "Event",
+    "metrics",
+    "MoveBatch",
+    # play it: a backend (the simulated robot, or the relay by URL) and a controller
     "SimBackend",
     "ServoDynamics",
     "servo_set",
+    "open_backend",
+    "default_backend",
+    "register_backend",
+    "Backend",
+    "Controller",
+    "OpenLoop",
+    "Stepping",
+    "linear_stepping",
+    "ClosedLoop",
+    "OnBoardLoop",
+    "MotorBelief",
+    "floor_aware_line",
+    # many moves at once on the simulator
     "simulate_many",
     "BatchMetrics",
-    "linear_stepping",
-    "metrics",
-    "default_backend",
-    "continuous_ptp",
-    "cubic",
-    "cubic_coefficients",
-    "evaluate",
-    "line_points",
-    "ptp",
-    "ptp_many",
-    "MoveBatch",
-    "quintic",
-    "quintic_coefficients",
-    "schedule",
-    "servo_preset",
-    "t1_max",
-    "via_velocities",
+    # errors and warnings
+    "MorolabError",
+    "InvalidInputError",
+    "TravelTimeError",
+    "MotorLimitError",
+    "NoMotionError",
+    "UnreachableError",
+    "MorolabWarning",
+    "SmallMoveWarning",
 ]
