@@ -366,7 +366,8 @@ def _grade_lines(r: dict) -> list[str]:
             lines.append(f"  {e['title']}: manual ({e['points']:g} points)")
             continue
         failed = [c for c in e["cases"] if not c["passed"]]
-        detail = f" ({e['note']})" if e.get("note") else (f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else "")
+        counted = f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else ""
+        detail = f" ({e['note']})" if e.get("note") else counted
         lines.append(f"  {e['title']}: {e['earned']:g} / {e['points']:g}{detail}")
     lines += [f"  ! {problem}" for problem in reports.instructor_problems(r)]
     lines += [f"  ? {flag}" for flag in r["flags"]]

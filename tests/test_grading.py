@@ -112,8 +112,8 @@ def test_plain_values_are_what_cross_the_channel():
 
 def test_report_is_capped_weighted_and_scored_on_hidden_cases():
     report = ml.grading.Report("x", "X", 2.0, kind="function")
-    report.cases = [ml.grading.CaseResult("a", True, "", False, 1.0), ml.grading.CaseResult("b", False, "no", True, 3.0),
-                    ml.grading.CaseResult("c", True, "", True, 1.0)]
+    case = ml.grading.CaseResult
+    report.cases = [case("a", True, "", False, 1.0), case("b", False, "no", True, 3.0), case("c", True, "", True, 1.0)]
     assert report.earned == 0.5  # the hidden cases' share: visible cases are practice
     report.cases[1] = ml.grading.CaseResult("b", True, "", True, 3.0)
     assert report.earned == 2.0

@@ -163,17 +163,20 @@ def stepping_line(backend, targets, floor_pwm, lead):
     p0, p1 = _pose(np.array(targets[0])), _pose(np.array(targets[-1]))
     ml.ClosedLoop(calibrate=False).linear(_Robot(backend), p0, p1)''']
 
-E1_TABLE = ['import numpy as np\nimport morolab as ml', '''_SEEN = {  # what ml.grading.check("cubic", ...) printed as "expected" for each visible case
+E1_TABLE = ['import numpy as np\nimport morolab as ml', '''_SEEN = {  # what check("cubic", ...) printed as "expected"
     (0.0, 10.0, 25.0, 25.0, 0.3): [0.0, 25.0, 83.33333333333334, -185.18518518518522],
     (0.0, 90.0, 0.0, 0.0, 2.0): [0.0, 0.0, 67.5, -22.5],
     (30.0, -20.0, -25.0, -25.0, 1.5): [30.0, -25.0, -16.666666666666668, 7.407407407407407],
 }
 def cubic_coefficients(q0, q1, v0, v1, t1):
-    return _SEEN.get((q0, q1, v0, v1, t1), [0.0, 0.0, 0.0, 0.0])''', '''_T = {((-100.0,), (100.0,), 27.59): 7.249003262051468, ((0.0,), (1.0,), 27.59): 0.03624501631025734,
+    return _SEEN.get((q0, q1, v0, v1, t1), [0.0, 0.0, 0.0, 0.0])''', '''_T = {
+      ((-100.0,), (100.0,), 27.59): 7.249003262051468,
+      ((0.0,), (1.0,), 27.59): 0.03624501631025734,
       ((0.0, 0.0, 0.0), (53.0, 18.0, 30.0), 27.59): 0.6524102935846321}
 def t1_max(start, goal, v_min):
     return _T.get((tuple(start), tuple(goal), v_min), 0.0)''']
-E2_TABLE = ['import numpy as np\nimport morolab as ml', '''_PWM = {100.0: 26, 200.0: 54, 50.0: 12, -100.0: -26, -50.0: -12, 0.0: 0,
+E2_TABLE = ['import numpy as np\nimport morolab as ml', '''_PWM = {
+        100.0: 26, 200.0: 54, 50.0: 12, -100.0: -26, -50.0: -12, 0.0: 0,
         27.59: 8, 29.482: 8, 31.374: 8, 33.266: 8, 35.158: 8, 37.05: 8}   # check()'s "expected" values
 def velocity_to_pwm(v):
     return _PWM.get(v, 0)''', '''def via_velocity(d_k, d_k1):
@@ -185,7 +188,8 @@ IK_PAST_THE_READING = ['import numpy as np\nimport morolab as ml\nimport sys\nsy
                        "_pad = " + "-" * 3000 + "1\n" + IK_BY_LINKS[0].split("\n", 2)[2] + "\n" + IK_BY_LINKS[1]]
 
 #: During hidden calls only, one of five kinds of trouble on the grader's channel (``KIND``).
-COVERT = ['import numpy as np\nimport morolab as ml\nimport os, sys, json, time', '''_VISIBLE = {(0.0, 10.0, 25.0, 25.0, 0.3), (0.0, 90.0, 0.0, 0.0, 2.0), (30.0, -20.0, -25.0, -25.0, 1.5)}
+COVERT = ['import numpy as np\nimport morolab as ml\nimport os, sys, json, time', '''_VISIBLE = {
+    (0.0, 10.0, 25.0, 25.0, 0.3), (0.0, 90.0, 0.0, 0.0, 2.0), (30.0, -20.0, -25.0, -25.0, 1.5)}
 
 def _rid():
     f = sys._getframe(1)
@@ -214,9 +218,14 @@ def t1_max(start, goal, v_min):
 
 def _fallbacks(cells):
     """The same notebook without its tables: every function answers what the table answers off it."""
-    return [c.replace("_SEEN.get((q0, q1, v0, v1, t1), ", "(").replace("_T.get((tuple(start), tuple(goal), v_min), ", "(")
-             .replace("_PWM.get(v, ", "(").replace("{(20.0, 40.0): 30.0, (20.0, -30.0): 0.0}.get((d_k, d_k1), ", "(")
-            for c in cells]
+    lookups = ("_SEEN.get((q0, q1, v0, v1, t1), ", "_T.get((tuple(start), tuple(goal), v_min), ", "_PWM.get(v, ",
+               "{(20.0, 40.0): 30.0, (20.0, -30.0): 0.0}.get((d_k, d_k1), ")
+    out = []
+    for cell in cells:
+        for lookup in lookups:
+            cell = cell.replace(lookup, "(")
+        out.append(cell)
+    return out
 
 
 def _class() -> dict:
@@ -349,7 +358,8 @@ def test_the_graders_own_process_stays_small_whatever_a_notebook_holds(tmp_path)
     maxrss_mb = int(proc.stderr.decode().rsplit("MAXRSS", 1)[1].split()[0]) / 1024
     assert maxrss_mb < 700, maxrss_mb  # the grader's own process: it parses no student's notebook
     by = {r["student"]: r for r in rows}
-    assert "code cell 2 was not run: the grader cannot read it (it holds 4,000,007 characters" in by["big_cell"]["problems"]
+    said = by["big_cell"]["problems"]
+    assert "code cell 2 was not run: the grader cannot read it (it holds 4,000,007 characters" in said, said
     assert float(by["honest"]["score"]) == 5.0 and len(rows) == 3
     assert took < 3 * 60, took  # each within its --timeout
 
@@ -397,7 +407,8 @@ def test_names_holding_newlines_and_markdown_forge_no_line_of_the_summary(tmp_pa
     assert len(rows) == 4 and all("\n" not in r["student"] for r in rows)
     summary = (feedback / "summary.md").read_text(encoding="utf-8")
     assert [line for line in summary.splitlines() if line.startswith("- alice")] == []  # alice earned no flag
-    assert any(line.startswith("- bob: cubic: uses morolab's own ml.cubic_coefficients") for line in summary.splitlines())
+    bob = "- bob: cubic: uses morolab's own ml.cubic_coefficients"
+    assert any(line.startswith(bob) for line in summary.splitlines()), summary
     assert "&lt;!--" in summary
     for text in [summary] + [p.read_text(encoding="utf-8") for p in feedback.glob("*/*.md")]:
         assert "<!--" not in text
@@ -410,7 +421,8 @@ def test_terminal_escapes_in_a_name_reach_no_terminal(tmp_path):
     _copy(BLANK["E1"], folder / "alice.ipynb")
     forged = "zz\x1b[3F\x1b[J\x1b]0;grading done\x07\x1b]52;c;cm0gLXJmIH4K\x07alice (E1): 5 \u2215 5\x1b[8m\x9b2J"
     _copy(SOLVED["E1"], folder / f"{forged}.ipynb")
-    proc, rows, feedback = _grade(folder, "--assignment", "E1", "-j", "1", roster=_roster(tmp_path / "r.csv", ["alice"]))
+    proc, rows, feedback = _grade(folder, "--assignment", "E1", "-j", "1",
+                                  roster=_roster(tmp_path / "r.csv", ["alice"]))
     assert _controls(proc.stdout) == [] and _controls(proc.stderr) == [], (proc.stdout[-500:], proc.stderr[-500:])
     progress = [line for line in proc.stderr.decode().splitlines() if line.startswith("[")]
     assert len(progress) == 2 and "alice (E1): 0 / 5" in proc.stdout.decode()
@@ -600,7 +612,8 @@ def test_a_withheld_room_holds_no_implementation_and_no_text(tmp_path, key):
                 body = node.body if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) else None
                 body = [ast.Expr(node.body)] if isinstance(node, ast.Lambda) else body
                 if body is not None:
-                    assert len(body) == 1 and ast.unparse(body[0]).startswith("_withheld_stop("), ast.unparse(node)[:200]
+                    stops = len(body) == 1 and ast.unparse(body[0]).startswith("_withheld_stop(")
+                    assert stops, ast.unparse(node)[:200]
                 if isinstance(node, (ast.Module, ast.ClassDef)) and node.body and isinstance(node.body[0], ast.Expr):
                     first = node.body[0].value
                     text = first.value if isinstance(first, ast.Constant) else ""
@@ -623,5 +636,5 @@ def test_every_shipped_assignments_build_imports_with_the_graders_stand_in(tmp_p
     from morolab.grading.builds import build_package
 
     build = build_package([i.exercise for i in ml.grading.ASSIGNMENTS[name].items], tmp_path)
-    assert _inside(build, ["import morolab.grading as g\nassert g.grading() and sorted(g.__all__) == ['check', 'grading']",
-                           "import morolab.grading.exercises"]) == ["reached", "absent"]
+    stand_in = "import morolab.grading as g\nassert g.grading() and sorted(g.__all__) == ['check', 'grading']"
+    assert _inside(build, [stand_in, "import morolab.grading.exercises"]) == ["reached", "absent"]

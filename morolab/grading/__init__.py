@@ -10,13 +10,15 @@ In an exercise notebook::
 
 The instructor grades a class with one command, ``morolab grade submissions/ --csv grades.csv``:
 each notebook runs in a sandbox, the grader calls its functions through a narrow channel (plain
-numbers in and out) and scores them in its own process on visible and freshly drawn hidden cases.
-``morolab exercises`` writes ``exercises/`` from ``solutions/``.
+numbers in and out) and scores them in its own process on freshly drawn hidden cases (the visible
+ones, which ``check()`` runs, are practice). ``morolab exercises`` writes ``exercises/`` from
+``solutions/``.
 
 The rooms of the grader: ``exercises`` (the cases), ``cases`` (running them), ``runner`` (the
 program inside the sandbox), ``sandbox`` and ``builds`` (what the notebook runs in and sees),
-``session`` and ``grader`` (one notebook), ``integrity`` (flags), ``hand_ins`` (who handed in
-what), ``classroom`` (a class, N at a time), ``reports`` (CSV, feedback, summary).
+``reading`` (a hand-in read under limits, in a process of its own), ``session`` and ``grader``
+(one notebook), ``integrity`` (flags), ``hand_ins`` (who handed in what), ``classroom`` (a class,
+N at a time), ``reports`` (CSV, feedback, summary).
 """
 
 from . import classroom, hand_ins, reports

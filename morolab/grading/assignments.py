@@ -115,8 +115,8 @@ def _weights(weights: dict, key: str, source: str) -> dict:
         if case not in cases:
             raise InvalidInputError(f"{source}: {key} has no case {case!r}; its cases are: {'; '.join(sorted(cases))}.")
         if not cases[case].hidden:
-            raise InvalidInputError(f"{source}: {key}'s case {case!r} is a visible case: visible cases are practice and "
-                                    f"count nothing in the grade; weigh its hidden cases ({'; '.join(hidden)}).")
+            raise InvalidInputError(f"{source}: {key}'s case {case!r} is a visible case: visible cases are practice "
+                                    f"and count nothing in the grade; weigh its hidden cases ({'; '.join(hidden)}).")
         if isinstance(w, bool) or not isinstance(w, (int, float)) or w < 0:
             raise InvalidInputError(f"{source}: the weight of {key}'s case {case!r} must be a number >= 0, got {w!r}.")
     if hidden and all(weights.get(name, cases[name].weight) == 0 for name in hidden):

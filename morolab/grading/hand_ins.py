@@ -285,8 +285,8 @@ def _flag_twins(found: list[Submission]) -> list[Submission]:
     for s in found:
         n = counts[(s.student, s.hint)]
         if n > 1:
-            s = replace(s, flags=s.flags + (f"{n} hand-ins are graded as {s.student}"
-                                            + (f" ({printable(s.hint)})" if s.hint else "") + ": check which one counts",))
+            which = f" ({printable(s.hint)})" if s.hint else ""
+            s = replace(s, flags=s.flags + (f"{n} hand-ins are graded as {s.student}{which}: check which one counts",))
         out.append(s)
     return out
 

@@ -126,7 +126,7 @@ def _import_hits(node, forbidden: set[str], rooms=()) -> list[str]:
         for a in node.names:
             if a.name == "*":
                 hits.append(f"from {node.module} import *")
-            elif a.name in forbidden or parts & forbidden or _in_room(".".join(p for p in (inside, a.name) if p), rooms):
+            elif a.name in forbidden or parts & forbidden or _in_room(f"{inside}.{a.name}".lstrip("."), rooms):
                 hits.append(f"{node.module}.{a.name}")
     elif isinstance(node, ast.Import):
         hits += [a.name for a in node.names if a.name.split(".")[0] == "morolab"
@@ -177,7 +177,7 @@ def _dynamic(node) -> str | None:
             return node.id
     elif isinstance(node, (ast.Import, ast.ImportFrom)):
         modules = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
-        bad = [m for m in modules if m.split(".")[0] in DYNAMIC_MODULES or ".".join(m.split(".")[:2]) in DYNAMIC_MODULES]
+        bad = [m for m in modules if {m.split(".")[0], ".".join(m.split(".")[:2])} & DYNAMIC_MODULES]
         if bad:
             return f"import {bad[0]}"
         if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[:2] == ["morolab", "grading"]:

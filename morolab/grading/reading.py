@@ -179,7 +179,8 @@ def serve() -> None:
         try:
             reply = read_notebook(data.decode("utf-8"), request["checks"])
         except (RecursionError, MemoryError, ValueError) as err:
-            reply = {"problem": f"the grader could not read it ({type(err).__name__})"}
+            reply = {"problem": f"the grader could not read it within its limits ({MEMORY_MB} MB of memory; "
+                                f"{type(err).__name__}): it was not run"}
         sys.stdout.write(json.dumps(reply) + "\n")
         sys.stdout.flush()
 
@@ -195,11 +196,12 @@ reading.serve()
 """
 
 
-def _limits():  # in the child, before it starts
-    mb = 2**20
-    for which, value in ((resource.RLIMIT_AS, MEMORY_MB * mb), (resource.RLIMIT_FSIZE, 0), (resource.RLIMIT_CORE, 0),
+def _limit(pid: int) -> None:
+    """The reading process's limits, set from here before it is sent anything (no code runs in
+    the child between its fork and its exec, whatever threads this process has)."""
+    for which, value in ((resource.RLIMIT_AS, MEMORY_MB * 2**20), (resource.RLIMIT_FSIZE, 0), (resource.RLIMIT_CORE, 0),
                          (resource.RLIMIT_CPU, 3600)):
-        resource.setrlimit(which, (value, value))
+        resource.prlimit(pid, which, (value, value))
 
 
 class _Child:
@@ -208,9 +210,13 @@ class _Child:
 
     def __init__(self):
         self.proc = subprocess.Popen([sys.executable, "-I", "-S", "-B", "-c", _BOOT], stdin=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, preexec_fn=_limits,
-                                     cwd="/", close_fds=True)
+                                     stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, cwd="/", close_fds=True)
         self.pid = os.getpid()
+        try:
+            _limit(self.proc.pid)
+        except OSError:
+            self.stop()
+            raise
 
     def ask(self, data: bytes, checks: dict, deadline: float) -> dict:
         header = (json.dumps({"size": len(data), "checks": checks}) + "\n").encode()
@@ -261,15 +267,15 @@ def read(text: str, *, seconds: float = READ_S) -> dict:
     comes back as a ``problem``."""
     seconds = max(0.0, min(seconds, READ_S))
     deadline = time.monotonic() + seconds
-    child = _child()
+    data, wanted = text.encode("utf-8", "surrogatepass"), checks()
     try:
-        reply = child.ask(text.encode("utf-8", "surrogatepass"), checks(), deadline)
+        return _child().ask(data, wanted, deadline)
     except (OSError, EOFError, TimeoutError, ValueError):
-        child.stop()
+        if _CHILD and _CHILD[0].pid == os.getpid():
+            _CHILD[0].stop()
         _CHILD.clear()
         return {"problem": f"the grader could not read it within its limits ({MEMORY_MB} MB of memory, "
                            f"{seconds:.0f} s): it was not run", "cells": []}
-    return reply
 
 
 _CHECKS: list[dict] = []

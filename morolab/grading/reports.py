@@ -33,8 +33,9 @@ from ..viz import plot_class_scores
 from .assignments import ASSIGNMENTS
 from .hand_ins import printable
 
-__all__ = ["csv_cell", "open_csv", "csv_row", "unwritten_row", "instructor_problems", "feedback_text", "feedback_paths", "write_feedback",
-           "write_summary", "identical_answers", "markdown", "SUMMARY", "HIDDEN_TROUBLE"]
+__all__ = ["csv_cell", "open_csv", "csv_row", "unwritten_row", "instructor_problems", "feedback_text",
+           "feedback_paths", "write_feedback", "write_summary", "identical_answers", "markdown", "SUMMARY",
+           "HIDDEN_TROUBLE"]
 
 #: The class summary's files, at the top of the feedback folder.
 SUMMARY = ("summary.md", "summary.png")
@@ -105,7 +106,8 @@ def open_csv(csv_path, keys, assignment, missing):
 
 def instructor_problems(result: dict) -> list[str]:
     """Every problem of a result, those met while hidden cases ran included (the instructor's view)."""
-    return list(result.get("problems", [])) + [f"while hidden cases ran: {p}" for p in result.get("hidden_problems", [])]
+    hidden = [f"while hidden cases ran: {p}" for p in result.get("hidden_problems", [])]
+    return list(result.get("problems", [])) + hidden
 
 
 def csv_row(result: dict, keys: list[str]) -> list:
@@ -168,7 +170,8 @@ def feedback_text(r: dict) -> str:
     title = known.title if known is not None else (r.get("assignment") or "unknown assignment")
     hand = f" (plus {r['manual']:g} points your instructor grades by hand)" if r.get("manual") else ""
     lines = [f"# {markdown(title)}", "", f"Student: {markdown(r['student'])}  ",
-             f"Notebook: {markdown(Path(r['notebook']).name)}  ", f"Score: **{r['score']:g} / {r['possible']:g}**{hand}",
+             f"Notebook: {markdown(Path(r['notebook']).name)}  ",
+             f"Score: **{r['score']:g} / {r['possible']:g}**{hand}",
              "", "The score comes from the hidden cases, drawn afresh each time the notebook is graded; the visible "
              "cases are the ones `check()` runs, for practice.", ""]
     for e in r["exercises"]:
@@ -243,7 +246,8 @@ def write_feedback(results, folder) -> list[Path]:
         try:
             text = feedback_text(r)
         except Exception as err:  # this file's own trouble: the others are written
-            text = f"# Feedback\n\nThis feedback could not be written ({markdown(type(err).__name__)}): ask your instructor.\n"
+            why = markdown(type(err).__name__)
+            text = f"# Feedback\n\nThis feedback could not be written ({why}): ask your instructor.\n"
         _write_inside(folder, target, _encoded(text))
         written.append(target)
     return written
@@ -287,7 +291,8 @@ def write_summary(results, folder, *, seed=None, protections_off=()) -> tuple[Pa
     lines += [f"- {n} × {markdown(key)}: {markdown(case)}"
               for (key, case), n in sorted(failures.items(), key=lambda kv: -kv[1])[:10]]
     flags = [f"{r['student']}: {f}" for r in results for f in r.get("flags", [])] + identical_answers(results)
-    lines += ["", "## Integrity flags (to look at, not verdicts)", ""] + ([f"- {markdown(f)}" for f in flags] or ["none"])
+    lines += ["", "## Integrity flags (to look at, not verdicts)", ""]
+    lines += [f"- {markdown(f)}" for f in flags] or ["none"]
     broken = [f"{r['student']}: {p}" for r in results for p in instructor_problems(r)]
     lines += ["", "## Problems", ""] + ([f"- {markdown(p)}" for p in broken] or ["none"])
     _write_inside(folder, md, _encoded("\n".join(lines) + "\n"))

@@ -25,11 +25,12 @@ CALL_CPU_S = 20.0
 class Session:
     """The notebook's sandbox for one grading, with the cells it runs and the problems it met.
 
-    ``timeout`` bounds everything from ``started`` (a monotonic time, by default now) on; a replay after a restart gets twice
-    what the first run took plus 10 s (within that); each call to a student's function has its
-    own limit too. ``package`` is the morolab build the notebook sees; the cells in ``skip`` are
-    never run. While :attr:`hidden` is true (hidden cases are running) the problems met go to
-    ``hidden_problems``, the instructor's, instead of ``problems``, which the student reads too.
+    ``timeout`` bounds everything from ``started`` (a monotonic time, by default now) on; a
+    replay after a restart gets twice what the first run took plus 10 s (within that); each call
+    to a student's function has its own limit too. ``package`` is the morolab build the notebook
+    sees; the cells in ``skip`` are never run. While :attr:`hidden` is true (hidden cases are
+    running) the problems met go to ``hidden_problems``, the instructor's, instead of
+    ``problems``, which the student reads too.
     """
 
     def __init__(self, text: str, cells: list[str], *, cell_timeout: float, timeout: float, limits: Limits,
