@@ -577,7 +577,9 @@ def _inside(build: Path, routes) -> list[str]:
     env = dict(os.environ, PYTHONPATH=str(build.parent))
     proc = subprocess.run([sys.executable, "-c", _PROBE, json.dumps(routes)], capture_output=True, text=True, env=env,
                           timeout=300, cwd=build.parent)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.returncode == 0, (
+        "the build does not import: a module uses a withheld room while it is imported (the traceback says which); "
+        "make that use lazy, or withhold that module's room too\n" + proc.stderr[-3000:])
     return json.loads(proc.stdout)
 
 

@@ -51,13 +51,14 @@ def _assignments(subs, options) -> list:
         return [chosen if isinstance(chosen, Assignment) else load_assignment(chosen)] * len(subs)
     found = []
     for sub in subs:
+        got: dict = {}
         try:
-            got = read(read_hand_in(sub.path), seconds=min(30.0, options.get("timeout", 300.0))) if not sub.problem \
-                else {}
-            a, _ = resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
-                                      assignments=options.get("assignments"))
-        except (HandInError, OSError):  # unreadable: its own row says why
-            a = None
+            if not sub.problem:
+                got = read(read_hand_in(sub.path), seconds=min(30.0, options.get("timeout", 300.0)))
+        except HandInError:  # unreadable: its own row says why
+            pass
+        a, _ = resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
+                                  assignments=options.get("assignments"))
         found.append(a)
     return found
 
@@ -79,7 +80,7 @@ def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
     left = elapsed / done * (total - done)
     width = 20
     bar = "#" * round(width * done / total)
-    problems = result["problems"]
+    problems = result["problems"] + result.get("hidden_problems", [])
     trouble = f"  ({len(problems)} problem{'s' * (len(problems) != 1)})" if problems else ""
     return printable(f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
                      f"{result['student']} ({result.get('assignment') or '?'}): "

@@ -293,15 +293,18 @@ def checks() -> dict:
 
 
 def _room_names(rooms) -> set[str]:
-    """The public functions and classes each room offers (its ``__all__``)."""
-    import importlib
-    import inspect
+    """The public functions and classes each room offers (its ``__all__``), read from its source
+    (the grader's own: nothing is imported for it)."""
+    from .builds import room_files
 
     names = set()
     for room in rooms:
-        module = importlib.import_module(f"morolab.{room}")
-        for name in getattr(module, "__all__", [n for n in dir(module) if not n.startswith("_")]):
-            value = getattr(module, name, None)
-            if (inspect.isfunction(value) or inspect.isclass(value)) and value.__module__.startswith("morolab."):
-                names.add(name)
+        files = room_files(room)
+        top = next(p for p in files if p.stem == "__init__" and p.parent == files[0].parent) if len(files) > 1 \
+            else files[0]
+        defined = {n.name for p in files for n in ast.parse(p.read_text(encoding="utf-8")).body
+                   if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and not n.name.startswith("_")}
+        for node in ast.parse(top.read_text(encoding="utf-8")).body:
+            if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id == "__all__" for t in node.targets):
+                names |= {e.value for e in getattr(node.value, "elts", []) if isinstance(e, ast.Constant)} & defined
     return names

@@ -259,8 +259,11 @@ def _uids(pid: int) -> list[int]:
 
 def _ours(pid: int, uid: int, since: int) -> bool:
     """Process ``pid`` runs as ``uid`` (every one of its uids) and started no earlier than ``since``."""
-    ids, started = _uids(pid), _start_ticks(pid)
-    return bool(ids) and all(x == uid for x in ids) and started is not None and started >= since
+    ids = _uids(pid)
+    if not ids or any(x != uid for x in ids):
+        return False
+    started = _start_ticks(pid)
+    return started is not None and started >= since
 
 
 def _kill_uid(uid: int, since: int) -> int:
