@@ -20,7 +20,7 @@ from .motor import Servo
 from .profiles import Segment, State, evaluate
 from .robots import robot as get_robot
 
-__all__ = ["Trajectory", "Schedule"]
+__all__ = ["Trajectory", "Schedule", "motion_limit_message"]
 
 
 def _plural(n: int, word: str) -> str:
@@ -38,6 +38,16 @@ def _t1_max_text(limits: np.ndarray) -> str:
     if limits.size <= 3:
         return "t1,max per segment " + ", ".join(f"{x:.4g}" for x in limits) + " s"
     return f"t1,max per segment {limits.min():.4g} to {limits.max():.4g} s"
+
+
+def motion_limit_message(robot, t: float, q: np.ndarray) -> str:
+    """Why a move whose waypoints are inside ``robot``'s limits is refused: between them, at
+    time ``t`` (s), its joints reach the angles ``q`` (°), outside the limits."""
+    return (
+        f"the planned motion breaks the {robot.name}'s limits at t = {t:.4g} s although every "
+        f"waypoint is inside: {robot.limit_problem(q)}. Move the via points away from the "
+        "limit, or use fewer of them."
+    )
 
 
 @dataclass(frozen=True, repr=False)
@@ -167,11 +177,7 @@ class Trajectory:
         bad = ~r.within_limits(q)
         if bad.any():
             k = int(np.argmax(bad))
-            raise UnreachableError(
-                f"the planned motion breaks the {r.name}'s limits at t = {t[k]:.4g} s although every "
-                f"waypoint is inside: {r.limit_problem(q[k])}. Move the via points away from the "
-                "limit, or use fewer of them."
-            )
+            raise UnreachableError(motion_limit_message(r, float(t[k]), q[k]))
         return replace(self, robot=r, poses=r.fk(self.waypoints))
 
     def tcp(self, t) -> np.ndarray:

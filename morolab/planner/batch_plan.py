@@ -13,6 +13,7 @@ from ..move_batch import MoveBatch, Notes, Reasons, Refusal
 from ..errors import InvalidInputError, MotorLimitError, NoMotionError, TravelTimeError, UnreachableError
 from ..profiles import evaluate, segment_coefficients
 from ..robots import robot as get_robot
+from ..trajectory import motion_limit_message
 from .moves import held_notes, no_motion_message, speed_problems, speed_words
 from .options import PlanOptions, Resolved, options_from
 from .sampling import OFFSETS, SAMPLINGS, SLOT_ARRAYS, sample_slots, slot_arrays, speed_message
@@ -134,15 +135,6 @@ def _motion_limits(robot, coefficients, times, ok) -> tuple[np.ndarray, np.ndarr
     return rows, t[rows, k], q[rows, k]
 
 
-def _limit_words(robot, t: float, q: np.ndarray) -> str:
-    """What Trajectory.on says of a move that swings out of the limits at time t, at angles q."""
-    return (
-        f"the planned motion breaks the {robot.name}'s limits at t = {t:.4g} s although every "
-        f"waypoint is inside: {robot.limit_problem(q)}. Move the via points away from the "
-        "limit, or use fewer of them."
-    )
-
-
 def _check_motion(robot, q0: np.ndarray, rows: "_Rows", out: _Refusals) -> None:
     """What :meth:`Trajectory.on` checks, for every move: its start and its goal (where a held
     joint keeps its start, which a rule on several joints may forbid), then the motion between
@@ -158,7 +150,7 @@ def _check_motion(robot, q0: np.ndarray, rows: "_Rows", out: _Refusals) -> None:
         found.append((bad + i, t, q))
     bad, t, q = (np.concatenate(x) for x in zip(*found))
     if bad.size:
-        out.refuse_rows(Refusal(UnreachableError, partial(_limit_words, robot), {"t": t, "q": q}, rows=bad))
+        out.refuse_rows(Refusal(UnreachableError, partial(motion_limit_message, robot), {"t": t, "q": q}, rows=bad))
 
 
 def _schedule_rows(plan: Resolved, rows: _Rows, k: int, offset: float, out: _Refusals) -> dict[str, np.ndarray]:
