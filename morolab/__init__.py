@@ -2,7 +2,8 @@
 
 The one planner behind every lesson, exercise, the simulator and the Arduino relay. It follows
 Holzgethan et al. (DAAAM 2023): cubic and quintic joint profiles, synchronised under the Smart
-Servos' minimum velocity, sampled into PWM commands.
+Servos' minimum velocity, sampled into PWM commands; beyond the paper, a trapezoid, a
+jerk-limited S-curve and a spline through via points under the same rules (``ml.profiles``).
 
 >>> import morolab as ml
 >>> move = ml.ptp([0, 0, 0], [53, 18, 30])          # joint angles in degrees
@@ -19,6 +20,7 @@ from .errors import (
     MorolabWarning,
     MotorLimitError,
     NoMotionError,
+    ProfileLimitError,
     SmallMoveWarning,
     TravelTimeError,
     UnreachableError,
@@ -39,7 +41,9 @@ from .planner import (
     t1_max,
     via_velocities,
 )
-from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
+from .profiles import Profile, Segment, State, cubic_coefficients, evaluate, profile, quintic_coefficients, register_profile
+from .profiles.cubic import cubic
+from .profiles.quintic import quintic
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
 from .move_batch import MoveBatch
@@ -75,6 +79,10 @@ __all__ = [
     "MorolabWarning",
     "MotorLimitError",
     "NoMotionError",
+    "ProfileLimitError",
+    "Profile",
+    "profile",
+    "register_profile",
     "Schedule",
     "Segment",
     "Servo",

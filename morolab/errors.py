@@ -19,9 +19,11 @@ __all__ = [
     "TravelTimeError",
     "NoMotionError",
     "MotorLimitError",
+    "ProfileLimitError",
     "UnreachableError",
     "MorolabWarning",
     "SmallMoveWarning",
+    "FloorWarning",
 ]
 
 
@@ -45,6 +47,11 @@ class MotorLimitError(MorolabError):
     """A plan needs a velocity the servo cannot reach."""
 
 
+class ProfileLimitError(MotorLimitError):
+    """A profile cannot make a move within the limits it was given (a trapezoid's acceleration,
+    an S-curve's acceleration and jerk): the motor limits it stands for."""
+
+
 class MorolabWarning(UserWarning):
     """Base of morolab's warnings."""
 
@@ -55,3 +62,8 @@ class SmallMoveWarning(MorolabWarning):
 
 class UnreachableError(MorolabError):
     """A pose is outside a robot's reach, or needs a joint outside its limits."""
+
+
+class FloorWarning(MorolabWarning):
+    """A plan turns back inside a segment, against its commands: the floor commands a moving joint
+    at least v_min in its direction of travel, so the servo runs on where the plan turns."""

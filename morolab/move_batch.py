@@ -10,10 +10,11 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
-from .profiles import Segment, peak_speeds
+from .errors import InvalidInputError
+from .profiles import Pieces, Segment, peak_speeds
 from .trajectory import Schedule, Trajectory
 
-__all__ = ["MoveBatch", "Reasons", "Refusal", "Notes"]
+__all__ = ["MoveBatch", "Reasons", "Refusal", "Notes", "Note"]
 
 
 def _row(numbers: Mapping[str, np.ndarray], k: int) -> dict:
@@ -125,17 +126,34 @@ class _Errors(Sequence):
         return repr(tuple(self))
 
 
-class Notes(_Worded):
-    """The notes on each move's held joints (a tuple of sentences; () where none is held): the
-    moves ``held`` (a mask), worded when read by ``words`` from one move's ``numbers``, arrays
-    with one row per move."""
+@dataclass(frozen=True)
+class Note:
+    """One more note some moves get: the moves ``rows`` (ascending), the sentence ``words`` says
+    from one move's ``numbers`` (arrays with one row per move listed)."""
 
-    def __init__(self, held: np.ndarray, words: Callable[..., tuple[str, ...]], numbers: Mapping[str, np.ndarray]):
+    rows: np.ndarray
+    words: Callable[..., str]
+    numbers: Mapping[str, np.ndarray]
+
+    def on(self, i: int) -> tuple[str, ...]:
+        """The sentence for move i, or () where it has none."""
+        k = int(np.searchsorted(self.rows, i))
+        return (self.words(**_row(self.numbers, k)),) if k < len(self.rows) and self.rows[k] == i else ()
+
+
+class Notes(_Worded):
+    """The notes on each move (a tuple of sentences; () where it has none): first on its held
+    joints, the moves ``held`` (a mask), worded when read by ``words`` from one move's
+    ``numbers``, arrays with one row per move; then each of ``more`` (:class:`Note`)."""
+
+    def __init__(self, held: np.ndarray, words: Callable[..., tuple[str, ...]], numbers: Mapping[str, np.ndarray],
+                 more: Sequence[Note] = ()):
         super().__init__(len(held))
-        self.held, self.words, self.numbers = held, words, numbers
+        self.held, self.words, self.numbers, self.more = held, words, numbers, tuple(more)
 
     def _words(self, i: int) -> tuple[str, ...]:
-        return self.words(**_row(self.numbers, i)) if self.held[i] else ()
+        held = self.words(**_row(self.numbers, i)) if self.held[i] else ()
+        return held + tuple(sentence for note in self.more for sentence in note.on(i))
 
     def __repr__(self) -> str:
         return f"Notes({len(self)} moves, {int(np.count_nonzero(self.held))} with held joints)"
@@ -147,8 +165,10 @@ class MoveBatch:
 
     Per move (first axis N): ``start`` and ``goal`` (°, joints; a joint held for moving less
     than a step keeps its start), ``moving``, ``t1`` (s, NaN where refused) and ``t1_max`` (s),
-    the boundary velocities ``v0``, ``v1`` and accelerations ``a0``, ``a1``, and the polynomial
-    ``coefficients`` (N, joints, 4 or 6). Per move and slot (N, k, joints): the schedule's
+    the boundary velocities ``v0``, ``v1`` and accelerations ``a0``, ``a1``, and each joint's
+    ``pieces`` (breaks (N, joints, pieces + 1), coefficients (N, joints, pieces, n + 1); for a
+    profile of one polynomial per joint also ``coefficients``, (N, joints, 4 or 6)). Per move
+    and slot (N, k, joints): the schedule's
     ``planned`` and commanded ``velocity``, ``pwm`` and ``raised``; ``slot_t`` and ``sample_t``
     (N, k). ``ok`` marks the moves that were planned; ``reasons[i]`` says why move i was
     refused (the single call's error message, worded when read from a code per move and its
@@ -183,7 +203,7 @@ class MoveBatch:
     v1: np.ndarray
     a0: np.ndarray
     a1: np.ndarray
-    coefficients: np.ndarray
+    pieces: Pieces
     slot_t: np.ndarray
     sample_t: np.ndarray
     planned: np.ndarray
@@ -213,9 +233,20 @@ class MoveBatch:
         """(index, error name, reason) of every move that was not planned."""
         return [(int(i), self.errors[i].__name__, self.reasons[i]) for i in np.flatnonzero(~self.ok)]
 
+    @property
+    def coefficients(self) -> np.ndarray:
+        """Each move's polynomial per joint, (N, joints, n + 1), for a profile of one piece per
+        joint (NaN where refused); a piecewise profile's batch has :attr:`pieces`."""
+        if self.pieces.count != 1:
+            raise InvalidInputError(
+                f"a {self.profile} batch has {self.pieces.count} pieces per joint, not one polynomial: read "
+                "batch.pieces (their breaks and coefficients)."
+            )
+        return self.pieces.coefficients[:, :, 0, :]
+
     def peak_velocity(self) -> np.ndarray:
         """The largest |v| (°/s) of each joint in each move, shape (N, joints); NaN where refused."""
-        peaks = peak_speeds(np.nan_to_num(self.coefficients), np.where(self.ok, self.t1, 1.0)[:, None])
+        peaks = peak_speeds(np.nan_to_num(self.pieces.coefficients), self.pieces.lengths).max(axis=-1)
         return np.where(self.ok[:, None], peaks, np.nan)
 
     def _planned(self, i: int) -> int:
@@ -229,7 +260,7 @@ class MoveBatch:
     def trajectory(self, i: int) -> Trajectory:
         """Move i as the Trajectory ``ml.ptp`` gives for it alone (its error if it was refused)."""
         i = self._planned(i)
-        seg = Segment(self.profile, self.coefficients[i], float(self.t1[i]), self.start[i], self.goal[i],
+        seg = Segment(self.profile, self.pieces.take(i), float(self.t1[i]), self.start[i], self.goal[i],
                       self.v0[i], self.v1[i], self.a0[i], self.a1[i])
         poses = None if self.poses is None else self.poses[i]
         return Trajectory((seg,), self.servos, self.moving[i][None, :], self.t1_max[i : i + 1],

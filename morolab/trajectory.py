@@ -17,7 +17,7 @@ import numpy as np
 from ._checks import as_count, as_float_array
 from .errors import InvalidInputError, UnreachableError
 from .motor import Servo
-from .profiles import Segment, State, evaluate
+from .profiles import Pieces, Segment, State, evaluate_pieces
 from .robots import robot as get_robot
 
 __all__ = ["Trajectory", "Schedule", "motion_limit_message"]
@@ -52,8 +52,8 @@ def motion_limit_message(robot, t: float, q: np.ndarray) -> str:
 
 @dataclass(frozen=True, repr=False)
 class Trajectory:
-    """A synchronised move of every joint: one polynomial :class:`~morolab.profiles.Segment`
-    after another, each starting where the last one ended.
+    """A synchronised move of every joint: one :class:`~morolab.profiles.Segment` (each joint's
+    polynomial pieces) after another, each starting where the last one ended.
 
     ``moving[i, j]`` tells whether joint j moves in segment i (a joint that does not move gets
     no PWM); ``t1_max[i]`` is segment i's longest allowed travel time (eq 16); ``servos`` the
@@ -122,14 +122,34 @@ class Trajectory:
 
     # ---- evaluation ----------------------------------------------------------------------
     @property
+    def pieces(self) -> Pieces:
+        """Every segment's pieces, stacked: breaks (segments, joints, pieces + 1), s from each
+        segment's start, and coefficients (segments, joints, pieces, n + 1), ascending powers of
+        the time since each piece's start. Segments of fewer pieces (or lower degree) are padded
+        with pieces of zero length at their start (and zero coefficients on top)."""
+        count = max(s.pieces.count for s in self.segments)
+        width = max(s.pieces.coefficients.shape[-1] for s in self.segments)
+        breaks = np.zeros((len(self.segments), self.joints, count + 1))
+        stack = np.zeros((len(self.segments), self.joints, count, width))
+        for i, s in enumerate(self.segments):
+            pad = count - s.pieces.count
+            breaks[i, :, pad:] = s.pieces.breaks
+            stack[i, :, pad:, : s.pieces.coefficients.shape[-1]] = s.pieces.coefficients
+            stack[i, :, :pad, : s.pieces.coefficients.shape[-1]] = s.pieces.coefficients[:, :1]  # its start, no time
+        return Pieces(breaks, stack)
+
+    @property
     def coefficients(self) -> np.ndarray:
         """Every segment's coefficients, shape (segments, joints, n + 1), ascending powers of the
-        time since its segment's start (a cubic among quintics is padded with zeros)."""
-        width = max(s.coefficients.shape[1] for s in self.segments)
-        stack = np.zeros((len(self.segments), self.joints, width))
-        for i, s in enumerate(self.segments):
-            stack[i, :, : s.coefficients.shape[1]] = s.coefficients
-        return stack
+        time since its segment's start (a cubic among quintics is padded with zeros), for a move of
+        one polynomial per joint and segment; a piecewise profile's move has :attr:`pieces`."""
+        pieces = self.pieces
+        if pieces.count != 1:
+            raise InvalidInputError(
+                f"this {self.profile} move has {pieces.count} pieces per joint and segment, not one polynomial: "
+                "read trajectory.pieces (their breaks and coefficients)."
+            )
+        return pieces.coefficients[:, :, 0, :]
 
     def at(self, t) -> State:
         """q (°), v (°/s), a (°/s²) and jerk (°/s³) at times ``t`` (s, from the move's start).
@@ -150,10 +170,10 @@ class Trajectory:
         t = np.clip(t, 0.0, end)
         breaks = self.breaks
         index = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(self.segments) - 1)
-        local = t - breaks[index]
-        coeffs = self.coefficients[index]  # t.shape + (joints, width)
-        tt = local[..., None]  # each time against its own segment's polynomials
-        return State(t, *(evaluate(coeffs, tt, d, outer=False) for d in range(4)))
+        local = (t - breaks[index])[..., None]  # each time against its own segment's pieces
+        pieces = self.pieces
+        c, b = pieces.coefficients[index], pieces.breaks[index]  # t.shape + (joints, pieces, ...)
+        return State(t, *(evaluate_pieces(c, b, local, d) for d in range(4)))
 
     def sample(self, points: int = 200) -> State:
         """The state at ``points`` evenly spaced times from 0 to the end (for plots)."""
@@ -219,25 +239,28 @@ class Trajectory:
         return plot_tcp_path(self, points=points, ax=ax)
 
     def to_dict(self) -> dict:
-        """Plain lists for JSON: per segment its duration, boundary values and coefficients."""
+        """Plain lists for JSON: per segment its duration, boundary values and pieces (and its
+        coefficients, for a profile of one polynomial per joint)."""
         segments = []
         for i, s in enumerate(self.segments):
-            segments.append(
-                {
-                    "start": float(self.breaks[i]),
-                    "duration": s.t1,
-                    "t1_max": None if self.t1_max is None else float(self.t1_max[i]),
-                    "profile": s.profile,
-                    "q0": s.q0.tolist(),
-                    "q1": s.q1.tolist(),
-                    "v0": s.v0.tolist(),
-                    "v1": s.v1.tolist(),
-                    "a0": s.a0.tolist(),
-                    "a1": s.a1.tolist(),
-                    "moving": self.moving[i].tolist(),
-                    "coefficients": s.coefficients.tolist(),
-                }
-            )
+            segment = {
+                "start": float(self.breaks[i]),
+                "duration": s.t1,
+                "t1_max": None if self.t1_max is None else float(self.t1_max[i]),
+                "profile": s.profile,
+                "q0": s.q0.tolist(),
+                "q1": s.q1.tolist(),
+                "v0": s.v0.tolist(),
+                "v1": s.v1.tolist(),
+                "a0": s.a0.tolist(),
+                "a1": s.a1.tolist(),
+                "moving": self.moving[i].tolist(),
+                "breaks": s.pieces.breaks.tolist(),
+                "pieces": s.pieces.coefficients.tolist(),
+            }
+            if s.pieces.count == 1:
+                segment["coefficients"] = s.coefficients.tolist()
+            segments.append(segment)
         return {
             "profile": self.profile,
             "joints": self.joints,

@@ -44,7 +44,7 @@ def _append(path: Path, text: str) -> None:
 @pytest.mark.parametrize(
     "module, line, expected",
     [
-        ("profiles.py", "from .trajectory import Trajectory", "room 'profiles' imports 'trajectory'"),
+        ("profiles/registry.py", "from ..trajectory import Trajectory", "room 'profiles' imports 'trajectory'"),
         ("trajectory.py", "def f():\n    from .planner import schedule", "room 'trajectory' imports 'planner'"),
         ("sim/sim_backend.py", "from ..relay import RelayBackend", "room 'sim' imports 'relay'"),
         ("backend.py", "import morolab.sim", "room 'backend' imports 'sim'"),
@@ -67,7 +67,7 @@ def test_the_contract_fails_when_a_forbidden_import_is_added(copy, module, line,
         ("planner/timing.py", "import matplotlib.pyplot as plt", "room 'planner' imports matplotlib, which only viz may use"),
         ("viz.py", "def f():\n    import ipywidgets", "room 'viz' imports ipywidgets, which only widgets may use"),
         ("sim/servo.py", "import serial", "room 'sim' imports serial, which only relay, sim.bus may use"),
-        ("profiles.py", "from sympy import symbols", "room 'profiles' imports sympy, which only symbolic may use"),
+        ("profiles/registry.py", "from sympy import symbols", "room 'profiles' imports sympy, which only symbolic may use"),
         ("motor.py", "import scipy", "imports scipy, a package no room may use yet"),
     ],
     ids=["matplotlib", "widgets-in-viz", "pyserial", "sympy", "unknown-package"],

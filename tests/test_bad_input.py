@@ -253,8 +253,8 @@ def test_schedule_needs_a_trajectory():
 
 # ---- choices -------------------------------------------------------------------------------
 def test_unknown_profile_is_refused_listing_the_choices():
-    """'cubical' is not a profile; the message lists 'cubic' and 'quintic'."""
-    with pytest.raises(ml.InvalidInputError, match="profile must be one of 'cubic', 'quintic', got 'cubical'"):
+    """'cubical' is not a profile; the message lists the registered ones."""
+    with pytest.raises(ml.InvalidInputError, match="profile must be one of 'cubic', 'quintic', 'trapezoid', .* got 'cubical'"):
         move(profile="cubical")
     with pytest.raises(ml.InvalidInputError, match="profile must be one of"):
         ml.continuous_ptp([[0], [10], [20]], profile="Quintic")

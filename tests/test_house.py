@@ -11,7 +11,6 @@ import pytest
 
 import morolab as ml
 from morolab.backend import Backend
-from morolab.profiles import build_segment
 
 
 # ---- one planner, one formula ---------------------------------------------------------------
@@ -49,11 +48,13 @@ def test_an_unknown_planning_keyword_names_the_known_ones():
 
 
 def test_profile_names_are_checked_everywhere():
-    one = np.zeros(1)
-    with pytest.raises(ml.InvalidInputError, match="profile must be one of 'cubic', 'quintic', got 'Quintic'"):
-        build_segment("Quintic", one, one + 10, one, one, one, one, 1.0)
+    with pytest.raises(ml.InvalidInputError, match="profile must be one of 'cubic', 'quintic', 'trapezoid', 'scurve', "
+                                                   "'spline'.*got 'Quintic'"):
+        ml.profile("Quintic")
     with pytest.raises(ml.InvalidInputError, match="profile must be one of"):
         ml.PlanOptions(profile="septic").resolve(1)
+    with pytest.raises(ml.InvalidInputError, match="profile must be one of"):
+        ml.ptp_many([0], [[10]], profile="septic")
 
 
 def test_linear_takes_a_resolution_or_a_count_not_both():

@@ -9,12 +9,13 @@ from typing import NamedTuple
 import numpy as np
 
 from .._checks import as_choice, as_count, as_float_array
-from ..move_batch import MoveBatch, Notes, Reasons, Refusal
-from ..errors import InvalidInputError, MotorLimitError, NoMotionError, TravelTimeError, UnreachableError
-from ..profiles import evaluate, segment_coefficients
+from ..move_batch import MoveBatch, Note, Notes, Reasons, Refusal
+from ..errors import InvalidInputError, MotorLimitError, NoMotionError, ProfileLimitError, TravelTimeError, UnreachableError
+from ..profiles import Pieces, evaluate_pieces
 from ..robots import robot as get_robot
 from ..trajectory import motion_limit_message
-from .moves import held_notes, no_motion_message, speed_problems, speed_words
+from .moves import (Boundaries, Shaped, first_problems, held_notes, no_motion_message, shape_segments, speed_problems, speed_words,
+                    turn_problems, turn_words)
 from .options import PlanOptions, Resolved, options_from
 from .sampling import OFFSETS, SAMPLINGS, SLOT_ARRAYS, sample_slots, slot_arrays, speed_message
 from .timing import TOLERANCE, floor_times, too_long_message
@@ -37,7 +38,7 @@ class _Rows(NamedTuple):
     t1: np.ndarray
     direction: np.ndarray
     rest: np.ndarray
-    coefficients: np.ndarray
+    pieces: Pieces
     a0: np.ndarray
     a1: np.ndarray
     notes: Notes
@@ -123,12 +124,12 @@ def _travel_times(t1, limits: np.ndarray, out: _Refusals) -> np.ndarray:
     return np.minimum(asked, limits)  # as ptp: the time asked, at most t1,max
 
 
-def _motion_limits(robot, coefficients, times, ok) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _motion_limits(robot, pieces: Pieces, times, ok) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The moves (of those ``ok``) that leave the robot's joint limits between their in-limit
     ends, sampled at the instants :meth:`Trajectory.on` checks, and where each first does: its
     indices, the time and the joint angles there."""
     t = np.linspace(0.0, times, 33, axis=1)
-    q = evaluate(coefficients[:, None, :, :], t[:, :, None], outer=False)  # (N, 33, joints)
+    q = evaluate_pieces(pieces.coefficients[:, None], pieces.breaks[:, None], t[:, :, None])  # (N, 33, joints)
     bad = ~robot.within_limits(np.nan_to_num(q)) & ok[:, None]
     rows = np.flatnonzero(bad.any(axis=1))
     k = np.argmax(bad[rows], axis=1)
@@ -146,7 +147,7 @@ def _check_motion(robot, q0: np.ndarray, rows: "_Rows", out: _Refusals) -> None:
     found = []
     for i in range(0, len(rows.t1), MOVES_PER_CHUNK):
         part = slice(i, i + MOVES_PER_CHUNK)
-        bad, t, q = _motion_limits(robot, rows.coefficients[part], rows.t1[part], out.ok[part])
+        bad, t, q = _motion_limits(robot, rows.pieces.take(part), rows.t1[part], out.ok[part])
         found.append((bad + i, t, q))
     bad, t, q = (np.concatenate(x) for x in zip(*found))
     if bad.size:
@@ -163,7 +164,7 @@ def _schedule_rows(plan: Resolved, rows: _Rows, k: int, offset: float, out: _Ref
     too_fast = np.zeros(n, dtype=bool)
     for i in range(0, n, MOVES_PER_CHUNK):
         part = slice(i, min(n, i + MOVES_PER_CHUNK))
-        _, too_fast[part] = sample_slots(rows.coefficients[part], rows.t1[part], np.zeros(part.stop - i),
+        _, too_fast[part] = sample_slots(rows.pieces.take(part), rows.t1[part], np.zeros(part.stop - i),
                                          direction[part], k, offset, plan.servos,
                                          {name: a[:, part] for name, a in arrays.items()})
     slots = {name: arrays[name].swapaxes(0, 1) for name in SLOT_ARRAYS}
@@ -194,13 +195,28 @@ def _plan_rows(plan: Resolved, q0: np.ndarray, q1: np.ndarray, out: _Refusals) -
     np.putmask(times, ~(out.ok & np.isfinite(times)), 1.0)  # refused rows: any finite time
     direction = np.sign(travel) * moving
     rest = direction * (plan.v_min - plan.boundary_margin)
-    zero = np.zeros_like(q0)
-    coefficients, a0, a1 = segment_coefficients(plan.profile, q0, goal, rest, rest, zero, zero, times)
-    problems = speed_problems(coefficients, times, q0, goal, moving, plan)
-    if problems.rows.size:
-        words = partial(speed_words, plan.servos)
-        out.refuse_rows(Refusal(MotorLimitError, words, problems.numbers(), rows=problems.rows))
-    return _Rows(goal, moving, limits, times, direction, rest, coefficients, a0, a1, notes)
+    ends = Boundaries(q0, goal, rest, rest, times)
+    shaped = shape_segments(plan, ends, moving)
+    _check_rows(plan, shaped, ends, moving, out)
+    turns = turn_problems(shaped, ends, moving, plan)
+    keep = out.ok[turns.rows]  # a refused move has no plan to note on
+    if keep.any():
+        numbers = {name: values[keep] for name, values in turns.numbers().items()}
+        notes.more += (Note(turns.rows[keep], partial(turn_words, str(plan.profile)), numbers),)
+    return _Rows(goal, moving, limits, times, direction, rest, shaped.pieces, shaped.a0, shaped.a1, notes)
+
+
+def _check_rows(plan: Resolved, shaped: Shaped, ends: Boundaries, moving: np.ndarray, out: _Refusals) -> None:
+    """Step 5 on every move, in the single call's order: the profile's limits, then the servos'
+    speed; each move refused for the first, with the single call's words."""
+    if shaped.problems is not None:
+        rows, joint, numbers = first_problems(shaped.problems.joints & moving, shaped.problems.numbers)
+        if rows.size:
+            words = partial(plan.profile.problem_words, where="")
+            out.refuse_rows(Refusal(ProfileLimitError, words, {"joint": joint, **numbers}, rows=rows))
+    speed = speed_problems(shaped, ends, moving, plan)
+    if speed.rows.size:
+        out.refuse_rows(Refusal(MotorLimitError, partial(speed_words, plan.servos), speed.numbers(), rows=speed.rows))
 
 
 def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int = 10,
@@ -242,10 +258,10 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
         _check_motion(r, q0, rows, out)
     slots = _schedule_rows(plan, rows, k, OFFSETS[sampling], out)
     refused = ~out.ok
-    rows.coefficients[refused] = np.nan
+    rows.pieces.coefficients[refused] = np.nan
     return MoveBatch(
-        plan.profile, plan.servos, plan.boundary_margin, k, sampling, q0, rows.goal, rows.moving,
+        str(plan.profile), plan.servos, plan.boundary_margin, k, sampling, q0, rows.goal, rows.moving,
         np.where(refused, np.nan, rows.t1), rows.t1_max, rows.rest, rows.rest.copy(order="K"), rows.a0, rows.a1,
-        rows.coefficients, *(slots[name] for name in SLOT_ARRAYS), out.ok.copy(), Reasons(out.codes, out.kinds),
+        rows.pieces, *(slots[name] for name in SLOT_ARRAYS), out.ok.copy(), Reasons(out.codes, out.kinds),
         rows.notes, r, poses,
     )

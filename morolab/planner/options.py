@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_choice, as_scalar
+from .._checks import as_scalar
 from ..errors import InvalidInputError
 from ..motor import Servo, as_servos
-from ..profiles import PROFILES
+from ..profiles import Profile, profile as as_profile
 
 __all__ = ["PlanOptions", "Resolved", "MIN_STEP", "BOUNDARY_MARGIN", "options_from"]
 
@@ -37,7 +37,9 @@ class PlanOptions:
     """How to plan a move: the same five choices for :func:`~morolab.ptp`,
     :func:`~morolab.continuous_ptp` and :func:`~morolab.linear`.
 
-    - ``profile``: ``'cubic'`` (eq 1-6) or ``'quintic'`` (eq 7-15, zero end accelerations);
+    - ``profile``: a registered profile's name (``'cubic'``, eq 1-6; ``'quintic'``, eq 7-15 with
+      zero end accelerations; ``'trapezoid'``, ``'scurve'``, ``'spline'``: ``ml.profiles.PROFILES``
+      lists them) or a profile with its parameters, ``ml.profile("trapezoid", cruise=1.8)``;
     - ``servo``: a :class:`~morolab.motor.Servo`, a preset name (``'paper'``, ``'morobot'``) or
       one per joint: its v_min sets the travel time (eq 16), its v_max the speed limit;
     - ``t1``: the travel time (s): None for t1,max, one total time, or one time per segment;
@@ -55,14 +57,15 @@ class PlanOptions:
 
     def __repr__(self) -> str:
         servo = self.servo.name if isinstance(self.servo, Servo) else self.servo
+        profile = str(self.profile) if isinstance(self.profile, Profile) else self.profile
         return (
-            f"PlanOptions(profile={self.profile!r}, servo={servo!r}, t1={self.t1!r}, "
+            f"PlanOptions(profile={profile!r}, servo={servo!r}, t1={self.t1!r}, "
             f"boundary_margin={self.boundary_margin:g}, min_step={self.min_step:g})"
         )
 
     def resolve(self, joints: int) -> "Resolved":
         """The options checked and made concrete for a move of ``joints`` joints."""
-        profile = as_choice(self.profile, "profile", PROFILES)
+        profile = as_profile(self.profile)
         servos = as_servos(self.servo, joints)
         v_min = np.array([s.v_min for s in servos])
         step = as_scalar(self.min_step, "min_step", unit="°")
@@ -84,7 +87,7 @@ class PlanOptions:
 class Resolved:
     """Checked options for one move (what the planner's steps take)."""
 
-    profile: str
+    profile: Profile
     servos: tuple[Servo, ...]
     v_min: np.ndarray
     t1: Any

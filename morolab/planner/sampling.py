@@ -10,7 +10,7 @@ import numpy as np
 from .._checks import as_choice, as_count
 from ..errors import InvalidInputError, MotorLimitError
 from ..motor import PAPER, as_servos, floor_bounds, floored_pwm
-from ..profiles import at_fractions
+from ..profiles import Pieces, at_fractions, evaluate_pieces
 from ..trajectory import Schedule, Trajectory
 
 __all__ = ["SAMPLINGS", "SLOT_ARRAYS", "schedule", "slot_arrays", "sample_slots", "speed_message"]
@@ -44,12 +44,12 @@ def slot_arrays(segments: int, k: int, joints: int) -> dict[str, np.ndarray]:
     return arrays
 
 
-def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, direction: np.ndarray, k: int,
+def sample_slots(pieces: Pieces, t1: np.ndarray, begin: np.ndarray, direction: np.ndarray, k: int,
                  offset: float, servos, out: dict | None = None) -> tuple[dict[str, np.ndarray], np.ndarray]:
-    """The k slots of each of S segments, all at once: ``coefficients`` (S, joints, n), their
-    travel times ``t1`` and start times ``begin`` (S,), and each joint's ``direction`` (S,
-    joints: +1 or -1 where it moves, 0 where not); ``offset`` is where in its slot a command
-    samples (:data:`OFFSETS`), ``servos`` one per joint. ``out`` may hold arrays from
+    """The k slots of each of S segments, all at once: their ``pieces`` (S, joints, ...), travel
+    times ``t1`` and start times ``begin`` (S,), and each joint's ``direction`` (S, joints: +1
+    or -1 where it moves, 0 where not); ``offset`` is where in its slot a command samples
+    (:data:`OFFSETS`), ``servos`` one per joint. ``out`` may hold arrays from
     :func:`slot_arrays` (or views of their segments) to write into instead of new ones.
 
     A moving joint's command is its planned velocity raised to its servo's v_min in its
@@ -57,13 +57,13 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, di
     :data:`SLOT_ARRAYS` by name, as (S, k, ...) views, and per segment whether a command is
     too fast for a servo (its PWM is not to be sent: :func:`speed_message` says why).
     """
-    into = slot_arrays(len(t1), k, coefficients.shape[1]) if out is None else out
+    into = slot_arrays(len(t1), k, direction.shape[1]) if out is None else out
     step, later, i = t1 / k, np.any(begin), np.arange(k, dtype=float)  # a batch's moves all begin at 0
     for name, first in (("slot_t", i), ("sample_t", i + offset)):  # begin + (i + first) t1 / k
         np.multiply(first[:, None], step, out=into[name])
         if later:
             into[name] += begin
-    planned = at_fractions(coefficients, t1, (i + offset) / k, derivative=1, out=into["planned"])
+    planned = planned_velocities(pieces, t1, (i + offset) / k, into["planned"])
     low, high = floor_bounds(direction, servos)
     velocity = np.minimum(np.maximum(planned, low, out=into["velocity"]), high, out=into["velocity"])
     raised = np.not_equal(velocity, planned, out=into["raised"])
@@ -75,6 +75,17 @@ def sample_slots(coefficients: np.ndarray, t1: np.ndarray, begin: np.ndarray, di
         too_fast = (np.maximum(velocity.max(axis=0), -velocity.min(axis=0)) > top + 1e-9 * top).any(axis=1)
     floored_pwm(velocity, direction, servos, out=into["pwm"])
     return {name: into[name].swapaxes(0, 1) for name in SLOT_ARRAYS}, too_fast
+
+
+def planned_velocities(pieces: Pieces, t1: np.ndarray, fractions: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """The planned velocity of every joint of S segments at the same ``fractions`` of their
+    travel times ``t1``, into ``out`` (fractions, S, joints): one polynomial per joint in the
+    fraction of t1 (:func:`~morolab.profiles.at_fractions`); pieces at their own times."""
+    if pieces.count == 1:
+        return at_fractions(pieces.coefficients[..., 0, :], t1, fractions, derivative=1, out=out)
+    for slot, s in enumerate(fractions):
+        out[slot] = evaluate_pieces(pieces.coefficients, pieces.breaks, (s * t1)[:, None], 1)
+    return out
 
 
 def speed_message(velocity: np.ndarray, t: np.ndarray, servos) -> str | None:
@@ -127,7 +138,7 @@ def schedule(trajectory: Trajectory, slots: int = 10, *, sampling: str = "midpoi
     servos = as_servos(servo if servo is not None else (trajectory.servos or PAPER), trajectory.joints)
     segs = trajectory.segments
     direction = np.stack([np.sign(seg.q1 - seg.q0) for seg in segs]) * trajectory.moving
-    slots, too_fast = sample_slots(trajectory.coefficients, trajectory.durations, trajectory.breaks[:-1], direction, k,
+    slots, too_fast = sample_slots(trajectory.pieces, trajectory.durations, trajectory.breaks[:-1], direction, k,
                                    OFFSETS[sampling], servos)
     rows = too_fast.size * k
     t, sample_t = (slots[name].ravel() for name in SLOT_ARRAYS[:2])
