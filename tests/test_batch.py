@@ -31,7 +31,7 @@ def assert_same_bits(mine, theirs, what: str) -> None:
     assert np.ascontiguousarray(a).tobytes() == np.ascontiguousarray(b).tobytes(), f"{what}: {a!r} against {b!r}"
 
 
-SEGMENT_FIELDS = ("coefficients", "t1", "q0", "q1", "v0", "v1", "a0", "a1")
+SEGMENT_FIELDS = ("t1", "q0", "q1", "v0", "v1", "a0", "a1")
 SCHEDULE_ARRAYS = ("t", "sample_t", "planned", "velocity", "pwm", "raised", "segment", "start", "goal")
 
 
@@ -53,6 +53,9 @@ def assert_rows_match(batch, starts, goals, slots=10, **kw):
         got = batch.trajectory(i)
         for name in SEGMENT_FIELDS:
             assert_same_bits(getattr(got.segments[0], name), getattr(move.segments[0], name), f"move {i}: {name}")
+        for name in ("breaks", "coefficients"):
+            assert_same_bits(getattr(got.segments[0].pieces, name), getattr(move.segments[0].pieces, name),
+                             f"move {i}: the pieces' {name}")
         for name in ("moving", "t1_max", "poses"):
             assert_same_bits(getattr(got, name), getattr(move, name), f"move {i}: {name}")
         assert got.notes == move.notes and repr(got) == repr(move) and got.robot is move.robot
@@ -71,7 +74,7 @@ joint_moves = st.lists(
 
 
 @settings(max_examples=60, deadline=None)
-@given(joint_moves, st.sampled_from(["cubic", "quintic"]), st.sampled_from([None, 0.05, 0.3, 1.0]),
+@given(joint_moves, st.sampled_from(sorted(ml.profiles.PROFILES)), st.sampled_from([None, 0.05, 0.3, 1.0]),
        st.sampled_from(["paper", "morobot"]), st.integers(1, 12))
 # ptp once took t1 as t1,max * (t1 / t1,max), an ulp off the batch's t1: this peak printed 2670.3, not 2670.2
 @example([(72.79, 0.0, 0.0, 1.0, 0.0, 0.0)], "quintic", 0.05, "paper", 1)

@@ -235,7 +235,7 @@ def plan_requests(draw, points: st.SearchStrategy[int], per_joint_servos: bool =
     servo = draw(st.lists(preset, min_size=3, max_size=3)) if mixed else draw(preset)
     return dict(
         waypoints=draw(scara_waypoints(points, servo)),
-        profile=draw(st.sampled_from(["cubic", "quintic"])),
+        profile=draw(st.sampled_from(sorted(ml.profiles.PROFILES))),
         servo=servo,
         t1_fraction=draw(st.none() | st.floats(0.3, 1.0, exclude_min=True)),
         boundary_margin=draw(finite(0.0, 5.0)),

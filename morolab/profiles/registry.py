@@ -121,10 +121,11 @@ class Profile(ABC):
         return peak_speeds(p.coefficients, p.lengths).max(axis=-1)
 
     def lowest_speed(self, q0, q1, v0, v1, t1) -> np.ndarray:
-        """The lowest speed (°/s) of each joint along its way (the sign of q1 - q0), (S, J):
-        negative where it turns back inside the segment. Exact, from the pieces."""
+        """The lowest speed (°/s) of each joint along its way (the sign of q1 - q0; forwards for a
+        joint that stays), (S, J): negative where it turns back inside the segment. Exact, from
+        the pieces."""
         p = self.pieces(q0, q1, v0, v1, t1)
-        way = np.sign(np.asarray(q1, dtype=float) - q0)[..., None]
+        way = np.where(np.asarray(q1, dtype=float) < q0, -1.0, 1.0)[..., None]  # a joint that stays: forwards
         return lowest_speeds(p.coefficients, p.lengths, way).min(axis=-1)
 
     def end_accelerations(self, pieces: Pieces) -> tuple[np.ndarray, np.ndarray]:

@@ -63,9 +63,9 @@ def phase_pieces(q0, frame: tuple, phases: list, degree: int) -> Pieces:
         c = [q0 + d * q, d * v, d * a / 2, d * jerk / 6]
         coefficients.append(np.stack(c[: degree + 1], axis=-1))
         q, v, a = q + tau * (v + tau * (a / 2 + tau * jerk / 6)), v + tau * (a + tau * jerk / 2), a + tau * jerk
-    breaks = np.concatenate([np.zeros_like(t)[..., None], np.cumsum(np.stack([p[0] for p in phases], axis=-1), axis=-1)],
-                            axis=-1)
-    breaks[..., -1] = t  # the last break is t1 itself, not a sum that rounds near it
+    ends = np.minimum(np.cumsum(np.stack([p[0] for p in phases], axis=-1), axis=-1), t[..., None])
+    breaks = np.concatenate([np.zeros_like(t)[..., None], ends], axis=-1)
+    breaks[..., -1] = t  # the last break is t1 itself, not a sum that rounds near it (nor one too long)
     return Pieces(breaks, np.stack(coefficients, axis=-2))
 
 
