@@ -1,8 +1,9 @@
 """The ``morolab`` command.
 
 ``morolab plan --joints --from 0,0,0 --to 53,18,30 --profile cubic --slots 10 --json``
-plans a synchronised joint move and prints its segments and PWM schedule. Bad input prints one
-line on stderr and exits with status 2.
+plans a synchronised joint move and prints its segments and PWM schedule; ``--profile
+trapezoid:cruise=1.8`` (any registered profile, its parameters after a colon) shapes it. Bad
+input prints one line on stderr and exits with status 2.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from .urls import open_backend
 from .control import ClosedLoop, OnBoardLoop
 from .robots import ROBOTS, robot as get_robot
 from .stepping import linear_stepping
-from .profiles import PROFILES
+from .profiles import PROFILES, parameters, profile as get_profile
 
 EXIT_USAGE = 2
 
@@ -49,6 +50,34 @@ def _numbers(text: str) -> list[float]:
             f"{text!r} is not a comma-separated list of numbers, such as 0,0,0"
         ) from None
     return values
+
+
+def _profile(text: str):
+    """``NAME`` or ``NAME:KEY=VALUE,KEY=VALUE``: a registered profile with its parameters."""
+    name, _, given = text.partition(":")
+    values = {}
+    for item in filter(None, given.split(",")):
+        key, equals, value = item.partition("=")
+        try:
+            values[key.strip()] = float(value)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: give the profile's parameters as KEY=NUMBER after a colon, such as trapezoid:cruise=1.8"
+                + ("" if equals else f" ({item!r} has no '=')")
+            ) from None
+    try:
+        return get_profile(name.strip(), **values)
+    except MorolabError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _profiles_help() -> str:
+    """The registered profiles and their parameters, for --help."""
+    listed = []
+    for name in PROFILES:
+        given = ", ".join(f"{k}={v:g}" if isinstance(v, float) else k for k, v in parameters(name).items())
+        listed.append(f"{name}" + (f" ({given})" if given else ""))
+    return "; ".join(listed)
 
 
 def _seconds(text: str) -> float:
@@ -160,7 +189,10 @@ def _add_plan_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--resolution", type=float, default=5.0, metavar="MM", help="linear moves: mm between points (default: 5)")
     parser.add_argument("--branch", metavar="NAME", help="the IK branch to use (default: the morobot library's choice)")
-    parser.add_argument("--profile", choices=PROFILES, default="cubic", help="polynomial order (default: cubic)")
+    parser.add_argument(
+        "--profile", type=_profile, default="cubic", metavar="NAME[:KEY=VALUE,...]",
+        help=f"how each joint moves, with the profile's parameters after a colon (default: cubic): {_profiles_help()}",
+    )
     parser.add_argument("--slots", type=int, default=10, metavar="K", help="commands per segment, k (default: 10)")
     parser.add_argument(
         "--t1", type=_seconds, action="append", metavar="SECONDS",
@@ -219,7 +251,7 @@ def _plan(args) -> tuple[dict, object, object]:
         t1 = args.t1[0] if len(args.t1) == 1 else args.t1
     servo = servo_preset(args.servo)
     robot = None if args.robot is None else get_robot(args.robot)
-    options = dict(profile=args.profile, servo=servo, t1=t1, boundary_margin=args.margin)
+    options = dict(profile=get_profile(args.profile), servo=servo, t1=t1, boundary_margin=args.margin)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         if args.move == "linear":
@@ -422,13 +454,7 @@ def _table(plan: dict) -> str:
     for i, seg in enumerate(plan["segments"]):
         lines.append("")
         lines.append(f"segment {i + 1}: starts at {seg['start']:.4g} s, t1 = {seg['duration']:.4g} s (t1,max {seg['t1_max']:.4g} s)")
-        order = len(seg["coefficients"][0])
-        head = ["joint", "q0 [°]", "q1 [°]", "v0 [°/s]", "v1 [°/s]"] + [f"c{k}" for k in range(order)]
-        lines.append(_fmt_row(head, 10))
-        for j in range(joints):
-            row = [f"{j + 1}" + ("" if seg["moving"][j] else " (rest)")]
-            row += [float(seg[key][j]) for key in ("q0", "q1", "v0", "v1")] + [float(c) for c in seg["coefficients"][j]]
-            lines.append(_fmt_row(row, 10))
+        lines += _segment_rows(seg, joints)
     sched = plan["schedule"]
     lines.append("")
     lines.append(f"schedule: {len(sched['t'])} slots, velocity sampled at slot {sched['sampling']}s; * = raised to v_min")
@@ -439,6 +465,26 @@ def _table(plan: dict) -> str:
         lines.append(_fmt_row(cells, 10))
     lines.append(_fmt_row([f"{sched['duration']:.4f}"] + ["0.00"] * joints + ["0"] * joints, 10) + "   (stop)")
     return "\n".join(lines)
+
+
+def _segment_rows(seg: dict, joints: int) -> list[str]:
+    """A segment's joints with their boundary values and polynomial coefficients: one row per
+    joint, or, for a piecewise profile, a row per piece under each joint (from s, to s)."""
+    pieces = seg["pieces"]
+    order = len(pieces[0][0])
+    many = len(pieces[0]) > 1
+    head = ["joint", "q0 [°]", "q1 [°]", "v0 [°/s]", "v1 [°/s]"] + (["from [s]", "to [s]"] if many else [])
+    lines = [_fmt_row(head + [f"c{k}" for k in range(order)], 10)]
+    for j in range(joints):
+        row = [f"{j + 1}" + ("" if seg["moving"][j] else " (rest)")] + [float(seg[key][j]) for key in ("q0", "q1", "v0", "v1")]
+        if not many:
+            lines.append(_fmt_row(row + [float(c) for c in pieces[j][0]], 10))
+            continue
+        lines.append(_fmt_row(row, 10))
+        breaks = seg["breaks"][j]
+        for k, c in enumerate(pieces[j]):
+            lines.append(_fmt_row([""] * 5 + [float(breaks[k]), float(breaks[k + 1])] + [float(x) for x in c], 10))
+    return lines
 
 
 def main(argv: Sequence[str] | None = None) -> int:

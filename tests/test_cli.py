@@ -99,7 +99,15 @@ def test_small_move_warns_on_stderr_and_in_json():
         (["--from", "0,0,x", "--to", "1,2,3"], "not a comma-separated list of numbers"),
         (["--from", "0,0,0", "--to", "200,1,0"], "joint 1 would need"),
         (["--from", "0,0,0", "--to", "53,18,30", "--slots", "0"], "--slots must be at least 1"),
-        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "septic"], "invalid choice"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "septic"], "profile must be one of 'cubic', 'quintic'"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "trapezoid:cruse=1.5"],
+         "the trapezoid profile has no parameter 'cruse': its parameters are cruise, accel"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "trapezoid:cruise=3"], "cruise must be a number more than 1"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "trapezoid:cruise"], "KEY=NUMBER after a colon"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "scurve:jerk=fast"], "KEY=NUMBER after a colon"),
+        (["--from", "0,0,0", "--to", "90,18,30", "--profile", "scurve:accel=300,jerk=3000"],
+         "joint 1 cannot move 90° in 0.6524 s"),
+        (["--from", "0,0,0", "--to", "53,18,30", "--profile", "trapezoid:accel=100"], "it needs at least"),
         (["--from", "0,0,0", "--to", "53,18,30", "--servo", "nema17"], "invalid choice"),
         (["--from", "0,0,0", "--to", "53,18,30", "--margin", "30"], "boundary_margin"),
     ],
@@ -125,3 +133,39 @@ def test_console_script_is_installed():
     assert exe, "the morolab console script is not installed next to this Python"
     proc = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.startswith("morolab ")
+
+
+@pytest.mark.parametrize("spec, profile", [
+    ("trapezoid", ml.profile("trapezoid")),
+    ("trapezoid:cruise=1.8", ml.profile("trapezoid", cruise=1.8)),
+    ("trapezoid:accel=900", ml.profile("trapezoid", accel=900)),
+    ("scurve", ml.profile("scurve")),
+    ("scurve:accel=1500,jerk=30000", ml.profile("scurve", accel=1500, jerk=30000)),
+])
+def test_plan_json_with_a_profile_matches_the_library(spec, profile):
+    """--profile NAME:KEY=VALUE plans what ml.ptp plans with ml.profile(NAME, KEY=VALUE): the same
+    pieces and the same PWM."""
+    out = plan_json("--from", "0,0,0", "--to", "53,18,30", "--profile", spec, "--slots", "8")
+    move = ml.ptp([0, 0, 0], [53, 18, 30], profile=profile)
+    assert out["profile"] == str(profile)
+    seg = out["segments"][0]
+    np.testing.assert_allclose(seg["breaks"], move.segments[0].pieces.breaks)
+    np.testing.assert_allclose(seg["pieces"], move.segments[0].pieces.coefficients)
+    assert "coefficients" not in seg  # one polynomial per joint is not what these have
+    assert out["schedule"]["pwm"] == ml.schedule(move, 8).pwm.tolist()
+
+
+def test_a_piecewise_plan_prints_each_pieces_coefficients():
+    proc = run("plan", "--joints", "--from", "0,0", "--to", "40,20", "--profile", "trapezoid")
+    lines = proc.stdout.splitlines()
+    assert lines[0].startswith("trapezoid PTP, 2 joints")
+    assert any("from [s]" in line and "c2" in line for line in lines)
+    assert sum(1 for line in lines if line.startswith(" " * 50)) == 6  # three pieces under each joint
+
+
+def test_run_plays_an_s_curve_on_the_simulator():
+    proc = run("run", "--robot", "rrr-scara", "--joints", "--from", "0,0,0", "--to", "40,20,30", "--profile",
+               "scurve", "--control", "open", "--json")
+    out = json.loads(proc.stdout)
+    assert out["profile"] == "scurve" and out["mode"]
+    assert out["metrics"]["final_tcp_error_mm"] < 15

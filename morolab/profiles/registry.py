@@ -228,7 +228,7 @@ def profile(spec: Any = "cubic", **params) -> Profile:
 
     >>> import morolab as ml
     >>> ml.profile("scurve", jerk=20000)
-    SCurve(accel=2000.0, jerk=20000)
+    SCurve(accel=2000.0, jerk=20000.0)
     >>> ml.profile("trapezoid", cruse=1.5)
     Traceback (most recent call last):
     ...

@@ -63,8 +63,8 @@ class SCurve(Profile):
     jerk: float = 50000.0
 
     def __post_init__(self) -> None:
-        parameter(self.accel, "accel", self.name, unit="°/s²")
-        parameter(self.jerk, "jerk", self.name, unit="°/s³")
+        object.__setattr__(self, "accel", parameter(self.accel, "accel", self.name, unit="°/s²"))
+        object.__setattr__(self, "jerk", parameter(self.jerk, "jerk", self.name, unit="°/s³"))
 
     def _ramp(self, change):
         return ramp_time(change, self.accel, self.jerk)
