@@ -53,7 +53,7 @@ from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_ma
 from .urls import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
-from . import grading, relay, widgets
+from . import grading, peers, relay, widgets
 
 from .version import __version__
 

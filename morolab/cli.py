@@ -68,7 +68,7 @@ def _profile(text: str):
     try:
         return get_profile(name.strip(), **values)
     except MorolabError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+        raise argparse.ArgumentTypeError(str(err).rstrip(".")) from None
 
 
 def _profiles_help() -> str:

@@ -29,6 +29,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("trajectory", "recording"),  # the results: plain data
     ("move_batch",),  # many moves' results as arrays, each row a Trajectory and a Schedule
     ("planner",),
+    ("peers",),  # the planners a course compares with (Ruckig), as Trajectories for the same schedule
     ("backend",),  # the interface every backend implements
     ("sim", "relay"),  # the backends, which know nothing of each other
     ("urls", "stepping"),  # the URL registry; the paper's stepping line, above the interface
@@ -51,6 +52,7 @@ TOOLKITS: dict[str, frozenset[str]] = {
     "IPython": frozenset({"viz", "widgets"}),  # display hooks of figures and panels
     "serial": frozenset({"relay", "sim.bus"}),  # pyserial: the relay's link, and the bus emulation
     "sympy": frozenset({"symbolic"}),  # the derivations
+    "ruckig": frozenset({"peers"}),  # an optional extra: the time-optimal jerk-limited planner compared with
     "nbformat": frozenset({"grading"}),  # reading hand-ins
 }
 
