@@ -52,6 +52,7 @@ from .backend import Backend
 from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_many
 from .urls import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
+from .comparison import ProfileComparison, compare_profiles
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
 from . import grading, peers, relay, widgets
 
@@ -108,6 +109,8 @@ __all__ = [
     "simulate_many",
     "BatchMetrics",
     "linear_stepping",
+    "compare_profiles",
+    "ProfileComparison",
     "metrics",
     "default_backend",
     "continuous_ptp",

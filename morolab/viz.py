@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Plot", "Animation", "plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot",
+__all__ = ["Plot", "Animation", "plot_profile_comparison", "plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot",
            "plot_tcp_path", "plot_recording", "animate", "robot_view", "plot_move_batch", "plot_batch_metrics",
            "plot_class_scores"]
 
@@ -508,5 +508,28 @@ def plot_class_scores(scores, points) -> Plot:
         ax.set_title(key)
         ax.set_xlabel("points")
         ax.set_ylabel("submissions")
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_profile_comparison(comparison, *, ax=None) -> Plot:
+    """Profiles compared on the same motors: each profile's final TCP errors over every move and
+    motor set (a box: quartiles, whiskers at the 5th and 95th percentiles, the worst as a dot),
+    with the mean peak speed of its plans on a second axis."""
+    fig, ax = _axes(ax, figsize=(8, 3.8))
+    errors = [e[np.isfinite(e)] for e in comparison.final_tcp_error_mm.reshape(len(comparison.names), -1)]
+    x = np.arange(len(comparison.names))
+    ax.boxplot(errors, positions=x, whis=(5, 95), showfliers=False, widths=0.5)
+    ax.plot(x, [e.max() if e.size else np.nan for e in errors], "k.", label="worst run")
+    ax.set_xticks(x, comparison.names, rotation=15, fontsize="small")
+    ax.set_ylabel("final TCP error [mm]")
+    ax.set_yscale("log")  # from a tenth of a millimetre to tens of them
+    speed = ax.twinx()
+    speed.plot(x, np.nanmean(comparison.peak_speed, axis=1), "s", color="tab:red", label="peak speed of the plans")
+    speed.set_ylabel("mean peak joint speed [°/s]", color="tab:red")
+    ax.set_title(f"{len(comparison.moves)} moves x {len(comparison.seeds)} motor sets on the {comparison.robot.name}, "
+                 f"k = {comparison.slots}", fontsize=10)
+    _finish(ax, loc="upper left")
+    speed.legend(loc="upper right", fontsize="small")
     fig.tight_layout()
     return Plot(fig)

@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("peers",),  # the planners a course compares with (Ruckig), as Trajectories for the same schedule
     ("backend",),  # the interface every backend implements
     ("sim", "relay"),  # the backends, which know nothing of each other
-    ("urls", "stepping"),  # the URL registry; the paper's stepping line, above the interface
+    ("urls", "stepping", "comparison"),  # the URL registry; the paper's stepping line; profiles compared on motors
     ("control",),  # the closed loop, which compares itself with stepping
     ("widgets", "grading"),
     ("cli",),
