@@ -31,9 +31,9 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("planner",),
     ("peers",),  # the planners a course compares with (Ruckig), as Trajectories for the same schedule
     ("backend",),  # the interface every backend implements
-    ("sim", "relay"),  # the backends, which know nothing of each other
-    ("urls", "stepping", "comparison"),  # the URL registry; the paper's stepping line; profiles compared on motors
-    ("control",),  # the closed loop, which compares itself with stepping
+    ("sim", "relay", "controller"),  # the backends, and the controller interface, which know nothing of each other
+    ("urls", "stepping", "comparison"),  # the URL registry; the paper's stepping, a controller; profiles compared on motors
+    ("control",),  # the closed loops, controllers beyond the paper
     ("widgets", "grading"),
     ("cli",),
     ("__init__", "__main__"),
