@@ -20,7 +20,11 @@ on-board figures within 2x of the host-side controller's figures (HOST_FIGURES, 
 bench_control.py over 10 seeds and 20 perturbed sets), and the agreement of the on-board and the
 host-side runs on each move within AGREEMENT_MM.
 
-Run: python benchmarks/bench_onboard.py [--seeds 3] [--perturbed 3]   (needs script/firmware)
+The PTP moves are the paper's cubic, or ``--profile``'s (a trapezoid or an S-curve goes to the
+relay as several segments, cut where a joint's piece begins); the open-loop baseline stays the
+cubic.
+
+Run: python benchmarks/bench_onboard.py [--seeds 3] [--perturbed 3] [--profile cubic]   (needs script/firmware)
 """
 
 from __future__ import annotations
@@ -82,14 +86,15 @@ def _calibrated_models(servos, start):
         return OnBoardLoop().models(mega.backend(telemetry_ms=10), start)
 
 
-def _rows_for_move(kind, servos, models, start, goal, sim, closed):
+def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubic"):
     robot = sim.robot
     board, host = OnBoardLoop(calibrate=False), OnBoardLoop(calibrate=False, where="host")
     if kind == "ptp":
-        traj = ml.ptp(start, goal, robot=robot)
+        traj = ml.ptp(start, goal, robot=robot, profile=profile)
         q0 = traj.waypoints[0]
         play = lambda loop, b: loop.run(b, traj, models=models)  # noqa: E731
-        baselines = {"cubic open loop": sim.run(ml.schedule(traj, 10, servo=bench_control.calibrated(sim))).metrics(),
+        cubic = ml.ptp(start, goal, robot=robot)  # the open-loop baseline is the paper's cubic, whatever is tracked
+        baselines = {"cubic open loop": sim.run(ml.schedule(cubic, 10, servo=bench_control.calibrated(sim))).metrics(),
                      "ClosedLoop on sim": closed.run(sim, traj).metrics()}
     else:
         q0 = robot.ik(np.asarray(start, dtype=float))
@@ -105,9 +110,10 @@ def _rows_for_move(kind, servos, models, start, goal, sim, closed):
     return out
 
 
-def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINES, progress=None):
+def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINES, progress=None, profile="cubic"):
     """Rows (dicts: kind, set, move, impl, and the metrics) for every (label, servos, calibrate)
-    set and every move."""
+    set and every move; the PTP moves planned with ``profile`` (a piecewise one goes to the relay
+    as several segments)."""
     out = []
     for label, servos, calibrate in sets:
         sim = ml.SimBackend("rrr-scara", servos=servos)
@@ -116,7 +122,7 @@ def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINE
         closed = ml.ClosedLoop()  # self-calibrates once on this set's simulator
         for kind, moves in (("ptp", ptp_moves), ("line", lines)):
             for i, (a, b) in enumerate(moves):
-                for impl, m in _rows_for_move(kind, servos, models, a, b, sim, closed).items():
+                for impl, m in _rows_for_move(kind, servos, models, a, b, sim, closed, profile).items():
                     out.append({"kind": kind, "set": label, "move": i, "impl": impl, **m})
         if progress:
             progress(label)
@@ -173,12 +179,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3, help="motor seeds (default 3, nominal models)")
     parser.add_argument("--perturbed", type=int, default=3, help="perturbed sets (default 3, self-calibrated)")
+    parser.add_argument("--profile", default="cubic", help="the PTP moves' profile (default cubic; trapezoid, scurve, ...)")
     args = parser.parse_args()
     warnings.simplefilter("ignore", ml.SmallMoveWarning)
     start = time.perf_counter()
     sets = [(f"seed {s}", ml.servo_set(3, seed=s), False) for s in range(args.seeds)]
     sets += [(f"perturbed {i}", bench_control.perturbed_servos(i), True) for i in range(args.perturbed)]
-    rows = measure(sets, progress=lambda label: print(f"# {label} done after {time.perf_counter() - start:.0f} s", flush=True))
+    rows = measure(sets, progress=lambda label: print(f"# {label} done after {time.perf_counter() - start:.0f} s", flush=True),
+                   profile=args.profile)
     bench_control.print_rows(rows, "impl")
     print()
     impls = ("on board", "host via relay", "mirror on sim", "ClosedLoop on sim")

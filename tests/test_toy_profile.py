@@ -4,18 +4,28 @@ simulator, the relay firmware in simavr and the command line."""
 
 from __future__ import annotations
 
+import importlib
 import json
 
 import numpy as np
 import pytest
 
 import morolab as ml
-import toy_profile
 from morolab import cli
 
 
-def test_the_toy_profile_is_registered_and_planned():
-    assert "toy" in ml.profiles.PROFILES and ml.profiles.PROFILES["toy"] is toy_profile.Toy
+@pytest.fixture(autouse=True, scope="module")
+def toy():
+    """tests/toy_profile.py, imported (which registers it) for these tests only: the rest of the
+    suite sees the package's profiles alone."""
+    module = importlib.import_module("toy_profile")
+    ml.register_profile(module.Toy)  # again, where an earlier import was unregistered
+    yield module
+    ml.profiles.unregister_profile("toy")
+
+
+def test_the_toy_profile_is_registered_and_planned(toy):
+    assert "toy" in ml.profiles.PROFILES and ml.profiles.PROFILES["toy"] is toy.Toy
     move = ml.ptp([0, 0, 0], [53, 18, 30], profile="toy")
     assert move.profile == "toy" and move.segments[0].pieces.count == 2
     np.testing.assert_allclose(move.at(move.duration).q, [53, 18, 30], rtol=1e-12)

@@ -1,6 +1,7 @@
 """A profile written outside the package, in one file, as a course's student or instructor
 would add one: two cubics per joint that meet half way through t1 at the middle position, with
-1.25 times the mean speed there. Importing this file registers it as ``toy``."""
+1.25 times the mean speed there. Importing this file registers it as ``toy`` (the tests that use
+it unregister it after, so that the rest of the suite sees the package's profiles alone)."""
 
 from __future__ import annotations
 

@@ -109,9 +109,11 @@ class OnBoardLoop(FeedbackLoop):
         return given
 
     def program(self, trajectory, models) -> ob.BoardProgram:
-        """The segments of ``trajectory``, slowed as needed, as the relay takes them."""
+        """The segments of ``trajectory``, slowed as needed, as the relay takes them: a segment
+        of a piecewise profile (a trapezoid, an S-curve) goes as several, cut where any joint's
+        piece begins."""
         ref, k = self.reference(trajectory)
-        rows = [(seg.coefficients, seg.t1, seg.t1 * k) for seg in trajectory.segments]
+        rows = [row for seg in trajectory.segments for row in _piece_rows(seg, k)]
         return _program(rows, models, ref, trajectory.waypoints[-1])
 
     def line_program(self, robot, start, goal, models) -> ob.BoardProgram:
@@ -144,6 +146,18 @@ class OnBoardLoop(FeedbackLoop):
         backend.wait(settle)
         extra = {"line": line} if line is not None else {}
         return backend.recording(goal=program.goal, mode=mode, notes=tuple(notes), trace=trace, **extra)
+
+
+def _piece_rows(seg, k: float) -> list[tuple[np.ndarray, float, float]]:
+    """One segment as rows of (every joint's coefficients in seconds, their time s, the time
+    they are played in s, ``k`` times longer): one row per interval between the joints' breaks,
+    which fall on whole milliseconds of the played time (breaks within one merge)."""
+    breaks = np.unique(seg.pieces.breaks)
+    ms, first = np.unique(np.rint(breaks * k * 1000.0), return_index=True)
+    times = breaks[first]
+    times[-1] = seg.t1  # the end is the segment's own, even where a break rounds onto its millisecond
+    c = seg.pieces.between(times)
+    return [(c[i], float(times[i + 1] - times[i]), (ms[i + 1] - ms[i]) / 1000.0) for i in range(len(times) - 1)]
 
 
 def _program(rows, models, ref: Reference, goal) -> ob.BoardProgram:

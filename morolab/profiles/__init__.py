@@ -11,7 +11,7 @@ in °/s³.
 >>> import morolab as ml
 >>> ml.cubic_coefficients(q0=0, q1=10, v0=25, v1=25, t1=0.3).round(2)
 array([   0.  ,   25.  ,   83.33, -185.19])
->>> [name for name in ml.profiles.PROFILES]
+>>> list(ml.profiles.PROFILES)[:5]
 ['cubic', 'quintic', 'trapezoid', 'scurve', 'spline']
 """
 

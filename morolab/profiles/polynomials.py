@@ -17,7 +17,7 @@ from .._checks import as_float_array
 from ..errors import InvalidInputError
 
 __all__ = ["evaluate", "at_fractions", "speed_bounds", "peak_speeds", "lowest_speeds", "piece_index",
-           "evaluate_pieces"]
+           "evaluate_pieces", "shift_origin"]
 
 
 def _stack_last(arrays: tuple) -> np.ndarray:
@@ -397,3 +397,21 @@ def evaluate_pieces(coefficients, breaks, t, derivative: int = 0) -> np.ndarray:
     start = np.take_along_axis(b, index, axis=-1)[..., 0]
     d = np.take_along_axis(np.broadcast_to(d, lead + d.shape[-2:]), index[..., None], axis=-2)[..., 0, :]
     return _horner(d, t - start, outer=False)
+
+
+def shift_origin(coefficients, s) -> np.ndarray:
+    """The same polynomials counted from ``s`` later: the coefficients of p(t + s), which at t = 0
+    is p at ``s`` (s broadcast against the leading shape). Used to cut a piece where another
+    joint's piece begins.
+
+    >>> shift_origin([0.0, 0.0, 1.0], 2.0)      # t² from t = 2: 4 + 4 t + t²
+    array([4., 4., 1.])
+    """
+    c = np.asarray(coefficients, dtype=float)
+    s = np.asarray(s, dtype=float)[..., None]
+    n = c.shape[-1]
+    out = np.zeros(np.broadcast_shapes(c.shape, s.shape))
+    for k in range(n):  # c_k (t + s)^k = sum over m <= k of C(k, m) s^(k - m) c_k t^m
+        for m in range(k + 1):
+            out[..., m] += math.comb(k, m) * c[..., k] * s[..., 0] ** (k - m)
+    return out

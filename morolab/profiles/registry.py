@@ -9,8 +9,8 @@ names a profile, so a new profile is one module: a :class:`Profile` subclass wit
 registered with :func:`register_profile`.
 
 >>> import morolab as ml
->>> sorted(ml.profiles.PROFILES)
-['cubic', 'quintic', 'scurve', 'spline', 'trapezoid']
+>>> list(ml.profiles.PROFILES)[:5]           # the package's own, in the order they register
+['cubic', 'quintic', 'trapezoid', 'scurve', 'spline']
 >>> ml.profile("trapezoid", cruise=1.5)
 Trapezoid(cruise=1.5, accel=None)
 >>> str(ml.profile("trapezoid", cruise=1.8))     # the name, and the parameters not at their defaults
@@ -29,7 +29,7 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 
 from ..errors import InvalidInputError
-from .polynomials import _horner_terms, evaluate_pieces, lowest_speeds, peak_speeds
+from .polynomials import _horner_terms, evaluate_pieces, lowest_speeds, peak_speeds, piece_index, shift_origin
 
 __all__ = ["Pieces", "one_piece", "ShapeProblems", "Profile", "PROFILES", "register_profile", "unregister_profile",
            "profile", "parameters", "parameter"]
@@ -74,6 +74,20 @@ class Pieces(NamedTuple):
         """Each joint's position (or ``derivative``) at times ``t`` (s from the segment's start),
         ``t`` broadcast against the leading shape (..., joints)."""
         return evaluate_pieces(self.coefficients, self.breaks, t, derivative)
+
+    def between(self, times) -> np.ndarray:
+        """One segment's pieces (breaks (joints, pieces + 1)) cut at common ``times`` (s, from 0
+        to the end, ascending): every joint's polynomial on each interval between them, in the
+        time since the interval's start, (intervals, joints, n + 1); each the piece that holds
+        the interval's middle, so a time between two breaks of a piece costs nothing. With every
+        joint's breaks among the times, each interval is one polynomial for all joints, as the
+        relay's segments are."""
+        times = np.asarray(times, dtype=float)
+        middle = (times[:-1] + times[1:])[:, None] / 2  # (intervals, 1) against (joints,)
+        index = piece_index(self.breaks, middle)[..., None]  # (intervals, joints, 1)
+        joints = np.arange(self.breaks.shape[0])
+        start = self.breaks[joints, index[..., 0]]
+        return shift_origin(self.coefficients[joints, index[..., 0]], times[:-1, None] - start)
 
 
 def one_piece(coefficients: np.ndarray, t1) -> Pieces:

@@ -8,6 +8,7 @@ import numpy as np
 from ..errors import MorolabError
 from ..motor import PAPER, as_servos
 from ..planner import BOUNDARY_MARGIN, ptp, schedule, t1_max
+from ..profiles import PROFILES
 from .panels import BAND, COLORS, Panel, figure, ipw, legend_html, lines, scales, scatter, set_marks, slider, snap
 
 __all__ = ["TravelTimeExplorer"]
@@ -45,7 +46,7 @@ class TravelTimeExplorer(Panel):
                                   min=0.0, max=self.v_min, step=0.5, fmt=".2f",
                                   tip="v_min - boundary_margin: 0 is rest to rest, 25 is Fig. 5")
         self.slots = slider("int", "slots k", "", value=slots, min=1, max=40, step=1, tip="PWM commands per joint")
-        self.profile = w.ToggleButtons(options=["cubic", "quintic"], value=profile, description="profile",
+        self.profile = w.ToggleButtons(options=list(PROFILES), value=profile, description="profile",
                                        style={"description_width": "11em", "button_width": "7em"})
         n = self.start.size
         colors = COLORS[:n]
