@@ -1,8 +1,10 @@
 """The profiles compared on the same motors: lesson 5's nine point-to-point moves of the RRR
 SCARA (from its home pose) planned with each profile, scheduled with k = 10 slots under the same
 floor and PWM, and played open loop on --seeds sets of simulated motors (100 by default; at
-least 10) with ``ml.compare_profiles`` (the batch simulator); then three continuous moves
-through via points, the paper's eq 18-19 against the spline's C2 via velocities.
+least 10) with ``ml.compare_profiles`` (the batch simulator), and again on --perturbed sets of a
+perturbed model (every servo parameter within ±25 %, bench_control.py's); then three
+continuous moves through via points, the paper's eq 18-19 against the spline's C2 via
+velocities.
 
 Rows: the paper's cubic and quintic, the trapezoid (its textbook cruise of 1.5, and 1.1), the
 jerk-limited S-curve, and, when ruckig is installed (pip install -e '.[peers]'), Ruckig's
@@ -11,7 +13,7 @@ speed. Columns: the plans' mean duration and peak joint speed, the final TCP err
 move and motor set (median, 90th percentile, worst), the TCP's peak jerk as played (median),
 and the runs with stop-and-go. The same table is lesson 11's; the README quotes it.
 
-Run: python benchmarks/bench_profiles.py [--seeds N] [--slots K]
+Run: python benchmarks/bench_profiles.py [--seeds N] [--slots K] [--perturbed N]
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ import argparse
 import time
 
 import morolab as ml
+
+import bench_control
 
 #: Lesson 5's nine moves (goals in joint angles, °), each from the RRR SCARA's home pose.
 MOVES = [(53, 18, 30), (60, 20, -45), (-70, 25, 40), (45, -15, -60), (-50, -20, 75),
@@ -37,6 +41,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100, help="motor sets each move is played on (at least 10)")
     parser.add_argument("--slots", type=int, default=10, help="commands per segment, k")
+    parser.add_argument("--perturbed", type=int, default=20, help="perturbed motor sets (a model with other parameters)")
     args = parser.parse_args()
     if args.seeds < 10:
         parser.error("--seeds must be at least 10: the comparison is over the spread of the motors")
@@ -55,6 +60,11 @@ def main() -> None:
               f"{rows['cubic']['duration_s']:.2f} s, at {rows['ruckig']['peak_speed']:.0f} °/s peaks")
     best = min(rows.values(), key=lambda r: r["worst_mm"])
     print(f"smallest worst error: {best['profile']} ({best['worst_mm']:.2f} mm, the cubic's {rows['cubic']['worst_mm']:.2f} mm)")
+    sets = [bench_control.perturbed_servos(i) for i in range(args.perturbed)]
+    odd = ml.compare_profiles(MOVES, PROFILES, servo_sets=sets, slots=args.slots)
+    print(f"\nthe same on {len(sets)} perturbed motor sets (every servo parameter within ±25 % of the defaults, "
+          "bench_control.py):")
+    print(odd.table())
     via = ml.compare_profiles(VIA_MOVES, ["cubic", "spline", "scurve"], seeds=seeds, slots=args.slots, ruckig=False)
     print(f"\n{len(VIA_MOVES)} continuous moves through via points x {args.seeds} motor sets, k = {args.slots}:")
     print(via.table())

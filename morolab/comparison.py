@@ -31,13 +31,13 @@ __all__ = ["ProfileComparison", "compare_profiles"]
 
 #: The columns of :meth:`ProfileComparison.summary`, with their headings in :meth:`ProfileComparison.table`.
 COLUMNS = {
-    "duration_s": "duration [s]",
-    "peak_speed": "peak speed [°/s]",
-    "median_mm": "final error median [mm]",
-    "p90_mm": "p90 [mm]",
-    "worst_mm": "worst [mm]",
-    "peak_jerk": "peak jerk median [mm/s³]",
-    "stops": "runs with stops",
+    "duration_s": "t1 s",
+    "peak_speed": "peak °/s",
+    "median_mm": "median mm",
+    "p90_mm": "p90 mm",
+    "worst_mm": "worst mm",
+    "peak_jerk": "jerk mm/s³",
+    "stops": "stops",
 }
 
 
@@ -46,7 +46,8 @@ class ProfileComparison:
     """How each profile's plans of the same moves played on the same motor sets.
 
     ``names`` are the profiles as planned (``str(profile)``, and ``'ruckig'``); ``moves`` the
-    moves (each a goal from ``start``, or waypoints); ``seeds`` the motor seeds. Per profile and
+    moves (each a goal from ``start``, or waypoints); ``seeds`` the motor seeds (or
+    ``servo_sets``, the motor sets given instead, with ``seeds`` None). Per profile and
     move: ``duration_s`` (the plan's, s) and ``peak_speed`` (its fastest joint's peak, °/s), NaN
     where the profile refused the move (``notes`` say why). Per profile, move and motor set:
     ``final_tcp_error_mm``, ``peak_jerk`` (mm/s³ of the TCP) and ``stops`` (stop-and-go), as
@@ -56,7 +57,7 @@ class ProfileComparison:
     names: tuple[str, ...]
     moves: tuple
     start: np.ndarray
-    seeds: np.ndarray
+    seeds: np.ndarray | None
     robot: Any
     slots: int
     duration_s: np.ndarray
@@ -65,6 +66,12 @@ class ProfileComparison:
     peak_jerk: np.ndarray
     stops: np.ndarray
     notes: tuple[str, ...] = ()
+    servo_sets: tuple | None = None
+
+    @property
+    def motor_sets(self) -> int:
+        """How many sets of motors each move was played on."""
+        return len(self.seeds) if self.seeds is not None else len(self.servo_sets)
 
     def summary(self) -> list[dict]:
         """One row per profile: its mean plan duration and peak speed over the moves, the final
@@ -83,16 +90,15 @@ class ProfileComparison:
         return rows
 
     def table(self) -> str:
-        """:meth:`summary` as a text table, a row per profile."""
-        width = max(len(n) for n in self.names) + 2
-        lines = [f"{'profile':{width}}" + "".join(f"{h:>{max(11, len(h) + 2)}}" for h in COLUMNS.values())]
+        """:meth:`summary` as a text table, a row per profile: the plans' mean duration (t1) and
+        peak joint speed; the final TCP error's median, 90th percentile and worst over every run;
+        the TCP's peak jerk as played (median); the runs with stop-and-go."""
+        width = max(len(n) for n in self.names) + 1
+        lines = [f"{'profile':{width}}" + "".join(f"{h:>11}" for h in COLUMNS.values())]
         for row in self.summary():
-            cells = []
-            for key, head in COLUMNS.items():
-                value = row[key]
-                text = f"{value:.3g}" if key == "peak_jerk" else (f"{value}" if key == "stops" else f"{value:.2f}")
-                cells.append(f"{text:>{max(11, len(head) + 2)}}")
-            lines.append(f"{row['profile']:{width}}" + "".join(cells))
+            cells = [f"{row[k]:.3g}" if k == "peak_jerk" else (f"{row[k]}" if k == "stops" else f"{row[k]:.2f}")
+                     for k in COLUMNS]
+            lines.append(f"{row['profile']:{width}}" + "".join(f"{c:>11}" for c in cells))
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -104,7 +110,7 @@ class ProfileComparison:
 
         summary = [{k: (v if isinstance(v, (str, int)) else (None if not np.isfinite(v) else float(v)))
                     for k, v in row.items()} for row in self.summary()]
-        return {"profiles": list(self.names), "seeds": self.seeds.tolist(), "slots": self.slots,
+        return {"profiles": list(self.names), "seeds": None if self.seeds is None else self.seeds.tolist(), "slots": self.slots,
                 "robot": self.robot.name, "summary": summary, "duration_s": plain(self.duration_s),
                 "peak_speed": plain(self.peak_speed), "final_tcp_error_mm": plain(self.final_tcp_error_mm),
                 "peak_jerk": plain(self.peak_jerk), "stops": self.stops.tolist(), "notes": list(self.notes)}
@@ -118,15 +124,18 @@ class ProfileComparison:
 
     def __repr__(self) -> str:
         medians = ", ".join(f"{row['profile']} {row['median_mm']:.3g} mm" for row in self.summary())
-        return (f"ProfileComparison({len(self.names)} profiles x {len(self.moves)} moves x {len(self.seeds)} motor sets "
+        return (f"ProfileComparison({len(self.names)} profiles x {len(self.moves)} moves x {self.motor_sets} motor sets "
                 f"on the {self.robot.name}: final TCP error median {medians})")
 
 
 def compare_profiles(moves: Sequence, profiles: Sequence | None = None, *, start=None, robot="rrr-scara",
-                     seeds=range(100), slots: int = 10, ruckig: bool | None = None, servo="paper") -> ProfileComparison:
+                     seeds=range(100), servo_sets=None, slots: int = 10, ruckig: bool | None = None,
+                     servo="paper") -> ProfileComparison:
     """Plan ``moves`` with each of ``profiles`` (names or ``ml.profile(...)``; default: every
     registered one), schedule them with ``slots`` commands per segment and play each on the
-    motor sets of ``seeds`` with ``simulate_many``.
+    motor sets of ``seeds`` (or on ``servo_sets``, a list of motor sets, one tuple of
+    ServoDynamics per joint each) with ``simulate_many``; ``servo`` is the planner's
+    calibration.
 
     A move is a goal (joint angles, °) reached from ``start`` (default: the robot's home) by
     ``ptp``, or waypoints (a list of joint-angle rows, ``start`` first) by ``continuous_ptp``.
@@ -138,9 +147,7 @@ def compare_profiles(moves: Sequence, profiles: Sequence | None = None, *, start
     home = r.home if start is None else as_float_array(start, "start", unit="°").reshape(-1)
     chosen = [get_profile(p) for p in (list(PROFILES) if profiles is None else profiles)]
     k = as_count(slots, "slots")
-    seeds = np.asarray(list(seeds), dtype=int)
-    if seeds.size == 0:
-        raise InvalidInputError("seeds must name at least one set of motors, such as range(100).")
+    motors = _motors(seeds, servo_sets)
     items = [np.asarray(m, dtype=float) for m in moves]
     if not items:
         raise InvalidInputError("give at least one move: a goal, or a list of waypoints.")
@@ -156,9 +163,23 @@ def compare_profiles(moves: Sequence, profiles: Sequence | None = None, *, start
             except MorolabError as err:
                 plans.append(None)
                 notes.append(f"{name}, move {i + 1}: {err}")
-        rows.append(_play(plans, r, seeds, k))
+        rows.append(_play(plans, r, motors, k))
     arrays = {key: np.array([row[key] for row in rows]) for key in rows[0]}
-    return ProfileComparison(tuple(n for n, _ in planners), tuple(items), home, seeds, r, k, **arrays, notes=tuple(notes))
+    return ProfileComparison(tuple(n for n, _ in planners), tuple(items), home, motors.get("seeds"), r, k, **arrays,
+                             notes=tuple(notes), servo_sets=motors.get("servo_sets"))
+
+
+def _motors(seeds, servo_sets) -> dict:
+    """The motor sets to play on, as simulate_many takes them: {"seeds": array} or {"servo_sets": tuple}."""
+    if servo_sets is not None:
+        sets = tuple(tuple(s) for s in servo_sets)
+        if not sets:
+            raise InvalidInputError("servo_sets must hold at least one set of motors (a tuple of ServoDynamics per joint).")
+        return {"servo_sets": sets}
+    seeds = np.asarray(list(seeds), dtype=int)
+    if seeds.size == 0:
+        raise InvalidInputError("seeds must name at least one set of motors, such as range(100).")
+    return {"seeds": seeds}
 
 
 def _plan(move: np.ndarray, home: np.ndarray, profile, servo):
@@ -175,17 +196,22 @@ def _ruckig(move: np.ndarray, home: np.ndarray, servo):
     return ruckig_ptp(home, move, servo=servo)
 
 
-def _play(plans: list, robot, seeds: np.ndarray, slots: int) -> dict:
+def _play(plans: list, robot, motors: dict, slots: int) -> dict:
     """One profile's plans on every motor set: the plans' durations and peak speeds, and each
     run's metrics, NaN where a move was refused."""
-    n, s = len(plans), len(seeds)
+    sets = motors.get("seeds", motors.get("servo_sets"))
+    n, s = len(plans), len(sets)
     out = {"duration_s": np.full(n, np.nan), "peak_speed": np.full(n, np.nan), "final_tcp_error_mm": np.full((n, s), np.nan),
            "peak_jerk": np.full((n, s), np.nan), "stops": np.zeros((n, s), dtype=int)}
     planned = [i for i, p in enumerate(plans) if p is not None]
     if not planned:
         return out
     schedules = [schedule(plans[i], slots) for i in planned]
-    played = simulate_many([sc for sc in schedules for _ in seeds], robot, seeds=np.tile(seeds, len(planned)))
+    every = [sc for sc in schedules for _ in range(s)]  # each move on every motor set
+    if "seeds" in motors:
+        played = simulate_many(every, robot, seeds=np.tile(motors["seeds"], len(planned)))
+    else:
+        played = simulate_many(every, robot, servo_sets=list(motors["servo_sets"]) * len(planned))
     for name in ("final_tcp_error_mm", "peak_jerk", "stops"):
         out[name][planned] = getattr(played, name).reshape(len(planned), s)
     out["duration_s"][planned] = [plans[i].duration for i in planned]

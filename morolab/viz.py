@@ -13,7 +13,8 @@ import numpy as np
 
 __all__ = ["Plot", "Animation", "plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot",
            "plot_tcp_path", "plot_recording", "plot_trace", "plot_belief", "plot_board_program", "animate",
-           "robot_view", "plot_move_batch", "plot_batch_metrics", "plot_class_scores", "plot_profile_comparison"]
+           "robot_view", "plot_move_batch", "plot_batch_metrics", "plot_class_scores", "plot_profile_comparison",
+           "plot_profile_shapes"]
 
 #: The widest figure (inches) a lesson draws: 800 px at matplotlib's 100 dpi.
 MAX_WIDTH = 8.0
@@ -598,10 +599,34 @@ def plot_profile_comparison(comparison, *, ax=None) -> Plot:
     speed = ax.twinx()
     speed.plot(x, np.nanmean(comparison.peak_speed, axis=1), "s", color="tab:red", label="peak speed of the plans")
     speed.set_ylabel("mean peak joint speed [°/s]", color="tab:red")
-    ax.set_title(f"{len(comparison.moves)} moves x {len(comparison.seeds)} motor sets on the {comparison.robot.name}, "
+    ax.set_title(f"{len(comparison.moves)} moves x {comparison.motor_sets} motor sets on the {comparison.robot.name}, "
                  f"k = {comparison.slots}", fontsize=10)
     _finish(ax, loc="upper left")
     speed.legend(loc="upper right", fontsize="small")
     fig.tight_layout()
     return Plot(fig)
 
+
+def plot_profile_shapes(moves: dict, joint: int = 0, *, points: int = 600) -> Plot:
+    """One joint's velocity, acceleration and jerk under several plans of the same move (a dict of
+    label: Trajectory), each against its own time; the planner's floor v_min shaded."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, sharex=True, figsize=(MAX_WIDTH, 6.2))
+    floor = None
+    for k, (label, move) in enumerate(moves.items()):
+        state = move.sample(points)
+        for ax, values in zip(axes, (state.v, state.a, state.jerk)):
+            ax.plot(state.t, values[:, joint], color=f"C{k}", lw=1.4, label=label)
+        if move.servos is not None:
+            floor = move.servos[joint].v_min
+    if floor is not None:
+        axes[0].axhspan(-floor, floor, color="0.85", zorder=0, label="below v_min")
+    for ax, unit in zip(axes, ("velocity [°/s]", "acceleration [°/s²]", "jerk [°/s³]")):
+        ax.set_ylabel(unit)
+        _finish(ax, legend=ax is axes[0], loc="upper right")
+    axes[2].set_yscale("symlog", linthresh=1e3)  # a cubic's constant jerk beside an S-curve's limit
+    axes[2].set_yticks([-1e5, -1e4, -1e3, 0, 1e3, 1e4, 1e5])
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title(f"joint {joint + 1}, one move under each profile", fontsize=10)
+    fig.tight_layout()
+    return Plot(fig)

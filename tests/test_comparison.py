@@ -49,7 +49,8 @@ def test_a_refused_move_is_nan_with_its_reason(comparison):
 
 def test_the_table_json_and_figure_hold_the_arrays(comparison):
     table = comparison.table().splitlines()
-    assert table[0].startswith("profile") and "final error median [mm]" in table[0]
+    assert table[0].split() == ["profile", "t1", "s", "peak", "°/s", "median", "mm", "p90", "mm", "worst", "mm", "jerk",
+                                "mm/s³", "stops"]
     assert all(line.startswith(name + " ") for line, name in zip(table[1:], comparison.names)) and len(table) == 5
     cubic = comparison.summary()[0]
     assert cubic["worst_mm"] == np.nanmax(comparison.final_tcp_error_mm[0])
