@@ -179,14 +179,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3, help="motor seeds (default 3, nominal models)")
     parser.add_argument("--perturbed", type=int, default=3, help="perturbed sets (default 3, self-calibrated)")
-    parser.add_argument("--profile", default="cubic", help="the PTP moves' profile (default cubic; trapezoid, scurve, ...)")
+    parser.add_argument("--profile", default="cubic",
+                        help="the PTP moves' profile (default cubic; trapezoid, scurve, ...)")
     args = parser.parse_args()
     warnings.simplefilter("ignore", ml.SmallMoveWarning)
     start = time.perf_counter()
     sets = [(f"seed {s}", ml.servo_set(3, seed=s), False) for s in range(args.seeds)]
     sets += [(f"perturbed {i}", bench_control.perturbed_servos(i), True) for i in range(args.perturbed)]
-    rows = measure(sets, progress=lambda label: print(f"# {label} done after {time.perf_counter() - start:.0f} s", flush=True),
-                   profile=args.profile)
+    done = lambda label: print(f"# {label} done after {time.perf_counter() - start:.0f} s", flush=True)  # noqa: E731
+    rows = measure(sets, progress=done, profile=args.profile)
     bench_control.print_rows(rows, "impl")
     print()
     impls = ("on board", "host via relay", "mirror on sim", "ClosedLoop on sim")

@@ -41,7 +41,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=100, help="motor sets each move is played on (at least 10)")
     parser.add_argument("--slots", type=int, default=10, help="commands per segment, k")
-    parser.add_argument("--perturbed", type=int, default=20, help="perturbed motor sets (a model with other parameters)")
+    parser.add_argument("--perturbed", type=int, default=20,
+                        help="perturbed motor sets (a model with other parameters)")
     args = parser.parse_args()
     if args.seeds < 10:
         parser.error("--seeds must be at least 10: the comparison is over the spread of the motors")
@@ -59,7 +60,8 @@ def main() -> None:
         print(f"Ruckig's moves take {rows['ruckig']['duration_s']:.2f} s against the planner's "
               f"{rows['cubic']['duration_s']:.2f} s, at {rows['ruckig']['peak_speed']:.0f} °/s peaks")
     best = min(rows.values(), key=lambda r: r["worst_mm"])
-    print(f"smallest worst error: {best['profile']} ({best['worst_mm']:.2f} mm, the cubic's {rows['cubic']['worst_mm']:.2f} mm)")
+    print(f"smallest worst error: {best['profile']} ({best['worst_mm']:.2f} mm, "
+          f"the cubic's {rows['cubic']['worst_mm']:.2f} mm)")
     sets = [bench_control.perturbed_servos(i) for i in range(args.perturbed)]
     odd = ml.compare_profiles(MOVES, PROFILES, servo_sets=sets, slots=args.slots)
     print(f"\nthe same on {len(sets)} perturbed motor sets (every servo parameter within ±25 % of the defaults, "

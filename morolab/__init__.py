@@ -41,7 +41,8 @@ from .planner import (
     t1_max,
     via_velocities,
 )
-from .profiles import Profile, Segment, State, cubic_coefficients, evaluate, profile, quintic_coefficients, register_profile
+from .profiles import (Profile, Segment, State, cubic_coefficients, evaluate, profile, quintic_coefficients,
+                       register_profile)
 from .profiles.cubic import cubic
 from .profiles.quintic import quintic
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot

@@ -476,7 +476,8 @@ def _segment_rows(seg: dict, joints: int) -> list[str]:
     head = ["joint", "q0 [°]", "q1 [°]", "v0 [°/s]", "v1 [°/s]"] + (["from [s]", "to [s]"] if many else [])
     lines = [_fmt_row(head + [f"c{k}" for k in range(order)], 10)]
     for j in range(joints):
-        row = [f"{j + 1}" + ("" if seg["moving"][j] else " (rest)")] + [float(seg[key][j]) for key in ("q0", "q1", "v0", "v1")]
+        row = [f"{j + 1}" + ("" if seg["moving"][j] else " (rest)")]
+        row += [float(seg[key][j]) for key in ("q0", "q1", "v0", "v1")]
         if not many:
             lines.append(_fmt_row(row + [float(c) for c in pieces[j][0]], 10))
             continue

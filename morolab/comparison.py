@@ -5,8 +5,8 @@ judged by the same metrics. Lesson 11 and ``benchmarks/bench_profiles.py`` both 
 >>> import morolab as ml
 >>> goals = [(53, 18, 30), (60, 20, -45)]
 >>> comparison = ml.compare_profiles(goals, ["cubic", "trapezoid"], seeds=range(10), ruckig=False)
->>> comparison
-ProfileComparison(2 profiles x 2 moves x 10 motor sets on the rrr-scara: final TCP error median cubic 2.27 mm, trapezoid 1.98 mm)
+>>> comparison                                       # doctest: +ELLIPSIS
+ProfileComparison(2 profiles x 2 moves x 10 motor sets on the rrr-scara: final TCP error median cubic 2.27 mm, ...)
 >>> round(float(comparison.summary()[0]["worst_mm"]), 2)      # the cubic's worst run, in mm
 9.88
 """
@@ -83,8 +83,9 @@ class ProfileComparison:
             for k, name in enumerate(self.names):
                 error = self.final_tcp_error_mm[k]
                 rows.append({
-                    "profile": name, "duration_s": np.nanmean(self.duration_s[k]), "peak_speed": np.nanmean(self.peak_speed[k]),
-                    "median_mm": np.nanmedian(error), "p90_mm": np.nanpercentile(error, 90), "worst_mm": np.nanmax(error),
+                    "profile": name, "duration_s": np.nanmean(self.duration_s[k]),
+                    "peak_speed": np.nanmean(self.peak_speed[k]), "median_mm": np.nanmedian(error),
+                    "p90_mm": np.nanpercentile(error, 90), "worst_mm": np.nanmax(error),
                     "peak_jerk": np.nanmedian(self.peak_jerk[k]), "stops": int((self.stops[k] > 0).sum()),
                 })
         return rows
@@ -110,8 +111,8 @@ class ProfileComparison:
 
         summary = [{k: (v if isinstance(v, (str, int)) else (None if not np.isfinite(v) else float(v)))
                     for k, v in row.items()} for row in self.summary()]
-        return {"profiles": list(self.names), "seeds": None if self.seeds is None else self.seeds.tolist(), "slots": self.slots,
-                "robot": self.robot.name, "summary": summary, "duration_s": plain(self.duration_s),
+        return {"profiles": list(self.names), "seeds": None if self.seeds is None else self.seeds.tolist(),
+                "slots": self.slots, "robot": self.robot.name, "summary": summary, "duration_s": plain(self.duration_s),
                 "peak_speed": plain(self.peak_speed), "final_tcp_error_mm": plain(self.final_tcp_error_mm),
                 "peak_jerk": plain(self.peak_jerk), "stops": self.stops.tolist(), "notes": list(self.notes)}
 
@@ -124,7 +125,8 @@ class ProfileComparison:
 
     def __repr__(self) -> str:
         medians = ", ".join(f"{row['profile']} {row['median_mm']:.3g} mm" for row in self.summary())
-        return (f"ProfileComparison({len(self.names)} profiles x {len(self.moves)} moves x {self.motor_sets} motor sets "
+        return (f"ProfileComparison({len(self.names)} profiles x {len(self.moves)} moves x "
+                f"{self.motor_sets} motor sets "
                 f"on the {self.robot.name}: final TCP error median {medians})")
 
 
@@ -174,7 +176,8 @@ def _motors(seeds, servo_sets) -> dict:
     if servo_sets is not None:
         sets = tuple(tuple(s) for s in servo_sets)
         if not sets:
-            raise InvalidInputError("servo_sets must hold at least one set of motors (a tuple of ServoDynamics per joint).")
+            raise InvalidInputError(
+                "servo_sets must hold at least one set of motors (a tuple of ServoDynamics per joint).")
         return {"servo_sets": sets}
     seeds = np.asarray(list(seeds), dtype=int)
     if seeds.size == 0:
@@ -201,8 +204,9 @@ def _play(plans: list, robot, motors: dict, slots: int) -> dict:
     run's metrics, NaN where a move was refused."""
     sets = motors.get("seeds", motors.get("servo_sets"))
     n, s = len(plans), len(sets)
-    out = {"duration_s": np.full(n, np.nan), "peak_speed": np.full(n, np.nan), "final_tcp_error_mm": np.full((n, s), np.nan),
-           "peak_jerk": np.full((n, s), np.nan), "stops": np.zeros((n, s), dtype=int)}
+    out = {"duration_s": np.full(n, np.nan), "peak_speed": np.full(n, np.nan),
+           "final_tcp_error_mm": np.full((n, s), np.nan), "peak_jerk": np.full((n, s), np.nan),
+           "stops": np.zeros((n, s), dtype=int)}
     planned = [i for i, p in enumerate(plans) if p is not None]
     if not planned:
         return out

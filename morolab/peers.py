@@ -55,7 +55,8 @@ def _ruckig():
 
 
 def ruckig_ptp(start, goal, *, robot=None, branch: str | None = None, servo="paper", accel: float = RUCKIG_ACCEL,
-               jerk: float = RUCKIG_JERK, boundary_margin: float = BOUNDARY_MARGIN, min_step: float = MIN_STEP) -> Trajectory:
+               jerk: float = RUCKIG_JERK, boundary_margin: float = BOUNDARY_MARGIN,
+               min_step: float = MIN_STEP) -> Trajectory:
     """Ruckig's time-optimal, jerk-limited move from ``start`` to ``goal`` (joint angles, °; with
     ``robot``, poses solved by IK as :func:`~morolab.ptp` does), as a Trajectory.
 

@@ -168,11 +168,14 @@ def peak_factor(profile) -> sp.Expr:
     return sp.nsimplify(sp.simplify(v.subs(t, inside[0]) * t1 / (q1 - q0)))
 
 
+#: A move to tell a derivation's roots apart by (the one whose cruise lasts).
+_SAMPLE = {q0: 0, q1: 10, v0: 1, v1: 2, t1: 1, accel: 100, jerk: 1000, cruise: 1.5}
+
+
 def _cruise_root(roots: list, cruise_time) -> sp.Expr:
     """The root V whose cruise lasts (cruise_time(V) >= 0) on a sample move; the other makes the
     ramps overlap."""
-    sample = {q0: 0, q1: 10, v0: 1, v1: 2, t1: 1, accel: 100, jerk: 1000, cruise: 1.5}
-    return next(r for r in roots if float(cruise_time(r).subs(sample)) >= 0)
+    return next(r for r in roots if float(cruise_time(r).subs(_SAMPLE)) >= 0)
 
 
 def trapezoid_phases(given: str = "cruise") -> dict[str, sp.Expr]:
@@ -199,7 +202,7 @@ def trapezoid_phases(given: str = "cruise") -> dict[str, sp.Expr]:
                               .subs(accel, least), q1 - q0), least)
     return {"V": sp.simplify(speed), "ramp up": sp.simplify(up.subs(V, speed)),
             "cruise": sp.simplify((t1 - up - down).subs(V, speed)), "ramp down": sp.simplify(down.subs(V, speed)),
-            "least accel": sp.simplify(max(triangle, key=lambda r: float(r.subs({q0: 0, q1: 10, v0: 1, v1: 2, t1: 1}))))}
+            "least accel": sp.simplify(max(triangle, key=lambda r: float(r.subs(_SAMPLE))))}
 
 
 def scurve_phases() -> dict[str, dict[str, sp.Expr]]:

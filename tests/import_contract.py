@@ -32,7 +32,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("peers",),  # the planners a course compares with (Ruckig), as Trajectories for the same schedule
     ("backend",),  # the interface every backend implements
     ("sim", "relay", "controller"),  # the backends, and the controller interface, which know nothing of each other
-    ("urls", "stepping", "comparison"),  # the URL registry; the paper's stepping, a controller; profiles compared on motors
+    # the URL registry; the paper's stepping, a controller; profiles compared on many motors
+    ("urls", "stepping", "comparison"),
     ("control",),  # the closed loops, controllers beyond the paper
     ("widgets", "grading"),
     ("cli",),

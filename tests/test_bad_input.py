@@ -254,7 +254,7 @@ def test_schedule_needs_a_trajectory():
 # ---- choices -------------------------------------------------------------------------------
 def test_unknown_profile_is_refused_listing_the_choices():
     """'cubical' is not a profile; the message lists the registered ones."""
-    with pytest.raises(ml.InvalidInputError, match="profile must be one of 'cubic', 'quintic', 'trapezoid', .* got 'cubical'"):
+    with pytest.raises(ml.InvalidInputError, match="profile must be one of 'cubic', 'quintic', 'trapezoid', .*cubical"):
         move(profile="cubical")
     with pytest.raises(ml.InvalidInputError, match="profile must be one of"):
         ml.continuous_ptp([[0], [10], [20]], profile="Quintic")

@@ -21,7 +21,8 @@ GOALS = [(53, 18, 30), (-70, 25, 40)]
 @pytest.fixture(scope="module")
 def comparison():
     return ml.compare_profiles(GOALS + [[(0, 0, 0), (30, 10, 20), (55, 25, 45)]],
-                               ["cubic", ml.profile("trapezoid", cruise=1.2), "scurve", ml.profile("scurve", accel=100, jerk=1000)],
+                               ["cubic", ml.profile("trapezoid", cruise=1.2), "scurve",
+                                ml.profile("scurve", accel=100, jerk=1000)],
                                seeds=[0, 4, 9], ruckig=False)
 
 
@@ -34,7 +35,8 @@ def test_every_run_is_the_single_simulators(comparison):
             assert comparison.peak_speed[k, i] == move.peak_velocity().max()
             for s, seed in enumerate(comparison.seeds):
                 played = ml.SimBackend("rrr-scara", seed=int(seed)).run(ml.schedule(move, 10)).metrics()
-                np.testing.assert_allclose(comparison.final_tcp_error_mm[k, i, s], played["final_tcp_error_mm"], rtol=1e-12)
+                np.testing.assert_allclose(comparison.final_tcp_error_mm[k, i, s], played["final_tcp_error_mm"],
+                                           rtol=1e-12)
                 np.testing.assert_allclose(comparison.peak_jerk[k, i, s], played["peak_jerk"], rtol=1e-9)
                 assert comparison.stops[k, i, s] == played["stops"]
 
@@ -42,15 +44,16 @@ def test_every_run_is_the_single_simulators(comparison):
 def test_a_refused_move_is_nan_with_its_reason(comparison):
     k = comparison.names.index("scurve(accel=100.0, jerk=1000.0)")
     assert np.isnan(comparison.final_tcp_error_mm[k]).all() and np.isnan(comparison.duration_s[k]).all()
-    assert any(note.startswith("scurve(accel=100.0, jerk=1000.0), move 1: joint 1 cannot move 53°") for note in comparison.notes)
+    words = "scurve(accel=100.0, jerk=1000.0), move 1: joint 1 cannot move 53°"
+    assert any(note.startswith(words) for note in comparison.notes)
     row = comparison.summary()[k]
     assert np.isnan(row["median_mm"]) and row["stops"] == 0
 
 
 def test_the_table_json_and_figure_hold_the_arrays(comparison):
     table = comparison.table().splitlines()
-    assert table[0].split() == ["profile", "t1", "s", "peak", "°/s", "median", "mm", "p90", "mm", "worst", "mm", "jerk",
-                                "mm/s³", "stops"]
+    assert table[0].split() == ["profile", "t1", "s", "peak", "°/s", "median", "mm", "p90", "mm", "worst", "mm",
+                                "jerk", "mm/s³", "stops"]
     assert all(line.startswith(name + " ") for line, name in zip(table[1:], comparison.names)) and len(table) == 5
     cubic = comparison.summary()[0]
     assert cubic["worst_mm"] == np.nanmax(comparison.final_tcp_error_mm[0])

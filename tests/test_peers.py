@@ -11,7 +11,8 @@ import pytest
 
 import morolab as ml
 
-ruckig = pytest.importorskip("ruckig", reason="ruckig is not installed: pip install -e '.[peers]' (the test extra has it)")
+ruckig = pytest.importorskip("ruckig",
+                             reason="ruckig is not installed: pip install -e '.[peers]' (the test extra has it)")
 
 
 def _theirs(q0, q1, v, accel=ml.peers.RUCKIG_ACCEL, jerk=ml.peers.RUCKIG_JERK):

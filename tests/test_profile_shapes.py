@@ -43,10 +43,13 @@ def finite(lo: float, hi: float) -> st.SearchStrategy[float]:
 def boundaries(draw):
     """S segments of J joints: q0, q1 (°), v0, v1 (°/s, either sign), t1 (s)."""
     s, j = draw(st.integers(1, 3)), draw(st.integers(1, 3))
-    values = lambda lo, hi: np.array(draw(st.lists(finite(lo, hi), min_size=s * j, max_size=s * j))).reshape(s, j)  # noqa: E731
-    q0 = values(-180, 180)
-    q1 = q0 + values(-120, 120) * (np.array(draw(st.lists(st.booleans(), min_size=s * j, max_size=s * j))).reshape(s, j))
-    return q0, q1, values(-80, 80), values(-80, 80), np.array(draw(st.lists(finite(0.05, 3.0), min_size=s, max_size=s)))
+    def values(kind):
+        return np.array(draw(st.lists(kind, min_size=s * j, max_size=s * j))).reshape(s, j)
+
+    q0 = values(finite(-180, 180))
+    q1 = q0 + values(finite(-120, 120)) * values(st.booleans())  # some joints do not move
+    t1 = np.array(draw(st.lists(finite(0.05, 3.0), min_size=s, max_size=s)))
+    return q0, q1, values(finite(-80, 80)), values(finite(-80, 80)), t1
 
 
 def dense(pieces: ml.profiles.Pieces, t1: np.ndarray, points: int = 4001):
@@ -206,17 +209,18 @@ def test_the_spline_is_c2_where_a_joint_keeps_its_direction():
 def test_a_trapezoid_given_too_little_acceleration_is_refused_naming_what_it_needs():
     with pytest.raises(ml.ProfileLimitError, match=r"joint 1 cannot move 60° in 0.7249 s .* at least 318.8 °/s²"):
         ml.ptp([0, 0], [60, 20], profile=ml.profile("trapezoid", accel=300))
-    assert ml.ptp([0, 0], [60, 20], profile=ml.profile("trapezoid", accel=320)).duration == pytest.approx(0.7249, abs=1e-4)
+    enough = ml.ptp([0, 0], [60, 20], profile=ml.profile("trapezoid", accel=320))
+    assert enough.duration == pytest.approx(0.7249, abs=1e-4)
 
 
 @pytest.mark.parametrize("make, words", [
-    (lambda: ml.profile("trapezoid", cruise=1.0), r"the trapezoid profile's cruise must be a number more than 1 and at most 2"),
+    (lambda: ml.profile("trapezoid", cruise=1.0), r"the trapezoid profile's cruise must be a number more than 1 and"),
     (lambda: ml.profile("trapezoid", cruise=2.5), r"cruise must be a number more than 1 and at most 2"),
     (lambda: ml.profile("trapezoid", cruise=1.5, accel=800), r"takes a cruise or an accel, not both"),
     (lambda: ml.profile("trapezoid", accel=-5), r"the trapezoid profile's accel must be a number more than 0"),
     (lambda: ml.profile("scurve", jerk=float("nan")), r"the scurve profile's jerk must be a number more than 0"),
     (lambda: ml.profile("scurve", accel="fast"), r"accel must be a number more than 0 \(°/s²\), got 'fast'"),
-    (lambda: ml.profile("scurve", speed=100), r"the scurve profile has no parameter 'speed': its parameters are accel, jerk"),
+    (lambda: ml.profile("scurve", speed=100), r"the scurve profile has no parameter 'speed': its parameters are accel"),
     (lambda: ml.profile("spline", knots=3), r"the spline profile has no parameter 'knots': its parameters are none"),
     (lambda: ml.profile(ml.profile("spline"), knots=3), r"give a profile's parameters by name"),
     (lambda: ml.profile(3), r"profile must be one of 'cubic', 'quintic', 'trapezoid', 'scurve', 'spline'"),

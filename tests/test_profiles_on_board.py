@@ -72,8 +72,8 @@ def trapezoid_on_board(firmware):
 
 
 def test_the_firmware_tracks_a_trapezoid_within_the_on_board_figures(trapezoid_on_board):
-    missed = [f"{what}: {value:.3f} (limit {limit:g})" for what, value, limit, met in bench_onboard.goals(trapezoid_on_board)
-              if not met]
+    goals = bench_onboard.goals(trapezoid_on_board)
+    missed = [f"{what}: {value:.3f} (limit {limit:g})" for what, value, limit, met in goals if not met]
     assert not missed, missed
     on_board = [r for r in trapezoid_on_board if r["impl"] == "on board"]
     limit = 2 * bench_onboard.HOST_FIGURES["PTP final TCP error, worst (mm)"]

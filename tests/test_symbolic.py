@@ -95,7 +95,8 @@ def _symbolic(expr, **values):
     """A derived expression evaluated on arrays (NaN where it has no real value: moves outside its case)."""
     names = {str(s): s for s in expr.free_symbols}
     with np.errstate(invalid="ignore"):
-        return sp.lambdify([names[k] for k in values if k in names], expr, "numpy")(*(v for k, v in values.items() if k in names))
+        used = [k for k in values if k in names]
+        return sp.lambdify([names[k] for k in used], expr, "numpy")(*(values[k] for k in used))
 
 
 def test_the_trapezoids_phase_times_are_the_planners():
@@ -122,7 +123,8 @@ def test_the_trapezoids_phase_times_are_the_planners():
         np.testing.assert_allclose(profile.peak_speed(rows(q0), rows(q1), rows(v0), rows(v1), t1)[fits, 0],
                                    np.broadcast_to(_symbolic(derived["V"], **values), q0.shape)[fits], rtol=1e-9)
         for k, name in enumerate(("ramp up", "cruise", "ramp down")):
-            np.testing.assert_allclose(lengths[fits, k], np.broadcast_to(_symbolic(derived[name], **values), q0.shape)[fits],
+            want = np.broadcast_to(_symbolic(derived[name], **values), q0.shape)
+            np.testing.assert_allclose(lengths[fits, k], want[fits],
                                        rtol=1e-9, atol=1e-12, err_msg=f"{given}: {name}")
 
 
@@ -140,5 +142,6 @@ def test_the_s_curves_phases_are_the_planners():
     assert fits.sum() > 100 and short[fits].any() and not short[fits].all()  # both kinds of ramp
     np.testing.assert_allclose(profile.peak_speed(*ends)[fits, 0], derived["V"][fits], rtol=1e-9)
     lengths = profile.pieces(*ends).lengths[fits, 0]
-    expected = np.stack([derived[k][fits] for k in ("jerk", "accel", "jerk", "cruise", "jerk", "accel", "jerk")], axis=1)
+    phases = ("jerk", "accel", "jerk", "cruise", "jerk", "accel", "jerk")
+    expected = np.stack([derived[k][fits] for k in phases], axis=1)
     np.testing.assert_allclose(lengths, expected, rtol=1e-7, atol=1e-10)

@@ -68,14 +68,14 @@ def test_the_relay_firmware_plays_it_in_simavr(firmware):
 
 
 def test_the_command_line_plans_and_runs_it(capsys):
-    assert cli.main(["plan", "--joints", "--from", "0,0,0", "--to", "53,18,30", "--profile", "toy:boost=1.2", "--json"]) == 0
+    move_args = ["--joints", "--from", "0,0,0", "--to", "53,18,30"]
+    assert cli.main(["plan", *move_args, "--profile", "toy:boost=1.2", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     move = ml.ptp([0, 0, 0], [53, 18, 30], profile=ml.profile("toy", boost=1.2))
     assert out["profile"] == "toy(boost=1.2)"
     np.testing.assert_allclose(out["segments"][0]["pieces"], move.segments[0].pieces.coefficients)
     assert out["schedule"]["pwm"] == ml.schedule(move, 10).pwm.tolist()
-    assert cli.main(["run", "--robot", "rrr-scara", "--joints", "--from", "0,0,0", "--to", "53,18,30", "--profile", "toy",
-                     "--control", "open", "--json"]) == 0
+    assert cli.main(["run", "--robot", "rrr-scara", *move_args, "--profile", "toy", "--control", "open", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["metrics"]["final_tcp_error_mm"] < 15
     assert cli.main(["plan", "--joints", "--from", "0,0", "--to", "5,5", "--profile", "toy:boots=2"]) == 2
     assert capsys.readouterr().err.strip().endswith("its parameters are boost (see morolab plan --help)")

@@ -10,12 +10,13 @@ import numpy as np
 
 from .._checks import as_choice, as_count, as_float_array
 from ..move_batch import MoveBatch, Note, Notes, Reasons, Refusal
-from ..errors import InvalidInputError, MotorLimitError, NoMotionError, ProfileLimitError, TravelTimeError, UnreachableError
+from ..errors import (InvalidInputError, MotorLimitError, NoMotionError, ProfileLimitError, TravelTimeError,
+                      UnreachableError)
 from ..profiles import Pieces, evaluate_pieces
 from ..robots import robot as get_robot
 from ..trajectory import motion_limit_message
-from .moves import (Boundaries, Shaped, first_problems, held_notes, no_motion_message, shape_segments, speed_problems, speed_words,
-                    turn_problems, turn_words)
+from .moves import (Boundaries, Shaped, first_problems, held_notes, no_motion_message, shape_segments,
+                    speed_problems, speed_words, turn_problems, turn_words)
 from .options import PlanOptions, Resolved, options_from
 from .sampling import OFFSETS, SAMPLINGS, SLOT_ARRAYS, sample_slots, slot_arrays, speed_message
 from .timing import TOLERANCE, floor_times, too_long_message

@@ -36,7 +36,8 @@ from typing import NamedTuple
 import numpy as np
 
 from .._checks import as_float_array
-from ..errors import FloorWarning, InvalidInputError, MotorLimitError, NoMotionError, ProfileLimitError, SmallMoveWarning
+from ..errors import (FloorWarning, InvalidInputError, MotorLimitError, NoMotionError, ProfileLimitError,
+                      SmallMoveWarning)
 from ..profiles import Pieces, Segment, speed_bounds
 from ..trajectory import Trajectory
 from .options import PlanOptions, Resolved
@@ -44,7 +45,8 @@ from .timing import durations, floor_times
 from .via_points import through_velocities
 
 __all__ = ["Moves", "split_moves", "plan_waypoints", "SpeedProblems", "speed_problems", "speed_words", "as_waypoints",
-           "no_motion_message", "held_notes", "Boundaries", "Shaped", "shape_segments", "first_problems", "TurnProblems",
+           "no_motion_message", "held_notes", "Boundaries", "Shaped", "shape_segments", "first_problems",
+           "TurnProblems",
            "turn_problems", "turn_words", "turn_notes"]
 
 
@@ -312,7 +314,8 @@ def check_segments(plan: Resolved, shaped: Shaped, ends: Boundaries, moving: np.
         rows, joint, numbers = first_problems(problems.joints & moving, problems.numbers)
         if rows.size:
             where = f" in segment {rows[0] + 1}" if many else ""
-            raise ProfileLimitError(plan.profile.problem_words(int(joint[0]), where, **{k: v[0] for k, v in numbers.items()}))
+            first = {k: v[0] for k, v in numbers.items()}
+            raise ProfileLimitError(plan.profile.problem_words(int(joint[0]), where, **first))
     speed = speed_problems(shaped, ends, moving, plan)
     if speed.rows.size:
         first = {name: values[0] for name, values in speed.numbers().items()}

@@ -5,8 +5,8 @@ A profile is one module here: a :class:`Profile` subclass registered by name
 (:mod:`.registry`), which gives each joint's polynomial :class:`Pieces` and its peak and lowest
 speed. The rest of the house works on pieces (:mod:`.polynomials`, :class:`Segment`) and never
 names a profile. The segment builders :func:`morolab.cubic` and :func:`morolab.quintic` are in
-their profiles' modules (``morolab.profiles.cubic`` is the module). Degrees and seconds throughout: ``q`` in °, ``v`` in °/s, ``a`` in °/s², jerk
-in °/s³.
+their profiles' modules (``morolab.profiles.cubic`` is the module). Degrees and seconds
+throughout: ``q`` in °, ``v`` in °/s, ``a`` in °/s², jerk in °/s³.
 
 >>> import morolab as ml
 >>> ml.cubic_coefficients(q0=0, q1=10, v0=25, v1=25, t1=0.3).round(2)

@@ -212,10 +212,12 @@ def register_profile(cls: type[Profile]) -> type[Profile]:
     if not isinstance(cls.degree, int) or not 1 <= cls.degree <= 5:
         raise InvalidInputError(f"profile {name!r}: degree must be a whole number from 1 to 5, got {cls.degree!r}.")
     if not isinstance(cls.pieces_per_joint, int) or cls.pieces_per_joint < 1:
-        raise InvalidInputError(f"profile {name!r}: pieces_per_joint must be a whole number >= 1, got {cls.pieces_per_joint!r}.")
+        raise InvalidInputError(
+            f"profile {name!r}: pieces_per_joint must be a whole number >= 1, got {cls.pieces_per_joint!r}.")
     taken = _REGISTRY.get(name)
     if taken is not None and (taken.__module__, taken.__qualname__) != (cls.__module__, cls.__qualname__):
-        raise InvalidInputError(f"a profile named {name!r} is registered already ({taken.__module__}.{taken.__qualname__}).")
+        raise InvalidInputError(
+            f"a profile named {name!r} is registered already ({taken.__module__}.{taken.__qualname__}).")
     _REGISTRY[name] = cls
     return cls
 
@@ -250,7 +252,8 @@ def profile(spec: Any = "cubic", **params) -> Profile:
     """
     if isinstance(spec, Profile):
         if params:
-            raise InvalidInputError(f"give a profile's parameters by name, ml.profile('{spec.name}', ...), not beside a Profile.")
+            raise InvalidInputError(
+                f"give a profile's parameters by name, ml.profile('{spec.name}', ...), not beside a Profile.")
         return spec
     cls = _REGISTRY.get(spec) if isinstance(spec, str) else None
     if cls is None:
@@ -269,8 +272,8 @@ def parameter(value: Any, name: str, owner: str, *, unit: str, optional: bool = 
     anything else is refused naming the profile, the parameter and its range."""
     if value is None and optional:
         return None
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not math.isfinite(value) \
-            or not above < value <= most:
+    number = not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+    if not number or not math.isfinite(value) or not above < value <= most:
         limit = f"more than {above:g}" + ("" if math.isinf(most) else f" and at most {most:g}")
         raise InvalidInputError(f"the {owner} profile's {name} must be a number {limit} ({unit}), got {value!r}.")
     return float(value)

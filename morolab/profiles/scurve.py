@@ -95,7 +95,8 @@ class SCurve(Profile):
         slowest, fastest, changes = self._bounds(u0, u1, t)
         short, far = self._distance(fastest, u0, u1, t), self._distance(slowest, u0, u1, t)
         V = _bisect(lambda W: self._distance(W, u0, u1, t) - D, slowest, fastest)
-        kind = np.where(~changes, 1, np.where(short < D * (1 - 1e-12), 2, np.where(far > D * (1 + 1e-12) + 1e-12, 3, 0)))
+        kind = np.where(short < D * (1 - 1e-12), 2, np.where(far > D * (1 + 1e-12) + 1e-12, 3, 0))
+        kind = np.where(~changes, 1, kind)
         return V, frame, (kind, np.where(kind == 2, short, far))
 
     def pieces(self, q0, q1, v0, v1, t1) -> Pieces:
@@ -134,6 +135,6 @@ class SCurve(Profile):
     def problem_words(self, joint: int, where: str, *, kind, reach, distance, time, u0, u1) -> str:
         move = (f"joint {joint + 1} cannot move {distance:.4g}°{where} in {time:.4g} s from {u0:.4g} to {u1:.4g} °/s "
                 f"with the S-curve's accel {self.accel:g} °/s² and jerk {self.jerk:g} °/s³")
-        why = {1: "it cannot even change between those speeds in that time",
-               2: f"it covers at most {reach:.4g}°", 3: f"it covers at least {reach:.4g}° at those end speeds"}[int(kind)]
+        why = {1: "it cannot even change between those speeds in that time", 2: f"it covers at most {reach:.4g}°",
+               3: f"it covers at least {reach:.4g}° at those end speeds"}[int(kind)]
         return f"{move}: {why}. Give larger limits (accel=..., jerk=...), or another profile."

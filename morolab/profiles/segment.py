@@ -60,7 +60,8 @@ def segment_values(names: tuple[str, ...], values: tuple, t1) -> tuple[list[np.n
     for name, value in zip(names, values):
         arr = as_float_array(value, name, unit=_UNITS[name])
         if arr.ndim > 1:
-            raise InvalidInputError(f"{name} must be one value per joint (a flat list), got an array of shape {arr.shape}.")
+            raise InvalidInputError(
+                f"{name} must be one value per joint (a flat list), got an array of shape {arr.shape}.")
         arrays.append(np.atleast_1d(arr))
     t1_arr = as_float_array(t1, "t1", unit="s")
     if t1_arr.size != 1:

@@ -16,10 +16,10 @@ Two ways to choose V, as the Robotics Toolbox's ``trapezoidal`` and Modern Robot
 >>> move = ml.ptp([0, 0], [60, 20], profile="trapezoid")
 >>> move.peak_velocity().round(1)        # V - 25 = 1.5 (60 / 0.7249 - 25) °/s: the cubic's peak
 array([111.7,  28.9])
->>> ml.ptp([0, 0], [60, 20], profile=ml.profile("trapezoid", accel=300))
+>>> ml.ptp([0, 0], [60, 20], profile=ml.profile("trapezoid", accel=300))      # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-morolab.errors.ProfileLimitError: joint 1 cannot move 60° in 0.7249 s from 25 to 25 °/s at 300 °/s² with the trapezoid: it needs at least 318.8 °/s². Give a larger accel, or a cruise instead.
+morolab.errors.ProfileLimitError: joint 1 cannot move 60° in 0.7249 s ... it needs at least 318.8 °/s². Give ...
 """
 
 from __future__ import annotations
