@@ -197,7 +197,7 @@ def _plan_rows(plan: Resolved, q0: np.ndarray, q1: np.ndarray, out: _Refusals) -
     direction = np.sign(travel) * moving
     rest = direction * (plan.v_min - plan.boundary_margin)
     ends = Boundaries(q0, goal, rest, rest, times)
-    shaped = shape_segments(plan, ends, moving)
+    shaped = shape_segments(plan, ends, direction)
     _check_rows(plan, shaped, ends, moving, out)
     turns = turn_problems(shaped, ends, moving, plan)
     keep = out.ok[turns.rows]  # a refused move has no plan to note on

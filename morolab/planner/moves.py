@@ -195,13 +195,13 @@ class Shaped(NamedTuple):
     low: np.ndarray
 
 
-def shape_segments(plan: Resolved, ends: Boundaries, moving: np.ndarray) -> Shaped:
-    """Step 4: the profile's pieces of every segment, and what step 5 checks them with. The
-    bounds come from the pieces' Bernstein coefficients (:func:`~morolab.profiles.speed_bounds`):
-    where they clear the servo and the floor, the profile's exact speeds need not be asked."""
+def shape_segments(plan: Resolved, ends: Boundaries, way: np.ndarray) -> Shaped:
+    """Step 4: the profile's pieces of every segment, and what step 5 checks them with, each
+    joint's ``way`` (+1, -1, or 0 where it does not move) given. The bounds come from the
+    pieces' Bernstein coefficients (:func:`~morolab.profiles.speed_bounds`): where they clear
+    the servo and the floor, the profile's exact speeds need not be asked."""
     pieces = plan.profile.pieces(*ends)
     a0, a1 = plan.profile.end_accelerations(pieces)
-    way = np.sign(ends.q1 - ends.q0) * moving
     if pieces.count == 1:
         top, low = speed_bounds(pieces.coefficients[..., 0, :], ends.t1[:, None], way)
     else:
@@ -227,7 +227,7 @@ def speed_problems(shaped: Shaped, ends: Boundaries, moving: np.ndarray, plan: R
     peaks = np.zeros_like(unsure, dtype=float)  # laid out as the moves are (a batch: joint by joint)
     rows = np.flatnonzero(unsure.any(axis=1))
     if rows.size:
-        peaks[rows] = plan.profile.peak_speed(*ends.take(rows))
+        peaks[rows] = plan.profile.peak_speed(*ends.take(rows), pieces=shaped.pieces.take(rows))
     over = unsure & (peaks > v_max)
     rows, joint, _ = first_problems(over, {})
     distance = np.abs(ends.q1[rows] - ends.q0[rows])
@@ -258,7 +258,7 @@ def turn_problems(shaped: Shaped, ends: Boundaries, moving: np.ndarray, plan: Re
     if rows.size:
         sub = ends.take(rows)
         scale = 1e-9 * (np.abs(sub.v0) + np.abs(sub.v1) + np.abs(sub.q1 - sub.q0) / sub.t1[:, None])
-        exact = plan.profile.lowest_speed(*sub)
+        exact = plan.profile.lowest_speed(*sub, pieces=shaped.pieces.take(rows))
         lowest[rows] = np.where(exact < -scale, exact, 0.0)  # rounding below 0 is no turn
     rows, joint, numbers = first_problems(unsure & (lowest < 0), {"lowest": lowest})
     return TurnProblems(rows, joint, numbers["lowest"])
@@ -337,7 +337,7 @@ def plan_waypoints(points: np.ndarray, options: PlanOptions, *, skip_still: bool
     via = plan.profile.via_velocities(slopes, times, rest)
     v_start, v_end = through_velocities(slopes, rest) if via is None else via
     ends = Boundaries(moves.starts, moves.goals, v_start, v_end, times)
-    shaped = shape_segments(plan, ends, moves.moving)
+    shaped = shape_segments(plan, ends, direction)
     check_segments(plan, shaped, ends, moves.moving)
     turns = turn_notes(plan, shaped, ends, moves.moving)
     if turns:

@@ -129,16 +129,17 @@ class Profile(ABC):
         """Each joint's pieces: breaks (S, J, pieces + 1) and coefficients (S, J, pieces,
         degree + 1), starting at (q0, v0) and ending at (q1, v1) after t1."""
 
-    def peak_speed(self, q0, q1, v0, v1, t1) -> np.ndarray:
-        """The largest |v| (°/s) of each joint over the segment, (S, J): exact, from the pieces."""
-        p = self.pieces(q0, q1, v0, v1, t1)
+    def peak_speed(self, q0, q1, v0, v1, t1, pieces: Pieces | None = None) -> np.ndarray:
+        """The largest |v| (°/s) of each joint over the segment, (S, J): exact, from the pieces
+        (``pieces``, where the caller has made them already)."""
+        p = self.pieces(q0, q1, v0, v1, t1) if pieces is None else pieces
         return peak_speeds(p.coefficients, p.lengths).max(axis=-1)
 
-    def lowest_speed(self, q0, q1, v0, v1, t1) -> np.ndarray:
+    def lowest_speed(self, q0, q1, v0, v1, t1, pieces: Pieces | None = None) -> np.ndarray:
         """The lowest speed (°/s) of each joint along its way (the sign of q1 - q0; forwards for a
         joint that stays), (S, J): negative where it turns back inside the segment. Exact, from
-        the pieces."""
-        p = self.pieces(q0, q1, v0, v1, t1)
+        the pieces (``pieces``, where the caller has made them already)."""
+        p = self.pieces(q0, q1, v0, v1, t1) if pieces is None else pieces
         way = np.where(np.asarray(q1, dtype=float) < q0, -1.0, 1.0)[..., None]  # a joint that stays: forwards
         return lowest_speeds(p.coefficients, p.lengths, way).min(axis=-1)
 

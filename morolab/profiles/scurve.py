@@ -116,12 +116,12 @@ class SCurve(Profile):
         j = np.sign(w - u) * self.jerk
         return [(edge, None, j), (middle, None, 0 * j), (edge, None, -j)]
 
-    def peak_speed(self, q0, q1, v0, v1, t1) -> np.ndarray:
+    def peak_speed(self, q0, q1, v0, v1, t1, pieces=None) -> np.ndarray:
         """max(|v0|, |V|, |v1|): the speed is monotone on each ramp."""
         V, (d, D, u0, u1, t), _ = self.cruise_speed(q0, q1, v0, v1, t1)
         return np.maximum(np.maximum(np.abs(u0), np.abs(V)), np.abs(u1))
 
-    def lowest_speed(self, q0, q1, v0, v1, t1) -> np.ndarray:
+    def lowest_speed(self, q0, q1, v0, v1, t1, pieces=None) -> np.ndarray:
         """min(v0, V, v1) along the way."""
         V, (d, D, u0, u1, t), _ = self.cruise_speed(q0, q1, v0, v1, t1)
         return np.minimum(np.minimum(u0, V), u1)

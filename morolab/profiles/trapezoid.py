@@ -129,12 +129,12 @@ class Trapezoid(Profile):
         phases = [(ramp0, up, zero), (np.maximum(t - ramp0 - ramp1, 0.0), zero, zero), (ramp1, down, zero)]
         return phase_pieces(q0, frame, phases, self.degree)
 
-    def peak_speed(self, q0, q1, v0, v1, t1) -> np.ndarray:
+    def peak_speed(self, q0, q1, v0, v1, t1, pieces=None) -> np.ndarray:
         """max(|v0|, |V|, |v1|): the speed is monotone on each ramp."""
         V, _, _, (d, D, u0, u1, t) = self.cruise_speed(q0, q1, v0, v1, t1)
         return np.maximum(np.maximum(np.abs(u0), np.abs(V)), np.abs(u1))
 
-    def lowest_speed(self, q0, q1, v0, v1, t1) -> np.ndarray:
+    def lowest_speed(self, q0, q1, v0, v1, t1, pieces=None) -> np.ndarray:
         """min(v0, V, v1) along the way."""
         V, _, _, (d, D, u0, u1, t) = self.cruise_speed(q0, q1, v0, v1, t1)
         return np.minimum(np.minimum(u0, V), u1)
