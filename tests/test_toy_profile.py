@@ -6,12 +6,19 @@ from __future__ import annotations
 
 import importlib
 import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import morolab as ml
 from morolab import cli
+from import_contract import check_package
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(autouse=True, scope="module")
@@ -79,3 +86,28 @@ def test_the_command_line_plans_and_runs_it(capsys):
     assert json.loads(capsys.readouterr().out)["metrics"]["final_tcp_error_mm"] < 15
     assert cli.main(["plan", "--joints", "--from", "0,0", "--to", "5,5", "--profile", "toy:boots=2"]) == 2
     assert capsys.readouterr().err.strip().endswith("its parameters are boost (see morolab plan --help)")
+
+
+def test_a_profile_added_to_the_package_is_one_file(tmp_path):
+    """The same file copied into morolab/profiles/ of a copy of the package, and nothing else
+    changed: the copy keeps the house's rules, registers it, plans with it and offers it on the
+    command line."""
+    copy = tmp_path / "morolab"
+    shutil.copytree(ROOT / "morolab", copy, ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copy(ROOT / "tests" / "toy_profile.py", copy / "profiles" / "toy.py")
+    assert check_package(copy) == check_package(ROOT / "morolab")  # no rule broken by the new file
+    # the copy first on the path, and no editable install's finder to send `import morolab` back here
+    prelude = ("import sys; sys.path.insert(0, %r); "
+               "sys.meta_path[:] = [f for f in sys.meta_path if not type(f).__module__.startswith('__editable__')]; "
+               % str(tmp_path))
+    script = prelude + ("import morolab as ml; assert ml.__file__.startswith(%r), ml.__file__; "
+                        "print(list(ml.profiles.PROFILES)[-1], ml.ptp([0, 0], [30, 10], profile='toy').segments[0]"
+                        ".pieces.count)" % str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.split() == ["toy", "2"], proc.stderr
+    command = ["plan", "--joints", "--from", "0,0", "--to", "30,10", "--profile", "toy:boost=1.1", "--json"]
+    script = prelude + f"sys.argv = ['morolab', *{command!r}]; import runpy; "
+    script += "runpy.run_module('morolab', run_name='__main__')"
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["profile"] == "toy(boost=1.1)"

@@ -15,6 +15,9 @@ array([   0.  ,   25.  ,   83.33, -185.19])
 ['cubic', 'quintic', 'trapezoid', 'scurve', 'spline']
 """
 
+import importlib
+import pkgutil
+
 from .registry import (PROFILES, Pieces, Profile, ShapeProblems, one_piece, parameter, parameters, profile,
                        register_profile, unregister_profile)
 from .polynomials import (at_fractions, cubic_roots, evaluate, evaluate_pieces, lowest_speeds, peak_speeds,
@@ -25,6 +28,12 @@ from .quintic import Quintic, quintic_coefficients
 from .trapezoid import Trapezoid
 from .scurve import SCurve
 from .spline import Spline
+
+#: The modules of the profiles' math and results; every other module here is a profile.
+_MACHINERY = frozenset({"registry", "polynomials", "segment"})
+for _module in pkgutil.iter_modules(__path__):  # a profile added here is one file: it registers on import
+    if _module.name not in _MACHINERY:
+        importlib.import_module(f"{__name__}.{_module.name}")
 
 __all__ = [
     "PROFILES", "Profile", "Pieces", "ShapeProblems", "register_profile", "unregister_profile", "profile",
