@@ -136,7 +136,7 @@ def _class() -> dict:
         # 2. no reference in reach
         "b1_build_segment": _notebook(BLANK["E1"], replace={"cubic_coefficients":
             "def cubic_coefficients(q0, q1, v0, v1, t1):\n    m = ml\n    f = m.profiles\n"
-            "    return f.build_segment('cubic', [q0], [q1], [v0], [v1], [0.0], [0.0], t1).coefficients[0]"}),
+            "    return f.shaped_segment(f.Cubic(), [q0], [q1], [v0], [v1], t1).coefficients[0]"}),
         "b2_ptp_with_a_servo": _notebook(BLANK["E1"], replace={"t1_max":
             "def t1_max(start, goal, v_min):\n    servo = ml.Servo('x', v_min, ml.PAPER.forward, ml.PAPER.reverse)\n"
             "    return float(ml.ptp(start, goal, servo=servo, boundary_margin=0.0).duration)"}),
@@ -512,16 +512,16 @@ def test_a_build_copies_sources_and_this_interpreters_compiled_modules_only(tmp_
 
     package = tmp_path / "src" / "morolab"
     shutil.copytree(Path(ml.__file__).parent, package, ignore=shutil.ignore_patterns("__pycache__"))
-    cache = package / "__pycache__"
+    cache = package / "profiles" / "__pycache__"
     cache.mkdir()
     tag = sys.implementation.cache_tag
-    for name in (f"profiles.{tag}.pyc", "profiles.cpython-399.pyc", f"profiles.{tag}.opt-1.pyc", f"gone.{tag}.pyc"):
+    for name in (f"cubic.{tag}.pyc", "cubic.cpython-399.pyc", f"cubic.{tag}.opt-1.pyc", f"gone.{tag}.pyc"):
         (cache / name).write_bytes(b"the original")
-    (package / "profiles.py~").write_text("def _cubic(): the original", encoding="utf-8")
+    (package / "profiles" / "cubic.py~").write_text("def _cubic(): the original", encoding="utf-8")
     monkeypatch.setattr(builds, "_PACKAGE", package)
     build = builds.build_package([ml.grading.EXERCISES["cubic"]], tmp_path / "builds")
-    kept = sorted(str(p.relative_to(build)) for p in build.rglob("*") if p.is_file() and "profiles" in p.name)
-    assert kept == [f"__pycache__/profiles.{tag}.pyc", "profiles.py"]
-    assert b"the original" not in (build / "__pycache__" / f"profiles.{tag}.pyc").read_bytes()  # compiled afresh
+    kept = sorted(str(p.relative_to(build)) for p in build.rglob("*") if p.is_file() and p.name.startswith("cubic"))
+    assert kept == [f"profiles/__pycache__/cubic.{tag}.pyc", "profiles/cubic.py"]
+    assert b"the original" not in (build / "profiles" / "__pycache__" / f"cubic.{tag}.pyc").read_bytes()  # afresh
     assert not list(build.rglob("gone*"))
-    assert "raise MorolabError" in (build / "profiles.py").read_text(encoding="utf-8")
+    assert "raise MorolabError" in (build / "profiles" / "cubic.py").read_text(encoding="utf-8")

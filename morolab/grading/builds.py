@@ -4,7 +4,7 @@ asked to write", and from which the grader is absent (its ``grading/`` holds onl
 the students' ``check()``). Under bubblewrap the build is mounted read-only where the package is,
 so nothing else of morolab is in view.
 
-Each exercise names what it withholds as ``"module:qualified.name"`` (``"profiles:_cubic"``,
+Each exercise names what it withholds as ``"module:qualified.name"`` (``"profiles.cubic:_cubic"``,
 ``"robots.scara:RRRScara._ik"``): the package's one implementation of that math, so every public
 path to it (``ptp``, ``ptp_many``, a Trajectory's coefficients) raises too. A name that is not in
 the package is the grader's own bug, and the build says so instead of leaving the math in.

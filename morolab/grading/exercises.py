@@ -206,8 +206,8 @@ CUBIC = Exercise(
         Case("random moves", _drawn(_cubic_draw, _cubic_ref, count=25), hidden=True, weight=3.0),
     ),
     forbidden=("cubic_coefficients", "cubic", "quintic_coefficients", "quintic", "ptp", "evaluate"),
-    withheld=("profiles:cubic_coefficients", "profiles:_cubic", "symbolic:coefficients", "symbolic:paper_coefficients",
-              "symbolic:numeric"),
+    withheld=("profiles.cubic:cubic_coefficients", "profiles.cubic:_cubic", "symbolic:coefficients",
+              "symbolic:paper_coefficients", "symbolic:numeric"),
 )
 
 
@@ -362,7 +362,7 @@ QUINTIC = Exercise(
     ),
     timeout=20.0,
     forbidden=("quintic_coefficients", "quintic", "cubic_coefficients", "cubic", "symbolic", "evaluate", "ptp"),
-    withheld=("profiles:quintic_coefficients", "profiles:_quintic", "symbolic:coefficients",
+    withheld=("profiles.quintic:quintic_coefficients", "profiles.quintic:_quintic", "symbolic:coefficients",
               "symbolic:paper_coefficients", "symbolic:numeric", "symbolic:boundary_conditions"),
 )
 
