@@ -168,7 +168,7 @@ class Segment:
 
     def plot(self, quantities: str = "qvaj", *, points: int = 400):
         """Draw q, v, a and jerk (or the ``quantities`` picked from ``q v a j``) against time;
-        returns the matplotlib Figure."""
+        returns a :class:`~morolab.viz.Plot`."""
         from ..viz import plot_trajectory
 
         return plot_trajectory(self, quantities, points=points)
