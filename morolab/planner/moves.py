@@ -253,6 +253,9 @@ def turn_problems(shaped: Shaped, ends: Boundaries, moving: np.ndarray, plan: Re
     """The floor's rule on the profile's lowest speed: the segments in which a moving joint's
     speed along its way falls below zero (it turns back against its commands)."""
     unsure = moving & (shaped.low < 0)  # where the bound is above 0, the lowest speed is
+    if not unsure.any():  # the usual case: every bound clears 0
+        nothing = np.zeros(0, dtype=np.intp)
+        return TurnProblems(nothing, nothing, np.zeros(0))
     rows = np.flatnonzero(unsure.any(axis=1))
     lowest = np.zeros(unsure.shape)
     if rows.size:

@@ -10,7 +10,7 @@ import numpy as np
 from .._checks import as_choice, as_count
 from ..errors import InvalidInputError, MotorLimitError
 from ..motor import PAPER, as_servos, floor_bounds, floored_pwm
-from ..profiles import Pieces, at_fractions, evaluate_pieces
+from ..profiles import Pieces, evaluate_pieces, fractions_at
 from ..trajectory import Schedule, Trajectory
 
 __all__ = ["SAMPLINGS", "SLOT_ARRAYS", "schedule", "slot_arrays", "sample_slots", "speed_message"]
@@ -80,9 +80,9 @@ def sample_slots(pieces: Pieces, t1: np.ndarray, begin: np.ndarray, direction: n
 def planned_velocities(pieces: Pieces, t1: np.ndarray, fractions: np.ndarray, out: np.ndarray) -> np.ndarray:
     """The planned velocity of every joint of S segments at the same ``fractions`` of their
     travel times ``t1``, into ``out`` (fractions, S, joints): one polynomial per joint in the
-    fraction of t1 (:func:`~morolab.profiles.at_fractions`); pieces at their own times."""
+    fraction of t1 (:func:`~morolab.profiles.at_fractions`, unchecked); pieces at their own times."""
     if pieces.count == 1:
-        return at_fractions(pieces.coefficients[..., 0, :], t1, fractions, derivative=1, out=out)
+        return fractions_at(pieces.coefficients[..., 0, :], t1, fractions, 1, out)
     for slot, s in enumerate(fractions):
         out[slot] = evaluate_pieces(pieces.coefficients, pieces.breaks, (s * t1)[:, None], 1)
     return out

@@ -20,8 +20,8 @@ import pkgutil
 
 from .registry import (PROFILES, Pieces, Profile, ShapeProblems, one_piece, parameter, parameters, profile,
                        register_profile, unregister_profile)
-from .polynomials import (at_fractions, cubic_roots, evaluate, evaluate_pieces, lowest_speeds, peak_speeds,
-                          piece_index, speed_bounds)
+from .polynomials import (at_fractions, cubic_roots, evaluate, evaluate_pieces, fractions_at, lowest_speeds,
+                          peak_speeds, piece_index, shift_origin, speed_bounds)
 from .segment import Segment, State, shaped_segment
 from .cubic import Cubic, cubic_coefficients
 from .quintic import Quintic, quintic_coefficients
@@ -38,7 +38,8 @@ for _module in pkgutil.iter_modules(__path__):  # a profile added here is one fi
 __all__ = [
     "PROFILES", "Profile", "Pieces", "ShapeProblems", "register_profile", "unregister_profile", "profile",
     "parameters", "parameter", "one_piece",
-    "evaluate", "at_fractions", "speed_bounds", "peak_speeds", "lowest_speeds", "piece_index", "evaluate_pieces",
+    "evaluate", "at_fractions", "fractions_at", "shift_origin", "speed_bounds", "peak_speeds", "lowest_speeds",
+    "piece_index", "evaluate_pieces",
     "cubic_roots", "State", "Segment", "shaped_segment",
     "Cubic", "Quintic", "Trapezoid", "SCurve", "Spline", "cubic_coefficients", "quintic_coefficients",
 ]

@@ -16,7 +16,7 @@ import numpy as np
 from .._checks import as_float_array
 from ..errors import InvalidInputError
 
-__all__ = ["evaluate", "at_fractions", "speed_bounds", "peak_speeds", "lowest_speeds", "piece_index",
+__all__ = ["evaluate", "at_fractions", "fractions_at", "speed_bounds", "peak_speeds", "lowest_speeds", "piece_index",
            "evaluate_pieces", "shift_origin"]
 
 
@@ -109,12 +109,17 @@ def at_fractions(coefficients, t1, fractions, derivative: int = 0, *, out: np.nd
     """
     c, t = _per_segment(coefficients, t1)
     _check_derivative(derivative)
-    s = as_float_array(fractions, "fractions")
+    return fractions_at(c, t, as_float_array(fractions, "fractions"), derivative, out)
+
+
+def fractions_at(c: np.ndarray, t1: np.ndarray, fractions: np.ndarray, derivative: int,
+                 out: np.ndarray | None = None) -> np.ndarray:
+    """:func:`at_fractions` on clean arrays, without its checks: the planner's fast path."""
     lead = c.shape[:-1]
-    terms = _fraction_terms(c, t.reshape(t.shape + (1,) * (c.ndim - 2)), derivative) or [np.zeros(lead)]
-    out = np.empty(s.shape + lead) if out is None else out
-    for at in np.ndindex(s.shape):
-        _horner_terms(terms, s[at], lead, out[at])
+    terms = _fraction_terms(c, t1.reshape(t1.shape + (1,) * (c.ndim - 2)), derivative) or [np.zeros(lead)]
+    out = np.empty(fractions.shape + lead) if out is None else out
+    for at in np.ndindex(fractions.shape):
+        _horner_terms(terms, fractions[at], lead, out[at])
     return out
 
 
@@ -145,8 +150,10 @@ def speed_bounds(coefficients, t1, direction) -> tuple[np.ndarray, np.ndarray]:
             beta += terms[j] if weight == 1 else terms[j] * weight
         np.minimum(least, beta, out=least)
         np.maximum(most, beta, out=most)
-    along = np.minimum(least * direction, most * direction)  # the least along the way, either way
-    return np.maximum(most, -least, out=most), along
+    top = np.maximum(most, -least)
+    least *= direction  # the least along the way, either way: the smaller of the two, signed
+    most *= direction
+    return top, np.minimum(least, most, out=least)
 
 
 def _per_segment(coefficients, t1) -> tuple[np.ndarray, np.ndarray]:

@@ -92,10 +92,11 @@ class Pieces(NamedTuple):
 
 def one_piece(coefficients: np.ndarray, t1) -> Pieces:
     """The pieces of a profile of one polynomial per joint: ``coefficients`` (S, J, n + 1), each
-    from 0 to its ``t1`` (s, broadcast against (S, J))."""
-    breaks = np.zeros(coefficients.shape[:-1] + (2,))
-    breaks[..., 1] = t1
-    return Pieces(breaks, coefficients[..., None, :])
+    from 0 to its ``t1`` (s, broadcast against (S, J)). The breaks are a read-only view that
+    repeats each t1 across the joints (a batch of ten thousand moves makes no array for them)."""
+    end = np.asarray(t1, dtype=float)
+    pair = np.stack(np.broadcast_arrays(np.zeros_like(end), end), axis=-1)  # (0, t1), as small as t1 is
+    return Pieces(np.broadcast_to(pair, coefficients.shape[:-1] + (2,)), coefficients[..., None, :])
 
 
 class ShapeProblems(NamedTuple):
@@ -151,7 +152,7 @@ class Profile(ABC):
             return zero, zero.copy()
         last = c[..., -1, :]
         terms = [last[..., k] * float(k * (k - 1)) for k in range(2, c.shape[-1])]  # a = 2 c2 + 6 c3 t + ...
-        end = pieces.breaks[..., -1] - pieces.breaks[..., -2]
+        end = pieces.breaks[..., -1] if pieces.count == 1 else pieces.breaks[..., -1] - pieces.breaks[..., -2]
         return 2 * c[..., 0, 2], _horner_terms(terms, end, end.shape)
 
     def problems(self, q0, q1, v0, v1, t1) -> ShapeProblems | None:
