@@ -10,6 +10,7 @@ Schedule by ``ml.schedule(trajectory, slots)``.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 from typing import Any, Iterator
 
 import numpy as np
@@ -121,7 +122,7 @@ class Trajectory:
         return np.vstack([self.segments[0].q0] + [s.q1 for s in self.segments])
 
     # ---- evaluation ----------------------------------------------------------------------
-    @property
+    @cached_property
     def pieces(self) -> Pieces:
         """Every segment's pieces, stacked: breaks (segments, joints, pieces + 1), s from each
         segment's start, and coefficients (segments, joints, pieces, n + 1), ascending powers of

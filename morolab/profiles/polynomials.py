@@ -16,6 +16,10 @@ import numpy as np
 from .._checks import as_float_array
 from ..errors import InvalidInputError
 
+#: Polynomials from which on :func:`at_fractions` takes one fraction at a time (a block of all of
+#: them that stays in the cache); fewer go in one pass for all the fractions, with one call.
+BLOCK = 4096
+
 __all__ = ["evaluate", "at_fractions", "fractions_at", "speed_bounds", "peak_speeds", "lowest_speeds", "piece_index",
            "evaluate_pieces", "shift_origin"]
 
@@ -96,8 +100,9 @@ def at_fractions(coefficients, t1, fractions, derivative: int = 0, *, out: np.nd
     one travel time per segment (s), ``fractions`` the instants as fractions of it (0 to 1).
     Each polynomial is rewritten in the fraction s = t / t1 (the k-th coefficient times
     t1^k), so that every segment is evaluated at the same s: one pass per power over a block
-    of all the segments, however many there are, a fraction at a time (a block that stays in
-    the cache: a quarter faster than all the fractions in one pass, and the same bits). The
+    of all the segments, however many there are, a fraction at a time from :data:`BLOCK`
+    polynomials on (a block that stays in the cache: a quarter faster than all the fractions in
+    one pass, and the same bits). The
     result has shape ``fractions.shape + coefficients.shape[:-1]``: a block per fraction.
     ``derivative`` and ``out`` as in :func:`evaluate`.
 
@@ -118,6 +123,8 @@ def fractions_at(c: np.ndarray, t1: np.ndarray, fractions: np.ndarray, derivativ
     lead = c.shape[:-1]
     terms = _fraction_terms(c, t1.reshape(t1.shape + (1,) * (c.ndim - 2)), derivative) or [np.zeros(lead)]
     out = np.empty(fractions.shape + lead) if out is None else out
+    if math.prod(lead) < BLOCK:  # a few segments: all the fractions in one pass, the same bits
+        return _horner_terms(terms, fractions.reshape(fractions.shape + (1,) * len(lead)), out.shape, out)
     for at in np.ndindex(fractions.shape):
         _horner_terms(terms, fractions[at], lead, out[at])
     return out

@@ -95,7 +95,8 @@ def one_piece(coefficients: np.ndarray, t1) -> Pieces:
     from 0 to its ``t1`` (s, broadcast against (S, J)). The breaks are a read-only view that
     repeats each t1 across the joints (a batch of ten thousand moves makes no array for them)."""
     end = np.asarray(t1, dtype=float)
-    pair = np.stack(np.broadcast_arrays(np.zeros_like(end), end), axis=-1)  # (0, t1), as small as t1 is
+    pair = np.zeros(end.shape + (2,))  # (0, t1), as small as t1 is
+    pair[..., 1] = end
     return Pieces(np.broadcast_to(pair, coefficients.shape[:-1] + (2,)), coefficients[..., None, :])
 
 
@@ -173,10 +174,23 @@ class Profile(ABC):
 
     def __str__(self) -> str:
         """The name, with the parameters that differ from their defaults."""
-        default = type(self)()
-        changed = [f"{f.name}={getattr(self, f.name)!r}" for f in dataclasses.fields(self)
+        fields = dataclasses.fields(self)
+        if not fields:
+            return self.name
+        default = _default(type(self))
+        changed = [f"{f.name}={getattr(self, f.name)!r}" for f in fields
                    if getattr(self, f.name) != getattr(default, f.name)]
         return f"{self.name}({', '.join(changed)})" if changed else self.name
+
+
+_DEFAULTS: dict[type, Profile] = {}
+
+
+def _default(cls: type[Profile]) -> Profile:
+    """A profile with its default parameters (made once per class: profiles are frozen)."""
+    if cls not in _DEFAULTS:
+        _DEFAULTS[cls] = cls()
+    return _DEFAULTS[cls]
 
 
 _REGISTRY: dict[str, type[Profile]] = {}
@@ -221,6 +235,7 @@ def register_profile(cls: type[Profile]) -> type[Profile]:
         raise InvalidInputError(
             f"a profile named {name!r} is registered already ({taken.__module__}.{taken.__qualname__}).")
     _REGISTRY[name] = cls
+    _DEFAULTS.pop(cls, None)
     return cls
 
 
@@ -265,7 +280,7 @@ def profile(spec: Any = "cubic", **params) -> Profile:
     if unknown:
         listed = ", ".join(known) if known else "none"
         raise InvalidInputError(f"the {cls.name} profile has no parameter {unknown[0]!r}: its parameters are {listed}.")
-    return cls(**params)
+    return cls(**params) if params else _default(cls)
 
 
 def parameter(value: Any, name: str, owner: str, *, unit: str, optional: bool = False, above: float = 0.0,
