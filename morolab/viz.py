@@ -596,8 +596,12 @@ def plot_profile_comparison(comparison, *, ax=None) -> Plot:
     ax.set_xticks(x, comparison.names, rotation=15, fontsize="small")
     ax.set_ylabel("final TCP error [mm]")
     ax.set_yscale("log")  # from a tenth of a millimetre to tens of them
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high * 6)  # room above the worst runs for the legends
     speed = ax.twinx()
-    speed.plot(x, np.nanmean(comparison.peak_speed, axis=1), "s", color="tab:red", label="peak speed of the plans")
+    peaks = np.nanmean(comparison.peak_speed, axis=1)
+    speed.plot(x, peaks, "s", color="tab:red", label="peak speed of the plans")
+    speed.set_ylim(0, np.nanmax(peaks) * 1.35)
     speed.set_ylabel("mean peak joint speed [°/s]", color="tab:red")
     ax.set_title(f"{len(comparison.moves)} moves x {comparison.motor_sets} motor sets on the {comparison.robot.name}, "
                  f"k = {comparison.slots}", fontsize=10)
