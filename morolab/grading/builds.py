@@ -109,7 +109,7 @@ class WithheldValue:
     def _use(self, *args, **kwargs):
         stop(self._room, self._name)
 
-    __call__ = __iter__ = __len__ = __bool__ = __float__ = __int__ = __index__ = __complex__ = _use
+    __call__ = __mro_entries__ = __iter__ = __len__ = __bool__ = __float__ = __int__ = __index__ = __complex__ = _use
     __getitem__ = __setitem__ = __contains__ = __setattr__ = __delattr__ = __array__ = _use
     __add__ = __radd__ = __sub__ = __rsub__ = __mul__ = __rmul__ = __truediv__ = __rtruediv__ = _use
     __floordiv__ = __rfloordiv__ = __mod__ = __rmod__ = __pow__ = __rpow__ = __matmul__ = __rmatmul__ = _use
@@ -186,6 +186,18 @@ def _inert(stmt: ast.stmt) -> bool:
     return all(isinstance(n, _INERT) for h in heads for n in ast.walk(h))
 
 
+#: The decorators a withheld room keeps: they change how a method is called, not what the room
+#: computes. Every other decorator (a registry's, ``dataclass``, a cache) runs the room's code at
+#: import, so the build drops it and keeps the bare class or function, whose bodies raise.
+_CALLING = {"staticmethod", "classmethod", "property", "abstractmethod"}
+
+
+def _keeps(decorator: ast.expr) -> bool:
+    if isinstance(decorator, ast.Name):
+        return decorator.id in _CALLING
+    return isinstance(decorator, ast.Attribute) and decorator.attr in (_CALLING | {"setter", "getter", "deleter"})
+
+
 def _is_docstring(stmt: ast.stmt) -> bool:
     return isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant) and isinstance(stmt.value.value, str)
 
@@ -221,7 +233,7 @@ class _Withhold(ast.NodeTransformer):
         return out or [ast.Pass()]
 
     def visit_FunctionDef(self, node):
-        node.decorator_list = [self.visit(d) for d in node.decorator_list]
+        node.decorator_list = [self.visit(d) for d in node.decorator_list if _keeps(d)]
         node.args = self.visit(node.args)
         node.body = [ast.Expr(self._stop(".".join(self.scope + [node.name])))]
         return node
@@ -234,7 +246,7 @@ class _Withhold(ast.NodeTransformer):
         return node
 
     def visit_ClassDef(self, node):
-        node.decorator_list = [self.visit(d) for d in node.decorator_list]
+        node.decorator_list = [self.visit(d) for d in node.decorator_list if _keeps(d)]
         node.bases = [self.visit(b) for b in node.bases]
         self.scope.append(node.name)
         node.body = self._guard(node.body)
