@@ -1,16 +1,19 @@
 /*
  * relay_sim: runs the morolab relay firmware on a simulated ATmega2560 (libsimavr): its host
  * UART (UART0) is bridged to a pseudo-terminal that pyserial opens like the Mega's USB port, and
- * its servo bus (UART2) is answered here, in simulated time, by emulated Makeblock Smart Servos.
+ * its servo bus (UART2) is answered, in simulated time, by emulated Makeblock Smart Servos
+ * (sim_bus.c, sim_servo.c). This file is the simavr glue: the chip, the host port, the clock,
+ * the commands on stdin and the stack watermark.
  *
  * Usage: relay-sim [--free-run] [--servos N] [--start A1,A2,..] [--servo P1,P2,..]...
  *                  build/firmware/morolab_relay.elf
  *   --servos N    servos with bus ids 1..N on the bus (default 3)
  *   --start       the joints' angles at the start, degrees (default all 0)
  *   --servo       one servo's physical parameters, once per servo in bus-id order, as numbers in
- *                 the order of SERVO_FIELDS below (the fields of morolab.sim.servo.ServoDynamics;
- *                 morolab/relay/simavr.py passes them). Default: ServoDynamics' defaults with
- *                 Table 1's speeds at PWM 8 (26.0, 27.37, 27.59 deg/s, then repeating).
+ *                 the order of SERVO_FIELDS (sim_servo.h: the fields of
+ *                 morolab.sim.servo.ServoDynamics; morolab/relay/simavr.py passes them). Default:
+ *                 ServoDynamics' defaults with Table 1's speeds at PWM 8 (26.0, 27.37, 27.59 deg/s,
+ *                 then repeating).
  *
  * Protocol with the caller (morolab/relay/simavr.py):
  *   1. stdout gets exactly one line, then is flushed:  UART0 /dev/pts/N  (the host port).
@@ -20,33 +23,41 @@
  *      and pyserial's open flushes it anyway).
  *   3. Then stdout carries one event per line, stamped with the simulated time in microseconds
  *      since the CPU started (flushed every 10 ms of wall time):
- *        P <us> <id> <pwm>          a PWM frame (command 0x35) reached servo id
- *        M <us> <id> <angle> <rpm>  a move frame (command 0x33) reached servo id
- *        F <us> <hex>               every frame the relay sent on the bus (after "frames 1")
+ *        P, M, F                    the servo bus (sim_bus.h)
  *        H <us> <byte>              the relay received '\n', '!' or '?' (hex) from the host
  *        O <us> <text>              a line the relay sent to the host (without its newline)
  *        Q <us> <q1> .. <qn>        the servos' true angles, degrees, every 2 ms
  *        K <us> <n>                 the answer to "mark n": every event before it is out
- *   4. Commands on stdin, one per line, acted on when read:
- *        silent <id> <ms>   from simulated time ms on, servo id answers nothing
- *        answer <id> <ms>   from ms on, it answers again
- *        frames <0|1>       log every bus frame (F lines) or not
- *        mark <n>           answer with a K line (the caller knows the log is complete)
+ *        W <us> <free> <used>       the answer to "stack": bytes of RAM between the static data
+ *                                   and the deepest the stack has reached, and the stack's depth
+ *   4. Commands on stdin, one per line, acted on when read; <ms> is simulated time, and an
+ *      optional [until] (ms) ends a fault (for ever without it):
+ *        silent <id> <ms> [until]   servo id answers nothing
+ *        answer <id> <ms>           it answers again
+ *        glitch <id> <ms> <angle>   its first angle reading at or after ms says angle, once
+ *        offset <id> <ms> <deg> [until]   its readings are deg off (a servo that re-zeroed)
+ *        stuck <id> <ms> [until]    its readings repeat the first one after ms
+ *        lag <id> <ms> <lag> [until]      its readings give the angle lag ms before
+ *        block <id> <ms> [until]    its shaft is held: the motor pushes, nothing turns
+ *        noise <id> <sd_mdeg> <age_ms> <outlier_permille>   honest readout noise: a normal
+ *                                   error of sd before the rounding, readings up to age_ms old,
+ *                                   and that many per thousand a degree off
+ *        corrupt <permille>         replies with one byte replaced by a random one
+ *        lose <permille>            frames from the relay lost on the bus (no answer)
+ *        seed <n>                   the random source of noise, corruption and loss
+ *        frames <0|1>               log every bus frame (F lines) or not
+ *        mark <n>                   answer with a K line (the caller knows the log is complete)
+ *        stack                      answer with a W line
  *   5. The simulation runs throttled to the wall clock (millis() matches the host's clock),
  *      unless --free-run is given; after a stall of the machine it goes on from where it was
  *      rather than racing to catch up.
  *   6. It exits with status 0 on SIGTERM or SIGINT, or when stdin closes; 1 if the firmware
  *      crashes or the ELF cannot be loaded; 2 on a usage error.
  *
- * The servo model mirrors morolab.sim.backend.SimBackend's step (1 ms), and answers as
- * morolab.sim.makeblock frames them; tests/test_firmware.py holds both to the Python versions.
- * Assumption: a servo answers SERVO_TURNAROUND_US after the last byte of a frame reached it.
- *
  * simavr and its uart_pty part are GPL-3.0; this harness is a test tool and is not shipped.
  */
 
 #include <errno.h>
-#include <math.h>
 #include <poll.h>
 #include <pthread.h>
 #include <signal.h>
@@ -59,13 +70,17 @@
 
 #include "avr_uart.h"
 #include "sim_avr.h"
+#include "sim_bus.h"
 #include "sim_elf.h"
 #include "sim_io.h"
+#include "sim_servo.h"
 #include "sim_time.h"
 #include "uart_pty.h"
 
 #define MCU "atmega2560"
 #define F_CPU_HZ 16000000UL
+#define RAM_START 0x200                /* the ATmega2560's first SRAM address */
+#define STACK_PAINT 0xA5               /* SRAM above the static data holds this until the stack reaches it */
 #define RUN_BATCH 2000                 /* instructions between clock checks */
 #define AHEAD_NS 500000LL              /* sleep when the simulation is this far ahead */
 /* When the machine stalls the simulation, it does not race to catch up: a burst of simulated
@@ -73,16 +88,15 @@
  * acts after 100 ms). The simulated clock just falls behind the wall clock by the stall. */
 #define BEHIND_RESYNC_NS 2000000LL
 #define STDIN_CHECK_NS 10000000LL      /* look at stdin and flush stdout every 10 ms */
-
-#define MAX_SERVOS 7
-#define BUS_BYTE_US 86.806             /* 10 bits at 115200 baud */
-#define SERVO_TURNAROUND_US 150        /* assumption: a servo's reaction to a frame */
 #define STEP_US 1000                   /* servo model step, as SimBackend's dt = 1 ms */
 #define TRACE_EVERY_STEPS 2            /* Q lines every 2 ms */
 
 static volatile sig_atomic_t stop_signal;
 static FILE *out;
 static avr_t *avr;
+static servo_t servos[SIM_BUS_MAX_SERVOS];
+static int servo_count = 3;
+static uint32_t static_end;            /* the first SRAM address above .data and .bss */
 
 static void on_signal(int sig) { stop_signal = sig; }
 
@@ -92,278 +106,30 @@ static int64_t now_ns(void) {
   return (int64_t)ts.tv_sec * 1000000000LL + ts.tv_nsec;
 }
 
-static long long sim_us(void) { return (long long)(avr->cycle / (F_CPU_HZ / 1000000UL)); }
-
-/* ---- The Smart Servo model: SimBackend's step, one servo at a time ---------------------- */
-
-/* The fields of morolab.sim.servo.ServoDynamics, in the order --servo gives them. */
-#define SERVO_FIELDS(X)                                                                      \
-  X(pwm_min) X(v_min) X(slope) X(intercept) X(knee_pwm) X(v_max) X(gain)           \
-  X(reverse_gain) X(tau_driver) X(tau_rotor) X(tau_coast) X(a_max) X(coast_decel)             \
-  X(stop_decel) X(regulator_gain) X(arrive_band) X(brake_decel) X(counts_per_rev)
-
-typedef struct {
-#define X(name) double name;
-  SERVO_FIELDS(X)
-#undef X
-} servo_params_t;
-
-static const char *const field_names[] = {
-#define X(name) #name,
-    SERVO_FIELDS(X)
-#undef X
-};
-#define FIELD_COUNT (sizeof field_names / sizeof field_names[0])
-
-enum { MODE_PWM, MODE_REGULATE, MODE_BRAKE, MODE_HOLD };
-
-typedef struct {
-  servo_params_t p;
-  double kd, km, kc, amax, dmax, brake, stop;
-  double pos, vel, drive, target_speed, goal, set_speed;
-  int pwm, mode;
-  long long silent_from_us, answer_from_us;   /* silent while from <= t < answer_from */
-  uint8_t rx[32];
-  int rx_length, rx_in_frame;
-} servo_t;
-
-static servo_t servos[MAX_SERVOS];
-static int servo_count = 3;
-static int log_frames;
-
-static void servo_defaults(servo_params_t *p, int j) {
-  static const double table1[3] = {26.0, 27.37, 27.59};
-  p->pwm_min = 8;
-  p->v_min = table1[j % 3];
-  p->slope = 3.5096;
-  p->intercept = 8.974;
-  p->knee_pwm = 2.0;
-  p->v_max = 300.0;
-  p->gain = 1.0;
-  p->reverse_gain = 1.0;
-  p->tau_driver = 0.008;
-  p->tau_rotor = 0.025;
-  p->tau_coast = 0.05;
-  p->a_max = 3000.0;
-  p->coast_decel = 400.0;
-  p->stop_decel = 1500.0;
-  p->regulator_gain = 12.0;
-  p->arrive_band = 0.3;
-  p->brake_decel = 20000.0;
-  p->counts_per_rev = 4096;
-}
-
-static void servo_prepare(servo_t *s) {
-  double dt = STEP_US / 1e6;
-  s->kd = 1.0 - exp(-dt / s->p.tau_driver);
-  s->km = 1.0 - exp(-dt / s->p.tau_rotor);
-  s->kc = 1.0 - exp(-dt / s->p.tau_coast);
-  s->amax = s->p.a_max * dt;
-  s->dmax = s->p.coast_decel * dt;
-  s->brake = s->p.brake_decel * dt;
-  s->stop = s->p.stop_decel * dt;
-  s->mode = MODE_PWM;
-  s->silent_from_us = -1;
-  s->answer_from_us = -1;
-}
-
-/* ServoDynamics.steady_speed */
-static double steady_speed(const servo_params_t *p, int pwm) {
-  double mag = fabs((double)pwm);
-  if (mag < p->pwm_min) return 0.0;
-  double line = p->slope * mag + p->intercept;
-  double shortfall = (p->slope * p->pwm_min + p->intercept) - p->v_min;
-  double speed = (line - shortfall * exp(-(mag - p->pwm_min) / p->knee_pwm)) * p->gain;
-  if (pwm < 0) speed *= p->reverse_gain;
-  if (speed > p->v_max) speed = p->v_max;
-  return pwm < 0 ? -speed : speed;
-}
-
-static double decelerate(double v, double b) { return fabs(v) <= b ? 0.0 : (v > 0 ? v - b : v + b); }
-
-/* One step of SimBackend.wait for one joint. */
-static void servo_step(servo_t *s) {
-  double dt = STEP_US / 1e6, v = s->vel, u = 0.0, new_v;
-  int m = s->mode, stopping = 0;
-  if (m == MODE_PWM) {
-    u = s->target_speed;
-    if (s->pwm == 0) stopping = 1;
-  } else if (m == MODE_REGULATE) {
-    double err = s->goal - s->pos;
-    if (fabs(err) <= s->p.arrive_band || (v != 0.0 && err * v < 0.0)) {
-      s->mode = m = MODE_BRAKE;
-    } else {
-      double speed = s->p.regulator_gain * fabs(err);
-      if (speed < s->p.v_min) speed = s->p.v_min;
-      if (speed > s->set_speed) speed = s->set_speed;
-      u = err > 0 ? speed : -speed;
-    }
-  }
-  if (stopping) {
-    s->drive = 0.0;
-    new_v = decelerate(v, s->stop);
-  } else if (m == MODE_BRAKE || m == MODE_HOLD) {
-    s->drive = 0.0;
-    new_v = decelerate(v, s->brake);
-    if (new_v == 0.0) s->mode = MODE_HOLD;
-  } else {
-    double d = s->drive + (u - s->drive) * s->kd;
-    s->drive = d;
-    int coasting = d * v >= 0.0 && fabs(d) < fabs(v);   /* slowing down on a lower PWM */
-    double dv = (d - v) * (coasting ? s->kc : s->km);
-    double a = coasting ? s->dmax : s->amax;
-    if (dv > a) dv = a;
-    if (dv < -a) dv = -a;
-    new_v = v + dv;
-  }
-  s->pos += 0.5 * (v + new_v) * dt;
-  s->vel = new_v;
-}
-
-/* SimBackend.angles: whole degrees from the encoder's counts (Python's round: half to even). */
-static int32_t servo_angle(const servo_t *s) {
-  double counts = nearbyint(s->pos / 360.0 * s->p.counts_per_rev);
-  return (int32_t)nearbyint(counts * 360.0 / s->p.counts_per_rev);
-}
-
 static avr_cycle_count_t model_tick(avr_t *a, avr_cycle_count_t when, void *param) {
   (void)a;
-  static unsigned steps;
   (void)param;
-  for (int j = 0; j < servo_count; j++) servo_step(&servos[j]);
+  static unsigned steps;
+  long long t = sim_bus_now_us();
+  for (int j = 0; j < servo_count; j++) servo_step(&servos[j], t);
   if (++steps % TRACE_EVERY_STEPS == 0) {
-    fprintf(out, "Q %lld", sim_us());
+    fprintf(out, "Q %lld", t);
     for (int j = 0; j < servo_count; j++) fprintf(out, " %.3f", servos[j].pos);
     fputc('\n', out);
   }
   return when + avr_usec_to_cycles(avr, STEP_US);
 }
 
-/* ---- The bus: frames in from UART2, answers back byte by byte ---------------------------- */
+/* ---- The stack watermark ------------------------------------------------------------------- */
 
-static avr_irq_t *bus_input;
-static uint8_t reply_queue[256];
-static int reply_head, reply_tail;
-
-static avr_cycle_count_t reply_byte(avr_t *a, avr_cycle_count_t when, void *param) {
-  (void)a;
-  (void)param;
-  if (reply_head == reply_tail) return 0;
-  avr_raise_irq(bus_input, reply_queue[reply_tail]);
-  reply_tail = (reply_tail + 1) & 0xFF;
-  return reply_head == reply_tail ? 0 : when + avr_usec_to_cycles(avr, (uint32_t)BUS_BYTE_US + 1);
+static void paint_stack(void) {
+  for (uint32_t a = static_end; a <= avr->ramend; a++) avr->data[a] = STACK_PAINT;
 }
 
-static void reply(const uint8_t *frame, int n) {
-  int idle = reply_head == reply_tail;
-  for (int i = 0; i < n; i++) {
-    reply_queue[reply_head] = frame[i];
-    reply_head = (reply_head + 1) & 0xFF;
-  }
-  /* The frame's last byte finishes one byte time after the AVR wrote it, then the turnaround. */
-  if (idle) {
-    avr_cycle_timer_register(avr, avr_usec_to_cycles(avr, (uint32_t)BUS_BYTE_US + SERVO_TURNAROUND_US),
-                             reply_byte, NULL);
-  }
-}
-
-/* F0 id service payload.. checksum F7, checksum = (id + service + payload) & 0x7F. */
-static int frame_close(uint8_t *f, int n) {
-  unsigned sum = 0;
-  for (int i = 1; i < n; i++) sum += f[i];
-  f[n++] = sum & 0x7F;
-  f[n++] = 0xF7;
-  return n;
-}
-
-static void answer_ack(int id) {
-  uint8_t f[8] = {0xF0, (uint8_t)id, 0x15, 0x0F};
-  reply(f, frame_close(f, 4));
-}
-
-static void answer_angle(int id, int32_t angle) {
-  uint32_t v = (uint32_t)angle;
-  uint8_t b0 = v & 0xFF, b1 = (v >> 8) & 0xFF, b2 = (v >> 16) & 0xFF, b3 = v >> 24;
-  uint8_t f[16] = {0xF0, (uint8_t)id, 0x60, 0x36, (uint8_t)(b0 & 0x7F),
-                   (uint8_t)(((b1 << 1) | (b0 >> 7)) & 0x7F), (uint8_t)(((b2 << 2) | (b1 >> 6)) & 0x7F),
-                   (uint8_t)(((b3 << 3) | (b2 >> 5)) & 0x7F), (uint8_t)((b3 >> 4) & 0x7F)};
-  reply(f, frame_close(f, 9));
-}
-
-static int32_t unpack7(const uint8_t *p, int n) {
-  uint32_t v = 0;
-  for (int i = 0; i < n; i++) v |= (uint32_t)p[i] << (7 * i);
-  return (int32_t)v;
-}
-
-static int servo_silent(const servo_t *s, long long t) {
-  return s->silent_from_us >= 0 && t >= s->silent_from_us &&
-         (s->answer_from_us < s->silent_from_us || t < s->answer_from_us);
-}
-
-/* A whole frame from the relay (f[0] = 0xF0 .. f[n-1] = 0xF7). */
-static void bus_frame(const uint8_t *f, int n) {
-  long long t = sim_us();
-  if (log_frames) {
-    fprintf(out, "F %lld ", t);
-    for (int i = 0; i < n; i++) fprintf(out, "%02x", f[i]);
-    fputc('\n', out);
-  }
-  if (n < 5) return;
-  unsigned sum = 0;
-  for (int i = 1; i < n - 2; i++) sum += f[i];
-  if ((sum & 0x7F) != f[n - 2]) return;                    /* a corrupt frame: no answer */
-  int id = f[1];
-  if (id < 1 || id > servo_count || f[2] != 0x60 || n < 6) return;
-  servo_t *s = &servos[id - 1];
-  const uint8_t *payload = f + 3;
-  int length = n - 5;
-  int silent = servo_silent(s, t);
-  if (payload[0] == 0x35 && length >= 4) {                  /* setPwmMove */
-    int pwm = (int16_t)(unpack7(payload + 1, 3) & 0xFFFF);
-    fprintf(out, "P %lld %d %d\n", t, id, pwm);
-    if (silent) return;
-    if (pwm > 255) pwm = 255;
-    if (pwm < -255) pwm = -255;
-    s->pwm = pwm;
-    s->mode = MODE_PWM;
-    s->target_speed = steady_speed(&s->p, pwm);
-    answer_ack(id);
-  } else if (payload[0] == 0x33 && length >= 8) {           /* moveTo */
-    int32_t angle = unpack7(payload + 1, 5);
-    int rpm = payload[6] | (payload[7] << 7);
-    fprintf(out, "M %lld %d %d %d\n", t, id, (int)angle, rpm);
-    if (silent) return;
-    if (rpm < 1) rpm = 1;
-    s->goal = angle;
-    s->set_speed = rpm * 6.0 < s->p.v_max ? rpm * 6.0 : s->p.v_max;
-    s->mode = MODE_REGULATE;
-    s->pwm = 0;
-    answer_ack(id);
-  } else if (payload[0] == 0x36) {                          /* read the angle */
-    if (!silent) answer_angle(id, servo_angle(s));
-  } else if (!silent) {
-    answer_ack(id);
-  }
-}
-
-static uint8_t bus_rx[64];
-static int bus_rx_length;
-
-static void bus_byte_hook(avr_irq_t *irq, uint32_t value, void *param) {
-  (void)irq;
-  (void)param;
-  uint8_t b = value & 0xFF;
-  if (b == 0xF0) {
-    bus_rx_length = 0;
-  } else if (bus_rx_length == 0) {
-    return;   /* noise between frames */
-  }
-  if (bus_rx_length < (int)sizeof bus_rx) bus_rx[bus_rx_length++] = b;
-  if (b == 0xF7 && bus_rx_length > 1) {
-    bus_frame(bus_rx, bus_rx_length);
-    bus_rx_length = 0;
-  }
+static void report_stack(void) {
+  uint32_t a = static_end;
+  while (a <= avr->ramend && avr->data[a] == STACK_PAINT) a++;
+  fprintf(out, "W %lld %u %u\n", sim_bus_now_us(), (unsigned)(a - static_end), (unsigned)(avr->ramend + 1 - a));
 }
 
 /* ---- The host side: what the relay receives and sends, stamped -------------------------- */
@@ -375,7 +141,7 @@ static void host_in_hook(avr_irq_t *irq, uint32_t value, void *param) {
   (void)irq;
   (void)param;
   uint8_t b = value & 0xFF;
-  if (b == '\n' || b == '!' || b == '?') fprintf(out, "H %lld %02x\n", sim_us(), b);
+  if (b == '\n' || b == '!' || b == '?') fprintf(out, "H %lld %02x\n", sim_bus_now_us(), b);
 }
 
 static void host_out_hook(avr_irq_t *irq, uint32_t value, void *param) {
@@ -384,7 +150,7 @@ static void host_out_hook(avr_irq_t *irq, uint32_t value, void *param) {
   char c = (char)(value & 0xFF);
   if (c == '\n') {
     host_line[host_line_length] = '\0';
-    fprintf(out, "O %lld %s\n", sim_us(), host_line);
+    fprintf(out, "O %lld %s\n", sim_bus_now_us(), host_line);
     host_line_length = 0;
   } else if (host_line_length < (int)sizeof host_line - 1) {
     host_line[host_line_length++] = (c >= 0x20 && c <= 0x7E) ? c : '.';
@@ -393,16 +159,75 @@ static void host_out_hook(avr_irq_t *irq, uint32_t value, void *param) {
 
 /* ---- stdin: the start line, commands, EOF ------------------------------------------------ */
 
+/* A fault on servo id: "<name> <id> <ms> [<value>] [<until>]"; the servo, or NULL. */
+static servo_t *fault_args(const char *line, const char *name, int with_value, double *value, sim_window_t *w) {
+  char word[16];
+  int id, got;
+  long long ms, until = -1;
+  double v = 0;
+  if (with_value) {
+    got = sscanf(line, "%15s %d %lld %lf %lld", word, &id, &ms, &v, &until);
+    if (got < 4) return NULL;
+  } else {
+    got = sscanf(line, "%15s %d %lld %lld", word, &id, &ms, &until);
+    if (got < 3) return NULL;
+  }
+  if (strcmp(word, name) != 0 || id < 1 || id > servo_count) return NULL;
+  if (value) *value = v;
+  sim_window_open(w, ms * 1000, until >= 0 ? until * 1000 : -1);
+  return &servos[id - 1];
+}
+
+/* The commands that inject a fault into a servo; 1 when line was one. */
+static int fault_command(const char *line) {
+  sim_window_t w;
+  double v;
+  servo_t *s;
+  if ((s = fault_args(line, "offset", 1, &v, &w))) {
+    s->offset = w;
+    s->offset_deg = v;
+  } else if ((s = fault_args(line, "stuck", 0, NULL, &w))) {
+    s->stuck = w;
+    s->stuck_known = 0;
+  } else if ((s = fault_args(line, "lag", 1, &v, &w))) {
+    s->lagging = w;
+    s->lag_ms = (int)v;
+  } else if ((s = fault_args(line, "block", 0, NULL, &w))) {
+    s->blocked = w;
+  } else if ((s = fault_args(line, "glitch", 1, &v, &w))) {
+    s->glitch_us = w.from_us;
+    s->glitch_angle = (int32_t)v;
+    s->glitch_pending = 1;
+  } else if ((s = fault_args(line, "silent", 0, NULL, &w))) {
+    sim_bus_silence((int)(s - servos) + 1, w.from_us, w.until_us);
+  } else if ((s = fault_args(line, "answer", 0, NULL, &w))) {
+    sim_bus_answer((int)(s - servos) + 1, w.from_us);
+  } else {
+    return 0;
+  }
+  return 1;
+}
+
 static void command(const char *line) {
-  int id, ms;
-  if (sscanf(line, "silent %d %d", &id, &ms) == 2 && id >= 1 && id <= servo_count) {
-    servos[id - 1].silent_from_us = (long long)ms * 1000;
-  } else if (sscanf(line, "answer %d %d", &id, &ms) == 2 && id >= 1 && id <= servo_count) {
-    servos[id - 1].answer_from_us = (long long)ms * 1000;
-  } else if (sscanf(line, "frames %d", &id) == 1) {
-    log_frames = id != 0;
-  } else if (sscanf(line, "mark %d", &id) == 1) {
-    fprintf(out, "K %lld %d\n", sim_us(), id);
+  int id, a, b, c;
+  unsigned long long seed;
+  if (fault_command(line)) return;
+  if (sscanf(line, "noise %d %d %d %d", &id, &a, &b, &c) == 4 && id >= 1 && id <= servo_count) {
+    servos[id - 1].noise_sd = a / 1000.0;
+    servos[id - 1].age_max_ms = b < SERVO_HISTORY_MS ? b : SERVO_HISTORY_MS - 1;
+    servos[id - 1].outlier_permille = c;
+  } else if (sscanf(line, "corrupt %d", &a) == 1) {
+    sim_bus_corrupt(a);
+  } else if (sscanf(line, "lose %d", &a) == 1) {
+    sim_bus_lose(a);
+  } else if (sscanf(line, "seed %llu", &seed) == 1) {
+    sim_seed(seed);
+  } else if (sscanf(line, "frames %d", &a) == 1) {
+    sim_bus_log_frames(a);
+  } else if (sscanf(line, "mark %d", &a) == 1) {
+    fprintf(out, "K %lld %d\n", sim_bus_now_us(), a);
+  } else if (strcmp(line, "stack") == 0) {
+    report_stack();
   } else {
     fprintf(stderr, "relay-sim: unknown command: %s\n", line);
   }
@@ -466,6 +291,8 @@ static void remove_link(char uart, const char *pty) {
   }
 }
 
+/* ---- Start-up -------------------------------------------------------------------------------- */
+
 static int usage(const char *argv0) {
   fprintf(stderr, "usage: %s [--free-run] [--servos N] [--start A1,A2,..] [--servo P1,P2,..]... firmware.elf\n",
           argv0);
@@ -485,41 +312,46 @@ static int parse_numbers(const char *text, double *values, int max) {
   return *p ? -1 : n;
 }
 
-int main(int argc, char **argv) {
-  int free_run = 0, servo_params_given = 0;
-  double start[MAX_SERVOS] = {0};
-  const char *elf = NULL;
-  for (int j = 0; j < MAX_SERVOS; j++) servo_defaults(&servos[j].p, j);
+typedef struct {
+  int free_run;
+  double start[SIM_BUS_MAX_SERVOS];
+  const char *elf;
+} options_t;
+
+/* 0 when the arguments are good, else the exit status. */
+static int parse_args(int argc, char **argv, options_t *o) {
+  int servo_params_given = 0;
+  memset(o, 0, sizeof *o);
+  for (int j = 0; j < SIM_BUS_MAX_SERVOS; j++) servo_defaults(&servos[j].p, j);
   for (int i = 1; i < argc; i++) {
     if (strcmp(argv[i], "--free-run") == 0) {
-      free_run = 1;
+      o->free_run = 1;
     } else if (strcmp(argv[i], "--servos") == 0 && i + 1 < argc) {
       servo_count = atoi(argv[++i]);
-      if (servo_count < 1 || servo_count > MAX_SERVOS) return usage(argv[0]);
+      if (servo_count < 1 || servo_count > SIM_BUS_MAX_SERVOS) return usage(argv[0]);
     } else if (strcmp(argv[i], "--start") == 0 && i + 1 < argc) {
-      if (parse_numbers(argv[++i], start, MAX_SERVOS) < 0) return usage(argv[0]);
+      if (parse_numbers(argv[++i], o->start, SIM_BUS_MAX_SERVOS) < 0) return usage(argv[0]);
     } else if (strcmp(argv[i], "--servo") == 0 && i + 1 < argc) {
-      double v[FIELD_COUNT];
-      if (servo_params_given >= MAX_SERVOS || parse_numbers(argv[++i], v, FIELD_COUNT) != (int)FIELD_COUNT) {
-        fprintf(stderr, "relay-sim: --servo needs %d numbers:", (int)FIELD_COUNT);
-        for (size_t f = 0; f < FIELD_COUNT; f++) fprintf(stderr, " %s", field_names[f]);
+      double v[64];
+      if (servo_params_given >= SIM_BUS_MAX_SERVOS || parse_numbers(argv[++i], v, servo_field_count) != servo_field_count) {
+        fprintf(stderr, "relay-sim: --servo needs %d numbers:", servo_field_count);
+        for (int f = 0; f < servo_field_count; f++) fprintf(stderr, " %s", servo_field_names[f]);
         fputc('\n', stderr);
         return 2;
       }
-      memcpy(&servos[servo_params_given++].p, v, sizeof v);
-    } else if (argv[i][0] == '-' || elf) {
+      memcpy(&servos[servo_params_given++].p, v, sizeof(servo_params_t));
+    } else if (argv[i][0] == '-' || o->elf) {
       return usage(argv[0]);
     } else {
-      elf = argv[i];
+      o->elf = argv[i];
     }
   }
-  if (!elf) return usage(argv[0]);
-  for (int j = 0; j < servo_count; j++) {
-    servo_prepare(&servos[j]);
-    servos[j].pos = start[j];
-  }
+  return o->elf ? 0 : usage(argv[0]);
+}
 
-  /* stdout carries our lines only: simavr and uart_pty print to fd 1, send that to stderr. */
+/* stdout carries our lines only: simavr and uart_pty print to fd 1, send that to stderr. Signals
+ * go to this thread only (uart_pty's threads must not catch them): the mask is returned blocked. */
+static int setup_process(sigset_t *mask) {
   int out_fd = dup(STDOUT_FILENO);
   out = out_fd >= 0 ? fdopen(out_fd, "w") : NULL;
   if (!out || dup2(STDERR_FILENO, STDOUT_FILENO) < 0) {
@@ -528,13 +360,10 @@ int main(int argc, char **argv) {
   }
   setvbuf(stdout, NULL, _IONBF, 0);
   setvbuf(out, NULL, _IOFBF, 1 << 16);
-
-  /* Signals go to this thread only: uart_pty's threads must not catch them. */
-  sigset_t mask;
-  sigemptyset(&mask);
-  sigaddset(&mask, SIGTERM);
-  sigaddset(&mask, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &mask, NULL);
+  sigemptyset(mask);
+  sigaddset(mask, SIGTERM);
+  sigaddset(mask, SIGINT);
+  pthread_sigmask(SIG_BLOCK, mask, NULL);
   struct sigaction sa;
   memset(&sa, 0, sizeof sa);
   sa.sa_handler = on_signal;
@@ -542,8 +371,12 @@ int main(int argc, char **argv) {
   sigaction(SIGTERM, &sa, NULL);
   sigaction(SIGINT, &sa, NULL);
   signal(SIGPIPE, SIG_IGN);
+  return 0;
+}
 
-  elf_firmware_t firmware;
+/* The chip with the firmware, the host's pty on UART0 and the servo bus on UART2. */
+static int setup_avr(const char *elf, uart_pty_t *host) {
+  static elf_firmware_t firmware;
   memset(&firmware, 0, sizeof firmware);
   if (elf_read_firmware(elf, &firmware) != 0) {
     fprintf(stderr, "relay-sim: cannot load %s\n", elf);
@@ -552,7 +385,6 @@ int main(int argc, char **argv) {
   /* Arduino ELFs carry no .mmcu section: force the Mega's chip and clock. */
   snprintf(firmware.mmcu, sizeof firmware.mmcu, "%s", MCU);
   firmware.frequency = F_CPU_HZ;
-
   avr = avr_make_mcu_by_name(firmware.mmcu);
   if (!avr) {
     fprintf(stderr, "relay-sim: simavr does not know %s\n", MCU);
@@ -561,65 +393,66 @@ int main(int argc, char **argv) {
   avr_init(avr);
   avr_load_firmware(avr, &firmware);
   avr->frequency = F_CPU_HZ;
-
-  static uart_pty_t host;
-  uart_pty_init(avr, &host);
-  if (!host.pty.s) {
+  static_end = RAM_START + firmware.datasize + firmware.bsssize;
+  uart_pty_init(avr, host);
+  if (!host->pty.s) {
     fprintf(stderr, "relay-sim: cannot create the pty\n");
     return 1;
   }
-  uart_pty_connect(&host, '0');
+  uart_pty_connect(host, '0');
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT), host_in_hook, NULL);
   avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT), host_out_hook, NULL);
-  /* The servo bus: no pty, the emulated servos sit on UART2 directly. */
-  uint32_t flags = 0;
-  avr_ioctl(avr, AVR_IOCTL_UART_GET_FLAGS('2'), &flags);
-  flags &= ~AVR_UART_FLAG_STDIO;
-  avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS('2'), &flags);
-  bus_input = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('2'), UART_IRQ_INPUT);
-  avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('2'), UART_IRQ_OUTPUT), bus_byte_hook, NULL);
-  pthread_sigmask(SIG_UNBLOCK, &mask, NULL);
+  sim_bus_attach(avr, out, servos, servo_count);
+  return 0;
+}
 
-  fprintf(out, "UART0 %s\n", host.pty.slavename);
-  fflush(out);
-
-  int status = 0;
-  if (!stop_signal && wait_for_go()) {
-    avr_cycle_timer_register(avr, avr_usec_to_cycles(avr, STEP_US), model_tick, NULL);
-    int64_t wall_start = now_ns();
-    avr_cycle_count_t cycle_start = avr->cycle;
-    int64_t next_stdin_check = wall_start + STDIN_CHECK_NS;
-    int state = cpu_Running;
-    while (!stop_signal) {
-      for (int i = 0; i < RUN_BATCH && (state == cpu_Running || state == cpu_Sleeping); i++) {
-        state = avr_run(avr);
-      }
-      if (state == cpu_Done || state == cpu_Crashed) {
-        fprintf(stderr, "relay-sim: the firmware %s\n", state == cpu_Done ? "stopped" : "crashed");
-        status = 1;
-        break;
-      }
-      int64_t wall = now_ns();
-      if (!free_run) {
-        int64_t sim_ns = (int64_t)((avr->cycle - cycle_start) * (1000000000ULL / 1000) /
-                                   (F_CPU_HZ / 1000));
-        int64_t ahead = sim_ns - (wall - wall_start);
-        if (ahead > AHEAD_NS) {
-          struct timespec ts = {(time_t)(ahead / 1000000000LL), (long)(ahead % 1000000000LL)};
-          nanosleep(&ts, NULL);
-          wall = now_ns();
-        } else if (ahead < -BEHIND_RESYNC_NS) {
-          wall_start = wall - sim_ns;   /* the machine stalled: do not race to catch up */
-        }
-      }
-      if (wall >= next_stdin_check) {
-        next_stdin_check = wall + STDIN_CHECK_NS;
-        fflush(out);
-        if (stdin_poll()) break;
+/* Runs the chip until a signal, EOF on stdin or a crash; the exit status. */
+static int run(int free_run) {
+  paint_stack();
+  avr_cycle_timer_register(avr, avr_usec_to_cycles(avr, STEP_US), model_tick, NULL);
+  int64_t wall_start = now_ns();
+  avr_cycle_count_t cycle_start = avr->cycle;
+  int64_t next_stdin_check = wall_start + STDIN_CHECK_NS;
+  int state = cpu_Running;
+  while (!stop_signal) {
+    for (int i = 0; i < RUN_BATCH && (state == cpu_Running || state == cpu_Sleeping); i++) state = avr_run(avr);
+    if (state == cpu_Done || state == cpu_Crashed) {
+      fprintf(stderr, "relay-sim: the firmware %s\n", state == cpu_Done ? "stopped" : "crashed");
+      return 1;
+    }
+    int64_t wall = now_ns();
+    if (!free_run) {
+      int64_t sim_ns = (int64_t)((avr->cycle - cycle_start) * (1000000000ULL / 1000) / (F_CPU_HZ / 1000));
+      int64_t ahead = sim_ns - (wall - wall_start);
+      if (ahead > AHEAD_NS) {
+        struct timespec ts = {(time_t)(ahead / 1000000000LL), (long)(ahead % 1000000000LL)};
+        nanosleep(&ts, NULL);
+        wall = now_ns();
+      } else if (ahead < -BEHIND_RESYNC_NS) {
+        wall_start = wall - sim_ns;   /* the machine stalled: do not race to catch up */
       }
     }
+    if (wall >= next_stdin_check) {
+      next_stdin_check = wall + STDIN_CHECK_NS;
+      fflush(out);
+      if (stdin_poll()) break;
+    }
   }
+  return 0;
+}
 
+int main(int argc, char **argv) {
+  options_t o;
+  sigset_t mask;
+  static uart_pty_t host;
+  int status = parse_args(argc, argv, &o);
+  if (status) return status;
+  if (setup_process(&mask) || setup_avr(o.elf, &host)) return 1;
+  for (int j = 0; j < servo_count; j++) servo_prepare(&servos[j], o.start[j]);
+  pthread_sigmask(SIG_UNBLOCK, &mask, NULL);
+  fprintf(out, "UART0 %s\n", host.pty.slavename);
+  fflush(out);
+  if (!stop_signal && wait_for_go()) status = run(o.free_run);
   remove_link('0', host.pty.slavename);
   fflush(out);
   fclose(out);
