@@ -58,7 +58,8 @@ def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
     rows = [str(len(plan.durations_ms))]
     rows += [" ".join(m.frame(1).split()[2:]) for m in plan.models]
     rows += [f"{ms} " + " ".join(str(int(x)) for x in c.reshape(-1)) for ms, c in zip(plan.durations_ms, plan.coefficients)]
-    rows.append(" ".join(map(str, plan.mono_ms)))
+    rows.append(plan.run_frame().split(" ", 1)[1])  # mono_ms, -1 for an idle joint
+    rows.append(" ".join(str(int(x)) for x in plan.coefficients[-1].sum(axis=1)))  # GOAL, millidegrees
     rows.append(" ".join(str(int(x)) for x in tracker.first))
     for now, readout, applied, _, _ in tracker.log:
         rows.append(f"{now} " + " ".join(map(str, readout)) + f" {len(applied)} " + " ".join(f"{j} {ms} {p}" for j, ms, p in applied))
@@ -173,22 +174,34 @@ def _upload(mega, frames):
 
 def test_track_commands_are_checked_before_anything_moves(mega):
     plan = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [20, -10, 5]), [ob.MotorModel.nominal()] * 3)
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # no models, no segments
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # no models, no goal, no segments
     assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500")) == ["ERR PARSE"]
     assert _kinds(mega.command("MOT 4 8 2759 1000 1000 80 250 500 400")) == ["ERR RANGE"]
     assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 0")) == ["ERR RANGE"]
     assert _kinds(mega.command("CO 1 3 1 2 3 4")) == ["ERR RANGE"]  # past the sixth coefficient
     assert _kinds(mega.command("CO 1 0 10000000")) == ["ERR RANGE"]
-    assert _kinds(mega.command("SEG 0 500")) == ["ERR CONFIG"]  # no joint has coefficients
+    assert _kinds(mega.command("SEG 0 500")) == ["ERR PARSE"]  # protocol 4: seq, ms and whether it is the last
+    assert _kinds(mega.command("SEG 0 500 2")) == ["ERR RANGE"]
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR CONFIG"]  # no joint has coefficients
     _upload(mega, plan.frames()[:3])
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # models but no segment
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # models but no goal, no segment
+    assert _kinds(mega.command("GOAL 0 0 200000")) == ["ERR LIMIT 3"]  # 200° is past joint 3's 180°
+    assert _kinds(mega.command("GOAL 0 0 1800001")) == ["ERR RANGE"]
     assert _kinds(mega.command("CO 1 0 0 0 0 0")) == ["OK CO 1"]
-    assert _kinds(mega.command("SEG 0 500")) == ["ERR CONFIG"]  # joints 2 and 3 have none
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR CONFIG"]  # joints 2 and 3 have none
     assert _kinds(mega.command("CO 2 0 0 0 0 0")) == ["OK CO 2"]
     assert _kinds(mega.command("CO 3 0 0 200000 0 0")) == ["OK CO 3"]
-    assert _kinds(mega.command("SEG 1 500")) == ["ERR SEQ 0"]
-    assert _kinds(mega.command("SEG 0 500")) == [f"OK SEG 0 {proto.TRACK_SEGMENTS - 1}"]
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR LIMIT 3"]  # its goal, 200°, is past joint 3's 180°
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR LIMIT 3"]  # joint 3's segment ends at 200°
+    assert _kinds(mega.command("CO 3 0 0 0 1500000 -1500000")) == ["OK CO 3"]
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR LIMIT 3"]  # it peaks at 222° (tau 2/3) and ends at 0
+    assert _kinds(mega.command("CO 3 0 0 0 600000 -600000")) == ["OK CO 3"]  # peaks at 89°: inside
+    assert _kinds(mega.command("SEG 1 500 0")) == ["ERR SEQ 0"]
+    assert _kinds(mega.command("SEG 0 500 1")) == ["ERR CONFIG"]  # the last segment needs the goal
+    assert _kinds(mega.command("GOAL 0 0 5000")) == ["OK GOAL"]
+    assert _kinds(mega.command("SEG 0 500 1")) == ["ERR RANGE"]  # it ends at 0, not on the goal
+    assert _kinds(mega.command("SEG 0 500 0")) == [f"OK SEG 0 {proto.TRACK_SEGMENTS - 1}"]
+    assert _kinds(mega.command("RUN 0 0 600001")) == ["ERR RANGE"]
+    assert _kinds(mega.command("RUN 0 0 -2")) == ["ERR RANGE"]
     assert not mega.bus.pwm_frames() or all(p == 0 for _, p in mega.bus.pwm_frames()), "nothing may move"
 
 
@@ -197,13 +210,14 @@ def test_the_segments_are_bounded_and_a_stop_clears_them(mega):
     for seq in range(proto.TRACK_SEGMENTS):
         for j in (1, 2, 3):
             mega.send(proto.encode(f"CO {j} 0 0"))
-        mega.send(proto.encode(f"SEG {seq} 10"))
+        mega.send(proto.encode(f"SEG {seq} 10 0"))
         mega.replies(0.02)
     mega.send(proto.encode("CO 1 0 0"))
-    assert _kinds(mega.replies(0.3, until=lambda r: r.kind == "ERR")) [-1] == "ERR FULL"
+    assert _kinds(mega.replies(0.3, until=lambda r: r.kind == "ERR"))[-1] == "ERR FULL"
+    assert _kinds(mega.command("GOAL 0 0 0")) == ["OK GOAL"]
     mega.send(b"!")
     assert "STOPPED" in _kinds(mega.replies(0.3, until=lambda r: r.kind == "STOPPED"))
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # the segments are gone
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # the goal and the segments are gone
 
 
 def test_a_pwm_sent_before_a_stop_is_refused_after_it(mega):
@@ -236,11 +250,11 @@ def test_a_pwm_refused_for_a_latched_fault_reports_the_fault(firmware):
 
 
 def test_an_old_host_is_told_to_upload_this_firmware(firmware, monkeypatch):
-    """A host of protocol 2 (the check it has always made, with its version) refuses a relay of
-    protocol 3 with a sentence that says what to do."""
-    monkeypatch.setattr(proto, "VERSION", 2)
+    """A host of protocol 3 (the check it has always made, with its version) refuses a relay of
+    protocol 4 with a sentence that says what to do."""
+    monkeypatch.setattr(proto, "VERSION", 3)
     with SimulatedMega() as mega:
-        with pytest.raises(ml.relay.RelayError, match=r"protocol 3; this morolab speaks 'morolab-relay' protocol 2: upload the relay firmware"):
+        with pytest.raises(ml.relay.RelayError, match=r"protocol 4; this morolab speaks 'morolab-relay' protocol 3: upload the relay firmware"):
             mega.backend()
 
 

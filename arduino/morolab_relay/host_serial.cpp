@@ -91,6 +91,7 @@ static bool take_flag(volatile bool *flag) {
 }
 
 bool host_take_stop() { return take_flag(&stop_flag); }
+bool host_stop_pending() { return stop_flag; }   // one byte: read atomically
 
 uint8_t host_stop_count() { return stop_count; }   // one byte: read atomically
 void host_reset_stop_count() { stop_count = 0; }
@@ -207,6 +208,13 @@ bool host_send_code(Code code) {
 bool host_send_code_number(Code code, int32_t number) {
   code_begin(code);
   host_frame_number(number);
+  return host_frame_send();
+}
+
+bool host_send_code_numbers(Code code, int32_t first, int32_t second) {
+  code_begin(code);
+  host_frame_number(first);
+  host_frame_number(second);
   return host_frame_send();
 }
 

@@ -25,6 +25,8 @@ void host_serial_begin();
 
 // Takes the real-time flags (each true at most once per request).
 bool host_take_stop();
+// A '!' has arrived that host_take_stop() has not taken yet (the flag stays).
+bool host_stop_pending();
 // '!' bytes received since host_reset_stop_count() (HELLO), mod 256: a PWM frame carries the
 // count it expects, so a PWM sent before a stop and taken after it is refused.
 uint8_t host_stop_count();
@@ -60,6 +62,7 @@ bool host_frame_send();
 // "<kind> <code>" and "<kind> <code> <number>" frames (ERR, FAULT, WARN).
 bool host_send_code(Code code);
 bool host_send_code_number(Code code, int32_t number);
+bool host_send_code_numbers(Code code, int32_t first, int32_t second);
 bool host_send_code_word(Code code, PGM_P word);
 // A frame of one kind word alone (DONE, STOPPED).
 bool host_send_kind(Kind kind);

@@ -2,6 +2,8 @@
 
 #include "limits.h"
 
+#include "follow.h"
+#include "realtime.h"
 #include "relay_state.h"
 #include "servo_bus.h"
 
@@ -15,8 +17,10 @@ static bool sum_on;
 static uint8_t sum_a, sum_b;
 static int16_t sum_low, sum_high;
 
-// Speed estimates: an angle sample per joint, and the speed since the one before.
-static const uint16_t kSpeedWindowMs = 20;
+// Speed estimates: an angle sample per joint, and the speed since the one before (at least
+// RELAY_SPEED_WINDOW_MS before).
+static const uint16_t kSpeedWindowMs = RELAY_SPEED_WINDOW_MS;
+static const int32_t kNoiseDeg = RELAY_JUMP_BAND_MDEG / 1000;   // what two honest readings may be off
 static int32_t sample_angle[RELAY_SERVO_COUNT];
 static uint32_t sample_stamp[RELAY_SERVO_COUNT];
 static bool sample_taken[RELAY_SERVO_COUNT];
@@ -47,13 +51,13 @@ void limits_set_sum(uint8_t a, uint8_t b, int16_t lo, int16_t hi) {
   sum_high = hi;
 }
 
-uint8_t limits_target_problem(const int32_t *angles) {
+uint8_t limits_target_problem(const int32_t *angles, int32_t per_degree) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    if (angles[j] < low[j] || angles[j] > high[j]) return j;
+    if (angles[j] < low[j] * per_degree || angles[j] > high[j] * per_degree) return j;
   }
   if (sum_on) {
     int32_t s = angles[sum_a] + angles[sum_b];
-    if (s < sum_low || s > sum_high) return sum_b;
+    if (s < sum_low * per_degree || s > sum_high * per_degree) return sum_b;
   }
   return kNoJoint;
 }
@@ -86,7 +90,10 @@ void limits_track() {
     uint32_t dt = stamp - sample_stamp[j];
     if (dt < kSpeedWindowMs) continue;
     int32_t a = servo_bus_angle(j);
-    int32_t v = dt > 500 ? 0 : (a - sample_angle[j]) * 1000 / (int32_t)dt;
+    // less the most two honest readings can be off: a noisy readout of a joint at rest never seems to move
+    int32_t d = a - sample_angle[j];
+    d = d > kNoiseDeg ? d - kNoiseDeg : (d < -kNoiseDeg ? d + kNoiseDeg : 0);
+    int32_t v = dt > 1000 ? 0 : d * 1000 / (int32_t)dt;
     if (v > 32000) v = 32000;
     if (v < -32000) v = -32000;
     measured[j] = (int16_t)v;
@@ -98,22 +105,28 @@ void limits_track() {
 // A read cycle after the poll period takes this long (3 reads at 115200 baud, rounded up).
 static const uint32_t kCycleMs = 2 * RELAY_SERVO_COUNT;
 
-// True when a coordinate read at angle a age_ms ago, moving with these speed estimates, would
-// stop outside [lo, hi] if its stop waited for the next read: the last moment a fresh angle
-// could still trigger it.
-static bool passes(int32_t a, int32_t v_command, int32_t v_measured, uint32_t age_ms, int32_t lo,
-                   int32_t hi) {
+// What the relay believes of one coordinate (a joint's angle, or a rule's sum), for its limit
+// check: the worst of the readout and the dead reckonings in each direction.
+struct Belief {
+  int32_t up, down;            // the highest and the lowest angle it may be at, whole degrees
+  int32_t v_up, v_down;        // the fastest it may move up (> 0) and down (< 0), deg/s
+  uint32_t age;                // ms since the readout was read
+};
+
+// True when a coordinate believed as b, would stop outside [lo, hi] if its stop waited for the next
+// read: the last moment a fresh angle could still trigger it.
+static bool passes(const Belief *b, int32_t lo, int32_t hi) {
   uint32_t next_read = RELAY_POLL_MS + kCycleMs;
-  uint32_t reaction = (age_ms > next_read ? age_ms : next_read) + RELAY_STOP_LATENCY_MS;
+  uint32_t reaction = (b->age > next_read ? b->age : next_read) + RELAY_STOP_LATENCY_MS;
   if (reaction > 1000) reaction = 1000;
   for (int8_t d = -1; d <= 1; d += 2) {
-    int32_t v = d * v_command;
-    if (d * v_measured > v) v = d * v_measured;
+    int32_t v = d > 0 ? b->v_up : -b->v_down;
     if (v <= 0) continue;
     if (v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;
-    // room < v t + v^2 / 2b, without a division (all terms times 1000 * 2b; fits 32 bits):
-    int32_t room = d > 0 ? hi - a : a - lo;
+    int32_t room = d > 0 ? hi - b->up : b->down - lo;   // angles within RELAY_READ_MAX: no overflow
+    if (room < 0) return true;  // past the limit already
     if (room > 500) continue;   // far from the limit: nothing this fast can get there in time
+    // room < v t + v^2 / 2b, without a division (all terms times 1000 * 2b; fits 32 bits):
     if (room * (2000L * RELAY_BRAKE_DPS2) <= v * (int32_t)reaction * (2L * RELAY_BRAKE_DPS2) + 1000L * v * v) {
       return true;
     }
@@ -128,23 +141,95 @@ static uint32_t age(uint32_t now, uint8_t j) {
   return now - ((int32_t)(stamp - started) > 0 ? stamp : started);
 }
 
+static int32_t max3(int32_t a, int32_t b, int32_t c) { return a > b ? (a > c ? a : c) : (b > c ? b : c); }
+static int32_t min3(int32_t a, int32_t b, int32_t c) { return a < b ? (a < c ? a : c) : (b < c ? b : c); }
+
+// Joint j: its readout with the speed measured and the speed its PWM gives, and its dead reckonings
+// with their speeds (follow.h), the worst of them in each direction.
+static void believe(uint32_t now, uint8_t j, int16_t pwm, Belief *b) {
+  int32_t a = servo_bus_angle(j), v_pwm = limits_pwm_speed(pwm);
+  int32_t low = a, high = a, v_down = v_pwm, v_up = v_pwm;
+  follow_estimate(j, &low, &high, &v_down, &v_up);
+  b->up = a > high ? a : high;
+  b->down = a < low ? a : low;
+  b->v_up = max3(v_pwm, measured[j], v_up);
+  b->v_down = min3(v_pwm, measured[j], v_down);
+  b->age = age(now, j);
+}
+
 uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm) {
+  Belief b[RELAY_SERVO_COUNT];
   // A joint at PWM 0 is being stopped already: nothing sooner can be done for it.
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     if (!servo_bus_angle_known(j) || pwm[j] == 0) continue;
-    if (passes(servo_bus_angle(j), limits_pwm_speed(pwm[j]), measured[j], age(now, j), low[j], high[j])) {
-      return j;
-    }
+    believe(now, j, pwm[j], &b[j]);
+    if (passes(&b[j], low[j], high[j])) return j;
   }
   if (sum_on && servo_bus_angle_known(sum_a) && servo_bus_angle_known(sum_b) &&
       (pwm[sum_a] != 0 || pwm[sum_b] != 0)) {
-    uint32_t age_a = age(now, sum_a), age_b = age(now, sum_b);
-    if (passes(servo_bus_angle(sum_a) + servo_bus_angle(sum_b),
-               (int32_t)limits_pwm_speed(pwm[sum_a]) + limits_pwm_speed(pwm[sum_b]),
-               (int32_t)measured[sum_a] + measured[sum_b], age_a > age_b ? age_a : age_b, sum_low,
-               sum_high)) {
-      return sum_b;
-    }
+    Belief s, x, y;
+    believe(now, sum_a, pwm[sum_a], &x);
+    believe(now, sum_b, pwm[sum_b], &y);
+    s.up = x.up + y.up;
+    s.down = x.down + y.down;
+    s.v_up = x.v_up + y.v_up;
+    s.v_down = x.v_down + y.v_down;
+    s.age = x.age > y.age ? x.age : y.age;
+    if (passes(&s, sum_low, sum_high)) return sum_b;
+  }
+  return kNoJoint;
+}
+
+
+// ---- a plan's segments: every peak inside the limits ----------------------------------------
+
+static const real kTolerance = (real)RELAY_PEAK_TOLERANCE_MDEG / 1000;
+
+// True when the polynomial with Bernstein coefficients c[0..5] (over an interval of its segment)
+// provably stays within [lo, hi]: its hull does, or each half's does, depth times over.
+static bool hull_within(const real *c, real lo, real hi, uint8_t depth) {
+  real top = c[0], bottom = c[0];
+  for (uint8_t i = 1; i < 6; i++) {
+    if (c[i] > top) top = c[i];
+    if (c[i] < bottom) bottom = c[i];
+  }
+  if (bottom >= lo - kTolerance && top <= hi + kTolerance) return true;
+  // an end itself outside (the polynomial passes there), or no depth left: refused
+  if (depth == 0 || c[0] < lo - kTolerance || c[0] > hi + kTolerance || c[5] < lo - kTolerance ||
+      c[5] > hi + kTolerance || realtime_service()) {
+    return false;
+  }
+  // de Casteljau at 1/2, in place: left collects the first half's coefficients, and what is left
+  // in right at the end is the second half's
+  real left[6], right[6];
+  for (uint8_t i = 0; i < 6; i++) right[i] = c[i];
+  for (uint8_t r = 0; r < 6; r++) {
+    left[r] = right[0];
+    for (uint8_t i = 0; i + r < 5; i++) right[i] = (right[i] + right[i + 1]) * (real)0.5;
+  }
+  return hull_within(left, lo, hi, depth - 1) && hull_within(right, lo, hi, depth - 1);
+}
+
+// Bernstein coefficients of the quintic b[0..5] (powers of tau) on [0, 1].
+static void bernstein(const real *b, real *c) {
+  static const uint8_t kBinomial[6][6] = {{1}, {1, 1}, {1, 2, 1}, {1, 3, 3, 1}, {1, 4, 6, 4, 1}, {1, 5, 10, 10, 5, 1}};
+  for (uint8_t i = 0; i < 6; i++) {
+    c[i] = 0;
+    for (uint8_t k = 0; k <= i; k++) c[i] += b[k] * kBinomial[i][k] / kBinomial[5][k];
+  }
+}
+
+uint8_t limits_segment_problem(const real (*b)[6]) {
+  real c[6];
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    bernstein(b[j], c);
+    if (!hull_within(c, low[j], high[j], RELAY_PEAK_DEPTH)) return j;
+  }
+  if (sum_on) {
+    real sum[6];
+    for (uint8_t k = 0; k < 6; k++) sum[k] = b[sum_a][k] + b[sum_b][k];
+    bernstein(sum, c);
+    if (!hull_within(c, sum_low, sum_high, RELAY_PEAK_DEPTH)) return sum_b;
   }
   return kNoJoint;
 }

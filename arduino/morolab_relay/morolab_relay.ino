@@ -1,25 +1,28 @@
 // morolab_relay: the Arduino Mega 2560 relay between morolab (the host, on USB) and the
 // Makeblock Smart Servos of a morobot (on Serial2).
 //
-// The host streams timed PWM setpoints; the relay plays them by its own clock, so USB timing
-// jitter never reaches the motors, reads the servos' angles back as telemetry, and stops the
-// robot by itself when the host goes silent or a joint reaches a limit. The wire protocol is in
-// ../PROTOCOL.md; every tunable is in relay_config.h.
+// The host streams timed PWM setpoints, holds PWMs, or hands the relay a plan to track itself;
+// the relay plays them by its own clock, so USB timing jitter never reaches the motors, reads the
+// servos' angles back as telemetry, and stops the robot by itself when the host goes silent, a
+// joint nears a limit, a servo stops answering or a readout makes no sense. The wire protocol is
+// in ../PROTOCOL.md; every tunable is in relay_config.h.
 //
 // Files (one concern each, GRBL style):
-//   relay_config.h     tunables and their guards
+//   relay_config.h     tunables, why each value, and their guards
 //   relay_codes.*      the one table of commands, frame kinds and codes (the host mirrors it)
 //   host_serial.*      USB link: UART0 interrupts, real-time bytes, lines, frame writer, CRC-8
 //   protocol.*         commands: parse, validate, act, reply
-//   relay_state.*      IDLE / PLAY / MOVE / FAULT and the clock
+//   realtime.*         the stop byte acted on inside long computations
+//   relay_state.*      IDLE / PLAY / MOVE / DRIVE / TRACK / FAULT and the clock
 //   setpoint_buffer.*  ring buffer of setpoints
-//   player.*           playback of the buffer: GO, END, DONE, underrun
+//   player.*           playback of the buffer (GO, END, DONE, underrun) and held PWMs (DRIVE)
 //   move.*             MOVE and its arrival
 //   track_core.*       the on-board tracking controller's arithmetic (mirrored in Python)
-//   tracker.*          on-board tracking: models, segments, RUN, the ticks
+//   tracker.*          on-board tracking: models, goal, segments (refilled while tracking), RUN, ticks
 //   telemetry.*        read cycles and T frames
-//   limits.*           joint limits from the host, checked before motion
-//   safety.*           faults (watchdog, underrun, limits, lost servos), latched
+//   limits.*           joint limits from the host, checked before and during motion, plans' peaks
+//   follow.*           the readout checked for sense: plausibility gate, dead reckoning, following error
+//   safety.*           faults (watchdog, underrun, limits, lost servos, readouts, time-outs), latched
 //   servo_bus.*        Smart Servo frames and the non-blocking, round-robin bus scheduler
 //
 // Opens and uploads from the Arduino IDE as is (board: Arduino Mega or Mega 2560); builds
@@ -27,6 +30,7 @@
 
 #include <Arduino.h>
 
+#include "follow.h"
 #include "host_serial.h"
 #include "move.h"
 #include "player.h"
@@ -47,6 +51,7 @@ void setup() {
   setpoint_buffer_clear();   // no setpoints yet
   servo_bus_stop_all();      // every servo gets PWM 0: a reset never leaves a motor running
   safety_begin();            // no fault; servos silent at boot are reported once the host speaks
+  follow_begin();            // every reading checked for sense from the first one on
   protocol_begin();          // SP sequence numbers count from 0; no limits: no motion yet
   tracker_begin();           // no motor models, no segments
 }
@@ -57,7 +62,8 @@ void loop() {
   protocol_realtime();   // '!' first: it acts within one pass
   servo_bus_poll();      // one frame at a time out, answers in, timeouts
   uint32_t now = millis();
-  safety_poll(now);      // watchdog, lost servos, limits before motion; fault reports
+  follow_poll(now);      // dead reckoning, following error
+  safety_poll(now);      // watchdog, lost servos, readouts, limits before motion; fault reports
   player_poll(now);      // the clock: setpoints, underrun, DONE
   servo_bus_poll();
   move_poll(now);        // MOVE arrival, DONE

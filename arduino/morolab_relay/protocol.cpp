@@ -4,6 +4,7 @@
 
 #include <Arduino.h>
 
+#include "follow.h"
 #include "host_serial.h"
 #include "limits.h"
 #include "move.h"
@@ -15,10 +16,11 @@
 #include "servo_bus.h"
 #include "setpoint_buffer.h"
 #include "telemetry.h"
+#include "track_core.h"
 #include "tracker.h"
 
 static uint16_t expected_seq;   // next SP sequence number, from the last HELLO or '!'
-static uint16_t expected_seg;   // next SEG sequence number, from the last HELLO, '!' or RUN
+static uint16_t expected_seg;   // next SEG sequence number, from the last HELLO or '!'
 static bool read_waiting;       // a READ waits for its read cycle: its reply is deferred
 static uint8_t read_cycle;      // the servo_bus_cycles_done() count that answers it
 static bool stopped_pending;    // STOPPED waits for room in the transmit ring
@@ -108,8 +110,10 @@ static void command_hello() {
   safety_reset_watchdog();
   limits_clear();
   telemetry_reset();
+  follow_clear();
   servo_bus_rearm();
-  servo_bus_read_all();   // angles known before anything moves
+  servo_bus_forget_angles();   // the next readings are taken as they are (a servo that re-zeroed)
+  servo_bus_read_all();        // angles known before anything moves
   tracker_clear();
   host_reset_stop_count();
   expected_seq = 0;
@@ -124,7 +128,7 @@ static void command_hello() {
   host_frame_send();
 }
 
-static const int32_t kAngleMax = 32000;   // limits and targets fit an int16_t
+static const int32_t kAngleMax = RELAY_ANGLE_MAX;   // every angle fits the arithmetic that uses it
 
 static void command_limit() {
   int32_t v[3];   // joint, low, high
@@ -135,6 +139,7 @@ static void command_limit() {
   }
   if (relay_state() != STATE_IDLE) return reply_busy();
   limits_set((uint8_t)(v[0] - 1), (int16_t)v[1], (int16_t)v[2]);
+  tracker_drop_plan();   // its segments and goal were checked against the old limits
   reply_ok(COMMAND_LIM, v, 3);
 }
 
@@ -142,12 +147,13 @@ static void command_sum() {
   int32_t v[4];   // joint a, joint b, low, high
   if (word_count != 5 || !parse_words(1, 4, v)) return reply_error(ERR_PARSE);
   if (!in_range(v[0], 1, RELAY_SERVO_COUNT) || !in_range(v[1], 1, RELAY_SERVO_COUNT) ||
-      v[0] == v[1] || !in_range(v[2], -kAngleMax, kAngleMax) ||
-      !in_range(v[3], -kAngleMax, kAngleMax) || v[2] >= v[3]) {
+      v[0] == v[1] || !in_range(v[2], -2 * kAngleMax, 2 * kAngleMax) ||
+      !in_range(v[3], -2 * kAngleMax, 2 * kAngleMax) || v[2] >= v[3]) {
     return reply_error(ERR_RANGE);
   }
   if (relay_state() != STATE_IDLE) return reply_busy();
   limits_set_sum((uint8_t)(v[0] - 1), (uint8_t)(v[1] - 1), (int16_t)v[2], (int16_t)v[3]);
+  tracker_drop_plan();
   reply_ok(COMMAND_SUM, v, 4);
 }
 
@@ -215,7 +221,7 @@ static void command_move() {
     if (!in_range(v[j], -kAngleMax, kAngleMax)) return reply_error(ERR_RANGE);
   }
   if (!limits_ready()) return reply_error(ERR_CONFIG);
-  uint8_t bad = limits_target_problem(v);
+  uint8_t bad = limits_target_problem(v, 1);
   if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
   if (relay_state() != STATE_IDLE) return reply_busy();
   int16_t angles[RELAY_SERVO_COUNT];
@@ -301,20 +307,41 @@ static void command_coefficients() {
   for (uint8_t i = 0; i < n; i++) {
     if (!in_range(v[2 + i], -RELAY_TRACK_COEFFICIENT_MAX, RELAY_TRACK_COEFFICIENT_MAX)) return reply_error(ERR_RANGE);
   }
-  if (relay_state() != STATE_IDLE) return reply_busy();
+  if (!tracker_accepts_segments()) return reply_busy();
   if (tracker_segments_free() == 0) return reply_error(ERR_FULL);
   tracker_stage((uint8_t)(v[0] - 1), (uint8_t)v[1], &v[2], n);
   reply_ok(COMMAND_CO, v, 1);
 }
 
-static void command_segment() {
-  int32_t v[2];   // seq, ms
-  if (word_count != 3 || !parse_words(1, 2, v)) return reply_error(ERR_PARSE);
-  if (!in_range(v[0], 0, 65535) || !in_range(v[1], 1, RELAY_TRACK_SEGMENT_MS_MAX)) return reply_error(ERR_RANGE);
-  if (!tracker_staged()) return reply_error(ERR_CONFIG);
+static void command_goal() {
+  int32_t v[RELAY_SERVO_COUNT];   // millidegrees
+  if (word_count != 1 + RELAY_SERVO_COUNT || !parse_words(1, RELAY_SERVO_COUNT, v)) return reply_error(ERR_PARSE);
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    if (!in_range(v[j], -1000L * kAngleMax, 1000L * kAngleMax)) return reply_error(ERR_RANGE);
+  }
+  if (!limits_ready()) return reply_error(ERR_CONFIG);
+  uint8_t bad = limits_target_problem(v, 1000);
+  if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
   if (relay_state() != STATE_IDLE) return reply_busy();
+  tracker_set_goal(v);
+  reply_ok(COMMAND_GOAL);
+}
+
+// SEG: the staged segment, every peak inside the limits (limits_segment_problem acts on a stop while
+// it computes); the plan's last one ends on the goal.
+static void command_segment() {
+  int32_t v[3];   // seq, ms, last
+  if (word_count != 4 || !parse_words(1, 3, v)) return reply_error(ERR_PARSE);
+  if (!in_range(v[0], 0, 65535) || !in_range(v[1], 1, RELAY_TRACK_SEGMENT_MS_MAX) || !in_range(v[2], 0, 1)) {
+    return reply_error(ERR_RANGE);
+  }
+  if (!limits_ready() || !tracker_staged() || (v[2] && !tracker_goal_set())) return reply_error(ERR_CONFIG);
+  if (v[2] && !tracker_staged_ends_on_goal()) return reply_error(ERR_RANGE);
+  uint8_t bad = limits_segment_problem(tracker_staged_coefficients());
+  if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
+  if (!tracker_accepts_segments()) return reply_busy();
   if ((uint16_t)v[0] != expected_seg) return (void)host_send_code_number(ERR_SEQ, expected_seg);
-  if (!tracker_commit((uint16_t)v[1])) return reply_error(ERR_FULL);
+  if (!tracker_commit((uint16_t)v[1], v[2] != 0)) return reply_error(ERR_FULL);
   expected_seg++;
   int32_t answer[2] = {v[0], tracker_segments_free()};
   reply_ok(COMMAND_SEG, answer, 2);
@@ -324,21 +351,18 @@ static void command_run() {
   int32_t v[RELAY_SERVO_COUNT];
   if (word_count != 1 + RELAY_SERVO_COUNT || !parse_words(1, RELAY_SERVO_COUNT, v)) return reply_error(ERR_PARSE);
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    if (!in_range(v[j], 0, 600000L)) return reply_error(ERR_RANGE);
+    if (!in_range(v[j], -1, 600000L)) return reply_error(ERR_RANGE);
   }
-  if (!limits_ready() || !tracker_models_ready() || tracker_segments() == 0) return reply_error(ERR_CONFIG);
-  int32_t goal[RELAY_SERVO_COUNT];
-  tracker_goal(goal);
-  uint8_t bad = limits_target_problem(goal);
-  if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
+  if (!limits_ready() || !tracker_models_ready() || !tracker_goal_set() || tracker_segments() == 0) {
+    return reply_error(ERR_CONFIG);
+  }
   if (relay_state() != STATE_IDLE) return reply_busy();
   uint32_t mono[RELAY_SERVO_COUNT];
-  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) mono[j] = (uint32_t)v[j];
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) mono[j] = v[j] < 0 ? kTrackIdle : (uint32_t)v[j];
   reply_ok(COMMAND_RUN);
   uint32_t now = millis();
   telemetry_start(now);
   tracker_run(now, mono);
-  expected_seg = 0;
 }
 
 // Checks the frame around the body, then dispatches. Returns true when the reply is deferred
@@ -392,6 +416,7 @@ static bool handle_line() {
     case COMMAND_PWM: command_pwm(); break;
     case COMMAND_MOT: command_model(); break;
     case COMMAND_CO: command_coefficients(); break;
+    case COMMAND_GOAL: command_goal(); break;
     case COMMAND_SEG: command_segment(); break;
     case COMMAND_RUN: command_run(); break;
     default: reply_error(ERR_PARSE); break;
@@ -405,8 +430,9 @@ static void send_status() {
   host_frame_begin();
   host_frame_word_P(kind_word(KIND_S));
   host_frame_word_P(relay_state_name());
-  host_frame_number(setpoint_buffer_count());
-  host_frame_number(setpoint_buffer_free());
+  bool tracking = relay_state() == STATE_TRACK;   // then the buffer is the segments'
+  host_frame_number(tracking ? tracker_segments() : setpoint_buffer_count());
+  host_frame_number(tracking ? tracker_segments_free() : setpoint_buffer_free());
   host_frame_number((int32_t)relay_clock_ms());
   Code fault = safety_fault_code();
   if (fault == CODE_NONE) {
@@ -432,8 +458,9 @@ void protocol_realtime() {
     player_abort();
     move_abort();
     tracker_abort();
-    safety_clear();
     relay_set_state(STATE_IDLE);
+    safety_clear_on_stop();   // (a JUMP stays latched until HELLO)
+    servo_bus_release();      // a stop acted on inside a computation has now ended every move
     servo_bus_rearm();
     expected_seq = 0;
     expected_seg = 0;

@@ -24,7 +24,8 @@
   X(PWM, "stops pwm...")                                   \
   X(MOT, "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel") \
   X(CO, "joint first coefficient...")                      \
-  X(SEG, "seq ms -> seq free")                             \
+  X(GOAL, "angle_mdeg...")                                 \
+  X(SEG, "seq ms last -> seq free")                        \
   X(RUN, "mono_ms...")
 
 // Frame kinds (the first word of a relay frame).
@@ -54,6 +55,9 @@
   X(FAULT, TIMEOUT, "")         \
   X(FAULT, LIMIT, "joint")      \
   X(FAULT, SERVO, "joint")      \
+  X(FAULT, FOLLOW, "joint")     \
+  X(FAULT, JUMP, "joint")       \
+  X(FAULT, LATE, "joint error") \
   X(WARN, SERVO, "joint")
 
 #define RELAY_X_ENUM(name, fields) KIND_##name,

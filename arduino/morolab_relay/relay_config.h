@@ -11,7 +11,7 @@
 
 // Firmware name and protocol version, as HELLO reports them (PROTOCOL.md).
 #define RELAY_FIRMWARE_NAME "morolab-relay"
-#define RELAY_PROTOCOL_VERSION 3
+#define RELAY_PROTOCOL_VERSION 4
 
 // ---- Host link (USB serial) -------------------------------------------------------------------
 
@@ -77,6 +77,16 @@
 #define RELAY_WATCHDOG_MIN_MS 20
 #define RELAY_WATCHDOG_MAX_MS 100
 
+// ---- Angles the protocol takes --------------------------------------------------------------------
+
+// Limits (LIM), rules (SUM: the sum of two angles), MOVE targets and GOAL lie within
+// +-RELAY_ANGLE_MAX degrees (PROTOCOL.md): the tracker counts angles in 1e-6 degree in 32 bits
+// (at most +-2147 degrees) and the limit checks multiply angle differences by up to 3e6. A servo's
+// reading beyond +-RELAY_READ_MAX is taken as +-RELAY_READ_MAX (past every limit, so a fault while
+// anything moves); READ reports it so.
+#define RELAY_ANGLE_MAX 1800
+#define RELAY_READ_MAX 2100
+
 // ---- Limits before motion -----------------------------------------------------------------------
 
 // The host sends each joint's limits (LIM) and any rule on two joints' sum (SUM) after HELLO;
@@ -101,6 +111,83 @@
 // While playing or moving, the servos' angles are read at least this often (ms), telemetry or
 // not: the joint-limit checks and the MOVE arrival check depend on fresh angles.
 #define RELAY_POLL_MS 20
+// A joint's measured speed is its readings' change over at least this long, less what two honest
+// readings may be off (RELAY_JUMP_BAND_MDEG), so that the noisiest honest readout of a joint at
+// rest never seems to move: over 100 ms that noise is 60 deg/s, the least the measurement loses.
+#define RELAY_SPEED_WINDOW_MS 100
+
+// A plan's segments must stay inside the limits over their whole length, peaks included (PROTOCOL.md
+// SEG). Each segment's polynomial is placed by the convex hull of its Bernstein coefficients (the
+// polynomial lies within it on the segment), the segment halved where the hull crosses a limit, up
+// to RELAY_PEAK_DEPTH times (1/256 of the segment, where a quintic's hull lies within a thousandth
+// of a degree of the curve even when the curve bends by 600 deg over the segment); a peak beyond a limit by more than RELAY_PEAK_TOLERANCE_MDEG is ERR LIMIT <j>
+// (a tolerance so that a plan ending exactly on a limit is not refused for a float's rounding).
+#define RELAY_PEAK_DEPTH 8
+#define RELAY_PEAK_TOLERANCE_MDEG 50
+
+// ---- The readout checked for sense (follow.h; PROTOCOL.md "Safety on board") --------------------
+
+// Every reading of every servo is checked against what no honest reading can do. The thresholds
+// allow for the worst honest readout the project models (an error of up to 0.2 deg sd before the
+// rounding to whole degrees, readings up to 30 ms old, up to one reading in ten a degree off), so
+// such a readout never trips them, while a servo that re-zeroed, a readout that sticks, a blocked
+// joint or a far wrong motor model does.
+//
+// The plausibility gate: between two readings dt ms apart a servo turns at most
+// RELAY_JUMP_DPS x (dt + RELAY_JUMP_AGE_MS) / 1000 degrees (its top speed, the morobot's 50 rpm
+// with 10 % headroom, for the time between the readings plus the most their ages can differ:
+// 30 ms, and 5 ms for the read cycle's spread), plus RELAY_JUMP_BAND_MDEG (two readings each off
+// by the most honest noise gives: 0.54 deg of rounding and encoder count, 1.2 deg of noise at
+// 6 sd, and a 1 deg outlier, 2.74 deg, twice, rounded up). A larger jump latches FAULT JUMP <j>,
+// and only HELLO clears it (the servo's zero moved: its limits mean nothing until the host has
+// looked). At 10 ms between readings that is 20.9 deg; at 20 ms, 24.2 deg.
+#define RELAY_JUMP_DPS 330
+#define RELAY_JUMP_AGE_MS 35
+#define RELAY_JUMP_BAND_MDEG 6000
+//
+// The following error: each joint's dead reckoning (its angle carried on from the readings by its
+// motor model's speed alone) and its readings must agree. A reading that changed and agrees
+// re-anchors the dead reckoning; a reading further from it than RELAY_FOLLOW_BAND_MDEG plus the
+// joint's speed (its model's, or the eq 17 line's at its PWM, the faster) times
+// RELAY_FOLLOW_AGE_MS, for RELAY_FOLLOW_MS or longer, latches FAULT FOLLOW <j> (a blocked joint, a
+// readout that sticks or lags far, a servo that re-zeroed by less than the gate sees, a motor
+// model far from the motor: the causes CiA 402 names).
+//   band 6 deg: the reading and the one the dead reckoning was anchored to are each off by up to
+//     the most honest noise gives (2.74 deg, as above): 5.48 deg, rounded up;
+//   age 45 ms: an honest reading is up to 30 ms old, a read cycle spreads over 5 ms, and a model
+//     whose lags are a quarter off is behind or ahead by about 10 ms of its speed while it
+//     speeds up;
+//   time 30 ms: three readings in TRACK, two in PLAY and DRIVE, so one bad reading is no fault.
+// The limit checks use the worst of the readout, the dead reckoning and a fast reckoning (carried
+// on from the same readings at the faster of the model's speed and the speed the PWM gives by the
+// eq 17 line, +5 %), so a readout that sticks cannot hide a joint running on toward its limit while
+// the following error builds up.
+#define RELAY_FOLLOW_BAND_MDEG 6000
+#define RELAY_FOLLOW_AGE_MS 45
+#define RELAY_FOLLOW_MS 30
+// In TRACK the dead reckoning is the host's motor model (MOT), trusted both ways: a model whose dead
+// band or gains are far from the servo's is a following error, as CiA 402 counts "wrong closed-loop
+// coefficients" (calibrate on the robot: ml.OnBoardLoop(calibrate=True)).
+// In PLAY and DRIVE the host's PWMs drive motors the relay has no model of: their dead reckoning
+// is the slowest motor the relay allows, and only a readout that falls behind it is a following
+// error there (a readout ahead of it is any faster motor, and only the gate bounds it). That
+// motor may stand still below PWM RELAY_FOLLOW_SURE_PWM (the paper's motors turn from PWM 8, a
+// perturbed one from 10); at that PWM or more, held in one direction for RELAY_FOLLOW_SURE_MS (the
+// Smart Servo's lags, 8 + 25 ms, three times over, a quarter slower), it turns at least at
+// RELAY_FOLLOW_SURE_PERCENT of the eq 17 line's speed (a motor a quarter slower than the line,
+// with room to spare); a higher PWM counts once it has held that long, a lower one at once.
+#define RELAY_FOLLOW_SURE_PWM 12
+#define RELAY_FOLLOW_SURE_PERCENT 50
+#define RELAY_FOLLOW_SURE_MS 150
+// The fast reckoning of PLAY and DRIVE is the fastest motor the limit checks allow: at the eq 17
+// line's speed (+5 %) while driven, and shedding speed no faster than the slowest Smart Servo
+// once its PWM drops: coasting (a dead-band PWM) at RELAY_FOLLOW_COAST_DPS2 (400 deg/s^2, the
+// simulator's assumption, less a quarter, and some), braking (PWM 0) at RELAY_FOLLOW_BRAKE_DPS2
+// (1500, less a quarter), reversing at RELAY_FOLLOW_REVERSE_DPS2 (the 3000 deg/s^2 acceleration
+// limit, less a quarter). (In TRACK the tracker's model coasts as the host's MOT says.)
+#define RELAY_FOLLOW_COAST_DPS2 250
+#define RELAY_FOLLOW_BRAKE_DPS2 1000
+#define RELAY_FOLLOW_REVERSE_DPS2 2000
 
 // ---- Telemetry ----------------------------------------------------------------------------------
 
@@ -124,8 +211,9 @@
 
 // ---- On-board tracking (PROTOCOL.md "On-board tracking"; morolab/control/onboard.py) -----------
 
-// Segments the relay holds for one tracked move (MOT, CO, SEG, then RUN). One segment is
-// 2 + 4 x 6 x RELAY_SERVO_COUNT bytes: 40 x 74 = 2960 bytes with 3 servos.
+// Segments the relay holds at once (MOT, GOAL, CO, SEG, then RUN; a longer plan's segments follow
+// during TRACK, as the tracker frees the ones it has passed). One segment is
+// 3 + 4 x 6 x RELAY_SERVO_COUNT bytes: 40 x 75 = 3000 bytes with 3 servos.
 #define RELAY_TRACK_SEGMENTS 40
 // Longest segment, ms, and the largest coefficient, millidegrees (CO).
 #define RELAY_TRACK_SEGMENT_MS_MAX 30000
@@ -171,6 +259,16 @@
 #define RELAY_TRACK_REST_SPEED_MDPS 300
 // E frames (the estimates, and how long the tick's decision took) every this many ticks.
 #define RELAY_TRACK_E_EVERY 2
+// A tracked move not finished this many times its plan's duration plus TIMEOUT_MS after RUN is
+// FAULT LATE <j> <error>: the joint furthest from its goal, and that error in 0.01 degree (a
+// timed-out move is not an arrival). The plan's clock slows to a tenth at the most, so a joint
+// that lags that long is held back by something the plan does not know.
+#define RELAY_TRACK_TIMEOUT_FACTOR 3
+#define RELAY_TRACK_TIMEOUT_MS 4000
+// The reference's look-ahead past the plan's clock, ms at full rate (the middle of the command
+// window, 3 + 5 ms, plus the coasting lead): the segments queued must reach this far, or the
+// host fell behind the robot (FAULT UNDERRUN).
+#define RELAY_TRACK_AHEAD_MS 68
 // The calibration line every motor model bends from (the paper's eq 17), in millionths.
 #define RELAY_TRACK_SLOPE_MICRO 3509600L
 #define RELAY_TRACK_INTERCEPT_MICRO 8974000L
@@ -242,6 +340,24 @@
 #endif
 #if RELAY_RPM_MIN < 1 || RELAY_RPM_MAX > 16383 || RELAY_RPM_MIN > RELAY_RPM_MAX
 #error "MOVE speed range is wrong: 1..16383 rpm fit the servo frame"
+#endif
+#if RELAY_ANGLE_MAX > 2000 || RELAY_READ_MAX > 2140 || RELAY_READ_MAX < RELAY_ANGLE_MAX
+#error "angles must fit 1e-6 degree units in 32 bits: RELAY_ANGLE_MAX <= RELAY_READ_MAX <= 2140"
+#endif
+#if RELAY_FOLLOW_BAND_MDEG < 1000 || RELAY_FOLLOW_MS < 10 || RELAY_FOLLOW_AGE_MS < 30
+#error "the following error must allow at least an honest reading's error: band >= 1 deg, age >= 30 ms, time >= 10 ms"
+#endif
+#if RELAY_JUMP_DPS < RELAY_V_MAX_DPS || RELAY_JUMP_AGE_MS < 30 || RELAY_JUMP_BAND_MDEG < RELAY_FOLLOW_BAND_MDEG
+#error "the plausibility gate must allow every motion a servo can make and the noise of two readings"
+#endif
+#if RELAY_FOLLOW_SURE_PWM < RELAY_DEAD_BAND_PWM || RELAY_FOLLOW_SURE_PERCENT > 100 || RELAY_FOLLOW_SURE_PERCENT < 10 || RELAY_FOLLOW_SURE_MS < 100
+#error "the slowest motor of PLAY and DRIVE must be at most as fast as any honest one"
+#endif
+#if RELAY_TRACK_AHEAD_MS < RELAY_TRACK_COMMAND_DELAY_MS + RELAY_TRACK_PERIOD_MS / 2 + RELAY_TRACK_LEAD_COAST_MS
+#error "RELAY_TRACK_AHEAD_MS must cover the reference's whole look-ahead"
+#endif
+#if RELAY_PEAK_DEPTH < 4 || RELAY_PEAK_DEPTH > 10
+#error "RELAY_PEAK_DEPTH must be 4..10 (each level costs some 60 bytes of stack)"
 #endif
 #if RELAY_MOVE_TOLERANCE_DEG < 0 || RELAY_MOVE_SETTLE_MS < 200
 #error "RELAY_MOVE_SETTLE_MS below 200 ms would call a slow servo settled while it still moves"

@@ -2,6 +2,7 @@
 
 #include "safety.h"
 
+#include "follow.h"
 #include "host_serial.h"
 #include "limits.h"
 #include "move.h"
@@ -13,6 +14,8 @@
 
 static Code fault_code = CODE_NONE;
 static uint8_t fault_servo;
+static int32_t fault_value;
+static bool fault_has_value;
 static bool fault_unreported;
 static uint8_t warn_pending;      // servos to report with WARN SERVO
 static uint16_t watchdog_ms = RELAY_WATCHDOG_DEFAULT_MS;
@@ -29,7 +32,7 @@ void safety_begin() {
   boot_heard = host_last_heard_ms();
 }
 
-void safety_fault(Code code, uint8_t servo) {
+void safety_fault_value(Code code, uint8_t servo, int32_t value) {
   servo_bus_stop_all();
   player_abort();
   move_abort();
@@ -38,9 +41,13 @@ void safety_fault(Code code, uint8_t servo) {
   if (fault_code == CODE_NONE) {   // the first cause is the one latched and reported
     fault_code = code;
     fault_servo = servo;
+    fault_value = value;
+    fault_has_value = code == FAULT_LATE;
     fault_unreported = true;
   }
 }
+
+void safety_fault(Code code, uint8_t servo) { safety_fault_value(code, servo, 0); }
 
 Code safety_fault_code() { return fault_code; }
 bool safety_reports_pending() { return fault_unreported || warn_pending || servo_bus_lost_pending(); }
@@ -51,6 +58,14 @@ void safety_clear() {
   if (relay_state() == STATE_FAULT) relay_set_state(STATE_IDLE);
 }
 
+void safety_clear_on_stop() {
+  if (fault_code == FAULT_JUMP) {   // the servo's zero moved: only HELLO (limits, angles anew) clears it
+    relay_set_state(STATE_FAULT);
+    return;
+  }
+  safety_clear();
+}
+
 void safety_set_watchdog(uint16_t ms) { watchdog_ms = ms; }
 void safety_reset_watchdog() { watchdog_ms = RELAY_WATCHDOG_DEFAULT_MS; }
 
@@ -58,6 +73,8 @@ static void report() {
   if (fault_unreported && host_tx_room() >= kHostFrameMax) {
     if (fault_servo == kNoServo) {
       host_send_code(fault_code);
+    } else if (fault_has_value) {
+      host_send_code_numbers(fault_code, fault_servo + 1, fault_value);
     } else {
       host_send_code_number(fault_code, fault_servo + 1);
     }
@@ -74,6 +91,11 @@ static void report() {
 void safety_poll(uint32_t now) {
   // Quiet ends when the boot stop is out or the host speaks.
   if (quiet && (host_last_heard_ms() != boot_heard || !servo_bus_writes_pending())) quiet = false;
+  uint8_t jumps = follow_take_jumps(), follows = follow_take_follows();
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    if (jumps & (1 << j)) safety_fault(FAULT_JUMP, j);
+    if (follows & (1 << j)) safety_fault(FAULT_FOLLOW, j);
+  }
   uint8_t lost = servo_bus_take_lost();
   if (lost && !quiet) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
@@ -93,7 +115,8 @@ void safety_poll(uint32_t now) {
     } else {
       limits_track();
       uint8_t j = limits_motion_problem(now, relay_state() == STATE_TRACK ? tracker_pwm() : player_pwm());
-      if (j != kNoJoint) safety_fault(FAULT_LIMIT, j);
+      // a limit seen coming while the readout disagrees with the model: the disagreement is the cause
+      if (j != kNoJoint) safety_fault(follow_disagrees(j) ? FAULT_FOLLOW : FAULT_LIMIT, j);
     }
   }
   report();

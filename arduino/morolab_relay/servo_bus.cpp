@@ -109,7 +109,9 @@ static bool job_is_retry;
 static uint8_t job_servo;
 static uint32_t job_sent;
 
-static ServoPwmListener pwm_listener;
+static ServoPwmListener pwm_listeners[2];
+static ServoReadingFilter reading_filter;
+static bool halted;            // a stop from within a computation: no PWM but 0 until released
 
 static uint8_t rx[16];
 static uint8_t rx_length;
@@ -156,9 +158,19 @@ void servo_bus_begin() {
   }
 }
 
-void servo_bus_on_pwm_sent(ServoPwmListener listener) { pwm_listener = listener; }
+void servo_bus_on_pwm_sent(ServoPwmListener listener) {
+  for (uint8_t i = 0; i < 2; i++) {
+    if (pwm_listeners[i] == nullptr || pwm_listeners[i] == listener) {
+      pwm_listeners[i] = listener;
+      return;
+    }
+  }
+}
+
+void servo_bus_on_reading(ServoReadingFilter filter) { reading_filter = filter; }
 
 void servo_bus_set_pwm(uint8_t servo, int16_t pwm) {
+  if (halted && pwm != 0) return;
   uint8_t bit = 1 << servo;
   pwm_wanted[servo] = pwm;
   pwm_dirty |= bit;
@@ -181,7 +193,16 @@ void servo_bus_stop_all() {
   }
 }
 
+void servo_bus_halt() {
+  servo_bus_stop_all();
+  halted = true;
+}
+
+void servo_bus_release() { halted = false; }
+bool servo_bus_halted() { return halted; }
+
 void servo_bus_move(uint8_t servo, int16_t target, uint16_t rpm) {
+  if (halted) return;
   move_angle[servo] = target;
   move_rpm[servo] = rpm;
   move_mask |= 1 << servo;
@@ -208,6 +229,7 @@ uint8_t servo_bus_cycle_failed() { return done_failed; }
 int32_t servo_bus_angle(uint8_t servo) { return angle[servo]; }
 uint32_t servo_bus_angle_stamp(uint8_t servo) { return angle_stamp[servo]; }
 bool servo_bus_angle_known(uint8_t servo) { return angle_known & (1 << servo); }
+void servo_bus_forget_angles() { angle_known = 0; }
 
 bool servo_bus_lost_pending() { return lost_new != 0; }
 
@@ -231,7 +253,10 @@ static void send(Job what, uint8_t servo) {
   uint8_t n;
   if (what == JOB_PWM) {
     n = servo_frame_pwm(frame, id, pwm_wanted[servo]);
-    if (pwm_listener) pwm_listener(servo, pwm_wanted[servo], millis());
+    uint32_t now = millis();
+    for (uint8_t i = 0; i < 2; i++) {
+      if (pwm_listeners[i]) pwm_listeners[i](servo, pwm_wanted[servo], now);
+    }
   } else if (what == JOB_MOVE) {
     n = servo_frame_move(frame, id, move_angle[servo], move_rpm[servo]);
   } else {
@@ -287,9 +312,14 @@ static void frame_received(const uint8_t *f, uint8_t n) {
   if (job == JOB_NONE || f[0] != job_servo + 1) return;   // not the answer we wait for
   if (job == JOB_READ) {
     if (n == 9 && f[1] == kServiceServo && f[2] == kReadAngle) {
-      angle[job_servo] = unpack_long(&f[3]);
-      angle_stamp[job_servo] = millis();
-      angle_known |= 1 << job_servo;
+      int32_t a = unpack_long(&f[3]);
+      if (a > RELAY_READ_MAX) a = RELAY_READ_MAX;
+      if (a < -RELAY_READ_MAX) a = -RELAY_READ_MAX;
+      if (reading_filter == nullptr || reading_filter(job_servo, a)) {
+        angle[job_servo] = a;
+        angle_stamp[job_servo] = millis();
+        angle_known |= 1 << job_servo;
+      }
       job_finished(true);
     }
   } else if (n == 4 && f[1] == kServiceAck) {

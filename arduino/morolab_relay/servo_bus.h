@@ -30,15 +30,26 @@ void servo_bus_set_pwm(uint8_t servo, int16_t pwm);
 int16_t servo_bus_pwm(uint8_t servo);   // the PWM last asked for
 // PWM 0 to every servo, ahead of everything else; pending moves are dropped.
 void servo_bus_stop_all();
+// A stop from within a long computation: servo_bus_stop_all(), and until servo_bus_release() every
+// PWM other than 0 asked for is not sent (the computation's results must not start a motor again
+// before the stop has ended every move).
+void servo_bus_halt();
+void servo_bus_release();
+bool servo_bus_halted();
 void servo_bus_move(uint8_t servo, int16_t angle, uint16_t rpm);
 // true while a PWM or move frame is waiting to go out or for its ACK (repeats of an unanswered
 // stop excepted: they go on in the background).
 bool servo_bus_writes_pending();
 
-// Called with (servo, pwm, millis()) as each PWM frame goes out on the bus (the tracker steps its
-// models with each PWM from then on). One listener; nullptr for none.
+// Called with (servo, pwm, millis()) as each PWM frame goes out on the bus (the tracker and the
+// dead reckoning step their models with each PWM from then on). Up to two listeners.
 typedef void (*ServoPwmListener)(uint8_t servo, int16_t pwm, uint32_t at);
 void servo_bus_on_pwm_sent(ServoPwmListener listener);
+
+// Called with each angle read, before it is taken: false refuses it (the last angle stays; the
+// servo did answer). One filter (follow.h's plausibility gate); nullptr for none.
+typedef bool (*ServoReadingFilter)(uint8_t servo, int32_t angle);
+void servo_bus_on_reading(ServoReadingFilter filter);
 
 // Starts a read cycle over every servo; does nothing while one runs.
 void servo_bus_read_all();
@@ -48,8 +59,11 @@ uint8_t servo_bus_cycles_done();
 uint32_t servo_bus_cycle_stamp();     // millis() when that cycle was started
 uint8_t servo_bus_cycle_failed();     // bit j set: servo j did not answer in that cycle
 
-// The last angle read from a servo in degrees, and whether any read succeeded yet.
+// The last angle read from a servo in degrees (within +-RELAY_READ_MAX: a reading beyond is taken
+// as that), and whether any read succeeded yet; servo_bus_forget_angles() (HELLO) makes every angle
+// unknown again, so the next reading is taken as it is.
 int32_t servo_bus_angle(uint8_t servo);
+void servo_bus_forget_angles();
 uint32_t servo_bus_angle_stamp(uint8_t servo);   // millis() of that read
 bool servo_bus_angle_known(uint8_t servo);
 

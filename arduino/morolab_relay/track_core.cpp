@@ -26,9 +26,12 @@ static const real kAheadMs = RELAY_TRACK_COMMAND_DELAY_MS + (real)RELAY_TRACK_PE
 static real knee_table[kKneeLevels];
 static bool knee_ready;
 
-static void (*idle_hook)();   // called between the long searches' steps (the firmware serves its bus)
+static bool (*idle_hook)();   // called between the long computations' steps (the firmware serves its bus)
 
-void track_core_on_idle(void (*hook)()) { idle_hook = hook; }
+void track_core_on_idle(bool (*hook)()) { idle_hook = hook; }
+
+// True when the computation must end now: a stop is on its way (the firmware's hook says so).
+static bool interrupted() { return idle_hook && idle_hook(); }
 
 static real absr(real x) { return x < 0 ? -x : x; }
 static real minr(real a, real b) { return a < b ? a : b; }
@@ -72,7 +75,7 @@ real track_steady(const TrackModel *m, int16_t pwm) {
 
 int16_t track_level(const TrackModel *m, real speed, real *frac) {
   bool negative = speed < 0;
-  real s = absr(speed);
+  real s = minr(absr(speed), 2 * kVMax);   // any speed a plan asks for fits the arithmetic below
   real gain = negative ? m->gain_reverse : m->gain_forward;
   int16_t k = (int16_t)((s / gain - kIntercept) / kSlope);
   if (k < m->pwm_min) k = m->pwm_min;
@@ -178,19 +181,27 @@ void track_joint_observe(TrackJoint *j, int32_t readout, int32_t age_ms) {
 
 // ---- the plan -------------------------------------------------------------------------------
 
-void track_reference(const TrackSegment *segments, uint8_t count, real t_ms, real *q, real *v) {
-  real t = maxr(0, t_ms);
+TrackSegment *track_plan_at(const TrackPlan *plan, uint8_t i) {
+  uint16_t k = (uint16_t)plan->head + i;
+  return &plan->ring[k >= plan->capacity ? k - plan->capacity : k];
+}
+
+// (The segments already passed start the plan's time at base_ms: t_ms - base_ms is what
+// subtracting each passed segment's ms in turn gives, exactly, as the mirror does.)
+void track_reference(const TrackPlan *plan, real t_ms, real *q, real *v) {
+  real t = maxr(0, t_ms - (real)plan->base_ms);
   uint8_t i = 0;
-  while (i + 1 < count && t >= segments[i].ms) {
-    t -= segments[i].ms;
-    i++;
+  const TrackSegment *segment = track_plan_at(plan, 0);
+  while (i + 1 < plan->count && t >= segment->ms) {
+    t -= segment->ms;
+    segment = track_plan_at(plan, ++i);
   }
-  real T = segments[i].ms;
+  real T = segment->ms;
   real per_T = 1 / T;
   real tau = minr(t * per_T, 1);
-  uint8_t top = segments[i].top;
+  uint8_t top = segment->top;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    const real *b = segments[i].b[j];
+    const real *b = segment->b[j];
     real qj = b[top], vj = 0;   // Horner's rule for the polynomial and its derivative at once
     for (int8_t k = top - 1; k >= 0; k--) {
       vj = vj * tau + qj;
@@ -201,7 +212,7 @@ void track_reference(const TrackSegment *segments, uint8_t count, real t_ms, rea
   }
 }
 
-real track_goal(const TrackSegment *segment, uint8_t joint) {
+real track_segment_end(const TrackSegment *segment, uint8_t joint) {
   real sum = 0;
   for (uint8_t k = 0; k < 6; k++) sum += segment->b[joint][k];
   return sum;
@@ -209,26 +220,20 @@ real track_goal(const TrackSegment *segment, uint8_t joint) {
 
 // ---- one move -------------------------------------------------------------------------------
 
-void track_core_start(TrackCore *c, const TrackModel *models, const TrackSegment *segments, uint8_t count,
+void track_core_start(TrackCore *c, const TrackModel *models, const TrackPlan *plan, const real *goal,
                       const uint32_t *mono_ms, const int32_t *readout) {
   c->models = models;
-  c->segments = segments;
-  c->count = count;
-  c->total_ms = 0;
-  for (uint8_t i = 0; i < count; i++) c->total_ms += segments[i].ms;
+  c->plan = plan;
   c->t_ref = 0;
   c->rate = 1;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    real travel = 0;   // a joint whose polynomials do not move it is idle
-    for (uint8_t i = 0; i < count; i++) {
-      for (uint8_t k = 1; k < 6; k++) travel += absr(segments[i].b[j][k]);
-    }
-    track_joint_start(&c->joints[j], readout[j], track_goal(&segments[count - 1], j), travel > (real)0.05, mono_ms[j]);
+    bool active = mono_ms[j] != kTrackIdle;
+    track_joint_start(&c->joints[j], readout[j], goal[j], active, active ? mono_ms[j] : 0);
   }
 }
 
 bool track_core_finished(const TrackCore *c) {
-  if (c->t_ref < (real)c->total_ms) return false;
+  if (!c->plan->complete || c->t_ref < (real)c->plan->total_ms) return false;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     if (c->joints[j].state != JOINT_DONE && c->joints[j].state != JOINT_IDLE) return false;
   }
@@ -271,6 +276,7 @@ real track_joint_landing(const TrackJoint *joint, const TrackModel *m) {
   real knee = m->coast_decel * m->tau_coast * kSpeedUnit;
   for (uint8_t i = 0; i < RELAY_TRACK_LANDING_STEPS; i++) {
     if (coasting(&j) && (real)abs32(j.v) <= knee) break;
+    if ((i & 15) == 15 && interrupted()) break;
     track_joint_step(&j, m);
   }
   return track_joint_angle(&j) + track_rest(m, track_joint_speed(&j), track_joint_drive(&j));
@@ -326,7 +332,7 @@ static int16_t top_up(TrackJoint *j, const TrackModel *m, const TrackJoint *ahea
   for (uint8_t ms = 1; ms <= RELAY_TRACK_MAX_PULSE_MS; ms++) {
     track_joint_step(&pulse, m);
     if (ms % RELAY_TRACK_PULSE_STEP_MS) continue;
-    if (idle_hook) idle_hook();
+    if (interrupted()) break;
     real landing = track_joint_landing(&pulse, m);
     real miss = absr(j->goal - landing);
     if (miss < best - (real)1e-3) {
@@ -365,7 +371,9 @@ int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, Track
     pwm = j->pwm_out;   // the pulse runs on into this window; its end is a timed write
   } else {
     if (j->state == JOINT_PULSE) j->state = JOINT_SETTLE;
-    if (j->state == JOINT_SETTLE && c->t_ref >= (real)c->total_ms) pwm = top_up(j, m, &ahead, now, write);
+    if (j->state == JOINT_SETTLE && c->plan->complete && c->t_ref >= (real)c->plan->total_ms) {
+      pwm = top_up(j, m, &ahead, now, write);
+    }
   }
   j->pwm_out = pwm;
   return pwm;
@@ -377,11 +385,11 @@ void track_core_prepare(TrackCore *c, uint8_t part) {
   real mid = c->t_ref + kAheadMs * c->rate;
   real unused[RELAY_SERVO_COUNT], v_slow[RELAY_SERVO_COUNT];
   if (part == 0) {
-    track_reference(c->segments, c->count, mid, c->q_mid, c->v_mid);
+    track_reference(c->plan, mid, c->q_mid, c->v_mid);
   } else if (part == 1) {
-    track_reference(c->segments, c->count, mid + RELAY_TRACK_LEAD_MS * c->rate, unused, c->v_lead);
+    track_reference(c->plan, mid + RELAY_TRACK_LEAD_MS * c->rate, unused, c->v_lead);
   } else {   // slowing down, a joint coasts: its lag is the longer one
-    track_reference(c->segments, c->count, mid + RELAY_TRACK_LEAD_COAST_MS * c->rate, unused, v_slow);
+    track_reference(c->plan, mid + RELAY_TRACK_LEAD_COAST_MS * c->rate, unused, v_slow);
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       if (absr(v_slow[j]) < absr(c->v_lead[j])) c->v_lead[j] = v_slow[j];
     }
@@ -401,7 +409,7 @@ void track_core_begin_tick(TrackCore *c) {
 }
 
 void track_core_end_tick(TrackCore *c) {
-  c->t_ref = minr((real)c->total_ms, c->t_ref + RELAY_TRACK_PERIOD_MS * c->rate);
+  c->t_ref = minr((real)c->plan->total_ms, c->t_ref + RELAY_TRACK_PERIOD_MS * c->rate);
 }
 
 void track_core_decide(TrackCore *c, uint32_t now, int16_t *pwm, TrackWrite *writes) {

@@ -50,8 +50,22 @@ struct TrackJoint {
 struct TrackSegment {
   uint16_t ms;
   uint8_t top;                    // the highest power with a coefficient other than 0
+  uint8_t last;                   // the plan's last segment
   real b[RELAY_SERVO_COUNT][6];   // degrees, ascending powers of tau = t / ms
 };
+
+// The segments of one plan as the relay holds them: a ring of `capacity` slots whose `count`
+// segments from `head` on start at `base_ms` of the plan (the ones before are passed and freed).
+// The plan is `complete` once its last segment is in; until then `total_ms` is what is queued.
+struct TrackPlan {
+  TrackSegment *ring;
+  uint8_t capacity, head, count;
+  bool complete;
+  uint32_t base_ms, total_ms;
+};
+
+// The i-th segment from the oldest one held.
+TrackSegment *track_plan_at(const TrackPlan *plan, uint8_t i);
 
 // A timed write the tick asks for: PWM `pwm` at `after` ms into the command window.
 struct TrackWrite {
@@ -78,25 +92,27 @@ real track_joint_speed(const TrackJoint *j);   // deg/s
 real track_joint_drive(const TrackJoint *j);   // deg/s
 
 // ---- the plan ----
-void track_reference(const TrackSegment *segments, uint8_t count, real t_ms, real *q, real *v);
-real track_goal(const TrackSegment *segment, uint8_t joint);
+void track_reference(const TrackPlan *plan, real t_ms, real *q, real *v);
+real track_segment_end(const TrackSegment *segment, uint8_t joint);
 
 // ---- one move ----
 struct TrackCore {
   const TrackModel *models;
-  const TrackSegment *segments;
-  uint8_t count;
-  uint32_t total_ms;
+  const TrackPlan *plan;
   real t_ref, rate;   // the plan's clock (ms) and its rate
   real q_mid[RELAY_SERVO_COUNT], v_mid[RELAY_SERVO_COUNT], v_lead[RELAY_SERVO_COUNT];   // the tick's reference
   TrackJoint joints[RELAY_SERVO_COUNT];
 };
 
-// A function the controller calls between the steps of its longest search (a top-up's pulse
-// length): the firmware serves its bus there. None by default.
-void track_core_on_idle(void (*hook)());
+// A function the controller calls between the steps of its longer computations (a landing's
+// prediction, a top-up's search): the firmware serves its bus there and acts on a stop; when it
+// returns true (a stop is on its way) the computation ends at once, its result unused. None by
+// default (the native replay).
+void track_core_on_idle(bool (*hook)());
 
-void track_core_start(TrackCore *c, const TrackModel *models, const TrackSegment *segments, uint8_t count,
+// A joint with mono_ms kTrackIdle is idle: its plan does not move it, and it coasts throughout.
+static const uint32_t kTrackIdle = 0xFFFFFFFFUL;
+void track_core_start(TrackCore *c, const TrackModel *models, const TrackPlan *plan, const real *goal,
                       const uint32_t *mono_ms, const int32_t *readout);
 bool track_core_finished(const TrackCore *c);
 // One tick at `now` ms: a PWM per joint for the window from now + RELAY_TRACK_COMMAND_DELAY_MS, and

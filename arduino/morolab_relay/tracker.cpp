@@ -2,31 +2,39 @@
 
 #include "tracker.h"
 
+#include "follow.h"
 #include "host_serial.h"
+#include "realtime.h"
 #include "relay_state.h"
+#include "safety.h"
 #include "servo_bus.h"
-#include "track_core.h"
 
 static TrackModel models[RELAY_SERVO_COUNT];
 static uint8_t models_set;             // bit j: joint j has its model
-static TrackSegment segments[RELAY_TRACK_SEGMENTS];
-static uint8_t count;
-static uint8_t staged;                 // bit j: joint j has coefficients for segment `count`
+static TrackSegment ring[RELAY_TRACK_SEGMENTS];
+static TrackPlan plan = {ring, RELAY_TRACK_SEGMENTS, 0, 0, false, 0, 0};
+static real goal[RELAY_SERVO_COUNT];   // degrees
+static bool goal_known;
+static uint8_t staged;                 // bit j: joint j has coefficients for the next segment
 static TrackCore core;
 static uint32_t started;               // millis() at RUN
 static uint32_t next_tick;             // ms since RUN
 static uint8_t tick_cycle;             // the read cycle count that answers the tick
 static bool tick_reading;
 static uint32_t model_ms;              // the models have been stepped up to this ms
-static uint32_t timeout_ms;
 static int16_t wanted[RELAY_SERVO_COUNT];
 static uint32_t timed_at[RELAY_SERVO_COUNT];   // ms since RUN of a timed write, if due
 static int16_t timed_pwm[RELAY_SERVO_COUNT];
 static uint8_t timed_due;
 static bool finishing, done_pending;
-static uint16_t tick_us;               // how long the last decision took
+static uint16_t tick_us;               // how long the last tick's decisions took
 static uint8_t ticks;
 static uint8_t prepare_part;           // the next tick's reference: the part to evaluate next (kPrepareParts: ready)
+
+// A tick is decided over several passes of the main loop: its readouts, then one joint per pass.
+static const uint8_t kTickIdle = 0xFF;
+static uint8_t tick_step = kTickIdle;  // the joint to decide next, or kTickIdle
+static uint32_t tick_t, tick_begun;    // the tick's instant (ms since RUN), micros() at its start
 
 // PWM changes seen on the bus, applied to the models at their millisecond.
 static const uint8_t kChanges = 4;
@@ -57,7 +65,7 @@ static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
 
 void tracker_begin() {
   servo_bus_on_pwm_sent(on_pwm_sent);
-  track_core_on_idle(servo_bus_poll);
+  track_core_on_idle(realtime_service);
   tracker_clear();
 }
 
@@ -66,13 +74,24 @@ void tracker_clear() {
   tracker_abort();
 }
 
-void tracker_abort() {
-  count = 0;
+void tracker_drop_plan() {
+  plan.head = plan.count = 0;
+  plan.complete = false;
+  plan.base_ms = plan.total_ms = 0;
   staged = 0;
+  goal_known = false;
+}
+
+void tracker_abort() {
+  tracker_drop_plan();
   timed_due = 0;
   finishing = false;
+  tick_step = kTickIdle;
+  tick_reading = false;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) wanted[j] = 0;
 }
+
+// ---- the models, the goal, the segments --------------------------------------------------------
 
 void tracker_set_model(uint8_t joint, const int32_t *v) {
   track_model_set(&models[joint], (uint8_t)v[0], v[1] / (real)100, v[2] / (real)1000, v[3] / (real)1000,
@@ -82,42 +101,67 @@ void tracker_set_model(uint8_t joint, const int32_t *v) {
 
 bool tracker_models_ready() { return models_set == kAll; }
 
+void tracker_set_goal(const int32_t *mdeg) {
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) goal[j] = mdeg[j] / (real)1000;
+  goal_known = true;
+}
+
+bool tracker_goal_set() { return goal_known; }
+
+bool tracker_accepts_segments() { return relay_state() == STATE_IDLE || relay_state() == STATE_TRACK; }
+
+static TrackSegment *next_slot() { return track_plan_at(&plan, plan.count); }
+
 void tracker_stage(uint8_t joint, uint8_t first, const int32_t *values, uint8_t n) {
-  if (count >= RELAY_TRACK_SEGMENTS) return;
+  if (tracker_segments_free() == 0) return;
+  TrackSegment *slot = next_slot();
   if (staged == 0) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-      for (uint8_t k = 0; k < 6; k++) segments[count].b[j][k] = 0;
+      for (uint8_t k = 0; k < 6; k++) slot->b[j][k] = 0;
     }
   }
-  for (uint8_t i = 0; i < n; i++) segments[count].b[joint][first + i] = values[i] / (real)1000;
+  for (uint8_t i = 0; i < n; i++) slot->b[joint][first + i] = values[i] / (real)1000;
   staged |= 1 << joint;
 }
 
-bool tracker_staged() { return staged == kAll; }
+bool tracker_staged() { return staged == kAll && tracker_segments_free() > 0; }
 
-bool tracker_commit(uint16_t ms) {
-  if (count >= RELAY_TRACK_SEGMENTS) return false;
-  segments[count].ms = ms;
+const real (*tracker_staged_coefficients())[6] { return next_slot()->b; }
+
+bool tracker_staged_ends_on_goal() {
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    real off = track_segment_end(next_slot(), j) - goal[j];
+    if (off > (real)RELAY_PEAK_TOLERANCE_MDEG / 1000 || off < -(real)RELAY_PEAK_TOLERANCE_MDEG / 1000) return false;
+  }
+  return true;
+}
+
+bool tracker_commit(uint16_t ms, bool last) {
+  if (tracker_segments_free() == 0) return false;
+  TrackSegment *slot = next_slot();
+  slot->ms = ms;
+  slot->last = last;
   uint8_t top = 0;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     for (uint8_t k = 1; k < 6; k++) {
-      if (segments[count].b[j][k] != 0 && k > top) top = k;
+      if (slot->b[j][k] != 0 && k > top) top = k;
     }
   }
-  segments[count].top = top;
-  count++;
+  slot->top = top;
+  plan.count++;
+  plan.total_ms += ms;
+  plan.complete = last;
   staged = 0;
   return true;
 }
 
-uint8_t tracker_segments() { return count; }
-uint8_t tracker_segments_free() { return RELAY_TRACK_SEGMENTS - count; }
-
-void tracker_goal(int32_t *angles) {
-  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) angles[j] = lround(track_goal(&segments[count - 1], j));
-}
+uint8_t tracker_segments() { return plan.count; }
+// No room once the plan's last segment is in.
+uint8_t tracker_segments_free() { return plan.complete ? 0 : RELAY_TRACK_SEGMENTS - plan.count; }
 
 const int16_t *tracker_pwm() { return wanted; }
+
+// ---- the move --------------------------------------------------------------------------------
 
 static void set(uint8_t j, int16_t pwm) {
   if (pwm != wanted[j] || pwm != servo_bus_pwm(j)) servo_bus_set_pwm(j, pwm);
@@ -130,26 +174,30 @@ void tracker_run(uint32_t now, const uint32_t *mono_ms) {
     readout[j] = servo_bus_angle(j);
     change_count[j] = 0;
   }
-  track_core_start(&core, models, segments, count, mono_ms, readout);
+  track_core_start(&core, models, &plan, goal, mono_ms, readout);
   for (uint8_t part = 0; part < kPrepareParts; part++) track_core_prepare(&core, part);
   prepare_part = kPrepareParts;
   started = now;
   next_tick = 0;
   tick_reading = false;
+  tick_step = kTickIdle;
   model_ms = 0;
   timed_due = 0;
   finishing = false;
-  timeout_ms = 3 * core.total_ms + 4000;
   relay_set_state(STATE_TRACK);
 }
 
-// Steps every joint's model to ms, applying each PWM change at its millisecond.
+// Steps every joint's model to ms, applying each PWM change at its millisecond; the dead
+// reckoning takes each millisecond's speeds.
 static void advance(uint32_t ms) {
+  int32_t speeds[RELAY_SERVO_COUNT];
   while (model_ms < ms) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       while (change_count[j] && change_ms[j][0] <= model_ms) apply_oldest_change(j);
       track_joint_step(&core.joints[j], &models[j]);
+      speeds[j] = core.joints[j].v;
     }
+    follow_carry(started + model_ms, speeds);
     model_ms++;
   }
 }
@@ -171,33 +219,78 @@ static void finish() {
   finishing = true;
 }
 
-// A tick's read cycle is complete: the readouts, then the decisions, joint by joint with the bus
-// served in between, so each PWM goes out as soon as it is known.
-static void decide(uint32_t t) {
-  uint32_t begun = micros();
-  advance(t);
-  uint32_t now_ms = millis();
+// The move timed out: FAULT LATE names the joint furthest from its goal and that error.
+static void late() {
+  uint8_t worst = 0;
+  real worst_error = 0;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    track_joint_observe(&core.joints[j], servo_bus_angle(j), (int32_t)(now_ms - servo_bus_angle_stamp(j)));
-  }
-  if (track_core_finished(&core) || t > timeout_ms) return finish();
-  track_core_begin_tick(&core);
-  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    TrackWrite write;
-    set(j, track_core_decide_joint(&core, j, t, &write));
-    servo_bus_poll();
-    if (write.due) {
-      timed_due |= 1 << j;
-      timed_at[j] = t + RELAY_TRACK_COMMAND_DELAY_MS + write.after;
-      timed_pwm[j] = write.pwm;
-    } else {
-      timed_due &= ~(1 << j);
+    if (core.joints[j].state == JOINT_IDLE) continue;
+    real error = goal[j] - track_joint_angle(&core.joints[j]);
+    if ((error < 0 ? -error : error) > (worst_error < 0 ? -worst_error : worst_error)) {
+      worst = j;
+      worst_error = error;
     }
   }
+  real hundredths = worst_error * 100;
+  if (hundredths > 1e6) hundredths = 1e6;
+  if (hundredths < -1e6) hundredths = -1e6;
+  safety_fault_value(FAULT_LATE, worst, (int32_t)lround(hundredths));
+}
+
+static uint32_t timeout_ms() { return (uint32_t)RELAY_TRACK_TIMEOUT_FACTOR * plan.total_ms + RELAY_TRACK_TIMEOUT_MS; }
+
+// The segments the plan's clock has passed are freed for the host's next ones (the reference is
+// never evaluated before the clock).
+static void free_passed() {
+  while (plan.count > 1 && core.t_ref >= (real)(plan.base_ms + track_plan_at(&plan, 0)->ms)) {
+    plan.base_ms += track_plan_at(&plan, 0)->ms;
+    plan.head = plan.head + 1 == plan.capacity ? 0 : plan.head + 1;
+    plan.count--;
+  }
+}
+
+// The reference's look-ahead would pass the segments queued before the plan's last is in.
+static bool underrun() {
+  return !plan.complete && core.t_ref + RELAY_TRACK_AHEAD_MS * core.rate >= (real)plan.total_ms;
+}
+
+// A tick's read cycle is complete: its readouts cut the estimates; then the move is finished,
+// timed out, or its decisions follow, one joint per pass (tick_continue).
+static void tick_begin(uint32_t t) {
+  tick_begun = micros();
+  tick_t = t;
+  uint32_t now_ms = millis();
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    uint32_t age = now_ms - servo_bus_angle_stamp(j);
+    track_joint_observe(&core.joints[j], servo_bus_angle(j), (int32_t)(age > 1000 ? 1000 : age));
+  }
+  if (track_core_finished(&core)) return finish();
+  if (t > timeout_ms()) return late();
+  track_core_begin_tick(&core);
+  tick_step = 0;
+}
+
+static void tick_continue() {
+  uint8_t j = tick_step;
+  TrackWrite write;
+  int16_t pwm = track_core_decide_joint(&core, j, tick_t, &write);
+  if (servo_bus_halted()) return;   // a stop came during the decision: it ends the move next pass
+  set(j, pwm);
+  if (write.due) {
+    timed_due |= 1 << j;
+    timed_at[j] = tick_t + RELAY_TRACK_COMMAND_DELAY_MS + write.after;
+    timed_pwm[j] = write.pwm;
+  } else {
+    timed_due &= ~(1 << j);
+  }
+  if (++tick_step < RELAY_SERVO_COUNT) return;
   track_core_end_tick(&core);
-  uint32_t took = micros() - begun;
+  uint32_t took = micros() - tick_begun;
   tick_us = took > 65535 ? 65535 : (uint16_t)took;
+  tick_step = kTickIdle;
+  free_passed();
   prepare_part = 0;   // the next tick's reference, between bus frames
+  if (++ticks % RELAY_TRACK_E_EVERY == 0) send_estimates(tick_t);
 }
 
 void tracker_poll(uint32_t now) {
@@ -206,28 +299,29 @@ void tracker_poll(uint32_t now) {
   if (finishing) {
     if (!servo_bus_writes_pending()) {
       finishing = false;
-      count = 0;
+      tracker_drop_plan();
       relay_set_state(STATE_IDLE);
       done_pending = !host_send_kind(KIND_DONE);
     }
     return;
   }
   uint32_t t = now - started;
-  advance(t);
+  if (tick_step == kTickIdle) advance(t);   // while a tick is decided its models stay at its instant
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     if ((timed_due & (1 << j)) && (int32_t)(t - timed_at[j]) >= 0) {
       timed_due &= ~(1 << j);
       set(j, timed_pwm[j]);
     }
   }
+  if (tick_step != kTickIdle) return tick_continue();
   if (prepare_part < kPrepareParts) {   // one part per pass: the bus is served in between
+    if (prepare_part == 0 && underrun()) return safety_fault(FAULT_UNDERRUN, kNoServo);
     track_core_prepare(&core, prepare_part++);
     return;
   }
   if (tick_reading && (int8_t)(servo_bus_cycles_done() - tick_cycle) >= 0) {
     tick_reading = false;
-    decide(t);
-    if (!finishing && ++ticks % RELAY_TRACK_E_EVERY == 0) send_estimates(t);
+    return tick_begin(t);
   }
   if (!tick_reading && !servo_bus_reading() && (int32_t)(t - next_tick) >= 0) {
     servo_bus_read_all();

@@ -48,6 +48,8 @@
  *        frames <0|1>               log every bus frame (F lines) or not
  *        mark <n>                   answer with a K line (the caller knows the log is complete)
  *        stack                      answer with a W line
+ *        place <id> <deg>           servo id stands still at deg (PWM 0, no fault: a fresh start)
+ *        clear                      no fault injected anywhere (every servo answers again)
  *   5. The simulation runs throttled to the wall clock (millis() matches the host's clock),
  *      unless --free-run is given; after a stall of the machine it goes on from where it was
  *      rather than racing to catch up.
@@ -210,6 +212,7 @@ static int fault_command(const char *line) {
 
 static void command(const char *line) {
   int id, a, b, c;
+  double deg;
   unsigned long long seed;
   if (fault_command(line)) return;
   if (sscanf(line, "noise %d %d %d %d", &id, &a, &b, &c) == 4 && id >= 1 && id <= servo_count) {
@@ -228,6 +231,11 @@ static void command(const char *line) {
     fprintf(out, "K %lld %d\n", sim_bus_now_us(), a);
   } else if (strcmp(line, "stack") == 0) {
     report_stack();
+  } else if (sscanf(line, "place %d %lf", &id, &deg) == 2 && id >= 1 && id <= servo_count) {
+    servo_place(&servos[id - 1], deg);
+  } else if (strcmp(line, "clear") == 0) {
+    sim_bus_clear();
+    for (int j = 0; j < servo_count; j++) servo_place(&servos[j], servos[j].pos);
   } else {
     fprintf(stderr, "relay-sim: unknown command: %s\n", line);
   }

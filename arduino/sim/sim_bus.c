@@ -34,6 +34,11 @@ void sim_bus_lose(int permille) { lose_permille = permille; }
 void sim_bus_silence(int id, long long from_us, long long until_us) { sim_window_open(&silent[id - 1], from_us, until_us); }
 void sim_bus_answer(int id, long long from_us) { silent[id - 1].until_us = from_us; }
 
+void sim_bus_clear(void) {
+  corrupt_permille = lose_permille = 0;
+  for (int j = 0; j < SIM_BUS_MAX_SERVOS; j++) sim_window_open(&silent[j], -1, -1);
+}
+
 static int chance(int permille) { return permille > 0 && sim_uniform() * 1000.0 < permille; }
 
 /* ---- answers, back byte by byte --------------------------------------------------------------- */

@@ -29,6 +29,7 @@ void sim_bus_answer(int id, long long from_us);
 /* Each reply has one byte replaced by a random one with probability permille / 1000; each frame
  * from the relay is lost (no answer) with probability permille / 1000. */
 void sim_bus_corrupt(int permille);
+void sim_bus_clear(void);   /* no fault injected: every servo answers, nothing corrupted or lost */
 void sim_bus_lose(int permille);
 /* Simulated time, microseconds since the CPU started. */
 long long sim_bus_now_us(void);

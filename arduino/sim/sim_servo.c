@@ -94,6 +94,8 @@ void servo_prepare(servo_t *s, double start_deg) {
   s->glitch_us = -1;
 }
 
+void servo_place(servo_t *s, double deg) { servo_prepare(s, deg); }
+
 /* ServoDynamics.steady_speed */
 static double steady_speed(const servo_params_t *p, int pwm) {
   double mag = fabs((double)pwm);

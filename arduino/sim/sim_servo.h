@@ -54,6 +54,8 @@ typedef struct {
 
 void servo_defaults(servo_params_t *p, int j);
 void servo_prepare(servo_t *s, double start_deg);
+/* The servo stands still at deg, at PWM 0, with no fault injected (a test's fresh start). */
+void servo_place(servo_t *s, double deg);
 void servo_set_pwm(servo_t *s, int pwm);
 void servo_move_to(servo_t *s, int32_t angle, int rpm);
 void servo_step(servo_t *s, long long t_us);

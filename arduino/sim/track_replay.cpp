@@ -9,7 +9,8 @@
 //   segments
 //   per joint: the MOT frame's numbers (pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel)
 //   per segment: ms, then per joint six coefficients (millidegrees, powers of tau = t / ms)
-//   per joint: mono_ms;  per joint: the first readout
+//   per joint: mono_ms (-1: the plan does not move the joint);  per joint: the goal (millidegrees);
+//   per joint: the first readout
 //   then per tick: now, per joint its readout, the number of PWM changes, and each change
 //   (joint ms pwm) the model takes in before the readout; a tick with now < 0 ends the input.
 // stdout, per tick: "D now pwm... after... wpwm..." (after -1: no timed write), or "F now" when
@@ -22,6 +23,7 @@
 
 static TrackModel models[RELAY_SERVO_COUNT];
 static TrackSegment segments[RELAY_TRACK_SEGMENTS];
+static TrackPlan plan = {segments, RELAY_TRACK_SEGMENTS, 0, 0, true, 0, 0};
 static TrackCore core;
 
 static long read_long() {
@@ -42,6 +44,7 @@ static void read_plan(int count) {
   }
   for (int i = 0; i < count; i++) {
     segments[i].ms = (uint16_t)read_long();
+    plan.total_ms += segments[i].ms;
     uint8_t top = 0;
     for (int j = 0; j < RELAY_SERVO_COUNT; j++) {
       for (int k = 0; k < 6; k++) {
@@ -60,11 +63,17 @@ int main() {
     return 2;
   }
   read_plan(count);
+  plan.count = (uint8_t)count;
   uint32_t mono[RELAY_SERVO_COUNT];
+  real goal[RELAY_SERVO_COUNT];
   int32_t readout[RELAY_SERVO_COUNT];
-  for (int j = 0; j < RELAY_SERVO_COUNT; j++) mono[j] = (uint32_t)read_long();
+  for (int j = 0; j < RELAY_SERVO_COUNT; j++) {
+    long m = read_long();
+    mono[j] = m < 0 ? kTrackIdle : (uint32_t)m;
+  }
+  for (int j = 0; j < RELAY_SERVO_COUNT; j++) goal[j] = read_long() / (real)1000;
   for (int j = 0; j < RELAY_SERVO_COUNT; j++) readout[j] = (int32_t)read_long();
-  track_core_start(&core, models, segments, (uint8_t)count, mono, readout);
+  track_core_start(&core, models, &plan, goal, mono, readout);
   long model_ms = 0;
   for (;;) {
     long now = read_long();

@@ -63,10 +63,13 @@ REST_SPEED = 0.3  # °/s, a joint slower than this (believed) is at rest
 A_MAX = 3000.0  # °/s², the model's acceleration limit
 STOP_DECEL = 1500.0  # °/s², PWM 0 brakes
 KNEE = 2.0  # PWM over which the curve joins the calibration line
+V_MAX = 300.0  # °/s, the fastest steady speed a model gives
 KNEE_LEVELS = 16  # the knee's term counts up to 15 PWM above the dead band (e^-7.5: nothing beyond)
 MAX_PULSE_MS = 40  # longest top-up pulse...
 PULSE_STEP_MS = 2  # ...in steps of this
 LANDING_STEPS = 60  # a landing's prediction steps the model at most this long before its closed form
+TIMEOUT_FACTOR = 3  # a move not finished within 3 x its plan's duration...
+TIMEOUT_MS = 4000  # ...plus this is a fault (FAULT LATE on the relay)
 
 TRACK_CONSTANTS = {
     "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "LEAD_COAST_MS": LEAD_COAST_MS, "COAST_PWM": COAST_PWM,
@@ -75,7 +78,7 @@ TRACK_CONSTANTS = {
     "LAG_BAND_MDEG": int(LAG_BAND * 1000), "LAG_SPAN_MDEG": int(LAG_SPAN * 1000),
     "SPEED_DOUBT_PERCENT": int(SPEED_DOUBT * 100), "DRIFT_MDPS": int(DRIFT * 1000),
     "REST_SPEED_MDPS": int(REST_SPEED * 1000), "MAX_PULSE_MS": MAX_PULSE_MS, "PULSE_STEP_MS": PULSE_STEP_MS,
-    "LANDING_STEPS": LANDING_STEPS,
+    "LANDING_STEPS": LANDING_STEPS, "TIMEOUT_FACTOR": TIMEOUT_FACTOR, "TIMEOUT_MS": TIMEOUT_MS,
 }
 
 
@@ -155,14 +158,14 @@ class MotorModel:
         above = mag - self.pwm_min
         knee = math.exp(-above / KNEE) if above < KNEE_LEVELS else 0.0
         speed = self.slope * mag + self.intercept - shortfall * knee
-        speed = min(speed * (self.gain_reverse if pwm < 0 else self.gain_forward), 300.0)
+        speed = min(speed * (self.gain_reverse if pwm < 0 else self.gain_forward), V_MAX)
         return -speed if pwm < 0 else speed
 
     def level(self, speed: float) -> tuple[int, float]:
         """The highest PWM magnitude whose believed speed is at most ``speed`` (°/s, >= the floor)
         in the direction of its sign, and the fraction of the way to the next level up."""
         negative = speed < 0
-        s = abs(speed)
+        s = min(abs(speed), 2 * V_MAX)  # any speed a plan asks for fits the firmware's arithmetic
         gain = self.gain_reverse if negative else self.gain_forward
         k = int((s / gain - self.intercept) / self.slope)  # the line's level: at or above the curve's
         k = min(max(k, self.pwm_min), 254)
@@ -248,6 +251,7 @@ class TrackJoint:
         self.topups = 0
         self.until = 0  # ms: the end of a top-up pulse
         self.pwm_out = 0  # the PWM this joint was last told
+        self.changes: list[tuple[int, int]] = []  # (ms, pwm) that reached the servo, not yet in the model
 
     @property
     def x(self) -> float:
@@ -335,8 +339,10 @@ class BoardProgram:
     >>> program = ml.OnBoardLoop().program(ml.ptp([0, 0, 0], [20, -10, 5]), [MotorModel.nominal()] * 3)
     >>> program
     BoardProgram(3 joints, 1 segments, 0.586 s)
-    >>> program.frames()[3:5]
-    ['CO 1 0 0 4531 46408 -30939', 'CO 2 0 0 -4531 -16408 10939']
+    >>> program.frames()[3:6]
+    ['GOAL 20000 -10000 5000', 'CO 1 0 0 4531 46408 -30939', 'CO 2 0 0 -4531 -16408 10939']
+    >>> program.frames()[-1], program.run_frame()
+    ('SEG 0 586 1', 'RUN 0 0 0')
     >>> [round(float(x), 3) for x in program.at(sum(program.durations_ms))[0]]
     [20.0, -10.0, 5.0]
     """
@@ -360,17 +366,31 @@ class BoardProgram:
         """Each joint's angle at the end of the last segment (°)."""
         return self.coefficients[-1].sum(axis=1) / 1000.0
 
+    @property
+    def active(self) -> np.ndarray:
+        """Which joints the plan moves (their polynomials' terms beyond the constant add up to
+        more than 0.05°); the others coast throughout."""
+        return np.abs(self.coefficients[:, :, 1:]).sum(axis=(0, 2)) / 1000.0 > 0.05
+
     def frames(self) -> list[str]:
-        """Every command body that uploads this program (MOT per joint, then CO and SEG per segment)."""
+        """Every command body that uploads this program (MOT per joint, GOAL, then CO and SEG per
+        segment, the last SEG marked so); RUN (:meth:`run_frame`) follows."""
         out = [m.frame(j + 1) for j, m in enumerate(self.models)]
+        out.append("GOAL " + " ".join(str(int(x)) for x in self.coefficients[-1].sum(axis=1)))
+        last = len(self.durations_ms) - 1
         for seq, (ms, c) in enumerate(zip(self.durations_ms, self.coefficients)):
             for j in range(self.joints):
                 top = 6 if c[j, 4:].any() else 4
                 out.append("CO {} 0 {}".format(j + 1, " ".join(str(int(x)) for x in c[j, :4])))
                 if top == 6:
                     out.append("CO {} 4 {}".format(j + 1, " ".join(str(int(x)) for x in c[j, 4:])))
-            out.append(f"SEG {seq} {ms}")
+            out.append(f"SEG {seq % 65536} {ms} {int(seq == last)}")
         return out
+
+    def run_frame(self) -> str:
+        """The ``RUN`` command body: each joint's time from which its plan only heads for its goal
+        (ms), or -1 for a joint the plan does not move."""
+        return "RUN " + " ".join(str(int(m)) if a else "-1" for m, a in zip(self.mono_ms, self.active))
 
     def at(self, t_ms: float) -> tuple[np.ndarray, np.ndarray]:
         """The plan's angles (°) and velocities (°/s) at ``t_ms`` ms, as the firmware evaluates them."""
@@ -450,19 +470,16 @@ class TrackCore:
     def __init__(self, program: BoardProgram, readout):
         self.program = program
         self.total = sum(program.durations_ms)
-        goal = program.goal
-        travel = np.abs(program.coefficients[:, :, 1:]).sum(axis=(0, 2)) / 1000.0  # a joint the polynomials do not move is idle
-        active = travel > 0.05
-        self.joints = [TrackJoint(m, int(readout[j]), goal[j], bool(active[j]), program.mono_ms[j])
+        goal, active = program.goal, program.active  # a joint the polynomials do not move is idle
+        self.joints = [TrackJoint(m, int(readout[j]), goal[j], bool(active[j]), program.mono_ms[j] if active[j] else 0)
                        for j, m in enumerate(program.models)]
-        self.changes: list[list[tuple[int, int]]] = [[] for _ in self.joints]
         self.model_ms = 0
         self.t_ref = 0.0  # ms of the plan
         self.rate = 1.0
 
     def change(self, joint: int, pwm: int, at_ms: int) -> None:
         """Servo ``joint`` got ``pwm`` at ``at_ms`` (ms since the start)."""
-        self.changes[joint].append((int(at_ms), int(pwm)))
+        self.joints[joint].changes.append((int(at_ms), int(pwm)))
 
     def advance(self, to_ms: int) -> list[tuple[int, int, int]]:
         """Step every joint's model to ``to_ms``, applying each PWM change at its millisecond;
@@ -470,8 +487,8 @@ class TrackCore:
         applied = []
         for t in range(self.model_ms, int(to_ms)):
             for j, tj in enumerate(self.joints):
-                while self.changes[j] and self.changes[j][0][0] <= t:
-                    ms, pwm = self.changes[j].pop(0)
+                while tj.changes and tj.changes[0][0] <= t:
+                    ms, pwm = tj.changes.pop(0)
                     tj.apply(pwm)
                     applied.append((j, t, pwm))
                 tj.step()

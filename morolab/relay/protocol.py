@@ -1,4 +1,4 @@
-"""The relay's host protocol, version 2 (see ``arduino/PROTOCOL.md``): ASCII frames
+"""The relay's host protocol, version 4 (see ``arduino/PROTOCOL.md``): ASCII frames
 ``<body>*<crc>\\n`` with a CRC-8/SMBUS of the body in two lowercase hex digits.
 
 The commands, frame kinds and codes mirror the firmware's one table
@@ -25,10 +25,11 @@ __all__ = [
     "decode", "Reply", "Hello", "Status", "FrameError", "LineReader",
 ]
 
-VERSION = 3
+VERSION = 4
 FIRMWARE = "morolab-relay"
-#: Segments the relay holds for one tracked move, and the calibration line its motor models bend
-#: from (relay_config.h RELAY_TRACK_SEGMENTS, RELAY_TRACK_SLOPE_MICRO, RELAY_TRACK_INTERCEPT_MICRO).
+#: Segments the relay holds at once (a longer plan's follow while it tracks), and the calibration
+#: line its motor models bend from (relay_config.h RELAY_TRACK_SEGMENTS, RELAY_TRACK_SLOPE_MICRO,
+#: RELAY_TRACK_INTERCEPT_MICRO).
 TRACK_SEGMENTS = 40
 TRACK_SLOPE = 3.5096
 TRACK_INTERCEPT = 8.974
@@ -61,7 +62,8 @@ class Command(_Described):
     PWM = ("PWM", "stops pwm...")
     MOT = ("MOT", "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel")
     CO = ("CO", "joint first coefficient...")
-    SEG = ("SEG", "seq ms -> seq free")
+    GOAL = ("GOAL", "angle_mdeg...")
+    SEG = ("SEG", "seq ms last -> seq free")
     RUN = ("RUN", "mono_ms...")
 
 
@@ -95,6 +97,9 @@ class Code(enum.Enum):
     FAULT_TIMEOUT = ("FAULT", "TIMEOUT", "")
     FAULT_LIMIT = ("FAULT", "LIMIT", "joint")
     FAULT_SERVO = ("FAULT", "SERVO", "joint")
+    FAULT_FOLLOW = ("FAULT", "FOLLOW", "joint")
+    FAULT_JUMP = ("FAULT", "JUMP", "joint")
+    FAULT_LATE = ("FAULT", "LATE", "joint error")
     WARN_SERVO = ("WARN", "SERVO", "joint")
 
     @property
@@ -117,14 +122,17 @@ _MEANINGS = {
     Code.ERR_PARSE: "the frame did not parse (unknown command, wrong word count, or a byte outside printable ASCII)",
     Code.ERR_RANGE: "a value was out of range",
     Code.ERR_CONFIG: "the relay has no joint limits since its last HELLO (the handshake sends them)",
-    Code.ERR_LIMIT: "a target lies outside a joint's limits",
+    Code.ERR_LIMIT: "a target, or a plan's segment, lies outside a joint's limits",
     Code.ERR_BUSY: "the command is not allowed in the relay's state",
-    Code.ERR_SEQ: "a setpoint's sequence number was not the one expected",
-    Code.ERR_FULL: "the setpoint buffer was full",
-    Code.FAULT_UNDERRUN: "the setpoint buffer ran dry before END: the host fell behind the robot",
+    Code.ERR_SEQ: "a setpoint's or segment's sequence number was not the one expected",
+    Code.ERR_FULL: "the buffer (setpoints, or a plan's segments) was full",
+    Code.FAULT_UNDERRUN: "the setpoint buffer ran dry before END, or a plan's segments before its last: the host fell behind the robot",
     Code.FAULT_TIMEOUT: "the host sent nothing for the watchdog period while the robot played",
-    Code.FAULT_LIMIT: "a setpoint would have carried a joint past its limit (checked before motion)",
+    Code.FAULT_LIMIT: "a joint would have stopped past its limit (checked before motion)",
     Code.FAULT_SERVO: "a servo stopped answering on the bus while the robot moved",
+    Code.FAULT_FOLLOW: "a joint's readout and its motor model disagreed for longer than noise explains",
+    Code.FAULT_JUMP: "a servo's reading jumped further than a servo can turn (it needs a new handshake)",
+    Code.FAULT_LATE: "an on-board move did not finish in time (the joint furthest from its goal, its error in 0.01°)",
     Code.WARN_SERVO: "a servo did not answer on the bus",
 }
 
@@ -179,9 +187,9 @@ class Reply:
 
     @property
     def joint(self) -> int | None:
-        """The 1-based joint an ERR LIMIT, FAULT LIMIT/SERVO or WARN SERVO names."""
+        """The 1-based joint an ERR LIMIT, a FAULT (LIMIT, SERVO, FOLLOW, JUMP, LATE) or WARN SERVO names."""
         code = self.code
-        if code is not None and code.value[2] == "joint" and len(self.words) > 1 and self.words[1].isdigit():
+        if code is not None and code.value[2].startswith("joint") and len(self.words) > 1 and self.words[1].isdigit():
             return int(self.words[1])
         return None
 
@@ -226,8 +234,8 @@ class Hello:
         """From ``OK HELLO name version servos rx_buffer`` (a version 1 relay sends no
         rx_buffer: 64 then); FrameError saying what is wrong otherwise.
 
-        >>> Hello.parse(decode(encode("OK HELLO morolab-relay 2 3 128")))
-        Hello(name='morolab-relay', version=2, servos=3, rx_buffer=128)
+        >>> Hello.parse(decode(encode("OK HELLO morolab-relay 4 3 128")))
+        Hello(name='morolab-relay', version=4, servos=3, rx_buffer=128)
         """
         w = reply.words
         numbers = w[2:5]
@@ -238,8 +246,8 @@ class Hello:
 
 @dataclass(frozen=True)
 class Status:
-    """The relay's answer to ``?``: its state, setpoints buffered and free, ms since GO or MOVE,
-    and the latched fault (None when there is none)."""
+    """The relay's answer to ``?``: its state, setpoints (in TRACK: a plan's segments) buffered
+    and free, ms since GO, MOVE, PWM or RUN, and the latched fault (None when there is none)."""
 
     state: str
     buffered: int

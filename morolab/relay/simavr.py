@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, MorolabError
 from . import protocol as proto
-from .client import RelayBackend
+from .relay_backend import RelayBackend
 
 __all__ = ["SimulatedMega", "BusLog", "FIRMWARE_ELF", "HARNESS", "SERVO_FIELDS"]
 
@@ -67,11 +67,34 @@ class BusLog:
         self._host_out: list[tuple[float, str]] = []
         self._q_t, self._q = array("d"), array("d")
         self._marks: dict[int, float] = {}
+        self._stack: list[tuple[float, int, int]] = []
         self._marked = threading.Condition(self._lock)
 
     def take(self, line: str) -> None:
         """Read one line of the harness's log."""
         self._line(line)
+
+    def forget(self) -> None:
+        """Drop everything reported so far (a test starting afresh on a running harness)."""
+        self._sync()
+        with self._lock:
+            for log in (self._pwm_t, self._pwm_dev, self._pwm_value, self._host_in_t, self._host_in_byte, self._q_t, self._q):
+                del log[:]
+            self._moves.clear()
+            self._frames.clear()
+            self._host_out.clear()
+
+    def wait_for_stack(self, count: int, timeout: float) -> tuple[float, int, int] | None:
+        """The ``count``-th stack report (time s, bytes never reached, bytes used), or None."""
+        with self._marked:
+            if not self._marked.wait_for(lambda: len(self._stack) >= count, timeout):
+                return None
+            return self._stack[count - 1]
+
+    def stack_reports(self) -> int:
+        """How many stack reports the harness has given."""
+        with self._lock:
+            return len(self._stack)
 
     def wait_for_mark(self, mark: int, timeout: float) -> float | None:
         """The simulated time (s) at which the harness reached ``mark``, or None after ``timeout`` s."""
@@ -108,6 +131,10 @@ class BusLog:
                 self._frames.append((t, bytes.fromhex(rest)))
             elif kind == "K":
                 self._marks[int(rest)] = t
+                self._marked.notify_all()
+            elif kind == "W":
+                free, used = rest.split()
+                self._stack.append((t, int(free), int(used)))
                 self._marked.notify_all()
 
     # ---- what tests and benchmarks look at --------------------------------------------------
@@ -238,6 +265,75 @@ class SimulatedMega:
     def revive(self, bus_id: int, at: float) -> None:
         """From simulated time ``at`` (s) on, servo ``bus_id`` answers again."""
         self._control(f"answer {int(bus_id)} {int(round(at * 1000))}")
+
+    # ---- faults the harness injects (arduino/sim/relay_sim.c "Commands") ---------------------
+    def _fault(self, name: str, bus_id: int, at: float, *values, until: float | None = None) -> None:
+        words = [name, str(int(bus_id)), str(int(round(at * 1000)))] + [f"{v:g}" for v in values]
+        if until is not None:
+            words.append(str(int(round(until * 1000))))
+        self._control(" ".join(words))
+
+    def glitch(self, bus_id: int, at: float, angle: int) -> None:
+        """Servo ``bus_id``'s first angle reading at or after ``at`` (s) says ``angle`` (°), once."""
+        self._fault("glitch", bus_id, at, int(angle))
+
+    def offset(self, bus_id: int, at: float, degrees: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings are ``degrees`` off (a servo that re-zeroed)."""
+        self._fault("offset", bus_id, at, float(degrees), until=until)
+
+    def stick(self, bus_id: int, at: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings repeat its first reading after ``at``."""
+        self._fault("stuck", bus_id, at, until=until)
+
+    def lag(self, bus_id: int, at: float, lag_ms: int, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings give its angle ``lag_ms`` ms before."""
+        self._fault("lag", bus_id, at, int(lag_ms), until=until)
+
+    def block(self, bus_id: int, at: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s shaft is held: the motor pushes, nothing turns."""
+        self._fault("block", bus_id, at, until=until)
+
+    def noise(self, bus_id: int, sd: float = 0.2, age_ms: int = 30, outliers: float = 0.1) -> None:
+        """Honest readout noise on servo ``bus_id``: a normal error of ``sd`` ° before the
+        rounding, readings up to ``age_ms`` old, and a fraction ``outliers`` of them a degree off."""
+        self._control(f"noise {int(bus_id)} {int(round(sd * 1000))} {int(age_ms)} {int(round(outliers * 1000))}")
+
+    def corrupt(self, fraction: float) -> None:
+        """From now, a ``fraction`` of the servos' replies have one byte replaced by a random one."""
+        self._control(f"corrupt {int(round(fraction * 1000))}")
+
+    def lose(self, fraction: float) -> None:
+        """From now, a ``fraction`` of the relay's frames to the servos are lost (no answer)."""
+        self._control(f"lose {int(round(fraction * 1000))}")
+
+    def reset(self, start=None, *, robot=None) -> None:
+        """Start afresh on this running harness (tests that share one booted Mega): no fault
+        injected, every servo standing still at ``start`` (° per joint; default where it is), the
+        relay stopped ('!') and the log emptied. The next HELLO (``backend()``, ``configure()``)
+        makes the relay forget its limits, plan and faults as a fresh boot would."""
+        if robot is not None:
+            self.robot = robot
+        self._control("clear")
+        if start is not None:
+            for j, q in enumerate(np.asarray(start, dtype=float).reshape(-1), start=1):
+                self._control(f"place {j} {q:.6f}")
+        self.send(b"!")
+        self.replies(0.3, until=lambda r: r.kind == "STOPPED")
+        self.replies(0.02)
+        self.bus.forget()
+
+    def seed(self, seed: int) -> None:
+        """Seed the harness's random source (noise, corruption, loss)."""
+        self._control(f"seed {int(seed)}")
+
+    def stack(self, timeout: float = 5.0) -> tuple[int, int]:
+        """(bytes of RAM the stack has never reached, bytes it has used at its deepest), so far."""
+        count = self.bus.stack_reports() + 1
+        self._control("stack")
+        got = self.bus.wait_for_stack(count, timeout)
+        if got is None:
+            raise MorolabError(f"the simavr harness did not report its stack within {timeout:g} s: has it stopped?")
+        return got[1], got[2]
 
     def sync(self, timeout: float = 5.0) -> float:
         """Wait until the harness has reported everything up to now; the simulated time (s)."""

@@ -1,0 +1,45 @@
+// follow.h: every servo's readout checked for sense (PROTOCOL.md "Safety on board"; the thresholds
+// and why each value in relay_config.h, "The readout checked for sense").
+//
+//   The plausibility gate, on every reading in every state: a reading further from the last one
+//   than any servo can turn in the time between them (plus two readings' honest noise) is not
+//   taken, and latches FAULT JUMP <j>; only HELLO clears it.
+//   The dead reckoning, while the relay sets the PWMs (PLAY, DRIVE, TRACK): each joint's angle
+//   carried on every millisecond by its motor model's speed (TRACK: the tracker's model of the
+//   host's MOT; PLAY and DRIVE: the slowest motor the relay allows), re-anchored by each reading
+//   that changed and agrees with it.
+//   The following error: a reading that disagrees with the dead reckoning by more than the band
+//   plus the speed times the age allowance, for RELAY_FOLLOW_MS or longer, latches FAULT FOLLOW <j>.
+// The limit checks (limits.h) use the worst of the readout, the dead reckoning and the fast reckoning.
+
+#ifndef FOLLOW_H
+#define FOLLOW_H
+
+#include <Arduino.h>
+
+#include "relay_config.h"
+
+void follow_begin();   // boot: the gate and the PWM listener on the bus
+void follow_clear();   // HELLO: nothing to report, no dead reckoning until the relay drives again
+void follow_poll(uint32_t now);
+
+// TRACK: the tracker's model speeds (0.001 deg/s) for millisecond `ms` (millis()); carried into
+// the dead reckoning from the millisecond TRACK began.
+void follow_carry(uint32_t ms, const int32_t *speeds);
+
+// Where the dead reckonings of joint j put it: the lowest and highest angle (whole degrees) and the
+// slowest and fastest speed (deg/s, signed) of the dead reckoning and the fast reckoning (carried on
+// at the faster of the model's speed and the speed the PWM gives by the eq 17 line), for the limit
+// checks; false while the relay does not set the PWMs (no dead reckoning then).
+bool follow_estimate(uint8_t j, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up);
+
+// Joint j's last reading disagrees with its dead reckoning (the following error is building up):
+// a limit the reckonings alone see coming is then named a following error.
+bool follow_disagrees(uint8_t j);
+
+// Servos whose readings broke the gate (bit j), since the last call; and the same for the
+// following error.
+uint8_t follow_take_jumps();
+uint8_t follow_take_follows();
+
+#endif  // FOLLOW_H

@@ -1,0 +1,386 @@
+"""The relay fails safe: the faults of issue 19's table, injected by the harness into the real
+firmware in simavr (arduino/sim: a readout that jumps, sticks or lags, a blocked shaft, corrupted
+replies, lost frames), several variants of each, in TRACK and DRIVE. Every one ends with every
+servo at PWM 0 within the time the table asks, no joint more than 3 degrees past its limit, and the
+fault named; an honest readout of the noisiest kind the project models never trips a check.
+
+Times are the harness's simulated time: the host's pace on a busy machine does not enter them.
+"""
+
+import random
+import time
+
+import numpy as np
+import pytest
+
+import morolab as ml
+from morolab.control import onboard as ob
+from morolab.control.onboard_loop import OnBoardLoop
+from morolab.relay import protocol as proto
+from morolab.relay.simavr import SimulatedMega
+
+SCARA = ((-100, 100), (-100, 100), (-180, 180))
+LOOP = OnBoardLoop(calibrate=False)
+NOMINAL = (ob.MotorModel.nominal(),) * 3
+
+
+@pytest.fixture(scope="module")
+def booted(firmware):
+    """One booted Mega for the module: each test starts it afresh (relay.reset, then HELLO)."""
+    mega = SimulatedMega()
+    yield mega
+    mega.close()
+
+
+@pytest.fixture
+def relay(booted):
+    booted.reset(start=(0, 0, 0))
+    return booted
+
+
+def kinds(replies):
+    return [str(r) for r in replies]
+
+
+def program(start, goal, models=NOMINAL):
+    return LOOP.program(ml.ptp(start, goal), models)
+
+
+def run_program(mega, prog, inject=None, *, limits=SCARA, seconds=None):
+    """Upload ``prog`` (raw frames), RUN it, call ``inject(t_run)`` with RUN's simulated time, and
+    keep the watchdog fed until DONE or a FAULT; (the relay's frames since RUN, t_run)."""
+    mega.configure(limits)
+    for body in prog.frames():
+        assert kinds(mega.command(body, 0.3))[-1].startswith("OK"), body
+    assert kinds(mega.command(prog.run_frame())) == ["OK RUN"]
+    t_run = next(t for t, text in reversed(mega.bus.host_lines()) if text.startswith("OK RUN"))
+    if inject is not None:
+        inject(t_run)
+    replies = []
+    deadline = time.monotonic() + (seconds if seconds is not None else 3 * prog.duration + 6)
+    while time.monotonic() < deadline and not any(r.kind in ("DONE", "FAULT") for r in replies):
+        mega.send(b"?")
+        replies += mega.replies(0.02)
+    return replies, t_run
+
+
+def outcome(mega, since):
+    """(the first FAULT or DONE line after ``since``, its time, when every servo had PWM 0 from
+    then on, each joint's peak and lowest true angle) from the harness's log."""
+    mega.replies(0.05)
+    mega.sync()
+    ends = [(t, text.split("*")[0]) for t, text in mega.bus.host_lines() if t >= since and text.startswith(("FAULT", "DONE"))]
+    t_end, end = ends[0] if ends else (None, None)
+    zeros = {}
+    for t, dev, p in mega.bus.pwm_frames(with_times=True):
+        if t_end is not None and t >= t_end - 0.05 and p == 0:
+            zeros.setdefault(dev, t)
+        elif p != 0 and dev in zeros and t > zeros[dev]:
+            del zeros[dev]  # moved again after: not stopped
+    motion = mega.bus.recording()
+    keep = motion.t >= since
+    q = motion.q[keep]
+    return end, t_end, (max(zeros.values()) if len(zeros) == 3 else None), q.max(axis=0), q.min(axis=0)
+
+
+def past_limit(peak, low, limits=SCARA):
+    return max(max(p - hi, lo - q) for p, q, (lo, hi) in zip(peak, low, limits))
+
+
+# ---- readout jumps by -45 deg and stays (a servo that re-zeroed): a fault within 100 ms ------------
+
+@pytest.mark.parametrize("joint, degrees, phase", [(1, -45, 0.4), (2, 45, 0.6), (3, -30, 0.2), (1, 90, 0.9),
+                                                   (2, -20, 0.5), (1, 12, 0.3)])
+def test_a_servo_that_re_zeroes_is_a_fault_within_100_ms(relay, joint, degrees, phase):
+    """The jump itself is more than a servo turns between two readings (FAULT JUMP, which only a
+    new HELLO clears), or, smaller, a disagreement with the dead reckoning that lasts (FAULT
+    FOLLOW). Issue 19: PWM 254, joint 1 to 139 deg, FAULT LIMIT after 1.1 s."""
+    prog = program([0, 0, 0], [60, -40, 70])
+    onset = {}
+
+    def inject(t_run):
+        onset["t"] = t_run + phase * prog.duration
+        relay.offset(joint, onset["t"], degrees)
+
+    replies, _ = run_program(relay, prog, inject)
+    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    print(f"\nre-zero {degrees:+d} deg, joint {joint}, at {phase:.0%}: {end} after {1000 * (t_end - onset['t']):.0f} ms, "
+          f"PWM 0 after {1000 * (stopped - onset['t']):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit")
+    assert end in (f"FAULT JUMP {joint}", f"FAULT FOLLOW {joint}"), kinds(replies)[-3:]
+    assert abs(degrees) < 25 or end == f"FAULT JUMP {joint}", "a jump no servo can make is a JUMP"
+    assert stopped is not None and stopped - onset["t"] <= 0.100
+    assert past_limit(peak, low) <= 3.0
+    if end.startswith("FAULT JUMP"):  # only HELLO clears it
+        relay.send(b"!")
+        assert "STOPPED" in kinds(relay.replies(0.3, until=lambda r: r.kind == "STOPPED"))
+        assert kinds(relay.command("PWM 1 10 0 0")) == ["ERR BUSY FAULT"]
+        relay.send(b"?")
+        assert "S FAULT 0 32 0 JUMP" in kinds(relay.replies(0.3, until=lambda r: r.kind == "S"))
+        assert "OK HELLO" in " ".join(kinds(relay.command("HELLO")))
+
+
+# ---- readout frozen while the motor turns: a fault, no joint past its limit -----------------------
+
+@pytest.mark.parametrize("goal, joint, phase", [([95, 30, 60], 1, 0.3), ([95, 30, 60], 1, 1.0), ([95, 30, 60], 1, 1.5),
+                                                ([95, 30, 60], 1, 1.8), ([20, -97, 40], 2, 1.2), ([-30, 50, 175], 3, 1.6)])
+def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, goal, joint, phase):
+    """Toward a goal near a limit, the readout sticks at some phase of the move (the tracker
+    takes about twice the plan's time on these moves: phase 1.8 is in the last degrees): the dead
+    reckoning runs on, so the limit check (on the worse of the two) and the following error stop
+    every servo. Issue 19: joint 1 to 590 deg, then DONE."""
+    prog = program([0, 0, 0], goal)
+    onset = {}
+
+    def inject(t_run):
+        onset["t"] = t_run + phase * prog.duration
+        relay.stick(joint, onset["t"])
+
+    replies, _ = run_program(relay, prog, inject)
+    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    print(f"\nreadout of joint {joint} stuck at {phase:.0%} toward {goal}: {end} after {1000 * (t_end - onset['t']):.0f} ms,"
+          f" {past_limit(peak, low):+.1f} deg past a limit, joint {joint} {peak[joint - 1]:.1f}/{low[joint - 1]:.1f} deg")
+    assert end is not None, kinds(replies)[-3:]
+    if end == "DONE":  # it stuck once the joint was all but still: it is where the readout says
+        np.testing.assert_allclose(relay.bus.angles()[joint - 1], goal[joint - 1], atol=1.0)
+    else:
+        assert end.startswith("FAULT") and end.endswith(str(joint)), kinds(replies)[-3:]
+    assert stopped is not None
+    assert past_limit(peak, low) <= 3.0
+
+
+# ---- a blocked joint: a fault within 1 s -------------------------------------------------------
+
+@pytest.mark.parametrize("joint, phase, goal", [(1, 0.3, [60, -40, 70]), (2, 0.6, [60, -40, 70]), (3, 0.0, [10, 20, 90]),
+                                                (1, 0.85, [80, 10, -30])])
+def test_a_blocked_joint_is_a_fault_within_1_s(relay, joint, phase, goal):
+    """A joint held by a cable or a hand: its readout stops while its model says it turns (FAULT
+    FOLLOW). Issue 19: pushed at PWM 67 for 5.4 s, then DONE 75 deg short."""
+    prog = program([0, 0, 0], goal)
+    onset = {}
+
+    def inject(t_run):
+        onset["t"] = t_run + max(0.05, phase * prog.duration)
+        relay.block(joint, onset["t"])
+
+    replies, _ = run_program(relay, prog, inject)
+    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    print(f"\njoint {joint} blocked at {phase:.0%}: {end} after {1000 * (t_end - onset['t']):.0f} ms")
+    assert end == f"FAULT FOLLOW {joint}", kinds(replies)[-3:]
+    assert stopped is not None and stopped - onset["t"] <= 1.0
+    assert past_limit(peak, low) <= 3.0
+
+
+# ---- a motor model from another servo: a fault naming the joint, never DONE off the goal ---------
+
+@pytest.mark.parametrize("gain", [0.2, 5.0])
+def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
+    """Models at 0.2x and 5x the servos' gains: the move ends in a fault that names a joint
+    (the following error; a limit the too-fast joint nears; or FAULT LATE with the worst joint's
+    error at the timeout), never in a DONE that leaves a joint off its goal. Issue 19: DONE at the
+    timeout, 3.6 / 11.6 deg off."""
+    models = (ob.MotorModel(gain_forward=gain, gain_reverse=gain),) * 3
+    prog = program([0, 0, 0], [60, -40, 30], models)
+    replies, t_run = run_program(relay, prog)
+    end, t_end, stopped, peak, low = outcome(relay, t_run)
+    print(f"\nmodel at {gain:g}x: {end} after {t_end - t_run:.2f} s")
+    assert end is not None and end.split()[0] == "FAULT" and end.split()[1] in ("FOLLOW", "LATE", "LIMIT"), kinds(replies)[-3:]
+    assert proto.decode(proto.encode(end)).joint in (1, 2, 3)
+    assert stopped is not None and past_limit(peak, low) <= 3.0
+
+
+def test_a_move_that_times_out_is_fault_late_naming_the_worst_joint(relay):
+    """A move the tracker never finishes (here joint 1 is told to head for its goal only after
+    10 minutes, so it never cuts its drive): at 3 x the plan + 4 s it is FAULT LATE, naming the
+    joint furthest from its goal and that error, not DONE."""
+    prog = program([0, 0, 0], [30, -20, 25])
+    late = ob.BoardProgram(prog.models, prog.durations_ms, prog.coefficients, (600000,) + prog.mono_ms[1:])
+    replies, t_run = run_program(relay, late, seconds=3 * prog.duration + 8)
+    end, t_end, stopped, _, _ = outcome(relay, t_run)
+    print(f"\njoint 1 never cutting: {end} after {t_end - t_run:.2f} s")
+    reply = proto.decode(proto.encode(end))
+    assert reply.code is proto.Code.FAULT_LATE, kinds(replies)[-3:]
+    assert 3 * prog.duration + 4.0 <= t_end - t_run <= 3 * prog.duration + 4.1
+    truth_error = np.abs(late.goal - relay.bus.angles())
+    assert abs(reply.ints[1] / 100 - (late.goal - relay.bus.angles())[reply.joint - 1]) <= 0.6
+    assert truth_error[reply.joint - 1] >= truth_error.max() - 1.0
+    assert stopped is not None
+
+
+# ---- DRIVE: the host sets the PWMs, the relay checks the readout ------------------------------
+
+def drive(mega, pwm, inject, seconds=2.0):
+    """Hold ``pwm`` (DRIVE) with the watchdog fed, ``inject(t_start)`` at the simulated start;
+    the RelayError that ended it (or None) and the start's simulated time."""
+    backend = mega.backend()
+    backend.send(pwm)
+    t_start = next(t for t, text in reversed(mega.bus.host_lines()) if text.startswith("OK PWM"))
+    inject(t_start)
+    try:
+        backend.wait(seconds)
+    except ml.relay.RelayError as err:
+        return err, t_start
+    backend.stop()
+    return None, t_start
+
+
+@pytest.mark.parametrize("pwm, delay", [([40, 0, 0], 0.3), ([0, -60, 0], 0.2), ([0, 0, 25], 0.4)])
+def test_a_blocked_joint_in_drive_is_a_fault_within_1_s(relay, pwm, delay):
+    joint = next(j for j, p in enumerate(pwm, start=1) if p)
+    onset = {}
+
+    def inject(t):
+        onset["t"] = t + delay
+        relay.block(joint, onset["t"])
+
+    err, _ = drive(relay, pwm, inject)
+    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    print(f"\nDRIVE {pwm}, joint {joint} blocked: {end} after {1000 * (t_end - onset['t']):.0f} ms")
+    assert err is not None and err.code is proto.Code.FAULT_FOLLOW and err.reply.joint == joint
+    assert stopped - onset["t"] <= 1.0
+    assert past_limit(peak, low) <= 3.0
+
+
+@pytest.mark.parametrize("delay", [0.1, 0.25, 0.33])
+def test_a_readout_that_sticks_in_drive_stops_the_joint_before_its_limit(relay, delay):
+    """PWM 60 toward joint 1's +100 deg limit, the readout sticking at 20, 50 and 70 deg on the
+    way: the dead reckoning of the slowest motor runs on, and the limit check on the worse of the
+    readout and it, or the following error, stops every servo before the joint passes its limit."""
+    onset = {}
+
+    def inject(t):
+        onset["t"] = t + delay
+        relay.stick(1, onset["t"])
+
+    err, t_start = drive(relay, [60, 0, 0], inject)
+    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    print(f"\nDRIVE PWM 60, readout stuck after {delay:g} s: {end}, joint 1 peaked at {peak[0]:.1f} deg")
+    assert err is not None and err.code in (proto.Code.FAULT_FOLLOW, proto.Code.FAULT_LIMIT) and err.reply.joint == 1
+    assert peak[0] <= 100 + 3.0
+
+
+def test_a_servo_that_re_zeroes_in_drive_is_a_jump(relay):
+    onset = {}
+
+    def inject(t):
+        onset["t"] = t + 0.3
+        relay.offset(2, onset["t"], -45)
+
+    err, _ = drive(relay, [0, 30, 0], inject)
+    end, t_end, stopped, _, _ = outcome(relay, onset["t"])
+    assert err is not None and err.code is proto.Code.FAULT_JUMP and err.reply.joint == 2
+    assert stopped - onset["t"] <= 0.100
+
+
+# ---- an honest readout of the noisiest kind never trips a check ----------------------------------
+
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_control  # noqa: E402
+
+#: The noisiest honest readout the project models (issue 25): a normal error of 0.2 deg sd before
+#: the rounding, readings up to 30 ms old, one reading in ten a degree off.
+HONEST = {"sd": 0.2, "age_ms": 30, "outliers": 0.1}
+
+
+def true_models(servos):
+    """What a perfect calibration would give: each simulated servo's own parameters."""
+    return tuple(ob.MotorModel(pwm_min=s.pwm_min, v_min=s.v_min, gain_forward=s.gain, gain_reverse=s.gain * s.reverse_gain,
+                               tau_driver=s.tau_driver, tau_rotor=s.tau_rotor, tau_coast=s.tau_coast,
+                               coast_decel=s.coast_decel) for s in servos)
+
+
+def host_fell_silent(mega, err) -> bool:
+    """The relay's FAULT TIMEOUT was right: the host (this busy machine) sent nothing for the
+    watchdog's 100 ms before it."""
+    if err.code is not proto.Code.FAULT_TIMEOUT:
+        return False
+    mega.sync()
+    t_fault = next(t for t, text in mega.bus.host_lines() if text.startswith("FAULT TIMEOUT"))
+    heard = [t for t in mega.bus.host_bytes() if t < t_fault]
+    return not heard or t_fault - heard[-1] >= 0.099
+
+
+@pytest.mark.parametrize("label, servos, models", [
+    ("seed 0, nominal models", ml.servo_set(3, seed=0), NOMINAL),
+    ("seed 3, nominal models", ml.servo_set(3, seed=3), NOMINAL),
+    ("perturbed 1, true models", bench_control.perturbed_servos(1), true_models(bench_control.perturbed_servos(1))),
+    ("perturbed 2, true models", bench_control.perturbed_servos(2), true_models(bench_control.perturbed_servos(2))),
+])
+def test_an_honest_noisy_readout_never_trips_a_check(firmware, label, servos, models):
+    """On board (TRACK), through the host's closed loop (DRIVE) and as a schedule (PLAY), on
+    servos whose readouts have the noise, age and outliers above: every move ends without a fault,
+    over PTP moves and lines of bench_control. (A run the relay stopped because this busy machine
+    stalled the host past the watchdog is run again, at most twice, and said.)"""
+    robot = ml.robot("rrr-scara")
+    host = OnBoardLoop(calibrate=False, where="host")
+    moves = [(ml.ptp(a, b, robot=robot), LOOP) for a, b in bench_control.PTP_MOVES[:4]]
+    moves += [(ml.linear(*bench_control.LINES[0], robot=robot, resolution=10), LOOP), (moves[1][0], host)]
+    for k, (traj, loop) in enumerate(moves):
+        for attempt in range(3):
+            with SimulatedMega(start=traj.waypoints[0], servos=servos) as mega:
+                mega.seed(100 + k)
+                for j in (1, 2, 3):
+                    mega.noise(j, **HONEST)
+                backend = mega.backend(telemetry_ms=10)
+                try:
+                    loop.run(backend, traj, models=models)
+                    backend.run(ml.schedule(ml.ptp(np.round(backend.angles()), traj.waypoints[0]), 10))
+                except ml.relay.RelayError as err:
+                    if attempt < 2 and host_fell_silent(mega, err):
+                        print(f"\n{label}, move {k}: the host stalled past the watchdog; run again")
+                        continue
+                    raise
+                mega.sync()
+                faults = [text for _, text in mega.bus.host_lines() if text.startswith("FAULT")]
+                assert not faults, (label, k, faults)
+                break
+
+
+# ---- '!' within 10 ms in TRACK, at every phase of a move --------------------------------------------
+
+def test_a_stop_acts_within_10_ms_at_every_phase_of_an_on_board_move(relay):
+    """52 moves on board, each stopped by '!' at another phase (from its first tick to well after
+    its plan's time, where the tracker tops up and settles): every servo has PWM 0 within 10 ms
+    of the '!' arriving, whatever the tracker was computing (issue 19: 13.7-23.6 ms near the goal).
+    The stop is acted on inside the tracker's longer computations, and its three joints' decisions
+    go one per pass of the relay's loop."""
+    rng = random.Random(19)
+    phases = list(np.linspace(0.02, 1.9, 52))
+    rng.shuffle(phases)
+    relay.configure(SCARA)
+    latencies, when = [], []
+    for phase in phases:
+        start = np.round(relay.bus.angles()).astype(int)
+        goal = []
+        for q, (lo, hi) in zip(start, SCARA):  # every joint 20-60 deg from where it stands, inside its limits
+            delta = rng.choice((-1, 1)) * rng.uniform(20, 60)
+            goal.append(q + delta if lo + 5 <= q + delta <= hi - 5 else q - delta)
+        prog = program(start, goal)
+        for body in prog.frames():
+            relay.send(proto.encode(body))
+            assert kinds(relay.replies(0.3, until=lambda r: r.kind in ("OK", "ERR")))[-1].startswith("OK"), body
+        relay.send(proto.encode(prog.run_frame()))
+        end = time.monotonic() + phase * prog.duration
+        while time.monotonic() < end:
+            relay.send(b"?")
+            relay.replies(0.02)
+        relay.send(b"!")
+        assert "STOPPED" in kinds(relay.replies(0.5, until=lambda r: r.kind == "STOPPED"))
+        relay.replies(0.03)
+        relay.sync()
+        bang = relay.bus.host_bytes(b"!")[-1]
+        t_run = next(t for t, text in reversed(relay.bus.host_lines()) if text.startswith("OK RUN"))
+        zeros = {}
+        for t, dev, p in relay.bus.pwm_frames(with_times=True):
+            if t >= bang and p == 0:
+                zeros.setdefault(dev, t)
+        assert set(zeros) == {1, 2, 3}, (phase, zeros)
+        latencies.append(max(zeros.values()) - bang)
+        when.append((bang - t_run) / prog.duration)
+    latencies = np.array(latencies) * 1000
+    print(f"\n'!' in TRACK, {len(latencies)} stops at {min(when):.2f}..{max(when):.2f} of the plan's time: every servo "
+          f"at PWM 0 after median {np.median(latencies):.2f} ms, worst {latencies.max():.2f} ms")
+    assert len(latencies) >= 50 and min(when) < 0.1 and max(when) > 1.5
+    assert latencies.max() <= 10.0
