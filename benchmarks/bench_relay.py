@@ -20,7 +20,6 @@ Run: python benchmarks/bench_relay.py [--soak 180]
 
 from __future__ import annotations
 
-import time
 import warnings
 
 import numpy as np
@@ -46,12 +45,12 @@ def link_rate(window: int | None, seconds: float = 1.5) -> float:
     before GO, where nothing but the link limits the rate."""
     with SimulatedMega() as mega:
         backend = mega.backend(telemetry_ms=0)
-        backend._window = window
+        backend.window_bytes = window
         rows = [(1, [0, 0, 0])] * int(seconds * 1000)
         backend.stop()
         backend.reset(None)
         try:
-            backend._play(rows, True, time.monotonic() + 30, 30)  # the streaming half of run()
+            backend.play_setpoints(rows, timeout=30)  # the streaming half of run()
         except ml.relay.RelayError:
             pass  # an underrun: the host could not keep up with 1 ms setpoints, as expected
         oks = [t for t, text in mega.bus.host_lines() if text.startswith("OK SP")]
@@ -93,7 +92,7 @@ def soak(seconds: float, slot_ms: int = 10) -> None:
         backend.reset(None)
         fault = "-"
         try:
-            backend._play(rows, True, time.monotonic() + seconds * 2 + 10, seconds * 2 + 10)
+            backend.play_setpoints(rows, timeout=seconds * 2 + 10)
         except ml.relay.RelayError as err:
             fault = str(err.reply) if err.reply is not None else str(err)[:60]
         lines = [text for _, text in mega.bus.host_lines() if text.startswith(("FAULT", "WARN"))]

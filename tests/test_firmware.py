@@ -28,11 +28,19 @@ ROOT = Path(__file__).resolve().parents[1]
 SCARA_LIMITS = ((-100, 100), (-100, 100), (-180, 180))
 
 
+@pytest.fixture(scope="module")
+def booted(firmware):
+    """One booted Mega for the module's tests that need no servo set of their own: each starts it
+    afresh (no fault injected, servos at 0, '!', the log emptied; its HELLO does the rest)."""
+    mega = SimulatedMega()
+    yield mega
+    mega.close()
+
+
 @pytest.fixture
-def relay(firmware):
-    r = SimulatedMega()
-    yield r
-    r.close()
+def relay(booted):
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
+    return booted
 
 
 def kinds(replies):
@@ -256,19 +264,18 @@ def test_closing_the_host_port_with_1_s_buffered_stops_within_150_ms(relay):
 
 
 @pytest.mark.parametrize("pwm", [60, 120, 255])
-def test_a_setpoint_toward_a_limit_never_passes_it_by_more_than_3_deg(firmware, pwm):
+def test_a_setpoint_toward_a_limit_never_passes_it_by_more_than_3_deg(relay, pwm):
     """Joint 1 driven toward +100° at full PWM for 2 s: the relay's prediction (angle, speed,
     braking distance) stops every servo before the limit, and FAULT LIMIT 1 says why.
     (Protocol 1 checked limits after the fact: 117°, 141°, 140° at PWM 60, 120, 255.)"""
-    with SimulatedMega() as relay:
-        relay.configure(SCARA_LIMITS)
-        replies = stream(relay, [(1000, pwm, 0, 0)] * 2, end=False, go_after=2, keep_alive=2.0)
-        replies += relay.replies(0.3)
-        q = relay.bus.recording().q
-        print(f"\nPWM {pwm} toward +100°: joint 1 peaked at {q[:, 0].max():.1f}°")
-        assert q[:, 0].max() <= 100 + 3, q[:, 0].max()
-        assert "FAULT LIMIT 1" in kinds(replies)
-        assert [p for _, p in relay.bus.pwm_frames()[-3:]] == [0, 0, 0]
+    relay.configure(SCARA_LIMITS)
+    replies = stream(relay, [(1000, pwm, 0, 0)] * 2, end=False, go_after=2, keep_alive=2.0)
+    replies += relay.replies(0.3)
+    q = relay.bus.recording().q
+    print(f"\nPWM {pwm} toward +100°: joint 1 peaked at {q[:, 0].max():.1f}°")
+    assert q[:, 0].max() <= 100 + 3, q[:, 0].max()
+    assert "FAULT LIMIT 1" in kinds(replies)
+    assert [p for _, p in relay.bus.pwm_frames()[-3:]] == [0, 0, 0]
 
 
 def test_frames_with_nul_or_other_bytes_get_err_parse(relay):
@@ -349,17 +356,18 @@ def test_move_to_beyond_a_limit_is_said_at_once(relay):
     assert not relay.bus.moves(), "nothing may move"
 
 
-def test_the_palletisers_rule_is_sent_and_enforced(firmware):
-    with SimulatedMega(robot="palletiser", start=(0, 75, -25)) as relay:
-        backend = relay.backend()
-        relay.sync()
-        lines = [text for _, text in relay.bus.host_lines()]
-        assert any(t.startswith("OK LIM 2 0 115") for t in lines) and any(t.startswith("OK SUM 2 3 -45 70") for t in lines)
-        with pytest.raises(ml.relay.RelayError, match="joint 3's target is outside"):
-            backend.move_to([0, 100, 20])  # each joint inside its limits, but 90 - q2 - q3 = -30 breaks the rule
-        backend.move_to([10, 80, -30], 20)
-        backend.wait(1.5)
-        np.testing.assert_allclose(backend.angles(), [10, 80, -30], atol=1.5)
+def test_the_palletisers_rule_is_sent_and_enforced(booted):
+    booted.reset(start=(0, 75, -25), robot="palletiser")
+    relay = booted
+    backend = relay.backend()
+    relay.sync()
+    lines = [text for _, text in relay.bus.host_lines()]
+    assert any(t.startswith("OK LIM 2 0 115") for t in lines) and any(t.startswith("OK SUM 2 3 -45 70") for t in lines)
+    with pytest.raises(ml.relay.RelayError, match="joint 3's target is outside"):
+        backend.move_to([0, 100, 20])  # each joint inside its limits, but 90 - q2 - q3 = -30 breaks the rule
+    backend.move_to([10, 80, -30], 20)
+    backend.wait(1.5)
+    np.testing.assert_allclose(backend.angles(), [10, 80, -30], atol=1.5)
 
 
 def test_reconnecting_while_the_relay_plays_stops_it_and_says_so(relay):
@@ -373,25 +381,26 @@ def test_reconnecting_while_the_relay_plays_stops_it_and_says_so(relay):
     assert relay.backend().joints == 3  # and the next connection works
 
 
-def test_a_servo_lost_during_run_raises_with_the_recording(firmware):
+def test_a_servo_lost_during_run_raises_with_the_recording(relay):
     sched = ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 20)
-    with SimulatedMega() as relay:
-        backend = relay.backend()
-        relay.silence(2, relay.bus.now() + 0.4)
-        with pytest.raises(ml.relay.RelayError, match="FAULT SERVO 2: servo 2 stopped answering") as err:
-            backend.run(sched)
-        assert err.value.code is proto.Code.FAULT_SERVO
-        assert err.value.recording is not None and len(err.value.recording.t) > 5
-        relay.sync()
-        assert [p for _, p in relay.bus.pwm_frames()[-3:]] == [0, 0, 0]
+    backend = relay.backend()
+    relay.silence(2, relay.bus.now() + 0.4)
+    with pytest.raises(ml.relay.RelayError, match="FAULT SERVO 2: servo 2 stopped answering") as err:
+        backend.run(sched)
+    assert err.value.code is proto.Code.FAULT_SERVO
+    assert err.value.recording is not None and len(err.value.recording.t) > 5
+    relay.sync()
+    assert [p for _, p in relay.bus.pwm_frames()[-3:]] == [0, 0, 0]
 
 
 def test_a_held_pwm_holds_while_the_host_waits_and_stops_when_it_goes_quiet(relay):
     backend = relay.backend()
     backend.send([10, 0, 0])
+    t_start = next(t for t, text in reversed(relay.bus.host_lines()) if text.startswith("OK PWM"))
     backend.wait(1.0)
-    q = relay.bus.angles()[0]
-    assert q > 20, "the PWM held for the whole wait (the relay's watchdog was fed)"
+    q, t_end = relay.bus.angles()[0], relay.bus.now()
+    assert not any(p == 0 for t, dev, p in relay.bus.pwm_frames(with_times=True) if t > t_start and dev == 1)
+    assert q > 30 * (t_end - t_start - 0.1), "the PWM held for the whole wait (the relay's watchdog was fed)"
     time.sleep(0.5)  # the program goes quiet
     with pytest.raises(ml.relay.RelayError, match="FAULT TIMEOUT: the host sent nothing"):
         backend.wait(0.1)
@@ -402,7 +411,7 @@ def test_a_held_pwm_holds_while_the_host_waits_and_stops_when_it_goes_quiet(rela
     assert "closed" in repr(backend)
 
 
-def test_min_velocity_stepping_runs_against_the_relay(firmware):
+def test_min_velocity_stepping_runs_against_the_relay(booted):
     """The paper's stepping line needs angle feedback: here it reads the servos through the
     firmware (READ) and commands them through it, and the real servos end on the line's end."""
     import warnings
@@ -412,18 +421,19 @@ def test_min_velocity_stepping_runs_against_the_relay(firmware):
     goal = start + [0.0, 40.0, 0.0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ml.SmallMoveWarning)
-        with SimulatedMega(start=robot.ik(start)) as mega:
-            rec = ml.linear_stepping(mega.backend(), start, goal, resolution=5)
-            truth = mega.bus.recording()
+        booted.reset(start=robot.ik(start))
+        rec = ml.linear_stepping(booted.backend(), start, goal, resolution=5)
+        truth = booted.bus.recording()
     assert rec.metrics()["stops"] > 3
     assert np.linalg.norm(robot.fk(truth.q[-1])[:2] - goal[:2]) < 3.0
 
 
-def test_a_plan_that_does_not_start_where_the_robot_stands_is_refused(firmware):
-    with SimulatedMega(start=(30.0, 0.0, 0.0)) as mega:
-        with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[30, 0, 0\]° but the plan starts at \[0.0, 0.0, 0.0\]°"):
-            mega.backend().run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10))
-        assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
+def test_a_plan_that_does_not_start_where_the_robot_stands_is_refused(booted):
+    booted.reset(start=(30.0, 0.0, 0.0))
+    mega = booted
+    with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[30, 0, 0\]° but the plan starts at \[0.0, 0.0, 0.0\]°"):
+        mega.backend().run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10))
+    assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
 
 
 # ---- fuzzing -----------------------------------------------------------------------------------

@@ -34,7 +34,7 @@ def booted(firmware):
 
 @pytest.fixture
 def relay(booted):
-    booted.reset(start=(0, 0, 0))
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
     return booted
 
 
@@ -384,3 +384,25 @@ def test_a_stop_acts_within_10_ms_at_every_phase_of_an_on_board_move(relay):
           f"at PWM 0 after median {np.median(latencies):.2f} ms, worst {latencies.max():.2f} ms")
     assert len(latencies) >= 50 and min(when) < 0.1 and max(when) > 1.5
     assert latencies.max() <= 10.0
+
+
+# ---- a noisy bus: corrupted replies, lost frames ---------------------------------------------------
+
+@pytest.mark.parametrize("fault, fraction", [("corrupt", 0.01), ("lose", 0.01), ("corrupt", 0.1), ("lose", 0.1)])
+def test_corrupted_replies_and_lost_frames_on_the_bus(relay, fault, fraction):
+    """Replies with a byte garbled, or frames lost on the bus: the relay checks every reply's
+    checksum and asks again at once. At 1 % the move ends DONE at its goal; at 10 % two misses in a
+    row now and then make a servo lost (FAULT SERVO, every servo stopped) — never a motion beyond a
+    limit, never a garbled angle taken."""
+    relay.seed(7)
+    getattr(relay, fault)(fraction)
+    goal = [50, -35, 60]
+    replies, t_run = run_program(relay, program([0, 0, 0], goal))
+    end, t_end, stopped, peak, low = outcome(relay, t_run)
+    print(f"\n{fault} {fraction:.0%}: {end}, final {np.round(relay.bus.angles(), 2)}")
+    assert end is not None and past_limit(peak, low) <= 3.0
+    if fraction <= 0.01:
+        assert end == "DONE"
+        np.testing.assert_allclose(relay.bus.angles(), goal, atol=0.5)
+    else:
+        assert end == "DONE" or end.startswith("FAULT SERVO"), end

@@ -159,12 +159,19 @@ def _kinds(replies):
     return [str(r) for r in replies]
 
 
-@pytest.fixture
-def mega(firmware):
+@pytest.fixture(scope="module")
+def booted(firmware):
+    """One booted Mega for the protocol tests below; each starts it afresh (SimulatedMega.reset)."""
     m = SimulatedMega()
-    m.configure()
     yield m
     m.close()
+
+
+@pytest.fixture
+def mega(booted):
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
+    booted.configure()
+    return booted
 
 
 def _upload(mega, frames):
@@ -237,44 +244,47 @@ def test_a_pwm_sent_before_a_stop_is_refused_after_it(mega):
     assert _kinds(mega.command("PWM 1 20 0 0")) == ["OK PWM"]
 
 
-def test_a_pwm_refused_for_a_latched_fault_reports_the_fault(firmware):
+def test_a_pwm_refused_for_a_latched_fault_reports_the_fault(booted):
     """A PWM sent while driving goes out without waiting for its reply; if the relay has latched
     a fault meanwhile it answers ERR BUSY FAULT, and the next call names the fault itself."""
-    with SimulatedMega() as mega:
-        backend = mega.backend()
-        backend.send([10, 0, 0])
-        time.sleep(0.3)  # the host goes quiet: FAULT TIMEOUT
-        backend.send([12, 0, 0])  # in flight when the fault's report arrives
-        with pytest.raises(ml.relay.RelayError, match="^FAULT TIMEOUT: the host sent nothing"):
-            backend.wait(0.2)
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
+    mega = booted
+    backend = mega.backend()
+    backend.send([10, 0, 0])
+    time.sleep(0.3)  # the host goes quiet: FAULT TIMEOUT
+    backend.send([12, 0, 0])  # in flight when the fault's report arrives
+    with pytest.raises(ml.relay.RelayError, match="^FAULT TIMEOUT: the host sent nothing"):
+        backend.wait(0.2)
 
 
-def test_an_old_host_is_told_to_upload_this_firmware(firmware, monkeypatch):
+def test_an_old_host_is_told_to_upload_this_firmware(booted, monkeypatch):
     """A host of protocol 3 (the check it has always made, with its version) refuses a relay of
     protocol 4 with a sentence that says what to do."""
     monkeypatch.setattr(proto, "VERSION", 3)
-    with SimulatedMega() as mega:
-        with pytest.raises(ml.relay.RelayError, match=r"protocol 4; this morolab speaks 'morolab-relay' protocol 3: upload the relay firmware"):
-            mega.backend()
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
+    mega = booted
+    with pytest.raises(ml.relay.RelayError, match=r"protocol 4; this morolab speaks 'morolab-relay' protocol 3: upload the relay firmware"):
+        mega.backend()
 
 
-def test_a_silent_host_stops_an_on_board_move(firmware):
+def test_a_silent_host_stops_an_on_board_move(booted):
     """On board, the loop does not need the host; the watchdog still does: a host that goes
     quiet for 100 ms during RUN gets every servo stopped."""
     plan = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [60, -40, 30]), [ob.MotorModel.nominal()] * 3)
-    with SimulatedMega() as mega:
-        mega.configure()
-        _upload(mega, plan.frames())
-        assert _kinds(mega.command("RUN " + " ".join(map(str, plan.mono_ms)))) == ["OK RUN"]
-        replies = _kinds(mega.replies(0.5, until=lambda r: r.kind == "FAULT"))
-        assert "FAULT TIMEOUT" in replies
-        mega.sync()
-        lines = mega.bus.host_lines()
-        t_fault = next(t for t, text in lines if text.startswith("FAULT TIMEOUT"))
-        t_run = next(t for t, text in lines if text.startswith("OK RUN"))
-        assert 0.09 < t_fault - t_run < 0.13
-        zeros = {dev for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_fault - 0.001 and p == 0}
-        assert zeros == {1, 2, 3}
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
+    mega = booted
+    mega.configure()
+    _upload(mega, plan.frames())
+    assert _kinds(mega.command("RUN " + " ".join(map(str, plan.mono_ms)))) == ["OK RUN"]
+    replies = _kinds(mega.replies(0.5, until=lambda r: r.kind == "FAULT"))
+    assert "FAULT TIMEOUT" in replies
+    mega.sync()
+    lines = mega.bus.host_lines()
+    t_fault = next(t for t, text in lines if text.startswith("FAULT TIMEOUT"))
+    t_run = next(t for t, text in lines if text.startswith("OK RUN"))
+    assert 0.09 < t_fault - t_run < 0.13
+    zeros = {dev for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_fault - 0.001 and p == 0}
+    assert zeros == {1, 2, 3}
 
 
 # ---- the real firmware tracking in simavr -------------------------------------------------------
@@ -345,19 +355,20 @@ def test_bad_input_is_refused_with_a_reason():
         OnBoardLoop().plot()
 
 
-def test_the_relay_refuses_a_plan_it_cannot_take(firmware):
+def test_the_relay_refuses_a_plan_it_cannot_take(booted):
     loop = OnBoardLoop(calibrate=False)
     many = ml.continuous_ptp([[0, 0, 0]] + [[5 * (i % 2) + 10, 0, 0] for i in range(45)], profile="cubic")
-    with SimulatedMega() as mega:
-        relay = mega.backend()
-        with pytest.raises(ml.InvalidInputError, match="the program has 45 segments; the relay holds 40 per move"):
-            relay.track(loop.program(many, [ob.MotorModel.nominal()] * 3))
-        other = ob.MotorModel(slope=3.0)
-        with pytest.raises(ml.InvalidInputError, match="tracker uses the paper's eq 17"):
-            relay.track(loop.program(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))
-        with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[0, 0, 0\]° but the plan starts at \[30.0, 0.0, 0.0\]°"):
-            relay.track(loop.program(ml.ptp([30, 0, 0], [40, 0, 0]), [ob.MotorModel.nominal()] * 3), start=[30, 0, 0])
-        assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
+    mega = booted
+    relay = mega.backend()
+    with pytest.raises(ml.InvalidInputError, match="the program has 45 segments; the relay holds 40 per move"):
+        relay.track(loop.program(many, [ob.MotorModel.nominal()] * 3))
+    other = ob.MotorModel(slope=3.0)
+    with pytest.raises(ml.InvalidInputError, match="tracker uses the paper's eq 17"):
+        relay.track(loop.program(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))
+    with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[0, 0, 0\]° but the plan starts at \[30.0, 0.0, 0.0\]°"):
+        relay.track(loop.program(ml.ptp([30, 0, 0], [40, 0, 0]), [ob.MotorModel.nominal()] * 3), start=[30, 0, 0])
+    assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
 
 
 def test_the_plan_and_the_trace_plot():

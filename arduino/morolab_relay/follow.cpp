@@ -1,4 +1,8 @@
 // follow.cpp: see follow.h.
+//
+// This runs every millisecond beside the tracker and the limit checks, so it divides nothing: a
+// reckoning is kept as whole degrees and a remainder (angle units, within half a degree), moved on
+// by its speed each millisecond.
 
 #include "follow.h"
 
@@ -9,24 +13,30 @@
 
 static const int32_t kUnit = kAngleUnit;   // angle units per degree (1e-6 degree)
 static const int32_t kBandUnits = (int32_t)RELAY_FOLLOW_BAND_MDEG * 1000;
-static const int32_t kReachUnits = (int32_t)RELAY_READ_MAX * kAngleUnit;
+
+// An angle as whole degrees and a remainder in angle units, |rest| <= kUnit / 2.
+struct Reckoned {
+  int32_t deg, rest;
+};
 
 struct Reckoning {
-  int32_t s;              // the dead reckoning, angle units
+  Reckoned s;             // the dead reckoning
   int32_t v;              // the model's speed in its last millisecond, speed units
   int32_t reading;        // the last reading looked at, whole degrees
   uint32_t stamp;         // and when it was read (millis())
   uint32_t over_since;    // the first reading of a disagreement still going on
   bool over;
-  // PLAY and DRIVE: the PWM whose slowest motor's speed the dead reckoning takes (0: none), and a
-  // higher one it takes once that has held RELAY_FOLLOW_SURE_MS
-  int16_t sure_pwm, pending_pwm;
-  uint32_t pending_since;
-  // For the limit checks, the fast reckoning: anchored with s, carried on at the faster of the
-  // model's speed and the speed the PWM in force gives by the eq 17 line (+5 %), so that a readout
-  // that sticks cannot hide a joint running on toward its limit
-  int32_t fast, fast_v;
   bool apart;             // the last reading disagreed with the dead reckoning (fault or not)
+  // PLAY and DRIVE: the PWM whose slowest motor's speed (sure_v) the dead reckoning takes (0: none),
+  // and a higher one it takes once that has held RELAY_FOLLOW_SURE_MS
+  int16_t sure_pwm, pending_pwm;
+  int32_t sure_v;
+  uint32_t pending_since;
+  // For the limit checks, the fast reckoning: anchored with s, carried on at the fastest speed the
+  // joint may have (see fast_speed), so that a readout that sticks cannot hide a joint running on
+  // toward its limit
+  Reckoned fast;
+  int32_t fast_v;
 };
 
 static Reckoning joints[RELAY_SERVO_COUNT];
@@ -36,7 +46,32 @@ static uint32_t carried_ms;         // the dead reckoning is carried up to this 
 static uint8_t jumps, follows;      // servos to report
 
 static int32_t abs32(int32_t x) { return x < 0 ? -x : x; }
-static int32_t clamp_reach(int32_t x) { return x > kReachUnits ? kReachUnits : (x < -kReachUnits ? -kReachUnits : x); }
+// Speed units (0.001 deg/s) in deg/s, without a division: x 1049 / 2^20 is / 1000 within 0.05 %.
+static int32_t dps(int32_t speed) { return (speed * 1049L) >> 20; }
+static bool same_way(int32_t a, int32_t b) { return (a > 0 && b > 0) || (a < 0 && b < 0); }
+
+// a moved on by units (at most a few degrees' worth), kept within the readings' reach.
+static void move_on(Reckoned *a, int32_t units) {
+  a->rest += units;
+  while (a->rest > kUnit / 2) {
+    a->rest -= kUnit;
+    a->deg++;
+  }
+  while (a->rest < -kUnit / 2) {
+    a->rest += kUnit;
+    a->deg--;
+  }
+  if (a->deg > RELAY_READ_MAX || a->deg < -RELAY_READ_MAX) {
+    a->deg = a->deg > 0 ? RELAY_READ_MAX : -RELAY_READ_MAX;
+    a->rest = 0;
+  }
+}
+
+static void anchor(Reckoned *a, int32_t degrees, int32_t units) {
+  a->deg = degrees;
+  a->rest = 0;
+  move_on(a, units);
+}
 
 // ---- the plausibility gate (every reading, every state) ----------------------------------------
 
@@ -45,8 +80,7 @@ static bool plausible(uint8_t servo, int32_t angle) {
   uint32_t dt = millis() - servo_bus_angle_stamp(servo);
   if (dt > 60000UL) return true;   // a minute apart: anything may have happened (and no sum can overflow)
   int32_t jump = abs32(angle - servo_bus_angle(servo));   // both within RELAY_READ_MAX: no overflow
-  int32_t allowed_mdeg = RELAY_JUMP_BAND_MDEG + (int32_t)RELAY_JUMP_DPS * (int32_t)(dt + RELAY_JUMP_AGE_MS);
-  if (jump <= allowed_mdeg / 1000) return true;
+  if (jump * 1000 <= RELAY_JUMP_BAND_MDEG + (int32_t)RELAY_JUMP_DPS * (int32_t)(dt + RELAY_JUMP_AGE_MS)) return true;
   jumps |= 1 << servo;
   return false;
 }
@@ -65,7 +99,10 @@ static int32_t sure_speed(int16_t pwm) {
   return pwm < 0 ? -v : v;
 }
 
-static bool same_way(int32_t a, int32_t b) { return (a > 0 && b > 0) || (a < 0 && b < 0); }
+static void take_sure(Reckoning *r, int16_t pwm) {
+  r->sure_pwm = pwm;
+  r->sure_v = sure_speed(pwm);
+}
 
 // A new PWM for servo j: a lower one in the same direction is the slowest motor's at once, a higher
 // one once it has held; another direction (or a PWM too low to be sure of) ends the sure motion.
@@ -73,11 +110,11 @@ static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
   Reckoning *r = &joints[servo];
   bool sure = sure_speed(pwm) != 0;
   if (!sure || !same_way(pwm, r->sure_pwm)) {
-    r->sure_pwm = 0;
+    take_sure(r, 0);
     r->pending_pwm = sure ? pwm : 0;
     r->pending_since = at;
   } else if (abs32(pwm) <= abs32(r->sure_pwm)) {
-    r->sure_pwm = pwm;
+    take_sure(r, pwm);
     r->pending_pwm = 0;
   } else if (r->pending_pwm == 0 || !same_way(pwm, r->pending_pwm) || abs32(pwm) < abs32(r->pending_pwm)) {
     r->pending_pwm = pwm;
@@ -104,10 +141,11 @@ static void start(uint32_t now) {
     Reckoning *r = &joints[j];
     r->reading = servo_bus_angle(j);
     r->stamp = servo_bus_angle_stamp(j);
-    r->s = r->fast = r->reading * kUnit;
+    anchor(&r->s, r->reading, 0);
+    anchor(&r->fast, r->reading, 0);
     r->v = r->fast_v = 0;
     r->over = r->apart = false;
-    r->sure_pwm = 0;
+    take_sure(r, 0);
     r->pending_pwm = sure_speed(servo_bus_pwm(j)) ? servo_bus_pwm(j) : 0;
     r->pending_since = now;
   }
@@ -134,9 +172,9 @@ static void carry(const int32_t *speeds) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     Reckoning *r = &joints[j];
     r->v = speeds[j];
-    r->s = clamp_reach(r->s + speeds[j]);
+    move_on(&r->s, speeds[j]);
     r->fast_v = fast_speed(r, servo_bus_pwm(j), speeds[j]);
-    r->fast = clamp_reach(r->fast + r->fast_v);
+    move_on(&r->fast, r->fast_v);
   }
   carried_ms++;
 }
@@ -152,10 +190,10 @@ static void carry_slowest(uint32_t now) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       Reckoning *r = &joints[j];
       if (r->pending_pwm && (uint32_t)(carried_ms - r->pending_since) >= RELAY_FOLLOW_SURE_MS) {
-        r->sure_pwm = r->pending_pwm;
+        take_sure(r, r->pending_pwm);
         r->pending_pwm = 0;
       }
-      speeds[j] = sure_speed(r->sure_pwm);
+      speeds[j] = r->sure_v;
     }
     carry(speeds);
   }
@@ -168,9 +206,9 @@ static void check(uint8_t j) {
   uint32_t stamp = servo_bus_angle_stamp(j);
   if (stamp == r->stamp || !servo_bus_angle_known(j)) return;
   int32_t reading = servo_bus_angle(j);
-  int32_t late = (int32_t)(carried_ms - stamp);                   // ms the dead reckoning is past the reading
-  int64_t s_then = (int64_t)r->s - (int64_t)r->v * late;          // the dead reckoning when it was read
-  int64_t error = (int64_t)reading * kUnit - s_then;              // (64 bits: both may lie near the reach)
+  int32_t late = (int32_t)(carried_ms - stamp);   // ms the dead reckoning is past the reading
+  // the reading against the dead reckoning when it was read (64 bits: both may lie near the reach)
+  int64_t error = (int64_t)(reading - r->s.deg) * kUnit - r->s.rest + (int64_t)r->v * late;
   // the speed the joint may have: its model's, or what the PWM in force gives by the eq 17 line
   int32_t by_pwm = (int32_t)limits_pwm_speed(servo_bus_pwm(j)) * 1000;
   int32_t speed = abs32(r->v) > abs32(by_pwm) ? abs32(r->v) : abs32(by_pwm);
@@ -189,9 +227,9 @@ static void check(uint8_t j) {
     }
   } else {
     r->over = false;
-    if (reading != r->reading) {
-      r->s = clamp_reach(reading * kUnit + r->v * late);
-      r->fast = clamp_reach(reading * kUnit + r->fast_v * late);
+    if (reading != r->reading) {   // a reading that changed and agrees: both reckonings start from it
+      anchor(&r->s, reading, r->v * late);
+      anchor(&r->fast, reading, r->fast_v * late);
     }
   }
   r->reading = reading;
@@ -207,15 +245,13 @@ void follow_poll(uint32_t now) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) check(j);
 }
 
-static int32_t whole_degrees(int32_t units) { return (units + (units >= 0 ? kUnit / 2 : -kUnit / 2)) / kUnit; }
-
 bool follow_estimate(uint8_t j, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up) {
   if (!active) return false;
   const Reckoning *r = &joints[j];
-  int32_t s = whole_degrees(r->s), f = whole_degrees(r->fast);
+  int32_t s = r->s.deg, f = r->fast.deg;
   *low = s < f ? s : f;
   *high = s > f ? s : f;
-  int32_t v = r->v / 1000, fv = r->fast_v / 1000;
+  int32_t v = dps(r->v), fv = dps(r->fast_v);
   *v_down = v < fv ? v : fv;
   *v_up = v > fv ? v : fv;
   return true;

@@ -176,7 +176,7 @@ void track_joint_observe(TrackJoint *j, int32_t readout, int32_t age_ms) {
   }
   j->lo = lo;
   j->hi = hi;
-  j->x = (lo + hi) >> 1;
+  j->x = lo + ((hi - lo) >> 1);   // (lo + hi) >> 1, which could overflow near the readings' reach
 }
 
 // ---- the plan -------------------------------------------------------------------------------

@@ -43,6 +43,7 @@ static int16_t change_pwm[RELAY_SERVO_COUNT][kChanges];
 static uint8_t change_count[RELAY_SERVO_COUNT];
 
 static const uint8_t kAll = (uint8_t)((1u << RELAY_SERVO_COUNT) - 1);
+static const uint32_t kMaxAgeMs = 5 * RELAY_TRACK_PERIOD_MS;   // the oldest reading's age the estimate takes
 
 // The oldest change of a servo's queue goes into its model now, and off the queue.
 static void apply_oldest_change(uint8_t servo) {
@@ -261,8 +262,10 @@ static void tick_begin(uint32_t t) {
   tick_t = t;
   uint32_t now_ms = millis();
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    // (a reading is at most a few ms old here, or its servo is lost; the cap keeps the estimate's
+    // arithmetic within 32 bits at the readings' reach)
     uint32_t age = now_ms - servo_bus_angle_stamp(j);
-    track_joint_observe(&core.joints[j], servo_bus_angle(j), (int32_t)(age > 1000 ? 1000 : age));
+    track_joint_observe(&core.joints[j], servo_bus_angle(j), (int32_t)(age > kMaxAgeMs ? kMaxAgeMs : age));
   }
   if (track_core_finished(&core)) return finish();
   if (t > timeout_ms()) return late();

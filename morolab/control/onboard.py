@@ -325,7 +325,7 @@ class TrackJoint:
             else:
                 lo, hi = max(low, high - reach), high
         self.lo, self.hi = lo, hi
-        self.xu = (lo + hi) >> 1
+        self.xu = lo + ((hi - lo) >> 1)  # as the firmware, whose (lo + hi) could overflow 32 bits
 
 
 @dataclass(frozen=True)

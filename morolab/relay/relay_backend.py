@@ -304,8 +304,17 @@ class RelayBackend(Backend):
         self.stop()
         self._check_start(schedule.start)
         self.reset(schedule.start)
-        rows = streaming.setpoint_rows(schedule)
-        limit = (schedule.duration + 3.0) if timeout is None else float(timeout)
+        self.play_setpoints(streaming.setpoint_rows(schedule), final_stop=final_stop,
+                            timeout=(schedule.duration + 3.0) if timeout is None else float(timeout))
+        self.wait(settle)
+        return self.recording(goal=schedule.goal, mode="schedule on the relay")
+
+    def play_setpoints(self, rows, *, final_stop: bool = True, timeout: float = 10.0) -> None:
+        """Stream setpoint ``rows`` ((ms, PWMs), each ms within 1..1000) into the relay's buffer,
+        GO once 200 ms are buffered, END unless ``final_stop`` is False, and wait for DONE (at
+        most ``timeout`` s): what :meth:`run` does with a schedule's slots. Raises RelayError as
+        :meth:`run` does."""
+        limit = float(timeout)
         deadline = time.monotonic() + limit
         self.link.done = False
         frames = streaming.schedule_frames(rows, self._seq, final_stop)
@@ -322,8 +331,6 @@ class RelayBackend(Backend):
             streaming.stream(self.link, frames, self._window(), deadline, limit, "run", on_reply)
             self._wait_done(deadline, limit, "run", "the start")
         self.link.raise_fault("run")
-        self.wait(settle)
-        return self.recording(goal=schedule.goal, mode="schedule on the relay")
 
     def _window(self) -> int:
         return self.window_bytes if self.window_bytes is not None else max(64, self.rx_buffer)
@@ -351,13 +358,13 @@ class RelayBackend(Backend):
         deadline = time.monotonic() + limit
         for body in setup:
             self.link.command(body, body.split()[0])
-        streaming.stream(self.link, first, self._window(), deadline, limit, "track", taking="plan")
+        free = streaming.stream(self.link, first, self._window(), deadline, limit, "track", taking="plan")
         self.link.done = False
         with _NoCollection():
             self.link.command(program.run_frame(), "RUN")
             self.link.t_go = time.monotonic() - self.link.t0
             self._commands.append((self.now(), [0] * self.joints))
-            streaming.stream(self.link, rest, self._window(), deadline, limit, "track", taking="plan")
+            streaming.stream(self.link, rest, self._window(), deadline, limit, "track", taking="plan", free=free)
             self._wait_done(deadline, limit, "track", "RUN")
         self.wait(settle)
         extra = {"line": line} if line is not None else {}

@@ -313,6 +313,8 @@ class SimulatedMega:
         makes the relay forget its limits, plan and faults as a fresh boot would."""
         if robot is not None:
             self.robot = robot
+        if not self.host.is_open:  # a test that closed its backend closed the port with it
+            self.host.open()
         self._control("clear")
         if start is not None:
             for j, q in enumerate(np.asarray(start, dtype=float).reshape(-1), start=1):

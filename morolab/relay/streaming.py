@@ -80,14 +80,15 @@ def segment_groups(bodies: list[str]) -> list[list[tuple[str, bytes, int]]]:
 
 
 def stream(link: RelayLink, frames, window_size: int, deadline: float, limit: float, during: str,
-           on_reply=None, taking: str = "schedule") -> None:
+           on_reply=None, taking: str = "schedule", free: int | None = None) -> int | None:
     """Send ``frames`` (what, frame, slots) with a window of frames in flight: no more bytes than
     ``window_size`` unanswered, and no frame that takes a slot while the relay's last ``free``
-    (its answer to SP or SEG, or its status) has none left. ``on_reply(what, reply)`` sees each
-    OK. An ERR stops every servo and raises; so does ``deadline`` (after ``limit`` s), saying the
-    relay did not take ``taking``; ``during`` names the call in a fault's message."""
+    (its answer to SP or SEG, or its status; ``free`` if known before) has none left.
+    ``on_reply(what, reply)`` sees each OK. An ERR stops every servo and raises; so does
+    ``deadline`` (after ``limit`` s), saying the relay did not take ``taking``; ``during`` names
+    the call in a fault's message. Returns the relay's last ``free``."""
     window = Window(window_size)
-    state = {"free": None, "slots": 0}  # the relay's free room, slots taken by frames in flight
+    state = {"free": free, "slots": 0}  # the relay's free room, slots taken by frames in flight
     sent = 0
     while sent < len(frames) or len(window):
         link.raise_fault(during)
@@ -111,6 +112,7 @@ def stream(link: RelayLink, frames, window_size: int, deadline: float, limit: fl
         if state["free"] is not None and state["free"] <= 0 and status is not None and state["slots"] == 0:
             state["free"] = status.free
             link.status = None
+    return state["free"]
 
 
 def _may_send(item, window: Window, state: dict) -> bool:

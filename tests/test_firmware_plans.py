@@ -1,0 +1,113 @@
+"""Every plan the simulator plays also plays on the relay (the real firmware in simavr): a schedule
+whose slots are longer than a setpoint holds, and an on-board program of 200 segments, which the
+relay cannot hold at once and the host refills while it tracks.
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import morolab as ml
+from morolab.control import onboard as ob
+from morolab.control.onboard_loop import HostTracker, OnBoardLoop
+from morolab.relay import protocol as proto
+from morolab.relay.simavr import SimulatedMega
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import bench_onboard  # noqa: E402
+
+
+# ---- schedules ---------------------------------------------------------------------------------
+
+#: A 3.3 s move (t1,max of its shortest joint at v_min), and a continuous one through a via point.
+SLOW = ml.ptp([0, 0, 0], [91, -100, 95])
+VIA = ml.continuous_ptp([[0, 0, 0], [40, -30, 50], [70, 20, 90]])
+
+
+@pytest.mark.parametrize("trajectory, slots", [(SLOW, 3), (SLOW, 1), (SLOW, 2), (SLOW, 10), (VIA, 2), (VIA, 10)])
+def test_every_schedule_the_simulator_plays_also_plays_on_the_relay(firmware, trajectory, slots):
+    """The same schedule on the simulator and on the relay, on servos with the same parameters:
+    a slot longer than a setpoint holds (1 s: a 3.3 s move in 3 slots) goes out as several
+    setpoints of its PWMs, and both end within 2 deg (issue 19: ERR RANGE on the relay)."""
+    schedule = ml.schedule(trajectory, slots)
+    sim = ml.SimBackend("rrr-scara")
+    expected = sim.run(schedule, settle=0.4)
+    with SimulatedMega(servos=sim.servos) as mega:
+        mega.backend().run(schedule, settle=0.4)
+        truth = mega.bus.recording()
+        played = [text for t, text in mega.bus.host_lines() if text.startswith("DONE")]
+    print(f"\n{slots} slots of {trajectory.duration:.2f} s: relay {np.round(truth.q[-1], 1)}, simulator {np.round(expected.q[-1], 1)}")
+    assert played, "the relay played the whole schedule"
+    np.testing.assert_allclose(truth.q[-1], expected.q[-1], atol=2.0)
+
+
+def test_a_slow_schedule_goes_out_as_setpoints_of_at_most_a_second():
+    from morolab.relay import streaming
+
+    schedule = ml.schedule(SLOW, 3)
+    assert SLOW.duration > 3.2 and np.diff(np.append(schedule.t, schedule.duration)).max() > 1.0
+    rows = streaming.setpoint_rows(schedule)
+    assert max(ms for ms, _ in rows) <= streaming.MAX_SETPOINT_MS
+    assert sum(ms for ms, _ in rows) == round(schedule.duration * 1000)
+    assert len(rows) == 6  # each of the 3 slots of about 1.1 s as two setpoints
+
+
+# ---- 200 segments on board, refilled while the relay tracks ------------------------------------------
+
+def recut(program: ob.BoardProgram, segments: int) -> ob.BoardProgram:
+    """The same plan as ``segments`` cubic segments of equal length (Hermite between the plan's
+    angles and velocities at their ends), in whole millidegrees: a long program for the relay."""
+    total = sum(program.durations_ms)
+    edges = np.round(np.linspace(0, total, segments + 1)).astype(int)
+    coefficients, end = [], None
+    for a, b in zip(edges[:-1], edges[1:]):
+        T = (b - a) / 1000.0
+        (q0, v0), (q1, v1) = program.at(a), program.at(b)
+        c = ob.normalised(ml.cubic_coefficients(q0, q1, v0, v1, T), T)
+        target = np.rint(q1 * 1000.0)
+        if end is not None:
+            c[:, 0] = end
+        c[:, 3] += target - c.sum(axis=1)  # each segment ends exactly where the next starts
+        coefficients.append(c)
+        end = target
+    return ob.BoardProgram(program.models, tuple(int(x) for x in np.diff(edges)), np.array(coefficients), program.mono_ms)
+
+
+def test_a_program_of_200_segments_plays_on_board(firmware):
+    """A demonstration loop of the RRR SCARA as 200 segments: the relay holds 40, so the host
+    sends the first 40, RUN, and the rest as the tracker frees the segments it has passed. The
+    move ends DONE within the on-board figures of bench_onboard.py, as the same plan in its own
+    few segments does, and the mirror agrees; the stack keeps its distance from the static data."""
+    robot = ml.robot("rrr-scara")
+    poses = [(209, 0, 0), (150, -100, 0), (180, 60, 0)]
+    trajectory = ml.continuous_ptp([robot.ik(p) for p in poses])
+    models = (ob.MotorModel.nominal(),) * 3
+    loop = OnBoardLoop(calibrate=False)
+    few = loop.program(trajectory, models)
+    many = recut(few, 200)
+    assert len(many.durations_ms) == 200 > proto.TRACK_SEGMENTS
+    results = {}
+    for name, program in (("200 segments", many), (f"{len(few.durations_ms)} segments", few)):
+        with SimulatedMega(start=trajectory.waypoints[0]) as mega:
+            backend = mega.backend(telemetry_ms=10)
+            recording = backend.track(program, start=trajectory.waypoints[0])
+            truth = mega.true_recording(recording)
+            lines = [text for _, text in mega.bus.host_lines()]
+            run = next(i for i, text in enumerate(lines) if text.startswith("OK RUN"))
+            refilled = sum(text.startswith("OK SEG") for text in lines[run:])
+            free, used = mega.stack()
+        results[name] = truth.metrics()["final_tcp_error_mm"]
+        print(f"\n{name} ({program.duration:.2f} s): DONE, final TCP error {results[name]:.3f} mm, "
+              f"{refilled} segments sent while tracking, stack {used} bytes at its deepest ({free} never reached)")
+        if program is many:
+            assert refilled == 200 - proto.TRACK_SEGMENTS
+        assert free > 1024, "the stack kept a kilobyte from the static data"
+    sim = ml.SimBackend(robot)
+    sim.reset(many.at(0.0)[0])
+    HostTracker(many, sim).run()
+    mirror = sim.recording(goal=many.goal).metrics()["final_tcp_error_mm"]
+    limit = 2 * bench_onboard.HOST_FIGURES["PTP final TCP error, worst (mm)"]
+    assert results["200 segments"] <= limit, results
+    assert abs(results["200 segments"] - mirror) <= bench_onboard.AGREEMENT_MM, (results, mirror)
