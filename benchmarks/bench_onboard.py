@@ -154,17 +154,18 @@ def goals(rows) -> list[tuple[str, float, float, bool]]:
             for what, value in figures(rows, "on board").items()]
 
 
-def agreement(rows) -> list[dict]:
-    """Per move: the on-board and the host-side (via relay) final TCP errors and whether they
-    agree within AGREEMENT_MM (or both meet the PTP goal of 0.3 mm)."""
-    host = {(r["kind"], r["set"], r["move"]): r["final_tcp_error_mm"] for r in rows if r["impl"] == "host via relay"}
+def agreement(rows, against: str = "host via relay") -> list[dict]:
+    """Per move: the on-board final TCP error and that of the same algorithm in Python (``against``:
+    through the relay at the host's pace, or the mirror on the simulator), and whether they agree
+    within AGREEMENT_MM (or both meet the PTP goal of 0.3 mm)."""
+    host = {(r["kind"], r["set"], r["move"]): r["final_tcp_error_mm"] for r in rows if r["impl"] == against}
     out = []
     for r in rows:
         if r["impl"] != "on board":
             continue
         other = host[(r["kind"], r["set"], r["move"])]
         mine = r["final_tcp_error_mm"]
-        out.append({"kind": r["kind"], "set": r["set"], "move": r["move"], "on board": mine, "host via relay": other,
+        out.append({"kind": r["kind"], "set": r["set"], "move": r["move"], "on board": mine, against: other,
                     "within": abs(mine - other) <= AGREEMENT_MM or max(mine, other) <= 0.3})
     return out
 
@@ -189,10 +190,12 @@ def main() -> None:
     ticks = _pick(rows, "ptp", "on board", "tick_us_median")
     worst = max(_pick(rows, "ptp", "on board", "tick_us_max").max(), _pick(rows, "line", "on board", "tick_us_max").max())
     print(f"\non board, one tick's decision on the Mega: median {np.median(ticks) / 1000:.2f} ms, worst {worst / 1000:.2f} ms (period 10 ms)")
-    agree = agreement(rows)
-    gaps = np.array([abs(a["on board"] - a["host via relay"]) for a in agree])
-    print(f"on board vs host via relay, |difference| of final TCP error: median {np.median(gaps):.3f} mm, worst {gaps.max():.3f} mm; "
-          f"{sum(a['within'] for a in agree)} of {len(agree)} within {AGREEMENT_MM:g} mm (or both under 0.3 mm)")
+    for against in ("host via relay", "mirror on sim"):
+        agree = agreement(rows, against)
+        gaps = np.array([abs(a["on board"] - a[against]) for a in agree])
+        print(f"on board vs {against}, |difference| of final TCP error: median {np.median(gaps):.3f} mm, worst "
+              f"{gaps.max():.3f} mm; {sum(a['within'] for a in agree)} of {len(agree)} within {AGREEMENT_MM:g} mm "
+              "(or both under 0.3 mm)")
     print()
     for what, value, limit, met in goals(rows):
         print(f"{'met ' if met else 'MISSED'} on board {what}: {value:.3f} (2x the host-side {HOST_FIGURES[what]:g} = {limit:g})")

@@ -52,3 +52,23 @@ def firmware():
     return build.stdout
 
 
+
+
+@pytest.fixture(scope="session")
+def booted(firmware):
+    """One booted Mega (the relay firmware in simavr) shared by the tests that need no servo set of
+    their own: tests/test_firmware*.py, test_onboard.py. Use it through ``relay``, which starts it
+    afresh for each test."""
+    from morolab.relay.simavr import SimulatedMega
+
+    mega = SimulatedMega()
+    yield mega
+    mega.close()
+
+
+@pytest.fixture
+def relay(booted):
+    """The shared Mega started afresh: no fault injected, the servos still at 0 deg, '!' sent, the
+    log emptied; the test's HELLO (``relay.backend()``, ``relay.configure()``) does the rest."""
+    booted.reset(start=(0, 0, 0), robot="rrr-scara")
+    return booted

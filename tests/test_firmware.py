@@ -28,21 +28,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SCARA_LIMITS = ((-100, 100), (-100, 100), (-180, 180))
 
 
-@pytest.fixture(scope="module")
-def booted(firmware):
-    """One booted Mega for the module's tests that need no servo set of their own: each starts it
-    afresh (no fault injected, servos at 0, '!', the log emptied; its HELLO does the rest)."""
-    mega = SimulatedMega()
-    yield mega
-    mega.close()
-
-
-@pytest.fixture
-def relay(booted):
-    booted.reset(start=(0, 0, 0), robot="rrr-scara")
-    return booted
-
-
 def kinds(replies):
     return [str(r) for r in replies]
 
@@ -421,7 +406,7 @@ def test_min_velocity_stepping_runs_against_the_relay(booted):
     goal = start + [0.0, 40.0, 0.0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ml.SmallMoveWarning)
-        booted.reset(start=robot.ik(start))
+        booted.reset(start=robot.ik(start), robot="rrr-scara")
         rec = ml.linear_stepping(booted.backend(), start, goal, resolution=5)
         truth = booted.bus.recording()
     assert rec.metrics()["stops"] > 3
@@ -429,7 +414,7 @@ def test_min_velocity_stepping_runs_against_the_relay(booted):
 
 
 def test_a_plan_that_does_not_start_where_the_robot_stands_is_refused(booted):
-    booted.reset(start=(30.0, 0.0, 0.0))
+    booted.reset(start=(30.0, 0.0, 0.0), robot="rrr-scara")
     mega = booted
     with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[30, 0, 0\]° but the plan starts at \[0.0, 0.0, 0.0\]°"):
         mega.backend().run(ml.schedule(ml.ptp([0, 0, 0], [53, 18, 30]), 10))

@@ -12,25 +12,10 @@ import numpy as np
 import pytest
 
 from morolab.control import onboard as ob
-from morolab.relay import protocol as proto
-from morolab.relay.simavr import SimulatedMega
 
 ROOT = Path(__file__).resolve().parents[1]
 REPLAY = ROOT / "build" / "sim"
 WIDE = ((-1800, 1800),) * 3  # the widest limits the relay takes (RELAY_ANGLE_MAX)
-
-
-@pytest.fixture(scope="module")
-def booted(firmware):
-    mega = SimulatedMega()
-    yield mega
-    mega.close()
-
-
-@pytest.fixture
-def relay(booted):
-    booted.reset(start=(0, 0, 0), robot="rrr-scara")
-    return booted
 
 
 def kinds(replies):

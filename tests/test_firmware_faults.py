@@ -24,20 +24,6 @@ LOOP = OnBoardLoop(calibrate=False)
 NOMINAL = (ob.MotorModel.nominal(),) * 3
 
 
-@pytest.fixture(scope="module")
-def booted(firmware):
-    """One booted Mega for the module: each test starts it afresh (relay.reset, then HELLO)."""
-    mega = SimulatedMega()
-    yield mega
-    mega.close()
-
-
-@pytest.fixture
-def relay(booted):
-    booted.reset(start=(0, 0, 0), robot="rrr-scara")
-    return booted
-
-
 def kinds(replies):
     return [str(r) for r in replies]
 
