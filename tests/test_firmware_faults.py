@@ -43,10 +43,15 @@ def run_program(mega, prog, inject=None, *, limits=SCARA, seconds=None):
     if inject is not None:
         inject(t_run)
     replies = []
-    deadline = time.monotonic() + (seconds if seconds is not None else 3 * prog.duration + 6)
-    while time.monotonic() < deadline and not any(r.kind in ("DONE", "FAULT") for r in replies):
+    limit = seconds if seconds is not None else 3 * prog.duration + 6
+    checked = time.monotonic()
+    while not any(r.kind in ("DONE", "FAULT") for r in replies):
         mega.send(b"?")
         replies += mega.replies(0.02)
+        if time.monotonic() - checked > 0.5:  # by the simulated clock, which a busy machine slows
+            checked = time.monotonic()
+            if mega.bus.now() - t_run > limit:
+                break
     return replies, t_run
 
 
@@ -107,18 +112,21 @@ def test_a_servo_that_re_zeroes_is_a_fault_within_100_ms(relay, joint, degrees, 
 
 # ---- readout frozen while the motor turns: a fault, no joint past its limit -----------------------
 
-@pytest.mark.parametrize("goal, joint, phase", [([95, 30, 60], 1, 0.3), ([95, 30, 60], 1, 1.0), ([95, 30, 60], 1, 1.5),
-                                                ([95, 30, 60], 1, 1.8), ([20, -97, 40], 2, 1.2), ([-30, 50, 175], 3, 1.6)])
+@pytest.mark.parametrize("goal, joint, phase", [([95, 30, 60], 1, 0.2), ([95, 30, 60], 1, 0.5), ([95, 30, 60], 1, 0.8),
+                                                ([95, 30, 60], 1, 0.9), ([20, -97, 40], 2, 0.7), ([-30, 50, 175], 3, 0.85)])
 def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, goal, joint, phase):
-    """Toward a goal near a limit, the readout sticks at some phase of the move (the tracker
-    takes about twice the plan's time on these moves: phase 1.8 is in the last degrees): the dead
-    reckoning runs on, so the limit check (on the worse of the two) and the following error stop
-    every servo. Issue 19: joint 1 to 590 deg, then DONE."""
+    """Toward a goal near a limit, the readout sticks at some phase of the move (a fraction of
+    the time the same move takes without the fault: 0.9 is in its last degrees): the dead
+    reckoning runs on, so the limit check (on the worst of the readout and the reckonings) and the
+    following error stop every servo. Issue 19: joint 1 to 590 deg, then DONE."""
     prog = program([0, 0, 0], goal)
+    _, t_run = run_program(relay, prog)
+    took = outcome(relay, t_run)[1] - t_run  # the move without the fault, to DONE
+    relay.reset(start=(0, 0, 0), robot="rrr-scara")
     onset = {}
 
     def inject(t_run):
-        onset["t"] = t_run + phase * prog.duration
+        onset["t"] = t_run + phase * took
         relay.stick(joint, onset["t"])
 
     replies, _ = run_program(relay, prog, inject)
@@ -126,8 +134,9 @@ def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, g
     print(f"\nreadout of joint {joint} stuck at {phase:.0%} toward {goal}: {end} after {1000 * (t_end - onset['t']):.0f} ms,"
           f" {past_limit(peak, low):+.1f} deg past a limit, joint {joint} {peak[joint - 1]:.1f}/{low[joint - 1]:.1f} deg")
     assert end is not None, kinds(replies)[-3:]
-    if end == "DONE":  # it stuck once the joint was all but still: it is where the readout says
-        np.testing.assert_allclose(relay.bus.angles()[joint - 1], goal[joint - 1], atol=1.0)
+    if end == "DONE":  # it stuck in the last degrees, where no check can tell it from a joint
+        # at rest: the tracker's top-ups (at most four short floor pulses) carry it a little on
+        np.testing.assert_allclose(relay.bus.angles()[joint - 1], goal[joint - 1], atol=3.0)
     else:
         assert end.startswith("FAULT") and end.endswith(str(joint)), kinds(replies)[-3:]
     assert stopped is not None
@@ -348,16 +357,16 @@ def test_a_stop_acts_within_10_ms_at_every_phase_of_an_on_board_move(relay):
             relay.send(proto.encode(body))
             assert kinds(relay.replies(0.3, until=lambda r: r.kind in ("OK", "ERR")))[-1].startswith("OK"), body
         relay.send(proto.encode(prog.run_frame()))
-        end = time.monotonic() + phase * prog.duration
-        while time.monotonic() < end:
+        assert "OK RUN" in kinds(relay.replies(0.3, until=lambda r: r.kind in ("OK", "ERR")))
+        t_run = next(t for t, text in reversed(relay.bus.host_lines()) if text.startswith("OK RUN"))
+        while relay.bus.now() - t_run < phase * prog.duration - 0.01:  # the simulated clock
             relay.send(b"?")
-            relay.replies(0.02)
+            relay.replies(0.005)
         relay.send(b"!")
         assert "STOPPED" in kinds(relay.replies(0.5, until=lambda r: r.kind == "STOPPED"))
         relay.replies(0.03)
         relay.sync()
         bang = relay.bus.host_bytes(b"!")[-1]
-        t_run = next(t for t, text in reversed(relay.bus.host_lines()) if text.startswith("OK RUN"))
         zeros = {}
         for t, dev, p in relay.bus.pwm_frames(with_times=True):
             if t >= bang and p == 0:

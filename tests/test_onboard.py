@@ -196,8 +196,9 @@ def test_track_commands_are_checked_before_anything_moves(mega):
     assert _kinds(mega.command("SEG 1 500 0")) == ["ERR SEQ 0"]
     assert _kinds(mega.command("SEG 0 500 1")) == ["ERR CONFIG"]  # the last segment needs the goal
     assert _kinds(mega.command("GOAL 0 0 5000")) == ["OK GOAL"]
-    assert _kinds(mega.command("SEG 0 500 1")) == ["ERR RANGE"]  # it ends at 0, not on the goal
-    assert _kinds(mega.command("SEG 0 500 0")) == [f"OK SEG 0 {proto.TRACK_SEGMENTS - 1}"]
+    assert _kinds(mega.command("SEG 0 500 1")) == ["OK SEG 0 0"]  # the plan's last: no more room
+    assert _kinds(mega.command("CO 1 0 0 0 0 0")) == ["ERR FULL"]
+    assert _kinds(mega.command("SEG 1 500 0")) == ["ERR CONFIG"]  # nothing staged
     assert _kinds(mega.command("RUN 0 0 600001")) == ["ERR RANGE"]
     assert _kinds(mega.command("RUN 0 0 -2")) == ["ERR RANGE"]
     assert not mega.bus.pwm_frames() or all(p == 0 for _, p in mega.bus.pwm_frames()), "nothing may move"
@@ -347,12 +348,12 @@ def test_bad_input_is_refused_with_a_reason():
 
 
 def test_the_relay_refuses_a_plan_it_cannot_take(relay):
+    """(A plan of more segments than the relay holds plays: tests/test_firmware_plans.py.)"""
     loop = OnBoardLoop(calibrate=False)
-    many = ml.continuous_ptp([[0, 0, 0]] + [[5 * (i % 2) + 10, 0, 0] for i in range(45)], profile="cubic")
     mega = relay
     relay = mega.backend()
-    with pytest.raises(ml.InvalidInputError, match="the program has 45 segments; the relay holds 40 per move"):
-        relay.track(loop.program(many, [ob.MotorModel.nominal()] * 3))
+    with pytest.raises(ml.InvalidInputError, match="track\\(\\) takes a BoardProgram"):
+        relay.track(ml.ptp([0, 0, 0], [10, 0, 0]))
     other = ob.MotorModel(slope=3.0)
     with pytest.raises(ml.InvalidInputError, match="tracker uses the paper's eq 17"):
         relay.track(loop.program(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))

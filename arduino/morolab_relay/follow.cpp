@@ -157,10 +157,23 @@ static int32_t toward(int32_t v, int32_t target, int32_t step) {
   return v + step < target ? v + step : target;
 }
 
+// The speed (units) the eq 17 line (+5 %) gives servo j's PWM in force, worked out again only
+// when that PWM changes.
+static int32_t line_speed(uint8_t j) {
+  static int16_t pwm[RELAY_SERVO_COUNT];
+  static int32_t speed[RELAY_SERVO_COUNT];   // (PWM 0 gives 0: the cache starts right)
+  int16_t now = servo_bus_pwm(j);
+  if (now != pwm[j]) {
+    pwm[j] = now;
+    speed[j] = (int32_t)limits_pwm_speed(now) * 1000;
+  }
+  return speed[j];
+}
+
 // The fast reckoning's next speed: in TRACK the faster of the model's and the line's at the PWM
 // in force; in PLAY and DRIVE the fastest motor the limit checks allow (relay_config.h).
-static int32_t fast_speed(const Reckoning *r, int16_t pwm, int32_t model_v) {
-  int32_t by_pwm = (int32_t)limits_pwm_speed(pwm) * 1000, v = r->fast_v;
+static int32_t fast_speed(const Reckoning *r, int16_t pwm, int32_t by_pwm, int32_t model_v) {
+  int32_t v = r->fast_v;
   if (active_state == STATE_TRACK) return abs32(by_pwm) > abs32(model_v) ? by_pwm : model_v;
   if (pwm == 0) return toward(v, 0, RELAY_FOLLOW_BRAKE_DPS2);
   if (by_pwm == 0 || (same_way(by_pwm, v) && abs32(v) > abs32(by_pwm))) return toward(v, by_pwm, RELAY_FOLLOW_COAST_DPS2);
@@ -173,7 +186,7 @@ static void carry(const int32_t *speeds) {
     Reckoning *r = &joints[j];
     r->v = speeds[j];
     move_on(&r->s, speeds[j]);
-    r->fast_v = fast_speed(r, servo_bus_pwm(j), speeds[j]);
+    r->fast_v = fast_speed(r, servo_bus_pwm(j), line_speed(j), speeds[j]);
     move_on(&r->fast, r->fast_v);
   }
   carried_ms++;
@@ -207,10 +220,14 @@ static void check(uint8_t j) {
   if (stamp == r->stamp || !servo_bus_angle_known(j)) return;
   int32_t reading = servo_bus_angle(j);
   int32_t late = (int32_t)(carried_ms - stamp);   // ms the dead reckoning is past the reading
-  // the reading against the dead reckoning when it was read (64 bits: both may lie near the reach)
-  int64_t error = (int64_t)(reading - r->s.deg) * kUnit - r->s.rest + (int64_t)r->v * late;
+  if (late > 1000 || late < -1000) late = late > 0 ? 1000 : -1000;
+  // the reading against the dead reckoning when it was read; whole degrees beyond 100 are far
+  // past any bound, and cut there so that the sum fits 32 bits
+  int32_t degrees = reading - r->s.deg;
+  if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
+  int32_t error = degrees * kUnit - r->s.rest + r->v * late;
   // the speed the joint may have: its model's, or what the PWM in force gives by the eq 17 line
-  int32_t by_pwm = (int32_t)limits_pwm_speed(servo_bus_pwm(j)) * 1000;
+  int32_t by_pwm = line_speed(j);
   int32_t speed = abs32(r->v) > abs32(by_pwm) ? abs32(r->v) : abs32(by_pwm);
   int32_t bound = kBandUnits + speed * RELAY_FOLLOW_AGE_MS;
   // In TRACK the dead reckoning is the host's motor model, trusted both ways; in PLAY and DRIVE it
@@ -227,10 +244,13 @@ static void check(uint8_t j) {
     }
   } else {
     r->over = false;
-    if (reading != r->reading) {   // a reading that changed and agrees: both reckonings start from it
-      anchor(&r->s, reading, r->v * late);
-      anchor(&r->fast, reading, r->fast_v * late);
-    }
+    // a reading that changed and agrees: both reckonings start from it; in PLAY and DRIVE (no model
+    // of the motor) the fast one from every agreeing reading too while the PWM is below the sure
+    // PWM, where the joint may creep at any pace (see relay_config.h)
+    if (reading != r->reading) anchor(&r->s, reading, r->v * late);
+    int16_t pwm = servo_bus_pwm(j);
+    bool creeping = pwm < RELAY_FOLLOW_SURE_PWM && pwm > -RELAY_FOLLOW_SURE_PWM;
+    if (reading != r->reading || (active_state != STATE_TRACK && creeping)) anchor(&r->fast, reading, r->fast_v * late);
   }
   r->reading = reading;
   r->stamp = stamp;
@@ -245,12 +265,17 @@ void follow_poll(uint32_t now) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) check(j);
 }
 
-bool follow_estimate(uint8_t j, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up) {
+bool follow_bounds(uint8_t j, int32_t *low, int32_t *high) {
   if (!active) return false;
-  const Reckoning *r = &joints[j];
-  int32_t s = r->s.deg, f = r->fast.deg;
+  int32_t s = joints[j].s.deg, f = joints[j].fast.deg;
   *low = s < f ? s : f;
   *high = s > f ? s : f;
+  return true;
+}
+
+bool follow_estimate(uint8_t j, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up) {
+  if (!follow_bounds(j, low, high)) return false;
+  const Reckoning *r = &joints[j];
   int32_t v = dps(r->v), fv = dps(r->fast_v);
   *v_down = v < fv ? v : fv;
   *v_up = v > fv ? v : fv;

@@ -32,6 +32,8 @@ void follow_carry(uint32_t ms, const int32_t *speeds);
 // at the faster of the model's speed and the speed the PWM gives by the eq 17 line), for the limit
 // checks; false while the relay does not set the PWMs (no dead reckoning then).
 bool follow_estimate(uint8_t j, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up);
+// The angles alone (cheaper: no speeds).
+bool follow_bounds(uint8_t j, int32_t *low, int32_t *high);
 
 // Joint j's last reading disagrees with its dead reckoning (the following error is building up):
 // a limit the reckonings alone see coming is then named a following error.

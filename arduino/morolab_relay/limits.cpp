@@ -105,6 +105,9 @@ void limits_track() {
 // A read cycle after the poll period takes this long (3 reads at 115200 baud, rounded up).
 static const uint32_t kCycleMs = 2 * RELAY_SERVO_COUNT;
 
+// The braking distance at the top speed, degrees, rounded up.
+static const int32_t kStopDeg = (int32_t)RELAY_V_MAX_DPS * RELAY_V_MAX_DPS / (2 * RELAY_BRAKE_DPS2) + 1;
+
 // What the relay believes of one coordinate (a joint's angle, or a rule's sum), for its limit
 // check: the worst of the readout and the dead reckonings in each direction.
 struct Belief {
@@ -157,11 +160,25 @@ static void believe(uint32_t now, uint8_t j, int16_t pwm, Belief *b) {
   b->age = age(now, j);
 }
 
+// Nothing can carry joint j to a limit before its next check: it lies further from both than the
+// fastest joint stops in the longest reaction (a cheap test, so that the full one runs only near
+// a limit: this runs every millisecond beside the tracker).
+static bool far_from_limits(uint32_t now, uint8_t j) {
+  int32_t a = servo_bus_angle(j), down = a, up = a;
+  follow_bounds(j, &down, &up);
+  if (a < down) down = a;
+  if (a > up) up = a;
+  uint32_t reaction = age(now, j) + RELAY_POLL_MS + kCycleMs + RELAY_STOP_LATENCY_MS;
+  if (reaction > 1000) reaction = 1000;
+  int32_t far = (int32_t)((RELAY_V_MAX_DPS * reaction) >> 9) + kStopDeg;   // (>> 9: twice v t at the most)
+  return up + far < high[j] && down - far > low[j];
+}
+
 uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm) {
   Belief b[RELAY_SERVO_COUNT];
   // A joint at PWM 0 is being stopped already: nothing sooner can be done for it.
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    if (!servo_bus_angle_known(j) || pwm[j] == 0) continue;
+    if (!servo_bus_angle_known(j) || pwm[j] == 0 || far_from_limits(now, j)) continue;
     believe(now, j, pwm[j], &b[j]);
     if (passes(&b[j], low[j], high[j])) return j;
   }

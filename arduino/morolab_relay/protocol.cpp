@@ -328,7 +328,7 @@ static void command_goal() {
 }
 
 // SEG: the staged segment, every peak inside the limits (limits_segment_problem acts on a stop while
-// it computes); the plan's last one ends on the goal.
+// it computes).
 static void command_segment() {
   int32_t v[3];   // seq, ms, last
   if (word_count != 4 || !parse_words(1, 3, v)) return reply_error(ERR_PARSE);
@@ -336,7 +336,6 @@ static void command_segment() {
     return reply_error(ERR_RANGE);
   }
   if (!limits_ready() || !tracker_staged() || (v[2] && !tracker_goal_set())) return reply_error(ERR_CONFIG);
-  if (v[2] && !tracker_staged_ends_on_goal()) return reply_error(ERR_RANGE);
   uint8_t bad = limits_segment_problem(tracker_staged_coefficients());
   if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
   if (!tracker_accepts_segments()) return reply_busy();

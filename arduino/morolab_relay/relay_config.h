@@ -181,7 +181,11 @@
 #define RELAY_FOLLOW_SURE_MS 150
 // The fast reckoning of PLAY and DRIVE is the fastest motor the limit checks allow: at the eq 17
 // line's speed (+5 %) while driven, and shedding speed no faster than the slowest Smart Servo
-// once its PWM drops: coasting (a dead-band PWM) at RELAY_FOLLOW_COAST_DPS2 (400 deg/s^2, the
+// once its PWM drops; it starts again from every reading that changed (and, while the PWM is
+// below RELAY_FOLLOW_SURE_PWM, from every reading: a host creeping a joint by alternating a
+// dead-band PWM and the floor would otherwise see it run ahead, as the fastest motor's model
+// overrates such a pattern; a readout that sticks while a joint creeps is then the readout's own
+// limit check's, and the host's, to see): coasting (a dead-band PWM) at RELAY_FOLLOW_COAST_DPS2 (400 deg/s^2, the
 // simulator's assumption, less a quarter, and some), braking (PWM 0) at RELAY_FOLLOW_BRAKE_DPS2
 // (1500, less a quarter), reversing at RELAY_FOLLOW_REVERSE_DPS2 (the 3000 deg/s^2 acceleration
 // limit, less a quarter). (In TRACK the tracker's model coasts as the host's MOT says.)

@@ -212,12 +212,6 @@ void track_reference(const TrackPlan *plan, real t_ms, real *q, real *v) {
   }
 }
 
-real track_segment_end(const TrackSegment *segment, uint8_t joint) {
-  real sum = 0;
-  for (uint8_t k = 0; k < 6; k++) sum += segment->b[joint][k];
-  return sum;
-}
-
 // ---- one move -------------------------------------------------------------------------------
 
 void track_core_start(TrackCore *c, const TrackModel *models, const TrackPlan *plan, const real *goal,

@@ -93,7 +93,6 @@ real track_joint_drive(const TrackJoint *j);   // deg/s
 
 // ---- the plan ----
 void track_reference(const TrackPlan *plan, real t_ms, real *q, real *v);
-real track_segment_end(const TrackSegment *segment, uint8_t joint);
 
 // ---- one move ----
 struct TrackCore {

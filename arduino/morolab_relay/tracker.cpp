@@ -129,14 +129,6 @@ bool tracker_staged() { return staged == kAll && tracker_segments_free() > 0; }
 
 const real (*tracker_staged_coefficients())[6] { return next_slot()->b; }
 
-bool tracker_staged_ends_on_goal() {
-  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    real off = track_segment_end(next_slot(), j) - goal[j];
-    if (off > (real)RELAY_PEAK_TOLERANCE_MDEG / 1000 || off < -(real)RELAY_PEAK_TOLERANCE_MDEG / 1000) return false;
-  }
-  return true;
-}
-
 bool tracker_commit(uint16_t ms, bool last) {
   if (tracker_segments_free() == 0) return false;
   TrackSegment *slot = next_slot();
@@ -316,6 +308,14 @@ void tracker_poll(uint32_t now) {
       set(j, timed_pwm[j]);
     }
   }
+  // the next tick's read cycle starts on time, while this tick's decisions are still being made
+  if (!tick_reading && !servo_bus_reading() && (int32_t)(t - next_tick) >= 0) {
+    servo_bus_read_all();
+    tick_cycle = servo_bus_cycles_done() + 1;
+    tick_reading = true;
+    next_tick += RELAY_TRACK_PERIOD_MS;
+    if ((int32_t)(t - next_tick) >= 0) next_tick = t + RELAY_TRACK_PERIOD_MS;
+  }
   if (tick_step != kTickIdle) return tick_continue();
   if (prepare_part < kPrepareParts) {   // one part per pass: the bus is served in between
     if (prepare_part == 0 && underrun()) return safety_fault(FAULT_UNDERRUN, kNoServo);
@@ -324,13 +324,6 @@ void tracker_poll(uint32_t now) {
   }
   if (tick_reading && (int8_t)(servo_bus_cycles_done() - tick_cycle) >= 0) {
     tick_reading = false;
-    return tick_begin(t);
-  }
-  if (!tick_reading && !servo_bus_reading() && (int32_t)(t - next_tick) >= 0) {
-    servo_bus_read_all();
-    tick_cycle = servo_bus_cycles_done() + 1;
-    tick_reading = true;
-    next_tick += RELAY_TRACK_PERIOD_MS;
-    if ((int32_t)(t - next_tick) >= 0) next_tick = t + RELAY_TRACK_PERIOD_MS;
+    tick_begin(t);
   }
 }

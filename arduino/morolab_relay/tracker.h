@@ -40,7 +40,6 @@ bool tracker_accepts_segments();
 void tracker_stage(uint8_t joint, uint8_t first, const int32_t *values, uint8_t count);
 bool tracker_staged();   // every joint has coefficients for the next segment
 const real (*tracker_staged_coefficients())[6];   // b[joint][power], degrees
-bool tracker_staged_ends_on_goal();                // within RELAY_PEAK_TOLERANCE_MDEG
 // SEG: the staged coefficients become a segment of ms (the plan's last when last); false when the
 // segments are full.
 bool tracker_commit(uint16_t ms, bool last);
