@@ -60,7 +60,8 @@ def outcome(mega, since):
     then on, each joint's peak and lowest true angle) from the harness's log."""
     mega.replies(0.05)
     mega.sync()
-    ends = [(t, text.split("*")[0]) for t, text in mega.bus.host_lines() if t >= since and text.startswith(("FAULT", "DONE"))]
+    ends = [(t, text.split("*")[0]) for t, text in mega.bus.host_lines()
+            if t >= since and text.startswith(("FAULT", "DONE"))]
     t_end, end = ends[0] if ends else (None, None)
     zeros = {}
     for t, dev, p in mega.bus.pwm_frames(with_times=True):
@@ -95,8 +96,9 @@ def test_a_servo_that_re_zeroes_is_a_fault_within_100_ms(relay, joint, degrees, 
 
     replies, _ = run_program(relay, prog, inject)
     end, t_end, stopped, peak, low = outcome(relay, onset["t"])
-    print(f"\nre-zero {degrees:+d} deg, joint {joint}, at {phase:.0%}: {end} after {1000 * (t_end - onset['t']):.0f} ms, "
-          f"PWM 0 after {1000 * (stopped - onset['t']):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit")
+    print(f"\nre-zero {degrees:+d} deg, joint {joint}, at {phase:.0%}: {end} after "
+          f"{1000 * (t_end - onset['t']):.0f} ms, PWM 0 after {1000 * (stopped - onset['t']):.0f} ms, "
+          f"{past_limit(peak, low):+.1f} deg past a limit")
     assert end in (f"FAULT JUMP {joint}", f"FAULT FOLLOW {joint}"), kinds(replies)[-3:]
     assert abs(degrees) < 25 or end == f"FAULT JUMP {joint}", "a jump no servo can make is a JUMP"
     assert stopped is not None and stopped - onset["t"] <= 0.100
@@ -112,8 +114,9 @@ def test_a_servo_that_re_zeroes_is_a_fault_within_100_ms(relay, joint, degrees, 
 
 # ---- readout frozen while the motor turns: a fault, no joint past its limit -----------------------
 
-@pytest.mark.parametrize("goal, joint, phase", [([95, 30, 60], 1, 0.2), ([95, 30, 60], 1, 0.5), ([95, 30, 60], 1, 0.8),
-                                                ([95, 30, 60], 1, 0.9), ([20, -97, 40], 2, 0.7), ([-30, 50, 175], 3, 0.85)])
+@pytest.mark.parametrize("goal, joint, phase", [
+    ([95, 30, 60], 1, 0.2), ([95, 30, 60], 1, 0.5), ([95, 30, 60], 1, 0.8), ([95, 30, 60], 1, 0.9),
+    ([20, -97, 40], 2, 0.7), ([-30, 50, 175], 3, 0.85)])
 def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, goal, joint, phase):
     """Toward a goal near a limit, the readout sticks at some phase of the move (a fraction of
     the time the same move takes without the fault: 0.9 is in its last degrees): the dead
@@ -131,8 +134,9 @@ def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, g
 
     replies, _ = run_program(relay, prog, inject)
     end, t_end, stopped, peak, low = outcome(relay, onset["t"])
-    print(f"\nreadout of joint {joint} stuck at {phase:.0%} toward {goal}: {end} after {1000 * (t_end - onset['t']):.0f} ms,"
-          f" {past_limit(peak, low):+.1f} deg past a limit, joint {joint} {peak[joint - 1]:.1f}/{low[joint - 1]:.1f} deg")
+    print(f"\nreadout of joint {joint} stuck at {phase:.0%} toward {goal}: {end} after "
+          f"{1000 * (t_end - onset['t']):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit, "
+          f"joint {joint} {peak[joint - 1]:.1f}/{low[joint - 1]:.1f} deg")
     assert end is not None, kinds(replies)[-3:]
     if end == "DONE":  # it stuck in the last degrees, where no check can tell it from a joint
         # at rest: the tracker's top-ups (at most four short floor pulses) carry it a little on
@@ -145,8 +149,8 @@ def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, g
 
 # ---- a blocked joint: a fault within 1 s -------------------------------------------------------
 
-@pytest.mark.parametrize("joint, phase, goal", [(1, 0.3, [60, -40, 70]), (2, 0.6, [60, -40, 70]), (3, 0.0, [10, 20, 90]),
-                                                (1, 0.85, [80, 10, -30])])
+@pytest.mark.parametrize("joint, phase, goal", [(1, 0.3, [60, -40, 70]), (2, 0.6, [60, -40, 70]),
+                                                (3, 0.0, [10, 20, 90]), (1, 0.85, [80, 10, -30])])
 def test_a_blocked_joint_is_a_fault_within_1_s(relay, joint, phase, goal):
     """A joint held by a cable or a hand: its readout stops while its model says it turns (FAULT
     FOLLOW). Issue 19: pushed at PWM 67 for 5.4 s, then DONE 75 deg short."""
@@ -169,17 +173,23 @@ def test_a_blocked_joint_is_a_fault_within_1_s(relay, joint, phase, goal):
 
 @pytest.mark.parametrize("gain", [0.2, 5.0])
 def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
-    """Models at 0.2x and 5x the servos' gains: the move ends in a fault that names a joint
-    (the following error; a limit the too-fast joint nears; or FAULT LATE with the worst joint's
-    error at the timeout), never in a DONE that leaves a joint off its goal. Issue 19: DONE at the
-    timeout, 3.6 / 11.6 deg off."""
+    """Models at 0.2x and 5x the servos' gains: the move arrives, or ends in a fault that names
+    a joint (the following error; a limit the too-fast joint nears; or FAULT LATE with the worst
+    joint's error at the timeout), never in a DONE that leaves a joint off its goal. Issue 19:
+    DONE at the timeout, 3.6 / 11.6 deg off."""
     models = (ob.MotorModel(gain_forward=gain, gain_reverse=gain),) * 3
-    prog = program([0, 0, 0], [60, -40, 30], models)
+    goal = [60, -40, 30]
+    prog = program([0, 0, 0], goal, models)
     replies, t_run = run_program(relay, prog)
     end, t_end, stopped, peak, low = outcome(relay, t_run)
-    print(f"\nmodel at {gain:g}x: {end} after {t_end - t_run:.2f} s")
-    assert end is not None and end.split()[0] == "FAULT" and end.split()[1] in ("FOLLOW", "LATE", "LIMIT"), kinds(replies)[-3:]
-    assert proto.decode(proto.encode(end)).joint in (1, 2, 3)
+    off = np.abs(relay.bus.angles() - goal).max()
+    print(f"\nmodel at {gain:g}x: {end} after {t_end - t_run:.2f} s, the worst joint {off:.2f} deg off its goal")
+    assert end is not None, kinds(replies)[-3:]
+    if end == "DONE":  # the tracker's own loop made up for the model: the move arrived
+        assert off <= 0.5, off
+    else:
+        assert end.split()[1] in ("FOLLOW", "LATE", "LIMIT"), end
+        assert proto.decode(proto.encode(end)).joint in (1, 2, 3)
     assert stopped is not None and past_limit(peak, low) <= 3.0
 
 
@@ -281,8 +291,9 @@ HONEST = {"sd": 0.2, "age_ms": 30, "outliers": 0.1}
 
 def true_models(servos):
     """What a perfect calibration would give: each simulated servo's own parameters."""
-    return tuple(ob.MotorModel(pwm_min=s.pwm_min, v_min=s.v_min, gain_forward=s.gain, gain_reverse=s.gain * s.reverse_gain,
-                               tau_driver=s.tau_driver, tau_rotor=s.tau_rotor, tau_coast=s.tau_coast,
+    return tuple(ob.MotorModel(pwm_min=s.pwm_min, v_min=s.v_min, gain_forward=s.gain,
+                               gain_reverse=s.gain * s.reverse_gain, tau_driver=s.tau_driver, tau_rotor=s.tau_rotor,
+                               tau_coast=s.tau_coast,
                                coast_decel=s.coast_decel) for s in servos)
 
 

@@ -38,7 +38,8 @@ def test_every_schedule_the_simulator_plays_also_plays_on_the_relay(firmware, tr
         mega.backend().run(schedule, settle=0.4)
         truth = mega.bus.recording()
         played = [text for t, text in mega.bus.host_lines() if text.startswith("DONE")]
-    print(f"\n{slots} slots of {trajectory.duration:.2f} s: relay {np.round(truth.q[-1], 1)}, simulator {np.round(expected.q[-1], 1)}")
+    print(f"\n{slots} slots of {trajectory.duration:.2f} s: relay {np.round(truth.q[-1], 1)}, "
+          f"simulator {np.round(expected.q[-1], 1)}")
     assert played, "the relay played the whole schedule"
     np.testing.assert_allclose(truth.q[-1], expected.q[-1], atol=2.0)
 
@@ -72,7 +73,8 @@ def recut(program: ob.BoardProgram, segments: int) -> ob.BoardProgram:
         c[:, 3] += target - c.sum(axis=1)  # each segment ends exactly where the next starts
         coefficients.append(c)
         end = target
-    return ob.BoardProgram(program.models, tuple(int(x) for x in np.diff(edges)), np.array(coefficients), program.mono_ms)
+    durations = tuple(int(x) for x in np.diff(edges))
+    return ob.BoardProgram(program.models, durations, np.array(coefficients), program.mono_ms)
 
 
 def test_a_program_of_200_segments_plays_on_board(firmware):

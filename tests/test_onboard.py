@@ -253,7 +253,8 @@ def test_an_old_host_is_told_to_upload_this_firmware(relay, monkeypatch):
     protocol 4 with a sentence that says what to do."""
     monkeypatch.setattr(proto, "VERSION", 3)
     mega = relay
-    with pytest.raises(ml.relay.RelayError, match=r"protocol 4; this morolab speaks 'morolab-relay' protocol 3: upload the relay firmware"):
+    with pytest.raises(ml.relay.RelayError,
+                       match=r"protocol 4; this morolab speaks 'morolab-relay' protocol 3: upload the relay firmware"):
         mega.backend()
 
 

@@ -170,7 +170,8 @@ def test_a_relay_of_an_older_protocol_is_refused(peer_factory, hello):
         RelayBackend(serial_port=peer.port, handshake_timeout=1.0)
 
 
-@pytest.mark.parametrize("hello", ["OK HELLO morolab-relay 4", "OK HELLO morolab-relay 4 3", "OK HELLO morolab-relay two 3 128"])
+@pytest.mark.parametrize("hello", ["OK HELLO morolab-relay 4", "OK HELLO morolab-relay 4 3",
+                                   "OK HELLO morolab-relay two 3 128"])
 def test_a_handshake_missing_a_field_is_said_plainly(peer_factory, hello):
     peer = peer_factory(hello=hello)
     with pytest.raises(RelayError, match=r"is not 'OK HELLO morolab-relay <version> <servos> <rx_buffer>'"):

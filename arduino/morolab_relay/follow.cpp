@@ -37,6 +37,10 @@ struct Reckoning {
   // toward its limit
   Reckoned fast;
   int32_t fast_v;
+  // TRACK: the readout's travel against the model's over windows of RELAY_FOLLOW_WINDOW_MS (the
+  // re-anchoring at each changed reading cannot see a model too slow for its motor)
+  int32_t window_reading, window_travel;
+  uint32_t window_stamp;
 };
 
 static Reckoning joints[RELAY_SERVO_COUNT];
@@ -148,6 +152,9 @@ static void start(uint32_t now) {
     take_sure(r, 0);
     r->pending_pwm = sure_speed(servo_bus_pwm(j)) ? servo_bus_pwm(j) : 0;
     r->pending_since = now;
+    r->window_reading = r->reading;
+    r->window_stamp = now;
+    r->window_travel = 0;
   }
 }
 
@@ -170,13 +177,16 @@ static int32_t line_speed(uint8_t j) {
   return speed[j];
 }
 
-// The fast reckoning's next speed: in TRACK the faster of the model's and the line's at the PWM
-// in force; in PLAY and DRIVE the fastest motor the limit checks allow (relay_config.h).
+// The fast reckoning's next speed: in TRACK the model's (the host's model is trusted, and it
+// knows what the tracker's alternating PWMs make of the motor); in PLAY and DRIVE the fastest
+// motor the limit checks allow (relay_config.h).
 static int32_t fast_speed(const Reckoning *r, int16_t pwm, int32_t by_pwm, int32_t model_v) {
   int32_t v = r->fast_v;
-  if (active_state == STATE_TRACK) return abs32(by_pwm) > abs32(model_v) ? by_pwm : model_v;
+  if (active_state == STATE_TRACK) return model_v;
   if (pwm == 0) return toward(v, 0, RELAY_FOLLOW_BRAKE_DPS2);
-  if (by_pwm == 0 || (same_way(by_pwm, v) && abs32(v) > abs32(by_pwm))) return toward(v, by_pwm, RELAY_FOLLOW_COAST_DPS2);
+  if (by_pwm == 0 || (same_way(by_pwm, v) && abs32(v) > abs32(by_pwm))) {
+    return toward(v, by_pwm, RELAY_FOLLOW_COAST_DPS2);
+  }
   if (v != 0 && !same_way(by_pwm, v)) return toward(v, 0, RELAY_FOLLOW_REVERSE_DPS2);
   return by_pwm;
 }
@@ -186,6 +196,7 @@ static void carry(const int32_t *speeds) {
     Reckoning *r = &joints[j];
     r->v = speeds[j];
     move_on(&r->s, speeds[j]);
+    r->window_travel += speeds[j];
     r->fast_v = fast_speed(r, servo_bus_pwm(j), line_speed(j), speeds[j]);
     move_on(&r->fast, r->fast_v);
   }
@@ -214,6 +225,21 @@ static void carry_slowest(uint32_t now) {
 
 // ---- the following error --------------------------------------------------------------------
 
+// TRACK: over a window of readings, the readout's travel and the model's must agree within the
+// band, half the model's travel and the speed's age allowance; true when they did not.
+static bool window_disagrees(Reckoning *r, int32_t reading, uint32_t stamp, int32_t speed) {
+  if ((uint32_t)(stamp - r->window_stamp) < RELAY_FOLLOW_WINDOW_MS) return false;
+  int32_t degrees = reading - r->window_reading;
+  if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
+  int32_t error = abs32(degrees * kUnit - r->window_travel);
+  int32_t travel = abs32(r->window_travel);
+  int32_t bound = kBandUnits + travel / 100 * RELAY_FOLLOW_MODEL_PERCENT + speed * RELAY_FOLLOW_AGE_MS;
+  r->window_reading = reading;
+  r->window_stamp = stamp;
+  r->window_travel = 0;
+  return error > bound;
+}
+
 static void check(uint8_t j) {
   Reckoning *r = &joints[j];
   uint32_t stamp = servo_bus_angle_stamp(j);
@@ -235,6 +261,7 @@ static void check(uint8_t j) {
   bool behind = (r->v > 0 && error < -bound) || (r->v < 0 && error > bound);
   bool ahead = (error > bound || error < -bound) && !behind;
   r->apart = behind || ahead;   // (a limit the reckonings see coming then is named a following error)
+  if (active_state == STATE_TRACK && window_disagrees(r, reading, stamp, speed)) follows |= 1 << j;
   if (behind || (ahead && active_state == STATE_TRACK)) {
     if (!r->over) {
       r->over = true;

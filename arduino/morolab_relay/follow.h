@@ -27,10 +27,10 @@ void follow_poll(uint32_t now);
 // the dead reckoning from the millisecond TRACK began.
 void follow_carry(uint32_t ms, const int32_t *speeds);
 
-// Where the dead reckonings of joint j put it: the lowest and highest angle (whole degrees) and the
-// slowest and fastest speed (deg/s, signed) of the dead reckoning and the fast reckoning (carried on
-// at the faster of the model's speed and the speed the PWM gives by the eq 17 line), for the limit
-// checks; false while the relay does not set the PWMs (no dead reckoning then).
+// Where the reckonings of joint j put it: the lowest and highest angle (whole degrees) and the
+// slowest and fastest speed (deg/s, signed) of the dead reckoning and the fast reckoning (in PLAY
+// and DRIVE the fastest motor the limit checks allow; in TRACK the dead reckoning itself), for the
+// limit checks; false while the relay does not set the PWMs (no dead reckoning then).
 bool follow_estimate(uint8_t j, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up);
 // The angles alone (cheaper: no speeds).
 bool follow_bounds(uint8_t j, int32_t *low, int32_t *high);

@@ -120,7 +120,8 @@
 // SEG). Each segment's polynomial is placed by the convex hull of its Bernstein coefficients (the
 // polynomial lies within it on the segment), the segment halved where the hull crosses a limit, up
 // to RELAY_PEAK_DEPTH times (1/256 of the segment, where a quintic's hull lies within a thousandth
-// of a degree of the curve even when the curve bends by 600 deg over the segment); a peak beyond a limit by more than RELAY_PEAK_TOLERANCE_MDEG is ERR LIMIT <j>
+// of a degree of the curve even when the curve bends by 600 deg over the segment); a peak beyond
+// a limit by more than RELAY_PEAK_TOLERANCE_MDEG is ERR LIMIT <j>
 // (a tolerance so that a plan ending exactly on a limit is not refused for a float's rounding).
 #define RELAY_PEAK_DEPTH 8
 #define RELAY_PEAK_TOLERANCE_MDEG 50
@@ -158,16 +159,23 @@
 //     whose lags are a quarter off is behind or ahead by about 10 ms of its speed while it
 //     speeds up;
 //   time 30 ms: three readings in TRACK, two in PLAY and DRIVE, so one bad reading is no fault.
-// The limit checks use the worst of the readout, the dead reckoning and a fast reckoning (carried
-// on from the same readings at the faster of the model's speed and the speed the PWM gives by the
-// eq 17 line, +5 %), so a readout that sticks cannot hide a joint running on toward its limit while
-// the following error builds up.
+// The limit checks use the worst of the readout, the dead reckoning and (in PLAY and DRIVE) a fast
+// reckoning (below), so a readout that sticks cannot hide a joint running on toward its limit
+// while the following error builds up.
 #define RELAY_FOLLOW_BAND_MDEG 6000
 #define RELAY_FOLLOW_AGE_MS 45
 #define RELAY_FOLLOW_MS 30
 // In TRACK the dead reckoning is the host's motor model (MOT), trusted both ways: a model whose dead
 // band or gains are far from the servo's is a following error, as CiA 402 counts "wrong closed-loop
-// coefficients" (calibrate on the robot: ml.OnBoardLoop(calibrate=True)).
+// coefficients" (calibrate on the robot: ml.OnBoardLoop(calibrate=True)). As each changed reading
+// re-anchors the dead reckoning, a model too slow for its motor is caught over windows instead:
+// every RELAY_FOLLOW_WINDOW_MS of readings, the readout's travel and the model's must agree within
+// the band, RELAY_FOLLOW_MODEL_PERCENT of the model's travel (a calibrated model is within a few
+// percent, a model of a like servo within a quarter; the coast after a cut within as much) and
+// the speed's age allowance; a window that does not is FAULT FOLLOW at once (200 ms of readings
+// is a disagreement that lasts).
+#define RELAY_FOLLOW_WINDOW_MS 200
+#define RELAY_FOLLOW_MODEL_PERCENT 50
 // In PLAY and DRIVE the host's PWMs drive motors the relay has no model of: their dead reckoning
 // is the slowest motor the relay allows, and only a readout that falls behind it is a following
 // error there (a readout ahead of it is any faster motor, and only the gate bounds it). That
@@ -354,7 +362,8 @@
 #if RELAY_JUMP_DPS < RELAY_V_MAX_DPS || RELAY_JUMP_AGE_MS < 30 || RELAY_JUMP_BAND_MDEG < RELAY_FOLLOW_BAND_MDEG
 #error "the plausibility gate must allow every motion a servo can make and the noise of two readings"
 #endif
-#if RELAY_FOLLOW_SURE_PWM < RELAY_DEAD_BAND_PWM || RELAY_FOLLOW_SURE_PERCENT > 100 || RELAY_FOLLOW_SURE_PERCENT < 10 || RELAY_FOLLOW_SURE_MS < 100
+#if RELAY_FOLLOW_SURE_PWM < RELAY_DEAD_BAND_PWM || RELAY_FOLLOW_SURE_PERCENT > 100 || \
+    RELAY_FOLLOW_SURE_PERCENT < 10 || RELAY_FOLLOW_SURE_MS < 100
 #error "the slowest motor of PLAY and DRIVE must be at most as fast as any honest one"
 #endif
 #if RELAY_TRACK_AHEAD_MS < RELAY_TRACK_COMMAND_DELAY_MS + RELAY_TRACK_PERIOD_MS / 2 + RELAY_TRACK_LEAD_COAST_MS

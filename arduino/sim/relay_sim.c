@@ -341,7 +341,8 @@ static int parse_args(int argc, char **argv, options_t *o) {
       if (parse_numbers(argv[++i], o->start, SIM_BUS_MAX_SERVOS) < 0) return usage(argv[0]);
     } else if (strcmp(argv[i], "--servo") == 0 && i + 1 < argc) {
       double v[64];
-      if (servo_params_given >= SIM_BUS_MAX_SERVOS || parse_numbers(argv[++i], v, servo_field_count) != servo_field_count) {
+      if (servo_params_given >= SIM_BUS_MAX_SERVOS ||
+          parse_numbers(argv[++i], v, servo_field_count) != servo_field_count) {
         fprintf(stderr, "relay-sim: --servo needs %d numbers:", servo_field_count);
         for (int f = 0; f < servo_field_count; f++) fprintf(stderr, " %s", servo_field_names[f]);
         fputc('\n', stderr);

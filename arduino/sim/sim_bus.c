@@ -31,7 +31,9 @@ long long sim_bus_now_us(void) { return (long long)(avr->cycle / (avr->frequency
 void sim_bus_log_frames(int on) { log_frames = on != 0; }
 void sim_bus_corrupt(int permille) { corrupt_permille = permille; }
 void sim_bus_lose(int permille) { lose_permille = permille; }
-void sim_bus_silence(int id, long long from_us, long long until_us) { sim_window_open(&silent[id - 1], from_us, until_us); }
+void sim_bus_silence(int id, long long from_us, long long until_us) {
+  sim_window_open(&silent[id - 1], from_us, until_us);
+}
 void sim_bus_answer(int id, long long from_us) { silent[id - 1].until_us = from_us; }
 
 void sim_bus_clear(void) {

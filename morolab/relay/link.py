@@ -152,7 +152,8 @@ class RelayLink:
         PWM frames sent without waiting); True when it was one."""
         if self.pwm_in_flight and (reply.kind == "ERR" or (reply.kind == "OK" and reply.words[:1] == ("PWM",))):
             self.pwm_in_flight -= 1
-            if reply.kind == "ERR" and not (reply.code is Code.ERR_BUSY and any(f.kind == "FAULT" for f in self.faults)):
+            latched = any(f.kind == "FAULT" for f in self.faults)
+            if reply.kind == "ERR" and not (reply.code is Code.ERR_BUSY and latched):
                 self.faults.append(reply)  # a refused PWM: the next call raises, saying why
             return True  # (refused because a fault is latched: the fault is the reason to give)
         taker = {"T": self._telemetry_frame, "E": self._estimate_frame, "FAULT": self._fault_frame,

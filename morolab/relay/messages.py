@@ -89,7 +89,8 @@ def _fault(reply: proto.Reply, limits) -> str | None:
     j = reply.joint
     error = reply.ints[1] / 100.0 if len(reply.ints) > 1 else float("nan")
     name = " ".join((reply.kind,) + reply.words[:2 if j is not None else 1])
-    return f"{name}: {happened.format(j=j, limits=_limits_of(limits, j), error=error)}, so the relay stopped every servo. {todo}"
+    happened = happened.format(j=j, limits=_limits_of(limits, j), error=error)
+    return f"{name}: {happened}, so the relay stopped every servo. {todo}"
 
 
 def explain(reply: proto.Reply, what: str, limits) -> str:

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 from ..errors import MorolabError
 
 __all__ = [
-    "VERSION", "FIRMWARE", "TRACK_SEGMENTS", "TRACK_SLOPE", "TRACK_INTERCEPT", "MAX_BODY", "REALTIME", "Command", "Kind", "Code", "crc8", "encode",
+    "VERSION", "FIRMWARE", "TRACK_SEGMENTS", "TRACK_SLOPE", "TRACK_INTERCEPT", "MAX_BODY", "REALTIME", "Command",
+    "Kind", "Code", "crc8", "encode",
     "decode", "Reply", "Hello", "Status", "FrameError", "LineReader",
 ]
 
@@ -126,7 +127,8 @@ _MEANINGS = {
     Code.ERR_BUSY: "the command is not allowed in the relay's state",
     Code.ERR_SEQ: "a setpoint's or segment's sequence number was not the one expected",
     Code.ERR_FULL: "the buffer (setpoints, or a plan's segments) was full",
-    Code.FAULT_UNDERRUN: "the setpoint buffer ran dry before END, or a plan's segments before its last: the host fell behind the robot",
+    Code.FAULT_UNDERRUN: ("the setpoint buffer ran dry before END, or a plan's segments before its last: the host "
+                          "fell behind the robot"),
     Code.FAULT_TIMEOUT: "the host sent nothing for the watchdog period while the robot played",
     Code.FAULT_LIMIT: "a joint would have stopped past its limit (checked before motion)",
     Code.FAULT_SERVO: "a servo stopped answering on the bus while the robot moved",

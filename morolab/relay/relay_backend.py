@@ -69,7 +69,8 @@ class RelayBackend(Backend):
         self._owner = owner  # what opened the port for us (the simulated Mega): closed with us
         self.robot = None if robot is None else get_robot(robot)
         if limits is None and self.robot is None:
-            raise InvalidInputError("the relay needs the joints' limits: give robot=... or limits=[(low, high), ...] in degrees.")
+            raise InvalidInputError("the relay needs the joints' limits: give robot=... or "
+                                    "limits=[(low, high), ...] in degrees.")
         self._limits = _whole_degree_limits(limits if limits is not None else self.robot.limits)
         if not 20 <= int(watchdog_ms) <= 100:
             raise InvalidInputError(f"watchdog_ms must lie within 20..100 ms, got {watchdog_ms!r}.")
@@ -94,9 +95,11 @@ class RelayBackend(Backend):
             self.joints = hello.servos
             self.rx_buffer = hello.rx_buffer
             if self.robot is not None and self.robot.joints != self.joints:
-                raise RelayError(f"the relay drives {self.joints} servos but the {self.robot.name} has {self.robot.joints}.")
+                raise RelayError(f"the relay drives {self.joints} servos but the {self.robot.name} has "
+                                 f"{self.robot.joints}.")
             if len(self._limits) != self.joints:
-                raise InvalidInputError(f"limits needs one (low, high) row per joint ({self.joints}), got {len(self._limits)}.")
+                raise InvalidInputError(f"limits needs one (low, high) row per joint ({self.joints}), "
+                                        f"got {len(self._limits)}.")
             self._configure(int(watchdog_ms), int(telemetry_ms))
         except BaseException:
             if self._owns_port:
@@ -185,7 +188,8 @@ class RelayBackend(Backend):
         link.raise_fault("READ")
         values = reply.ints
         if len(values) != self.joints:
-            raise RelayError(f"the relay's READ answer {str(reply)!r} does not give {self.joints} angles.", self._partial(), reply)
+            raise RelayError(f"the relay's READ answer {str(reply)!r} does not give {self.joints} angles.",
+                             self._partial(), reply)
         return np.array(values, dtype=int)
 
     def reset(self, q) -> None:
@@ -376,7 +380,8 @@ class RelayBackend(Backend):
             models, joints = program.models, program.joints
             program.frames, program.run_frame  # noqa: B018 - what track() sends
         except AttributeError:
-            raise InvalidInputError(f"track() takes a BoardProgram (ml.OnBoardLoop().program(...)), got {type(program).__name__}.") from None
+            raise InvalidInputError("track() takes a BoardProgram (ml.OnBoardLoop().program(...)), "
+                                    f"got {type(program).__name__}.") from None
         if joints != self.joints:
             raise InvalidInputError(f"the program drives {joints} joints, the relay {self.joints}.")
         for j, m in enumerate(models, start=1):

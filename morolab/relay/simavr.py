@@ -1,11 +1,16 @@
 """The relay firmware running in simavr, with emulated Smart Servos on its servo bus: the whole
 path to a real morobot without a board (for tests, benchmarks, and trying the relay out).
 
-The harness (``arduino/sim/relay_sim.c``) runs the real firmware on a simulated ATmega2560,
-bridges its USB port (UART0) to a pty that pyserial opens, and answers its servo bus (UART2)
-itself, in simulated time, with servos that step the same model as :class:`morolab.SimBackend`
-(``tests/test_firmware.py`` holds the two to each other). Every bus frame, host byte and reply
-comes back stamped with the simulated time, so timing claims do not depend on a busy machine.
+The harness (``arduino/sim/``: ``relay_sim.c`` the simavr glue, ``sim_bus.c`` the servo bus,
+``sim_servo.c`` the servos) runs the real firmware on a simulated ATmega2560, bridges its USB port
+(UART0) to a pty that pyserial opens, and answers its servo bus (UART2) itself, in simulated time,
+with servos that step the same model as :class:`morolab.SimBackend` (``tests/test_firmware.py``
+holds the two to each other). Every bus frame, host byte and reply comes back stamped with the
+simulated time, so timing claims do not depend on a busy machine. It injects the faults a lab
+meets (:meth:`SimulatedMega.offset`, :meth:`~SimulatedMega.stick`, :meth:`~SimulatedMega.lag`,
+:meth:`~SimulatedMega.glitch`, :meth:`~SimulatedMega.block`, :meth:`~SimulatedMega.noise`,
+:meth:`~SimulatedMega.corrupt`, :meth:`~SimulatedMega.lose`) and reports the firmware's stack
+(:meth:`~SimulatedMega.stack`); :meth:`~SimulatedMega.reset` starts a running one afresh.
 
 Needs the firmware and harness built by ``script/firmware`` (Debian packages gcc-avr, avr-libc,
 arduino-core-avr, simavr, libsimavr-dev, libsimavr-examples, libelf-dev, gcc).
@@ -34,7 +39,7 @@ FIRMWARE_ELF = _ROOT / "build" / "firmware" / "morolab_relay.elf"
 HARNESS = _ROOT / "build" / "sim" / "relay-sim"
 
 #: The servo parameters the harness takes per servo, in its order (the fields of
-#: ``morolab.sim.servo.ServoDynamics``; relay_sim.c's SERVO_FIELDS).
+#: ``morolab.sim.servo.ServoDynamics``; sim_servo.h's SERVO_FIELDS).
 SERVO_FIELDS = (
     "pwm_min", "v_min", "slope", "intercept", "knee_pwm", "v_max", "gain",
     "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max", "coast_decel",
@@ -78,7 +83,9 @@ class BusLog:
         """Drop everything reported so far (a test starting afresh on a running harness)."""
         self._sync()
         with self._lock:
-            for log in (self._pwm_t, self._pwm_dev, self._pwm_value, self._host_in_t, self._host_in_byte, self._q_t, self._q):
+            logs = (self._pwm_t, self._pwm_dev, self._pwm_value, self._host_in_t, self._host_in_byte, self._q_t,
+                    self._q)
+            for log in logs:
                 del log[:]
             self._moves.clear()
             self._frames.clear()
@@ -207,7 +214,8 @@ class SimulatedMega:
 
         elf = Path(elf) if elf is not None else Path(os.environ.get("MOROLAB_RELAY_ELF", FIRMWARE_ELF))
         if not elf.exists() or not Path(harness).exists():
-            raise MorolabError(f"the firmware or the simavr harness is not built ({elf}, {harness}): run script/firmware.")
+            raise MorolabError(f"the firmware or the simavr harness is not built ({elf}, {harness}): "
+                               "run script/firmware.")
         self.robot = robot
         args = [str(harness), "--servos", str(joints)]
         if free_run:
@@ -225,7 +233,8 @@ class SimulatedMega:
                 try:
                     args += ["--servo", ",".join(repr(float(getattr(s, f))) for f in SERVO_FIELDS)]
                 except AttributeError as err:
-                    raise InvalidInputError(f"a servo model needs the fields {', '.join(SERVO_FIELDS)}: {err}") from None
+                    raise InvalidInputError(f"a servo model needs the fields {', '.join(SERVO_FIELDS)}: "
+                                            f"{err}") from None
         args.append(str(elf))
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, bufsize=1, start_new_session=True)

@@ -54,7 +54,8 @@ def schedule_frames(rows, first_seq: int, final_stop: bool) -> list[tuple[str, b
     ``first_seq`` with GO among them, and END."""
     frames: list[tuple[str, bytes, int]] = []
     capacity = 32 - 4  # GO before the buffer is full, so a host that falls behind cannot stall it
-    go_at = min(len(rows) - 1, capacity - 1, int(np.searchsorted(np.cumsum([ms for ms, _ in rows]), GO_AFTER_MS))) if rows else -1
+    buffered = np.cumsum([ms for ms, _ in rows])
+    go_at = min(len(rows) - 1, capacity - 1, int(np.searchsorted(buffered, GO_AFTER_MS))) if rows else -1
     for i, (ms, pwm) in enumerate(rows):
         frames.append(("SP", proto.encode(f"SP {(first_seq + i) % 65536} {ms} " + " ".join(map(str, pwm))), 1))
         if i == go_at:
