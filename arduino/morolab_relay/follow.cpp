@@ -196,7 +196,7 @@ static void carry(const int32_t *speeds) {
     Reckoning *r = &joints[j];
     r->v = speeds[j];
     move_on(&r->s, speeds[j]);
-    r->window_travel += speeds[j];
+    if (active_state == STATE_TRACK) r->window_travel += speeds[j];   // (reset every window there)
     r->fast_v = fast_speed(r, servo_bus_pwm(j), line_speed(j), speeds[j]);
     move_on(&r->fast, r->fast_v);
   }
