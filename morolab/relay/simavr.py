@@ -1,11 +1,16 @@
 """The relay firmware running in simavr, with emulated Smart Servos on its servo bus: the whole
 path to a real morobot without a board (for tests, benchmarks, and trying the relay out).
 
-The harness (``arduino/sim/relay_sim.c``) runs the real firmware on a simulated ATmega2560,
-bridges its USB port (UART0) to a pty that pyserial opens, and answers its servo bus (UART2)
-itself, in simulated time, with servos that step the same model as :class:`morolab.SimBackend`
-(``tests/test_firmware.py`` holds the two to each other). Every bus frame, host byte and reply
-comes back stamped with the simulated time, so timing claims do not depend on a busy machine.
+The harness (``arduino/sim/``: ``relay_sim.c`` the simavr glue, ``sim_bus.c`` the servo bus,
+``sim_servo.c`` the servos) runs the real firmware on a simulated ATmega2560, bridges its USB port
+(UART0) to a pty that pyserial opens, and answers its servo bus (UART2) itself, in simulated time,
+with servos that step the same model as :class:`morolab.SimBackend` (``tests/test_firmware.py``
+holds the two to each other). Every bus frame, host byte and reply comes back stamped with the
+simulated time, so timing claims do not depend on a busy machine. It injects the faults a lab
+meets (:meth:`SimulatedMega.offset`, :meth:`~SimulatedMega.stick`, :meth:`~SimulatedMega.lag`,
+:meth:`~SimulatedMega.glitch`, :meth:`~SimulatedMega.block`, :meth:`~SimulatedMega.noise`,
+:meth:`~SimulatedMega.corrupt`, :meth:`~SimulatedMega.lose`) and reports the firmware's stack
+(:meth:`~SimulatedMega.stack`); :meth:`~SimulatedMega.reset` starts a running one afresh.
 
 Needs the firmware and harness built by ``script/firmware`` (Debian packages gcc-avr, avr-libc,
 arduino-core-avr, simavr, libsimavr-dev, libsimavr-examples, libelf-dev, gcc).
@@ -25,7 +30,7 @@ import numpy as np
 
 from ..errors import InvalidInputError, MorolabError
 from . import protocol as proto
-from .client import RelayBackend
+from .relay_backend import RelayBackend
 
 __all__ = ["SimulatedMega", "BusLog", "FIRMWARE_ELF", "HARNESS", "SERVO_FIELDS"]
 
@@ -34,7 +39,7 @@ FIRMWARE_ELF = _ROOT / "build" / "firmware" / "morolab_relay.elf"
 HARNESS = _ROOT / "build" / "sim" / "relay-sim"
 
 #: The servo parameters the harness takes per servo, in its order (the fields of
-#: ``morolab.sim.servo.ServoDynamics``; relay_sim.c's SERVO_FIELDS).
+#: ``morolab.sim.servo.ServoDynamics``; sim_servo.h's SERVO_FIELDS).
 SERVO_FIELDS = (
     "pwm_min", "v_min", "slope", "intercept", "knee_pwm", "v_max", "gain",
     "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max", "coast_decel",
@@ -67,11 +72,36 @@ class BusLog:
         self._host_out: list[tuple[float, str]] = []
         self._q_t, self._q = array("d"), array("d")
         self._marks: dict[int, float] = {}
+        self._stack: list[tuple[float, int, int]] = []
         self._marked = threading.Condition(self._lock)
 
     def take(self, line: str) -> None:
         """Read one line of the harness's log."""
         self._line(line)
+
+    def forget(self) -> None:
+        """Drop everything reported so far (a test starting afresh on a running harness)."""
+        self._sync()
+        with self._lock:
+            logs = (self._pwm_t, self._pwm_dev, self._pwm_value, self._host_in_t, self._host_in_byte, self._q_t,
+                    self._q)
+            for log in logs:
+                del log[:]
+            self._moves.clear()
+            self._frames.clear()
+            self._host_out.clear()
+
+    def wait_for_stack(self, count: int, timeout: float) -> tuple[float, int, int] | None:
+        """The ``count``-th stack report (time s, bytes never reached, bytes used), or None."""
+        with self._marked:
+            if not self._marked.wait_for(lambda: len(self._stack) >= count, timeout):
+                return None
+            return self._stack[count - 1]
+
+    def stack_reports(self) -> int:
+        """How many stack reports the harness has given."""
+        with self._lock:
+            return len(self._stack)
 
     def wait_for_mark(self, mark: int, timeout: float) -> float | None:
         """The simulated time (s) at which the harness reached ``mark``, or None after ``timeout`` s."""
@@ -108,6 +138,10 @@ class BusLog:
                 self._frames.append((t, bytes.fromhex(rest)))
             elif kind == "K":
                 self._marks[int(rest)] = t
+                self._marked.notify_all()
+            elif kind == "W":
+                free, used = rest.split()
+                self._stack.append((t, int(free), int(used)))
                 self._marked.notify_all()
 
     # ---- what tests and benchmarks look at --------------------------------------------------
@@ -180,7 +214,8 @@ class SimulatedMega:
 
         elf = Path(elf) if elf is not None else Path(os.environ.get("MOROLAB_RELAY_ELF", FIRMWARE_ELF))
         if not elf.exists() or not Path(harness).exists():
-            raise MorolabError(f"the firmware or the simavr harness is not built ({elf}, {harness}): run script/firmware.")
+            raise MorolabError(f"the firmware or the simavr harness is not built ({elf}, {harness}): "
+                               "run script/firmware.")
         self.robot = robot
         args = [str(harness), "--servos", str(joints)]
         if free_run:
@@ -198,7 +233,8 @@ class SimulatedMega:
                 try:
                     args += ["--servo", ",".join(repr(float(getattr(s, f))) for f in SERVO_FIELDS)]
                 except AttributeError as err:
-                    raise InvalidInputError(f"a servo model needs the fields {', '.join(SERVO_FIELDS)}: {err}") from None
+                    raise InvalidInputError(f"a servo model needs the fields {', '.join(SERVO_FIELDS)}: "
+                                            f"{err}") from None
         args.append(str(elf))
         self.proc = subprocess.Popen(args, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                      text=True, bufsize=1, start_new_session=True)
@@ -238,6 +274,77 @@ class SimulatedMega:
     def revive(self, bus_id: int, at: float) -> None:
         """From simulated time ``at`` (s) on, servo ``bus_id`` answers again."""
         self._control(f"answer {int(bus_id)} {int(round(at * 1000))}")
+
+    # ---- faults the harness injects (arduino/sim/relay_sim.c "Commands") ---------------------
+    def _fault(self, name: str, bus_id: int, at: float, *values, until: float | None = None) -> None:
+        words = [name, str(int(bus_id)), str(int(round(at * 1000)))] + [f"{v:g}" for v in values]
+        if until is not None:
+            words.append(str(int(round(until * 1000))))
+        self._control(" ".join(words))
+
+    def glitch(self, bus_id: int, at: float, angle: int) -> None:
+        """Servo ``bus_id``'s first angle reading at or after ``at`` (s) says ``angle`` (°), once."""
+        self._fault("glitch", bus_id, at, int(angle))
+
+    def offset(self, bus_id: int, at: float, degrees: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings are ``degrees`` off (a servo that re-zeroed)."""
+        self._fault("offset", bus_id, at, float(degrees), until=until)
+
+    def stick(self, bus_id: int, at: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings repeat its first reading after ``at``."""
+        self._fault("stuck", bus_id, at, until=until)
+
+    def lag(self, bus_id: int, at: float, lag_ms: int, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings give its angle ``lag_ms`` ms before."""
+        self._fault("lag", bus_id, at, int(lag_ms), until=until)
+
+    def block(self, bus_id: int, at: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s shaft is held: the motor pushes, nothing turns."""
+        self._fault("block", bus_id, at, until=until)
+
+    def noise(self, bus_id: int, sd: float = 0.2, age_ms: int = 30, outliers: float = 0.1) -> None:
+        """Honest readout noise on servo ``bus_id``: a normal error of ``sd`` ° before the
+        rounding, readings up to ``age_ms`` old, and a fraction ``outliers`` of them a degree off."""
+        self._control(f"noise {int(bus_id)} {int(round(sd * 1000))} {int(age_ms)} {int(round(outliers * 1000))}")
+
+    def corrupt(self, fraction: float) -> None:
+        """From now, a ``fraction`` of the servos' replies have one byte replaced by a random one."""
+        self._control(f"corrupt {int(round(fraction * 1000))}")
+
+    def lose(self, fraction: float) -> None:
+        """From now, a ``fraction`` of the relay's frames to the servos are lost (no answer)."""
+        self._control(f"lose {int(round(fraction * 1000))}")
+
+    def reset(self, start=None, *, robot=None) -> None:
+        """Start afresh on this running harness (tests that share one booted Mega): no fault
+        injected, every servo standing still at ``start`` (° per joint; default where it is), the
+        relay stopped ('!') and the log emptied. The next HELLO (``backend()``, ``configure()``)
+        makes the relay forget its limits, plan and faults as a fresh boot would."""
+        if robot is not None:
+            self.robot = robot
+        if not self.host.is_open:  # a test that closed its backend closed the port with it
+            self.host.open()
+        self._control("clear")
+        if start is not None:
+            for j, q in enumerate(np.asarray(start, dtype=float).reshape(-1), start=1):
+                self._control(f"place {j} {q:.6f}")
+        self.send(b"!")
+        self.replies(0.3, until=lambda r: r.kind == "STOPPED")
+        self.replies(0.02)
+        self.bus.forget()
+
+    def seed(self, seed: int) -> None:
+        """Seed the harness's random source (noise, corruption, loss)."""
+        self._control(f"seed {int(seed)}")
+
+    def stack(self, timeout: float = 5.0) -> tuple[int, int]:
+        """(bytes of RAM the stack has never reached, bytes it has used at its deepest), so far."""
+        count = self.bus.stack_reports() + 1
+        self._control("stack")
+        got = self.bus.wait_for_stack(count, timeout)
+        if got is None:
+            raise MorolabError(f"the simavr harness did not report its stack within {timeout:g} s: has it stopped?")
+        return got[1], got[2]
 
     def sync(self, timeout: float = 5.0) -> float:
         """Wait until the harness has reported everything up to now; the simulated time (s)."""
