@@ -7,7 +7,7 @@ One concern per module: ``protocol`` (frames and codes), ``link`` (the framed se
 firmware in simavr).
 """
 
-from .link import HEARTBEAT_S, RelayError
+from .serial_link import HEARTBEAT_S, RelayError
 from .ports import MEGA_USB_IDS, find_port
 from .protocol import Code, crc8, decode, encode
 from .relay_backend import RelayBackend

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 
-from .link import RelayError
+from .serial_link import RelayError
 
 __all__ = ["MEGA_USB_IDS", "find_port", "open_port", "no_hardware_under_test"]
 

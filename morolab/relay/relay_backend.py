@@ -23,7 +23,7 @@ from ..recording import Recording, detect_events
 from ..robots import robot as get_robot
 from . import protocol as proto
 from . import streaming
-from .link import HEARTBEAT_S, RelayError, RelayLink
+from .serial_link import HEARTBEAT_S, RelayError, RelayLink
 from .ports import find_port, no_hardware_under_test, open_port
 
 __all__ = ["RelayBackend"]

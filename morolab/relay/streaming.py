@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from . import protocol as proto
-from .link import HEARTBEAT_S, RelayError, RelayLink, Window
+from .serial_link import HEARTBEAT_S, RelayError, RelayLink, Window
 
 __all__ = ["setpoint_ms", "setpoint_rows", "schedule_frames", "segment_groups", "stream", "MAX_SETPOINT_MS"]
 
