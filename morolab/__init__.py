@@ -2,7 +2,8 @@
 
 The one planner behind every lesson, exercise, the simulator and the Arduino relay. It follows
 Holzgethan et al. (DAAAM 2023): cubic and quintic joint profiles, synchronised under the Smart
-Servos' minimum velocity, sampled into PWM commands.
+Servos' minimum velocity, sampled into PWM commands; beyond the paper, a trapezoid, a
+jerk-limited S-curve and a spline through via points under the same rules (``ml.profiles``).
 
 >>> import morolab as ml
 >>> move = ml.ptp([0, 0, 0], [53, 18, 30])          # joint angles in degrees
@@ -14,11 +15,13 @@ Units: degrees, seconds and millimetres everywhere.
 """
 
 from .errors import (
+    FloorWarning,
     InvalidInputError,
     MorolabError,
     MorolabWarning,
     MotorLimitError,
     NoMotionError,
+    ProfileLimitError,
     SmallMoveWarning,
     TravelTimeError,
     UnreachableError,
@@ -39,7 +42,10 @@ from .planner import (
     t1_max,
     via_velocities,
 )
-from .profiles import Segment, State, cubic, cubic_coefficients, evaluate, quintic, quintic_coefficients
+from .profiles import (Profile, Segment, State, cubic_coefficients, evaluate, profile, quintic_coefficients,
+                       register_profile)
+from .profiles.cubic import cubic
+from .profiles.quintic import quintic
 from .robots import ROBOTS, Delta2D, Delta3D, Palletiser, Robot, RRPScara, RRRScara, robot
 from .trajectory import Schedule, Trajectory
 from .move_batch import MoveBatch
@@ -49,8 +55,9 @@ from .sim import BatchMetrics, ServoDynamics, SimBackend, servo_set, simulate_ma
 from .urls import default_backend, open_backend, register_backend
 from .controller import Controller, OpenLoop
 from .stepping import Stepping, linear_stepping
+from .comparison import ProfileComparison, compare_profiles
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
-from . import grading, relay, widgets
+from . import grading, peers, relay, widgets
 
 from .version import __version__
 
@@ -69,7 +76,7 @@ __all__ = [
     "LinePath",
     "BOUNDARY_MARGIN",
     "MIN_STEP",
-    # the profiles' polynomials (eq 1-15)
+    # the profiles: the paper's polynomials (eq 1-15), and any registered profile by name
     "cubic",
     "quintic",
     "cubic_coefficients",
@@ -77,6 +84,9 @@ __all__ = [
     "evaluate",
     "Segment",
     "State",
+    "profile",
+    "Profile",
+    "register_profile",
     # the motors: the planner's calibration of a Smart Servo (Table 1, eq 17)
     "Servo",
     "PwmLine",
@@ -117,16 +127,20 @@ __all__ = [
     "OnBoardLoop",
     "MotorBelief",
     "floor_aware_line",
-    # many moves at once on the simulator
+    # many moves at once on the simulator, and profiles compared on many motor sets
     "simulate_many",
     "BatchMetrics",
+    "compare_profiles",
+    "ProfileComparison",
     # errors and warnings
     "MorolabError",
     "InvalidInputError",
     "TravelTimeError",
     "MotorLimitError",
+    "ProfileLimitError",
     "NoMotionError",
     "UnreachableError",
     "MorolabWarning",
     "SmallMoveWarning",
+    "FloorWarning",
 ]

@@ -16,6 +16,7 @@ from morolab.grading import ASSIGNMENTS, EXERCISES, load_assignment
 from morolab.grading.assignments import Assignment
 from morolab.grading.manual import apply_manual, check_manual, read_manual
 from morolab.grading.reports import csv_row, feedback_text
+from morolab.grading.reading import checks, read_notebook
 from morolab.grading.variants import parameter_source, run_with_parameters, student_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -326,15 +327,16 @@ def test_variants_are_stable_per_student_and_differ_between_students():
 
 
 def test_the_grader_runs_a_notebook_with_its_students_numbers_and_says_when_they_were_others():
-    nb = nbformat.read(ROOT / "solutions" / "E2_pwm_via_line.ipynb", as_version=4)
+    text = (ROOT / "solutions" / "E2_pwm_via_line.ipynb").read_text(encoding="utf-8")
+    got = read_notebook(text, checks())
+    assert len(got["parameters"]) == 1 and "SERVO = " in got["cells"][got["parameters"][0]]
     mine = parameter_source([EXERCISES["pwm"]], {"pwm": student_params(EXERCISES["pwm"], "s1", True)}, own=True)
-    run, problem = run_with_parameters(nb, mine)
-    assert problem == "other" and sum(mine in c["source"] for c in run["cells"]) == 1
-    same, problem = run_with_parameters(run, mine)
+    run, problem, moved = run_with_parameters(got["cells"], got["parameters"], mine)
+    assert problem == "other" and moved == 0 and run.count(mine) == 1 and len(run) == len(got["cells"])
+    same, problem, _ = run_with_parameters(run, got["parameters"], mine)
     assert problem == ""
-    nb.cells = [c for c in nb.cells if "SERVO = " not in c.source]
-    inserted, problem = run_with_parameters(nb, mine)
-    assert problem == "missing" and inserted["cells"][0]["source"] == mine
+    inserted, problem, moved = run_with_parameters(got["cells"], [], mine)
+    assert problem == "missing" and moved == 1 and inserted[0] == mine and inserted[1:] == got["cells"]
 
 
 def test_each_solutions_parameters_cell_holds_everyones_numbers():
@@ -349,3 +351,4 @@ def test_each_solutions_parameters_cell_holds_everyones_numbers():
         expected = parameter_source(exercises, {e.key: e.parameters.default for e in exercises}, own=False)
         assert [c.source for c in cells] == [expected], path.name
         assert all(e.parameters.name in json.dumps(nb) for e in exercises)
+

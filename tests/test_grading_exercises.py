@@ -94,7 +94,7 @@ def test_the_feedback_names_each_failed_category_and_no_hidden_input(tmp_path):
     assert "- FAILED: a joint that moves less than 1° is left out (the visible case 'a joint that moves 0.4° does " \
            "not move, so it does not set the time' checks the same rule)" in text, text
     assert "- passed: joints moving backwards count by their distance" in text
-    assert "- FAILED: a joint that moves 0.4° does not move, so it does not set the time — t1_max(" in text
+    assert "- FAILED (practice): a joint that moves 0.4° does not move, so it does not set the time — t1_max(" in text
     hidden = _hidden_inputs(T1_ABS_ONLY, "t1_max", "t1-max", "E1", 23)
     assert len(hidden) >= 3
     shown = set(re.findall(r"-?\d+\.\d+", text))
@@ -222,9 +222,10 @@ def test_each_student_is_graded_with_their_own_numbers_and_a_copy_fails(tmp_path
     assert [by[s]["parameters"]["SERVO"] for s in ("s1", "s2", "s3")] == [servo["s1"], servo["s2"], servo["s3"]]
     assert by["s1"]["score"] == by["s2"]["score"] == 5.0 and by["s1"]["flags"] == by["s2"]["flags"] == []
     pwm = next(e for e in by["s3"]["exercises"] if e["key"] == "pwm")
-    assert pwm["earned"] < 1.0 and by["s3"]["score"] < 5.0, pwm
+    assert pwm["earned"] == 0.0 and by["s3"]["score"] == 3.0, pwm  # every hidden case drawn for s3's servo fails
+    assert all(not c["passed"] for c in pwm["cases"] if c["hidden"]), pwm
     assert any("holds other numbers than s3's own" in f for f in by["s3"]["flags"]), by["s3"]["flags"]
-    assert any("identical answers from s2, s3" in line for line in json.loads(proc.stdout)["identical"])
+    assert by["s2"]["hashes"]["pwm"] == by["s3"]["hashes"]["pwm"] != by["s1"]["hashes"]["pwm"]
 
 
 def test_the_roster_copies_are_the_student_copies_with_their_numbers(tmp_path):
@@ -246,3 +247,4 @@ def test_the_roster_copies_are_the_student_copies_with_their_numbers(tmp_path):
             for m, b in zip(mine.cells, blank.cells):
                 marked = m.metadata.get("morolab", {}).get("parameters")
                 assert m.source == (own if marked else b.source), (student, name)
+

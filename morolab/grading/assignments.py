@@ -20,6 +20,9 @@ JSON file::
     key = "overshoot"
     rubric = [{ points = 2, for = "the lags" }, { points = 1, for = "a remedy" }]
 
+Weights are for hidden cases only: the visible cases (the ones ``check()`` runs in the student's
+notebook) are practice, and the grade comes from the hidden ones.
+
 ``on_forbidden = "zero"`` scores 0 an answer that uses a morolab function its exercise asks
 students to write (the default, ``"flag"``, keeps its score and flags it for the instructor).
 
@@ -145,6 +148,22 @@ def _weights(table, names, what: str, where: str) -> tuple[tuple[str, float], ..
     return tuple((k, float(v)) for k, v in table.items())
 
 
+def _case_weights(table, ex, where: str) -> tuple[tuple[str, float], ...]:
+    """An exercise's weights per case, checked: hidden cases only (the visible ones are practice
+    and carry no weight in the grade), and not all of them 0."""
+    hidden = sorted(c.name for c in ex.cases if c.hidden)
+    weights = _weights(table, {c.name for c in ex.cases}, "case", where)
+    for name, _ in weights:
+        if name not in hidden:
+            raise InvalidInputError(f"{where}'s case {name!r} is a visible case: visible cases are practice and count "
+                                    f"nothing in the grade; weigh its hidden cases ({'; '.join(hidden)}).")
+    given = {c.name: c.weight for c in ex.cases} | dict(weights)
+    if hidden and all(given[name] == 0 for name in hidden):
+        raise InvalidInputError(f"{where}: every hidden case weighs 0, so nothing of it would be graded: the grade "
+                                "comes from hidden cases only; give one a weight above 0.")
+    return weights
+
+
 def _rubric(lines, points: float, where: str) -> tuple[tuple[float, str], ...]:
     """A manual exercise's rubric: a list of {points, for} lines whose points add up to the
     exercise's."""
@@ -174,7 +193,7 @@ def _item(entry, i: int, source: str) -> Item:
     points = entry.get("points", ex.points)
     if not _number(points, 0, 1000):
         raise InvalidInputError(f"{where}'s points must be a number from 0 to 1000, got {points!r}.")
-    weights = _weights(entry.get("weights", {}) or {}, {c.name for c in ex.cases}, "case", where)
+    weights = _case_weights(entry.get("weights", {}) or {}, ex, where)
     criteria = ()
     if "criteria" in entry:
         if not ex.criteria:

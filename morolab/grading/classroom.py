@@ -1,10 +1,10 @@
 """Grading a class: the submissions graded N at a time, each CSV row written as its notebook
 finishes, a progress line per notebook. A broken notebook, or one that is not read, is a row with
-0 and a reason; the batch always finishes."""
+0 and a reason; a row that cannot be written is written with the reason instead; the batch always
+finishes."""
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import sys
@@ -14,20 +14,23 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
+from .assignments import Assignment, load_assignment
 from .builds import build_package
 from .exercises import EXERCISES
 from .grader import grade_notebook, resolve_assignment
-from .hand_ins import Submission, read_hand_in
+from .hand_ins import HandInError, Submission, printable, read_hand_in
 from .manual import apply_manual
-from .reports import csv_row, open_csv, totals
+from .reading import read
+from .reports import csv_row, open_csv, totals, unwritten_row
 
 __all__ = ["grade_class", "assignments_of"]
 
 
 def _failed_row(sub: Submission, problem: str) -> dict:
-    return {"notebook": str(sub.path), "student": sub.student, "assignment": sub.hint, "score": 0.0, "possible": 0.0,
-            "manual": 0.0, "exercises": [], "flags": list(sub.flags), "hashes": {}, "answers": {},
-            "protections_off": [], "problems": [problem[:300]], "notes": []}
+    return {"notebook": printable(sub.path), "student": sub.student,
+            "assignment": printable(sub.hint) if sub.hint else None, "score": 0.0, "possible": 0.0, "manual": 0.0,
+            "exercises": [], "flags": list(sub.flags), "hashes": {}, "answers": {}, "protections_off": [],
+            "problems": [printable(problem)[:300]], "hidden_problems": [], "notes": []}
 
 
 def _grade_one(sub: Submission, options: dict) -> dict:
@@ -41,17 +44,22 @@ def _grade_one(sub: Submission, options: dict) -> dict:
     return result
 
 
-def assignments_of(subs, chosen=None, assignments=None) -> list:
+def assignments_of(subs, chosen=None, assignments=None, timeout: float = 300.0) -> list:
     """The assignment each readable submission is graded as (None where none fits): ``chosen``
-    (the instructor's) or the one :func:`~morolab.grading.grader.resolve_assignment` finds."""
+    (the instructor's) or the one :func:`~morolab.grading.grader.resolve_assignment` finds, each
+    hand-in read in the grader's reading process (never parsed here)."""
+    if chosen is not None:
+        return [chosen if isinstance(chosen, Assignment) else load_assignment(chosen)] * len(subs)
     found = []
     for sub in subs:
+        got: dict = {}
         try:
-            nb = json.loads(read_hand_in(sub.path)) if not sub.problem else {}
-            a, _ = resolve_assignment(nb if isinstance(nb, dict) else {}, sub.path, assignment=chosen, hint=sub.hint,
-                                      assignments=assignments)
-        except Exception:  # unreadable: its own row says why
-            a = None
+            if not sub.problem:
+                got = read(read_hand_in(sub.path), seconds=min(30.0, timeout))
+        except HandInError:  # unreadable: its own row says why
+            pass
+        a, _ = resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
+                                  assignments=assignments)
         found.append(a)
     return found
 
@@ -73,12 +81,12 @@ def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
     left = elapsed / done * (total - done)
     width = 20
     bar = "#" * round(width * done / total)
-    problems = result["problems"]
+    problems = result["problems"] + result.get("hidden_problems", [])
     score, possible = totals(result)
     trouble = f"  ({len(problems)} problem{'s' * (len(problems) != 1)})" if problems else ""
-    return (f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
-            f"{result['student']} ({result.get('assignment') or '?'}): "
-            f"{score:g} / {possible:g}{trouble}")
+    return printable(f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
+                     f"{result['student']} ({result.get('assignment') or '?'}): "
+                     f"{score:g} / {possible:g}{trouble}")
 
 
 def _run_pool(subs, jobs: int, options: dict, finished) -> None:
@@ -113,7 +121,8 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
     :func:`~morolab.grading.manual.read_manual`, checked), added to each result as it finishes.
     ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
     jobs = max(1, int(jobs or os.cpu_count() or 1))
-    assignments = assignments_of(subs, options.get("assignment"), options.get("assignments"))
+    assignments = assignments_of(subs, options.get("assignment"), options.get("assignments"),
+                                 options.get("timeout", 300.0))
     keys = _columns(assignments)
     results: list[dict | None] = [None] * len(subs)
     builds = Path(tempfile.mkdtemp(prefix="morolab-builds-"))
@@ -128,10 +137,17 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
         results[i] = result
         done[0] += 1
         if writer is not None:
-            writer.writerow(csv_row(result, keys))
+            try:
+                writer.writerow(csv_row(result, keys))
+            except Exception as err:  # this row's own trouble: its place says why, the batch goes on
+                writer.writerow(unwritten_row(subs[i], keys, err))
             out.flush()
         if progress is not None:
-            print(_progress_line(result, done[0], len(subs), time.monotonic() - started), file=progress, flush=True)
+            try:
+                line = _progress_line(result, done[0], len(subs), time.monotonic() - started)
+            except Exception as err:
+                line = printable(f"{done[0]}/{len(subs)}  {subs[i].student}: its line could not be shown ({err})")
+            print(line, file=progress, flush=True)
 
     try:
         out, writer = open_csv(csv_path, keys, options.get("assignment"), missing)

@@ -81,9 +81,10 @@ class Parameters:
 @dataclass(frozen=True)
 class Exercise:
     """An exercise: the function students define (by name), its default points, its cases, the
-    morolab names its answer may not use, what the sandbox's package build withholds
-    (``"module:qualified.name"``: the package's implementations of the same math), and ``kind``:
-    ``"function"`` (graded by its cases) or ``"manual"`` (an answer in words, graded by hand).
+    morolab names its answer may not use, the rooms the sandbox's package build withholds whole
+    (modules or packages by dotted path, ``"profiles"``, ``"planner.timing"``: every room that
+    computes what the exercise asks for), and ``kind``: ``"function"`` (graded by its cases) or
+    ``"manual"`` (an answer in words, graded by hand).
     ``criteria`` (name, default weight) are scored one by one in every case (partial credit);
     ``parameters`` the numbers each student may get as their own."""
 

@@ -5,8 +5,18 @@ Every output is the grader's and lies inside the folder it was given: names made
 reduced to letters, digits, ``-`` and ``_`` (never ``.`` or ``..``, never the summary's names),
 every path is resolved and checked to lie inside the folder, each is written by one writer only
 (two submissions that would share a file get distinct ones), and files are opened without
-following links. CSV cells that a spreadsheet would read as a formula (a leading ``=``, ``+``,
-``-``, ``@``, tab or carriage return: OWASP's rule) are quoted with a leading ``'``.
+following links.
+
+Every text that came from a hand-in (ids made from file names, error messages, the source
+quoted in flags) is hostile and is escaped for each medium: :func:`~morolab.grading.hand_ins.printable`
+everywhere (no newline, no control sequence, no undecodable byte survives), :func:`markdown` in
+the feedback and the summary (no HTML, comment, link, image, emphasis or table cell of the
+student's making), and CSV cells that a spreadsheet would read as a formula (a leading ``=``,
+``+``, ``-``, ``@``, tab or carriage return: OWASP's rule) start with ``'``. A row or a feedback
+file that cannot be written is written with the reason instead.
+
+What went wrong while hidden cases ran is the instructor's: the CSV and the summary say it, a
+student's feedback says only :data:`HIDDEN_TROUBLE`, the same sentence whatever happened.
 """
 
 from __future__ import annotations
@@ -16,30 +26,59 @@ import hashlib
 import io
 import json
 import os
+import re
 from pathlib import Path
 
 from ..errors import InvalidInputError
 from ..viz import plot_class_scores
 from .assignments import ASSIGNMENTS
 from .exercises import EXERCISES
+from .hand_ins import printable
 
-__all__ = ["csv_cell", "open_csv", "csv_row", "totals", "feedback_text", "feedback_paths", "folder_names",
-           "write_feedback", "write_summary", "identical_answers", "SUMMARY"]
+__all__ = ["csv_cell", "open_csv", "csv_row", "unwritten_row", "instructor_problems", "totals", "feedback_text",
+           "feedback_paths", "folder_names", "write_feedback", "write_summary", "identical_answers", "markdown",
+           "SUMMARY", "HIDDEN_TROUBLE"]
 
 #: The class summary's files, at the top of the feedback folder.
 SUMMARY = ("summary.md", "summary.png")
 _FORMULA = ("=", "+", "-", "@", "\t", "\r")
+#: What a student's feedback says when anything went wrong while the hidden cases ran.
+HIDDEN_TROUBLE = ("Something went wrong in your notebook while the grader ran its hidden cases, and the cases it was "
+                  "running failed; your instructor's report says what.")
+#: Markdown's own characters (an underscore only where it could start or end emphasis), and
+#: the starts of addresses a renderer turns into links by itself.
+_MARKDOWN = re.compile(r"[\\`*~\[\]$|#]|(?<![0-9A-Za-z])_|_(?![0-9A-Za-z])")
+_AUTOLINK = re.compile(r"(?i)(?<=https)(?=://)|(?<=http)(?=://)|(?<=ftp)(?=://)|(?<=www)(?=\.)")
+_HTML = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;"})
+
+
+def markdown(text) -> str:
+    r"""``text`` as plain text inside markdown: printable (one line, no control sequence), HTML's
+    ``& < >`` as entities, markdown's own characters escaped, and no address a renderer would
+    turn into a link.
+
+    >>> print(markdown("<!-- *x* [y](http://e.org) a_b -->"))
+    &lt;!-- \*x\* \[y\](http\://e.org) a_b --&gt;
+    """
+    text = _MARKDOWN.sub(lambda m: "\\" + m.group(0), printable(text).translate(_HTML))
+    return _AUTOLINK.sub("\\\\", text)
 
 
 def csv_cell(value):
-    """A CSV cell that no spreadsheet reads as a formula: text starting (after spaces) with one
-    of ``= + - @``, a tab or a carriage return gets a leading ``'``; numbers stay numbers.
+    r"""A CSV cell that no spreadsheet reads as a formula and no terminal as a control sequence:
+    text is made :func:`~morolab.grading.hand_ins.printable` (a tab, a carriage return or an
+    escape character becomes its escape), and text starting (after spaces) with one of
+    ``= + - @`` gets a leading ``'``; numbers stay numbers.
 
     >>> csv_cell("=2+3"), csv_cell("alice"), csv_cell(-1.5)
     ("'=2+3", 'alice', -1.5)
+    >>> print(csv_cell("\tx"))
+    \x09x
     """
-    if isinstance(value, str) and value.lstrip(" ").startswith(_FORMULA):
-        return "'" + value
+    if isinstance(value, str):
+        value = printable(value)
+        if value.lstrip(" ").startswith(_FORMULA):
+            return "'" + value
     return value
 
 
@@ -53,7 +92,7 @@ def open_csv(csv_path, keys, assignment, missing):
     if not csv_path:
         return None, None
     try:
-        out = open(csv_path, "w", newline="", encoding="utf-8")
+        out = open(csv_path, "w", newline="", encoding="utf-8", errors="backslashreplace")
     except OSError as err:
         raise InvalidInputError(f"cannot write {csv_path}: {err}") from None
     writer = _writer(out)
@@ -80,6 +119,12 @@ def _earned_cell(e: dict):
     return min(e["earned"], e["points"])
 
 
+def instructor_problems(result: dict) -> list[str]:
+    """Every problem of a result, those met while hidden cases ran included (the instructor's view)."""
+    hidden = [f"while hidden cases ran: {p}" for p in result.get("hidden_problems", [])]
+    return list(result.get("problems", [])) + hidden
+
+
 def csv_row(result: dict, keys: list[str]) -> list:
     """One notebook's row, each cell escaped with :func:`csv_cell`: ``score`` and ``possible``
     count the hand-given points (a question not graded by hand yet is an empty cell, and so is
@@ -89,8 +134,16 @@ def csv_row(result: dict, keys: list[str]) -> list:
     manual = result.get("manual_earned")
     row = [result["student"], result.get("assignment") or "", score, possible,
            *(earned.get(k, "") for k in keys), "" if manual is None else manual,
-           "; ".join(result.get("flags", [])), "; ".join(result.get("problems", [])), result["notebook"]]
+           "; ".join(result.get("flags", [])), "; ".join(instructor_problems(result)), result["notebook"]]
     return [csv_cell(c) for c in row]
+
+
+def unwritten_row(submission, keys: list[str], err: Exception) -> list:
+    """The row of a result that could not be written, saying why (for the instructor to look at)."""
+    why = f"this row could not be written ({type(err).__name__}: {err}); grade this notebook again on its own"
+    row = [getattr(submission, "student", "?"), "", "", "", *([""] * len(keys)), "", "", why,
+           getattr(submission, "path", "")]
+    return [csv_cell(str(c)) for c in row]
 
 
 def identical_answers(results) -> list[str]:
@@ -111,12 +164,14 @@ def _manual_lines(e: dict, answers: dict) -> list[str]:
     answer = answers.get(e["key"], "")
     given = f"{e['earned']:g} / {e['points']:g}, graded by hand" if e.get("graded") else \
         f"graded by hand ({e['points']:g} points)"
-    lines = [f"## {e['title']}: {given}", ""]
+    lines = [f"## {markdown(e['title'])}: {given}", ""]
     if e.get("rubric"):
-        lines += ["Rubric:", ""] + [f"- {p:g} point{'s' * (p != 1)} for {what}" for p, what in e["rubric"]] + [""]
-    lines += ["Your answer:", ""] + ([f"> {line}" for line in answer.splitlines()] if answer else ["(no answer found)"])
+        lines += ["Rubric:", ""] + [f"- {p:g} point{'s' * (p != 1)} for {markdown(what)}"
+                                    for p, what in e["rubric"]] + [""]
+    lines += ["Your answer:", ""] + ([f"> {markdown(line)}" for line in answer.splitlines()] if answer
+                                     else ["(no answer found)"])
     if e.get("comment"):
-        lines += ["", f"Your instructor's comment: {e['comment']}"]
+        lines += ["", f"Your instructor's comment: {markdown(e['comment'])}"]
     return lines + [""]
 
 
@@ -127,23 +182,25 @@ def _parts(c: dict) -> str:
     for p in c.get("parts", []):
         share = p.get("score", float(p["passed"]))
         mark = "passed" if p["passed"] else ("failed" if share == 0 else f"{share:.0%}")
-        why = f" ({p['message']})" if not p["passed"] and not c["hidden"] and p["message"] else ""
-        said.append(f"{p['criterion']} {mark}{why}")
+        why = f" ({markdown(p['message'])})" if not p["passed"] and not c["hidden"] and p["message"] else ""
+        said.append(f"{markdown(p['criterion'])} {mark}{why}")
     return "; ".join(said)
 
 
 def _case_line(c: dict, rules: dict) -> str:
-    """One case in the feedback: a visible case with its message, a hidden one by its category
-    and, where it failed, the visible case that checks the same rule."""
+    """One case in the feedback: a visible case (practice) with its message, a hidden one by its
+    category and, where it failed, the visible case that checks the same rule."""
     share = c.get("score")
     mark = "passed" if c["passed"] else (f"PARTLY passed ({share:.0%} of it)" if share else "FAILED")
+    mark += "" if c["hidden"] else " (practice)"
+    name = markdown(c["name"])
     if c.get("parts"):
-        return f"- {mark}: {c['name']} — {_parts(c)}"
+        return f"- {mark}: {name} — {_parts(c)}"
     if c["hidden"]:
         same = rules.get(c["name"])
-        return f"- {mark}: {c['name']}" + (f" (the visible case '{same}' checks the same rule)"
-                                           if same and not c["passed"] else "")
-    return f"- {mark}: {c['name']}" + ("" if c["passed"] else f" — {c['message']}")
+        return f"- {mark}: {name}" + (f" (the visible case '{markdown(same)}' checks the same rule)"
+                                      if same and not c["passed"] else "")
+    return f"- {mark}: {name}" + ("" if c["passed"] else f" — {markdown(c['message'])}")
 
 
 def _rules(key: str) -> dict:
@@ -156,16 +213,17 @@ def _rules(key: str) -> dict:
 def _exercise_lines(e: dict, answers: dict) -> list[str]:
     if e.get("kind") == "manual":
         return _manual_lines(e, answers)
-    lines = [f"## {e['title']}: {e['earned']:g} / {e['points']:g}", ""]
+    lines = [f"## {markdown(e['title'])}: {e['earned']:g} / {e['points']:g}", ""]
     if e.get("note"):
-        lines += [e["note"], ""]
+        lines += [markdown(e["note"]), ""]
     rules = _rules(e["key"])
     lines += [_case_line(c, rules) for c in e["cases"] if not c["hidden"]]
     hidden = [c for c in e["cases"] if c["hidden"]]
     if hidden:  # by category, never their inputs
         passed = sum(c["passed"] for c in hidden)
-        lines += ["", f"Hidden cases, drawn afresh for each grading and never shown, by category "
-                      f"({passed} of {len(hidden)} passed):", ""]
+        advice = "" if passed == len(hidden) else "; make the function right for every input, not only the visible ones"
+        lines += ["", f"Hidden cases (the grade), drawn afresh for each grading and never shown, by category "
+                      f"({passed} of {len(hidden)} passed{advice}):", ""]
         lines += [_case_line(c, rules) for c in hidden]
     return lines + [""]
 
@@ -183,18 +241,23 @@ def _score_line(r: dict) -> str:
 def feedback_text(r: dict) -> str:
     """One submission's feedback in Markdown: per exercise, each visible case's message, the
     hidden cases by category (never their inputs), criteria where a case has several, manual
-    answers quoted with their rubric and points, the student's own numbers, and the problems."""
+    answers quoted with their rubric and points, the student's own numbers, and the problems
+    (those met while hidden cases ran as :data:`HIDDEN_TROUBLE` only). Every text from the
+    hand-in is escaped (:func:`markdown`)."""
     known = ASSIGNMENTS.get(r.get("assignment"))
     title = known.title if known is not None else (r.get("assignment") or "unknown assignment")
-    lines = [f"# {title}", "", f"Student: {r['student']}  ", f"Notebook: {Path(r['notebook']).name}  ",
-             _score_line(r), ""]
+    lines = [f"# {markdown(title)}", "", f"Student: {markdown(r['student'])}  ",
+             f"Notebook: {markdown(Path(r['notebook']).name)}  ", _score_line(r),
+             "", "The score comes from the hidden cases, drawn afresh each time the notebook is graded; the visible "
+             "cases are the ones `check()` runs, for practice.", ""]
     if r.get("parameters"):
         lines += ["Graded with these numbers:", ""] + [f"- `{name} = {json.dumps(value)}`"
                                                        for name, value in r["parameters"].items()] + [""]
     for e in r["exercises"]:
         lines += _exercise_lines(e, r.get("answers", {}))
-    if r["problems"]:
-        lines += ["## Problems while running your notebook", ""] + [f"- {p}" for p in r["problems"]] + [""]
+    problems = [markdown(p) for p in r["problems"]] + ([HIDDEN_TROUBLE] if r.get("hidden_problems") else [])
+    if problems:
+        lines += ["## Problems while running your notebook", ""] + [f"- {p}" for p in problems] + [""]
     return "\n".join(lines)
 
 
@@ -262,13 +325,23 @@ def _write_inside(folder: Path, target: Path, data: bytes) -> None:
         out.write(data)
 
 
+def _encoded(text: str) -> bytes:
+    return text.encode("utf-8", "backslashreplace")
+
+
 def write_feedback(results, folder) -> list[Path]:
-    """One Markdown file per submission (:func:`feedback_paths`, :func:`feedback_text`)."""
+    """One Markdown file per submission (:func:`feedback_paths`, :func:`feedback_text`); a
+    feedback that cannot be made says why in its place."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for r, target in zip(results, feedback_paths(results, folder)):
-        _write_inside(folder, target, feedback_text(r).encode("utf-8"))
+        try:
+            text = feedback_text(r)
+        except Exception as err:  # this file's own trouble: the others are written
+            why = markdown(type(err).__name__)
+            text = f"# Feedback\n\nThis feedback could not be written ({why}): ask your instructor.\n"
+        _write_inside(folder, target, _encoded(text))
         written.append(target)
     return written
 
@@ -303,15 +376,17 @@ def write_summary(results, folder, *, seed=None, protections_off=()) -> tuple[Pa
     _write_inside(folder, png, image.getvalue())
     drawn = f", hidden cases drawn with seed {seed}" if seed is not None else ""
     lines = ["# Class summary", "", f"{len(results)} submissions graded{drawn}.", ""]
-    lines += [f"- protection off: {note}" for note in protections_off]
+    lines += [f"- protection off: {markdown(note)}" for note in protections_off]
     lines += ["", "| exercise | mean | of | submissions |", "|---|---|---|---|"]
-    lines += [f"| {key} | {sum(values) / len(values):.2f} | {points[key]:g} | {len(values)} |"
+    lines += [f"| {markdown(key)} | {sum(values) / len(values):.2f} | {points[key]:g} | {len(values)} |"
               for key, values in per.items()]
     lines += ["", "![scores per exercise](summary.png)", "", "## Most failed cases", ""]
-    lines += [f"- {n} × {key}: {case}" for (key, case), n in sorted(failures.items(), key=lambda kv: -kv[1])[:10]]
+    lines += [f"- {n} × {markdown(key)}: {markdown(case)}"
+              for (key, case), n in sorted(failures.items(), key=lambda kv: -kv[1])[:10]]
     flags = [f"{r['student']}: {f}" for r in results for f in r.get("flags", [])] + identical_answers(results)
-    lines += ["", "## Integrity flags (to look at, not verdicts)", ""] + ([f"- {f}" for f in flags] or ["none"])
-    broken = [f"{r['student']}: {p}" for r in results for p in r["problems"]]
-    lines += ["", "## Problems", ""] + ([f"- {p}" for p in broken] or ["none"])
-    _write_inside(folder, md, ("\n".join(lines) + "\n").encode("utf-8"))
+    lines += ["", "## Integrity flags (to look at, not verdicts)", ""]
+    lines += [f"- {markdown(f)}" for f in flags] or ["none"]
+    broken = [f"{r['student']}: {p}" for r in results for p in instructor_problems(r)]
+    lines += ["", "## Problems", ""] + ([f"- {markdown(p)}" for p in broken] or ["none"])
+    _write_inside(folder, md, _encoded("\n".join(lines) + "\n"))
     return md, png

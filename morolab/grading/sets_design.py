@@ -151,7 +151,7 @@ PEAK = Exercise(
         Case("random moves", drawn(_peak_draw(), _peak_ref, count=15), hidden=True, weight=2.0),
     ),
     forbidden=("ptp", "peak_velocity", "peak_speeds", "speed_bound", "schedule", "cubic", "quintic"),
-    withheld=("profiles:peak_speeds",),
+    withheld=("profiles", "symbolic"),
 )
 
 
@@ -195,7 +195,7 @@ T1_PEAK = Exercise(
         Case("random moves and limits", drawn(_limit_draw(), _t1_for_peak_ref, count=12), hidden=True, weight=2.0),
     ),
     forbidden=("ptp", "peak_velocity", "peak_speeds", "speed_bound", "schedule", "t1_max", "cubic", "quintic"),
-    withheld=("profiles:peak_speeds", "planner.timing:t1_max", "planner.timing:floor_times"),
+    withheld=("profiles", "symbolic", "planner.timing"),
     parameters=Parameters("MOVE", {"start": [0.0, 0.0, 0.0], "goal": [53.0, 18.0, 30.0], "v_peak": 120.0},
                           _move_of, "your move: start and goal (°) and the speed limit v_peak (°/s)"),
 )
@@ -316,7 +316,7 @@ READ = Exercise(
     ),
     timeout=10.0,
     forbidden=("sample_slots",),  # ml.schedule draws the notebook's own example; in the sandbox it raises
-    withheld=("planner.sampling:sample_slots",),
+    withheld=("profiles", "symbolic", "planner.sampling"),
     criteria=(("profile", 1.0), ("boundary speed", 1.0), ("k", 1.0)),
 )
 
@@ -367,7 +367,7 @@ SYNC = Exercise(
     ),
     timeout=10.0,
     forbidden=("linear", "ptp", "continuous_ptp", "split_moves", "plan_waypoints"),
-    withheld=("planner.moves:split_moves",),
+    withheld=("profiles", "planner.moves"),
     parameters=Parameters("SYNC_LINE", {"start": FIG10[0], "goal": FIG10[1], "v_limit": 60.0},
                           lambda rng: dict(zip(("start", "goal", "v_limit"), _sync_draw(resolution=5.0)(rng)[:3])),
                           "your line: its start and goal poses (x, y in mm, rotZ in °) and the speed limit (°/s)"),
@@ -424,7 +424,7 @@ SLOTS = Exercise(
         Case("random moves", drawn(_slot_draw(), _slots_ref, count=10), hidden=True, weight=2.0),
     ),
     forbidden=("schedule", "sample_slots"),
-    withheld=("planner.sampling:sample_slots",),
+    withheld=("profiles", "symbolic", "planner.sampling"),
 )
 
 CHOOSE_SLOTS = Exercise(
@@ -452,7 +452,7 @@ CHOOSE_SLOTS = Exercise(
     ),
     timeout=10.0,
     forbidden=("schedule", "sample_slots"),
-    withheld=("planner.sampling:sample_slots",),
+    withheld=("profiles", "symbolic", "planner.sampling"),
 )
 
 
@@ -528,7 +528,7 @@ FIT = Exercise(
         Case("random servos", drawn(_data_draw(), _fit_ref, count=8), hidden=True, weight=2.0),
     ),
     forbidden=("fit", "Servo", "PwmLine", "paper", "PAPER"),
-    withheld=("motor:_fit_line",),
+    withheld=("motor", "control"),
     parameters=_MEASURED,
 )
 
@@ -556,7 +556,7 @@ TRUSTED = Exercise(
                                                    judge=close(0)), hidden=True, weight=2.0),
     ),
     forbidden=("fit", "Servo", "PwmLine", "paper", "PAPER"),
-    withheld=("motor:_fit_line",),
+    withheld=("motor", "control"),
     parameters=_MEASURED,
 )
 

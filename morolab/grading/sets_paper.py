@@ -14,7 +14,8 @@ import numpy as np
 
 from ..motor import PAPER, PwmLine, Servo
 from ..planner import line_points, t1_max, via_velocities
-from ..profiles import cubic, cubic_coefficients, evaluate, quintic_coefficients
+from ..profiles import cubic_coefficients, evaluate, quintic_coefficients
+from ..profiles.cubic import cubic
 from ..robots import RRRScara
 from .kit import Case, Exercise, Parameters, answer, drawn, fixed, needs_params, own, whole
 
@@ -49,8 +50,7 @@ CUBIC = Exercise(
         Case("random moves", drawn(_cubic_draw, _cubic_ref, count=25), hidden=True, weight=3.0),
     ),
     forbidden=("cubic_coefficients", "cubic", "quintic_coefficients", "quintic", "ptp", "evaluate"),
-    withheld=("profiles:cubic_coefficients", "profiles:_cubic", "symbolic:coefficients", "symbolic:paper_coefficients",
-              "symbolic:numeric"),
+    withheld=("profiles", "symbolic"),
 )
 
 
@@ -130,7 +130,7 @@ CUBIC_PEAK = Exercise(
              hidden=True, weight=2.0),
     ),
     forbidden=("cubic_coefficients", "cubic", "peak_velocity", "peak_speeds", "speed_bound", "ptp", "evaluate"),
-    withheld=("profiles:cubic_coefficients", "profiles:_cubic", "profiles:peak_speeds", "profiles:_cubic_peaks"),
+    withheld=("profiles", "symbolic"),
 )
 
 
@@ -171,7 +171,7 @@ T1 = Exercise(
         Case("random moves", drawn(_t1_draw(), _t1_ref, count=25), hidden=True, weight=2.0),
     ),
     forbidden=("t1_max", "ptp", "continuous_ptp", "linear", "schedule"),
-    withheld=("planner.timing:t1_max", "planner.timing:floor_times"),
+    withheld=("planner.timing",),
 )
 
 
@@ -217,7 +217,7 @@ PWM = Exercise(
              hidden=True, weight=2.0),
     ),
     forbidden=("to_pwm", "PAPER", "MOROBOT", "schedule", "Servo", "servo_preset", "PwmLine"),
-    withheld=("motor:Servo.to_pwm", "motor:PwmLine.pwm", "motor:line_pwm"),
+    withheld=("motor", "control"),
     parameters=Parameters("SERVO", {"slope": 3.5096, "intercept": 8.974, "v_min": 27.59}, _servo_draw,
                           "your servo: its eq 17 line (slope, intercept) and its v_min"),
 )
@@ -251,7 +251,7 @@ VIA = Exercise(
         Case("random slopes", drawn(_via_draw(None), _via_ref, count=10), hidden=True),
     ),
     forbidden=("via_velocities", "continuous_ptp"),
-    withheld=("planner.via_points:via_velocities", "planner.via_points:through_velocities"),
+    withheld=("planner.via_points",),
 )
 
 
@@ -288,7 +288,7 @@ LINE = Exercise(
         Case("random lines", drawn(_line_draw, _line_ref, count=10), hidden=True),
     ),
     forbidden=("line_points", "linear", "LinePath"),
-    withheld=("planner.line:line_points", "planner.line:_count"),
+    withheld=("planner.line",),
 )
 
 
@@ -318,8 +318,7 @@ QUINTIC = Exercise(
     ),
     timeout=20.0,
     forbidden=("quintic_coefficients", "quintic", "cubic_coefficients", "cubic", "symbolic", "evaluate", "ptp"),
-    withheld=("profiles:quintic_coefficients", "profiles:_quintic", "symbolic:coefficients",
-              "symbolic:paper_coefficients", "symbolic:numeric", "symbolic:boundary_conditions"),
+    withheld=("profiles", "symbolic"),
 )
 
 
@@ -392,8 +391,7 @@ QUINTIC_PEAK = Exercise(
     ),
     timeout=20.0,
     forbidden=("quintic_coefficients", "quintic", "symbolic", "evaluate", "ptp", "peak_velocity"),
-    withheld=("profiles:quintic_coefficients", "profiles:_quintic", "symbolic:coefficients",
-              "symbolic:paper_coefficients", "symbolic:numeric", "symbolic:boundary_conditions"),
+    withheld=("profiles", "symbolic"),
 )
 
 
@@ -432,7 +430,7 @@ IK = Exercise(
         Case("random reachable poses", drawn(_ik_draw, _ik_ref, count=20, judge=_angles), hidden=True, weight=2.0),
     ),
     forbidden=("ik", "ik_path", "fk", "plan_line", "linear", "linear_stepping"),
-    withheld=("robots.scara:RRRScara._ik", "robots.scara:_two_link"),
+    withheld=("robots",),
 )
 
 

@@ -211,7 +211,7 @@ STEPPING = Exercise(
     ),
     timeout=30.0,
     forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
-    withheld=("stepping:linear_stepping", "stepping:_step_to"),
+    withheld=("stepping", "control"),
     criteria=STEPPING_CRITERIA,
     parameters=Parameters("LINE", {"start": [161.37, -113.63, 0.0], "goal": [161.37, 10.0, 0.0], "seed": 0},
                           lambda rng: _line_of(_random_line(rng)),

@@ -13,7 +13,6 @@ classmate's numbers into its code fails against the student's own.
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 from pathlib import Path
@@ -21,12 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from .cases import default_params
+from .reading import PARAMETERS_MARK as MARK
 
 __all__ = ["student_params", "parameter_source", "run_with_parameters", "student_copies", "MARK", "parametrised"]
-
-#: The cell metadata that marks a notebook's parameters cell.
-MARK = "parameters"
-
 
 def parametrised(exercises) -> list:
     """The exercises among ``exercises`` that give each student numbers of their own."""
@@ -72,29 +68,21 @@ def parameter_source(exercises, params: dict, *, own: bool) -> str:
     return "\n".join(lines + list(named.values()))
 
 
-def _is_mark(cell) -> bool:
-    meta = cell.get("metadata", {}) if isinstance(cell, dict) else {}
-    meta = meta.get("morolab", {}) if isinstance(meta, dict) else {}
-    return isinstance(meta, dict) and bool(meta.get(MARK))
-
-
-def run_with_parameters(nb: dict, source: str) -> tuple[dict, str]:
-    """A copy of notebook ``nb`` whose parameters cell holds ``source`` (a new first cell where
-    it has none), and what was wrong with the notebook's own: "" (it held ``source``), "other"
-    (it held other numbers) or "missing" (it had no parameters cell)."""
-    out = copy.deepcopy(nb)
-    cells = out.get("cells", [])
-    marked = [c for c in cells if _is_mark(c)]
-    problem = "" if marked else "missing"
-    for cell in marked:
-        text = "".join(cell.get("source", "")) if isinstance(cell.get("source"), list) else str(cell.get("source", ""))
-        if text.strip() != source.strip():
-            problem = "other"
-        cell["source"] = source
+def run_with_parameters(cells: list[str], marked: list[int], source: str) -> tuple[list[str], str, int]:
+    """The code cells to run (``cells``, the notebook's sources as the grader read them) with the
+    parameters cells (indices ``marked``) holding ``source``, or ``source`` as a new first cell
+    where none is marked; what was wrong with the notebook's own: "" (it held ``source``),
+    "other" (it held other numbers) or "missing" (it had no parameters cell); and by how many
+    places the notebook's cells moved (1 where a first cell was added, else 0)."""
+    out = list(cells)
     if not marked:
-        cells.insert(0, {"cell_type": "code", "metadata": {"morolab": {MARK: True}}, "source": source, "outputs": [],
-                         "execution_count": None})
-    return out, problem
+        return [source] + out, "missing", 1
+    problem = ""
+    for i in marked:
+        if out[i].strip() != source.strip():
+            problem = "other"
+        out[i] = source
+    return out, problem, 0
 
 
 def student_copies(solutions, exercises, students) -> list:
@@ -119,7 +107,7 @@ def student_copies(solutions, exercises, students) -> list:
                 params = {ex.key: student_params(ex, student, True) for ex in exercises_of}
                 source = parameter_source(exercises_of, params, own=True)
                 for cell in nb.cells:
-                    if _is_mark(cell):
+                    if cell.cell_type == "code" and cell.metadata.get("morolab", {}).get(MARK) is True:
                         cell.source = source
             target = Path(exercises) / folder / path.name
             target.parent.mkdir(parents=True, exist_ok=True)
