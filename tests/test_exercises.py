@@ -158,6 +158,32 @@ def _fit(keep=lambda p: p >= 8):
     return fit
 
 
+def _trapezoid(boundary=True, signed=True):
+    def trapezoid(q0, q1, vb, t1, r, times):
+        t, way = np.asarray(times, dtype=float), (1.0 if q1 >= q0 or not signed else -1.0)
+        ramp = (1 - 1 / r) * t1
+        cruise = vb + r * (abs(q1 - q0) / t1 - vb) if boundary else r * abs(q1 - q0) / t1
+        up, down = vb + (cruise - vb) * t / ramp, vb + (cruise - vb) * (t1 - t) / ramp
+        return way * np.minimum(np.minimum(up, down), cruise)
+
+    return trapezoid
+
+
+def _floor(along=True, shapes=True):
+    def floor(q0, q1, t1, k, profile):
+        way = 1.0 if q1 >= q0 else -1.0
+        mid = (np.arange(k) + 0.5) * t1 / k
+        if profile == "trapezoid" and shapes:
+            planned = _trapezoid()(q0, q1, VB, t1, 1.5, mid)
+        else:
+            _, c1, c2, c3 = _cubic(q0, q1, way * VB, way * VB, t1)
+            planned = c1 + 2 * c2 * mid + 3 * c3 * mid**2
+        commanded = np.where(way * planned < V_MIN, way * V_MIN, planned)
+        return float((way if along else 1.0) * (commanded - planned).sum() * t1 / k)
+
+    return floor
+
+
 SERVO = EXERCISES["pwm"].parameters.default
 #: Answers right but for one rule, and the rule whose visible case each must fail.
 BREAKS_ONE_RULE = [
@@ -177,6 +203,10 @@ BREAKS_ONE_RULE = [
     ("slot-velocities", _slots(floor=False), None, "the midpoint"),
     ("fit-line", _fit(keep=lambda p: p >= 0), EXERCISES["fit-line"].parameters.default, "the dead band"),
     ("fit-line", _fit(keep=lambda p: np.abs(p) >= 8), EXERCISES["fit-line"].parameters.default, "forward only"),
+    ("trapezoid-velocity", _trapezoid(boundary=False), None, "the ramps"),
+    ("trapezoid-velocity", _trapezoid(signed=False), None, "backwards"),
+    ("floor-distance", _floor(along=False), None, "backwards"),
+    ("floor-distance", _floor(shapes=False), None, "trapezoid"),
 ]
 
 
@@ -191,7 +221,8 @@ def test_the_right_answers_pass_every_visible_case():
                                     ("via", _via(), None), ("line", _line(), None), ("peak-speed", _peak_speed(), None),
                                     ("t1-for-peak", _t1_for_peak(), EXERCISES["t1-for-peak"].parameters.default),
                                     ("slot-velocities", _slots(), None),
-                                    ("fit-line", _fit(), EXERCISES["fit-line"].parameters.default)):
+                                    ("fit-line", _fit(), EXERCISES["fit-line"].parameters.default),
+                                    ("trapezoid-velocity", _trapezoid(), None), ("floor-distance", _floor(), None)):
         assert _failed_rules(key, answer, parameters) == set(), key
 
 

@@ -85,7 +85,8 @@ SAMPLES = [("E1", "E1_profiles_and_time.ipynb", "cubic_coefficients", 3.0),
            ("E8", "E8_reading_a_schedule.ipynb", "read_schedule", 4.0),
            ("E9", "E9_line_design.ipynb", "sync_v_min", 4.0),
            ("E10", "E10_slots_and_sampling.ipynb", "slot_velocities", 2.0),
-           ("E11", "E11_fitting_eq17.ipynb", "fit_line", 2.0)]
+           ("E11", "E11_fitting_eq17.ipynb", "fit_line", 2.0),
+           ("E12", "E12_trapezoid_vs_cubic.ipynb", "trapezoid_velocity", 2.0)]
 
 
 @pytest.mark.parametrize("assignment, notebook, solve, earned", SAMPLES, ids=[s[0] for s in SAMPLES])
@@ -93,7 +94,8 @@ def test_a_submission_scores_the_same_under_nbgrader_and_morolab(tmp_path, assig
     course, env = _course(tmp_path)
     _hand_in(course, env, assignment, notebook, solve)
     theirs, ours = _scores(tmp_path, course, env)
-    full = ml.grading.load_assignment(assignment).possible
+    chosen = ml.grading.load_assignment(assignment)
+    full = chosen.possible + chosen.manual  # the points given by hand too, as nbgrader counts them
     assert (theirs["student_id"], float(theirs["score"]), float(theirs["max_score"])) == ("s1", earned, full)
     assert (ours["student"], ours["assignment"], float(ours["score"]), float(ours["possible"])) == (
         "s1", assignment, earned, full)

@@ -3,7 +3,7 @@
 An assignment names its exercises with their points and, optionally, weights per case, weights
 per criterion (for an exercise judged on several, such as E5's stepping line), a rubric for an
 exercise graded by hand, and whether each student gets numbers of their own. The package ships
-one per exercise set (``E1`` ... ``E11``); an instructor can write their own as a small TOML or
+one per exercise set (``E1`` ... ``E12``); an instructor can write their own as a small TOML or
 JSON file::
 
     name = "ps1"
@@ -39,6 +39,7 @@ from pathlib import Path
 
 from ..errors import InvalidInputError
 from .exercises import EXERCISES
+from .sets_profiles import FLOOR_RUBRIC
 
 __all__ = ["Assignment", "ASSIGNMENTS", "load_assignment"]
 
@@ -237,6 +238,8 @@ ASSIGNMENTS: dict[str, Assignment] = {
         Assignment.of("E10", "Exercise set 10: the slots and the sampling instant", "slot-velocities",
                       "choose-slots"),
         Assignment.of("E11", "Exercise set 11: fitting eq 17, and where it fails", "fit-line", "trusted-from"),
+        Assignment.of("E12", "Exercise set 12: the trapezoid under the floor, against the cubic", "trapezoid-velocity",
+                      "floor-distance", "trapezoid-vs-cubic", trapezoid_vs_cubic={"rubric": FLOOR_RUBRIC}),
     )
 }
 
