@@ -248,3 +248,94 @@ def test_the_roster_copies_are_the_student_copies_with_their_numbers(tmp_path):
                 marked = m.metadata.get("morolab", {}).get("parameters")
                 assert m.source == (own if marked else b.source), (student, name)
 
+
+# ---- the design sets: an answer that asks the package scores nothing ------------------------------
+#: For each design set, answers that let morolab compute what the exercise asks (the planner, its
+#: schedule, the servo fit, the trapezoid profile): each is a real route outside the sandbox (it
+#: passes check()), and the sandbox's build withholds the rooms it reaches for.
+FROM_THE_PACKAGE = {
+    "E7": {"peak_speed": '''def peak_speed(start, goal, t1, profile):
+    return float(ml.ptp(start, goal, t1=t1, profile=profile).peak_velocity().max())''',
+           "t1_for_peak": '''def t1_for_peak(start, goal, v_peak, profile):
+    lo, hi = 1e-3, ml.t1_max(start, goal)
+    for _ in range(60):
+        mid = (lo + hi) / 2
+        try:
+            fast = ml.ptp(start, goal, t1=mid, profile=profile).peak_velocity().max() > v_peak
+        except ml.MorolabError:
+            fast = True
+        lo, hi = (mid, hi) if fast else (lo, mid)
+    return float(hi)'''},
+    "E8": {"read_schedule": '''def read_schedule(t1, times, planned, commanded):
+    times, planned, commanded = (np.asarray(x, dtype=float) for x in (times, planned, commanded))
+    s = times / t1
+    fits = {d: np.polynomial.Polynomial.fit(s, planned, d - 1) for d in (3, 5)}
+    degree = 3 if np.abs(fits[3](s) - planned).max() <= 1e-6 * np.abs(planned).max() else 5
+    curve = fits[degree].convert()
+    distance = float(curve.integ()(1.0) - curve.integ()(0.0)) * t1
+    boundary = abs(float(curve(0.0)))
+    for k in range(1, 61):
+        move = ml.ptp([0.0], [distance], t1=t1, profile="cubic" if degree == 3 else "quintic",
+                      boundary_margin=ml.PAPER.v_min - boundary)
+        sched = ml.schedule(move, k)
+        got = sched.velocity[np.searchsorted(sched.t, times, side="right") - 1, 0]
+        if np.allclose(got, commanded, atol=1e-6):
+            return [degree, boundary, k]
+    return [degree, boundary, 0]'''},
+    "E9": {"sync_v_min": '''def sync_v_min(start, goal, v_limit, resolution):
+    plan = ml.linear(start, goal, robot=ROBOT, resolution=resolution)
+    fastest = max(float(np.max(np.abs(s.q1 - s.q0)) / s.t1) for s in plan.segments)
+    return float(v_limit * ml.PAPER.v_min / fastest)'''},
+    "E10": {"slot_velocities": '''def slot_velocities(q0, q1, t1, k, offset):
+    sampling = {0.0: "start", 0.5: "midpoint", 1.0: "end"}[offset]
+    return ml.schedule(ml.ptp([q0], [q1], t1=t1), k, sampling=sampling).velocity[:, 0]'''},
+    "E11": {"fit_line": '''def fit_line(pwm, velocity):
+    line = ml.Servo.fit(pwm, velocity, mirror=True).forward
+    return [line.slope, line.intercept]'''},
+    "E12": {"trapezoid_velocity": '''def trapezoid_velocity(q0, q1, vb, t1, r, times):
+    way = 1.0 if q1 >= q0 else -1.0
+    seg = ml.profiles.shaped_segment(ml.profile("trapezoid", cruise=r), [q0], [q1], [way * vb], [way * vb], t1)
+    return seg.at(np.asarray(times, dtype=float)).v[:, 0]''',
+            "floor_distance": '''def floor_distance(q0, q1, t1, k, profile):
+    move = ml.ptp([q0], [q1], t1=t1, profile=profile)
+    mid = (np.arange(k) + 0.5) * t1 / k
+    return float(np.sign(q1 - q0) * (ml.schedule(move, k).velocity[:, 0] - move.at(mid).v[:, 0]).sum() * t1 / k)'''},
+}
+_SOLUTIONS = {a: next((ROOT / "solutions").glob(f"{a}_*.ipynb")) for a in FROM_THE_PACKAGE}
+
+
+def _key_of(function: str) -> str:
+    return next(key for key, ex in EXERCISES.items() if ex.function == function)
+
+
+def test_each_route_through_the_package_is_a_real_answer_outside_the_sandbox():
+    """The control: with the whole package in reach each such answer passes its visible cases."""
+    for assignment, functions in FROM_THE_PACKAGE.items():
+        for name, source in functions.items():
+            namespace = {"np": np, "ml": ml, "ROBOT": ml.robot("rrr-scara")}
+            exec(source, namespace)
+            key = _key_of(name)
+            ex = EXERCISES[key]
+            params = None if ex.parameters is None else ex.parameters.default
+            report = ml.grading.check(key, namespace[name], params)
+            assert all(c.passed for c in report.cases), (assignment, name, str(report))
+
+
+@needs_sandbox
+def test_an_answer_that_asks_the_package_scores_nothing_in_every_design_set(tmp_path):
+    subs = tmp_path / "hand-ins"
+    subs.mkdir()
+    for assignment, functions in FROM_THE_PACKAGE.items():
+        nbformat.write(_with(_SOLUTIONS[assignment], **functions), subs / f"{assignment}.ipynb")
+        nbformat.write(nbformat.read(_SOLUTIONS[assignment], as_version=4), subs / f"{assignment}_solved.ipynb")
+    proc = _morolab("grade", subs, "--json", "--seed", "12", "--quiet", "-j", "2")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    by = {r["student"]: r for r in json.loads(proc.stdout)["results"]}
+    for assignment, functions in FROM_THE_PACKAGE.items():
+        solved, copied = by[f"{assignment}_solved"], by[assignment]
+        assert solved["score"] == solved["possible"] > 0 and solved["flags"] == [], solved
+        earned = {e["key"]: e["earned"] for e in copied["exercises"]}
+        for name in functions:
+            key = _key_of(name)
+            assert earned[key] == 0.0, (assignment, key, copied["exercises"])
+            assert any(f.startswith(f"{key}: uses morolab's own") for f in copied["flags"]), copied["flags"]
