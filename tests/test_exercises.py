@@ -5,6 +5,7 @@ criteria, rubrics and variants as an assignment file states them; hand-given poi
 refused as they should be. (Graded through the sandbox: tests/test_grading_exercises.py.)"""
 
 import json
+import re
 from pathlib import Path
 
 import nbformat
@@ -383,3 +384,22 @@ def test_each_solutions_parameters_cell_holds_everyones_numbers():
         assert [c.source for c in cells] == [expected], path.name
         assert all(e.parameters.name in json.dumps(nb) for e in exercises)
 
+
+def test_the_readmes_exercise_table_is_the_shipped_assignments():
+    """The instructor's guide lists every shipped set with each exercise's key and points, and the
+    hidden categories the grader runs, in order."""
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    rows = {cells[0]: cells for cells in (
+        [c.strip() for c in line.strip().strip("|").split("|")] for line in text.splitlines()
+        if re.match(r"^\| E\d+ \|", line))}
+    assert sorted(rows) == sorted(ASSIGNMENTS), sorted(rows)
+    for name, a in ASSIGNMENTS.items():
+        _, notebook, exercises, categories = rows[name]
+        assert (ROOT / "solutions" / f"{notebook.strip('`')}.ipynb").is_file(), notebook
+        listed = dict(re.match(r"`([a-z0-9-]+)`: (.*)", part).groups()
+                      for part in re.split(r"; (?=`[a-z0-9-]+`: )", exercises))
+        assert list(listed) == a.keys, (name, list(listed))
+        for item in a.items:
+            assert re.search(rf"\({item.points:g}[:)]", listed[item.key]), (name, item.key)
+        hidden = [", ".join(c.name for c in i.exercise.cases if c.hidden) for i in a.items]
+        assert categories == "; ".join(h for h in hidden if h), (name, categories)

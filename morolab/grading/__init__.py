@@ -14,10 +14,10 @@ numbers in and out) and scores them in its own process on freshly drawn hidden c
 ones, which ``check()`` runs, are practice). ``morolab exercises`` writes ``exercises/`` from
 ``solutions/``.
 
-The rooms of the grader: ``kit`` (what an exercise is made of), ``sets_paper``, ``sets_robot``
-and ``sets_design`` (the exercises, listed in ``exercises``), ``assignments`` (what is graded),
-``cases`` (running them), ``runner`` (the program inside the sandbox), ``sandbox`` and ``builds``
-(what the notebook runs in and sees), ``reading`` (a hand-in read under limits, in a process of
+The rooms of the grader: ``kit`` (what an exercise is made of), ``sets_paper``, ``sets_robot``,
+``sets_design`` and ``sets_profiles`` (the exercises, listed in ``exercises``), ``assignments``
+(what is graded), ``cases`` (running them), ``runner`` (the program inside the sandbox),
+``sandbox`` and ``builds`` (what the notebook runs in and sees), ``reading`` (a hand-in read under limits, in a process of
 its own), ``session`` and ``grader`` (one notebook), ``variants`` (each student's own numbers),
 ``integrity`` (flags), ``hand_ins`` (who handed in what), ``classroom`` (a class, N at a time),
 ``manual`` (points given by hand), ``reports`` (CSV, feedback, summary).
