@@ -69,12 +69,21 @@ def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
 
 def _agreement(real: str, plan: ob.BoardProgram, tracker: HostTracker) -> tuple[int, int]:
     """(ticks decided alike, ticks) when the C replays what the mirror saw."""
+    alike, ticks, _ = _replay(real, plan, tracker)
+    return alike, ticks
+
+
+def _replay(real: str, plan: ob.BoardProgram, tracker: HostTracker) -> tuple[int, int, tuple[int, int]]:
+    """(ticks decided alike, ticks, (the tick the C ends on, the tick the mirror ends on)) when
+    the C replays what the mirror saw."""
     out = subprocess.run([str(REPLAY / f"track-replay-{real}")], input=_replay_input(plan, tracker),
                          capture_output=True, text=True, check=True, timeout=60).stdout
     lines = [line.split() for line in out.splitlines() if line[:1] in ("D", "F")]
     assert len(lines) == len(tracker.log)
     J = plan.joints
     alike = 0
+    ends = (next((i for i, w in enumerate(lines) if w[0] == "F"), len(lines)),
+            next((i for i, row in enumerate(tracker.log) if row[3] is None), len(lines)))
     for words, (now, _, _, pwm, writes) in zip(lines, tracker.log):
         assert int(words[1]) == now
         if words[0] == "F":
@@ -82,7 +91,7 @@ def _agreement(real: str, plan: ob.BoardProgram, tracker: HostTracker) -> tuple[
             continue
         timed = [writes[j][0] if j in writes else -1 for j in range(J)] if writes is not None else None
         alike += pwm == [int(x) for x in words[2:2 + J]] and timed == [int(x) for x in words[2 + J:2 + 2 * J]]
-    return alike, len(lines)
+    return alike, len(lines), ends
 
 
 def _mirror_runs():
@@ -120,8 +129,9 @@ def test_in_the_megas_float_the_controller_still_decides_as_its_mirror(firmware,
     the ticks are decided alike, and no run ends more than a few ticks apart."""
     total = same = 0
     for plan, tracker in mirror_runs:
-        alike, ticks = _agreement("float", plan, tracker)
+        alike, ticks, (c_end, mirror_end) = _replay("float", plan, tracker)
         same, total = same + alike, total + ticks
+        assert abs(c_end - mirror_end) <= 3, (c_end, mirror_end)  # the run ends within 3 ticks of the mirror's
     assert same >= 0.97 * total
 
 

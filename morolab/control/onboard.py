@@ -101,14 +101,15 @@ class MotorModel:
     (27.59, -79.14, 0.0)
     """
 
-    pwm_min: int = 8
-    v_min: float = 27.59
-    gain_forward: float = 1.0
-    gain_reverse: float = 1.0
-    tau_driver: float = 0.008
-    tau_rotor: float = 0.025
-    tau_coast: float = 0.05
-    coast_decel: float = 400.0
+    # the defaults are the simulator's nominal Smart Servo (morolab.sim.servo), not copies of it
+    pwm_min: int = NOMINAL.pwm_min
+    v_min: float = NOMINAL.v_min
+    gain_forward: float = NOMINAL.gain
+    gain_reverse: float = NOMINAL.gain * NOMINAL.reverse_gain
+    tau_driver: float = NOMINAL.tau_driver
+    tau_rotor: float = NOMINAL.tau_rotor
+    tau_coast: float = NOMINAL.tau_coast
+    coast_decel: float = NOMINAL.coast_decel
     slope: float = PAPER.forward.slope
     intercept: float = PAPER.forward.intercept
 
