@@ -487,6 +487,8 @@ WITHHELD_CALLS = {
     "sync-v-min": "ml.linear([161.37, -113.63, 0], [161.37, 10.13, 0], robot='rrr-scara')",
     "fit-line": "ml.Servo.fit([8, 20, 40], [27.0, 79.0, 149.0], mirror=True)",
     "trusted-from": "ml.Servo.fit([8, 20, 40], [27.0, 79.0, 149.0], mirror=True)",
+    "trapezoid-velocity": "ml.ptp([0], [10], profile='trapezoid').at(0.1)",
+    "floor-distance": "ml.schedule(ml.ptp([0], [18], t1=0.6524, profile='trapezoid'), 10)",
 }
 
 
