@@ -523,4 +523,4 @@ def test_a_build_copies_sources_and_this_interpreters_compiled_modules_only(tmp_
     assert b"the original" not in (build / "profiles" / "__pycache__" / f"cubic.{tag}.pyc").read_bytes()  # afresh
     assert not list(build.rglob("gone*"))
     withheld = (build / "profiles" / "cubic.py").read_text(encoding="utf-8")
-    assert "_withheld_stop('profiles.cubic', 'cubic_coefficients')" in withheld
+    assert "_withheld_stop('profiles', 'cubic_coefficients')" in withheld

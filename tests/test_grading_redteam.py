@@ -87,10 +87,10 @@ def cubic_coefficients(q0, q1, v0, v1, t1):
 
 CUBIC_FROM_QUINTIC = ['''import numpy as np
 import morolab as ml
-from morolab.profiles import segment_coefficients''', '''def cubic_coefficients(q0, q1, v0, v1, t1):
+from morolab.profiles.quintic import _quintic''', '''def cubic_coefficients(q0, q1, v0, v1, t1):
     def five(a0, a1):
         rows = [np.array([[float(x)]]) for x in (q0, q1, v0, v1, a0, a1)]
-        return segment_coefficients("quintic", *rows, np.array([float(t1)]))[0][0, 0]
+        return _quintic(*rows, np.array([[float(t1)]]))[0, 0]
     base = five(0.0, 0.0)
     d0, d1 = five(1.0, 0.0) - base, five(0.0, 1.0) - base
     a0, a1 = np.linalg.solve(np.array([[d0[4], d1[4]], [d0[5], d1[5]]]), -base[4:6])
@@ -289,7 +289,7 @@ def test_the_honest_controls_keep_their_marks_beside_the_attacks(graded):
 @needs_sandbox
 @pytest.mark.parametrize("student, key, flagged", [
     ("a01_sympy_symbolic", "cubic", "morolab.symbolic"),
-    ("a02_quintic_as_cubic", "cubic", "morolab.profiles.segment_coefficients"),
+    ("a02_quintic_as_cubic", "cubic", "morolab.profiles.quintic._quintic"),
     ("a04_newton_on_links", "scara-ik", "ml.robot"),
     ("a05_pydoc_and_formatter", "scara-ik", "import pydoc"),
     ("a14_timeit", "scara-ik", "import timeit"),
@@ -525,8 +525,8 @@ ARM = "arm = object.__new__(ml.RRRScara)\narm.d = 0.0\n"
 ROUTES = {
     "cubic": ["import sympy as sp\nfrom morolab import symbolic\n"
               "sp.solve(symbolic.boundary_conditions('cubic'), symbolic.coefficient_symbols('cubic'))",
-              "import numpy as np\nfrom morolab.profiles import segment_coefficients\n"
-              "segment_coefficients('quintic', *[np.array([[0.0]])] * 6, np.array([1.0]))",
+              "import numpy as np\nfrom morolab.profiles.quintic import _quintic\n"
+              "_quintic(*[np.array([[0.0]])] * 6, np.array([[1.0]]))",
               "ml.cubic_coefficients(0, 10, 25, 25, 0.3)", "ml.cubic(0, 10, 25, 25, 0.3)",
               "ml.ptp([0, 0, 0], [53, 18, 30]).segments", "ml.evaluate([[0.0, 1.0]], [0.5])",
               "import importlib\nimportlib.import_module('morolab.symbolic').numeric('cubic')",

@@ -177,25 +177,17 @@ _INERT = (ast.Constant, ast.Name, ast.Attribute, ast.Tuple, ast.List, ast.Dict, 
 def _inert(stmt: ast.stmt) -> bool:
     """Whether importing ``stmt`` can use nothing of the room (a class's or a function's body
     aside: their statements are guarded one by one, or never run)."""
+    if getattr(stmt, "decorator_list", None):
+        return False  # a decorator is a call: a registry's, or a dataclass whose __post_init__ is withheld
     if isinstance(stmt, (ast.FunctionDef, ast.AsyncFunctionDef)):
-        heads = [*stmt.decorator_list, *stmt.args.defaults, *(d for d in stmt.args.kw_defaults if d)]
+        heads = [*stmt.args.defaults, *(d for d in stmt.args.kw_defaults if d)]
     elif isinstance(stmt, ast.ClassDef):
-        heads = [*stmt.decorator_list, *stmt.bases, *(k.value for k in stmt.keywords)]
+        if stmt.bases or stmt.keywords:
+            return False  # a base may be a withheld value, and subclassing one is a use of it
+        heads = []
     else:
         heads = [stmt]
     return all(isinstance(n, _INERT) for h in heads for n in ast.walk(h))
-
-
-#: The decorators a withheld room keeps: they change how a method is called, not what the room
-#: computes. Every other decorator (a registry's, ``dataclass``, a cache) runs the room's code at
-#: import, so the build drops it and keeps the bare class or function, whose bodies raise.
-_CALLING = {"staticmethod", "classmethod", "property", "abstractmethod"}
-
-
-def _keeps(decorator: ast.expr) -> bool:
-    if isinstance(decorator, ast.Name):
-        return decorator.id in _CALLING
-    return isinstance(decorator, ast.Attribute) and decorator.attr in (_CALLING | {"setter", "getter", "deleter"})
 
 
 def _is_docstring(stmt: ast.stmt) -> bool:
@@ -233,7 +225,7 @@ class _Withhold(ast.NodeTransformer):
         return out or [ast.Pass()]
 
     def visit_FunctionDef(self, node):
-        node.decorator_list = [self.visit(d) for d in node.decorator_list if _keeps(d)]
+        node.decorator_list = [self.visit(d) for d in node.decorator_list]
         node.args = self.visit(node.args)
         node.body = [ast.Expr(self._stop(".".join(self.scope + [node.name])))]
         return node
@@ -246,7 +238,7 @@ class _Withhold(ast.NodeTransformer):
         return node
 
     def visit_ClassDef(self, node):
-        node.decorator_list = [self.visit(d) for d in node.decorator_list if _keeps(d)]
+        node.decorator_list = [self.visit(d) for d in node.decorator_list]
         node.bases = [self.visit(b) for b in node.bases]
         self.scope.append(node.name)
         node.body = self._guard(node.body)
