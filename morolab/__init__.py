@@ -50,6 +50,7 @@ from .urls import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
 from . import grading, relay, widgets
+from .grading.questions import question
 
 from .version import __version__
 
@@ -116,4 +117,5 @@ __all__ = [
     "servo_preset",
     "t1_max",
     "via_velocities",
+    "question",
 ]

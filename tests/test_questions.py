@@ -1,0 +1,111 @@
+"""The lessons' checked questions (``ml.question``): strict about what counts as an answer, right
+within the tolerance, wrong with a reason, a hint after two wrong tries, and a bank whose every
+question can be answered."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import morolab as ml
+from morolab.errors import InvalidInputError
+from morolab.grading import question_bank  # noqa: F401  (fills the bank)
+from morolab.grading.questions import QUESTIONS, check_quotes, question, reset_tries, tries
+
+
+@pytest.fixture(autouse=True)
+def _fresh():
+    reset_tries()
+    yield
+    reset_tries()
+
+
+def test_the_stub_is_not_yet_answered_and_costs_no_try():
+    for stub in (..., None):
+        verdict = question("L0.1", stub)
+        assert verdict.status == "not yet answered" and "Replace the ..." in str(verdict)
+    assert question("L0.1").status == "not yet answered"
+    assert tries("L0.1") == 0
+
+
+@pytest.mark.parametrize("answer", [0.6524, np.float64(0.6524), np.array(0.6524), [0.6524], (0.652,),
+                                    sp.Float(0.6524), sp.Rational(18, 1) / sp.Float(27.59)])
+def test_numbers_in_any_plain_form_count(answer):
+    assert question("L0.1", answer).right
+
+
+@pytest.mark.parametrize("answer, said", [
+    ("0.652", "text"), (True, "True and False"), (np.bool_(True), "True and False"), (float("nan"), "finite"),
+    (math.inf, "finite"), ([0.6, 0.7], "one number"), ([[[0.6]]], "nested"), (sp.Symbol("t1"), "cannot be turned"),
+    (1 + 2j, "complex"), ({"t1": 0.65}, "xpected a number"), (np.array(["a"]), "array of"),
+])
+def test_what_is_not_a_number_is_said_and_does_not_count(answer, said):
+    verdict = question("L0.1", answer)
+    assert verdict.status == "not a number" and said in verdict.message and "does not count" in verdict.message
+    assert tries("L0.1") == 0
+
+
+def test_a_wrong_answer_says_why_and_the_hint_comes_after_two_tries():
+    first = question("L0.1", 53 / 27.59)                     # a known mistake: joint 1's way
+    assert first.status == "wrong" and "shortest way" in first.message and not first.details
+    second = question("L0.1", 0.9)
+    assert second.status == "wrong" and "too large" in second.message and "Hint" in str(second)
+    assert tries("L0.1") == 2
+    right = question("L0.1", 0.6524)
+    assert right.right and "18 / 27.59" in right.message and "(try" not in str(right)
+
+
+def test_a_choice_outside_the_options_is_not_a_try():
+    verdict = question("L4.3", 5)
+    assert verdict.status == "not a number" and "1: joint 1" in verdict.message and tries("L4.3") == 0
+    assert question("L4.3", 2.5).status == "not a number"
+    wrong = question("L4.3", 1)
+    assert wrong.status == "wrong" and "longest way" in wrong.message
+
+
+def test_an_unknown_question_names_the_questions():
+    with pytest.raises(InvalidInputError, match="L0.1"):
+        question("L99.1", 1.0)
+
+
+def test_a_vector_answer_says_which_joint_is_off():
+    want = ml.robot("rrr-scara").ik((161.37, -113.63, 0), branch="negative")
+    off = want + [0, 0, 5]
+    verdict = question("L1a.3", off)
+    assert verdict.status == "wrong" and "joint 3 is off" in verdict.message
+
+
+@pytest.mark.parametrize("key", sorted(QUESTIONS))
+def test_every_question_in_the_bank_can_be_answered(key):
+    q = QUESTIONS[key]
+    want = q.value()
+    assert len(want) == q.size
+    assert question(key, list(want) if q.size > 1 else want[0]).right, key
+    assert q.reasoning().strip() and q.hint.strip() and q.ask.strip()
+    if q.choices:
+        other = next(n for n in range(1, len(q.choices) + 1) if n != want[0])
+        assert question(key, other).status == "wrong"
+    else:
+        off = [w + 10 * max(q.tol, q.rel * abs(w)) + 1.0 for w in want]
+        assert question(key, off if q.size > 1 else off[0]).status == "wrong"
+    for m in q.mistakes:  # a "mistake" that is the right answer would never be said
+        value = m.value(want if q.size > 1 else want[0]) if callable(m.value) else m.value
+        got = np.atleast_1d(np.asarray(value, float))
+        assert not q.close(got, want), f"{key}: the mistake {value} is the right answer"
+
+
+def test_the_text_agrees_with_the_computation_or_the_check_says_so():
+    check_quotes({"0.652": 0.65241, "-25": -25.0, "37.05": 37.0508})
+    with pytest.raises(AssertionError, match="the text says 0.650, the computation gives 0.65241"):
+        check_quotes({"0.650": 0.65241})
+    with pytest.raises(InvalidInputError):
+        check_quotes({"1": "one"})
+
+
+def test_a_verdict_reads_as_its_sentences():
+    verdict = question("L2.2", 37.5)
+    assert repr(verdict) == "Verdict('L2.2', 'right')"
+    assert str(verdict).startswith("L2.2: right. 1.5 · 10 / 0.3")
