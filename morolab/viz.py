@@ -12,7 +12,12 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["Plot", "Animation", "plot_trajectory", "plot_schedule", "plot_servo", "plot_line", "plot_robot",
-           "plot_tcp_path", "plot_recording", "animate", "robot_view", "plot_move_batch", "plot_batch_metrics"]
+           "plot_tcp_path", "plot_recording", "animate", "robot_view", "plot_move_batch", "plot_batch_metrics",
+           "plot_robots", "plot_pwm_fit", "plot_arms", "plot_between_rests", "plot_commands_and_motor",
+           "plot_profile_comparison", "plot_velocity_profiles", "plot_progress", "plot_segments_velocity",
+           "plot_joint_runs", "plot_error_bars", "plot_via_profile", "animate_runs",
+           "plot_line_runs", "plot_estimate", "plot_tcp_speed", "plot_floor_line", "plot_tool_paths",
+           "plot_workspace_maps", "plot_metric_spread"]
 
 #: The widest figure (inches) a lesson draws: 800 px at matplotlib's 100 dpi.
 MAX_WIDTH = 8.0
@@ -104,6 +109,17 @@ def _finish(*axes, legend: bool = True, loc: str = "best"):
         ax.grid(alpha=0.3)
         if legend and ax.get_legend_handles_labels()[0]:
             ax.legend(loc=loc, fontsize="small")
+
+
+def _done(fig, *labelled) -> Plot:
+    """Label each axes (``(ax, x label, y label)`` per axes), give it the grid and legend, lay the
+    figure out and hand it back as a Plot."""
+    for ax, xlabel, ylabel in labelled:
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        _finish(ax)
+    fig.tight_layout()
+    return Plot(fig)
 
 
 def robot_view(robot) -> str:
@@ -342,12 +358,15 @@ def plot_recording(recording, *, target=None) -> Plot:
     return Plot(fig)
 
 
-#: Text glyphs for the animation player's buttons, in place of an icon font from the web.
+#: Text glyphs for the animation player's buttons, in place of an icon font from the web: each one in
+#: DejaVu Sans (the font matplotlib ships and Debian installs), which the buttons name first.
 _PLAYER_ICONS = {
-    "fa fa-minus": "&#x2212;", "fa fa-fast-backward": "&#x23EE;", "fa fa-step-backward": "&#x23F4;&#x23F4;",
-    "fa fa-play fa-flip-horizontal": "&#x25C0;", "fa fa-pause": "&#x23F8;", "fa fa-play": "&#x25B6;",
-    "fa fa-step-forward": "&#x23F5;&#x23F5;", "fa fa-fast-forward": "&#x23ED;", "fa fa-plus": "+",
+    "fa fa-minus": "&#x2212;", "fa fa-fast-backward": "&#x21E4;", "fa fa-step-backward": "&#x25C1;",
+    "fa fa-play fa-flip-horizontal": "&#x25C0;", "fa fa-pause": "&#x275A;&#x275A;", "fa fa-play": "&#x25B6;",
+    "fa fa-step-forward": "&#x25B7;", "fa fa-fast-forward": "&#x21E5;", "fa fa-plus": "+",
 }
+#: The font the player's glyphs are drawn in.
+PLAYER_FONT = "'DejaVu Sans', 'DejaVu Sans Mono', sans-serif"
 
 
 class Animation:
@@ -370,7 +389,7 @@ class Animation:
         _pyplot().close(self.figure)
         page = re.sub(r'<link rel="stylesheet"\s+href="[^"]*font-awesome[^"]*">', "", page)
         for cls, glyph in _PLAYER_ICONS.items():
-            page = page.replace(f'<i class="{cls}"></i>', glyph)
+            page = page.replace(f'<i class="{cls}"></i>', f'<span style="font-family:{PLAYER_FONT}">{glyph}</span>')
         self.html = page
 
     def _repr_html_(self) -> str:
@@ -380,11 +399,8 @@ class Animation:
         return f"Animation({self.figure.axes[0].get_title() or 'robot'}, {len(self.html) // 1024} KiB of HTML)"
 
 
-def animate(robot, motion, *, fps: int = 20, trail: bool = True) -> Animation:
-    """An animation of ``robot`` following ``motion``: a Trajectory planned for it, or a
-    Recording of a run. Returns an :class:`Animation`, which a notebook shows as a player."""
-    from matplotlib.animation import FuncAnimation
-
+def _frames(robot, motion, fps: int):
+    """Times and joint angles of ``motion`` (a Trajectory or a Recording) at ``fps`` frames per second."""
     from .errors import InvalidInputError
 
     if hasattr(motion, "segments") and hasattr(motion, "at"):  # a Trajectory
@@ -397,41 +413,87 @@ def animate(robot, motion, *, fps: int = 20, trail: bool = True) -> Animation:
         raise InvalidInputError(f"animate needs a Trajectory or a Recording, got {type(motion).__name__}.")
     if q.shape[1] != robot.joints:
         raise InvalidInputError(f"the motion has {q.shape[1]} joints, the {robot.name} has {robot.joints}.")
+    return t, q
+
+
+class _ArmView:
+    """One robot drawn on one axes, frame by frame: its links and its tool's trace so far."""
+
+    def __init__(self, robot, ax, q, *, trail: bool = True, pad: float = 10.0):
+        self.robot, self.ax, self.q, self.trail = robot, ax, q, trail
+        self.view = robot_view(robot)
+        self.tcp = robot.fk(q, check=False)
+        self.links = [robot.links(row) for row in q]
+        self.drawn = _draw_links(robot, ax, q[0])
+        empty = ([], [], []) if self.view == "3d" else ([], [])
+        (self.path,) = ax.plot(*empty, color="tab:orange", lw=1)
+        if self.view != "3d":
+            x, y = _view_coords(robot, np.vstack([np.vstack(frame) for frame in self.links]), q[0])
+            ax.set_xlim(np.nanmin(x) - pad, np.nanmax(x) + pad)
+            ax.set_ylim(np.nanmin(y) - pad, np.nanmax(y) + pad)
+        _label_view(robot, ax, aspect="box")
+
+    def show(self, i: int) -> list:
+        i = min(i, len(self.q) - 1)
+        for artist, line in zip(self.drawn, self.links[i]):
+            coords = _view_coords(self.robot, line, self.q[i])
+            artist.set_data(coords[0], coords[1])
+            if self.view == "3d":
+                artist.set_3d_properties(coords[2])
+        if self.trail:
+            trace = self.tcp[: i + 1]
+            if self.view == "3d":
+                self.path.set_data(trace[:, 0], trace[:, 1])
+                self.path.set_3d_properties(trace[:, 2])
+            else:
+                self.path.set_data(*_view_coords(self.robot, trace))
+        return [*self.drawn, self.path]
+
+
+def animate(robot, motion, *, fps: int = 20, trail: bool = True) -> Animation:
+    """An animation of ``robot`` following ``motion``: a Trajectory planned for it, or a
+    Recording of a run. Returns an :class:`Animation`, which a notebook shows as a player."""
+    from matplotlib.animation import FuncAnimation
+
+    t, q = _frames(robot, motion, fps)
     plt = _pyplot()
-    view = robot_view(robot)
     with plt.ioff():  # shown as HTML, not as a live figure too
         fig, ax = _robot_axes(robot, None, size=(5, 4.5))
-    tcp = robot.fk(q, check=False)
-    links = [robot.links(row) for row in q]
-    all_pts = np.vstack([np.vstack(frame) for frame in links])
-    drawn = _draw_links(robot, ax, q[0])
-    (path,) = ax.plot([], [], color="tab:orange", lw=1) if view != "3d" else ax.plot([], [], [], color="tab:orange", lw=1)
-    if view != "3d":
-        x, y = _view_coords(robot, all_pts, q[0])
-        pad = 10.0
-        ax.set_xlim(np.nanmin(x) - pad, np.nanmax(x) + pad)
-        ax.set_ylim(np.nanmin(y) - pad, np.nanmax(y) + pad)
-    _label_view(robot, ax, aspect="box")
+    arm = _ArmView(robot, ax, q, trail=trail)
     title = ax.set_title("")
 
     def frame(i):
-        for artist, line in zip(drawn, links[i]):
-            coords = _view_coords(robot, line, q[i])
-            if view == "3d":
-                artist.set_data(coords[0], coords[1])
-                artist.set_3d_properties(coords[2])
-            else:
-                artist.set_data(*coords)
-        if trail:
-            if view == "3d":
-                path.set_data(tcp[: i + 1, 0], tcp[: i + 1, 1])
-                path.set_3d_properties(tcp[: i + 1, 2])
-            else:
-                path.set_data(*_view_coords(robot, tcp[: i + 1]))
         title.set_text(f"{robot.title}, t = {t[i]:.2f} s")
-        return [*drawn, path, title]
+        return [*arm.show(i), title]
 
     return Animation(FuncAnimation(fig, frame, frames=len(t), interval=1000 / fps, blit=False), fig)
+
+
+def animate_runs(robot, recordings: dict, *, fps: int = 10, line=None) -> Animation:
+    """Several runs of one robot side by side, on one clock, each arm with its tool's trace, and
+    ``line`` (two poses) dotted in each (lesson 7: the Fig. 10 and Fig. 13 lines as they move)."""
+    from matplotlib.animation import FuncAnimation
+
+    frames = [_frames(robot, rec, fps) for rec in recordings.values()]
+    plt = _pyplot()
+    with plt.ioff():
+        fig, axes = plt.subplots(1, len(frames), figsize=(MAX_WIDTH, 3.8), squeeze=False, dpi=72)
+    arms = []
+    for ax, label, (_, q) in zip(axes[0], recordings, frames):
+        if line is not None:
+            _path(ax, robot, np.asarray(line, float), ":", color="0.3")
+        arms.append(_ArmView(robot, ax, q))
+        ax.set_title(label, fontsize="small")
+    longest = max(range(len(frames)), key=lambda k: len(frames[k][0]))
+    clock = frames[longest][0]
+    title = fig.suptitle("")
+
+    def frame(i):
+        title.set_text(f"t = {clock[i]:.2f} s")
+        return [artist for arm in arms for artist in arm.show(i)] + [title]
+
+    fig.tight_layout()
+    return Animation(FuncAnimation(fig, frame, frames=len(clock), interval=1000 / fps, blit=False), fig)
 
 
 def plot_move_batch(batch, *, bins: int = 40) -> Plot:
@@ -479,5 +541,379 @@ def plot_batch_metrics(batch, metric: str = "final_tcp_error_mm", *, bins: int =
     where = f" on the {batch.robot.name}" if batch.robot is not None else ""
     ax.set_title(f"{len(values)} simulated moves{where} (dashed: median)", fontsize=10)
     _finish(ax, legend=columns.shape[1] > 1)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+# ---- the lessons' figures: drawing a student need not read, called from the lessons ---------
+
+
+def plot_robots(robots) -> Plot:
+    """Each robot at its home pose in its own view, two to a row (lesson 1, the paper's Fig. 1)."""
+    plt = _pyplot()
+    robots = list(robots)
+    rows = (len(robots) + 1) // 2
+    fig = plt.figure(figsize=(MAX_WIDTH, 3.6 * rows))
+    for i, robot in enumerate(robots):
+        ax = fig.add_subplot(rows, 2, i + 1, projection="3d" if robot_view(robot) == "3d" else None)
+        plot_robot(robot, robot.home, ax=ax)
+        ax.set_title(f"{robot.title} ({robot.name})\nhome {[float(x) for x in robot.home]}", fontsize="small")
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_pwm_fit(pwm, measured, fitted, paper, table) -> Plot:
+    """Speed against PWM as measured, the fitted lines per direction, eq 17 and its mirror, and
+    Table 1's speeds at PWM 8; below, each direction's residuals against |PWM| (lesson 1, Fig. 6).
+    ``fitted`` and ``paper`` are Servos (``forward`` and ``reverse`` lines), ``table`` Table 1."""
+    plt = _pyplot()
+    pwm, measured = np.asarray(pwm, float), np.asarray(measured, float)
+    fig, (ax, ax_res) = plt.subplots(2, 1, figsize=(7.5, 7.2))
+    p = np.linspace(0.5, np.abs(pwm).max(), 300)
+    ax.axvspan(-paper.pwm_min + 0.5, paper.pwm_min - 0.5, color="tab:red", alpha=0.1,
+               label=f"dead band |PWM| < {paper.pwm_min}")
+    ax.plot(pwm, measured, "o", ms=4, color="k", label="'measured' (simulator + 1 % noise)")
+    for sign, label in ((1, "Servo.fit, per direction"), (-1, None)):
+        fit_line = fitted.forward if sign > 0 else fitted.reverse
+        paper_line = paper.forward if sign > 0 else paper.reverse
+        ax.plot(sign * p, fit_line.velocity(sign * p), color="tab:blue", label=label)
+        ax.plot(sign * p, paper_line.velocity(sign * p), "--", color="tab:orange",
+                label="eq 17 (and its mirror)" if sign > 0 else None)
+    speeds = [row["velocity"] for row in table.values()]
+    ax.plot([paper.pwm_min] * len(speeds), speeds, "s", color="tab:green", label="Table 1 at PWM 8")
+    ax.set_xlabel("PWM")
+    ax.set_ylabel("velocity [°/s]")
+    ax.set_title("Fig. 6 again, both directions")
+    for sign, marker, label in ((1, "o-", "forward"), (-1, "s-", "reverse (mirrored)")):
+        side = np.sign(pwm) == sign
+        line = fitted.forward if sign > 0 else fitted.reverse
+        ax_res.plot(np.abs(pwm[side]), sign * (measured[side] - line.velocity(pwm[side])), marker, ms=4, label=label)
+    ax_res.axhline(0, color="0.5", lw=0.8)
+    ax_res.set_xlabel("|PWM|")
+    ax_res.set_ylabel("measured - fitted [°/s]")
+    ax_res.set_title("residuals: a bend the line cannot follow")
+    _finish(ax, ax_res)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_arms(robot, configurations, labels, *, target=None) -> Plot:
+    """Several joint configurations of one robot in one view, each in its own colour, and the
+    target pose they reach (lesson 1a: the two elbow branches)."""
+    fig, ax = _robot_axes(robot, None)
+    for k, (q, label) in enumerate(zip(configurations, labels)):
+        q = robot.as_joints(q).reshape(robot.joints)
+        for i, line in enumerate(robot.links(q)):
+            ax.plot(*_view_coords(robot, line, q), "-o", color=f"C{k}", lw=2.5, ms=4, label=label if i == 0 else None)
+    if target is not None:
+        _path(ax, robot, robot.fk(robot.ik(target)), "x", color="k", ms=10, mew=2, label="the pose")
+    _label_view(robot, ax)
+    ax.set_title(f"{robot.title}: " + ", ".join(labels), fontsize="medium")
+    _finish(ax)
+    return Plot(fig)
+
+
+def plot_between_rests(segment, *, rest: float = 0.1) -> Plot:
+    """One joint's velocity and acceleration through a segment with the joint at rest before and
+    after it, the jumps at the ends dotted (lesson 2: a cubic's acceleration jumps)."""
+    plt = _pyplot()
+    t1 = float(segment.t1)
+    inside = segment.at(np.linspace(0.0, t1, 200))
+    fig, axes = plt.subplots(1, 2, figsize=(MAX_WIDTH, 3.4))
+    panels = ((axes[0], inside.v[:, 0], "velocity [°/s]"), (axes[1], inside.a[:, 0], "acceleration [°/s²]"))
+    for ax, values, label in panels:
+        ax.plot([-rest, 0.0], [0.0, 0.0], color="0.4")
+        ax.plot(inside.t, values, color="tab:blue")
+        ax.plot([t1, t1 + rest], [0.0, 0.0], color="0.4", label="at rest")
+        ax.plot([0.0, 0.0], [0.0, values[0]], ":", color="tab:red")
+        ax.plot([t1, t1], [values[-1], 0.0], ":", color="tab:red", label="jump")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(label)
+    _finish(*axes, legend=False)
+    axes[1].legend(fontsize="small")
+    fig.suptitle(f"the {segment.profile} between two rests", fontsize="medium")
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_commands_and_motor(trajectory, schedule, recording, *, joint: int = 1) -> Plot:
+    """What one joint was asked for and what its motor did: the planned velocity, the sampled
+    values, the commanded steps and the simulated motor's velocity; below, the PWM sent
+    (lesson 2: the Fig. 5 move, every slot PWM 8)."""
+    plt = _pyplot()
+    j = joint - 1
+    fig, (ax_v, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7.5, 5.6), height_ratios=[2, 1])
+    state = trajectory.sample(300)
+    t_steps = np.append(schedule.t, schedule.duration)
+    v_min = schedule.servos[j].v_min
+    forward = bool((schedule.planned[:, j] >= 0).all())
+    ax_v.axhspan(0 if forward else -v_min, v_min, color="tab:red", alpha=0.08, label="below v_min")
+    ax_v.plot(state.t, state.v[:, j], color="tab:blue", lw=1, alpha=0.7, label="planned")
+    ax_v.plot(schedule.sample_t, schedule.planned[:, j], "o", color="tab:blue", ms=4, label="sampled")
+    ax_v.step(t_steps, np.append(schedule.velocity[:, j], 0.0), where="post", color="tab:blue", lw=2,
+              label="commanded")
+    ax_v.plot(recording.t, recording.v[:, j], color="tab:orange", lw=2, label="what the motor does (simulated)")
+    ax_p.step(t_steps, np.append(schedule.pwm[:, j], 0), where="post", color="tab:blue")
+    ax_p.set_xlim(0, schedule.duration * 1.3)
+    if forward:
+        ax_v.set_ylim(bottom=-2)
+    ax_v.set_ylabel("velocity [°/s]")
+    ax_p.set_ylabel("PWM")
+    ax_p.set_xlabel("time [s]")
+    ax_v.set_title(f"joint {joint}: {len(schedule.t)} slots, PWM {int(np.abs(schedule.pwm[:, j]).min())}.."
+                   f"{int(np.abs(schedule.pwm[:, j]).max())}", fontsize="medium")
+    _finish(ax_v, ax_p, loc="lower center")
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_profile_comparison(segments) -> Plot:
+    """Position, velocity, acceleration and jerk of one joint for each segment, overlaid in a
+    2 x 2 grid (lesson 3: cubic against quintic on the same move)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(MAX_WIDTH, 5.6))
+    axes = axes.ravel()
+    for seg, style in zip(segments, ("-", "--", ":", "-.")):
+        state = seg.at(np.linspace(0.0, float(seg.t1), 300))
+        for ax, values in zip(axes, (state.q, state.v, state.a, state.jerk)):
+            ax.plot(state.t, values[:, 0], style, label=seg.profile)
+    for ax, label in zip(axes, ("q [°]", "v [°/s]", "a [°/s²]", "jerk [°/s³]")):
+        ax.set_title(label, fontsize="medium")
+        ax.set_xlabel("time [s]")
+    _finish(axes[0])
+    _finish(*axes[1:], legend=False)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_velocity_profiles(trajectories, v_min: float) -> Plot:
+    """Each joint's velocity for each trajectory, side by side on one scale, the speeds below
+    ``v_min`` shaded (lesson 3: the paper's Fig. 12)."""
+    plt = _pyplot()
+    trajectories = list(trajectories)
+    fig, axes = plt.subplots(1, len(trajectories), figsize=(MAX_WIDTH, 3.6), sharey=True, squeeze=False)
+    for ax, move in zip(axes[0], trajectories):
+        state = move.sample(300)
+        ax.axhspan(0, v_min, color="tab:red", alpha=0.08, label="below v_min")
+        for j in range(state.v.shape[1]):
+            ax.plot(state.t, state.v[:, j], label=f"joint {j + 1}")
+        ax.set_title(f"{move.profile}: joint 1 peaks at {move.peak_velocity()[0]:.1f} °/s", fontsize="medium")
+        ax.set_xlabel("time [s]")
+        _finish(ax, legend=ax is axes[0, 0])
+    axes[0, 0].set_ylabel("velocity [°/s]")
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_progress(trajectory, v_min: float) -> Plot:
+    """Each joint's progress (q - q0) / (q1 - q0) and velocity against time, the speeds below
+    ``v_min`` shaded (lesson 4: synchronised joints arrive together)."""
+    plt = _pyplot()
+    state = trajectory.sample(300)
+    q0, q1 = trajectory.waypoints[0], trajectory.waypoints[-1]
+    fig, (ax_p, ax_v) = plt.subplots(1, 2, figsize=(MAX_WIDTH, 3.6))
+    ax_v.axhspan(0, v_min, color="tab:red", alpha=0.08, label="below v_min")
+    for j in range(state.q.shape[1]):
+        way = q1[j] - q0[j]
+        if way != 0:
+            ax_p.plot(state.t, (state.q[:, j] - q0[j]) / way, label=f"joint {j + 1}: {way:g}°")
+        ax_v.plot(state.t, state.v[:, j], label=f"joint {j + 1}")
+    ax_p.set_ylabel("progress")
+    ax_v.set_ylabel("velocity [°/s]")
+    for ax in (ax_p, ax_v):
+        ax.set_xlabel("time [s]")
+    _finish(ax_p, ax_v)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_segments_velocity(segments, v_min: float, name: str = "joint 1") -> Plot:
+    """One joint's velocity for each segment (of different travel times), each labelled with its
+    t1 and lowest speed, the speeds below ``v_min`` shaded (lesson 4: a longer t1 dips lower)."""
+    fig, ax = _axes(None, figsize=(7, 3.8))
+    ax.axhspan(0, v_min, color="tab:red", alpha=0.08, label=f"below v_min = {v_min:g} °/s")
+    for seg in segments:
+        state = seg.at(np.linspace(0.0, float(seg.t1), 200))
+        ax.plot(state.t, state.v[:, 0], label=f"t1 = {float(seg.t1):.3f} s: lowest {state.v.min():.1f} °/s")
+    return _done(fig, (ax, "time [s]", f"{name} velocity [°/s]"))
+
+
+def plot_joint_runs(recordings: dict, *, joint: int = 1, goal=None, window: float | None = None,
+                    until: float | None = None) -> Plot:
+    """One joint's angle in each recording (``{label: Recording}``), with its goal dotted; with
+    ``window`` (°) the view closes in on the goal from the side the joint comes from, with
+    ``until`` (s) it ends there (lesson 5: overshoot, cubic against quintic)."""
+    fig, ax = _axes(None, figsize=(7, 3.8))
+    for label, rec in recordings.items():
+        ax.plot(rec.t, rec.q[:, joint - 1], label=f"joint {joint}, {label}")
+    if goal is not None:
+        ax.axhline(goal, ls=":", color="0.3", label=f"goal {goal:g}°")
+    if goal is not None and window is not None:
+        start = next(iter(recordings.values())).q[0, joint - 1]
+        side = 1.0 if goal >= start else -1.0
+        ax.set_ylim(sorted((goal - side * window, goal + side * 0.4 * window)))
+    if until is not None:
+        ax.set_xlim(0, until)
+    return _done(fig, (ax, "time [s]", "angle [°]"))
+
+
+def plot_error_bars(labels, errors: dict, *, ylabel: str = "final TCP error [mm]") -> Plot:
+    """Grouped bars: one group per label, one bar per entry of ``errors`` ({name: values})
+    (lesson 5: each Table 2 move on the simulator, cubic against quintic)."""
+    fig, ax = _axes(None, figsize=(MAX_WIDTH, 3.8))
+    x = np.arange(len(labels))
+    width = 0.8 / max(1, len(errors))
+    for i, (name, values) in enumerate(errors.items()):
+        ax.bar(x + (i - (len(errors) - 1) / 2) * width, values, width, label=name)
+    ax.set_xticks(x, labels, rotation=30, fontsize="x-small")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize="small")
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_via_profile(trajectory, t_points, q_points, v_points) -> Plot:
+    """One joint's position and velocity through its via points, the points marked and the via
+    times dotted (lesson 6: the paper's Fig. 7)."""
+    plt = _pyplot()
+    state = trajectory.sample(400)
+    fig, (ax_q, ax_v) = plt.subplots(1, 2, figsize=(MAX_WIDTH, 3.6))
+    ax_q.plot(state.t, state.q[:, 0])
+    ax_q.plot(t_points, q_points, "o", color="k")
+    ax_v.plot(state.t, state.v[:, 0], color="tab:orange")
+    ax_v.plot(t_points, v_points, "o", color="k")
+    for ax, label in ((ax_q, "position [°]"), (ax_v, "velocity [°/s]")):
+        for tv in np.asarray(t_points)[1:-1]:
+            ax.axvline(tv, color="0.6", ls=":", lw=0.8)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(label)
+    via = ", ".join(f"{tv:g} s" for tv in np.asarray(t_points)[1:-1])
+    ax_q.set_title("position", fontsize="medium")
+    ax_v.set_title(f"velocity; via points at {via}", fontsize="medium")
+    _finish(ax_q, ax_v, legend=False)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_line_runs(start, goal, points, recordings: dict) -> Plot:
+    """Runs along a straight line in the x-y plane: above, each run's tool path with the line and
+    its points (the line drawn upright, x stretched); below, each run's signed distance from the
+    line against the distance along it (lesson 7: Fig. 10 against Fig. 13)."""
+    plt = _pyplot()
+    a, b = np.asarray(start, float)[:2], np.asarray(goal, float)[:2]
+    direction = (b - a) / np.linalg.norm(b - a)
+    fig, (ax_path, ax_off) = plt.subplots(2, 1, figsize=(MAX_WIDTH, 6.5))
+    ax_path.plot([a[1], b[1]], [a[0], b[0]], ":", color="0.3", label="the line")
+    pts = np.asarray(points, float)
+    ax_path.plot(pts[:, 1], pts[:, 0], ".", color="k", ms=4, label="line points")
+    for label, rec in recordings.items():
+        ax_path.plot(rec.tcp[:, 1], rec.tcp[:, 0], label=label)
+        rel = rec.tcp[:, :2] - a
+        ax_off.plot(rel @ direction, direction[0] * rel[:, 1] - direction[1] * rel[:, 0], label=label)
+    ax_path.set_xlabel("y [mm]")
+    ax_path.set_ylabel("x [mm]  (stretched)")
+    ax_path.set_title("tool paths", fontsize="medium")
+    ax_off.axhline(0, color="0.3", ls=":")
+    ax_off.set_xlabel("distance along the line [mm]")
+    ax_off.set_ylabel("distance from the line [mm]")
+    ax_off.set_title("how far each run strays", fontsize="medium")
+    _finish(ax_path, ax_off)
+    fig.tight_layout()
+    return Plot(fig)
+
+
+def plot_estimate(trace, truth, *, joint: int = 1, window: float = 0.6) -> Plot:
+    """A closed loop's view of one run: above, one joint's true angle, estimate and readout over
+    the last ``window`` seconds; below, the worst joint's readout and estimate errors over the
+    whole run (lesson 9). ``truth`` is the true angle at each readout (scoring only)."""
+    plt = _pyplot()
+    j = joint - 1
+    fig, (ax, ax_err) = plt.subplots(2, 1, figsize=(7.5, 6.2))
+    ax.plot(trace.t, truth[:, j], label="true angle (scoring only)")
+    ax.plot(trace.t, trace.q_hat[:, j], "--", label="estimate")
+    ax.step(trace.t, trace.readout[:, j], where="post", lw=0.8, label="readout")
+    late = trace.t > trace.t[-1] - window
+    ax.set_xlim(trace.t[-1] - window, trace.t[-1])
+    ax.set_ylim(truth[late, j].min() - 1, truth[late, j].max() + 1)
+    ax_err.plot(trace.t, np.abs(trace.readout - truth).max(axis=1), lw=0.8, label="|readout - truth|")
+    ax_err.plot(trace.t, np.abs(trace.q_hat - truth).max(axis=1), label="|estimate - truth|")
+    return _done(fig, (ax, "t [s]", f"joint {joint} [°]"), (ax_err, "t [s]", "worst joint error [°]"))
+
+
+def plot_tcp_speed(recordings: dict) -> Plot:
+    """The tool's speed against time for each recording ({label: Recording}) (lesson 9)."""
+    fig, ax = _axes(None, figsize=(7.5, 3.6))
+    for label, rec in recordings.items():
+        ax.plot(rec.t, np.linalg.norm(np.gradient(rec.tcp[:, :2], rec.t, axis=0), axis=1), label=label)
+    return _done(fig, (ax, "t [s]", "TCP speed [mm/s]"))
+
+
+def plot_floor_line(t, s, v, floor) -> Plot:
+    """A floor-aware line's time law: each joint's speed as a multiple of its floor, and the tool's
+    speed along the line (lesson 9)."""
+    plt = _pyplot()
+    floor = np.asarray(floor, float)
+    fig, (ax, ax_s) = plt.subplots(2, 1, figsize=(7.5, 6.2))
+    for j in range(v.shape[1]):
+        ax.plot(t, np.abs(v[:, j]) / floor[j], label=f"joint {j + 1}")
+    ax.axhline(1, color="k", ls=":", label="floor")
+    ax.set_ylim(0, 4)
+    ax_s.plot(t[1:], np.diff(s) / np.diff(t))
+    return _done(fig, (ax, "t [s]", "|v| / v_min"), (ax_s, "t [s]", "TCP speed [mm/s]"))
+
+
+def plot_tool_paths(line, recordings: dict, *, x_range=None) -> Plot:
+    """Each recording's tool path in the x-y plane against a straight line (two poses) (lesson 9)."""
+    fig, ax = _axes(None, figsize=(5, 6))
+    ends = np.asarray(line, float)
+    ax.plot(ends[:, 0], ends[:, 1], "k:", label="the line")
+    for label, rec in recordings.items():
+        ax.plot(rec.tcp[:, 0], rec.tcp[:, 1], label=label, lw=1)
+    if x_range is not None:
+        ax.set_xlim(*x_range)
+    return _done(fig, (ax, "x [mm]", "y [mm]"))
+
+
+def plot_workspace_maps(targets, maps: dict, *, label: str, cmap: str = "viridis", vmax=None, start=None,
+                        title: str = "") -> Plot:
+    """Targets in the x-y plane coloured by a value, one map per entry of ``maps`` ({title:
+    (mask of targets shown, values)}), side by side on one colour scale (lesson 10)."""
+    plt = _pyplot()
+    targets = np.asarray(targets, float)
+    fig, axes = plt.subplots(1, len(maps), figsize=(MAX_WIDTH if len(maps) > 1 else 6.2, 4.3), sharex=True,
+                             sharey=True, squeeze=False)
+    top = vmax if vmax is not None else max(float(np.nanmax(values)) for _, values in maps.values())
+    for ax, (name, (mask, values)) in zip(axes[0], maps.items()):
+        sc = ax.scatter(targets[mask, 0], targets[mask, 1], c=values, s=6, cmap=cmap, vmin=0, vmax=top)
+        if start is not None:
+            ax.plot(start[0], start[1], "*", color="tab:red", ms=12, label="start")
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize="small")
+        ax.set_xlabel("x [mm]")
+    axes[0, 0].set_ylabel("y [mm]")
+    if start is not None:
+        axes[0, 0].legend(loc="lower left", fontsize="small")
+    fig.colorbar(sc, ax=list(axes[0]), label=label, shrink=0.85)
+    if title:
+        fig.suptitle(title, fontsize="medium")
+    return Plot(fig)
+
+
+def plot_metric_spread(stats: dict, paper: dict, names) -> Plot:
+    """Box plots of each statistic over many runs, one box per entry of ``stats`` ({name: array
+    (statistic, run)}), with the paper's value marked in red (lesson 10: Table 2 over many motors)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(7.2, 5.6))
+    axes = axes.ravel()
+    keys = list(stats)
+    for k, (ax, name) in enumerate(zip(axes, names)):
+        ax.boxplot([stats[key][k] for key in keys], tick_labels=keys, widths=0.6)
+        for x, key in enumerate(keys, start=1):
+            ax.plot(x, paper[key][k], "_", color="tab:red", ms=22, mew=2)
+        ax.set_title(name, fontsize="medium")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("final TCP error [mm]")
+    fig.suptitle("over many sets of motors (red: the paper's robot)", fontsize="medium")
     fig.tight_layout()
     return Plot(fig)
