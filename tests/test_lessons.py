@@ -1,0 +1,319 @@
+"""The lessons as a course: what each one promises, asks and quotes.
+
+- Lesson 0's table names every notebook in notebooks/, and names no notebook that is not there.
+- Each core lesson opens with its outcomes, asks at least three checked questions (cells tagged
+  ``question``), ends with a "Next" line and holds at most 1,000 words of text; no paragraph of more
+  than 20 words is repeated across three or more lessons; no code line is wider than the editor.
+- Every question a lesson asks is in the question bank, and the bank asks nothing no lesson asks.
+- Run in a real kernel, every question cell of the shipped notebook says "not yet answered", and the
+  same cell with its model answer filled in says "right"; the lesson's own check cell, which holds
+  the numbers its text quotes against the computation, passes, and each of those numbers is in the
+  text as printed.
+- Slips a reader found once stay fixed (each pinned below with what was wrong).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
+#: The core lessons: the course (lesson 0 says so); the others are optional.
+CORE = ["01_morobot_and_motors", "01a_inverse_kinematics", "02_cubic_polynomials", "03_quintic_polynomials",
+        "04_synchronisation", "05_motor_control", "06_continuous_ptp", "07_linear_movement"]
+MAX_WORDS = 1000
+#: The widest code line a student reads (characters): the editor's width at 1366 px with the file
+#: browser open is about 115 characters of JupyterLab's code font; the browser test measures it.
+MAX_CODE_LINE = 99
+
+#: Model answers, as a student would type them (formulas, not the bank's own computation).
+SOLUTIONS = {
+    "L0.1": "18 / 27.59",
+    "L1.1": "50 / 1.812",
+    "L1.2": "(27.59 - 8.974) / 3.5096",
+    "L1.3": "27.59",
+    "L1a.1": "[47.0 + 92.9, 70.52]",
+    "L1a.2": "np.hypot(161.37 - 47.0, -113.63)",
+    "L1a.3": "RRR.ik([161.37, -113.63, 0], branch='negative')",
+    "L2.1": "(3 * 10 - (2 * 25 + 25) * 0.3) / 0.3**2",
+    "L2.2": "1.5 * 10 / 0.3 - 0.5 * 25",
+    "L2.3": "26.00 * 0.3",
+    "L3.1": "25 + 1.875 * (10 / 0.3 - 25)",
+    "L3.2": "10 / 0.3",
+    "L3.3": "(25 + 1.875 * (53 * 27.59 / 18 - 25)) / (25 + 1.5 * (53 * 27.59 / 18 - 25))",
+    "L4.1": "200 / 27.59",
+    "L4.2": "1.5 * 18 / 1.0 - 0.5 * 25",
+    "L4.3": "3",
+    "L4.4": "0.525",
+    "L5.1": "round((41.03 - 8.974) / 3.5096)",
+    "L5.2": "27.37 * 18 / 27.59",
+    "L5.3": "2",
+    "L6.1": "(50 / 1.5 + 40 / 1.0) / 2",
+    "L6.2": "27.59 - 2.59",
+    "L6.3": "(94 - 88) / 27.59",
+    "L7.1": "[4 + 3 / 8 * 6, 5 + 3 / 8 * 15, 2 + 3 / 8 * 3]",
+    "L7.2": "int(123.76 // 5)",
+    "L7.3": "5 / (1 / 27.59)",
+    "L7.4": "3.0",
+    "L9.1": "np.radians(1) * np.hypot(150 - 47, -100)",
+    "L9.2": "10 / 27.59",
+}
+
+
+def _nb(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def _markdown(nb: dict) -> list[str]:
+    return ["".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "markdown"]
+
+
+def _words(text: str) -> int:
+    return len(re.findall(r"\S+", text))
+
+
+def _questions(nb: dict) -> list[tuple[int, str]]:
+    """(cell index, key) of every question cell."""
+    out = []
+    for i, cell in enumerate(nb["cells"]):
+        if "question" in cell["metadata"].get("tags", []):
+            keys = re.findall(r"""ml\.question\(\s*["']([^"']+)["']""", "".join(cell["source"]))
+            assert len(keys) == 1, f"cell {i} is tagged question but asks {keys}"
+            out.append((i, keys[0]))
+    return out
+
+
+def test_lesson_0_lists_every_notebook_and_only_those():
+    table = "\n".join(_markdown(_nb(ROOT / "notebooks" / "00_start_here.ipynb")))
+    rows = re.findall(r"^\| `([^`]+)` \|.*\| (core|optional|start) \|", table, re.M)
+    listed = {name for name, _ in rows}
+    present = {p.stem for p in NOTEBOOKS}
+    assert present - listed == set(), f"lesson 0's table misses {sorted(present - listed)}"
+    assert listed - present == set(), f"lesson 0's table names notebooks that are not there: {sorted(listed - present)}"
+    kinds = dict(rows)
+    assert sorted(n for n, k in kinds.items() if k == "core") == sorted(CORE)
+    for name, kind in kinds.items():
+        row = re.search(rf"^\| `{re.escape(name)}` \|(.*)$", table, re.M).group(1)
+        assert re.search(r"\d+ min", row), f"lesson 0 gives no time for {name}"
+
+
+@pytest.mark.parametrize("name", CORE)
+def test_core_lesson_has_outcomes_questions_and_a_next_line(name):
+    nb = _nb(ROOT / "notebooks" / f"{name}.ipynb")
+    first = "".join(nb["cells"][0]["source"])
+    outcomes = first.split("**After this lesson you can**", 1)
+    assert len(outcomes) == 2, f"{name} does not open with its outcomes"
+    bullets = re.findall(r"^- ", outcomes[1].split("\n\n")[0], re.M)
+    assert 2 <= len(bullets) <= 4, f"{name} names {len(bullets)} outcomes"
+    assert len(_questions(nb)) >= 3, f"{name} asks fewer than three checked questions"
+    text = "\n".join(_markdown(nb))
+    assert re.search(r"\*\*Next:\*\* lesson", text), f"{name} does not say what comes next"
+    words = sum(_words(t) for t in _markdown(nb))
+    assert words <= MAX_WORDS, f"{name} has {words} words of text, more than {MAX_WORDS}"
+
+
+def test_every_lesson_opens_with_one_line_on_how_to_use_it():
+    for path in NOTEBOOKS:
+        if path.stem == "00_start_here":
+            continue
+        lines = "".join(_nb(path)["cells"][0]["source"]).split("\n")
+        pointer = [line for line in lines if "lesson 0" in line.lower() and "how to work" in line.lower()]
+        assert pointer, f"{path.stem}: no pointer to lesson 0 in its first cell"
+        assert "Shift+Enter" not in "\n".join(lines), f"{path.stem} repeats lesson 0's instructions"
+
+
+def _paragraphs(nb: dict) -> set[str]:
+    out = set()
+    for text in _markdown(nb):
+        for para in re.split(r"\n\s*\n", text):
+            flat = " ".join(para.split())
+            if _words(flat) > 20:
+                out.add(flat)
+    return out
+
+
+def test_no_long_paragraph_is_repeated_across_three_lessons():
+    seen: dict[str, list[str]] = {}
+    for path in NOTEBOOKS:
+        for para in _paragraphs(_nb(path)):
+            seen.setdefault(para, []).append(path.stem)
+    repeated = {p[:80]: names for p, names in seen.items() if len(names) >= 3}
+    assert not repeated, repeated
+
+
+def test_no_code_line_is_wider_than_the_editor():
+    wide = []
+    for path in NOTEBOOKS:
+        for i, cell in enumerate(_nb(path)["cells"]):
+            if cell["cell_type"] == "code":
+                wide += [f"{path.stem} cell {i}: {len(line)} characters" for line in "".join(cell["source"]).split("\n")
+                         if len(line) > MAX_CODE_LINE]
+    assert not wide, "\n".join(wide)
+
+
+def test_every_question_is_in_the_bank_and_the_bank_asks_nothing_else():
+    from morolab.grading import question_bank  # noqa: F401
+    from morolab.grading.questions import QUESTIONS
+
+    asked = [key for path in NOTEBOOKS for _, key in _questions(_nb(path))]
+    assert len(asked) == len(set(asked)), "a question is asked twice"
+    assert set(asked) == set(QUESTIONS), (sorted(set(QUESTIONS) - set(asked)), sorted(set(asked) - set(QUESTIONS)))
+    assert set(SOLUTIONS) == set(QUESTIONS)
+    for path in NOTEBOOKS:
+        number = path.stem.split("_")[0].lstrip("0") or "0"
+        for _, key in _questions(_nb(path)):
+            assert key.startswith(f"L{number}."), f"{path.stem} asks {key}"
+
+
+def _check_cell(nb: dict):
+    cells = [c for c in nb["cells"] if "check" in c["metadata"].get("tags", [])]
+    return cells
+
+
+def test_each_lesson_checks_its_own_numbers_out_of_the_way():
+    for path in NOTEBOOKS:
+        nb = _nb(path)
+        cells = _check_cell(nb)
+        assert len(cells) == 1 and cells[0] is nb["cells"][-1], f"{path.stem}: its check is not its last cell"
+        assert cells[0]["metadata"].get("jupyter", {}).get("source_hidden"), f"{path.stem}: its check is not folded"
+        text = "\n".join(_markdown(nb))
+        for key in _quoted(cells[0]):
+            assert re.search(rf"(?<![\d.]){re.escape(key)}(?![\d])", text), \
+                f"{path.stem}: its check pins {key}, which its text does not print"
+        assert not re.search(r"(?im)^#+ *self-test", text), f"{path.stem} still has a Self-test heading"
+
+
+def _quoted(cell) -> list[str]:
+    """The keys of the check_quotes({...}) call in a check cell."""
+    tree = ast.parse("".join(cell["source"]))
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "check_quotes":
+            return [k.value for k in node.args[0].keys]
+    return []
+
+
+# ---- run in a real kernel ---------------------------------------------------------------------
+
+
+def _execute(path: Path, extra: dict[int, str]):
+    """Run the notebook in a fresh kernel with ``extra[i]`` run right after cell i; returns the
+    executed notebook (cells, with the extra cells in place)."""
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(path, as_version=4)
+    cells = []
+    for i, cell in enumerate(nb.cells):
+        cells.append(cell)
+        if i in extra:
+            new = nbformat.v4.new_code_cell(extra[i])
+            new.metadata["filled_in"] = True
+            cells.append(new)
+    nb.cells = cells
+    saved = {name: os.environ.get(name) for name in ("MOROLAB_TEST", "MPLBACKEND")}
+    os.environ.update(MOROLAB_TEST="1", MPLBACKEND="Agg")  # the kernel inherits them: no robot, no images
+    try:
+        NotebookClient(nb, timeout=600, kernel_name="python3", allow_errors=True,
+                       resources={"metadata": {"path": str(path.parent)}}).execute()
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+    return nb
+
+
+def _text(cell) -> str:
+    out = []
+    for o in cell.get("outputs", []):
+        if o.get("output_type") == "stream":
+            out.append(o["text"])
+        elif o.get("output_type") == "error":
+            out.append(f"ERROR {o['ename']}: {o['evalue']}")
+        elif "text/plain" in o.get("data", {}):
+            out.append(o["data"]["text/plain"])
+    return "\n".join(out)
+
+
+@pytest.mark.notebooks
+@pytest.mark.parametrize("path", [p for p in NOTEBOOKS if _questions(_nb(p))], ids=lambda p: p.stem)
+def test_questions_say_not_yet_answered_and_right_with_the_answer(path):
+    nb = _nb(path)
+    questions = _questions(nb)
+    extra = {}
+    for i, key in questions:
+        source = "".join(nb["cells"][i]["source"])
+        assert re.search(r"^answer = \.\.\.", source, re.M), f"{key}: the shipped cell has no '...' stub"
+        extra[i] = re.sub(r"^answer = \.\.\.", f"answer = {SOLUTIONS[key]}", source, count=1, flags=re.M)
+    ran = _execute(path, extra)
+    errors = [f"cell {i}: {_text(c)[:300]}" for i, c in enumerate(ran.cells)
+              if any(o.get("output_type") == "error" for o in c.get("outputs", []))]
+    assert not errors, "\n".join(errors)
+    shipped = [c for c in ran.cells if "question" in c.metadata.get("tags", [])]
+    filled = [c for c in ran.cells if c.metadata.get("filled_in")]
+    for (_, key), a, b in zip(questions, shipped, filled):
+        assert f"{key}: not yet answered" in _text(a), _text(a)
+        assert f"{key}: right" in _text(b), f"{key} with {SOLUTIONS[key]}: {_text(b)}"
+    check = ran.cells[-1]
+    assert "Error" not in _text(check)
+
+
+# ---- slips a reader found, pinned -------------------------------------------------------------
+
+
+def _text_of(name: str) -> str:
+    return "\n".join(_markdown(_nb(ROOT / "notebooks" / f"{name}.ipynb")))
+
+
+def test_the_paper_is_quoted_as_it_is():
+    # Table 2 has five moves; the nine are lesson 5's own.
+    for name in ("05_motor_control", "10_many_moves"):
+        assert not re.search(r"paper (measured|ran) nine", _text_of(name), re.I)
+        assert re.search(r"five", _text_of(name))
+    # the quintic's ratio is computed, not "about 25 %"
+    assert "25 %" not in _text_of("10_many_moves")
+    # Fig. 9's count of intermediate points: the paper is ambiguous, and the lesson says so
+    assert "ambiguous" in _text_of("07_linear_movement")
+    # reversal at zero (5.2) against slightly below v_min (4.3.2): the paper contradicts itself
+    assert "contradicts itself" in _text_of("06_continuous_ptp")
+    assert "turned with the velocity set to zero" not in _text_of("06_continuous_ptp")
+    # joint 3's 30° is the course's choice
+    for name in ("00_start_here", "03_quintic_polynomials"):
+        assert re.search(r"we choose 30°|30° \(our choice", _text_of(name)), name
+    # joint 2's "exact" 18° against the simulator's
+    assert "exact" in _text_of("05_motor_control") and "short" in _text_of("05_motor_control")
+    # the closed forms, not the "larger factors", explain the quintic's higher peak
+    assert "1.875" in _text_of("03_quintic_polynomials")
+    # lesson 0 has no panel
+    assert "re-plan" not in _text_of("00_start_here")
+
+
+def test_which_motor_the_simulator_is_said_once_and_consistently():
+    for name in ("01_morobot_and_motors", "02_cubic_polynomials"):
+        text = _text_of(name)
+        assert "joint $j$ Table 1's motor $j$" in text or "motor 1" in text, name
+    assert "`ServoDynamics()`\n> alone is motor 3" in _text_of("01_morobot_and_motors") or \
+        "alone is motor 3" in _text_of("01_morobot_and_motors")
+
+
+def test_a_lesson_that_runs_the_simulator_says_it_is_a_model():
+    for path in NOTEBOOKS:
+        nb = _nb(path)
+        code = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
+        if re.search(r"SimBackend|simulate_many|ServoDynamics|ClosedLoop", code):
+            assert re.search(r"(?i)model assumption", "\n".join(_markdown(nb))), path.stem
+
+
+def test_the_inverse_kinematics_lesson_teaches_what_e4_asks():
+    text = _text_of("01a_inverse_kinematics")
+    for needed in ("law of cosines", "m_2 \\ge 0", "[-180°, 180°)", "motor 1 turns the opposite way"):
+        assert needed in text, needed
+    e4 = "\n".join(_markdown(_nb(ROOT / "solutions" / "E4_scara_ik.ipynb")))
+    assert "m_2 \\ge 0" in e4 and "[-180, 180)" in e4
