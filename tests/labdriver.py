@@ -60,7 +60,7 @@ def missing_message(what: list[str]) -> str:
             f"(apt-get install chromium) and pip install playwright (no 'playwright install')")
 
 
-def _free_port() -> int:
+def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -101,7 +101,7 @@ class Lab:
     def __init__(self, root: Path, scratch: Path, settings: dict | None = None):
         self.root, self.scratch = Path(root), Path(scratch)
         self.env = server_env(self.scratch, settings)
-        self.port, self.token = _free_port(), secrets.token_hex(24)
+        self.port, self.token = free_port(), secrets.token_hex(24)
         self.base = f"http://127.0.0.1:{self.port}"
         self.log_path = self.scratch / "jupyterlab.log"
         self.proc = None
@@ -206,7 +206,12 @@ def open_notebook(page, lab: Lab, notebook: str, *, reload: bool = False):
         }""", notebook)
     else:
         page.goto(lab.url(notebook))
-    # The kernel must exist and be idle before Run All, or the "Select Kernel" dialog pops up.
+    wait_for_kernel(page)
+
+
+def wait_for_kernel(page):
+    """Wait until the open notebook's kernel exists and is idle (before Run All, or the "Select
+    Kernel" dialog pops up)."""
     status = page.locator('.jp-StatusBar-TextItem[title^="Change kernel"]')
     page.wait_for_function(
         "el => el && el.textContent.trim().endsWith('| Idle') && !el.textContent.startsWith('No Kernel')",
@@ -230,19 +235,29 @@ def run_all(page, timeout_ms: int = 120_000):
 
 def run_scratch_cell(page, code: str) -> str:
     """Append a code cell at the end of the open notebook, run it, return its output text (the
-    code must print END or fail)."""
-    cells = page.locator(".jp-Notebook .jp-Cell")
+    code must print END or fail), and delete the cell again."""
+    cells = page.locator(".jp-NotebookPanel:not(.lm-mod-hidden) .jp-Notebook .jp-Cell")
     n = cells.count()
-    cells.nth(n - 1).locator(".jp-InputArea-prompt").click()
-    page.locator('.jp-NotebookPanel-toolbar [data-command="notebook:insert-cell-below"]').click()
+    # through JupyterLab's own commands: the last cell may be folded (a lesson's check cell)
+    page.evaluate("""async (code) => {
+        const app = window.jupyterapp;
+        const notebook = app.shell.currentWidget.content;
+        notebook.activeCellIndex = notebook.widgets.length - 1;
+        await app.commands.execute('notebook:insert-cell-below');
+        notebook.activeCell.model.sharedModel.setSource(code);
+        await app.commands.execute('notebook:run-cell');
+    }""", code)
     new = cells.nth(n)
     new.wait_for()
-    new.locator(".cm-content").click()
-    page.keyboard.insert_text(code)  # no key events: no bracket auto-closing, no shortcuts
-    page.keyboard.press("Shift+Enter")
     output = new.locator(".jp-OutputArea-output")
     output.filter(has_text=re.compile("END|Error")).first.wait_for()
-    return "\n".join(output.all_inner_texts())
+    text = "\n".join(output.all_inner_texts())
+    page.evaluate("""async () => {   // the notebook as the student left it: the scratch cell goes again
+        const app = window.jupyterapp;
+        app.shell.currentWidget.content.activeCellIndex = app.shell.currentWidget.content.widgets.length - 1;
+        await app.commands.execute('notebook:delete-cell');
+    }""")
+    return text
 
 
 def kernel_json(page, expression: str) -> dict:

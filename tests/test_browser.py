@@ -4,10 +4,14 @@ The headless notebook tests (nbval) prove the lessons' code runs; they cannot se
 tests serve a copy of the lessons and exercises from one private JupyterLab in its dark theme,
 in a 1366 px window with the file browser open (a notebook column of about 930 px), and:
 
+- start the course as a student does, with ``script/lab``, and see that the address it prints
+  opens lesson 0 and the file browser shows the course (lessons, exercises, firmware), not the
+  package;
 - open every lesson and exercise, run all cells and fail on any error output, any broken widget,
-  any output wider than its cell (or an image shown smaller than it was drawn), any panel
-  figure narrower than a readable width, any status line or label whose contrast is too low
-  against the dark theme, and any request that leaves the local server (a CDN);
+  any output wider than its cell (or an image shown smaller than it was drawn), any code line
+  wider than its editor, any panel figure narrower than a readable width, any status line or
+  label whose contrast is too low against the dark theme, and any request that leaves the local
+  server (a CDN);
 - check lesson 6's via-point panel after Run All: the text's defaults, 40° and 20°, both
   reversals; then type a via point onto the start angle and see the refusal in the panel;
 - type a travel time into lesson 4's panel and see the figure and the kernel follow;
@@ -26,6 +30,8 @@ import json
 import os
 import re
 import shutil
+import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -58,12 +64,12 @@ def _require():
 
 @pytest.fixture(scope="module")
 def course(tmp_path_factory):
-    """One private JupyterLab (dark theme) serving a copy of notebooks/, exercises/ and benchmarks/, and one
+    """One private JupyterLab (dark theme) serving a copy of notebooks/ and exercises/, and one
     browser page: (lab, browser)."""
     _require()
     scratch = tmp_path_factory.mktemp("lab")
     root = scratch / "root"
-    for folder in ("notebooks", "exercises", "benchmarks"):  # as script/lab serves them (lesson 9 reads a benchmark)
+    for folder in ("notebooks", "exercises"):  # what script/lab shows of the course
         shutil.copytree(ROOT / folder, root / folder, ignore=shutil.ignore_patterns("__pycache__"))
     with labdriver.Lab(root, scratch, SETTINGS) as lab:
         paths = labdriver.labextension_paths(lab.env)
@@ -144,6 +150,12 @@ PAGE_CHECKS_JS = """(args) => {
             }
         }
     });
+    cells.forEach((cell, i) => {
+        for (const scroller of cell.querySelectorAll('.jp-InputArea .cm-scroller')) {
+            if (scroller.scrollWidth > scroller.clientWidth + 2)
+                problems.push(`cell ${i + 1}: a code line ${scroller.scrollWidth} px wide in a ${scroller.clientWidth} px editor`);
+        }
+    });
     const text = nb.innerText;
     for (const bad of ['Error displaying widget', 'Failed to load model class', 'Traceback (most recent call last)'])
         if (text.includes(bad)) problems.push(`the page reads "${bad}"`);
@@ -172,6 +184,61 @@ def _check_page(page, lab, browser, panel_figures: int | None = None) -> list[st
                if not u.startswith(lab.base) and not u.startswith(("data:", "blob:", "about:"))]
     problems += [f"a request that leaves the server: {u}" for u in outside]
     return problems
+
+
+def _printed_address(log: Path, proc, timeout: float = 120.0) -> str:
+    """The address the server prints for a student to open (the 127.0.0.1 one)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        found = re.search(r"http://127\.0\.0\.1:\d+/\S+", log.read_text())
+        if found:
+            return found.group(0)
+        if proc.poll() is not None:
+            break
+        time.sleep(0.3)
+    raise AssertionError(f"script/lab printed no address (exit {proc.poll()}):\n{log.read_text()[-3000:]}")
+
+
+def _listing(page) -> list[str]:
+    items = page.locator(".jp-DirListing-content .jp-DirListing-itemText")
+    items.first.wait_for()
+    return sorted(t.strip() for t in items.all_text_contents())
+
+
+def test_script_lab_opens_lesson_0_with_the_course_in_the_file_browser(tmp_path):
+    _require()
+    env = labdriver.server_env(tmp_path, SETTINGS)
+    log = tmp_path / "script-lab.log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen(
+            ["bash", str(ROOT / "script" / "lab"), "--no-browser", f"--port={labdriver.free_port()}",
+             "--ServerApp.port_retries=0", "--LabApp.news_url=None"],
+            cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
+    try:
+        address = _printed_address(log, proc)
+        assert "/lab/tree/notebooks/00_start_here.ipynb?token=" in address, address
+        with labdriver.Browser() as browser:
+            page = browser.page
+            page.goto(address)
+            labdriver.wait_for_kernel(page)
+            tab = page.locator(".lm-DockPanel-tabBar .lm-TabBar-tab.lm-mod-current .lm-TabBar-tabLabel")
+            assert tab.text_content() == "00_start_here.ipynb", "the address does not open lesson 0"
+            here = _listing(page)
+            assert "00_start_here.ipynb" in here and "01_morobot_and_motors.ipynb" in here, here
+            page.locator(".jp-BreadCrumbs-home").click()
+            page.wait_for_function("() => [...document.querySelectorAll('.jp-DirListing-itemText')]"
+                                   ".some(e => e.textContent.trim() === 'exercises')")
+            assert _listing(page) == ["arduino", "exercises", "notebooks"], "the file browser shows more than the course"
+            outside = [u for u in browser.requests if not u.startswith(address.split("/lab")[0])
+                       and not u.startswith(("data:", "blob:", "about:"))]
+            assert not outside, outside
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(10)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            os.killpg(proc.pid, signal.SIGKILL)
 
 
 @pytest.mark.parametrize("notebook", LESSONS + EXERCISES, ids=lambda p: p.stem)

@@ -252,7 +252,7 @@ def test_questions_say_not_yet_answered_and_right_with_the_answer(path):
         source = "".join(nb["cells"][i]["source"])
         assert re.search(r"^answer = \.\.\.", source, re.M), f"{key}: the shipped cell has no '...' stub"
         extra[i] = re.sub(r"^answer = \.\.\.", f"answer = {SOLUTIONS[key]}", source, count=1, flags=re.M)
-    ran = _execute(path, extra)
+    ran = _execute(path, extra | {len(nb["cells"]) - 1: DRAW_FIGURES})
     errors = [f"cell {i}: {_text(c)[:300]}" for i, c in enumerate(ran.cells)
               if any(o.get("output_type") == "error" for o in c.get("outputs", []))]
     assert not errors, "\n".join(errors)
@@ -261,8 +261,43 @@ def test_questions_say_not_yet_answered_and_right_with_the_answer(path):
     for (_, key), a, b in zip(questions, shipped, filled):
         assert f"{key}: not yet answered" in _text(a), _text(a)
         assert f"{key}: right" in _text(b), f"{key} with {SOLUTIONS[key]}: {_text(b)}"
-    check = ran.cells[-1]
-    assert "Error" not in _text(check)
+    check = ran.cells[-2]  # the last is the figures' drawing, added below
+    assert "Error" not in _text(check) and "numbers its text quotes" in _text(check)
+    glyphs = [line for c in ran.cells for line in _text(c).splitlines() if "missing from" in line]
+    assert not glyphs, "\n".join(glyphs)
+
+
+#: Run after a lesson: draw every figure it left open, and print the glyphs its fonts lack.
+DRAW_FIGURES = """
+import warnings as _w
+import matplotlib.pyplot as _plt
+with _w.catch_warnings(record=True) as _caught:
+    _w.simplefilter("always")
+    for _n in _plt.get_fignums():
+        _plt.figure(_n).canvas.draw()
+print("\\n".join(str(_m.message) for _m in _caught if "missing from" in str(_m.message)) or "all glyphs drawn")
+"""
+
+
+def test_the_players_glyphs_are_in_the_font_it_names():
+    from fontTools.ttLib import TTFont
+
+    import morolab as ml
+    from morolab import viz
+
+    html = viz.animate(ml.robot("rrr-scara"), ml.ptp([0, 0, 0], [30, 20, 10]), fps=5).html
+    html = re.sub(r"data:image/png;base64,[A-Za-z0-9+/=]+", "", html)
+    assert "DejaVu Sans" in viz.PLAYER_FONT and f"font-family:{viz.PLAYER_FONT}" in html
+    system = Path("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf")
+    import matplotlib
+
+    font = system if system.exists() else Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
+    cmap = TTFont(str(font)).getBestCmap()
+    import html as _html
+
+    glyphs = {ch for ch in _html.unescape(html) if ord(ch) > 127}
+    missing = sorted(f"U+{ord(ch):04X}" for ch in glyphs if ord(ch) not in cmap)
+    assert not missing, f"glyphs the player uses that {font.name} lacks: {missing}"
 
 
 # ---- slips a reader found, pinned -------------------------------------------------------------
