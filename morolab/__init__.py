@@ -50,9 +50,22 @@ from .urls import default_backend, open_backend, register_backend
 from .stepping import linear_stepping
 from .control import ClosedLoop, MotorBelief, OnBoardLoop, floor_aware_line
 from . import grading, relay, widgets
-from .grading.questions import question
 
 from .version import __version__
+
+def __getattr__(name: str):
+    """``ml.question``, the lessons' checked questions, is loaded when first asked for: a graded
+    exercise notebook sees a package without the grading room, and never asks."""
+    if name == "question":
+        from .grading.questions import question
+
+        return question
+    raise AttributeError(f"module 'morolab' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), "question"])
+
 
 __all__ = [
     "BOUNDARY_MARGIN",
