@@ -2,8 +2,9 @@
 
 Serves the lessons from a private JupyterLab, opens each panel's lesson in Debian's chromium,
 runs all cells, then moves every control of the panel the way a student does (arrow keys on a
-slider's handle, a click on a toggle or checkbox) and times, in the page, from the key press
-(or pointer press) to the last redraw of the panel's figure: the last paint of an ipympl canvas,
+slider's handle, a click on a toggle or checkbox, a choice from a drop-down) and times, in the
+page, from the key press (pointer press, or choice) to the last redraw of the panel's figure: the
+last paint of an ipympl canvas,
 or the last change to the panel's figure (a bqplot figure's SVG) or status line, counted once per
 animation frame. A move counts as finished when the panel has been quiet for 0.7 s. Then it drags each slider's handle across a third of its track for two seconds
 and counts the frames drawn while the mouse moves.
@@ -14,7 +15,7 @@ release (continuous_update=False) draws nothing while it moves.
 Prints, per control: median and 95th percentile of the latency (ms) over the moves, the drag's
 frames per second and the time from releasing the mouse to the last frame. Run, not asserted:
 
-    .venv/bin/python benchmarks/bench_panels.py [--moves 24] [--lessons 4,6,7] [--settle 12] [--root DIR]
+    .venv/bin/python benchmarks/bench_panels.py [--moves 24] [--lessons 4,6,7,9] [--settle 12] [--root DIR]
 
 ``--root`` serves another copy of the course (a folder holding notebooks/); with PYTHONPATH
 pointing at another copy of the package, the kernels import that one (how the "before" figures
@@ -36,14 +37,18 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import labdriver  # noqa: E402
 
-#: lesson file, and the panel's controls: (name, kind, label pattern or option)
+#: lesson file, a label that finds the panel, and the panel's controls: (name, kind, label
+#: pattern or options)
 PANELS = {
-    4: ("04_synchronisation.ipynb", [("t1", "slider", r"^(t1|travel time)"), ("slots", "slider", r"^slots"),
-                                      ("margin", "slider", r"^(margin|start/stop)"),
-                                      ("profile", "toggle", "quintic|cubic")]),
-    6: ("06_continuous_ptp.ipynb", [("via 1", "slider", r"^via (point )?1"), ("via 2", "slider", r"^via (point )?2"),
-                                     ("rest speed", "checkbox", r"^rest")]),
-    7: ("07_linear_movement.ipynb", [("resolution", "slider", r"^resolution")]),
+    4: ("04_synchronisation.ipynb", r"^travel time", [
+        ("t1", "slider", r"^(t1|travel time)"), ("slots", "slider", r"^slots"),
+        ("margin", "slider", r"^(margin|start/stop)"), ("profile", "toggle", "quintic|cubic")]),
+    6: ("06_continuous_ptp.ipynb", r"^via point 1 \[", [
+        ("via 1", "slider", r"^via point 1 \["), ("via 1 at", "slider", r"^via point 1 at"),
+        ("via 2", "slider", r"^via point 2 \["), ("via 2 at", "slider", r"^via point 2 at"),
+        ("goal at", "slider", r"^goal at"), ("rest speed", "checkbox", r"^rest")]),
+    7: ("07_linear_movement.ipynb", r"^resolution", [("resolution", "slider", r"^resolution")]),
+    9: ("09_beyond_the_paper.ipynb", r"^control$", [("control", "toggle", "open|closed"), ("move", "select", "")]),
 }
 QUIET_S = 0.7
 MOVE_TIMEOUT_S = 8.0
@@ -58,7 +63,8 @@ const tick = () => { frame++; requestAnimationFrame(tick); };
 requestAnimationFrame(tick);
 const record = () => { if (frame !== lastFrame) { lastFrame = frame; window.__redraws.push(performance.now()); } };
 const inPanel = el => el && el.closest && el.closest('[data-bench]');
-const isControl = el => el.closest('.widget-slider, .widget-toggle-buttons, .widget-checkbox, .widget-readout');
+const isControl = el => el.closest(
+    '.widget-slider, .widget-toggle-buttons, .widget-checkbox, .widget-readout, .widget-dropdown');
 const proto = CanvasRenderingContext2D.prototype, draw = proto.drawImage, put = proto.putImageData;
 proto.drawImage = function (...a) {
     if (inPanel(this.canvas) && this.canvas.closest('.jupyter-matplotlib')) record();
@@ -76,6 +82,9 @@ new MutationObserver(muts => {
 }).observe(document, {subtree: true, childList: true, attributes: true, characterData: true});
 for (const type of ['keydown', 'pointerdown'])
     document.addEventListener(type, () => { window.__t0 = performance.now(); }, true);
+document.addEventListener('change', (e) => {   // a choice from a drop-down (no key, no pointer)
+    if (e.target && e.target.tagName === 'SELECT') window.__t0 = performance.now();
+}, true);
 """
 
 
@@ -115,11 +124,10 @@ def _panel(page, pattern):
 
 
 def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tuple]:
-    notebook, controls = PANELS[lesson]
+    notebook, finder, controls = PANELS[lesson]
     labdriver.open_notebook(page, lab, f"notebooks/{notebook}")
     labdriver.run_all(page)
-    first = next(c for c in controls if c[1] == "slider")
-    panel = _panel(page, first[2])
+    panel = _panel(page, finder)
     panel.scroll_into_view_if_needed()
     panel.evaluate("el => el.setAttribute('data-bench', '1')")
     time.sleep(settle)  # a student reads before touching the panel (lesson 7 prepares its values)
@@ -140,6 +148,16 @@ def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tupl
                 times.append(latency) if latency is not None else None
                 missed += latency is None
             drag = _drag(page, slider, handle)
+            _restore(page, slider, value)  # the next control starts from the panel's defaults
+        elif kind == "select":
+            select = panel.locator("select")
+            options = select.locator("option").all_text_contents()
+            for i in range(moves):
+                option = options[(i + 1) % len(options)]
+                latency = _move(page, lambda: select.select_option(label=option))
+                times.append(latency) if latency is not None else None
+                missed += latency is None
+            drag = None
         else:
             if kind == "toggle":
                 buttons = panel.locator(".widget-toggle-buttons button")
@@ -154,6 +172,15 @@ def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tupl
             drag = None
         rows.append((lesson, name, times, missed, drag))
     return rows
+
+
+def _restore(page, slider, value: float) -> None:
+    """Type the slider's first value back into its readout, and wait until the panel is quiet."""
+    readout = slider.locator(".widget-readout")
+    readout.click()
+    readout.fill(f"{value:g}")
+    readout.press("Enter")
+    _wait_quiet(page)
 
 
 def _drag(page, slider, handle, seconds: float = 2.0, steps: int = 40):
@@ -184,7 +211,7 @@ def _drag(page, slider, handle, seconds: float = 2.0, steps: int = 40):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--moves", type=int, default=24, help="moves per control (default 24)")
-    parser.add_argument("--lessons", default="4,6,7", help="lessons to measure (default 4,6,7)")
+    parser.add_argument("--lessons", default="4,6,7,9", help="lessons to measure (default 4,6,7,9)")
     parser.add_argument("--root", type=Path, default=labdriver.ROOT, help="the course folder to serve")
     parser.add_argument("--settle", type=float, default=12.0,
                         help="seconds between Run All and the first move (default 12)")

@@ -37,8 +37,9 @@ STATE_DIRS = [
 ]
 #: The front ends the lessons need; they live in the venv's share/jupyter/labextensions.
 LABEXTENSIONS = ["@jupyter-widgets/jupyterlab-manager", "jupyter-matplotlib", "bqplot"]
-#: A laptop screen with JupyterLab's file browser open: the notebook column is about 1036 px.
-VIEWPORT = {"width": 1366, "height": 900}
+#: A laptop screen (1366 x 768) with JupyterLab's file browser open: the notebook column is about
+#: 930 px wide and its view about 650 px high.
+VIEWPORT = {"width": 1366, "height": 768}
 SERVER_START_S = 30
 UI_TIMEOUT_MS = 30_000
 

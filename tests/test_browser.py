@@ -16,7 +16,9 @@ in a 1366 px window with the file browser open (a notebook column of about 930 p
   reversals; then type a via point onto the start angle and see the refusal in the panel;
 - type a travel time into lesson 4's panel and see the figure and the kernel follow;
 - save lesson 6, reopen it in a fresh page with a fresh kernel that runs nothing, and see every
-  figure (images, and the panel drawn from its saved widget state), with no "model not found".
+  figure (images, and the panel drawn from its saved widget state), with no "model not found",
+  and the panel saying how to bring it back to life (a live panel never says it);
+- fail where a panel's first figure does not fit in the notebook's view below the panel's top.
   (With "No Kernel" chosen, JupyterLab's widget manager does not read saved widget state at
   all: it asks the kernel first and gives up when there is none. Static figures are images and
   show either way.)
@@ -46,7 +48,7 @@ EXERCISES = sorted((ROOT / "exercises").glob("*.ipynb"))
 SETTINGS = {"@jupyterlab/apputils-extension:themes": {"theme": "JupyterLab Dark"},
             "@jupyterlab/notebook-extension:tracker": {"windowingMode": "none"}}
 #: Lessons with a live panel, and the number of panel figures each shows.
-PANEL_FIGURES = {"04_synchronisation": 1, "06_continuous_ptp": 2, "07_linear_movement": 1, "09_beyond_the_paper": 2}
+PANEL_FIGURES = {"04_synchronisation": 1, "06_continuous_ptp": 3, "07_linear_movement": 2, "09_beyond_the_paper": 2}
 #: The narrowest panel figure (px) whose axes still read well (tick labels do not run together).
 MIN_FIGURE_PX = 320
 #: WCAG's minimum contrast for normal text.
@@ -150,10 +152,21 @@ PAGE_CHECKS_JS = """(args) => {
             }
         }
     });
+    const view = nb.closest('.jp-WindowedPanel-outer') || nb.parentElement;
+    for (const panel of nb.querySelectorAll('.morolab-panel')) {
+        const fig = panel.querySelector('.bqplot');
+        const need = fig ? fig.getBoundingClientRect().bottom - panel.getBoundingClientRect().top : 0;
+        if (need > view.clientHeight)
+            problems.push(`a panel's first figure ends ${Math.round(need)} px below its top, `
+                          + `in a ${view.clientHeight} px view`);
+        for (const note of panel.querySelectorAll('.morolab-revive'))
+            if (args[2] && note.offsetParent !== null) problems.push('a live panel says its kernel is gone');
+    }
     cells.forEach((cell, i) => {
         for (const scroller of cell.querySelectorAll('.jp-InputArea .cm-scroller')) {
             if (scroller.scrollWidth > scroller.clientWidth + 2)
-                problems.push(`cell ${i + 1}: a code line ${scroller.scrollWidth} px wide in a ${scroller.clientWidth} px editor`);
+                problems.push(`cell ${i + 1}: a code line ${scroller.scrollWidth} px wide `
+                              + `in a ${scroller.clientWidth} px editor`);
         }
     });
     const text = nb.innerText;
@@ -171,8 +184,8 @@ PAGE_CHECKS_JS = """(args) => {
 }"""
 
 
-def _check_page(page, lab, browser, panel_figures: int | None = None) -> list[str]:
-    found = page.evaluate(PAGE_CHECKS_JS, [MIN_FIGURE_PX, MIN_CONTRAST])
+def _check_page(page, lab, browser, panel_figures: int | None = None, *, live: bool = True) -> list[str]:
+    found = page.evaluate(PAGE_CHECKS_JS, [MIN_FIGURE_PX, MIN_CONTRAST, live])
     problems = found["problems"]
     # every figure was measured: each image output laid out, each panel figure drawn
     if found["images"] != found["allImages"] or found["images"] < found["imageOutputs"]:
@@ -229,7 +242,8 @@ def test_script_lab_opens_lesson_0_with_the_course_in_the_file_browser(tmp_path)
             page.locator(".jp-BreadCrumbs-home").click()
             page.wait_for_function("() => [...document.querySelectorAll('.jp-DirListing-itemText')]"
                                    ".some(e => e.textContent.trim() === 'exercises')")
-            assert _listing(page) == ["arduino", "exercises", "notebooks"], "the file browser shows more than the course"
+            assert _listing(page) == ["arduino", "exercises", "notebooks"], \
+                "the file browser shows more than the course"
             outside = [u for u in browser.requests if not u.startswith(address.split("/lab")[0])
                        and not u.startswith(("data:", "blob:", "about:"))]
             assert not outside, outside
@@ -277,11 +291,11 @@ def _lesson_6_defaults_and_refusal(page):
     """After Run All the panel shows the text's defaults; a refused plan says why in the panel."""
     panel = _panel(page, "via point 1")
     panel.scroll_into_view_if_needed()
-    status = panel.locator(".widget-html-content").first
+    status = panel.locator(".morolab-status .widget-html-content")
     assert "via points 40° and 20°: reversal, reversal" in status.text_content(), status.text_content()
-    via1, via2 = _slider(panel, page, "via point 1"), _slider(panel, page, "via point 2")
+    via1, via2 = _slider(panel, page, "via point 1 ["), _slider(panel, page, "via point 2 [")
     assert via1.locator(".widget-readout").text_content() == "40" and via2.locator(".widget-readout").text_content() == "20"
-    assert panel.locator(".bqplot").count() == 2
+    assert panel.locator(".bqplot").count() == 3
     _type(via1, "0")  # the start angle: no move in segment 1
     page.wait_for_function("el => el.textContent.includes('Not re-planned')", arg=status.element_handle())
     assert "segment 1" in status.text_content()
@@ -303,7 +317,7 @@ def test_travel_time_panel_follows_a_typed_value(course, page, tmp_path):
         labdriver.run_all(page)
         panel = _panel(page, "travel time t1")
         panel.scroll_into_view_if_needed()
-        status = panel.locator(".widget-html-content").first
+        status = panel.locator(".morolab-status .widget-html-content")
         page.wait_for_function("el => el.textContent.includes('t1 = 0.652 s')", arg=status.element_handle())
         t1 = _slider(panel, page, "travel time t1")
         assert float(t1.locator(".widget-readout").text_content()) == pytest.approx(0.652, abs=1e-9)
@@ -364,6 +378,38 @@ def test_saved_lesson_shows_its_figures_when_reopened(course, page, tmp_path):
             .every(i => i.complete && i.naturalWidth > 0)""")
         panel = _panel(page, "via point 1")
         assert "via points 40° and 20°" in panel.text_content()
+        revive = panel.locator(".morolab-revive")
+        page.wait_for_function("el => el.offsetParent !== null", arg=revive.element_handle())
+        assert "Run the cells above and this cell again" in revive.text_content()
+        problems = _check_page(page, lab, browser, 3, live=False)
+        assert not problems, "\n".join(problems)
+    except BaseException:
+        _evidence(course, tmp_path)
+        raise
+
+
+def test_lesson_9_panel_keeps_every_run_and_answers_from_them(course, page, tmp_path):
+    """Lesson 9's panel runs each setting once, while idle, and a click then only draws: the
+    panel's latency is the drawing's (benchmarks/bench_panels.py measures it)."""
+    lab, browser = course
+    try:
+        labdriver.open_notebook(page, lab, "notebooks/09_beyond_the_paper.ipynb")
+        labdriver.run_all(page)
+        label = page.locator(".widget-label", has_text=re.compile("^control$"))
+        panel = page.locator(".morolab-panel").filter(has=label)
+        status = panel.locator(".morolab-status .widget-html-content")
+        kept, deadline = 0, time.monotonic() + 120
+        while time.monotonic() < deadline:
+            kept = labdriver.kernel_json(page, "len(panel.runs)")
+            if kept == 8:
+                break
+            time.sleep(2)
+        assert kept == 8, f"only {kept} of the panel's 8 settings were run while it was idle"
+        panel.locator(".widget-toggle-buttons button", has_text=re.compile("^open$")).click()
+        page.wait_for_function("el => el.textContent.includes('open loop, line of Fig. 10')",
+                               arg=status.element_handle())
+        assert "running" not in status.text_content()
+        assert "run once and kept" in panel.text_content()
         problems = _check_page(page, lab, browser, 2)
         assert not problems, "\n".join(problems)
     except BaseException:

@@ -316,6 +316,24 @@ register(
 
 
 _FIG7 = ([0.0, 50.0, 90.0, 40.0], [0.0, 1.5, 2.5, 4.0])
+#: Lesson 6's panel task: joint 1 from 0° through 40° (at 1.0 s) and 60° to 100°.
+_PANEL_6 = ([0.0, 40.0, 60.0, 100.0], 1.0, 2.5)
+
+
+def _via_time_for_40() -> float:
+    """The time of via point 2 at which eq 18 gives via point 1 a speed of 40 °/s (bisection over
+    the package's via_velocities; the speed falls as the time grows)."""
+    q, t1, goal_t = _PANEL_6
+
+    def speed(t2: float) -> float:
+        return float(via_velocities(q, [0.0, t1, t2, goal_t])[1])
+
+    lo, hi = t1 + 1e-3, goal_t - 1e-3
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if speed(mid) > 40.0 else (lo, mid)
+    return 0.5 * (lo + hi)
+
 _TEST_POSES = [(161.37, -113.63, 0), (188.92, -3.77, 0), (137.38, 67.23, 0), (91.10, 110.04, 0), (209, 0, 0)]
 
 register(
@@ -342,7 +360,17 @@ register(
                        "forbids the slow speeds in between."),
     ),
     Question(
-        "L6.3", "the duration of segment 3 through the test poses", lambda: float(
+        "L6.3", "the time of via point 2 that makes via point 1's speed 40 °/s", _via_time_for_40,
+        unit="s", tol=0.03,
+        mistakes=(Mistake(1.6, "1.6 s is the panel's default: via point 1 then passes at (40 + 33.3) / 2 = 36.7 °/s."),
+                  Mistake(2.0, "then the slope after via point 1 is 20 °/s, and the mean (40 + 20) / 2 = 30 °/s.")),
+        hint="Eq 18: v = (d_k + d_k+1) / 2 with d_k = 40° / 1.0 s. Which d_k+1 makes v = 40, and how long do "
+             "20° take at that slope?",
+        why=lambda t: (f"d_k = 40 °/s already, so d_k+1 must be 40 °/s too: 20° in 0.5 s, via point 2 at {t:.2f} s. "
+                       "Unequal slopes average: at 1.6 s the joint passes at 36.7 °/s."),
+    ),
+    Question(
+        "L6.4", "the duration of segment 3 through the test poses", lambda: float(
             continuous_ptp(_TEST_POSES, robot="rrr-scara").durations[2]), unit="s", tol=0.002,
         mistakes=(Mistake(lambda t: 33.7 / 27.59, "that is joint 1's way; eq 16 takes the shortest way of the "
                                                   "segment."),),

@@ -12,15 +12,17 @@ from ..planner import linear, schedule
 from ..robots import robot as get_robot
 from ..sim import SimBackend
 from ..stepping import linear_stepping
-from .panels import COLORS, Panel, figure, ipw, legend_html, lines, scales, scatter, set_marks, slider, snap
+from .panels import (COLORS, ArmPlayer, Panel, figure, ipw, legend_html, lines, scales, scatter, set_marks, slider,
+                     snap, when_idle)
 
 __all__ = ["LineExplorer"]
 
 
 class LineExplorer(Panel):
     """Lesson 7: a linear move on the RRR SCARA at a chosen resolution, played on the simulator
-    both ways: synchronised segments (paper Fig. 10) and min-velocity stepping (Fig. 13). The
-    figure draws how far the TCP is from the line against how far along the line it is.
+    both ways: synchronised segments (paper Fig. 10) and min-velocity stepping (Fig. 13). One
+    figure draws how far the TCP is from the line against how far along the line it is; beside it
+    both arms move along the line (play), each with its tool's trace.
 
     Every resolution on the slider is worked out once and kept: the first visit of a value
     costs a simulation (about 0.1 s), later ones only the drawing. With ``precompute=True``, in
@@ -47,8 +49,10 @@ class LineExplorer(Panel):
                       for m, c in (("synchronised", COLORS[0]), ("stepping", COLORS[1]))}
         self.points = scatter(sc, "#888", size=20)
         self.figure = figure(sc, "along the line [mm]", "off the line [mm]", [*self.lines.values(), self.points],
-                             height=320)
-        self.figures = [self.figure]
+                             height=300)
+        self.arm = ArmPlayer(self.robot, {"synchronised": COLORS[0], "stepping": COLORS[1]}, height=300)
+        self.figures = [self.figure, self.arm.figure]
+        self.below = [self.arm.controls]
         self.legend = w.HTML(legend_html([(COLORS[0], "line", "synchronised segments (Fig. 10)"),
                                       (COLORS[1], "line", "min-velocity stepping (Fig. 13)"),
                                       ("#888", "dot", "the line's points")]))
@@ -92,42 +96,32 @@ class LineExplorer(Panel):
             s = np.clip(((p - a) @ d) / (d @ d), 0.0, 1.0)  # as metrics() measures the distance
             off = np.linalg.norm(p - (a + s[:, None] * d), axis=1)
             keep = np.unique(np.append(np.linspace(0, len(p) - 1, 600).astype(int), np.argmax(off)))
-            out[mode] = (s[keep] * np.linalg.norm(d), off[keep], rec.metrics())
+            out[mode] = (s[keep] * np.linalg.norm(d), off[keep], rec.metrics(), (rec.t[keep], rec.q[keep]))
         along_points = (traj.poses[:, pos] - a) @ d / np.linalg.norm(d)
         result = (traj, along_points, out)
         self._cache[resolution] = result
         return result
 
-    def _precompute_when_idle(self, delay: float = 0.05, rest: float = 1.0):
-        """Work out the next resolution not yet kept (nearest the slider's first), then come back
-        when the kernel's event loop is free again. Outside a running loop it does nothing."""
-        import asyncio
-
-        try:
-            loop = asyncio.get_running_loop()
-        except RuntimeError:
-            return
-        values = np.arange(self.resolution.min, self.resolution.max + 1e-9, self.resolution.step)
-
+    def _precompute_when_idle(self):
+        """Work out the resolutions not yet kept, nearest the slider's first, one at a time
+        whenever the kernel is idle (:func:`~morolab.widgets.panels.when_idle`)."""
+        values = [snap(float(x), self.resolution)
+                  for x in np.arange(self.resolution.min, self.resolution.max + 1e-9, self.resolution.step)]
         refused: set[float] = set()
 
-        def step():
-            if time.monotonic() - self._moved < rest:  # the student is moving it: keep out of the way
-                loop.call_later(rest, step)
-                return
+        def job() -> bool:
             here = snap(self.resolution.value, self.resolution)
-            todo = [v for v in (snap(float(x), self.resolution) for x in values)
-                    if v not in self._cache and v not in refused]
+            todo = [v for v in values if v not in self._cache and v not in refused]
             if not todo:
-                return
+                return False
             nearest = min(todo, key=lambda v: abs(v - here))
             try:
                 self._work(nearest)
             except MorolabError:
                 refused.add(nearest)  # the slider will say why when it gets there
-            loop.call_later(delay, step)
+            return True
 
-        loop.call_later(delay, step)
+        when_idle(job, last_move=lambda: self._moved)
 
     def update(self):
         """Re-plan (or take the kept result) for the slider's resolution and redraw."""
@@ -139,10 +133,13 @@ class LineExplorer(Panel):
             self._refuse(err, "" if self.path is None else f"resolution {self.path.spacing:.3g} mm")
             return
         self.path = traj.path
-        self.results = {mode: m for mode, (_, _, m) in out.items()}
-        for mode, (along, off, _) in out.items():
+        self.results = {mode: m for mode, (_, _, m, _) in out.items()}
+        for mode, (along, off, _, _) in out.items():
             set_marks(self.lines[mode], along, off)
         set_marks(self.points, along_points, np.zeros(len(along_points)))
+        pos = self._pos()
+        self.arm.load({mode: motion for mode, (_, _, _, motion) in out.items()},
+                      target=np.array([self.start[pos], self.goal[pos]]))
         s, p = self.results["synchronised"], self.results["stepping"]
         self._say(
             f"resolution {res:g} mm: n = {traj.path.n} points; synchronised: off the line by up to "

@@ -14,17 +14,35 @@ last plan.
 from __future__ import annotations
 
 import html
+import time
 
 import numpy as np
 
-__all__ = ["COLORS", "BAND", "MIN_FIGURE_WIDTH", "Panel", "snap", "slider", "figure", "lines", "scatter", "set_marks",
-           "legend_html", "scales", "ipw"]
+__all__ = ["COLORS", "BAND", "MIN_FIGURE_WIDTH", "Panel", "ArmPlayer", "snap", "slider", "figure", "lines", "scatter",
+           "set_marks", "legend_html", "scales", "ipw", "equal_spans", "nice_ticks", "when_idle", "REVIVE",
+           "PANEL_CSS"]
 
 #: matplotlib's first colours, so that a panel's joints look like the lessons' static figures
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
 BAND = "#d62728"
 #: Below this width (px) a figure's plot area is too narrow to read; panels never ask for less.
 MIN_FIGURE_WIDTH = 320
+#: What a panel says when its figures are shown but its kernel is gone (a reopened notebook, a
+#: restarted kernel): the controls then move, and nothing re-plans.
+REVIVE = ("This panel is not connected to a running kernel (the notebook was reopened, or its kernel "
+          "restarted): it shows its last figures, but its controls do nothing. Run the cells above and this "
+          "cell again (Shift+Enter) to bring it back.")
+#: The panels' own style: axis titles in the theme's text colour (bqplot's dark theme makes them
+#: orange, the colour of joint 2), and the note above shown only where ipywidgets marks a widget
+#: as cut off from its kernel.
+PANEL_CSS = """
+.morolab-panel { --bq-content-font-color: var(--jp-content-font-color1); }
+.morolab-revive { display: none; }
+.jupyter-widgets-disconnected.morolab-revive, .jupyter-widgets-disconnected .morolab-revive { display: block; }
+.morolab-revive .morolab-revive-text { border-left: 4px solid var(--jp-warn-color0, #f57c00);
+  padding: 2px 8px; font-weight: bold; color: var(--jp-content-font-color1); }
+.morolab-controls .widget-slider, .morolab-controls .widget-toggle-buttons { margin-right: 1.5em; }
+"""
 
 
 def ipw():
@@ -36,22 +54,26 @@ def ipw():
 
 def snap(value: float, slider) -> float:
     """``value`` rounded to ``slider``'s step (counted from its minimum) and kept in its range:
-    what the browser meant to send, without its float noise (69.00000000000003 is 69).
+    what the browser meant to send, without its float noise (69.00000000000003 is 69). Where the
+    range is not a whole number of steps (0.13 to t1,max = 0.6524), its maximum is one more value:
+    the nearer of the last step and the maximum wins, so 0.650 stays 0.650 and the slider's end
+    is t1,max.
 
     >>> import ipywidgets
     >>> snap(69.00000000000003, ipywidgets.FloatSlider(min=-90, max=90, step=1))
     69.0
-    >>> snap(0.6524, ipywidgets.FloatSlider(min=0.13, max=0.6524, step=0.005))   # its max stays
-    0.6524
+    >>> t1 = ipywidgets.FloatSlider(min=0.13, max=0.6524, step=0.005)
+    >>> snap(0.6524, t1), snap(0.650, t1), snap(0.6512, t1), snap(0.6513, t1)
+    (0.6524, 0.65, 0.65, 0.6524)
     """
     lo, hi, step = float(slider.min), float(slider.max), float(slider.step or 0)
     v = min(max(float(value), lo), hi)
     if step <= 0:
         return v
-    if v >= hi - step / 2:
-        return hi  # the top of a range that is not a whole number of steps (t1,max) stays reachable
     decimals = max(0, -int(np.floor(np.log10(step))) + 3)
-    return round(lo + round((v - lo) / step) * step, decimals)
+    k = min(round((v - lo) / step), int(np.floor((hi - lo) / step + 1e-9)))
+    on_grid = round(lo + k * step, decimals)
+    return hi if abs(hi - v) < abs(on_grid - v) else on_grid
 
 
 def slider(kind: str, label: str, unit: str, *, value, min, max, step, fmt: str | None = None, tip: str = ""):
@@ -61,7 +83,7 @@ def slider(kind: str, label: str, unit: str, *, value, min, max, step, fmt: str 
     extra = {} if fmt is None else {"readout_format": fmt}
     return cls(value=value, min=min, max=max, step=step, description=f"{label} [{unit}]" if unit else label,
                continuous_update=True, tooltip=tip or label, style={"description_width": "11em"},
-               layout=w.Layout(width="min(100%, 560px)"), **extra)
+               layout=w.Layout(width="min(100%, 440px)"), **extra)
 
 
 def scales() -> dict:
@@ -71,15 +93,17 @@ def scales() -> dict:
     return {"x": bq.LinearScale(), "y": bq.LinearScale()}
 
 
-def figure(scales: dict, x_label: str, y_label: str, marks, *, height: int = 330, title: str = "", **traits):
+def figure(scales: dict, x_label: str, y_label: str, marks, *, height: int = 330, title: str = "",
+           ticks: int | None = None, **traits):
     """A bqplot figure that fills its cell's width (never narrower than MIN_FIGURE_WIDTH), with
-    room above the plot for a title (where a refused plan is announced); ``traits`` go to the
-    bqplot Figure."""
+    room above the plot for a title (where a refused plan is announced); ``ticks`` sets how many
+    ticks each axis has (for a small square plot); ``traits`` go to the bqplot Figure."""
     import bqplot as bq
 
-    axes = [bq.Axis(scale=scales["x"], label=x_label, grid_lines="dashed", label_offset="36px"),
+    few = {} if ticks is None else {"num_ticks": ticks}
+    axes = [bq.Axis(scale=scales["x"], label=x_label, grid_lines="dashed", label_offset="36px", **few),
             bq.Axis(scale=scales["y"], label=y_label, side="left", grid_lines="dashed",
-                    label_offset="46px", tick_format=".3~g")]
+                    label_offset="46px", tick_format=".3~g", **few)]
     return bq.Figure(marks=marks, axes=axes, title=title, animation_duration=0, padding_y=0.05,
                      fig_margin={"top": 30, "bottom": 48, "left": 66, "right": 14},
                      layout=ipw().Layout(width="100%", min_width=f"{MIN_FIGURE_WIDTH}px", height=f"{height}px"),
@@ -133,17 +157,30 @@ class Panel:
 
     def _init_status(self):
         self.message = ipw().HTML()
+        self.message.add_class("morolab-status")
         self.error: str | None = None
+
+    #: Extra widgets shown below the figures (an ArmPlayer, say), set by a panel; and the figures
+    #: drawn side by side in the panel's row (all of them, unless a panel says otherwise)
+    below: list = []
+    row: list | None = None
 
     @property
     def widget(self):
-        """The whole panel as one ipywidgets box: controls, status line, legend, figures."""
+        """The whole panel as one ipywidgets box: a note shown only when the kernel is gone, the
+        controls (side by side where there is room), status line, legend, figures."""
         w = ipw()
-        plots = w.Box(self.figures, layout=w.Layout(display="flex", flex_flow="row wrap", width="100%"))
-        for fig in self.figures:
+        row = self.figures if self.row is None else self.row
+        plots = w.Box(row, layout=w.Layout(display="flex", flex_flow="row wrap", width="100%"))
+        for fig in row:
             fig.layout.flex = f"1 1 {MIN_FIGURE_WIDTH}px"
-        parts = [*self._controls(), self.message] + ([self.legend] if self.legend is not None else []) + [plots]
-        box = w.VBox(parts, layout=w.Layout(width="100%"))
+        revive = w.HTML(f"<style>{PANEL_CSS}</style><div class='morolab-revive-text' role='note'>"
+                        f"{html.escape(REVIVE)}</div>")
+        revive.add_class("morolab-revive")
+        controls = w.Box(list(self._controls()), layout=w.Layout(display="flex", flex_flow="row wrap", width="100%"))
+        controls.add_class("morolab-controls")
+        parts = [revive, controls, self.message] + ([self.legend] if self.legend is not None else [])
+        box = w.VBox([*parts, plots, *self.below], layout=w.Layout(width="100%"))
         box.add_class("morolab-panel")
         return box
 
@@ -177,3 +214,122 @@ class Panel:
             f"Not re-planned: {html.escape(str(err))}</span>")
         for fig in self.figures:
             fig.title = f"still showing the last plan ({shown})" if shown else "no plan"
+
+
+def equal_spans(fig, points: np.ndarray, *, pad: float = 1.0) -> None:
+    """The figure's x and y scales spanning the same distance around ``points`` (x, y), so that
+    a straight line looks straight and a millimetre is as long either way."""
+    low, high = np.nanmin(points, axis=0), np.nanmax(points, axis=0)
+    half = 0.55 * float((high - low).max()) + pad
+    middle = (low + high) / 2
+    sx, sy = fig.marks[0].scales["x"], fig.marks[0].scales["y"]
+    with sx.hold_sync(), sy.hold_sync():
+        sx.min, sx.max = float(middle[0] - half), float(middle[0] + half)
+        sy.min, sy.max = float(middle[1] - half), float(middle[1] + half)
+
+
+def nice_ticks(lo: float, hi: float, most: int = 5) -> np.ndarray:
+    """At most ``most`` round tick values (steps of 1, 2, 2.5 or 5 times a power of ten) in
+    [lo, hi].
+
+    >>> nice_ticks(-21.3, 186.0).tolist()
+    [0.0, 50.0, 100.0, 150.0]
+    """
+    span = max(float(hi) - float(lo), 1e-9)
+    power = 10.0 ** np.floor(np.log10(span / most))
+    step = next(m * power for m in (1, 2, 2.5, 5, 10, 20) if span / (m * power) <= most)
+    return np.arange(np.ceil(lo / step) * step, hi + 1e-9, step) + 0.0  # + 0.0: no -0.0
+
+
+class ArmPlayer:
+    """A planar robot in its drawing plane, moving: each arm (one per motion, in its own colour)
+    with its tool's trace so far, a play button and a time slider that picks the frame. The
+    frames are worked out in :meth:`load`; playing only redraws.
+
+    >>> import morolab as ml
+    >>> player = ArmPlayer(ml.robot("rrr-scara"), {"plan": COLORS[0]})
+    >>> player.load({"plan": ([0.0, 1.0], [[0, 0, 0], [90, 0, 0]])})
+    >>> player.frame.value = player.frame.max                  # the last frame: joint 1 at 90°
+    >>> round(float(player.arms["plan"].x[-1]), 1), round(float(player.arms["plan"].y[-1]), 1), player.clock.value
+    (47.0, -163.4, 't = 1.00 s')
+    """
+
+    #: Frames per motion: enough to look continuous at 20 frames a second, few enough to work
+    #: out while a slider is dragged.
+    FRAMES = 40
+
+    def __init__(self, robot, colors: dict, *, height: int = 300, title: str = "the arm, from above"):
+        w = ipw()
+        self.robot = robot
+        sc = scales()
+        self.target = lines(sc, colors=["#888"], stroke_width=1.2, line_style="dashed")
+        self.traces = {label: lines(sc, colors=[c], stroke_width=1.5) for label, c in colors.items()}
+        self.arms = {label: lines(sc, colors=[c], stroke_width=3, marker="circle", marker_size=20)
+                     for label, c in colors.items()}
+        x_label, y_label = robot.axis_labels()[:2]
+        self.figure = figure(sc, x_label, y_label, [self.target, *self.traces.values(), *self.arms.values()],
+                             height=height, title=title, min_aspect_ratio=1, max_aspect_ratio=1)
+        self.play = w.Play(value=0, min=0, max=self.FRAMES - 1, step=1, interval=50, description="play")
+        self.frame = w.IntSlider(value=0, min=0, max=self.FRAMES - 1, readout=False, description="time",
+                                 layout=w.Layout(width="min(100%, 320px)"))
+        self.clock = w.HTML(layout=w.Layout(min_width="7em"))
+        w.jslink((self.play, "value"), (self.frame, "value"))
+        self.controls = w.HBox([self.play, self.frame, self.clock])
+        #: The figure and its controls side by side, for a panel that shows the arm on a row of its own
+        self.box = w.HBox([self.figure, self.controls], layout=w.Layout(align_items="center", width="100%"))
+        self.t = np.zeros(1)
+        self._links: dict[str, np.ndarray] = {}
+        self._tcp: dict[str, np.ndarray] = {}
+        self.frame.observe(lambda change: self.draw(change["new"]), names="value")
+
+    def load(self, motions: dict, *, target=None) -> None:
+        """New motions, ``{label: (t, q)}`` (seconds, joint angles per row), on one clock of
+        FRAMES frames from 0 to the longest; ``target`` (points, x y) is drawn dashed."""
+        end = max(float(np.asarray(t, float)[-1]) for t, _ in motions.values())
+        self.t = np.linspace(0.0, end, self.FRAMES)
+        for label, (t, q) in motions.items():
+            t, q = np.asarray(t, float), np.asarray(q, float)
+            at = np.column_stack([np.interp(self.t, t, q[:, j]) for j in range(q.shape[1])])
+            frames = [np.column_stack(self.robot.project(self.robot.links(row)[0], row)[:2]) for row in at]
+            self._links[label] = np.stack(frames)          # (frame, point, xy)
+            self._tcp[label] = self._links[label][:, -1, :]
+        points = np.vstack([f.reshape(-1, 2) for f in self._links.values()])
+        if target is not None:
+            target = np.asarray(target, float)
+            set_marks(self.target, target[:, 0], target[:, 1])
+            points = np.vstack([points, target[:, :2]])
+        equal_spans(self.figure, points, pad=10.0)
+        for axis in self.figure.axes:  # a few round ticks: the plot is small and square
+            axis.tick_values = nice_ticks(axis.scale.min, axis.scale.max)
+        self.draw(int(self.frame.value))
+
+    def draw(self, i: int) -> None:
+        """Show frame ``i``: each arm there, and its tool's trace up to it."""
+        i = int(min(max(i, 0), self.FRAMES - 1))
+        for label, frames in self._links.items():
+            set_marks(self.arms[label], frames[i, :, 0], frames[i, :, 1])
+            trace = self._tcp[label][: i + 1]
+            set_marks(self.traces[label], trace[:, 0], trace[:, 1])
+        self.clock.value = f"t = {self.t[i]:.2f} s"
+
+
+def when_idle(job, *, last_move, delay: float = 0.05, rest: float = 1.0) -> bool:
+    """Do ``job()`` (one small piece of work; it returns False when none is left) whenever the
+    kernel's event loop is free and the student has not moved a control for ``rest`` seconds
+    (``last_move()``: the time.monotonic() of the last move), until it is done. Returns False,
+    doing nothing, outside a running event loop (a script, a test, nbval)."""
+    import asyncio
+
+    try:
+        loop = asyncio.get_running_loop()
+    except RuntimeError:
+        return False
+
+    def step():
+        if time.monotonic() - last_move() < rest:  # the student is moving it: keep out of the way
+            loop.call_later(rest, step)
+        elif job():
+            loop.call_later(delay, step)
+
+    loop.call_later(delay, step)
+    return True

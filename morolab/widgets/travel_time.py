@@ -20,12 +20,16 @@ class TravelTimeExplorer(Panel):
     Controls: ``t1`` (s, at most t1,max), ``rest_speed`` (°/s at start and stop, v_min minus the
     planner's ``boundary_margin``; 25 °/s is Fig. 5's), ``slots`` (k) and ``profile``. The figure
     shows each joint's planned velocity, the commanded velocity per slot (steps), the sampled
-    values (dots; open triangles where the floor raised them), and shades the speeds below
-    v_min, where the PWM would fall into the dead band.
+    values (dots; open triangles where the floor raised them, both in the joint's colour), and
+    shades the speeds below v_min, where the PWM would fall into the dead band. The travel time
+    planned is the one the slider shows (0.650 s is 0.650 s; only the slider's very end is t1,max).
 
     >>> panel = TravelTimeExplorer([0, 0, 0], [53, 18, 30])
     >>> round(panel.t1.max, 4), panel.slots.value, panel.rest_speed.value
     (0.6524, 10, 25.0)
+    >>> panel.t1.value = 0.650                                         # the last step before t1,max
+    >>> f"{panel.t1.value:.3f}", panel.message_text.split(";")[0]      # the readout and the status agree
+    ('0.650', 't1 = 0.650 s (t1,max = 0.652 s)')
     >>> panel.t1.value = 0.4
     >>> round(panel.trajectory.duration, 3)
     0.4
@@ -58,10 +62,10 @@ class TravelTimeExplorer(Panel):
         self.band.x, self.band.y = [0.0, float(self.t1_max)], [[-self.v_min] * 2, [self.v_min] * 2]
         self.curves = lines(sc, n, colors=colors, stroke_width=1.2, opacities=[0.55] * n)
         self.steps = lines(sc, n, colors=colors, stroke_width=2)
-        self.dots = scatter(sc, colors[0], size=20)  # every joint's in one mark, coloured per point
-        self.raised = scatter(sc, colors[0], "triangle-up", size=48, fill=False)
-        marks = [self.band, self.curves, self.steps, self.dots, self.raised]
-        self.figure = figure(sc, "time [s]", "velocity [°/s]", marks)
+        self.dots = [scatter(sc, c, size=20) for c in colors]  # one mark per joint, in its colour
+        self.raised = [scatter(sc, c, "triangle-up", size=48, fill=False) for c in colors]
+        marks = [self.band, self.curves, self.steps, *self.dots, *self.raised]
+        self.figure = figure(sc, "time [s]", "velocity [°/s]", marks, height=270)
         self.figures = [self.figure]
         self.legend = w.HTML(legend_html(
             [(c, "line", f"joint {j + 1}") for j, c in enumerate(colors)]
@@ -98,12 +102,10 @@ class TravelTimeExplorer(Panel):
         v_steps = np.repeat(sched.velocity, 2, axis=0)
         set_marks(self.curves, state.t, state.v.T)
         set_marks(self.steps, t_steps, v_steps.T)
-        joint = np.repeat(np.arange(traj.joints)[None, :], len(sched.t), axis=0)  # (slots, joints)
-        colors = [COLORS[j % len(COLORS)] for j in joint.T.ravel()]
-        set_marks(self.dots, np.tile(sched.sample_t, traj.joints), sched.planned.T.ravel(), colors=colors)
-        up = sched.raised.T.ravel()
-        set_marks(self.raised, np.tile(sched.sample_t, traj.joints)[up], sched.velocity.T.ravel()[up],
-             colors=[c for c, u in zip(colors, up) if u] or [COLORS[0]])
+        for j, (dots, raised) in enumerate(zip(self.dots, self.raised)):
+            up = sched.raised[:, j]
+            set_marks(dots, sched.sample_t, sched.planned[:, j])
+            set_marks(raised, sched.sample_t[up], sched.velocity[up, j])
         pwm = np.abs(sched.pwm[sched.pwm != 0])
         self._say(
             f"t1 = {traj.duration:.3f} s (t1,max = {self.t1_max:.3f} s); peak velocity "
