@@ -353,3 +353,63 @@ def test_the_inverse_kinematics_lesson_teaches_what_e4_asks():
         assert needed in text, needed
     e4 = "\n".join(_markdown(_nb(ROOT / "solutions" / "E4_scara_ik.ipynb")))
     assert "m_2 \\ge 0" in e4 and "[-180, 180)" in e4
+
+
+# ---- the panels: what a student met in the browser, pinned where Python can see it -------------
+
+
+def test_lesson_4_plans_the_travel_time_its_slider_shows():
+    from morolab.widgets import TravelTimeExplorer
+
+    panel = TravelTimeExplorer([0, 0, 0], [53, 18, 30])
+    for shown in (0.650, 0.645, 0.4):
+        panel.t1.value = shown
+        assert f"t1 = {shown:.3f} s" in panel.message_text and round(panel.trajectory.duration, 3) == shown
+    panel.t1.value = panel.t1.max
+    assert round(panel.trajectory.duration, 4) == round(panel.t1_max, 4)
+
+
+def test_lesson_4_draws_each_raised_command_in_its_joints_colour():
+    from morolab.widgets import TravelTimeExplorer
+    from morolab.widgets.panels import COLORS
+
+    panel = TravelTimeExplorer([0, 0, 0], [53, 18, 30])
+    raised = panel.schedule.raised
+    assert raised[:, 1].any() and not raised[:, 0].any()  # joint 2's, not joint 1's
+    for j, mark in enumerate(panel.raised):
+        assert mark.stroke == COLORS[j] and mark.colors == [COLORS[j]]
+        assert len(mark.x) == int(raised[:, j].sum())
+
+
+def test_lesson_6s_via_times_make_eq_18_average_unequal_slopes():
+    from morolab.widgets import ViaPointExplorer
+
+    panel = ViaPointExplorer()
+    panel.via2.value = 60.0
+    d1, d2 = 40 / 1.0, 20 / 0.6
+    assert abs(panel.via_velocities[0] - (d1 + d2) / 2) < 1e-9 and d1 != d2
+    panel.time2.value = 1.0                     # not after via point 1: refused, and said
+    assert "does not come after via point 1" in panel.error
+
+
+def test_a_panel_says_how_to_bring_it_back_only_when_its_kernel_is_gone():
+    from morolab.widgets import TravelTimeExplorer
+    from morolab.widgets.panels import PANEL_CSS, REVIVE
+
+    box = TravelTimeExplorer([0, 0, 0], [53, 18, 30]).widget
+    notes = [c for c in box.children if "morolab-revive" in c._dom_classes]
+    assert len(notes) == 1 and "Run the cells above and this cell again" in REVIVE
+    assert ".morolab-revive { display: none; }" in PANEL_CSS and ".jupyter-widgets-disconnected" in PANEL_CSS
+    assert "--bq-content-font-color: var(--jp-content-font-color1)" in PANEL_CSS  # not bqplot's orange
+
+
+def test_lesson_9s_panel_shows_each_setting_as_it_first_ran():
+    import morolab as ml
+    from morolab.widgets import ControlPanel
+
+    panel = ControlPanel(ml.SimBackend("rrr-scara", seed=0), control="closed", move="PTP (209, 0) -> (150, -100)")
+    first = dict(panel.metrics)
+    panel.control.value = "open"
+    panel.control.value = "closed"
+    assert panel.metrics == first and len(panel.runs) == 2
+    assert "run once and kept" in panel.note.value
