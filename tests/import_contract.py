@@ -29,9 +29,11 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("trajectory", "recording"),  # the results: plain data
     ("move_batch",),  # many moves' results as arrays, each row a Trajectory and a Schedule
     ("planner",),
+    ("peers",),  # the planners a course compares with (Ruckig), as Trajectories for the same schedule
     ("backend",),  # the interface every backend implements
     ("sim", "relay", "controller"),  # the backends, and the controller interface, which know nothing of each other
-    ("urls", "stepping"),  # the URL registry; the paper's stepping, a controller
+    # the URL registry; the paper's stepping, a controller; profiles compared on many motors
+    ("urls", "stepping", "comparison"),
     ("control",),  # the closed loops, controllers beyond the paper
     ("widgets", "grading"),
     ("cli",),
@@ -51,6 +53,7 @@ TOOLKITS: dict[str, frozenset[str]] = {
     "IPython": frozenset({"viz", "widgets"}),  # display hooks of figures and panels
     "serial": frozenset({"relay", "sim.bus"}),  # pyserial: the relay's link, and the bus emulation
     "sympy": frozenset({"symbolic"}),  # the derivations
+    "ruckig": frozenset({"peers"}),  # an optional extra: the time-optimal jerk-limited planner compared with
     "nbformat": frozenset({"grading"}),  # reading hand-ins
 }
 

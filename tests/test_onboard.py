@@ -58,7 +58,8 @@ def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
     rows = [str(len(plan.durations_ms))]
     rows += [" ".join(m.frame(1).split()[2:]) for m in plan.models]
     rows += [f"{ms} " + " ".join(str(int(x)) for x in c.reshape(-1)) for ms, c in zip(plan.durations_ms, plan.coefficients)]
-    rows.append(" ".join(map(str, plan.mono_ms)))
+    rows.append(plan.run_frame().split(" ", 1)[1])  # mono_ms, -1 for an idle joint
+    rows.append(" ".join(str(int(x)) for x in plan.coefficients[-1].sum(axis=1)))  # GOAL, millidegrees
     rows.append(" ".join(str(int(x)) for x in tracker.first))
     for now, readout, applied, _, _ in tracker.log:
         rows.append(f"{now} " + " ".join(map(str, readout)) + f" {len(applied)} " + " ".join(f"{j} {ms} {p}" for j, ms, p in applied))
@@ -159,11 +160,9 @@ def _kinds(replies):
 
 
 @pytest.fixture
-def mega(firmware):
-    m = SimulatedMega()
-    m.configure()
-    yield m
-    m.close()
+def mega(relay):
+    relay.configure()
+    return relay
 
 
 def _upload(mega, frames):
@@ -173,22 +172,35 @@ def _upload(mega, frames):
 
 def test_track_commands_are_checked_before_anything_moves(mega):
     plan = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [20, -10, 5]), [ob.MotorModel.nominal()] * 3)
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # no models, no segments
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # no models, no goal, no segments
     assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500")) == ["ERR PARSE"]
     assert _kinds(mega.command("MOT 4 8 2759 1000 1000 80 250 500 400")) == ["ERR RANGE"]
     assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 0")) == ["ERR RANGE"]
     assert _kinds(mega.command("CO 1 3 1 2 3 4")) == ["ERR RANGE"]  # past the sixth coefficient
     assert _kinds(mega.command("CO 1 0 10000000")) == ["ERR RANGE"]
-    assert _kinds(mega.command("SEG 0 500")) == ["ERR CONFIG"]  # no joint has coefficients
+    assert _kinds(mega.command("SEG 0 500")) == ["ERR PARSE"]  # protocol 4: seq, ms and whether it is the last
+    assert _kinds(mega.command("SEG 0 500 2")) == ["ERR RANGE"]
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR CONFIG"]  # no joint has coefficients
     _upload(mega, plan.frames()[:3])
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # models but no segment
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # models but no goal, no segment
+    assert _kinds(mega.command("GOAL 0 0 200000")) == ["ERR LIMIT 3"]  # 200° is past joint 3's 180°
+    assert _kinds(mega.command("GOAL 0 0 1800001")) == ["ERR RANGE"]
     assert _kinds(mega.command("CO 1 0 0 0 0 0")) == ["OK CO 1"]
-    assert _kinds(mega.command("SEG 0 500")) == ["ERR CONFIG"]  # joints 2 and 3 have none
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR CONFIG"]  # joints 2 and 3 have none
     assert _kinds(mega.command("CO 2 0 0 0 0 0")) == ["OK CO 2"]
     assert _kinds(mega.command("CO 3 0 0 200000 0 0")) == ["OK CO 3"]
-    assert _kinds(mega.command("SEG 1 500")) == ["ERR SEQ 0"]
-    assert _kinds(mega.command("SEG 0 500")) == [f"OK SEG 0 {proto.TRACK_SEGMENTS - 1}"]
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR LIMIT 3"]  # its goal, 200°, is past joint 3's 180°
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR LIMIT 3"]  # joint 3's segment ends at 200°
+    assert _kinds(mega.command("CO 3 0 0 0 1500000 -1500000")) == ["OK CO 3"]
+    assert _kinds(mega.command("SEG 0 500 0")) == ["ERR LIMIT 3"]  # it peaks at 222° (tau 2/3) and ends at 0
+    assert _kinds(mega.command("CO 3 0 0 0 600000 -600000")) == ["OK CO 3"]  # peaks at 89°: inside
+    assert _kinds(mega.command("SEG 1 500 0")) == ["ERR SEQ 0"]
+    assert _kinds(mega.command("SEG 0 500 1")) == ["ERR CONFIG"]  # the last segment needs the goal
+    assert _kinds(mega.command("GOAL 0 0 5000")) == ["OK GOAL"]
+    assert _kinds(mega.command("SEG 0 500 1")) == ["OK SEG 0 0"]  # the plan's last: no more room
+    assert _kinds(mega.command("CO 1 0 0 0 0 0")) == ["ERR FULL"]
+    assert _kinds(mega.command("SEG 1 500 0")) == ["ERR CONFIG"]  # nothing staged
+    assert _kinds(mega.command("RUN 0 0 600001")) == ["ERR RANGE"]
+    assert _kinds(mega.command("RUN 0 0 -2")) == ["ERR RANGE"]
     assert not mega.bus.pwm_frames() or all(p == 0 for _, p in mega.bus.pwm_frames()), "nothing may move"
 
 
@@ -197,13 +209,14 @@ def test_the_segments_are_bounded_and_a_stop_clears_them(mega):
     for seq in range(proto.TRACK_SEGMENTS):
         for j in (1, 2, 3):
             mega.send(proto.encode(f"CO {j} 0 0"))
-        mega.send(proto.encode(f"SEG {seq} 10"))
+        mega.send(proto.encode(f"SEG {seq} 10 0"))
         mega.replies(0.02)
     mega.send(proto.encode("CO 1 0 0"))
-    assert _kinds(mega.replies(0.3, until=lambda r: r.kind == "ERR")) [-1] == "ERR FULL"
+    assert _kinds(mega.replies(0.3, until=lambda r: r.kind == "ERR"))[-1] == "ERR FULL"
+    assert _kinds(mega.command("GOAL 0 0 0")) == ["OK GOAL"]
     mega.send(b"!")
     assert "STOPPED" in _kinds(mega.replies(0.3, until=lambda r: r.kind == "STOPPED"))
-    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # the segments are gone
+    assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # the goal and the segments are gone
 
 
 def test_a_pwm_sent_before_a_stop_is_refused_after_it(mega):
@@ -223,44 +236,45 @@ def test_a_pwm_sent_before_a_stop_is_refused_after_it(mega):
     assert _kinds(mega.command("PWM 1 20 0 0")) == ["OK PWM"]
 
 
-def test_a_pwm_refused_for_a_latched_fault_reports_the_fault(firmware):
+def test_a_pwm_refused_for_a_latched_fault_reports_the_fault(relay):
     """A PWM sent while driving goes out without waiting for its reply; if the relay has latched
     a fault meanwhile it answers ERR BUSY FAULT, and the next call names the fault itself."""
-    with SimulatedMega() as mega:
-        backend = mega.backend()
-        backend.send([10, 0, 0])
-        time.sleep(0.3)  # the host goes quiet: FAULT TIMEOUT
-        backend.send([12, 0, 0])  # in flight when the fault's report arrives
-        with pytest.raises(ml.relay.RelayError, match="^FAULT TIMEOUT: the host sent nothing"):
-            backend.wait(0.2)
+    mega = relay
+    backend = mega.backend()
+    backend.send([10, 0, 0])
+    time.sleep(0.3)  # the host goes quiet: FAULT TIMEOUT
+    backend.send([12, 0, 0])  # in flight when the fault's report arrives
+    with pytest.raises(ml.relay.RelayError, match="^FAULT TIMEOUT: the host sent nothing"):
+        backend.wait(0.2)
 
 
-def test_an_old_host_is_told_to_upload_this_firmware(firmware, monkeypatch):
-    """A host of protocol 2 (the check it has always made, with its version) refuses a relay of
-    protocol 3 with a sentence that says what to do."""
-    monkeypatch.setattr(proto, "VERSION", 2)
-    with SimulatedMega() as mega:
-        with pytest.raises(ml.relay.RelayError, match=r"protocol 3; this morolab speaks 'morolab-relay' protocol 2: upload the relay firmware"):
-            mega.backend()
+def test_an_old_host_is_told_to_upload_this_firmware(relay, monkeypatch):
+    """A host of protocol 3 (the check it has always made, with its version) refuses a relay of
+    protocol 4 with a sentence that says what to do."""
+    monkeypatch.setattr(proto, "VERSION", 3)
+    mega = relay
+    with pytest.raises(ml.relay.RelayError,
+                       match=r"protocol 4; this morolab speaks 'morolab-relay' protocol 3: upload the relay firmware"):
+        mega.backend()
 
 
-def test_a_silent_host_stops_an_on_board_move(firmware):
+def test_a_silent_host_stops_an_on_board_move(relay):
     """On board, the loop does not need the host; the watchdog still does: a host that goes
     quiet for 100 ms during RUN gets every servo stopped."""
     plan = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [60, -40, 30]), [ob.MotorModel.nominal()] * 3)
-    with SimulatedMega() as mega:
-        mega.configure()
-        _upload(mega, plan.frames())
-        assert _kinds(mega.command("RUN " + " ".join(map(str, plan.mono_ms)))) == ["OK RUN"]
-        replies = _kinds(mega.replies(0.5, until=lambda r: r.kind == "FAULT"))
-        assert "FAULT TIMEOUT" in replies
-        mega.sync()
-        lines = mega.bus.host_lines()
-        t_fault = next(t for t, text in lines if text.startswith("FAULT TIMEOUT"))
-        t_run = next(t for t, text in lines if text.startswith("OK RUN"))
-        assert 0.09 < t_fault - t_run < 0.13
-        zeros = {dev for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_fault - 0.001 and p == 0}
-        assert zeros == {1, 2, 3}
+    mega = relay
+    mega.configure()
+    _upload(mega, plan.frames())
+    assert _kinds(mega.command("RUN " + " ".join(map(str, plan.mono_ms)))) == ["OK RUN"]
+    replies = _kinds(mega.replies(0.5, until=lambda r: r.kind == "FAULT"))
+    assert "FAULT TIMEOUT" in replies
+    mega.sync()
+    lines = mega.bus.host_lines()
+    t_fault = next(t for t, text in lines if text.startswith("FAULT TIMEOUT"))
+    t_run = next(t for t, text in lines if text.startswith("OK RUN"))
+    assert 0.09 < t_fault - t_run < 0.13
+    zeros = {dev for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_fault - 0.001 and p == 0}
+    assert zeros == {1, 2, 3}
 
 
 # ---- the real firmware tracking in simavr -------------------------------------------------------
@@ -284,9 +298,12 @@ def test_on_board_tracking_is_within_twice_the_host_side_figures(on_board):
 
 
 def test_host_side_and_on_board_agree_in_the_harness(on_board):
-    """The two implementations on the same moves, servos and firmware: each on-board run's final
-    TCP error within the stated tolerance of the host-side run's (the mirror, from Python)."""
-    for row in bench_onboard.agreement(on_board):
+    """The two implementations on the same moves and servos: each on-board run's final TCP error
+    within the stated tolerance of the mirror's (the same algorithm in Python) on the simulator.
+    (The mirror driving the firmware from the host, "host via relay", runs at the host's pace: on
+    a busy machine it misses ticks, so bench_onboard.py prints that agreement rather than a test
+    asserting it.)"""
+    for row in bench_onboard.agreement(on_board, against="mirror on sim"):
         assert row["within"], row
 
 
@@ -331,19 +348,19 @@ def test_bad_input_is_refused_with_a_reason():
         OnBoardLoop().plot()
 
 
-def test_the_relay_refuses_a_plan_it_cannot_take(firmware):
+def test_the_relay_refuses_a_plan_it_cannot_take(relay):
+    """(A plan of more segments than the relay holds plays: tests/test_firmware_plans.py.)"""
     loop = OnBoardLoop(calibrate=False)
-    many = ml.continuous_ptp([[0, 0, 0]] + [[5 * (i % 2) + 10, 0, 0] for i in range(45)], profile="cubic")
-    with SimulatedMega() as mega:
-        relay = mega.backend()
-        with pytest.raises(ml.InvalidInputError, match="the program has 45 segments; the relay holds 40 per move"):
-            relay.track(loop.program(many, [ob.MotorModel.nominal()] * 3))
-        other = ob.MotorModel(slope=3.0)
-        with pytest.raises(ml.InvalidInputError, match="tracker uses the paper's eq 17"):
-            relay.track(loop.program(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))
-        with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[0, 0, 0\]° but the plan starts at \[30.0, 0.0, 0.0\]°"):
-            relay.track(loop.program(ml.ptp([30, 0, 0], [40, 0, 0]), [ob.MotorModel.nominal()] * 3), start=[30, 0, 0])
-        assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
+    mega = relay
+    relay = mega.backend()
+    with pytest.raises(ml.InvalidInputError, match="track\\(\\) takes a BoardProgram"):
+        relay.track(ml.ptp([0, 0, 0], [10, 0, 0]))
+    other = ob.MotorModel(slope=3.0)
+    with pytest.raises(ml.InvalidInputError, match="tracker uses the paper's eq 17"):
+        relay.track(loop.program(ml.ptp([0, 0, 0], [10, 0, 0]), [other] * 3))
+    with pytest.raises(ml.relay.RelayError, match=r"the robot stands at \[0, 0, 0\]° but the plan starts at \[30.0, 0.0, 0.0\]°"):
+        relay.track(loop.program(ml.ptp([30, 0, 0], [40, 0, 0]), [ob.MotorModel.nominal()] * 3), start=[30, 0, 0])
+    assert not any(p for _, p in mega.bus.pwm_frames()), "nothing may move"
 
 
 def test_the_plan_and_the_trace_plot():
