@@ -27,6 +27,8 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 #: The core lessons: the course (lesson 0 says so); the others are optional.
 CORE = ["01_morobot_and_motors", "01a_inverse_kinematics", "02_cubic_polynomials", "03_quintic_polynomials",
         "04_synchronisation", "05_motor_control", "06_continuous_ptp", "07_linear_movement"]
+#: Optional lessons that get the core's treatment all the same (outcomes, checked questions, a path).
+TREATED = [*CORE, "11_other_profiles"]
 MAX_WORDS = 1000
 #: The widest code line a student reads (characters): the editor's width at 1366 px with the file
 #: browser open is about 115 characters of JupyterLab's code font; the browser test measures it.
@@ -64,6 +66,9 @@ SOLUTIONS = {
     "L7.4": "3.0",
     "L9.1": "np.radians(1) * np.hypot(150 - 47, -100)",
     "L9.2": "10 / 27.59",
+    "L11.1": "2",
+    "L11.2": "4",
+    "L11.3": "35.05 / 15.45",
 }
 
 
@@ -104,8 +109,21 @@ def test_lesson_0_lists_every_notebook_and_only_those():
         assert re.search(r"\d+ min", row), f"lesson 0 gives no time for {name}"
 
 
-@pytest.mark.parametrize("name", CORE)
-def test_core_lesson_has_outcomes_questions_and_a_next_line(name):
+def _course_order() -> list[str]:
+    """The notebooks in the order lesson 0's table lists them."""
+    table = "\n".join(_markdown(_nb(ROOT / "notebooks" / "00_start_here.ipynb")))
+    return re.findall(r"^\| `([^`]+)` \|", table, re.M)
+
+
+def _practise_column(name: str) -> set[str]:
+    """The exercise sets lesson 0's table names in ``name``'s practise column."""
+    table = "\n".join(_markdown(_nb(ROOT / "notebooks" / "00_start_here.ipynb")))
+    row = re.search(rf"^\| `{re.escape(name)}` \|(.*)\|\s*$", table, re.M).group(1)
+    return set(re.findall(r"\bE\d\b", row.rsplit("|", 1)[-1]))
+
+
+@pytest.mark.parametrize("name", TREATED)
+def test_lesson_has_outcomes_questions_and_a_path(name):
     nb = _nb(ROOT / "notebooks" / f"{name}.ipynb")
     first = "".join(nb["cells"][0]["source"])
     outcomes = first.split("**After this lesson you can**", 1)
@@ -114,8 +132,23 @@ def test_core_lesson_has_outcomes_questions_and_a_next_line(name):
     assert 2 <= len(bullets) <= 4, f"{name} names {len(bullets)} outcomes"
     assert len(_questions(nb)) >= 3, f"{name} asks fewer than three checked questions"
     text = "\n".join(_markdown(nb))
-    assert re.search(r"\*\*Next:\*\* lesson", text), f"{name} does not say what comes next"
-    words = sum(_words(t) for t in _markdown(nb))
+    path = re.search(r"\*\*Next:\*\*(.*?)\*\*Practise:\*\*(.*?)(?:\n\n|$)", text, re.S)
+    assert path, f"{name} does not end with 'Next: ... Practise: ...'"
+    order = _course_order()
+    following = order[order.index(name) + 1]
+    if following.startswith("A"):  # after the last numbered lesson come the appendices
+        assert "appendices" in path.group(1), f"{name}: its next line does not point to the appendices"
+    else:
+        assert f"`{following}`" in path.group(1), f"{name}: next is {following}, its line says {path.group(1)!r}"
+    named = set(re.findall(r"\bE\d\b", path.group(2)))
+    sets = {p.stem.split("_")[0] for p in (ROOT / "exercises").glob("E*.ipynb")}
+    assert named and named <= sets, f"{name} practises {sorted(named)}; the sets are {sorted(sets)}"
+    assert _practise_column(name) <= named, f"{name}: lesson 0 says it is practised by {_practise_column(name)}"
+
+
+@pytest.mark.parametrize("name", CORE)
+def test_core_lesson_is_at_most_1000_words(name):
+    words = sum(_words(t) for t in _markdown(_nb(ROOT / "notebooks" / f"{name}.ipynb")))
     assert words <= MAX_WORDS, f"{name} has {words} words of text, more than {MAX_WORDS}"
 
 
@@ -321,8 +354,8 @@ def test_the_paper_is_quoted_as_it_is():
     assert "contradicts itself" in _text_of("06_continuous_ptp")
     assert "turned with the velocity set to zero" not in _text_of("06_continuous_ptp")
     # joint 3's 30° is the course's choice
-    for name in ("00_start_here", "03_quintic_polynomials"):
-        assert re.search(r"we choose 30°|30° \(our choice", _text_of(name)), name
+    for name in ("00_start_here", "03_quintic_polynomials", "05_motor_control"):
+        assert re.search(r"we choose 30°|30° \(our choice|30° is our choice", _text_of(name)), name
     # joint 2's "exact" 18° against the simulator's
     assert "exact" in _text_of("05_motor_control") and "short" in _text_of("05_motor_control")
     # the closed forms, not the "larger factors", explain the quintic's higher peak
@@ -413,3 +446,45 @@ def test_lesson_9s_panel_shows_each_setting_as_it_first_ran():
     panel.control.value = "closed"
     assert panel.metrics == first and len(panel.runs) == 2
     assert "run once and kept" in panel.note.value
+
+
+def test_the_model_and_the_figures_say_what_they_show():
+    # lesson 2's Fig. 5 run shows what the motor does, not only the commanded steps
+    code = "\n".join("".join(c["source"]) for c in _nb(ROOT / "notebooks" / "02_cubic_polynomials.ipynb")["cells"]
+                     if c["cell_type"] == "code")
+    assert "viz.plot_commands_and_motor(" in code
+    # simulator assumptions are not stated as servo facts
+    assert "residuals are not noise" not in _text_of("01_morobot_and_motors")
+    braking = [p for p in _text_of("09_beyond_the_paper").split("\n\n") if "brakes on PWM 0" in p]
+    assert braking and all("Model assumption" in p for p in braking)
+    # the closed loop's particle counts are explained where they are used
+    appendix = " ".join(_text_of("A9_inside_the_closed_loop").split())
+    assert "1500 per joint" in appendix and "300 per joint" in appendix
+    # lesson 4 promises no red "refused" message that no setting in range produces
+    assert not re.search(r"(?i)in red|red .{0,20}refus", _text_of("04_synchronisation"))
+
+
+def test_lesson_10s_map_titles_do_not_overlap():
+    import numpy as np
+
+    from morolab import viz
+
+    targets = np.random.default_rng(0).uniform(-150, 200, (400, 3))
+    shown = np.ones(len(targets), bool)
+    for titles, title in ((["cubic PTP from home to 12345 targets"], ""),
+                          (["cubic", "quintic"], "peak joint speed"),
+                          (["cubic: median 12.34 mm", "quintic: median 12.34 mm"], "final TCP error")):
+        maps = {name: (shown, np.linspace(0, 1, len(targets))) for name in titles}
+        fig = viz.plot_workspace_maps(targets, maps, label="x", start=(210.42, 0), title=title).figure
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        texts = [ax.title for ax in fig.axes if ax.get_title()] + ([fig._suptitle] if fig._suptitle else [])
+        boxes = [t.get_window_extent(renderer) for t in texts]
+        page = fig.bbox
+        for i, box in enumerate(boxes):
+            assert page.x0 <= box.x0 and box.x1 <= page.x1 and box.y1 <= page.y1, f"{texts[i].get_text()} is cut off"
+            for other in boxes[i + 1:]:
+                assert not box.overlaps(other), f"{titles}: two titles overlap"
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)

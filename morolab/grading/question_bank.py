@@ -7,6 +7,7 @@ question says so: it is the model's answer, not a fact about a real servo.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from dataclasses import replace
@@ -16,7 +17,9 @@ import numpy as np
 from ..errors import MorolabError, SmallMoveWarning
 from ..motor import PAPER, TABLE_1
 from ..planner import continuous_ptp, line_points, linear, ptp, schedule, t1_max, via_velocities
-from ..profiles import cubic, cubic_coefficients, quintic
+from ..profiles import cubic_coefficients
+from ..profiles.cubic import cubic
+from ..profiles.quintic import quintic
 from ..robots import robot
 from ..sim import ServoDynamics, SimBackend
 from .questions import Mistake, Question, register
@@ -468,5 +471,81 @@ register(
                   Mistake(0.5, "half and half would give half of 27.59 °/s, about 13.8 °/s.")),
         hint="The mean speed is f × 27.59 + (1 - f) × 0 °/s; solve for f.",
         why=lambda f: f"f · 27.59 = 10 gives f = {f:.3f}: a little more than one half period in three at PWM 8.",
+    ),
+)
+
+
+#: Lesson 11's comparison: lesson 5's nine goals from home, the planner's profiles and Ruckig's, on
+#: motor seeds 0-99. The options of L11.2, in the order the lesson lists them.
+_L11_MOVES = ((53, 18, 30), (60, 20, -45), (-70, 25, 40), (45, -15, -60), (-50, -20, 75),
+              (80, 30, -20), (-65, 22, -50), (40, -14, 50), (-55, -18, -35))
+_L11_OPTIONS = ("cubic", "quintic", "trapezoid", "trapezoid(cruise=1.1)", "scurve", "ruckig")
+_L11_LABELS = ("cubic", "quintic", "trapezoid", "trapezoid with cruise 1.1", "S-curve", "Ruckig")
+
+
+@functools.lru_cache(maxsize=1)
+def _l11_worst() -> dict[str, float]:
+    """Each profile's worst final TCP error (mm) over lesson 11's 900 runs (the simulator's answer)."""
+    from ..comparison import compare_profiles
+    from ..profiles import profile
+
+    profiles = ["cubic", "quintic", "trapezoid", profile("trapezoid", cruise=1.1), "scurve"]
+    rows = compare_profiles(list(_L11_MOVES), profiles, seeds=range(100)).summary()
+    return {row["profile"]: float(row["worst_mm"]) for row in rows}
+
+
+def _l11_peaks() -> int:
+    """1, 2 or 3: joint 1's trapezoid peak (cruise 1.5) lower than, equal to or above the cubic's."""
+    cubic_peak, trapezoid_peak = (ptp([0, 0, 0], [53, 18, 30], profile=p).peak_velocity()[0]
+                                  for p in ("cubic", "trapezoid"))
+    return 2 if math.isclose(cubic_peak, trapezoid_peak, rel_tol=1e-9) else 1 if trapezoid_peak < cubic_peak else 3
+
+
+def _l11_least_worst() -> int:
+    worst = _l11_worst()
+    return _L11_OPTIONS.index(min(worst, key=worst.get)) + 1
+
+
+def _l11_ratio() -> float:
+    worst = _l11_worst()
+    return worst["quintic"] / worst["trapezoid(cruise=1.1)"]
+
+
+register(
+    Question(
+        "L11.1", "joint 1's trapezoid peak at r = 1.5 against its cubic peak", _l11_peaks,
+        choices=("lower", "equal", "higher"),
+        mistakes=(Mistake(1, "a cruise does not by itself lower the peak: at r = 1.5 the trapezoid's V is "
+                             "v_b + 1.5 (Δq/t1 - v_b), and lesson 2's cubic peaks at the same."),
+                  Mistake(3, "that is the quintic's way (15/8 of the mean speed from rest); the trapezoid at "
+                             "r = 1.5 cruises at 3/2 of it, like the cubic's peak.")),
+        hint="From rest the cubic peaks at 3/2 of the mean speed Δq/t1 (lesson 2), the trapezoid cruises at "
+             "r times it. With r = 1.5?",
+        why="Equal: the trapezoid's V - v_b = r (Δq/t1 - v_b) and the cubic's peak - v_b = 1.5 (Δq/t1 - v_b), "
+            "so at r = 1.5 they are the same speed, reached and held at different times.",
+    ),
+    Question(
+        "L11.2", "the profile with the smallest worst final error on 100 sets of motors", _l11_least_worst,
+        choices=_L11_LABELS,
+        mistakes=(Mistake(6, "Ruckig's moves are the fastest, and these motors coast on for longest after a "
+                             "fast stop: its worst runs end furthest off."),
+                  Mistake(2, "the quintic peaks highest of the planner's profiles, so its joints have the most "
+                             "speed to shed at the stop.")),
+        hint="What does a joint have to shed when the plan says stop? Which profile asks for the lowest peak?",
+        why=lambda n: (f"Option {int(n)}, the {_L11_LABELS[int(n) - 1]}: in the simulator a motor played open loop coasts on after "
+                       "the final stop, the further the faster it ran, so the profile with the lowest peaks ends "
+                       "closest in the worst runs. (The simulator decides this answer: its coasting is a model "
+                       "assumption.)"),
+    ),
+    Question(
+        "L11.3", "the quintic's worst final error over the trapezoid (cruise 1.1)'s", _l11_ratio, tol=0.1,
+        mistakes=(Mistake(lambda r: 1 / r, "that is the trapezoid's over the quintic's: the quintic's goes on top."),
+                  Mistake(lambda r: _l11_worst()["quintic"] / _l11_worst()["cubic"],
+                          "that divides by the cubic's worst error; the question asks for the trapezoid with "
+                          "cruise 1.1.")),
+        hint="Two numbers of the table's 'worst mm' column: the quintic's row over the "
+             "'trapezoid(cruise=1.1)' row.",
+        why=lambda r: (f"{_l11_worst()['quintic']:.2f} / {_l11_worst()['trapezoid(cruise=1.1)']:.2f} = {r:.2f}: "
+                       f"the quintic's higher peak costs its worst run {r:.1f} times the error, on this model."),
     ),
 )
