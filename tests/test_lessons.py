@@ -488,3 +488,48 @@ def test_lesson_10s_map_titles_do_not_overlap():
         import matplotlib.pyplot as plt
 
         plt.close(fig)
+
+
+#: The paper's section numbers, which the lessons cite as "4.3.1" or "(5.1)".
+SECTIONS = {"3.1", "3.2", "4.1", "4.2", "5.1", "5.2", "5.3"}
+#: The paper's own results a lesson's text quotes without computing them (Table 2's cubic median;
+#: v_min, Table 1's motor 3, is also ml.PAPER.v_min).
+PAPER_VALUES = {"27.59", "5.05"}
+#: A9 quotes the printed tables of benchmarks/bench_control.py (too slow to run in a lesson).
+QUOTES_BENCHMARKS = {"A9_inside_the_closed_loop"}
+
+
+@pytest.mark.parametrize("path", [p for p in NOTEBOOKS if p.stem not in QUOTES_BENCHMARKS], ids=lambda p: p.stem)
+def test_every_decimal_a_lesson_quotes_is_computed_or_given(path):
+    """A number with a decimal point in a lesson's text is one its check pins against the computation
+    (which the notebook tests run), an input its code states, a section of the paper or one of the
+    paper's results. Whole numbers (counts, degrees of a move) are left out: most are inputs."""
+    nb = _nb(path)
+    code = "\n".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
+    pinned = set(_quoted(nb["cells"][-1]))
+    quoted = set(re.findall(r"(?<![\w.])\d+\.\d+(?![\d.])", "\n".join(_markdown(nb))))
+    given = {n for n in quoted if re.search(rf"(?<![\w.]){re.escape(n)}(?![\d])", code)}
+    loose = sorted(quoted - pinned - given - SECTIONS - PAPER_VALUES)
+    assert not loose, f"{path.stem}'s text quotes {loose}: pin each in its check (check_quotes) or compute it in a cell"
+
+
+def test_the_readmes_six_week_plan_follows_the_lessons():
+    """Every core lesson is in a week of the README's plan, every exercise set is handed out once,
+    and never before the lessons that lesson 0's table says it practises."""
+    readme = (ROOT / "README.md").read_text()
+    plan = readme.split("**A six-week unit.**", 1)[1].split("\n\n", 2)[1]
+    rows = re.findall(r"^\| (\d) \| ([^|]+) \| ([^|]*) \|", plan, re.M)
+    assert [int(w) for w, _, _ in rows] == list(range(1, 7)), "the plan is not six weeks"
+    week_of = {}
+    for week, lessons, _ in rows:
+        for lesson in re.findall(r"\b(\d+a?)\b", lessons.split("(")[0]):
+            week_of[lesson] = int(week)
+    order = _course_order()
+    number = {name: name.split("_")[0].lstrip("0") or "0" for name in order if not name.startswith("A")}
+    assert all(number[name] in week_of for name in CORE), f"core lessons missing from the plan: {week_of}"
+    handed = {s: int(week) for week, _, sets in rows for s in re.findall(r"\bE\d\b", sets)}
+    sets = sorted(p.stem.split("_")[0] for p in (ROOT / "exercises").glob("E*.ipynb"))
+    assert sorted(handed) == sets, f"the plan hands out {sorted(handed)}, the sets are {sets}"
+    for name in CORE:
+        for s in _practise_column(name):
+            assert week_of[number[name]] <= handed[s], f"{s} is handed out before {name}, which it practises"
