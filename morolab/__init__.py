@@ -61,18 +61,23 @@ from . import grading, peers, relay, widgets
 
 from .version import __version__
 
-def __getattr__(name: str):
-    """``ml.question``, the lessons' checked questions, is loaded when first asked for: a graded
-    exercise notebook sees a package without the grading room, and never asks."""
-    if name == "question":
-        from .grading.questions import question
+#: The lessons' names loaded when first asked for: ``ml.question`` (a checked question) and
+#: ``ml.check_quotes`` (a lesson's check of the numbers its text quotes).
+_LESSON_NAMES = ("question", "check_quotes")
 
-        return question
+
+def __getattr__(name: str):
+    """The lessons' checked questions are loaded when first asked for: a graded exercise notebook
+    sees a package without the grading room, and never asks."""
+    if name in _LESSON_NAMES:
+        from .grading import questions
+
+        return getattr(questions, name)
     raise AttributeError(f"module 'morolab' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted([*globals(), "question"])
+    return sorted([*globals(), *_LESSON_NAMES])
 
 
 __all__ = [
@@ -157,6 +162,7 @@ __all__ = [
     "MorolabWarning",
     "SmallMoveWarning",
     "FloorWarning",
-    # the lessons' checked questions (loaded when first asked for)
+    # the lessons' checked questions and checked quotes (loaded when first asked for)
     "question",
+    "check_quotes",
 ]

@@ -109,3 +109,36 @@ def test_a_verdict_reads_as_its_sentences():
     verdict = question("L2.2", 37.5)
     assert repr(verdict) == "Verdict('L2.2', 'right')"
     assert str(verdict).startswith("L2.2: right. 1.5 · 10 / 0.3")
+
+
+def test_an_answer_rounded_to_the_digits_typed_is_right_and_a_coarser_one_is_not():
+    reset_tries()
+    for key, typed in (("L1.1", 27.6), ("L2.1", 83.3), ("L6.1", 36.7), ("L0.1", 0.65)):
+        verdict = question(key, typed)
+        assert verdict.right and "To the digits you gave" in verdict.message, (key, str(verdict))
+    for key, typed in (("L1.1", 28), ("L0.1", 0.6), ("L6.1", 37)):  # rounded, but more than 0.5 % off
+        assert question(key, typed).status == "wrong", (key, typed)
+
+
+def test_known_mistakes_the_lessons_provoke_are_named():
+    reset_tries()
+    assert "the paper's 139" in str(question("L7.3", 139))
+    assert "before rounding" in str(question("L5.1", round(float(QUESTIONS["L5.1"].value()[0]) + 0.13, 2)))
+    assert "motor 2" in str(question("L1.1", 27.37))
+
+
+def test_a_coordinate_answer_names_its_coordinates_not_joints():
+    reset_tries()
+    assert str(question("L1a.1", [139.9, 60])).endswith("y is off.")
+    assert "z is off" in str(question("L7.1", [6.25, 10.625, 3]))
+    assert "joint 1" in str(question("L1a.3", [0, 0, 0]))                      # servo angles are joints
+
+
+def test_a_lesson_checks_its_quotes_in_a_fresh_interpreter():
+    # a lesson that asks no question still reaches ml.check_quotes (the grading room is loaded on demand)
+    import subprocess
+    import sys
+
+    code = "import morolab as ml; ml.check_quotes({'36': 36.2}); print(ml.question)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "1 numbers its text quotes agree" in out.stdout, out.stderr

@@ -55,6 +55,8 @@ register(
         mistakes=(Mistake(26.0, "that is motor 1, the slowest at PWM 8. Plan a joint at 26 °/s and motor 3 "
                                 "could not follow: at PWM 8 it already runs 27.59 °/s, and less PWM does not turn."),
                   Mistake((26.0 + 27.37 + 27.59) / 3, "that is the mean of the three; the paper takes one motor's."),
+                  Mistake(27.37, "that is motor 2's PWM-8 speed. Plan a joint at 27.37 °/s and motor 3 could not "
+                                 "follow: at PWM 8 it already runs 27.59 °/s, and less PWM does not turn."),
                   Mistake(4.6, "that is in rpm; the answer wants °/s (1 rpm = 6 °/s).")),
         hint="PWM 8 is the slowest command that turns a motor, so each motor's PWM-8 speed is the slowest it can "
              "go. Which speed can every motor reach?",
@@ -95,7 +97,7 @@ _POSE_1A = (161.37, -113.63, 0.0)
 register(
     Question(
         "L1a.1", "the tool's [x, y] at servo angles (0, 90, 0)", lambda: _rrr().fk([0, 90, 0])[:2], unit="mm",
-        tol=0.05, size=2,
+        tol=0.05, size=2, parts=("x", "y"),
         mistakes=(Mistake(lambda want: (want[0], -want[1]), "the sign of y: θ2 = +m2 turns the second link "
                                                             "counter-clockwise, towards +y."),
                   Mistake(lambda want: (want[0] - _rrr().a, want[1]), "x counts from the base: axis 1 is a = 47 mm "
@@ -289,7 +291,9 @@ register(
         tol=0.0,
         mistakes=(Mistake(8, "PWM 8 covers speeds up to 37.05 °/s only; joint 1's first command is faster."),
                   Mistake(lambda p: p + 1, "round to the nearest whole PWM: (v - 8.974) / 3.5096 is a little "
-                                           "above 9, not 9.5 or more.")),
+                                           "above 9, not 9.5 or more."),
+                  Mistake(lambda p: round(PAPER.forward.pwm(_first_speed()), 2),
+                          "that is eq 17 before rounding: a PWM is a whole number, so round it.")),
         hint="x = (v - 8.974) / 3.5096 with v the printed speed, rounded to a whole number.",
         why=lambda p: (f"(v - 8.974) / 3.5096 with v = {_first_speed():.2f} °/s is "
                        f"{PAPER.forward.pwm(_first_speed()):.2f}, so PWM {p:.0f}: joint 1 starts above the floor, "
@@ -413,7 +417,7 @@ def _least_deviation() -> float:
 register(
     Question(
         "L7.1", "the point s_3 on the Fig. 9 line", lambda: line_points(*_FIG9, n=8).points[3], tol=0.005,
-        size=3,
+        size=3, parts=("x", "y", "z"),
         mistakes=(Mistake((2.25, 5.625, 1.125), "that is s · m alone; eq 20 adds the start point a."),
                   Mistake(lambda p: line_points(*_FIG9, n=8).points[4], "that is i = 4: the points count "
                                                                               "from i = 0, the start.")),
@@ -433,7 +437,9 @@ register(
     Question(
         "L7.3", "the mean speed of a 5° step in the t1,max of a 1° step", lambda: 5 / t1_max([0], [1]),
         unit="°/s", tol=1.0,
-        mistakes=(Mistake(5 * 27.59 / 5, "that is v_min; the 5° joint must finish in the 1° joint's time."),
+        mistakes=(Mistake(139, "that is the paper's 139 °/s, which rounds t1 to 36 ms first (5 / 0.036 = 138.9); "
+                               "with t1 = 1 / 27.59 s unrounded the speed is a little lower."),
+                  Mistake(5 * 27.59 / 5, "that is v_min; the 5° joint must finish in the 1° joint's time."),
                   Mistake(5 / 27.59, "that is the time 5° take at v_min, in s; the question asks for a speed.")),
         hint="t1,max of a 1° step is 1 / 27.59 s; the 5° joint must cover its way in that time.",
         why=lambda v: (f"5 / (1 / 27.59) = {v:.1f} °/s, five times v_min; the paper's 139 °/s rounds t1 to "

@@ -33,6 +33,9 @@ WRONG = "wrong"
 UNREADABLE = "not a number"
 #: Wrong tries after which the check adds the question's hint.
 HINT_AFTER = 2
+#: An answer that is the right value rounded to the digits the student typed is right if it is
+#: also within this share of it (27.6 for 27.59, 0.65 for 0.6524; not 28 for 27.59).
+ROUNDED_REL = 0.005
 
 
 @dataclass(frozen=True)
@@ -55,7 +58,8 @@ class Question:
     number); ``choices`` names the options of a multiple-choice question, numbered from 1;
     ``mistakes`` the wrong answers students are known to give; ``hint`` what to look at after two
     wrong tries; ``why`` the reasoning, shown once the answer is right: a text, or a function of
-    the expected value returning one (so the numbers it quotes are computed, not typed).
+    the expected value returning one (so the numbers it quotes are computed, not typed);
+    ``parts`` names the numbers of a several-number answer (``("x", "y")``; joints by default).
     """
 
     key: str
@@ -69,6 +73,7 @@ class Question:
     mistakes: tuple[Mistake, ...] = ()
     hint: str = ""
     why: str | Callable[[object], str] = ""
+    parts: tuple[str, ...] = ()
 
     def value(self):
         """The right answer (computed once, then kept)."""
@@ -205,6 +210,25 @@ def _known_mistake(q: Question, got, want) -> str:
     return ""
 
 
+def _typed_decimals(answer) -> list[int]:
+    """The decimals of each number as the student wrote it (Python's shortest repr of a float)."""
+    values = answer if isinstance(answer, (list, tuple)) else [answer]
+    out = []
+    for v in values:
+        text = repr(float(v)) if isinstance(v, (int, float, np.integer, np.floating)) else ""
+        out.append(len(text.split(".")[1].rstrip("0")) if "." in text and "e" not in text else -1)
+    return out
+
+
+def _rounded(got, answer, want) -> bool:
+    """Each number is the right value rounded to the decimals typed, and close to it."""
+    decimals = _typed_decimals(answer)
+    if len(decimals) != len(want) or min(decimals) < 0:
+        return False
+    return all(round(w, d) == round(g, d) and abs(g - w) <= ROUNDED_REL * abs(w)
+               for g, w, d in zip(got, want, decimals))
+
+
 def _wrong_why(q: Question, got, want) -> str:
     """Why an answer is wrong: a known mistake's explanation, else which way it is off."""
     known = _known_mistake(q, got, want)
@@ -214,7 +238,8 @@ def _wrong_why(q: Question, got, want) -> str:
         n = int(got[0])
         return f"option {n} ({q.choices[n - 1]}) is not it."
     if len(want) > 1:
-        off = [f"joint {j + 1}" for j, (g, w) in enumerate(zip(got, want)) if not q.close([g], [w])]
+        names = q.parts or tuple(f"joint {j + 1}" for j in range(len(want)))
+        off = [names[j] for j, (g, w) in enumerate(zip(got, want)) if not q.close([g], [w])]
         return f"{', '.join(off)} {'is' if len(off) == 1 else 'are'} off."
     g, w = got[0], want[0]
     if w != 0 and g != 0 and math.copysign(1, g) != math.copysign(1, w):
@@ -252,6 +277,9 @@ def question(key: str, answer=...) -> Verdict:
     want = q.value()
     if q.close(got, want):
         return Verdict(key, RIGHT, q.reasoning(), tries(key))
+    if not q.choices and _rounded(got, answer, want):
+        exact = f"More precisely {_show(want, q.unit)}. "
+        return Verdict(key, RIGHT, f"To the digits you gave. {exact}{q.reasoning()}", tries(key))
     _TRIES[key] = tries(key) + 1
     details = []
     if tries(key) >= HINT_AFTER and q.hint:
