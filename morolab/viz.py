@@ -683,7 +683,7 @@ def plot_pwm_fit(pwm, measured, fitted, paper, table) -> Plot:
     ax.plot([paper.pwm_min] * len(speeds), speeds, "s", color="tab:green", label="Table 1 at PWM 8")
     ax.set_xlabel("PWM")
     ax.set_ylabel("velocity [°/s]")
-    ax.set_title("Fig. 6 again, both directions")
+    ax.set_title("Fig. 6 again, both directions, on the simulated servo")
     for sign, marker, label in ((1, "o-", "forward"), (-1, "s-", "reverse (mirrored)")):
         side = np.sign(pwm) == sign
         line = fitted.forward if sign > 0 else fitted.reverse

@@ -76,7 +76,7 @@ register(
     Question(
         "L1.3", "the speed the simulated motor 3 runs at when asked for 35 °/s", lambda: _true_speed_for(35.0),
         unit="°/s", tol=0.05,
-        mistakes=(Mistake(35.0, "to_pwm sends PWM 8 for every speed from 27.59 up to 37.05 °/s: the motor runs at "
+        mistakes=(Mistake(35.0, "to_pwm sends PWM 8 for every speed from 27.59 up to 38.81 °/s: the motor runs at "
                                 "its PWM-8 speed, not at the speed asked for."),
                   Mistake(37.05, "that is eq 17's speed at PWM 8; the simulated motor runs at Table 1's PWM-8 speed.")),
         hint="Which PWM does to_pwm send for 35 °/s? And how fast does the model run at that PWM (Table 1)?",
