@@ -48,23 +48,13 @@ LINES = [
     ((100, 100, 0), (190, 20, 0)),
     ((170, -60, 0), (170, 60, 0)),
 ]
-#: Dynamics parameters the perturbed sets draw within ±25 % (dead band, gains, lags, coasting,
-#: acceleration and braking), from the simulator's public ServoDynamics fields.
-PERTURBED = ("pwm_min", "gain", "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max",
-             "coast_decel", "stop_decel")
+#: Dynamics parameters the perturbed sets draw within ±25 % (the simulator's perturbed model).
+PERTURBED = ml.sim.PERTURBED
 
 
 def perturbed_servos(index: int, joints: int = 3, spread: float = 0.25) -> tuple[ml.ServoDynamics, ...]:
-    """Servo set ``index`` of the perturbed ensemble: the nominal motors of ``ml.servo_set``
-    with every parameter in :data:`PERTURBED` multiplied by a draw in [1 - spread, 1 + spread]
-    (the dead band rounded to whole PWM)."""
-    rng = np.random.default_rng(10_000 + index)
-    out = []
-    for s in ml.servo_set(joints, seed=index):
-        draws = {name: getattr(s, name) * rng.uniform(1 - spread, 1 + spread) for name in PERTURBED}
-        draws["pwm_min"] = int(round(draws["pwm_min"]))
-        out.append(replace(s, **draws))
-    return tuple(out)
+    """Servo set ``index`` of the perturbed ensemble (``ml.sim.perturbed_servo_set``)."""
+    return ml.sim.perturbed_servo_set(index, joints, spread)
 
 
 def servo_sets(seeds: int, perturbed: int):

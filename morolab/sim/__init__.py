@@ -15,6 +15,7 @@ Many moves at once, the same dynamics and metrics as arrays:
 
 from .sim_backend import SimBackend
 from .batch_run import BatchMetrics, simulate_many
-from .servo import ServoArray, ServoDynamics, servo_set
+from .servo import PERTURBED, ServoArray, ServoDynamics, perturbed_servo_set, servo_set
 
-__all__ = ["SimBackend", "ServoDynamics", "ServoArray", "servo_set", "simulate_many", "BatchMetrics"]
+__all__ = ["SimBackend", "ServoDynamics", "ServoArray", "servo_set", "perturbed_servo_set", "PERTURBED", "simulate_many",
+           "BatchMetrics"]

@@ -16,7 +16,8 @@ from .._checks import as_count
 from ..errors import InvalidInputError
 from ..motor import TABLE_1
 
-__all__ = ["ServoDynamics", "ServoArray", "servo_set", "steady_speed", "NOMINAL", "PARAMETERS"]
+__all__ = ["ServoDynamics", "ServoArray", "servo_set", "perturbed_servo_set", "PERTURBED", "steady_speed", "NOMINAL",
+           "PARAMETERS"]
 
 
 @dataclass(frozen=True)
@@ -220,4 +221,30 @@ def servo_set(joints: int, *, seed: int | None = 0, spread: float = 0.02, **over
         if "gain" not in overrides:
             per_joint["gain"] = float(max(0.5, g))
         out.append(replace(base, **per_joint))
+    return tuple(out)
+
+
+#: The parameters a perturbed servo set draws within its spread (dead band, gains, lags, coasting,
+#: acceleration and braking): a model the planner's calibration no longer fits.
+PERTURBED = ("pwm_min", "gain", "reverse_gain", "tau_driver", "tau_rotor", "tau_coast", "a_max",
+             "coast_decel", "stop_decel")
+
+
+def perturbed_servo_set(index: int, joints: int = 3, spread: float = 0.25) -> tuple[ServoDynamics, ...]:
+    """Servo set ``index`` of the perturbed model: the motors of ``servo_set(joints, seed=index)``
+    with every parameter in :data:`PERTURBED` multiplied by a draw in [1 - spread, 1 + spread]
+    (the dead band rounded to whole PWM). A claim about the robot should hold on these too.
+
+    >>> a, b = perturbed_servo_set(0), perturbed_servo_set(0)
+    >>> a == b and a != servo_set(3, seed=0)
+    True
+    """
+    if not (np.isfinite(spread) and 0 <= spread < 1):
+        raise InvalidInputError(f"spread must be a fraction between 0 and 1, got {spread!r}.")
+    rng = np.random.default_rng(10_000 + index)
+    out = []
+    for s in servo_set(joints, seed=index):
+        draws = {name: getattr(s, name) * rng.uniform(1 - spread, 1 + spread) for name in PERTURBED}
+        draws["pwm_min"] = int(round(draws["pwm_min"]))
+        out.append(replace(s, **draws))
     return tuple(out)
