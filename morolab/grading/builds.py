@@ -8,8 +8,7 @@ Each exercise names its rooms in ``Exercise.withheld``: modules or packages of m
 dotted path (``"profiles"``, ``"robots"``, ``"planner.timing"``), a concern each, not a list of
 functions. A withheld room keeps its names and its plain data, so ``import morolab`` works and a
 notebook runs, but nothing in it computes: every function and method it defines, at any depth
-(nested functions and lambdas too), raises "this is the function you are asked to write" (a
-class whose constructor a decorator made, a dataclass, raises so when it is made), and
+(nested functions and lambdas too), raises "this is the function you are asked to write", and
 its docstrings and comments are gone (no formula, no example's output). A value the room
 computes with its own functions while it is imported (``PAPER = Servo.paper()``) is withheld
 with them: its name is there, and any use of it raises the same. What the build does not hold
@@ -37,7 +36,7 @@ __all__ = ["build_package", "withheld_rooms", "room_files", "STAND_IN", "WITHHEL
 
 _PACKAGE = Path(__file__).resolve().parents[1]
 #: Changes whenever what a build holds changes (builds are cached under this key).
-_FORM = "rooms-2"
+_FORM = "rooms-1"
 
 #: What ``morolab.grading`` is inside the sandbox.
 STAND_IN = '''"""While a notebook is graded the grader is not here: it runs the checks in its own process,
@@ -59,7 +58,7 @@ class Graded:
         return f"{self.key}: the grader scores this exercise on its own"
 
 
-def check(key, function=None, *parameters, **options):
+def check(key, function=None, **options):
     """Nothing to do while the notebook is graded: the grader runs every case itself."""
     return Graded(key)
 '''
@@ -178,25 +177,17 @@ _INERT = (ast.Constant, ast.Name, ast.Attribute, ast.Tuple, ast.List, ast.Dict, 
 def _inert(stmt: ast.stmt) -> bool:
     """Whether importing ``stmt`` can use nothing of the room (a class's or a function's body
     aside: their statements are guarded one by one, or never run)."""
+    if getattr(stmt, "decorator_list", None):
+        return False  # a decorator is a call: a registry's, or a dataclass whose __post_init__ is withheld
     if isinstance(stmt, (ast.FunctionDef, ast.AsyncFunctionDef)):
-        heads = [*stmt.decorator_list, *stmt.args.defaults, *(d for d in stmt.args.kw_defaults if d)]
+        heads = [*stmt.args.defaults, *(d for d in stmt.args.kw_defaults if d)]
     elif isinstance(stmt, ast.ClassDef):
-        heads = [*stmt.decorator_list, *stmt.bases, *(k.value for k in stmt.keywords)]
+        if stmt.bases or stmt.keywords:
+            return False  # a base may be a withheld value, and subclassing one is a use of it
+        heads = []
     else:
         heads = [stmt]
     return all(isinstance(n, _INERT) for h in heads for n in ast.walk(h))
-
-
-#: The decorators a withheld room keeps: they change how a method is called, not what the room
-#: computes. Every other decorator (a registry's, ``dataclass``, a cache) runs the room's code at
-#: import, so the build drops it and keeps the bare class or function, whose bodies raise.
-_CALLING = {"staticmethod", "classmethod", "property", "abstractmethod"}
-
-
-def _keeps(decorator: ast.expr) -> bool:
-    if isinstance(decorator, ast.Name):
-        return decorator.id in _CALLING
-    return isinstance(decorator, ast.Attribute) and decorator.attr in (_CALLING | {"setter", "getter", "deleter"})
 
 
 def _is_docstring(stmt: ast.stmt) -> bool:
@@ -234,7 +225,7 @@ class _Withhold(ast.NodeTransformer):
         return out or [ast.Pass()]
 
     def visit_FunctionDef(self, node):
-        node.decorator_list = [self.visit(d) for d in node.decorator_list if _keeps(d)]
+        node.decorator_list = [self.visit(d) for d in node.decorator_list]
         node.args = self.visit(node.args)
         node.body = [ast.Expr(self._stop(".".join(self.scope + [node.name])))]
         return node
@@ -247,15 +238,10 @@ class _Withhold(ast.NodeTransformer):
         return node
 
     def visit_ClassDef(self, node):
-        made = any(not _keeps(d) for d in node.decorator_list)  # a dataclass's: its constructor is dropped too
-        node.decorator_list = [self.visit(d) for d in node.decorator_list if _keeps(d)]
+        node.decorator_list = [self.visit(d) for d in node.decorator_list]
         node.bases = [self.visit(b) for b in node.bases]
         self.scope.append(node.name)
         node.body = self._guard(node.body)
-        if made and not any(isinstance(s, ast.FunctionDef) and s.name == "__init__" for s in node.body):
-            init = ast.parse("def __init__(self, *args, **kwargs): pass").body[0]
-            init.body = [ast.Expr(self._stop(".".join(self.scope + ["__init__"])))]
-            node.body.append(init)
         self.scope.pop()
         return node
 
