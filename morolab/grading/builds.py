@@ -58,7 +58,7 @@ class Graded:
         return f"{self.key}: the grader scores this exercise on its own"
 
 
-def check(key, function=None, **options):
+def check(key, function=None, *parameters, **options):
     """Nothing to do while the notebook is graded: the grader runs every case itself."""
     return Graded(key)
 '''
