@@ -24,23 +24,59 @@ import bench_onboard  # noqa: E402
 #: A 3.3 s move (t1,max of its shortest joint at v_min), and a continuous one through a via point.
 SLOW = ml.ptp([0, 0, 0], [91, -100, 95])
 VIA = ml.continuous_ptp([[0, 0, 0], [40, -30, 50], [70, 20, 90]])
+#: A line of the TCP (many short slots; one whose open-loop joints stay inside the limits, which
+#: the relay holds them to), and a trapezoid PTP sampled at each slot's end.
+LINE = ml.linear((120, -120, 0), (200, -40, 0), robot=ml.robot("rrr-scara"), resolution=10)
+TRAPEZOID = ml.ptp([10, -20, 0], [-60, 45, 120], profile="trapezoid")
+SCHEDULES = [(SLOW, 3, "midpoint"), (SLOW, 1, "midpoint"), (SLOW, 2, "end"), (SLOW, 10, "midpoint"),
+             (VIA, 2, "midpoint"), (VIA, 10, "start"), (LINE, 2, "midpoint"), (TRAPEZOID, 4, "end")]
 
 
-@pytest.mark.parametrize("trajectory, slots", [(SLOW, 3), (SLOW, 1), (SLOW, 2), (SLOW, 10), (VIA, 2), (VIA, 10)])
-def test_every_schedule_the_simulator_plays_also_plays_on_the_relay(firmware, trajectory, slots):
+def pwm_changes(times, pwms) -> list[list[tuple[float, int]]]:
+    """Per joint, (time s, PWM) at each change of what the servo was sent (the first PWM too)."""
+    out = []
+    for column in np.asarray(pwms, dtype=int).T:
+        keep = np.append(True, np.diff(column) != 0)
+        out.append(list(zip(np.asarray(times, dtype=float)[keep], column[keep].tolist())))
+    return out
+
+
+def relay_changes(mega) -> list[list[tuple[float, int]]]:
+    """What the relay sent each servo on its bus from GO on, as pwm_changes, the time from the
+    first frame of the stream (the first setpoint's start on the board's clock)."""
+    t_go = next(t for t, text in mega.bus.host_lines() if text.startswith("OK GO"))
+    frames = [(t, dev, p) for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_go - 0.01]
+    t0 = frames[0][0]
+    out = []
+    for dev in range(1, 4):
+        rows = [(t - t0, p) for t, d, p in frames if d == dev]
+        out.append(pwm_changes([t for t, _ in rows], [[p] for _, p in rows])[0])
+    return out
+
+
+@pytest.mark.parametrize("trajectory, slots, sampling", SCHEDULES)
+def test_every_schedule_the_simulator_plays_also_plays_on_the_relay(firmware, trajectory, slots, sampling):
     """The same schedule on the simulator and on the relay, on servos with the same parameters:
-    a slot longer than a setpoint holds (1 s: a 3.3 s move in 3 slots) goes out as several
-    setpoints of its PWMs, and both end within 2 deg (issue 19: ERR RANGE on the relay)."""
-    schedule = ml.schedule(trajectory, slots)
+    each servo is sent the same PWMs in the same order, each change within 5 ms of the other's
+    (the relay's bus sends the three servos' frames a few ms apart), the final stop included; a
+    slot longer than a setpoint holds (1 s: a 3.3 s move in 3 slots) goes out as several setpoints
+    of its PWMs; both end within 2 deg (issue 19: ERR RANGE on the relay)."""
+    schedule = ml.schedule(trajectory, slots, sampling=sampling)
     sim = ml.SimBackend("rrr-scara")
     expected = sim.run(schedule, settle=0.4)
-    with SimulatedMega(servos=sim.servos) as mega:
+    with SimulatedMega(servos=sim.servos, start=schedule.start) as mega:
         mega.backend().run(schedule, settle=0.4)
         truth = mega.bus.recording()
         played = [text for t, text in mega.bus.host_lines() if text.startswith("DONE")]
-    print(f"\n{slots} slots of {trajectory.duration:.2f} s: relay {np.round(truth.q[-1], 1)}, "
-          f"simulator {np.round(expected.q[-1], 1)}")
+        on_relay = relay_changes(mega)
+    on_sim = pwm_changes(expected.t[1:] - sim.dt, expected.pwm[1:])  # the PWM in force over each step
+    print(f"\n{slots} slots of {trajectory.duration:.2f} s ({sampling}): relay {np.round(truth.q[-1], 1)}, "
+          f"simulator {np.round(expected.q[-1], 1)}, {sum(map(len, on_sim))} changes of PWM")
     assert played, "the relay played the whole schedule"
+    for j, (relay_rows, sim_rows) in enumerate(zip(on_relay, on_sim), start=1):
+        assert [p for _, p in relay_rows] == [p for _, p in sim_rows], f"joint {j}"
+        gaps = np.abs(np.array([t for t, _ in relay_rows]) - np.array([t for t, _ in sim_rows]))
+        assert gaps.max() <= 0.005, (j, gaps.max())
     np.testing.assert_allclose(truth.q[-1], expected.q[-1], atol=2.0)
 
 
