@@ -58,6 +58,7 @@
   X(FAULT, FOLLOW, "joint")     \
   X(FAULT, JUMP, "joint")       \
   X(FAULT, LATE, "joint error") \
+  X(FAULT, SHORT, "joint error") \
   X(WARN, SERVO, "joint")
 
 #define RELAY_X_ENUM(name, fields) KIND_##name,

@@ -277,6 +277,13 @@
 // that lags that long is held back by something the plan does not know.
 #define RELAY_TRACK_TIMEOUT_FACTOR 3
 #define RELAY_TRACK_TIMEOUT_MS 4000
+// A tracked move whose joints are all done (at rest, their top-ups spent) with a joint's estimate
+// further than this from its goal, millidegrees, is FAULT SHORT <j> <error>, not DONE: a move that
+// came to rest off its goal did not arrive (a motor model far from its servo, a readout that
+// stuck in the last degrees). An honest move rests within TOPUP_BAND after at most MAX_TOPUPS
+// pulses; the estimate lies inside the readout's 1-degree cell, so half a cell is the most a
+// DONE's joint can be off by the relay's own account.
+#define RELAY_TRACK_ARRIVE_MDEG 500
 // The reference's look-ahead past the plan's clock, ms at full rate (the middle of the command
 // window, 3 + 5 ms, plus the coasting lead): the segments queued must reach this far, or the
 // host fell behind the robot (FAULT UNDERRUN).

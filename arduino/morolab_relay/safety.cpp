@@ -42,7 +42,7 @@ void safety_fault_value(Code code, uint8_t servo, int32_t value) {
     fault_code = code;
     fault_servo = servo;
     fault_value = value;
-    fault_has_value = code == FAULT_LATE;
+    fault_has_value = code == FAULT_LATE || code == FAULT_SHORT;
     fault_unreported = true;
   }
 }

@@ -11,6 +11,7 @@
 //   FAULT JUMP <j>    servo j's reading jumped further than a servo turns (follow.h); only HELLO
 //                     clears it
 //   FAULT LATE <j> <e>  a tracked move timed out; joint j was furthest from its goal, e in 0.01 deg
+//   FAULT SHORT <j> <e> a tracked move came to rest with joint j off its goal by e (0.01 deg)
 // A fault sends PWM 0 to every servo at once, clears the buffer and enters FAULT. A servo lost
 // while nothing moves is WARN SERVO <j>. Reports wait for room in the transmit ring, never lost.
 
@@ -27,7 +28,7 @@ void safety_begin();
 void safety_poll(uint32_t now);
 
 void safety_fault(Code code, uint8_t servo);   // servo 0-based, or kNoServo
-void safety_fault_value(Code code, uint8_t servo, int32_t value);   // a fault with a number (LATE)
+void safety_fault_value(Code code, uint8_t servo, int32_t value);   // a fault with a number (LATE, SHORT)
 Code safety_fault_code();                      // CODE_NONE when no fault is latched
 bool safety_reports_pending();                 // a FAULT or WARN not sent yet
 void safety_clear();                           // HELLO: every fault

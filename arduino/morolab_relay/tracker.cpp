@@ -212,22 +212,44 @@ static void finish() {
   finishing = true;
 }
 
-// The move timed out: FAULT LATE names the joint furthest from its goal and that error.
-static void late() {
+// The joint furthest from its goal (0-based) and that error, degrees (goal minus estimate).
+static uint8_t worst_joint(real *worst_error) {
   uint8_t worst = 0;
-  real worst_error = 0;
+  *worst_error = 0;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     if (core.joints[j].state == JOINT_IDLE) continue;
     real error = goal[j] - track_joint_angle(&core.joints[j]);
-    if ((error < 0 ? -error : error) > (worst_error < 0 ? -worst_error : worst_error)) {
+    if ((error < 0 ? -error : error) > (*worst_error < 0 ? -*worst_error : *worst_error)) {
       worst = j;
-      worst_error = error;
+      *worst_error = error;
     }
   }
+  return worst;
+}
+
+// The move did not arrive (FAULT LATE: timed out; FAULT SHORT: at rest off its goal), naming the
+// joint furthest from its goal and that error in 0.01 degree.
+static void not_arrived(Code code, uint8_t worst, real worst_error) {
   real hundredths = worst_error * 100;
   if (hundredths > 1e6) hundredths = 1e6;
   if (hundredths < -1e6) hundredths = -1e6;
-  safety_fault_value(FAULT_LATE, worst, (int32_t)lround(hundredths));
+  safety_fault_value(code, worst, (int32_t)lround(hundredths));
+}
+
+// Every joint is done: DONE when each rests within RELAY_TRACK_ARRIVE_MDEG of its goal.
+static void finished() {
+  real worst_error;
+  uint8_t worst = worst_joint(&worst_error);
+  if ((worst_error < 0 ? -worst_error : worst_error) * 1000 > (real)RELAY_TRACK_ARRIVE_MDEG) {
+    return not_arrived(FAULT_SHORT, worst, worst_error);
+  }
+  finish();
+}
+
+static void late() {
+  real worst_error;
+  uint8_t worst = worst_joint(&worst_error);
+  not_arrived(FAULT_LATE, worst, worst_error);
 }
 
 static uint32_t timeout_ms() { return (uint32_t)RELAY_TRACK_TIMEOUT_FACTOR * plan.total_ms + RELAY_TRACK_TIMEOUT_MS; }
@@ -259,7 +281,7 @@ static void tick_begin(uint32_t t) {
     uint32_t age = now_ms - servo_bus_angle_stamp(j);
     track_joint_observe(&core.joints[j], servo_bus_angle(j), (int32_t)(age > kMaxAgeMs ? kMaxAgeMs : age));
   }
-  if (track_core_finished(&core)) return finish();
+  if (track_core_finished(&core)) return finished();
   if (t > timeout_ms()) return late();
   track_core_begin_tick(&core);
   tick_step = 0;

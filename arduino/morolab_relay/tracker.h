@@ -10,7 +10,8 @@
 // tick. A plan longer than the relay holds is refilled during TRACK: the segments the plan's
 // clock has passed are freed for the host's next CO and SEG; segments that run out before the
 // last is FAULT UNDERRUN. When every joint is done every servo gets PWM 0 and DONE follows; a move
-// not done within RELAY_TRACK_TIMEOUT_FACTOR x the plan + RELAY_TRACK_TIMEOUT_MS is FAULT LATE.
+// not done within RELAY_TRACK_TIMEOUT_FACTOR x the plan + RELAY_TRACK_TIMEOUT_MS is FAULT LATE; one
+// whose joints came to rest with one further than RELAY_TRACK_ARRIVE_MDEG from its goal, FAULT SHORT.
 
 #ifndef TRACKER_H
 #define TRACKER_H

@@ -72,6 +72,7 @@ PULSE_STEP_MS = 2  # ...in steps of this
 LANDING_STEPS = 60  # a landing's prediction steps the model at most this long before its closed form
 TIMEOUT_FACTOR = 3  # a move not finished within 3 x its plan's duration...
 TIMEOUT_MS = 4000  # ...plus this is a fault (FAULT LATE on the relay)
+ARRIVE = 0.5  # °, every joint done with one further than this from its goal is no arrival (FAULT SHORT)
 
 TRACK_CONSTANTS = {
     "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "LEAD_COAST_MS": LEAD_COAST_MS, "COAST_PWM": COAST_PWM,
@@ -81,6 +82,7 @@ TRACK_CONSTANTS = {
     "SPEED_DOUBT_PERCENT": int(SPEED_DOUBT * 100), "DRIFT_MDPS": int(DRIFT * 1000),
     "REST_SPEED_MDPS": int(REST_SPEED * 1000), "MAX_PULSE_MS": MAX_PULSE_MS, "PULSE_STEP_MS": PULSE_STEP_MS,
     "LANDING_STEPS": LANDING_STEPS, "TIMEOUT_FACTOR": TIMEOUT_FACTOR, "TIMEOUT_MS": TIMEOUT_MS,
+    "ARRIVE_MDEG": int(round(ARRIVE * 1000)),
 }
 
 
@@ -486,6 +488,13 @@ class TrackCore:
 
     def finished(self) -> bool:
         return self.t_ref >= self.total and all(tj.state in ("done", "idle") for tj in self.joints)
+
+    def short_of_goal(self) -> list[str]:
+        """Once :meth:`finished`: what the relay reports as FAULT SHORT (a joint's estimate further
+        than ARRIVE from its goal), as a note; none when every joint arrived."""
+        errors = [(abs(tj.goal - tj.x), j, tj.goal - tj.x) for j, tj in enumerate(self.joints) if tj.state != "idle"]
+        size, j, error = max(errors, default=(0.0, 0, 0.0))
+        return [f"came to rest off its goal: joint {j + 1} {error:+.2f}° from it"] if size > ARRIVE else []
 
     def decide(self, now: int) -> tuple[list[int], dict[int, tuple[int, int]]]:
         """One tick at ``now`` ms: the PWM per joint for the window from now + COMMAND_DELAY_MS,

@@ -225,7 +225,7 @@ class HostTracker:
                                [(tj.hi - tj.lo) / 2 / ob.ANGLE_UNIT for tj in core.joints]))
             if core.finished():
                 self.log.append((now, readout.tolist(), applied, None, None))
-                return []
+                return core.short_of_goal()
             if now > timeout:
                 return [f"timed out after {timeout / 1000:.3g} s with joints still {[tj.state for tj in core.joints]}"]
             out, writes = core.decide(now)

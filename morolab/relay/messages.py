@@ -78,6 +78,10 @@ _FAULTS = {
                       "timed-out move is no arrival)",
                       "The motor model may be far from the servo: calibrate (ml.OnBoardLoop(calibrate=True)); "
                       "backend.stop() clears the fault."),
+    Code.FAULT_SHORT: ("the on-board move came to rest with joint {j} {error:+.2f}° from its goal, its top-ups spent "
+                       "(a move at rest off its goal is no arrival)",
+                       "The motor model may be far from the servo (calibrate: ml.OnBoardLoop(calibrate=True)), or its "
+                       "readout stuck; backend.stop() clears the fault."),
 }
 
 

@@ -101,6 +101,7 @@ class Code(enum.Enum):
     FAULT_FOLLOW = ("FAULT", "FOLLOW", "joint")
     FAULT_JUMP = ("FAULT", "JUMP", "joint")
     FAULT_LATE = ("FAULT", "LATE", "joint error")
+    FAULT_SHORT = ("FAULT", "SHORT", "joint error")
     WARN_SERVO = ("WARN", "SERVO", "joint")
 
     @property
@@ -135,6 +136,7 @@ _MEANINGS = {
     Code.FAULT_FOLLOW: "a joint's readout and its motor model disagreed for longer than noise explains",
     Code.FAULT_JUMP: "a servo's reading jumped further than a servo can turn (it needs a new handshake)",
     Code.FAULT_LATE: "an on-board move did not finish in time (the joint furthest from its goal, its error in 0.01°)",
+    Code.FAULT_SHORT: "an on-board move came to rest off its goal (the joint furthest from it, its error in 0.01°)",
     Code.WARN_SERVO: "a servo did not answer on the bus",
 }
 
@@ -189,7 +191,7 @@ class Reply:
 
     @property
     def joint(self) -> int | None:
-        """The 1-based joint an ERR LIMIT, a FAULT (LIMIT, SERVO, FOLLOW, JUMP, LATE) or WARN SERVO names."""
+        """The 1-based joint an ERR LIMIT, a FAULT (LIMIT, SERVO, FOLLOW, JUMP, LATE, SHORT) or WARN SERVO names."""
         code = self.code
         if code is not None and code.value[2].startswith("joint") and len(self.words) > 1 and self.words[1].isdigit():
             return int(self.words[1])
