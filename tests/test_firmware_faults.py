@@ -32,9 +32,41 @@ def program(start, goal, models=NOMINAL):
     return LOOP.program(ml.ptp(start, goal), models)
 
 
+def host_fell_silent(mega, since: float = 0.0) -> bool:
+    """The relay's first fault after ``since`` (simulated s) is a FAULT TIMEOUT, and rightly: the
+    host (this busy machine) sent nothing for the watchdog's 100 ms before it."""
+    mega.sync()
+    faults = [(t, text) for t, text in mega.bus.host_lines() if t >= since and text.startswith("FAULT")]
+    if not faults or not faults[0][1].startswith("FAULT TIMEOUT"):
+        return False
+    heard = [t for t in mega.bus.host_bytes() if t < faults[0][0]]
+    return not heard or faults[0][0] - heard[-1] >= 0.099
+
+
+def again_if_host_stalled(mega, attempt: int, since: float, start=(0, 0, 0)) -> bool:
+    """After a run from ``since``: True (the Mega started afresh at ``start``, said) when the host
+    stalled past the relay's watchdog and this was not the third attempt; the run is then repeated."""
+    if attempt >= 2 or not host_fell_silent(mega, since):
+        return False
+    print("\nthe host stalled past the relay's watchdog on this busy machine (FAULT TIMEOUT): run again")
+    mega.reset(start=start)
+    return True
+
+
 def run_program(mega, prog, inject=None, *, limits=SCARA, seconds=None):
     """Upload ``prog`` (raw frames), RUN it, call ``inject(t_run)`` with RUN's simulated time, and
-    keep the watchdog fed until DONE or a FAULT; (the relay's frames since RUN, t_run)."""
+    keep the watchdog fed until DONE or a FAULT; (the relay's frames since RUN, t_run). A run the
+    relay stopped because this busy machine stalled the host past the watchdog is run again (at
+    most twice, and said): the fault tests are about the relay, not the host's pace."""
+    start = np.round(prog.at(0.0)[0]).astype(int).tolist()
+    for attempt in range(3):
+        replies, t_run = _run_program_once(mega, prog, inject, limits, seconds)
+        if not again_if_host_stalled(mega, attempt, t_run, start):
+            return replies, t_run
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _run_program_once(mega, prog, inject, limits, seconds):
     mega.configure(limits)
     for body in prog.frames():
         assert kinds(mega.command(body, 0.3))[-1].startswith("OK"), body
@@ -174,9 +206,11 @@ def test_a_blocked_joint_is_a_fault_within_1_s(relay, joint, phase, goal):
 @pytest.mark.parametrize("gain", [0.2, 5.0])
 def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
     """Models at 0.2x and 5x the servos' gains: the move arrives, or ends in a fault that names
-    a joint (the following error; a limit the too-fast joint nears; or FAULT LATE with the worst
-    joint's error at the timeout), never in a DONE that leaves a joint off its goal. Issue 19:
-    DONE at the timeout, 3.6 / 11.6 deg off."""
+    a joint (the following error; a limit the too-fast joint nears; FAULT LATE with the worst
+    joint's error at the timeout; or FAULT SHORT, at rest off the goal with the top-ups spent),
+    never in a DONE that leaves a joint off its goal: DONE means every estimate within 0.5 deg of
+    its goal, and an estimate lies in its readout's 1-degree cell. Issue 19: DONE at the timeout,
+    3.6 / 11.6 deg off."""
     models = (ob.MotorModel(gain_forward=gain, gain_reverse=gain),) * 3
     goal = [60, -40, 30]
     prog = program([0, 0, 0], goal, models)
@@ -186,9 +220,9 @@ def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
     print(f"\nmodel at {gain:g}x: {end} after {t_end - t_run:.2f} s, the worst joint {off:.2f} deg off its goal")
     assert end is not None, kinds(replies)[-3:]
     if end == "DONE":  # the tracker's own loop made up for the model: the move arrived
-        assert off <= 0.5, off
+        assert off <= 1.0, off
     else:
-        assert end.split()[1] in ("FOLLOW", "LATE", "LIMIT"), end
+        assert end.split()[1] in ("FOLLOW", "LATE", "LIMIT", "SHORT"), end
         assert proto.decode(proto.encode(end)).joint in (1, 2, 3)
     assert stopped is not None and past_limit(peak, low) <= 3.0
 
@@ -215,7 +249,17 @@ def test_a_move_that_times_out_is_fault_late_naming_the_worst_joint(relay):
 
 def drive(mega, pwm, inject, seconds=2.0):
     """Hold ``pwm`` (DRIVE) with the watchdog fed, ``inject(t_start)`` at the simulated start;
-    the RelayError that ended it (or None) and the start's simulated time."""
+    the RelayError that ended it (or None) and the start's simulated time (run again, as
+    run_program does, when this busy machine stalled the host past the watchdog)."""
+    start = np.round(mega.bus.angles()).tolist()
+    for attempt in range(3):
+        err, t_start = _drive_once(mega, pwm, inject, seconds)
+        if not again_if_host_stalled(mega, attempt, t_start, start):
+            return err, t_start
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _drive_once(mega, pwm, inject, seconds):
     backend = mega.backend()
     backend.send(pwm)
     t_start = next(t for t, text in reversed(mega.bus.host_lines()) if text.startswith("OK PWM"))
@@ -297,17 +341,6 @@ def true_models(servos):
                                coast_decel=s.coast_decel) for s in servos)
 
 
-def host_fell_silent(mega, err) -> bool:
-    """The relay's FAULT TIMEOUT was right: the host (this busy machine) sent nothing for the
-    watchdog's 100 ms before it."""
-    if err.code is not proto.Code.FAULT_TIMEOUT:
-        return False
-    mega.sync()
-    t_fault = next(t for t, text in mega.bus.host_lines() if text.startswith("FAULT TIMEOUT"))
-    heard = [t for t in mega.bus.host_bytes() if t < t_fault]
-    return not heard or t_fault - heard[-1] >= 0.099
-
-
 @pytest.mark.parametrize("label, servos, models", [
     ("seed 0, nominal models", ml.servo_set(3, seed=0), NOMINAL),
     ("seed 3, nominal models", ml.servo_set(3, seed=3), NOMINAL),
@@ -334,7 +367,7 @@ def test_an_honest_noisy_readout_never_trips_a_check(firmware, label, servos, mo
                     loop.run(backend, traj, models=models)
                     backend.run(ml.schedule(ml.ptp(np.round(backend.angles()), traj.waypoints[0]), 10))
                 except ml.relay.RelayError as err:
-                    if attempt < 2 and host_fell_silent(mega, err):
+                    if attempt < 2 and err.code is proto.Code.FAULT_TIMEOUT and host_fell_silent(mega):
                         print(f"\n{label}, move {k}: the host stalled past the watchdog; run again")
                         continue
                     raise
