@@ -179,6 +179,43 @@ def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, g
     assert past_limit(peak, low) <= 3.0
 
 
+@pytest.mark.parametrize("goal, joint, short", [([60, -40, 70], 1, 3.0), ([20, 30, -80], 3, 2.0),
+                                                 ([-50, 60, 40], 2, 2.5), ([70, 10, 30], 1, 1.5)])
+def test_a_readout_that_sticks_in_the_last_degrees_is_a_fault_or_done_within_its_cell(relay, goal, joint, short):
+    """The readout sticks ``short`` degrees before the goal, where no following error shows (the
+    joint slows to its rest): the tracker's top-ups cannot move the readout, so the move comes to
+    rest off its goal by the relay's own account and is FAULT SHORT naming the joint and its error
+    (or FOLLOW, should the top-ups' travel show first). DONE only where the stuck readout's cell
+    holds an estimate within 0.5 deg of the goal (the readout within 1 deg of it)."""
+    prog = program([0, 0, 0], goal)
+    _, t_run = run_program(relay, prog)
+    motion = relay.bus.recording()
+    sign = np.sign(goal[joint - 1])
+    near = (motion.t > t_run) & (sign * (goal[joint - 1] - motion.q[:, joint - 1]) <= short)
+    when = motion.t[np.argmax(near)] - t_run  # when the joint came within ``short`` of its goal
+    relay.reset(start=(0, 0, 0), robot="rrr-scara")
+    onset = {}
+
+    def inject(t_run):
+        onset["t"] = t_run + when
+        relay.stick(joint, onset["t"])
+
+    replies, _ = run_program(relay, prog, inject)
+    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    stuck = [r.ints[joint] for r in replies if r.kind == "T"][-1]
+    print(f"\nreadout of joint {joint} stuck {short:g} deg short at {when:.2f} s: {end}, readout {stuck}, "
+          f"truth {np.round(relay.bus.angles(), 2)}")
+    assert end is not None, kinds(replies)[-3:]
+    if end == "DONE":
+        assert abs(goal[joint - 1] - stuck) <= 1, (end, stuck)
+        return
+    assert end.split()[:3] in (["FAULT", "SHORT", str(joint)], ["FAULT", "FOLLOW", str(joint)]), end
+    if end.startswith("FAULT SHORT"):
+        error = proto.decode(proto.encode(end)).ints[1] / 100
+        assert abs(error - (goal[joint - 1] - stuck)) <= 0.6, (error, stuck)
+    assert stopped is not None and past_limit(peak, low) <= 3.0
+
+
 # ---- a blocked joint: a fault within 1 s -------------------------------------------------------
 
 @pytest.mark.parametrize("joint, phase, goal", [(1, 0.3, [60, -40, 70]), (2, 0.6, [60, -40, 70]),
