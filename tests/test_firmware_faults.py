@@ -111,6 +111,15 @@ def past_limit(peak, low, limits=SCARA):
     return max(max(p - hi, lo - q) for p, q, (lo, hi) in zip(peak, low, limits))
 
 
+def injector(fault, joint, after, *values):
+    """An ``inject(t_start)`` for run_program and drive: ``fault`` (``relay.stick``, ``.block``,
+    ``.offset``) on ``joint``, ``after`` s of simulated time past the start; ``.onset`` is when."""
+    def inject(t_start):
+        inject.onset = t_start + after
+        fault(joint, inject.onset, *values)
+    return inject
+
+
 # ---- readout jumps by -45 deg and stays (a servo that re-zeroed): a fault within 100 ms ------------
 
 @pytest.mark.parametrize("joint, degrees, phase", [(1, -45, 0.4), (2, 45, 0.6), (3, -30, 0.2), (1, 90, 0.9),
@@ -120,20 +129,15 @@ def test_a_servo_that_re_zeroes_is_a_fault_within_100_ms(relay, joint, degrees, 
     new HELLO clears), or, smaller, a disagreement with the dead reckoning that lasts (FAULT
     FOLLOW). Issue 19: PWM 254, joint 1 to 139 deg, FAULT LIMIT after 1.1 s."""
     prog = program([0, 0, 0], [60, -40, 70])
-    onset = {}
-
-    def inject(t_run):
-        onset["t"] = t_run + phase * prog.duration
-        relay.offset(joint, onset["t"], degrees)
-
+    inject = injector(relay.offset, joint, phase * prog.duration, degrees)
     replies, _ = run_program(relay, prog, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
     print(f"\nre-zero {degrees:+d} deg, joint {joint}, at {phase:.0%}: {end} after "
-          f"{1000 * (t_end - onset['t']):.0f} ms, PWM 0 after {1000 * (stopped - onset['t']):.0f} ms, "
+          f"{1000 * (t_end - inject.onset):.0f} ms, PWM 0 after {1000 * (stopped - inject.onset):.0f} ms, "
           f"{past_limit(peak, low):+.1f} deg past a limit")
     assert end in (f"FAULT JUMP {joint}", f"FAULT FOLLOW {joint}"), kinds(replies)[-3:]
     assert abs(degrees) < 25 or end == f"FAULT JUMP {joint}", "a jump no servo can make is a JUMP"
-    assert stopped is not None and stopped - onset["t"] <= 0.100
+    assert stopped is not None and stopped - inject.onset <= 0.100
     assert past_limit(peak, low) <= 3.0
     if end.startswith("FAULT JUMP"):  # only HELLO clears it
         relay.send(b"!")
@@ -158,16 +162,11 @@ def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, g
     _, t_run = run_program(relay, prog)
     took = outcome(relay, t_run)[1] - t_run  # the move without the fault, to DONE
     relay.reset(start=(0, 0, 0), robot="rrr-scara")
-    onset = {}
-
-    def inject(t_run):
-        onset["t"] = t_run + phase * took
-        relay.stick(joint, onset["t"])
-
+    inject = injector(relay.stick, joint, phase * took)
     replies, _ = run_program(relay, prog, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
     print(f"\nreadout of joint {joint} stuck at {phase:.0%} toward {goal}: {end} after "
-          f"{1000 * (t_end - onset['t']):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit, "
+          f"{1000 * (t_end - inject.onset):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit, "
           f"joint {joint} {peak[joint - 1]:.1f}/{low[joint - 1]:.1f} deg")
     assert end is not None, kinds(replies)[-3:]
     if end == "DONE":  # it stuck in the last degrees, where no check can tell it from a joint
@@ -194,14 +193,9 @@ def test_a_readout_that_sticks_in_the_last_degrees_is_a_fault_or_done_within_its
     near = (motion.t > t_run) & (sign * (goal[joint - 1] - motion.q[:, joint - 1]) <= short)
     when = motion.t[np.argmax(near)] - t_run  # when the joint came within ``short`` of its goal
     relay.reset(start=(0, 0, 0), robot="rrr-scara")
-    onset = {}
-
-    def inject(t_run):
-        onset["t"] = t_run + when
-        relay.stick(joint, onset["t"])
-
+    inject = injector(relay.stick, joint, when)
     replies, _ = run_program(relay, prog, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
     stuck = [r.ints[joint] for r in replies if r.kind == "T"][-1]
     print(f"\nreadout of joint {joint} stuck {short:g} deg short at {when:.2f} s: {end}, readout {stuck}, "
           f"truth {np.round(relay.bus.angles(), 2)}")
@@ -224,17 +218,12 @@ def test_a_blocked_joint_is_a_fault_within_1_s(relay, joint, phase, goal):
     """A joint held by a cable or a hand: its readout stops while its model says it turns (FAULT
     FOLLOW). Issue 19: pushed at PWM 67 for 5.4 s, then DONE 75 deg short."""
     prog = program([0, 0, 0], goal)
-    onset = {}
-
-    def inject(t_run):
-        onset["t"] = t_run + max(0.05, phase * prog.duration)
-        relay.block(joint, onset["t"])
-
+    inject = injector(relay.block, joint, max(0.05, phase * prog.duration))
     replies, _ = run_program(relay, prog, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
-    print(f"\njoint {joint} blocked at {phase:.0%}: {end} after {1000 * (t_end - onset['t']):.0f} ms")
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
+    print(f"\njoint {joint} blocked at {phase:.0%}: {end} after {1000 * (t_end - inject.onset):.0f} ms")
     assert end == f"FAULT FOLLOW {joint}", kinds(replies)[-3:]
-    assert stopped is not None and stopped - onset["t"] <= 1.0
+    assert stopped is not None and stopped - inject.onset <= 1.0
     assert past_limit(peak, low) <= 3.0
 
 
@@ -312,17 +301,12 @@ def _drive_once(mega, pwm, inject, seconds):
 @pytest.mark.parametrize("pwm, delay", [([40, 0, 0], 0.3), ([0, -60, 0], 0.2), ([0, 0, 25], 0.4)])
 def test_a_blocked_joint_in_drive_is_a_fault_within_1_s(relay, pwm, delay):
     joint = next(j for j, p in enumerate(pwm, start=1) if p)
-    onset = {}
-
-    def inject(t):
-        onset["t"] = t + delay
-        relay.block(joint, onset["t"])
-
+    inject = injector(relay.block, joint, delay)
     err, _ = drive(relay, pwm, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
-    print(f"\nDRIVE {pwm}, joint {joint} blocked: {end} after {1000 * (t_end - onset['t']):.0f} ms")
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
+    print(f"\nDRIVE {pwm}, joint {joint} blocked: {end} after {1000 * (t_end - inject.onset):.0f} ms")
     assert err is not None and err.code is proto.Code.FAULT_FOLLOW and err.reply.joint == joint
-    assert stopped - onset["t"] <= 1.0
+    assert stopped - inject.onset <= 1.0
     assert past_limit(peak, low) <= 3.0
 
 
@@ -331,30 +315,20 @@ def test_a_readout_that_sticks_in_drive_stops_the_joint_before_its_limit(relay, 
     """PWM 60 toward joint 1's +100 deg limit, the readout sticking at 20, 50 and 70 deg on the
     way: the dead reckoning of the slowest motor runs on, and the limit check on the worse of the
     readout and it, or the following error, stops every servo before the joint passes its limit."""
-    onset = {}
-
-    def inject(t):
-        onset["t"] = t + delay
-        relay.stick(1, onset["t"])
-
+    inject = injector(relay.stick, 1, delay)
     err, t_start = drive(relay, [60, 0, 0], inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
     print(f"\nDRIVE PWM 60, readout stuck after {delay:g} s: {end}, joint 1 peaked at {peak[0]:.1f} deg")
     assert err is not None and err.code in (proto.Code.FAULT_FOLLOW, proto.Code.FAULT_LIMIT) and err.reply.joint == 1
     assert peak[0] <= 100 + 3.0
 
 
 def test_a_servo_that_re_zeroes_in_drive_is_a_jump(relay):
-    onset = {}
-
-    def inject(t):
-        onset["t"] = t + 0.3
-        relay.offset(2, onset["t"], -45)
-
+    inject = injector(relay.offset, 2, 0.3, -45)
     err, _ = drive(relay, [0, 30, 0], inject)
-    end, t_end, stopped, _, _ = outcome(relay, onset["t"])
+    end, t_end, stopped, _, _ = outcome(relay, inject.onset)
     assert err is not None and err.code is proto.Code.FAULT_JUMP and err.reply.joint == 2
-    assert stopped - onset["t"] <= 0.100
+    assert stopped - inject.onset <= 0.100
 
 
 # ---- an honest readout of the noisiest kind never trips a check ----------------------------------
