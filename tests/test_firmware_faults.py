@@ -185,7 +185,7 @@ def test_a_readout_that_sticks_in_the_last_degrees_is_a_fault_or_done_within_its
     joint slows to its rest): the tracker's top-ups cannot move the readout, so the move comes to
     rest off its goal by the relay's own account and is FAULT SHORT naming the joint and its error
     (or FOLLOW, should the top-ups' travel show first). DONE only where the stuck readout's cell
-    holds an estimate within 0.5 deg of the goal (the readout within 1 deg of it)."""
+    holds an estimate within ARRIVE (2.5 deg) of the goal (the readout within 3 deg of it)."""
     prog = program([0, 0, 0], goal)
     _, t_run = run_program(relay, prog)
     motion = relay.bus.recording()
@@ -201,7 +201,7 @@ def test_a_readout_that_sticks_in_the_last_degrees_is_a_fault_or_done_within_its
           f"truth {np.round(relay.bus.angles(), 2)}")
     assert end is not None, kinds(replies)[-3:]
     if end == "DONE":
-        assert abs(goal[joint - 1] - stuck) <= 1, (end, stuck)
+        assert abs(goal[joint - 1] - stuck) <= ob.ARRIVE + 0.5, (end, stuck)
         return
     assert end.split()[:3] in (["FAULT", "SHORT", str(joint)], ["FAULT", "FOLLOW", str(joint)]), end
     if end.startswith("FAULT SHORT"):
@@ -234,9 +234,10 @@ def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
     """Models at 0.2x and 5x the servos' gains: the move arrives, or ends in a fault that names
     a joint (the following error; a limit the too-fast joint nears; FAULT LATE with the worst
     joint's error at the timeout; or FAULT SHORT, at rest off the goal with the top-ups spent),
-    never in a DONE that leaves a joint off its goal: DONE means every estimate within 0.5 deg of
-    its goal, and an estimate lies in its readout's 1-degree cell. Issue 19: DONE at the timeout,
-    3.6 / 11.6 deg off."""
+    never in a DONE that leaves a joint off its goal by more than the relay can tell: DONE means
+    every estimate within ARRIVE (2.5 deg, what an honest noisy readout can leave it off by) of its
+    goal, and an estimate lies in its readout's 1-degree cell. Issue 19: DONE at the timeout, 3.6 /
+    11.6 deg off."""
     models = (ob.MotorModel(gain_forward=gain, gain_reverse=gain),) * 3
     goal = [60, -40, 30]
     prog = program([0, 0, 0], goal, models)
@@ -246,7 +247,7 @@ def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
     print(f"\nmodel at {gain:g}x: {end} after {t_end - t_run:.2f} s, the worst joint {off:.2f} deg off its goal")
     assert end is not None, kinds(replies)[-3:]
     if end == "DONE":  # the tracker's own loop made up for the model: the move arrived
-        assert off <= 1.0, off
+        assert off <= ob.ARRIVE + 1.0, off
     else:
         assert end.split()[1] in ("FOLLOW", "LATE", "LIMIT", "SHORT"), end
         assert proto.decode(proto.encode(end)).joint in (1, 2, 3)

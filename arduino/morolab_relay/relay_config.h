@@ -281,9 +281,10 @@
 // further than this from its goal, millidegrees, is FAULT SHORT <j> <error>, not DONE: a move that
 // came to rest off its goal did not arrive (a motor model far from its servo, a readout that
 // stuck in the last degrees). An honest move rests within TOPUP_BAND after at most MAX_TOPUPS
-// pulses; the estimate lies inside the readout's 1-degree cell, so half a cell is the most a
-// DONE's joint can be off by the relay's own account.
-#define RELAY_TRACK_ARRIVE_MDEG 500
+// pulses, but the noisiest honest readout the project models (see the readout's checks below)
+// can leave the estimate that far off: half the readout's 1-degree cell, a one-degree outlier
+// and 5 sd of 0.2 degree (up to 1.24 degrees seen). Beyond that the move did not arrive.
+#define RELAY_TRACK_ARRIVE_MDEG 2500
 // The reference's look-ahead past the plan's clock, ms at full rate (the middle of the command
 // window, 3 + 5 ms, plus the coasting lead): the segments queued must reach this far, or the
 // host fell behind the robot (FAULT UNDERRUN).

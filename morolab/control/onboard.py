@@ -72,7 +72,7 @@ PULSE_STEP_MS = 2  # ...in steps of this
 LANDING_STEPS = 60  # a landing's prediction steps the model at most this long before its closed form
 TIMEOUT_FACTOR = 3  # a move not finished within 3 x its plan's duration...
 TIMEOUT_MS = 4000  # ...plus this is a fault (FAULT LATE on the relay)
-ARRIVE = 0.5  # °, every joint done with one further than this from its goal is no arrival (FAULT SHORT)
+ARRIVE = 2.5  # °, every joint done with one further than this from its goal is no arrival (FAULT SHORT)
 
 TRACK_CONSTANTS = {
     "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "LEAD_COAST_MS": LEAD_COAST_MS, "COAST_PWM": COAST_PWM,
