@@ -4,15 +4,21 @@ The headless notebook tests (nbval) prove the lessons' code runs; they cannot se
 tests serve a copy of the lessons and exercises from one private JupyterLab in its dark theme,
 in a 1366 px window with the file browser open (a notebook column of about 930 px), and:
 
+- start the course as a student does, with ``script/lab``, and see that the address it prints
+  opens lesson 0 and the file browser shows the course (lessons, exercises, firmware), not the
+  package;
 - open every lesson and exercise, run all cells and fail on any error output, any broken widget,
-  any output wider than its cell (or an image shown smaller than it was drawn), any panel
-  figure narrower than a readable width, any status line or label whose contrast is too low
-  against the dark theme, and any request that leaves the local server (a CDN);
+  any output wider than its cell (or an image shown smaller than it was drawn), any code line
+  wider than its editor, any panel figure narrower than a readable width, any status line or
+  label whose contrast is too low against the dark theme, and any request that leaves the local
+  server (a CDN);
 - check lesson 6's via-point panel after Run All: the text's defaults, 40° and 20°, both
   reversals; then type a via point onto the start angle and see the refusal in the panel;
 - type a travel time into lesson 4's panel and see the figure and the kernel follow;
 - save lesson 6, reopen it in a fresh page with a fresh kernel that runs nothing, and see every
-  figure (images, and the panel drawn from its saved widget state), with no "model not found".
+  figure (images, and the panel drawn from its saved widget state), with no "model not found",
+  and the panel saying how to bring it back to life (a live panel never says it);
+- fail where a panel's first figure does not fit in the notebook's view below the panel's top.
   (With "No Kernel" chosen, JupyterLab's widget manager does not read saved widget state at
   all: it asks the kernel first and gives up when there is none. Static figures are images and
   show either way.)
@@ -26,6 +32,8 @@ import json
 import os
 import re
 import shutil
+import signal
+import subprocess
 import time
 from pathlib import Path
 
@@ -40,7 +48,7 @@ EXERCISES = sorted((ROOT / "exercises").glob("*.ipynb"))
 SETTINGS = {"@jupyterlab/apputils-extension:themes": {"theme": "JupyterLab Dark"},
             "@jupyterlab/notebook-extension:tracker": {"windowingMode": "none"}}
 #: Lessons with a live panel, and the number of panel figures each shows.
-PANEL_FIGURES = {"04_synchronisation": 1, "06_continuous_ptp": 2, "07_linear_movement": 1, "09_beyond_the_paper": 2}
+PANEL_FIGURES = {"04_synchronisation": 1, "06_continuous_ptp": 3, "07_linear_movement": 2, "09_beyond_the_paper": 2}
 #: The narrowest panel figure (px) whose axes still read well (tick labels do not run together).
 MIN_FIGURE_PX = 320
 #: WCAG's minimum contrast for normal text.
@@ -58,12 +66,12 @@ def _require():
 
 @pytest.fixture(scope="module")
 def course(tmp_path_factory):
-    """One private JupyterLab (dark theme) serving a copy of notebooks/, exercises/ and benchmarks/, and one
+    """One private JupyterLab (dark theme) serving a copy of notebooks/ and exercises/, and one
     browser page: (lab, browser)."""
     _require()
     scratch = tmp_path_factory.mktemp("lab")
     root = scratch / "root"
-    for folder in ("notebooks", "exercises", "benchmarks"):  # as script/lab serves them (lesson 9 reads a benchmark)
+    for folder in ("notebooks", "exercises"):  # what script/lab shows of the course
         shutil.copytree(ROOT / folder, root / folder, ignore=shutil.ignore_patterns("__pycache__"))
     with labdriver.Lab(root, scratch, SETTINGS) as lab:
         paths = labdriver.labextension_paths(lab.env)
@@ -144,6 +152,23 @@ PAGE_CHECKS_JS = """(args) => {
             }
         }
     });
+    const view = nb.closest('.jp-WindowedPanel-outer') || nb.parentElement;
+    for (const panel of nb.querySelectorAll('.morolab-panel')) {
+        const fig = panel.querySelector('.bqplot');
+        const need = fig ? fig.getBoundingClientRect().bottom - panel.getBoundingClientRect().top : 0;
+        if (need > view.clientHeight)
+            problems.push(`a panel's first figure ends ${Math.round(need)} px below its top, `
+                          + `in a ${view.clientHeight} px view`);
+        for (const note of panel.querySelectorAll('.morolab-revive'))
+            if (args[2] && note.offsetParent !== null) problems.push('a live panel says its kernel is gone');
+    }
+    cells.forEach((cell, i) => {
+        for (const scroller of cell.querySelectorAll('.jp-InputArea .cm-scroller')) {
+            if (scroller.scrollWidth > scroller.clientWidth + 2)
+                problems.push(`cell ${i + 1}: a code line ${scroller.scrollWidth} px wide `
+                              + `in a ${scroller.clientWidth} px editor`);
+        }
+    });
     const text = nb.innerText;
     for (const bad of ['Error displaying widget', 'Failed to load model class', 'Traceback (most recent call last)'])
         if (text.includes(bad)) problems.push(`the page reads "${bad}"`);
@@ -159,8 +184,8 @@ PAGE_CHECKS_JS = """(args) => {
 }"""
 
 
-def _check_page(page, lab, browser, panel_figures: int | None = None) -> list[str]:
-    found = page.evaluate(PAGE_CHECKS_JS, [MIN_FIGURE_PX, MIN_CONTRAST])
+def _check_page(page, lab, browser, panel_figures: int | None = None, *, live: bool = True) -> list[str]:
+    found = page.evaluate(PAGE_CHECKS_JS, [MIN_FIGURE_PX, MIN_CONTRAST, live])
     problems = found["problems"]
     # every figure was measured: each image output laid out, each panel figure drawn
     if found["images"] != found["allImages"] or found["images"] < found["imageOutputs"]:
@@ -172,6 +197,62 @@ def _check_page(page, lab, browser, panel_figures: int | None = None) -> list[st
                if not u.startswith(lab.base) and not u.startswith(("data:", "blob:", "about:"))]
     problems += [f"a request that leaves the server: {u}" for u in outside]
     return problems
+
+
+def _printed_address(log: Path, proc, timeout: float = 120.0) -> str:
+    """The address the server prints for a student to open (the 127.0.0.1 one)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        found = re.search(r"http://127\.0\.0\.1:\d+/\S+", log.read_text())
+        if found:
+            return found.group(0)
+        if proc.poll() is not None:
+            break
+        time.sleep(0.3)
+    raise AssertionError(f"script/lab printed no address (exit {proc.poll()}):\n{log.read_text()[-3000:]}")
+
+
+def _listing(page) -> list[str]:
+    items = page.locator(".jp-DirListing-content .jp-DirListing-itemText")
+    items.first.wait_for()
+    return sorted(t.strip() for t in items.all_text_contents())
+
+
+def test_script_lab_opens_lesson_0_with_the_course_in_the_file_browser(tmp_path):
+    _require()
+    env = labdriver.server_env(tmp_path, SETTINGS)
+    log = tmp_path / "script-lab.log"
+    with open(log, "w") as out:
+        proc = subprocess.Popen(
+            ["bash", str(ROOT / "script" / "lab"), "--no-browser", f"--port={labdriver.free_port()}",
+             "--ServerApp.port_retries=0", "--LabApp.news_url=None"],
+            cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
+    try:
+        address = _printed_address(log, proc)
+        assert "/lab/tree/notebooks/00_start_here.ipynb?token=" in address, address
+        with labdriver.Browser() as browser:
+            page = browser.page
+            page.goto(address)
+            labdriver.wait_for_kernel(page)
+            tab = page.locator(".lm-DockPanel-tabBar .lm-TabBar-tab.lm-mod-current .lm-TabBar-tabLabel")
+            assert tab.text_content() == "00_start_here.ipynb", "the address does not open lesson 0"
+            here = _listing(page)
+            assert "00_start_here.ipynb" in here and "01_morobot_and_motors.ipynb" in here, here
+            page.locator(".jp-BreadCrumbs-home").click()
+            page.wait_for_function("() => [...document.querySelectorAll('.jp-DirListing-itemText')]"
+                                   ".some(e => e.textContent.trim() === 'exercises')")
+            assert _listing(page) == ["arduino", "exercises", "notebooks"], \
+                "the file browser shows more than the course"
+            outside = [u for u in browser.requests if not u.startswith(address.split("/lab")[0])
+                       and not u.startswith(("data:", "blob:", "about:"))]
+            assert not outside, outside
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)
+            proc.wait(10)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            os.killpg(proc.pid, signal.SIGKILL)
 
 
 @pytest.mark.parametrize("notebook", LESSONS + EXERCISES, ids=lambda p: p.stem)
@@ -210,11 +291,11 @@ def _lesson_6_defaults_and_refusal(page):
     """After Run All the panel shows the text's defaults; a refused plan says why in the panel."""
     panel = _panel(page, "via point 1")
     panel.scroll_into_view_if_needed()
-    status = panel.locator(".widget-html-content").first
+    status = panel.locator(".morolab-status .widget-html-content")
     assert "via points 40° and 20°: reversal, reversal" in status.text_content(), status.text_content()
-    via1, via2 = _slider(panel, page, "via point 1"), _slider(panel, page, "via point 2")
+    via1, via2 = _slider(panel, page, "via point 1 ["), _slider(panel, page, "via point 2 [")
     assert via1.locator(".widget-readout").text_content() == "40" and via2.locator(".widget-readout").text_content() == "20"
-    assert panel.locator(".bqplot").count() == 2
+    assert panel.locator(".bqplot").count() == 3
     _type(via1, "0")  # the start angle: no move in segment 1
     page.wait_for_function("el => el.textContent.includes('Not re-planned')", arg=status.element_handle())
     assert "segment 1" in status.text_content()
@@ -236,7 +317,7 @@ def test_travel_time_panel_follows_a_typed_value(course, page, tmp_path):
         labdriver.run_all(page)
         panel = _panel(page, "travel time t1")
         panel.scroll_into_view_if_needed()
-        status = panel.locator(".widget-html-content").first
+        status = panel.locator(".morolab-status .widget-html-content")
         page.wait_for_function("el => el.textContent.includes('t1 = 0.652 s')", arg=status.element_handle())
         t1 = _slider(panel, page, "travel time t1")
         assert float(t1.locator(".widget-readout").text_content()) == pytest.approx(0.652, abs=1e-9)
@@ -297,6 +378,38 @@ def test_saved_lesson_shows_its_figures_when_reopened(course, page, tmp_path):
             .every(i => i.complete && i.naturalWidth > 0)""")
         panel = _panel(page, "via point 1")
         assert "via points 40° and 20°" in panel.text_content()
+        revive = panel.locator(".morolab-revive")
+        page.wait_for_function("el => el.offsetParent !== null", arg=revive.element_handle())
+        assert "Run the cells above and this cell again" in revive.text_content()
+        problems = _check_page(page, lab, browser, 3, live=False)
+        assert not problems, "\n".join(problems)
+    except BaseException:
+        _evidence(course, tmp_path)
+        raise
+
+
+def test_lesson_9_panel_keeps_every_run_and_answers_from_them(course, page, tmp_path):
+    """Lesson 9's panel runs each setting once, while idle, and a click then only draws: the
+    panel's latency is the drawing's (benchmarks/bench_panels.py measures it)."""
+    lab, browser = course
+    try:
+        labdriver.open_notebook(page, lab, "notebooks/09_beyond_the_paper.ipynb")
+        labdriver.run_all(page)
+        label = page.locator(".widget-label", has_text=re.compile("^control$"))
+        panel = page.locator(".morolab-panel").filter(has=label)
+        status = panel.locator(".morolab-status .widget-html-content")
+        kept, deadline = 0, time.monotonic() + 120
+        while time.monotonic() < deadline:
+            kept = labdriver.kernel_json(page, "len(panel.runs)")
+            if kept == 8:
+                break
+            time.sleep(2)
+        assert kept == 8, f"only {kept} of the panel's 8 settings were run while it was idle"
+        panel.locator(".widget-toggle-buttons button", has_text=re.compile("^open$")).click()
+        page.wait_for_function("el => el.textContent.includes('open loop, line of Fig. 10')",
+                               arg=status.element_handle())
+        assert "running" not in status.text_content()
+        assert "run once and kept" in panel.text_content()
         problems = _check_page(page, lab, browser, 2)
         assert not problems, "\n".join(problems)
     except BaseException:
