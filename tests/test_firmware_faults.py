@@ -32,21 +32,10 @@ def program(start, goal, models=NOMINAL):
     return LOOP.program(ml.ptp(start, goal), models)
 
 
-def host_fell_silent(mega, since: float = 0.0) -> bool:
-    """The relay's first fault after ``since`` (simulated s) is a FAULT TIMEOUT, and rightly: the
-    host (this busy machine) sent nothing for the watchdog's 100 ms before it."""
-    mega.sync()
-    faults = [(t, text) for t, text in mega.bus.host_lines() if t >= since and text.startswith("FAULT")]
-    if not faults or not faults[0][1].startswith("FAULT TIMEOUT"):
-        return False
-    heard = [t for t in mega.bus.host_bytes() if t < faults[0][0]]
-    return not heard or faults[0][0] - heard[-1] >= 0.099
-
-
 def again_if_host_stalled(mega, attempt: int, since: float, start=(0, 0, 0)) -> bool:
     """After a run from ``since``: True (the Mega started afresh at ``start``, said) when the host
     stalled past the relay's watchdog and this was not the third attempt; the run is then repeated."""
-    if attempt >= 2 or not host_fell_silent(mega, since):
+    if attempt >= 2 or not mega.host_fell_silent(since):
         return False
     print("\nthe host stalled past the relay's watchdog on this busy machine (FAULT TIMEOUT): run again")
     mega.reset(start=start)
@@ -103,6 +92,7 @@ def outcome(mega, since):
             del zeros[dev]  # moved again after: not stopped
     motion = mega.bus.recording()
     keep = motion.t >= since
+    keep[-1] = True  # a move that ended before ``since``: where it rests
     q = motion.q[keep]
     return end, t_end, (max(zeros.values()) if len(zeros) == 3 else None), q.max(axis=0), q.min(axis=0)
 
@@ -379,7 +369,7 @@ def test_an_honest_noisy_readout_never_trips_a_check(firmware, label, servos, mo
                     loop.run(backend, traj, models=models)
                     backend.run(ml.schedule(ml.ptp(np.round(backend.angles()), traj.waypoints[0]), 10))
                 except ml.relay.RelayError as err:
-                    if attempt < 2 and err.code is proto.Code.FAULT_TIMEOUT and host_fell_silent(mega):
+                    if attempt < 2 and err.code is proto.Code.FAULT_TIMEOUT and mega.host_fell_silent():
                         print(f"\n{label}, move {k}: the host stalled past the watchdog; run again")
                         continue
                     raise

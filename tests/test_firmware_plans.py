@@ -113,6 +113,22 @@ def recut(program: ob.BoardProgram, segments: int) -> ob.BoardProgram:
     return ob.BoardProgram(program.models, durations, np.array(coefficients), program.mono_ms)
 
 
+def track_on_a_mega(program, start, attempts: int = 3):
+    """(a SimulatedMega, the Recording) of ``program`` tracked on a fresh Mega standing at ``start``;
+    run again (at most twice, and said) when this busy machine stalled the host past the watchdog."""
+    for attempt in range(attempts):
+        mega = SimulatedMega(start=start)
+        try:
+            return mega, mega.backend(telemetry_ms=10).track(program, start=start)
+        except ml.relay.RelayError as err:
+            stalled = err.code is proto.Code.FAULT_TIMEOUT and mega.host_fell_silent()
+            mega.close()
+            if attempt == attempts - 1 or not stalled:
+                raise
+            print("\nthe host stalled past the relay's watchdog on this busy machine (FAULT TIMEOUT): run again")
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
 def test_a_program_of_200_segments_plays_on_board(firmware):
     """A demonstration loop of the RRR SCARA as 200 segments: the relay holds 40, so the host
     sends the first 40, RUN, and the rest as the tracker frees the segments it has passed. The
@@ -128,9 +144,8 @@ def test_a_program_of_200_segments_plays_on_board(firmware):
     assert len(many.durations_ms) == 200 > proto.TRACK_SEGMENTS
     results = {}
     for name, program in (("200 segments", many), (f"{len(few.durations_ms)} segments", few)):
-        with SimulatedMega(start=trajectory.waypoints[0]) as mega:
-            backend = mega.backend(telemetry_ms=10)
-            recording = backend.track(program, start=trajectory.waypoints[0])
+        mega, recording = track_on_a_mega(program, trajectory.waypoints[0])
+        with mega:
             truth = mega.true_recording(recording)
             lines = [text for _, text in mega.bus.host_lines()]
             run = next(i for i, text in enumerate(lines) if text.startswith("OK RUN"))

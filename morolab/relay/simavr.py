@@ -356,6 +356,17 @@ class SimulatedMega:
             raise MorolabError(f"the simavr harness did not answer within {timeout:g} s: has it stopped?")
         return at
 
+    def host_fell_silent(self, since: float = 0.0) -> bool:
+        """True when the relay's first fault after ``since`` (simulated s) is a FAULT TIMEOUT the
+        host earned: it sent nothing for the watchdog's 100 ms before it (a busy machine can stall
+        a test's host that long; the relay was right to stop)."""
+        self.sync()
+        faults = [(t, text) for t, text in self.bus.host_lines() if t >= since and text.startswith("FAULT")]
+        if not faults or not faults[0][1].startswith("FAULT TIMEOUT"):
+            return False
+        heard = [t for t in self.bus.host_bytes() if t < faults[0][0]]
+        return not heard or faults[0][0] - heard[-1] >= 0.099
+
     def _sync_if_running(self) -> float | None:
         if self.proc.poll() is None and not self.proc.stdin.closed:
             return self.sync()
