@@ -39,6 +39,10 @@
  *        stuck <id> <ms> [until]    its readings repeat the first one after ms
  *        lag <id> <ms> <lag> [until]      its readings give the angle lag ms before
  *        block <id> <ms> [until]    its shaft is held: the motor pushes, nothing turns
+ *        reverse <id> <ms> [until]  its motor is wired in reverse: a PWM turns it the other way
+ *        drift <id> <ms> <dps> [until]    its readings drift off the truth at dps deg/s
+ *        scale <id> <ms> <k> [until]      its readings show k times its travel since the window
+ *                                   opened (k < 1: missed counts)
  *        noise <id> <sd_mdeg> <age_ms> <outlier_permille>   honest readout noise: a normal
  *                                   error of sd before the rounding, readings up to age_ms old,
  *                                   and that many per thousand a degree off
@@ -196,6 +200,15 @@ static int fault_command(const char *line) {
     s->lag_ms = (int)v;
   } else if ((s = fault_args(line, "block", 0, NULL, &w))) {
     s->blocked = w;
+  } else if ((s = fault_args(line, "reverse", 0, NULL, &w))) {
+    s->reversed = w;
+  } else if ((s = fault_args(line, "drift", 1, &v, &w))) {
+    s->drifting = w;
+    s->drift_dps = v;
+  } else if ((s = fault_args(line, "scale", 1, &v, &w))) {
+    s->scaled = w;
+    s->scale = v;
+    s->scale_known = 0;
   } else if ((s = fault_args(line, "glitch", 1, &v, &w))) {
     s->glitch_us = w.from_us;
     s->glitch_angle = (int32_t)v;

@@ -91,6 +91,9 @@ void servo_prepare(servo_t *s, double start_deg) {
   sim_window_open(&s->stuck, -1, -1);
   sim_window_open(&s->lagging, -1, -1);
   sim_window_open(&s->offset, -1, -1);
+  sim_window_open(&s->drifting, -1, -1);
+  sim_window_open(&s->scaled, -1, -1);
+  sim_window_open(&s->reversed, -1, -1);
   s->glitch_us = -1;
 }
 
@@ -135,7 +138,7 @@ static double next_velocity(servo_t *s, double v) {
       s->drive = 0.0;
       return decelerate(v, s->stop);
     }
-    u = s->target_speed;
+    u = s->wired_reversed ? -s->target_speed : s->target_speed;   /* (the PWM alone: MOVE uses the servo's own loop) */
   } else if (m == MODE_REGULATE) {
     double err = s->goal - s->pos;
     if (fabs(err) <= s->p.arrive_band || (v != 0.0 && err * v < 0.0)) {
@@ -164,6 +167,7 @@ static double next_velocity(servo_t *s, double v) {
 }
 
 void servo_step(servo_t *s, long long t_us) {
+  s->wired_reversed = sim_window_holds(&s->reversed, t_us);
   double v = s->vel, new_v = next_velocity(s, v);
   if (sim_window_holds(&s->blocked, t_us)) {
     new_v = 0.0;   /* the shaft is held: the drive pushes on, nothing turns */
@@ -202,6 +206,14 @@ int32_t servo_readout(servo_t *s, long long t_us) {
   double deg = angle_ago(s, age);
   if (s->noise_sd > 0) deg += s->noise_sd * sim_normal();
   if (sim_window_holds(&s->offset, t_us)) deg += s->offset_deg;
+  if (sim_window_holds(&s->drifting, t_us)) deg += s->drift_dps * (double)(t_us - s->drifting.from_us) / 1e6;
+  if (sim_window_holds(&s->scaled, t_us)) {   /* the travel since the first reading in the window, scaled */
+    if (!s->scale_known) {
+      s->scale_base = deg;
+      s->scale_known = 1;
+    }
+    deg = s->scale_base + s->scale * (deg - s->scale_base);
+  }
   int32_t reading = whole_degrees(s, deg);
   if (s->outlier_permille > 0 && sim_uniform() * 1000.0 < s->outlier_permille) reading += sim_uniform() < 0.5 ? -1 : 1;
   if (sim_window_holds(&s->stuck, t_us)) {   /* the first reading once stuck is the one repeated */

@@ -1,7 +1,8 @@
 /*
  * sim_servo.h: one emulated Makeblock Smart Servo of the relay harness: its dynamics (the step of
  * morolab.sim.sim_backend.SimBackend, 1 ms) and its angle readout, each with the faults a test can
- * inject (a blocked shaft; a readout that glitches once, is offset, sticks, lags, or is noisy).
+ * inject (a blocked shaft, a motor wired in reverse; a readout that glitches once, is offset,
+ * sticks, lags, drifts, under- or over-reads its travel, or is noisy).
  *
  * A fault acts within a window of simulated time: from <= t < until (until < 0: for ever).
  */
@@ -40,10 +41,15 @@ typedef struct {
   double history[SERVO_HISTORY_MS];   /* the true angle at each of the last milliseconds */
   long long steps;
   /* injected faults */
-  sim_window_t blocked, stuck, lagging, offset;
+  sim_window_t blocked, stuck, lagging, offset, drifting, scaled, reversed;
   int lag_ms, stuck_known;
   int32_t stuck_value;
   double offset_deg;
+  double drift_dps;                   /* a drifting readout: this many deg/s off since the window opened */
+  double scale;                       /* a readout that shows this fraction of the travel since the */
+  double scale_base;                  /* window opened (from the true angle then) */
+  int scale_known;
+  int wired_reversed;                 /* this step: the motor turns against its PWM */
   long long glitch_us;                /* the first reading at or after it answers glitch_angle */
   int32_t glitch_angle;
   int glitch_pending;

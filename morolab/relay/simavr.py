@@ -8,7 +8,8 @@ with servos that step the same model as :class:`morolab.SimBackend` (``tests/tes
 holds the two to each other). Every bus frame, host byte and reply comes back stamped with the
 simulated time, so timing claims do not depend on a busy machine. It injects the faults a lab
 meets (:meth:`SimulatedMega.offset`, :meth:`~SimulatedMega.stick`, :meth:`~SimulatedMega.lag`,
-:meth:`~SimulatedMega.glitch`, :meth:`~SimulatedMega.block`, :meth:`~SimulatedMega.noise`,
+:meth:`~SimulatedMega.glitch`, :meth:`~SimulatedMega.block`, :meth:`~SimulatedMega.reverse`,
+:meth:`~SimulatedMega.drift`, :meth:`~SimulatedMega.scale`, :meth:`~SimulatedMega.noise`,
 :meth:`~SimulatedMega.corrupt`, :meth:`~SimulatedMega.lose`) and reports the firmware's stack
 (:meth:`~SimulatedMega.stack`); :meth:`~SimulatedMega.reset` starts a running one afresh.
 
@@ -301,6 +302,19 @@ class SimulatedMega:
     def block(self, bus_id: int, at: float, until: float | None = None) -> None:
         """From ``at`` (s), servo ``bus_id``'s shaft is held: the motor pushes, nothing turns."""
         self._fault("block", bus_id, at, until=until)
+
+    def reverse(self, bus_id: int, at: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s motor is wired in reverse: a PWM turns it the other way."""
+        self._fault("reverse", bus_id, at, until=until)
+
+    def drift(self, bus_id: int, at: float, dps: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings drift off its true angle at ``dps`` °/s."""
+        self._fault("drift", bus_id, at, float(dps), until=until)
+
+    def scale(self, bus_id: int, at: float, k: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings show ``k`` times its travel since then
+        (``k`` < 1: a readout that misses counts)."""
+        self._fault("scale", bus_id, at, float(k), until=until)
 
     def noise(self, bus_id: int, sd: float = 0.2, age_ms: int = 30, outliers: float = 0.1) -> None:
         """Honest readout noise on servo ``bus_id``: a normal error of ``sd`` ° before the
