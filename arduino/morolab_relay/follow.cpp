@@ -13,6 +13,11 @@
 
 static const int32_t kUnit = kAngleUnit;   // angle units per degree (1e-6 degree)
 static const int32_t kBandUnits = (int32_t)RELAY_FOLLOW_BAND_MDEG * 1000;
+static const int32_t kBandDeg = RELAY_FOLLOW_BAND_MDEG / 1000;
+// The model's doubt per millisecond: RELAY_FOLLOW_MODEL_PERCENT of its speed (in 1/65536) and the drift.
+static const int32_t kDoubtQ16 = (int32_t)RELAY_FOLLOW_MODEL_PERCENT * 65536L / 100;
+static const int32_t kDriftUnits = RELAY_FOLLOW_DRIFT_MDPS;   // angle units per ms (0.001 deg/s)
+static const int32_t kDoubtMax = 200L * kAngleUnit;           // far past any bound, and within 32 bits
 
 // An angle as whole degrees and a remainder in angle units, |rest| <= kUnit / 2.
 struct Reckoned {
@@ -20,8 +25,13 @@ struct Reckoned {
 };
 
 struct Reckoning {
-  Reckoned s;             // the dead reckoning
+  // The dead reckoning since its anchor (TRACK: the host's model, from RUN; PLAY and DRIVE: the
+  // slowest motor the relay allows, from where its sure motion began), never pulled back by a
+  // reading that agrees with it: a readout that lies a little at every reading cannot drag it along
+  // (PLAY and DRIVE: a reading ahead of the slowest motor moves it on, as it is only a least travel)
+  Reckoned s;
   int32_t v;              // the model's speed in its last millisecond, speed units
+  int32_t doubt;          // TRACK: how far the model may be off by now, angle units (see carry)
   int32_t reading;        // the last reading looked at, whole degrees
   uint32_t stamp;         // and when it was read (millis())
   uint32_t over_since;    // the first reading of a disagreement still going on
@@ -32,13 +42,20 @@ struct Reckoning {
   int16_t sure_pwm, pending_pwm;
   int32_t sure_v;
   uint32_t pending_since;
-  // For the limit checks, the fast reckoning: anchored with s, carried on at the fastest speed the
-  // joint may have (see fast_speed), so that a readout that sticks cannot hide a joint running on
-  // toward its limit
+  // PLAY and DRIVE, for the limit checks, the fast reckoning: carried on at the fastest speed the
+  // joint may have (see fast_speed), leading the readings by at most RELAY_FOLLOW_LEAD_MS of its
+  // speed (hold_lead), so that a readout that sticks, under-reads or drifts cannot hide a joint
+  // running on toward its limit (TRACK: the dead reckoning itself)
   Reckoned fast;
   int32_t fast_v;
-  // TRACK: the readout's travel against the model's over windows of RELAY_FOLLOW_WINDOW_MS (the
-  // re-anchoring at each changed reading cannot see a model too slow for its motor)
+  // PLAY and DRIVE, the direction that counts: while the PWM drives one way (back_dir) and the
+  // fastest motor turns that way too, no honest joint goes back past where it was then (back,
+  // whole degrees); at rest (PWM in the dead band and the fastest motor stopped) it stays put
+  int8_t back_dir;
+  int32_t back;
+  bool resting;
+  // TRACK: the readout's travel against the model's over windows of RELAY_FOLLOW_WINDOW_MS (a
+  // disagreement late in a long move, where the doubt has grown, is still seen)
   int32_t window_reading, window_travel;
   uint32_t window_stamp;
 };
@@ -93,10 +110,12 @@ static bool plausible(uint8_t servo, int32_t angle) {
 
 // PLAY and DRIVE: the slowest motor the relay allows turns, at a PWM of RELAY_FOLLOW_SURE_PWM or
 // more held for RELAY_FOLLOW_SURE_MS, at RELAY_FOLLOW_SURE_PERCENT of the eq 17 line in its
-// direction (speed units); at any other PWM it may stand still.
+// direction (speed units), and at RELAY_FOLLOW_CREEP_PWM or more at RELAY_FOLLOW_CREEP_DPS; at
+// any lower PWM it may stand still.
 static int32_t sure_speed(int16_t pwm) {
   int16_t mag = pwm < 0 ? -pwm : pwm;
-  if (mag < RELAY_FOLLOW_SURE_PWM) return 0;
+  if (mag < RELAY_FOLLOW_CREEP_PWM) return 0;
+  if (mag < RELAY_FOLLOW_SURE_PWM) return pwm < 0 ? -RELAY_FOLLOW_CREEP_DPS * 1000L : RELAY_FOLLOW_CREEP_DPS * 1000L;
   int32_t line = (RELAY_TRACK_SLOPE_MICRO / 1000) * mag + RELAY_TRACK_INTERCEPT_MICRO / 1000;   // 0.001 deg/s
   int32_t v = line / 100 * RELAY_FOLLOW_SURE_PERCENT;
   if (v > (int32_t)RELAY_V_MAX_DPS * 1000) v = (int32_t)RELAY_V_MAX_DPS * 1000;
@@ -149,6 +168,9 @@ static void start(uint32_t now) {
     anchor(&r->fast, r->reading, 0);
     r->v = r->fast_v = 0;
     r->over = r->apart = false;
+    r->doubt = 0;
+    r->back_dir = 0;
+    r->resting = false;
     take_sure(r, 0);
     r->pending_pwm = sure_speed(servo_bus_pwm(j)) ? servo_bus_pwm(j) : 0;
     r->pending_since = now;
@@ -191,14 +213,35 @@ static int32_t fast_speed(const Reckoning *r, int16_t pwm, int32_t by_pwm, int32
   return by_pwm;
 }
 
+static int8_t sign(int32_t x) { return x > 0 ? 1 : (x < 0 ? -1 : 0); }
+
+// PLAY and DRIVE: the direction the PWM drives joint j (by_pwm: its line speed), and whether the
+// fastest motor turns that way already (then even the slowest-braking joint has turned): from then
+// on, its reading then is where it cannot honestly go back past.
+static void follow_direction(uint8_t j, Reckoning *r, int32_t by_pwm) {
+  int8_t d = sign(by_pwm);
+  if (d != r->back_dir) r->back_dir = 0;
+  if (d != 0 && r->back_dir == 0 && sign(r->fast_v) != -d) {
+    r->back_dir = d;
+    r->back = servo_bus_angle(j);
+  }
+}
+
 static void carry(const int32_t *speeds) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     Reckoning *r = &joints[j];
     r->v = speeds[j];
     move_on(&r->s, speeds[j]);
-    if (active_state == STATE_TRACK) r->window_travel += speeds[j];   // (reset every window there)
-    r->fast_v = fast_speed(r, servo_bus_pwm(j), line_speed(j), speeds[j]);
+    int32_t by_pwm = line_speed(j);
+    r->fast_v = fast_speed(r, servo_bus_pwm(j), by_pwm, speeds[j]);
     move_on(&r->fast, r->fast_v);
+    if (active_state == STATE_TRACK) {
+      r->window_travel += speeds[j];   // (reset every window)
+      r->doubt += (((abs32(speeds[j]) >> 8) * kDoubtQ16) >> 8) + kDriftUnits;   // (fits 32 bits to 9000 deg/s)
+      if (r->doubt > kDoubtMax) r->doubt = kDoubtMax;
+    } else {
+      follow_direction(j, r, by_pwm);
+    }
   }
   carried_ms++;
 }
@@ -214,6 +257,9 @@ static void carry_slowest(uint32_t now) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       Reckoning *r = &joints[j];
       if (r->pending_pwm && (uint32_t)(carried_ms - r->pending_since) >= RELAY_FOLLOW_SURE_MS) {
+        // a sure motion begins: the slowest motor from where the joint was last read (while the
+        // motion lasts, a reading can only move it on, never back)
+        if (r->sure_pwm == 0) anchor(&r->s, servo_bus_angle(j), 0);
         take_sure(r, r->pending_pwm);
         r->pending_pwm = 0;
       }
@@ -226,18 +272,60 @@ static void carry_slowest(uint32_t now) {
 // ---- the following error --------------------------------------------------------------------
 
 // TRACK: over a window of readings, the readout's travel and the model's must agree within the
-// band, half the model's travel and the speed's age allowance; true when they did not.
+// band, the speed's age allowance and, when both go the same way, RELAY_FOLLOW_MODEL_PERCENT of the
+// model's travel (readout and model going opposite ways is a disagreement once beyond the band and
+// the age allowance); true when they did not.
 static bool window_disagrees(Reckoning *r, int32_t reading, uint32_t stamp, int32_t speed) {
   if ((uint32_t)(stamp - r->window_stamp) < RELAY_FOLLOW_WINDOW_MS) return false;
   int32_t degrees = reading - r->window_reading;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t error = abs32(degrees * kUnit - r->window_travel);
-  int32_t travel = abs32(r->window_travel);
-  int32_t bound = kBandUnits + travel / 100 * RELAY_FOLLOW_MODEL_PERCENT + speed * RELAY_FOLLOW_AGE_MS;
+  int32_t bound = kBandUnits + speed * RELAY_FOLLOW_AGE_MS;
+  if (sign(degrees) != -sign(r->window_travel)) bound += (abs32(r->window_travel) >> 16) * kDoubtQ16;
   r->window_reading = reading;
   r->window_stamp = stamp;
   r->window_travel = 0;
   return error > bound;
+}
+
+// PLAY and DRIVE: the reading against the slowest motor, the direction of the drive and a joint at
+// rest; 1: it disagrees (for a while, it is a fault), 2: it went back against the drive (a fault
+// at once), 0: it agrees.
+static uint8_t drive_disagrees(uint8_t j, Reckoning *r, int32_t reading, int32_t error) {
+  int32_t allowance = kBandUnits + abs32(r->v) * RELAY_FOLLOW_AGE_MS;   // an old reading: the joint was behind
+  bool behind = (r->v > 0 && error < -allowance) || (r->v < 0 && error > allowance);
+  int32_t back = (reading - r->back) * r->back_dir;   // whole degrees; < 0: back past where the drive turned it
+  if (r->back_dir != 0 && back < -kBandDeg) return 2;
+  bool held = r->resting && servo_bus_pwm(j) == 0;   // (a perturbed motor may creep at PWM 6 or 7)
+  if (held && (error > kBandUnits || error < -kBandUnits)) return 1;
+  return behind ? 1 : 0;
+}
+
+// PLAY and DRIVE: the fastest motor has stopped with the PWM in the dead band: every honest joint
+// has stopped too, and both reckonings start again from where it stands (at PWM 0 it stays there).
+static void rest(uint8_t j, Reckoning *r, int32_t reading) {
+  bool resting = r->fast_v == 0 && line_speed(j) == 0;
+  if (resting && !r->resting) {
+    anchor(&r->s, reading, 0);
+    anchor(&r->fast, reading, 0);
+  }
+  r->resting = resting;
+}
+
+// PLAY and DRIVE: the fast reckoning leads the reading (as it was when read) by at most what it
+// covers in RELAY_FOLLOW_LEAD_MS at its speed, and never trails it: a readout that under-reads or
+// drifts hides at most that much of the joint's travel from the limit checks, and the slack an
+// honest slower motor builds up (its gain, its lags, its coast) does not grow without bound.
+static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
+  int32_t degrees = reading - r->fast.deg;
+  if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
+  int32_t behind = degrees * kUnit - r->fast.rest + r->fast_v * late;   // > 0: the reading is above it
+  int32_t lead = r->fast_v >= 0 ? -behind : behind;                       // how far it leads, its way
+  if (lead > abs32(r->fast_v) * RELAY_FOLLOW_LEAD_MS) {
+    anchor(&r->fast, reading, r->fast_v * (late + RELAY_FOLLOW_LEAD_MS));
+  } else if (lead < 0 && r->fast_v != 0) {
+    anchor(&r->fast, reading, r->fast_v * late);
+  }
 }
 
 static void check(uint8_t j) {
@@ -245,6 +333,8 @@ static void check(uint8_t j) {
   uint32_t stamp = servo_bus_angle_stamp(j);
   if (stamp == r->stamp || !servo_bus_angle_known(j)) return;
   int32_t reading = servo_bus_angle(j);
+  bool tracking = active_state == STATE_TRACK;
+  if (!tracking) rest(j, r, reading);
   int32_t late = (int32_t)(carried_ms - stamp);   // ms the dead reckoning is past the reading
   if (late > 1000 || late < -1000) late = late > 0 ? 1000 : -1000;
   // the reading against the dead reckoning when it was read; whole degrees beyond 100 are far
@@ -255,14 +345,23 @@ static void check(uint8_t j) {
   // the speed the joint may have: its model's, or what the PWM in force gives by the eq 17 line
   int32_t by_pwm = line_speed(j);
   int32_t speed = abs32(r->v) > abs32(by_pwm) ? abs32(r->v) : abs32(by_pwm);
-  int32_t bound = kBandUnits + speed * RELAY_FOLLOW_AGE_MS;
-  // In TRACK the dead reckoning is the host's motor model, trusted both ways; in PLAY and DRIVE it
-  // is the slowest motor's, and only a readout behind it (in its direction) disagrees.
-  bool behind = (r->v > 0 && error < -bound) || (r->v < 0 && error > bound);
-  bool ahead = (error > bound || error < -bound) && !behind;
-  r->apart = behind || ahead;   // (a limit the reckonings see coming then is named a following error)
-  if (active_state == STATE_TRACK && window_disagrees(r, reading, stamp, speed)) follows |= 1 << j;
-  if (behind || (ahead && active_state == STATE_TRACK)) {
+  uint8_t apart;
+  if (tracking) {
+    // In TRACK the dead reckoning is the host's motor model since RUN, trusted both ways within the
+    // band, the age allowance and the doubt it has gathered since
+    int32_t bound = kBandUnits + speed * RELAY_FOLLOW_AGE_MS + r->doubt;
+    apart = error > bound || error < -bound;
+    if (window_disagrees(r, reading, stamp, speed)) apart = 2;
+  } else {
+    apart = drive_disagrees(j, r, reading, error);
+    // the slowest motor is what the joint did at least: a reading ahead of it moves it on (a
+    // ratchet: a readout that lags or under-reads cannot pull it back, only leave it ahead)
+    if (!apart && ((r->v > 0 && error > 0) || (r->v < 0 && error < 0))) anchor(&r->s, reading, r->v * late);
+    hold_lead(r, reading, late);
+  }
+  r->apart = apart != 0;   // (a limit the reckonings see coming then is named a following error)
+  if (apart == 2) follows |= 1 << j;
+  if (apart) {
     if (!r->over) {
       r->over = true;
       r->over_since = stamp;
@@ -271,13 +370,6 @@ static void check(uint8_t j) {
     }
   } else {
     r->over = false;
-    // a reading that changed and agrees: both reckonings start from it; in PLAY and DRIVE (no model
-    // of the motor) the fast one from every agreeing reading too while the PWM is below the sure
-    // PWM, where the joint may creep at any pace (see relay_config.h)
-    if (reading != r->reading) anchor(&r->s, reading, r->v * late);
-    int16_t pwm = servo_bus_pwm(j);
-    bool creeping = pwm < RELAY_FOLLOW_SURE_PWM && pwm > -RELAY_FOLLOW_SURE_PWM;
-    if (reading != r->reading || (active_state != STATE_TRACK && creeping)) anchor(&r->fast, reading, r->fast_v * late);
   }
   r->reading = reading;
   r->stamp = stamp;

@@ -5,6 +5,7 @@
 #include "follow.h"
 #include "realtime.h"
 #include "relay_state.h"
+#include "safety.h"
 #include "servo_bus.h"
 
 static int16_t low[RELAY_SERVO_COUNT];
@@ -113,6 +114,7 @@ static const int32_t kStopDeg = (int32_t)RELAY_V_MAX_DPS * RELAY_V_MAX_DPS / (2 
 struct Belief {
   int32_t up, down;            // the highest and the lowest angle it may be at, whole degrees
   int32_t v_up, v_down;        // the fastest it may move up (> 0) and down (< 0), deg/s
+  int8_t drive;                // the way its PWM drives it (+1 up, -1 down, 0: not at all)
   uint32_t age;                // ms since the readout was read
 };
 
@@ -124,10 +126,13 @@ static bool passes(const Belief *b, int32_t lo, int32_t hi) {
   if (reaction > 1000) reaction = 1000;
   for (int8_t d = -1; d <= 1; d += 2) {
     int32_t v = d > 0 ? b->v_up : -b->v_down;
-    if (v <= 0) continue;
-    if (v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;
     int32_t room = d > 0 ? hi - b->up : b->down - lo;   // angles within RELAY_READ_MAX: no overflow
-    if (room < 0) return true;  // past the limit already
+    // past the limit already (on the worse of the readout and the reckonings), and not being
+    // driven back in: whichever way anything says it moves
+    if (room < 0 && b->drive != -d) return true;
+    if (v <= 0) continue;       // nothing carries it toward this limit: it may only stand
+    if (v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;
+    if (room < 0) return true;
     if (room > 500) continue;   // far from the limit: nothing this fast can get there in time
     // room < v t + v^2 / 2b, without a division (all terms times 1000 * 2b; fits 32 bits):
     if (room * (2000L * RELAY_BRAKE_DPS2) <= v * (int32_t)reaction * (2L * RELAY_BRAKE_DPS2) + 1000L * v * v) {
@@ -158,6 +163,7 @@ static void believe(uint32_t now, uint8_t j, int16_t pwm, Belief *b) {
   b->v_up = max3(v_pwm, measured[j], v_up);
   b->v_down = min3(v_pwm, measured[j], v_down);
   b->age = age(now, j);
+  b->drive = v_pwm > 0 ? 1 : (v_pwm < 0 ? -1 : 0);
 }
 
 // Nothing can carry joint j to a limit before its next check: it lies further from both than the
@@ -192,6 +198,7 @@ uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm) {
     s.v_up = x.v_up + y.v_up;
     s.v_down = x.v_down + y.v_down;
     s.age = x.age > y.age ? x.age : y.age;
+    s.drive = x.drive == y.drive ? x.drive : (x.drive == 0 ? y.drive : (y.drive == 0 ? x.drive : 0));
     if (passes(&s, sum_low, sum_high)) return sum_b;
   }
   return kNoJoint;
@@ -201,6 +208,20 @@ uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm) {
 // ---- a plan's segments: every peak inside the limits ----------------------------------------
 
 static const real kTolerance = (real)RELAY_PEAK_TOLERANCE_MDEG / 1000;
+
+static RelayState checking_in;   // the state the check began in
+
+// Between the check's steps (it may take some 16 ms): the bus, the stop byte, and everything the
+// main loop does every millisecond for safety (the readout's checks, the watchdog, the limits), so
+// that none of them waits longer than the reaction time it assumes; true when the check must end
+// (a stop is on its way, or a fault stopped the robot).
+static bool serve() {
+  if (realtime_service()) return true;
+  uint32_t now = millis();
+  follow_poll(now);
+  safety_watch(now);
+  return relay_state() != checking_in;
+}
 
 // True when the polynomial with Bernstein coefficients c[0..5] (over an interval of its segment)
 // provably stays within [lo, hi]: its hull does, or each half's does, depth times over.
@@ -213,7 +234,7 @@ static bool hull_within(const real *c, real lo, real hi, uint8_t depth) {
   if (bottom >= lo - kTolerance && top <= hi + kTolerance) return true;
   // an end itself outside (the polynomial passes there), or no depth left: refused
   if (depth == 0 || c[0] < lo - kTolerance || c[0] > hi + kTolerance || c[5] < lo - kTolerance ||
-      c[5] > hi + kTolerance || realtime_service()) {
+      c[5] > hi + kTolerance || serve()) {
     return false;
   }
   // de Casteljau at 1/2, in place: left collects the first half's coefficients, and what is left
@@ -238,6 +259,7 @@ static void bernstein(const real *b, real *c) {
 
 uint8_t limits_segment_problem(const real (*b)[6]) {
   real c[6];
+  checking_in = relay_state();
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     bernstein(b[j], c);
     if (!hull_within(c, low[j], high[j], RELAY_PEAK_DEPTH)) return j;

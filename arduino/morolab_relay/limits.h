@@ -37,7 +37,9 @@ int16_t limits_pwm_speed(int16_t pwm);
 
 // A plan's segment (b[joint][power], degrees, powers of tau = t / T) whose polynomial leaves the
 // limits or the rule anywhere on the segment (its peaks, not only its ends): the joint (0-based),
-// or kNoJoint. The stop byte is acted on while it computes.
+// or kNoJoint. The stop byte is acted on while it computes, and the per-millisecond checks run
+// (follow_poll, safety_watch); the caller looks at host_stop_pending() and the state after it: a
+// check cut short refuses the segment.
 uint8_t limits_segment_problem(const real (*b)[6]);
 
 #endif  // LIMITS_H

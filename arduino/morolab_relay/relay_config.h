@@ -146,13 +146,16 @@
 #define RELAY_JUMP_AGE_MS 35
 #define RELAY_JUMP_BAND_MDEG 6000
 //
-// The following error: each joint's dead reckoning (its angle carried on from the readings by its
-// motor model's speed alone) and its readings must agree. A reading that changed and agrees
-// re-anchors the dead reckoning; a reading further from it than RELAY_FOLLOW_BAND_MDEG plus the
-// joint's speed (its model's, or the eq 17 line's at its PWM, the faster) times
-// RELAY_FOLLOW_AGE_MS, for RELAY_FOLLOW_MS or longer, latches FAULT FOLLOW <j> (a blocked joint, a
-// readout that sticks or lags far, a servo that re-zeroed by less than the gate sees, a motor
-// model far from the motor: the causes CiA 402 names).
+// The following error: each joint's dead reckoning (its angle carried on from an anchor by its motor
+// model's speed alone) and its readings must agree. The dead reckoning is never moved by a reading
+// that agrees with it (a readout that lies a little at every reading would drag it along, and a
+// drift, a scale or a re-zero below the gate would never build up): in TRACK it runs from RUN, in
+// PLAY and DRIVE from where each sure motion of the slowest motor began (below). A reading further
+// from it than RELAY_FOLLOW_BAND_MDEG plus the joint's speed (its model's, or the eq 17 line's at its
+// PWM, the faster) times RELAY_FOLLOW_AGE_MS plus the doubt gathered since the anchor, for
+// RELAY_FOLLOW_MS or longer, latches FAULT FOLLOW <j> (a blocked joint, a readout that sticks, lags,
+// drifts or under-reads, a servo that re-zeroed by less than the gate sees, a motor wired in
+// reverse, a motor model far from the motor: the causes CiA 402 names).
 //   band 6 deg: the reading and the one the dead reckoning was anchored to are each off by up to
 //     the most honest noise gives (2.74 deg, as above): 5.48 deg, rounded up;
 //   age 45 ms: an honest reading is up to 30 ms old, a read cycle spreads over 5 ms, and a model
@@ -160,22 +163,25 @@
 //     speeds up;
 //   time 30 ms: three readings in TRACK, two in PLAY and DRIVE, so one bad reading is no fault.
 // The limit checks use the worst of the readout, the dead reckoning and (in PLAY and DRIVE) a fast
-// reckoning (below), so a readout that sticks cannot hide a joint running on toward its limit
-// while the following error builds up.
+// reckoning (below), none of which a readout can drag along, so a readout that sticks, drifts or
+// under-reads cannot hide a joint running on toward its limit.
 #define RELAY_FOLLOW_BAND_MDEG 6000
 #define RELAY_FOLLOW_AGE_MS 45
 #define RELAY_FOLLOW_MS 30
 // In TRACK the dead reckoning is the host's motor model (MOT), trusted both ways: a model whose dead
 // band or gains are far from the servo's is a following error, as CiA 402 counts "wrong closed-loop
-// coefficients" (calibrate on the robot: ml.OnBoardLoop(calibrate=True)). As each changed reading
-// re-anchors the dead reckoning, a model too slow for its motor is caught over windows instead:
-// every RELAY_FOLLOW_WINDOW_MS of readings, the readout's travel and the model's must agree within
-// the band, RELAY_FOLLOW_MODEL_PERCENT of the model's travel (a calibrated model is within a few
-// percent, a model of a like servo within a quarter; the coast after a cut within as much) and
-// the speed's age allowance; a window that does not is FAULT FOLLOW at once (200 ms of readings
-// is a disagreement that lasts).
-#define RELAY_FOLLOW_WINDOW_MS 200
-#define RELAY_FOLLOW_MODEL_PERCENT 50
+// coefficients" (calibrate on the robot: ml.OnBoardLoop(calibrate=True)). Its doubt grows, every
+// millisecond, by RELAY_FOLLOW_MODEL_PERCENT of the model's speed and RELAY_FOLLOW_DRIFT_MDPS: a
+// calibrated model, or the nominal one of a Smart Servo of the paper's kind (gains within 2 % sd),
+// is within a few percent of its motor's travel, and the coast after a cut within as much. Over
+// every RELAY_FOLLOW_WINDOW_MS of readings too, the readout's travel and the model's must agree
+// within the band, the speed's age allowance and (both going the same way) that percentage of
+// the model's travel; a window that does not (a readout going one way while the model goes the
+// other, or too fast or too slow late in a long move, where the doubt has grown) is FAULT FOLLOW
+// at once.
+#define RELAY_FOLLOW_MODEL_PERCENT 15
+#define RELAY_FOLLOW_DRIFT_MDPS 500
+#define RELAY_FOLLOW_WINDOW_MS 100
 // In PLAY and DRIVE the host's PWMs drive motors the relay has no model of: their dead reckoning
 // is the slowest motor the relay allows, and only a readout that falls behind it is a following
 // error there (a readout ahead of it is any faster motor, and only the gate bounds it). That
@@ -183,20 +189,39 @@
 // perturbed one from 10); at that PWM or more, held in one direction for RELAY_FOLLOW_SURE_MS (the
 // Smart Servo's lags, 8 + 25 ms, three times over, a quarter slower), it turns at least at
 // RELAY_FOLLOW_SURE_PERCENT of the eq 17 line's speed (a motor a quarter slower than the line,
-// with room to spare); a higher PWM counts once it has held that long, a lower one at once.
+// with room to spare); a higher PWM counts once it has held that long, a lower one at once. Its
+// anchor is the reading when such a sure motion begins, and a reading ahead of it moves it on (it is
+// the least the joint travelled: a readout that lags or under-reads cannot pull it back). Direction counts at any PWM outside the
+// dead band, below RELAY_FOLLOW_SURE_PWM too: once the fastest motor turns the way the PWM drives
+// (so even the slowest-braking joint has), a reading more than the band back past where the joint
+// was then is FAULT FOLLOW at once (a motor wired in reverse, a hand pushing against it); and a
+// joint at rest (the PWM at 0 and the fastest motor stopped) that moves by more than the band is a
+// following error.
+// Below that PWM, from RELAY_FOLLOW_CREEP_PWM on (the most a perturbed dead band reaches), it creeps
+// at least at RELAY_FOLLOW_CREEP_DPS (the slowest honest servo turns at some 14 deg/s there: its
+// Table 1 speed with gains a quarter low both ways; half that), so a readout that stands while a
+// joint creeps at PWM 10 or 11 is a following error too.
+#define RELAY_FOLLOW_CREEP_PWM 10
+#define RELAY_FOLLOW_CREEP_DPS 7
 #define RELAY_FOLLOW_SURE_PWM 12
 #define RELAY_FOLLOW_SURE_PERCENT 50
 #define RELAY_FOLLOW_SURE_MS 150
 // The fast reckoning of PLAY and DRIVE is the fastest motor the limit checks allow: at the eq 17
 // line's speed (+5 %) while driven, and shedding speed no faster than the slowest Smart Servo
-// once its PWM drops; it starts again from every reading that changed (and, while the PWM is
-// below RELAY_FOLLOW_SURE_PWM, from every reading: a host creeping a joint by alternating a
-// dead-band PWM and the floor would otherwise see it run ahead, as the fastest motor's model
-// overrates such a pattern; a readout that sticks while a joint creeps is then the readout's own
-// limit check's, and the host's, to see): coasting (a dead-band PWM) at RELAY_FOLLOW_COAST_DPS2 (400 deg/s^2, the
+// once its PWM drops. It is not re-anchored to each reading: it may lead the readout (as it was
+// when read) by up to RELAY_FOLLOW_LEAD_MS of its speed, and is pulled back only beyond that (and up
+// to a reading ahead of it). 60 ms is an honest readout's age (35 ms) and the Smart Servo's lags
+// (8 + 25 ms) that the fastest motor does not have, so an honest readout hardly ever moves it, while
+// a readout that under-reads or drifts hides at most 60 ms of the joint's speed from the limit
+// checks (20 deg at the top speed, 3 deg at PWM 11), below PWM 12 too. Without a model of the motor
+// (PLAY and DRIVE have none) a readout that shows a fixed fraction of the travel no smaller than
+// the slowest honest motor's (some 55 % of the line) cannot be told from that motor, and is bounded
+// only so; in TRACK the host's model tells them apart. Its decelerations:
+// coasting (a dead-band PWM) at RELAY_FOLLOW_COAST_DPS2 (400 deg/s^2, the
 // simulator's assumption, less a quarter, and some), braking (PWM 0) at RELAY_FOLLOW_BRAKE_DPS2
 // (1500, less a quarter), reversing at RELAY_FOLLOW_REVERSE_DPS2 (the 3000 deg/s^2 acceleration
 // limit, less a quarter). (In TRACK the tracker's model coasts as the host's MOT says.)
+#define RELAY_FOLLOW_LEAD_MS 60
 #define RELAY_FOLLOW_COAST_DPS2 250
 #define RELAY_FOLLOW_BRAKE_DPS2 1000
 #define RELAY_FOLLOW_REVERSE_DPS2 2000
@@ -229,6 +254,10 @@
 #define RELAY_TRACK_SEGMENTS 40
 // Longest segment, ms, and the largest coefficient, millidegrees (CO).
 #define RELAY_TRACK_SEGMENT_MS_MAX 30000
+// RUN, and the plan's first SEG, refuse a joint whose readout lies outside its limits or further
+// than this from where the plan starts it, degrees (the host plans from the rounded readout and
+// refuses more than 3 deg itself): the segments' peaks are checked, not a lurch to the start.
+#define RELAY_RUN_START_DEG 5
 #define RELAY_TRACK_COEFFICIENT_MAX 9999999L
 
 // The controller's constants. The Python mirror (morolab/control/onboard.py) has the same values
@@ -356,13 +385,17 @@
 #if RELAY_ANGLE_MAX > 2000 || RELAY_READ_MAX > 2140 || RELAY_READ_MAX < RELAY_ANGLE_MAX
 #error "angles must fit 1e-6 degree units in 32 bits: RELAY_ANGLE_MAX <= RELAY_READ_MAX <= 2140"
 #endif
+#if RELAY_FOLLOW_MODEL_PERCENT < 1 || RELAY_FOLLOW_MODEL_PERCENT > 100 || RELAY_FOLLOW_WINDOW_MS < 50 || RELAY_RUN_START_DEG < 1
+#error "the model's doubt is 1..100 % of its speed, its windows at least 50 ms, and a plan may start a degree off"
+#endif
 #if RELAY_FOLLOW_BAND_MDEG < 1000 || RELAY_FOLLOW_MS < 10 || RELAY_FOLLOW_AGE_MS < 30
 #error "the following error must allow at least an honest reading's error: band >= 1 deg, age >= 30 ms, time >= 10 ms"
 #endif
 #if RELAY_JUMP_DPS < RELAY_V_MAX_DPS || RELAY_JUMP_AGE_MS < 30 || RELAY_JUMP_BAND_MDEG < RELAY_FOLLOW_BAND_MDEG
 #error "the plausibility gate must allow every motion a servo can make and the noise of two readings"
 #endif
-#if RELAY_FOLLOW_SURE_PWM < RELAY_DEAD_BAND_PWM || RELAY_FOLLOW_SURE_PERCENT > 100 || \
+#if RELAY_FOLLOW_SURE_PWM < RELAY_DEAD_BAND_PWM || RELAY_FOLLOW_CREEP_PWM < RELAY_DEAD_BAND_PWM || \
+    RELAY_FOLLOW_CREEP_PWM > RELAY_FOLLOW_SURE_PWM || RELAY_FOLLOW_SURE_PERCENT > 100 || \
     RELAY_FOLLOW_SURE_PERCENT < 10 || RELAY_FOLLOW_SURE_MS < 100
 #error "the slowest motor of PLAY and DRIVE must be at most as fast as any honest one"
 #endif

@@ -89,6 +89,11 @@ static void report() {
 }
 
 void safety_poll(uint32_t now) {
+  safety_watch(now);
+  report();
+}
+
+void safety_watch(uint32_t now) {
   // Quiet ends when the boot stop is out or the host speaks.
   if (quiet && (host_last_heard_ms() != boot_heard || !servo_bus_writes_pending())) quiet = false;
   uint8_t jumps = follow_take_jumps(), follows = follow_take_follows();
@@ -119,5 +124,4 @@ void safety_poll(uint32_t now) {
       if (j != kNoJoint) safety_fault(follow_disagrees(j) ? FAULT_FOLLOW : FAULT_LIMIT, j);
     }
   }
-  report();
 }

@@ -24,7 +24,8 @@
 static const uint8_t kNoServo = 0xFF;
 
 void safety_begin();
-void safety_poll(uint32_t now);
+void safety_poll(uint32_t now);    // safety_watch, then the reports that wait
+void safety_watch(uint32_t now);   // the checks alone (inside a long computation: no reply's room taken)
 
 void safety_fault(Code code, uint8_t servo);   // servo 0-based, or kNoServo
 void safety_fault_value(Code code, uint8_t servo, int32_t value);   // a fault with a number (LATE)
