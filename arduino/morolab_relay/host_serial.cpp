@@ -20,6 +20,12 @@ static volatile uint8_t rx_head;   // written by the interrupt
 static uint8_t rx_tail;
 static volatile uint8_t stop_count;   // '!' bytes since HELLO (mod 256)
 static volatile bool stop_flag;
+// '!' also goes into the receive ring, as a mark where the line in progress ends: the part of a
+// frame received before a stop is dropped, so that no frame is cut in two by a stop and its tail
+// (which then fails its CRC) is all that is left of it. A full ring cannot take the mark: the
+// flag drops the line in progress and what the ring holds.
+static const uint8_t kStopMark = '!';
+static volatile bool stop_unmarked;
 static volatile bool status_flag;
 static volatile uint32_t last_heard;
 
@@ -43,6 +49,13 @@ ISR(USART0_RX_vect) {
   if (c == '!') {
     stop_flag = true;
     stop_count++;
+    uint8_t next = (rx_head + 1) & kRxMask;
+    if (next != rx_tail) {
+      rx_ring[rx_head] = kStopMark;
+      rx_head = next;
+    } else {
+      stop_unmarked = true;
+    }
   } else if (c == '?') {
     status_flag = true;
   } else {
@@ -74,7 +87,7 @@ void host_serial_begin() {
   UCSR0B = (1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0);
   rx_head = rx_tail = 0;
   tx_head = tx_tail = 0;
-  stop_flag = status_flag = false;
+  stop_flag = status_flag = stop_unmarked = false;
   line_length = 0;
   line_overflow = false;
   line_held = false;
@@ -97,11 +110,24 @@ uint8_t host_stop_count() { return stop_count; }   // one byte: read atomically
 void host_reset_stop_count() { stop_count = 0; }
 bool host_take_status() { return take_flag(&status_flag); }
 
+static void drop_line() {
+  line_length = 0;
+  line_overflow = false;
+}
+
 bool host_serial_poll() {
   if (line_held) return true;
+  if (take_flag(&stop_unmarked)) {   // the ring was full at a stop: nothing in it is kept
+    rx_tail = rx_head;
+    drop_line();
+  }
   while (rx_tail != rx_head) {
     uint8_t c = rx_ring[rx_tail];
     rx_tail = (rx_tail + 1) & kRxMask;
+    if (c == kStopMark) {
+      drop_line();
+      continue;
+    }
     if (c == '\r') continue;
     if (c == '\n') {
       line[line_length] = '\0';
@@ -122,8 +148,7 @@ uint8_t host_line_length() { return line_length; }
 bool host_line_too_long() { return line_overflow; }
 
 void host_line_release() {
-  line_length = 0;
-  line_overflow = false;
+  drop_line();
   line_held = false;
 }
 

@@ -3,7 +3,8 @@
 // Receiving: the receive interrupt takes every byte as it arrives. The real-time bytes '!' and
 // '?' never enter the receive ring: '!' raises the stop flag and '?' the status flag (any
 // number of '?' before the next report are one request), so neither can be lost or delayed
-// behind frames. Every other byte goes into a ring of RELAY_RX_BUFFER bytes; lines are gathered
+// behind frames; '!' also drops the part of a line received before it (its tail, alone, then
+// fails its CRC: no frame cut by a stop is ever taken). Every other byte goes into a ring of RELAY_RX_BUFFER bytes; lines are gathered
 // from it by host_serial_poll() until '\n' ('\r' is dropped). A finished line is held, and no
 // further bytes are consumed, until the protocol releases it.
 //

@@ -327,8 +327,27 @@ static void command_goal() {
   reply_ok(COMMAND_GOAL);
 }
 
-// SEG: the staged segment, every peak inside the limits (limits_segment_problem acts on a stop while
-// it computes).
+static int32_t plan_start[RELAY_SERVO_COUNT];   // the plan's first segment's start, whole degrees
+
+// Where the joints stand, for a plan that starts at start (degrees; the first segment's b[j][0]):
+// kNoJoint, or the first joint whose readout lies outside its limits, or further than
+// RELAY_RUN_START_DEG from where the plan starts it (the plan's peaks were checked, not the lurch
+// from where the joint stands to its start).
+static uint8_t standing_problem(const int32_t *start) {
+  int32_t here[RELAY_SERVO_COUNT];
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) here[j] = servo_bus_angle(j);
+  uint8_t bad = limits_target_problem(here, 1);
+  if (bad != kNoJoint) return bad;
+  for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
+    int32_t off = here[j] - start[j];   // both within some 10000 degrees: no overflow
+    if (off > RELAY_RUN_START_DEG || off < -RELAY_RUN_START_DEG) return j;
+  }
+  return kNoJoint;
+}
+
+// SEG: the staged segment, every peak inside the limits (limits_segment_problem acts on a stop
+// while it computes, and a check cut short by a stop or a fault refuses the segment); the plan's
+// first segment also where the joints stand.
 static void command_segment() {
   int32_t v[3];   // seq, ms, last
   if (word_count != 4 || !parse_words(1, 3, v)) return reply_error(ERR_PARSE);
@@ -336,9 +355,20 @@ static void command_segment() {
     return reply_error(ERR_RANGE);
   }
   if (!limits_ready() || !tracker_staged() || (v[2] && !tracker_goal_set())) return reply_error(ERR_CONFIG);
-  uint8_t bad = limits_segment_problem(tracker_staged_coefficients());
+  RelayState before = relay_state();
+  const real (*b)[6] = tracker_staged_coefficients();
+  uint8_t bad = limits_segment_problem(b);
+  if (host_stop_pending() || relay_state() != before) return reply_busy();
   if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
   if (!tracker_accepts_segments()) return reply_busy();
+  bool first = tracker_segments() == 0;
+  if (first) {
+    int32_t start[RELAY_SERVO_COUNT];
+    for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) start[j] = (int32_t)lround(b[j][0]);
+    bad = standing_problem(start);
+    if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
+    for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) plan_start[j] = start[j];
+  }
   if ((uint16_t)v[0] != expected_seg) return (void)host_send_code_number(ERR_SEQ, expected_seg);
   if (!tracker_commit((uint16_t)v[1], v[2] != 0)) return reply_error(ERR_FULL);
   expected_seg++;
@@ -356,6 +386,8 @@ static void command_run() {
     return reply_error(ERR_CONFIG);
   }
   if (relay_state() != STATE_IDLE) return reply_busy();
+  uint8_t bad = standing_problem(plan_start);   // (the joints may have moved since the first SEG)
+  if (bad != kNoJoint) return (void)host_send_code_number(ERR_LIMIT, bad + 1);
   uint32_t mono[RELAY_SERVO_COUNT];
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) mono[j] = v[j] < 0 ? kTrackIdle : (uint32_t)v[j];
   reply_ok(COMMAND_RUN);

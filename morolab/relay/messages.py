@@ -42,8 +42,12 @@ def _refusal(reply: proto.Reply, what: str, limits) -> str | None:
     """The sentence for an ERR reply the client explains itself, or None."""
     code, j = reply.code, reply.joint
     if code is Code.ERR_LIMIT:
+        if what == "RUN":
+            return (f"the relay refused RUN: joint {j} stands outside {_limits_of(limits, j)} or more than 5° from "
+                    "where the plan starts it (checked on the relay): move it to the plan's start first.")
         where = "a segment of the plan leaves" if what == "SEG" else "target is outside"
-        return (f"the relay refused {what}: joint {j}'s {where} {_limits_of(limits, j)} "
+        also = " (or the joint stands outside them, or away from the plan's start)" if what == "SEG" else ""
+        return (f"the relay refused {what}: joint {j}'s {where} {_limits_of(limits, j)}{also} "
                 "(checked on the relay): choose a target inside them.")
     if code is Code.ERR_BUSY:
         state = reply.words[1] if len(reply.words) > 1 else "?"

@@ -123,7 +123,8 @@ _MEANINGS = {
     Code.ERR_PARSE: "the frame did not parse (unknown command, wrong word count, or a byte outside printable ASCII)",
     Code.ERR_RANGE: "a value was out of range",
     Code.ERR_CONFIG: "the relay has no joint limits since its last HELLO (the handshake sends them)",
-    Code.ERR_LIMIT: "a target, or a plan's segment, lies outside a joint's limits",
+    Code.ERR_LIMIT: ("a target, or a plan's segment, lies outside a joint's limits, or the joint stands outside "
+                     "them or more than 5° from where the plan starts it"),
     Code.ERR_BUSY: "the command is not allowed in the relay's state",
     Code.ERR_SEQ: "a setpoint's or segment's sequence number was not the one expected",
     Code.ERR_FULL: "the buffer (setpoints, or a plan's segments) was full",
