@@ -15,13 +15,18 @@ from morolab.control import onboard as ob
 from morolab.control.onboard_loop import OnBoardLoop
 from morolab.relay import protocol as proto
 
-from test_firmware_faults import SCARA, drive, kinds, outcome, past_limit
+from test_firmware_faults import SCARA, drive, outcome, past_limit
 
 #: A program whose MOT frames carry the nominal motor model for every joint.
 MODELS = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [10, 10, 10]), (ob.MotorModel.nominal(),) * 3)
 #: Every servo at PWM 0 within this of the fault's report (s): the stop reaches three servos in a
 #: few ms; issue 19 asks a fault of a readout within 100 ms.
 STOP_S = 0.1
+
+
+def kinds(replies):
+    """The replies as text, without the reports that stream meanwhile (E, T, S)."""
+    return [str(r) for r in replies if r.kind not in ("E", "T", "S")]
 
 
 def cubic(q0, q1):
@@ -238,3 +243,47 @@ def test_a_stop_inside_a_frame_drops_the_frame(relay, body, cut):
     assert not relay.bus.moves() and not [p for _, _, p in relay.bus.pwm_frames(with_times=True) if p != 0]
     np.testing.assert_allclose(relay.bus.angles(), (50, 0, 0), atol=0.5)
     assert kinds(relay.command("READ"))[0].startswith("OK READ")   # the link goes on as before
+
+
+# ---- F15: the SEG peak check during TRACK --------------------------------------------------------
+
+#: A segment whose peaks take the deepest check the relay accepts (some 16 ms of the loop): it
+#: starts at 99.985 deg and stays within 100 deg by a hair.
+PEAKY = [99985, 1675, -13759, 39040, -44351, 17035]
+
+
+@pytest.mark.parametrize("delay", [0.002, 0.006, 0.010])
+def test_a_stop_inside_a_refill_segments_peak_check_is_no_limit_error(relay, delay):
+    """A refill SEG during TRACK whose peak check runs some 16 ms, '!' arriving during it: every
+    servo at PWM 0 within 10 ms of the '!', and the SEG is refused as cut short (ERR BUSY), never
+    answered ERR LIMIT for a segment inside the limits (the red team's "misleading" reply). Between
+    the check's steps the relay serves the bus, the stop and its per-millisecond checks."""
+    import time
+
+    assert all(r.kind == "OK" for r in relay.configure(SCARA))
+    for body in MODELS.frames():
+        if body.startswith("MOT"):
+            relay.command(body)
+    for body in ("GOAL 0 0 30000", "CO 1 0 0", "CO 2 0 0", "CO 3 0 0 0 90000 -60000", "SEG 0 3000 0"):
+        assert kinds(relay.command(body))[-1].startswith("OK"), body
+    assert kinds(relay.command("RUN -1 -1 0")) == ["OK RUN"]
+    for j in (1, 2):
+        relay.command(f"CO {j} 0 " + " ".join(map(str, PEAKY[:4])))
+        relay.command(f"CO {j} 4 " + " ".join(map(str, PEAKY[4:])))
+    assert kinds(relay.command("CO 3 0 30000")) == ["OK CO 3"]
+    relay.send(proto.encode("SEG 1 500 0"))
+    time.sleep(delay)
+    relay.send(b"!")
+    got = kinds(relay.replies(0.5, until=lambda r: r.kind == "STOPPED"))
+    got += kinds(relay.replies(0.1))
+    relay.sync()
+    bang = relay.bus.host_bytes(b"!")[-1]
+    zeros = {}
+    for t, dev, p in relay.bus.pwm_frames(with_times=True):
+        if t >= bang and p == 0:
+            zeros.setdefault(dev, t)
+    seg = [g for g in got if g.startswith(("OK SEG", "ERR"))]
+    print(f"\n'!' {1000 * delay:.0f} ms after a deep refill SEG: {seg}, every servo at PWM 0 after "
+          f"{1000 * (max(zeros.values()) - bang):.2f} ms")
+    assert set(zeros) == {1, 2, 3} and max(zeros.values()) - bang <= 0.010
+    assert seg and not seg[0].startswith("ERR LIMIT"), got
