@@ -64,8 +64,10 @@ def test_a_plan_and_models_at_the_extremes_track_without_a_wrong_number(relay):
     for body in frames:
         assert first(relay, body).startswith("OK"), body
     assert first(relay, "RUN 0 0 -1") == "OK RUN"
+    t_run = relay.bus.now()
     replies = []
-    for _ in range(300):
+    # until the end, or well past the time-out the relay keeps (3 x the plan + 4 s), by the simulated clock
+    while relay.bus.now() - t_run < 3 * 0.501 + 4.0 + 1.0:
         relay.send(b"?")
         replies += relay.replies(0.02)
         if any(r.kind in ("DONE", "FAULT") for r in replies):

@@ -278,12 +278,11 @@ def test_a_stop_inside_a_refill_segments_peak_check_is_no_limit_error(relay, del
     got += kinds(relay.replies(0.1))
     relay.sync()
     bang = relay.bus.host_bytes(b"!")[-1]
-    zeros = {}
-    for t, dev, p in relay.bus.pwm_frames(with_times=True):
-        if t >= bang and p == 0:
-            zeros.setdefault(dev, t)
+    frames = relay.bus.pwm_frames(with_times=True)
+    stopped = max(min((t for t, d, p in frames if d == dev and p == 0 and t >= bang), default=np.inf)
+                  for dev in (1, 2, 3))
     seg = [g for g in got if g.startswith(("OK SEG", "ERR"))]
     print(f"\n'!' {1000 * delay:.0f} ms after a deep refill SEG: {seg}, every servo at PWM 0 after "
-          f"{1000 * (max(zeros.values()) - bang):.2f} ms")
-    assert set(zeros) == {1, 2, 3} and max(zeros.values()) - bang <= 0.010
+          f"{1000 * (stopped - bang):.2f} ms")
+    assert stopped - bang <= 0.010
     assert seg and not seg[0].startswith("ERR LIMIT"), got

@@ -220,16 +220,18 @@ def test_the_segments_are_bounded_and_a_stop_clears_them(mega):
 
 
 def test_a_pwm_sent_before_a_stop_is_refused_after_it(mega):
-    """PWM carries the number of stops the host has sent: one that was still in the relay's
-    receive buffer when a stop came cannot start the robot again."""
+    """A PWM frame the relay had not taken when a stop came cannot start the robot again: one that
+    the stop cut (it arrives before the frame's end) loses the part before it, and what is left
+    fails its CRC; a whole one taken after the stop carries the wrong number of stops (ERR SEQ)."""
     assert _kinds(mega.command("PWM 0 20 0 0")) == ["OK PWM"]
     mega.send(proto.encode("PWM 0 30 0 0")[:-1] + b"!\n")  # the stop arrives before the frame is complete
     replies = []
     for _ in range(20):  # the stop and the refusal, in either order
         replies += _kinds(mega.replies(0.05))
-        if "STOPPED" in replies and "ERR SEQ 1" in replies:
+        if "STOPPED" in replies and "ERR CRC" in replies:
             break
-    assert "STOPPED" in replies and "ERR SEQ 1" in replies and "OK PWM" not in replies
+    assert "STOPPED" in replies and "ERR CRC" in replies and "OK PWM" not in replies
+    assert _kinds(mega.command("PWM 0 30 0 0")) == ["ERR SEQ 1"]   # sent as if before the stop
     mega.replies(0.1)
     mega.sync()
     assert [p for _, p in mega.bus.pwm_frames()[-3:]] == [0, 0, 0]

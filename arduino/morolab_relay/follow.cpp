@@ -387,6 +387,13 @@ void follow_poll(uint32_t now) {
 bool follow_bounds(uint8_t j, int32_t *low, int32_t *high) {
   if (!active) return false;
   int32_t s = joints[j].s.deg, f = joints[j].fast.deg;
+  if (active_state == STATE_TRACK) {
+    // the model since RUN, less what an honest model may be off by at the limits: the limit checks
+    // take the worse of the readout and this, so a readout that lies hides at most that much
+    *low = s + RELAY_FOLLOW_LIMIT_SLACK_DEG;
+    *high = s - RELAY_FOLLOW_LIMIT_SLACK_DEG;
+    return true;
+  }
   *low = s < f ? s : f;
   *high = s > f ? s : f;
   return true;

@@ -27,7 +27,8 @@ void follow_poll(uint32_t now);
 // the dead reckoning from the millisecond TRACK began.
 void follow_carry(uint32_t ms, const int32_t *speeds);
 
-// Where the reckonings of joint j put it: the lowest and highest angle (whole degrees) and the
+// Where the reckonings of joint j put it: the lowest and highest angle (whole degrees; in TRACK the
+// model since RUN, RELAY_FOLLOW_LIMIT_SLACK_DEG toward the readout: low above high then) and the
 // slowest and fastest speed (deg/s, signed) of the dead reckoning and the fast reckoning (in PLAY
 // and DRIVE the fastest motor the limit checks allow; in TRACK the dead reckoning itself), for the
 // limit checks; false while the relay does not set the PWMs (no dead reckoning then).

@@ -36,6 +36,7 @@ static volatile uint8_t tx_tail;   // written by the interrupt
 static char line[kLineMax + 1];
 static uint8_t line_length;
 static bool line_overflow;
+static bool line_cut;   // a stop dropped the line's first part: what is left is still one frame's reply
 static bool line_held;
 
 static char out[kHostFrameMax];
@@ -113,19 +114,27 @@ bool host_take_status() { return take_flag(&status_flag); }
 static void drop_line() {
   line_length = 0;
   line_overflow = false;
+  line_cut = false;
+}
+
+// A stop's mark: the part of the line before it goes; a line it cut stays one (refused) frame.
+static void cut_line() {
+  bool cut = line_length > 0 || line_overflow;
+  drop_line();
+  line_cut = cut;
 }
 
 bool host_serial_poll() {
   if (line_held) return true;
   if (take_flag(&stop_unmarked)) {   // the ring was full at a stop: nothing in it is kept
     rx_tail = rx_head;
-    drop_line();
+    cut_line();
   }
   while (rx_tail != rx_head) {
     uint8_t c = rx_ring[rx_tail];
     rx_tail = (rx_tail + 1) & kRxMask;
     if (c == kStopMark) {
-      drop_line();
+      if (line_length > 0 || line_overflow) cut_line();   // (between lines it cuts nothing)
       continue;
     }
     if (c == '\r') continue;
@@ -146,6 +155,7 @@ bool host_serial_poll() {
 char *host_line() { return line; }
 uint8_t host_line_length() { return line_length; }
 bool host_line_too_long() { return line_overflow; }
+bool host_line_cut() { return line_cut; }
 
 void host_line_release() {
   drop_line();

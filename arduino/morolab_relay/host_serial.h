@@ -42,6 +42,7 @@ bool host_serial_poll();
 char *host_line();
 uint8_t host_line_length();
 bool host_line_too_long();
+bool host_line_cut();   // a stop dropped the line's first part (the rest, even none, is refused)
 void host_line_release();
 
 // millis() when the last byte of any kind came from the host.

@@ -405,7 +405,10 @@ static bool handle_line() {
     reply_error(ERR_LONG);
     return false;
   }
-  if (length == 0) return false;   // an empty line is not a frame
+  if (length == 0) {   // an empty line is not a frame, unless a stop cut a frame's every byte but its end
+    if (host_line_cut()) reply_error(ERR_CRC);
+    return false;
+  }
   int8_t high = length >= 3 ? hex_value(line[length - 2]) : -1;
   int8_t low = length >= 3 ? hex_value(line[length - 1]) : -1;
   if (length < 3 || line[length - 3] != '*' || high < 0 || low < 0) {

@@ -179,6 +179,12 @@
 // the model's travel; a window that does not (a readout going one way while the model goes the
 // other, or too fast or too slow late in a long move, where the doubt has grown) is FAULT FOLLOW
 // at once.
+// The limit checks take, in TRACK, the worse of the readout and the dead reckoning since RUN moved
+// RELAY_FOLLOW_LIMIT_SLACK_DEG toward the readout: a model honestly that far off (the nominal model
+// of a servo of the paper's kind over a move, a calibrated one) does not stop a joint whose goal
+// lies near its limit, and a readout that drifts, under-reads or re-zeroed below the gate hides at
+// most that much of the joint's travel from them (the 3 deg a joint may pass its limit by).
+#define RELAY_FOLLOW_LIMIT_SLACK_DEG 3
 #define RELAY_FOLLOW_MODEL_PERCENT 15
 #define RELAY_FOLLOW_DRIFT_MDPS 500
 #define RELAY_FOLLOW_WINDOW_MS 100
