@@ -146,8 +146,7 @@ def test_a_reversed_motor_in_drive_is_a_following_error_before_its_limit(relay, 
     fastest motor turns the way the PWM drives, a reading more than the band back is FAULT FOLLOW
     at once. Red team: PWM 150 took joint 1 to -129 deg (FAULT LIMIT at 184 ms)."""
     relay.reset(start=(-60, 0, 0), robot="rrr-scara")
-    relay.reverse(1, 0.0)
-    err, t_start = drive(relay, [pwm, 0, 0], lambda t: None, seconds=3.0)
+    err, t_start = drive(relay, [pwm, 0, 0], lambda t: relay.reverse(1, t), seconds=3.0)
     assert err is not None
     end, t_end, over, _, low = safe(relay, t_start, 1)
     assert end == "FAULT FOLLOW 1", end
