@@ -5,12 +5,16 @@
 //   than any servo can turn in the time between them (plus two readings' honest noise) is not
 //   taken, and latches FAULT JUMP <j>; only HELLO clears it.
 //   The dead reckoning, while the relay sets the PWMs (PLAY, DRIVE, TRACK): each joint's angle
-//   carried on every millisecond by its motor model's speed (TRACK: the tracker's model of the
-//   host's MOT; PLAY and DRIVE: the slowest motor the relay allows), re-anchored by each reading
-//   that changed and agrees with it.
-//   The following error: a reading that disagrees with the dead reckoning by more than the band
-//   plus the speed times the age allowance, for RELAY_FOLLOW_MS or longer, latches FAULT FOLLOW <j>.
-// The limit checks (limits.h) use the worst of the readout, the dead reckoning and the fast reckoning.
+//   carried on every millisecond by its motor model's speed from an anchor, never pulled back by
+//   a reading (TRACK: the tracker's model of the host's MOT, from RUN; PLAY and DRIVE: the slowest
+//   motor the relay allows, from where its sure motion began, moved on by a reading ahead of it).
+//   The following error: a reading that disagrees with the dead reckoning by more than the band,
+//   the speed times the age allowance and (TRACK) the doubt gathered since RUN, for RELAY_FOLLOW_MS
+//   or longer, latches FAULT FOLLOW <j>; so at once does a readout going against the model or the
+//   drive (TRACK: over windows of readings; PLAY and DRIVE: back past where the drive turned it).
+// The limit checks (limits.h) use the worst of the readout, the dead reckoning (TRACK: 3 deg toward
+// the readout) and the fast reckoning (PLAY and DRIVE: leading the readout by at most 60 ms of its
+// speed).
 
 #ifndef FOLLOW_H
 #define FOLLOW_H
