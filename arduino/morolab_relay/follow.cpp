@@ -42,6 +42,8 @@ struct Reckoning {
   int16_t sure_pwm, pending_pwm;
   int32_t sure_v;
   uint32_t pending_since;
+  int16_t pwm_seen;       // the PWM last sent on the bus,
+  uint32_t pwm_since;     // and when it was first sent
   // PLAY and DRIVE, for the limit checks, the fast reckoning: carried on at the fastest speed the
   // joint may have (see fast_speed), leading the readings by at most RELAY_FOLLOW_LEAD_MS of its
   // speed (hold_lead), so that a readout that sticks, under-reads or drifts cannot hide a joint
@@ -131,6 +133,10 @@ static void take_sure(Reckoning *r, int16_t pwm) {
 // one once it has held; another direction (or a PWM too low to be sure of) ends the sure motion.
 static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
   Reckoning *r = &joints[servo];
+  if (pwm != r->pwm_seen) {
+    r->pwm_seen = pwm;
+    r->pwm_since = at;
+  }
   bool sure = sure_speed(pwm) != 0;
   if (!sure || !same_way(pwm, r->sure_pwm)) {
     take_sure(r, 0);
@@ -313,16 +319,18 @@ static void rest(uint8_t j, Reckoning *r, int32_t reading) {
 }
 
 // PLAY and DRIVE: the fast reckoning leads the reading (as it was when read) by at most what it
-// covers in RELAY_FOLLOW_LEAD_MS at its speed, and never trails it: a readout that under-reads or
-// drifts hides at most that much of the joint's travel from the limit checks, and the slack an
-// honest slower motor builds up (its gain, its lags, its coast) does not grow without bound.
+// covers in RELAY_FOLLOW_LEAD_MS at its speed once the PWM in force has held RELAY_FOLLOW_SURE_MS
+// (before, the fastest motor's instant answer to a new PWM says nothing of the readout), and never
+// trails it: a readout that under-reads or drifts hides at most that much of the joint's travel
+// from the limit checks, and the slack an honest slower motor builds up does not grow unbounded.
 static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
+  int32_t lead_ms = (uint32_t)(carried_ms - r->pwm_since) >= RELAY_FOLLOW_SURE_MS ? RELAY_FOLLOW_LEAD_MS : 0;
   int32_t degrees = reading - r->fast.deg;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t behind = degrees * kUnit - r->fast.rest + r->fast_v * late;   // > 0: the reading is above it
   int32_t lead = r->fast_v >= 0 ? -behind : behind;                       // how far it leads, its way
-  if (lead > abs32(r->fast_v) * RELAY_FOLLOW_LEAD_MS) {
-    anchor(&r->fast, reading, r->fast_v * (late + RELAY_FOLLOW_LEAD_MS));
+  if (lead > abs32(r->fast_v) * lead_ms) {
+    anchor(&r->fast, reading, r->fast_v * (late + lead_ms));
   } else if (lead < 0 && r->fast_v != 0) {
     anchor(&r->fast, reading, r->fast_v * late);
   }

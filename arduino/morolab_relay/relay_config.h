@@ -214,9 +214,11 @@
 #define RELAY_FOLLOW_SURE_MS 150
 // The fast reckoning of PLAY and DRIVE is the fastest motor the limit checks allow: at the eq 17
 // line's speed (+5 %) while driven, and shedding speed no faster than the slowest Smart Servo
-// once its PWM drops. It is not re-anchored to each reading: it may lead the readout (as it was
-// when read) by up to RELAY_FOLLOW_LEAD_MS of its speed, and is pulled back only beyond that (and up
-// to a reading ahead of it). 60 ms is an honest readout's age (35 ms) and the Smart Servo's lags
+// once its PWM drops. It is not re-anchored to each reading: once the PWM in force has held
+// RELAY_FOLLOW_SURE_MS (before, its instant answer to a new PWM says nothing of the readout; a
+// host's closed loop that changes the PWM every tick keeps it at the reading) it may lead the
+// readout (as it was when read) by up to RELAY_FOLLOW_LEAD_MS of its speed, and is pulled back only
+// beyond that (and up to a reading ahead of it). 60 ms is an honest readout's age (35 ms) and the Smart Servo's lags
 // (8 + 25 ms) that the fastest motor does not have, so an honest readout hardly ever moves it, while
 // a readout that under-reads or drifts hides at most 60 ms of the joint's speed from the limit
 // checks (20 deg at the top speed, 3 deg at PWM 11), below PWM 12 too. Without a model of the motor
