@@ -101,8 +101,8 @@ def test_a_readout_that_drifts_or_under_reads_in_track_is_stopped_at_the_limit(r
 def test_a_readout_that_under_reads_in_drive_is_stopped_at_the_limit(relay, pwm, kind, value):
     """PWM held toward joint 1's +100 deg limit from 0, the readout wrong from the start: the fast
     reckoning (the fastest motor the relay allows) leads the readout by up to 60 ms of its speed
-    and is not pulled back further, so the limit check sees the joint coming though the readout
-    lags; below PWM 12 (PWM 8-11 turns the servo at up to some 45 deg/s), a readout that stands
+    once the PWM has held 150 ms, and is not pulled back further, so the limit check sees the joint
+    coming though the readout lags; below PWM 12 (PWM 8-11 turns the servo at up to some 45 deg/s), a readout that stands
     while the PWM drives, or goes back against it, is a following error. Red team: PWM 100 and
     0.65x took joint 1 to 107 deg."""
     err, t_start = drive(relay, [pwm, 0, 0], lambda t: getattr(relay, kind)(1, t, value), seconds=8.0)
