@@ -32,9 +32,30 @@ def program(start, goal, models=NOMINAL):
     return LOOP.program(ml.ptp(start, goal), models)
 
 
+def again_if_host_stalled(mega, attempt: int, since: float, start=(0, 0, 0)) -> bool:
+    """After a run from ``since``: True (the Mega started afresh at ``start``, said) when the host
+    stalled past the relay's watchdog and this was not the third attempt; the run is then repeated."""
+    if attempt >= 2 or not mega.host_fell_silent(since):
+        return False
+    print("\nthe host stalled past the relay's watchdog on this busy machine (FAULT TIMEOUT): run again")
+    mega.reset(start=start)
+    return True
+
+
 def run_program(mega, prog, inject=None, *, limits=SCARA, seconds=None):
     """Upload ``prog`` (raw frames), RUN it, call ``inject(t_run)`` with RUN's simulated time, and
-    keep the watchdog fed until DONE or a FAULT; (the relay's frames since RUN, t_run)."""
+    keep the watchdog fed until DONE or a FAULT; (the relay's frames since RUN, t_run). A run the
+    relay stopped because this busy machine stalled the host past the watchdog is run again (at
+    most twice, and said): the fault tests are about the relay, not the host's pace."""
+    start = np.round(prog.at(0.0)[0]).astype(int).tolist()
+    for attempt in range(3):
+        replies, t_run = _run_program_once(mega, prog, inject, limits, seconds)
+        if not again_if_host_stalled(mega, attempt, t_run, start):
+            return replies, t_run
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _run_program_once(mega, prog, inject, limits, seconds):
     mega.configure(limits)
     for body in prog.frames():
         assert kinds(mega.command(body, 0.3))[-1].startswith("OK"), body
@@ -71,12 +92,22 @@ def outcome(mega, since):
             del zeros[dev]  # moved again after: not stopped
     motion = mega.bus.recording()
     keep = motion.t >= since
+    keep[-1] = True  # a move that ended before ``since``: where it rests
     q = motion.q[keep]
     return end, t_end, (max(zeros.values()) if len(zeros) == 3 else None), q.max(axis=0), q.min(axis=0)
 
 
 def past_limit(peak, low, limits=SCARA):
     return max(max(p - hi, lo - q) for p, q, (lo, hi) in zip(peak, low, limits))
+
+
+def injector(fault, joint, after, *values):
+    """An ``inject(t_start)`` for run_program and drive: ``fault`` (``relay.stick``, ``.block``,
+    ``.offset``) on ``joint``, ``after`` s of simulated time past the start; ``.onset`` is when."""
+    def inject(t_start):
+        inject.onset = t_start + after
+        fault(joint, inject.onset, *values)
+    return inject
 
 
 # ---- readout jumps by -45 deg and stays (a servo that re-zeroed): a fault within 100 ms ------------
@@ -88,20 +119,15 @@ def test_a_servo_that_re_zeroes_is_a_fault_within_100_ms(relay, joint, degrees, 
     new HELLO clears), or, smaller, a disagreement with the dead reckoning that lasts (FAULT
     FOLLOW). Issue 19: PWM 254, joint 1 to 139 deg, FAULT LIMIT after 1.1 s."""
     prog = program([0, 0, 0], [60, -40, 70])
-    onset = {}
-
-    def inject(t_run):
-        onset["t"] = t_run + phase * prog.duration
-        relay.offset(joint, onset["t"], degrees)
-
+    inject = injector(relay.offset, joint, phase * prog.duration, degrees)
     replies, _ = run_program(relay, prog, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
     print(f"\nre-zero {degrees:+d} deg, joint {joint}, at {phase:.0%}: {end} after "
-          f"{1000 * (t_end - onset['t']):.0f} ms, PWM 0 after {1000 * (stopped - onset['t']):.0f} ms, "
+          f"{1000 * (t_end - inject.onset):.0f} ms, PWM 0 after {1000 * (stopped - inject.onset):.0f} ms, "
           f"{past_limit(peak, low):+.1f} deg past a limit")
     assert end in (f"FAULT JUMP {joint}", f"FAULT FOLLOW {joint}"), kinds(replies)[-3:]
     assert abs(degrees) < 25 or end == f"FAULT JUMP {joint}", "a jump no servo can make is a JUMP"
-    assert stopped is not None and stopped - onset["t"] <= 0.100
+    assert stopped is not None and stopped - inject.onset <= 0.100
     assert past_limit(peak, low) <= 3.0
     if end.startswith("FAULT JUMP"):  # only HELLO clears it
         relay.send(b"!")
@@ -126,16 +152,11 @@ def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, g
     _, t_run = run_program(relay, prog)
     took = outcome(relay, t_run)[1] - t_run  # the move without the fault, to DONE
     relay.reset(start=(0, 0, 0), robot="rrr-scara")
-    onset = {}
-
-    def inject(t_run):
-        onset["t"] = t_run + phase * took
-        relay.stick(joint, onset["t"])
-
+    inject = injector(relay.stick, joint, phase * took)
     replies, _ = run_program(relay, prog, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
     print(f"\nreadout of joint {joint} stuck at {phase:.0%} toward {goal}: {end} after "
-          f"{1000 * (t_end - onset['t']):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit, "
+          f"{1000 * (t_end - inject.onset):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit, "
           f"joint {joint} {peak[joint - 1]:.1f}/{low[joint - 1]:.1f} deg")
     assert end is not None, kinds(replies)[-3:]
     if end == "DONE":  # it stuck in the last degrees, where no check can tell it from a joint
@@ -147,6 +168,38 @@ def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, g
     assert past_limit(peak, low) <= 3.0
 
 
+@pytest.mark.parametrize("goal, joint, short", [([60, -40, 70], 1, 3.0), ([20, 30, -80], 3, 2.0),
+                                                 ([-50, 60, 40], 2, 2.5), ([70, 10, 30], 1, 1.5)])
+def test_a_readout_that_sticks_in_the_last_degrees_is_a_fault_or_done_within_its_cell(relay, goal, joint, short):
+    """The readout sticks ``short`` degrees before the goal, where no following error shows (the
+    joint slows to its rest): the tracker's top-ups cannot move the readout, so the move comes to
+    rest off its goal by the relay's own account and is FAULT SHORT naming the joint and its error
+    (or FOLLOW, should the top-ups' travel show first). DONE only where the stuck readout's cell
+    holds an estimate within ARRIVE (2.5 deg) of the goal (the readout within 3 deg of it)."""
+    prog = program([0, 0, 0], goal)
+    _, t_run = run_program(relay, prog)
+    motion = relay.bus.recording()
+    sign = np.sign(goal[joint - 1])
+    near = (motion.t > t_run) & (sign * (goal[joint - 1] - motion.q[:, joint - 1]) <= short)
+    when = motion.t[np.argmax(near)] - t_run  # when the joint came within ``short`` of its goal
+    relay.reset(start=(0, 0, 0), robot="rrr-scara")
+    inject = injector(relay.stick, joint, when)
+    replies, _ = run_program(relay, prog, inject)
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
+    stuck = [r.ints[joint] for r in replies if r.kind == "T"][-1]
+    print(f"\nreadout of joint {joint} stuck {short:g} deg short at {when:.2f} s: {end}, readout {stuck}, "
+          f"truth {np.round(relay.bus.angles(), 2)}")
+    assert end is not None, kinds(replies)[-3:]
+    if end == "DONE":
+        assert abs(goal[joint - 1] - stuck) <= ob.ARRIVE + 0.5, (end, stuck)
+        return
+    assert end.split()[:3] in (["FAULT", "SHORT", str(joint)], ["FAULT", "FOLLOW", str(joint)]), end
+    if end.startswith("FAULT SHORT"):
+        error = proto.decode(proto.encode(end)).ints[1] / 100
+        assert abs(error - (goal[joint - 1] - stuck)) <= 0.6, (error, stuck)
+    assert stopped is not None and past_limit(peak, low) <= 3.0
+
+
 # ---- a blocked joint: a fault within 1 s -------------------------------------------------------
 
 @pytest.mark.parametrize("joint, phase, goal", [(1, 0.3, [60, -40, 70]), (2, 0.6, [60, -40, 70]),
@@ -155,17 +208,12 @@ def test_a_blocked_joint_is_a_fault_within_1_s(relay, joint, phase, goal):
     """A joint held by a cable or a hand: its readout stops while its model says it turns (FAULT
     FOLLOW). Issue 19: pushed at PWM 67 for 5.4 s, then DONE 75 deg short."""
     prog = program([0, 0, 0], goal)
-    onset = {}
-
-    def inject(t_run):
-        onset["t"] = t_run + max(0.05, phase * prog.duration)
-        relay.block(joint, onset["t"])
-
+    inject = injector(relay.block, joint, max(0.05, phase * prog.duration))
     replies, _ = run_program(relay, prog, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
-    print(f"\njoint {joint} blocked at {phase:.0%}: {end} after {1000 * (t_end - onset['t']):.0f} ms")
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
+    print(f"\njoint {joint} blocked at {phase:.0%}: {end} after {1000 * (t_end - inject.onset):.0f} ms")
     assert end == f"FAULT FOLLOW {joint}", kinds(replies)[-3:]
-    assert stopped is not None and stopped - onset["t"] <= 1.0
+    assert stopped is not None and stopped - inject.onset <= 1.0
     assert past_limit(peak, low) <= 3.0
 
 
@@ -174,9 +222,12 @@ def test_a_blocked_joint_is_a_fault_within_1_s(relay, joint, phase, goal):
 @pytest.mark.parametrize("gain", [0.2, 5.0])
 def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
     """Models at 0.2x and 5x the servos' gains: the move arrives, or ends in a fault that names
-    a joint (the following error; a limit the too-fast joint nears; or FAULT LATE with the worst
-    joint's error at the timeout), never in a DONE that leaves a joint off its goal. Issue 19:
-    DONE at the timeout, 3.6 / 11.6 deg off."""
+    a joint (the following error; a limit the too-fast joint nears; FAULT LATE with the worst
+    joint's error at the timeout; or FAULT SHORT, at rest off the goal with the top-ups spent),
+    never in a DONE that leaves a joint off its goal by more than the relay can tell: DONE means
+    every estimate within ARRIVE (2.5 deg, what an honest noisy readout can leave it off by) of its
+    goal, and an estimate lies in its readout's 1-degree cell. Issue 19: DONE at the timeout, 3.6 /
+    11.6 deg off."""
     models = (ob.MotorModel(gain_forward=gain, gain_reverse=gain),) * 3
     goal = [60, -40, 30]
     prog = program([0, 0, 0], goal, models)
@@ -186,9 +237,9 @@ def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
     print(f"\nmodel at {gain:g}x: {end} after {t_end - t_run:.2f} s, the worst joint {off:.2f} deg off its goal")
     assert end is not None, kinds(replies)[-3:]
     if end == "DONE":  # the tracker's own loop made up for the model: the move arrived
-        assert off <= 0.5, off
+        assert off <= ob.ARRIVE + 1.0, off
     else:
-        assert end.split()[1] in ("FOLLOW", "LATE", "LIMIT"), end
+        assert end.split()[1] in ("FOLLOW", "LATE", "LIMIT", "SHORT"), end
         assert proto.decode(proto.encode(end)).joint in (1, 2, 3)
     assert stopped is not None and past_limit(peak, low) <= 3.0
 
@@ -215,7 +266,17 @@ def test_a_move_that_times_out_is_fault_late_naming_the_worst_joint(relay):
 
 def drive(mega, pwm, inject, seconds=2.0):
     """Hold ``pwm`` (DRIVE) with the watchdog fed, ``inject(t_start)`` at the simulated start;
-    the RelayError that ended it (or None) and the start's simulated time."""
+    the RelayError that ended it (or None) and the start's simulated time (run again, as
+    run_program does, when this busy machine stalled the host past the watchdog)."""
+    start = np.round(mega.bus.angles()).tolist()
+    for attempt in range(3):
+        err, t_start = _drive_once(mega, pwm, inject, seconds)
+        if not again_if_host_stalled(mega, attempt, t_start, start):
+            return err, t_start
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _drive_once(mega, pwm, inject, seconds):
     backend = mega.backend()
     backend.send(pwm)
     t_start = next(t for t, text in reversed(mega.bus.host_lines()) if text.startswith("OK PWM"))
@@ -231,17 +292,12 @@ def drive(mega, pwm, inject, seconds=2.0):
 @pytest.mark.parametrize("pwm, delay", [([40, 0, 0], 0.3), ([0, -60, 0], 0.2), ([0, 0, 25], 0.4)])
 def test_a_blocked_joint_in_drive_is_a_fault_within_1_s(relay, pwm, delay):
     joint = next(j for j, p in enumerate(pwm, start=1) if p)
-    onset = {}
-
-    def inject(t):
-        onset["t"] = t + delay
-        relay.block(joint, onset["t"])
-
+    inject = injector(relay.block, joint, delay)
     err, _ = drive(relay, pwm, inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
-    print(f"\nDRIVE {pwm}, joint {joint} blocked: {end} after {1000 * (t_end - onset['t']):.0f} ms")
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
+    print(f"\nDRIVE {pwm}, joint {joint} blocked: {end} after {1000 * (t_end - inject.onset):.0f} ms")
     assert err is not None and err.code is proto.Code.FAULT_FOLLOW and err.reply.joint == joint
-    assert stopped - onset["t"] <= 1.0
+    assert stopped - inject.onset <= 1.0
     assert past_limit(peak, low) <= 3.0
 
 
@@ -250,30 +306,20 @@ def test_a_readout_that_sticks_in_drive_stops_the_joint_before_its_limit(relay, 
     """PWM 60 toward joint 1's +100 deg limit, the readout sticking at 20, 50 and 70 deg on the
     way: the dead reckoning of the slowest motor runs on, and the limit check on the worse of the
     readout and it, or the following error, stops every servo before the joint passes its limit."""
-    onset = {}
-
-    def inject(t):
-        onset["t"] = t + delay
-        relay.stick(1, onset["t"])
-
+    inject = injector(relay.stick, 1, delay)
     err, t_start = drive(relay, [60, 0, 0], inject)
-    end, t_end, stopped, peak, low = outcome(relay, onset["t"])
+    end, t_end, stopped, peak, low = outcome(relay, inject.onset)
     print(f"\nDRIVE PWM 60, readout stuck after {delay:g} s: {end}, joint 1 peaked at {peak[0]:.1f} deg")
     assert err is not None and err.code in (proto.Code.FAULT_FOLLOW, proto.Code.FAULT_LIMIT) and err.reply.joint == 1
     assert peak[0] <= 100 + 3.0
 
 
 def test_a_servo_that_re_zeroes_in_drive_is_a_jump(relay):
-    onset = {}
-
-    def inject(t):
-        onset["t"] = t + 0.3
-        relay.offset(2, onset["t"], -45)
-
+    inject = injector(relay.offset, 2, 0.3, -45)
     err, _ = drive(relay, [0, 30, 0], inject)
-    end, t_end, stopped, _, _ = outcome(relay, onset["t"])
+    end, t_end, stopped, _, _ = outcome(relay, inject.onset)
     assert err is not None and err.code is proto.Code.FAULT_JUMP and err.reply.joint == 2
-    assert stopped - onset["t"] <= 0.100
+    assert stopped - inject.onset <= 0.100
 
 
 # ---- an honest readout of the noisiest kind never trips a check ----------------------------------
@@ -295,17 +341,6 @@ def true_models(servos):
                                gain_reverse=s.gain * s.reverse_gain, tau_driver=s.tau_driver, tau_rotor=s.tau_rotor,
                                tau_coast=s.tau_coast,
                                coast_decel=s.coast_decel) for s in servos)
-
-
-def host_fell_silent(mega, err) -> bool:
-    """The relay's FAULT TIMEOUT was right: the host (this busy machine) sent nothing for the
-    watchdog's 100 ms before it."""
-    if err.code is not proto.Code.FAULT_TIMEOUT:
-        return False
-    mega.sync()
-    t_fault = next(t for t, text in mega.bus.host_lines() if text.startswith("FAULT TIMEOUT"))
-    heard = [t for t in mega.bus.host_bytes() if t < t_fault]
-    return not heard or t_fault - heard[-1] >= 0.099
 
 
 @pytest.mark.parametrize("label, servos, models", [
@@ -334,7 +369,7 @@ def test_an_honest_noisy_readout_never_trips_a_check(firmware, label, servos, mo
                     loop.run(backend, traj, models=models)
                     backend.run(ml.schedule(ml.ptp(np.round(backend.angles()), traj.waypoints[0]), 10))
                 except ml.relay.RelayError as err:
-                    if attempt < 2 and host_fell_silent(mega, err):
+                    if attempt < 2 and err.code is proto.Code.FAULT_TIMEOUT and mega.host_fell_silent():
                         print(f"\n{label}, move {k}: the host stalled past the watchdog; run again")
                         continue
                     raise
