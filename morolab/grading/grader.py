@@ -26,6 +26,7 @@ from .hand_ins import HandInError, printable, read_hand_in
 from .reading import read
 from .sandbox import Limits
 from .session import Session
+from .variants import parameter_source, parametrised, run_with_parameters, student_params
 
 __all__ = ["grade_notebook", "resolve_assignment"]
 
@@ -85,7 +86,7 @@ def _blank(path: Path, student: str | None, seed: int) -> dict:
     return {"notebook": printable(path), "student": student or printable(path.stem), "assignment": None, "score": 0.0,
             "possible": 0.0, "manual": 0.0, "exercises": [], "problems": [], "hidden_problems": [], "notes": [],
             "flags": [], "hashes": {}, "answers": {}, "protections_off": [], "seed": seed, "seconds": 0.0,
-            "grader_cpu_s": 0.0}
+            "grader_cpu_s": 0.0, "parameters": {}, "manual_earned": None}
 
 
 def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeout: float = 30.0,
@@ -122,15 +123,16 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
         result["notes"].append("the notebook's metadata lists exercises; the assignment decides what is graded")
     skipped = {int(i): why for i, why in got["unreadable"].items()}
     result["problems"] += [f"code cell {i + 1} was not run: the grader cannot read it ({why})"
-                           for i, why in sorted(skipped.items())]
+                           for i, why in sorted(skipped.items()) if i not in got["parameters"]]
+    params, cells, skip = _parameters(chosen, got, skipped, result)
     package = build_package([i.exercise for i in chosen.items], builds)
-    session = Session(text, got["cells"], cell_timeout=cell_timeout, timeout=timeout, started=started,
-                      limits=limits or Limits(), problems=result["problems"], package=package, skip=set(skipped),
+    session = Session(text, cells, cell_timeout=cell_timeout, timeout=timeout, started=started,
+                      limits=limits or Limits(), problems=result["problems"], package=package, skip=skip,
                       hidden_problems=result["hidden_problems"])
     try:
         session.run_cells()
         result["protections_off"] = session.off
-        reports = _run_exercises(chosen, session, np.random.default_rng(seed))
+        reports = _run_exercises(chosen, session, np.random.default_rng(seed), params)
     finally:
         session.close()
     for item in chosen.items:
@@ -140,6 +142,28 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     result["seconds"] = round(time.monotonic() - started, 2)
     result["grader_cpu_s"] = round(time.process_time() - cpu, 2)
     return result
+
+
+def _parameters(chosen: Assignment, got: dict, skipped: dict, result: dict):
+    """The student's own numbers for the assignment's exercises that give them (by key), the code
+    cells to run (the parameters cell holding those numbers) and the cells not to run (indices
+    into them); no numbers where no exercise gives any. A notebook whose parameters cell held
+    other numbers, or that had none, is flagged."""
+    exercises = parametrised([i.exercise for i in chosen.items])
+    if not exercises:
+        return {}, got["cells"], set(skipped)
+    student = result["student"]
+    params = {ex.key: student_params(ex, student, chosen.variants) for ex in exercises}
+    marked = [i for i in got["parameters"] if 0 <= i < len(got["cells"])]
+    cells, problem, moved = run_with_parameters(got["cells"], marked,
+                                                parameter_source(exercises, params, own=chosen.variants))
+    result["parameters"] = {ex.parameters.name: params[ex.key] for ex in exercises}
+    whose = f"{student}'s own" if chosen.variants else "the exercise's"
+    if problem:
+        said = "holds other numbers than" if problem == "other" else "has no parameters cell, so it lacks"
+        result["flags"].append(f"the notebook {said} {whose} (a copy of another student's notebook, or an edited "
+                               f"cell?): it was graded with {whose} numbers")
+    return params, cells, {i + moved for i in skipped if i not in marked}
 
 
 def _read_notebook(path: Path, assignment, result: dict, timeout: float):
@@ -164,11 +188,11 @@ def _read_notebook(path: Path, assignment, result: dict, timeout: float):
     return None, None
 
 
-def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Report]:
+def _run_exercises(chosen: Assignment, session: Session, rng, params: dict) -> dict[str, Report]:
     """Each graded exercise's Report: every visible case of the assignment first, then every
     hidden one, so no hidden input exists in the notebook's process while a case whose message
     the student reads runs; what goes wrong while hidden cases run is the instructor's to read
-    (``session.hidden``)."""
+    (``session.hidden``). ``params`` are the student's own numbers, by exercise key."""
     plans = []
     for item in chosen.items:
         ex = item.exercise
@@ -186,10 +210,11 @@ def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Repor
     for hidden in (False, True):
         session.hidden = hidden
         for item, report, call, case_rng, outcomes in plans:
-            weights = dict(item.weights)
+            weights, criteria = dict(item.weights), tuple(item.criteria_weights.items())
             for index, case in enumerate(item.exercise.cases):
                 if case.hidden == hidden:
-                    outcomes[index] = run_case(case, call, case_rng, float(weights.get(case.name, case.weight)))
+                    outcomes[index] = run_case(case, call, case_rng, float(weights.get(case.name, case.weight)),
+                                               params.get(item.key), criteria)
     for item, report, _, _, outcomes in plans:
         report.cases = [outcomes[i] for i in sorted(outcomes)]
     return {item.key: report for item, report, *_ in plans}
@@ -203,8 +228,9 @@ def _record(item, chosen, report, got: dict, result: dict) -> None:
         answer = got["answers"].get(ex.key, "")
         result["answers"][ex.key] = answer
         note = "graded by hand" + ("" if answer else ": no answer found")
-        report = Report(ex.key, ex.title, item.points, kind="manual", note=note)
-        result["exercises"].append(report.to_dict())
+        entry = Report(ex.key, ex.title, item.points, kind="manual", note=note).to_dict()
+        entry.update(rubric=[list(line) for line in item.rubric], graded=None)
+        result["exercises"].append(entry)
         return
     entry = report.to_dict()
     uses = got["forbidden"].get(ex.key, [])
@@ -221,8 +247,10 @@ def _record(item, chosen, report, got: dict, result: dict) -> None:
                                   "so those cases were not counted: this exercise's grade is wrong for everyone (a bug "
                                   "in the grader: report it)")
     for case in entry["cases"]:
-        if case["hidden"]:  # hidden cases are only counted: their inputs are never shown
+        if case["hidden"]:  # a hidden case shows its category only: its inputs are never shown
             case["detail"], case["message"] = case["message"], ("" if case["passed"] else "failed")
+            for part in case["parts"]:
+                part["detail"], part["message"] = part["message"], ("" if part["passed"] else "failed")
     result["exercises"].append(entry)
     digest = got["hashes"].get(ex.function)
     if digest:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import csv
 import hashlib
 import io
+import json
 import os
 import re
 from pathlib import Path
@@ -31,11 +32,12 @@ from pathlib import Path
 from ..errors import InvalidInputError
 from ..viz import plot_class_scores
 from .assignments import ASSIGNMENTS
+from .exercises import EXERCISES
 from .hand_ins import printable
 
-__all__ = ["csv_cell", "open_csv", "csv_row", "unwritten_row", "instructor_problems", "feedback_text",
-           "feedback_paths", "write_feedback", "write_summary", "identical_answers", "markdown", "SUMMARY",
-           "HIDDEN_TROUBLE"]
+__all__ = ["csv_cell", "open_csv", "csv_row", "unwritten_row", "instructor_problems", "totals", "feedback_text",
+           "feedback_paths", "folder_names", "write_feedback", "write_summary", "identical_answers", "markdown",
+           "SUMMARY", "HIDDEN_TROUBLE"]
 
 #: The class summary's files, at the top of the feedback folder.
 SUMMARY = ("summary.md", "summary.png")
@@ -104,6 +106,19 @@ def open_csv(csv_path, keys, assignment, missing):
     return out, writer
 
 
+def totals(result: dict) -> tuple[float, float]:
+    """A result's score and points possible, hand-given points included: the automatic score
+    plus the points given by hand so far, of every point of the assignment."""
+    return (round(result["score"] + (result.get("manual_earned") or 0.0), 3),
+            round(result["possible"] + result.get("manual", 0.0), 3))
+
+
+def _earned_cell(e: dict):
+    if e.get("kind") == "manual":
+        return e["earned"] if e.get("graded") else ""
+    return min(e["earned"], e["points"])
+
+
 def instructor_problems(result: dict) -> list[str]:
     """Every problem of a result, those met while hidden cases ran included (the instructor's view)."""
     hidden = [f"while hidden cases ran: {p}" for p in result.get("hidden_problems", [])]
@@ -111,11 +126,14 @@ def instructor_problems(result: dict) -> list[str]:
 
 
 def csv_row(result: dict, keys: list[str]) -> list:
-    """One notebook's row, each cell escaped with :func:`csv_cell`."""
-    earned = {e["key"]: ("manual" if e.get("kind") == "manual" else min(e["earned"], e["points"]))
-              for e in result["exercises"]}
-    row = [result["student"], result.get("assignment") or "", result["score"], result["possible"],
-           *(earned.get(k, "") for k in keys), result.get("manual", 0),
+    """One notebook's row, each cell escaped with :func:`csv_cell`: ``score`` and ``possible``
+    count the hand-given points (a question not graded by hand yet is an empty cell, and so is
+    ``manual_points`` until one is)."""
+    earned = {e["key"]: _earned_cell(e) for e in result["exercises"]}
+    score, possible = totals(result)
+    manual = result.get("manual_earned")
+    row = [result["student"], result.get("assignment") or "", score, possible,
+           *(earned.get(k, "") for k in keys), "" if manual is None else manual,
            "; ".join(result.get("flags", [])), "; ".join(instructor_problems(result)), result["notebook"]]
     return [csv_cell(c) for c in row]
 
@@ -141,39 +159,100 @@ def identical_answers(results) -> list[str]:
             for (key, _), names in sorted(groups.items()) if len(names) > 1]
 
 
-def _exercise_lines(e: dict, answers: dict) -> list[str]:
-    if e.get("kind") == "manual":
-        answer = answers.get(e["key"], "")
-        quoted = [f"> {markdown(line)}" for line in answer.splitlines()] if answer else ["(no answer found)"]
-        return [f"## {markdown(e['title'])}: graded by hand ({e['points']:g} points)", "", *quoted, ""]
-    lines = [f"## {markdown(e['title'])}: {e['earned']:g} / {e['points']:g}", ""]
-    if e.get("note"):
-        lines += [markdown(e["note"]), ""]
-    visible = [c for c in e["cases"] if not c["hidden"]]
-    hidden = [c for c in e["cases"] if c["hidden"]]
-    for c in visible:
-        why = "" if c["passed"] else f" — {markdown(c['message'])}"
-        lines.append(f"- {'passed' if c['passed'] else 'FAILED'} (practice): {markdown(c['name'])}{why}")
-    if hidden:  # counted, never described: their inputs stay hidden
-        advice = ("" if all(c["passed"] for c in hidden)
-                  else " (make the function right for every input, not only the visible ones)")
-        lines.append(f"- hidden cases (the grade): {sum(c['passed'] for c in hidden)} of {len(hidden)} passed{advice}")
+def _manual_lines(e: dict, answers: dict) -> list[str]:
+    """A question graded by hand: its rubric, the answer quoted, the points and comment given."""
+    answer = answers.get(e["key"], "")
+    given = f"{e['earned']:g} / {e['points']:g}, graded by hand" if e.get("graded") else \
+        f"graded by hand ({e['points']:g} points)"
+    lines = [f"## {markdown(e['title'])}: {given}", ""]
+    if e.get("rubric"):
+        lines += ["Rubric:", ""] + [f"- {p:g} point{'s' * (p != 1)} for {markdown(what)}"
+                                    for p, what in e["rubric"]] + [""]
+    lines += ["Your answer:", ""] + ([f"> {markdown(line)}" for line in answer.splitlines()] if answer
+                                     else ["(no answer found)"])
+    if e.get("comment"):
+        lines += ["", f"Your instructor's comment: {markdown(e['comment'])}"]
     return lines + [""]
 
 
+def _parts(c: dict) -> str:
+    """A case judged on criteria: what each criterion earned, and why not all (for a hidden case
+    only the criterion's name and share)."""
+    said = []
+    for p in c.get("parts", []):
+        share = p.get("score", float(p["passed"]))
+        mark = "passed" if p["passed"] else ("failed" if share == 0 else f"{share:.0%}")
+        why = f" ({markdown(p['message'])})" if not p["passed"] and not c["hidden"] and p["message"] else ""
+        said.append(f"{markdown(p['criterion'])} {mark}{why}")
+    return "; ".join(said)
+
+
+def _case_line(c: dict, rules: dict) -> str:
+    """One case in the feedback: a visible case (practice) with its message, a hidden one by its
+    category and, where it failed, the visible case that checks the same rule."""
+    share = c.get("score")
+    mark = "passed" if c["passed"] else (f"PARTLY passed ({share:.0%} of it)" if share else "FAILED")
+    mark += "" if c["hidden"] else " (practice)"
+    name = markdown(c["name"])
+    if c.get("parts"):
+        return f"- {mark}: {name} — {_parts(c)}"
+    if c["hidden"]:
+        same = rules.get(c["name"])
+        return f"- {mark}: {name}" + (f" (the visible case '{markdown(same)}' checks the same rule)"
+                                      if same and not c["passed"] else "")
+    return f"- {mark}: {name}" + ("" if c["passed"] else f" — {markdown(c['message'])}")
+
+
+def _rules(key: str) -> dict:
+    """For each hidden case of exercise ``key`` with a rule, the first visible case of that rule."""
+    ex = EXERCISES.get(key)
+    visible = {} if ex is None else {c.rule: c.name for c in reversed(ex.cases) if not c.hidden and c.rule}
+    return {} if ex is None else {c.name: visible.get(c.rule) for c in ex.cases if c.hidden and c.rule}
+
+
+def _exercise_lines(e: dict, answers: dict) -> list[str]:
+    if e.get("kind") == "manual":
+        return _manual_lines(e, answers)
+    lines = [f"## {markdown(e['title'])}: {e['earned']:g} / {e['points']:g}", ""]
+    if e.get("note"):
+        lines += [markdown(e["note"]), ""]
+    rules = _rules(e["key"])
+    lines += [_case_line(c, rules) for c in e["cases"] if not c["hidden"]]
+    hidden = [c for c in e["cases"] if c["hidden"]]
+    if hidden:  # by category, never their inputs
+        passed = sum(c["passed"] for c in hidden)
+        advice = "" if passed == len(hidden) else "; make the function right for every input, not only the visible ones"
+        lines += ["", f"Hidden cases (the grade), drawn afresh for each grading and never shown, by category "
+                      f"({passed} of {len(hidden)} passed{advice}):", ""]
+        lines += [_case_line(c, rules) for c in hidden]
+    return lines + [""]
+
+
+def _score_line(r: dict) -> str:
+    score, possible = totals(r)
+    if not r.get("manual"):
+        return f"Score: **{score:g} / {possible:g}**"
+    if r.get("manual_earned") is None:
+        return (f"Score: **{r['score']:g} / {r['possible']:g}** (plus {r['manual']:g} points your instructor grades "
+                "by hand)")
+    return f"Score: **{score:g} / {possible:g}** ({r['manual_earned']:g} of {r['manual']:g} given by hand)"
+
+
 def feedback_text(r: dict) -> str:
-    """One submission's feedback in Markdown: per exercise, each visible case's message and the
-    hidden cases' pass count (never their inputs), manual answers quoted, and the problems (those
-    met while hidden cases ran as :data:`HIDDEN_TROUBLE` only). Every text from the hand-in is
-    escaped (:func:`markdown`)."""
+    """One submission's feedback in Markdown: per exercise, each visible case's message, the
+    hidden cases by category (never their inputs), criteria where a case has several, manual
+    answers quoted with their rubric and points, the student's own numbers, and the problems
+    (those met while hidden cases ran as :data:`HIDDEN_TROUBLE` only). Every text from the
+    hand-in is escaped (:func:`markdown`)."""
     known = ASSIGNMENTS.get(r.get("assignment"))
     title = known.title if known is not None else (r.get("assignment") or "unknown assignment")
-    hand = f" (plus {r['manual']:g} points your instructor grades by hand)" if r.get("manual") else ""
     lines = [f"# {markdown(title)}", "", f"Student: {markdown(r['student'])}  ",
-             f"Notebook: {markdown(Path(r['notebook']).name)}  ",
-             f"Score: **{r['score']:g} / {r['possible']:g}**{hand}",
+             f"Notebook: {markdown(Path(r['notebook']).name)}  ", _score_line(r),
              "", "The score comes from the hidden cases, drawn afresh each time the notebook is graded; the visible "
              "cases are the ones `check()` runs, for practice.", ""]
+    if r.get("parameters"):
+        lines += ["Graded with these numbers:", ""] + [f"- `{name} = {json.dumps(value)}`"
+                                                       for name, value in r["parameters"].items()] + [""]
     for e in r["exercises"]:
         lines += _exercise_lines(e, r.get("answers", {}))
     problems = [markdown(p) for p in r["problems"]] + ([HIDDEN_TROUBLE] if r.get("hidden_problems") else [])
@@ -202,20 +281,34 @@ def _unique(parent: str, name: str, suffix: str, used: set[str]) -> str:
     return candidate
 
 
+def _owners(students, used: set[str]) -> dict[str, str]:
+    """Each student id's own folder name: safe (see :func:`_safe`), distinct from the others and
+    from the names in ``used`` (to which they are added); ids that reduce alike get ``-2`` ..."""
+    owners: dict[str, str] = {}
+    for sid in map(str, students):
+        if sid not in owners:
+            owners[sid] = _unique("", _safe(sid), "", used)
+    return owners
+
+
+def folder_names(students) -> list[str]:
+    """A folder name per student id, as the feedback folder names them (see :func:`_owners`)."""
+    owners = _owners(students, {f"/{name}".casefold() for name in SUMMARY})
+    return [owners[str(sid)] for sid in students]
+
+
 def feedback_paths(results, folder) -> list[Path]:
     """Where each result's feedback goes: ``folder/<student>/<assignment>.md``, one file per result
     (a second submission of the same student and assignment gets ``<assignment>-2.md``), every
     name safe (see :func:`_safe`) and distinct from the summary's."""
     folder = Path(folder)
     used = {f"/{name}".casefold() for name in SUMMARY}
-    owners: dict[str, str] = {}  # each student id's own folder: ids that reduce alike get distinct ones
+    owners = _owners([r["student"] for r in results], used)
     paths = []
     for r in results:
-        sid = str(r["student"])
-        if sid not in owners:
-            owners[sid] = _unique("", _safe(sid), "", used)
+        own = owners[str(r["student"])]
         stem = _safe(r.get("assignment") or Path(r["notebook"]).stem)
-        paths.append(folder / owners[sid] / (_unique(owners[sid], stem, ".md", used) + ".md"))
+        paths.append(folder / own / (_unique(own, stem, ".md", used) + ".md"))
     return paths
 
 
