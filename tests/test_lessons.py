@@ -119,7 +119,7 @@ def _practise_column(name: str) -> set[str]:
     """The exercise sets lesson 0's table names in ``name``'s practise column."""
     table = "\n".join(_markdown(_nb(ROOT / "notebooks" / "00_start_here.ipynb")))
     row = re.search(rf"^\| `{re.escape(name)}` \|(.*)\|\s*$", table, re.M).group(1)
-    return set(re.findall(r"\bE\d\b", row.rsplit("|", 1)[-1]))
+    return set(re.findall(r"\bE\d+\b", row.rsplit("|", 1)[-1]))
 
 
 @pytest.mark.parametrize("name", TREATED)
@@ -527,7 +527,7 @@ def test_the_readmes_six_week_plan_follows_the_lessons():
     order = _course_order()
     number = {name: name.split("_")[0].lstrip("0") or "0" for name in order if not name.startswith("A")}
     assert all(number[name] in week_of for name in CORE), f"core lessons missing from the plan: {week_of}"
-    handed = {s: int(week) for week, _, sets in rows for s in re.findall(r"\bE\d\b", sets)}
+    handed = {s: int(week) for week, _, sets in rows for s in re.findall(r"\bE\d+\b", sets)}
     sets = sorted(p.stem.split("_")[0] for p in (ROOT / "exercises").glob("E*.ipynb"))
     assert sorted(handed) == sets, f"the plan hands out {sorted(handed)}, the sets are {sets}"
     for name in CORE:

@@ -212,12 +212,12 @@ def _item(entry, i: int, source: str) -> Item:
 
 #: E6's rubric: what earns each of its 3 points.
 OVERSHOOT_RUBRIC = (
-    (1.0, "the servo keeps turning after PWM 0: its speed follows the command through lags (driver, rotor) and an "
-          "acceleration limit, so the shaft coasts on"),
-    (1.0, "the overshoot grows with the speed the joint had when it was stopped, and the whole-degree readout adds up "
-          "to a degree"),
-    (1.0, "a remedy that follows from it: slower final speeds (the velocity floor), or stopping early by the expected "
-          "coast"),
+    (1.0, "when the plan ends every joint is behind it: the model's speed follows each PWM through lags (driver, "
+          "rotor) and an acceleration limit, and at PWM 8 a motor turns at its own speed"),
+    (1.0, "after PWM 0 each joint coasts on, further the faster it moved (v^2 / 2 / 1500 deg/s^2): joint 1's coast "
+          "outruns its lag, joints 2 and 3 stay short"),
+    (1.0, "a remedy that follows from both: close the loop on the readout, or end slower or stop early (or late) by "
+          "the expected coast (or lag)"),
 )
 
 ASSIGNMENTS: dict[str, Assignment] = {
