@@ -99,7 +99,7 @@ def main() -> None:
     goal = start + [0.0, 123.76, 0.0]
     rows = [
         (f"servo dynamics, {args.seconds:g} s at 1 kHz", best_of(args.repeat, dynamics), args.seconds),
-        (f"... plus the Recording (FK, events)", best_of(args.repeat, with_recording), args.seconds),
+        ("... plus the Recording (FK, events)", best_of(args.repeat, with_recording), args.seconds),
     ]
     ptp_sim = sched.duration + 0.5
     rows.append(("cubic PTP (53, 18, 30) played + metrics", best_of(args.repeat, lambda: sim.run(sched).metrics()), ptp_sim))

@@ -8,7 +8,6 @@ To see a defect test fail on another build of the firmware, point MOROLAB_RELAY_
 """
 
 import gc
-import os
 import random
 import subprocess
 import time
@@ -21,7 +20,7 @@ import pytest
 import morolab as ml
 import morolab.relay
 from morolab.relay import protocol as proto
-from morolab.relay.simavr import FIRMWARE_ELF as ELF, HARNESS, SimulatedMega
+from morolab.relay.simavr import FIRMWARE_ELF as ELF, SimulatedMega
 from morolab.sim import makeblock as mb
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -6,7 +6,6 @@ the batch finishes with every notebook graded."""
 import csv
 import hashlib
 import json
-import os
 import socket
 import subprocess
 import sys

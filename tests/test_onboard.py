@@ -12,14 +12,12 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import morolab as ml
 from morolab.control import onboard as ob
 from morolab.control.onboard_loop import HostTracker, OnBoardLoop
 from morolab.relay import protocol as proto
-from morolab.relay.simavr import SimulatedMega
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))

@@ -20,7 +20,7 @@ from ..motor import PAPER, Servo
 from ..planner import BOUNDARY_MARGIN, linear, ptp, schedule, t1_max
 from ..robots import RRRScara
 from ..sim import ServoDynamics
-from .kit import Case, Exercise, Parameters, answer, close, drawn, fixed, needs_params, on_grader, own
+from .kit import Case, Exercise, Parameters, answer, close, drawn, fixed, on_grader, own
 from .sets_robot import _random_line
 
 ml = SimpleNamespace(MorolabError=MorolabError, PAPER=PAPER, Servo=Servo, BOUNDARY_MARGIN=BOUNDARY_MARGIN,
