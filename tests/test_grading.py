@@ -63,7 +63,7 @@ def test_the_manual_question_shows_as_manual_with_the_answer_text(tmp_path):
     assert "two lags" in solved["answers"]["overshoot"]
     ml.grading.reports.write_feedback([solved], tmp_path)
     text = (tmp_path / "E6_overshoot" / "E6.md").read_text(encoding="utf-8")
-    assert "graded by hand" in text and "> The simulated servo does not stop" in text
+    assert "graded by hand" in text and "> When the plan ends, every joint is behind it" in text
     blank = grade_notebook(ROOT / "exercises" / "E6_overshoot.ipynb", seed=1)
     assert blank["answers"]["overshoot"] == "YOUR ANSWER HERE"
 
