@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import pprint
 from pathlib import Path
 
 import numpy as np
@@ -62,9 +63,13 @@ def parameter_source(exercises, params: dict, *, own: bool) -> str:
              if own else "# The numbers this exercise gives (your instructor may give each student their own).")
     lines = [whose, "# Use the names (for example SERVO[\"slope\"]), never the numbers themselves in your code."]
     named = {}
-    for ex in parametrised(exercises):  # exercises sharing their numbers share a line
-        named.setdefault(ex.parameters.name, f"{ex.parameters.name} = {json.dumps(params[ex.key])}  "
-                                             f"# {ex.parameters.about}")
+    for ex in parametrised(exercises):  # exercises sharing their numbers share an assignment
+        # its comment on a line of its own and the numbers wrapped at 90 characters, so that no
+        # line is wider than the notebook's editor
+        value = pprint.pformat(params[ex.key], width=90 - len(ex.parameters.name) - 3, sort_dicts=False)
+        value = value.replace("\n", "\n" + " " * (len(ex.parameters.name) + 3))
+        named.setdefault(ex.parameters.name, f"# {ex.parameters.name}: {ex.parameters.about}\n"
+                                             f"{ex.parameters.name} = {value}")
     return "\n".join(lines + list(named.values()))
 
 
