@@ -66,7 +66,9 @@ def parameter_source(exercises, params: dict, *, own: bool) -> str:
     for ex in parametrised(exercises):  # exercises sharing their numbers share an assignment
         # its comment on a line of its own and the numbers wrapped at 90 characters, so that no
         # line is wider than the notebook's editor
-        value = pprint.pformat(params[ex.key], width=90 - len(ex.parameters.name) - 3, sort_dicts=False)
+        value = json.dumps(params[ex.key])
+        if len(value) > 90 - len(ex.parameters.name) - 3:
+            value = pprint.pformat(params[ex.key], width=90 - len(ex.parameters.name) - 3, sort_dicts=False)
         value = value.replace("\n", "\n" + " " * (len(ex.parameters.name) + 3))
         named.setdefault(ex.parameters.name, f"# {ex.parameters.name}: {ex.parameters.about}\n"
                                              f"{ex.parameters.name} = {value}")
