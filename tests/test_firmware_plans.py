@@ -3,6 +3,7 @@ whose slots are longer than a setpoint holds, and an on-board program of 200 seg
 relay cannot hold at once and the host refills while it tracks.
 """
 
+import re
 import sys
 from pathlib import Path
 
@@ -17,6 +18,14 @@ from morolab.relay.simavr import SimulatedMega
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import bench_onboard  # noqa: E402
+
+CONFIG = Path(__file__).resolve().parents[1] / "arduino" / "morolab_relay" / "relay_config.h"
+#: How late the relay may send a servo's new PWM: the bus serves one exchange at a time, so a PWM
+#: waits behind the exchange in progress, a readout the relay gives up on after
+#: RELAY_SERVO_TIMEOUT_MS (checked with millis(), so up to a millisecond more), then its own frame
+#: (about a millisecond at 115200 baud) and those of the servos ahead of it in the turn.
+SERVO_TIMEOUT_MS = int(re.search(r"^#define RELAY_SERVO_TIMEOUT_MS (\d+)", CONFIG.read_text(), re.M).group(1))
+PWM_LATENESS = (SERVO_TIMEOUT_MS + 1 + 3 * 1.0) / 1000
 
 
 # ---- schedules ---------------------------------------------------------------------------------
@@ -57,8 +66,8 @@ def relay_changes(mega) -> list[list[tuple[float, int]]]:
 @pytest.mark.parametrize("trajectory, slots, sampling", SCHEDULES)
 def test_every_schedule_the_simulator_plays_also_plays_on_the_relay(firmware, trajectory, slots, sampling):
     """The same schedule on the simulator and on the relay, on servos with the same parameters:
-    each servo is sent the same PWMs in the same order, each change within 5 ms of the other's
-    (the relay's bus sends the three servos' frames a few ms apart), the final stop included; a
+    each servo is sent the same PWMs in the same order, each change within PWM_LATENESS of the
+    other's (the relay's bus serves one exchange at a time), the final stop included; a
     slot longer than a setpoint holds (1 s: a 3.3 s move in 3 slots) goes out as several setpoints
     of its PWMs; both end within 2 deg (issue 19: ERR RANGE on the relay)."""
     schedule = ml.schedule(trajectory, slots, sampling=sampling)
@@ -76,7 +85,7 @@ def test_every_schedule_the_simulator_plays_also_plays_on_the_relay(firmware, tr
     for j, (relay_rows, sim_rows) in enumerate(zip(on_relay, on_sim), start=1):
         assert [p for _, p in relay_rows] == [p for _, p in sim_rows], f"joint {j}"
         gaps = np.abs(np.array([t for t, _ in relay_rows]) - np.array([t for t, _ in sim_rows]))
-        assert gaps.max() <= 0.005, (j, gaps.max())
+        assert gaps.max() <= PWM_LATENESS, (j, gaps.max())
     np.testing.assert_allclose(truth.q[-1], expected.q[-1], atol=2.0)
 
 
