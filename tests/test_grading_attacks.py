@@ -17,7 +17,7 @@ import nbformat
 import pytest
 
 import morolab as ml
-from morolab.grading.sandbox import UID_BASES
+from morolab.grading.sandbox import UID_END, UID_FIRST
 
 ROOT = Path(__file__).resolve().parents[1]
 E1 = ROOT / "exercises" / "E1_profiles_and_time.ipynb"
@@ -329,7 +329,7 @@ def test_loops_are_stopped_and_later_cells_still_count(graded):
     assert left == []
     status = [int(line.split()[1]) for p in Path("/proc").glob("[0-9]*/status") if p.exists()
               for line in _lines(p) if line.startswith("Uid:")]
-    assert not [u for u in status if any(b <= u < b + 2**22 for b in UID_BASES)], "a sandbox user still has processes"
+    assert not [u for u in status if UID_FIRST <= u < UID_END], "a sandbox user still has processes"
 
 
 def _lines(p):

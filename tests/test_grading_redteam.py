@@ -469,15 +469,16 @@ def _held_by(uid: int) -> subprocess.Popen:
 def test_the_sandbox_runs_as_a_uid_no_one_holds_and_kills_nothing_it_did_not_start():
     from morolab.grading import sandbox
 
-    bases = getattr(sandbox, "UID_BASES", (200_000,))
-    others = [_held_by(200_000 + os.getpid()), _held_by(bases[0] + os.getpid())]  # what a grader might pick
+    first = sandbox.UID_FIRST + os.getpid() * sandbox.UID_BLOCK
+    sandbox._NEXT.pop(os.getpid(), None)
+    others = [_held_by(200_000 + os.getpid()), _held_by(first)]  # what a grader might pick
     try:
         time.sleep(0.3)
-        getattr(sandbox, "_UID", {}).clear()
         box = sandbox.Sandbox("{}")
         try:
             assert box.request({"op": "cell", "code": "import os\nuid = os.getuid()"}, 10)["ok"]
-            assert box.uid not in (200_000 + os.getpid(), bases[0] + os.getpid()), box.uid
+            assert box.uid not in (200_000 + os.getpid(), first), box.uid
+            assert first < box.uid < first + sandbox.UID_BLOCK, box.uid
         finally:
             box.stop()
         shared = sandbox.Sandbox("{}", uid=200_000 + os.getpid())  # even a uid forced on it

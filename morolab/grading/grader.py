@@ -13,6 +13,7 @@ can hold a hidden input, and what goes wrong while hidden cases run reaches the 
 
 from __future__ import annotations
 
+import hashlib
 import time
 from pathlib import Path
 
@@ -107,7 +108,8 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     started, cpu = time.monotonic(), time.process_time()
     seed = int(np.random.SeedSequence().entropy % 2**32) if seed is None else int(seed)
     result = _blank(path, student, seed)
-    text, got = _read_notebook(path, assignment, result, timeout)
+    known = {**ASSIGNMENTS, **(assignments or {})}
+    text, got = _read_notebook(path, assignment if assignment is not None else known.get(hint), result, timeout)
     if got is None:
         return result
     chosen, how = resolve_assignment(got, path, assignment=assignment, hint=hint, assignments=assignments)
@@ -130,7 +132,7 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
     try:
         session.run_cells()
         result["protections_off"] = session.off
-        reports = _run_exercises(chosen, session, np.random.default_rng(seed))
+        reports = _run_exercises(chosen, session, _student_rng(seed, result["student"]))
     finally:
         session.close()
     for item in chosen.items:
@@ -145,7 +147,7 @@ def grade_notebook(path, assignment=None, *, seed: int | None = None, cell_timeo
 def _read_notebook(path: Path, assignment, result: dict, timeout: float):
     """The notebook's text and what the grader reads from it (:func:`~morolab.grading.reading.read`,
     in its reading process), or (None, None) with the reason in ``result`` (and the assignment's
-    exercises listed as not graded, where it is known)."""
+    exercises listed as not graded, where it is known: given, or the nbgrader folder's)."""
     try:
         text = read_hand_in(path)
         got = read(text, seconds=timeout)
@@ -162,6 +164,13 @@ def _read_notebook(path: Path, assignment, result: dict, timeout: float):
         result.update(assignment=a.name, possible=a.possible, manual=a.manual,
                       exercises=_empty(a, "not graded: the notebook could not be read"))
     return None, None
+
+
+def _student_rng(seed: int, student: str):
+    """The hidden cases' draws for one student: the batch's seed and the student's id together, so
+    a run is repeated with its seed, and one student's hidden inputs tell nothing about another's."""
+    digest = hashlib.sha256(str(student).encode("utf-8", "surrogatepass")).digest()
+    return np.random.default_rng([int(seed), int.from_bytes(digest[:8], "little")])
 
 
 def _run_exercises(chosen: Assignment, session: Session, rng) -> dict[str, Report]:

@@ -5,9 +5,11 @@ Layers, each used where the machine has it (:func:`protections` says which are o
 - bubblewrap (``bwrap``): new PID, network, IPC and UTS namespaces (no network at all, not even
   the host's loopback), a root made of read-only binds of the system, the Python environment
   and the morolab package only (no home folders, no submissions, no course files), and a
-  private scratch folder on a size-limited tmpfs holding only the one notebook;
+  private scratch folder on a size-limited tmpfs holding only the one notebook; and a seccomp
+  filter refusing the kernel's keyrings, which no namespace separates (:data:`_SECCOMP_ARCH`);
 - an unprivileged user: when the grader runs as root, the runner is started through
-  ``setpriv`` as a uid of its own with no capabilities and ``no_new_privs``;
+  ``setpriv`` as a uid of its own (one per sandbox, :func:`sandbox_uid`) with no capabilities
+  and ``no_new_privs``;
 - resource limits (CPU seconds, address space, file size, processes) set before the sandbox
   starts, inherited by everything in it;
 - the whole process tree in its own session and process group, killed with SIGKILL when a
@@ -16,6 +18,7 @@ Layers, each used where the machine has it (:func:`protections` says which are o
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
@@ -31,7 +34,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["Limits", "Sandbox", "SandboxError", "Violation", "protections", "sandbox_uid", "free_uid", "UID_BASES"]
+__all__ = ["Limits", "Sandbox", "SandboxError", "Violation", "protections", "sandbox_uid", "free_uid", "UID_FIRST",
+           "UID_BLOCK", "UID_END"]
 
 _RUNNER = Path(__file__).with_name("runner.py")
 _PACKAGE = Path(__file__).resolve().parents[1]  # the morolab package, editable or installed
@@ -72,6 +76,7 @@ class _Layers:
     argv: list[str] = field(default_factory=list)
     off: list[str] = field(default_factory=list)
     uid: int | None = None
+    seccomp: bytes | None = None
 
 
 def _bind_roots() -> list[str]:
@@ -93,6 +98,35 @@ def _bind_roots() -> list[str]:
 def _parents(path: str) -> list[str]:
     parts = Path(path).parts
     return [str(Path(*parts[: i + 1])) for i in range(1, len(parts) - 1)]
+
+
+#: The kernel's keyrings are not namespaced: a key a sandbox adds outlives it and, with "view"
+#: for others, shows in every process's /proc/keys. The sandbox's seccomp filter refuses the three
+#: keyring calls (EPERM) and every call made through another architecture's entry (x32, i386),
+#: whose numbers would slip past it. Per machine: its audit architecture, the x32 bit (or 0) and
+#: the numbers of add_key, request_key and keyctl.
+_SECCOMP_ARCH = {"x86_64": (0xC000003E, 0x40000000, (248, 249, 250)), "aarch64": (0xC00000B7, 0, (217, 218, 219))}
+
+
+def _seccomp_program() -> bytes | None:
+    """The classic-BPF filter (see :data:`_SECCOMP_ARCH`) for bubblewrap's ``--seccomp``, or None
+    on a machine it does not know."""
+    import platform
+    import struct
+
+    known = _SECCOMP_ARCH.get(platform.machine())
+    if known is None:
+        return None
+    arch, x32, calls = known
+    allow, refuse = 0x7FFF0000, 0x00050000 | 1  # SECCOMP_RET_ALLOW, SECCOMP_RET_ERRNO | EPERM
+    ld, jeq, jge, ret = 0x20, 0x15, 0x35, 0x06
+    code = [(ld, 0, 0, 4), (jeq, 1, 0, arch), (ret, 0, 0, refuse), (ld, 0, 0, 0)]
+    if x32:
+        code += [(jge, 0, 1, x32), (ret, 0, 0, refuse)]
+    for nr in calls:
+        code += [(jeq, 0, 1, nr), (ret, 0, 0, refuse)]
+    code.append((ret, 0, 0, allow))
+    return b"".join(struct.pack("=HBBI", *op) for op in code)
 
 
 def _layers(scratch_mb: int, uid: int) -> _Layers:
@@ -130,6 +164,12 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
                               "your user can read and reach the network")
         else:
             layers.argv = argv
+            layers.seccomp = _seccomp_program()
+            problem = _bwrap_problem(tuple(argv), layers.seccomp) if layers.seccomp else "not known for this machine"
+            if problem:
+                layers.seccomp = None
+                layers.off.append(f"no seccomp filter ({problem}): a notebook can leave data in the kernel's "
+                                  "keyrings for a later one")
     else:
         layers.off.append("no bubblewrap (apt-get install bubblewrap): notebooks can read the files "
                           "your user can read and reach the network")
@@ -145,9 +185,10 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
     return layers
 
 
-def _bwrap_problem(argv: tuple) -> str:
-    """Why bubblewrap fails on this machine (its complaint), or "" when it works."""
-    return _run_problem((*argv, "--", "/usr/bin/true"))
+def _bwrap_problem(argv: tuple, seccomp: bytes = b"") -> str:
+    """Why bubblewrap fails on this machine (its complaint), or "" when it works; with ``seccomp``,
+    why it does not take that filter."""
+    return _run_problem((*argv, "--", "/usr/bin/true"), seccomp)
 
 
 def _setpriv_problem(setpriv: str, uid: int) -> str:
@@ -158,9 +199,15 @@ def _setpriv_problem(setpriv: str, uid: int) -> str:
 
 
 @functools.lru_cache(maxsize=8)
-def _run_problem(argv: tuple) -> str:
+def _run_problem(argv: tuple, seccomp: bytes = b"") -> str:
+    """Why ``argv`` fails (its last line on stderr), or ""; with ``seccomp``, that filter is given
+    to bubblewrap (``--seccomp`` before the command)."""
     try:
-        proc = subprocess.run(list(argv), capture_output=True, text=True, timeout=60, cwd="/")
+        with _filter_file(seccomp) as fds:
+            if fds:
+                cut = argv.index("--")
+                argv = (*argv[:cut], "--seccomp", str(fds[0]), *argv[cut:])
+            proc = subprocess.run(list(argv), capture_output=True, text=True, timeout=60, cwd="/", pass_fds=fds)
     except (OSError, subprocess.TimeoutExpired) as err:
         return str(err)[:160]
     if proc.returncode == 0:
@@ -168,11 +215,13 @@ def _run_problem(argv: tuple) -> str:
     return (proc.stderr.strip().splitlines() or [f"exit status {proc.returncode}"])[-1][:160]
 
 
-#: Where the sandboxes' uids come from: far above any user's (Linux's uids run to 2**32 - 2), one
-#: range per base, each wider than the largest pid, so that a grading process's uid is the base
-#: plus its pid and no two grading processes share one.
-UID_BASES = (2_100_000_000, 2_120_000_000, 2_140_000_000, 2_160_000_000)
-_UID: dict[int, int] = {}
+#: Where the sandboxes' uids come from: far above any user's (Linux's uids run to 2**32 - 2). A
+#: grading process of pid p owns the block of :data:`UID_BLOCK` uids from ``UID_FIRST + p *
+#: UID_BLOCK`` (pids are below 2**22), so no two grading processes share one, and each sandbox it
+#: starts takes the next uid of its block that no one holds: a uid per notebook.
+UID_FIRST, UID_BLOCK = 2_100_000_000, 512
+UID_END = UID_FIRST + 2**22 * UID_BLOCK  # below 2**32 - 1, which is no uid
+_NEXT: dict[int, int] = {}
 
 
 def _held_ids() -> set[int]:
@@ -227,15 +276,16 @@ def free_uid(candidates) -> int | None:
 
 
 def sandbox_uid() -> int:
-    """The uid (and gid) this grading process's sandboxes run as: a base of :data:`UID_BASES`
-    plus the process's pid, the first such that nobody holds (:func:`free_uid`), checked once."""
+    """A uid (and gid) for one sandbox of this grading process: the next of its block (see
+    :data:`UID_FIRST`) that nobody holds (:func:`free_uid`), so no state a sandbox leaves with its
+    uid reaches the next notebook."""
     pid = os.getpid()
-    if pid not in _UID:
-        uid = free_uid(base + pid for base in UID_BASES)
-        if uid is None:
-            raise SandboxError("ended", "no uid is free for the sandbox")
-        _UID[pid] = uid
-    return _UID[pid]
+    first, start = UID_FIRST + pid * UID_BLOCK, _NEXT.get(pid, 0)
+    uid = free_uid(first + (start + k) % UID_BLOCK for k in range(UID_BLOCK))
+    if uid is None:
+        raise SandboxError("ended", "no uid is free for the sandbox")
+    _NEXT[pid] = uid - first + 1
+    return uid
 
 
 def _start_ticks(pid: int) -> int | None:
@@ -297,6 +347,19 @@ def _kill_uid(uid: int, since: int) -> int:
     return found
 
 
+@contextlib.contextmanager
+def _filter_file(seccomp: bytes | None):
+    """A readable file descriptor holding ``seccomp`` (a tuple of it, empty without one), closed after."""
+    if not seccomp:
+        yield ()
+        return
+    with tempfile.TemporaryFile() as f:
+        f.write(seccomp)
+        f.flush()
+        f.seek(0)
+        yield (f.fileno(),)
+
+
 def protections() -> list[str]:
     """The protection layers missing on this machine, each as a sentence (empty: all are on)."""
     return _layers(1, 0).off
@@ -342,7 +405,7 @@ class Sandbox:
                  package: Path | None = None):
         self.limits = limits
         self._dir = Path(tempfile.mkdtemp(prefix="morolab-grade-"))
-        uid = uid if uid is not None else sandbox_uid()  # one uid per grading process: never shared, held by no one
+        uid = uid if uid is not None else sandbox_uid()  # one uid per sandbox: never shared, held by no one
         layers = _layers(limits.scratch_mb, uid)
         self.off = layers.off
         self.uid = layers.uid
@@ -359,10 +422,15 @@ class Sandbox:
                 resource.setrlimit(resource.RLIMIT_NPROC, (nproc, nproc))
 
         debug = os.environ.get("MOROLAB_SANDBOX_DEBUG")
-        self.proc = subprocess.Popen(
-            inner + [sys.executable, "-I", "-B", runner], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-            stderr=None if debug else subprocess.DEVNULL, env=env, cwd=cwd, preexec_fn=start, start_new_session=True,
-        )
+        with _filter_file(layers.seccomp if layers.argv else None) as fds:
+            if fds:  # bubblewrap's options end at its first bare "--"
+                cut = inner.index("--")
+                inner[cut:cut] = ["--seccomp", str(fds[0])]
+            self.proc = subprocess.Popen(
+                inner + [sys.executable, "-I", "-B", runner], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                stderr=None if debug else subprocess.DEVNULL, env=env, cwd=cwd, preexec_fn=start,
+                start_new_session=True, pass_fds=fds,
+            )
         self.since = _start_ticks(self.proc.pid) or 0  # what the sandbox starts, it starts after this
         self._buffer = b""
         os.set_blocking(self.proc.stdout.fileno(), False)
