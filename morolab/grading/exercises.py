@@ -475,39 +475,77 @@ def stepping_task(start, goal, resolution: float = 5.0):
 
 
 def _stepping_metrics(backend, targets, line) -> dict:
-    return backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping").metrics()
+    """The recording's metrics (:func:`~morolab.recording.metrics`), and the stepping line's shape:
+    ``rms_line_deviation_mm``, the TCP's distance from the line over the whole run, and
+    ``worst_visit_deg``, how near (largest joint error) the joints came to each target between the
+    first and the last, visited in order."""
+    rec = backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping")
+    out = rec.metrics()
+    mm = np.array([u == "mm" for u in rec.robot.pose_units])
+    a, b = (np.asarray(x, dtype=float)[mm] for x in line)
+    p, d = rec.tcp[:, mm], b - a
+    s = np.clip(((p - a) @ d) / (d @ d), 0.0, 1.0)
+    out["rms_line_deviation_mm"] = float(np.sqrt(np.mean(np.sum((p - (a + s[:, None] * d)) ** 2, axis=1))))
+    worst, since = 0.0, 0
+    for target in np.asarray(targets, dtype=float)[1:-1]:
+        error = np.abs(rec.q[since:] - target).max(axis=1)
+        nearest = int(np.argmin(error))
+        worst, since = max(worst, float(error[nearest])), since + nearest
+    out["worst_visit_deg"] = worst
+    return out
 
 
 def _stepping_reference(start, goal, seed: int, targets, line) -> dict:
     """The package's stepping line on a fresh simulator with the same motors, judged the same way."""
     backend = ml.SimBackend("rrr-scara", seed=seed)
-    ml.linear_stepping(backend, start, goal, resolution=5.0, lead=1.5)
+    ml.linear_stepping(backend, start, goal, resolution=5.0, lead=LEAD)
     backend.wait(SETTLE_S)
     return _stepping_metrics(backend, targets, line)
 
 
+#: The lead the grader gives (the paper: 1 to 2°), and what an honest stepping line varies by
+#: around the package's on the same motors (its own poll interval, lead, stopping rule), measured
+#: over many random lines: it visits every target within the lead and 1°, its TCP strays at most
+#: 2.5 mm and a quarter more than the reference's at worst and 1 mm and a half more over the run,
+#: and it stops and goes at least half and at most twice as often (a few either way).
+LEAD = 1.5
+_VISIT_DEG, _WORST_MM, _WORST_SHARE, _RMS_MM, _RMS_SHARE = 1.0, 2.5, 1.25, 1.0, 1.5
+
+
 def _judge_stepping(got: dict, ref: dict, what: str) -> None:
+    """The exercise's asks, each against the reference on the same motors: the joints end at the
+    goal, pass every target in order, the TCP stays on the line throughout, and the motion steps
+    (stop and go, as the reference does)."""
     final, ref_final = got.get("max_final_joint_error_deg", np.inf), ref["max_final_joint_error_deg"]
     if not final <= ref_final + 1.0:
         raise AssertionError(f"{what}: the joints end {final:.2f}° from the goal "
                              f"(the reference ends {ref_final:.2f}° away)")
+    visit = got.get("worst_visit_deg", np.inf)
+    if not visit <= LEAD + _VISIT_DEG:
+        raise AssertionError(f"{what}: the joints pass {visit:.1f}° from one of the targets (step through each in "
+                             f"turn, to within the lead of {LEAD:g}°)")
     dev, ref_dev = got.get("max_line_deviation_mm", np.inf), ref["max_line_deviation_mm"]
-    if not dev <= 1.5 * ref_dev + 1.0:
+    if not dev <= _WORST_SHARE * ref_dev + _WORST_MM:
         raise AssertionError(f"{what}: the TCP strays {dev:.1f} mm from the line (the reference {ref_dev:.1f} mm)")
+    rms, ref_rms = got.get("rms_line_deviation_mm", np.inf), ref["rms_line_deviation_mm"]
+    if not rms <= _RMS_SHARE * ref_rms + _RMS_MM:
+        raise AssertionError(f"{what}: over the run the TCP is {rms:.1f} mm from the line (rms; the reference "
+                             f"{ref_rms:.1f} mm)")
     stops, ref_stops = got.get("stops", np.inf), ref["stops"]
-    if not stops <= 2 * ref_stops + 3:
+    if not ref_stops / 2 - 1 <= stops <= 2 * ref_stops + 3:
         raise AssertionError(f"{what}: {stops} stop-and-go events (the reference has {ref_stops})")
 
 
-def _stepping_case(draw, hidden: bool):
+def _stepping_case(draw, hidden: bool, count: int = 1):
     def run(call, rng):
-        start, goal, seed = _grader(draw, rng)
-        targets, floor, line = _grader(stepping_task, start, goal)
-        ref = _grader(_stepping_reference, start, goal, seed, targets, line)
-        host = _grader(SimHost, seed, targets[0])
-        call(BACKEND, targets, floor, 1.5, backend=host)
-        what = "a hidden line" if hidden else f"the line from {list(start)} to {list(goal)}"
-        _judge_stepping(host.judged(targets, line), ref, what)
+        for _ in range(count):
+            start, goal, seed = _grader(draw, rng)
+            targets, floor, line = _grader(stepping_task, start, goal)
+            host = _grader(SimHost, seed, targets[0])
+            call(BACKEND, targets, floor, LEAD, backend=host)
+            ref = _grader(_stepping_reference, start, goal, seed, targets, line)
+            what = "a hidden line" if hidden else f"the line from {list(start)} to {list(goal)}"
+            _judge_stepping(host.judged(targets, line), ref, what)
 
     return run
 
@@ -537,11 +575,11 @@ STEPPING = Exercise(
         Case("the paper's line on the simulated robot (seed 0)",
              _stepping_case(lambda rng: ([161.37, -113.63, 0.0], [161.37, 10.0, 0.0], 0), False)),
         Case("random lines on robots with other servo spreads",
-             _stepping_case(_random_line, True), hidden=True, weight=2.0),
+             _stepping_case(_random_line, True, count=3), hidden=True, weight=2.0),
     ),
     timeout=30.0,
     forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
-    withheld=("stepping", "control"),
+    withheld=("stepping", "control", "planner.moves", "planner.sampling", "planner.line"),
 )
 
 
