@@ -38,6 +38,9 @@ __all__ = ["Submission", "HandInError", "MAX_NOTEBOOK_MB", "find_submissions", "
 MAX_NOTEBOOK_MB = 32
 #: How deep below a flat folder notebooks are looked for, and how many entries are looked at.
 _DEPTH, _ENTRIES = 4, 20_000
+#: The most notebooks (or assignment folders) one student's folder may hold in nbgrader's layout:
+#: a folder holding more is one row saying so, not thousands of gradings.
+MAX_PER_FOLDER = 100
 #: Character classes shown as escapes: controls, formats (bidi overrides, zero widths), surrogates,
 #: private and unassigned code points, line and paragraph separators.
 _UNPRINTABLE = frozenset({"Cc", "Cf", "Cs", "Co", "Cn", "Zl", "Zp"})
@@ -68,8 +71,9 @@ def printable(text) -> str:
 
 
 def _key(name: str) -> str:
-    """A file name as the roster is matched against it (one Unicode form)."""
-    return unicodedata.normalize("NFC", name)
+    """A file name as the roster is matched against it: as it is, byte for byte (a name equal to a
+    roster name only once Unicode normalises both is another file, unlisted)."""
+    return name
 
 
 class HandInError(Exception):
@@ -200,23 +204,46 @@ def _problem(entry: os.DirEntry) -> str:
 _LINKED = "the {}'s folder is a symbolic link, which the grader does not follow"
 
 
+def _crowded(path: Path, student: str, hint: str | None, count: int, what: str) -> Submission:
+    return Submission(path, student, hint, f"not graded: the folder holds {count} {what}, more than one student's "
+                                           f"hand-in may ({MAX_PER_FOLDER}): keep one notebook per assignment")
+
+
 def _nbgrader(root: Path) -> list[Submission]:
     """``<student>/<assignment>/*.ipynb`` under ``root``: links to folders are not followed but
-    reported, so the student they name still gets a row."""
+    reported, so the student they name still gets a row; a student's or an assignment's folder
+    holding more than :data:`MAX_PER_FOLDER` entries is one row saying so."""
     found = []
     for s in _entries(root):
         student = printable(s.name)
         if s.is_symlink():
             found.append(Submission(Path(s.path), student, problem=f"not graded: {_LINKED.format('student')}"))
             continue
-        for a in (_entries(Path(s.path)) if _real_dir(s) else []):
+        folders = _entries(Path(s.path)) if _real_dir(s) else []
+        if len(folders) > MAX_PER_FOLDER:
+            found.append(_crowded(Path(s.path), student, None, len(folders), "entries"))
+            continue
+        for a in folders:
             if a.is_symlink():
                 found.append(Submission(Path(a.path), student, a.name, f"not graded: {_LINKED.format('assignment')}"))
                 continue
-            for f in (_entries(Path(a.path)) if _real_dir(a) else []):
-                if _is_notebook(f):
-                    found.append(Submission(Path(f.path), student, a.name, _problem(f)))
+            files = [f for f in (_entries(Path(a.path)) if _real_dir(a) else []) if _is_notebook(f)]
+            if len(files) > MAX_PER_FOLDER:
+                found.append(_crowded(Path(a.path), student, a.name, len(files), "notebooks"))
+                continue
+            found += [Submission(Path(f.path), student, a.name, _problem(f)) for f in files]
     return found
+
+
+_NORMALISED: dict[int, tuple[dict, dict]] = {}
+
+
+def _normalised(names: dict[str, str]) -> dict[str, str]:
+    """The roster's file names in one Unicode form (NFC) -> student, made once per roster."""
+    held = _NORMALISED.get(id(names))
+    if held is None or held[0] is not names:
+        held = _NORMALISED[id(names)] = (names, {unicodedata.normalize("NFC", k): v for k, v in names.items()})
+    return held[1]
 
 
 def _who(name: str, names: dict[str, str]) -> tuple[str, tuple[str, ...]]:
@@ -227,8 +254,11 @@ def _who(name: str, names: dict[str, str]) -> tuple[str, tuple[str, ...]]:
     if _key(name) in names:
         return names[_key(name)], ()
     shown = printable(name)
-    return f"unlisted:{shown}", (f"{shown} is not on the roster: it is graded under its own id, not a student's; "
-                                 "check who handed it in",)
+    alike = _normalised(names).get(unicodedata.normalize("NFC", name))
+    like = (f" (its name equals {alike}'s only once Unicode normalises both: another file, saved in another "
+            "form)") if alike else ""
+    return f"unlisted:{shown}", (f"{shown} is not on the roster{like}: it is graded under its own id, not a "
+                                 "student's; check who handed it in",)
 
 
 def _nested(root: Path) -> list[Path]:
@@ -264,18 +294,19 @@ def _flat(root: Path, names: dict[str, str]) -> list[Submission]:
 
 def _nbgrader_root(p: Path) -> Path | None:
     """The folder to read in nbgrader's layout (its ``submitted/``, or the folder itself), or
-    None: nbgrader's layout is a ``submitted/`` that holds notebooks, or a folder whose notebooks
-    all lie three folders deep."""
+    None: nbgrader's layout is a folder with no notebook at its top (so it holds no flat
+    class a student could add a subfolder to) whose ``submitted/``, or itself, holds
+    ``<student>/<assignment>/*.ipynb``."""
     def shaped(root: Path) -> bool:
         return any(_is_notebook(f) for s in _entries(root) if _real_dir(s)
                    for a in _entries(Path(s.path)) if _real_dir(a) for f in _entries(Path(a.path)))
 
+    if any(_is_notebook(f) for f in _entries(p)):
+        return None
     submitted = p / "submitted"
     if submitted.is_dir() and not submitted.is_symlink() and shaped(submitted):
         return submitted
-    if not any(_is_notebook(f) for f in _entries(p)) and shaped(p):
-        return p
-    return None
+    return p if shaped(p) else None
 
 
 def _flag_twins(found: list[Submission]) -> list[Submission]:

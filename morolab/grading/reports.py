@@ -26,6 +26,7 @@ import hashlib
 import io
 import os
 import re
+import unicodedata
 from pathlib import Path
 
 from ..errors import InvalidInputError
@@ -46,7 +47,7 @@ HIDDEN_TROUBLE = ("Something went wrong in your notebook while the grader ran it
 #: Markdown's own characters (an underscore only where it could start or end emphasis), and
 #: the starts of addresses a renderer turns into links by itself.
 _MARKDOWN = re.compile(r"[\\`*~\[\]$|#]|(?<![0-9A-Za-z])_|_(?![0-9A-Za-z])")
-_AUTOLINK = re.compile(r"(?i)(?<=https)(?=://)|(?<=http)(?=://)|(?<=ftp)(?=://)|(?<=www)(?=\.)")
+_AUTOLINK = re.compile(r"(?i)(?<=https)(?=://)|(?<=http)(?=://)|(?<=ftp)(?=://)|(?<=www)(?=\.)|(?=@)")
 _HTML = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;"})
 
 
@@ -65,19 +66,29 @@ def markdown(text) -> str:
 def csv_cell(value):
     r"""A CSV cell that no spreadsheet reads as a formula and no terminal as a control sequence:
     text is made :func:`~morolab.grading.hand_ins.printable` (a tab, a carriage return or an
-    escape character becomes its escape), and text starting (after spaces) with one of
-    ``= + - @`` gets a leading ``'``; numbers stay numbers.
+    escape character becomes its escape), and text starting (after any whitespace) with one of
+    ``= + - @``, a look-alike of one or another maths sign gets a leading ``'``; numbers stay
+    numbers.
 
-    >>> csv_cell("=2+3"), csv_cell("alice"), csv_cell(-1.5)
-    ("'=2+3", 'alice', -1.5)
+    >>> csv_cell("=2+3"), csv_cell("alice"), csv_cell(-1.5), csv_cell("\u00a0\uff1dA1")
+    ("'=2+3", 'alice', -1.5, "'\xa0＝A1")
     >>> print(csv_cell("\tx"))
     \x09x
     """
     if isinstance(value, str):
         value = printable(value)
-        if value.lstrip(" ").startswith(_FORMULA):
+        if _formula_like(value.lstrip()):
             return "'" + value
     return value
+
+
+def _formula_like(text: str) -> bool:
+    """Whether a spreadsheet could read ``text`` (its leading whitespace, no-break spaces too,
+    already stripped) as a formula: it starts with one of OWASP's characters, with a form of one
+    (a full-width ``＝``, a small ``﹢``), or with any other maths sign or dash (``−``, ``‐``)."""
+    first = text[:1]
+    return bool(first) and (unicodedata.normalize("NFKC", first).startswith(_FORMULA)
+                            or unicodedata.category(first) in ("Sm", "Pd"))
 
 
 def _writer(out):
@@ -187,33 +198,58 @@ def _safe(name: str) -> str:
     name with a suffix), at most 80 characters (a longer id keeps a hash of itself)."""
     safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in str(name)) or "unnamed"
     if len(safe) > 80:
-        safe = safe[:67] + "-" + hashlib.sha256(str(name).encode()).hexdigest()[:12]
+        safe = safe[:67] + "-" + _digest(name)
     return safe
 
 
-def _unique(parent: str, name: str, suffix: str, used: set[str]) -> str:
+def _digest(name) -> str:
+    return hashlib.sha256(str(name).encode("utf-8", "surrogatepass")).hexdigest()[:12]
+
+
+def _unique(parent: str, name: str, suffix: str, used: dict[str, int]) -> str:
     """``name`` (then ``name-2``, ``name-3`` ...) so that ``parent/name + suffix`` is new in ``used``
-    (compared without case, as some file systems do)."""
-    n, candidate = 1, name
+    (compared without case, as some file systems do); ``used`` keeps, per name, the next number to
+    try, so a thousand twins cost a thousand steps."""
+    base = f"{parent}/{name}{suffix}".casefold()
+    n, candidate = used.get(base, 1), name
+    if n > 1:
+        candidate = f"{name}-{n}"
     while f"{parent}/{candidate}{suffix}".casefold() in used:
         n += 1
         candidate = f"{name}-{n}"
-    used.add(f"{parent}/{candidate}{suffix}".casefold())
+    used[f"{parent}/{candidate}{suffix}".casefold()] = 1
+    used[base] = n + 1
     return candidate
+
+
+def _folders(sids) -> dict[str, str]:
+    """Each student id's folder name: the id itself where it is a safe name already; an id
+    :func:`_safe` has to change gets its safe name and a hash of the id, so it never takes the
+    folder that is another id's own (``a.b`` is not ``a_b``)."""
+    out = {}
+    for sid in sids:
+        safe = _safe(sid)
+        out[sid] = safe if safe == sid else f"{safe[:67]}-{_digest(sid)}"  # a long id's safe name has it already
+    return out
 
 
 def feedback_paths(results, folder) -> list[Path]:
     """Where each result's feedback goes: ``folder/<student>/<assignment>.md``, one file per result
     (a second submission of the same student and assignment gets ``<assignment>-2.md``), every
-    name safe (see :func:`_safe`) and distinct from the summary's."""
+    name safe (see :func:`_safe`) and distinct from the summary's; an id that is not a safe name
+    as it is gets a folder of its own (see :func:`_folders`) and a flag saying where."""
     folder = Path(folder)
-    used = {f"/{name}".casefold() for name in SUMMARY}
-    owners: dict[str, str] = {}  # each student id's own folder: ids that reduce alike get distinct ones
+    used: dict[str, int] = {f"/{name}".casefold(): 1 for name in SUMMARY}
+    sids = list(dict.fromkeys(str(r["student"]) for r in results))
+    named = _folders(sids)
+    owners = {sid: _unique("", named[sid], "", used) for sid in sids}
     paths = []
     for r in results:
         sid = str(r["student"])
-        if sid not in owners:
-            owners[sid] = _unique("", _safe(sid), "", used)
+        if owners[sid] != sid:
+            note = f"{sid}'s feedback is in {printable(owners[sid])}/: the id is not a file name as it is"
+            if note not in r.setdefault("flags", []):
+                r["flags"].append(note)
         stem = _safe(r.get("assignment") or Path(r["notebook"]).stem)
         paths.append(folder / owners[sid] / (_unique(owners[sid], stem, ".md", used) + ".md"))
     return paths
