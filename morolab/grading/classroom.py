@@ -10,7 +10,7 @@ import shutil
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -43,24 +43,30 @@ def _grade_one(sub: Submission, options: dict) -> dict:
     return result
 
 
-def _assignments(subs, options) -> list:
-    """The assignment each readable submission is graded as (None where none fits), each read in
-    the grader's reading process (never parsed here)."""
+def _assignments(subs, options, jobs: int = 1) -> list:
+    """The assignment each readable submission is graded as (None where none fits): the one given,
+    else its nbgrader folder's without reading it, else read in the grader's reading process
+    (never parsed here), ``jobs`` at a time, each within the notebook's own ``timeout``."""
     chosen = options.get("assignment")
     if chosen is not None:
         return [chosen if isinstance(chosen, Assignment) else load_assignment(chosen)] * len(subs)
-    found = []
-    for sub in subs:
+    known = options.get("assignments")
+
+    def one(sub):
+        a, _ = resolve_assignment({}, sub.path, hint=sub.hint, assignments=known)
+        if sub.hint is not None and a is not None:
+            return a
         got: dict = {}
         try:
             if not sub.problem:
                 got = read(read_hand_in(sub.path), seconds=min(30.0, options.get("timeout", 300.0)))
         except HandInError:  # unreadable: its own row says why
             pass
-        a, _ = resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
-                                  assignments=options.get("assignments"))
-        found.append(a)
-    return found
+        return resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
+                                  assignments=known)[0]
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:  # each read is a process of its own
+        return list(pool.map(one, subs))
 
 
 def _columns(assignments) -> list[str]:
@@ -117,7 +123,7 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
     row as it finishes and a progress line per notebook to ``progress``; returns the results in
     the order given. ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
     jobs = max(1, int(jobs or os.cpu_count() or 1))
-    assignments = _assignments(subs, options)
+    assignments = _assignments(subs, options, jobs)
     keys = _columns(assignments)
     results: list[dict | None] = [None] * len(subs)
     builds = Path(tempfile.mkdtemp(prefix="morolab-builds-"))

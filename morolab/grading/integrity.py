@@ -150,7 +150,7 @@ def forbidden_uses(trees, forbidden, rooms=()) -> list[str]:
     if not forbidden and not rooms:
         return []
     safe = _other_modules(trees)
-    found: list[str] = []
+    found: dict[str, None] = {}  # in the order met, each once: a set's cost, not a list's
     for i, tree in enumerate(trees, start=1):
         for node in ast.walk(tree) if tree is not None else ():
             hits = _import_hits(node, forbidden, rooms)
@@ -162,8 +162,8 @@ def forbidden_uses(trees, forbidden, rooms=()) -> list[str]:
                 name = node.args[1]  # a computed name may be any of them
                 if not isinstance(name, ast.Constant) or name.value in forbidden:
                     hits.append(f"getattr({ast.unparse(node.args[0])}, {ast.unparse(name)})"[:120])
-            found += [f"{hit} (code cell {i})" for hit in hits if f"{hit} (code cell {i})" not in found]
-    return found
+            found.update((f"{hit} (code cell {i})", None) for hit in hits)
+    return list(found)
 
 
 def _is_call(node, name: str) -> bool:
@@ -202,7 +202,7 @@ def dynamic_uses(trees) -> list[str]:
     """Where the notebook reaches for code by a name computed at run time, opens files or
     objects' insides, or reaches into the grader (see the module's note): short descriptions with
     their cells. ``getattr`` counts unless it is called with a constant name."""
-    found: list[str] = []
+    found: dict[str, None] = {}  # in the order met, each once
     for i, tree in enumerate(trees, start=1):
         if tree is None:
             continue
@@ -212,9 +212,9 @@ def dynamic_uses(trees) -> list[str]:
             what = _dynamic(node)
             if isinstance(node, ast.Name) and node.id == "getattr" and id(node) not in plain_getattr:
                 what = "getattr with a computed name"
-            if what and f"{what} (code cell {i})" not in found:
-                found.append(f"{what} (code cell {i})")
-    return found
+            if what:
+                found[f"{what} (code cell {i})"] = None
+    return list(found)
 
 
 class _Renamer(ast.NodeTransformer):
