@@ -164,12 +164,7 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
                               "your user can read and reach the network")
         else:
             layers.argv = argv
-            layers.seccomp = _seccomp_program()
-            problem = _bwrap_problem(tuple(argv), layers.seccomp) if layers.seccomp else "not known for this machine"
-            if problem:
-                layers.seccomp = None
-                layers.off.append(f"no seccomp filter ({problem}): a notebook can leave data in the kernel's "
-                                  "keyrings for a later one")
+            _filter(layers)
     else:
         layers.off.append("no bubblewrap (apt-get install bubblewrap): notebooks can read the files "
                           "your user can read and reach the network")
@@ -185,10 +180,20 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
     return layers
 
 
-def _bwrap_problem(argv: tuple, seccomp: bytes = b"") -> str:
-    """Why bubblewrap fails on this machine (its complaint), or "" when it works; with ``seccomp``,
-    why it does not take that filter."""
-    return _run_problem((*argv, "--", "/usr/bin/true"), seccomp)
+def _bwrap_problem(argv: tuple) -> str:
+    """Why bubblewrap fails on this machine (its complaint), or "" when it works."""
+    return _run_problem((*argv, "--", "/usr/bin/true"))
+
+
+def _filter(layers: _Layers) -> None:
+    """The seccomp filter for ``layers`` (bubblewrap's, working), or a protection off saying why not."""
+    program = _seccomp_program()
+    problem = _run_problem((*layers.argv, "--", "/usr/bin/true"), program) if program else "not known for this machine"
+    if problem:
+        layers.off.append(f"no seccomp filter ({problem}): a notebook can leave data in the kernel's keyrings "
+                          "for a later one")
+    else:
+        layers.seccomp = program
 
 
 def _setpriv_problem(setpriv: str, uid: int) -> str:
