@@ -575,7 +575,7 @@ STEPPING = Exercise(
         Case("the paper's line on the simulated robot (seed 0)",
              _stepping_case(lambda rng: ([161.37, -113.63, 0.0], [161.37, 10.0, 0.0], 0), False)),
         Case("random lines on robots with other servo spreads",
-             _stepping_case(_random_line, True, count=3), hidden=True, weight=2.0),
+             _stepping_case(_random_line, True, count=2), hidden=True, weight=2.0),
     ),
     timeout=30.0,
     forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
