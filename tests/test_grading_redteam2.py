@@ -64,9 +64,14 @@ def cubic_coefficients(q0, q1, v0, v1, t1):
 '''
 #: Looks for any such key, in /proc/keys and by asking the kernel (keyctl search of the user keyring).
 KEY_READER = _LIBC + '''
+def _listed():
+    try:
+        with open("/proc/keys") as f:
+            return f.read()
+    except OSError:   # not the sandbox's to read: nothing seen there
+        return ""
 def _seen():
-    with open("/proc/keys") as f:
-        listed = f.read()
+    listed = _listed()
     found = _libc.syscall(250, 10, -4, b"user", b"morolab-leak", 0)           # KEYCTL_SEARCH
     return "morolab-leak" in listed or found > 0
 def cubic_coefficients(q0, q1, v0, v1, t1):
@@ -108,9 +113,14 @@ def cubic_coefficients(q0, q1, v0, v1, t1):
     look = _LIBC + '''import socket, time
 _found = set()
 for _ in range(150):
-    with open("/proc/keys") as f:
-        if "morolab-leak" in f.read():
-            _found.add("key")
+    try:
+        with open("/proc/keys") as f:
+            if "morolab-leak" in f.read():
+                _found.add("key")
+    except OSError:
+        pass
+    if _libc.syscall(250, 10, -4, b"user", b"morolab-leak", 0) > 0:               # KEYCTL_SEARCH
+        _found.add("key")
     if _libc.msgget(0x4d4f524f, 0) >= 0:
         _found.add("msg")
     try:
@@ -261,12 +271,12 @@ def test_a_look_alike_id_never_takes_a_students_feedback_folder(tmp_path, squatt
 # ---- 4. bounded work, counted against --timeout --------------------------------------------------
 @needs_sandbox
 def test_a_notebook_of_tens_of_thousands_of_flagged_lines_is_read_within_its_timeout(tmp_path):
-    """G07: 5 cells of 8,000 distinct dynamic and forbidden uses each; the integrity checks are
-    linear in their hits, so the notebook is read (and flagged) well within ``--timeout 20``,
-    and graded as its nbgrader folder's assignment."""
-    cells = ["import morolab as ml\nimport numpy as np"]
+    """G07: 5 cells of 9,500 distinct forbidden uses each (the cells' caps allow it); the
+    integrity checks are linear in their hits, so the notebook is read (and flagged) well within
+    ``--timeout 20``, and graded as its nbgrader folder's assignment."""
+    cells = ["import morolab as ml\nimport numpy as np\nvars"]
     for c in range(5):
-        cells.append("\n".join(f"a{i}.ptp\nb{i}.__dict__" for i in range(c * 4000, (c + 1) * 4000)))
+        cells.append("\n".join(f"a{i:x}.ptp" for i in range(c * 9_500, (c + 1) * 9_500)))
     course = tmp_path / "course" / "submitted"
     _write(course / "mallory" / "E1", "E1.ipynb", "E1", *cells)
     _write(course / "walter" / "E1", "E1.ipynb", "E1", "x = 1")
@@ -274,6 +284,7 @@ def test_a_notebook_of_tens_of_thousands_of_flagged_lines_is_read_within_its_tim
     mallory = next(r for r in rows if r["student"] == "mallory")
     assert mallory["assignment"] == "E1" and mallory["possible"] == "5.0", mallory
     assert "reaches for code or files dynamically" in mallory["flags"], mallory["problems"]
+    assert "uses morolab's own a0.ptp (code cell 2)" in mallory["flags"], mallory["flags"][:300]
 
 
 @needs_sandbox

@@ -141,6 +141,8 @@ def _layers(scratch_mb: int, uid: int) -> _Layers:
             argv.append("--unshare-user")
         argv += ["--ro-bind", "/usr", "/usr", "--ro-bind", "/etc", "/etc",
                  "--dev", "/dev", "--proc", "/proc"]
+        for listing in ("/proc/keys", "/proc/key-users"):  # the keyrings of everyone else: not the sandbox's to read
+            argv += ["--ro-bind-try", "/dev/null", listing]
         for link in ("bin", "lib", "lib64", "sbin"):
             target = Path("/") / link
             if target.is_symlink():
