@@ -40,6 +40,8 @@ SOLVED = {a: ROOT / "solutions" / f"{a}_{name}.ipynb" for a, name in (
     ("E1", "profiles_and_time"), ("E2", "pwm_via_line"), ("E4", "scara_ik"), ("E5", "stepping_line"))}
 BLANK = {a: ROOT / "exercises" / p.name for a, p in SOLVED.items()}
 WITHHELD = "this is the function you are asked to write"
+E1_FULL = ml.grading.load_assignment("E1").possible  # the points of a full E1
+FULL = f"{E1_FULL:g}"
 
 needs_sandbox = pytest.mark.skipif(
     ml.grading.protections() != [],
@@ -360,7 +362,7 @@ def test_the_graders_own_process_stays_small_whatever_a_notebook_holds(tmp_path)
     by = {r["student"]: r for r in rows}
     said = by["big_cell"]["problems"]
     assert "code cell 2 was not run: the grader cannot read it (it holds 4,000,007 characters" in said, said
-    assert float(by["honest"]["score"]) == 5.0 and len(rows) == 3
+    assert float(by["honest"]["score"]) == E1_FULL and len(rows) == 3
     assert took < 3 * 60, took  # each within its --timeout
 
 
@@ -387,9 +389,9 @@ def test_an_undecodable_file_name_neither_ends_the_batch_nor_costs_a_row(tmp_pat
                                                                                         ["alice", "zoe"]))
     by = {r["student"]: r for r in rows}
     assert sorted(by) == ["alice", "unlisted:mallory\\xff.ipynb", "zoe"], sorted(by)
-    assert by["alice"]["score"] == by["zoe"]["score"] == "5.0"
+    assert float(by["alice"]["score"]) == float(by["zoe"]["score"]) == E1_FULL
     assert (feedback / "summary.md").is_file() and len(list(feedback.glob("*/E1.md"))) == 3
-    assert "zoe (E1): 5 / 5" in proc.stdout.decode("utf-8")
+    assert f"zoe (E1): {FULL} / {FULL}" in proc.stdout.decode("utf-8")
 
 
 @needs_sandbox
@@ -425,7 +427,7 @@ def test_terminal_escapes_in_a_name_reach_no_terminal(tmp_path):
                                   roster=_roster(tmp_path / "r.csv", ["alice"]))
     assert _controls(proc.stdout) == [] and _controls(proc.stderr) == [], (proc.stdout[-500:], proc.stderr[-500:])
     progress = [line for line in proc.stderr.decode().splitlines() if line.startswith("[")]
-    assert len(progress) == 2 and "alice (E1): 0 / 5" in proc.stdout.decode()
+    assert len(progress) == 2 and f"alice (E1): 0 / {FULL}" in proc.stdout.decode()
     for path in [*feedback.glob("*/*.md"), feedback / "summary.md", folder.parent / f"{folder.name}.csv"]:
         assert _controls(path.read_bytes()) == [], path
 
@@ -443,7 +445,7 @@ def test_a_students_subfolder_does_not_switch_a_rosters_folder_to_nbgraders_layo
                         roster=_roster(tmp_path / "r.csv", ["alice", "bob", "mallory"]))
     by = {r["student"]: r for r in rows}
     assert sorted(by) == ["alice", "bob", "mallory", "unlisted:alice/E1/mine.ipynb"], sorted(by)
-    assert by["alice"]["score"] == "5.0" and "no notebook" not in " ".join(r["problems"] for r in rows)
+    assert float(by["alice"]["score"]) == E1_FULL and "no notebook" not in " ".join(r["problems"] for r in rows)
     assert "lies in a subfolder" in by["unlisted:alice/E1/mine.ipynb"]["flags"]
 
 
@@ -456,7 +458,7 @@ def test_an_empty_submitted_folder_hides_no_notebook(tmp_path, with_roster):
     _copy(BLANK["E1"], folder / "bob.ipynb")
     roster = _roster(tmp_path / "r.csv", ["alice", "bob"]) if with_roster else None
     _, rows, _ = _grade(folder, "--assignment", "E1", "-j", "2", roster=roster)
-    assert sorted((r["student"], r["score"]) for r in rows) == [("alice", "5.0"), ("bob", "0.0")]
+    assert sorted((r["student"], float(r["score"])) for r in rows) == [("alice", E1_FULL), ("bob", 0.0)]
 
 
 # ---- 8. the sandbox's uid is no one else's ----------------------------------------------------------

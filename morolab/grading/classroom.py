@@ -19,10 +19,11 @@ from .builds import build_package
 from .exercises import EXERCISES
 from .grader import grade_notebook, resolve_assignment
 from .hand_ins import HandInError, Submission, printable, read_hand_in
+from .manual import apply_manual
 from .reading import read
-from .reports import csv_row, open_csv, unwritten_row
+from .reports import csv_row, open_csv, totals, unwritten_row
 
-__all__ = ["grade_class"]
+__all__ = ["grade_class", "assignments_of"]
 
 
 def _failed_row(sub: Submission, problem: str) -> dict:
@@ -43,27 +44,26 @@ def _grade_one(sub: Submission, options: dict) -> dict:
     return result
 
 
-def _assignments(subs, options, jobs: int = 1) -> list:
-    """The assignment each readable submission is graded as (None where none fits): the one given,
-    else its nbgrader folder's without reading it, else read in the grader's reading process
-    (never parsed here), ``jobs`` at a time, each within the notebook's own ``timeout``."""
-    chosen = options.get("assignment")
+def assignments_of(subs, chosen=None, assignments=None, timeout: float = 300.0, jobs: int = 1) -> list:
+    """The assignment each readable submission is graded as (None where none fits): ``chosen``
+    (the instructor's), else its nbgrader folder's without reading it, else the one
+    :func:`~morolab.grading.grader.resolve_assignment` finds, each hand-in read in the grader's
+    reading process (never parsed here), ``jobs`` at a time, each within ``timeout``."""
     if chosen is not None:
         return [chosen if isinstance(chosen, Assignment) else load_assignment(chosen)] * len(subs)
-    known = options.get("assignments")
 
     def one(sub):
-        a, _ = resolve_assignment({}, sub.path, hint=sub.hint, assignments=known)
+        a, _ = resolve_assignment({}, sub.path, hint=sub.hint, assignments=assignments)
         if sub.hint is not None and a is not None:
             return a
         got: dict = {}
         try:
             if not sub.problem:
-                got = read(read_hand_in(sub.path), seconds=min(30.0, options.get("timeout", 300.0)))
+                got = read(read_hand_in(sub.path), seconds=min(30.0, timeout))
         except HandInError:  # unreadable: its own row says why
             pass
         return resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
-                                  assignments=known)[0]
+                                  assignments=assignments)[0]
 
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:  # each read is a process of its own
         return list(pool.map(one, subs))
@@ -87,10 +87,11 @@ def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
     width = 20
     bar = "#" * round(width * done / total)
     problems = result["problems"] + result.get("hidden_problems", [])
+    score, possible = totals(result)
     trouble = f"  ({len(problems)} problem{'s' * (len(problems) != 1)})" if problems else ""
     return printable(f"[{bar:<{width}}] {done}/{total}  {_clock(elapsed)} elapsed, ~{_clock(left)} left  "
                      f"{result['student']} ({result.get('assignment') or '?'}): "
-                     f"{result['score']:g} / {result['possible']:g}{trouble}")
+                     f"{score:g} / {possible:g}{trouble}")
 
 
 def _run_pool(subs, jobs: int, options: dict, finished) -> None:
@@ -117,13 +118,16 @@ def _run_pool(subs, jobs: int, options: dict, finished) -> None:
         finished(i, _grade_one(subs[i], options))
 
 
-def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.stderr, missing=(),
+def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.stderr, missing=(), manual=None,
                 **options) -> list[dict]:
     """Grade ``subs`` with ``jobs`` notebooks at a time (default: the cores), writing each CSV
     row as it finishes and a progress line per notebook to ``progress``; returns the results in
-    the order given. ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
+    the order given. ``manual`` holds the points given by hand (from
+    :func:`~morolab.grading.manual.read_manual`, checked), added to each result as it finishes.
+    ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
     jobs = max(1, int(jobs or os.cpu_count() or 1))
-    assignments = _assignments(subs, options, jobs)
+    assignments = assignments_of(subs, options.get("assignment"), options.get("assignments"),
+                                 options.get("timeout", 300.0), jobs)
     keys = _columns(assignments)
     results: list[dict | None] = [None] * len(subs)
     builds = Path(tempfile.mkdtemp(prefix="morolab-builds-"))
@@ -133,6 +137,8 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
     started, done = time.monotonic(), [0]
 
     def finished(i: int, result: dict) -> None:
+        if manual:
+            apply_manual([result], manual)
         results[i] = result
         done[0] += 1
         if writer is not None:

@@ -30,7 +30,8 @@ from pathlib import Path
 
 from . import integrity
 
-__all__ = ["read_notebook", "read", "checks", "MAX_CELL_CHARS", "MAX_CODE_CHARS", "MAX_CELLS", "MEMORY_MB"]
+__all__ = ["read_notebook", "read", "checks", "MAX_CELL_CHARS", "MAX_CODE_CHARS", "MAX_CELLS", "MEMORY_MB",
+           "PARAMETERS_MARK"]
 
 #: The most a code cell may hold (characters); our exercises' cells hold a few hundred.
 MAX_CELL_CHARS = 100_000
@@ -40,6 +41,8 @@ MAX_CODE_CHARS = 500_000
 MAX_CELLS = 1_000
 #: The reading process's memory (address space), and its longest time for one notebook.
 MEMORY_MB, READ_S = 1024, 30.0
+#: The metadata key (under ``morolab``) of the cell that holds a student's own numbers.
+PARAMETERS_MARK = "parameters"
 #: The longest manual answer kept (characters), and the most flags kept per kind.
 MAX_ANSWER_CHARS, MAX_FLAGS = 20_000, 50
 
@@ -78,11 +81,21 @@ def _answers(cells: list, keys) -> dict[str, str]:
     return found
 
 
-def _code(cells: list) -> tuple[list[str], dict[int, str]]:
-    """The code cells' sources as the runner gets them, and why the grader reads some not at all."""
-    sources, unreadable, total = [], {}, 0
+def _marked(cell: dict) -> bool:
+    """Whether ``cell`` is the notebook's parameters cell (its metadata says so)."""
+    meta = cell.get("metadata", {})
+    meta = meta.get("morolab", {}) if isinstance(meta, dict) else {}
+    return isinstance(meta, dict) and meta.get(PARAMETERS_MARK) is True
+
+
+def _code(cells: list) -> tuple[list[str], dict[int, str], list[int]]:
+    """The code cells' sources as the runner gets them, why the grader reads some not at all, and
+    which of them are marked as the parameters cell."""
+    sources, unreadable, total, marked = [], {}, 0, []
     for cell in (c for c in cells if isinstance(c, dict) and c.get("cell_type") == "code"):
         i, source = len(sources), _source(cell)
+        if _marked(cell) and i < MAX_CELLS:
+            marked.append(i)
         if i >= MAX_CELLS:
             unreadable[i] = f"the notebook has more than {MAX_CELLS} code cells"
             source = ""
@@ -97,7 +110,7 @@ def _code(cells: list) -> tuple[list[str], dict[int, str]]:
             source = ""
         total += len(source)
         sources.append(source)
-    return sources, unreadable
+    return sources, unreadable, marked
 
 
 def _flags(trees, checks: dict) -> dict:
@@ -141,12 +154,13 @@ def _analysed(sources: list[str], unreadable: dict[int, str], checks: dict) -> d
 def read_notebook(text: str, checks: dict) -> dict:
     """What the grader reads from one notebook's ``text``, as plain data: ``problem`` (why it is
     not a notebook at all, or ""), ``cells`` (the code cells' sources), ``unreadable`` (cell
-    index as text -> why it is not run), ``assignment`` (what its metadata names, or None),
+    index as text -> why it is not run), ``parameters`` (the indices of the code cells marked as
+    the parameters cell), ``assignment`` (what its metadata names, or None),
     ``lists_exercises``, ``answers`` (manual answers), ``defined`` (top-level names),
     ``forbidden`` (exercise key -> uses), ``dynamic`` and ``hashes`` (function -> hash).
     ``checks`` gives each exercise's ``function``, forbidden ``names``, withheld ``rooms`` and
     ``kind``."""
-    out = {"problem": "", "cells": [], "unreadable": {}, "assignment": None, "lists_exercises": False, "answers": {},
+    out = {"problem": "", "cells": [], "unreadable": {}, "parameters": [], "assignment": None, "lists_exercises": False, "answers": {},
            "defined": [], "forbidden": {}, "dynamic": [], "hashes": {}}
     try:
         nb = json.loads(text)
@@ -158,9 +172,9 @@ def read_notebook(text: str, checks: dict) -> dict:
     meta = nb.get("metadata", {}).get("morolab", {}) if isinstance(nb.get("metadata"), dict) else {}
     meta = meta if isinstance(meta, dict) else {}
     named = meta.get("assignment")
-    sources, unreadable = _code(nb["cells"])
+    sources, unreadable, marked = _code(nb["cells"])
     manual = [key for key, c in checks.items() if c["kind"] == "manual"]
-    out.update(cells=sources, assignment=named[:100] if isinstance(named, str) else None,
+    out.update(cells=sources, parameters=marked, assignment=named[:100] if isinstance(named, str) else None,
                lists_exercises="exercises" in meta, answers=_answers(nb["cells"], manual))
     out.update(_analysed(sources, unreadable, checks))
     out["unreadable"] = {str(i): why for i, why in sorted(unreadable.items())}

@@ -8,7 +8,8 @@ with servos that step the same model as :class:`morolab.SimBackend` (``tests/tes
 holds the two to each other). Every bus frame, host byte and reply comes back stamped with the
 simulated time, so timing claims do not depend on a busy machine. It injects the faults a lab
 meets (:meth:`SimulatedMega.offset`, :meth:`~SimulatedMega.stick`, :meth:`~SimulatedMega.lag`,
-:meth:`~SimulatedMega.glitch`, :meth:`~SimulatedMega.block`, :meth:`~SimulatedMega.noise`,
+:meth:`~SimulatedMega.glitch`, :meth:`~SimulatedMega.block`, :meth:`~SimulatedMega.reverse`,
+:meth:`~SimulatedMega.drift`, :meth:`~SimulatedMega.scale`, :meth:`~SimulatedMega.noise`,
 :meth:`~SimulatedMega.corrupt`, :meth:`~SimulatedMega.lose`) and reports the firmware's stack
 (:meth:`~SimulatedMega.stack`); :meth:`~SimulatedMega.reset` starts a running one afresh.
 
@@ -302,6 +303,19 @@ class SimulatedMega:
         """From ``at`` (s), servo ``bus_id``'s shaft is held: the motor pushes, nothing turns."""
         self._fault("block", bus_id, at, until=until)
 
+    def reverse(self, bus_id: int, at: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s motor is wired in reverse: a PWM turns it the other way."""
+        self._fault("reverse", bus_id, at, until=until)
+
+    def drift(self, bus_id: int, at: float, dps: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings drift off its true angle at ``dps`` °/s."""
+        self._fault("drift", bus_id, at, float(dps), until=until)
+
+    def scale(self, bus_id: int, at: float, k: float, until: float | None = None) -> None:
+        """From ``at`` (s), servo ``bus_id``'s readings show ``k`` times its travel since then
+        (``k`` < 1: a readout that misses counts)."""
+        self._fault("scale", bus_id, at, float(k), until=until)
+
     def noise(self, bus_id: int, sd: float = 0.2, age_ms: int = 30, outliers: float = 0.1) -> None:
         """Honest readout noise on servo ``bus_id``: a normal error of ``sd`` ° before the
         rounding, readings up to ``age_ms`` old, and a fraction ``outliers`` of them a degree off."""
@@ -355,6 +369,17 @@ class SimulatedMega:
         if at is None:
             raise MorolabError(f"the simavr harness did not answer within {timeout:g} s: has it stopped?")
         return at
+
+    def host_fell_silent(self, since: float = 0.0) -> bool:
+        """True when the relay's first fault after ``since`` (simulated s) is a FAULT TIMEOUT the
+        host earned: it sent nothing for the watchdog's 100 ms before it (a busy machine can stall
+        a test's host that long; the relay was right to stop)."""
+        self.sync()
+        faults = [(t, text) for t, text in self.bus.host_lines() if t >= since and text.startswith("FAULT")]
+        if not faults or not faults[0][1].startswith("FAULT TIMEOUT"):
+            return False
+        heard = [t for t in self.bus.host_bytes() if t < faults[0][0]]
+        return not heard or faults[0][0] - heard[-1] >= 0.099
 
     def _sync_if_running(self) -> float | None:
         if self.proc.poll() is None and not self.proc.stdin.closed:
