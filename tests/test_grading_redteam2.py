@@ -27,9 +27,12 @@ from pathlib import Path
 import nbformat
 import pytest
 
+from morolab.grading.assignments import ASSIGNMENTS
 from test_grading_redteam import BLANK, SOLVED, _copy, _grade, _notebook, _roster, needs_sandbox
 
 ROOT = Path(__file__).resolve().parents[1]
+E1 = ASSIGNMENTS["E1"].possible  # the points of a solved E1
+FULL, SOLVED_SCORE = f"{E1:.1f}", f"{E1:g} / {E1:g}"
 
 
 def _write(folder: Path, name: str, assignment: str, *cells: str) -> Path:
@@ -222,7 +225,7 @@ def test_a_students_subfolder_does_not_switch_a_flat_folder_to_nbgraders_layout(
     _copy(SOLVED["E1"], folder / nested)
     _, rows, _ = _grade(folder, "--assignment", "E1", "-j", "2")
     got = sorted((r["student"], r["score"]) for r in rows)
-    assert got == [("alice", "0.0"), ("bob", "5.0"), (f"unlisted:{nested}", "5.0")], got
+    assert got == [("alice", "0.0"), ("bob", FULL), (f"unlisted:{nested}", FULL)], got
     assert "subfolder" in next(r["flags"] for r in rows if r["student"].startswith("unlisted:"))
 
 
@@ -242,12 +245,12 @@ def test_a_name_equal_to_a_roster_name_only_once_normalised_is_unlisted(tmp_path
     roster.write_text(f"student,notebook\njose,{nfc}.ipynb\n", encoding="utf-8")
     _, rows, feedback = _grade(folder, "--assignment", "E1", "-j", "2", roster=roster)
     jose = [r for r in rows if r["student"] == "jose"]
-    assert [r["score"] for r in jose] == ["5.0"], rows
+    assert [r["score"] for r in jose] == [FULL], rows
     unlisted = [r for r in rows if r["student"].startswith("unlisted:")]
     assert len(unlisted) == 2 and all("not on the roster" in r["flags"] for r in unlisted), rows
     assert "normalises" in " ".join(r["flags"] for r in unlisted)
     assert sorted(p.name for p in (feedback / "jose").iterdir()) == ["E1.md"]
-    assert "5 / 5" in _feedback(feedback, "jose")
+    assert SOLVED_SCORE in _feedback(feedback, "jose")
 
 
 @needs_sandbox
@@ -260,10 +263,10 @@ def test_a_look_alike_id_never_takes_a_students_feedback_folder(tmp_path, squatt
     _copy(SOLVED["E1"], folder / "a_b.ipynb")
     _copy(BLANK["E1"], folder / f"{squatter}.ipynb")
     _, rows, feedback = _grade(folder, "--assignment", "E1", "-j", "2")
-    assert "5 / 5" in _feedback(feedback, "a_b") and "Student: a_b  " in _feedback(feedback, "a_b")
+    assert SOLVED_SCORE in _feedback(feedback, "a_b") and "Student: a_b  " in _feedback(feedback, "a_b")
     folders = sorted(p.name for p in feedback.iterdir() if p.is_dir())
     assert len(folders) == 2 and folders[0] == "a_b" and folders[1].startswith("a_b-"), folders
-    assert "0 / 5" in _feedback(feedback, folders[1])
+    assert f"0 / {E1:g}" in _feedback(feedback, folders[1])
     summary = (feedback / "summary.md").read_text(encoding="utf-8")
     assert "not a file name as it is" in summary
 
@@ -282,7 +285,7 @@ def test_a_notebook_of_tens_of_thousands_of_flagged_lines_is_read_within_its_tim
     _write(course / "walter" / "E1", "E1.ipynb", "E1", "x = 1")
     _, rows, _ = _grade(tmp_path / "course", "--timeout", "20", "-j", "2")
     mallory = next(r for r in rows if r["student"] == "mallory")
-    assert mallory["assignment"] == "E1" and mallory["possible"] == "5.0", mallory
+    assert mallory["assignment"] == "E1" and mallory["possible"] == FULL, mallory
     assert "reaches for code or files dynamically" in mallory["flags"], mallory["problems"]
     assert "uses morolab's own a0.ptp (code cell 2)" in mallory["flags"], mallory["flags"][:300]
 
@@ -304,7 +307,7 @@ def test_a_folder_of_too_many_files_is_one_row_saying_so(tmp_path, where):
     _, rows, _ = _grade(tmp_path / "course", "--timeout", "60", "-j", "2")
     mallory = [r for r in rows if r["student"] == "mallory"]
     assert len(mallory) == 1 and "more than one student's hand-in may" in mallory[0]["problems"], mallory
-    assert [r["score"] for r in rows if r["student"] == "bob"] == ["5.0"]
+    assert [r["score"] for r in rows if r["student"] == "bob"] == [FULL]
 
 
 def test_an_unreadable_notebook_in_nbgraders_layout_keeps_its_assignment(tmp_path):
@@ -312,7 +315,7 @@ def test_an_unreadable_notebook_in_nbgraders_layout_keeps_its_assignment(tmp_pat
     course.mkdir(parents=True)
     (course / "E1.ipynb").write_text("{ not json", encoding="utf-8")
     _, rows, _ = _grade(tmp_path / "course", "-j", "1")
-    assert [(r["student"], r["assignment"], r["possible"]) for r in rows] == [("mallory", "E1", "5.0")], rows
+    assert [(r["student"], r["assignment"], r["possible"]) for r in rows] == [("mallory", "E1", FULL)], rows
 
 
 # ---- 5. every look-alike of a formula or a link is escaped ---------------------------------------
