@@ -207,7 +207,7 @@ def _judge_stepping(got: dict, ref: dict) -> dict:
     if got.get("covered", 0.0) < COVERED:
         short = (0.0, f"the TCP got only {got.get('covered', 0.0):.0%} of the way along the line, so how it strays "
                       "and stops is not judged")
-        return {"final error": short, "line deviation": short, "stops": short}
+        return {**judged, "line deviation": short, "stops": short}
     judged["line deviation"] = _followed(got, ref)
     judged["stops"] = _stepped(got.get("stops", np.inf), ref["stops"])
     followed = _score(judged["line deviation"])
