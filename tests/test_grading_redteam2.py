@@ -21,14 +21,13 @@ import csv
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import nbformat
 import pytest
 
 from morolab.grading.assignments import ASSIGNMENTS
-from test_grading_redteam import BLANK, SOLVED, _copy, _grade, _notebook, _roster, needs_sandbox
+from test_grading_redteam import BLANK, SOLVED, _copy, _grade, _notebook, needs_sandbox
 
 ROOT = Path(__file__).resolve().parents[1]
 E1 = ASSIGNMENTS["E1"].possible  # the points of a solved E1
