@@ -16,7 +16,7 @@ import nbformat
 import pytest
 
 import morolab as ml
-from morolab.grading.sandbox import UID_BASES
+from morolab.grading.sandbox import UID_END, UID_FIRST
 
 ROOT = Path(__file__).resolve().parents[1]
 E1 = ROOT / "exercises" / "E1_profiles_and_time.ipynb"
@@ -323,7 +323,7 @@ def test_loops_are_stopped_and_later_cells_still_count(graded):
     ours = [p for p in Path("/proc").glob("[0-9]*") if str(ROOT).encode() in _cmdline(p)]
     assert [p.name for p in ours if b"morolab-runner" in _cmdline(p)] == []
     status = [int(line.split()[1]) for p in ours for line in _lines(p / "status") if line.startswith("Uid:")]
-    assert not [u for u in status if any(b <= u < b + 2**22 for b in UID_BASES)], "a sandbox user still has processes"
+    assert not [u for u in status if UID_FIRST <= u < UID_END], "a sandbox user still has processes"
 
 
 def _cmdline(p):

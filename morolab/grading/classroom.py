@@ -10,7 +10,7 @@ import shutil
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -44,24 +44,29 @@ def _grade_one(sub: Submission, options: dict) -> dict:
     return result
 
 
-def assignments_of(subs, chosen=None, assignments=None, timeout: float = 300.0) -> list:
+def assignments_of(subs, chosen=None, assignments=None, timeout: float = 300.0, jobs: int = 1) -> list:
     """The assignment each readable submission is graded as (None where none fits): ``chosen``
-    (the instructor's) or the one :func:`~morolab.grading.grader.resolve_assignment` finds, each
-    hand-in read in the grader's reading process (never parsed here)."""
+    (the instructor's), else its nbgrader folder's without reading it, else the one
+    :func:`~morolab.grading.grader.resolve_assignment` finds, each hand-in read in the grader's
+    reading process (never parsed here), ``jobs`` at a time, each within ``timeout``."""
     if chosen is not None:
         return [chosen if isinstance(chosen, Assignment) else load_assignment(chosen)] * len(subs)
-    found = []
-    for sub in subs:
+
+    def one(sub):
+        a, _ = resolve_assignment({}, sub.path, hint=sub.hint, assignments=assignments)
+        if sub.hint is not None and a is not None:
+            return a
         got: dict = {}
         try:
             if not sub.problem:
                 got = read(read_hand_in(sub.path), seconds=min(30.0, timeout))
         except HandInError:  # unreadable: its own row says why
             pass
-        a, _ = resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
-                                  assignments=assignments)
-        found.append(a)
-    return found
+        return resolve_assignment(got if not got.get("problem") else {}, sub.path, hint=sub.hint,
+                                  assignments=assignments)[0]
+
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:  # each read is a process of its own
+        return list(pool.map(one, subs))
 
 
 def _columns(assignments) -> list[str]:
@@ -122,7 +127,7 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
     ``options`` go to :func:`~morolab.grading.grader.grade_notebook`."""
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     assignments = assignments_of(subs, options.get("assignment"), options.get("assignments"),
-                                 options.get("timeout", 300.0))
+                                 options.get("timeout", 300.0), jobs)
     keys = _columns(assignments)
     results: list[dict | None] = [None] * len(subs)
     builds = Path(tempfile.mkdtemp(prefix="morolab-builds-"))

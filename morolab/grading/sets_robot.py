@@ -1,6 +1,8 @@
 """The exercise played on the grader's simulated robot (set E5): the paper's min-velocity stepping
 line written against the Backend interface, judged on three criteria (final error, line
-deviation, stops) against the package's own stepping line on the same motors."""
+deviation, stops) against the package's own stepping line on the same motors, over the student's
+line and two hidden ones: the line followed as stepping follows it (every target in turn, the TCP
+near the line throughout), the stop and go of stepping, and the goal reached on the way."""
 
 from __future__ import annotations
 
@@ -112,14 +114,34 @@ def covered(tcp: np.ndarray, line) -> float:
 
 
 def _stepping_metrics(backend, targets, line) -> dict:
+    """The recording's metrics (:func:`~morolab.recording.metrics`), ``covered`` (see
+    :func:`covered`), and the stepping line's shape: ``rms_line_deviation_mm``, the TCP's distance
+    from the line over the whole run, and ``worst_visit_deg``, how near (largest joint error) the
+    joints came to each target between the first and the last, visited in order."""
     rec = backend.recording(goal=np.asarray(targets[-1]), line=np.array(line), mode="stepping")
-    return {**rec.metrics(), "covered": covered(rec.tcp, line)}
+    out = {**rec.metrics(), "covered": covered(rec.tcp, line)}
+    mm = np.array([u == "mm" for u in rec.robot.pose_units])
+    a, b = (np.asarray(x, dtype=float)[mm] for x in line)
+    p, d = rec.tcp[:, mm], b - a
+    s = np.clip(((p - a) @ d) / (d @ d), 0.0, 1.0)
+    out["rms_line_deviation_mm"] = float(np.sqrt(np.mean(np.sum((p - (a + s[:, None] * d)) ** 2, axis=1))))
+    worst, since = 0.0, 0
+    for target in np.asarray(targets, dtype=float)[1:-1]:
+        error = np.abs(rec.q[since:] - target).max(axis=1)
+        nearest = int(np.argmin(error))
+        worst, since = max(worst, float(error[nearest])), since + nearest
+    out["worst_visit_deg"] = worst
+    return out
+
+
+#: The lead the grader gives (the paper: 1 to 2°).
+LEAD = 1.5
 
 
 def _stepping_reference(start, goal, seed: int, targets, line) -> dict:
     """The package's stepping line on a fresh simulator with the same motors, judged the same way."""
     backend = ml.SimBackend("rrr-scara", seed=seed)
-    ml.linear_stepping(backend, start, goal, resolution=5.0, lead=1.5)
+    ml.linear_stepping(backend, start, goal, resolution=5.0, lead=LEAD)
     backend.wait(SETTLE_S)
     return _stepping_metrics(backend, targets, line)
 
@@ -137,39 +159,80 @@ def _graded(value: float, full: float, none: float, said: str, unit: str = ""):
     return round(score, 3), f"{said}; full marks up to {full:.3g}{unit}, none from {none:.3g}{unit}"
 
 
+def _score(judged) -> float:
+    return 1.0 if judged == "" else judged[0]
+
+
+def _followed(got: dict, ref: dict):
+    """How well the run followed the line, the lowest of three measures, each full within what an
+    honest stepping line varies by around the package's on the same motors (measured over many
+    random lines: its own poll interval, lead and stopping rule): every target passed in turn
+    within the lead and 1°; the TCP's worst distance from the line within a quarter more than the
+    reference's and 2.5 mm, and over the run (rms) within half more and 1 mm."""
+    visit, dev, rms = (got.get(k, np.inf) for k in ("worst_visit_deg", "max_line_deviation_mm",
+                                                     "rms_line_deviation_mm"))
+    ref_dev, ref_rms = ref["max_line_deviation_mm"], ref["rms_line_deviation_mm"]
+    measures = (
+        _graded(visit, LEAD + 1.0, LEAD + 3.5, f"the joints pass {visit:.1f}° from one of the targets (step "
+                f"through each in turn)", "°"),
+        _graded(dev, 1.25 * ref_dev + 2.5, 2.5 * ref_dev + 8.0, f"the TCP strays {dev:.1f} mm from the line, the "
+                f"reference {ref_dev:.1f} mm", " mm"),
+        _graded(rms, 1.5 * ref_rms + 1.0, 3.0 * ref_rms + 4.0, f"over the run the TCP is {rms:.1f} mm from the "
+                f"line (rms), the reference {ref_rms:.1f} mm", " mm"),
+    )
+    return min(measures, key=_score)
+
+
+def _stepped(stops: float, ref_stops: float):
+    """The stop and go of stepping: at least half the reference's (less one), at most twice (and 3)."""
+    if stops > 2 * ref_stops + 3:
+        return _graded(stops, 2 * ref_stops + 3, 4 * ref_stops + 6, f"{stops} stop-and-go events, the reference "
+                                                                    f"{ref_stops}")
+    least = ref_stops / 2 - 1
+    if stops >= least:
+        return ""
+    return round(stops / least, 3), (f"{stops} stop-and-go events, the reference {ref_stops}: stepping stops each "
+                                     f"joint at each target; full marks from {least:.3g}")
+
+
 def _judge_stepping(got: dict, ref: dict) -> dict:
-    """Each criterion's score against the reference's own figures: full marks within a margin of
-    the reference, nothing beyond a wider one, in proportion between. The deviation is judged
-    only on a run that covered the line, and the stops are worth at most what the deviation
-    earned (stopping little on a line not followed is no merit)."""
+    """Each criterion's score against the reference's own figures: full marks within what an
+    honest stepping line varies by, nothing beyond a wider margin, in proportion between. The
+    line is judged only on a run that covered it; the final error and the stops are worth at most
+    what following the line earned (reaching the goal off the line, or stopping as stepping does
+    on a line not followed, is not the exercise)."""
     final, ref_final = got.get("max_final_joint_error_deg", np.inf), ref["max_final_joint_error_deg"]
-    dev, ref_dev = got.get("max_line_deviation_mm", np.inf), ref["max_line_deviation_mm"]
-    stops, ref_stops = got.get("stops", np.inf), ref["stops"]
     judged = {"final error": _graded(final, ref_final + 1.0, ref_final + 5.0, f"the joints end {final:.2f}° from "
                                      f"the goal, the reference {ref_final:.2f}°", "°")}
     if got.get("covered", 0.0) < COVERED:
         short = (0.0, f"the TCP got only {got.get('covered', 0.0):.0%} of the way along the line, so how it strays "
                       "and stops is not judged")
         return {**judged, "line deviation": short, "stops": short}
-    judged["line deviation"] = _graded(dev, 1.5 * ref_dev + 1.0, 4 * ref_dev + 4.0, f"the TCP strays {dev:.1f} mm "
-                                       f"from the line, the reference {ref_dev:.1f} mm", " mm")
-    judged["stops"] = _graded(stops, 2 * ref_stops + 3, 4 * ref_stops + 6,
-                              f"{stops} stop-and-go events, the reference {ref_stops}")
-    deviation = 1.0 if judged["line deviation"] == "" else judged["line deviation"][0]
-    stop_score = 1.0 if judged["stops"] == "" else judged["stops"][0]
-    if stop_score > deviation:
-        judged["stops"] = (deviation, "the stops are worth at most what the line deviation earned")
+    judged["line deviation"] = _followed(got, ref)
+    judged["stops"] = _stepped(got.get("stops", np.inf), ref["stops"])
+    followed = _score(judged["line deviation"])
+    for name in ("final error", "stops"):
+        if _score(judged[name]) > followed:
+            judged[name] = (followed, f"worth at most what following the line earned ({followed:.0%})")
     return judged
 
 
-def _stepping_case(draw):
+def _worst(judgements: list[dict]) -> dict:
+    """Per criterion the lowest score over several lines: each line has to be right."""
+    return {name: min((j[name] for j in judgements), key=_score) for name in judgements[0]}
+
+
+def _stepping_case(draw, count: int = 1):
     def run(call, rng, params):
-        start, goal, seed = on_grader(draw, rng, params)
-        targets, floor, line = on_grader(stepping_task, start, goal)
-        ref = on_grader(_stepping_reference, start, goal, seed, targets, line)
-        host = on_grader(SimHost, seed, targets[0])
-        call(BACKEND, targets, floor, 1.5, backend=host)
-        return _judge_stepping(host.judged(targets, line), ref)
+        judgements = []
+        for _ in range(count):
+            start, goal, seed = on_grader(draw, rng, params)
+            targets, floor, line = on_grader(stepping_task, start, goal)
+            host = on_grader(SimHost, seed, targets[0])
+            call(BACKEND, targets, floor, LEAD, backend=host)
+            ref = on_grader(_stepping_reference, start, goal, seed, targets, line)
+            judgements.append(_judge_stepping(host.judged(targets, line), ref))
+        return _worst(judgements)
 
     return run
 
@@ -206,12 +269,12 @@ STEPPING = Exercise(
              _stepping_case(lambda rng, params: (params["start"], params["goal"], params["seed"])),
              rule="judged against the reference"),
         Case("random lines on robots with other servo spreads",
-             _stepping_case(lambda rng, params: _random_line(rng)), hidden=True, weight=2.0,
+             _stepping_case(lambda rng, params: _random_line(rng), count=2), hidden=True, weight=2.0,
              rule="judged against the reference"),
     ),
     timeout=30.0,
     forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
-    withheld=("stepping", "control"),
+    withheld=("stepping", "control", "planner.moves", "planner.sampling", "planner.line"),
     criteria=STEPPING_CRITERIA,
     parameters=Parameters("LINE", {"start": [161.37, -113.63, 0.0], "goal": [161.37, 10.0, 0.0], "seed": 0},
                           lambda rng: _line_of(_random_line(rng)),
