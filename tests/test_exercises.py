@@ -256,10 +256,12 @@ def test_a_first_stepping_attempt_earns_part_of_each_criterion_it_nearly_meets()
     report = ml.grading.check("stepping", _first_attempt)
     (case,) = report.cases
     assert 0 < report.earned < report.points and 0 < case.score < 1
-    assert round(report.earned, 1) == 1.5  # the README's figure for the paper's line (motor seed 0)
+    said = re.search(r"first attempt that stops\s+every joint when the longest arrives earns about ([\d.]+) of 4",
+                     (ROOT / "README.md").read_text())
+    assert said and round(report.earned, 1) == float(said.group(1))  # the README's figure (the paper's line, seed 0)
     assert [p["criterion"] for p in case.parts] == ["final error", "line deviation", "stops"]
     assert all(0 < p["score"] < 1 for p in case.parts), case.parts
-    assert "full marks up to" in case.parts[0]["message"]
+    assert "full marks up to" in case.parts[1]["message"]  # the final error and stops: capped by the line
 
 
 def test_a_stepping_line_that_never_moves_earns_no_criterion():
