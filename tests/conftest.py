@@ -100,19 +100,38 @@ def _tools_missing() -> list[str]:
 
 
 @pytest.fixture(scope="session")
-def firmware():
+def firmware(request):
     missing = _tools_missing()
     if missing:
         message = f"needs {', '.join(missing)}: install the Debian packages {PACKAGES} (script/bootstrap does, as root)"
         if os.environ.get("CI") == "true":
             pytest.fail(message)
         pytest.skip(message)
-    build = subprocess.run(["bash", str(ROOT / "script" / "firmware")], capture_output=True, text=True, timeout=300)
-    assert build.returncode == 0, build.stdout + build.stderr
     from morolab.relay.simavr import FIRMWARE_ELF, HARNESS
 
+    output = _build_once(request.config)
     assert FIRMWARE_ELF.exists() and HARNESS.exists()
-    return build.stdout
+    return output
+
+
+def _build_once(config) -> str:
+    """script/firmware's output, built once per test run: the test processes of a parallel run
+    (pytest-xdist) take turns on a lock, and the first builds while the others wait, so no board
+    boots from a half-written firmware."""
+    import fcntl
+
+    run = getattr(config, "workerinput", {}).get("testrunuid", str(os.getpid()))
+    build = ROOT / "build"
+    build.mkdir(exist_ok=True)
+    done = build / "firmware-built-for-run"
+    with open(build / "firmware.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if done.exists() and done.read_text().splitlines()[0] == run:
+            return done.read_text().split("\n", 1)[1]
+        made = subprocess.run(["bash", str(ROOT / "script" / "firmware")], capture_output=True, text=True, timeout=300)
+        assert made.returncode == 0, made.stdout + made.stderr
+        done.write_text(f"{run}\n{made.stdout}")
+        return made.stdout
 
 
 

@@ -6,6 +6,7 @@ the batch finishes with every notebook graded."""
 import csv
 import hashlib
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -16,7 +17,7 @@ import nbformat
 import pytest
 
 import morolab as ml
-from morolab.grading.sandbox import UID_END, UID_FIRST
+from morolab.grading.sandbox import UID_BLOCK, UID_END, UID_FIRST
 
 ROOT = Path(__file__).resolve().parents[1]
 E1 = ROOT / "exercises" / "E1_profiles_and_time.ipynb"
@@ -318,12 +319,21 @@ def test_loops_are_stopped_and_later_cells_still_count(graded):
     assert tina["score"] == 2.0 and any("interrupted (an endless loop?)" in p for p in tina["problems"]), tina
     ulf = graded["by"]["ulf_fork_bomb"]
     assert ulf["score"] == 2.0, ulf
-    # nothing a sandbox started is left running: no runner, no forked child, no SIGINT-immune loop
-    # (this checkout's: a machine may grade other checkouts' notebooks at the same time)
-    ours = [p for p in Path("/proc").glob("[0-9]*") if str(ROOT).encode() in _cmdline(p)]
-    assert [p.name for p in ours if b"morolab-runner" in _cmdline(p)] == []
-    status = [int(line.split()[1]) for p in ours for line in _lines(p / "status") if line.startswith("Uid:")]
-    assert not [u for u in status if UID_FIRST <= u < UID_END], "a sandbox user still has processes"
+    # nothing a sandbox started outlives the grading process that started it: a sandbox's uid names
+    # its grading process (UID_FIRST + pid * UID_BLOCK + k), so a process of a sandbox uid whose
+    # grading process has ended is left over, whoever graded (other test processes may be grading
+    # at this moment: their sandboxes' grading processes are alive)
+    leftover = []
+    for p in Path("/proc").glob("[0-9]*"):
+        uids = [int(u) for line in _lines(p / "status") if line.startswith("Uid:") for u in line.split()[1:]]
+        for uid in {u for u in uids if UID_FIRST <= u < UID_END}:
+            owner = (uid - UID_FIRST) // UID_BLOCK
+            if not Path(f"/proc/{owner}").exists():
+                leftover.append((p.name, uid, _cmdline(p)[:80]))
+    assert not leftover, f"processes of sandboxes whose grading ended: {leftover}"
+    if os.geteuid() != 0:  # no sandbox uids: this checkout's runners, none left when no other test grades
+        ours = [p for p in Path("/proc").glob("[0-9]*") if str(ROOT).encode() in _cmdline(p)]
+        assert [p.name for p in ours if b"morolab-runner" in _cmdline(p)] == []
 
 
 def _cmdline(p):
