@@ -55,6 +55,16 @@ def _kind(item) -> str | None:
     return None
 
 
+def _shares_a_module(item) -> bool:
+    """Whether the test shares state with the others of its file: a notebook's cells run in one
+    kernel, in order; a module-scoped fixture (a graded class, a lab server) is made once."""
+    if Path(str(item.fspath)).suffix == ".ipynb":
+        return True
+    info = getattr(item, "_fixtureinfo", None)
+    defs = info.name2fixturedefs.values() if info is not None else ()
+    return any(d[-1].scope in ("module", "package", "class") for d in defs if d)
+
+
 def pytest_collection_modifyitems(config, items):
     counts: dict[str, int] = {}
     for item in items:
@@ -62,6 +72,10 @@ def pytest_collection_modifyitems(config, items):
         if kind is not None:
             item.add_marker(kind)
         counts[kind or "quick"] = counts.get(kind or "quick", 0) + 1
+        # a parallel run (pytest-xdist, --dist loadgroup) keeps a file together where its tests
+        # share state, and spreads the others one by one
+        if _shares_a_module(item):
+            item.add_marker(pytest.mark.xdist_group(Path(str(item.fspath)).name))
     config.stash[_COUNTS] = counts
 
 
