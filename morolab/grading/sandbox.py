@@ -129,37 +129,43 @@ def _seccomp_program() -> bytes | None:
     return b"".join(struct.pack("=HBBI", *op) for op in code)
 
 
+def _bwrap_argv(bwrap: str, scratch_mb: int, root: bool) -> list[str]:
+    """bubblewrap's command line for a sandbox (see the module's docstring), up to the command."""
+    argv = [bwrap, "--die-with-parent", "--new-session", "--unshare-pid", "--unshare-net",
+            "--unshare-ipc", "--unshare-uts", "--unshare-cgroup-try"]
+    if not root:
+        argv.append("--unshare-user")
+    argv += ["--ro-bind", "/usr", "/usr", "--ro-bind", "/etc", "/etc", "--dev", "/dev", "--proc", "/proc"]
+    for listing in ("/proc/keys", "/proc/key-users"):  # the keyrings of everyone else: not the sandbox's to read
+        argv += ["--ro-bind-try", "/dev/null", listing]
+    for link in ("bin", "lib", "lib64", "sbin"):
+        target = Path("/") / link
+        if target.is_symlink():
+            argv += ["--symlink", os.readlink(target), str(target)]
+        elif target.is_dir():
+            argv += ["--ro-bind", str(target), str(target)]
+    # the private /tmp first: an environment that lives under /tmp is bound onto it afterwards,
+    # instead of being hidden by it
+    size = str(scratch_mb * 1024 * 1024)
+    for scratch in ("/tmp", "/scratch"):
+        argv += ["--size", size, "--perms", "01777", "--tmpfs", scratch]
+    made = set()
+    for bind in _bind_roots():
+        for parent in _parents(bind):
+            if parent not in made and parent not in ("/usr", "/etc", "/tmp"):
+                argv += ["--perms", "0755", "--dir", parent]
+                made.add(parent)
+        argv += ["--ro-bind", bind, bind]
+    return argv
+
+
 def _layers(scratch_mb: int, uid: int) -> _Layers:
     layers = _Layers()
     bwrap = shutil.which("bwrap")
     root = os.geteuid() == 0
     setpriv = shutil.which("setpriv")
     if bwrap:
-        argv = [bwrap, "--die-with-parent", "--new-session", "--unshare-pid", "--unshare-net",
-                "--unshare-ipc", "--unshare-uts", "--unshare-cgroup-try"]
-        if not root:
-            argv.append("--unshare-user")
-        argv += ["--ro-bind", "/usr", "/usr", "--ro-bind", "/etc", "/etc",
-                 "--dev", "/dev", "--proc", "/proc"]
-        for listing in ("/proc/keys", "/proc/key-users"):  # the keyrings of everyone else: not the sandbox's to read
-            argv += ["--ro-bind-try", "/dev/null", listing]
-        for link in ("bin", "lib", "lib64", "sbin"):
-            target = Path("/") / link
-            if target.is_symlink():
-                argv += ["--symlink", os.readlink(target), str(target)]
-            elif target.is_dir():
-                argv += ["--ro-bind", str(target), str(target)]
-        # the private /tmp first: an environment that lives under /tmp is bound onto it afterwards,
-        # instead of being hidden by it
-        argv += ["--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/tmp",
-                 "--size", str(scratch_mb * 1024 * 1024), "--perms", "01777", "--tmpfs", "/scratch"]
-        made = set()
-        for bind in _bind_roots():
-            for parent in _parents(bind):
-                if parent not in made and parent not in ("/usr", "/etc", "/tmp"):
-                    argv += ["--perms", "0755", "--dir", parent]
-                    made.add(parent)
-            argv += ["--ro-bind", bind, bind]
+        argv = _bwrap_argv(bwrap, scratch_mb, root)
         problem = _bwrap_problem(tuple(argv))
         if problem:
             layers.off.append(f"bubblewrap cannot make its sandbox here ({problem}): notebooks can read the files "

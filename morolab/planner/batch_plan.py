@@ -220,6 +220,21 @@ def _check_rows(plan: Resolved, shaped: Shaped, ends: Boundaries, moving: np.nda
         out.refuse_rows(Refusal(MotorLimitError, partial(speed_words, plan.servos), speed.numbers(), rows=speed.rows))
 
 
+def _batch_inputs(starts, goals, robot, branch):
+    """The robot (or None), the start and goal joints (N, joints), the refusals so far (the poses
+    IK cannot reach) and the poses (N, 2, pose) or None, for :func:`ptp_many`."""
+    r = None if robot is None else get_robot(robot)
+    if r is None:
+        if branch is not None:
+            raise InvalidInputError("branch chooses an IK solution, so it needs robot=...: give the robot, or drop branch.")
+        q0, q1 = _pairs(starts, goals, "starts", "goals")
+        return None, q0, q1, _Refusals(len(q0)), None
+    p0, p1 = _pairs(starts, goals, "starts", "goals", width=len(r.pose_names))
+    out = _Refusals(len(p0))
+    q0, q1 = _joints_from_poses(r, p0, p1, branch, out)
+    return r, q0, q1, out, np.stack([p0, p1], axis=1)
+
+
 def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int = 10,
              sampling: str = "midpoint", options: PlanOptions | None = None, **planning) -> MoveBatch:
     """N synchronised point-to-point moves, planned and scheduled in one call.
@@ -242,16 +257,7 @@ def ptp_many(starts, goals, *, robot=None, branch: str | None = None, slots: int
     chosen = options_from(options, planning, "ptp_many")
     k = as_count(slots, "slots")
     sampling = as_choice(sampling, "sampling", SAMPLINGS)
-    r = None if robot is None else get_robot(robot)
-    if r is None:
-        if branch is not None:
-            raise InvalidInputError("branch chooses an IK solution, so it needs robot=...: give the robot, or drop branch.")
-        q0, q1 = _pairs(starts, goals, "starts", "goals")
-        out, poses = _Refusals(len(q0)), None
-    else:
-        p0, p1 = _pairs(starts, goals, "starts", "goals", width=len(r.pose_names))
-        out, poses = _Refusals(len(p0)), np.stack([p0, p1], axis=1)
-        q0, q1 = _joints_from_poses(r, p0, p1, branch, out)
+    r, q0, q1, out, poses = _batch_inputs(starts, goals, robot, branch)
     plan = chosen.resolve(q0.shape[1])
     q0, q1 = np.asfortranarray(q0), np.asfortranarray(q1)  # joint by joint: every pass runs over all the moves
     rows = _plan_rows(plan, q0, q1, out)
