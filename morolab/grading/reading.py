@@ -39,8 +39,10 @@ MAX_CELL_CHARS = 100_000
 MAX_CODE_CHARS = 500_000
 #: The most code cells a notebook may have.
 MAX_CELLS = 1_000
-#: The reading process's memory (address space), and its longest time for one notebook.
-MEMORY_MB, READ_S = 1024, 30.0
+#: The reading process's memory (address space), and its longest time for one notebook: CPU
+#: seconds of its own, so that a busy machine does not fail a notebook another would read, and at
+#: most :data:`WALL_FACTOR` times as long by the clock (a reading starved of the CPU fails closed).
+MEMORY_MB, READ_S, WALL_FACTOR = 1024, 30.0, 5.0
 #: The metadata key (under ``morolab``) of the cell that holds a student's own numbers.
 PARAMETERS_MARK = "parameters"
 #: The longest manual answer kept (characters), and the most flags kept per kind.
@@ -232,29 +234,29 @@ class _Child:
             self.stop()
             raise
 
-    def ask(self, data: bytes, checks: dict, deadline: float) -> dict:
+    def ask(self, data: bytes, checks: dict, budget: "_Budget") -> dict:
         header = (json.dumps({"size": len(data), "checks": checks}) + "\n").encode()
-        self._write(header + data, deadline)
+        self._write(header + data, budget)
         buffer = b""
         fd = self.proc.stdout.fileno()
         while not buffer.endswith(b"\n"):
-            left = deadline - time.monotonic()
+            left = budget.left(self.proc.pid)
             if left <= 0 or len(buffer) > _MAX_REPLY:
                 raise TimeoutError
-            if select.select([fd], [], [], left)[0]:
+            if select.select([fd], [], [], min(left, _POLL_S))[0]:
                 chunk = os.read(fd, 1 << 20)
                 if not chunk:
                     raise EOFError
                 buffer += chunk
         return json.loads(buffer)
 
-    def _write(self, data: bytes, deadline: float) -> None:
+    def _write(self, data: bytes, budget: "_Budget") -> None:
         fd, view = self.proc.stdin.fileno(), memoryview(data)
         while view:
-            left = deadline - time.monotonic()
+            left = budget.left(self.proc.pid)
             if left <= 0:
                 raise TimeoutError
-            if select.select([], [fd], [], left)[1]:
+            if select.select([], [fd], [], min(left, _POLL_S))[1]:
                 view = view[os.write(fd, view[: 1 << 16]):]
 
     def stop(self) -> None:
@@ -266,6 +268,31 @@ class _Child:
 
 
 _CHILD: list[_Child] = []
+#: How often a reading's CPU time is looked at (s).
+_POLL_S = 0.1
+
+
+def _cpu_seconds(pid: int) -> float | None:
+    """The CPU time (user and system, s) process ``pid`` has used, or None where /proc cannot say."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+class _Budget:
+    """What is left of a reading's time: ``seconds`` of the reading process's own CPU time, and
+    :data:`WALL_FACTOR` times that by the clock; by the clock alone where /proc cannot say."""
+
+    def __init__(self, seconds: float, pid: int):
+        self.seconds, self.cpu0 = seconds, _cpu_seconds(pid)
+        self.wall_end = time.monotonic() + (seconds if self.cpu0 is None else WALL_FACTOR * seconds)
+
+    def left(self, pid: int) -> float:
+        wall = self.wall_end - time.monotonic()
+        used = None if self.cpu0 is None else _cpu_seconds(pid)
+        return wall if used is None else min(wall, self.seconds - (used - self.cpu0))
 
 
 def _child() -> _Child:
@@ -277,19 +304,19 @@ def _child() -> _Child:
 
 def read(text: str, *, seconds: float = READ_S) -> dict:
     """Read ``text`` (a hand-in's whole text) in the reading process, within ``seconds`` (at most
-    :data:`READ_S`): see :func:`read_notebook`. A reading that overruns the time or the memory
-    comes back as a ``problem``."""
+    :data:`READ_S`) of its CPU time: see :func:`read_notebook`. A reading that overruns the time or
+    the memory comes back as a ``problem``."""
     seconds = max(0.0, min(seconds, READ_S))
-    deadline = time.monotonic() + seconds
     data, wanted = text.encode("utf-8", "surrogatepass"), checks()
     try:
-        return _child().ask(data, wanted, deadline)
+        child = _child()
+        return child.ask(data, wanted, _Budget(seconds, child.proc.pid))
     except (OSError, EOFError, TimeoutError, ValueError):
         if _CHILD and _CHILD[0].pid == os.getpid():
             _CHILD[0].stop()
         _CHILD.clear()
         return {"problem": f"the grader could not read it within its limits ({MEMORY_MB} MB of memory, "
-                           f"{seconds:.0f} s): it was not run", "cells": []}
+                           f"{seconds:.0f} s of its CPU time): it was not run", "cells": []}
 
 
 _CHECKS: list[dict] = []
