@@ -164,3 +164,23 @@ def test_feedback_paths_are_safe_and_one_per_result(tmp_path):
     assert all(len(part) <= 80 for p in paths for part in p.relative_to(tmp_path).parts)
     assert [csv_cell(v) for v in ("=1", "+1", "-1", "@1", "\t1", "\r1", " =1", "1", 2.5, "a\x1b[2Jb")] == [
         "'=1", "'+1", "'-1", "'@1", "\\x091", "\\x0d1", "' =1", "1", 2.5, "a\\x1b[2Jb"]
+
+
+# ---- several hand-ins read at the same time ------------------------------------------------------
+def test_hand_ins_read_at_the_same_time_each_get_their_own_reading(tmp_path):
+    """The class's assignments are found by reading the hand-ins several at a time (threads, each
+    with a reading process of its own): every set's solution, named so that no name tells its set,
+    is found as its own set, as one at a time finds it. With one reading process shared by the
+    threads, a thread took whichever reply came first, another hand-in's as often as not."""
+    from morolab.grading.classroom import assignments_of
+    from morolab.grading.hand_ins import find_submissions
+
+    solutions = sorted((ROOT / "solutions").glob("*.ipynb")) * 3
+    for i, path in enumerate(solutions):
+        _copy(path, tmp_path / "hand-ins" / f"student{i:02d}.ipynb")
+    subs, _ = find_submissions([tmp_path / "hand-ins"])
+    subs = sorted(subs, key=lambda s: s.student)
+    wanted = [path.stem.split("_")[0] for path in solutions]
+    for jobs in (1, 2, 4):
+        found = [a.name if a is not None else None for a in assignments_of(subs, jobs=jobs)]
+        assert found == [ml.grading.load_assignment(w).name for w in wanted], jobs

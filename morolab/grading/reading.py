@@ -25,6 +25,7 @@ import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -267,7 +268,7 @@ class _Child:
             stream.close()
 
 
-_CHILD: list[_Child] = []
+_OWN = threading.local()
 #: How often a reading's CPU time is looked at (s).
 _POLL_S = 0.1
 
@@ -296,10 +297,20 @@ class _Budget:
 
 
 def _child() -> _Child:
-    if _CHILD and _CHILD[0].pid == os.getpid() and _CHILD[0].proc.poll() is None:
-        return _CHILD[0]
-    _CHILD[:] = [_Child()]  # a child inherited from the process this one was forked from is not ours
-    return _CHILD[0]
+    """This thread's reading process: one per thread, since a reply on a shared pipe would reach
+    whichever thread reads first (and a thread would take another hand-in's reading for its own)."""
+    child = getattr(_OWN, "child", None)
+    if child is not None and child.pid == os.getpid() and child.proc.poll() is None:
+        return child
+    _OWN.child = _Child()  # a child inherited from the process this one was forked from is not ours
+    return _OWN.child
+
+
+def _forget_child() -> None:
+    child = getattr(_OWN, "child", None)
+    if child is not None and child.pid == os.getpid():
+        child.stop()
+    _OWN.child = None
 
 
 def read(text: str, *, seconds: float = READ_S) -> dict:
@@ -312,9 +323,7 @@ def read(text: str, *, seconds: float = READ_S) -> dict:
         child = _child()
         return child.ask(data, wanted, _Budget(seconds, child.proc.pid))
     except (OSError, EOFError, TimeoutError, ValueError):
-        if _CHILD and _CHILD[0].pid == os.getpid():
-            _CHILD[0].stop()
-        _CHILD.clear()
+        _forget_child()
         return {"problem": f"the grader could not read it within its limits ({MEMORY_MB} MB of memory, "
                            f"{seconds:.0f} s of its CPU time): it was not run", "cells": []}
 
