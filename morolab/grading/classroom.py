@@ -94,16 +94,27 @@ def _progress_line(result: dict, done: int, total: int, elapsed: float) -> str:
                      f"{score:g} / {possible:g}{trouble}")
 
 
-def _run_pool(subs, jobs: int, options: dict, finished) -> None:
-    """Grade ``subs`` in ``jobs`` processes, calling ``finished(i, result)`` as each is done; a
-    grading process that died (the machine's OOM killer) has its notebooks graded again here."""
+def _longest_first(assignments) -> list[int]:
+    """The order to start the hand-ins in: the longest expected first (by the time their
+    exercises may take), so that no long one starts last while the other processes sit idle."""
+    def may_take(i: int) -> float:
+        a = assignments[i]
+        return 0.0 if a is None else sum(item.exercise.timeout for item in a.items)
+
+    return sorted(range(len(assignments)), key=lambda i: -may_take(i))
+
+
+def _run_pool(subs, jobs: int, options: dict, finished, order=None) -> None:
+    """Grade ``subs`` in ``jobs`` processes (started in ``order``, default: as given), calling
+    ``finished(i, result)`` as each is done; a grading process that died (the machine's OOM
+    killer) has its notebooks graded again here."""
     if jobs == 1 or len(subs) == 1:
         for i, sub in enumerate(subs):
             finished(i, _grade_one(sub, options))
         return
     lost = []
     with ProcessPoolExecutor(max_workers=min(jobs, len(subs))) as pool:
-        futures = {pool.submit(_grade_one, sub, options): i for i, sub in enumerate(subs)}
+        futures = {pool.submit(_grade_one, subs[i], options): i for i in (order or range(len(subs)))}
         for future in as_completed(futures):
             i = futures[future]
             try:
@@ -158,7 +169,7 @@ def grade_class(subs, *, jobs: int | None = None, csv_path=None, progress=sys.st
         out, writer = open_csv(csv_path, keys, options.get("assignment"), missing)
         for a in {a.name: a for a in assignments if a is not None}.values():  # each build once, before the pool
             build_package([i.exercise for i in a.items], builds)
-        _run_pool(subs, jobs, options, finished)
+        _run_pool(subs, jobs, options, finished, _longest_first(assignments))
     finally:
         if out is not None:
             out.close()
