@@ -5,10 +5,6 @@ The class cycles through every exercise set (or those of ``--sets``): each set's
 blank student copy, and (for E1) a notebook with an endless loop and one that kills its own
 process, so the figures include the sandbox restarts an instructor meets in a real batch.
 
-Besides the wall time it prints the CPU seconds the grading took (the grader, its workers and
-every sandbox), which another program on the machine barely changes: compare those between two
-versions measured on a busy machine.
-
 Run: python benchmarks/bench_grade.py [--count 40] [--jobs 1 2] [--sets E1 E2 ...]
 """
 
@@ -16,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import csv
-import resource
 import subprocess
 import sys
 import tempfile
@@ -49,9 +44,7 @@ def write_class(folder: Path, count: int, sets=None) -> list[Path]:
     return paths
 
 
-def grade(folder: Path, jobs: int, out: Path) -> tuple[float, float]:
-    """The wall time and the CPU time (s) of ``morolab grade`` on ``folder``."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+def grade(folder: Path, jobs: int, out: Path) -> float:
     start = time.perf_counter()
     proc = subprocess.run(
         [sys.executable, "-m", "morolab", "grade", str(folder), "--csv", str(out), "-j", str(jobs), "--quiet",
@@ -59,10 +52,9 @@ def grade(folder: Path, jobs: int, out: Path) -> tuple[float, float]:
         capture_output=True, text=True,
     )
     wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if proc.returncode != 0:
         raise SystemExit(f"morolab grade failed:\n{proc.stderr}")
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall
 
 
 def main() -> None:
@@ -77,15 +69,15 @@ def main() -> None:
         write_class(folder, args.count, args.sets)
         which = ", ".join(args.sets) if args.sets else "every set"
         print(f"{args.count} submissions of {which} (solutions, blanks, a loop, a self-kill), morolab grade -j N:")
-        print(f"{'jobs':>5} {'wall s':>8} {'s / notebook':>13} {'speed-up':>9} {'CPU s':>7}")
+        print(f"{'jobs':>5} {'wall s':>8} {'s / notebook':>13} {'speed-up':>9}")
         first = None
         for jobs in args.jobs:
             out = Path(tmp) / f"grades-{jobs}.csv"
-            wall, cpu = grade(folder, jobs, out)
+            wall = grade(folder, jobs, out)
             rows = list(csv.DictReader(out.open(encoding="utf-8")))
             assert len(rows) == args.count, f"{len(rows)} rows for {args.count} notebooks"
             first = first or wall
-            print(f"{jobs:>5} {wall:>8.1f} {wall / args.count:>13.2f} {first / wall:>8.2f}x {cpu:>7.1f}")
+            print(f"{jobs:>5} {wall:>8.1f} {wall / args.count:>13.2f} {first / wall:>8.2f}x")
 
 
 if __name__ == "__main__":
