@@ -38,11 +38,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import labdriver  # noqa: E402
 
 #: lesson file, a label that finds the panel, and the panel's controls: (name, kind, label
-#: pattern or options)
+#: pattern or options; a toggle with no options given is clicked through all of its buttons)
 PANELS = {
     4: ("04_synchronisation.ipynb", r"^travel time", [
         ("t1", "slider", r"^(t1|travel time)"), ("slots", "slider", r"^slots"),
-        ("margin", "slider", r"^(margin|start/stop)"), ("profile", "toggle", "quintic|cubic")]),
+        ("margin", "slider", r"^(margin|start/stop)"), ("profile", "toggle", "")]),
     6: ("06_continuous_ptp.ipynb", r"^via point 1 \[", [
         ("via 1", "slider", r"^via point 1 \["), ("via 1 at", "slider", r"^via point 1 at"),
         ("via 2", "slider", r"^via point 2 \["), ("via 2 at", "slider", r"^via point 2 at"),
@@ -161,7 +161,10 @@ def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tupl
         else:
             if kind == "toggle":
                 buttons = panel.locator(".widget-toggle-buttons button")
-                targets = [buttons.filter(has_text=re.compile(f"^{opt}$")) for opt in pattern.split("|")]
+                options = pattern.split("|") if pattern else [b.strip() for b in buttons.all_text_contents()]
+                if not pattern:  # every option in turn, starting with the one after the first (chosen)
+                    options = options[1:] + options[:1]
+                targets = [buttons.filter(has_text=re.compile(f"^{re.escape(opt)}$")) for opt in options]
             else:
                 targets = [panel.locator(".widget-checkbox input")]
             for i in range(moves):

@@ -403,15 +403,28 @@ def test_lesson_4_plans_the_travel_time_its_slider_shows():
 
 
 def test_lesson_4_draws_each_raised_command_in_its_joints_colour():
+    import numpy as np
+
     from morolab.widgets import TravelTimeExplorer
     from morolab.widgets.panels import COLORS
 
     panel = TravelTimeExplorer([0, 0, 0], [53, 18, 30])
-    raised = panel.schedule.raised
-    assert raised[:, 1].any() and not raised[:, 0].any()  # joint 2's, not joint 1's
-    for j, mark in enumerate(panel.raised):
-        assert mark.stroke == COLORS[j] and mark.colors == [COLORS[j]]
-        assert len(mark.x) == int(raised[:, j].sum())
+    for t1 in (panel.t1.max, 0.4):  # some raised (joint 2's, not joint 1's), then none
+        panel.t1.value = t1
+        sched = panel.schedule
+        raised = sched.raised
+        # one mark for every joint's raised commands; an unfilled triangle's outline takes its point's colour
+        mark = panel.raised
+        assert mark.stroke is None and not mark.fill and len(mark.x) == int(raised.sum())
+        joints = np.nonzero(raised.T)[0]
+        assert mark.colors[:len(joints)] == [COLORS[j] for j in joints]
+        np.testing.assert_allclose(mark.y, sched.velocity.T[raised.T])
+        dots = panel.dots
+        assert dots.colors == [COLORS[j] for j in range(3) for _ in sched.sample_t]
+        np.testing.assert_allclose(dots.y, sched.planned.T.ravel())
+    panel.t1.value = panel.t1.max
+    assert panel.schedule.raised[:, 1].any() and not panel.schedule.raised[:, 0].any()
+    assert set(panel.raised.colors) == {COLORS[1]}
 
 
 def test_lesson_6s_via_times_make_eq_18_average_unequal_slopes():

@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 __all__ = ["COLORS", "BAND", "MIN_FIGURE_WIDTH", "Panel", "ArmPlayer", "snap", "slider", "figure", "lines", "scatter",
-           "set_marks", "legend_html", "scales", "ipw", "equal_spans", "nice_ticks", "when_idle", "REVIVE",
-           "PANEL_CSS"]
+           "set_marks", "per_joint_points", "legend_html", "scales", "ipw", "equal_spans", "nice_ticks", "round_span", "when_idle",
+           "REVIVE", "PANEL_CSS"]
 
 #: matplotlib's first colours, so that a panel's joints look like the lessons' static figures
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
@@ -116,11 +116,29 @@ def lines(scales: dict, n: int = 1, **kwargs):
     return bq.Lines(x=np.zeros(2), y=np.zeros((n, 2)) if n > 1 else np.zeros(2), scales=scales, **kwargs)
 
 
-def scatter(scales: dict, color: str, marker: str = "circle", size: int = 24, fill: bool = True):
+def scatter(scales: dict, color: str | None, marker: str = "circle", size: int = 24, fill: bool = True):
+    """A scatter mark in one colour, or (``color`` None) in a colour per point: its ``colors``
+    then list one per point, and an unfilled marker's outline takes its point's colour too."""
     import bqplot as bq
 
-    return bq.Scatter(x=np.zeros(0), y=np.zeros(0), colors=[color], marker=marker, default_size=size,
+    return bq.Scatter(x=np.zeros(0), y=np.zeros(0), colors=[color or COLORS[0]], marker=marker, default_size=size,
                       fill=fill, stroke=color, scales=scales)
+
+
+def per_joint_points(t: np.ndarray, values: np.ndarray, colors, keep: np.ndarray | None = None) -> dict:
+    """The x, y and colours of one scatter mark holding every joint's points: ``values`` (rows
+    of time ``t``, one column per joint), joint after joint, each point in its joint's colour;
+    ``keep`` (the same shape as ``values``) picks some of them. One mark, one message.
+
+    >>> points = per_joint_points([0.1, 0.2], [[1, 5], [2, 6]], ["blue", "orange"], keep=[[True, False], [True, True]])
+    >>> points["x"].tolist(), points["y"].tolist(), points["colors"]
+    ([0.1, 0.2, 0.2], [1.0, 2.0, 6.0], ['blue', 'blue', 'orange'])
+    """
+    values = np.asarray(values, float)
+    keep = np.ones(values.shape, bool) if keep is None else np.asarray(keep, bool)
+    joint = np.broadcast_to(np.arange(values.shape[1]), values.shape).T[keep.T]
+    return {"x": np.broadcast_to(np.asarray(t, float)[:, None], values.shape).T[keep.T], "y": values.T[keep.T],
+            "colors": [colors[j] for j in joint] or [colors[0]]}
 
 
 def set_marks(mark, x, y, **traits):
@@ -228,6 +246,13 @@ def equal_spans(fig, points: np.ndarray, *, pad: float = 1.0) -> None:
         sy.min, sy.max = float(middle[1] - half), float(middle[1] + half)
 
 
+def _nice_step(lo: float, hi: float, most: int) -> float:
+    """The round step (1, 2, 2.5 or 5 times a power of ten) that cuts [lo, hi] into at most ``most`` parts."""
+    span = max(float(hi) - float(lo), 1e-9)
+    power = 10.0 ** np.floor(np.log10(span / most))
+    return next(m * power for m in (1, 2, 2.5, 5, 10, 20) if span / (m * power) <= most)
+
+
 def nice_ticks(lo: float, hi: float, most: int = 5) -> np.ndarray:
     """At most ``most`` round tick values (steps of 1, 2, 2.5 or 5 times a power of ten) in
     [lo, hi].
@@ -235,10 +260,46 @@ def nice_ticks(lo: float, hi: float, most: int = 5) -> np.ndarray:
     >>> nice_ticks(-21.3, 186.0).tolist()
     [0.0, 50.0, 100.0, 150.0]
     """
-    span = max(float(hi) - float(lo), 1e-9)
-    power = 10.0 ** np.floor(np.log10(span / most))
-    step = next(m * power for m in (1, 2, 2.5, 5, 10, 20) if span / (m * power) <= most)
+    step = _nice_step(lo, hi, most)
     return np.arange(np.ceil(lo / step) * step, hi + 1e-9, step) + 0.0  # + 0.0: no -0.0
+
+
+def round_span(scale, values, most: int = 4, keep: float = 0.5) -> None:
+    """Set ``scale`` to round bounds enclosing ``values``: each end rounded outwards to a multiple
+    of a round step for its own size (109 to 150, -27.6 to -30, 186 to 200). Bounds that already
+    enclose the values are kept while the values fill at least ``keep`` of them, so the axis
+    grows at once and shrinks only when the data would look lost in it.
+
+    Why: bqplot redraws every mark of a figure when a scale's domain changes (40-60 ms in a
+    loaded browser), and a scale left to follow its marks changes with each mark's message.
+    Here the axis changes in one message, before the marks', and only now and then (cubic,
+    quintic, trapezoid, S-curve and spline of lesson 4's move all fit -30..150 °/s).
+
+    >>> import bqplot
+    >>> y = bqplot.LinearScale()
+    >>> round_span(y, [-27.59, 130.4]); (y.min, y.max)                # the quintic
+    (-30.0, 150.0)
+    >>> round_span(y, [-27.59, 88.0]); (y.min, y.max)                 # the S-curve: the same axis
+    (-30.0, 150.0)
+    >>> round_span(y, [-27.59, 186.3]); (y.min, y.max)                # grows at once
+    (-30.0, 200.0)
+    >>> round_span(y, [-27.59, 60.0]); (y.min, y.max)                 # and shrinks when half empty
+    (-30.0, 60.0)
+    """
+    values = np.asarray(values, float)
+    lo, hi = min(float(np.nanmin(values)), 0.0), max(float(np.nanmax(values)), 0.0)
+    if scale.min is not None and scale.max is not None and scale.min <= lo and hi <= scale.max \
+            and hi - lo >= keep * (scale.max - scale.min):
+        return
+
+    def outwards(x: float) -> float:
+        if x == 0:
+            return 0.0
+        step = _nice_step(0.0, abs(x), most)
+        return float(np.copysign(np.ceil(abs(x) / step - 1e-9) * step, x))
+
+    with scale.hold_sync():
+        scale.min, scale.max = outwards(lo), outwards(hi)
 
 
 class ArmPlayer:

@@ -9,7 +9,8 @@ from ..errors import MorolabError
 from ..motor import PAPER, as_servos
 from ..planner import BOUNDARY_MARGIN, ptp, schedule, t1_max
 from ..profiles import PROFILES
-from .panels import BAND, COLORS, Panel, figure, ipw, legend_html, lines, scales, scatter, set_marks, slider, snap
+from .panels import (BAND, COLORS, Panel, figure, ipw, legend_html, lines, per_joint_points, round_span, scales,
+                     scatter, set_marks, slider, snap)
 
 __all__ = ["TravelTimeExplorer"]
 
@@ -53,7 +54,7 @@ class TravelTimeExplorer(Panel):
         self.profile = w.ToggleButtons(options=list(PROFILES), value=profile, description="profile",
                                        style={"description_width": "11em", "button_width": "7em"})
         n = self.start.size
-        colors = COLORS[:n]
+        colors = self._colors = COLORS[:n]
         sc = scales()
         # one time axis, 0..t1,max, for every t1: a shorter move is seen to be shorter, and the
         # band below v_min is drawn once
@@ -63,9 +64,11 @@ class TravelTimeExplorer(Panel):
         self.band.x, self.band.y = [0.0, float(self.t1_max)], [[-self.v_min] * 2, [self.v_min] * 2]
         self.curves = lines(sc, n, colors=colors, stroke_width=1.2, opacities=[0.55] * n)
         self.steps = lines(sc, n, colors=colors, stroke_width=2)
-        self.dots = [scatter(sc, c, size=20) for c in colors]  # one mark per joint, in its colour
-        self.raised = [scatter(sc, c, "triangle-up", size=48, fill=False) for c in colors]
-        marks = [self.band, self.curves, self.steps, *self.dots, *self.raised]
+        # every joint's sampled values in one mark, each point in its joint's colour (one message
+        # per re-plan, not one per joint); the same for the raised commands
+        self.dots = scatter(sc, None, size=20)
+        self.raised = scatter(sc, None, "triangle-up", size=48, fill=False)
+        marks = [self.band, self.curves, self.steps, self.dots, self.raised]
         self.figure = figure(sc, "time [s]", "velocity [°/s]", marks, height=270)
         self.figures = [self.figure]
         self.legend = w.HTML(legend_html(
@@ -101,12 +104,15 @@ class TravelTimeExplorer(Panel):
         state = traj.sample(200)
         t_steps = np.repeat(np.append(sched.t, sched.duration), 2)[1:-1]
         v_steps = np.repeat(sched.velocity, 2, axis=0)
+        # the velocity axis first, in round steps: it then stays put for most moves of a control
+        # (cubic and quintic share it), and the marks below redraw only themselves
+        round_span(self.figure.axes[1].scale, [state.v.min(), state.v.max(), v_steps.min(), v_steps.max(),
+                                               -self.v_min, self.v_min])
         set_marks(self.curves, state.t, state.v.T)
         set_marks(self.steps, t_steps, v_steps.T)
-        for j, (dots, raised) in enumerate(zip(self.dots, self.raised)):
-            up = sched.raised[:, j]
-            set_marks(dots, sched.sample_t, sched.planned[:, j])
-            set_marks(raised, sched.sample_t[up], sched.velocity[up, j])
+        for mark, values, keep in ((self.dots, sched.planned, None), (self.raised, sched.velocity, sched.raised)):
+            points = per_joint_points(sched.sample_t, values, self._colors, keep)
+            set_marks(mark, points.pop("x"), points.pop("y"), **points)
         pwm = np.abs(sched.pwm[sched.pwm != 0])
         self._say(
             f"t1 = {traj.duration:.3f} s (t1,max = {self.t1_max:.3f} s); peak velocity "
