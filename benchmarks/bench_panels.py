@@ -12,7 +12,10 @@ and counts the frames drawn while the mouse moves.
 A drag's "first frame" is timed from the first mouse move; a slider that sends its value only on
 release (continuous_update=False) draws nothing while it moves.
 
-Prints, per control: median and 95th percentile of the latency (ms) over the moves, the drag's
+Prints, per control: median and 95th percentile of the latency (ms) over the moves, and over the
+"new" moves alone, those to a value the run had not set before (a slider's first half, moving
+away from its start; each option's first choice): a panel that keeps what it worked out (lesson
+4's plans, lesson 9's runs) answers a move back to a setting from what it kept. Then the drag's
 frames per second and the time from releasing the mouse to the last frame. Run, not asserted:
 
     .venv/bin/python benchmarks/bench_panels.py [--moves 24] [--lessons 4,6,7,9] [--settle 12] [--root DIR]
@@ -133,7 +136,16 @@ def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tupl
     time.sleep(settle)  # a student reads before touching the panel (lesson 7 prepares its values)
     rows = []
     for name, kind, pattern in controls:
-        times, missed = [], 0
+        times, fresh, missed = [], [], 0
+
+        def record(latency, new: bool):
+            nonlocal missed
+            if latency is None:
+                missed += 1
+            else:
+                times.append(latency)
+                fresh.append(latency) if new else None
+
         if kind == "slider":
             slider = panel.locator(".widget-slider").filter(has=page.locator(".widget-label", has_text=re.compile(pattern)))
             handle = slider.locator(".noUi-handle")
@@ -144,9 +156,7 @@ def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tupl
             handle.focus()
             for i in range(moves):
                 key = first_key if i < moves // 2 else other
-                latency = _move(page, lambda: page.keyboard.press(key))
-                times.append(latency) if latency is not None else None
-                missed += latency is None
+                record(_move(page, lambda: page.keyboard.press(key)), i < moves // 2)  # away, then back
             drag = _drag(page, slider, handle)
             _restore(page, slider, value)  # the next control starts from the panel's defaults
         elif kind == "select":
@@ -154,9 +164,7 @@ def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tupl
             options = select.locator("option").all_text_contents()
             for i in range(moves):
                 option = options[(i + 1) % len(options)]
-                latency = _move(page, lambda: select.select_option(label=option))
-                times.append(latency) if latency is not None else None
-                missed += latency is None
+                record(_move(page, lambda: select.select_option(label=option)), i < len(options) - 1)
             drag = None
         else:
             if kind == "toggle":
@@ -169,11 +177,9 @@ def bench_lesson(page, lab, lesson: int, moves: int, settle: float) -> list[tupl
                 targets = [panel.locator(".widget-checkbox input")]
             for i in range(moves):
                 target = targets[i % len(targets)]
-                latency = _move(page, lambda: target.click())
-                times.append(latency) if latency is not None else None
-                missed += latency is None
+                record(_move(page, lambda: target.click()), i < len(targets))
             drag = None
-        rows.append((lesson, name, times, missed, drag))
+        rows.append((lesson, name, times, fresh, missed, drag))
     return rows
 
 
@@ -244,17 +250,20 @@ def main(argv=None):
                 for lesson in lessons:
                     rows += bench_lesson(b.page, lab, lesson, args.moves, args.settle)
         print(f"{'lesson':>6} {'control':<11} {'moves':>5} {'median ms':>9} {'p95 ms':>7} "
+              f"{'new':>4} {'new med':>7} {'new p95':>7} "
               f"{'drag fps':>8} {'drag 1st ms':>11} {'release->last ms':>16}")
-        for lesson, name, times, missed, drag in rows:
+        for lesson, name, times, fresh, missed, drag in rows:
             med = f"{statistics.median(times):9.0f}" if times else f"{'-':>9}"
             p95 = f"{_percentile(times, 95):7.0f}" if times else f"{'-':>7}"
+            new = (f"{len(fresh):>4} {statistics.median(fresh):7.0f} {_percentile(fresh, 95):7.0f}" if fresh
+                   else f"{0:>4} {'-':>7} {'-':>7}")
             if drag:
                 fps, first, tail = drag
                 d = f"{fps:8.1f} {first if first is not None else float('nan'):11.0f} {tail if tail is not None else float('nan'):16.0f}"
             else:
                 d = f"{'-':>8} {'-':>11} {'-':>16}"
             note = f"  ({missed} without a redraw)" if missed else ""
-            print(f"{lesson:>6} {name:<11} {len(times):>5} {med} {p95} {d}{note}")
+            print(f"{lesson:>6} {name:<11} {len(times):>5} {med} {p95} {new} {d}{note}")
         load = os.getloadavg()
         print(f"load average at the end: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}")
     finally:

@@ -14,6 +14,9 @@ from .panels import (BAND, COLORS, Panel, figure, ipw, legend_html, lines, per_j
 
 __all__ = ["TravelTimeExplorer"]
 
+#: Plans a panel keeps, by the controls' values: a student comparing profiles goes back and forth.
+PLANS_KEPT = 64
+
 
 class TravelTimeExplorer(Panel):
     """Lesson 4: how travel time, start and stop speed and the slot count shape a synchronised
@@ -77,6 +80,7 @@ class TravelTimeExplorer(Panel):
                ("#888", "triangle", "raised to v_min"), (BAND, "band", f"|v| < v_min = {self.v_min:g} °/s")]))
         self._init_status()
         self.trajectory = self.schedule = None
+        self._plans: dict[tuple, tuple] = {}
         for control in self._controls():
             control.observe(lambda change: self.update(), names="value")
         self.update()
@@ -91,31 +95,44 @@ class TravelTimeExplorer(Panel):
 
     def update(self):
         """Re-plan from the controls and redraw."""
-        t1 = snap(self.t1.value, self.t1)
+        key = (self.profile.value, snap(self.t1.value, self.t1), self.boundary_margin, int(self.slots.value))
         try:
-            traj = ptp(self.start, self.goal, profile=self.profile.value, servo=self.servo,
-                       t1=t1, boundary_margin=self.boundary_margin)
-            sched = schedule(traj, int(self.slots.value))
+            traj, sched, marks, status = self._drawing(key)
         except MorolabError as err:
             last = self.trajectory
             self._refuse(err, "" if last is None else f"t1 = {last.duration:.3f} s")
             return
         self.trajectory, self.schedule = traj, sched
+        # the velocity axis first, in round steps: it then stays put for most moves of a control
+        # (every profile of the default move shares it), and the marks below redraw only themselves
+        round_span(self.figure.axes[1].scale, marks.pop("span"))
+        for name, (x, y, traits) in marks.items():
+            set_marks(getattr(self, name), x, y, **traits)
+        self._say(status)
+
+    def _drawing(self, key):
+        """The plan of the controls' values ``key`` (profile, t1, boundary margin, slots), its
+        schedule, what each mark draws and the status line; kept for the last PLANS_KEPT keys, so
+        that going back to a setting (cubic, quintic, cubic again) sends the numbers at once."""
+        if key in self._plans:
+            traj, sched, marks, status = self._plans[key]
+            return traj, sched, dict(marks), status
+        profile, t1, margin, slots = key
+        traj = ptp(self.start, self.goal, profile=profile, servo=self.servo, t1=t1, boundary_margin=margin)
+        sched = schedule(traj, slots)
         state = traj.sample(200)
         t_steps = np.repeat(np.append(sched.t, sched.duration), 2)[1:-1]
         v_steps = np.repeat(sched.velocity, 2, axis=0)
-        # the velocity axis first, in round steps: it then stays put for most moves of a control
-        # (cubic and quintic share it), and the marks below redraw only themselves
-        round_span(self.figure.axes[1].scale, [state.v.min(), state.v.max(), v_steps.min(), v_steps.max(),
-                                               -self.v_min, self.v_min])
-        set_marks(self.curves, state.t, state.v.T)
-        set_marks(self.steps, t_steps, v_steps.T)
-        for mark, values, keep in ((self.dots, sched.planned, None), (self.raised, sched.velocity, sched.raised)):
+        marks = {"span": [state.v.min(), state.v.max(), v_steps.min(), v_steps.max(), -self.v_min, self.v_min],
+                 "curves": (state.t, state.v.T, {}), "steps": (t_steps, v_steps.T, {})}
+        for name, values, keep in (("dots", sched.planned, None), ("raised", sched.velocity, sched.raised)):
             points = per_joint_points(sched.sample_t, values, self._colors, keep)
-            set_marks(mark, points.pop("x"), points.pop("y"), **points)
+            marks[name] = (points.pop("x"), points.pop("y"), points)
         pwm = np.abs(sched.pwm[sched.pwm != 0])
-        self._say(
-            f"t1 = {traj.duration:.3f} s (t1,max = {self.t1_max:.3f} s); peak velocity "
-            f"{', '.join(f'{v:.0f}' for v in traj.peak_velocity())} °/s; PWM {pwm.min()}..{pwm.max()}; "
-            f"{int(sched.raised.sum())} slot(s) raised to v_min"
-        )
+        status = (f"t1 = {traj.duration:.3f} s (t1,max = {self.t1_max:.3f} s); peak velocity "
+                  f"{', '.join(f'{v:.0f}' for v in traj.peak_velocity())} °/s; PWM {pwm.min()}..{pwm.max()}; "
+                  f"{int(sched.raised.sum())} slot(s) raised to v_min")
+        if len(self._plans) >= PLANS_KEPT:
+            self._plans.pop(next(iter(self._plans)))  # the oldest
+        self._plans[key] = (traj, sched, marks, status)
+        return traj, sched, dict(marks), status
