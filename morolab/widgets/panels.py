@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 __all__ = ["COLORS", "BAND", "MIN_FIGURE_WIDTH", "Panel", "ArmPlayer", "snap", "slider", "figure", "lines", "scatter",
-           "set_marks", "per_joint_points", "legend_html", "scales", "ipw", "equal_spans", "nice_ticks", "round_span", "when_idle",
-           "REVIVE", "PANEL_CSS"]
+           "set_marks", "per_joint_points", "legend_html", "scales", "ipw", "equal_spans", "nice_ticks",
+           "round_span", "when_idle", "REVIVE", "PANEL_CSS"]
 
 #: matplotlib's first colours, so that a panel's joints look like the lessons' static figures
 COLORS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
