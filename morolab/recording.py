@@ -17,7 +17,7 @@ import numpy as np
 
 __all__ = [
     "Recording", "Event", "Trace", "metrics", "detect_events", "count_stops", "STILL",
-    "moving_state", "sample_step", "MotionStats", "final_errors",
+    "moving_state", "sample_step", "MotionStats", "final_errors", "via_point_errors",
 ]
 
 #: Below this speed (°/s) a joint counts as standing still when events are detected.
@@ -127,6 +127,10 @@ class Recording:
             f"Recording({self.mode}{robot}, {self.joints} joint{'' if self.joints == 1 else 's'}, {self.duration:.3g} s at "
             f"{rate:.0f} Hz, {stops} stop{'' if stops == 1 else 's'})"
         )
+
+    def via_point_errors(self, move) -> list[dict]:
+        """See :func:`via_point_errors`."""
+        return via_point_errors(self, move)
 
     def plot(self, **kwargs):
         """Joint angles and PWM against time, and the TCP path against the target; returns a
@@ -367,6 +371,37 @@ def final_errors(robot, q_end: np.ndarray, goal: np.ndarray, tcp_end: np.ndarray
     goal_tcp = np.full(np.shape(tcp_end), np.nan)
     goal_tcp[known] = robot.fk(np.asarray(goal)[known])
     return joint, np.linalg.norm((tcp_end - goal_tcp)[..., pos_cols], axis=-1)
+
+
+def via_point_errors(recording: Recording, move) -> list[dict]:
+    """How far each joint was off at each via point of ``move`` (a plan through via points: its
+    ``waypoints`` and the times of them, ``breaks``) in ``recording``, one row per via point and
+    joint: ``via`` (1 for the first via point), ``joint`` (from 1), ``kind`` ("pass-through"
+    where the joint keeps its direction, "reversal" where it turns back), ``at_time`` (°, the
+    angle when the plan passes the via point, minus the via angle) and, for a reversal,
+    ``turned`` (°, how far past (+) or short of (-) the via angle the joint really turned: its
+    extreme angle between the neighbouring points; None for a pass-through point).
+
+    >>> import morolab as ml
+    >>> move = ml.continuous_ptp([[0, 0, 0], [40, 20, 10], [20, 40, 30]])    # joint 1 turns back at the via point
+    >>> rec = ml.SimBackend("rrr-scara", seed=0).run(ml.schedule(move, 10))
+    >>> [(r["joint"], r["kind"]) for r in rec.via_point_errors(move)]
+    [(1, 'reversal'), (2, 'pass-through'), (3, 'pass-through')]
+    """
+    wp, breaks = np.asarray(move.waypoints, float), np.asarray(move.breaks, float)
+    r = recording
+    direction = np.sign(np.diff(wp, axis=0))
+    rows = []
+    for i in range(1, len(wp) - 1):
+        near = (r.t >= breaks[i - 1]) & (r.t <= breaks[i + 1])
+        for j in range(wp.shape[1]):
+            d = direction[i - 1, j]
+            kind = "pass-through" if d == direction[i, j] else "reversal"
+            extreme = r.q[near, j].max() if d > 0 else r.q[near, j].min()
+            rows.append({"via": i, "joint": j + 1, "kind": kind,
+                         "at_time": float(np.interp(breaks[i], r.t, r.q[:, j]) - wp[i, j]),
+                         "turned": float(d * (extreme - wp[i, j])) if kind == "reversal" else None})
+    return rows
 
 
 def count_stops(events) -> int:

@@ -56,10 +56,12 @@ SOLUTIONS = {
     "L5.1": "round((41.03 - 8.974) / 3.5096)",
     "L5.2": "27.37 * 18 / 27.59",
     "L5.3": "2",
+    "L5.4": "int(np.argmax([ml.ptp(HOME, g).peak_velocity()[0] for g in MOVES])) + 1",
     "L6.1": "(50 / 1.5 + 40 / 1.0) / 2",
     "L6.2": "27.59 - 2.59",
     "L6.3": "1.0 + (60 - 40) / 40",
     "L6.4": "(94 - 88) / 27.59",
+    "L6.5": "2",
     "L7.1": "[4 + 3 / 8 * 6, 5 + 3 / 8 * 15, 2 + 3 / 8 * 3]",
     "L7.2": "int(123.76 // 5)",
     "L7.3": "5 / (1 / 27.59)",
@@ -362,6 +364,25 @@ def test_the_paper_is_quoted_as_it_is():
     assert "1.875" in _text_of("03_quintic_polynomials")
     # lesson 0 has no panel
     assert "re-plan" not in _text_of("00_start_here")
+
+
+def _assigned(name: str, variable: str):
+    """The literal value a lesson's code assigns to ``variable``."""
+    for cell in _nb(ROOT / "notebooks" / f"{name}.ipynb")["cells"]:
+        source = re.sub(r"^\s*[%!].*$", "", "".join(cell["source"]), flags=re.M)  # IPython's magics out
+        if cell["cell_type"] == "code":
+            for node in ast.walk(ast.parse(source)):
+                if isinstance(node, ast.Assign) and any(getattr(t, "id", "") == variable for t in node.targets):
+                    return ast.literal_eval(node.value)
+    raise AssertionError(f"{name} assigns no {variable}")
+
+
+def test_the_table_2_run_plays_the_moves_its_question_is_about():
+    # L5.4's expected move is computed from the bank's copy of the moves: lessons 5 and 11 show the same
+    from morolab.grading.question_bank import TABLE_2_MOVES
+
+    for name in ("05_motor_control", "11_other_profiles"):
+        assert [tuple(m) for m in _assigned(name, "MOVES")] == list(TABLE_2_MOVES), name
 
 
 def test_which_motor_the_simulator_is_said_once_and_consistently():

@@ -127,6 +127,32 @@ def test_known_mistakes_the_lessons_provoke_are_named():
     assert "motor 2" in str(question("L1.1", 27.37))
 
 
+def test_the_table_2_and_via_point_questions_name_the_answers_the_paper_suggests():
+    reset_tries()
+    # lesson 5: joint 3 peaks as fast in move 4, but does not move the tool centre point
+    assert question("L5.4", 6).right and "only turns the tool" in str(question("L5.4", 4))
+    # lesson 6: the paper's reversals were more accurate; the simulated run's are not
+    assert question("L6.5", 2).right and "what the paper measured" in str(question("L6.5", 1))
+
+
+def test_via_point_errors_read_the_run_at_the_planned_time_and_where_it_turned():
+    # a recording made up by hand (one module's unit test): joint 1 turns back at the via point,
+    # 1° past it; joint 2 passes through half a degree late
+    from types import SimpleNamespace
+
+    from morolab.recording import Recording
+
+    t = np.linspace(0.0, 2.0, 2001)
+    q = np.column_stack([11.0 * np.sin(np.pi * t / 2), 5.0 * t - 0.5])
+    rec = Recording(t=t, pwm=np.zeros_like(q), q=q, readout=np.round(q), v=np.gradient(q, t, axis=0), tcp=None,
+                    events=())
+    move = SimpleNamespace(waypoints=np.array([[0.0, 0.0], [10.0, 5.0], [0.0, 10.0]]), breaks=np.array([0, 1, 2.0]))
+    turn, through = rec.via_point_errors(move)
+    assert (turn["kind"], through["kind"]) == ("reversal", "pass-through") and through["turned"] is None
+    assert turn["at_time"] == pytest.approx(1.0) and turn["turned"] == pytest.approx(1.0, abs=1e-6)
+    assert through["at_time"] == pytest.approx(-0.5)
+
+
 def test_a_coordinate_answer_names_its_coordinates_not_joints():
     reset_tries()
     assert str(question("L1a.1", [139.9, 60])).endswith("y is off.")

@@ -24,7 +24,7 @@ from ..robots import robot
 from ..sim import ServoDynamics, SimBackend
 from .questions import Mistake, Question, register
 
-__all__ = ["LINE_RESOLUTIONS"]
+__all__ = ["LINE_RESOLUTIONS", "TABLE_2_MOVES"]
 
 
 def _t1_fig12() -> float:
@@ -322,6 +322,58 @@ register(
 )
 
 
+#: Lesson 5's Table 2 run: nine goals (joint angles, °) from the home pose, the joints' ways as unequal
+#: as Fig. 12's (the paper does not list its five moves); lesson 11 plays them again.
+TABLE_2_MOVES = ((53, 18, 30), (60, 20, -45), (-70, 25, 40), (45, -15, -60), (-50, -20, 75),
+                 (80, 30, -20), (-65, 22, -50), (40, -14, 50), (-55, -18, -35))
+
+
+@functools.lru_cache(maxsize=1)
+def _table_2_cubic() -> tuple[np.ndarray, np.ndarray]:
+    """Per move of TABLE_2_MOVES: the cubic's final TCP error (mm) on the simulator, as lesson 5
+    plays it (10 slots, motor seed 0), and each joint's planned peak speed (°/s)."""
+    arm = _rrr()
+    errors, peaks = [], []
+    for goal in TABLE_2_MOVES:
+        plan = ptp(arm.home, goal, profile="cubic")
+        errors.append(SimBackend(arm, seed=0).run(schedule(plan, 10)).metrics()["final_tcp_error_mm"])
+        peaks.append(plan.peak_velocity())
+    return np.array(errors), np.array(peaks)
+
+
+def _worst_table_2_move() -> int:
+    return int(np.argmax(_table_2_cubic()[0])) + 1
+
+
+def _why_worst(n) -> str:
+    errors, peaks = _table_2_cubic()
+    n = int(n)
+    ways = np.abs(np.subtract(TABLE_2_MOVES[n - 1], _rrr().home))
+    second = np.sort(errors)[-2]
+    fastest = ", the fastest joint 1 of the nine," if peaks[n - 1, 0] == peaks[:, 0].max() else ""
+    return (f"Move {n}, {TABLE_2_MOVES[n - 1]}: joint 1 turns {ways[0]:g}° in the time the shortest way, "
+            f"{ways.min():g}°, takes at v_min, so it peaks at {peaks[n - 1, 0]:.0f} °/s{fastest} and the tool "
+            f"ends {errors[n - 1]:.1f} mm off (the next worst move {second:.1f} mm). Joint 1 "
+            "swings the whole arm, so its overshoot moves the tool most; joint 3 only turns the tool. (The "
+            "millimetres are the simulator's: its coasting is a model assumption.)")
+
+
+register(
+    Question(
+        "L5.4", "the move of the Table 2 run that ends furthest off with the cubic", _worst_table_2_move,
+        choices=tuple(str(goal) for goal in TABLE_2_MOVES),
+        mistakes=(Mistake(4, "joint 3 peaks about as fast in that move as joint 1 in the worst one, but joint 3 only "
+                             "turns the tool: its overshoot does not move the tool centre point."),
+                  Mistake(5, "joint 3's 75° is the longest way of any joint, but joint 3 only turns the tool. Which "
+                             "move makes joint 1, which swings the whole arm, run fastest?")),
+        hint="Section 5.1: the more the joints' ways differ, the higher the peaks. The shortest way sets t1 "
+             "(eq 16); in which move must joint 1 cover the most degrees in that time? "
+             "ml.ptp(HOME, goal).peak_velocity() gives each joint's peak.",
+        why=_why_worst,
+    ),
+)
+
+
 _FIG7 = ([0.0, 50.0, 90.0, 40.0], [0.0, 1.5, 2.5, 4.0])
 #: Lesson 6's panel task: joint 1 from 0° through 40° (at 1.0 s) and 60° to 100°.
 _PANEL_6 = ([0.0, 40.0, 60.0, 100.0], 1.0, 2.5)
@@ -342,6 +394,33 @@ def _via_time_for_40() -> float:
     return 0.5 * (lo + hi)
 
 _TEST_POSES = [(161.37, -113.63, 0), (188.92, -3.77, 0), (137.38, 67.23, 0), (91.10, 110.04, 0), (209, 0, 0)]
+_VIA_KINDS = ("pass-through", "reversal")
+
+
+@functools.lru_cache(maxsize=1)
+def _via_errors_by_kind() -> dict[str, float]:
+    """Lesson 6's run through the test poses on the simulator (10 slots, motor seed 0): the mean
+    |error at the planned time| (°) at its pass-through points and at its reversals."""
+    move = continuous_ptp(_TEST_POSES, robot="rrr-scara")
+    rows = SimBackend(_rrr(), seed=0).run(schedule(move, 10)).via_point_errors(move)
+    return {kind: float(np.mean([abs(r["at_time"]) for r in rows if r["kind"] == kind])) for kind in _VIA_KINDS}
+
+
+def _further_off_kind() -> int:
+    means = _via_errors_by_kind()
+    return _VIA_KINDS.index(max(means, key=means.get)) + 1
+
+
+def _why_further_off(n) -> str:
+    means = _via_errors_by_kind()
+    worse, better = _VIA_KINDS[int(n) - 1], _VIA_KINDS[2 - int(n)]
+    if worse == "pass-through":
+        return (f"The pass-through points, {means[worse]:.2f}° off on average against {means[better]:.2f}° at the "
+                "reversals, as in the paper's 5.2. (The simulator decides this answer.)")
+    return (f"The reversal points, {means[worse]:.2f}° off on average against {means[better]:.2f}° at the "
+            "pass-through points: the opposite of the paper's 5.2. Joint 1 comes into via point 3 fast and coasts "
+            "past it, joint 2 falls behind on PWM 8-9, and this planner turns at the rest speed, not at zero. (The "
+            "simulator decides this answer: its lags and coasting are model assumptions.)")
 
 register(
     Question(
@@ -384,6 +463,16 @@ register(
         hint="Eq 16 for one segment: the smallest |Δq| between via point 2 and via point 3, divided by 27.59 °/s.",
         why=lambda t: (f"Joint 2 moves only from 94° to 88°, about 6°: 6 / 27.59 = {t:.3f} s, while joint 1 "
                        "must turn about 34° in that time."),
+    ),
+    Question(
+        "L6.5", "which kind of via point ends further off at the planned time on the simulator", _further_off_kind,
+        choices=("pass-through points", "reversal points"),
+        mistakes=(Mistake(1, "that is what the paper measured (5.2: reversal points 0-2° off, the others 3-11°), "
+                             "not what this simulated run does. Which joints come into their reversals too fast "
+                             "or too slowly?"),),
+        hint="Read the rows of the two reversals with the largest errors: how fast does joint 1 come into via "
+             "point 3 (segment 3 is short), and which PWM does joint 2 get on its way to via point 2?",
+        why=_why_further_off,
     ),
 )
 
@@ -481,10 +570,8 @@ register(
 )
 
 
-#: Lesson 11's comparison: lesson 5's nine goals from home, the planner's profiles and Ruckig's, on
-#: motor seeds 0-99. The options of L11.2, in the order the lesson lists them.
-_L11_MOVES = ((53, 18, 30), (60, 20, -45), (-70, 25, 40), (45, -15, -60), (-50, -20, 75),
-              (80, 30, -20), (-65, 22, -50), (40, -14, 50), (-55, -18, -35))
+#: Lesson 11's comparison: lesson 5's nine goals from home (TABLE_2_MOVES), the planner's profiles and
+#: Ruckig's, on motor seeds 0-99. The options of L11.2, in the order the lesson lists them.
 _L11_OPTIONS = ("cubic", "quintic", "trapezoid", "trapezoid(cruise=1.1)", "scurve", "ruckig")
 _L11_LABELS = ("cubic", "quintic", "trapezoid", "trapezoid with cruise 1.1", "S-curve", "Ruckig")
 
@@ -496,7 +583,7 @@ def _l11_worst() -> dict[str, float]:
     from ..profiles import profile
 
     profiles = ["cubic", "quintic", "trapezoid", profile("trapezoid", cruise=1.1), "scurve"]
-    rows = compare_profiles(list(_L11_MOVES), profiles, seeds=range(100)).summary()
+    rows = compare_profiles(list(TABLE_2_MOVES), profiles, seeds=range(100)).summary()
     return {row["profile"]: float(row["worst_mm"]) for row in rows}
 
 
