@@ -285,9 +285,13 @@ def round_span(scale, values, most: int = 4, keep: float = 0.5) -> None:
     (-30.0, 200.0)
     >>> round_span(y, [-27.59, 60.0]); (y.min, y.max)                 # and shrinks when half empty
     (-30.0, 60.0)
+    >>> round_span(y, [-2.5e-10, 36.7]); (y.min, y.max)               # float noise below zero is zero
+    (0.0, 40.0)
     """
     values = np.asarray(values, float)
     lo, hi = min(float(np.nanmin(values)), 0.0), max(float(np.nanmax(values)), 0.0)
+    tiny = 1e-6 * max(-lo, hi)  # float noise around zero (-2.5e-10 °/s) is zero
+    lo, hi = (0.0 if -lo < tiny else lo), (0.0 if hi < tiny else hi)
     if scale.min is not None and scale.max is not None and scale.min <= lo and hi <= scale.max \
             and hi - lo >= keep * (scale.max - scale.min):
         return
