@@ -325,11 +325,7 @@ def test_fk_without_the_check_gives_nan_for_a_linkage_driven_apart():
     assert np.isnan(delta.fk(apart, check=False)).all()
 
 
-def test_the_relay_firmware_in_simavr_opens_from_its_url():
-    from morolab.relay.simavr import FIRMWARE_ELF, HARNESS
-
-    if not (FIRMWARE_ELF.exists() and HARNESS.exists()):
-        pytest.skip("the firmware and its simavr harness are not built (script/firmware needs the AVR toolchain)")
+def test_the_relay_firmware_in_simavr_opens_from_its_url(firmware):
     with ml.open_backend("simavr:rrr-scara?seed=1") as relay:
         assert isinstance(relay, ml.relay.RelayBackend) and relay.joints == 3
         rec = relay.run_group_a(relay.angles(), [20, -10, 15], timeout=10)
@@ -339,12 +335,8 @@ def test_the_relay_firmware_in_simavr_opens_from_its_url():
     assert not relay.serial.is_open
 
 
-def test_every_backend_says_how_long_a_sent_command_holds():
-    from morolab.relay.simavr import FIRMWARE_ELF, HARNESS
-
+def test_every_backend_says_how_long_a_sent_command_holds(firmware):
     assert ml.SimBackend("rrr-scara").max_hold == float("inf")
-    if not (FIRMWARE_ELF.exists() and HARNESS.exists()):
-        pytest.skip("the firmware and its simavr harness are not built (script/firmware needs the AVR toolchain)")
     with ml.open_backend("simavr:rrr-scara") as relay:
         assert relay.max_hold == 0.1  # the relay's default watchdog period, 100 ms
 
