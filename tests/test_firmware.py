@@ -116,7 +116,7 @@ def test_firmware_builds_and_fits_in_the_mega(firmware):
 def test_handshake_and_configuration(relay):
     backend = relay.backend()
     assert (backend.joints, backend.rx_buffer) == (3, 128)
-    assert "OK HELLO morolab-relay 4 3 128" in kinds(relay.command("HELLO"))
+    assert "OK HELLO morolab-relay 5 3 128" in kinds(relay.command("HELLO"))
     # a fresh HELLO forgets the limits: no motion until the host sends them again
     assert kinds(relay.command("SP 0 20 10 10 10")) == ["ERR CONFIG"]
     assert kinds(relay.command("GO")) == ["ERR CONFIG"]
@@ -320,7 +320,7 @@ def test_garbage_and_bad_frames_get_error_replies_and_change_nothing(relay):
     relay.send(b"\n")
     assert all(r.kind in ("ERR", "UNREADABLE") for r in relay.replies(0.3))
     assert not any(p for _, p in relay.bus.pwm_frames()), "no bad frame may move a servo"
-    assert "OK HELLO morolab-relay 4 3 128" in kinds(relay.command("HELLO"))
+    assert "OK HELLO morolab-relay 5 3 128" in kinds(relay.command("HELLO"))
     assert kinds(relay.command("READ"))[0].startswith("OK READ")
 
 
@@ -329,7 +329,7 @@ def test_an_unanswering_servo_is_reported_while_idle(firmware):
         r.configure(SCARA_LIMITS)
         replies = kinds(r.command("READ", 0.5))
         assert "WARN SERVO 2" in replies and any(k.startswith("OK READ") for k in replies), replies
-        assert "OK HELLO morolab-relay 4 3 128" in kinds(r.command("HELLO"))  # still answering the host
+        assert "OK HELLO morolab-relay 5 3 128" in kinds(r.command("HELLO"))  # still answering the host
 
 
 def test_move_to_beyond_a_limit_is_said_at_once(relay):

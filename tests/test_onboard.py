@@ -54,7 +54,7 @@ def _true_models(servos) -> tuple[ob.MotorModel, ...]:
 
 def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
     rows = [str(len(plan.durations_ms))]
-    rows += [" ".join(m.frame(1).split()[2:]) for m in plan.models]
+    rows += [" ".join(m.frame(1).split()[2:10]) for m in plan.models]  # (the tracker's model: not its stated error)
     rows += [f"{ms} " + " ".join(str(int(x)) for x in c.reshape(-1)) for ms, c in zip(plan.durations_ms, plan.coefficients)]
     rows.append(plan.run_frame().split(" ", 1)[1])  # mono_ms, -1 for an idle joint
     rows.append(" ".join(str(int(x)) for x in plan.coefficients[-1].sum(axis=1)))  # GOAL, millidegrees
@@ -181,9 +181,11 @@ def _upload(mega, frames):
 def test_track_commands_are_checked_before_anything_moves(mega):
     plan = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [20, -10, 5]), [ob.MotorModel.nominal()] * 3)
     assert _kinds(mega.command("RUN 0 0 0")) == ["ERR CONFIG"]  # no models, no goal, no segments
-    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500")) == ["ERR PARSE"]
-    assert _kinds(mega.command("MOT 4 8 2759 1000 1000 80 250 500 400")) == ["ERR RANGE"]
-    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 0")) == ["ERR RANGE"]
+    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 400")) == ["ERR PARSE"]  # protocol 5: and its error
+    assert _kinds(mega.command("MOT 4 8 2759 1000 1000 80 250 500 400 2")) == ["ERR RANGE"]
+    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 0 2")) == ["ERR RANGE"]
+    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 400 0")) == ["ERR RANGE"]
+    assert _kinds(mega.command("MOT 1 8 2759 1000 1000 80 250 500 400 51")) == ["ERR RANGE"]
     assert _kinds(mega.command("CO 1 3 1 2 3 4")) == ["ERR RANGE"]  # past the sixth coefficient
     assert _kinds(mega.command("CO 1 0 10000000")) == ["ERR RANGE"]
     assert _kinds(mega.command("SEG 0 500")) == ["ERR PARSE"]  # protocol 4: seq, ms and whether it is the last
@@ -259,12 +261,12 @@ def test_a_pwm_refused_for_a_latched_fault_reports_the_fault(relay):
 
 
 def test_an_old_host_is_told_to_upload_this_firmware(relay, monkeypatch):
-    """A host of protocol 3 (the check it has always made, with its version) refuses a relay of
-    protocol 4 with a sentence that says what to do."""
-    monkeypatch.setattr(proto, "VERSION", 3)
+    """A host of protocol 4 (the check it has always made, with its version) refuses a relay of
+    protocol 5 with a sentence that says what to do."""
+    monkeypatch.setattr(proto, "VERSION", 4)
     mega = relay
     with pytest.raises(ml.relay.RelayError,
-                       match=r"protocol 4; this morolab speaks 'morolab-relay' protocol 3: upload the relay firmware"):
+                       match=r"protocol 5; this morolab speaks 'morolab-relay' protocol 4: upload the relay firmware"):
         mega.backend()
 
 

@@ -20,7 +20,7 @@ class Peer:
     command word to the reply body (None: no reply); ``status`` answers '?'; ``raw`` is written
     as is in answer to HELLO (another firmware's banner)."""
 
-    def __init__(self, *, hello="OK HELLO morolab-relay 4 3 128", answers=None, status="S IDLE 0 32 0 -",
+    def __init__(self, *, hello="OK HELLO morolab-relay 5 3 128", answers=None, status="S IDLE 0 32 0 -",
                  raw=None, die_after=None, after_go=None):
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)
@@ -162,15 +162,15 @@ def test_another_firmware_is_named_when_it_answers(peer_factory, banner, who):
 
 
 @pytest.mark.parametrize("hello", ["OK HELLO morolab-relay 1 3", "OK HELLO morolab-relay 2 3 128",
-                                   "OK HELLO morolab-relay 3 3 128"])
+                                   "OK HELLO morolab-relay 3 3 128", "OK HELLO morolab-relay 4 3 128"])
 def test_a_relay_of_an_older_protocol_is_refused(peer_factory, hello):
     peer = peer_factory(hello=hello)
     version = hello.split()[3]
-    with pytest.raises(RelayError, match=rf"protocol {version}; this morolab speaks 'morolab-relay' protocol 4: upload"):
+    with pytest.raises(RelayError, match=rf"protocol {version}; this morolab speaks 'morolab-relay' protocol 5: upload"):
         RelayBackend(serial_port=peer.port, handshake_timeout=1.0)
 
 
-@pytest.mark.parametrize("hello", ["OK HELLO morolab-relay 4", "OK HELLO morolab-relay 4 3",
+@pytest.mark.parametrize("hello", ["OK HELLO morolab-relay 5", "OK HELLO morolab-relay 5 3",
                                    "OK HELLO morolab-relay two 3 128"])
 def test_a_handshake_missing_a_field_is_said_plainly(peer_factory, hello):
     peer = peer_factory(hello=hello)
@@ -179,7 +179,7 @@ def test_a_handshake_missing_a_field_is_said_plainly(peer_factory, hello):
 
 
 def test_servo_count_must_match_the_robot(peer_factory):
-    peer = peer_factory(hello="OK HELLO morolab-relay 4 2 128")
+    peer = peer_factory(hello="OK HELLO morolab-relay 5 2 128")
     with pytest.raises(RelayError, match="drives 2 servos but the rrr-scara has 3"):
         RelayBackend(serial_port=peer.port, handshake_timeout=1.0)
 

@@ -10,14 +10,20 @@
 #include "relay_state.h"
 #include "servo_bus.h"
 #include "track_core.h"
+#include "tracker.h"
 
 static const int32_t kUnit = kAngleUnit;   // angle units per degree (1e-6 degree)
 static const int32_t kBandUnits = (int32_t)RELAY_FOLLOW_BAND_MDEG * 1000;
 static const int32_t kBandDeg = RELAY_FOLLOW_BAND_MDEG / 1000;
-// The model's doubt per millisecond: RELAY_FOLLOW_MODEL_PERCENT of its speed (in 1/65536) and the drift.
+// The doubt an honest model gathers every millisecond: RELAY_FOLLOW_MODEL_PERCENT of its speed (in
+// 1/65536) and the drift (angle units per ms are 0.001 deg/s).
 static const int32_t kDoubtQ16 = (int32_t)RELAY_FOLLOW_MODEL_PERCENT * 65536L / 100;
-static const int32_t kDriftUnits = RELAY_FOLLOW_DRIFT_MDPS;   // angle units per ms (0.001 deg/s)
-static const int32_t kDoubtMax = 200L * kAngleUnit;           // far past any bound, and within 32 bits
+static const int32_t kDriftUnits = RELAY_FOLLOW_DRIFT_MDPS;
+// What one honest reading may be off by (half of what two may be, RELAY_JUMP_BAND_MDEG), angle units
+// and millidegrees; how old it may be, and how far a model a quarter off lags or leads its motor, ms.
+static const int32_t kReadingUnits = (int32_t)RELAY_JUMP_BAND_MDEG / 2 * 1000;
+static const int32_t kAgeMs = RELAY_JUMP_AGE_MS;
+static const int32_t kLagMs = RELAY_FOLLOW_AGE_MS - RELAY_JUMP_AGE_MS;
 
 // An angle as whole degrees and a remainder in angle units, |rest| <= kUnit / 2.
 struct Reckoned {
@@ -31,7 +37,17 @@ struct Reckoning {
   // (PLAY and DRIVE: a reading ahead of the slowest motor moves it on, as it is only a least travel)
   Reckoned s;
   int32_t v;              // the model's speed in its last millisecond, speed units
-  int32_t doubt;          // TRACK: how far the model may be off by now, angle units (see carry)
+  // TRACK: where the joint may be, as offsets from the dead reckoning (angle units, within
+  // kBandMax), each widened every millisecond by the doubt its model gathers. The following band
+  // (what any honest model may be off by) is narrowed by every reading that falls in it and left as
+  // it was by one that does not (a disagreement); the limit band (the model's own stated error,
+  // MOT) is where the joint at least is, either way, by the model or the readings, and every
+  // reading's cell narrows it (so it may be empty: readout and model disagree)
+  int32_t follow_low, follow_high, limit_low, limit_high;
+  int32_t error_q16;      // the model's stated error, in 1/65536 of its speed
+  int32_t u;              // the steady speed of the PWM in force (the model's), speed units
+  int32_t fastest;        // the fastest it may turn: the model's speed or u, the larger, within its error
+  int16_t rotor_gain;     // the model's rotor lag: the part of the way to u its speed goes in 1 ms, 1/2048
   int32_t reading;        // the last reading looked at, whole degrees
   uint32_t stamp;         // and when it was read (millis())
   uint32_t over_since;    // the first reading of a disagreement still going on
@@ -94,6 +110,23 @@ static void anchor(Reckoned *a, int32_t degrees, int32_t units) {
   a->deg = degrees;
   a->rest = 0;
   move_on(a, units);
+}
+
+// The bands' offsets from the dead reckoning reach at most this far (angle units): past any bound.
+static const int32_t kBandMax = 100L * kAngleUnit;
+
+static int32_t clip_band(int32_t x) { return x > kBandMax ? kBandMax : (x < -kBandMax ? -kBandMax : x); }
+
+// The dead reckoning moved by `offset` units, in millidegrees, without a division (x * 1049 / 2^20
+// is x / 1000 within 0.05 %; the shifts keep it within 32 bits).
+static int32_t mdeg(const Reckoned *s, int32_t offset) {
+  return s->deg * 1000 + ((((s->rest + offset) >> 10) * 1049L) >> 10);
+}
+
+// ... and in whole degrees, rounded outward by `way` (1 up, -1 down) with a degree to spare (x >> 20
+// is x / 1048576: within 5 % of x / 1e6, a degree at the bands' reach).
+static int32_t whole(const Reckoned *s, int32_t offset, int8_t way) {
+  return s->deg + ((s->rest + offset) >> 20) + (way > 0 ? 3 : -3);
 }
 
 // ---- the plausibility gate (every reading, every state) ----------------------------------------
@@ -172,9 +205,16 @@ static void start(uint32_t now) {
     r->stamp = servo_bus_angle_stamp(j);
     anchor(&r->s, r->reading, 0);
     anchor(&r->fast, r->reading, 0);
-    r->v = r->fast_v = 0;
+    r->v = r->fast_v = r->u = r->fastest = 0;
     r->over = r->apart = false;
-    r->doubt = 0;
+    // the following band: wherever an honest reading may put the joint; the limit band: the start
+    // reading's cell (the joint has stood still before RUN)
+    r->follow_low = -kReadingUnits;
+    r->follow_high = kReadingUnits;
+    r->limit_low = -kCellUnits;
+    r->limit_high = kCellUnits;
+    r->error_q16 = (int32_t)tracker_model_error(j) * 65536L / 100;
+    r->rotor_gain = tracker_model_rotor_gain(j);
     r->back_dir = 0;
     r->resting = false;
     take_sure(r, 0);
@@ -233,27 +273,41 @@ static void follow_direction(uint8_t j, Reckoning *r, int32_t by_pwm) {
   }
 }
 
-static void carry(const int32_t *speeds) {
+// The doubt a model gathers in a millisecond at speed v: q16 of its speed (fits 32 bits to 9000 deg/s
+// and a doubt of 100 %).
+static int32_t doubt(int32_t v, int32_t q16) { return ((abs32(v) >> 8) * q16) >> 8; }
+
+// TRACK: a band (offsets from the dead reckoning, which the model's speed carries on) widened.
+static void widen(int32_t *low, int32_t *high, int32_t by) {
+  *low = clip_band(*low - by);
+  *high = clip_band(*high + by);
+}
+
+static void carry(const int32_t *speeds, const int32_t *steady) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     Reckoning *r = &joints[j];
-    r->v = speeds[j];
-    move_on(&r->s, speeds[j]);
-    int32_t by_pwm = line_speed(j);
-    r->fast_v = fast_speed(r, servo_bus_pwm(j), by_pwm, speeds[j]);
-    move_on(&r->fast, r->fast_v);
+    int32_t v = speeds[j];
+    r->v = v;
+    move_on(&r->s, v);
     if (active_state == STATE_TRACK) {
-      r->window_travel += speeds[j];   // (reset every window)
-      r->doubt += (((abs32(speeds[j]) >> 8) * kDoubtQ16) >> 8) + kDriftUnits;   // (fits 32 bits to 9000 deg/s)
-      if (r->doubt > kDoubtMax) r->doubt = kDoubtMax;
-    } else {
+      r->u = steady[j];
+      r->window_travel += v;   // (reset every window)
+      widen(&r->follow_low, &r->follow_high, doubt(v, kDoubtQ16) + kDriftUnits);   // (any honest model)
+      widen(&r->limit_low, &r->limit_high, doubt(v, r->error_q16));                // (this one: at rest, exact)
+      int32_t most = abs32(v) > abs32(steady[j]) ? abs32(v) : abs32(steady[j]);
+      r->fastest = most + doubt(most, r->error_q16);
+    } else {   // (in TRACK the limit band serves the limit checks: no fast reckoning)
+      int32_t by_pwm = line_speed(j);
+      r->fast_v = fast_speed(r, servo_bus_pwm(j), by_pwm, v);
+      move_on(&r->fast, r->fast_v);
       follow_direction(j, r, by_pwm);
     }
   }
   carried_ms++;
 }
 
-void follow_carry(uint32_t ms, const int32_t *speeds) {
-  if (active && active_state == STATE_TRACK && (int32_t)(ms - carried_ms) >= 0) carry(speeds);
+void follow_carry(uint32_t ms, const int32_t *speeds, const int32_t *steady) {
+  if (active && active_state == STATE_TRACK && (int32_t)(ms - carried_ms) >= 0) carry(speeds, steady);
 }
 
 // PLAY and DRIVE: the slowest motor's speeds, carried to now.
@@ -271,7 +325,7 @@ static void carry_slowest(uint32_t now) {
       }
       speeds[j] = r->sure_v;
     }
-    carry(speeds);
+    carry(speeds, speeds);
   }
 }
 
@@ -336,6 +390,23 @@ static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
   }
 }
 
+// TRACK: where a reading puts the joint now, `at` units from the dead reckoning (the reading brought
+// on by the model's travel since it was read): its cell, widened by what an honest reading may be
+// off, the lag of a model a quarter off and, the way the joint moves, the reading's age. It narrows
+// the limit band to where they overlap (or past, as the worse of the two each way), and the
+// following band if they overlap; true when they do (the reading agrees with the model).
+static bool narrow(Reckoning *r, int32_t at) {
+  int32_t reach = kReadingUnits + abs32(r->v) * kLagMs;
+  int32_t from = at - reach - (r->v < 0 ? -r->v * kAgeMs : 0);
+  int32_t to = at + reach + (r->v > 0 ? r->v * kAgeMs : 0);
+  if (from > r->limit_low) r->limit_low = from;
+  if (to < r->limit_high) r->limit_high = to;
+  if (to < r->follow_low || from > r->follow_high) return false;
+  if (from > r->follow_low) r->follow_low = from;
+  if (to < r->follow_high) r->follow_high = to;
+  return true;
+}
+
 static void check(uint8_t j) {
   Reckoning *r = &joints[j];
   uint32_t stamp = servo_bus_angle_stamp(j);
@@ -355,10 +426,7 @@ static void check(uint8_t j) {
   int32_t speed = abs32(r->v) > abs32(by_pwm) ? abs32(r->v) : abs32(by_pwm);
   uint8_t apart;
   if (tracking) {
-    // In TRACK the dead reckoning is the host's motor model since RUN, trusted both ways within the
-    // band, the age allowance and the doubt it has gathered since
-    int32_t bound = kBandUnits + speed * RELAY_FOLLOW_AGE_MS + r->doubt;
-    apart = error > bound || error < -bound;
+    apart = !narrow(r, error);
     if (window_disagrees(r, reading, stamp, speed)) apart = 2;
   } else {
     apart = drive_disagrees(j, r, reading, error);
@@ -394,22 +462,54 @@ void follow_poll(uint32_t now) {
 
 bool follow_bounds(uint8_t j, int32_t *low, int32_t *high) {
   if (!active) return false;
-  int32_t s = joints[j].s.deg, f = joints[j].fast.deg;
-  if (active_state == STATE_TRACK) {
-    // the model since RUN, less what an honest model may be off by at the limits: the limit checks
-    // take the worse of the readout and this, so a readout that lies hides at most that much
-    *low = s + RELAY_FOLLOW_LIMIT_SLACK_DEG;
-    *high = s - RELAY_FOLLOW_LIMIT_SLACK_DEG;
+  const Reckoning *r = &joints[j];
+  if (active_state == STATE_TRACK) {   // where the limit band puts the joint at least, each way
+    *low = whole(&r->s, r->limit_high, -1);
+    *high = whole(&r->s, r->limit_low, 1);
     return true;
   }
+  int32_t s = r->s.deg, f = r->fast.deg;
   *low = s < f ? s : f;
   *high = s > f ? s : f;
   return true;
 }
 
-bool follow_estimate(uint8_t j, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up) {
-  if (!follow_bounds(j, low, high)) return false;
+uint32_t follow_behind(uint32_t now) {
+  return active && active_state == STATE_TRACK && (int32_t)(now - carried_ms) > 0 ? now - carried_ms : 0;
+}
+
+// TRACK: the fastest joint j may turn (speed units, signed: `way` 1 up, -1 down; 0 if it turns the
+// other way) within reaction_ms with the PWM in force: its model's speed, or the speed it reaches
+// on its way to the PWM's steady speed (each millisecond the rotor's gain of the rest of the way),
+// with the model's stated error.
+static int32_t track_speed(const Reckoning *r, uint32_t reaction_ms, int8_t way) {
+  int32_t v = r->v * way, u = r->u * way;
+  if (u > v) {
+    int32_t part = (int32_t)r->rotor_gain * (int32_t)(reaction_ms > 100 ? 100 : reaction_ms);   // 1/2048
+    v += part >= 2048 ? u - v : (((u - v) >> 3) * part) >> 8;   // (fits 32 bits to 8000 deg/s)
+  }
+  if (v < 0) v = 0;
+  return v + doubt(v, r->error_q16);
+}
+
+int32_t follow_fastest(uint8_t j) {
+  if (!active || active_state != STATE_TRACK) return -1;
+  return dps(joints[j].fastest) + 1;
+}
+
+bool follow_estimate(uint8_t j, uint32_t reaction_ms, int32_t *low, int32_t *high, int32_t *v_down, int32_t *v_up) {
+  if (!active) return false;
   const Reckoning *r = &joints[j];
+  if (active_state == STATE_TRACK) {
+    *low = mdeg(&r->s, r->limit_high);   // the least it is at going down,
+    *high = mdeg(&r->s, r->limit_low);   // and going up
+    *v_up = dps(track_speed(r, reaction_ms, 1)) + 1;      // (rounded up)
+    *v_down = -dps(track_speed(r, reaction_ms, -1)) - 1;
+    return true;
+  }
+  int32_t s = r->s.deg, f = r->fast.deg;
+  *low = (s < f ? s : f) * 1000;
+  *high = (s > f ? s : f) * 1000;
   int32_t v = dps(r->v), fv = dps(r->fast_v);
   *v_down = v < fv ? v : fv;
   *v_up = v > fv ? v : fv;

@@ -106,36 +106,39 @@ void limits_track() {
 // A read cycle after the poll period takes this long (3 reads at 115200 baud, rounded up).
 static const uint32_t kCycleMs = 2 * RELAY_SERVO_COUNT;
 
-// The braking distance at the top speed, degrees, rounded up.
-static const int32_t kStopDeg = (int32_t)RELAY_V_MAX_DPS * RELAY_V_MAX_DPS / (2 * RELAY_BRAKE_DPS2) + 1;
 
 // What the relay believes of one coordinate (a joint's angle, or a rule's sum), for its limit
-// check: the worst of the readout and the dead reckonings in each direction.
+// check: by one witness, or the worst of several, in each direction.
 struct Belief {
-  int32_t up, down;            // the highest and the lowest angle it may be at, whole degrees
+  int32_t up, down;            // the highest and the lowest angle it may be at, millidegrees
   int32_t v_up, v_down;        // the fastest it may move up (> 0) and down (< 0), deg/s
   int8_t drive;                // the way its PWM drives it (+1 up, -1 down, 0: not at all)
-  uint32_t age;                // ms since the readout was read
+  uint32_t reaction;           // ms until a stop this witness calls for reaches the servo
 };
 
-// True when a coordinate believed as b, would stop outside [lo, hi] if its stop waited for the next
-// read: the last moment a fresh angle could still trigger it.
-static bool passes(const Belief *b, int32_t lo, int32_t hi) {
+// The reaction to a readout read `age` ms ago: the last moment a fresh angle could still trigger
+// the stop is the next read (or the age, the longer), then the stop's way to the servo.
+static uint32_t read_reaction(uint32_t age) {
   uint32_t next_read = RELAY_POLL_MS + kCycleMs;
-  uint32_t reaction = (b->age > next_read ? b->age : next_read) + RELAY_STOP_LATENCY_MS;
-  if (reaction > 1000) reaction = 1000;
+  uint32_t reaction = (age > next_read ? age : next_read) + RELAY_STOP_LATENCY_MS;
+  return reaction > 1000 ? 1000 : reaction;
+}
+
+// True when a coordinate believed as b would stop outside [lo, hi] (whole degrees) if its stop
+// waited for the reaction time.
+static bool passes(const Belief *b, int32_t lo, int32_t hi) {
   for (int8_t d = -1; d <= 1; d += 2) {
     int32_t v = d > 0 ? b->v_up : -b->v_down;
-    int32_t room = d > 0 ? hi - b->up : b->down - lo;   // angles within RELAY_READ_MAX: no overflow
+    int32_t room = d > 0 ? hi * 1000 - b->up : b->down - lo * 1000;   // within 2 x RELAY_READ_MAX: no overflow
     // past the limit already (on the worse of the readout and the reckonings), and not being
     // driven back in: whichever way anything says it moves
     if (room < 0 && b->drive != -d) return true;
-    if (v <= 0) continue;       // nothing carries it toward this limit: it may only stand
+    if (v <= 0) continue;          // nothing carries it toward this limit: it may only stand
     if (v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;
     if (room < 0) return true;
-    if (room > 500) continue;   // far from the limit: nothing this fast can get there in time
-    // room < v t + v^2 / 2b, without a division (all terms times 1000 * 2b; fits 32 bits):
-    if (room * (2000L * RELAY_BRAKE_DPS2) <= v * (int32_t)reaction * (2L * RELAY_BRAKE_DPS2) + 1000L * v * v) {
+    if (room > 500000) continue;   // far from the limit: nothing this fast can get there in time
+    // room < v t + v^2 / 2b, without a division (millidegrees, all terms times 2b; fits 32 bits):
+    if (room * (2L * RELAY_BRAKE_DPS2) <= v * (int32_t)b->reaction * (2L * RELAY_BRAKE_DPS2) + 1000L * v * v) {
       return true;
     }
   }
@@ -152,31 +155,42 @@ static uint32_t age(uint32_t now, uint8_t j) {
 static int32_t max3(int32_t a, int32_t b, int32_t c) { return a > b ? (a > c ? a : c) : (b > c ? b : c); }
 static int32_t min3(int32_t a, int32_t b, int32_t c) { return a < b ? (a < c ? a : c) : (b < c ? b : c); }
 
-// Joint j: its readout with the speed measured and the speed its PWM gives, and its dead reckonings
-// with their speeds (follow.h), the worst of them in each direction.
+// Joint j: in PLAY and DRIVE its readout with the speed measured and the speed its PWM gives, and its
+// dead reckonings with their speeds (follow.h), the worst of them in each direction, until the next
+// read and the stop's way to the servo. In TRACK the limit band (follow.h), where the model within
+// its stated error and every reading put the joint at least, carried on every millisecond: until
+// the stop's way (and the ms the tracker holds its model back), at the speed the model gives within
+// its stated error or the measured one (the eq 17 line's speed of the PWM in force overrates the
+// tracker's alternating PWMs).
 static void believe(uint32_t now, uint8_t j, int16_t pwm, Belief *b) {
-  int32_t a = servo_bus_angle(j), v_pwm = limits_pwm_speed(pwm);
+  int32_t a = servo_bus_angle(j) * 1000, v_pwm = limits_pwm_speed(pwm);
+  bool tracking = relay_state() == STATE_TRACK;
+  b->reaction = tracking ? RELAY_STOP_LATENCY_MS + 1 + follow_behind(now) : read_reaction(age(now, j));
   int32_t low = a, high = a, v_down = v_pwm, v_up = v_pwm;
-  follow_estimate(j, &low, &high, &v_down, &v_up);
-  b->up = a > high ? a : high;
-  b->down = a < low ? a : low;
-  b->v_up = max3(v_pwm, measured[j], v_up);
-  b->v_down = min3(v_pwm, measured[j], v_down);
-  b->age = age(now, j);
+  follow_estimate(j, b->reaction, &low, &high, &v_down, &v_up);
+  b->up = tracking ? high : (a > high ? a : high);
+  b->down = tracking ? low : (a < low ? a : low);
+  b->v_up = tracking ? (v_up > measured[j] ? v_up : measured[j]) : max3(v_pwm, measured[j], v_up);
+  b->v_down = tracking ? (v_down < measured[j] ? v_down : measured[j]) : min3(v_pwm, measured[j], v_down);
   b->drive = v_pwm > 0 ? 1 : (v_pwm < 0 ? -1 : 0);
 }
 
-// Nothing can carry joint j to a limit before its next check: it lies further from both than the
-// fastest joint stops in the longest reaction (a cheap test, so that the full one runs only near
-// a limit: this runs every millisecond beside the tracker).
+// Nothing can carry joint j to a limit before its next check: it lies further from both than it
+// can stop from in the longest reaction, at the top speed (in TRACK at the fastest its model or its
+// readings allow), with room (a cheap test, so that the full one runs only near a limit: this runs
+// every millisecond beside the tracker).
 static bool far_from_limits(uint32_t now, uint8_t j) {
   int32_t a = servo_bus_angle(j), down = a, up = a;
-  follow_bounds(j, &down, &up);
+  follow_bounds(j, &down, &up);   // (whole degrees, rounded outward)
   if (a < down) down = a;
   if (a > up) up = a;
   uint32_t reaction = age(now, j) + RELAY_POLL_MS + kCycleMs + RELAY_STOP_LATENCY_MS;
   if (reaction > 1000) reaction = 1000;
-  int32_t far = (int32_t)((RELAY_V_MAX_DPS * reaction) >> 9) + kStopDeg;   // (>> 9: twice v t at the most)
+  int32_t v = follow_fastest(j), m = measured[j] < 0 ? -measured[j] : measured[j];
+  if (v < 0 || v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;   // (none in PLAY and DRIVE)
+  if (m > v) v = m > RELAY_V_MAX_DPS ? RELAY_V_MAX_DPS : m;
+  // (>> 9: twice v t at the most; x 11 >> 15: v^2 / 2979, more than v^2 / (2 x 1500))
+  int32_t far = (int32_t)((v * reaction) >> 9) + ((v * v * 11) >> 15) + 1;
   return up + far < high[j] && down - far > low[j];
 }
 
@@ -197,7 +211,7 @@ uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm) {
     s.down = x.down + y.down;
     s.v_up = x.v_up + y.v_up;
     s.v_down = x.v_down + y.v_down;
-    s.age = x.age > y.age ? x.age : y.age;
+    s.reaction = x.reaction > y.reaction ? x.reaction : y.reaction;
     s.drive = x.drive == y.drive ? x.drive : (x.drive == 0 ? y.drive : (y.drive == 0 ? x.drive : 0));
     if (passes(&s, sum_low, sum_high)) return sum_b;
   }

@@ -287,11 +287,12 @@ static void command_pwm() {
 }
 
 static void command_model() {
-  int32_t v[9];   // joint, pwm_min, v_min, gain forward, gain reverse, three lags, coasting
-  if (word_count != 10 || !parse_words(1, 9, v)) return reply_error(ERR_PARSE);
+  int32_t v[10];   // joint, pwm_min, v_min, gain forward, gain reverse, three lags, coasting, error
+  if (word_count != 11 || !parse_words(1, 10, v)) return reply_error(ERR_PARSE);
   if (!in_range(v[0], 1, RELAY_SERVO_COUNT) || !in_range(v[1], 1, 40) || !in_range(v[2], 100, 20000) ||
       !in_range(v[3], 200, 5000) || !in_range(v[4], 200, 5000) || !in_range(v[5], 5, 5000) ||
-      !in_range(v[6], 5, 5000) || !in_range(v[7], 5, 5000) || !in_range(v[8], 10, 20000)) {
+      !in_range(v[6], 5, 5000) || !in_range(v[7], 5, 5000) || !in_range(v[8], 10, 20000) ||
+      !in_range(v[9], RELAY_TRACK_ERROR_MIN_PERCENT, RELAY_TRACK_ERROR_MAX_PERCENT)) {
     return reply_error(ERR_RANGE);
   }
   if (relay_state() != STATE_IDLE) return reply_busy();

@@ -22,7 +22,7 @@
   X(READ, "-> angle...")                                   \
   X(TEL, "ms")                                             \
   X(PWM, "stops pwm...")                                   \
-  X(MOT, "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel") \
+  X(MOT, "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel error") \
   X(CO, "joint first coefficient...")                      \
   X(GOAL, "angle_mdeg...")                                 \
   X(SEG, "seq ms last -> seq free")                        \

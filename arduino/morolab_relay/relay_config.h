@@ -11,7 +11,7 @@
 
 // Firmware name and protocol version, as HELLO reports them (PROTOCOL.md).
 #define RELAY_FIRMWARE_NAME "morolab-relay"
-#define RELAY_PROTOCOL_VERSION 4
+#define RELAY_PROTOCOL_VERSION 5
 
 // ---- Host link (USB serial) -------------------------------------------------------------------
 
@@ -22,8 +22,8 @@
 // Longest frame body in bytes, without "*crc" and newline (PROTOCOL.md: 48).
 #define RELAY_BODY_MAX 48
 
-// Most words one command body may have (SP with 7 servos has 10).
-#define RELAY_WORDS_MAX 10
+// Most words one command body may have (MOT has 11, SP with 7 servos 10).
+#define RELAY_WORDS_MAX 11
 
 // The receive ring the interrupt fills (a power of two, at most 256). The host may have this
 // many bytes of command frames in flight (PROTOCOL.md "Flow control"); HELLO reports it.
@@ -162,29 +162,44 @@
 //     whose lags are a quarter off is behind or ahead by about 10 ms of its speed while it
 //     speeds up;
 //   time 30 ms: three readings in TRACK, two in PLAY and DRIVE, so one bad reading is no fault.
-// The limit checks use the worst of the readout, the dead reckoning and (in PLAY and DRIVE) a fast
-// reckoning (below), none of which a readout can drag along, so a readout that sticks, drifts or
-// under-reads cannot hide a joint running on toward its limit.
+// The limit checks use the worst of the readout and the reckonings (in TRACK the limit band below, in
+// PLAY and DRIVE the dead reckoning and a fast reckoning), none of which a readout can drag along,
+// so a readout that sticks, drifts or under-reads cannot hide a joint running on toward its limit.
 #define RELAY_FOLLOW_BAND_MDEG 6000
 #define RELAY_FOLLOW_AGE_MS 45
 #define RELAY_FOLLOW_MS 30
 // In TRACK the dead reckoning is the host's motor model (MOT), trusted both ways: a model whose dead
 // band or gains are far from the servo's is a following error, as CiA 402 counts "wrong closed-loop
-// coefficients" (calibrate on the robot: ml.OnBoardLoop(calibrate=True)). Its doubt grows, every
-// millisecond, by RELAY_FOLLOW_MODEL_PERCENT of the model's speed and RELAY_FOLLOW_DRIFT_MDPS: a
-// calibrated model, or the nominal one of a Smart Servo of the paper's kind (gains within 2 % sd),
-// is within a few percent of its motor's travel, and the coast after a cut within as much. Over
-// every RELAY_FOLLOW_WINDOW_MS of readings too, the readout's travel and the model's must agree
-// within the band, the speed's age allowance and (both going the same way) that percentage of
-// the model's travel; a window that does not (a readout going one way while the model goes the
-// other, or too fast or too slow late in a long move, where the doubt has grown) is FAULT FOLLOW
-// at once.
-// The limit checks take, in TRACK, the worse of the readout and the dead reckoning since RUN moved
-// RELAY_FOLLOW_LIMIT_SLACK_DEG toward the readout: a model honestly that far off (the nominal model
-// of a servo of the paper's kind over a move, a calibrated one) does not stop a joint whose goal
-// lies near its limit, and a readout that drifts, under-reads or re-zeroed below the gate hides at
-// most that much of the joint's travel from them (the 3 deg a joint may pass its limit by).
-#define RELAY_FOLLOW_LIMIT_SLACK_DEG 3
+// coefficients" (calibrate on the robot: ml.OnBoardLoop(calibrate=True)). Two bands about it say
+// where the joint may be. Each is carried on by the model's speed and widened every millisecond by
+// how far the model may be off, and each reading narrows it to where the reading's cell lies (the
+// cell: half the band, RELAY_FOLLOW_AGE_MS - RELAY_JUMP_AGE_MS of the speed for a model's lags, and
+// the way the joint moves RELAY_JUMP_AGE_MS of it for the reading's age). No reading moves the dead
+// reckoning.
+//   The following band is widened by RELAY_FOLLOW_MODEL_PERCENT of the model's speed and
+//   RELAY_FOLLOW_DRIFT_MDPS, more than an honest model is off (a self-calibrated model on the
+//   perturbed ensemble is within 16 % of its travel, and the band's readings leave it room beyond),
+//   and starts wherever an honest reading may put the joint. A reading whose cell misses it leaves
+//   it as it was, and disagrees: a readout that sticks, or a joint held, misses it once the model has
+//   gone some 6 deg on (at speed, the cell's age allowance more), however long the move before.
+//   The limit band is widened by the model's own stated error (MOT, percent of its speed; at rest
+//   the model is exact) and starts at the start reading's cell (the joint stood still before RUN).
+//   Its edges are where the joint at least is, each way, by the model within what it states or by
+//   the readings: each reading's cell narrows it, even one that misses it (each edge is the worse of
+//   the two; the band is empty while they disagree). The limit checks take its edges, so an honest
+//   move, whose model is within its stated error, never meets a limit it does not reach, however
+//   long (a plan may end on a limit); and a readout that lies (sticks, drifts, under-reads,
+//   re-zeroed below the gate) hides from them at most the band's reach below the joint: the start
+//   cell and the stated error over the travel since RUN, or, once honest readings narrowed it, what
+//   one honest reading may be off and the stated error over the travel since. With a model that
+//   states little (the nominal one of the paper's servo, 2 %) that keeps a joint within 3 deg of its
+//   limit; with one that states much (self-calibrated, 16 %) a lie slower than the stated error
+//   cannot be told from an honest move, and the band lets it carry a joint up to that much of its
+//   travel past a limit (PROTOCOL.md, "Safety on board").
+// Over every RELAY_FOLLOW_WINDOW_MS of readings too, the readout's travel and the model's must agree
+// within the band, the speed's age allowance and (both going the same way) RELAY_FOLLOW_MODEL_PERCENT
+// of the model's travel; a window that does not (a readout going one way while the model goes the
+// other) is FAULT FOLLOW at once.
 #define RELAY_FOLLOW_MODEL_PERCENT 15
 #define RELAY_FOLLOW_DRIFT_MDPS 500
 #define RELAY_FOLLOW_WINDOW_MS 100
@@ -267,6 +282,11 @@
 // refuses more than 3 deg itself): the segments' peaks are checked, not a lurch to the start.
 #define RELAY_RUN_START_DEG 5
 #define RELAY_TRACK_COEFFICIENT_MAX 9999999L
+// The model's stated error (MOT's last number): how far its speed may be off, percent. The host
+// says it: the nominal model of a servo of the paper's own kind, the project's figure for
+// self-calibration on the perturbed ensemble, or what a lab measured on its robot.
+#define RELAY_TRACK_ERROR_MIN_PERCENT 1
+#define RELAY_TRACK_ERROR_MAX_PERCENT 50
 
 // The controller's constants. The Python mirror (morolab/control/onboard.py) has the same values
 // and a test reads this header to prove it: change them together.

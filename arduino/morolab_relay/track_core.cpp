@@ -108,7 +108,6 @@ real track_rest(const TrackModel *m, real v, real d) {
 static const uint8_t kGainBits = 11;
 static const int32_t kAStep = 3000;        // 3000 deg/s^2 for 1 ms, in speed units
 static const int32_t kStopStep = 1500;     // PWM 0 brakes at 1500 deg/s^2
-static const int32_t kCellUnits = 543945;  // (0.5 + 180 / 4096) degrees
 static const int32_t kDoubtQ16 = (int32_t)RELAY_TRACK_SPEED_DOUBT_PERCENT * 65536L / 100;
 static const int32_t kDriftUnits = RELAY_TRACK_DRIFT_MDPS;   // deg/s x 1 ms in 1e-6 degree
 

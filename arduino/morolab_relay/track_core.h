@@ -27,6 +27,9 @@ enum TrackJointState : uint8_t { JOINT_TRACK, JOINT_SETTLE, JOINT_PULSE, JOINT_D
 // 0.001 deg/s (one millisecond at speed v moves v angle units), the lags' gains in 1/2048.
 static const int32_t kAngleUnit = 1000000L;
 static const int32_t kSpeedUnit = 1000;
+// Half a readout's cell: where the true angle may lie about a whole-degree reading of a servo that
+// rounds its encoder's 4096 counts a turn, (0.5 + 180 / 4096) degrees.
+static const int32_t kCellUnits = 543945L;
 
 struct TrackModel {
   uint8_t pwm_min;

@@ -10,6 +10,7 @@
 #include "servo_bus.h"
 
 static TrackModel models[RELAY_SERVO_COUNT];
+static uint8_t model_error[RELAY_SERVO_COUNT];   // percent of the model's speed it may be off (MOT)
 static uint8_t models_set;             // bit j: joint j has its model
 static TrackSegment ring[RELAY_TRACK_SEGMENTS];
 static TrackPlan plan = {ring, RELAY_TRACK_SEGMENTS, 0, 0, false, 0, 0};
@@ -97,10 +98,13 @@ void tracker_abort() {
 void tracker_set_model(uint8_t joint, const int32_t *v) {
   track_model_set(&models[joint], (uint8_t)v[0], v[1] / (real)100, v[2] / (real)1000, v[3] / (real)1000,
                   v[4] / (real)10000, v[5] / (real)10000, v[6] / (real)10000, (real)v[7]);
+  model_error[joint] = (uint8_t)v[8];
   models_set |= 1 << joint;
 }
 
 bool tracker_models_ready() { return models_set == kAll; }
+uint8_t tracker_model_error(uint8_t joint) { return model_error[joint]; }
+int16_t tracker_model_rotor_gain(uint8_t joint) { return models[joint].kr; }
 
 void tracker_set_goal(const int32_t *mdeg) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) goal[j] = mdeg[j] / (real)1000;
@@ -183,14 +187,15 @@ void tracker_run(uint32_t now, const uint32_t *mono_ms) {
 // Steps every joint's model to ms, applying each PWM change at its millisecond; the dead
 // reckoning takes each millisecond's speeds.
 static void advance(uint32_t ms) {
-  int32_t speeds[RELAY_SERVO_COUNT];
+  int32_t speeds[RELAY_SERVO_COUNT], steady[RELAY_SERVO_COUNT];
   while (model_ms < ms) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       while (change_count[j] && change_ms[j][0] <= model_ms) apply_oldest_change(j);
       track_joint_step(&core.joints[j], &models[j]);
       speeds[j] = core.joints[j].v;
+      steady[j] = core.joints[j].u;
     }
-    follow_carry(started + model_ms, speeds);
+    follow_carry(started + model_ms, speeds, steady);
     model_ms++;
   }
 }

@@ -27,9 +27,13 @@ void tracker_abort();       // '!' or a fault: the move ends, the plan is droppe
 void tracker_drop_plan();   // LIM, SUM: the goal and segments, checked against the old limits, go
 
 // MOT: joint (0-based), pwm_min (PWM), v_min (0.01 deg/s), gains (1/1000), lags (0.1 ms),
-// coasting deceleration (deg/s^2). Values already range-checked.
+// coasting deceleration (deg/s^2), the model's stated error (percent of its speed). Values already
+// range-checked.
 void tracker_set_model(uint8_t joint, const int32_t *values);
 bool tracker_models_ready();
+// A joint's model: its stated error (percent of its speed), and its rotor lag's gain per ms (1/2048).
+uint8_t tracker_model_error(uint8_t joint);
+int16_t tracker_model_rotor_gain(uint8_t joint);
 
 // GOAL: each joint's angle at the plan's end, millidegrees (already checked against the limits).
 void tracker_set_goal(const int32_t *mdeg);

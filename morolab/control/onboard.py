@@ -43,7 +43,8 @@ from ..errors import InvalidInputError
 from ..motor import PAPER
 from ..sim.servo import NOMINAL
 
-__all__ = ["MotorModel", "BoardProgram", "TrackCore", "TrackJoint", "rest", "reference", "normalised", "TRACK_CONSTANTS"]
+__all__ = ["MotorModel", "BoardProgram", "TrackCore", "TrackJoint", "rest", "reference", "normalised", "TRACK_CONSTANTS",
+           "NOMINAL_ERROR", "CALIBRATED_ERROR"]
 
 # ---- the firmware's constants (relay_config.h RELAY_TRACK_*) ------------------------------------
 PERIOD_MS = 10  # readout and control period
@@ -74,6 +75,23 @@ TIMEOUT_FACTOR = 3  # a move not finished within 3 x its plan's duration...
 TIMEOUT_MS = 4000  # ...plus this is a fault (FAULT LATE on the relay)
 ARRIVE = 2.5  # °, every joint done with one further than this from its goal is no arrival (FAULT SHORT)
 
+#: The error a motor model states (the last number of its ``MOT`` frame): how far, as a fraction of
+#: its speed, the model's speeds may be off its motor's. The relay's limit checks allow its reckoning
+#: that much and no more (relay_config.h, "the limit band"): an honest move, whose model is within
+#: what it states, never meets a limit it does not reach; a lying readout (one that sticks, drifts,
+#: under-reads or re-zeroed) hides from them at most the start reading's cell and the stated error
+#: over the joint's travel (once readings agreed with the model, what one honest reading may be off
+#: and the stated error over the travel since). The nominal model claims the paper's own servo:
+#: Table 1's motors, the model's gains within the 2 % spread of ``ml.servo_set`` (with it, no lying
+#: readout carries a joint more than 3° past its limit over a 100° move).
+NOMINAL_ERROR = 0.02
+#: A self-calibrated model claims what self-calibration leaves on the perturbed ensemble (every servo
+#: parameter within ±25 %): measured over 40 sets and bench_control's 13 moves, the reckoning of its
+#: worst joint was 15.9 % of that joint's travel off at a move's end. A lie slower than that cannot
+#: be told from an honest move of such a model, and may carry a joint that much of its travel past
+#: a limit before the relay sees it.
+CALIBRATED_ERROR = 0.16
+
 TRACK_CONSTANTS = {
     "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "LEAD_COAST_MS": LEAD_COAST_MS, "COAST_PWM": COAST_PWM,
     "CUT_BAND_MDEG": int(round(CUT_BAND * 1000)), "CUT_SPEED_PERCENT": int(CUT_SPEED * 100),
@@ -93,12 +111,14 @@ class MotorModel:
     ``MOT`` frame): ``pwm_min`` (PWM), ``v_min`` (°/s at pwm_min), ``gain_forward`` and
     ``gain_reverse`` (relative to the calibration line), ``tau_driver``, ``tau_rotor`` and
     ``tau_coast`` (s), ``coast_decel`` (°/s²); ``slope`` and ``intercept`` are the calibration
-    line (eq 17). Values are rounded to the wire's resolution, so the mirror and the firmware
-    compute with the same numbers.
+    line (eq 17); ``error`` is how far (a fraction of its speed) the model states its speeds may be
+    off, which the relay's limit checks allow its reckoning (:data:`NOMINAL_ERROR`,
+    :data:`CALIBRATED_ERROR`). Values are rounded to the wire's resolution, so the mirror and the
+    firmware compute with the same numbers.
 
     >>> m = MotorModel.nominal()
     >>> m
-    MotorModel(pwm_min 8, v_min 27.59 °/s, gains 1/1, lags 8/25/50 ms, coast 400 °/s²)
+    MotorModel(pwm_min 8, v_min 27.59 °/s, gains 1/1, lags 8/25/50 ms, coast 400 °/s², error 2 %)
     >>> round(m.steady(8), 2), round(m.steady(-20), 2), m.steady(5)
     (27.59, -79.14, 0.0)
     """
@@ -114,11 +134,12 @@ class MotorModel:
     coast_decel: float = NOMINAL.coast_decel
     slope: float = PAPER.forward.slope
     intercept: float = PAPER.forward.intercept
+    error: float = NOMINAL_ERROR
 
     def __post_init__(self) -> None:
         checks = {"pwm_min": (1, 40), "v_min": (1.0, 200.0), "gain_forward": (0.2, 5.0), "gain_reverse": (0.2, 5.0),
                   "tau_driver": (0.0005, 0.5), "tau_rotor": (0.0005, 0.5), "tau_coast": (0.0005, 0.5),
-                  "coast_decel": (10.0, 20000.0)}
+                  "coast_decel": (10.0, 20000.0), "error": (0.005, 0.5)}
         for name, (low, high) in checks.items():
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not low <= value <= high:
@@ -126,7 +147,8 @@ class MotorModel:
         quantised = {"pwm_min": int(round(self.pwm_min)), "v_min": round(self.v_min, 2),
                      "gain_forward": round(self.gain_forward, 3), "gain_reverse": round(self.gain_reverse, 3),
                      "tau_driver": round(self.tau_driver, 4), "tau_rotor": round(self.tau_rotor, 4),
-                     "tau_coast": round(self.tau_coast, 4), "coast_decel": float(round(self.coast_decel))}
+                     "tau_coast": round(self.tau_coast, 4), "coast_decel": float(round(self.coast_decel)),
+                     "error": max(0.01, round(self.error, 2))}
         for name, value in quantised.items():
             object.__setattr__(self, name, value)
 
@@ -138,21 +160,23 @@ class MotorModel:
 
     @classmethod
     def from_belief(cls, belief) -> list["MotorModel"]:
-        """One model per joint: a :class:`MotorBelief`'s most likely dead band and mean parameters."""
+        """One model per joint: a :class:`MotorBelief`'s most likely dead band and mean parameters,
+        stating :data:`CALIBRATED_ERROR`."""
         db = belief.pwm_min()
         p = {k: belief.parameter(k) for k in ("v_min", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor",
                                               "tau_coast", "coast_decel")}
         return [cls(pwm_min=int(db[j]), v_min=float(p["v_min"][j]), gain_forward=float(p["gain_forward"][j]),
                     gain_reverse=float(p["gain_reverse"][j]), tau_driver=float(p["tau_driver"][j]),
                     tau_rotor=float(p["tau_rotor"][j]), tau_coast=float(p["tau_coast"][j]),
-                    coast_decel=float(p["coast_decel"][j]), slope=belief.slope, intercept=belief.intercept)
+                    coast_decel=float(p["coast_decel"][j]), slope=belief.slope, intercept=belief.intercept,
+                    error=CALIBRATED_ERROR)
                 for j in range(len(db))]
 
     def frame(self, joint: int) -> str:
         """The ``MOT`` command body for joint ``joint`` (1-based)."""
         return (f"MOT {joint} {self.pwm_min} {round(self.v_min * 100)} {round(self.gain_forward * 1000)} "
                 f"{round(self.gain_reverse * 1000)} {round(self.tau_driver * 10000)} {round(self.tau_rotor * 10000)} "
-                f"{round(self.tau_coast * 10000)} {round(self.coast_decel)}")
+                f"{round(self.tau_coast * 10000)} {round(self.coast_decel)} {round(self.error * 100)}")
 
     def steady(self, pwm: int) -> float:
         """The steady speed (°/s, signed) this motor is believed to reach at ``pwm``."""
@@ -189,7 +213,7 @@ class MotorModel:
     def __repr__(self) -> str:
         return (f"MotorModel(pwm_min {self.pwm_min}, v_min {self.v_min:g} °/s, gains {self.gain_forward:g}/"
                 f"{self.gain_reverse:g}, lags {self.tau_driver * 1000:g}/{self.tau_rotor * 1000:g}/"
-                f"{self.tau_coast * 1000:g} ms, coast {self.coast_decel:g} °/s²)")
+                f"{self.tau_coast * 1000:g} ms, coast {self.coast_decel:g} °/s², error {self.error * 100:g} %)")
 
 
 def rest(model: MotorModel, v: float, d: float) -> float:

@@ -1,4 +1,4 @@
-"""The relay's host protocol, version 4 (see ``arduino/PROTOCOL.md``): ASCII frames
+"""The relay's host protocol, version 5 (see ``arduino/PROTOCOL.md``): ASCII frames
 ``<body>*<crc>\\n`` with a CRC-8/SMBUS of the body in two lowercase hex digits.
 
 The commands, frame kinds and codes mirror the firmware's one table
@@ -26,7 +26,7 @@ __all__ = [
     "decode", "Reply", "Hello", "Status", "FrameError", "LineReader",
 ]
 
-VERSION = 4
+VERSION = 5
 FIRMWARE = "morolab-relay"
 #: Segments the relay holds at once (a longer plan's follow while it tracks), and the calibration
 #: line its motor models bend from (relay_config.h RELAY_TRACK_SEGMENTS, RELAY_TRACK_SLOPE_MICRO,
@@ -61,7 +61,7 @@ class Command(_Described):
     READ = ("READ", "-> angle...")
     TEL = ("TEL", "ms")
     PWM = ("PWM", "stops pwm...")
-    MOT = ("MOT", "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel")
+    MOT = ("MOT", "joint pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel error")
     CO = ("CO", "joint first coefficient...")
     GOAL = ("GOAL", "angle_mdeg...")
     SEG = ("SEG", "seq ms last -> seq free")
@@ -239,8 +239,8 @@ class Hello:
         """From ``OK HELLO name version servos rx_buffer`` (a version 1 relay sends no
         rx_buffer: 64 then); FrameError saying what is wrong otherwise.
 
-        >>> Hello.parse(decode(encode("OK HELLO morolab-relay 4 3 128")))
-        Hello(name='morolab-relay', version=4, servos=3, rx_buffer=128)
+        >>> Hello.parse(decode(encode("OK HELLO morolab-relay 5 3 128")))
+        Hello(name='morolab-relay', version=5, servos=3, rx_buffer=128)
         """
         w = reply.words
         numbers = w[2:5]
