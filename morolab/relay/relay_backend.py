@@ -1,6 +1,6 @@
 """RelayBackend: the Backend that plays plans on a real morobot through the Arduino Mega relay.
 
-Opening one shakes hands with the relay (protocol version 4, ``arduino/PROTOCOL.md``) and sends it
+Opening one shakes hands with the relay (protocol version 5, ``arduino/PROTOCOL.md``) and sends it
 the robot's joint limits, which the relay then checks before and during every motion. Every wait
 has a deadline, and every error says what the relay reported and what to do.
 
@@ -27,6 +27,14 @@ from .serial_link import HEARTBEAT_S, RelayError, RelayLink
 from .ports import find_port, no_hardware_under_test, open_port
 
 __all__ = ["RelayBackend"]
+
+#: While the relay plays, moves or tracks, a wait for DONE counts its time by the board's clock; a
+#: relay that answers no '?' for this long (s) is gone.
+_MOVING = ("PLAY", "MOVE", "DRIVE", "TRACK")
+SILENT_S = 3.0
+#: ...and by the host's clock it waits at most this many times as long (a board whose clock stood
+#: still).
+WALL_FACTOR = 3.0
 
 
 def _whole_degree_limits(limits) -> list[tuple[int, int]]:
@@ -281,16 +289,27 @@ class RelayBackend(Backend):
                              "(backend.move_to(start)), or plan from where it is.")
 
     def _wait_done(self, deadline: float, limit: float, during: str, since: str) -> None:
-        """Keep the watchdog fed until DONE; a fault, or no DONE by ``deadline``, raises."""
+        """Keep the watchdog fed until DONE. A fault raises; so does no DONE within ``limit`` s of
+        ``since`` by the relay's own clock (the ms its status reports count: a busy host's clock, or
+        a simulated board's, may run apart from the board's), a relay that stops reporting for
+        SILENT_S, and, by the host's clock, no DONE ``WALL_FACTOR`` x ``limit`` after ``deadline``
+        was set (before the relay's first report, ``deadline`` itself)."""
         link = self.link
+        heard, last = time.monotonic(), None
         while not link.done:
             link.raise_fault(during)
-            if time.monotonic() >= deadline:
+            now = time.monotonic()
+            if link.status is not last:
+                heard, last = now, link.status
+            timed = last is not None and last.state in _MOVING
+            silent = now - heard >= SILENT_S
+            late = last.ms / 1000.0 >= limit or now >= deadline + (WALL_FACTOR - 1) * limit if timed else now >= deadline
+            if silent or late:
                 link.realtime_stop()
-                status = link.status
-                said = f" (its last status: {status.state}, {status.buffered} setpoints buffered)" if status else ""
-                raise RelayError(f"the relay did not report DONE within {limit:g} s of {since}{said}: morolab stopped "
-                                 "every servo. Is the relay still connected?", self._partial())
+                said = f" (its last status: {last.state}, {last.buffered} setpoints buffered)" if last else ""
+                why = f"reported nothing for {SILENT_S:g} s" if silent else f"did not report DONE within {limit:g} s of {since}"
+                raise RelayError(f"the relay {why}{said}: morolab stopped every servo. Is the relay still connected?",
+                                 self._partial())
             link.keep_alive()
             link.replies(HEARTBEAT_S)
 
