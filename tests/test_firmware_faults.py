@@ -50,6 +50,8 @@ def run_program(mega, prog, inject=None, *, limits=SCARA, seconds=None):
     start = np.round(prog.at(0.0)[0]).astype(int).tolist()
     for attempt in range(3):
         replies, t_run = _run_program_once(mega, prog, inject, limits, seconds)
+        for _, name, dev, late in mega.bus.late_faults():  # the fault acted from its arrival: say so
+            print(f"\nthe {name} of servo {dev} reached the harness {1000 * late:.0f} ms after its time")
         if not again_if_host_stalled(mega, attempt, t_run, start):
             return replies, t_run
     raise AssertionError("unreachable")  # pragma: no cover

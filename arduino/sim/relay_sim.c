@@ -30,13 +30,16 @@
  *        K <us> <n>                 the answer to "mark n": every event before it is out
  *        W <us> <free> <used>       the answer to "stack": bytes of RAM between the static data
  *                                   and the deepest the stack has reached, and the stack's depth
+ *        L <us> <fault> <id> <ms>   a fault's command came <ms> after the simulated time it was to
+ *                                   act from (a busy machine): it acts from now (a stuck readout
+ *                                   repeats the reading of its time, within the last 256 ms)
  *   4. Commands on stdin, one per line, acted on when read; <ms> is simulated time, and an
  *      optional [until] (ms) ends a fault (for ever without it):
  *        silent <id> <ms> [until]   servo id answers nothing
  *        answer <id> <ms>           it answers again
  *        glitch <id> <ms> <angle>   its first angle reading at or after ms says angle, once
  *        offset <id> <ms> <deg> [until]   its readings are deg off (a servo that re-zeroed)
- *        stuck <id> <ms> [until]    its readings repeat the first one after ms
+ *        stuck <id> <ms> [until]    its readings repeat the one it gave at ms (by the simulated clock)
  *        lag <id> <ms> <lag> [until]      its readings give the angle lag ms before
  *        block <id> <ms> [until]    its shaft is held: the motor pushes, nothing turns
  *        reverse <id> <ms> [until]  its motor is wired in reverse: a PWM turns it the other way
@@ -181,6 +184,8 @@ static servo_t *fault_args(const char *line, const char *name, int with_value, d
   if (strcmp(word, name) != 0 || id < 1 || id > servo_count) return NULL;
   if (value) *value = v;
   sim_window_open(w, ms * 1000, until >= 0 ? until * 1000 : -1);
+  long long now = sim_bus_now_us();
+  if (ms * 1000 < now) fprintf(out, "L %lld %s %d %lld\n", now, name, id, (now - ms * 1000) / 1000);
   return &servos[id - 1];
 }
 

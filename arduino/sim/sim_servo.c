@@ -200,8 +200,12 @@ int32_t servo_readout(servo_t *s, long long t_us) {
     s->glitch_pending = 0;
     return s->glitch_angle;
   }
-  if (sim_window_holds(&s->stuck, t_us) && s->stuck_known) return s->stuck_value;
+  int stuck = sim_window_holds(&s->stuck, t_us);
+  if (stuck && s->stuck_known) return s->stuck_value;
   int age = sim_window_holds(&s->lagging, t_us) ? s->lag_ms : 0;
+  /* the reading that sticks is the one the servo gave when the window opened, by the simulated
+   * clock, even when the command came later (on a busy machine) */
+  if (stuck) age += (int)((t_us - s->stuck.from_us) / 1000);
   if (s->age_max_ms > 0) age += (int)(sim_uniform() * (s->age_max_ms + 1));
   double deg = angle_ago(s, age);
   if (s->noise_sd > 0) deg += s->noise_sd * sim_normal();
@@ -216,7 +220,7 @@ int32_t servo_readout(servo_t *s, long long t_us) {
   }
   int32_t reading = whole_degrees(s, deg);
   if (s->outlier_permille > 0 && sim_uniform() * 1000.0 < s->outlier_permille) reading += sim_uniform() < 0.5 ? -1 : 1;
-  if (sim_window_holds(&s->stuck, t_us)) {   /* the first reading once stuck is the one repeated */
+  if (stuck) {   /* the reading once stuck is the one repeated */
     s->stuck_value = reading;
     s->stuck_known = 1;
   }

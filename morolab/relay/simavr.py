@@ -74,6 +74,7 @@ class BusLog:
         self._q_t, self._q = array("d"), array("d")
         self._marks: dict[int, float] = {}
         self._stack: list[tuple[float, int, int]] = []
+        self._late: list[tuple[float, str, int, float]] = []
         self._marked = threading.Condition(self._lock)
 
     def take(self, line: str) -> None:
@@ -91,6 +92,7 @@ class BusLog:
             self._moves.clear()
             self._frames.clear()
             self._host_out.clear()
+            self._late.clear()
 
     def wait_for_stack(self, count: int, timeout: float) -> tuple[float, int, int] | None:
         """The ``count``-th stack report (time s, bytes never reached, bytes used), or None."""
@@ -144,6 +146,9 @@ class BusLog:
                 free, used = rest.split()
                 self._stack.append((t, int(free), int(used)))
                 self._marked.notify_all()
+            elif kind == "L":
+                name, dev, late = rest.split()
+                self._late.append((t, name, int(dev), int(late) / 1000))
 
     # ---- what tests and benchmarks look at --------------------------------------------------
     def pwm_frames(self, *, with_times: bool = False) -> list[tuple]:
@@ -177,6 +182,14 @@ class BusLog:
         self._sync()
         with self._lock:
             return list(self._host_out)
+
+    def late_faults(self) -> list[tuple[float, str, int, float]]:
+        """(time s, fault, bus id, s late) of every injected fault whose command reached the harness
+        after the simulated time it was to act from (a busy machine stalled the test): it acted
+        from its arrival (a stuck readout still repeats the reading of its own time)."""
+        self._sync()
+        with self._lock:
+            return list(self._late)
 
     def recording(self) -> Motion:
         """The servos' true motion so far."""
@@ -292,7 +305,8 @@ class SimulatedMega:
         self._fault("offset", bus_id, at, float(degrees), until=until)
 
     def stick(self, bus_id: int, at: float, until: float | None = None) -> None:
-        """From ``at`` (s), servo ``bus_id``'s readings repeat its first reading after ``at``."""
+        """From ``at`` (s), servo ``bus_id``'s readings repeat the reading it gave at ``at`` (by
+        the simulated clock, however late the command reaches the harness)."""
         self._fault("stuck", bus_id, at, until=until)
 
     def lag(self, bus_id: int, at: float, lag_ms: int, until: float | None = None) -> None:
