@@ -285,7 +285,9 @@ def test_a_silent_host_stops_an_on_board_move(relay):
     t_fault = next(t for t, text in lines if text.startswith("FAULT TIMEOUT"))
     t_run = next(t for t, text in lines if text.startswith("OK RUN"))
     assert 0.09 < t_fault - t_run < 0.13
-    zeros = {dev for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_fault - 0.001 and p == 0}
+    # (the stop goes out before the fault's report: the report's line ends up to some 3 ms after the
+    # first PWM 0 frame, which bus frame was going out when the fault came deciding which servo is first)
+    zeros = {dev for t, dev, p in mega.bus.pwm_frames(with_times=True) if t >= t_fault - 0.005 and p == 0}
     assert zeros == {1, 2, 3}
 
 
