@@ -123,8 +123,10 @@ static int32_t mdeg(const Reckoned *s, int32_t offset) {
   return s->deg * 1000 + ((((s->rest + offset) >> 10) * 1049L) >> 10);
 }
 
-// ... and in whole degrees, rounded outward by `way` (1 up, -1 down) with a degree to spare (x >> 20
-// is x / 1048576: within 5 % of x / 1e6, a degree at the bands' reach).
+// ... and in whole degrees, rounded outward by `way` (1 up, -1 down), with three to spare for the
+// cheap test that uses it (x >> 20 is x / 1048576, nearer s than x / 1e6 by under 5 %: within the
+// three degrees to 60 deg from the dead reckoning, and the outward side for an edge beyond the dead
+// reckoning the way it bounds).
 static int32_t whole(const Reckoned *s, int32_t offset, int8_t way) {
   return s->deg + ((s->rest + offset) >> 20) + (way > 0 ? 3 : -3);
 }
