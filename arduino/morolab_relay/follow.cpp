@@ -45,6 +45,7 @@ struct Reckoning {
   // reading's cell narrows it (so it may be empty: readout and model disagree)
   int32_t follow_low, follow_high, limit_low, limit_high;
   int32_t error_q16;      // the model's stated error, in 1/65536 of its speed
+  int32_t follow_q16;     // the following band's doubt: what any honest model, or this one, may be off
   int32_t u;              // the steady speed of the PWM in force (the model's), speed units
   int32_t fastest;        // the fastest it may turn: the model's speed or u, the larger, within its error
   int16_t rotor_gain;     // the model's rotor lag: the part of the way to u its speed goes in 1 ms, 1/2048
@@ -216,6 +217,7 @@ static void start(uint32_t now) {
     r->limit_low = -kCellUnits;
     r->limit_high = kCellUnits;
     r->error_q16 = (int32_t)tracker_model_error(j) * 65536L / 100;
+    r->follow_q16 = r->error_q16 > kDoubtQ16 ? r->error_q16 : kDoubtQ16;   // (a model is held to no less than it states)
     r->rotor_gain = tracker_model_rotor_gain(j);
     r->back_dir = 0;
     r->resting = false;
@@ -294,7 +296,7 @@ static void carry(const int32_t *speeds, const int32_t *steady) {
     if (active_state == STATE_TRACK) {
       r->u = steady[j];
       r->window_travel += v;   // (reset every window)
-      widen(&r->follow_low, &r->follow_high, doubt(v, kDoubtQ16) + kDriftUnits);   // (any honest model)
+      widen(&r->follow_low, &r->follow_high, doubt(v, r->follow_q16) + kDriftUnits);   // (any honest model)
       widen(&r->limit_low, &r->limit_high, doubt(v, r->error_q16));                // (this one: at rest, exact)
       int32_t most = abs32(v) > abs32(steady[j]) ? abs32(v) : abs32(steady[j]);
       r->fastest = most + doubt(most, r->error_q16);
@@ -343,7 +345,7 @@ static bool window_disagrees(Reckoning *r, int32_t reading, uint32_t stamp, int3
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t error = abs32(degrees * kUnit - r->window_travel);
   int32_t bound = kBandUnits + speed * RELAY_FOLLOW_AGE_MS;
-  if (sign(degrees) != -sign(r->window_travel)) bound += (abs32(r->window_travel) >> 16) * kDoubtQ16;
+  if (sign(degrees) != -sign(r->window_travel)) bound += (abs32(r->window_travel) >> 16) * r->follow_q16;
   r->window_reading = reading;
   r->window_stamp = stamp;
   r->window_travel = 0;

@@ -176,9 +176,10 @@
 // cell: half the band, RELAY_FOLLOW_AGE_MS - RELAY_JUMP_AGE_MS of the speed for a model's lags, and
 // the way the joint moves RELAY_JUMP_AGE_MS of it for the reading's age). No reading moves the dead
 // reckoning.
-//   The following band is widened by RELAY_FOLLOW_MODEL_PERCENT of the model's speed and
-//   RELAY_FOLLOW_DRIFT_MDPS, more than an honest model is off (a self-calibrated model on the
-//   perturbed ensemble is within 16 % of its travel, and the band's readings leave it room beyond),
+//   The following band is widened by RELAY_FOLLOW_MODEL_PERCENT of the model's speed (or the model's
+//   stated error, if more: a model is held to no less than it states) and RELAY_FOLLOW_DRIFT_MDPS,
+//   more than an honest model is off (a self-calibrated model on the perturbed ensemble is within
+//   16 % of its travel, and the band's readings leave it room beyond),
 //   and starts wherever an honest reading may put the joint. A reading whose cell misses it leaves
 //   it as it was, and disagrees: a readout that sticks, or a joint held, misses it once the model has
 //   gone some 6 deg on (at speed, the cell's age allowance more), however long the move before.
