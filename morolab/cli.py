@@ -403,14 +403,22 @@ def _print_grades(results, missing, same) -> None:
 
 
 def _manual_scores(path: str, subs, assignment):
-    """The hand-given points in ``path``, checked against the hand-ins before anything is graded."""
+    """The hand-given points in ``path``, checked against the hand-ins before anything is graded:
+    by (student, assignment) the points each hand-in gets (a row may name the assignment a
+    hand-in is graded as, or its nbgrader folder)."""
     from .grading import classroom, manual
 
     scores = manual.read_manual(path)
-    chosen = classroom.assignments_of(subs, assignment)
-    manual.check_manual(path, scores, {(s.student, a.name if a else None): a for s, a in zip(subs, chosen)},
-                        strict=not str(path).endswith(".db"))
-    return scores
+    graded = {}
+    for sub, a in zip(subs, classroom.assignments_of(subs, assignment)):
+        graded[(sub.student, a.name if a else None)] = a
+        if sub.hint:
+            graded.setdefault((sub.student, sub.hint), a)
+    left_out: list = []
+    placed = manual.check_manual(path, scores, graded, strict=not str(path).endswith(".db"), left_out=left_out)
+    for line in left_out:
+        print(f"morolab grade: the gradebook holds {line}: left out", file=sys.stderr)
+    return placed
 
 
 def _grade_lines(r: dict) -> list[str]:

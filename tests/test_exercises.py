@@ -310,9 +310,9 @@ def test_hand_given_points_go_into_the_csv_row_and_the_feedback(tmp_path):
     before = _e6_result()
     header = ["overshoot"]
     assert csv_row(before, header)[2:6] == [0.0, 3.0, "", ""]  # score, possible, overshoot (to grade), manual_points
-    read = read_manual(scores)
-    check_manual(scores, read, {("s1", "E6"): ASSIGNMENTS["E6"]})
-    apply_manual([before], read)
+    placed = check_manual(scores, read_manual(scores), {("s1", "E6"): ASSIGNMENTS["E6"]})
+    assert list(placed) == [("s1", "E6")]
+    apply_manual([before], placed)
     assert csv_row(before, header)[2:6] == [2.5, 3.0, 2.5, 2.5]
     text = feedback_text(before)
     assert "Score: **2.5 / 3** (2.5 of 3 given by hand)" in text and "2.5 / 3, graded by hand" in text
@@ -337,6 +337,59 @@ def test_a_bad_manual_file_is_refused_with_one_line(tmp_path, content, said):
     with pytest.raises(ml.InvalidInputError, match=said) as err:
         check_manual(scores, read_manual(scores), {("s1", "E6"): ASSIGNMENTS["E6"]})
     assert "\n" not in str(err.value) and str(err.value).startswith("the manual scores scores.csv:")
+
+
+PS4 = Assignment.from_dict({"name": "ps4", "exercise": ["overshoot"]})
+
+
+@pytest.mark.parametrize("content, graded, said", [
+    (b"student,overshoot,overshoot\ns1,3,1\n", None, "has the column 'overshoot' twice (columns 2 and 3): keep one"),
+    (b"student,assignment,overshoot\ns1,,1\ns1,E6,3\n", None, "rows 2 and 3 both give s1's E6 points"),
+    (b"student,overshoot,comment\ns1,2,good, but the remedy is missing\n", None,
+     "row 2 has 4 fields but the header 3: a comma inside a comment? Put the comment in double quotes"),
+    (b"student,overshoot,comment\ns1,2,ok\ns2,2,good, but 1 point off\n", {("s1", "E6"): 0, ("s2", "E6"): 0},
+     "row 3 has 4 fields but the header 3"),
+    (b"student,overshoot\n", None, "has a header but no rows: add a row per student graded by hand"),
+    (b"", None, "is empty: give a header row"),
+    (b"\n\n", None, "is empty: give a header row"),
+    ("student,overshoot,comment\r\ns1,2,tr\u00e8s bien\r\n".encode("latin-1"), None,
+     "is not UTF-8 text (byte 35 is not): save it as UTF-8"),
+    ("student,overshoot\r\ns1,2\r\n".encode("utf-16"), None, "is UTF-16 text: save it as UTF-8"),
+    (b"student,assignment,overshoot\ns1,E6,2\n", {("s1", "ps4"): PS4},
+     "row 2 gives s1 points for the assignment E6, but s1's hand-in is graded as ps4: write that in its assignment "
+     "column, or leave it empty"),
+    (b"student,overshoot\ns1,2\n", {("s1", "E6"): 0, ("s1", "E12"): ASSIGNMENTS["E12"]},
+     "row 2 gives s1 points without saying for which assignment, and s1's hand-ins are graded as E12 and E6: add an "
+     "'assignment' column"),
+    (b"student,overshoot,\ns1,2,x\n", None, "column 3 has no name in the header row: name it or remove it"),
+])
+def test_hand_given_points_go_to_one_hand_in_each_or_the_file_is_refused(tmp_path, content, graded, said):
+    """The red team's manual files: a column twice (the last silently won), a student under a blank
+    and a named assignment (the named row won), a field more than the header (a traceback, or a
+    comment silently cut), a header alone ("needs a column 'student'"), an assignment other than
+    the graded one ("add an 'assignment' column"), a file not in UTF-8 (a codec's error)."""
+    graded = {k: (ASSIGNMENTS["E6"] if v == 0 else v) for k, v in (graded or {("s1", "E6"): 0}).items()}
+    scores = tmp_path / "scores.csv"
+    scores.write_bytes(content)
+    with pytest.raises(ml.InvalidInputError) as err:
+        check_manual(scores, read_manual(scores), graded)
+    assert said in str(err.value) and "\n" not in str(err.value), str(err.value)
+    assert str(err.value).startswith("the manual scores scores.csv:")
+
+
+def test_a_gradebooks_points_go_to_the_hand_in_of_its_nbgrader_folder(tmp_path):
+    """The red team's gradebook named the assignment after its nbgrader folder (week4) while the
+    notebook was graded as E6: the points were dropped with exit status 0."""
+    scores = {("s1", "week4"): {"overshoot": (2.0, "", None)}, ("s1", "week5"): {"overshoot": (1.0, "", None)},
+              ("zed", "week4"): {"overshoot": (3.0, "", None)}}
+    graded = {("s1", "E6"): ASSIGNMENTS["E6"], ("s1", "week4"): ASSIGNMENTS["E6"]}
+    left_out: list = []
+    placed = check_manual(tmp_path / "gradebook.db", scores, graded, strict=False, left_out=left_out)
+    assert placed == {("s1", "E6"): {"overshoot": (2.0, "", None)}}
+    assert left_out == ["s1's points for week5, which no hand-in here is graded as or handed in under"]
+    result = _e6_result()
+    apply_manual([result], placed)
+    assert result["manual_earned"] == 2.0
 
 
 def test_a_manual_score_for_a_question_the_students_assignment_lacks_is_refused(tmp_path):
