@@ -402,6 +402,28 @@ def test_a_manual_score_for_a_question_the_students_assignment_lacks_is_refused(
         read_manual(tmp_path / "junk.db")
 
 
+def _e6_copy(*below: str) -> str:
+    """E6's student copy, its answer cell left as handed out, with markdown cells added below it."""
+    nb = nbformat.read(ROOT / "exercises" / "E6_overshoot.ipynb", as_version=4)
+    at = next(i for i, c in enumerate(nb.cells) if c.metadata.get("morolab", {}).get("answer") == "overshoot")
+    nb.cells[at + 1:at + 1] = [nbformat.v4.new_markdown_cell(text) for text in below]
+    return nbformat.writes(nb)
+
+
+def test_an_answer_cell_left_as_the_stub_is_no_answer_and_one_written_below_it_is_found():
+    """The red team's E6: the stub "YOUR ANSWER HERE" was quoted as the answer, and the answer
+    written in a new cell below it was never read."""
+    got = read_notebook(_e6_copy(), checks())
+    assert got["answers"]["overshoot"] == ""
+    assert got["answer_notes"]["overshoot"] == "not answered: the answer cell still reads YOUR ANSWER HERE"
+    got = read_notebook(_e6_copy("It coasts on after PWM 0.", "  ", "## Notes", "not part of it"), checks())
+    assert got["answers"]["overshoot"] == "It coasts on after PWM 0."
+    assert got["answer_notes"]["overshoot"] == ("the answer cell still reads YOUR ANSWER HERE: the answer was taken "
+                                                "from the cell below it")
+    solved = read_notebook((ROOT / "solutions" / "E6_overshoot.ipynb").read_text(encoding="utf-8"), checks())
+    assert "overshoot" not in solved["answer_notes"] and "coast" in solved["answers"]["overshoot"]
+
+
 # ---- variants: each student's own numbers ------------------------------------------------------
 def test_variants_are_stable_per_student_and_differ_between_students():
     for key in ("pwm", "stepping", "t1-for-peak", "sync-v-min", "fit-line"):

@@ -234,9 +234,11 @@ def _record(item, chosen, report, got: dict, result: dict) -> None:
     cases' report with the integrity checks, hidden cases' messages kept from the student."""
     ex = item.exercise
     if ex.kind == "manual":
-        answer = got["answers"].get(ex.key, "")
+        answer, said = got["answers"].get(ex.key, ""), got.get("answer_notes", {}).get(ex.key, "")
         result["answers"][ex.key] = answer
-        note = "graded by hand" + ("" if answer else ": no answer found")
+        note = "graded by hand" + ("" if answer else ": no answer found") + (f" ({said})" if said else "")
+        if said:  # not answered is the student's to know; an answer found below its cell, the instructor's to check
+            result["problems" if not answer else "flags"].append(f"{ex.key}: {said}")
         entry = Report(ex.key, ex.title, item.points, kind="manual", note=note).to_dict()
         entry.update(rubric=[list(line) for line in item.rubric], graded=None)
         result["exercises"].append(entry)

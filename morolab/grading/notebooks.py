@@ -17,6 +17,7 @@ import re
 from pathlib import Path
 
 from ..errors import InvalidInputError
+from .reading import STUB_ANSWER
 
 __all__ = ["to_exercise", "generate", "BEGIN", "END", "STUB"]
 
@@ -24,7 +25,7 @@ BEGIN, END, STUB = "### BEGIN SOLUTION", "### END SOLUTION", "### STUB:"
 _MARKER = re.compile(r"^\s*(?:#+|<!--)\s*(BEGIN|END)\s+SOLUTION\s*(?:-->)?\s*$", re.I)
 _STUB = re.compile(r"^\s*#+\s*STUB:\s?(.*)$", re.I)
 _LEFT = re.compile(r"(BEGIN|END)\s+SOLUTION", re.I)
-ANSWER = "YOUR ANSWER HERE"
+ANSWER = STUB_ANSWER
 
 
 def _marker(line: str) -> str | None:

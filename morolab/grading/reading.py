@@ -60,25 +60,61 @@ def _source(cell: dict) -> str | None:
     return None
 
 
-def _answers(cells: list, keys) -> dict[str, str]:
-    """The text of each manual exercise's answer cell: the markdown cell whose metadata says
+#: What a student's copy holds in an answer cell until the student writes there.
+STUB_ANSWER = "YOUR ANSWER HERE"
+
+
+def _unanswered(text: str) -> bool:
+    """An answer cell left empty, or still holding the student copy's stub."""
+    return " ".join(text.split()).upper() in ("", STUB_ANSWER)
+
+
+def _answer_meta(cell: dict):
+    meta = cell.get("metadata", {}).get("morolab", {}) if isinstance(cell.get("metadata"), dict) else {}
+    return meta.get("answer") if isinstance(meta, dict) else None
+
+
+def _answer_cell(texts: list, key: str) -> int | None:
+    """Where exercise ``key``'s answer cell is: the markdown cell whose metadata says
     ``{"morolab": {"answer": key}}``, else the cell after the question's marker."""
+    for i, (cell, _) in enumerate(texts):
+        if _answer_meta(cell) == key:
+            return i
+    return next((i + 1 for i, (_, text) in enumerate(texts[:-1]) if f"<!-- answer: {key} -->" in text), None)
+
+
+def _below(texts: list, at: int) -> list[str]:
+    """The answers written in markdown cells right below an answer cell, up to the next code cell,
+    heading or question."""
+    out = []
+    for cell, text in texts[at + 1:]:
+        if cell.get("cell_type") != "markdown" or text.lstrip().startswith("#") or "<!-- answer:" in text \
+                or _answer_meta(cell) is not None:
+            break
+        if not _unanswered(text):
+            out.append(text.strip())
+    return out
+
+
+def _answers(cells: list, keys) -> tuple[dict[str, str], dict[str, str]]:
+    """The text of each manual exercise's answer cell (see :func:`_answer_cell`), and a note for
+    each answer not found there: a cell left empty or as the student copy's stub is no answer; the
+    markdown cells written right below it are taken instead, and the note says so."""
     texts = [(c, _source(c) or "") for c in cells if isinstance(c, dict)]
-    found = {}
+    found, notes = {}, {}
     for key in keys:
-        answer = ""
-        for cell, text in texts:
-            meta = cell.get("metadata", {}).get("morolab", {}) if isinstance(cell.get("metadata"), dict) else {}
-            if isinstance(meta, dict) and meta.get("answer") == key:
-                answer = text.strip()
-                break
-        else:
-            for (_, text), (_, after) in zip(texts, texts[1:]):
-                if f"<!-- answer: {key} -->" in text:
-                    answer = after.strip()
-                    break
+        at = _answer_cell(texts, key)
+        answer = "" if at is None else texts[at][1].strip()
+        if at is None:
+            notes[key] = "the notebook has no answer cell for it"
+        elif _unanswered(answer):
+            below = _below(texts, at)
+            left = "is empty" if not answer else f"still reads {STUB_ANSWER}"
+            answer = "\n\n".join(below)
+            notes[key] = (f"the answer cell {left}: the answer was taken from the cell below it" if below
+                          else f"not answered: the answer cell {left}")
         found[key] = answer[:MAX_ANSWER_CHARS]
-    return found
+    return found, notes
 
 
 def _marked(cell: dict) -> bool:
@@ -156,12 +192,13 @@ def read_notebook(text: str, checks: dict) -> dict:
     not a notebook at all, or ""), ``cells`` (the code cells' sources), ``unreadable`` (cell
     index as text -> why it is not run), ``parameters`` (the indices of the code cells marked as
     the parameters cell), ``assignment`` (what its metadata names, or None),
-    ``lists_exercises``, ``answers`` (manual answers), ``defined`` (top-level names),
+    ``lists_exercises``, ``answers`` (manual answers), ``answer_notes`` (where an answer was not
+    found in its cell, why), ``defined`` (top-level names),
     ``forbidden`` (exercise key -> uses), ``dynamic`` and ``hashes`` (function -> hash).
     ``checks`` gives each exercise's ``function``, forbidden ``names``, withheld ``rooms`` and
     ``kind``."""
     out = {"problem": "", "cells": [], "unreadable": {}, "parameters": [], "assignment": None, "lists_exercises": False, "answers": {},
-           "defined": [], "forbidden": {}, "dynamic": [], "hashes": {}}
+           "answer_notes": {}, "defined": [], "forbidden": {}, "dynamic": [], "hashes": {}}
     try:
         nb = json.loads(text)
     except (ValueError, RecursionError) as err:
@@ -174,8 +211,9 @@ def read_notebook(text: str, checks: dict) -> dict:
     named = meta.get("assignment")
     sources, unreadable, marked = _code(nb["cells"])
     manual = [key for key, c in checks.items() if c["kind"] == "manual"]
+    answers, notes = _answers(nb["cells"], manual)
     out.update(cells=sources, parameters=marked, assignment=named[:100] if isinstance(named, str) else None,
-               lists_exercises="exercises" in meta, answers=_answers(nb["cells"], manual))
+               lists_exercises="exercises" in meta, answers=answers, answer_notes=notes)
     out.update(_analysed(sources, unreadable, checks))
     out["unreadable"] = {str(i): why for i, why in sorted(unreadable.items())}
     return out
