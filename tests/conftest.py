@@ -30,6 +30,10 @@ SLOW = {
     "test_robots.py": {"test_ik_of_fk_returns_q_or_the_documented_other_branch"},  # 100,000s of poses
     "test_profiles.py": {"test_peak_velocity_is_exact"},  # peaks of many random segments by root finding
     "test_sim.py": {"test_table2_ordering_holds_for_most_motor_sets"},  # 100 motor sets played
+    # every exercise's hidden categories drawn at 40 seeds, each answer graded at each
+    "test_exercise_rules.py": {"test_no_degenerate_answer_earns_anything_from_any_hidden_category",
+                               "test_a_right_answer_passes_every_hidden_category_at_every_seed",
+                               "test_an_answer_without_one_rule_fails_its_hidden_categories_at_every_seed"},
 }
 
 

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import morolab as ml
+from exercise_answers import BREAKS_ONE_RULE, RIGHT
 from morolab.grading import ASSIGNMENTS, EXERCISES, load_assignment
 from morolab.grading.assignments import Assignment
 from morolab.grading.manual import apply_manual, check_manual, read_manual
@@ -24,19 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 V_MIN, VB = ml.PAPER.v_min, ml.PAPER.v_min - ml.BOUNDARY_MARGIN
 
 
-# ---- every rule has a visible case; hidden cases are named categories --------------------------
-def test_every_hidden_category_checks_a_rule_a_visible_case_shows():
-    for ex in EXERCISES.values():
-        if ex.kind == "manual":
-            continue
-        visible = {c.rule for c in ex.cases if not c.hidden}
-        assert visible - {""}, f"{ex.key}: no visible case checks a rule of its prompt"
-        for case in ex.cases:
-            assert not case.hidden or not case.rule or case.rule in visible, (ex.key, case.name, case.rule)
-        names = [c.name for c in ex.cases]
-        assert len(names) == len(set(names)), f"{ex.key}: two cases share a name, so a category is ambiguous"
-
-
+# ---- every rule has a visible case (tests/test_exercise_rules.py: and a hidden category) -------
 def test_the_students_check_names_the_hidden_categories_and_runs_none():
     report = ml.grading.check("t1-max", lambda start, goal, v_min: 0.0)
     assert not any(c.hidden for c in report.cases)
@@ -71,160 +60,16 @@ def test_a_t1_max_without_abs_and_the_one_degree_rule_fails_visible_checks():
     assert _failed_rules("t1-max", abs_only) == {"less than 1°"}
 
 
-def _cubic(q0, q1, v0, v1, t1):
-    dq = q1 - q0
-    return [q0, v0, (3 * dq - (2 * v0 + v1) * t1) / t1**2, (-2 * dq + (v0 + v1) * t1) / t1**3]
-
-
-def _cubic_peak(vertex_anywhere=False, signed=False):
-    def peak(q0, q1, v0, v1, t1):
-        _, c1, c2, c3 = _cubic(q0, q1, v0, v1, t1)
-        times = [0.0, t1]
-        if c3 != 0 and (vertex_anywhere or 0 < -c2 / (3 * c3) < t1):
-            times.append(-c2 / (3 * c3))
-        speeds = [c1 + 2 * c2 * t + 3 * c3 * t**2 for t in times]
-        i = int(np.argmax(speeds if signed else np.abs(speeds)))
-        return [float(speeds[i] if signed else abs(speeds[i])), float(times[i])]
-
-    return peak
-
-
-def _pwm(servo, *, floor=True, mirror=True):
-    def velocity_to_pwm(v):
-        if v == 0:
-            return 0
-        intercept = servo["intercept"] if mirror or v > 0 else -servo["intercept"]
-        pwm = int(np.floor(max((abs(v) - intercept) / servo["slope"], 0.0) + 0.5))
-        if floor and abs(v) >= servo["v_min"]:
-            pwm = max(pwm, 8)
-        return pwm if v > 0 else -pwm
-
-    return velocity_to_pwm
-
-
-def _via(zero_has_sign=False, always_mean=False):
-    def via(d_k, d_k1):
-        same = d_k * d_k1 >= 0 if zero_has_sign else d_k * d_k1 > 0
-        return 0.5 * (d_k + d_k1) if always_mean or same else 0.0
-
-    return via
-
-
-def _line(count=lambda x: int(np.floor(x + 1e-9))):
-    def line(start, goal, resolution):
-        a, b = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-        n = max(1, count(np.linalg.norm(b - a) / resolution))
-        return a + (np.arange(n + 1) / n)[:, None] * (b - a)
-
-    return line
-
-
-def _peak_speed(boundary=VB, use_abs=True, factors=None):
-    def peak(start, goal, t1, profile):
-        d = np.subtract(goal, start, dtype=float)
-        d = np.abs(d) if use_abs else d
-        f, g = (factors or {"cubic": (1.5, 0.5), "quintic": (15 / 8, 7 / 8)})[profile]
-        return float(f * d[np.abs(d) >= 1].max() / t1 - g * boundary)
-
-    return peak
-
-
-def _t1_for_peak(cap=True, one_degree=True):
-    def t1(start, goal, v_peak, profile):
-        d = np.abs(np.subtract(goal, start, dtype=float))
-        moving = d[d >= 1.0] if one_degree else d
-        f, g = {"cubic": (1.5, 0.5), "quintic": (15 / 8, 7 / 8)}[profile]
-        best = f * moving.max() / (v_peak + g * VB)
-        return float(min(best, moving.min() / V_MIN) if cap else best)
-
-    return t1
-
-
-def _slots(floor=True):
-    def slots(q0, q1, t1, k, offset):
-        direction = np.sign(q1 - q0)
-        _, c1, c2, c3 = _cubic(q0, q1, direction * VB, direction * VB, t1)
-        t = (np.arange(k) + offset) * t1 / k
-        v = c1 + 2 * c2 * t + 3 * c3 * t**2
-        return np.where(direction * v < V_MIN, direction * V_MIN, v) if floor else v
-
-    return slots
-
-
-def _fit(keep=lambda p: p >= 8):
-    def fit(pwm, velocity):
-        p, v = np.asarray(pwm, dtype=float), np.asarray(velocity, dtype=float)
-        return [float(x) for x in np.polyfit(p[keep(p)], v[keep(p)], 1)]
-
-    return fit
-
-
-def _trapezoid(boundary=True, signed=True):
-    def trapezoid(q0, q1, vb, t1, r, times):
-        t, way = np.asarray(times, dtype=float), (1.0 if q1 >= q0 or not signed else -1.0)
-        ramp = (1 - 1 / r) * t1
-        cruise = vb + r * (abs(q1 - q0) / t1 - vb) if boundary else r * abs(q1 - q0) / t1
-        up, down = vb + (cruise - vb) * t / ramp, vb + (cruise - vb) * (t1 - t) / ramp
-        return way * np.minimum(np.minimum(up, down), cruise)
-
-    return trapezoid
-
-
-def _floor(along=True, shapes=True):
-    def floor(q0, q1, t1, k, profile):
-        way = 1.0 if q1 >= q0 else -1.0
-        mid = (np.arange(k) + 0.5) * t1 / k
-        if profile == "trapezoid" and shapes:
-            planned = _trapezoid()(q0, q1, VB, t1, 1.5, mid)
-        else:
-            _, c1, c2, c3 = _cubic(q0, q1, way * VB, way * VB, t1)
-            planned = c1 + 2 * c2 * mid + 3 * c3 * mid**2
-        commanded = np.where(way * planned < V_MIN, way * V_MIN, planned)
-        return float((way if along else 1.0) * (commanded - planned).sum() * t1 / k)
-
-    return floor
-
-
-SERVO = EXERCISES["pwm"].parameters.default
-#: Answers right but for one rule, and the rule whose visible case each must fail.
-BREAKS_ONE_RULE = [
-    ("cubic-peak", _cubic_peak(vertex_anywhere=True), None, "at an end when a(t) = 0 is outside"),
-    ("cubic-peak", _cubic_peak(signed=True), None, "backwards: the largest size"),
-    ("pwm", _pwm(SERVO, floor=False), SERVO, "never below 8"),
-    ("pwm", _pwm(SERVO, mirror=False), SERVO, "the mirror line"),
-    ("via", _via(always_mean=True), None, "change of sign"),
-    ("via", _via(zero_has_sign=True), None, "resting"),
-    ("line", _line(count=lambda x: int(round(x))), None, "rounded down"),
-    ("line", _line(count=lambda x: int(np.floor(x - 1e-9))), None, "exact lengths"),
-    ("peak-speed", _peak_speed(boundary=0.0), None, "the boundary speed"),
-    ("peak-speed", _peak_speed(use_abs=False), None, "backwards"),
-    ("peak-speed", _peak_speed(factors={"cubic": (1.5, 0.5), "quintic": (1.5, 0.5)}), None, "the quintic"),
-    ("t1-for-peak", _t1_for_peak(cap=False), EXERCISES["t1-for-peak"].parameters.default, "at most t1,max"),
-    ("t1-for-peak", _t1_for_peak(one_degree=False), EXERCISES["t1-for-peak"].parameters.default, "less than 1°"),
-    ("slot-velocities", _slots(floor=False), None, "the midpoint"),
-    ("fit-line", _fit(keep=lambda p: p >= 0), EXERCISES["fit-line"].parameters.default, "the dead band"),
-    ("fit-line", _fit(keep=lambda p: np.abs(p) >= 8), EXERCISES["fit-line"].parameters.default, "forward only"),
-    ("trapezoid-velocity", _trapezoid(boundary=False), None, "the ramps"),
-    ("trapezoid-velocity", _trapezoid(signed=False), None, "backwards"),
-    ("floor-distance", _floor(along=False), None, "backwards"),
-    ("floor-distance", _floor(shapes=False), None, "trapezoid"),
-]
-
-
 @pytest.mark.parametrize("key, answer, parameters, rule", BREAKS_ONE_RULE,
-                         ids=[f"{k}-{r}" for k, _, _, r in BREAKS_ONE_RULE])
+                         ids=[f"{k}-{r}-{i}" for i, (k, _, _, r) in enumerate(BREAKS_ONE_RULE)])
 def test_an_answer_that_breaks_one_rule_fails_the_visible_case_of_that_rule(key, answer, parameters, rule):
     assert rule in _failed_rules(key, answer, parameters)
 
 
-def test_the_right_answers_pass_every_visible_case():
-    for key, answer, parameters in (("cubic-peak", _cubic_peak(), None), ("pwm", _pwm(SERVO), SERVO),
-                                    ("via", _via(), None), ("line", _line(), None), ("peak-speed", _peak_speed(), None),
-                                    ("t1-for-peak", _t1_for_peak(), EXERCISES["t1-for-peak"].parameters.default),
-                                    ("slot-velocities", _slots(), None),
-                                    ("fit-line", _fit(), EXERCISES["fit-line"].parameters.default),
-                                    ("trapezoid-velocity", _trapezoid(), None), ("floor-distance", _floor(), None)):
-        assert _failed_rules(key, answer, parameters) == set(), key
+@pytest.mark.parametrize("key", sorted(RIGHT))
+def test_the_right_answers_pass_every_visible_case(key):
+    answer, parameters = RIGHT[key]
+    assert _failed_rules(key, answer, parameters) == set(), key
 
 
 def test_the_schedules_to_read_are_each_explained_by_one_k():

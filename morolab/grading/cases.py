@@ -19,7 +19,7 @@ from .exercises import BACKEND, EXERCISES, CallFailed, Exercise, ReferenceFailed
 from .runner import _BackendProxy, plain
 
 __all__ = ["CaseResult", "Report", "check", "grading", "run_case", "run_cases", "exercise", "default_params",
-           "hidden_categories", "NOT_AN_ANSWER"]
+           "hidden_categories", "case_generators", "NOT_AN_ANSWER"]
 
 #: What a student reads when their function returned something that is not an answer.
 NOT_AN_ANSWER = "your function returned something that is not numbers"
@@ -173,6 +173,13 @@ def run_case(case, call, rng, weight: float, params=None, criteria=()) -> CaseRe
     return CaseResult(case.name, not failure, failure[:300], case.hidden, weight)
 
 
+def case_generators(ex: Exercise, rng) -> list:
+    """A generator of its own for each of ``ex``'s cases, drawn from ``rng`` all at once: what a
+    hidden category draws depends on the run's seed alone, never on how an answer did in the
+    categories before it."""
+    return [np.random.default_rng(int(s)) for s in rng.integers(2**63, size=len(ex.cases))]
+
+
 def run_cases(ex: Exercise, call, rng, *, points: float | None = None, hidden: bool = True, weights=None,
               params=None, criteria=None) -> Report:
     """Run ``ex``'s cases with ``call`` (see :func:`run_case`) and return the Report. ``weights``
@@ -184,10 +191,10 @@ def run_cases(ex: Exercise, call, rng, *, points: float | None = None, hidden: b
     chosen = dict(ex.criteria)
     chosen.update(criteria or {})
     report = Report(ex.key, ex.title, ex.points if points is None else float(points), kind=ex.kind)
-    for case in ex.cases:
+    for case, case_rng in zip(ex.cases, case_generators(ex, rng)):
         if case.hidden and not hidden:
             continue
-        report.cases.append(run_case(case, call, rng, float(weights.get(case.name, case.weight)), params,
+        report.cases.append(run_case(case, call, case_rng, float(weights.get(case.name, case.weight)), params,
                                      tuple(chosen.items())))
     return report
 

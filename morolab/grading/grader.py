@@ -21,7 +21,7 @@ import numpy as np
 
 from .assignments import ASSIGNMENTS, Assignment, load_assignment
 from .builds import build_package
-from .cases import Report, run_case
+from .cases import Report, case_generators, run_case
 from .exercises import CallFailed
 from .hand_ins import HandInError, printable, read_hand_in
 from .reading import read
@@ -207,7 +207,7 @@ def _run_exercises(chosen: Assignment, session: Session, rng, params: dict) -> d
         ex = item.exercise
         if ex.kind == "manual":
             continue
-        case_rng = np.random.default_rng(rng.integers(2**32))
+        case_rngs = case_generators(ex, np.random.default_rng(rng.integers(2**32)))
         defined = session.defined(ex.function)
         note = "" if defined else f"no function named {ex.function} was defined"
         report = Report(ex.key, ex.title, item.points, kind=ex.kind, note=note)
@@ -215,14 +215,14 @@ def _run_exercises(chosen: Assignment, session: Session, rng, params: dict) -> d
         def call(*args, backend=None, _ex=ex):
             return session.call(_ex.function, list(args), _ex.timeout, backend)
 
-        plans.append((item, report, call if defined else _refuse, case_rng, {}))
+        plans.append((item, report, call if defined else _refuse, case_rngs, {}))
     for hidden in (False, True):
         session.hidden = hidden
-        for item, report, call, case_rng, outcomes in plans:
+        for item, report, call, case_rngs, outcomes in plans:
             weights, criteria = dict(item.weights), tuple(item.criteria_weights.items())
             for index, case in enumerate(item.exercise.cases):
                 if case.hidden == hidden:
-                    outcomes[index] = run_case(case, call, case_rng, float(weights.get(case.name, case.weight)),
+                    outcomes[index] = run_case(case, call, case_rngs[index], float(weights.get(case.name, case.weight)),
                                                params.get(item.key), criteria)
     for item, report, _, _, outcomes in plans:
         report.cases = [outcomes[i] for i in sorted(outcomes)]

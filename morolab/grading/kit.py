@@ -8,8 +8,15 @@ of the same math, taken from ``morolab``'s public names. Visible cases have fixe
 what they expected; hidden cases draw their inputs from the grading run's random generator (a new
 seed every run unless the instructor sets one) and are never shown: a student is told only the
 name of a hidden case, its category ("joints moving backwards count by their distance"). Every
-rule a prompt states has a visible case (``rule`` names it), so a student can find out in their
-own notebook that an answer breaks it.
+rule a prompt states (:class:`Rule`: its name and the prompt's words) has a visible case and a
+hidden category (each case names its ``rule``), so a student can find out in their own notebook
+that an answer breaks it, and the grade counts it.
+
+A hidden category is no lottery and no gift: its cases are drawn together, again until each of its
+``needs`` holds for one of them (at least one case that needs the category's rule, at least one
+where an answer that always says the rule's special value is wrong) and until they do not all
+expect the same answer, so a constant, an input echoed back or an answer without that one rule
+fails it at every seed.
 
 Failing closed: the answer is read strictly (:func:`answer`: numbers only, in the asked shape),
 and any failure to obtain, read or compare it fails the case. Only the grader's own failure (its
@@ -21,13 +28,14 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass
+from functools import partial
 from typing import Callable
 
 import numpy as np
 
 from .runner import BACKEND
 
-__all__ = ["Case", "Exercise", "Parameters", "CallFailed", "ReferenceFailed", "BACKEND", "answer", "on_grader",
+__all__ = ["Case", "Rule", "Exercise", "Parameters", "CallFailed", "ReferenceFailed", "BACKEND", "answer", "on_grader",
            "fixed", "drawn", "own", "close", "whole", "needs_params"]
 
 
@@ -56,13 +64,24 @@ class Case:
     ``params`` the student's parameters (see :class:`Parameters`; None for an exercise without).
     In an exercise with ``criteria`` it returns ``{criterion: ""}`` for each criterion met and
     the reason for each one missed. A hidden case's ``name`` is its category: all a student is
-    told of it. ``rule`` names the prompt's rule the case checks ("" for a general case)."""
+    told of it. ``rule`` names the rule of the exercise's prompt the case checks (a
+    :class:`Rule`'s name)."""
 
     name: str
     run: Callable
     hidden: bool = False
     weight: float = 1.0
     rule: str = ""
+
+
+@dataclass(frozen=True)
+class Rule:
+    """A rule an exercise's prompt states: ``name``, which its cases give as their ``rule``, and
+    ``said``, the prompt's own words for it (a line of the prompt's list of rules, or of its text),
+    so a test can find each rule in the prompt, its visible case and its hidden category."""
+
+    name: str
+    said: str
 
 
 @dataclass(frozen=True)
@@ -86,7 +105,8 @@ class Exercise:
     computes what the exercise asks for), and ``kind``: ``"function"`` (graded by its cases) or
     ``"manual"`` (an answer in words, graded by hand).
     ``criteria`` (name, default weight) are scored one by one in every case (partial credit);
-    ``parameters`` the numbers each student may get as their own."""
+    ``parameters`` the numbers each student may get as their own; ``rules`` the rules its prompt
+    states, each with a visible case and a hidden category."""
 
     key: str
     title: str
@@ -99,6 +119,7 @@ class Exercise:
     withheld: tuple[str, ...] = ()
     criteria: tuple[tuple[str, float], ...] = ()
     parameters: Parameters | None = None
+    rules: tuple[Rule, ...] = ()
 
 
 def _shape_words(shape: tuple) -> str:
@@ -167,16 +188,22 @@ def close(tol: float = 1e-6):
 
 
 def whole(got, expected: np.ndarray, what: str) -> None:
-    """A judge for a PWM: a whole number (an int, as the servo takes), equal to the expected one."""
+    """A judge for a PWM: a whole number, as the servo takes one (an int, or a float with nothing
+    after the point such as 26.0, as E5's ``send`` takes them too), equal to the expected one."""
+    if type(got) is float and is_number(got) and got.is_integer():
+        got = int(got)
     if type(got) is not int:
-        raise AssertionError(f"{what} must return a whole number (the servo takes one), got {kind_of(got)}")
+        finite = type(got) is float and is_number(got)
+        said = (f"{got:.4g}, which is not whole: round it" if finite else
+                "a number that is not finite" if type(got) is float else kind_of(got))
+        raise AssertionError(f"{what} must return a whole number (the servo takes one: 26 or 26.0), got {said}")
     if not is_number(got) or got != int(expected):
         shown = got if abs(got) < 10**6 else "a huge number"
         raise AssertionError(f"{what}: expected {int(expected)}, got {shown}")
 
 
 def needs_params(reference: Callable) -> Callable:
-    """Mark a reference that takes the student's parameters as its first argument."""
+    """Mark a reference, a draw or a need that takes the student's parameters as its first argument."""
     reference.needs_params = True
     return reference
 
@@ -214,14 +241,54 @@ def own(function: str, args_of, reference, *, tol=1e-6, judge=None):
     return run
 
 
-def drawn(draw, reference, *, count: int = 20, tol=1e-6, judge=None):
+#: How many draws a hidden category may take to find a case one of its needs asks for.
+TRIES = 500
+
+
+def drawn_set(one, count: int, needs=(), rng=None) -> list:
+    """``count`` cases, each ``one(rng)`` (a pair: the arguments and the expected answer), such
+    that each of ``needs`` (a test of one case's arguments and expected answer) holds for at least
+    one of them and that they do not all expect the same answer: the needed ones drawn first, the
+    rest freely, in the generator's order. Raises ValueError where a need is not met in
+    :data:`TRIES` draws (the grader's failure)."""
+    cases = []
+    for need in needs:
+        cases.append(_first(one, rng, need))
+    while len(cases) < count:
+        cases.append(one(rng))
+    if len(cases) > 1 and all(_same(c[1], cases[0][1]) for c in cases[1:]):
+        cases[-1] = _first(one, rng, lambda args, expected: not _same(expected, cases[0][1]))
+    return [cases[i] for i in rng.permutation(len(cases))]
+
+
+def _first(one, rng, need):
+    for _ in range(TRIES):
+        case = one(rng)
+        if need(*case):
+            return case
+    name = getattr(getattr(need, "func", need), "__name__", "a need")
+    raise ValueError(f"no case in {TRIES} draws meets {name}")
+
+
+def _same(a, b) -> bool:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-9, atol=1e-9))
+
+
+def drawn(draw, reference, *, count: int = 20, tol=1e-6, judge=None, needs=()):
     """A hidden case: ``count`` inputs drawn from the run's generator (``draw(rng)``, or
-    ``draw(params, rng)`` where it is marked with :func:`needs_params`)."""
+    ``draw(params, rng)`` where it is marked with :func:`needs_params`), as :func:`drawn_set`
+    draws them: each of ``needs`` (a test of one case's arguments and expected answer, as arrays
+    and lists) met by at least one, and not all expecting the same answer."""
     judge = judge or close(tol)
 
+    def one(rng, params):
+        args = draw(params, rng) if getattr(draw, "needs_params", False) else draw(rng)
+        return args, _expected(reference, args, params)
+
     def run(call, rng, params):
-        for _ in range(count):
-            args = on_grader(draw, params, rng) if getattr(draw, "needs_params", False) else on_grader(draw, rng)
-            judge(call(*args), _expected(reference, args, params), "a hidden input")
+        mine = [partial(n, params) if getattr(n, "needs_params", False) else n for n in needs]
+        for args, expected in on_grader(drawn_set, lambda r: one(r, params), count, mine, rng):
+            judge(call(*args), expected, "a hidden input")
 
     return run

@@ -13,7 +13,7 @@ import numpy as np
 from ..motor import PAPER
 from ..planner import BOUNDARY_MARGIN, ptp, schedule
 from ..profiles import Trapezoid, profile, shaped_segment
-from .kit import Case, Exercise, drawn, fixed
+from .kit import Case, Exercise, Rule, drawn, fixed
 
 __all__ = ["TRAPEZOID", "FLOOR", "FLOOR_RUBRIC", "PROFILES_SETS", "floor_distance"]
 
@@ -34,15 +34,52 @@ def _times(t1: float, n: int = 9) -> list[float]:
 
 
 def _trapezoid_draw(backwards=False, rest=False, triangle=False):
+    """A trapezoid's move and instants: backwards (or either way), leaving from rest (``rest``
+    True), on the move (False) or either (None), a triangle (r = 2; with ``triangle`` None, half
+    the time)."""
+
     def draw(rng):
         dq = float(rng.uniform(10, 90)) * (-1 if backwards else float(rng.choice([-1, 1])))
         q0 = round(float(rng.uniform(-60, 60)), 2)
         t1 = round(abs(dq) / PAPER.v_min * float(rng.uniform(0.4, 1.0)), 4)
-        vb = 0.0 if rest else round(float(rng.uniform(0, V_B)), 2)
-        r = 2.0 if triangle else round(float(rng.uniform(1.1, 2.0)), 2)
+        at_rest = rng.uniform() < 0.5 if rest is None else rest
+        vb = 0.0 if at_rest else round(float(rng.uniform(1.0, V_B)), 2)
+        sharp = rng.uniform() < 0.5 if triangle is None else triangle
+        r = 2.0 if sharp else round(float(rng.uniform(1.1, 1.9)), 2)
         return [q0, round(q0 + dq, 2), vb, t1, r, _times(t1, int(rng.integers(5, 15)))]
 
     return draw
+
+
+def _from_rest(args, expected) -> bool:
+    return args[2] == 0
+
+
+def _on_the_move(args, expected) -> bool:
+    return args[2] > 0
+
+
+def _a_triangle(args, expected) -> bool:
+    return args[4] == 2.0
+
+
+def _a_trapezoid(args, expected) -> bool:
+    return args[4] < 2.0
+
+
+TRAPEZOID_RULES = (
+    Rule("the ramps", r"It ramps at a constant acceleration from `vb` for the first $(1 - 1/r)\,t_1$, cruises at "
+                      r"$V$, and ramps down to `vb` over the last $(1 - 1/r)\,t_1$."),
+    Rule("the cruise", r"$V$ is not given: the area under $v(t)$ is the distance $|q_1 - q_0|$; find $V$ from that "
+                       "(a trapezoid's area is easy to write down)."),
+    Rule("triangle", r"At $r = 2$ the cruise has no length (a triangle)."),
+    Rule("backwards", "A move backwards has negative velocities."),
+)
+
+
+def _trapezoid_category(name, rule, needs=(), count=5, weight=1.0, **kwargs):
+    return Case(name, drawn(_trapezoid_draw(**kwargs), _trapezoid_ref, count=count, needs=needs), hidden=True,
+                rule=rule, weight=weight)
 
 
 TRAPEZOID = Exercise(
@@ -52,23 +89,26 @@ TRAPEZOID = Exercise(
              fixed("trapezoid_velocity", [(0.0, 53.0, V_B, 0.6524, 1.5, _times(0.6524))], _trapezoid_ref),
              rule="the ramps"),
         Case("from rest to rest (vb = 0): V = r Δq / t1",
-             fixed("trapezoid_velocity", [(10.0, 40.0, 0.0, 1.0, 1.5, _times(1.0))], _trapezoid_ref), rule="rest"),
+             fixed("trapezoid_velocity", [(10.0, 40.0, 0.0, 1.0, 1.5, _times(1.0))], _trapezoid_ref),
+             rule="the cruise"),
+        Case("leaving and arriving at vb: the ramps start there, and V is found from the distance",
+             fixed("trapezoid_velocity", [(0.0, 30.0, 20.0, 1.0, 1.25, _times(1.0))], _trapezoid_ref),
+             rule="the cruise"),
         Case("r = 2: a triangle, no cruise",
              fixed("trapezoid_velocity", [(0.0, 30.0, 10.0, 1.0, 2.0, _times(1.0, 10))], _trapezoid_ref),
              rule="triangle"),
         Case("a move backwards: the velocities are negative",
              fixed("trapezoid_velocity", [(20.0, -30.0, V_B, 1.5, 1.5, _times(1.5))], _trapezoid_ref),
              rule="backwards"),
-        Case("moves from rest to rest", drawn(_trapezoid_draw(rest=True), _trapezoid_ref, count=5), hidden=True,
-             rule="rest"),
-        Case("triangles (r = 2)", drawn(_trapezoid_draw(triangle=True), _trapezoid_ref, count=5), hidden=True,
-             rule="triangle"),
-        Case("moves backwards", drawn(_trapezoid_draw(backwards=True), _trapezoid_ref, count=5), hidden=True,
-             rule="backwards"),
-        Case("random moves", drawn(_trapezoid_draw(), _trapezoid_ref, count=10), hidden=True, weight=2.0),
+        _trapezoid_category("moves from rest and on the move", "the cruise", (_from_rest, _on_the_move), rest=None),
+        _trapezoid_category("triangles (r = 2) and trapezoids", "triangle", (_a_triangle, _a_trapezoid),
+                            triangle=None),
+        _trapezoid_category("moves backwards", "backwards", backwards=True),
+        _trapezoid_category("random moves", "the ramps", count=10, weight=2.0),
     ),
     forbidden=("Trapezoid", "ptp", "schedule"),
     withheld=("profiles", "symbolic", "planner.sampling"),
+    rules=TRAPEZOID_RULES,
 )
 
 
@@ -96,6 +136,25 @@ def _floor_draw(name=None, backwards=False, slow=False):
     return draw
 
 
+def _adds(args, expected) -> bool:
+    """The floor raises a slot: it carries the joint further than the plan."""
+    return abs(float(expected)) > 1e-6
+
+
+FLOOR_RULES = (
+    Rule("cubic", r'`"cubic"`: eq 3-6 give its velocity $v(t) = v_b + 2c_2 t + 3c_3 t^2$'),
+    Rule("trapezoid", r'`"trapezoid"`: your part 1, with $r = 1.5$'),
+    Rule("the floor", r"each slot commands the planned velocity at its midpoint, raised to $v_{min}$ in the direction "
+                      r"of travel where it is slower (to $-v_{min}$ backwards)"),
+    Rule("backwards", "counted along the way (positive backwards too)"),
+)
+
+
+def _floor_category(category, rule, weight=1.0, **kwargs):
+    return Case(category, drawn(_floor_draw(**kwargs), floor_distance, count=5, tol=1e-4, needs=(_adds,)),
+                hidden=True, rule=rule, weight=weight)
+
+
 FLOOR = Exercise(
     "floor-distance", "The distance the floor adds, trapezoid and cubic", "floor_distance", 3.0,
     (
@@ -106,20 +165,18 @@ FLOOR = Exercise(
              rule="trapezoid"),
         Case("joint 1's 53° in the same time: no command under the floor",
              fixed("floor_distance", [(0.0, 53.0, 0.6524, 10, "trapezoid")], floor_distance, tol=1e-4),
-             rule="trapezoid"),
+             rule="the floor"),
         Case("a move backwards counts along its way",
              fixed("floor_distance", [(30.0, -30.0, 2.0, 12, "cubic")], floor_distance, tol=1e-4), rule="backwards"),
-        Case("cubic moves", drawn(_floor_draw("cubic"), floor_distance, count=5, tol=1e-4), hidden=True, rule="cubic"),
-        Case("trapezoid moves", drawn(_floor_draw("trapezoid"), floor_distance, count=5, tol=1e-4), hidden=True,
-             rule="trapezoid"),
-        Case("moves backwards", drawn(_floor_draw(backwards=True), floor_distance, count=5, tol=1e-4), hidden=True,
-             rule="backwards"),
-        Case("slow moves near t1,max", drawn(_floor_draw(slow=True), floor_distance, count=5, tol=1e-4), hidden=True,
-             weight=2.0),
+        _floor_category("cubic moves", "cubic", name="cubic"),
+        _floor_category("trapezoid moves", "trapezoid", name="trapezoid"),
+        _floor_category("moves backwards", "backwards", backwards=True),
+        _floor_category("slow moves near t1,max", "the floor", weight=2.0, slow=True),
     ),
     timeout=5.0,
     forbidden=("Trapezoid", "ptp", "schedule", "cubic_coefficients"),
     withheld=("profiles", "symbolic", "planner.sampling"),
+    rules=FLOOR_RULES,
 )
 
 #: E12's question in words (graded by hand): what earns each of its 3 points.

@@ -16,7 +16,7 @@ from ..planner import line_points
 from ..robots import RRRScara
 from ..sim import SimBackend
 from ..stepping import linear_stepping
-from .kit import BACKEND, Case, Exercise, Parameters, answer, on_grader
+from .kit import BACKEND, Case, Exercise, Parameters, Rule, answer, on_grader
 from .sandbox import Violation
 
 ml = SimpleNamespace(MorolabError=MorolabError, PAPER=PAPER, line_points=line_points, RRRScara=RRRScara,
@@ -37,14 +37,17 @@ class SimHost:
     lifts: ``sim_limit_s`` of simulated time and ``max_requests`` requests per case. A request a
     real servo would refuse is refused (the student's call raises); a spent request budget stops
     the sandbox (:class:`~morolab.grading.sandbox.Violation`). The judgement
-    (:meth:`judged`) covers everything the robot did."""
+    (:meth:`judged`) covers everything the robot did, the largest PWM sent among it (in
+    multiples of ``floor_pwm``, the PWM that runs each joint at v_min)."""
 
     def __init__(self, seed: int, start, *, robot: str = "rrr-scara", sim_limit_s: float = 60.0,
-                 max_requests: int = 50_000):
+                 max_requests: int = 50_000, floor_pwm=None):
         self.backend = ml.SimBackend(robot, seed=seed)
         self.backend.reset(np.asarray(start, dtype=float))
         self.joints = self.backend.joints
         self.sim_limit_s, self.max_requests, self.requests = sim_limit_s, max_requests, 0
+        self.floor = None if floor_pwm is None else np.maximum(np.abs(np.asarray(floor_pwm, dtype=float)), 1.0)
+        self.fastest = 0.0  # the largest PWM sent, in multiples of the joint's floor PWM
 
     def _arg(self, args: list, shape: tuple, what: str) -> np.ndarray:
         if len(args) != 1:
@@ -68,6 +71,8 @@ class SimHost:
             if (np.abs(pwm) > 255).any() or (pwm != np.round(pwm)).any():
                 raise ValueError(f"send(pwm) takes whole numbers from -255 to 255, got {np.round(pwm, 3).tolist()}")
             b.send(pwm.astype(int))
+            if self.floor is not None:
+                self.fastest = max(self.fastest, float((np.abs(pwm) / self.floor).max()))
             return None
         if method == "wait":
             seconds = float(self._arg(args, (), "wait(seconds)"))
@@ -86,7 +91,7 @@ class SimHost:
         after it ran on for :data:`SETTLE_S` with the last commands it got, with ``covered``:
         how much of the line the TCP got along (see :func:`covered`)."""
         self.backend.wait(SETTLE_S)
-        return _stepping_metrics(self.backend, targets, line)
+        return {**_stepping_metrics(self.backend, targets, line), "fastest_pwm_floors": self.fastest}
 
 
 def stepping_task(start, goal, resolution: float = 5.0):
@@ -164,13 +169,14 @@ def _score(judged) -> float:
 
 
 def _followed(got: dict, ref: dict):
-    """How well the run followed the line, the lowest of three measures, each full within what an
-    honest stepping line varies by around the package's on the same motors (measured over many
-    random lines: its own poll interval, lead and stopping rule): every target passed in turn
-    within the lead and 1°; the TCP's worst distance from the line within a quarter more than the
-    reference's and 2.5 mm, and over the run (rms) within half more and 1 mm."""
-    visit, dev, rms = (got.get(k, np.inf) for k in ("worst_visit_deg", "max_line_deviation_mm",
-                                                     "rms_line_deviation_mm"))
+    """How well the run followed the line as stepping does, the lowest of four measures, each full
+    within what an honest stepping line varies by around the package's on the same motors
+    (measured over many random lines: its own poll interval, lead and stopping rule): every target
+    passed in turn within the lead and 1°; the TCP's worst distance from the line within a quarter
+    more than the reference's and 2.5 mm, and over the run (rms) within half more and 1 mm; and
+    every joint run at v_min (its floor PWM) or stopped, nothing from twice that on."""
+    visit, dev, rms, fastest = (got.get(k, np.inf) for k in ("worst_visit_deg", "max_line_deviation_mm",
+                                                              "rms_line_deviation_mm", "fastest_pwm_floors"))
     ref_dev, ref_rms = ref["max_line_deviation_mm"], ref["rms_line_deviation_mm"]
     measures = (
         _graded(visit, LEAD + 1.0, LEAD + 3.5, f"the joints pass {visit:.1f}° from one of the targets (step "
@@ -179,6 +185,8 @@ def _followed(got: dict, ref: dict):
                 f"reference {ref_dev:.1f} mm", " mm"),
         _graded(rms, 1.5 * ref_rms + 1.0, 3.0 * ref_rms + 4.0, f"over the run the TCP is {rms:.1f} mm from the "
                 f"line (rms), the reference {ref_rms:.1f} mm", " mm"),
+        _graded(fastest, 1.0 + 1e-9, 2.0, f"a joint ran at {fastest:.2g} times its floor PWM: stepping runs every "
+                "joint at v_min (its floor PWM) or stops it", "× its floor PWM"),
     )
     return min(measures, key=_score)
 
@@ -228,7 +236,7 @@ def _stepping_case(draw, count: int = 1):
         for _ in range(count):
             start, goal, seed = on_grader(draw, rng, params)
             targets, floor, line = on_grader(stepping_task, start, goal)
-            host = on_grader(SimHost, seed, targets[0])
+            host = on_grader(lambda: SimHost(seed, targets[0], floor_pwm=floor))
             call(BACKEND, targets, floor, LEAD, backend=host)
             ref = on_grader(_stepping_reference, start, goal, seed, targets, line)
             judgements.append(_judge_stepping(host.judged(targets, line), ref))
@@ -262,15 +270,19 @@ def _line_of(params) -> dict:
     return {"start": start, "goal": goal, "seed": seed}
 
 
+STEPPING_RULES = (
+    Rule("the stepping line", r"drives every joint at $v_{min}$ and stops each one when its readout reaches the next "
+                              "point's target"),
+)
 STEPPING = Exercise(
     "stepping", "The min-velocity stepping line on a Backend (paper Fig. 13)", "stepping_line", 4.0,
     (
         Case("your line (LINE) on the simulated robot",
              _stepping_case(lambda rng, params: (params["start"], params["goal"], params["seed"])),
-             rule="judged against the reference"),
+             rule="the stepping line"),
         Case("random lines on robots with other servo spreads",
              _stepping_case(lambda rng, params: _random_line(rng), count=2), hidden=True, weight=2.0,
-             rule="judged against the reference"),
+             rule="the stepping line"),
     ),
     timeout=30.0,
     forbidden=("linear_stepping", "run", "linear", "ptp", "run_group_a"),
@@ -279,4 +291,5 @@ STEPPING = Exercise(
     parameters=Parameters("LINE", {"start": [161.37, -113.63, 0.0], "goal": [161.37, 10.0, 0.0], "seed": 0},
                           lambda rng: _line_of(_random_line(rng)),
                           "your line: its start and goal poses (x, y in mm, rotZ in °) and the motors' seed"),
+    rules=STEPPING_RULES,
 )
