@@ -126,7 +126,7 @@ def test_a_first_stepping_attempt_earns_partial_credit_by_criterion(tmp_path):
     nbformat.write(_with(ROOT / "exercises" / "E5_stepping_line.ipynb", stepping_line=FIRST_ATTEMPT),
                    subs / "first.ipynb")
     nbformat.write(nbformat.read(ROOT / "solutions" / "E5_stepping_line.ipynb", as_version=4), subs / "right.ipynb")
-    proc = _morolab("grade", subs, "--assignment", "E5", "--json", "--feedback", feedback, "--seed", "3", "--quiet")
+    proc = _morolab("grade", subs, "--assignment", "E5", "--json", "--feedback", feedback, "--seed", "1", "--quiet")
     assert proc.returncode == 0, proc.stderr[-2000:]
     by = {r["student"]: r for r in json.loads(proc.stdout)["results"]}
     first, right = by["first"], by["right"]

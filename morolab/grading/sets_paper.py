@@ -279,13 +279,13 @@ T1 = Exercise(
     (
         Case("joint 1 across its whole range: 200° at 27.59 °/s",
              fixed("t1_max", [([-100.0], [100.0], 27.59)], _t1_ref), rule="the shortest move"),
-        Case("the smallest move, 1°", fixed("t1_max", [([0.0], [1.0], 27.59)], _t1_ref), rule="less than 1°"),
         Case("three joints: the shortest move sets the time",
              fixed("t1_max", [([0.0, 0.0, 0.0], [53.0, 18.0, 30.0], 27.59)], _t1_ref), rule="the shortest move"),
         Case("a joint moving backwards, 10° -> -40°, counts by its 50°",
              fixed("t1_max", [([10.0, 0.0], [-40.0, 30.0], 27.59)], _t1_ref), rule="backwards"),
         Case("a joint that moves 0.4° does not move, so it does not set the time",
              fixed("t1_max", [([0.0, 0.0, 0.0], [40.0, 0.4, 25.0], 27.59)], _t1_ref), rule="less than 1°"),
+        Case("the smallest move, 1°", fixed("t1_max", [([0.0], [1.0], 27.59)], _t1_ref), rule="less than 1°"),
         Case("joints moving backwards count by their distance",
              drawn(_t1_draw(3), _t1_ref, count=5, needs=(_shortest_backwards, _shortest_forwards)), hidden=True,
              rule="backwards"),
@@ -328,15 +328,16 @@ def _servo_draw(rng) -> dict:
             "v_min": round(float(rng.uniform(25.0, 28.5)), 2)}
 
 
-def _speeds(top=None, still: float = 0.0):
-    """Speeds from v_min to ``top`` (°/s; None: 300, or a PWM of the line's, ``("pwm", p)``) either
-    way, and standing still with probability ``still``."""
+def _speeds(near: float = 0.0, still: float = 0.0):
+    """Speeds from v_min to 300 °/s either way: with probability ``near`` only up to the line's
+    speed at PWM 12 (where the floor of 8 and the line's rounding meet), and standing still with
+    probability ``still``."""
 
     @needs_params
     def draw(params, rng):
         if rng.uniform() < still:
             return [0.0]
-        high = 300.0 if top is None else params["slope"] * top[1] + params["intercept"]
+        high = params["slope"] * 12 + params["intercept"] if rng.uniform() < near else 300.0
         return [round(float(rng.choice([-1, 1]) * rng.uniform(params["v_min"], high)), 3)]
 
     return draw
@@ -364,6 +365,12 @@ def _under_the_line(params, args, expected) -> bool:
 def _over_the_floor(params, args, expected) -> bool:
     """A speed whose line PWM rounds to 9 or more."""
     return _line_pwm(params, args[0]) >= 8.5
+
+
+@needs_params
+def _fast(params, args, expected) -> bool:
+    """A speed far up the line (PWM 40 or more), where another servo's line gives another PWM."""
+    return _line_pwm(params, args[0]) >= 40
 
 
 @needs_params
@@ -396,16 +403,17 @@ PWM = Exercise(
         Case("standing still is PWM 0", fixed("velocity_to_pwm", [(0.0,)], _pwm_ref, judge=whole), rule="0 for 0"),
         Case("v_min and just above get PWM 8, not the dead band",
              own("velocity_to_pwm", _floor_speeds, _pwm_ref, judge=whole), rule="never below 8"),
-        Case("speeds both ways", drawn(_speeds(), _pwm_ref, count=10, judge=whole, needs=(_negative, _positive)),
+        Case("speeds both ways", drawn(_speeds(), _pwm_ref, count=10, judge=whole, needs=(_negative, _positive, _fast)),
              hidden=True, rule="the mirror line"),
         Case("standing still among moving speeds", drawn(_speeds(still=0.3), _pwm_ref, count=6, judge=whole,
-                                                         needs=(_standing, _positive, _negative)),
+                                                         needs=(_standing, _positive, _negative, _fast)),
              hidden=True, rule="0 for 0"),
-        Case("speeds near v_min either way", drawn(_speeds(("pwm", 12)), _pwm_ref, count=8, judge=whole,
-                                                   needs=(_under_the_line, _over_the_floor, _negative, _positive)),
+        Case("speeds near v_min and faster, either way", drawn(_speeds(near=0.6), _pwm_ref, count=8, judge=whole,
+                                                               needs=(_under_the_line, _over_the_floor, _negative,
+                                                                      _positive, _fast)),
              hidden=True, rule="never below 8"),
         Case("random speeds from v_min to 300 °/s, both ways", drawn(_speeds(), _pwm_ref, count=20, judge=whole,
-                                                                     needs=(_rounds_up, _rounds_down)),
+                                                                     needs=(_rounds_up, _rounds_down, _fast)),
              hidden=True, weight=2.0, rule="the rounded line"),
     ),
     forbidden=("to_pwm", "PAPER", "MOROBOT", "schedule", "Servo", "servo_preset", "PwmLine"),
