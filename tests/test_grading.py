@@ -52,7 +52,10 @@ def test_solutions_score_full_marks_and_exercises_nothing(path):
     assert solved["score"] == solved["possible"] and solved["problems"] == [], solved
     assert solved["possible"] > 0 or solved["manual"] > 0
     blank = grade_notebook(ROOT / "exercises" / path.name, seed=11)
-    assert blank["score"] == 0 and blank["problems"] == [], blank  # stubs fail the checks, never crash them
+    assert blank["score"] == 0, blank
+    unanswered = [f"{e['key']}: not answered: the answer cell still reads YOUR ANSWER HERE" for e in blank["exercises"]
+                  if e.get("kind") == "manual"]
+    assert blank["problems"] == unanswered, blank  # stubs fail the checks, never crash them; words left as the stub
     assert blank["possible"] == solved["possible"]
 
 
@@ -65,7 +68,8 @@ def test_the_manual_question_shows_as_manual_with_the_answer_text(tmp_path):
     text = (tmp_path / "E6_overshoot" / "E6.md").read_text(encoding="utf-8")
     assert "graded by hand" in text and "> When the plan ends, every joint is behind it" in text
     blank = grade_notebook(ROOT / "exercises" / "E6_overshoot.ipynb", seed=1)
-    assert blank["answers"]["overshoot"] == "YOUR ANSWER HERE"
+    assert blank["answers"]["overshoot"] == ""  # the stub is no answer
+    assert blank["exercises"][0]["note"] == "graded by hand: not answered: the answer cell still reads YOUR ANSWER HERE"
 
 
 def test_students_check_runs_visible_cases_only_and_never_raises():
@@ -74,11 +78,14 @@ def test_students_check_runs_visible_cases_only_and_never_raises():
              (30.0, -20.0, -25.0, -25.0, 1.5): [30.0, -25.0, -16.666666666666668, 7.407407407407407]}
     report = ml.grading.check("cubic", lambda *args: table.get(args, [0, 0, 0, 0]))
     assert all(c.passed for c in report.cases) and not any(c.hidden for c in report.cases)
-    assert "(hidden)" not in str(report) and "in 1 category: random moves" in report.note  # named, never run
+    assert "(hidden)" not in str(report)  # named, never run
+    assert "in 2 categories: moves that start away from 0°; random moves" in report.note
     crashing = ml.grading.check("cubic", lambda *args: 1 / 0)
     assert crashing.earned == 0 and "ZeroDivisionError" in crashing.cases[0].message
-    wrong_type = ml.grading.check("pwm", lambda v: 8.0)
-    assert "must return a whole number" in wrong_type.cases[0].message
+    wrong_type = ml.grading.check("pwm", lambda v: 8.5)
+    assert "must return a whole number" in wrong_type.cases[0].message and "round it" in wrong_type.cases[0].message
+    whole_float = ml.grading.check("pwm", lambda v: 0.0 if v == 0 else float(np.sign(v) * 26))
+    assert whole_float.cases[0].message == "velocity_to_pwm(200.0): expected 54, got 26"  # 100 °/s: 26.0 is 26
     assert "expected a function" in ml.grading.check("via", None).note
     with pytest.raises(ml.InvalidInputError, match="unknown exercise 'cubics'"):
         ml.grading.check("cubics", lambda: None)
@@ -160,7 +167,7 @@ def test_hidden_cases_are_drawn_afresh_and_a_seed_repeats_a_run():
         return seen[3:]  # after the three visible cases
 
     assert hidden_inputs(1) == hidden_inputs(1) != hidden_inputs(2)
-    assert len(hidden_inputs(1)) == 25
+    assert len(hidden_inputs(1)) == 28
 
 
 def test_integrity_checks_find_forbidden_names_and_normalise_answers():
@@ -231,7 +238,7 @@ def test_nbgrader_layout_roster_csv_feedback_and_summary(tmp_path):
     assert rows["s002"]["score"] == "0.0"
     text = (feedback / "s002" / "E1.md").read_text(encoding="utf-8")
     assert "FAILED (practice): rest to rest" in text and "expected \\[0.0, 0.0, 67.5, -22.5\\]" in text
-    assert "by category (0 of 1 passed" in text and "- FAILED: random moves" in text  # its category, no input
+    assert "by category (0 of 2 passed" in text and "- FAILED: random moves" in text  # its categories, no input
     summary = (feedback / "summary.md").read_text(encoding="utf-8")
     assert "seed 5" in summary and "Most failed cases" in summary and (feedback / "summary.png").stat().st_size > 1000
 

@@ -236,7 +236,7 @@ def _record(item, chosen, report, got: dict, result: dict) -> None:
     if ex.kind == "manual":
         answer, said = got["answers"].get(ex.key, ""), got.get("answer_notes", {}).get(ex.key, "")
         result["answers"][ex.key] = answer
-        note = "graded by hand" + ("" if answer else ": no answer found") + (f" ({said})" if said else "")
+        note = "graded by hand" + (f": {said}" if said else "" if answer else ": no answer found")
         if said:  # not answered is the student's to know; an answer found below its cell, the instructor's to check
             result["problems" if not answer else "flags"].append(f"{ex.key}: {said}")
         entry = Report(ex.key, ex.title, item.points, kind="manual", note=note).to_dict()
