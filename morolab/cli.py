@@ -434,8 +434,11 @@ def _grade_lines(r: dict) -> list[str]:
             lines.append(f"  {e['title']}: " + (f"{e['earned']:g} / {e['points']:g} given by hand" if e.get("graded")
                                                  else f"manual ({e['points']:g} points, not graded yet)"))
             continue
-        failed = [c for c in e["cases"] if not c["passed"]]
-        counted = f" ({len(failed)} of {len(e['cases'])} cases failed)" if failed else ""
+        partly = sum(1 for c in e["cases"] if not c["passed"] and (c.get("score") or 0) > 0)
+        failed = sum(1 for c in e["cases"] if not c["passed"]) - partly
+        n = len(e["cases"])
+        counted = (f" ({failed} of {n} cases failed" + (f", {partly} partly passed)" if partly else ")") if failed
+                   else f" ({partly} of {n} cases partly passed)" if partly else "")
         detail = f" ({e['note']})" if e.get("note") else counted
         lines.append(f"  {e['title']}: {e['earned']:g} / {e['points']:g}{detail}")
     lines += [f"  ! {problem}" for problem in reports.instructor_problems(r)]
