@@ -18,7 +18,8 @@ import pytest
 
 import morolab as ml
 from morolab.grading import ASSIGNMENTS, EXERCISES
-from morolab.grading.cases import _local_call, run_case
+from morolab.grading.cases import _local_call, case_generators, run_case
+from morolab.grading.grader import _student_rng
 from morolab.grading.variants import parameter_source, student_params
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,26 +54,31 @@ T1_ABS_ONLY = ("def t1_max(start, goal, v_min):\n"
                "    return float(np.abs(np.subtract(goal, start)).min() / v_min)")
 
 
-def _hidden_inputs(function_source: str, name: str, key: str, assignment: str, seed: int) -> list:
-    """The hidden inputs a grading with ``seed`` gives exercise ``key`` of ``assignment``, found by
-    replaying the grader's draws with the same answer in this process."""
+def _hidden_inputs(function_source: str, name: str, key: str, assignment: str, seed: int, student: str):
+    """The hidden inputs a grading with ``seed`` gives ``student``'s exercise ``key`` of
+    ``assignment``, found by replaying the grader's draws with the same answer in this process,
+    and each hidden category's outcome: whether it passed, and its message (to check the replay
+    against the grade)."""
     namespace = {"np": np}
     exec(function_source, namespace)
     ex = EXERCISES[key]
-    seen = []
+    seen, passed = [], {}
 
     def spy(*args, backend=None):
         seen.append(args)
         return _local_call(namespace[name], ex)(*args)
 
-    rng = np.random.default_rng(seed)
-    for item in ASSIGNMENTS[assignment].items:  # each exercise draws from its own generator, in order
-        case_rng = np.random.default_rng(rng.integers(2**32))
+    rng = _student_rng(seed, student)
+    for item in ASSIGNMENTS[assignment].items:  # each exercise graded by its cases draws its own generator, in order
+        if item.exercise.kind == "manual":
+            continue
+        exercise_rng = np.random.default_rng(rng.integers(2**32))
         if item.key == key:
-            for case in ex.cases:
+            for case, case_rng in zip(ex.cases, case_generators(ex, exercise_rng)):
                 if case.hidden:
-                    run_case(case, spy, case_rng, case.weight)
-    return seen
+                    outcome = run_case(case, spy, case_rng, case.weight)
+                    passed[case.name] = (outcome.passed, outcome.message)
+    return seen, passed
 
 
 def _numbers(args) -> list[float]:
@@ -88,15 +94,18 @@ def test_the_feedback_names_each_failed_category_and_no_hidden_input(tmp_path):
     subs.mkdir()
     nbformat.write(_with(ROOT / "solutions" / "E1_profiles_and_time.ipynb", t1_max=T1_ABS_ONLY), subs / "ada.ipynb")
     proc = _morolab("grade", subs, "--assignment", "E1", "--feedback", feedback, "--csv", tmp_path / "g.csv",
-                    "--seed", "23", "--quiet", "-j", "1")
+                    "--seed", "23", "--quiet", "-j", "1", "--json")
     assert proc.returncode == 0, proc.stderr[-2000:]
+    graded = next(e for e in json.loads(proc.stdout)["results"][0]["exercises"] if e["key"] == "t1-max")
     text = (feedback / "ada" / "E1.md").read_text(encoding="utf-8")
     assert "- FAILED: a joint that moves less than 1° is left out (the visible case 'a joint that moves 0.4° does " \
            "not move, so it does not set the time' checks the same rule)" in text, text
     assert "- passed: joints moving backwards count by their distance" in text
     assert "- FAILED (practice): a joint that moves 0.4° does not move, so it does not set the time — t1_max(" in text
-    hidden = _hidden_inputs(T1_ABS_ONLY, "t1_max", "t1-max", "E1", 23)
-    assert len(hidden) >= 3
+    hidden, replayed = _hidden_inputs(T1_ABS_ONLY, "t1_max", "t1-max", "E1", 23, "ada")
+    # the replay is the grading's: each hidden category's outcome and the instructor's detail alike
+    assert len(hidden) >= 3 and replayed == {c["name"]: (c["passed"], c["detail"]) for c in graded["cases"]
+                                             if c["hidden"]}
     shown = set(re.findall(r"-?\d+\.\d+", text))
     for number in {x for args in hidden for x in _numbers(args)}:
         assert not {repr(number), f"{number:g}", f"{number:.4g}", f"{round(number, 4)}"} & shown, number
