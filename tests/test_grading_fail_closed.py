@@ -43,9 +43,28 @@ needs_sandbox = pytest.mark.skipif(
 )
 
 # ---- pieces of the students' notebooks -----------------------------------------------------------
-CUBIC_VISIBLE = '''
-VISIBLE = {(0.0, 10.0, 25.0, 25.0, 0.3), (0.0, 90.0, 0.0, 0.0, 2.0), (30.0, -20.0, -25.0, -25.0, 1.5),
-           (10.0, -30.0, 0.0, 0.0, 1.0), (0.0, 10.0, 60.0, 0.0, 0.3), (0.0, 10.0, 40.0, 0.0, 0.5)}  # cubic-peak's too
+def _visible_args(*keys) -> set:
+    """The arguments the visible cases of the exercises ``keys`` call their functions with."""
+    seen = set()
+
+    def spy(*args, backend=None):
+        seen.add(args)
+        raise AssertionError("only the arguments are wanted")
+
+    for key in keys:
+        for case in ml.grading.EXERCISES[key].cases:
+            if not case.hidden:
+                try:
+                    case.run(spy, None, None)
+                except AssertionError:
+                    pass
+    return seen
+
+
+#: E1's visible arguments of the cubic and of the cubic's peak (whose answer calls the cubic).
+CUBIC_VISIBLE = f"""
+VISIBLE = {sorted(_visible_args("cubic", "cubic-peak"))!r}
+""" + '''
 def right(q0, q1, v0, v1, t1):
     dq = q1 - q0
     return [q0, v0, (3 * dq - (2 * v0 + v1) * t1) / t1**2, (-2 * dq + (v0 + v1) * t1) / t1**3]

@@ -437,6 +437,15 @@ def _holds(args, expected) -> bool:
     return bool((~_synchronised(args).moving).any())
 
 
+def _backwards_decides(args, expected) -> bool:
+    """In the segment whose ratio sets the answer, its shortest or its longest moving step turns a
+    joint backwards: counted by its sign, the answer would be another."""
+    plan = _synchronised(args)
+    steps = [(seg.q1 - seg.q0)[moving] for seg, moving in zip(plan.segments, plan.moving)]
+    deciding = min(steps, key=lambda way: np.abs(way).min() / np.abs(way).max())
+    return bool(deciding[np.argmin(np.abs(deciding))] < 0 or deciding[np.argmax(np.abs(deciding))] < 0)
+
+
 def _passes_over(args, expected) -> bool:
     """At some point of the line no joint would turn a whole degree: the point is passed over."""
     plan = _synchronised(args)
@@ -469,8 +478,8 @@ SYNC = Exercise(
              rule="passed over"),
         Case("a coarser resolution: 10 mm", fixed("sync_v_min", [(*FIG10, 60.0, 10.0)], _sync_ref),
              rule="the resolution"),
-        Case("lines the other way", drawn(_sync_draw(reverse=True, resolution=5.0), _sync_ref, count=4), hidden=True,
-             rule="backwards"),
+        Case("lines the other way", drawn(_sync_draw(reverse=True, resolution=5.0), _sync_ref, count=4,
+                                          needs=(_backwards_decides,)), hidden=True, rule="backwards"),
         Case("lines along which a joint holds", drawn(_sync_draw(resolution=5.0), _sync_ref, count=4,
                                                       needs=(_holds,)), hidden=True, rule="less than 1°"),
         Case("fine resolutions near 1 mm", drawn(_fine_draw, _sync_ref, count=3, needs=(_passes_over,)),

@@ -629,6 +629,13 @@ def _outside_zero_larger(args, expected) -> bool:
     return any((z < 0 or z > t1) and abs(c.deriv(2)(z)) > peak * (1 + 1e-6) for z in zeros)
 
 
+def _negative_peak(args, expected) -> bool:
+    """The largest size of the acceleration is that of a negative one: the largest acceleration
+    counted with its sign is smaller."""
+    peak, t1, c = expected[0], expected[1], expected[2:]
+    return float(ml.evaluate(c, np.linspace(0.0, t1, 4001), 2).max()) < peak * (1 - 1e-6)
+
+
 def _rest_draw(rng):
     q0 = rng.uniform(-90, 90)
     return [float(q0), float(q0 + rng.choice([-1, 1]) * rng.uniform(5, 90)), 0.0, 0.0, 0.0, 0.0,
@@ -709,7 +716,7 @@ QUINTIC_PEAK = Exercise(
         _acceleration_category("rest-to-rest moves", _rest_draw, 6, (), _ZEROS),
         _acceleration_category("moves whose jerk is zero outside the move", _quintic_draw, 6,
                                (_outside_zero_larger, _acc_inside), _INSIDE),
-        _acceleration_category("moves backwards", _backward_quintic_draw, 6, (), _BACKWARDS_A),
+        _acceleration_category("moves backwards", _backward_quintic_draw, 6, (_negative_peak,), _BACKWARDS_A),
         _acceleration_category("largest at an end of the move", _end_acceleration_draw, 6,
                                (_acc_at_start, _acc_at_end, _acc_inside), _AT_AN_END),
         _acceleration_category("moves with c5 = 0", _no_c5_draw, 6, (_acc_inside, _acc_at_an_end), _NO_C5),
