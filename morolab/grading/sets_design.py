@@ -362,6 +362,12 @@ VARIED = (_of(0, lambda d: d == 3), _of(0, lambda d: d == 5), _of(1, lambda b: b
           _of(1, lambda b: b >= ml.PAPER.v_min / 2), _of(2, lambda k: k % 2 == 1), _of(2, lambda k: k % 2 == 0))
 FROM_REST = (_of(1, lambda b: b == 0), _of(1, lambda b: b > 0))
 
+
+def _repeats(choice, expected) -> bool:
+    """Two neighbouring slots command the same: the staircase shows fewer steps than k."""
+    commanded = np.asarray(schedule_plot(*choice)["commanded"])
+    return 1 + int(np.count_nonzero(np.diff(commanded))) < choice[4]
+
 READ_RULES = (
     Rule("the degree", r"A cubic's planned velocity is a parabola in $t$ (degree 2); a quintic's has degree 4."),
     Rule("the boundary speed", r"The boundary speed is the planned velocity's size at $t = 0$ (and $t_1$); 0 for a "
@@ -385,7 +391,8 @@ READ = Exercise(
         Case("schedules from rest and on the move", _reading_case(_choice_draw(resting=0.5), VARIED + FROM_REST),
              hidden=True, rule="the boundary speed"),
         Case("moves backwards", _reading_case(_choice_draw(backwards=True), VARIED), hidden=True, rule="backwards"),
-        Case("many slots", _reading_case(_choice_draw(k_range=(20, 41)), VARIED), hidden=True, rule="the slots"),
+        Case("many slots", _reading_case(_choice_draw(k_range=(20, 41)), VARIED + (_repeats,)), hidden=True,
+             rule="the slots"),
         Case("random schedules", _reading_case(_choice_draw(k_range=(2, 41)), VARIED), hidden=True, weight=2.0,
              rule="the degree"),
     ),
@@ -446,6 +453,10 @@ def _backwards_decides(args, expected) -> bool:
     return bool(deciding[np.argmin(np.abs(deciding))] < 0 or deciding[np.argmax(np.abs(deciding))] < 0)
 
 
+def _not_at_5mm(args, expected) -> bool:
+    return abs(args[3] - 5.0) >= 1.0
+
+
 def _passes_over(args, expected) -> bool:
     """At some point of the line no joint would turn a whole degree: the point is passed over."""
     plan = _synchronised(args)
@@ -484,7 +495,8 @@ SYNC = Exercise(
                                                       needs=(_holds,)), hidden=True, rule="less than 1°"),
         Case("fine resolutions near 1 mm", drawn(_fine_draw, _sync_ref, count=3, needs=(_passes_over,)),
              hidden=True, rule="passed over"),
-        Case("other resolutions", drawn(_sync_draw(), _sync_ref, count=4), hidden=True, rule="the resolution"),
+        Case("other resolutions", drawn(_sync_draw(), _sync_ref, count=4, needs=(_not_at_5mm,)), hidden=True,
+             rule="the resolution"),
         Case("random lines at 5 mm", drawn(_sync_draw(resolution=5.0), _sync_ref, count=6), hidden=True, weight=2.0,
              rule="the shortest move sets t1"),
     ),
@@ -507,12 +519,17 @@ def _slots_ref(q0, q1, t1, k, offset, move=None):
     return ml.schedule(move, int(k), sampling=SAMPLINGS[offset]).velocity[:, 0]
 
 
+def _covering(q0, q1, t1, offset, tolerance, ks):
+    """The numbers of slots among ``ks`` whose commands cover the move's distance within
+    ``tolerance`` degrees, in order (found one by one)."""
+    move = _quiet(ml.ptp, [q0], [q1], t1=t1)
+    return (k for k in ks if abs(float(_slots_ref(q0, q1, t1, k, offset, move).sum()) * t1 / k - (q1 - q0)) <= tolerance)
+
+
 def _choose_ref(q0, q1, t1, offset, tolerance):
     """The fewest slots (1 to 100) whose commands cover the move's distance within ``tolerance``
     degrees; 100 where none does."""
-    move = _quiet(ml.ptp, [q0], [q1], t1=t1)
-    covers = lambda k: abs(float(_slots_ref(q0, q1, t1, k, offset, move).sum()) * t1 / k - (q1 - q0)) <= tolerance
-    return next((k for k in range(1, 101) if covers(k)), 100)
+    return next(_covering(q0, q1, t1, offset, tolerance, range(1, 101)), 100)
 
 
 def _slot_draw(offsets=tuple(SAMPLINGS), backwards=False, floor=False, tolerance=False):
@@ -544,6 +561,11 @@ def _raised(args, expected) -> bool:
 def _sampling_matters(args, expected) -> bool:
     """Sampled at the slots' start or end, the move needs other slots than at their midpoints."""
     return args[3] != 0.5 and _choose_ref(*args[:3], 0.5, args[4]) != float(expected)
+
+
+def _several_cover(args, expected) -> bool:
+    """More than one k up to 100 covers the move: the fewest is not the only one."""
+    return float(expected) < 100 and next(_covering(*args, range(int(expected) + 1, 101)), None) is not None
 
 
 def _covered(args, expected) -> bool:
@@ -623,7 +645,7 @@ CHOOSE_SLOTS = Exercise(
         _choose_category("start, midpoint and end sampling", "the sampling instant", 5,
                          tuple(_offset_is(o, 3) for o in SAMPLINGS) + (_sampling_matters,)),
         _choose_category("moves backwards", "backwards", 5, (_covered,), backwards=True),
-        _choose_category("random moves and tolerances", "the fewest", 8, (_covered,), weight=2.0),
+        _choose_category("random moves and tolerances", "the fewest", 8, (_several_cover,), weight=2.0),
     ),
     timeout=10.0,
     forbidden=("schedule", "sample_slots"),
