@@ -82,10 +82,10 @@ class _Draws:
     def __init__(self, real):
         self.real, self.kept, self.exercise = real, {}, None
 
-    def __call__(self, one, count, needs, rng):
+    def __call__(self, one, count, needs, rng, valid=None):
         key = (self.exercise, json.dumps(rng.bit_generator.state, sort_keys=True, default=str), count, len(needs))
         if key not in self.kept:
-            self.kept[key] = self.real(one, count, needs, rng)
+            self.kept[key] = self.real(one, count, needs, rng, valid)
         return self.kept[key]
 
 

@@ -245,28 +245,53 @@ def own(function: str, args_of, reference, *, tol=1e-6, judge=None):
 TRIES = 500
 
 
-def drawn_set(one, count: int, needs=(), rng=None) -> list:
-    """``count`` cases, each ``one(rng)`` (a pair: the arguments and the expected answer), such
-    that each of ``needs`` (a test of one case's arguments and expected answer) holds for at least
-    one of them and that they do not all expect the same answer: the needed ones drawn first, the
-    rest freely, in the generator's order. Raises ValueError where a need is not met in
-    :data:`TRIES` draws (the grader's failure)."""
-    cases = []
-    for need in needs:
-        cases.append(_first(one, rng, need))
+def drawn_set(one, count: int, needs=(), rng=None, valid=None) -> list:
+    """``count`` cases, each ``one(rng)`` (a pair: the arguments and the expected answer, or a
+    function of nothing that computes it when it is first wanted), such that each of ``needs`` (a
+    test of one case's arguments and expected answer) holds for at least one of them and that they
+    do not all expect the same answer: the needed ones drawn first, the rest freely, in the
+    generator's order. ``valid``, where given, is a test every case must pass too (tried after a
+    case's need, so that a costly test runs only on the cases that meet it). An expected answer is
+    computed only where a test asks for it, and where the cases differ is found with as few as it
+    takes, so that an answer that fails its first case costs the grader little. Raises ValueError
+    where a need is not met in :data:`TRIES` draws (the grader's failure)."""
+    ok = valid or (lambda args, expected: True)
+    cases = [_first(one, rng, lambda args, expected, need=need: need(args, expected) and ok(args, expected),
+                    getattr(getattr(need, "func", need), "__name__", "a need")) for need in needs]
     while len(cases) < count:
-        cases.append(one(rng))
-    if len(cases) > 1 and all(_same(c[1], cases[0][1]) for c in cases[1:]):
-        cases[-1] = _first(one, rng, lambda args, expected: not _same(expected, cases[0][1]))
+        cases.append(_first(one, rng, ok if valid else None, "a valid case"))
+    if len(cases) > 1 and all(_same(expected_of(c), expected_of(cases[0])) for c in cases[1:]):
+        cases[-1] = _first(one, rng, lambda args, expected: ok(args, expected) and
+                           not _same(expected, expected_of(cases[0])), "another answer")
     return [cases[i] for i in rng.permutation(len(cases))]
 
 
-def _first(one, rng, need):
+def expected_of(case):
+    """A drawn case's expected answer, computed now where it was left for later (and kept)."""
+    expected = case[1]
+    if isinstance(expected, _Later):
+        return expected()
+    return expected
+
+
+class _Later:
+    """An expected answer computed the first time it is wanted."""
+
+    def __init__(self, compute):
+        self._compute, self._value, self._done = compute, None, False
+
+    def __call__(self):
+        if not self._done:
+            self._value, self._done = self._compute(), True
+        return self._value
+
+
+def _first(one, rng, test, name: str):
+    """The first case ``one(rng)`` draws that meets ``test`` (None: the first drawn)."""
     for _ in range(TRIES):
-        case = one(rng)
-        if need(*case):
+        args, expected = case = one(rng)
+        if test is None or test(args, expected() if isinstance(expected, _Later) else expected):
             return case
-    name = getattr(getattr(need, "func", need), "__name__", "a need")
     raise ValueError(f"no case in {TRIES} draws meets {name}")
 
 
@@ -284,11 +309,11 @@ def drawn(draw, reference, *, count: int = 20, tol=1e-6, judge=None, needs=()):
 
     def one(rng, params):
         args = draw(params, rng) if getattr(draw, "needs_params", False) else draw(rng)
-        return args, _expected(reference, args, params)
+        return args, _Later(lambda: _expected(reference, args, params))
 
     def run(call, rng, params):
         mine = [partial(n, params) if getattr(n, "needs_params", False) else n for n in needs]
-        for args, expected in on_grader(drawn_set, lambda r: one(r, params), count, mine, rng):
-            judge(call(*args), expected, "a hidden input")
+        for case in on_grader(drawn_set, lambda r: one(r, params), count, mine, rng):
+            judge(call(*case[0]), expected_of(case), "a hidden input")
 
     return run

@@ -11,6 +11,7 @@ segments (E9), its schedules (E10) and :meth:`Servo.fit` (E11).
 from __future__ import annotations
 
 import warnings
+from functools import lru_cache
 from types import SimpleNamespace
 
 import numpy as np
@@ -309,10 +310,11 @@ def _reading_case(choices, needs=()):
 
     def one(rng):
         choice = choices(rng)
-        return choice, _reading(choice)[1]
+        return choice, (3 if choice[2] == "cubic" else 5, choice[3], choice[4])
 
     def run(call, rng, params):
-        drawn_ = [c for c, _ in on_grader(drawn_set, one, READINGS, needs, rng)] if callable(choices) else choices
+        drawn_ = ([c for c, _ in on_grader(drawn_set, one, READINGS, needs, rng, _one_k)] if callable(choices)
+                  else choices)
         verdicts: dict = {}
         for choice in drawn_:
             args, expected = on_grader(_reading, choice)
@@ -330,23 +332,25 @@ READINGS = 8
 
 def _choice_draw(profile=None, boundary=None, backwards=False, k_range=(2, 25), resting=0.0):
     """A schedule to read: its move (backwards, or either way), profile (or either), boundary speed
-    (or any below v_min; 0 with probability ``resting``), k from ``k_range`` and t1."""
+    (or any below v_min; 0 with probability ``resting``), k from ``k_range`` and t1. Whether one k
+    alone explains it is :func:`_one_k`'s to say (a costly test, tried last)."""
 
     def draw(rng):
-        for _ in range(20):
-            dq = rng.uniform(10, 90) * (-1 if backwards else rng.choice([-1, 1]))
-            q0 = float(round(rng.uniform(-60, 60), 2))
-            b = float(round(rng.uniform(0, ml.PAPER.v_min - 0.5), 2)) if boundary is None else boundary
-            b = 0.0 if rng.uniform() < resting else b
-            p = profile or str(rng.choice(["cubic", "quintic"]))
-            k = int(rng.integers(*k_range))
-            t1 = _down(abs(dq) / ml.PAPER.v_min * rng.uniform(0.5, 1.0))
-            choice = (q0, float(round(q0 + dq, 2)), p, b, k, t1)
-            if _explained_by_one_k(*choice):
-                return choice
-        raise ValueError("no schedule that one k explains was drawn")
+        dq = rng.uniform(10, 90) * (-1 if backwards else rng.choice([-1, 1]))
+        q0 = float(round(rng.uniform(-60, 60), 2))
+        b = float(round(rng.uniform(0, ml.PAPER.v_min - 0.5), 2)) if boundary is None else boundary
+        b = 0.0 if rng.uniform() < resting else b
+        p = profile or str(rng.choice(["cubic", "quintic"]))
+        k = int(rng.integers(*k_range))
+        t1 = _down(abs(dq) / ml.PAPER.v_min * rng.uniform(0.5, 1.0))
+        return (q0, float(round(q0 + dq, 2)), p, b, k, t1)
 
     return draw
+
+
+def _one_k(choice, expected) -> bool:
+    """No other number of slots draws the same staircase (see :func:`_explained_by_one_k`)."""
+    return _explained_by_one_k(*choice)
 
 
 def _of(criterion: int, test):
@@ -405,11 +409,21 @@ READ = Exercise(
 
 
 # ---- E9: the v_min at which synchronised lines work --------------------------------------------
+@lru_cache(maxsize=64)
+def _line_plan(start: tuple, goal: tuple, resolution: float):
+    """The planner's synchronised line (kept for the few calls that ask about the same line)."""
+    return _quiet(ml.linear, list(start), list(goal), robot=ml.RRRScara(), resolution=resolution)
+
+
+def _synchronised(args):
+    return _line_plan(tuple(args[0]), tuple(args[1]), float(args[3]))
+
+
 def _sync_ref(start, goal, v_limit, resolution):
     """The largest v_min at which no joint of the synchronised line averages more than
     ``v_limit`` over a segment: per segment, t1 = the shortest moving joint's distance / v_min, so
     the fastest joint averages v_min times the ratio of the longest to the shortest move."""
-    plan = _quiet(ml.linear, start, goal, robot=ml.RRRScara(), resolution=resolution)
+    plan = _synchronised((start, goal, v_limit, resolution))
     ratios = []
     for seg, moving in zip(plan.segments, plan.moving):
         way = np.abs(seg.q1 - seg.q0)[moving]
@@ -433,10 +447,6 @@ def _fine_draw(rng):
     no joint would turn a whole degree."""
     start, goal, _ = _random_line(rng)
     return [start, goal, round(float(rng.uniform(40, 150)), 1), round(float(rng.uniform(0.8, 1.5)), 2)]
-
-
-def _synchronised(args):
-    return _quiet(ml.linear, args[0], args[1], robot=ml.RRRScara(), resolution=args[3])
 
 
 def _holds(args, expected) -> bool:
