@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import morolab as ml
+from exercise_answers import BREAKS_ONE_RULE, RIGHT
 from morolab.grading import ASSIGNMENTS, EXERCISES, load_assignment
 from morolab.grading.assignments import Assignment
 from morolab.grading.manual import apply_manual, check_manual, read_manual
@@ -24,19 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 V_MIN, VB = ml.PAPER.v_min, ml.PAPER.v_min - ml.BOUNDARY_MARGIN
 
 
-# ---- every rule has a visible case; hidden cases are named categories --------------------------
-def test_every_hidden_category_checks_a_rule_a_visible_case_shows():
-    for ex in EXERCISES.values():
-        if ex.kind == "manual":
-            continue
-        visible = {c.rule for c in ex.cases if not c.hidden}
-        assert visible - {""}, f"{ex.key}: no visible case checks a rule of its prompt"
-        for case in ex.cases:
-            assert not case.hidden or not case.rule or case.rule in visible, (ex.key, case.name, case.rule)
-        names = [c.name for c in ex.cases]
-        assert len(names) == len(set(names)), f"{ex.key}: two cases share a name, so a category is ambiguous"
-
-
+# ---- every rule has a visible case (tests/test_exercise_rules.py: and a hidden category) -------
 def test_the_students_check_names_the_hidden_categories_and_runs_none():
     report = ml.grading.check("t1-max", lambda start, goal, v_min: 0.0)
     assert not any(c.hidden for c in report.cases)
@@ -71,160 +60,16 @@ def test_a_t1_max_without_abs_and_the_one_degree_rule_fails_visible_checks():
     assert _failed_rules("t1-max", abs_only) == {"less than 1°"}
 
 
-def _cubic(q0, q1, v0, v1, t1):
-    dq = q1 - q0
-    return [q0, v0, (3 * dq - (2 * v0 + v1) * t1) / t1**2, (-2 * dq + (v0 + v1) * t1) / t1**3]
-
-
-def _cubic_peak(vertex_anywhere=False, signed=False):
-    def peak(q0, q1, v0, v1, t1):
-        _, c1, c2, c3 = _cubic(q0, q1, v0, v1, t1)
-        times = [0.0, t1]
-        if c3 != 0 and (vertex_anywhere or 0 < -c2 / (3 * c3) < t1):
-            times.append(-c2 / (3 * c3))
-        speeds = [c1 + 2 * c2 * t + 3 * c3 * t**2 for t in times]
-        i = int(np.argmax(speeds if signed else np.abs(speeds)))
-        return [float(speeds[i] if signed else abs(speeds[i])), float(times[i])]
-
-    return peak
-
-
-def _pwm(servo, *, floor=True, mirror=True):
-    def velocity_to_pwm(v):
-        if v == 0:
-            return 0
-        intercept = servo["intercept"] if mirror or v > 0 else -servo["intercept"]
-        pwm = int(np.floor(max((abs(v) - intercept) / servo["slope"], 0.0) + 0.5))
-        if floor and abs(v) >= servo["v_min"]:
-            pwm = max(pwm, 8)
-        return pwm if v > 0 else -pwm
-
-    return velocity_to_pwm
-
-
-def _via(zero_has_sign=False, always_mean=False):
-    def via(d_k, d_k1):
-        same = d_k * d_k1 >= 0 if zero_has_sign else d_k * d_k1 > 0
-        return 0.5 * (d_k + d_k1) if always_mean or same else 0.0
-
-    return via
-
-
-def _line(count=lambda x: int(np.floor(x + 1e-9))):
-    def line(start, goal, resolution):
-        a, b = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-        n = max(1, count(np.linalg.norm(b - a) / resolution))
-        return a + (np.arange(n + 1) / n)[:, None] * (b - a)
-
-    return line
-
-
-def _peak_speed(boundary=VB, use_abs=True, factors=None):
-    def peak(start, goal, t1, profile):
-        d = np.subtract(goal, start, dtype=float)
-        d = np.abs(d) if use_abs else d
-        f, g = (factors or {"cubic": (1.5, 0.5), "quintic": (15 / 8, 7 / 8)})[profile]
-        return float(f * d[np.abs(d) >= 1].max() / t1 - g * boundary)
-
-    return peak
-
-
-def _t1_for_peak(cap=True, one_degree=True):
-    def t1(start, goal, v_peak, profile):
-        d = np.abs(np.subtract(goal, start, dtype=float))
-        moving = d[d >= 1.0] if one_degree else d
-        f, g = {"cubic": (1.5, 0.5), "quintic": (15 / 8, 7 / 8)}[profile]
-        best = f * moving.max() / (v_peak + g * VB)
-        return float(min(best, moving.min() / V_MIN) if cap else best)
-
-    return t1
-
-
-def _slots(floor=True):
-    def slots(q0, q1, t1, k, offset):
-        direction = np.sign(q1 - q0)
-        _, c1, c2, c3 = _cubic(q0, q1, direction * VB, direction * VB, t1)
-        t = (np.arange(k) + offset) * t1 / k
-        v = c1 + 2 * c2 * t + 3 * c3 * t**2
-        return np.where(direction * v < V_MIN, direction * V_MIN, v) if floor else v
-
-    return slots
-
-
-def _fit(keep=lambda p: p >= 8):
-    def fit(pwm, velocity):
-        p, v = np.asarray(pwm, dtype=float), np.asarray(velocity, dtype=float)
-        return [float(x) for x in np.polyfit(p[keep(p)], v[keep(p)], 1)]
-
-    return fit
-
-
-def _trapezoid(boundary=True, signed=True):
-    def trapezoid(q0, q1, vb, t1, r, times):
-        t, way = np.asarray(times, dtype=float), (1.0 if q1 >= q0 or not signed else -1.0)
-        ramp = (1 - 1 / r) * t1
-        cruise = vb + r * (abs(q1 - q0) / t1 - vb) if boundary else r * abs(q1 - q0) / t1
-        up, down = vb + (cruise - vb) * t / ramp, vb + (cruise - vb) * (t1 - t) / ramp
-        return way * np.minimum(np.minimum(up, down), cruise)
-
-    return trapezoid
-
-
-def _floor(along=True, shapes=True):
-    def floor(q0, q1, t1, k, profile):
-        way = 1.0 if q1 >= q0 else -1.0
-        mid = (np.arange(k) + 0.5) * t1 / k
-        if profile == "trapezoid" and shapes:
-            planned = _trapezoid()(q0, q1, VB, t1, 1.5, mid)
-        else:
-            _, c1, c2, c3 = _cubic(q0, q1, way * VB, way * VB, t1)
-            planned = c1 + 2 * c2 * mid + 3 * c3 * mid**2
-        commanded = np.where(way * planned < V_MIN, way * V_MIN, planned)
-        return float((way if along else 1.0) * (commanded - planned).sum() * t1 / k)
-
-    return floor
-
-
-SERVO = EXERCISES["pwm"].parameters.default
-#: Answers right but for one rule, and the rule whose visible case each must fail.
-BREAKS_ONE_RULE = [
-    ("cubic-peak", _cubic_peak(vertex_anywhere=True), None, "at an end when a(t) = 0 is outside"),
-    ("cubic-peak", _cubic_peak(signed=True), None, "backwards: the largest size"),
-    ("pwm", _pwm(SERVO, floor=False), SERVO, "never below 8"),
-    ("pwm", _pwm(SERVO, mirror=False), SERVO, "the mirror line"),
-    ("via", _via(always_mean=True), None, "change of sign"),
-    ("via", _via(zero_has_sign=True), None, "resting"),
-    ("line", _line(count=lambda x: int(round(x))), None, "rounded down"),
-    ("line", _line(count=lambda x: int(np.floor(x - 1e-9))), None, "exact lengths"),
-    ("peak-speed", _peak_speed(boundary=0.0), None, "the boundary speed"),
-    ("peak-speed", _peak_speed(use_abs=False), None, "backwards"),
-    ("peak-speed", _peak_speed(factors={"cubic": (1.5, 0.5), "quintic": (1.5, 0.5)}), None, "the quintic"),
-    ("t1-for-peak", _t1_for_peak(cap=False), EXERCISES["t1-for-peak"].parameters.default, "at most t1,max"),
-    ("t1-for-peak", _t1_for_peak(one_degree=False), EXERCISES["t1-for-peak"].parameters.default, "less than 1°"),
-    ("slot-velocities", _slots(floor=False), None, "the midpoint"),
-    ("fit-line", _fit(keep=lambda p: p >= 0), EXERCISES["fit-line"].parameters.default, "the dead band"),
-    ("fit-line", _fit(keep=lambda p: np.abs(p) >= 8), EXERCISES["fit-line"].parameters.default, "forward only"),
-    ("trapezoid-velocity", _trapezoid(boundary=False), None, "the ramps"),
-    ("trapezoid-velocity", _trapezoid(signed=False), None, "backwards"),
-    ("floor-distance", _floor(along=False), None, "backwards"),
-    ("floor-distance", _floor(shapes=False), None, "trapezoid"),
-]
-
-
 @pytest.mark.parametrize("key, answer, parameters, rule", BREAKS_ONE_RULE,
-                         ids=[f"{k}-{r}" for k, _, _, r in BREAKS_ONE_RULE])
+                         ids=[f"{k}-{r}-{i}" for i, (k, _, _, r) in enumerate(BREAKS_ONE_RULE)])
 def test_an_answer_that_breaks_one_rule_fails_the_visible_case_of_that_rule(key, answer, parameters, rule):
     assert rule in _failed_rules(key, answer, parameters)
 
 
-def test_the_right_answers_pass_every_visible_case():
-    for key, answer, parameters in (("cubic-peak", _cubic_peak(), None), ("pwm", _pwm(SERVO), SERVO),
-                                    ("via", _via(), None), ("line", _line(), None), ("peak-speed", _peak_speed(), None),
-                                    ("t1-for-peak", _t1_for_peak(), EXERCISES["t1-for-peak"].parameters.default),
-                                    ("slot-velocities", _slots(), None),
-                                    ("fit-line", _fit(), EXERCISES["fit-line"].parameters.default),
-                                    ("trapezoid-velocity", _trapezoid(), None), ("floor-distance", _floor(), None)):
-        assert _failed_rules(key, answer, parameters) == set(), key
+@pytest.mark.parametrize("key", sorted(RIGHT))
+def test_the_right_answers_pass_every_visible_case(key):
+    answer, parameters = RIGHT[key]
+    assert _failed_rules(key, answer, parameters) == set(), key
 
 
 def test_the_schedules_to_read_are_each_explained_by_one_k():
@@ -310,9 +155,9 @@ def test_hand_given_points_go_into_the_csv_row_and_the_feedback(tmp_path):
     before = _e6_result()
     header = ["overshoot"]
     assert csv_row(before, header)[2:6] == [0.0, 3.0, "", ""]  # score, possible, overshoot (to grade), manual_points
-    read = read_manual(scores)
-    check_manual(scores, read, {("s1", "E6"): ASSIGNMENTS["E6"]})
-    apply_manual([before], read)
+    placed = check_manual(scores, read_manual(scores), {("s1", "E6"): ASSIGNMENTS["E6"]})
+    assert list(placed) == [("s1", "E6")]
+    apply_manual([before], placed)
     assert csv_row(before, header)[2:6] == [2.5, 3.0, 2.5, 2.5]
     text = feedback_text(before)
     assert "Score: **2.5 / 3** (2.5 of 3 given by hand)" in text and "2.5 / 3, graded by hand" in text
@@ -339,6 +184,59 @@ def test_a_bad_manual_file_is_refused_with_one_line(tmp_path, content, said):
     assert "\n" not in str(err.value) and str(err.value).startswith("the manual scores scores.csv:")
 
 
+PS4 = Assignment.from_dict({"name": "ps4", "exercise": ["overshoot"]})
+
+
+@pytest.mark.parametrize("content, graded, said", [
+    (b"student,overshoot,overshoot\ns1,3,1\n", None, "has the column 'overshoot' twice (columns 2 and 3): keep one"),
+    (b"student,assignment,overshoot\ns1,,1\ns1,E6,3\n", None, "rows 2 and 3 both give s1's E6 points"),
+    (b"student,overshoot,comment\ns1,2,good, but the remedy is missing\n", None,
+     "row 2 has 4 fields but the header 3: a comma inside a comment? Put the comment in double quotes"),
+    (b"student,overshoot,comment\ns1,2,ok\ns2,2,good, but 1 point off\n", {("s1", "E6"): 0, ("s2", "E6"): 0},
+     "row 3 has 4 fields but the header 3"),
+    (b"student,overshoot\n", None, "has a header but no rows: add a row per student graded by hand"),
+    (b"", None, "is empty: give a header row"),
+    (b"\n\n", None, "is empty: give a header row"),
+    ("student,overshoot,comment\r\ns1,2,tr\u00e8s bien\r\n".encode("latin-1"), None,
+     "is not UTF-8 text (byte 35 is not): save it as UTF-8"),
+    ("student,overshoot\r\ns1,2\r\n".encode("utf-16"), None, "is UTF-16 text: save it as UTF-8"),
+    (b"student,assignment,overshoot\ns1,E6,2\n", {("s1", "ps4"): PS4},
+     "row 2 gives s1 points for the assignment E6, but s1's hand-in is graded as ps4: write that in its assignment "
+     "column, or leave it empty"),
+    (b"student,overshoot\ns1,2\n", {("s1", "E6"): 0, ("s1", "E12"): ASSIGNMENTS["E12"]},
+     "row 2 gives s1 points without saying for which assignment, and s1's hand-ins are graded as E12 and E6: add an "
+     "'assignment' column"),
+    (b"student,overshoot,\ns1,2,x\n", None, "column 3 has no name in the header row: name it or remove it"),
+])
+def test_hand_given_points_go_to_one_hand_in_each_or_the_file_is_refused(tmp_path, content, graded, said):
+    """The red team's manual files: a column twice (the last silently won), a student under a blank
+    and a named assignment (the named row won), a field more than the header (a traceback, or a
+    comment silently cut), a header alone ("needs a column 'student'"), an assignment other than
+    the graded one ("add an 'assignment' column"), a file not in UTF-8 (a codec's error)."""
+    graded = {k: (ASSIGNMENTS["E6"] if v == 0 else v) for k, v in (graded or {("s1", "E6"): 0}).items()}
+    scores = tmp_path / "scores.csv"
+    scores.write_bytes(content)
+    with pytest.raises(ml.InvalidInputError) as err:
+        check_manual(scores, read_manual(scores), graded)
+    assert said in str(err.value) and "\n" not in str(err.value), str(err.value)
+    assert str(err.value).startswith("the manual scores scores.csv:")
+
+
+def test_a_gradebooks_points_go_to_the_hand_in_of_its_nbgrader_folder(tmp_path):
+    """The red team's gradebook named the assignment after its nbgrader folder (week4) while the
+    notebook was graded as E6: the points were dropped with exit status 0."""
+    scores = {("s1", "week4"): {"overshoot": (2.0, "", None)}, ("s1", "week5"): {"overshoot": (1.0, "", None)},
+              ("zed", "week4"): {"overshoot": (3.0, "", None)}}
+    graded = {("s1", "E6"): ASSIGNMENTS["E6"], ("s1", "week4"): ASSIGNMENTS["E6"]}
+    left_out: list = []
+    placed = check_manual(tmp_path / "gradebook.db", scores, graded, strict=False, left_out=left_out)
+    assert placed == {("s1", "E6"): {"overshoot": (2.0, "", None)}}
+    assert left_out == ["s1's points for week5, which no hand-in here is graded as or handed in under"]
+    result = _e6_result()
+    apply_manual([result], placed)
+    assert result["manual_earned"] == 2.0
+
+
 def test_a_manual_score_for_a_question_the_students_assignment_lacks_is_refused(tmp_path):
     scores = tmp_path / "scores.csv"
     scores.write_text("student,overshoot\ns1,1\n", encoding="utf-8")
@@ -347,6 +245,28 @@ def test_a_manual_score_for_a_question_the_students_assignment_lacks_is_refused(
     (tmp_path / "junk.db").write_bytes(b"not a database at all" * 50)
     with pytest.raises(ml.InvalidInputError, match="is not nbgrader's gradebook"):
         read_manual(tmp_path / "junk.db")
+
+
+def _e6_copy(*below: str) -> str:
+    """E6's student copy, its answer cell left as handed out, with markdown cells added below it."""
+    nb = nbformat.read(ROOT / "exercises" / "E6_overshoot.ipynb", as_version=4)
+    at = next(i for i, c in enumerate(nb.cells) if c.metadata.get("morolab", {}).get("answer") == "overshoot")
+    nb.cells[at + 1:at + 1] = [nbformat.v4.new_markdown_cell(text) for text in below]
+    return nbformat.writes(nb)
+
+
+def test_an_answer_cell_left_as_the_stub_is_no_answer_and_one_written_below_it_is_found():
+    """The red team's E6: the stub "YOUR ANSWER HERE" was quoted as the answer, and the answer
+    written in a new cell below it was never read."""
+    got = read_notebook(_e6_copy(), checks())
+    assert got["answers"]["overshoot"] == ""
+    assert got["answer_notes"]["overshoot"] == "not answered: the answer cell still reads YOUR ANSWER HERE"
+    got = read_notebook(_e6_copy("It coasts on after PWM 0.", "  ", "## Notes", "not part of it"), checks())
+    assert got["answers"]["overshoot"] == "It coasts on after PWM 0."
+    assert got["answer_notes"]["overshoot"] == ("the answer cell still reads YOUR ANSWER HERE: the answer was taken "
+                                                "from the cell below it")
+    solved = read_notebook((ROOT / "solutions" / "E6_overshoot.ipynb").read_text(encoding="utf-8"), checks())
+    assert "overshoot" not in solved["answer_notes"] and "coast" in solved["answers"]["overshoot"]
 
 
 # ---- variants: each student's own numbers ------------------------------------------------------
