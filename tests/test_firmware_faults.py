@@ -146,21 +146,27 @@ def test_a_servo_that_re_zeroes_is_a_fault_within_100_ms(relay, joint, degrees, 
     ([95, 30, 60], 1, 0.2), ([95, 30, 60], 1, 0.5), ([95, 30, 60], 1, 0.8), ([95, 30, 60], 1, 0.9),
     ([20, -97, 40], 2, 0.7), ([-30, 50, 175], 3, 0.85)])
 def test_a_readout_that_sticks_is_a_fault_and_no_joint_passes_its_limit(relay, goal, joint, phase):
-    """Toward a goal near a limit, the readout sticks at some phase of the move (a fraction of
-    the time the same move takes without the fault: 0.9 is in its last degrees): the dead
-    reckoning runs on, so the limit check (on the worst of the readout and the reckonings) and the
-    following error stop every servo. Issue 19: joint 1 to 590 deg, then DONE."""
+    """Toward a goal near a limit, the readout sticks at some phase of the move (the fraction of its
+    travel the joint had covered when the same move without the fault got there: 0.9 is in its
+    last degrees): the dead reckoning runs on, so the limit check (on the worst of the readout and
+    the reckonings) and the following error stop every servo. Issue 19: joint 1 to 590 deg, then
+    DONE. (The phase used to be one of the time the move took to DONE, which varies by some 300 ms
+    with the tracker's top-ups at the end: a quicker second run could be DONE before 0.9 of it.)"""
     prog = program([0, 0, 0], goal)
     _, t_run = run_program(relay, prog)
-    took = outcome(relay, t_run)[1] - t_run  # the move without the fault, to DONE
+    motion = relay.bus.recording()
+    keep = motion.t >= t_run
+    t, q = motion.t[keep] - t_run, motion.q[keep, joint - 1]
+    covered = (q - q[0]) / (goal[joint - 1] - q[0])
+    reached = t[np.argmax(covered >= phase)]  # when the unfaulted move had covered that much
     relay.reset(start=(0, 0, 0), robot="rrr-scara")
-    inject = injector(relay.stick, joint, phase * took)
+    inject = injector(relay.stick, joint, reached)
     replies, _ = run_program(relay, prog, inject)
     end, t_end, stopped, peak, low = outcome(relay, inject.onset)
+    assert end is not None, kinds(replies)[-3:]
     print(f"\nreadout of joint {joint} stuck at {phase:.0%} toward {goal}: {end} after "
           f"{1000 * (t_end - inject.onset):.0f} ms, {past_limit(peak, low):+.1f} deg past a limit, "
           f"joint {joint} {peak[joint - 1]:.1f}/{low[joint - 1]:.1f} deg")
-    assert end is not None, kinds(replies)[-3:]
     if end == "DONE":  # it stuck in the last degrees, where no check can tell it from a joint
         # at rest: the tracker's top-ups (at most four short floor pulses) carry it a little on
         np.testing.assert_allclose(relay.bus.angles()[joint - 1], goal[joint - 1], atol=3.0)
