@@ -86,11 +86,12 @@ ARRIVE = 2.5  # °, every joint done with one further than this from its goal is
 #: readout carries a joint more than 3° past its limit over a 100° move).
 NOMINAL_ERROR = 0.02
 #: A self-calibrated model claims what self-calibration leaves on the perturbed ensemble (every servo
-#: parameter within ±25 %): measured over 40 sets and bench_control's 13 moves, the reckoning of its
-#: worst joint was 15.9 % of that joint's travel off at a move's end. A lie slower than that cannot
+#: parameter within ±25 %), with room: over bench_control's 13 moves the reckoning of the worst joint
+#: was up to 16 % of its travel off, on 40 sets calibrated on the simulator and 9 calibrations
+#: through the relay in simavr, and a calibration can come out worse. A lie slower than that cannot
 #: be told from an honest move of such a model, and may carry a joint that much of its travel past
 #: a limit before the relay sees it.
-CALIBRATED_ERROR = 0.16
+CALIBRATED_ERROR = 0.20
 
 TRACK_CONSTANTS = {
     "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "LEAD_COAST_MS": LEAD_COAST_MS, "COAST_PWM": COAST_PWM,
