@@ -313,8 +313,11 @@ def test_panel_switches_the_controller_on_and_off():
     assert panel.recording.mode == "closed loop" and "max_line_deviation_mm" not in panel.metrics
     assert repr(panel).startswith("ControlPanel(closed loop, PTP (209, 0) -> (150, -100): final")
     assert "final TCP error" in panel.table.value
-    path = panel.figures[0].marks[1]
-    np.testing.assert_array_equal(path.x, panel.recording.tcp[:, 0])
+    path, tcp = panel.figures[0].marks[1], panel.recording.tcp
+    # drawn: at most DRAWN_POINTS of the recording's samples, its ends and its extremes among them
+    assert len(path.x) <= ml.widgets.panels.DRAWN_POINTS < len(tcp)
+    np.testing.assert_array_equal(path.x, tcp[ml.widgets.panels.thin(tcp[:, 0], tcp[:, 1]), 0])
+    assert (path.x[0], path.x[-1], path.x.min(), path.y.max()) == (tcp[0, 0], tcp[-1, 0], tcp[:, 0].min(), tcp[:, 1].max())
     with pytest.raises(ml.InvalidInputError, match="unknown move 'circle'"):
         ml.widgets.ControlPanel(sim, move="circle")
     with pytest.raises(ml.InvalidInputError, match="the panel's moves are for the rrr-scara"):

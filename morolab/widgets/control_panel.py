@@ -15,7 +15,7 @@ from ..errors import InvalidInputError, MorolabError
 from ..planner import ptp
 from ..stepping import Stepping
 from ..urls import open_backend
-from .panels import COLORS, Panel, equal_spans, figure, ipw, legend_html, lines, scales, scatter, set_marks, when_idle
+from .panels import COLORS, Panel, equal_spans, figure, ipw, legend_html, lines, scales, scatter, set_marks, thin, when_idle
 
 __all__ = ["ControlPanel", "PANEL_MOVES"]
 
@@ -150,10 +150,13 @@ class ControlPanel(Panel):
     def _draw(self, start, goal) -> None:
         rec, m = self.recording, self.metrics
         set_marks(self.target, [start[0], goal[0]], [start[1], goal[1]])
-        set_marks(self.path, rec.tcp[:, 0], rec.tcp[:, 1])
+        drawn = thin(rec.tcp[:, 0], rec.tcp[:, 1])
+        set_marks(self.path, rec.tcp[drawn, 0], rec.tcp[drawn, 1])
         set_marks(self.goal, [goal[0]], [goal[1]])
-        equal_spans(self.figures[0], np.vstack([rec.tcp[:, :2], [start[:2], goal[:2]]]))
-        set_marks(self.speed, rec.t, np.linalg.norm(np.gradient(rec.tcp[:, :2], rec.t, axis=0), axis=1))
+        equal_spans(self.figures[0], np.vstack([rec.tcp[:, :2], [start[:2], goal[:2]]]), step=10.0)
+        speed = np.linalg.norm(np.gradient(rec.tcp[:, :2], rec.t, axis=0), axis=1)
+        drawn = thin(speed)
+        set_marks(self.speed, rec.t[drawn], speed[drawn])
         rows = [("time", f"{m['duration_s']:.2f} s"), ("final TCP error", f"{m['final_tcp_error_mm']:.2f} mm")]
         if "max_line_deviation_mm" in m:
             rows.append(("off the line", f"{m['max_line_deviation_mm']:.2f} mm"))

@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 __all__ = ["COLORS", "BAND", "MIN_FIGURE_WIDTH", "Panel", "ArmPlayer", "snap", "slider", "figure", "lines", "scatter",
-           "set_marks", "per_joint_points", "legend_html", "scales", "ipw", "equal_spans", "nice_ticks",
+           "set_marks", "thin", "per_joint_points", "legend_html", "scales", "ipw", "equal_spans", "nice_ticks",
            "round_span", "when_idle", "REVIVE", "PANEL_CSS"]
 
 #: matplotlib's first colours, so that a panel's joints look like the lessons' static figures
@@ -141,6 +141,37 @@ def per_joint_points(t: np.ndarray, values: np.ndarray, colors, keep: np.ndarray
             "colors": [colors[j] for j in joint] or [colors[0]]}
 
 
+#: The most points a panel draws of one recorded curve: a recording holds a sample a millisecond
+#: (2,000-4,000 for the lessons' moves), far more than a 300-pixel figure shows, and the browser
+#: redraws every point of every mark each time a scale moves.
+DRAWN_POINTS = 600
+
+
+def thin(*columns, most: int = DRAWN_POINTS) -> np.ndarray:
+    """The indices of at most about ``most`` samples of a recorded curve (one or more columns of
+    the same length) that draw it as all of them do: in each run of consecutive samples, the
+    first, and the lowest and highest of every column (so a stop, a peak or a corner of the path
+    stays), and the last sample of all.
+
+    >>> speed = np.r_[np.ones(500), 0.0, np.ones(499)]   # one sample at rest in a thousand
+    >>> keep = thin(speed, most=60)
+    >>> len(keep) <= 60, float(speed[keep].min()), int(keep[-1])
+    (True, 0.0, 999)
+    """
+    columns = [np.asarray(c, float) for c in columns]
+    n = len(columns[0])
+    if n <= most:
+        return np.arange(n)
+    size = -(-n // max(1, (most - 1) // (1 + 2 * len(columns))))  # samples in a run
+    starts = np.arange(0, n, size)
+    runs = len(starts)
+    keep = [starts, [n - 1]]
+    for column in columns:
+        padded = np.concatenate([column, np.full(runs * size - n, column[-1])]).reshape(-1, size)
+        keep += [starts + np.nanargmin(padded, axis=1), starts + np.nanargmax(padded, axis=1)]
+    return np.unique(np.minimum(np.concatenate(keep), n - 1))
+
+
 def set_marks(mark, x, y, **traits):
     """New data for a mark in one message (x and y together, never a frame with one of them)."""
     with mark.hold_sync():
@@ -234,16 +265,33 @@ class Panel:
             fig.title = f"still showing the last plan ({shown})" if shown else "no plan"
 
 
-def equal_spans(fig, points: np.ndarray, *, pad: float = 1.0) -> None:
+def equal_spans(fig, points: np.ndarray, *, pad: float = 1.0, step: float | None = None) -> bool:
     """The figure's x and y scales spanning the same distance around ``points`` (x, y), so that
-    a straight line looks straight and a millimetre is as long either way."""
+    a straight line looks straight and a millimetre is as long either way. With ``step`` (mm) the
+    middle and the half span are whole steps (the half span wide enough for every point), so that
+    moves that differ a little share the same scales and the browser need not redraw every mark
+    for them. Returns whether a scale changed (a scale set to what it was sends no message).
+
+    >>> from morolab.widgets.panels import figure, lines, scales
+    >>> sc = scales()
+    >>> fig = figure(sc, "x", "y", [lines(sc)])
+    >>> equal_spans(fig, np.array([[0.0, 0.0], [97.0, 12.0]]), step=10.0), (sc["x"].min, sc["x"].max)
+    (True, (-10.0, 110.0))
+    >>> equal_spans(fig, np.array([[1.0, 0.0], [98.0, 13.0]]), step=10.0)
+    False
+    """
     low, high = np.nanmin(points, axis=0), np.nanmax(points, axis=0)
     half = 0.55 * float((high - low).max()) + pad
     middle = (low + high) / 2
+    if step is not None:
+        middle = np.round(middle / step) * step
+        half = float(np.ceil((max(half, *(np.maximum(high - middle, middle - low) + pad))) / step) * step)
     sx, sy = fig.marks[0].scales["x"], fig.marks[0].scales["y"]
+    before = (sx.min, sx.max, sy.min, sy.max)
     with sx.hold_sync(), sy.hold_sync():
         sx.min, sx.max = float(middle[0] - half), float(middle[0] + half)
         sy.min, sy.max = float(middle[1] - half), float(middle[1] + half)
+    return (sx.min, sx.max, sy.min, sy.max) != before
 
 
 def _nice_step(lo: float, hi: float, most: int) -> float:
@@ -363,9 +411,9 @@ class ArmPlayer:
             target = np.asarray(target, float)
             set_marks(self.target, target[:, 0], target[:, 1])
             points = np.vstack([points, target[:, :2]])
-        equal_spans(self.figure, points, pad=10.0)
-        for axis in self.figure.axes:  # a few round ticks: the plot is small and square
-            axis.tick_values = nice_ticks(axis.scale.min, axis.scale.max)
+        if equal_spans(self.figure, points, pad=10.0, step=10.0):  # the same scales: nothing sent
+            for axis in self.figure.axes:  # a few round ticks: the plot is small and square
+                axis.tick_values = nice_ticks(axis.scale.min, axis.scale.max)
         self.draw(int(self.frame.value))
 
     def draw(self, i: int) -> None:
