@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 import json
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -355,7 +356,7 @@ def _grade(args) -> int:
     subs, missing = hand_ins.find_submissions(args.notebooks, roster=args.roster)
     if not subs:
         raise MorolabError(f"no notebooks (.ipynb) found in {', '.join(args.notebooks)}.")
-    manual = _manual_scores(args.manual, subs, assignment) if args.manual else None
+    manual = _manual_scores(args.manual, subs, assignment, args) if args.manual else None
     if args.feedback:  # find out now, not after grading the class
         try:
             Path(args.feedback).mkdir(parents=True, exist_ok=True)
@@ -402,15 +403,17 @@ def _print_grades(results, missing, same) -> None:
         print(hand_ins.printable(f"? {line}"))
 
 
-def _manual_scores(path: str, subs, assignment):
+def _manual_scores(path: str, subs, assignment, args):
     """The hand-given points in ``path``, checked against the hand-ins before anything is graded:
     by (student, assignment) the points each hand-in gets (a row may name the assignment a
-    hand-in is graded as, or its nbgrader folder)."""
+    hand-in is graded as, or its nbgrader folder). The hand-ins are read as the grading reads
+    them: ``--jobs`` at a time, each within ``--timeout``."""
     from .grading import classroom, manual
 
     scores = manual.read_manual(path)
     graded = {}
-    for sub, a in zip(subs, classroom.assignments_of(subs, assignment)):
+    jobs = max(1, int(args.jobs or os.cpu_count() or 1))
+    for sub, a in zip(subs, classroom.assignments_of(subs, assignment, timeout=args.timeout, jobs=jobs)):
         graded[(sub.student, a.name if a else None)] = a
         if sub.hint:
             graded.setdefault((sub.student, sub.hint), a)
