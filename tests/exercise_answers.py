@@ -385,3 +385,28 @@ BREAKS_ONE_RULE = [
     ("floor-distance", floor_distance(vb=0.0), None, "cubic"),
     ("floor-distance", floor_distance(sampled=0.0), None, "the floor"),
 ]
+
+
+# ---- E5 ----------------------------------------------------------------------------------------
+#: A first attempt at E5's stepping line, as a student's cell holds it: every joint at the floor
+#: towards the next point, all stopped when the longest arrives. It earns part of each criterion
+#: (the README gives its score); tests run it in the kernel and in a hand-in alike.
+FIRST_STEPPING_ATTEMPT = '''def stepping_line(backend, targets, floor_pwm, lead):
+    targets, floor = np.asarray(targets, dtype=float), np.asarray(floor_pwm)
+    for target in targets[1:]:
+        way = target - backend.angles()
+        longest = int(np.argmax(np.abs(way)))
+        if abs(way[longest]) < 1:
+            continue
+        backend.send((np.sign(way) * floor).astype(int))
+        while backend.now() < 50 and np.sign(way[longest]) * (target[longest] - backend.angles()[longest]) > 0:
+            backend.wait(0.01)
+        backend.send([0] * len(floor))
+    backend.wait(0.3)'''
+
+
+def first_stepping_attempt():
+    """:data:`FIRST_STEPPING_ATTEMPT` as a function."""
+    space = {"np": np}
+    exec(FIRST_STEPPING_ATTEMPT, space)
+    return space["stepping_line"]

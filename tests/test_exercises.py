@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import morolab as ml
-from exercise_answers import BREAKS_ONE_RULE, RIGHT
+from exercise_answers import BREAKS_ONE_RULE, RIGHT, first_stepping_attempt
 from morolab.grading import ASSIGNMENTS, EXERCISES, load_assignment
 from morolab.grading.assignments import Assignment
 from morolab.grading.manual import apply_manual, check_manual, read_manual
@@ -82,23 +82,8 @@ def test_the_schedules_to_read_are_each_explained_by_one_k():
 
 
 # ---- criteria: E5 judged on three, each against the reference ----------------------------------
-def _first_attempt(backend, targets, floor_pwm, lead):
-    """Every joint at the floor towards the next point, all stopped when the longest arrives."""
-    targets, floor = np.asarray(targets, dtype=float), np.asarray(floor_pwm)
-    for target in targets[1:]:
-        way = target - backend.angles()
-        longest = int(np.argmax(np.abs(way)))
-        if abs(way[longest]) < 1:
-            continue
-        backend.send((np.sign(way) * floor).astype(int))
-        while backend.now() < 50 and np.sign(way[longest]) * (target[longest] - backend.angles()[longest]) > 0:
-            backend.wait(0.01)
-        backend.send([0] * len(floor))
-    backend.wait(0.3)
-
-
 def test_a_first_stepping_attempt_earns_part_of_each_criterion_it_nearly_meets():
-    report = ml.grading.check("stepping", _first_attempt)
+    report = ml.grading.check("stepping", first_stepping_attempt())
     (case,) = report.cases
     assert 0 < report.earned < report.points and 0 < case.score < 1
     said = re.search(r"first attempt that stops\s+every joint when the longest arrives earns about ([\d.]+) of 4",

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import morolab as ml
+from exercise_answers import FIRST_STEPPING_ATTEMPT
 from morolab.grading import ASSIGNMENTS, EXERCISES
 from morolab.grading.cases import _local_call, case_generators, run_case
 from morolab.grading.grader import _student_rng
@@ -114,25 +115,11 @@ def test_the_feedback_names_each_failed_category_and_no_hidden_input(tmp_path):
 
 
 # ---- E5: partial credit by criterion ------------------------------------------------------------
-FIRST_ATTEMPT = '''def stepping_line(backend, targets, floor_pwm, lead):
-    targets, floor = np.asarray(targets, dtype=float), np.asarray(floor_pwm)
-    for target in targets[1:]:
-        way = target - backend.angles()
-        longest = int(np.argmax(np.abs(way)))
-        if abs(way[longest]) < 1:
-            continue
-        backend.send((np.sign(way) * floor).astype(int))
-        while backend.now() < 50 and np.sign(way[longest]) * (target[longest] - backend.angles()[longest]) > 0:
-            backend.wait(0.01)
-        backend.send([0] * len(floor))
-    backend.wait(0.3)'''
-
-
 @needs_sandbox
 def test_a_first_stepping_attempt_earns_partial_credit_by_criterion(tmp_path):
     subs, feedback = tmp_path / "hand-ins", tmp_path / "feedback"
     subs.mkdir()
-    nbformat.write(_with(ROOT / "exercises" / "E5_stepping_line.ipynb", stepping_line=FIRST_ATTEMPT),
+    nbformat.write(_with(ROOT / "exercises" / "E5_stepping_line.ipynb", stepping_line=FIRST_STEPPING_ATTEMPT),
                    subs / "first.ipynb")
     nbformat.write(nbformat.read(ROOT / "solutions" / "E5_stepping_line.ipynb", as_version=4), subs / "right.ipynb")
     proc = _morolab("grade", subs, "--assignment", "E5", "--json", "--feedback", feedback, "--seed", "1", "--quiet")
