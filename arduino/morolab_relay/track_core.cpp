@@ -355,6 +355,14 @@ int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, Track
   TrackJoint ahead = *j;   // where the joint will be when the command acts
   ahead.x += j->v * RELAY_TRACK_COMMAND_DELAY_MS;
   int16_t pwm = RELAY_TRACK_COAST_PWM;
+  bool over = c->plan->complete && c->t_ref >= (real)c->plan->total_ms;
+  if (j->state == JOINT_TRACK && over && absr(track_joint_speed(j)) <= kRestSpeed &&
+      absr(track_joint_drive(j)) <= kRestSpeed) {
+    // The plan is over and the joint at rest by its model: the bounded top-ups finish it. Left
+    // tracking, a noisy readout that flips the estimate's cell would keep it hunting about its
+    // goal with floor pulses, for as long as the cut's chance takes (FAULT LATE on an honest move).
+    j->state = JOINT_SETTLE;
+  }
   if (j->state == JOINT_TRACK) {
     real x_mid = track_joint_angle(&ahead) + track_joint_speed(&ahead) * ((real)RELAY_TRACK_PERIOD_MS / 2000);
     real wanted = c->v_lead[index] * c->rate + kKp * (c->q_mid[index] - x_mid);
@@ -364,7 +372,7 @@ int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, Track
     pwm = j->pwm_out;   // the pulse runs on into this window; its end is a timed write
   } else {
     if (j->state == JOINT_PULSE) j->state = JOINT_SETTLE;
-    if (j->state == JOINT_SETTLE && c->plan->complete && c->t_ref >= (real)c->plan->total_ms) {
+    if (j->state == JOINT_SETTLE && over) {
       pwm = top_up(j, m, &ahead, now, write);
     }
   }

@@ -552,6 +552,11 @@ class TrackCore:
 
     def _joint(self, tj: TrackJoint, ahead: TrackJoint, q_r: float, v_r: float, now: int):
         direction = 1.0 if tj.goal - tj.x >= 0 else -1.0
+        over = self.t_ref >= self.total
+        if tj.state == "track" and over and abs(tj.v) <= REST_SPEED and abs(tj.d) <= REST_SPEED:
+            # the plan is over and the joint at rest by its model: the bounded top-ups finish it
+            # (left tracking, a noisy readout could keep it hunting about its goal until FAULT LATE)
+            tj.state = "settle"
         if tj.state == "track":
             wanted = v_r * self.rate + KP * (q_r - (ahead.x + ahead.v * PERIOD_MS / 2000.0))
             pwm = _level(tj, wanted, direction)
@@ -561,7 +566,7 @@ class TrackCore:
             if now + COMMAND_DELAY_MS < tj.until:
                 return tj.pwm_out, None  # the pulse runs on into this window; its end is a timed write
             tj.state = "settle"
-        if tj.state == "settle" and self.t_ref >= self.total:
+        if tj.state == "settle" and over:
             return _top_up(tj, ahead, now)
         return COAST_PWM, None
 
