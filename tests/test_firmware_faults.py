@@ -254,8 +254,8 @@ def test_a_motor_model_far_from_the_servo_is_a_fault(relay, gain):
 
 def test_a_move_that_times_out_is_fault_late_naming_the_worst_joint(relay):
     """A move the tracker never finishes (here joint 1 is told to head for its goal only after
-    10 minutes, so it never cuts its drive): at 3 x the plan + 4 s it is FAULT LATE, naming the
-    joint furthest from its goal and that error, not DONE."""
+    10 minutes, so it neither cuts its drive nor stops tracking): at 3 x the plan + 4 s it is
+    FAULT LATE, naming the joint furthest from its goal and that error, not DONE."""
     prog = program([0, 0, 0], [30, -20, 25])
     late = ob.BoardProgram(prog.models, prog.durations_ms, prog.coefficients, (600000,) + prog.mono_ms[1:])
     replies, t_run = run_program(relay, late, seconds=3 * prog.duration + 8)

@@ -356,9 +356,10 @@ int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, Track
   ahead.x += j->v * RELAY_TRACK_COMMAND_DELAY_MS;
   int16_t pwm = RELAY_TRACK_COAST_PWM;
   bool over = c->plan->complete && c->t_ref >= (real)c->plan->total_ms;
-  if (j->state == JOINT_TRACK && over && absr(track_joint_speed(j)) <= kRestSpeed &&
+  if (j->state == JOINT_TRACK && over && c->t_ref >= (real)j->mono_ms && absr(track_joint_speed(j)) <= kRestSpeed &&
       absr(track_joint_drive(j)) <= kRestSpeed) {
-    // The plan is over and the joint at rest by its model: the bounded top-ups finish it. Left
+    // The plan is over (past the joint's last reversal too, where the cut may act) and the joint
+    // at rest by its model: the bounded top-ups finish it. Left
     // tracking, a noisy readout that flips the estimate's cell would keep it hunting about its
     // goal with floor pulses, for as long as the cut's chance takes (FAULT LATE on an honest move).
     j->state = JOINT_SETTLE;

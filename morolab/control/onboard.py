@@ -553,8 +553,10 @@ class TrackCore:
     def _joint(self, tj: TrackJoint, ahead: TrackJoint, q_r: float, v_r: float, now: int):
         direction = 1.0 if tj.goal - tj.x >= 0 else -1.0
         over = self.t_ref >= self.total
-        if tj.state == "track" and over and abs(tj.v) <= REST_SPEED and abs(tj.d) <= REST_SPEED:
-            # the plan is over and the joint at rest by its model: the bounded top-ups finish it
+        if (tj.state == "track" and over and self.t_ref >= tj.mono_ms and abs(tj.v) <= REST_SPEED
+                and abs(tj.d) <= REST_SPEED):
+            # the plan is over (past the joint's last reversal too, where the cut may act) and the
+            # joint at rest by its model: the bounded top-ups finish it
             # (left tracking, a noisy readout could keep it hunting about its goal until FAULT LATE)
             tj.state = "settle"
         if tj.state == "track":
