@@ -102,7 +102,7 @@ def test_readings_at_the_readouts_reach(relay):
 # ---- the tracker's arithmetic built for the host, at the extremes ---------------------------------
 
 def _extreme_input(ticks: int = 200) -> str:
-    models = ["40 20000 5000 5000 5000 5000 5000 20000", "1 100 200 200 5 5 5 10", "8 2759 5000 200 5 5000 5 10"]
+    models = ["40 20000 5000 5000 5000 5000 5000 20000 50", "1 100 200 200 5 5 5 10 1", "8 2759 5000 200 5 5000 5 10 50"]
     bump = [0, 0, 4999999, -9999998, 4999999, 0]
     rows = ["2", *models,
             "1 " + " ".join(map(str, bump + [0, 9999999, -9999999, 0, 0, 0] + [1800000, 0, 0, 0, 0, 0])),

@@ -54,7 +54,7 @@ def _true_models(servos) -> tuple[ob.MotorModel, ...]:
 
 def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
     rows = [str(len(plan.durations_ms))]
-    rows += [" ".join(m.frame(1).split()[2:10]) for m in plan.models]  # (the tracker's model: not its stated error)
+    rows += [" ".join(m.frame(1).split()[2:11]) for m in plan.models]  # the MOT frame's numbers
     rows += [f"{ms} " + " ".join(str(int(x)) for x in c.reshape(-1)) for ms, c in zip(plan.durations_ms, plan.coefficients)]
     rows.append(plan.run_frame().split(" ", 1)[1])  # mono_ms, -1 for an idle joint
     rows.append(" ".join(str(int(x)) for x in plan.coefficients[-1].sum(axis=1)))  # GOAL, millidegrees
@@ -92,6 +92,11 @@ def _replay(real: str, plan: ob.BoardProgram, tracker: HostTracker) -> tuple[int
     return alike, len(lines), ends
 
 
+#: Tick spacings as the firmware's bus gives them while it tracks (three reads and up to three PWM
+#: writes a tick: 13.25 ms on average in simavr, where the period asks for 10).
+BOARD_TICKS_MS = (13, 13, 14, 13)
+
+
 def _mirror_runs():
     """Mirror runs on the simulator: PTP moves and a line, nominal and true motor models."""
     robot = ml.robot("rrr-scara")
@@ -107,6 +112,11 @@ def _mirror_runs():
             tracker = HostTracker(plan, sim)
             tracker.run()
             yield plan, tracker
+        # the board's ticks, as its bus spaces them (about 13 ms)
+        sim.reset(plans[-1].at(0.0)[0])
+        tracker = HostTracker(plans[-1], sim, ticks_ms=BOARD_TICKS_MS)
+        tracker.run()
+        yield plans[-1], tracker
 
 
 @pytest.fixture(scope="module")
@@ -145,6 +155,74 @@ def test_the_estimate_is_whole_units_and_pinned_by_the_readout():
     joint.observe(3)  # the readout has moved on to 3: the angle is just past 2.5°
     assert 2.5 < joint.x < 2.5 + abs(joint.v) * 0.01 + 0.06
 
+
+def test_the_ratio_trusts_its_evidence_in_proportion_and_stays_bounded():
+    """The feedforward's ratio (motor speed against model speed, per direction): 1 with no
+    evidence, the evidence over at least ADAPT_TRAVEL of travel, within twice the model's stated
+    error and RATIO_MIN..RATIO_MAX, and the evidence halved once the travel passes FORGET_TRAVEL."""
+    joint = ob.TrackJoint(ob.MotorModel(error=0.3), readout=0, goal=10.0, active=True, mono_ms=0)
+    assert joint.ratio(1) == joint.ratio(-1) == 1.0
+    unit = ob.ANGLE_UNIT
+    joint.travel, joint.gap = [unit, 10 * unit], [-unit // 2, 2 * unit]  # 1° run half a degree short; 10° 2° long
+    assert joint.ratio(1) == pytest.approx(1 - 0.5 / ob.ADAPT_TRAVEL)  # 1° of travel: a third of the trust
+    assert joint.ratio(-1) == pytest.approx(1.2)
+    nominal = ob.TrackJoint(ob.MotorModel.nominal(), readout=0, goal=10.0, active=True, mono_ms=0)
+    nominal.travel, nominal.gap = list(joint.travel), list(joint.gap)
+    assert nominal.ratio(-1) == pytest.approx(1 + 2 * ob.NOMINAL_ERROR)  # a model that claims 2 %: 4 % at most
+    joint.gap = [0, 10 * unit]  # as far past the model as it went: bounded
+    assert joint.ratio(-1) == ob.RATIO_MAX
+    joint.travel, joint.gap = [int(ob.FORGET_TRAVEL * unit), 0], [int(0.1 * ob.FORGET_TRAVEL * unit), 0]
+    joint.apply(20)
+    for _ in range(20):
+        joint.step()
+    assert joint.travel[0] < 0.6 * ob.FORGET_TRAVEL * unit  # halved on the way...
+    assert joint.ratio(1) == pytest.approx(1.1, abs=0.01)  # ...and the ratio with it
+
+
+@pytest.mark.parametrize("k", [1.25, 0.8])
+def test_the_feedforward_learns_how_fast_each_motor_runs_against_its_model(k):
+    """With every model k times too fast, the ratio each joint finds in the direction it travels
+    most comes out within 3 % of 1 / k by the end of a line (the estimate's cuts are its evidence)."""
+    from dataclasses import replace
+
+    robot = ml.robot("rrr-scara")
+    servos = bench_control.perturbed_servos(3)
+    models = tuple(replace(m, gain_forward=m.gain_forward * k, gain_reverse=m.gain_reverse * k, error=0.3)
+                   for m in _true_models(servos))  # (a model that far off says so)
+    sim = ml.SimBackend(robot, servos=servos)
+    plan = OnBoardLoop(calibrate=False).line_program(robot, *bench_control.LINES[0], models)
+    sim.reset(plan.at(0.0)[0])
+    tracker = HostTracker(plan, sim)
+    tracker.run()
+    for j, joint in enumerate(tracker.core.joints):
+        sign = 1 if joint.travel[0] > joint.travel[1] else -1
+        assert joint.ratio(sign) == pytest.approx(1 / k, rel=0.03), (j, joint.travel, joint.gap)
+
+
+def test_lines_stay_within_1_mm_with_a_model_20_percent_slow_as_they_did_not_without_the_ratio(monkeypatch):
+    """Every line of bench_control on two perturbed sets whose models all believe the motors 20 %
+    slower than they are (and state a self-calibrated model's error), tracked by the mirror: within 1 mm of the line with the learnt ratio; held
+    at 1 (the controller before it), the same lines went further than 1 mm off."""
+    from dataclasses import replace
+
+    robot = ml.robot("rrr-scara")
+    loop = OnBoardLoop(calibrate=False)
+
+    def worst():
+        out = 0.0
+        for index in (0, 3):
+            servos = bench_control.perturbed_servos(index)
+            models = tuple(replace(m, gain_forward=m.gain_forward * 0.8, gain_reverse=m.gain_reverse * 0.8,
+                                   error=ob.CALIBRATED_ERROR) for m in _true_models(servos))
+            sim = ml.SimBackend(robot, servos=servos)
+            out = max([out] + [loop.linear(sim, a, b, models=models).metrics()["max_line_deviation_mm"]
+                               for a, b in bench_control.LINES])
+        return out
+
+    assert worst() <= 1.0
+    monkeypatch.setattr(ob, "RATIO_MIN_PERCENT", 100)
+    monkeypatch.setattr(ob, "RATIO_MAX_PERCENT", 100)
+    assert worst() > 1.0
 
 # ---- the mirror on the simulator ------------------------------------------------------------------
 
@@ -360,6 +438,9 @@ def test_bad_input_is_refused_with_a_reason():
         ob.MotorModel(pwm_min=0)
     with pytest.raises(ml.InvalidInputError, match="nothing to plot"):
         OnBoardLoop().plot()
+    program = OnBoardLoop(calibrate=False).program(move, [ob.MotorModel.nominal()] * 3)
+    with pytest.raises(ml.InvalidInputError, match="ticks_ms must be tick spacings of 10..30 ms"):
+        HostTracker(program, sim, ticks_ms=(5,))
 
 
 def test_the_relay_refuses_a_plan_it_cannot_take(relay):

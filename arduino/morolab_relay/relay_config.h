@@ -291,8 +291,10 @@
 
 // The controller's constants. The Python mirror (morolab/control/onboard.py) has the same values
 // and a test reads this header to prove it: change them together.
-// The readout and control period, ms: three angle reads take about 5 ms of the bus, leaving room
-// for one PWM write per servo.
+// The readout and control period, ms: three angle reads take about 5 ms of the bus, and a tick
+// waits for its read cycle, so with a PWM write per servo (each answered) the ticks come about 13 ms
+// apart. The plan's clock moves on one period a tick (kept on the ticks' time, it made the board's
+// lines worse: README, "closed loop").
 #define RELAY_TRACK_PERIOD_MS 10
 // A decision's PWMs act this long after it (the writes go out within 0-4.5 ms).
 #define RELAY_TRACK_COMMAND_DELAY_MS 3
@@ -327,6 +329,21 @@
 #define RELAY_TRACK_DRIFT_MDPS 300
 // A joint believed slower than this is at rest, millidegrees per second.
 #define RELAY_TRACK_REST_SPEED_MDPS 300
+// The feedforward learns how fast each motor really runs against its model, per direction: the
+// readouts' corrections of the estimate while the joint runs faster than ADAPT_SPEED (millidegrees
+// per second), against the model's travel, trusted in proportion below ADAPT_TRAVEL of it and
+// halved past FORGET_TRAVEL (millidegrees), the ratio held within RATIO_ERRORS times the error the
+// model states (MOT: a model is corrected by at most twice what it claims) and RATIO_MIN..RATIO_MAX
+// percent.
+// The PWMs and the cut's and top-ups' predictions use it; the estimate and the safety checks keep
+// the model as sent (a readout that lies can change how hard the relay drives, never where its
+// checks reckon the joint is).
+#define RELAY_TRACK_ADAPT_SPEED_MDPS 3000
+#define RELAY_TRACK_ADAPT_TRAVEL_MDEG 3000
+#define RELAY_TRACK_FORGET_TRAVEL_MDEG 90000
+#define RELAY_TRACK_RATIO_MIN_PERCENT 60
+#define RELAY_TRACK_RATIO_MAX_PERCENT 160
+#define RELAY_TRACK_RATIO_ERRORS 2
 // E frames (the estimates, and how long the tick's decision took) every this many ticks.
 #define RELAY_TRACK_E_EVERY 2
 // A tracked move not finished this many times its plan's duration plus TIMEOUT_MS after RUN is

@@ -42,7 +42,7 @@ static int16_t lag_gain(real tau) { return (int16_t)floor(2048 * (1 - exp(-kDt /
 // ---- the model ------------------------------------------------------------------------------
 
 void track_model_set(TrackModel *m, uint8_t pwm_min, real v_min, real gain_forward, real gain_reverse,
-                     real tau_driver, real tau_rotor, real tau_coast, real coast_decel) {
+                     real tau_driver, real tau_rotor, real tau_coast, real coast_decel, uint8_t error_percent) {
   m->pwm_min = pwm_min;
   m->v_min = v_min;
   m->gain_forward = gain_forward;
@@ -60,6 +60,9 @@ void track_model_set(TrackModel *m, uint8_t pwm_min, real v_min, real gain_forwa
   m->kd = lag_gain(tau_driver);
   m->kr = lag_gain(tau_rotor);
   m->kc = lag_gain(tau_coast);
+  real reach = RELAY_TRACK_RATIO_ERRORS * ((real)error_percent / 100);
+  m->ratio_low = maxr(1 - reach, (real)RELAY_TRACK_RATIO_MIN_PERCENT / 100);
+  m->ratio_high = minr(1 + reach, (real)RELAY_TRACK_RATIO_MAX_PERCENT / 100);
 }
 
 real track_steady(const TrackModel *m, int16_t pwm) {
@@ -113,6 +116,9 @@ static const int32_t kDriftUnits = RELAY_TRACK_DRIFT_MDPS;   // deg/s x 1 ms in 
 
 static int32_t gain(int32_t x, int16_t k) { return (x * k + (1L << (kGainBits - 1))) >> kGainBits; }
 static int32_t abs32(int32_t x) { return x < 0 ? -x : x; }
+static const int32_t kAdaptSpeed = RELAY_TRACK_ADAPT_SPEED_MDPS;   // speed units
+static const int32_t kAdaptUnits = (int32_t)RELAY_TRACK_ADAPT_TRAVEL_MDEG * 1000;
+static const int32_t kForgetUnits = (int32_t)RELAY_TRACK_FORGET_TRAVEL_MDEG * 1000;
 
 void track_joint_start(TrackJoint *j, int32_t readout, real goal, bool active, uint32_t mono_ms) {
   j->x = readout * kAngleUnit;
@@ -126,6 +132,7 @@ void track_joint_start(TrackJoint *j, int32_t readout, real goal, bool active, u
   j->acc = 0;
   j->topups = 0;
   j->until = 0;
+  for (uint8_t k = 0; k < 2; k++) j->travel[k] = j->gap[k] = 0;
 }
 
 // (Multiplying by the reciprocals: a float division costs the AVR three multiplications.)
@@ -157,6 +164,27 @@ void track_joint_step(TrackJoint *j, const TrackModel *m) {
   j->hi += move + doubt;
   j->v = nv;
   j->d = d;
+  if (move != 0) {
+    uint8_t k = move < 0;
+    j->travel[k] += abs32(move);
+    if (j->travel[k] > kForgetUnits) {   // the ratio follows the recent travel
+      j->travel[k] /= 2;
+      j->gap[k] /= 2;
+    }
+  }
+}
+
+real track_joint_ratio(const TrackJoint *j, const TrackModel *m, int8_t sign) {
+  uint8_t k = sign < 0;
+  int32_t travel = j->travel[k] > kAdaptUnits ? j->travel[k] : kAdaptUnits;
+  return minr(maxr(1 + (real)j->gap[k] / (real)travel, m->ratio_low), m->ratio_high);
+}
+
+// A prediction's copy runs r times the model's speed, drive and steady speed.
+static void scale(TrackJoint *j, real r) {
+  j->v = (int32_t)floor(j->v * r + (real)0.5);
+  j->d = (int32_t)floor(j->d * r + (real)0.5);
+  j->u = (int32_t)floor(j->u * r + (real)0.5);
 }
 
 void track_joint_observe(TrackJoint *j, int32_t readout, int32_t age_ms) {
@@ -173,9 +201,16 @@ void track_joint_observe(TrackJoint *j, int32_t readout, int32_t age_ms) {
       hi = high;
     }
   }
+  int32_t before = j->x;
   j->lo = lo;
   j->hi = hi;
   j->x = lo + ((hi - lo) >> 1);   // (lo + hi) >> 1, which could overflow near the readings' reach
+  if (abs32(j->v) > kAdaptSpeed) {   // the readout's say on the model's speed
+    uint8_t k = j->v < 0;
+    // (64 bits: a reading at the far end of the readout's reach moves the estimate by up to 4200 deg)
+    int64_t gap = (int64_t)j->gap[k] + (k ? (int64_t)before - j->x : (int64_t)j->x - before);
+    j->gap[k] = (int32_t)(gap < -j->travel[k] ? -j->travel[k] : (gap > j->travel[k] ? j->travel[k] : gap));
+  }
 }
 
 // ---- the plan -------------------------------------------------------------------------------
@@ -281,9 +316,13 @@ static bool cut(TrackJoint *j, const TrackModel *m, const TrackJoint *ahead, int
   real x = track_joint_angle(j), v = track_joint_speed(j);
   real near = absr(v) * (real)0.08 + v * v * ((real)1 / 500) + (real)0.6;
   if (t_ref < (real)j->mono_ms || absr(j->goal - x) >= near) return false;
-  real rest_now = track_joint_landing(ahead, m);
+  real r = track_joint_ratio(j, m, j->v >= 0 ? 1 : -1);   // the coast starts at the speed the readouts found
+  TrackJoint now = *ahead;
+  scale(&now, r);
+  real rest_now = track_joint_landing(&now, m);
   TrackJoint later = *ahead;
   track_joint_apply(&later, m, *pwm);
+  scale(&later, r);
   for (uint8_t i = 0; i < RELAY_TRACK_PERIOD_MS; i++) track_joint_step(&later, m);
   real rest_later = track_joint_landing(&later, m);
   real short_now = direction * (j->goal - rest_now);
@@ -320,6 +359,7 @@ static int16_t top_up(TrackJoint *j, const TrackModel *m, const TrackJoint *ahea
   int16_t sign = error > 0 ? 1 : -1;
   TrackJoint pulse = *ahead;
   track_joint_apply(&pulse, m, sign * m->pwm_min);
+  scale(&pulse, track_joint_ratio(j, m, (int8_t)sign));
   uint8_t best_ms = 0;
   real best = absr(error);
   for (uint8_t ms = 1; ms <= RELAY_TRACK_MAX_PULSE_MS; ms++) {
@@ -367,7 +407,8 @@ int16_t track_core_decide_joint(TrackCore *c, uint8_t index, uint32_t now, Track
   if (j->state == JOINT_TRACK) {
     real x_mid = track_joint_angle(&ahead) + track_joint_speed(&ahead) * ((real)RELAY_TRACK_PERIOD_MS / 2000);
     real wanted = c->v_lead[index] * c->rate + kKp * (c->q_mid[index] - x_mid);
-    pwm = level(j, m, wanted, direction);
+    int8_t sign = (wanted > 0 || (wanted == 0 && direction > 0)) ? 1 : -1;
+    pwm = level(j, m, wanted / track_joint_ratio(j, m, sign), direction);
     cut(j, m, &ahead, &pwm, c->t_ref, direction, write);
   } else if (j->state == JOINT_PULSE && now + RELAY_TRACK_COMMAND_DELAY_MS < j->until) {
     pwm = j->pwm_out;   // the pulse runs on into this window; its end is a timed write

@@ -37,6 +37,7 @@ struct TrackModel {
   int16_t kd, kr, kc;   // 1 - exp(-1 ms / tau), in 1/2048
   int32_t coast_step;   // speed units shed per ms while coasting
   real half_per_decel;  // 1 / (2 coast_decel)
+  real ratio_low, ratio_high;   // the feedforward's ratio stays within these (the stated error's reach)
 };
 
 struct TrackJoint {
@@ -48,6 +49,9 @@ struct TrackJoint {
   uint32_t until;    // ms: the end of a top-up pulse
   uint32_t mono_ms;  // from then on the plan only heads for the goal
   uint8_t state, topups;
+  // per direction (0 forward, 1 reverse): the model's travel and how far the readouts moved the
+  // estimate on past it (angle units, positive where the motor ran further than its model)
+  int32_t travel[2], gap[2];
 };
 
 struct TrackSegment {
@@ -79,7 +83,7 @@ struct TrackWrite {
 
 // ---- the model (one joint) ----
 void track_model_set(TrackModel *m, uint8_t pwm_min, real v_min, real gain_forward, real gain_reverse,
-                     real tau_driver, real tau_rotor, real tau_coast, real coast_decel);
+                     real tau_driver, real tau_rotor, real tau_coast, real coast_decel, uint8_t error_percent);
 real track_steady(const TrackModel *m, int16_t pwm);
 int16_t track_level(const TrackModel *m, real speed, real *frac);
 real track_rest(const TrackModel *m, real v, real d);
@@ -93,6 +97,8 @@ real track_joint_landing(const TrackJoint *j, const TrackModel *m);   // where i
 real track_joint_angle(const TrackJoint *j);   // degrees
 real track_joint_speed(const TrackJoint *j);   // deg/s
 real track_joint_drive(const TrackJoint *j);   // deg/s
+// How fast the motor runs against its model in direction sign (1 or -1), from the readouts so far.
+real track_joint_ratio(const TrackJoint *j, const TrackModel *m, int8_t sign);
 
 // ---- the plan ----
 void track_reference(const TrackPlan *plan, real t_ms, real *q, real *v);

@@ -97,7 +97,7 @@ void tracker_abort() {
 
 void tracker_set_model(uint8_t joint, const int32_t *v) {
   track_model_set(&models[joint], (uint8_t)v[0], v[1] / (real)100, v[2] / (real)1000, v[3] / (real)1000,
-                  v[4] / (real)10000, v[5] / (real)10000, v[6] / (real)10000, (real)v[7]);
+                  v[4] / (real)10000, v[5] / (real)10000, v[6] / (real)10000, (real)v[7], (uint8_t)v[8]);
   model_error[joint] = (uint8_t)v[8];
   models_set |= 1 << joint;
 }

@@ -7,7 +7,7 @@
 //
 // stdin, whitespace-separated integers:
 //   segments
-//   per joint: the MOT frame's numbers (pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel)
+//   per joint: the MOT frame's numbers (pwm_min v_min gain_fwd gain_rev tau_d tau_r tau_c decel error)
 //   per segment: ms, then per joint six coefficients (millidegrees, powers of tau = t / ms)
 //   per joint: mono_ms (-1: the plan does not move the joint);  per joint: the goal (millidegrees);
 //   per joint: the first readout
@@ -37,10 +37,10 @@ static long read_long() {
 
 static void read_plan(int count) {
   for (int j = 0; j < RELAY_SERVO_COUNT; j++) {
-    long v[8];
-    for (int i = 0; i < 8; i++) v[i] = read_long();
+    long v[9];
+    for (int i = 0; i < 9; i++) v[i] = read_long();
     track_model_set(&models[j], (uint8_t)v[0], v[1] / (real)100, v[2] / (real)1000, v[3] / (real)1000,
-                    v[4] / (real)10000, v[5] / (real)10000, v[6] / (real)10000, (real)v[7]);
+                    v[4] / (real)10000, v[5] / (real)10000, v[6] / (real)10000, (real)v[7], (uint8_t)v[8]);
   }
   for (int i = 0; i < count; i++) {
     segments[i].ms = (uint16_t)read_long();

@@ -17,14 +17,21 @@ The algorithm, per joint, at every 10-ms tick:
    (the 1° cell it names) cuts it. A readout that leaves the cell pins the angle to the cell's
    edge within one period's travel. The estimate is the interval's middle.
 2. **Track.** The commanded speed is the plan's velocity ``LEAD`` ahead plus ``KP`` times the
-   error against the plan's position at the middle of the next command window, turned into a PWM
-   on the believed motor curve; a speed below the floor or between two PWM levels is made by a
-   sigma-delta between the neighbouring levels (a dead-band PWM that coasts and the floor, or
-   PWM n and n + 1). The plan's clock slows when a joint lags behind it.
-3. **Cut.** Near the goal the drive is cut at the millisecond whose predicted coast comes to rest
-   on the goal (:func:`rest`, a closed form of the model's coast).
+   error against the plan's position at the middle of the next command window, divided by the
+   ratio the readouts found between the motor's speed and its model's (:meth:`TrackJoint.ratio`),
+   turned into a PWM on the believed motor curve; a speed below the floor or between two PWM levels
+   is made by a sigma-delta between the neighbouring levels (a dead-band PWM that coasts and the
+   floor, or PWM n and n + 1). The plan's clock moves on a period a tick (the board's bus spaces
+   the ticks about 13 ms apart, see ``HostTracker``'s ``ticks_ms``) and slows when a joint lags.
+3. **Cut.** Near the goal the drive is cut at the millisecond whose predicted coast (from the
+   speed the ratio gives) comes to rest on the goal (:func:`rest`, a closed form of the model's
+   coast).
 4. **Top up.** A joint at rest further than ``TOPUP_BAND`` from its goal gets a floor pulse whose
-   predicted rest is nearest the goal, at most ``MAX_TOPUPS`` times.
+   predicted rest (at the ratio's speed) is nearest the goal, at most ``MAX_TOPUPS`` times.
+
+The ratio shapes the PWMs and the predictions only: the estimate, and the relay's limit and
+following-error checks, keep the model as sent: a readout that lies can change how hard the relay
+drives, never where its checks reckon the joint is.
 
 The constants below are the firmware's (``relay_config.h``, ``RELAY_TRACK_*``); a test reads the
 header to prove they agree.
@@ -74,6 +81,13 @@ LANDING_STEPS = 60  # a landing's prediction steps the model at most this long b
 TIMEOUT_FACTOR = 3  # a move not finished within 3 x its plan's duration...
 TIMEOUT_MS = 4000  # ...plus this is a fault (FAULT LATE on the relay)
 ARRIVE = 2.5  # °, every joint done with one further than this from its goal is no arrival (FAULT SHORT)
+# The feedforward learns how fast the motor really runs against its model, per direction, from what
+# the readouts move the estimate while the joint runs faster than ADAPT_SPEED:
+ADAPT_SPEED = 3.0  # °/s
+ADAPT_TRAVEL = 3.0  # °, the model's travel below which the ratio is trusted only in proportion
+FORGET_TRAVEL = 90.0  # °, past this the evidence is halved (the ratio follows the recent travel)
+RATIO_MIN, RATIO_MAX = 0.6, 1.6  # the ratio's bounds...
+RATIO_ERRORS = 2  # ...and at most this many times the error the model states (MOT) from 1
 
 #: The error a motor model states (the last number of its ``MOT`` frame): how far, as a fraction of
 #: its speed, the model's speeds may be off its motor's. The relay's limit checks allow its reckoning
@@ -101,7 +115,10 @@ TRACK_CONSTANTS = {
     "SPEED_DOUBT_PERCENT": int(SPEED_DOUBT * 100), "DRIFT_MDPS": int(DRIFT * 1000),
     "REST_SPEED_MDPS": int(REST_SPEED * 1000), "MAX_PULSE_MS": MAX_PULSE_MS, "PULSE_STEP_MS": PULSE_STEP_MS,
     "LANDING_STEPS": LANDING_STEPS, "TIMEOUT_FACTOR": TIMEOUT_FACTOR, "TIMEOUT_MS": TIMEOUT_MS,
-    "ARRIVE_MDEG": int(round(ARRIVE * 1000)),
+    "ARRIVE_MDEG": int(round(ARRIVE * 1000)), "ADAPT_SPEED_MDPS": int(round(ADAPT_SPEED * 1000)),
+    "ADAPT_TRAVEL_MDEG": int(round(ADAPT_TRAVEL * 1000)), "FORGET_TRAVEL_MDEG": int(round(FORGET_TRAVEL * 1000)),
+    "RATIO_MIN_PERCENT": int(round(RATIO_MIN * 100)), "RATIO_MAX_PERCENT": int(round(RATIO_MAX * 100)),
+    "RATIO_ERRORS": RATIO_ERRORS,
 }
 
 
@@ -244,6 +261,10 @@ STOP_STEP = int(STOP_DECEL)
 CELL_UNITS = int(round(CELL * ANGLE_UNIT))
 DOUBT_Q16 = int(SPEED_DOUBT * 65536)
 DRIFT_UNITS = int(round(DRIFT * ANGLE_UNIT / 1000))  # 0.3 °/s for 1 ms: 300 angle units
+ADAPT_SPEED_UNITS = int(round(ADAPT_SPEED * SPEED_UNIT))
+RATIO_MIN_PERCENT, RATIO_MAX_PERCENT = int(round(RATIO_MIN * 100)), int(round(RATIO_MAX * 100))
+ADAPT_UNITS = int(round(ADAPT_TRAVEL * ANGLE_UNIT))
+FORGET_UNITS = int(round(FORGET_TRAVEL * ANGLE_UNIT))
 
 
 def lag_gain(tau: float) -> int:
@@ -282,6 +303,17 @@ class TrackJoint:
         self.until = 0  # ms: the end of a top-up pulse
         self.pwm_out = 0  # the PWM this joint was last told
         self.changes: list[tuple[int, int]] = []  # (ms, pwm) that reached the servo, not yet in the model
+        # per direction (0 forward, 1 reverse): the model's travel, and how far the readouts moved
+        # the estimate on past it (angle units, positive where the motor ran further than its model)
+        self.travel = [0, 0]
+        self.gap = [0, 0]
+
+    def __copy__(self) -> "TrackJoint":
+        """A copy to predict with (as the firmware copies the struct): its evidence lists its own."""
+        twin = object.__new__(TrackJoint)
+        twin.__dict__.update(self.__dict__)
+        twin.travel, twin.gap = list(self.travel), list(self.gap)
+        return twin
 
     @property
     def x(self) -> float:
@@ -321,6 +353,29 @@ class TrackJoint:
         self.lo += move - doubt
         self.hi += move + doubt
         self.vu, self.du = nv, d
+        if move:
+            k = int(move < 0)
+            self.travel[k] += abs(move)
+            if self.travel[k] > FORGET_UNITS:  # halved (toward zero, as C's division)
+                self.travel[k] //= 2
+                self.gap[k] = int(self.gap[k] / 2)
+
+    def scaled(self, r: float) -> "TrackJoint":
+        """A copy to predict with whose speed, drive and steady speed run ``r`` times the model's
+        (the ratio the readouts found)."""
+        twin = copy.copy(self)
+        twin.vu, twin.du, twin.uu = (int(math.floor(x * r + 0.5)) for x in (self.vu, self.du, self.uu))
+        return twin
+
+    def ratio(self, sign: int) -> float:
+        """How fast the motor runs against its model in direction ``sign`` (1 or -1), from the
+        readouts so far: 1 + gap / travel, trusted in proportion below ADAPT_TRAVEL of travel,
+        within RATIO_ERRORS times the error the model states (a model is corrected by at most twice
+        what it claims) and RATIO_MIN..RATIO_MAX."""
+        k = int(sign < 0)
+        r = 1.0 + self.gap[k] / max(self.travel[k], ADAPT_UNITS)
+        reach = RATIO_ERRORS * (round(self.m.error * 100) / 100)
+        return min(max(r, max(1 - reach, RATIO_MIN_PERCENT / 100)), min(1 + reach, RATIO_MAX_PERCENT / 100))
 
     def coasting(self) -> bool:
         """The model slows on a lower drive (the driver state below the speed, same sign)."""
@@ -354,8 +409,13 @@ class TrackJoint:
                 lo, hi = low, min(high, low + reach)
             else:
                 lo, hi = max(low, high - reach), high
+        before = self.xu
         self.lo, self.hi = lo, hi
         self.xu = lo + ((hi - lo) >> 1)  # as the firmware, whose (lo + hi) could overflow 32 bits
+        if abs(self.vu) > ADAPT_SPEED_UNITS:  # the readout's say on the model's speed
+            k = int(self.vu < 0)
+            moved = self.xu - before if k == 0 else before - self.xu
+            self.gap[k] = min(max(self.gap[k] + moved, -self.travel[k]), self.travel[k])
 
 
 @dataclass(frozen=True)
@@ -561,7 +621,8 @@ class TrackCore:
             tj.state = "settle"
         if tj.state == "track":
             wanted = v_r * self.rate + KP * (q_r - (ahead.x + ahead.v * PERIOD_MS / 2000.0))
-            pwm = _level(tj, wanted, direction)
+            sign = 1 if (wanted > 0 or (wanted == 0 and direction > 0)) else -1
+            pwm = _level(tj, wanted / tj.ratio(sign), direction)
             cut = _cut(tj, ahead, pwm, self.t_ref, direction)
             return cut if cut is not None else (pwm, None)
         if tj.state == "pulse":
@@ -597,9 +658,11 @@ def _cut(tj: TrackJoint, ahead: TrackJoint, pwm: int, t_ref: float, direction: f
     m = tj.m
     if t_ref < tj.mono_ms or abs(tj.goal - tj.x) >= abs(tj.v) * 0.08 + tj.v * tj.v / 500.0 + 0.6:
         return None
-    rest_now = ahead.landing()
+    r = tj.ratio(1 if tj.vu >= 0 else -1)  # the coast starts at the speed the readouts found
+    rest_now = ahead.scaled(r).landing()
     later = copy.copy(ahead)
     later.apply(pwm)
+    later = later.scaled(r)
     for _ in range(PERIOD_MS):
         later.step()
     rest_later = later.landing()
@@ -631,6 +694,7 @@ def _top_up(tj: TrackJoint, ahead: TrackJoint, now: int):
     sign = 1 if error > 0 else -1
     pulse = copy.copy(ahead)
     pulse.apply(sign * tj.m.pwm_min)
+    pulse = pulse.scaled(tj.ratio(sign))
     best_ms, best = 0, abs(error)
     for ms in range(1, MAX_PULSE_MS + 1):
         pulse.step()

@@ -190,9 +190,17 @@ def _end_of(c: np.ndarray, T: float) -> np.ndarray:
 class HostTracker:
     """The firmware's tracker (:class:`onboard.TrackCore`) run in Python against a Backend:
     the readout at each tick + READ_DELAY_MS, the PWMs out onboard.COMMAND_DELAY_MS later, timed writes
-    to the millisecond."""
+    to the millisecond; the ticks PERIOD_MS apart, or ``ticks_ms`` (cycled), as the board's bus spaces
+    them."""
 
-    def __init__(self, program: ob.BoardProgram, backend):
+    def __init__(self, program: ob.BoardProgram, backend, *, ticks_ms=(ob.PERIOD_MS,)):
+        ticks = tuple(int(t) for t in ticks_ms)
+        if not ticks or any(t < ob.PERIOD_MS or t > 3 * ob.PERIOD_MS for t in ticks):
+            raise InvalidInputError(f"ticks_ms must be tick spacings of {ob.PERIOD_MS}..{3 * ob.PERIOD_MS} ms (the "
+                                    f"firmware never ticks faster than its period), got {ticks_ms!r}.")
+        #: the spacing of the ticks (ms), cycled: the firmware's is PERIOD_MS where the bus keeps up
+        #: (three reads and three PWM writes fill it for about 13 ms a tick)
+        self.ticks_ms = ticks
         self.backend = backend
         self.first = backend.angles()
         self.core = ob.TrackCore(program, self.first)
@@ -212,9 +220,9 @@ class HostTracker:
         core = self.core
         timeout = 3 * core.total + 4000
         tick = 0
+        now = READ_DELAY_MS
         timed: list[tuple[int, int, int]] = []  # (ms, joint, pwm)
         while True:
-            now = tick * ob.PERIOD_MS + READ_DELAY_MS
             timed = self._flush(timed, now)
             self._wait_until(now)
             readout = self.backend.angles()
@@ -235,6 +243,7 @@ class HostTracker:
             self._wait_until(at)
             self._send(dict(enumerate(out)), at)
             timed = sorted(timed + [(at + ms, j, p) for j, (ms, p) in writes.items()])
+            now += self.ticks_ms[tick % len(self.ticks_ms)]
             tick += 1
 
     def trace(self) -> Trace:
