@@ -10,6 +10,7 @@ import re
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -50,6 +51,12 @@ def _true_models(servos) -> tuple[ob.MotorModel, ...]:
     return tuple(ob.MotorModel(pwm_min=s.pwm_min, v_min=s.v_min, gain_forward=s.gain,
                                gain_reverse=s.gain * s.reverse_gain, tau_driver=s.tau_driver, tau_rotor=s.tau_rotor,
                                tau_coast=s.tau_coast, coast_decel=s.coast_decel) for s in servos)
+
+
+def _models_off(servos, k: float, error: float) -> tuple[ob.MotorModel, ...]:
+    """Each servo's own parameters with both gains k times theirs, stating ``error``."""
+    return tuple(replace(m, gain_forward=m.gain_forward * k, gain_reverse=m.gain_reverse * k, error=error)
+                 for m in _true_models(servos))
 
 
 def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
@@ -183,12 +190,9 @@ def test_the_ratio_trusts_its_evidence_in_proportion_and_stays_bounded():
 def test_the_feedforward_learns_how_fast_each_motor_runs_against_its_model(k):
     """With every model k times too fast, the ratio each joint finds in the direction it travels
     most comes out within 3 % of 1 / k by the end of a line (the estimate's cuts are its evidence)."""
-    from dataclasses import replace
-
     robot = ml.robot("rrr-scara")
     servos = bench_control.perturbed_servos(3)
-    models = tuple(replace(m, gain_forward=m.gain_forward * k, gain_reverse=m.gain_reverse * k, error=0.3)
-                   for m in _true_models(servos))  # (a model that far off says so)
+    models = _models_off(servos, k, error=0.3)  # (a model that far off says so)
     sim = ml.SimBackend(robot, servos=servos)
     plan = OnBoardLoop(calibrate=False).line_program(robot, *bench_control.LINES[0], models)
     sim.reset(plan.at(0.0)[0])
@@ -201,10 +205,9 @@ def test_the_feedforward_learns_how_fast_each_motor_runs_against_its_model(k):
 
 def test_lines_stay_within_1_mm_with_a_model_20_percent_slow_as_they_did_not_without_the_ratio(monkeypatch):
     """Every line of bench_control on two perturbed sets whose models all believe the motors 20 %
-    slower than they are (and state a self-calibrated model's error), tracked by the mirror: within 1 mm of the line with the learnt ratio; held
-    at 1 (the controller before it), the same lines went further than 1 mm off."""
-    from dataclasses import replace
-
+    slower than they are (and state a self-calibrated model's error), tracked by the mirror: within
+    1 mm of the line with the learnt ratio; held at 1 (the controller before it), the same lines went
+    further than 1 mm off."""
     robot = ml.robot("rrr-scara")
     loop = OnBoardLoop(calibrate=False)
 
@@ -212,8 +215,7 @@ def test_lines_stay_within_1_mm_with_a_model_20_percent_slow_as_they_did_not_wit
         out = 0.0
         for index in (0, 3):
             servos = bench_control.perturbed_servos(index)
-            models = tuple(replace(m, gain_forward=m.gain_forward * 0.8, gain_reverse=m.gain_reverse * 0.8,
-                                   error=ob.CALIBRATED_ERROR) for m in _true_models(servos))
+            models = _models_off(servos, 0.8, error=ob.CALIBRATED_ERROR)
             sim = ml.SimBackend(robot, servos=servos)
             out = max([out] + [loop.linear(sim, a, b, models=models).metrics()["max_line_deviation_mm"]
                                for a, b in bench_control.LINES])

@@ -88,6 +88,7 @@ ADAPT_TRAVEL = 3.0  # °, the model's travel below which the ratio is trusted on
 FORGET_TRAVEL = 90.0  # °, past this the evidence is halved (the ratio follows the recent travel)
 RATIO_MIN, RATIO_MAX = 0.6, 1.6  # the ratio's bounds...
 RATIO_ERRORS = 2  # ...and at most this many times the error the model states (MOT) from 1
+RATIO_MIN_PERCENT, RATIO_MAX_PERCENT = int(round(RATIO_MIN * 100)), int(round(RATIO_MAX * 100))
 
 #: The error a motor model states (the last number of its ``MOT`` frame): how far, as a fraction of
 #: its speed, the model's speeds may be off its motor's. The relay's limit checks allow its reckoning
@@ -117,7 +118,7 @@ TRACK_CONSTANTS = {
     "LANDING_STEPS": LANDING_STEPS, "TIMEOUT_FACTOR": TIMEOUT_FACTOR, "TIMEOUT_MS": TIMEOUT_MS,
     "ARRIVE_MDEG": int(round(ARRIVE * 1000)), "ADAPT_SPEED_MDPS": int(round(ADAPT_SPEED * 1000)),
     "ADAPT_TRAVEL_MDEG": int(round(ADAPT_TRAVEL * 1000)), "FORGET_TRAVEL_MDEG": int(round(FORGET_TRAVEL * 1000)),
-    "RATIO_MIN_PERCENT": int(round(RATIO_MIN * 100)), "RATIO_MAX_PERCENT": int(round(RATIO_MAX * 100)),
+    "RATIO_MIN_PERCENT": RATIO_MIN_PERCENT, "RATIO_MAX_PERCENT": RATIO_MAX_PERCENT,
     "RATIO_ERRORS": RATIO_ERRORS,
 }
 
@@ -262,7 +263,6 @@ CELL_UNITS = int(round(CELL * ANGLE_UNIT))
 DOUBT_Q16 = int(SPEED_DOUBT * 65536)
 DRIFT_UNITS = int(round(DRIFT * ANGLE_UNIT / 1000))  # 0.3 °/s for 1 ms: 300 angle units
 ADAPT_SPEED_UNITS = int(round(ADAPT_SPEED * SPEED_UNIT))
-RATIO_MIN_PERCENT, RATIO_MAX_PERCENT = int(round(RATIO_MIN * 100)), int(round(RATIO_MAX * 100))
 ADAPT_UNITS = int(round(ADAPT_TRAVEL * ANGLE_UNIT))
 FORGET_UNITS = int(round(FORGET_TRAVEL * ANGLE_UNIT))
 
@@ -307,6 +307,10 @@ class TrackJoint:
         # the estimate on past it (angle units, positive where the motor ran further than its model)
         self.travel = [0, 0]
         self.gap = [0, 0]
+        # the ratio's bounds: the stated error's reach (the wire's whole percent), as track_model_set
+        reach = RATIO_ERRORS * (round(model.error * 100) / 100)
+        self.ratio_low = max(1 - reach, RATIO_MIN_PERCENT / 100)
+        self.ratio_high = min(1 + reach, RATIO_MAX_PERCENT / 100)
 
     def __copy__(self) -> "TrackJoint":
         """A copy to predict with (as the firmware copies the struct): its evidence lists its own."""
@@ -360,12 +364,10 @@ class TrackJoint:
                 self.travel[k] //= 2
                 self.gap[k] = int(self.gap[k] / 2)
 
-    def scaled(self, r: float) -> "TrackJoint":
-        """A copy to predict with whose speed, drive and steady speed run ``r`` times the model's
-        (the ratio the readouts found)."""
-        twin = copy.copy(self)
-        twin.vu, twin.du, twin.uu = (int(math.floor(x * r + 0.5)) for x in (self.vu, self.du, self.uu))
-        return twin
+    def scale(self, r: float) -> None:
+        """Run ``r`` times the model's speed, drive and steady speed (the ratio the readouts found):
+        for a copy to predict with."""
+        self.vu, self.du, self.uu = (int(math.floor(x * r + 0.5)) for x in (self.vu, self.du, self.uu))
 
     def ratio(self, sign: int) -> float:
         """How fast the motor runs against its model in direction ``sign`` (1 or -1), from the
@@ -374,8 +376,7 @@ class TrackJoint:
         what it claims) and RATIO_MIN..RATIO_MAX."""
         k = int(sign < 0)
         r = 1.0 + self.gap[k] / max(self.travel[k], ADAPT_UNITS)
-        reach = RATIO_ERRORS * (round(self.m.error * 100) / 100)
-        return min(max(r, max(1 - reach, RATIO_MIN_PERCENT / 100)), min(1 + reach, RATIO_MAX_PERCENT / 100))
+        return min(max(r, self.ratio_low), self.ratio_high)
 
     def coasting(self) -> bool:
         """The model slows on a lower drive (the driver state below the speed, same sign)."""
@@ -659,10 +660,12 @@ def _cut(tj: TrackJoint, ahead: TrackJoint, pwm: int, t_ref: float, direction: f
     if t_ref < tj.mono_ms or abs(tj.goal - tj.x) >= abs(tj.v) * 0.08 + tj.v * tj.v / 500.0 + 0.6:
         return None
     r = tj.ratio(1 if tj.vu >= 0 else -1)  # the coast starts at the speed the readouts found
-    rest_now = ahead.scaled(r).landing()
+    now = copy.copy(ahead)
+    now.scale(r)
+    rest_now = now.landing()
     later = copy.copy(ahead)
     later.apply(pwm)
-    later = later.scaled(r)
+    later.scale(r)
     for _ in range(PERIOD_MS):
         later.step()
     rest_later = later.landing()
@@ -694,7 +697,7 @@ def _top_up(tj: TrackJoint, ahead: TrackJoint, now: int):
     sign = 1 if error > 0 else -1
     pulse = copy.copy(ahead)
     pulse.apply(sign * tj.m.pwm_min)
-    pulse = pulse.scaled(tj.ratio(sign))
+    pulse.scale(tj.ratio(sign))
     best_ms, best = 0, abs(error)
     for ms in range(1, MAX_PULSE_MS + 1):
         pulse.step()
