@@ -86,6 +86,14 @@ def _calibrated_models(servos, start):
         return OnBoardLoop().models(mega.backend(telemetry_ms=10), start)
 
 
+def model_error(model, servo) -> float:
+    """The worst relative error of ``model``'s steady speed against ``servo``'s, over every PWM
+    from the dead band to 40 both ways (signed: > 0, the model is too fast there)."""
+    errors = [abs(model.steady(sign * pwm)) / abs(float(servo.steady_speed(sign * pwm))) - 1
+              for pwm in range(max(model.pwm_min, servo.pwm_min), 41) for sign in (1, -1)]
+    return max(errors, key=abs)
+
+
 def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubic"):
     robot = sim.robot
     board, host = OnBoardLoop(calibrate=False), OnBoardLoop(calibrate=False, where="host")
@@ -119,6 +127,9 @@ def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINE
         sim = ml.SimBackend("rrr-scara", servos=servos)
         first = sim.robot.ik(np.asarray(ptp_moves[0][0] if ptp_moves else lines[0][0], dtype=float))
         models = _calibrated_models(servos, first) if calibrate else tuple(ml.control.MotorModel.nominal() for _ in servos)
+        if calibrate:
+            print(f"# {label}: calibrated through the relay, worst speed error per joint "
+                  + " ".join(f"{model_error(m, s):+.1%}" for m, s in zip(models, servos)), flush=True)
         closed = ml.ClosedLoop()  # self-calibrates once on this set's simulator
         for kind, moves in (("ptp", ptp_moves), ("line", lines)):
             for i, (a, b) in enumerate(moves):

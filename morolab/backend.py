@@ -55,6 +55,12 @@ class Backend(ABC):
     def schedule_start(self) -> float:
         return 0.0
 
+    @property
+    def pwm_delay(self) -> np.ndarray:
+        """How much later than its time (s, per joint) a :meth:`run`'s PWM change reaches each
+        servo, on the time axis of this backend's recordings: none where commands act at once."""
+        return np.zeros(self.joints)
+
     # ---- primitives (subclasses implement) ---------------------------------------------------
     @abstractmethod
     def reset(self, q) -> None:

@@ -23,7 +23,7 @@ CONFIG = Path(__file__).resolve().parents[1] / "arduino" / "morolab_relay" / "re
 #: How late the relay may send a servo's new PWM: the bus serves one exchange at a time, so a PWM
 #: waits behind the exchange in progress, a readout the relay gives up on after
 #: RELAY_SERVO_TIMEOUT_MS (checked with millis(), so up to a millisecond more), then its own frame
-#: (about a millisecond at 115200 baud) and those of the servos ahead of it in the turn.
+#: (about a millisecond at 115200 baud) and those of the servos before it (PWMs go out in servo order).
 SERVO_TIMEOUT_MS = int(re.search(r"^#define RELAY_SERVO_TIMEOUT_MS (\d+)", CONFIG.read_text(), re.M).group(1))
 PWM_LATENESS = (SERVO_TIMEOUT_MS + 1 + 3 * 1.0) / 1000
 
@@ -98,6 +98,64 @@ def test_a_slow_schedule_goes_out_as_setpoints_of_at_most_a_second():
     assert max(ms for ms, _ in rows) <= streaming.MAX_SETPOINT_MS
     assert sum(ms for ms, _ in rows) == round(schedule.duration * 1000)
     assert len(rows) == 6  # each of the 3 slots of about 1.1 s as two setpoints
+
+
+# ---- where a PWM change lands among the readings (what self-calibration learns from) --------------
+
+def pattern_schedule(servos, levels, first=0.05, growth=0.037):
+    """A calibration-like pattern: each level above each servo's dead band (None: PWM 0), held
+    ``first`` s, each next one ``growth`` s longer (so the changes fall at every phase of the
+    read cycle)."""
+    from morolab.trajectory import Schedule
+
+    rows = np.array([[0 if level is None else s.pwm_min + level for s in servos] for level in levels])
+    seconds = first + growth * np.arange(len(levels))
+    edges = np.concatenate([[0.0], np.cumsum(seconds)])
+    zeros = np.zeros(rows.shape)
+    return Schedule(t=edges[:-1], sample_t=edges[:-1], planned=zeros, velocity=zeros, pwm=rows,
+                    raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
+                    slots=len(rows), sampling="calibration pattern", servos=tuple(servos))
+
+
+def reading_offset(times, readout, truth) -> tuple[float, int]:
+    """(s, mismatches): the shift from a recording's time axis to the simulated clock at which the
+    fewest of a joint's readings disagree with the cell of its true angle, the middle of the
+    best range."""
+    shifts = np.arange(0.0, 0.4, 0.0001)
+    bad = np.array([np.sum(np.abs(np.interp(times + d, truth.t, truth.q) - readout) > 0.5 + 1e-9) for d in shifts])
+    best = shifts[bad == bad.min()]
+    return float(best.mean()), int(bad.min())
+
+
+@pytest.mark.parametrize("servo_set", [1, 4])
+def test_a_schedule_s_pwm_changes_land_where_self_calibration_places_them(firmware, servo_set):
+    """Self-calibration through the relay steps its belief with each joint's PWM change where the
+    change lands among that joint's readings (``RelayBackend.pwm_delay``, from PROTOCOL.md's bus
+    timing): found from the emulated servos' true angles, each joint's changes land within 1 ms
+    of it in the median and 2.5 ms always (the exchange in progress, up to 2 ms, and the shift's
+    own half millisecond). (When a round of PWMs started wherever the bus's turn stood, joint 1's
+    change landed anywhere from 3 to 9 ms late, and the calibration learnt motors 9 % fast in the
+    median.)"""
+    import bench_control
+
+    servos = bench_control.perturbed_servos(servo_set)
+    schedule = pattern_schedule(servos, [0, 8, 0, 3, None, 1, 0, 12, None, 0])
+    with SimulatedMega(servos=servos) as mega:
+        backend = mega.backend(telemetry_ms=10)
+        recording = backend.run(schedule, settle=0.1)
+        truth = mega.bus.recording()
+        frames = mega.bus.pwm_frames(with_times=True)
+        stated = backend.pwm_delay
+    times = recording.t - backend.schedule_start
+    changes = [t for t, _ in schedule.commands()][1:]
+    for j in range(3):
+        shift, bad = reading_offset(times, recording.readout[:, j], ml.relay.simavr.Motion(truth.t, truth.q[:, j]))
+        assert bad <= 0.05 * len(times), f"joint {j + 1}: {bad} of {len(times)} readings fit no shift"
+        writes = np.array([t for t, dev, _ in frames if dev == j + 1])
+        landed = np.array([writes[writes > shift + t - 0.001][0] - shift - t for t in changes])
+        print(f"\njoint {j + 1}: lands {np.round(landed * 1000, 1)} ms after its time, stated {stated[j] * 1000:.1f}")
+        assert abs(np.median(landed) - stated[j]) <= 0.001, (j + 1, np.median(landed))
+        assert np.abs(landed - stated[j]).max() <= 0.0025, (j + 1, landed)
 
 
 # ---- 200 segments on board, refilled while the relay tracks ------------------------------------------

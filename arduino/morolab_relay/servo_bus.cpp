@@ -133,6 +133,26 @@ static uint8_t take_turn(uint8_t *mask) {
   return 0xFF;
 }
 
+// PWMs take turns of their own, and a round that starts from an idle bus (no PWM waiting) starts
+// at servo 1: a setpoint's PWMs go out servo 1, 2, ... from its time, so the host knows when each
+// servo's change lands (PROTOCOL.md, "Servo bus"); under a stream of setpoints faster than the bus
+// the round robin goes on, and no servo is starved.
+static uint8_t write_turn;
+
+static uint8_t take_write(uint8_t *mask) {
+  if (!*mask) return 0xFF;
+  for (uint8_t i = 0; i < RELAY_SERVO_COUNT; i++) {
+    uint8_t j = write_turn + i;
+    if (j >= RELAY_SERVO_COUNT) j -= RELAY_SERVO_COUNT;
+    if (*mask & (1 << j)) {
+      *mask &= ~(1 << j);
+      write_turn = (j + 1 >= RELAY_SERVO_COUNT) ? 0 : j + 1;
+      return j;
+    }
+  }
+  return 0xFF;
+}
+
 // ---- Public ---------------------------------------------------------------------------------
 
 void servo_bus_begin() {
@@ -172,6 +192,7 @@ void servo_bus_on_reading(ServoReadingFilter filter) { reading_filter = filter; 
 void servo_bus_set_pwm(uint8_t servo, int16_t pwm) {
   if (halted && pwm != 0) return;
   uint8_t bit = 1 << servo;
+  if (!pwm_dirty) write_turn = 0;   // a new round of PWMs: servo 1 first
   pwm_wanted[servo] = pwm;
   pwm_dirty |= bit;
   retry_mask &= ~bit;
@@ -350,7 +371,7 @@ static void receive() {
 static void start_next() {
   uint8_t j;
   if (urgent) {   // a stop: every PWM 0 first, servo after servo
-    if ((j = take_turn(&pwm_dirty)) != 0xFF) {
+    if ((j = take_write(&pwm_dirty)) != 0xFF) {
       if (!pwm_dirty) urgent = false;
       return send(JOB_PWM, j);
     }
@@ -360,7 +381,7 @@ static void start_next() {
   uint8_t writes = pwm_dirty | move_mask;
   if (writes && (!read_mask || writes_in_row < RELAY_SERVO_COUNT)) {
     writes_in_row++;
-    if ((j = take_turn(&pwm_dirty)) != 0xFF) return send(JOB_PWM, j);
+    if ((j = take_write(&pwm_dirty)) != 0xFF) return send(JOB_PWM, j);
     if ((j = take_turn(&move_mask)) != 0xFF) return send(JOB_MOVE, j);
   }
   if ((j = take_turn(&read_mask)) != 0xFF) {

@@ -88,7 +88,10 @@ def _learn_live(backend, belief: MotorBelief, pattern, clock: dict, period: floa
 
 def _learn_from_run(backend, belief: MotorBelief, pattern, servo, settle: float = 0.25) -> None:
     """Play ``pattern`` as a schedule (the board times every PWM), then step the belief along
-    it and update it with each stamped readout of the recording."""
+    it and update it with each stamped readout of the recording. Each joint's PWM changes are
+    placed where they reach its servo on the recording's time axis (``backend.pwm_delay``): the
+    few milliseconds a bus takes are a third of a short pulse, and the belief would otherwise
+    learn a motor that starts early and runs fast."""
     J = backend.joints
     edges = np.concatenate([[0.0], np.cumsum([seconds for _, seconds in pattern])])
     rows = np.array([pwm for pwm, _ in pattern], dtype=int)
@@ -97,17 +100,27 @@ def _learn_from_run(backend, belief: MotorBelief, pattern, servo, settle: float 
                      raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
                      slots=len(rows), sampling="calibration pattern", servos=(servo,) * J)
     rec = backend.run(sched, settle=settle)
-    changes = [(int(round(t * 1000)), pwm) for t, pwm in sched.commands()]
-    stepped, k = 0, 0
-    for t, readout in zip(rec.t - backend.schedule_start, rec.readout):
+    times = rec.t - backend.schedule_start
+    end = int(round(max(times.max(initial=0.0), edges[-1]) * 1000)) + 1
+    pwm_at = _pwm_by_millisecond(sched, np.round(np.asarray(backend.pwm_delay) * 1000).astype(int), end)
+    stepped = 0
+    for t, readout in zip(times, rec.readout):
         if t < 0:
             continue  # read before the pattern began: the robot stood still
         ms = int(round(t * 1000))
-        while stepped < ms:
-            while k + 1 < len(changes) and changes[k + 1][0] <= stepped:
-                k += 1
-            until = changes[k + 1][0] if k + 1 < len(changes) else ms
-            n = max(1, min(ms, until) - stepped)
-            belief.step(changes[k][1], n / 1000)
+        while stepped < ms:  # runs of one PWM row
+            same = np.flatnonzero((pwm_at[stepped:ms] != pwm_at[stepped]).any(axis=1))
+            n = int(same[0]) if same.size else ms - stepped
+            belief.step(pwm_at[stepped], n / 1000)
             stepped += n
         belief.update(readout)
+
+
+def _pwm_by_millisecond(schedule: Schedule, delay_ms, end: int) -> np.ndarray:
+    """``[ms, joint]``: the PWM each joint's servo has in each millisecond of a played ``schedule``,
+    joint j's changes ``delay_ms[j]`` after their times."""
+    table = np.zeros((end, schedule.pwm.shape[1]), dtype=int)
+    for t, pwm in schedule.commands():
+        for j, d in enumerate(delay_ms):
+            table[min(end, max(0, int(round(t * 1000)) + int(d))):, j] = pwm[j]
+    return table

@@ -23,7 +23,7 @@ from ..recording import Recording, detect_events
 from ..robots import robot as get_robot
 from . import protocol as proto
 from . import streaming
-from .serial_link import HEARTBEAT_S, RelayError, RelayLink
+from .serial_link import HEARTBEAT_S, RelayError, RelayLink, pwm_delay_ms
 from .ports import find_port, no_hardware_under_test, open_port
 
 __all__ = ["RelayBackend"]
@@ -123,6 +123,13 @@ class RelayBackend(Backend):
         """Host time (s since the last reset) at which the board's clock of the last GO, RUN or
         PWM from rest started: where a run's schedule starts on its recording's time axis."""
         return self.link.t_go if self.link.t_go is not None else 0.0
+
+    @property
+    def pwm_delay(self) -> np.ndarray:
+        """How much later than its time (s, per joint) a schedule's PWM change reaches each servo
+        on this backend's recordings: the bus writes the servos in turn, and reads them in turn
+        while a recording puts a frame's readings at one time (serial_link.pwm_delay_ms)."""
+        return np.array([pwm_delay_ms(j) for j in range(self.joints)]) / 1000.0
 
     @property
     def estimates(self) -> list[tuple[float, list[float], int]]:

@@ -20,7 +20,7 @@ from . import messages
 from . import protocol as proto
 from .protocol import Code
 
-__all__ = ["RelayError", "RelayLink", "Window", "HEARTBEAT_S", "READ_CYCLE_MIDDLE_MS"]
+__all__ = ["RelayError", "RelayLink", "Window", "HEARTBEAT_S", "READ_CYCLE_MIDDLE_MS", "pwm_delay_ms"]
 
 #: The host speaks at least this often (s) while the robot plays: the relay's heartbeat
 #: watchdog stops every servo after 100 ms of silence (PROTOCOL.md "Safety").
@@ -29,6 +29,29 @@ HEARTBEAT_S = 0.025
 #: A telemetry frame is stamped with the start of its read cycle; its angles are read over the next
 #: 5 ms (three servos, about 1.7 ms each): the recording puts them in the middle.
 READ_CYCLE_MIDDLE_MS = 3
+
+#: Where on the bus each joint's reading and PWM really fall (ms), for the learning that needs
+#: them to the millisecond (self-calibration; PROTOCOL.md "Servo bus"): the read cycle asks servo
+#: 1, 2, ... in turn, joint j's angle read READ_FIRST_MS + j * READ_EACH_MS after the frame's stamp
+#: (a 7-byte request and a 9-byte reply at 115200 baud, with the turnarounds); a schedule's PWM
+#: change is written servo by servo from its time, joint j's WRITE_FIRST_MS + j * WRITE_EACH_MS
+#: later (a 9-byte frame and its 4-byte ACK). Measured on the emulated bus
+#: (tests/test_firmware_plans.py holds the firmware to them); a real servo's own reply latency is
+#: assumed small beside them.
+READ_FIRST_MS, READ_EACH_MS = 1.0, 2.0
+WRITE_FIRST_MS, WRITE_EACH_MS = 1.8, 1.6
+
+
+def pwm_delay_ms(joint: int) -> float:
+    """How much later than its time (ms) a schedule's PWM change reaches ``joint``'s servo, on
+    the time axis of the relay's recordings (where each reading sits at READ_CYCLE_MIDDLE_MS).
+
+    >>> [round(pwm_delay_ms(j), 1) for j in range(3)]
+    [3.8, 3.4, 3.0]
+    """
+    written = WRITE_FIRST_MS + joint * WRITE_EACH_MS
+    read = READ_FIRST_MS + joint * READ_EACH_MS
+    return written - read + READ_CYCLE_MIDDLE_MS
 
 
 class RelayError(MorolabError):
