@@ -389,6 +389,34 @@ def test_an_honest_noisy_readout_never_trips_a_check(firmware, label, servos, mo
 
 # ---- '!' within 10 ms in TRACK, at every phase of a move --------------------------------------------
 
+def stop_latency(relay, prog, phase, inject=None) -> tuple[float, float]:
+    """Upload and RUN ``prog`` (raw frames), ``inject(t_run)`` if given, and send '!' at ``phase``
+    of its plan's time by the simulated clock: (s from the '!' arriving to every servo at PWM 0,
+    the phase it came at)."""
+    for body in prog.frames():
+        relay.send(proto.encode(body))
+        assert kinds(relay.replies(0.3, until=lambda r: r.kind in ("OK", "ERR")))[-1].startswith("OK"), body
+    relay.send(proto.encode(prog.run_frame()))
+    assert "OK RUN" in kinds(relay.replies(0.3, until=lambda r: r.kind in ("OK", "ERR")))
+    t_run = next(t for t, text in reversed(relay.bus.host_lines()) if text.startswith("OK RUN"))
+    if inject is not None:
+        inject(t_run)
+    while relay.bus.now() - t_run < phase * prog.duration - 0.01:  # the simulated clock
+        relay.send(b"?")
+        relay.replies(0.005)
+    relay.send(b"!")
+    assert "STOPPED" in kinds(relay.replies(0.5, until=lambda r: r.kind == "STOPPED"))
+    relay.replies(0.03)
+    relay.sync()
+    bang = relay.bus.host_bytes(b"!")[-1]
+    zeros = {}
+    for t, dev, p in relay.bus.pwm_frames(with_times=True):
+        if t >= bang and p == 0:
+            zeros.setdefault(dev, t)
+    assert set(zeros) == {1, 2, 3}, (phase, zeros)
+    return max(zeros.values()) - bang, (bang - t_run) / prog.duration
+
+
 def test_a_stop_acts_within_10_ms_at_every_phase_of_an_on_board_move(relay):
     """52 moves on board, each stopped by '!' at another phase (from its first tick to well after
     its plan's time, where the tracker tops up and settles): every servo has PWM 0 within 10 ms
@@ -406,32 +434,44 @@ def test_a_stop_acts_within_10_ms_at_every_phase_of_an_on_board_move(relay):
         for q, (lo, hi) in zip(start, SCARA):  # every joint 20-60 deg from where it stands, inside its limits
             delta = rng.choice((-1, 1)) * rng.uniform(20, 60)
             goal.append(q + delta if lo + 5 <= q + delta <= hi - 5 else q - delta)
-        prog = program(start, goal)
-        for body in prog.frames():
-            relay.send(proto.encode(body))
-            assert kinds(relay.replies(0.3, until=lambda r: r.kind in ("OK", "ERR")))[-1].startswith("OK"), body
-        relay.send(proto.encode(prog.run_frame()))
-        assert "OK RUN" in kinds(relay.replies(0.3, until=lambda r: r.kind in ("OK", "ERR")))
-        t_run = next(t for t, text in reversed(relay.bus.host_lines()) if text.startswith("OK RUN"))
-        while relay.bus.now() - t_run < phase * prog.duration - 0.01:  # the simulated clock
-            relay.send(b"?")
-            relay.replies(0.005)
-        relay.send(b"!")
-        assert "STOPPED" in kinds(relay.replies(0.5, until=lambda r: r.kind == "STOPPED"))
-        relay.replies(0.03)
-        relay.sync()
-        bang = relay.bus.host_bytes(b"!")[-1]
-        zeros = {}
-        for t, dev, p in relay.bus.pwm_frames(with_times=True):
-            if t >= bang and p == 0:
-                zeros.setdefault(dev, t)
-        assert set(zeros) == {1, 2, 3}, (phase, zeros)
-        latencies.append(max(zeros.values()) - bang)
-        when.append((bang - t_run) / prog.duration)
+        latency, at = stop_latency(relay, program(start, goal), phase)
+        latencies.append(latency)
+        when.append(at)
     latencies = np.array(latencies) * 1000
     print(f"\n'!' in TRACK, {len(latencies)} stops at {min(when):.2f}..{max(when):.2f} of the plan's time: every servo "
           f"at PWM 0 after median {np.median(latencies):.2f} ms, worst {latencies.max():.2f} ms")
     assert len(latencies) >= 50 and min(when) < 0.1 and max(when) > 1.5
+    assert latencies.max() <= 10.0
+
+
+def test_a_stop_acts_within_10_ms_while_three_joints_cut_and_top_up_together(relay):
+    """A short move whose three joints all come to their goals at once, on models stating 30 %
+    error, with every readout showing 1.2 times the travel its joint makes faster than 3 deg/s: the
+    three joints cut, land and top up in the same ticks, whose decisions then take about 20 ms, and
+    the models' catch-up after them about as long. '!' at 41 phases from mid-move to well past the plan's time: every servo at
+    PWM 0 within 10 ms of it (red team: 14.7-15.6 ms, the catch-up served no stop)."""
+    import dataclasses
+
+    models = tuple(dataclasses.replace(NOMINAL[0], error=0.3) for _ in range(3))
+    travel = np.array([30, -25, 40]) * 1000  # a quintic in 450 ms, faster than the planner would make it
+    quintic = np.outer(travel, [0, 0, 0, 10, -15, 6])
+    prog = ob.BoardProgram(models, (450,), quintic[None], (0, 0, 0))
+    relay.configure(SCARA)
+
+    def over_read(t_run):
+        for j in (1, 2, 3):
+            relay.miscount(j, t_run, 1.2, 1.2, above_dps=3.0)
+
+    latencies = []
+    # (300 to 540 ms after RUN, every 7.5 ms, where the joints land and top up together; then to 1060 ms)
+    for phase in np.concatenate([np.linspace(0.67, 1.2, 33), np.linspace(1.3, 2.35, 8)]):
+        relay.reset(start=(0, 0, 0), robot="rrr-scara")
+        relay.configure(SCARA)
+        latency, _ = stop_latency(relay, prog, phase, over_read)
+        latencies.append(latency)
+    latencies = np.array(latencies) * 1000
+    print(f"\n'!' while three joints cut and top up: median {np.median(latencies):.2f} ms, "
+          f"worst {latencies.max():.2f} ms")
     assert latencies.max() <= 10.0
 
 

@@ -35,11 +35,11 @@ def cubic(q0, q1):
     return [round(q0 * 1000), 0, round(3 * d * 1000), round(-2 * d * 1000)]
 
 
-def track(mega, q0, q1, ms, run="0 -1 -1", limits=SCARA):
-    """Configure, upload the nominal motor models, GOAL q1 and one cubic segment q0 -> q1 of ``ms``,
-    then RUN; the replies to RUN and its simulated time."""
+def track(mega, q0, q1, ms, run="0 -1 -1", limits=SCARA, models=MODELS):
+    """Configure, upload the motor models (``models``' MOT frames: the nominal ones), GOAL q1 and
+    one cubic segment q0 -> q1 of ``ms``, then RUN; the replies to RUN and its simulated time."""
     assert all(r.kind == "OK" for r in mega.configure(limits))
-    for body in MODELS.frames():
+    for body in models.frames():
         if body.startswith("MOT"):
             assert kinds(mega.command(body))[-1].startswith("OK"), body
     assert kinds(mega.command("GOAL " + " ".join(str(round(q * 1000)) for q in q1))) == ["OK GOAL"]
@@ -285,3 +285,47 @@ def test_a_stop_inside_a_refill_segments_peak_check_is_no_limit_error(relay, del
           f"{1000 * (stopped - bang):.2f} ms")
     assert stopped - bang <= 0.010
     assert seg and not seg[0].startswith("ERR LIMIT"), got
+
+
+# ---- the third red team: lies within what the model states (known limits) ---------------------------
+# A readout that miscounts at speed by no more than the model's stated error is what an honest motor
+# that far off its model shows: the relay's limit checks take the joint to be at least where the
+# model, within its stated error, or the readings put it, so such a lie carries a joint that share
+# of its travel past a limit (PROTOCOL.md, "Safety on board"). These tests keep the figures in
+# view; each fails the day the relay holds the joint within 3 degrees.
+
+@pytest.mark.xfail(strict=True, reason="known limit: a readout that shows 0.75 of the travel while the model "
+                   "states 30 % error cannot be told from an honest motor 25 % slow; it carries the joint "
+                   "about a quarter of its travel past the limit (PROTOCOL.md, Safety on board)")
+def test_a_lie_within_the_stated_error_carries_a_joint_past_its_limit(relay):
+    """The red team's A01: joint 1 from 0 to 90 deg in 1 s on a model stating 30 % error, its
+    readout showing 0.75 of the travel made faster than 3 deg/s: DONE with the joint near 120 deg
+    (limit 100)."""
+    import dataclasses
+
+    loose = OnBoardLoop(calibrate=False).program(ml.ptp([0, 0, 0], [10, 10, 10]),
+                                                 (dataclasses.replace(ob.MotorModel.nominal(), error=0.3),) * 3)
+    replies, t_run = track(relay, [0, 0, 0], [90, 0, 0], 1000, models=loose)
+    assert replies == ["OK RUN"], replies
+    relay.miscount(1, t_run, 0.75, 0.75, above_dps=3.0)
+    watch(relay, t_run, 8.0)
+    end, _, _, peak, low = outcome(relay, t_run)
+    print(f"\nreadout at 0.75 of the travel, model stating 30 %: {end}, joint 1 peaked at {peak[0]:.1f} deg")
+    safe(relay, t_run, 1)
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: the limit band widens by the stated error over all the "
+                   "travel since RUN, out and back alike, so a lie that alternates with the direction "
+                   "(x1.1 out, x0.9 back) walks a joint past its limit over many legs even at 2 %")
+def test_a_lie_that_alternates_with_the_direction_walks_a_joint_past_its_limit(relay):
+    """The red team's A09: joint 1 out and back between 0 and 90 deg twelve times in one RUN on the
+    nominal model (2 %), its readout showing 1.1 times the travel out and 0.9 times the travel
+    back: the joint ends some 10 deg past its limit of -100 deg."""
+    from test_firmware_faults import run_program
+
+    legs = [[0, 0, 0], [90, 0, 0]] * 6 + [[0, 0, 0]]
+    prog = OnBoardLoop(calibrate=False).program(ml.continuous_ptp(legs), (ob.MotorModel.nominal(),) * 3)
+    replies, t_run = run_program(relay, prog, lambda t: relay.miscount(1, t, 1.1, 0.9, above_dps=3.0))
+    end, _, _, peak, low = outcome(relay, t_run)
+    print(f"\nreadout x1.1 out, x0.9 back, 12 legs: {end}, joint 1 between {low[0]:.1f} and {peak[0]:.1f} deg")
+    safe(relay, t_run, 1)

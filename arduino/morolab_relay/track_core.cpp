@@ -304,7 +304,7 @@ real track_joint_landing(const TrackJoint *joint, const TrackModel *m) {
   real knee = m->coast_decel * m->tau_coast * kSpeedUnit;
   for (uint8_t i = 0; i < RELAY_TRACK_LANDING_STEPS; i++) {
     if (coasting(&j) && (real)abs32(j.v) <= knee) break;
-    if ((i & 15) == 15 && interrupted()) break;
+    if ((i & 3) == 3 && interrupted()) break;   // (a stop is looked for every few steps: see cut())
     track_joint_step(&j, m);
   }
   return track_joint_angle(&j) + track_rest(m, track_joint_speed(&j), track_joint_drive(&j));
@@ -323,7 +323,10 @@ static bool cut(TrackJoint *j, const TrackModel *m, const TrackJoint *ahead, int
   TrackJoint later = *ahead;
   track_joint_apply(&later, m, *pwm);
   scale(&later, r);
-  for (uint8_t i = 0; i < RELAY_TRACK_PERIOD_MS; i++) track_joint_step(&later, m);
+  for (uint8_t i = 0; i < RELAY_TRACK_PERIOD_MS; i++) {
+    if ((i & 3) == 3 && interrupted()) return false;   // a stop: the move ends, nothing is cut
+    track_joint_step(&later, m);
+  }
   real rest_later = track_joint_landing(&later, m);
   real short_now = direction * (j->goal - rest_now);
   real short_later = direction * (j->goal - rest_later);

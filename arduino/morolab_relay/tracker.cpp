@@ -185,10 +185,13 @@ void tracker_run(uint32_t now, const uint32_t *mono_ms) {
 }
 
 // Steps every joint's model to ms, applying each PWM change at its millisecond; the dead
-// reckoning takes each millisecond's speeds.
-static void advance(uint32_t ms) {
+// reckoning takes each millisecond's speeds. After a tick's decisions it has tens of milliseconds
+// to catch up, three joints' steps each: a stop is looked for every millisecond stepped, and ends
+// it (false).
+static bool advance(uint32_t ms) {
   int32_t speeds[RELAY_SERVO_COUNT], steady[RELAY_SERVO_COUNT];
   while (model_ms < ms) {
+    if (realtime_service()) return false;
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       while (change_count[j] && change_ms[j][0] <= model_ms) apply_oldest_change(j);
       track_joint_step(&core.joints[j], &models[j]);
@@ -198,6 +201,7 @@ static void advance(uint32_t ms) {
     follow_carry(started + model_ms, speeds, steady);
     model_ms++;
   }
+  return true;
 }
 
 static void send_estimates(uint32_t t) {
@@ -328,7 +332,8 @@ void tracker_poll(uint32_t now) {
     return;
   }
   uint32_t t = now - started;
-  if (tick_step == kTickIdle) advance(t);   // while a tick is decided its models stay at its instant
+  // while a tick is decided its models stay at its instant
+  if (tick_step == kTickIdle && !advance(t)) return;   // (a stop: the main loop ends the move)
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     if ((timed_due & (1 << j)) && (int32_t)(t - timed_at[j]) >= 0) {
       timed_due &= ~(1 << j);

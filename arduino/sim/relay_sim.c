@@ -46,6 +46,9 @@
  *        drift <id> <ms> <dps> [until]    its readings drift off the truth at dps deg/s
  *        scale <id> <ms> <k> [until]      its readings show k times its travel since the window
  *                                   opened (k < 1: missed counts)
+ *        miscount <id> <ms> <k_forward> <k_reverse> <dps> [until]   of the travel made faster
+ *                                   than dps, its readings show k times, per direction (an
+ *                                   encoder that miscounts at speed); the error made stays
  *        noise <id> <sd_mdeg> <age_ms> <outlier_permille>   honest readout noise: a normal
  *                                   error of sd before the rounding, readings up to age_ms old,
  *                                   and that many per thousand a degree off
@@ -228,11 +231,28 @@ static int fault_command(const char *line) {
   return 1;
 }
 
+/* "miscount <id> <ms> <k_forward> <k_reverse> <dps> [until]"; 1 when line was one. */
+static int miscount_command(const char *line) {
+  int id;
+  long long ms, until = -1;
+  double kf, kr, dps;
+  if (sscanf(line, "miscount %d %lld %lf %lf %lf %lld", &id, &ms, &kf, &kr, &dps, &until) < 5) return 0;
+  if (id < 1 || id > servo_count) return 0;
+  servo_t *s = &servos[id - 1];
+  sim_window_open(&s->miscounting, ms * 1000, until >= 0 ? until * 1000 : -1);
+  s->miscount_k[0] = kf;
+  s->miscount_k[1] = kr;
+  s->miscount_dps = dps;
+  long long now = sim_bus_now_us();
+  if (ms * 1000 < now) fprintf(out, "L %lld miscount %d %lld\n", now, id, (now - ms * 1000) / 1000);
+  return 1;
+}
+
 static void command(const char *line) {
   int id, a, b, c;
   double deg;
   unsigned long long seed;
-  if (fault_command(line)) return;
+  if (fault_command(line) || miscount_command(line)) return;
   if (sscanf(line, "noise %d %d %d %d", &id, &a, &b, &c) == 4 && id >= 1 && id <= servo_count) {
     servos[id - 1].noise_sd = a / 1000.0;
     servos[id - 1].age_max_ms = b < SERVO_HISTORY_MS ? b : SERVO_HISTORY_MS - 1;

@@ -93,6 +93,8 @@ void servo_prepare(servo_t *s, double start_deg) {
   sim_window_open(&s->offset, -1, -1);
   sim_window_open(&s->drifting, -1, -1);
   sim_window_open(&s->scaled, -1, -1);
+  sim_window_open(&s->miscounting, -1, -1);
+  s->miscounted = 0.0;
   sim_window_open(&s->reversed, -1, -1);
   s->glitch_us = -1;
 }
@@ -173,7 +175,11 @@ void servo_step(servo_t *s, long long t_us) {
     new_v = 0.0;   /* the shaft is held: the drive pushes on, nothing turns */
     v = 0.0;
   }
-  s->pos += 0.5 * (v + new_v) * STEP_S;
+  double dx = 0.5 * (v + new_v) * STEP_S;
+  if (sim_window_holds(&s->miscounting, t_us) && fabs(new_v) > s->miscount_dps) {
+    s->miscounted += (s->miscount_k[new_v > 0 ? 0 : 1] - 1.0) * dx;
+  }
+  s->pos += dx;
   s->vel = new_v;
   s->history[s->steps % SERVO_HISTORY_MS] = s->pos;
   s->steps++;
@@ -211,6 +217,7 @@ int32_t servo_readout(servo_t *s, long long t_us) {
   if (s->noise_sd > 0) deg += s->noise_sd * sim_normal();
   if (sim_window_holds(&s->offset, t_us)) deg += s->offset_deg;
   if (sim_window_holds(&s->drifting, t_us)) deg += s->drift_dps * (double)(t_us - s->drifting.from_us) / 1e6;
+  deg += s->miscounted;
   if (sim_window_holds(&s->scaled, t_us)) {   /* the travel since the first reading in the window, scaled */
     if (!s->scale_known) {
       s->scale_base = deg;

@@ -49,6 +49,10 @@ typedef struct {
   double scale;                       /* a readout that shows this fraction of the travel since the */
   double scale_base;                  /* window opened (from the true angle then) */
   int scale_known;
+  sim_window_t miscounting;           /* a readout that miscounts at speed: of the travel made */
+  double miscount_k[2];               /* while faster than miscount_dps, forward [0] and reverse [1], */
+  double miscount_dps;                /* it shows k times; what it got wrong stays after the window */
+  double miscounted;                  /* (degrees the readout is off by, so far) */
   int wired_reversed;                 /* this step: the motor turns against its PWM */
   long long glitch_us;                /* the first reading at or after it answers glitch_angle */
   int32_t glitch_angle;

@@ -330,6 +330,13 @@ class SimulatedMega:
         (``k`` < 1: a readout that misses counts)."""
         self._fault("scale", bus_id, at, float(k), until=until)
 
+    def miscount(self, bus_id: int, at: float, forward: float, reverse: float, above_dps: float = 3.0,
+                 until: float | None = None) -> None:
+        """From ``at`` (s), of servo ``bus_id``'s travel made faster than ``above_dps`` °/s its
+        readings show ``forward`` times (turning forward) or ``reverse`` times (back): an encoder
+        that miscounts at speed. What it got wrong stays after ``until``."""
+        self._fault("miscount", bus_id, at, float(forward), float(reverse), float(above_dps), until=until)
+
     def noise(self, bus_id: int, sd: float = 0.2, age_ms: int = 30, outliers: float = 0.1) -> None:
         """Honest readout noise on servo ``bus_id``: a normal error of ``sd`` ° before the
         rounding, readings up to ``age_ms`` old, and a fraction ``outliers`` of them a degree off."""
