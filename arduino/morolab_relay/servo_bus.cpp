@@ -117,41 +117,29 @@ static uint8_t rx[16];
 static uint8_t rx_length;
 static bool rx_in_frame;
 
-// The first servo in mask at or after the round robin's turn, or 0xFF when mask is empty. The
-// turn moves past the servo served, so no servo waits while another is served twice.
-static uint8_t take_turn(uint8_t *mask) {
+// The first servo in mask at or after the round robin's turn (*at), or 0xFF when mask is empty.
+// The turn moves past the servo served, so no servo waits while another is served twice.
+static uint8_t take_turn_of(uint8_t *mask, uint8_t *at) {
   if (!*mask) return 0xFF;
   for (uint8_t i = 0; i < RELAY_SERVO_COUNT; i++) {
-    uint8_t j = turn + i;
+    uint8_t j = *at + i;
     if (j >= RELAY_SERVO_COUNT) j -= RELAY_SERVO_COUNT;
     if (*mask & (1 << j)) {
       *mask &= ~(1 << j);
-      turn = (j + 1 >= RELAY_SERVO_COUNT) ? 0 : j + 1;
+      *at = (j + 1 >= RELAY_SERVO_COUNT) ? 0 : j + 1;
       return j;
     }
   }
   return 0xFF;
 }
 
-// PWMs take turns of their own, and a round that starts from an idle bus (no PWM waiting) starts
-// at servo 1: a setpoint's PWMs go out servo 1, 2, ... from its time, so the host knows when each
-// servo's change lands (PROTOCOL.md, "Servo bus"); under a stream of setpoints faster than the bus
-// the round robin goes on, and no servo is starved.
+// Reads, moves and stop repeats share one turn. PWMs take turns of their own, and a round that
+// starts with no PWM waiting starts at servo 1: a setpoint's PWMs go out servo 1, 2, ... from its
+// time, so the host knows when each servo's change lands (PROTOCOL.md, "Servo bus"); under a
+// stream of setpoints faster than the bus the round robin goes on, and no servo is starved.
 static uint8_t write_turn;
-
-static uint8_t take_write(uint8_t *mask) {
-  if (!*mask) return 0xFF;
-  for (uint8_t i = 0; i < RELAY_SERVO_COUNT; i++) {
-    uint8_t j = write_turn + i;
-    if (j >= RELAY_SERVO_COUNT) j -= RELAY_SERVO_COUNT;
-    if (*mask & (1 << j)) {
-      *mask &= ~(1 << j);
-      write_turn = (j + 1 >= RELAY_SERVO_COUNT) ? 0 : j + 1;
-      return j;
-    }
-  }
-  return 0xFF;
-}
+static uint8_t take_turn(uint8_t *mask) { return take_turn_of(mask, &turn); }
+static uint8_t take_write(uint8_t *mask) { return take_turn_of(mask, &write_turn); }
 
 // ---- Public ---------------------------------------------------------------------------------
 
@@ -161,7 +149,7 @@ void servo_bus_begin() {
   lost = lost_new = 0;
   urgent = false;
   writes_in_row = 0;
-  turn = 0;
+  turn = write_turn = 0;
   cycle_running = false;
   cycles_done = 0;
   done_stamp = 0;
