@@ -127,6 +127,28 @@ def test_belief_sees_finer_than_the_readout():
     assert rms < readout_rms / 2, f"belief {rms:.3f}° against the readout's {readout_rms:.3f}°"
 
 
+def test_a_belief_put_at_rest_keeps_what_it_learnt_and_spreads_over_the_cells():
+    """Between two parts of a calibration played through the relay the belief follows nothing:
+    rest_at puts every particle at rest within the readout's cells and keeps its motor and its
+    weight (the parameters' means and spreads are unchanged)."""
+    sim = ml.SimBackend(RRR, seed=3)
+    sim.reset([0.0, 0.0, 0.0])
+    belief = MotorBelief.start(sim.angles(), v_min=27.59, slope=3.5096, intercept=8.974, particles=300)
+    for _ in range(20):
+        belief.step([12, -12, 12], 0.005)
+    before = {k: belief.parameter(k) for k in ("v_min", "gain_forward")}
+    weights = belief.cloud.w.copy()
+    assert np.abs(belief.cloud.v).max() > 1.0  # the particles move
+    belief.rest_at([7, -3, 120])
+    c = belief.cloud
+    assert (c.v == 0).all() and (c.d == 0).all()
+    for j, n in enumerate([7, -3, 120]):
+        assert n - 0.5 <= c.x[j].min() and c.x[j].max() <= n + 0.5 and np.ptp(c.x[j]) > 0.5
+    np.testing.assert_array_equal(c.w, weights)
+    for k, value in before.items():
+        np.testing.assert_allclose(belief.parameter(k), value)
+
+
 @pytest.mark.parametrize("servo_set", ["seed 2", "perturbed 3", "perturbed 7"])
 def test_the_belief_steps_the_simulators_own_dynamics(servo_set):
     """Same motors, same PWM sequence, same path: a belief certain of the simulator's servos

@@ -219,6 +219,16 @@ class MotorBelief:
         cloud.w = np.full((J, particles), 1.0 / particles)
         return MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng)
 
+    def rest_at(self, readout) -> None:
+        """The motors stand still somewhere in the readout's cells (whole degrees): a new part of a
+        calibration after a pause the belief did not follow. Each particle keeps its parameters
+        and its weight; its angle is spread over the cell, its speed and drive are zero."""
+        c = self.cloud
+        n0 = np.asarray(readout, dtype=float).reshape(-1)
+        c.x = n0[:, None] + self.rng.uniform(-0.5, 0.5, c.x.shape)
+        c.v[:] = 0.0
+        c.d[:] = 0.0
+
     # ---- stepping and updating ---------------------------------------------------------------
     def step(self, pwm, seconds: float) -> None:
         """Advance every particle by ``seconds`` with each joint's ``pwm`` held."""

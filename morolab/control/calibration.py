@@ -99,6 +99,7 @@ def _learn_from_run(backend, belief: MotorBelief, pattern, servo, settle: float 
     sched = Schedule(t=edges[:-1], sample_t=edges[:-1], planned=zeros, velocity=zeros, pwm=rows,
                      raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
                      slots=len(rows), sampling="calibration pattern", servos=(servo,) * J)
+    belief.rest_at(backend.angles())  # after the last part's settle, unseen by the belief: at rest
     rec = backend.run(sched, settle=settle)
     times = rec.t - backend.schedule_start
     end = int(round(max(times.max(initial=0.0), edges[-1]) * 1000)) + 1
