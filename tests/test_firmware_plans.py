@@ -131,9 +131,9 @@ def reading_offset(times, readout, truth) -> tuple[float, int]:
 def test_a_schedule_s_pwm_changes_land_where_self_calibration_places_them(firmware, servo_set):
     """Self-calibration through the relay steps its belief with each joint's PWM change where the
     change lands among that joint's readings (``RelayBackend.pwm_delay``, from PROTOCOL.md's bus
-    timing): found from the emulated servos' true angles, each joint's changes land within 1 ms
-    of it in the median and 2.5 ms always (the exchange in progress, up to 2 ms, and the shift's
-    own half millisecond). (When a round of PWMs started wherever the bus's turn stood, joint 1's
+    timing): found from the emulated servos' true angles, each joint's changes land within 1.5 ms
+    of it in the median and 3 ms always (the exchange in progress, up to 2 ms, and the shift found
+    from whole-degree readings, good to about a millisecond). (When a round of PWMs started wherever the bus's turn stood, joint 1's
     change landed anywhere from 3 to 9 ms late, and the calibration learnt motors 9 % fast in the
     median.)"""
     import bench_control
@@ -154,8 +154,8 @@ def test_a_schedule_s_pwm_changes_land_where_self_calibration_places_them(firmwa
         writes = np.array([t for t, dev, _ in frames if dev == j + 1])
         landed = np.array([writes[writes > shift + t - 0.001][0] - shift - t for t in changes])
         print(f"\njoint {j + 1}: lands {np.round(landed * 1000, 1)} ms after its time, stated {stated[j] * 1000:.1f}")
-        assert abs(np.median(landed) - stated[j]) <= 0.001, (j + 1, np.median(landed))
-        assert np.abs(landed - stated[j]).max() <= 0.0025, (j + 1, landed)
+        assert abs(np.median(landed) - stated[j]) <= 0.0015, (j + 1, np.median(landed))
+        assert np.abs(landed - stated[j]).max() <= 0.003, (j + 1, landed)
 
 
 # ---- 200 segments on board, refilled while the relay tracks ------------------------------------------
