@@ -102,19 +102,14 @@ def test_a_slow_schedule_goes_out_as_setpoints_of_at_most_a_second():
 
 # ---- where a PWM change lands among the readings (what self-calibration learns from) --------------
 
-def pattern_schedule(servos, levels, first=0.05, growth=0.037):
+def level_pattern(servos, levels, first=0.05, growth=0.037):
     """A calibration-like pattern: each level above each servo's dead band (None: PWM 0), held
     ``first`` s, each next one ``growth`` s longer (so the changes fall at every phase of the
-    read cycle)."""
-    from morolab.trajectory import Schedule
+    read cycle), as the Schedule self-calibration plays."""
+    from morolab.control.calibration import pattern_schedule
 
-    rows = np.array([[0 if level is None else s.pwm_min + level for s in servos] for level in levels])
-    seconds = first + growth * np.arange(len(levels))
-    edges = np.concatenate([[0.0], np.cumsum(seconds)])
-    zeros = np.zeros(rows.shape)
-    return Schedule(t=edges[:-1], sample_t=edges[:-1], planned=zeros, velocity=zeros, pwm=rows,
-                    raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
-                    slots=len(rows), sampling="calibration pattern", servos=tuple(servos))
+    return pattern_schedule([(np.array([0 if level is None else s.pwm_min + level for s in servos]), first + growth * i)
+                             for i, level in enumerate(levels)], servos)
 
 
 def reading_offset(times, readout, truth) -> tuple[float, int]:
@@ -139,7 +134,7 @@ def test_a_schedule_s_pwm_changes_land_where_self_calibration_places_them(firmwa
     import bench_control
 
     servos = bench_control.perturbed_servos(servo_set)
-    schedule = pattern_schedule(servos, [0, 8, 0, 3, None, 1, 0, 12, None, 0])
+    schedule = level_pattern(servos, [0, 8, 0, 3, None, 1, 0, 12, None, 0])
     with SimulatedMega(servos=servos) as mega:
         backend = mega.backend(telemetry_ms=10)
         recording = backend.run(schedule, settle=0.1)

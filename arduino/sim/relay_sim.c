@@ -171,21 +171,19 @@ static void host_out_hook(avr_irq_t *irq, uint32_t value, void *param) {
 
 /* ---- stdin: the start line, commands, EOF ------------------------------------------------ */
 
-/* A fault on servo id: "<name> <id> <ms> [<value>] [<until>]"; the servo, or NULL. */
-static servo_t *fault_args(const char *line, const char *name, int with_value, double *value, sim_window_t *w) {
+/* A fault on servo id: "<name> <id> <ms> <value 1> .. <value n> [<until>]"; the servo, or NULL. */
+static servo_t *fault_args(const char *line, const char *name, int n, double *values, sim_window_t *w) {
   char word[16];
-  int id, got;
+  int id, used;
   long long ms, until = -1;
-  double v = 0;
-  if (with_value) {
-    got = sscanf(line, "%15s %d %lld %lf %lld", word, &id, &ms, &v, &until);
-    if (got < 4) return NULL;
-  } else {
-    got = sscanf(line, "%15s %d %lld %lld", word, &id, &ms, &until);
-    if (got < 3) return NULL;
-  }
+  if (sscanf(line, "%15s %d %lld%n", word, &id, &ms, &used) < 3) return NULL;
   if (strcmp(word, name) != 0 || id < 1 || id > servo_count) return NULL;
-  if (value) *value = v;
+  const char *rest = line + used;
+  for (int i = 0; i < n; i++) {
+    if (sscanf(rest, "%lf%n", &values[i], &used) < 1) return NULL;
+    rest += used;
+  }
+  sscanf(rest, "%lld", &until);
   sim_window_open(w, ms * 1000, until >= 0 ? until * 1000 : -1);
   long long now = sim_bus_now_us();
   if (ms * 1000 < now) fprintf(out, "L %lld %s %d %lld\n", now, name, id, (now - ms * 1000) / 1000);
@@ -195,32 +193,37 @@ static servo_t *fault_args(const char *line, const char *name, int with_value, d
 /* The commands that inject a fault into a servo; 1 when line was one. */
 static int fault_command(const char *line) {
   sim_window_t w;
-  double v;
+  double v[3];
   servo_t *s;
-  if ((s = fault_args(line, "offset", 1, &v, &w))) {
+  if ((s = fault_args(line, "offset", 1, v, &w))) {
     s->offset = w;
-    s->offset_deg = v;
+    s->offset_deg = v[0];
   } else if ((s = fault_args(line, "stuck", 0, NULL, &w))) {
     s->stuck = w;
     s->stuck_known = 0;
-  } else if ((s = fault_args(line, "lag", 1, &v, &w))) {
+  } else if ((s = fault_args(line, "lag", 1, v, &w))) {
     s->lagging = w;
-    s->lag_ms = (int)v;
+    s->lag_ms = (int)v[0];
   } else if ((s = fault_args(line, "block", 0, NULL, &w))) {
     s->blocked = w;
   } else if ((s = fault_args(line, "reverse", 0, NULL, &w))) {
     s->reversed = w;
-  } else if ((s = fault_args(line, "drift", 1, &v, &w))) {
+  } else if ((s = fault_args(line, "drift", 1, v, &w))) {
     s->drifting = w;
-    s->drift_dps = v;
-  } else if ((s = fault_args(line, "scale", 1, &v, &w))) {
+    s->drift_dps = v[0];
+  } else if ((s = fault_args(line, "scale", 1, v, &w))) {
     s->scaled = w;
-    s->scale = v;
+    s->scale = v[0];
     s->scale_known = 0;
-  } else if ((s = fault_args(line, "glitch", 1, &v, &w))) {
+  } else if ((s = fault_args(line, "glitch", 1, v, &w))) {
     s->glitch_us = w.from_us;
-    s->glitch_angle = (int32_t)v;
+    s->glitch_angle = (int32_t)v[0];
     s->glitch_pending = 1;
+  } else if ((s = fault_args(line, "miscount", 3, v, &w))) {
+    s->miscounting = w;
+    s->miscount_k[0] = v[0];
+    s->miscount_k[1] = v[1];
+    s->miscount_dps = v[2];
   } else if ((s = fault_args(line, "silent", 0, NULL, &w))) {
     sim_bus_silence((int)(s - servos) + 1, w.from_us, w.until_us);
   } else if ((s = fault_args(line, "answer", 0, NULL, &w))) {
@@ -231,28 +234,11 @@ static int fault_command(const char *line) {
   return 1;
 }
 
-/* "miscount <id> <ms> <k_forward> <k_reverse> <dps> [until]"; 1 when line was one. */
-static int miscount_command(const char *line) {
-  int id;
-  long long ms, until = -1;
-  double kf, kr, dps;
-  if (sscanf(line, "miscount %d %lld %lf %lf %lf %lld", &id, &ms, &kf, &kr, &dps, &until) < 5) return 0;
-  if (id < 1 || id > servo_count) return 0;
-  servo_t *s = &servos[id - 1];
-  sim_window_open(&s->miscounting, ms * 1000, until >= 0 ? until * 1000 : -1);
-  s->miscount_k[0] = kf;
-  s->miscount_k[1] = kr;
-  s->miscount_dps = dps;
-  long long now = sim_bus_now_us();
-  if (ms * 1000 < now) fprintf(out, "L %lld miscount %d %lld\n", now, id, (now - ms * 1000) / 1000);
-  return 1;
-}
-
 static void command(const char *line) {
   int id, a, b, c;
   double deg;
   unsigned long long seed;
-  if (fault_command(line) || miscount_command(line)) return;
+  if (fault_command(line)) return;
   if (sscanf(line, "noise %d %d %d %d", &id, &a, &b, &c) == 4 && id >= 1 && id <= servo_count) {
     servos[id - 1].noise_sd = a / 1000.0;
     servos[id - 1].age_max_ms = b < SERVO_HISTORY_MS ? b : SERVO_HISTORY_MS - 1;

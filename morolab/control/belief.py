@@ -213,11 +213,10 @@ class MotorBelief:
         n0 = np.asarray(readout, dtype=float).reshape(-1)
         idx = np.stack([self.rng.choice(c.x.shape[1], size=particles, p=c.w[j]) for j in range(J)])
         cloud = c.taken(idx)
-        cloud.x = n0[:, None] + self.rng.uniform(-0.5, 0.5, (J, particles))
-        cloud.v[:] = 0.0
-        cloud.d[:] = 0.0
         cloud.w = np.full((J, particles), 1.0 / particles)
-        return MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng)
+        fresh = MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng)
+        fresh.rest_at(n0)
+        return fresh
 
     def rest_at(self, readout) -> None:
         """The motors stand still somewhere in the readout's cells (whole degrees): a new part of a

@@ -13,7 +13,7 @@ import numpy as np
 from ..trajectory import Schedule
 from .belief import ROUGHEN_MOVING, MotorBelief
 
-__all__ = ["prior_belief", "self_calibrate", "STAIRCASE", "USES"]
+__all__ = ["prior_belief", "self_calibrate", "pattern_schedule", "STAIRCASE", "USES"]
 
 #: Out, then back: a staircase through the possible dead bands (which PWM starts the motor),
 #: then what the moves use: runs at the floor and coasts, short floor pulses, and a faster run
@@ -92,17 +92,11 @@ def _learn_from_run(backend, belief: MotorBelief, pattern, servo, settle: float 
     placed where they reach its servo on the recording's time axis (``backend.pwm_delay``): the
     few milliseconds a bus takes are a third of a short pulse, and the belief would otherwise
     learn a motor that starts early and runs fast."""
-    J = backend.joints
-    edges = np.concatenate([[0.0], np.cumsum([seconds for _, seconds in pattern])])
-    rows = np.array([pwm for pwm, _ in pattern], dtype=int)
-    zeros = np.zeros((len(rows), J))
-    sched = Schedule(t=edges[:-1], sample_t=edges[:-1], planned=zeros, velocity=zeros, pwm=rows,
-                     raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
-                     slots=len(rows), sampling="calibration pattern", servos=(servo,) * J)
+    sched = pattern_schedule(pattern, (servo,) * backend.joints)
     belief.rest_at(backend.angles())  # after the last part's settle, unseen by the belief: at rest
     rec = backend.run(sched, settle=settle)
     times = rec.t - backend.schedule_start
-    end = int(round(max(times.max(initial=0.0), edges[-1]) * 1000)) + 1
+    end = int(round(max(times.max(initial=0.0), sched.duration) * 1000)) + 1
     pwm_at = _pwm_by_millisecond(sched, np.round(np.asarray(backend.pwm_delay) * 1000).astype(int), end)
     stepped = 0
     for t, readout in zip(times, rec.readout):
@@ -115,6 +109,17 @@ def _learn_from_run(backend, belief: MotorBelief, pattern, servo, settle: float 
             belief.step(pwm_at[stepped], n / 1000)
             stepped += n
         belief.update(readout)
+
+
+def pattern_schedule(pattern, servos) -> Schedule:
+    """A PWM pattern ((PWM per joint, seconds) per part) as a Schedule the board times, for the
+    joints' ``servos``."""
+    edges = np.concatenate([[0.0], np.cumsum([seconds for _, seconds in pattern])])
+    rows = np.array([pwm for pwm, _ in pattern], dtype=int)
+    zeros = np.zeros(rows.shape)
+    return Schedule(t=edges[:-1], sample_t=edges[:-1], planned=zeros, velocity=zeros, pwm=rows,
+                    raised=zeros.astype(bool), segment=np.zeros(len(rows), dtype=int), duration=float(edges[-1]),
+                    slots=len(rows), sampling="calibration pattern", servos=tuple(servos))
 
 
 def _pwm_by_millisecond(schedule: Schedule, delay_ms, end: int) -> np.ndarray:
