@@ -27,6 +27,7 @@ from .errors import (
     UnreachableError,
 )
 from .motor import MOROBOT, PAPER, TABLE_1, PwmLine, Servo, servo_preset
+from .readout import ReadoutModel
 from .planner import (
     BOUNDARY_MARGIN,
     MIN_STEP,
@@ -113,6 +114,8 @@ __all__ = [
     "MOROBOT",
     "TABLE_1",
     "servo_preset",
+    # what a servo's angle readout says: noise, age and outliers
+    "ReadoutModel",
     # the robots
     "robot",
     "ROBOTS",

@@ -23,6 +23,7 @@ import numpy as np
 
 from ._checks import as_positive, as_scalar
 from .errors import InvalidInputError
+from .readout import ReadoutModel
 from .recording import Recording
 from .trajectory import Schedule
 
@@ -44,12 +45,17 @@ class Backend(ABC):
     USB): a controller then plays a timed pattern with :meth:`run`, by the board's clock, rather
     than command by command; ``schedule_start`` is where on the recording's time axis the last
     :meth:`run` started (0 where a run starts its recording).
+
+    ``readout_model`` (a :class:`~morolab.ReadoutModel`) is what the backend says its angle
+    readout is like (noise, age, outliers), which a closed loop's estimate expects: the
+    simulator's is the one it draws from; elsewhere the Smart Servo's assumed one.
     """
 
     robot: Any = None
     joints: int = 0
     max_hold: float = math.inf
     remote: bool = False
+    readout_model: ReadoutModel = ReadoutModel()
 
     @property
     def schedule_start(self) -> float:

@@ -47,9 +47,9 @@ class Trace:
     >>> import morolab as ml
     >>> rec = ml.ClosedLoop(calibrate=False).run(ml.SimBackend("rrr-scara"), ml.ptp([0, 0, 0], [20, -10, 5]))
     >>> rec.trace
-    Trace(90 readouts over 0.89 s, plan slowed x3.24, top-ups per joint [0, 1, 1])
+    Trace(89 readouts over 0.88 s, plan slowed x3.24, top-ups per joint [1, 0, 0])
     >>> rec.trace.q_hat.shape, ml.OpenLoop().run(ml.SimBackend("rrr-scara"), ml.ptp([0, 0, 0], [20, -10, 5])).trace
-    ((90, 3), None)
+    ((89, 3), None)
     """
 
     t: np.ndarray

@@ -24,7 +24,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "version"),
     ("_checks",),
     ("viz",),  # drawing only: takes whatever offers the data, imports no result type
-    ("profiles", "motor"),
+    ("profiles", "motor", "readout"),
     ("symbolic", "robots"),
     ("trajectory", "recording"),  # the results: plain data
     ("move_batch",),  # many moves' results as arrays, each row a Trajectory and a Schedule

@@ -123,7 +123,7 @@ def test_true_motor_curve_meets_table1_at_pwm8_and_the_fit_far_above():
 
 
 def test_recording_is_1khz_with_whole_degree_readout_and_fk_tcp():
-    rec = SimBackend(RRR).run(ml.schedule(ml.ptp(HOME, (53, 18, 30)), 10))
+    rec = SimBackend(RRR, readout_model=ml.ReadoutModel.ideal()).run(ml.schedule(ml.ptp(HOME, (53, 18, 30)), 10))
     np.testing.assert_allclose(np.diff(rec.t), 0.001, atol=1e-12)
     assert rec.readout.dtype.kind == "i"
     assert np.abs(rec.readout - rec.q).max() <= 0.5 + 360 / 4096

@@ -20,6 +20,7 @@ from ..backend import Backend
 from ..recording import Recording, detect_events
 from ..robots import robot as get_robot
 from ..errors import InvalidInputError
+from ..readout import ReadoutModel
 from .servo import ServoDynamics, servo_set
 from .stepper import check_dt, lag
 
@@ -31,7 +32,10 @@ class SimBackend(Backend):
 
     ``robot`` is a Robot or its name (or None for bare servos, then give ``joints``);
     ``servos`` one :class:`ServoDynamics` per joint (default :func:`servo_set` with ``seed``);
-    ``dt`` the integration step in s (1 ms: 1 kHz recordings).
+    ``dt`` the integration step in s (1 ms: 1 kHz recordings); ``readout_model`` how the angle
+    readout relates to the true angle (a :class:`~morolab.ReadoutModel`: noise, age and outliers,
+    default the Smart Servo's assumed one; ``ReadoutModel.ideal()`` for the true angle rounded),
+    its random draws seeded by ``seed``.
 
     Whatever PWM a servo got last keeps running until a new one arrives, as on the real bus.
 
@@ -42,7 +46,8 @@ class SimBackend(Backend):
     Recording(schedule on the rrr-scara, 3 joints, 1.15 s at 1000 Hz, 0 stops)
     """
 
-    def __init__(self, robot="rrr-scara", *, servos=None, seed: int | None = 0, dt: float = 0.001, joints: int | None = None):
+    def __init__(self, robot="rrr-scara", *, servos=None, seed: int | None = 0, dt: float = 0.001, joints: int | None = None,
+                 readout_model: ReadoutModel | None = None):
         self.robot = None if robot is None else get_robot(robot)
         if self.robot is None and joints is None:
             raise InvalidInputError("give a robot, or joints=N for bare servos without kinematics.")
@@ -53,6 +58,11 @@ class SimBackend(Backend):
         if len(self.servos) != self.joints or not all(isinstance(s, ServoDynamics) for s in self.servos):
             raise InvalidInputError(f"servos must be {self.joints} ServoDynamics, one per joint.")
         self.dt = check_dt(as_positive(dt, "dt"))
+        if readout_model is not None and not isinstance(readout_model, ReadoutModel):
+            raise InvalidInputError(f"readout_model must be a ml.ReadoutModel (for example ml.ReadoutModel(sd=0.1)), "
+                                    f"got {type(readout_model).__name__}.")
+        self.readout_model = readout_model if readout_model is not None else ReadoutModel()
+        self._readout_rng = np.random.default_rng([0 if seed is None else int(seed), 25])
         s = self.servos
         self._kd = lag(self.dt, np.array([x.tau_driver for x in s])).tolist()
         self._km = lag(self.dt, np.array([x.tau_rotor for x in s])).tolist()
@@ -86,6 +96,7 @@ class SimBackend(Backend):
         self._log_pwm = [list(self._pwm)]
         self._log_q = [list(self._pos)]
         self._log_v = [list(self._vel)]
+        self._draws = [self.readout_model.draw(self._readout_rng, 1, self.joints, self.dt)]
 
     def send(self, pwm) -> None:
         p = as_float_array(pwm, "pwm").reshape(-1)
@@ -121,12 +132,14 @@ class SimBackend(Backend):
         return self._t
 
     def angles(self) -> np.ndarray:
-        """Whole degrees, as the servo library reports them (from 4096 counts per revolution)."""
-        out = np.empty(self.joints, dtype=int)
-        for j, (pos, s) in enumerate(zip(self._pos, self.servos)):
-            counts = round(pos / 360.0 * s.counts_per_rev)
-            out[j] = round(counts * 360.0 / s.counts_per_rev)
-        return out
+        """Whole degrees, as the servo library reports them (from 4096 counts per revolution),
+        with the noise, age and outliers of :attr:`readout_model` (drawn once per sample: the
+        recording's ``readout`` holds the same readings)."""
+        draws = self._draws[-1][-1]
+        step = self._step
+        q = [self._log_q[max(0, step - int(age))][j] for j, age in enumerate(draws[:, 1])]
+        counts = [s.counts_per_rev for s in self.servos]
+        return np.array([int(self.readout_model.reading(q[j], draws[j], counts[j])) for j in range(self.joints)])
 
     def counts(self) -> np.ndarray:
         """The encoder counts (4096 per revolution) of each joint."""
@@ -146,7 +159,8 @@ class SimBackend(Backend):
         if seconds < 0 or not math.isfinite(seconds):
             raise InvalidInputError(f"wait needs a time of 0 s or more, got {seconds}.")
         log_t, log_pwm, log_q, log_v = self._log_t, self._log_pwm, self._log_q, self._log_v
-        for _ in range(int(round(seconds / self.dt))):
+        n = int(round(seconds / self.dt))
+        for _ in range(n):
             self._advance()
             self._step += 1
             self._t = self._step * self.dt
@@ -154,6 +168,8 @@ class SimBackend(Backend):
             log_pwm.append(list(self._pwm))
             log_q.append(list(self._pos))
             log_v.append(list(self._vel))
+        if n:
+            self._draws.append(self.readout_model.draw(self._readout_rng, n, self.joints, self.dt))
 
     def _regulate(self, j: int, v: float) -> tuple[str, float]:
         """Group A: joint j's own regulator aims at its goal angle, then brakes on arrival."""
@@ -205,7 +221,9 @@ class SimBackend(Backend):
         v = np.array(self._log_v)
         pwm = np.array(self._log_pwm, dtype=int)
         counts = np.array([s.counts_per_rev for s in self.servos], dtype=float)
-        readout = np.rint(np.rint(q / 360.0 * counts) * 360.0 / counts).astype(int)
+        draws = np.concatenate(self._draws)
+        source = np.maximum(np.arange(len(t))[:, None] - draws[..., 1].astype(int), 0)
+        readout = self.readout_model.reading(np.take_along_axis(q, source, axis=0), draws, counts)
         with np.errstate(invalid="ignore"):  # a linkage driven apart gives NaN, not an error
             tcp = self.robot.fk(q, check=False) if self.robot is not None else None
         return Recording(t, pwm, q, readout, v, tcp, detect_events(t, v), robot=self.robot, **extra)
