@@ -143,7 +143,8 @@ def test_a_belief_put_at_rest_keeps_what_it_learnt_and_spreads_over_the_cells():
     c = belief.cloud
     assert (c.v == 0).all() and (c.d == 0).all()
     for j, n in enumerate([7, -3, 120]):
-        assert n - 0.5 <= c.x[j].min() and c.x[j].max() <= n + 0.5 and np.ptp(c.x[j]) > 0.5
+        reach = 0.5 + 5 * belief.readout_model.sd  # the cell, widened by the readout's noise
+        assert n - reach <= c.x[j].min() and c.x[j].max() <= n + reach and np.ptp(c.x[j]) > 0.5
     np.testing.assert_array_equal(c.w, weights)
     for k, value in before.items():
         np.testing.assert_allclose(belief.parameter(k), value)

@@ -205,9 +205,10 @@ def test_the_feedforward_learns_how_fast_each_motor_runs_against_its_model(k):
 
 def test_lines_stay_within_1_mm_with_a_model_20_percent_slow_as_they_did_not_without_the_ratio(monkeypatch):
     """Every line of bench_control on two perturbed sets whose models all believe the motors 20 %
-    slower than they are (and state a self-calibrated model's error), tracked by the mirror: within
-    1 mm of the line with the learnt ratio; held at 1 (the controller before it), the same lines went
-    further than 1 mm off."""
+    slower than they are (and state a self-calibrated model's error), tracked by the mirror on the
+    ideal readout (the ratio's claim; what a noisy readout costs the mirror is bench_control's
+    readout sets): within 1 mm of the line with the learnt ratio; held at 1 (the controller before
+    it), the same lines went further than 1 mm off."""
     robot = ml.robot("rrr-scara")
     loop = OnBoardLoop(calibrate=False)
 
@@ -216,7 +217,7 @@ def test_lines_stay_within_1_mm_with_a_model_20_percent_slow_as_they_did_not_wit
         for index in (0, 3):
             servos = bench_control.perturbed_servos(index)
             models = _models_off(servos, 0.8, error=ob.CALIBRATED_ERROR)
-            sim = ml.SimBackend(robot, servos=servos)
+            sim = ml.SimBackend(robot, servos=servos, readout_model=ml.ReadoutModel.ideal())
             out = max([out] + [loop.linear(sim, a, b, models=models).metrics()["max_line_deviation_mm"]
                                for a, b in bench_control.LINES])
         return out

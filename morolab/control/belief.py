@@ -1,14 +1,19 @@
 """What the controller believes about each servo: a cloud of candidate motors (a particle filter)
 that is narrowed by the whole-degree angle readout.
 
-The readout says only which 1° cell a joint is in. A joint's true angle and speed, and the
-motor's own parameters, are not known; each particle is one guess of all of them. The particles
-are simulated Smart Servos: a :class:`~morolab.sim.servo.ServoArray` of shape (joints,
-particles) stepped by the simulator's own :class:`~morolab.sim.stepper.ServoStepper` with the
-PWM that was really sent, so the controller assumes exactly the model that
-:mod:`morolab.sim.servo` states (a real servo's may differ). A readout removes the guesses that
-would have left the cell it reports, so after a few cell changes the survivors agree on the
-angle to about a tenth of a degree, and on the motor's dead band, gains and lags.
+The readout says only which 1° cell a joint is in, and not even that for sure: a reading has
+noise, an age and now and then an outlier (:class:`~morolab.readout.ReadoutModel`, the backend's
+``readout_model``). A joint's true angle and speed, and the motor's own parameters, are not known;
+each particle is one guess of all of them. The particles are simulated Smart Servos: a
+:class:`~morolab.sim.servo.ServoArray` of shape (joints, particles) stepped by the simulator's own
+:class:`~morolab.sim.stepper.ServoStepper` with the PWM that was really sent, so the controller
+assumes exactly the model that :mod:`morolab.sim.servo` states (a real servo's may differ). Each
+particle keeps its angles of the last few milliseconds, and a reading weighs it by how likely its
+angle at the reading's age makes that reading (the readout model's likelihood: a mixture of an
+honest reading and an outlier), so the guesses that would hardly have given the cell it reports
+lose their weight. After a few cell changes the survivors agree on the angle to about a tenth of
+a degree, and on the motor's dead band, gains and lags. A reading the honest part cannot explain
+but the outlier part can is counted (:attr:`MotorBelief.outliers`) and changes little.
 
 What is estimated (:data:`PRIOR`): the dead band ``pwm_min``, ``v_min``, the gains forward and
 reverse, the driver, rotor and coasting lags and the coasting deceleration. The rest (the
@@ -23,6 +28,7 @@ import math
 import numpy as np
 
 from ..errors import InvalidInputError
+from ..readout import ReadoutModel
 from ..sim.servo import NOMINAL, PARAMETERS, ServoArray, steady_speed
 from ..sim.stepper import ServoStepper
 
@@ -43,6 +49,13 @@ PRIOR = {
     "tau_coast": (NOMINAL.tau_coast, 0.3),
     "coast_decel": (NOMINAL.coast_decel, 0.3),
 }
+#: A reading whose honest probability under the cloud is below this brings new guesses in its cell
+#: (MotorBelief._rescue), which carry at most RESCUE_WEIGHT of the joint's weight before the reading
+#: weighs them, and never more than a quarter of the readout's outlier rate: then one surprising
+#: reading leaves the new guesses at most a third of the weight against "it was an outlier" (whose
+#: likelihood is half the rate), and the next reading decides.
+RESCUE_BELOW = 0.01
+RESCUE_WEIGHT = 0.02
 #: roughening of the motor parameters while a move runs (see MotorBelief.roughen)
 ROUGHEN_MOVING = 0.005
 _DT = 0.001  # s, the belief's integration step
@@ -50,15 +63,34 @@ _DT = 0.001  # s, the belief's integration step
 _PARAMS = ("v_min", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
 
 
-class _Cloud:
-    """The particles: their motors (a ServoArray, shape (joints, particles)), their weights, and
-    a ServoStepper over those motors holding each particle's angle, speed and driver state."""
+def _history(model: ReadoutModel) -> int:
+    """How many milliseconds of each particle's angles a belief keeps for readings of ``model``."""
+    return max(model.age_steps(_DT)) + 1
 
-    def __init__(self, servos: ServoArray, x, v, d, w):
+
+class _Cloud:
+    """The particles: their motors (a ServoArray, shape (joints, particles)), their weights, a
+    ServoStepper over those motors holding each particle's angle, speed and driver state, and each
+    particle's angles of the last ``history`` milliseconds (``past``, a ring: ``ago(k)``)."""
+
+    def __init__(self, servos: ServoArray, x, v, d, w, history: int = 1, past=None):
         self.servos = servos
         self.stepper = ServoStepper(servos, _DT)
         self.stepper.pos, self.stepper.vel, self.stepper.drive = (np.array(a, dtype=float) for a in (x, v, d))
         self.w = w
+        self.past = np.repeat(self.x[None], history, axis=0) if past is None else np.array(past, dtype=float)
+        self.head = 0  # past[head] is the angle now
+
+    def ago(self, steps: int) -> np.ndarray:
+        """Every particle's angle ``steps`` ms ago (at most the history's length back)."""
+        if steps <= 0:
+            return self.x
+        H = self.past.shape[0]
+        return self.past[(self.head - min(steps, H - 1)) % H]
+
+    def forget(self) -> None:
+        """The history becomes the angle now (after the angles were moved by hand)."""
+        self.past[:] = self.x[None]
 
     @property
     def x(self) -> np.ndarray:
@@ -89,7 +121,11 @@ class _Cloud:
         """The particles ``pick[joint]`` (indices per joint) as a cloud of their own."""
         take = lambda a: np.take_along_axis(a, pick, axis=1)  # noqa: E731
         servos = ServoArray.of(**{name: take(getattr(self.servos, name)) for name in PARAMETERS})
-        return _Cloud(servos, take(self.x), take(self.v), take(self.d), take(self.w))
+        H = self.past.shape[0]
+        past = np.take_along_axis(np.roll(self.past, -self.head - 1, axis=0), pick[None], axis=2)  # oldest first
+        out = _Cloud(servos, take(self.x), take(self.v), take(self.d), take(self.w), H, past)
+        out.head = H - 1
+        return out
 
     def drive(self, pwm, seconds: float) -> None:
         """Step every particle ``seconds`` with each joint's ``pwm`` held."""
@@ -103,25 +139,45 @@ class _Cloud:
         self.run(steps)
 
     def run(self, steps: int) -> None:
+        H = self.past.shape[0]
         for _ in range(steps):
             self.stepper.step()
+            if H > 1:
+                self.head = (self.head + 1) % H
+                self.past[self.head] = self.stepper.pos
 
-    def resample(self, j: int, idx: np.ndarray, rng, roughen: float) -> None:
+    def resample(self, j: int, idx: np.ndarray, rng, roughen: float, walk: float = 0.0) -> None:
         """Joint ``j``'s particles become the particles ``idx``, their parameters roughened
         (a relative spread of ``roughen``, one draw per parameter and particle, in the order of
-        _PARAMS) and their states jittered."""
+        _PARAMS; the dead band, a whole PWM, moves one up or down in a fraction ``walk`` of the
+        particles) and their states jittered."""
         s, N = self.servos, len(idx)
         for a in (self.x, self.v, self.d, *(getattr(s, name) for name in PARAMETERS)):
             a[j] = a[j, idx]
         factor = {name: np.exp(roughen * rng.standard_normal(N)) for name in _PARAMS}
+        if walk:
+            u = rng.random(N)
+            s.pwm_min[j] = np.maximum(1.0, s.pwm_min[j] + (u > 1.0 - walk / 2) - (u < walk / 2))
         for name in ("v_min", "tau_driver", "tau_rotor", "tau_coast", "coast_decel"):
             getattr(s, name)[j] *= factor[name]
         s.gain[j] *= factor["gain_forward"]
         s.reverse_gain[j] *= factor["gain_reverse"] / factor["gain_forward"]  # the reverse speed's gain x its factor
         self.stepper.retune(j)
-        self.x[j] += 0.004 * rng.standard_normal(N)
+        self.past[:, j] = self.past[:, j, idx]
+        jitter = 0.004 * rng.standard_normal(N)
+        self.x[j] += jitter
+        self.past[:, j] += jitter
         self.v[j] += 0.05 * rng.standard_normal(N)
         self.w[j] = 1.0 / N
+
+    def copy(self, j: int, src: np.ndarray, dst: np.ndarray, shift: np.ndarray) -> None:
+        """Joint ``j``'s particles ``dst`` become copies of its particles ``src`` (motors, speeds,
+        drives), their angles and their history moved by ``shift`` (°)."""
+        for a in (self.v, self.d, *(getattr(self.servos, name) for name in PARAMETERS)):
+            a[j, dst] = a[j, src]
+        self.stepper.retune(j)
+        self.x[j, dst] = self.x[j, src] + shift
+        self.past[:, j, dst] = self.past[:, j, src] + shift
 
 
 class MotorBelief:
@@ -129,8 +185,9 @@ class MotorBelief:
 
     ``v_min`` (°/s) is the calibrated speed at the dead band (the planner's Servo.v_min),
     ``slope`` and ``intercept`` its calibration line (eq 17); ``particles`` per joint; ``seed``
-    for the draws. Build it with :meth:`start` at the first readout; then :meth:`step` with
-    every PWM sent and :meth:`update` with every readout.
+    for the draws; ``readout_model`` what a reading says (a :class:`~morolab.ReadoutModel`,
+    default the Smart Servo's assumed one). Build it with :meth:`start` at the first readout;
+    then :meth:`step` with every PWM sent and :meth:`update` with every readout.
 
     >>> b = MotorBelief.start([0, 0, 0], v_min=27.59, slope=3.5096, intercept=8.974, particles=100)
     >>> bool(abs(b.angle()).max() < 0.1), b.spread().round(1)     # the start is only known to ±0.5°
@@ -144,22 +201,40 @@ class MotorBelief:
     #: The parameters a belief estimates, as :meth:`parameter` and :meth:`samples` name them.
     PARAMETERS = ("pwm_min", *_PARAMS)
 
-    def __init__(self, cloud: _Cloud, v_min: float, slope: float, intercept: float, rng):
+    def __init__(self, cloud: _Cloud, v_min: float, slope: float, intercept: float, rng,
+                 readout_model: ReadoutModel | None = None):
         self.cloud = cloud
         self.calibrated_v_min, self.slope, self.intercept = float(v_min), float(slope), float(intercept)
         self.rng = rng
+        self.readout_model = readout_model if readout_model is not None else ReadoutModel()
+        self._ages = self.readout_model.age_steps(_DT)
+        #: readings per joint taken for outliers (the honest reading could hardly give them)
+        self.outliers = np.zeros(cloud.x.shape[0], dtype=int)
+        #: how often new guesses were brought in where a reading said the joint was (_rescue)
+        self.rescues = 0
         self.resamples = 0
         #: relative spread (1 sd) added to the motor parameters at each resampling: enough to keep
         #: a learning cloud exploring; small while a move runs, because over a few hundred
         #: resamplings it adds up to a random walk of parameters the move does not observe
         self.roughen = ROUGHEN_MOVING
+        #: the fraction of particles whose dead band moves one PWM up or down at each resampling:
+        #: 0, but while self-calibration's staircase looks for it, so that a dead band the readings
+        #: ruled out on a noise flicker that looked like motion can come back (once found, nothing
+        #: in a move tells a lower dead band from the one found)
+        self.dead_band_walk = 0.0
+        #: whether a reading no guess explains brings new guesses in its cell (_rescue): yes while a
+        #: move runs, when the motor is known and only the angle can be lost; not while a
+        #: self-calibration learns the motor, when copies moved into the cell would make guesses of
+        #: a wrong motor look right
+        self.rescuing = True
 
     # ---- construction ----------------------------------------------------------------------
     @classmethod
     def start(cls, readout, *, v_min: float, slope: float, intercept: float, particles: int = 300, seed: int = 0,
-              prior: dict | None = None) -> "MotorBelief":
-        """Particles spread over the readout's cells (the start is known only to its 1° cell)
-        and over the prior's parameter ranges."""
+              prior: dict | None = None, readout_model: ReadoutModel | None = None) -> "MotorBelief":
+        """Particles spread over the readout's cells (the start is known only to its 1° cell,
+        and to the readout's noise) and over the prior's parameter ranges."""
+        model = readout_model if readout_model is not None else ReadoutModel()
         n0 = np.asarray(readout, dtype=float).reshape(-1)
         if particles < 10:
             raise InvalidInputError(f"a belief needs at least 10 particles per joint, got {particles}.")
@@ -174,18 +249,20 @@ class MotorBelief:
         nominal, spread = prior["pwm_min"]
         low, high = int(math.floor(nominal * (1 - spread))), int(math.ceil(nominal * (1 + spread)))
         pwm_min = rng.integers(low, high + 1, (J, N)).astype(float)
-        x = n0[:, None] + rng.uniform(-0.5, 0.5, (J, N))
+        x = n0[:, None] + rng.uniform(-0.5, 0.5, (J, N)) + model.sd * rng.standard_normal((J, N))
         servos = ServoArray.of(pwm_min=pwm_min, v_min=p["v_min"], slope=slope, intercept=intercept,
                                gain=p["gain_forward"], reverse_gain=p["gain_reverse"] / p["gain_forward"],
                                **{name: p[name] for name in ("tau_driver", "tau_rotor", "tau_coast", "coast_decel")})
         z = np.zeros((J, N))
-        return cls(_Cloud(servos, x, z, z, np.full((J, N), 1.0 / N)), v_min, slope, intercept, rng)
+        cloud = _Cloud(servos, x, z, z, np.full((J, N), 1.0 / N), _history(model))
+        return cls(cloud, v_min, slope, intercept, rng, model)
 
     @classmethod
-    def certain(cls, servos, q, *, particles: int = 10) -> "MotorBelief":
+    def certain(cls, servos, q, *, particles: int = 10, readout_model: ReadoutModel | None = None) -> "MotorBelief":
         """A belief that knows everything: every particle of joint j is the simulated motor
         ``servos[j]`` (a :class:`~morolab.ServoDynamics`) at rest at angle ``q[j]`` (°). It then
         predicts what the simulator does (tests/test_control.py holds the two to the same path).
+        Its readout model is ``readout_model`` (default the ideal one).
 
         >>> import morolab as ml
         >>> b = MotorBelief.certain(ml.servo_set(3), [0, 0, 0])
@@ -201,9 +278,10 @@ class MotorBelief:
         fields = {name: np.repeat([[float(getattr(s, name))] for s in servos], particles, axis=1)
                   for name in PARAMETERS}
         z = np.zeros((q.size, particles))
-        cloud = _Cloud(ServoArray.of(**fields), q[:, None] + z, z, z, np.full(z.shape, 1.0 / particles))
+        model = readout_model if readout_model is not None else ReadoutModel.ideal()
+        cloud = _Cloud(ServoArray.of(**fields), q[:, None] + z, z, z, np.full(z.shape, 1.0 / particles), _history(model))
         s = servos[0]
-        return cls(cloud, s.v_min, s.slope, s.intercept, np.random.default_rng(0))
+        return cls(cloud, s.v_min, s.slope, s.intercept, np.random.default_rng(0), model)
 
     def reseed(self, readout, particles: int) -> "MotorBelief":
         """A new belief for a new move: this one's motor parameters (resampled to ``particles``)
@@ -214,7 +292,7 @@ class MotorBelief:
         idx = np.stack([self.rng.choice(c.x.shape[1], size=particles, p=c.w[j]) for j in range(J)])
         cloud = c.taken(idx)
         cloud.w = np.full((J, particles), 1.0 / particles)
-        fresh = MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng)
+        fresh = MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng, self.readout_model)
         fresh.rest_at(n0)
         return fresh
 
@@ -225,8 +303,11 @@ class MotorBelief:
         c = self.cloud
         n0 = np.asarray(readout, dtype=float).reshape(-1)
         c.x = n0[:, None] + self.rng.uniform(-0.5, 0.5, c.x.shape)
+        if self.readout_model.sd:
+            c.x = c.x + self.readout_model.sd * self.rng.standard_normal(c.x.shape)
         c.v[:] = 0.0
         c.d[:] = 0.0
+        c.forget()
 
     # ---- stepping and updating ---------------------------------------------------------------
     def step(self, pwm, seconds: float) -> None:
@@ -234,32 +315,68 @@ class MotorBelief:
         if int(round(seconds / _DT)):
             self.cloud.drive(pwm, seconds)
 
-    def update(self, readout, *, sigma: float = 0.03, project: bool = True) -> None:
-        """Weigh the particles by the readout (whole degrees): a particle outside its joint's
-        cell by more than ``sigma`` (°, the encoder's 0.088° counts and timing) loses its
-        weight; the rest are projected into the cell; resample when the weights concentrate."""
-        c = self.cloud
-        n = np.asarray(readout, dtype=float).reshape(-1)[:, None]
-        outside = np.maximum(np.abs(c.x - n) - 0.5, 0.0)
-        w = c.w * np.exp(-0.5 * (outside / sigma) ** 2)
+    def update(self, readout) -> None:
+        """Weigh the particles by a readout (whole degrees, one per joint) through the readout
+        model's likelihood, each particle's angle taken at the reading's age; resample a joint when
+        its weights concentrate.
+
+        A reading the cloud's honest readings could hardly give (the motor ran away from every
+        guess, or it is an outlier) brings a few new guesses in the cell it reports
+        (:meth:`_rescue`): the next readings then decide between them and the old. A reading the
+        outlier part of the model explains far better than the honest part is counted in
+        :attr:`outliers`. With the ideal readout the particles are instead moved into the
+        reported cell (there the cell is certain)."""
+        c, model = self.cloud, self.readout_model
+        n = np.asarray(readout, dtype=float).reshape(-1)
+        honest, outlier = model.likelihood(n, np.stack([c.ago(k) for k in self._ages]))
+        explained = (c.w * honest).sum(axis=1)
+        p = model.outliers
+        if p:
+            self.outliers += p * (c.w * outlier).sum(axis=1) > 10.0 * (1.0 - p) * explained
+        if self.rescuing and not model.is_ideal and (explained < RESCUE_BELOW).any():
+            for j in np.flatnonzero(explained < RESCUE_BELOW):
+                self._rescue(j, n[j])
+            honest, outlier = model.likelihood(n, np.stack([c.ago(k) for k in self._ages]))
+        w = c.w * ((1.0 - p) * honest + p * outlier)
         total = w.sum(axis=1, keepdims=True)
         lost = total[:, 0] < 1e-300
-        if lost.any():  # no particle agrees: keep them all, they are projected below
-            w[lost] = 1.0
+        if lost.any():  # no particle agrees: keep them all, as they were
+            w[lost] = c.w[lost]
             total = w.sum(axis=1, keepdims=True)
         c.w = w / total
-        if project:
-            c.x = np.clip(c.x, n - 0.5, n + 0.5)
+        if model.is_ideal:
+            c.x = np.clip(c.x, n[:, None] - 0.5, n[:, None] + 0.5)
         ess = 1.0 / (c.w**2).sum(axis=1)
         for j in np.flatnonzero(ess < 0.5 * c.x.shape[1]):
             self._resample(j)
+
+    def _rescue(self, j: int, reading: float) -> None:
+        """Joint ``j``'s lightest tenth of particles become copies of guesses drawn by weight,
+        each moved so that at the reading's age it stands somewhere in the cell ``reading``
+        names; together they get a small share of the joint's weight (:data:`RESCUE_WEIGHT`). A particle filter
+        whose guesses all fell behind the motor (or ran ahead) has none left where the truth is,
+        and no weighing can bring one back."""
+        c = self.cloud
+        N = c.x.shape[1]
+        m = max(1, N // 10)
+        dst = np.argsort(c.w[j])[:m]
+        src = self.rng.choice(N, size=m, p=c.w[j])
+        then = np.mean([c.ago(k)[j, src] for k in self._ages], axis=0)
+        aim = reading + self.rng.uniform(-0.5, 0.5, m) + self.readout_model.sd * self.rng.standard_normal(m)
+        c.copy(j, src, dst, aim - then)
+        keep = np.ones(N, dtype=bool)
+        keep[dst] = False
+        share = min(RESCUE_WEIGHT, self.readout_model.outliers / 4) if self.readout_model.outliers else RESCUE_WEIGHT
+        c.w[j, keep] *= (1.0 - share) / c.w[j, keep].sum()
+        c.w[j, dst] = share / m
+        self.rescues += 1
 
     def _resample(self, j: int) -> None:
         c = self.cloud
         N = c.x.shape[1]
         positions = (self.rng.random() + np.arange(N)) / N
         idx = np.minimum(np.searchsorted(np.cumsum(c.w[j]), positions), N - 1)
-        c.resample(j, idx, self.rng, self.roughen)  # roughening keeps the cloud from collapsing to one motor
+        c.resample(j, idx, self.rng, self.roughen, self.dead_band_walk)  # roughening keeps the cloud from collapsing to one motor
         self.resamples += 1
 
     # ---- what the controller asks -------------------------------------------------------------

@@ -25,10 +25,11 @@ USES = ((0, 0.12), (None, 0.2)) * 2 + ((0, 0.01), (None, 0.08), (0, 0.02), (None
 ROUGHEN_LEARNING = 0.03
 
 
-def prior_belief(servo, readout, particles: int, seed: int) -> MotorBelief:
-    """A belief from the prior around ``servo``'s calibration (its v_min and eq 17's line)."""
+def prior_belief(servo, readout, particles: int, seed: int, readout_model=None) -> MotorBelief:
+    """A belief from the prior around ``servo``'s calibration (its v_min and eq 17's line), for
+    readings of ``readout_model`` (a backend's)."""
     return MotorBelief.start(readout, v_min=servo.v_min, slope=servo.forward.slope, intercept=servo.forward.intercept,
-                             particles=particles, seed=seed)
+                             particles=particles, seed=seed, readout_model=readout_model)
 
 
 def self_calibrate(loop, backend, q0) -> MotorBelief:
@@ -44,25 +45,27 @@ def self_calibrate(loop, backend, q0) -> MotorBelief:
     """
     J = backend.joints
     backend.reset(q0)
-    belief = prior_belief(loop.servo, backend.angles(), loop.calibration_particles, loop.seed)
+    belief = prior_belief(loop.servo, backend.angles(), loop.calibration_particles, loop.seed,
+                          getattr(backend, "readout_model", None))
     robot = backend.robot
     if robot is not None:
         middle = robot.limits.mean(axis=1)
         direction = np.where(np.asarray(q0) <= middle, 1.0, -1.0)
     else:
         direction = np.ones(J)
-    belief.roughen = ROUGHEN_LEARNING
+    belief.roughen, belief.rescuing = ROUGHEN_LEARNING, False
     clock = {"start": backend.now(), "tick": 0, "stepped": 0}
     for sign in (1.0, -1.0):
         for part, relative in ((STAIRCASE, False), (USES, True)):
             base = belief.pwm_min() if relative else np.zeros(J, dtype=int)
+            belief.dead_band_walk = 0.0 if relative else ROUGHEN_LEARNING
             pattern = [((direction * sign * (loop.coast_pwm if level is None else base + level)).astype(int), seconds)
                        for level, seconds in part]
             if getattr(backend, "remote", False):
                 _learn_from_run(backend, belief, pattern, loop.servo)
             else:
                 _learn_live(backend, belief, pattern, clock, loop.period)
-    belief.roughen = ROUGHEN_MOVING
+    belief.roughen, belief.dead_band_walk, belief.rescuing = ROUGHEN_MOVING, 0.0, True
     backend.send(np.zeros(J, dtype=int))
     if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
         backend.move_to(q0)

@@ -376,7 +376,7 @@ class ClosedLoop(FeedbackLoop):
         backend.reset(start)
         first = backend.angles()
         belief = (calibrated.reseed(first, self.particles) if calibrated is not None
-                  else prior_belief(self.servo, first, self.particles, self.seed))
+                  else prior_belief(self.servo, first, self.particles, self.seed, getattr(backend, "readout_model", None)))
         run = _Run(self, belief, move.ref, move.goal)
         timeout = 3.0 * move.ref.duration + 4.0
         notes = run.play(backend, timeout)
