@@ -50,12 +50,14 @@ PRIOR = {
     "coast_decel": (NOMINAL.coast_decel, 0.3),
 }
 #: A reading whose honest probability under the cloud is below this brings new guesses in its cell
-#: (MotorBelief._rescue), which carry at most RESCUE_WEIGHT of the joint's weight before the reading
-#: weighs them, and never more than a quarter of the readout's outlier rate: then one surprising
-#: reading leaves the new guesses at most a third of the weight against "it was an outlier" (whose
-#: likelihood is half the rate), and the next reading decides.
+#: (MotorBelief._rescue). Before the reading weighs them they carry RESCUE_WEIGHT of the joint's
+#: weight where the readout has no outliers (nothing else explains the reading), and where it has,
+#: what leaves them RESCUE_AFTER_ONE of it against "it was an outlier" after that one reading: an
+#: outlier then moves the estimate by a twentieth of a degree, and a second reading like it gives
+#: the new guesses most of the weight.
 RESCUE_BELOW = 0.01
 RESCUE_WEIGHT = 0.02
+RESCUE_AFTER_ONE = 0.05
 #: roughening of the motor parameters while a move runs (see MotorBelief.roughen)
 ROUGHEN_MOVING = 0.005
 _DT = 0.001  # s, the belief's integration step
@@ -80,6 +82,8 @@ class _Cloud:
         self.w = w
         self.past = np.repeat(self.x[None], history, axis=0) if past is None else np.array(past, dtype=float)
         self.head = 0  # past[head] is the angle now
+        self.steps = 0  # ms stepped since the cloud was made
+        self.pwm = np.zeros(self.x.shape[0], dtype=int)  # the PWM each joint was last driven with
 
     def ago(self, steps: int) -> np.ndarray:
         """Every particle's angle ``steps`` ms ago (at most the history's length back)."""
@@ -130,6 +134,7 @@ class _Cloud:
     def drive(self, pwm, seconds: float) -> None:
         """Step every particle ``seconds`` with each joint's ``pwm`` held."""
         pwm = np.asarray(pwm).astype(int).reshape(-1, 1)
+        self.pwm = pwm[:, 0]
         self.stepper.send(slice(None), pwm, target=steady_speed(pwm, self.servos))
         self.run(int(round(seconds / _DT)))
 
@@ -140,24 +145,28 @@ class _Cloud:
 
     def run(self, steps: int) -> None:
         H = self.past.shape[0]
+        self.steps += steps
         for _ in range(steps):
             self.stepper.step()
             if H > 1:
                 self.head = (self.head + 1) % H
                 self.past[self.head] = self.stepper.pos
 
-    def resample(self, j: int, idx: np.ndarray, rng, roughen: float, walk: float = 0.0) -> None:
+    def resample(self, j: int, idx: np.ndarray, rng, roughen: float, walk: float = 0.0, walk_range=(1, 255),
+                 walk_down: bool = True) -> None:
         """Joint ``j``'s particles become the particles ``idx``, their parameters roughened
         (a relative spread of ``roughen``, one draw per parameter and particle, in the order of
-        _PARAMS; the dead band, a whole PWM, moves one up or down in a fraction ``walk`` of the
-        particles) and their states jittered."""
+        _PARAMS; the dead band, a whole PWM, moves one up (or, with ``walk_down``, down) within
+        ``walk_range`` in a share ``walk / 2`` of the particles each way) and their states
+        jittered."""
         s, N = self.servos, len(idx)
         for a in (self.x, self.v, self.d, *(getattr(s, name) for name in PARAMETERS)):
             a[j] = a[j, idx]
         factor = {name: np.exp(roughen * rng.standard_normal(N)) for name in _PARAMS}
         if walk:
             u = rng.random(N)
-            s.pwm_min[j] = np.maximum(1.0, s.pwm_min[j] + (u > 1.0 - walk / 2) - (u < walk / 2))
+            down = (u < walk / 2) if walk_down else False
+            s.pwm_min[j] = np.clip(s.pwm_min[j] + (u > 1.0 - walk / 2) - down, *walk_range)
         for name in ("v_min", "tau_driver", "tau_rotor", "tau_coast", "coast_decel"):
             getattr(s, name)[j] *= factor[name]
         s.gain[j] *= factor["gain_forward"]
@@ -210,6 +219,8 @@ class MotorBelief:
         self._ages = self.readout_model.age_steps(_DT)
         #: readings per joint taken for outliers (the honest reading could hardly give them)
         self.outliers = np.zeros(cloud.x.shape[0], dtype=int)
+        self._last_read = 0  # the cloud's steps at the last reading
+        self._puzzled = np.zeros(cloud.x.shape[0], dtype=bool)  # the last reading: one no guess explained
         #: how often new guesses were brought in where a reading said the joint was (_rescue)
         self.rescues = 0
         self.resamples = 0
@@ -217,11 +228,18 @@ class MotorBelief:
         #: a learning cloud exploring; small while a move runs, because over a few hundred
         #: resamplings it adds up to a random walk of parameters the move does not observe
         self.roughen = ROUGHEN_MOVING
-        #: the fraction of particles whose dead band moves one PWM up or down at each resampling:
-        #: 0, but while self-calibration's staircase looks for it, so that a dead band the readings
-        #: ruled out on a noise flicker that looked like motion can come back (once found, nothing
-        #: in a move tells a lower dead band from the one found)
-        self.dead_band_walk = 0.0
+        #: the fraction of particles whose dead band moves one PWM at each resampling, so that a dead
+        #: band the readings ruled out on a noise flicker that looked like motion can come back:
+        #: up or down while self-calibration's staircase looks for it (``dead_band_walk_down``);
+        #: otherwise only up, as much as the other parameters are roughened while a move runs, and
+        #: only after a reading no guess explained, sent at the believed floor (_floor_in_doubt). A dead band believed too low is found out so,
+        #: when its joint stands still at the believed floor; one believed too high harms nothing
+        #: (the PWMs sent all turn the motor), no reading would stop a walk down from ending at a
+        #: PWM that does not turn it, and a walk without cause moves the believed floor a move uses.
+        self.dead_band_walk = ROUGHEN_MOVING
+        self.dead_band_walk_down = False
+        #: the dead bands the walk keeps to: those the belief started with (its prior's)
+        self.dead_band_range = (float(cloud.servos.pwm_min.min()), float(cloud.servos.pwm_min.max()))
         #: whether a reading no guess explains brings new guesses in its cell (_rescue): yes while a
         #: move runs, when the motor is known and only the angle can be lost; not while a
         #: self-calibration learns the motor, when copies moved into the cell would make guesses of
@@ -293,6 +311,7 @@ class MotorBelief:
         cloud = c.taken(idx)
         cloud.w = np.full((J, particles), 1.0 / particles)
         fresh = MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng, self.readout_model)
+        fresh.dead_band_range = self.dead_band_range
         fresh.rest_at(n0)
         return fresh
 
@@ -328,14 +347,16 @@ class MotorBelief:
         reported cell (there the cell is certain)."""
         c, model = self.cloud, self.readout_model
         n = np.asarray(readout, dtype=float).reshape(-1)
+        since, self._last_read = c.steps - self._last_read, c.steps
         honest, outlier = model.likelihood(n, np.stack([c.ago(k) for k in self._ages]))
         explained = (c.w * honest).sum(axis=1)
+        self._puzzled = explained < RESCUE_BELOW
         p = model.outliers
         if p:
             self.outliers += p * (c.w * outlier).sum(axis=1) > 10.0 * (1.0 - p) * explained
         if self.rescuing and not model.is_ideal and (explained < RESCUE_BELOW).any():
             for j in np.flatnonzero(explained < RESCUE_BELOW):
-                self._rescue(j, n[j])
+                self._rescue(j, n[j], since / 1000)
             honest, outlier = model.likelihood(n, np.stack([c.ago(k) for k in self._ages]))
         w = c.w * ((1.0 - p) * honest + p * outlier)
         total = w.sum(axis=1, keepdims=True)
@@ -350,33 +371,52 @@ class MotorBelief:
         for j in np.flatnonzero(ess < 0.5 * c.x.shape[1]):
             self._resample(j)
 
-    def _rescue(self, j: int, reading: float) -> None:
+    def _rescue(self, j: int, reading: float, since: float) -> None:
         """Joint ``j``'s lightest tenth of particles become copies of guesses drawn by weight,
-        each moved so that at the reading's age it stands somewhere in the cell ``reading``
-        names; together they get a small share of the joint's weight (:data:`RESCUE_WEIGHT`). A particle filter
-        whose guesses all fell behind the motor (or ran ahead) has none left where the truth is,
-        and no weighing can bring one back."""
+        each moved so that at the reading's age it stands in the cell ``reading`` names, no
+        further past the cell's near edge than it travels in the ``since`` seconds since the last
+        reading (the joint crossed the edge in that time, unless the reading is an outlier);
+        together they get a small share of the joint's weight (:data:`RESCUE_WEIGHT`). A
+        particle filter whose guesses all fell behind the motor (or ran ahead) has none left
+        where the truth is, and no weighing can bring one back."""
         c = self.cloud
         N = c.x.shape[1]
         m = max(1, N // 10)
         dst = np.argsort(c.w[j])[:m]
         src = self.rng.choice(N, size=m, p=c.w[j])
         then = np.mean([c.ago(k)[j, src] for k in self._ages], axis=0)
-        aim = reading + self.rng.uniform(-0.5, 0.5, m) + self.readout_model.sd * self.rng.standard_normal(m)
+        reach = np.minimum(1.0, np.abs(c.v[j, src]) * since + 0.05 + 2 * self.readout_model.sd)
+        into = self.rng.uniform(0.0, 1.0, m) * reach
+        aim = np.where(then < reading, reading - 0.5 + into, reading + 0.5 - into)
         c.copy(j, src, dst, aim - then)
         keep = np.ones(N, dtype=bool)
         keep[dst] = False
-        share = min(RESCUE_WEIGHT, self.readout_model.outliers / 4) if self.readout_model.outliers else RESCUE_WEIGHT
+        p = self.readout_model.outliers
+        odds = RESCUE_AFTER_ONE / (1.0 - RESCUE_AFTER_ONE) * (0.5 * p) / (1.0 - p)  # against an outlier's likelihood
+        share = min(RESCUE_WEIGHT, odds / (1.0 + odds)) if p else RESCUE_WEIGHT
         c.w[j, keep] *= (1.0 - share) / c.w[j, keep].sum()
         c.w[j, dst] = share / m
         self.rescues += 1
+
+    def _floor_in_doubt(self, j: int) -> bool:
+        """Whether joint ``j``'s dead band may be believed too low: a move runs (the motor is not
+        being learnt), the last reading was one no guess explained, and the PWM in force is the
+        believed floor, the one PWM a dead band one too low would have the motor not turn at."""
+        if not (self.rescuing and self._puzzled[j]):
+            return False
+        db = self.cloud.servos.pwm_min[j]
+        w = self.cloud.w[j]
+        believed = max(np.unique(db), key=lambda x: w[db == x].sum())
+        return abs(int(self.cloud.pwm[j])) == int(believed)
 
     def _resample(self, j: int) -> None:
         c = self.cloud
         N = c.x.shape[1]
         positions = (self.rng.random() + np.arange(N)) / N
         idx = np.minimum(np.searchsorted(np.cumsum(c.w[j]), positions), N - 1)
-        c.resample(j, idx, self.rng, self.roughen, self.dead_band_walk)  # roughening keeps the cloud from collapsing to one motor
+        walk = self.dead_band_walk if self.dead_band_walk_down or self._floor_in_doubt(j) else 0.0
+        c.resample(j, idx, self.rng, self.roughen, walk, self.dead_band_range,
+                   self.dead_band_walk_down)  # roughening keeps the cloud from collapsing to one motor
         self.resamples += 1
 
     # ---- what the controller asks -------------------------------------------------------------

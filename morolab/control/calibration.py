@@ -58,14 +58,17 @@ def self_calibrate(loop, backend, q0) -> MotorBelief:
     for sign in (1.0, -1.0):
         for part, relative in ((STAIRCASE, False), (USES, True)):
             base = belief.pwm_min() if relative else np.zeros(J, dtype=int)
-            belief.dead_band_walk = 0.0 if relative else ROUGHEN_LEARNING
+            # the staircase lets the dead band walk both ways where a noise flicker can look like motion
+            noisy = not belief.readout_model.is_ideal
+            belief.dead_band_walk, belief.dead_band_walk_down = (
+                (ROUGHEN_MOVING, False) if relative or not noisy else (ROUGHEN_LEARNING, True))
             pattern = [((direction * sign * (loop.coast_pwm if level is None else base + level)).astype(int), seconds)
                        for level, seconds in part]
             if getattr(backend, "remote", False):
                 _learn_from_run(backend, belief, pattern, loop.servo)
             else:
                 _learn_live(backend, belief, pattern, clock, loop.period)
-    belief.roughen, belief.dead_band_walk, belief.rescuing = ROUGHEN_MOVING, 0.0, True
+    belief.roughen, belief.rescuing = ROUGHEN_MOVING, True
     backend.send(np.zeros(J, dtype=int))
     if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
         backend.move_to(q0)
