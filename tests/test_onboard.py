@@ -66,6 +66,7 @@ def _replay_input(plan: ob.BoardProgram, tracker: HostTracker) -> str:
     rows.append(plan.run_frame().split(" ", 1)[1])  # mono_ms, -1 for an idle joint
     rows.append(" ".join(str(int(x)) for x in plan.coefficients[-1].sum(axis=1)))  # GOAL, millidegrees
     rows.append(" ".join(str(int(x)) for x in tracker.first))
+    rows.append(str(tracker.age_ms))
     for now, readout, applied, _, _ in tracker.log:
         rows.append(f"{now} " + " ".join(map(str, readout)) + f" {len(applied)} " + " ".join(f"{j} {ms} {p}" for j, ms, p in applied))
     rows.append("-1")
@@ -163,6 +164,30 @@ def test_the_estimate_is_whole_units_and_pinned_by_the_readout():
     assert 2.5 < joint.x < 2.5 + abs(joint.v) * 0.01 + 0.06
 
 
+def test_a_reading_off_the_estimate_but_not_ahead_of_the_motion_waits_for_a_second():
+    """Issue 25: a reading whose cell misses the interval behind a moving joint, or at rest, is set
+    aside as an outlier and counted; the next reading back in the interval keeps the estimate where
+    it was. Two such readings in a row pin it (the joint really is there), and a reading ahead of a
+    moving model is believed at once (the motor runs faster than its model)."""
+    joint = ob.TrackJoint(ob.MotorModel.nominal(), readout=10, goal=20.0, active=True, mono_ms=0)
+    joint.lo, joint.hi = 9_900_000, 10_100_000  # at rest, its estimate pinned to 10.0 ± 0.1° by earlier readings
+    x0 = joint.x
+    joint.observe(11)  # a degree up: an outlier until the next reading says so too
+    assert joint.x == x0 and joint.outliers == 1 and joint.suspect == 1
+    joint.observe(10)  # it was one
+    assert joint.x == x0 and joint.outliers == 1 and joint.suspect == 0
+    joint.observe(9)
+    joint.observe(9)  # twice: the joint is at 9
+    assert 8.5 - ob.READ_NOISE <= joint.x <= 9.6 and joint.outliers == 1
+    moving = ob.TrackJoint(ob.MotorModel.nominal(), readout=0, goal=10.0, active=True, mono_ms=0)
+    moving.apply(20)
+    for _ in range(40):
+        moving.step()
+    before = moving.x
+    moving.observe(-2)  # behind a joint moving up: set aside
+    assert moving.x == before and moving.outliers == 1
+
+
 def test_the_ratio_trusts_its_evidence_in_proportion_and_stays_bounded():
     """The feedforward's ratio (motor speed against model speed, per direction): 1 with no
     evidence, the evidence over at least ADAPT_TRAVEL of travel, within twice the model's stated
@@ -229,17 +254,34 @@ def test_lines_stay_within_1_mm_with_a_model_20_percent_slow_as_they_did_not_wit
 
 # ---- the mirror on the simulator ------------------------------------------------------------------
 
+def _measure_mirror(readout_model):
+    return bench_control.measure(2, 2, ptp_moves=[bench_control.PTP_MOVES[i] for i in (0, 1, 5)],
+                                 lines=[bench_control.LINES[i] for i in (0, 3)], controller=OnBoardLoop(),
+                                 readout_model=readout_model)
+
+
 @pytest.fixture(scope="module")
 def measured():
-    return bench_control.measure(2, 2, ptp_moves=[bench_control.PTP_MOVES[i] for i in (0, 1, 5)],
-                                 lines=[bench_control.LINES[i] for i in (0, 3)], controller=OnBoardLoop())
+    return _measure_mirror(ml.ReadoutModel.ideal())
 
 
 def test_the_on_board_algorithm_meets_the_goals_on_the_simulator(measured):
     """The issue's goals for the mirror (the on-board algorithm run from Python) on 2 motor seeds
-    and 2 perturbed sets, self-calibrated."""
+    and 2 perturbed sets, self-calibrated, on the ideal readout (the algorithm's own figures; the
+    readout sets' are bench_control's, and the next test's)."""
     missed = [f"{what}: {value:.3f} (goal {limit:g})" for what, value, limit, met in bench_control.goals(measured) if not met]
     assert not missed, missed
+
+
+def test_on_the_noisiest_readout_the_mirror_stays_within_twice_the_goals():
+    """Issue 25: on a readout with noise of sd 0.2°, 30 ms of age and one reading in ten a degree
+    off, the same moves end within twice the accuracy goals (the host side's figures are the goals
+    themselves): PTP median 0.6 mm, worst 2 mm, lines within 2 mm of the line."""
+    rows = _measure_mirror(bench_control.READOUT_SETS["all of them"])
+    got = {what: value for what, value, _, _ in bench_control.goals(rows)}
+    assert got["PTP final TCP error, median (mm)"] <= 0.6, got
+    assert got["PTP final TCP error, worst (mm)"] <= 2.0, got
+    assert got["line max deviation, worst (mm)"] <= 2.0, got
 
 
 # ---- the relay's new commands, in the firmware --------------------------------------------------
@@ -466,7 +508,7 @@ def test_the_plan_and_the_trace_plot():
     loop = OnBoardLoop(calibrate=False)
     move = ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara")
     loop.run(sim, move)
-    assert repr(loop.trace).startswith("Trace(") and loop.trace.spread.max() <= ob.CELL + 1e-9
+    assert repr(loop.trace).startswith("Trace(") and loop.trace.spread.max() <= ob.CELL + ob.READ_NOISE + 1e-9
     assert len(loop.plot().axes) == 6
     plan = loop.program(move, [ob.MotorModel.nominal()] * 3)
     assert len(plan.plot().axes) == 2

@@ -327,6 +327,13 @@
 // (millidegrees per second): how far the model is trusted between readouts.
 #define RELAY_TRACK_SPEED_DOUBT_PERCENT 5
 #define RELAY_TRACK_DRIFT_MDPS 300
+// What the estimator expects of a reading (issue 25: the readout's stated model, morolab.readout):
+// its cell is widened by READ_NOISE, millidegrees, the 0.05 deg noise (1 sd) assumed of a Smart
+// Servo's encoder; and a reading whose widened cell misses the estimate's interval, other than
+// ahead of a moving model (where a motor faster than its model shows), is set aside as an outlier
+// until the next reading misses it on the same side too (then the estimate is pinned to it, as far
+// as the joint can have moved in the two periods).
+#define RELAY_TRACK_READ_NOISE_MDEG 50
 // A joint believed slower than this is at rest, millidegrees per second.
 #define RELAY_TRACK_REST_SPEED_MDPS 300
 // The feedforward learns how fast each motor really runs against its model, per direction: the

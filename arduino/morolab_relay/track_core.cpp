@@ -119,11 +119,15 @@ static int32_t abs32(int32_t x) { return x < 0 ? -x : x; }
 static const int32_t kAdaptSpeed = RELAY_TRACK_ADAPT_SPEED_MDPS;   // speed units
 static const int32_t kAdaptUnits = (int32_t)RELAY_TRACK_ADAPT_TRAVEL_MDEG * 1000;
 static const int32_t kForgetUnits = (int32_t)RELAY_TRACK_FORGET_TRAVEL_MDEG * 1000;
+// Half a reading's cell widened by the noise the estimator expects of it (RELAY_TRACK_READ_NOISE).
+static const int32_t kReadUnits = kCellUnits + (int32_t)RELAY_TRACK_READ_NOISE_MDEG * 1000;
 
 void track_joint_start(TrackJoint *j, int32_t readout, real goal, bool active, uint32_t mono_ms) {
   j->x = readout * kAngleUnit;
-  j->lo = j->x - kCellUnits;
-  j->hi = j->x + kCellUnits;
+  j->lo = j->x - kReadUnits;
+  j->hi = j->x + kReadUnits;
+  j->suspect = 0;
+  j->outliers = 0;
   j->v = j->d = j->u = 0;
   j->pwm = j->pwm_out = 0;
   j->goal = goal;
@@ -189,10 +193,21 @@ static void scale(TrackJoint *j, real r) {
 
 void track_joint_observe(TrackJoint *j, int32_t readout, int32_t age_ms) {
   int32_t shift = j->v * age_ms;
-  int32_t low = readout * kAngleUnit - kCellUnits + shift, high = readout * kAngleUnit + kCellUnits + shift;
+  int32_t low = readout * kAngleUnit - kReadUnits + shift, high = readout * kAngleUnit + kReadUnits + shift;
   int32_t lo = j->lo > low ? j->lo : low, hi = j->hi < high ? j->hi : high;
   if (lo > hi) {
-    int32_t reach = abs32(j->v) * RELAY_TRACK_PERIOD_MS + kAngleUnit / 20;
+    int8_t side = j->hi < low ? 1 : -1;
+    // ahead of a moving model is where a motor faster than its model shows: believed at once;
+    // elsewhere a reading is an outlier unless the next one misses on the same side too
+    bool ahead = abs32(j->v) > kAdaptSpeed && (j->v > 0 ? 1 : -1) == side;
+    bool confirmed = j->suspect == side;
+    if (!ahead && !confirmed) {
+      j->suspect = side;
+      if (j->outliers < 0xFFFF) j->outliers++;
+      return;
+    }
+    if (confirmed && j->outliers) j->outliers--;   // it was not one: the joint is where the two say
+    int32_t reach = abs32(j->v) * ((confirmed ? 2 : 1) * RELAY_TRACK_PERIOD_MS) + kAngleUnit / 20;
     if (j->hi < low) {
       lo = low;
       hi = high < low + reach ? high : low + reach;
@@ -201,6 +216,7 @@ void track_joint_observe(TrackJoint *j, int32_t readout, int32_t age_ms) {
       hi = high;
     }
   }
+  j->suspect = 0;
   int32_t before = j->x;
   j->lo = lo;
   j->hi = hi;

@@ -52,6 +52,8 @@ struct TrackJoint {
   // per direction (0 forward, 1 reverse): the model's travel and how far the readouts moved the
   // estimate on past it (angle units, positive where the motor ran further than its model)
   int32_t travel[2], gap[2];
+  int8_t suspect;       // the last reading missed the interval above (+1) or below (-1); else 0
+  uint16_t outliers;    // readings set aside as outliers (one that missed, and the next did not)
 };
 
 struct TrackSegment {

@@ -73,6 +73,7 @@ int main() {
   }
   for (int j = 0; j < RELAY_SERVO_COUNT; j++) goal[j] = read_long() / (real)1000;
   for (int j = 0; j < RELAY_SERVO_COUNT; j++) readout[j] = (int32_t)read_long();
+  int32_t age_ms = (int32_t)read_long();   // how old each reading is when it arrives
   track_core_start(&core, models, &plan, goal, mono, readout);
   long model_ms = 0;
   for (;;) {
@@ -92,7 +93,7 @@ int main() {
         track_joint_step(&core.joints[j], &models[j]);
       }
     }
-    for (int j = 0; j < RELAY_SERVO_COUNT; j++) track_joint_observe(&core.joints[j], readout[j], 0);
+    for (int j = 0; j < RELAY_SERVO_COUNT; j++) track_joint_observe(&core.joints[j], readout[j], age_ms);
     printf("X");
     for (int j = 0; j < RELAY_SERVO_COUNT; j++) printf(" %ld", (long)core.joints[j].x);
     printf("\n");

@@ -68,6 +68,7 @@ LAG_SPAN = 1.5  # °, ...and slows to a tenth as the worst lag grows by this muc
 SPEED_DOUBT = 0.05  # the estimate's interval widens by 5 % of the modelled speed...
 DRIFT = 0.3  # °/s, ...plus this
 CELL = 0.5 + 180.0 / NOMINAL.counts_per_rev  # °, half a readout cell plus half an encoder count (4096 per turn)
+READ_NOISE = 0.05  # °, a reading's cell is widened by this: the Smart Servo's assumed noise, 1 sd (ml.ReadoutModel)
 REST_SPEED = 0.3  # °/s, a joint slower than this (believed) is at rest
 # the servo model's own constants are the simulator's nominal Smart Servo's (morolab.sim.servo)
 A_MAX = NOMINAL.a_max  # °/s², the model's acceleration limit (3000)
@@ -114,6 +115,7 @@ TRACK_CONSTANTS = {
     "TOPUP_BAND_MDEG": int(round(TOPUP_BAND * 1000)), "MAX_TOPUPS": MAX_TOPUPS,
     "LAG_BAND_MDEG": int(LAG_BAND * 1000), "LAG_SPAN_MDEG": int(LAG_SPAN * 1000),
     "SPEED_DOUBT_PERCENT": int(SPEED_DOUBT * 100), "DRIFT_MDPS": int(DRIFT * 1000),
+    "READ_NOISE_MDEG": int(round(READ_NOISE * 1000)),
     "REST_SPEED_MDPS": int(REST_SPEED * 1000), "MAX_PULSE_MS": MAX_PULSE_MS, "PULSE_STEP_MS": PULSE_STEP_MS,
     "LANDING_STEPS": LANDING_STEPS, "TIMEOUT_FACTOR": TIMEOUT_FACTOR, "TIMEOUT_MS": TIMEOUT_MS,
     "ARRIVE_MDEG": int(round(ARRIVE * 1000)), "ADAPT_SPEED_MDPS": int(round(ADAPT_SPEED * 1000)),
@@ -260,6 +262,7 @@ GAIN_ONE = 1 << GAIN_BITS
 A_STEP = int(A_MAX)  # speed units per ms: 3000 °/s² for 1 ms is 3 °/s
 STOP_STEP = int(STOP_DECEL)
 CELL_UNITS = int(round(CELL * ANGLE_UNIT))
+READ_UNITS = CELL_UNITS + int(round(READ_NOISE * ANGLE_UNIT))  # half a reading's cell, widened by its noise
 DOUBT_Q16 = int(SPEED_DOUBT * 65536)
 DRIFT_UNITS = int(round(DRIFT * ANGLE_UNIT / 1000))  # 0.3 °/s for 1 ms: 300 angle units
 ADAPT_SPEED_UNITS = int(round(ADAPT_SPEED * SPEED_UNIT))
@@ -293,7 +296,9 @@ class TrackJoint:
         self.kd, self.kr, self.kc = lag_gain(model.tau_driver), lag_gain(model.tau_rotor), lag_gain(model.tau_coast)
         self.coast_step = int(model.coast_decel)  # speed units per ms
         self.xu = int(readout) * ANGLE_UNIT
-        self.lo, self.hi = self.xu - CELL_UNITS, self.xu + CELL_UNITS
+        self.lo, self.hi = self.xu - READ_UNITS, self.xu + READ_UNITS
+        self.suspect = 0  # the last reading missed the interval above (+1) or below (-1)
+        self.outliers = 0  # readings set aside (one that missed, and the next did not)
         self.vu = self.du = self.uu = 0
         self.pwm = 0  # in force at the motor (as far as the model knows)
         self.goal, self.mono_ms = float(goal), int(mono_ms)
@@ -397,19 +402,34 @@ class TrackJoint:
         return j.x + rest(self.m, j.v, j.d)
 
     def observe(self, readout: int, age_ms: int = 0) -> None:
-        """Cut the interval with the readout's cell (moved on by the travel since the angle was
-        read, ``age_ms`` ago); a readout outside it pins the angle to the cell's near edge,
-        within one period's travel."""
+        """Cut the interval with the readout's cell, widened by the noise a reading is expected
+        to have (``READ_NOISE``) and moved on by the travel since the angle was read, ``age_ms``
+        ago. A reading whose cell misses the interval ahead of a moving model (a motor faster than
+        its model) pins the angle to the cell's near edge, within a period's travel; one that
+        misses elsewhere is set aside as an outlier (counted in ``outliers``) unless the last one
+        missed on the same side too: then it pins the angle within two periods' travel."""
         shift = self.vu * int(age_ms)
-        low = int(readout) * ANGLE_UNIT - CELL_UNITS + shift
-        high = int(readout) * ANGLE_UNIT + CELL_UNITS + shift
+        low = int(readout) * ANGLE_UNIT - READ_UNITS + shift
+        high = int(readout) * ANGLE_UNIT + READ_UNITS + shift
         lo, hi = max(self.lo, low), min(self.hi, high)
         if lo > hi:
-            reach = abs(self.vu) * PERIOD_MS + ANGLE_UNIT // 20
+            side = 1 if self.hi < low else -1
+            # ahead of a moving model is where a motor faster than its model shows: believed at
+            # once; elsewhere a reading is an outlier unless the next one misses on that side too
+            ahead = abs(self.vu) > ADAPT_SPEED_UNITS and (1 if self.vu > 0 else -1) == side
+            confirmed = self.suspect == side
+            if not ahead and not confirmed:
+                self.suspect = side
+                self.outliers = min(self.outliers + 1, 0xFFFF)
+                return
+            if confirmed:
+                self.outliers = max(self.outliers - 1, 0)  # it was not one
+            reach = abs(self.vu) * (2 if confirmed else 1) * PERIOD_MS + ANGLE_UNIT // 20
             if self.hi < low:
                 lo, hi = low, min(high, low + reach)
             else:
                 lo, hi = max(low, high - reach), high
+        self.suspect = 0
         before = self.xu
         self.lo, self.hi = lo, hi
         self.xu = lo + ((hi - lo) >> 1)  # as the firmware, whose (lo + hi) could overflow 32 bits

@@ -204,6 +204,10 @@ class HostTracker:
         self.backend = backend
         self.first = backend.angles()
         self.core = ob.TrackCore(program, self.first)
+        #: how old a reading is when it arrives (ms), as the backend's readout model states it: the
+        #: firmware knows its own bus's timing; here the backend says (its mean age)
+        model = getattr(backend, "readout_model", None)
+        self.age_ms = 0 if model is None else int(round((model.age + model.jitter / 2) * 1000))
         self.sent = [0] * program.joints
         #: per tick: (now ms, readout, PWM changes the model took in (joint, ms, pwm), the
         #: decision's PWMs and timed writes, or None when the move was finished)
@@ -228,7 +232,7 @@ class HostTracker:
             readout = self.backend.angles()
             applied = core.advance(now)
             for j in range(len(core.joints)):
-                core.observe(j, int(readout[j]))
+                core.observe(j, int(readout[j]), self.age_ms)
             self.views.append((now, core.t_ref, [tj.x for tj in core.joints],
                                [(tj.hi - tj.lo) / 2 / ob.ANGLE_UNIT for tj in core.joints]))
             if core.finished():
