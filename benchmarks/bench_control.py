@@ -50,6 +50,17 @@ LINES = [
 ]
 #: Dynamics parameters the perturbed sets draw within ±25 % (the simulator's perturbed model).
 PERTURBED = ml.sim.PERTURBED
+#: The readout sets (issue 25): the simulator's readout as a stated model (ml.ReadoutModel), from the
+#: ideal one through each of noise, age, jitter and outliers at the top of its range, to all at once.
+READOUT_SETS = {
+    "ideal": ml.ReadoutModel.ideal(),
+    "smart servo": ml.ReadoutModel(),
+    "noise 0.2°": ml.ReadoutModel(sd=0.2, age=0, jitter=0, outliers=0),
+    "30 ms old": ml.ReadoutModel(sd=0, age=0.03, jitter=0.001, outliers=0),
+    "10 ms jitter": ml.ReadoutModel(sd=0, age=0.001, jitter=0.01, outliers=0),
+    "1 in 10 off": ml.ReadoutModel(sd=0, age=0, jitter=0, outliers=0.1),
+    "all of them": ml.ReadoutModel(sd=0.2, age=0.03, jitter=0.001, outliers=0.1),
+}
 
 
 def perturbed_servos(index: int, joints: int = 3, spread: float = 0.25) -> tuple[ml.ServoDynamics, ...]:
@@ -103,11 +114,13 @@ def line_rows(sim, ctl, start, goal) -> dict[str, dict]:
     return rows
 
 
-def measure(seeds: int, perturbed: int, *, ptp_moves=PTP_MOVES, lines=LINES, controller=None, progress=None):
-    """Every row: dicts with kind ('ptp' or 'line'), set, move index, controller and metrics."""
+def measure(seeds: int, perturbed: int, *, ptp_moves=PTP_MOVES, lines=LINES, controller=None, progress=None,
+            readout_model=None):
+    """Every row: dicts with kind ('ptp' or 'line'), set, move index, controller and metrics, on
+    the simulator's default readout or ``readout_model``."""
     out = []
     for label, servos in servo_sets(seeds, perturbed):
-        sim = ml.SimBackend("rrr-scara", servos=servos)
+        sim = ml.SimBackend("rrr-scara", servos=servos, readout_model=readout_model)
         ctl = controller if controller is not None else ml.ClosedLoop()
         for i, (a, b) in enumerate(ptp_moves):
             for name, m in ptp_rows(sim, ctl, a, b).items():
@@ -167,11 +180,18 @@ def main() -> None:
     parser.add_argument("--controller", choices=("closed", "onboard"), default="closed",
                         help="the closed loop measured: ml.ClosedLoop (default) or the on-board algorithm "
                         "run from Python (ml.OnBoardLoop on the simulator; bench_onboard.py runs the firmware)")
+    parser.add_argument("--readout", choices=(*READOUT_SETS, "every"), default="smart servo",
+                        help="the simulator's readout (READOUT_SETS; default the Smart Servo's assumed one); "
+                        "'every' measures the closed loop on each set and prints its goals per set")
     args = parser.parse_args()
     warnings.simplefilter("ignore", ml.SmallMoveWarning)
-    start = time.perf_counter()
     controller = ml.OnBoardLoop() if args.controller == "onboard" else None
-    rows = measure(args.seeds, args.perturbed, controller=controller, progress=lambda label: None)
+    if args.readout == "every":
+        return per_readout_set(args.seeds, args.perturbed, controller)
+    start = time.perf_counter()
+    rows = measure(args.seeds, args.perturbed, controller=controller, progress=lambda label: None,
+                   readout_model=READOUT_SETS[args.readout])
+    print(f"readout: {args.readout}, {READOUT_SETS[args.readout]!r}")
     print_rows(rows, "controller")
     print()
     for kind, controllers in (("ptp", ("group A", "cubic open loop", "quintic open loop", "closed loop")),
@@ -203,6 +223,21 @@ def main() -> None:
     for what, value, limit, met in goals(rows):
         print(f"{'met ' if met else 'MISSED'} {what}: {value:.3f} (goal {limit:g})")
     print(f"\n{len(rows)} runs in {time.perf_counter() - start:.0f} s")
+
+
+def per_readout_set(seeds: int, perturbed: int, controller) -> None:
+    """The closed loop's goals on every readout set, one table: a column per goal, a row per set."""
+    start = time.perf_counter()
+    table = []
+    for name, model in READOUT_SETS.items():
+        rows = measure(seeds, perturbed, controller=controller, readout_model=model)
+        table.append((name, goals(rows)))
+        print(f"{name:13} {model!r}: {len(rows)} runs, {time.perf_counter() - start:.0f} s so far", flush=True)
+    print(f"\n{'readout set':13} " + " | ".join(f"{what[:34]:>34}" for what, *_ in table[0][1]))
+    for name, results in table:
+        print(f"{name:13} " + " | ".join(f"{value:>28.3f} {'met ' if met else 'MISS'} " for _, value, _, met in results))
+    print("\ngoals: " + "; ".join(f"{what} <= {limit:g}" for what, _, limit, _ in table[0][1]))
+    print(f"{seeds} motor seeds and {perturbed} perturbed sets per readout set, in {time.perf_counter() - start:.0f} s")
 
 
 if __name__ == "__main__":
