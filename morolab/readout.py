@@ -24,6 +24,7 @@ defaults are assumptions, each said where it is defined, and lesson 9 and
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,9 +38,8 @@ COUNTS_PER_REV = 4096
 #: The narrowest error (°, 1 sd) a likelihood uses: the encoder's count rounded to whole degrees
 #: moves a cell's edges by up to half a count (0.044°), and the belief's own 1-ms steps.
 _SD_FLOOR = 0.03
-#: Ages (as fractions of ``age``) at which a likelihood places a reading: the midpoints of four
-#: equal parts of the uniform age.
-_AGE_POINTS = (0.125, 0.375, 0.625, 0.875)
+#: At most this many ages at which a likelihood places a reading (the jitter's whole steps, spread evenly).
+_AGE_POINTS = (0, 1, 2, 3)
 
 
 @dataclass(frozen=True)
@@ -83,12 +83,12 @@ class ReadoutModel:
     def __post_init__(self) -> None:
         for name, top, unit in (("sd", 5.0, "°"), ("age", 0.25, " s"), ("jitter", 0.25, " s"), ("outliers", 0.5, "")):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
                 raise InvalidInputError(f"ReadoutModel.{name} must be a number, got {value!r}.")
             if not 0 <= value <= top:
                 raise InvalidInputError(f"ReadoutModel.{name} = {value!r}{unit} is outside 0..{top:g}{unit}: "
                                         f"{self._meaning(name)}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, float(value) + 0.0)  # + 0.0: -0.0 is 0
 
     @staticmethod
     def _meaning(name: str) -> str:
@@ -109,7 +109,12 @@ class ReadoutModel:
     def __repr__(self) -> str:
         if self.is_ideal:
             return "ReadoutModel(ideal: the true angle now, rounded)"
-        rate = f"1 outlier in {1 / self.outliers:.0f}" if self.outliers else "no outliers"
+        if not self.outliers:
+            rate = "no outliers"
+        elif self.outliers < 0.01:
+            rate = f"1 outlier in {1 / self.outliers:.0f}"
+        else:
+            rate = f"{self.outliers * 100:g} % outliers"
         old = f"{self.age * 1000:g}" + (f"-{(self.age + self.jitter) * 1000:g}" if self.jitter else "")
         return f"ReadoutModel(sd {self.sd:g}°, {old} ms old, {rate})"
 
@@ -123,9 +128,9 @@ class ReadoutModel:
         out = np.zeros((samples, joints, 3))
         if self.sd:
             out[..., 0] = self.sd * rng.standard_normal((samples, joints))
-        out[..., 1] = int(round(self.age / dt))
+        out[..., 1] = _steps(self.age, dt)
         if self.jitter:
-            out[..., 1] += rng.integers(0, int(round(self.jitter / dt)) + 1, (samples, joints))
+            out[..., 1] += rng.integers(0, _steps(self.jitter, dt) + 1, (samples, joints))
         if self.outliers:
             wrong = rng.random((samples, joints)) < self.outliers
             out[..., 2] = np.where(wrong, np.where(rng.random((samples, joints)) < 0.5, -1, 1), 0)
@@ -141,11 +146,12 @@ class ReadoutModel:
 
     # ---- weighing readings (the belief) --------------------------------------------------------
     def age_steps(self, dt: float) -> tuple[int, ...]:
-        """How far back (in steps of ``dt``) a likelihood looks for the angle a reading gave."""
-        fixed = self.age / dt
-        if not self.jitter:
-            return (int(round(fixed)),)
-        return tuple(sorted({int(round(fixed + f * self.jitter / dt)) for f in _AGE_POINTS}))
+        """How far back (in steps of ``dt``) a likelihood looks for the angle a reading gave: the
+        ages :meth:`draw` gives, equally likely (at most four of them, spread evenly over the
+        jitter's whole steps)."""
+        fixed, spread = _steps(self.age, dt), _steps(self.jitter, dt)
+        picks = np.linspace(0, spread, min(spread + 1, len(_AGE_POINTS)))
+        return tuple(fixed + int(round(k)) for k in picks)
 
     def likelihood(self, reading, past) -> tuple[np.ndarray, np.ndarray]:
         """How likely each candidate angle makes ``reading`` (whole degrees, one per joint):
@@ -162,6 +168,11 @@ class ReadoutModel:
         honest = cell(n)
         outlier = 0.5 * (cell(n - 1) + cell(n + 1)) if self.outliers else np.zeros_like(honest)
         return honest, outlier
+
+
+def _steps(seconds: float, dt: float) -> int:
+    """``seconds`` in whole steps of ``dt``, halves up (a reading's age, as the simulator draws it)."""
+    return int(math.floor(seconds / dt + 0.5 + 1e-9))
 
 
 def _erf(z: np.ndarray) -> np.ndarray:

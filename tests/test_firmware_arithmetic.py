@@ -107,7 +107,8 @@ def _extreme_input(ticks: int = 200) -> str:
     rows = ["2", *models,
             "1 " + " ".join(map(str, bump + [0, 9999999, -9999999, 0, 0, 0] + [1800000, 0, 0, 0, 0, 0])),
             "30000 " + " ".join(map(str, [0] * 6 + [0] * 6 + [1800000] + [0] * 5)),
-            "0 0 600000", "0 0 1800000", "0 -2100 2100"]
+            "0 0 600000", "0 0 1800000", "0 -2100 2100",
+            "50"]  # every reading as old as the tracker takes one (tracker.cpp kMaxAgeMs)
     rng = np.random.default_rng(0)
     for k in range(ticks):
         readout = rng.choice([-2100, 0, 2100], size=3)

@@ -112,14 +112,17 @@ def test_the_likelihood_is_a_probability_over_readings_and_erf_is_erf():
     np.testing.assert_allclose(total_outlier, 1.0, atol=1e-6)
 
 
-def test_the_belief_sees_through_noise_age_and_outliers_and_counts_the_outliers():
-    """Joint 1 pulses and rests on a readout with all three (WORST): the belief's estimate, with each
-    reading placed at its age, is nearer the truth than the readings, and the outliers it counted
-    are about as many as there were."""
-    sim = ml.SimBackend("rrr-scara", seed=3, readout_model=WORST)
+@pytest.mark.parametrize("model, recognised", [(WORST, (0.2, 1.6)), (R(sd=0, age=0.03, jitter=0.001, outliers=0.1), (0.6, 1.4))])
+def test_the_belief_sees_through_noise_age_and_outliers_and_counts_the_outliers(model, recognised):
+    """Joint 1 pulses and rests on a readout with outliers: the belief's estimate, with each reading
+    placed at its age, is nearer the truth than the readings, and it counts outliers: on the joints
+    at rest about as many as there were where the readout has no other noise, fewer where a reading
+    a degree off may be an honest noisy one (sd 0.2°: near a cell's edge it cannot be told), and on
+    the moving joint no more (one ahead of it may pass for motion)."""
+    sim = ml.SimBackend("rrr-scara", seed=3, readout_model=model)
     sim.reset([0.0, 0.0, 0.0])
     belief = MotorBelief.start(sim.angles(), v_min=27.59, slope=3.5096, intercept=8.974, particles=300,
-                               readout_model=WORST)
+                               readout_model=model)
     belief.roughen = 0.03
     errors, raw, reads = [], [], 0
     for k in range(400):
@@ -136,7 +139,9 @@ def test_the_belief_sees_through_noise_age_and_outliers_and_counts_the_outliers(
         belief.step(pwm, 0.005)
     rms, raw_rms = np.sqrt(np.mean(np.square(errors))), np.sqrt(np.mean(np.square(raw)))
     assert rms < 0.5 * raw_rms and rms < 0.35, (rms, raw_rms)
-    assert 0.5 * 0.1 * reads <= belief.outliers[0] <= 1.6 * 0.1 * reads, (belief.outliers, reads)
+    low, high = recognised  # of the joints at rest (2 and 3); a moving joint's may pass for motion
+    assert all(low * 0.1 * reads <= n <= high * 0.1 * reads for n in belief.outliers[1:]), (belief.outliers, reads)
+    assert belief.outliers[0] <= high * 0.1 * reads, (belief.outliers, reads)
 
 
 def test_a_belief_whose_guesses_all_fell_behind_brings_new_ones_where_the_readings_are():

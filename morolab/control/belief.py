@@ -53,8 +53,8 @@ PRIOR = {
 #: (MotorBelief._rescue). Before the reading weighs them they carry RESCUE_WEIGHT of the joint's
 #: weight where the readout has no outliers (nothing else explains the reading), and where it has,
 #: what leaves them RESCUE_AFTER_ONE of it against "it was an outlier" after that one reading: an
-#: outlier then moves the estimate by a twentieth of a degree, and a second reading like it gives
-#: the new guesses most of the weight.
+#: outlier then moves the estimate by a twentieth of a degree, and each further reading like it
+#: multiplies their odds by about 2 / outliers (18 at one reading in ten, 2000 at one in a thousand).
 RESCUE_BELOW = 0.01
 RESCUE_WEIGHT = 0.02
 RESCUE_AFTER_ONE = 0.05
@@ -181,7 +181,8 @@ class _Cloud:
 
     def copy(self, j: int, src: np.ndarray, dst: np.ndarray, shift: np.ndarray) -> None:
         """Joint ``j``'s particles ``dst`` become copies of its particles ``src`` (motors, speeds,
-        drives), their angles and their history moved by ``shift`` (°)."""
+        drives), their angles and their history moved by ``shift`` (°). As after :meth:`resample`,
+        the next :meth:`drive` sets each copy's target speed for its own motor."""
         for a in (self.v, self.d, *(getattr(self.servos, name) for name in PARAMETERS)):
             a[j, dst] = a[j, src]
         self.stepper.retune(j)
@@ -228,18 +229,22 @@ class MotorBelief:
         #: a learning cloud exploring; small while a move runs, because over a few hundred
         #: resamplings it adds up to a random walk of parameters the move does not observe
         self.roughen = ROUGHEN_MOVING
-        #: the fraction of particles whose dead band moves one PWM at each resampling, so that a dead
-        #: band the readings ruled out on a noise flicker that looked like motion can come back:
-        #: up or down while self-calibration's staircase looks for it (``dead_band_walk_down``);
-        #: otherwise only up, as much as the other parameters are roughened while a move runs, and
-        #: only after a reading no guess explained, sent at the believed floor (_floor_in_doubt). A dead band believed too low is found out so,
+        #: the fraction of particles whose dead band moves one PWM at each resampling, up only
+        #: (down too with ``dead_band_walk_down``), while a move runs and only after a reading no
+        #: guess explained, sent at the believed floor (_floor_in_doubt). A dead band believed too low is found out so,
         #: when its joint stands still at the believed floor; one believed too high harms nothing
         #: (the PWMs sent all turn the motor), no reading would stop a walk down from ending at a
         #: PWM that does not turn it, and a walk without cause moves the believed floor a move uses.
         self.dead_band_walk = ROUGHEN_MOVING
         self.dead_band_walk_down = False
-        #: the dead bands the walk keeps to: those the belief started with (its prior's)
-        self.dead_band_range = (float(cloud.servos.pwm_min.min()), float(cloud.servos.pwm_min.max()))
+        #: the share of the guesses each dead band of the prior keeps at a resampling (0: none):
+        #: self-calibration's staircase sets it on a readout whose noise or outliers can make a
+        #: standing joint's reading change, so that one such change, which looks like motion,
+        #: cannot rule out the true dead band for good (and without evidence, a dead band held at
+        #: that share never becomes the one believed)
+        self.dead_band_floor = 0.0
+        #: the dead bands the walk keeps to, per joint: those the belief started with (its prior's)
+        self.dead_band_range = (cloud.servos.pwm_min.min(axis=1), cloud.servos.pwm_min.max(axis=1))
         #: whether a reading no guess explains brings new guesses in its cell (_rescue): yes while a
         #: move runs, when the motor is known and only the angle can be lost; not while a
         #: self-calibration learns the motor, when copies moved into the cell would make guesses of
@@ -342,7 +347,7 @@ class MotorBelief:
         A reading the cloud's honest readings could hardly give (the motor ran away from every
         guess, or it is an outlier) brings a few new guesses in the cell it reports
         (:meth:`_rescue`): the next readings then decide between them and the old. A reading the
-        outlier part of the model explains far better than the honest part is counted in
+        outlier part of the model explains better than the honest part is counted in
         :attr:`outliers`. With the ideal readout the particles are instead moved into the
         reported cell (there the cell is certain)."""
         c, model = self.cloud, self.readout_model
@@ -353,10 +358,10 @@ class MotorBelief:
         self._puzzled = explained < RESCUE_BELOW
         p = model.outliers
         if p:
-            self.outliers += p * (c.w * outlier).sum(axis=1) > 10.0 * (1.0 - p) * explained
+            self.outliers += p * (c.w * outlier).sum(axis=1) > (1.0 - p) * explained  # more likely an outlier than honest
         if self.rescuing and not model.is_ideal and (explained < RESCUE_BELOW).any():
             for j in np.flatnonzero(explained < RESCUE_BELOW):
-                self._rescue(j, n[j], since / 1000)
+                self._rescue(j, n[j], since * _DT)
             honest, outlier = model.likelihood(n, np.stack([c.ago(k) for k in self._ages]))
         w = c.w * ((1.0 - p) * honest + p * outlier)
         total = w.sum(axis=1, keepdims=True)
@@ -404,10 +409,7 @@ class MotorBelief:
         believed floor, the one PWM a dead band one too low would have the motor not turn at."""
         if not (self.rescuing and self._puzzled[j]):
             return False
-        db = self.cloud.servos.pwm_min[j]
-        w = self.cloud.w[j]
-        believed = max(np.unique(db), key=lambda x: w[db == x].sum())
-        return abs(int(self.cloud.pwm[j])) == int(believed)
+        return abs(int(self.cloud.pwm[j])) == int(self.pwm_min()[j])
 
     def _resample(self, j: int) -> None:
         c = self.cloud
@@ -415,9 +417,26 @@ class MotorBelief:
         positions = (self.rng.random() + np.arange(N)) / N
         idx = np.minimum(np.searchsorted(np.cumsum(c.w[j]), positions), N - 1)
         walk = self.dead_band_walk if self.dead_band_walk_down or self._floor_in_doubt(j) else 0.0
-        c.resample(j, idx, self.rng, self.roughen, walk, self.dead_band_range,
+        c.resample(j, idx, self.rng, self.roughen, walk, (self.dead_band_range[0][j], self.dead_band_range[1][j]),
                    self.dead_band_walk_down)  # roughening keeps the cloud from collapsing to one motor
+        if self.dead_band_floor:
+            self._keep_dead_bands(j)
         self.resamples += 1
+
+    def _keep_dead_bands(self, j: int) -> None:
+        """Each dead band of joint ``j``'s prior keeps at least :attr:`dead_band_floor` of its
+        guesses: guesses of the commonest dead band take the missing ones (all weigh the same
+        just after a resampling)."""
+        db = self.cloud.servos.pwm_min[j]
+        N = db.size
+        need = int(math.ceil(self.dead_band_floor * N))
+        for d in np.arange(self.dead_band_range[0][j], self.dead_band_range[1][j] + 1):
+            short = need - int((db == d).sum())
+            if short > 0:
+                values, counts = np.unique(db, return_counts=True)
+                donors = np.flatnonzero(db == values[np.argmax(counts)])
+                db[self.rng.choice(donors, size=min(short, donors.size - 1), replace=False)] = d
+        self.cloud.stepper.retune(j)
 
     # ---- what the controller asks -------------------------------------------------------------
     def angle(self) -> np.ndarray:

@@ -23,6 +23,8 @@ STAIRCASE = ((6, 0.06), (7, 0.06), (8, 0.06), (9, 0.06), (10, 0.08), (None, 0.25
 USES = ((0, 0.12), (None, 0.2)) * 2 + ((0, 0.01), (None, 0.08), (0, 0.02), (None, 0.1)) * 2 + ((8, 0.08), (None, 0.3))
 #: How widely the parameters are explored while they are learnt (MotorBelief.roughen).
 ROUGHEN_LEARNING = 0.03
+#: The share of the guesses each dead band keeps through the staircase (MotorBelief.dead_band_floor).
+DEAD_BAND_FLOOR = 0.02
 
 
 def prior_belief(servo, readout, particles: int, seed: int, readout_model=None) -> MotorBelief:
@@ -58,17 +60,17 @@ def self_calibrate(loop, backend, q0) -> MotorBelief:
     for sign in (1.0, -1.0):
         for part, relative in ((STAIRCASE, False), (USES, True)):
             base = belief.pwm_min() if relative else np.zeros(J, dtype=int)
-            # the staircase lets the dead band walk both ways where a noise flicker can look like motion
-            noisy = not belief.readout_model.is_ideal
-            belief.dead_band_walk, belief.dead_band_walk_down = (
-                (ROUGHEN_MOVING, False) if relative or not noisy else (ROUGHEN_LEARNING, True))
+            # on a readout whose noise or outliers can make a standing joint's reading change (which
+            # looks like motion), the staircase keeps every dead band among the guesses
+            changes = belief.readout_model.sd > 0 or belief.readout_model.outliers > 0
+            belief.dead_band_floor = DEAD_BAND_FLOOR if changes and not relative else 0.0
             pattern = [((direction * sign * (loop.coast_pwm if level is None else base + level)).astype(int), seconds)
                        for level, seconds in part]
             if getattr(backend, "remote", False):
                 _learn_from_run(backend, belief, pattern, loop.servo)
             else:
                 _learn_live(backend, belief, pattern, clock, loop.period)
-    belief.roughen, belief.rescuing = ROUGHEN_MOVING, True
+    belief.roughen, belief.rescuing, belief.dead_band_floor = ROUGHEN_MOVING, True, 0.0
     backend.send(np.zeros(J, dtype=int))
     if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
         backend.move_to(q0)

@@ -300,7 +300,7 @@ class ClosedLoop(FeedbackLoop):
     - ``particles``: per joint for a run, 300.
 
     >>> import morolab as ml
-    >>> ctl = ml.ClosedLoop(calibrate=False)
+    >>> ctl = ml.ClosedLoop()                      # self-calibrates on its first run on a backend
     >>> sim = ml.SimBackend("rrr-scara", seed=0)
     >>> rec = ctl.run(sim, ml.ptp([209, 0, 0], [150, -100, 0], robot="rrr-scara"))
     >>> rec.metrics()["final_tcp_error_mm"] < 1.0, rec.trace is ctl.trace

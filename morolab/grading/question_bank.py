@@ -569,13 +569,14 @@ register(
     ),
     Question(
         "L9.3", "the share of readings that say 11 for a joint at rest at 10.45° with noise of sd 0.2°",
-        lambda: 0.5 * (1 - math.erf(0.05 / (0.2 * math.sqrt(2)))), tol=0.01,
+        lambda: 0.5 * (1 - math.erf((119.5 * 360 / 4096 - 10.45) / (0.2 * math.sqrt(2)))), tol=0.02,
         mistakes=(Mistake(0.0, "without noise 10.45° always reads 10; with it, the angle read is 10.45° plus a normal "
                                "error, and it reads 11 whenever that error is above +0.05°."),
                   Mistake(0.5, "the cell's edge is at 10.5°, 0.05° above the joint: a little less than half the "
                                "errors reach it.")),
         hint="It reads 11 when 10.45 + e > 10.5, with e normal of sd 0.2°: P(e > 0.05) = P(z > 0.25).",
-        why=lambda f: (f"P(z > 0.05 / 0.2 = 0.25) = {f:.3f}: two readings in five say 11, and the share tells a "
+        why=lambda f: (f"P(z > 0.05 / 0.2 = 0.25) = 0.401; the encoder's 4096 counts put the cell's edge at "
+                       f"10.503°, not 10.5°, which gives {f:.3f}: two readings in five say 11, and the share tells a "
                        "belief where in the cell the joint stands, which the ideal readout never did."),
     ),
 )

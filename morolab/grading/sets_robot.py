@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import MorolabError
 from ..motor import PAPER
 from ..planner import line_points
+from ..readout import ReadoutModel
 from ..robots import RRRScara
 from ..sim import SimBackend
 from ..stepping import linear_stepping
@@ -42,7 +43,7 @@ class SimHost:
 
     def __init__(self, seed: int, start, *, robot: str = "rrr-scara", sim_limit_s: float = 60.0,
                  max_requests: int = 50_000, floor_pwm=None):
-        self.backend = ml.SimBackend(robot, seed=seed)
+        self.backend = ml.SimBackend(robot, seed=seed, readout_model=GRADING_READOUT)
         self.backend.reset(np.asarray(start, dtype=float))
         self.joints = self.backend.joints
         self.sim_limit_s, self.max_requests, self.requests = sim_limit_s, max_requests, 0
@@ -141,11 +142,14 @@ def _stepping_metrics(backend, targets, line) -> dict:
 
 #: The lead the grader gives (the paper: 1 to 2°).
 LEAD = 1.5
+#: The grader's simulated robots read their angles ideally (the true angle now, rounded): a mark must
+#: not hang on a noise draw, and the exercises' criteria were set on that readout.
+GRADING_READOUT = ReadoutModel.ideal()
 
 
 def _stepping_reference(start, goal, seed: int, targets, line) -> dict:
     """The package's stepping line on a fresh simulator with the same motors, judged the same way."""
-    backend = ml.SimBackend("rrr-scara", seed=seed)
+    backend = ml.SimBackend("rrr-scara", seed=seed, readout_model=GRADING_READOUT)
     ml.linear_stepping(backend, start, goal, resolution=5.0, lead=LEAD)
     backend.wait(SETTLE_S)
     return _stepping_metrics(backend, targets, line)

@@ -26,6 +26,8 @@ from .stepper import check_dt, lag
 
 __all__ = ["SimBackend"]
 
+_BLOCK = 1000  # readout samples drawn at a time
+
 
 class SimBackend(Backend):
     """A morobot in software: the default backend, no hardware needed.
@@ -54,6 +56,8 @@ class SimBackend(Backend):
         self.joints = self.robot.joints if self.robot is not None else int(joints)
         if joints is not None and self.robot is not None and joints != self.robot.joints:
             raise InvalidInputError(f"the {self.robot.name} has {self.robot.joints} joints, not {joints}.")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise InvalidInputError(f"seed must be a whole number of 0 or more (or None for fresh draws), got {seed!r}.")
         self.servos = tuple(servos) if servos is not None else servo_set(self.joints, seed=seed)
         if len(self.servos) != self.joints or not all(isinstance(s, ServoDynamics) for s in self.servos):
             raise InvalidInputError(f"servos must be {self.joints} ServoDynamics, one per joint.")
@@ -62,7 +66,12 @@ class SimBackend(Backend):
             raise InvalidInputError(f"readout_model must be a ml.ReadoutModel (for example ml.ReadoutModel(sd=0.1)), "
                                     f"got {type(readout_model).__name__}.")
         self.readout_model = readout_model if readout_model is not None else ReadoutModel()
-        self._readout_rng = np.random.default_rng([0 if seed is None else int(seed), 25])
+        # the readout's draws come in blocks of samples counted from the backend's making, each block
+        # from its own stream: the same seed gives the same readings however a controller waits
+        self._readout_seed = None if seed is None else [int(seed), 25]
+        self._readout_fresh = np.random.default_rng()  # seed None: a new draw every time
+        self._samples = 0  # readout samples drawn since the backend was made
+        self._block = (-1, None)
         s = self.servos
         self._kd = lag(self.dt, np.array([x.tau_driver for x in s])).tolist()
         self._km = lag(self.dt, np.array([x.tau_rotor for x in s])).tolist()
@@ -96,7 +105,7 @@ class SimBackend(Backend):
         self._log_pwm = [list(self._pwm)]
         self._log_q = [list(self._pos)]
         self._log_v = [list(self._vel)]
-        self._draws = [self.readout_model.draw(self._readout_rng, 1, self.joints, self.dt)]
+        self._draws = [self._draw(1)]
 
     def send(self, pwm) -> None:
         p = as_float_array(pwm, "pwm").reshape(-1)
@@ -169,7 +178,22 @@ class SimBackend(Backend):
             log_q.append(list(self._pos))
             log_v.append(list(self._vel))
         if n:
-            self._draws.append(self.readout_model.draw(self._readout_rng, n, self.joints, self.dt))
+            self._draws.append(self._draw(n))
+
+    def _draw(self, n: int) -> np.ndarray:
+        """The readout model's random part for the next ``n`` samples (see ReadoutModel.draw)."""
+        rows = []
+        while n > 0:
+            block, offset = divmod(self._samples, _BLOCK)
+            if self._block[0] != block:
+                rng = (self._readout_fresh if self._readout_seed is None
+                       else np.random.default_rng([*self._readout_seed, block]))
+                self._block = (block, self.readout_model.draw(rng, _BLOCK, self.joints, self.dt))
+            take = min(n, _BLOCK - offset)
+            rows.append(self._block[1][offset:offset + take])
+            self._samples += take
+            n -= take
+        return np.concatenate(rows)
 
     def _regulate(self, j: int, v: float) -> tuple[str, float]:
         """Group A: joint j's own regulator aims at its goal angle, then brakes on arrival."""
