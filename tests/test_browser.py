@@ -349,7 +349,10 @@ def test_saved_lesson_shows_its_figures_when_reopened(course, page, tmp_path):
         page.locator('.lm-Menu-item[data-command="docmanager:save"]').click()
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline:
-            nb = json.loads(saved.read_text())
+            try:
+                nb = json.loads(saved.read_text())
+            except json.JSONDecodeError:  # caught while the server writes the file: read it again
+                nb = {"metadata": {}}
             if "widgets" in nb["metadata"]:
                 break
             time.sleep(0.3)
