@@ -152,11 +152,10 @@ class _Cloud:
                 self.head = (self.head + 1) % H
                 self.past[self.head] = self.stepper.pos
 
-    def resample(self, j: int, idx: np.ndarray, rng, roughen: float, walk: float = 0.0, walk_range=(1, 255),
-                 walk_down: bool = True) -> None:
+    def resample(self, j: int, idx: np.ndarray, rng, roughen: float, walk: float = 0.0, walk_range=(1, 255)) -> None:
         """Joint ``j``'s particles become the particles ``idx``, their parameters roughened
         (a relative spread of ``roughen``, one draw per parameter and particle, in the order of
-        _PARAMS; the dead band, a whole PWM, moves one up (or, with ``walk_down``, down) within
+        _PARAMS; the dead band, a whole PWM, moves one up within
         ``walk_range`` in a share ``walk / 2`` of the particles each way) and their states
         jittered."""
         s, N = self.servos, len(idx)
@@ -165,8 +164,7 @@ class _Cloud:
         factor = {name: np.exp(roughen * rng.standard_normal(N)) for name in _PARAMS}
         if walk:
             u = rng.random(N)
-            down = (u < walk / 2) if walk_down else False
-            s.pwm_min[j] = np.clip(s.pwm_min[j] + (u > 1.0 - walk / 2) - down, *walk_range)
+            s.pwm_min[j] = np.clip(s.pwm_min[j] + (u > 1.0 - walk / 2), *walk_range)
         for name in ("v_min", "tau_driver", "tau_rotor", "tau_coast", "coast_decel"):
             getattr(s, name)[j] *= factor[name]
         s.gain[j] *= factor["gain_forward"]
@@ -229,14 +227,13 @@ class MotorBelief:
         #: a learning cloud exploring; small while a move runs, because over a few hundred
         #: resamplings it adds up to a random walk of parameters the move does not observe
         self.roughen = ROUGHEN_MOVING
-        #: the fraction of particles whose dead band moves one PWM at each resampling, up only
-        #: (down too with ``dead_band_walk_down``), while a move runs and only after a reading no
-        #: guess explained, sent at the believed floor (_floor_in_doubt). A dead band believed too low is found out so,
-        #: when its joint stands still at the believed floor; one believed too high harms nothing
+        #: the fraction of particles whose dead band moves one PWM up at each resampling, while a
+        #: move runs and only after a reading no guess explained, sent at the believed floor
+        #: (_floor_in_doubt). A dead band believed too low is found out so, when its joint stands
+        #: still at the believed floor; one believed too high harms nothing
         #: (the PWMs sent all turn the motor), no reading would stop a walk down from ending at a
         #: PWM that does not turn it, and a walk without cause moves the believed floor a move uses.
         self.dead_band_walk = ROUGHEN_MOVING
-        self.dead_band_walk_down = False
         #: the share of the guesses each dead band of the prior keeps at a resampling (0: none):
         #: self-calibration's staircase sets it on a readout whose noise or outliers can make a
         #: standing joint's reading change, so that one such change, which looks like motion,
@@ -359,8 +356,8 @@ class MotorBelief:
         p = model.outliers
         if p:
             self.outliers += p * (c.w * outlier).sum(axis=1) > (1.0 - p) * explained  # more likely an outlier than honest
-        if self.rescuing and not model.is_ideal and (explained < RESCUE_BELOW).any():
-            for j in np.flatnonzero(explained < RESCUE_BELOW):
+        if self.rescuing and not model.is_ideal and self._puzzled.any():
+            for j in np.flatnonzero(self._puzzled):
                 self._rescue(j, n[j], since * _DT)
             honest, outlier = model.likelihood(n, np.stack([c.ago(k) for k in self._ages]))
         w = c.w * ((1.0 - p) * honest + p * outlier)
@@ -416,9 +413,9 @@ class MotorBelief:
         N = c.x.shape[1]
         positions = (self.rng.random() + np.arange(N)) / N
         idx = np.minimum(np.searchsorted(np.cumsum(c.w[j]), positions), N - 1)
-        walk = self.dead_band_walk if self.dead_band_walk_down or self._floor_in_doubt(j) else 0.0
-        c.resample(j, idx, self.rng, self.roughen, walk, (self.dead_band_range[0][j], self.dead_band_range[1][j]),
-                   self.dead_band_walk_down)  # roughening keeps the cloud from collapsing to one motor
+        walk = self.dead_band_walk if self._floor_in_doubt(j) else 0.0
+        c.resample(j, idx, self.rng, self.roughen, walk,
+                   (self.dead_band_range[0][j], self.dead_band_range[1][j]))  # roughening keeps the cloud from collapsing to one motor
         if self.dead_band_floor:
             self._keep_dead_bands(j)
         self.resamples += 1
