@@ -15,6 +15,7 @@ Units: degrees, seconds and millimetres everywhere.
 """
 
 from .errors import (
+    CalibrationError,
     FloorWarning,
     InvalidInputError,
     MorolabError,
@@ -162,6 +163,7 @@ __all__ = [
     "ProfileLimitError",
     "NoMotionError",
     "UnreachableError",
+    "CalibrationError",
     "MorolabWarning",
     "SmallMoveWarning",
     "FloorWarning",

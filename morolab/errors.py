@@ -21,6 +21,7 @@ __all__ = [
     "MotorLimitError",
     "ProfileLimitError",
     "UnreachableError",
+    "CalibrationError",
     "MorolabWarning",
     "SmallMoveWarning",
     "FloorWarning",
@@ -62,6 +63,11 @@ class SmallMoveWarning(MorolabWarning):
 
 class UnreachableError(MorolabError):
     """A pose is outside a robot's reach, or needs a joint outside its limits."""
+
+
+class CalibrationError(MorolabError):
+    """Self-calibration could not learn a motor: a joint did not turn at any dead band the motor
+    model allows (a blocked joint, a servo without power, a loose cable)."""
 
 
 class FloorWarning(MorolabWarning):

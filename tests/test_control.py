@@ -107,8 +107,10 @@ def test_floor_aware_line_keeps_a_joint_at_its_floor_and_stays_on_the_line():
 def test_belief_sees_finer_than_the_readout():
     sim = ml.SimBackend(RRR, seed=3)
     sim.reset([10.0, -5.0, 20.0])
-    belief = MotorBelief.start(sim.angles(), v_min=27.59, slope=3.5096, intercept=8.974, particles=300)
-    belief.roughen = 0.03  # learning the motor from the prior, as self-calibration does
+    # learning the motor from the prior as self-calibration does: its particles, its roughening
+    belief = MotorBelief.start(sim.angles(), v_min=27.59, slope=3.5096, intercept=8.974,
+                               particles=ml.ClosedLoop().calibration_particles)
+    belief.roughen = 0.03
     rng = np.random.default_rng(0)
     estimates, readouts, samples = [], [], []
     for k in range(300):

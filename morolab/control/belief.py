@@ -38,7 +38,11 @@ __all__ = ["MotorBelief", "PRIOR"]
 #: each value is an assumption about the hardware, see morolab.sim.servo) and how far, as a
 #: factor, the controller doubts each: a particle draws every parameter uniformly in
 #: nominal x [1 - spread, 1 + spread]. ``gain_reverse`` is the reverse speed's gain (the
-#: simulator's gain x reverse_gain).
+#: simulator's gain x reverse_gain), drawn relative to the guess's own forward gain: its nominal
+#: x (the forward gain drawn / its nominal) x [1 - spread, 1 + spread]. A motor is a speed and a
+#: direction asymmetry; doubting the two apart covers a slow motor that is slower still in reverse
+#: (the perturbed ensemble's products reach 0.58 and 1.46, outside 1 +- 0.3, where a belief that
+#: could not hold them learnt a wrong dead band instead).
 PRIOR = {
     "pwm_min": (NOMINAL.pwm_min, 0.25),
     "v_min": (None, 0.3),  # centred on the calibration's v_min
@@ -266,6 +270,7 @@ class MotorBelief:
             nominal, spread = prior[name]
             nominal = v_min if name == "v_min" else nominal
             p[name] = nominal * rng.uniform(1 - spread, 1 + spread, (J, N))
+        p["gain_reverse"] *= p["gain_forward"] / prior["gain_forward"][0]  # (see PRIOR)
         nominal, spread = prior["pwm_min"]
         low, high = int(math.floor(nominal * (1 - spread))), int(math.ceil(nominal * (1 + spread)))
         pwm_min = rng.integers(low, high + 1, (J, N)).astype(float)
@@ -434,6 +439,30 @@ class MotorBelief:
                 donors = np.flatnonzero(db == values[np.argmax(counts)])
                 db[self.rng.choice(donors, size=min(short, donors.size - 1), replace=False)] = d
         self.cloud.stepper.retune(j)
+
+    def rule_out_dead_bands(self, j: int, up_to: int) -> None:
+        """Joint ``j`` did not turn at PWM ``up_to`` (a probe held it there from rest): its dead
+        band is above. Guesses of a dead band ``up_to`` or below lose their weight; if no other
+        guess is left, every guess keeps its other parameters with the dead band ``up_to`` + 1.
+
+        >>> b = MotorBelief.start([0, 0, 0], v_min=27.59, slope=3.5096, intercept=8.974, particles=100)
+        >>> b.rule_out_dead_bands(0, 9)
+        >>> int(b.pwm_min()[0]), int(b.samples("pwm_min")[0].min())
+        (10, 10)
+        """
+        c = self.cloud
+        db = c.servos.pwm_min[j]
+        ruled = db <= up_to
+        if ruled.all():
+            db[:] = up_to + 1
+            high = self.dead_band_range[1].copy()
+            high[j] = max(int(high[j]), up_to + 1)
+            self.dead_band_range = (self.dead_band_range[0], high)
+        else:
+            c.w[j, ruled] = 0.0
+            c.w[j] /= c.w[j].sum()
+            self._resample(j)
+        c.stepper.retune(j)
 
     # ---- what the controller asks -------------------------------------------------------------
     def angle(self) -> np.ndarray:

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import CalibrationError
 from ..trajectory import Schedule
 from .belief import ROUGHEN_MOVING, MotorBelief
 
-__all__ = ["prior_belief", "self_calibrate", "pattern_schedule", "STAIRCASE", "USES"]
+__all__ = ["prior_belief", "self_calibrate", "probe_dead_bands", "pattern_schedule", "STAIRCASE", "USES", "PROBE"]
 
 #: Out, then back: a staircase through the possible dead bands (which PWM starts the motor),
 #: then what the moves use: runs at the floor and coasts, short floor pulses, and a faster run
@@ -21,6 +22,10 @@ __all__ = ["prior_belief", "self_calibrate", "pattern_schedule", "STAIRCASE", "U
 #: of USES count from the dead band the staircase taught.
 STAIRCASE = ((6, 0.06), (7, 0.06), (8, 0.06), (9, 0.06), (10, 0.08), (None, 0.25))
 USES = ((0, 0.12), (None, 0.2)) * 2 + ((0, 0.01), (None, 0.08), (0, 0.02), (None, 0.1)) * 2 + ((8, 0.08), (None, 0.3))
+#: The dead-band probe after the learning (probe_dead_bands): seconds at the believed dead band,
+#: then seconds to come to rest; and the whole degrees a joint must move to have turned.
+PROBE = (0.25, 0.25)
+PROBE_COUNTS = 2
 #: How widely the parameters are explored while they are learnt (MotorBelief.roughen).
 ROUGHEN_LEARNING = 0.03
 #: The share of the guesses each dead band keeps through the staircase (MotorBelief.dead_band_floor).
@@ -37,13 +42,14 @@ def prior_belief(servo, readout, particles: int, seed: int, readout_model=None) 
 def self_calibrate(loop, backend, q0) -> MotorBelief:
     """Run every joint of ``backend`` out and back from ``q0`` (°) through the PWM patterns,
     learning its motor on the way; ``loop`` gives the settings (``servo``, ``seed``,
-    ``calibration_particles``, ``period``, ``coast_pwm``). About 3 s of motion, and the way back.
+    ``calibration_particles``, ``period``, ``coast_pwm``). About 3 s of motion, the way back,
+    and a probe of each joint's dead band (:func:`probe_dead_bands`).
 
     >>> import morolab as ml
     >>> sim = ml.SimBackend("rrr-scara", servos=ml.servo_set(3, pwm_min=9))
     >>> belief = self_calibrate(ml.ClosedLoop(), sim, [0, 0, 0])
     >>> belief.pwm_min(), round(sim.now(), 1)
-    (array([9, 9, 9]), 4.8)
+    (array([9, 9, 9]), 5.4)
     """
     J = backend.joints
     backend.reset(q0)
@@ -72,10 +78,56 @@ def self_calibrate(loop, backend, q0) -> MotorBelief:
                 _learn_live(backend, belief, pattern, clock, loop.period)
     belief.roughen, belief.rescuing, belief.dead_band_floor = ROUGHEN_MOVING, True, 0.0
     backend.send(np.zeros(J, dtype=int))
+    probe_dead_bands(backend, belief, direction, loop.servo)
     if hasattr(backend, "move_to"):  # a real robot is brought back; the simulator is reset anyway
         backend.move_to(q0)
         backend.wait(0.8)
     return belief
+
+
+def probe_dead_bands(backend, belief: MotorBelief, direction, servo) -> None:
+    """Hold each joint's believed dead band for PROBE[0] seconds from rest, in ``direction``: a
+    joint that did not move PROBE_COUNTS whole degrees has a higher dead band, ruled into the
+    belief, and is held again one PWM up. A motor turning at its dead band covers at least
+    (PROBE[0] - its lag) x the slowest v_min the prior allows, more than PROBE_COUNTS + 1 degrees,
+    so a joint that moved less than PROBE_COUNTS stood still (a noise flicker or an outlier moves
+    a reading by one). The learning cannot tell some too-low dead bands from the true one (a
+    slower, later start fits the same few readings), and a dead band believed too low is the
+    harmful mistake: the moves then send a PWM that does not turn the motor. One believed too high
+    harms nothing: every PWM sent turns the motor."""
+    top = belief.dead_band_range[1]
+    unproven = np.ones(backend.joints, dtype=bool)
+    while unproven.any():
+        pwm = belief.pwm_min()
+        before = _settled_readout(backend)
+        _hold(backend, (np.where(unproven, direction, 0) * pwm).astype(int), PROBE[0], servo)
+        moved = np.abs(_settled_readout(backend) - before) >= PROBE_COUNTS
+        for j in np.flatnonzero(unproven & ~moved):
+            if pwm[j] >= top[j]:
+                raise CalibrationError(f"joint {j + 1} did not turn at PWM {pwm[j]}, the highest dead band the motor "
+                                       "model allows: free the joint, check its servo and its cable, and calibrate again.")
+            belief.rule_out_dead_bands(j, int(pwm[j]))
+        unproven &= ~moved  # (a joint proven stays where it is)
+
+
+def _hold(backend, pwm, seconds: float, servo) -> None:
+    """``pwm`` (per joint) for ``seconds``, then the joints left to come to rest."""
+    if getattr(backend, "remote", False):
+        backend.run(pattern_schedule([(pwm, seconds)], (servo,) * backend.joints), settle=PROBE[1])
+    else:
+        backend.send(pwm)
+        backend.wait(seconds)
+        backend.send(np.zeros(backend.joints, dtype=int))
+        backend.wait(PROBE[1])
+
+
+def _settled_readout(backend, readings: int = 5) -> np.ndarray:
+    """Each joint's median of a few readings of a joint at rest (an outlier among them is outvoted)."""
+    out = [np.asarray(backend.angles(), dtype=float)]
+    for _ in range(readings - 1):
+        backend.wait(0.01)
+        out.append(np.asarray(backend.angles(), dtype=float))
+    return np.median(out, axis=0)
 
 
 def _learn_live(backend, belief: MotorBelief, pattern, clock: dict, period: float) -> None:
