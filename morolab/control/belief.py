@@ -62,8 +62,12 @@ PRIOR = {
 RESCUE_BELOW = 0.01
 RESCUE_WEIGHT = 0.02
 RESCUE_AFTER_ONE = 0.05
-#: roughening of the motor parameters while a move runs (see MotorBelief.roughen)
-ROUGHEN_MOVING = 0.005
+#: roughening of the motor parameters while a move runs (see MotorBelief.roughen). At 0.5 % the
+#: cloud of a run collapsed onto one coasting: the readout says nothing inside a cell, so a joint
+#: that coasted to rest 0.27° short of where the cloud put it (spread 0.01°) was never corrected,
+#: and lines ended more than 1 mm off; at 1.5 % the worst of bench_control's lines on 20 motor
+#: sets fell from 1.39 to 0.95 mm on the Smart Servo readout (medians alike).
+ROUGHEN_MOVING = 0.015
 _DT = 0.001  # s, the belief's integration step
 #: The estimated parameters that vary continuously (roughened at each resampling), in draw order.
 _PARAMS = ("v_min", "gain_forward", "gain_reverse", "tau_driver", "tau_rotor", "tau_coast", "coast_decel")
@@ -228,8 +232,9 @@ class MotorBelief:
         self.rescues = 0
         self.resamples = 0
         #: relative spread (1 sd) added to the motor parameters at each resampling: enough to keep
-        #: a learning cloud exploring; small while a move runs, because over a few hundred
-        #: resamplings it adds up to a random walk of parameters the move does not observe
+        #: a learning cloud exploring; smaller while a move runs, because over a few hundred
+        #: resamplings it adds up to a random walk of parameters the move does not observe, but
+        #: not so small that the cloud collapses onto one motor (see ROUGHEN_MOVING)
         self.roughen = ROUGHEN_MOVING
         #: the fraction of particles whose dead band moves one PWM up at each resampling, while a
         #: move runs and only after a reading no guess explained, sent at the believed floor
