@@ -105,7 +105,8 @@ def probe_dead_bands(backend, belief: MotorBelief, direction, servo) -> None:
         for j in np.flatnonzero(unproven & ~moved):
             if pwm[j] >= top[j]:
                 raise CalibrationError(f"joint {j + 1} did not turn at PWM {pwm[j]}, the highest dead band the motor "
-                                       "model allows: free the joint, check its servo and its cable, and calibrate again.")
+                                       "model allows (morolab.control.PRIOR['pwm_min']): free the joint, check its servo "
+                                       "and its cable, and calibrate again (a servo that needs more is outside the model).")
             belief.rule_out_dead_bands(j, int(pwm[j]))
         unproven &= ~moved  # (a joint proven stays where it is)
 
