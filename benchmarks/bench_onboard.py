@@ -24,7 +24,11 @@ The PTP moves are the paper's cubic, or ``--profile``'s (a trapezoid or an S-cur
 relay as several segments, cut where a joint's piece begins); the open-loop baseline stays the
 cubic.
 
-Run: python benchmarks/bench_onboard.py [--seeds 3] [--perturbed 3] [--profile cubic]   (needs script/firmware)
+``--readout`` names one of bench_control.READOUT_SETS: the emulated servo bus and the simulator then
+both read so (default ideal, the readout HOST_FIGURES were measured on), and the goals are 2x the
+same run's ClosedLoop on sim.
+
+Run: python benchmarks/bench_onboard.py [--seeds 3] [--perturbed 3] [--profile cubic] [--readout ideal]   (needs script/firmware)
 """
 
 from __future__ import annotations
@@ -63,10 +67,11 @@ AGREEMENT_MM = 1.0
 RETRIES = []
 
 
-def _run_on_mega(servos, start, go, attempts: int = 3):
-    """``go(backend)`` on a fresh simulated Mega whose servos stand at ``start``; the true Recording."""
+def _run_on_mega(servos, start, go, attempts: int = 3, readout_model=None):
+    """``go(backend)`` on a fresh simulated Mega whose servos stand at ``start`` and read as
+    ``readout_model`` says (default ideally); the true Recording."""
     for attempt in range(attempts):
-        with SimulatedMega(start=start, servos=servos) as mega:
+        with SimulatedMega(start=start, servos=servos, readout_model=readout_model) as mega:
             backend = mega.backend(telemetry_ms=10)
             try:
                 recording = go(backend)
@@ -80,9 +85,9 @@ def _run_on_mega(servos, start, go, attempts: int = 3):
             return truth, ticks
 
 
-def _calibrated_models(servos, start):
+def _calibrated_models(servos, start, readout_model=None):
     """Motor models learnt through the relay (ClosedLoop's self-calibration on the firmware)."""
-    with SimulatedMega(start=start, servos=servos) as mega:
+    with SimulatedMega(start=start, servos=servos, readout_model=readout_model) as mega:
         return OnBoardLoop().models(mega.backend(telemetry_ms=10), start)
 
 
@@ -94,7 +99,7 @@ def model_error(model, servo) -> float:
     return max(errors, key=abs)
 
 
-def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubic"):
+def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubic", readout_model=None):
     robot = sim.robot
     board, host = OnBoardLoop(calibrate=False), OnBoardLoop(calibrate=False, where="host")
     if kind == "ptp":
@@ -111,29 +116,33 @@ def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubi
         baselines = {"stepping": rows["stepping"], "ClosedLoop on sim": rows["closed loop"]}
     out = dict(baselines)
     out["mirror on sim"] = play(board, sim).metrics()
-    truth, ticks = _run_on_mega(servos, q0, lambda b: play(board, b))
+    truth, ticks = _run_on_mega(servos, q0, lambda b: play(board, b), readout_model=readout_model)
     out["on board"] = {**truth.metrics(), "tick_us_median": float(np.median(ticks)) if ticks else 0.0,
                        "tick_us_max": float(max(ticks)) if ticks else 0.0}
-    out["host via relay"] = _run_on_mega(servos, q0, lambda b: play(host, b))[0].metrics()
+    out["host via relay"] = _run_on_mega(servos, q0, lambda b: play(host, b), readout_model=readout_model)[0].metrics()
     return out
 
 
-def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINES, progress=None, profile="cubic"):
+def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINES, progress=None, profile="cubic",
+            readout_model=None):
     """Rows (dicts: kind, set, move, impl, and the metrics) for every (label, servos, calibrate)
     set and every move; the PTP moves planned with ``profile`` (a piecewise one goes to the relay
-    as several segments)."""
+    as several segments); every servo, emulated or simulated, reading as ``readout_model`` says
+    (default ideally)."""
     out = []
+    readout_model = readout_model if readout_model is not None else ml.ReadoutModel.ideal()
     for label, servos, calibrate in sets:
-        sim = ml.SimBackend("rrr-scara", servos=servos)
+        sim = ml.SimBackend("rrr-scara", servos=servos, readout_model=readout_model)
         first = sim.robot.ik(np.asarray(ptp_moves[0][0] if ptp_moves else lines[0][0], dtype=float))
-        models = _calibrated_models(servos, first) if calibrate else tuple(ml.control.MotorModel.nominal() for _ in servos)
+        models = (_calibrated_models(servos, first, readout_model) if calibrate
+                  else tuple(ml.control.MotorModel.nominal() for _ in servos))
         if calibrate:
             print(f"# {label}: calibrated through the relay, worst speed error per joint "
                   + " ".join(f"{model_error(m, s):+.1%}" for m, s in zip(models, servos)), flush=True)
         closed = ml.ClosedLoop()  # self-calibrates once on this set's simulator
         for kind, moves in (("ptp", ptp_moves), ("line", lines)):
             for i, (a, b) in enumerate(moves):
-                for impl, m in _rows_for_move(kind, servos, models, a, b, sim, closed, profile).items():
+                for impl, m in _rows_for_move(kind, servos, models, a, b, sim, closed, profile, readout_model).items():
                     out.append({"kind": kind, "set": label, "move": i, "impl": impl, **m})
         if progress:
             progress(label)
@@ -165,10 +174,12 @@ def figures(rows, impl: str) -> dict[str, float]:
     return out
 
 
-def goals(rows) -> list[tuple[str, float, float, bool]]:
-    """The on-board figures against 2x the host-side controller's: (what, measured, limit, met)."""
-    return [(what, value, 2 * HOST_FIGURES[what], value <= 2 * HOST_FIGURES[what])
-            for what, value in figures(rows, "on board").items()]
+def goals(rows, host: dict[str, float] | None = None) -> list[tuple[str, float, float, bool]]:
+    """The on-board figures against 2x the host-side controller's (``host``, default
+    HOST_FIGURES): (what, measured, limit, met)."""
+    host = HOST_FIGURES if host is None else host
+    return [(what, value, 2 * host[what], value <= 2 * host[what])
+            for what, value in figures(rows, "on board").items() if what in host]
 
 
 def agreement(rows, against: str = "host via relay") -> list[dict]:
@@ -193,13 +204,19 @@ def main() -> None:
     parser.add_argument("--perturbed", type=int, default=3, help="perturbed sets (default 3, self-calibrated)")
     parser.add_argument("--profile", default="cubic",
                         help="the PTP moves' profile (default cubic; trapezoid, scurve, ...)")
+    parser.add_argument("--readout", choices=tuple(bench_control.READOUT_SETS), default="ideal",
+                        help="how every servo reads, emulated and simulated (bench_control.READOUT_SETS; default "
+                             "ideal, HOST_FIGURES' readout); on another, the goals are 2x the same run's "
+                             "ClosedLoop on sim")
     args = parser.parse_args()
+    readout_model = bench_control.READOUT_SETS[args.readout]
+    print(f"# readout: {readout_model!r}", flush=True)
     warnings.simplefilter("ignore", ml.SmallMoveWarning)
     start = time.perf_counter()
     sets = [(f"seed {s}", ml.servo_set(3, seed=s), False) for s in range(args.seeds)]
     sets += [(f"perturbed {i}", bench_control.perturbed_servos(i), True) for i in range(args.perturbed)]
     done = lambda label: print(f"# {label} done after {time.perf_counter() - start:.0f} s", flush=True)  # noqa: E731
-    rows = measure(sets, progress=done, profile=args.profile)
+    rows = measure(sets, progress=done, profile=args.profile, readout_model=readout_model)
     bench_control.print_rows(rows, "impl")
     print()
     impls = ("on board", "host via relay", "mirror on sim", "ClosedLoop on sim")
@@ -217,8 +234,9 @@ def main() -> None:
               f"{gaps.max():.3f} mm; {sum(a['within'] for a in agree)} of {len(agree)} within {AGREEMENT_MM:g} mm "
               "(or both under 0.3 mm)")
     print()
-    for what, value, limit, met in goals(rows):
-        print(f"{'met ' if met else 'MISSED'} on board {what}: {value:.3f} (2x the host-side {HOST_FIGURES[what]:g} = {limit:g})")
+    host = HOST_FIGURES if readout_model.is_ideal else table["ClosedLoop on sim"]
+    for what, value, limit, met in goals(rows, host):
+        print(f"{'met ' if met else 'MISSED'} on board {what}: {value:.3f} (2x the host-side {host[what]:.3g} = {limit:.3g})")
     print(f"\n{len(rows)} rows in {time.perf_counter() - start:.0f} s; {len(RETRIES)} runs started again after the "
           "host stalled past the relay's watchdog (FAULT TIMEOUT)")
 

@@ -49,9 +49,10 @@
  *        miscount <id> <ms> <k_forward> <k_reverse> <dps> [until]   of the travel made faster
  *                                   than dps, its readings show k times, per direction (an
  *                                   encoder that miscounts at speed); the error made stays
- *        noise <id> <sd_mdeg> <age_ms> <outlier_permille>   honest readout noise: a normal
- *                                   error of sd before the rounding, readings up to age_ms old,
- *                                   and that many per thousand a degree off
+ *        noise <id> <sd_mdeg> <age_ms> <outlier_permille> [fixed_ms]   honest readout noise: a
+ *                                   normal error of sd before the rounding, readings fixed_ms
+ *                                   and up to age_ms more old (whole ms, uniform), and that many
+ *                                   per thousand a degree off
  *        corrupt <permille>         replies with one byte replaced by a random one
  *        lose <permille>            frames from the relay lost on the bus (no answer)
  *        seed <n>                   the random source of noise, corruption and loss
@@ -235,13 +236,19 @@ static int fault_command(const char *line) {
 }
 
 static void command(const char *line) {
-  int id, a, b, c;
+  int id, a, b, c, fixed = 0;
   double deg;
   unsigned long long seed;
   if (fault_command(line)) return;
-  if (sscanf(line, "noise %d %d %d %d", &id, &a, &b, &c) == 4 && id >= 1 && id <= servo_count) {
+  int noise_fields = sscanf(line, "noise %d %d %d %d %d", &id, &a, &b, &c, &fixed);
+  if (noise_fields >= 4 && id >= 1 && id <= servo_count) {
+    if (fixed < 0) fixed = 0;
+    if (b < 0) b = 0;
+    if (fixed > SERVO_HISTORY_MS - 1) fixed = SERVO_HISTORY_MS - 1;
+    if (fixed + b > SERVO_HISTORY_MS - 1) b = SERVO_HISTORY_MS - 1 - fixed;
     servos[id - 1].noise_sd = a / 1000.0;
-    servos[id - 1].age_max_ms = b < SERVO_HISTORY_MS ? b : SERVO_HISTORY_MS - 1;
+    servos[id - 1].age_fixed_ms = fixed;
+    servos[id - 1].age_max_ms = b;
     servos[id - 1].outlier_permille = c;
   } else if (sscanf(line, "corrupt %d", &a) == 1) {
     sim_bus_corrupt(a);

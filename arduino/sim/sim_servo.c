@@ -212,6 +212,7 @@ int32_t servo_readout(servo_t *s, long long t_us) {
   /* the reading that sticks is the one the servo gave when the window opened, by the simulated
    * clock, even when the command came later (on a busy machine) */
   if (stuck) age += (int)((t_us - s->stuck.from_us) / 1000);
+  age += s->age_fixed_ms;
   if (s->age_max_ms > 0) age += (int)(sim_uniform() * (s->age_max_ms + 1));
   double deg = angle_ago(s, age);
   if (s->noise_sd > 0) deg += s->noise_sd * sim_normal();

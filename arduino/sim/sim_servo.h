@@ -58,7 +58,8 @@ typedef struct {
   int32_t glitch_angle;
   int glitch_pending;
   double noise_sd;                    /* honest readout noise: degrees before the rounding, */
-  int age_max_ms;                     /* a reading up to this old, */
+  int age_fixed_ms;                   /* a reading this old (the bus and the servo's latency) */
+  int age_max_ms;                     /* and up to this much older, */
   int outlier_permille;               /* and now and then a reading a degree off */
 } servo_t;
 

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidInputError, MorolabError
+from ..readout import ReadoutModel
 from . import protocol as proto
 from .relay_backend import RelayBackend
 
@@ -218,13 +219,20 @@ class SimulatedMega:
     ``robot`` names the robot a :meth:`backend` drives; ``start`` the joints' angles at the start
     (°); ``servos`` one object per servo with the :data:`SERVO_FIELDS` attributes (e.g.
     ``morolab.SimBackend(...).servos``; default: the nominal Smart Servo); ``silent`` bus ids
-    that never answer. ``host`` is the pyserial port a host program would use. Use as a context
-    manager.
+    that never answer; ``readout_model`` how every servo reads (a :class:`~morolab.ReadoutModel`,
+    kept through :meth:`reset` and given to each :meth:`backend`; default the ideal readout, which
+    the fault tests assume). ``host`` is the pyserial port a host program would use. Use as a
+    context manager.
     """
 
     def __init__(self, *, robot="rrr-scara", start=None, servos=None, silent=(), joints: int = 3,
-                 elf: Path | str | None = None, harness: Path = HARNESS, free_run: bool = False):
+                 elf: Path | str | None = None, harness: Path = HARNESS, free_run: bool = False,
+                 readout_model: ReadoutModel | None = None):
         import serial
+
+        if readout_model is not None and not isinstance(readout_model, ReadoutModel):
+            raise InvalidInputError(f"readout_model must be a morolab.ReadoutModel, got {readout_model!r}.")
+        self.readout_model = readout_model
 
         elf = Path(elf) if elf is not None else Path(os.environ.get("MOROLAB_RELAY_ELF", FIRMWARE_ELF))
         if not elf.exists() or not Path(harness).exists():
@@ -268,7 +276,20 @@ class SimulatedMega:
         self._mark = 0
         for bus_id in silent:
             self.silence(bus_id, 0.0)
+        self.joints = joints
+        self._apply_readout()
         self._control("start")  # the CPU starts only now that the port is open
+
+    def _apply_readout(self) -> None:
+        """Every servo reads as :attr:`readout_model` says (nothing to do for the ideal one): the
+        harness ages a reading a fixed number of whole ms and up to the jitter's more (uniform),
+        as ReadoutModel.draw does to the ms."""
+        m = self.readout_model
+        if m is None or m.is_ideal:
+            return
+        for bus_id in range(1, self.joints + 1):
+            self.noise(bus_id, sd=m.sd, age_ms=int(round(m.jitter * 1000)), outliers=m.outliers,
+                       fixed_ms=int(round(m.age * 1000)))
 
     def _read_log(self) -> None:
         try:
@@ -337,10 +358,12 @@ class SimulatedMega:
         that miscounts at speed. What it got wrong stays after ``until``."""
         self._fault("miscount", bus_id, at, float(forward), float(reverse), float(above_dps), until=until)
 
-    def noise(self, bus_id: int, sd: float = 0.2, age_ms: int = 30, outliers: float = 0.1) -> None:
+    def noise(self, bus_id: int, sd: float = 0.2, age_ms: int = 30, outliers: float = 0.1, fixed_ms: int = 0) -> None:
         """Honest readout noise on servo ``bus_id``: a normal error of ``sd`` ° before the
-        rounding, readings up to ``age_ms`` old, and a fraction ``outliers`` of them a degree off."""
-        self._control(f"noise {int(bus_id)} {int(round(sd * 1000))} {int(age_ms)} {int(round(outliers * 1000))}")
+        rounding, readings ``fixed_ms`` and up to ``age_ms`` more old (whole ms, uniform), and a
+        fraction ``outliers`` of them a degree off."""
+        self._control(f"noise {int(bus_id)} {int(round(sd * 1000))} {int(age_ms)} {int(round(outliers * 1000))} "
+                      f"{int(fixed_ms)}")
 
     def corrupt(self, fraction: float) -> None:
         """From now, a ``fraction`` of the servos' replies have one byte replaced by a random one."""
@@ -365,6 +388,7 @@ class SimulatedMega:
                 self._control(f"place {j} {q:.6f}")
         self.send(b"!")
         self.replies(0.3, until=lambda r: r.kind == "STOPPED")
+        self._apply_readout()  # (placing a servo made it afresh)
         self.replies(0.02)
         self.bus.forget()
 
@@ -441,7 +465,11 @@ class SimulatedMega:
         self._control(f"frames {1 if on else 0}")
 
     def backend(self, **kwargs) -> RelayBackend:
-        return RelayBackend(serial_port=self.host, robot=self.robot, **kwargs)
+        """A RelayBackend on the host port; with a :attr:`readout_model`, it says so."""
+        backend = RelayBackend(serial_port=self.host, robot=self.robot, **kwargs)
+        if self.readout_model is not None:
+            backend.readout_model = self.readout_model
+        return backend
 
     # raw access, for tests of the wire protocol
     def send(self, data: bytes) -> None:
