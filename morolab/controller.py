@@ -19,8 +19,8 @@ The closed loops' recordings carry their own view of the run (``recording.trace`
 ...     print(f"{rec.mode:21}  final {rec.metrics()['final_tcp_error_mm']:.2f} mm  trace: {rec.trace is not None}")
 schedule               final 3.78 mm  trace: False
 min-velocity stepping  final 0.26 mm  trace: False
-closed loop            final 0.15 mm  trace: True
-on-board closed loop   final 0.15 mm  trace: True
+closed loop            final 0.11 mm  trace: True
+on-board closed loop   final 0.09 mm  trace: True
 """
 
 from __future__ import annotations

@@ -47,9 +47,9 @@ class Trace:
     >>> import morolab as ml
     >>> rec = ml.ClosedLoop(calibrate=False).run(ml.SimBackend("rrr-scara"), ml.ptp([0, 0, 0], [20, -10, 5]))
     >>> rec.trace
-    Trace(85 readouts over 0.84 s, plan slowed x3.24, top-ups per joint [0, 0, 0])
+    Trace(93 readouts over 0.92 s, plan slowed x3.24, top-ups per joint [0, 0, 1])
     >>> rec.trace.q_hat.shape, ml.OpenLoop().run(ml.SimBackend("rrr-scara"), ml.ptp([0, 0, 0], [20, -10, 5])).trace
-    ((85, 3), None)
+    ((93, 3), None)
     """
 
     t: np.ndarray

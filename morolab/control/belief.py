@@ -285,7 +285,9 @@ class MotorBelief:
                                **{name: p[name] for name in ("tau_driver", "tau_rotor", "tau_coast", "coast_decel")})
         z = np.zeros((J, N))
         cloud = _Cloud(servos, x, z, z, np.full((J, N), 1.0 / N), _history(model))
-        return cls(cloud, v_min, slope, intercept, rng, model)
+        belief = cls(cloud, v_min, slope, intercept, rng, model)
+        _doubt_the_first_reading(belief)
+        return belief
 
     @classmethod
     def certain(cls, servos, q, *, particles: int = 10, readout_model: ReadoutModel | None = None) -> "MotorBelief":
@@ -325,6 +327,7 @@ class MotorBelief:
         fresh = MotorBelief(cloud, self.calibrated_v_min, self.slope, self.intercept, self.rng, self.readout_model)
         fresh.dead_band_range = self.dead_band_range
         fresh.rest_at(n0)
+        _doubt_the_first_reading(fresh)
         return fresh
 
     def rest_at(self, readout) -> None:
@@ -586,3 +589,31 @@ class MotorBelief:
         from ..viz import plot_belief
 
         return plot_belief(self, axes=axes)
+
+
+#: the share of a fresh belief's guesses placed a degree either side of its first reading (each
+#: way) on a readout with outliers; they weigh what the readout model gives an outlier there
+DOUBTED_SHARE = 0.05
+
+
+def _doubt_the_first_reading(belief: "MotorBelief") -> None:
+    """A fresh ``belief`` at rest in its first reading's cells, on a readout with outliers: that
+    reading may itself be one. A few guesses per joint (DOUBTED_SHARE each way) move a degree
+    down or up, weighing together what the model gives an outlier (``outliers`` / 2 each
+    way), the rest the remainder. Without them a first reading a degree off put every guess in
+    the wrong cell: the next, honest, readings then had to rescue the belief while the loop
+    already drove on the wrong estimate (a line's start, 1 mm off, on a readout of one reading
+    in ten off)."""
+    p = belief.readout_model.outliers
+    c = belief.cloud
+    J, N = c.x.shape
+    m = max(1, int(round(DOUBTED_SHARE * N)))
+    if not p or N < 2 * m + 1:
+        return
+    for j in range(J):
+        picks = belief.rng.choice(N, size=2 * m, replace=False)
+        c.x[j, picks[:m]] -= 1.0
+        c.x[j, picks[m:]] += 1.0
+        c.w[j] = (1.0 - p) / (N - 2 * m)
+        c.w[j, picks] = 0.5 * p / m
+    c.forget()
