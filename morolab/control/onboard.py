@@ -102,12 +102,12 @@ RATIO_MIN_PERCENT, RATIO_MAX_PERCENT = int(round(RATIO_MIN * 100)), int(round(RA
 #: readout carries a joint more than 3° past its limit over a 100° move).
 NOMINAL_ERROR = 0.02
 #: A self-calibrated model claims what self-calibration leaves on the perturbed ensemble (every servo
-#: parameter within ±25 %), with room: over bench_control's 13 moves the reckoning of the worst joint
-#: was up to 16 % of its travel off, on 40 sets calibrated on the simulator and 9 calibrations
-#: through the relay in simavr, and a calibration can come out worse. A lie slower than that cannot
-#: be told from an honest move of such a model, and may carry a joint that much of its travel past
-#: a limit before the relay sees it.
-CALIBRATED_ERROR = 0.20
+#: parameter within ±25 %): on 300 joint calibrations on the simulator the worst gain came out 23 %
+#: off, and through the relay in simavr a forward gain came out 30 % off (1.51 for 1.165, 1 of 24
+#: calibrations of perturbed set 3), when 20 % was claimed and honest moves near a limit ended
+#: FAULT FOLLOW or FAULT LIMIT. A lie slower than that cannot be told from an honest move of such a
+#: model, and may carry a joint that much of its travel past a limit before the relay sees it.
+CALIBRATED_ERROR = 0.30
 
 TRACK_CONSTANTS = {
     "PERIOD_MS": PERIOD_MS, "KP_MILLI": int(KP * 1000), "LEAD_MS": LEAD_MS, "LEAD_COAST_MS": LEAD_COAST_MS, "COAST_PWM": COAST_PWM,
