@@ -463,14 +463,14 @@ class MotorBelief:
         ruled = db <= up_to
         if ruled.all():
             db[:] = up_to + 1
+            c.stepper.retune(j)
             high = self.dead_band_range[1].copy()
             high[j] = max(int(high[j]), up_to + 1)
             self.dead_band_range = (self.dead_band_range[0], high)
-        else:
+        else:  # (the resampling takes up the motors it draws)
             c.w[j, ruled] = 0.0
             c.w[j] /= c.w[j].sum()
             self._resample(j)
-        c.stepper.retune(j)
 
     # ---- what the controller asks -------------------------------------------------------------
     def angle(self) -> np.ndarray:
