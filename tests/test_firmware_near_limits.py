@@ -77,7 +77,7 @@ def test_an_honest_self_calibrated_move_to_a_goal_near_a_limit_ends_done(firmwar
             if inside[k] == 0 and err is not None and err.code is proto.Code.FAULT_LIMIT:
                 known.append((goal, str(err)))  # see the xfail below: the other goals are still held
                 continue
-            assert err is None, (goal, str(err))
+            assert err is None, (goal, str(err), [str(m) for m in models], servos)
             np.testing.assert_allclose(truth, goal, atol=1.0)
             assert (truth <= LIMITS[:, 1] + 1.0).all() and (truth >= LIMITS[:, 0] - 1.0).all()
         if known:  # a known limit, not a pass: issues 19 and 25

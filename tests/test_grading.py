@@ -185,6 +185,28 @@ def test_integrity_checks_find_forbidden_names_and_normalise_answers():
     assert answer_hash(one, "nothere") is None
 
 
+def test_one_survey_answers_every_exercise_as_a_walk_of_its_own_would():
+    """The reader walks a notebook once for the whole class's exercises (integrity.Survey); each
+    exercise's flags are what a walk for that exercise alone finds, in the same order, and its
+    limit keeps the first ones."""
+    from morolab.grading.integrity import Survey
+    from morolab.grading.reading import checks
+
+    cells = ["import morolab as m\nimport numpy as np", "m.robots.scara.ik(1)\nnp.ptp([1])\nm.ptp([0], [1])",
+             "from morolab.profiles import quintic_coefficients as q\nk = m\nk.cubic_coefficients(1, 2, 3)",
+             "getattr(m, 'ptp'); getattr(m, name)\nfrom morolab import *", "import morolab.planner.line as L"]
+    trees = parse_cells(cells)
+    survey = Survey(trees)
+    flagged = 0
+    for key, c in checks().items():
+        alone = forbidden_uses(trees, c["names"], c["rooms"])
+        assert survey.forbidden_uses(c["names"], c["rooms"]) == alone, key
+        assert survey.forbidden_uses(c["names"], c["rooms"], limit=2) == alone[:2], key
+        flagged += bool(alone)
+    assert flagged >= 5  # the cells reach what several exercises forbid
+    assert "np.ptp" not in " ".join(survey.forbidden_uses(["ptp"]))
+
+
 def test_to_exercise_reads_marker_slips_and_refuses_unbalanced_ones():
     nb = nbformat.v4.new_notebook()
     nb.cells = [

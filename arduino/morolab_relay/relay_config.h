@@ -194,7 +194,7 @@
 //   cell and the stated error over the travel since RUN, or, once honest readings narrowed it, what
 //   one honest reading may be off and the stated error over the travel since. With a model that
 //   states little (the nominal one of the paper's servo, 2 %) that keeps a joint within 3 deg of its
-//   limit; with one that states much (self-calibrated, 20 %) a lie slower than the stated error
+//   limit; with one that states much (self-calibrated, 30 %) a lie slower than the stated error
 //   cannot be told from an honest move, and the band lets it carry a joint up to that much of its
 //   travel past a limit (PROTOCOL.md, "Safety on board").
 // Over every RELAY_FOLLOW_WINDOW_MS of readings too, the readout's travel and the model's must agree

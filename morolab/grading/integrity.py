@@ -25,7 +25,7 @@ import hashlib
 
 from .runner import strip_magics
 
-__all__ = ["forbidden_uses", "dynamic_uses", "answer_hash", "parse_cells"]
+__all__ = ["forbidden_uses", "Survey", "dynamic_uses", "answer_hash", "parse_cells"]
 
 #: Built-in functions that run or reach code by a name computed at run time.
 DYNAMIC_CALLS = frozenset({"exec", "eval", "compile", "__import__", "vars", "globals", "locals", "open",
@@ -141,29 +141,80 @@ def _room_reached(node: ast.Attribute, rooms) -> bool:
     return any(parts[-len(r.split(".")):] == r.split(".") and len(parts) >= len(r.split(".")) for r in rooms)
 
 
-def forbidden_uses(trees, forbidden, rooms=()) -> list[str]:
+def forbidden_uses(trees, forbidden, rooms=(), *, limit: int | None = None) -> list[str]:
     """Where the notebook reaches a forbidden morolab name, or any room of ``rooms`` (dotted
     paths under morolab: what the sandbox's build withholds; see the module's note). An attribute
     counts unless its chain starts from another module (``np.linalg.solve``). Returns short
-    descriptions (cell numbers count from 1, code cells only)."""
-    forbidden, rooms = set(forbidden), tuple(rooms)
-    if not forbidden and not rooms:
-        return []
-    safe = _other_modules(trees)
-    found: dict[str, None] = {}  # in the order met, each once: a set's cost, not a list's
-    for i, tree in enumerate(trees, start=1):
-        for node in ast.walk(tree) if tree is not None else ():
-            hits = _import_hits(node, forbidden, rooms)
-            if isinstance(node, ast.Attribute) and (node.attr in forbidden or _room_reached(node, rooms)):
+    descriptions (cell numbers count from 1, code cells only), in the order met, the first
+    ``limit`` of them (all, by default).
+
+    >>> forbidden_uses(parse_cells(["import morolab as ml", "ml.cubic_coefficients(0, 1, 1)"]),
+    ...                ["cubic_coefficients"])
+    ['ml.cubic_coefficients (code cell 2)']
+    """
+    return Survey(trees).forbidden_uses(forbidden, rooms, limit=limit)
+
+
+class Survey:
+    """One walk of a notebook's code cells that answers :func:`forbidden_uses` for any number of
+    exercises: the grader asks it for each of the class's exercises, and a notebook of tens of
+    thousands of lines costs one walk (and a look-up per exercise), not one walk per exercise.
+
+    >>> survey = Survey(parse_cells(["import morolab as m", "m.robots.scara.ik(1)", "import numpy as np; np.ptp"]))
+    >>> survey.forbidden_uses(["ptp"], ["robots"])
+    ['m.robots (code cell 2)']
+    """
+
+    def __init__(self, trees):
+        self.safe = _other_modules(trees)
+        self._order: dict[int, int] = {}          # a node's place in the walk, by id
+        self._attributes: dict[str, list] = {}    # attribute name -> [(cell, node)], in walk order
+        self._others: list = []                   # imports and getattr calls: [(cell, node)]
+        self._text: dict[int, str | None] = {}   # an attribute node's hit text (None: not morolab's)
+        for i, tree in enumerate(trees, start=1):
+            for node in ast.walk(tree) if tree is not None else ():
+                if isinstance(node, ast.Attribute):
+                    self._attributes.setdefault(node.attr, []).append((i, node))
+                elif isinstance(node, (ast.Import, ast.ImportFrom)) or (_is_call(node, "getattr") and len(node.args) >= 2):
+                    self._others.append((i, node))
+                else:
+                    continue
+                self._order[id(node)] = len(self._order)
+
+    def __repr__(self) -> str:
+        return f"Survey({sum(map(len, self._attributes.values()))} attributes, {len(self._others)} imports and getattrs)"
+
+    def forbidden_uses(self, forbidden, rooms=(), *, limit: int | None = None) -> list[str]:
+        """:func:`forbidden_uses` of the surveyed cells."""
+        forbidden, rooms = set(forbidden), tuple(rooms)
+        if not forbidden and not rooms:
+            return []
+        # a room is reached by an attribute named as its last part (ml.robots, m.planner.line)
+        names = forbidden | {room.rsplit(".", 1)[-1] for room in rooms}
+        met = [(self._order[id(node)], i, node) for name in names for i, node in self._attributes.get(name, ())]
+        met += [(self._order[id(node)], i, node) for i, node in self._others]
+        found: dict[str, None] = {}  # in the order met, each once: a set's cost, not a list's
+        for _, i, node in sorted(met, key=lambda m: m[0]):
+            found.update((f"{hit} (code cell {i})", None) for hit in self._hits(node, forbidden, rooms))
+            if limit is not None and len(found) >= limit:
+                break
+        return list(found)[:limit]
+
+    def _hits(self, node, forbidden: set[str], rooms: tuple) -> list[str]:
+        if isinstance(node, ast.Attribute):
+            if not (node.attr in forbidden or _room_reached(node, rooms)):
+                return []
+            key = id(node)
+            if key not in self._text:
                 root, _ = _root(node)
-                if root not in safe:
-                    hits.append(ast.unparse(node)[:80])
-            elif _is_call(node, "getattr") and len(node.args) >= 2:
-                name = node.args[1]  # a computed name may be any of them
-                if not isinstance(name, ast.Constant) or name.value in forbidden:
-                    hits.append(f"getattr({ast.unparse(node.args[0])}, {ast.unparse(name)})"[:120])
-            found.update((f"{hit} (code cell {i})", None) for hit in hits)
-    return list(found)
+                self._text[key] = None if root in self.safe else ast.unparse(node)[:80]
+            return [] if self._text[key] is None else [self._text[key]]
+        if isinstance(node, ast.Call):  # getattr(x, name): a computed name may be any of them
+            name = node.args[1]
+            if not isinstance(name, ast.Constant) or name.value in forbidden:
+                return [f"getattr({ast.unparse(node.args[0])}, {ast.unparse(name)})"[:120]]
+            return []
+        return _import_hits(node, forbidden, rooms)
 
 
 def _is_call(node, name: str) -> bool:

@@ -154,7 +154,8 @@ def _code(cells: list) -> tuple[list[str], dict[int, str], list[int]]:
 
 def _flags(trees, checks: dict) -> dict:
     """What the source says, for every exercise of ``checks``."""
-    forbidden = {key: integrity.forbidden_uses(trees, c["names"], c["rooms"])[:MAX_FLAGS] for key, c in checks.items()}
+    survey = integrity.Survey(trees)  # one walk for every exercise's check
+    forbidden = {key: survey.forbidden_uses(c["names"], c["rooms"], limit=MAX_FLAGS) for key, c in checks.items()}
     hashes = {c["function"]: integrity.answer_hash(trees, c["function"]) for c in checks.values() if c["function"]}
     kinds = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
     defined = sorted({n.name for t in trees if t is not None for n in t.body if isinstance(n, kinds)})
