@@ -89,16 +89,36 @@ SAMPLES = [("E1", "E1_profiles_and_time.ipynb", "cubic_coefficients", 3.0),
            ("E12", "E12_trapezoid_vs_cubic.ipynb", "trapezoid_velocity", 2.0)]
 
 
+@pytest.fixture(scope="module")
+def graded_samples(tmp_path_factory):
+    """One nbgrader course with every set's sample handed in by s1, autograded and exported by
+    nbgrader and graded by ``morolab grade``: nbgrader's row and ours, by assignment."""
+    tmp = tmp_path_factory.mktemp("samples")
+    course, env = _course(tmp)
+    for assignment, notebook, solve, _ in SAMPLES:
+        _hand_in(course, env, assignment, notebook, solve)
+    _run([NBGRADER, "export"], course, env)
+    theirs = {r["assignment"]: r for r in csv.DictReader((course / "grades.csv").open(encoding="utf-8"))}
+    out = tmp / "morolab.csv"
+    _run([sys.executable, "-m", "morolab", "grade", course, "--csv", out, "--quiet", "-j", "1"], course, env)
+    ours = {r["assignment"]: r for r in csv.DictReader(out.open(encoding="utf-8"))}
+    return theirs, ours, course
+
+
 @pytest.mark.parametrize("assignment, notebook, solve, earned", SAMPLES, ids=[s[0] for s in SAMPLES])
-def test_a_submission_scores_the_same_under_nbgrader_and_morolab(tmp_path, assignment, notebook, solve, earned):
-    course, env = _course(tmp_path)
-    _hand_in(course, env, assignment, notebook, solve)
-    theirs, ours = _scores(tmp_path, course, env)
+def test_a_submission_scores_the_same_under_nbgrader_and_morolab(graded_samples, assignment, notebook, solve, earned):
+    """The sample scores the same in both, and none of nbgrader's check cells (which assert on the
+    report) fails when morolab grades the notebook: the grader's stand-in check answers them."""
+    theirs, ours = (rows[assignment] for rows in graded_samples[:2])
     chosen = ml.grading.load_assignment(assignment)
     full = chosen.possible + chosen.manual  # the points given by hand too, as nbgrader counts them
     assert (theirs["student_id"], float(theirs["score"]), float(theirs["max_score"])) == ("s1", earned, full)
     assert (ours["student"], ours["assignment"], float(ours["score"]), float(ours["possible"])) == (
         "s1", assignment, earned, full)
+    handed_in = nbformat.read(graded_samples[2] / "submitted" / "s1" / assignment / notebook, as_version=4)
+    code = [c for c in handed_in.cells if c.cell_type == "code"]
+    checks = [n for n, c in enumerate(code, start=1) if c.source.startswith("report = ml.grading.check(")]
+    assert checks and not [n for n in checks if f"code cell {n} raised" in ours["problems"]], ours["problems"]
 
 
 def test_points_given_in_nbgraders_gradebook_come_back_with_manual(tmp_path):

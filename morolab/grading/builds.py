@@ -51,8 +51,14 @@ def grading():
 
 
 class Graded:
+    """What a check gives while the notebook is graded: no points here (the grader's own run of
+    the cases is the grade), so a cell that compares them, as nbgrader's test cells do
+    (``assert report.earned == report.points``), runs through instead of raising."""
+
     def __init__(self, key):
         self.key = key
+        self.earned = self.points = None
+        self.cases = ()
 
     def __repr__(self):
         return f"{self.key}: the grader scores this exercise on its own"
