@@ -226,3 +226,22 @@ def test_an_answer_without_one_rule_fails_its_hidden_categories_at_every_seed(ke
         report = _graded(key, answer, params, seed)
         passed += [f"seed {seed}: {c.name}" for c in report.cases if c.name in categories and c.passed]
     assert not passed, f"{key} without {rule!r} passed its categories: {passed[:10]}"
+
+
+def test_e8_passes_over_only_slot_counts_that_cannot_draw_the_staircase():
+    """E8's check that one k alone explains a schedule plays a slot count only where it has a
+    boundary at every step of the staircase: every k that draws the same staircase (the schedule's
+    own, and any other) has one, so passing over the rest changes no verdict."""
+    rng = np.random.default_rng(25)
+    draws = [sets_design._choice_draw(k_range=(1, 61), resting=0.3)(rng) for _ in range(20)]
+    played = 0
+    for q0, q1, profile, boundary, k, t1 in draws:
+        move = sets_design._planned(q0, q1, profile, boundary, t1)
+        times = sets_design._instants(move)
+        mine = sets_design._staircase(move, k, times)
+        steps = np.flatnonzero(np.abs(np.diff(mine)) > 1e-9) + 1
+        for j in range(1, 61):
+            if np.allclose(mine, sets_design._staircase(move, j, times), rtol=0, atol=1e-9):
+                assert sets_design._bounds_every_step(steps, j), (q0, q1, profile, boundary, k, t1, j)
+        played += sum(sets_design._bounds_every_step(steps, j) for j in range(1, 61))
+    assert played < 20 * 60 / 2  # and it passes over most of them

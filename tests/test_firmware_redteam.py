@@ -320,11 +320,12 @@ def test_a_lie_within_the_stated_error_carries_a_joint_past_its_limit(relay):
 def test_a_lie_that_alternates_with_the_direction_walks_a_joint_past_its_limit(relay):
     """The red team's A09: joint 1 out and back between 0 and 90 deg twelve times in one RUN on the
     nominal model (2 %), its readout showing 1.1 times the travel out and 0.9 times the travel
-    back: the joint ends some 10 deg past its limit of -100 deg."""
+    back: the joint ends some 7 deg past its limit of -100 deg (legs of 1.5 s; slower legs walk as far)."""
     from test_firmware_faults import run_program
 
     legs = [[0, 0, 0], [90, 0, 0]] * 6 + [[0, 0, 0]]
-    prog = OnBoardLoop(calibrate=False).program(ml.continuous_ptp(legs), (ob.MotorModel.nominal(),) * 3)
+    move = ml.continuous_ptp(legs, t1=[1.5] * 12)  # each leg at up to 90 deg/s: the lie is in the travel, not the speed
+    prog = OnBoardLoop(calibrate=False).program(move, (ob.MotorModel.nominal(),) * 3)
     replies, t_run = run_program(relay, prog, lambda t: relay.miscount(1, t, 1.1, 0.9, above_dps=3.0))
     end, _, _, peak, low = outcome(relay, t_run)
     print(f"\nreadout x1.1 out, x0.9 back, 12 legs: {end}, joint 1 between {low[0]:.1f} and {peak[0]:.1f} deg")

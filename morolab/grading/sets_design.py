@@ -272,11 +272,22 @@ def schedule_plot(q0, q1, profile: str, boundary: float, k: int, t1=None) -> dic
 
 
 def _explained_by_one_k(q0, q1, profile, boundary, k, t1) -> bool:
-    """No other number of slots from 1 to 60 draws the same staircase."""
+    """No other number of slots from 1 to 60 draws the same staircase. (Only a k with a slot
+    boundary at each of the staircase's steps can draw it: the others are passed over unplayed.)"""
     move = _planned(q0, q1, profile, boundary, t1)
     times = _instants(move)
     mine = _staircase(move, k, times)
-    return not any(np.allclose(mine, _staircase(move, j, times), rtol=0, atol=1e-9) for j in range(1, 61) if j != k)
+    steps = np.flatnonzero(np.abs(np.diff(mine)) > 1e-9) + 1  # sample n differs from n - 1
+    return not any(np.allclose(mine, _staircase(move, j, times), rtol=0, atol=1e-9)
+                   for j in range(1, 61) if j != k and _bounds_every_step(steps, j))
+
+
+def _bounds_every_step(steps: np.ndarray, j: int) -> bool:
+    """Whether ``j`` slots have a boundary (a multiple of t1 / j) at every one of ``steps`` (sample
+    indices where a staircase's command changes: between instants (n - 1/2) and (n + 1/2) of
+    t1 / SAMPLES), within a sample more each way; without one, j cannot draw that staircase."""
+    at = steps / SAMPLES
+    return bool(np.all(np.abs(np.rint(at * j) / j - at) <= 1.5 / SAMPLES))
 
 
 def _reading(choice) -> tuple:
