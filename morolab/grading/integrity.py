@@ -161,6 +161,8 @@ class Survey:
     thousands of lines costs one walk (and a look-up per exercise), not one walk per exercise.
 
     >>> survey = Survey(parse_cells(["import morolab as m", "m.robots.scara.ik(1)", "import numpy as np; np.ptp"]))
+    >>> survey
+    Survey(4 attributes, 2 imports and getattrs)
     >>> survey.forbidden_uses(["ptp"], ["robots"])
     ['m.robots (code cell 2)']
     """
@@ -175,14 +177,15 @@ class Survey:
             for node in ast.walk(tree) if tree is not None else ():
                 if isinstance(node, ast.Attribute):
                     self._attributes.setdefault(node.attr, []).append((i, node))
-                elif isinstance(node, (ast.Import, ast.ImportFrom)) or (_is_call(node, "getattr") and len(node.args) >= 2):
+                elif isinstance(node, (ast.Import, ast.ImportFrom)) or _is_getattr(node):
                     self._others.append((i, node))
                 else:
                     continue
                 self._order[id(node)] = len(self._order)
 
     def __repr__(self) -> str:
-        return f"Survey({sum(map(len, self._attributes.values()))} attributes, {len(self._others)} imports and getattrs)"
+        attributes = sum(map(len, self._attributes.values()))
+        return f"Survey({attributes} attributes, {len(self._others)} imports and getattrs)"
 
     def forbidden_uses(self, forbidden, rooms=(), *, limit: int | None = None) -> list[str]:
         """:func:`forbidden_uses` of the surveyed cells."""
@@ -219,6 +222,11 @@ class Survey:
 
 def _is_call(node, name: str) -> bool:
     return isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == name
+
+
+def _is_getattr(node) -> bool:
+    """``getattr(x, name)``: a name reached through a value the notebook computes or spells out."""
+    return _is_call(node, "getattr") and len(node.args) >= 2
 
 
 def _dynamic(node) -> str | None:
