@@ -46,3 +46,14 @@ def test_the_unfiltered_workload_is_ordinary_and_its_batch_the_planners_result()
     assert {e.__name__ for e in batch.errors if e is not None} == {"MotorLimitError"} and 0 < batch.ok.sum() < 400
     assert any(batch.notes)
     assert_rows_match(batch, starts, goals, bench_planner.SLOTS)
+
+
+def test_the_calibration_benchmark_scores_each_calibration_on_its_joints_and_moves():
+    """bench_calibration: one model error per joint and calibration, one final TCP error per move,
+    from calibrations that found each motor within the prior's ±30 % and moves the mirror ended
+    within a millimetre."""
+    import bench_calibration
+
+    got = bench_calibration.measure(particles=1500, sets=1, draws=2)
+    assert got["model"].shape == (2 * 3,) and got["final"].shape == (2 * len(bench_calibration.MOVES),)
+    assert (got["model"] < 0.3).all() and (got["final"] < 1.0).all(), got

@@ -60,7 +60,8 @@ class FeedbackLoop(Controller):
       rest, smoothed over 0.12 s, joints slowing down at most 160 °/s².
     - ``calibrate``: before its first move on a backend the loop runs each joint through a
       short PWM pattern (about 3 s, out and back) to learn its motor
-      (:mod:`morolab.control.calibration`, with ``calibration_particles`` per joint, 1500);
+      (:mod:`morolab.control.calibration`, with ``calibration_particles`` per joint: 1500 for
+      ClosedLoop, which goes on learning during its moves, 5000 for OnBoardLoop, which does not);
       without it the loop starts from the prior (±25-30 % around the nominal motor).
     - ``servo``: the planner's calibration (v_min and the PWM line of eq 17); ``seed`` for the
       belief's draws.

@@ -56,6 +56,12 @@ class OnBoardLoop(FeedbackLoop):
     """
 
     where: str = "board"
+    #: The relay tracks with the calibrated model as it is (the host-side loop goes on learning
+    #: during its moves), so its calibration needs a sharper belief. benchmarks/bench_calibration.py
+    #: (24 calibrations, each its own seed and start timing, on perturbed motors): with 1500
+    #: guesses per joint the worst speed error was 22 % and the mirror's PTP final error 0.33 mm
+    #: at the 90th percentile; with 5000, 12 % and 0.25 mm, for 1.8 s of the host's CPU, not 1.0.
+    calibration_particles: int = 5000
 
     #: The readout period (s) and the coasting PWM: the firmware's (self-calibration uses them).
     period = ob.PERIOD_MS / 1000
