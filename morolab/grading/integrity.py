@@ -169,19 +169,21 @@ class Survey:
 
     def __init__(self, trees):
         self.safe = _other_modules(trees)
-        self._order: dict[int, int] = {}          # a node's place in the walk, by id
-        self._attributes: dict[str, list] = {}    # attribute name -> [(cell, node)], in walk order
-        self._others: list = []                   # imports and getattr calls: [(cell, node)]
-        self._text: dict[int, str | None] = {}   # an attribute node's hit text (None: not morolab's)
+        # each use as (its place in the walk, its cell, its node): sorted on the place, the uses
+        # of any set of names come out in the walk's order
+        self._attributes: dict[str, list] = {}    # attribute name -> its uses
+        self._others: list = []                   # imports and getattr calls
+        self._text: dict[int, str | None] = {}   # an attribute's hit text by place (None: not morolab's)
+        place = 0
         for i, tree in enumerate(trees, start=1):
             for node in ast.walk(tree) if tree is not None else ():
                 if isinstance(node, ast.Attribute):
-                    self._attributes.setdefault(node.attr, []).append((i, node))
+                    self._attributes.setdefault(node.attr, []).append((place, i, node))
                 elif isinstance(node, (ast.Import, ast.ImportFrom)) or _is_getattr(node):
-                    self._others.append((i, node))
+                    self._others.append((place, i, node))
                 else:
                     continue
-                self._order[id(node)] = len(self._order)
+                place += 1
 
     def __repr__(self) -> str:
         attributes = sum(map(len, self._attributes.values()))
@@ -194,24 +196,22 @@ class Survey:
             return []
         # a room is reached by an attribute named as its last part (ml.robots, m.planner.line)
         names = forbidden | {room.rsplit(".", 1)[-1] for room in rooms}
-        met = [(self._order[id(node)], i, node) for name in names for i, node in self._attributes.get(name, ())]
-        met += [(self._order[id(node)], i, node) for i, node in self._others]
+        met = [use for name in names for use in self._attributes.get(name, ())] + self._others
         found: dict[str, None] = {}  # in the order met, each once: a set's cost, not a list's
-        for _, i, node in sorted(met, key=lambda m: m[0]):
-            found.update((f"{hit} (code cell {i})", None) for hit in self._hits(node, forbidden, rooms))
+        for place, i, node in sorted(met, key=lambda use: use[0]):
+            found.update((f"{hit} (code cell {i})", None) for hit in self._hits(place, node, forbidden, rooms))
             if limit is not None and len(found) >= limit:
                 break
         return list(found)[:limit]
 
-    def _hits(self, node, forbidden: set[str], rooms: tuple) -> list[str]:
+    def _hits(self, place: int, node, forbidden: set[str], rooms: tuple) -> list[str]:
         if isinstance(node, ast.Attribute):
             if not (node.attr in forbidden or _room_reached(node, rooms)):
                 return []
-            key = id(node)
-            if key not in self._text:
+            if place not in self._text:
                 root, _ = _root(node)
-                self._text[key] = None if root in self.safe else ast.unparse(node)[:80]
-            return [] if self._text[key] is None else [self._text[key]]
+                self._text[place] = None if root in self.safe else ast.unparse(node)[:80]
+            return [] if self._text[place] is None else [self._text[place]]
         if isinstance(node, ast.Call):  # getattr(x, name): a computed name may be any of them
             name = node.args[1]
             if not isinstance(name, ast.Constant) or name.value in forbidden:
