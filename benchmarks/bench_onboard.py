@@ -99,7 +99,8 @@ def model_error(model, servo) -> float:
     return max(errors, key=abs)
 
 
-def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubic", readout_model=None):
+def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubic", readout_model=None,
+                   host_via_relay=True):
     robot = sim.robot
     board, host = OnBoardLoop(calibrate=False), OnBoardLoop(calibrate=False, where="host")
     if kind == "ptp":
@@ -119,16 +120,18 @@ def _rows_for_move(kind, servos, models, start, goal, sim, closed, profile="cubi
     truth, ticks = _run_on_mega(servos, q0, lambda b: play(board, b), readout_model=readout_model)
     out["on board"] = {**truth.metrics(), "tick_us_median": float(np.median(ticks)) if ticks else 0.0,
                        "tick_us_max": float(max(ticks)) if ticks else 0.0}
-    out["host via relay"] = _run_on_mega(servos, q0, lambda b: play(host, b), readout_model=readout_model)[0].metrics()
+    if host_via_relay:
+        out["host via relay"] = _run_on_mega(servos, q0, lambda b: play(host, b), readout_model=readout_model)[0].metrics()
     return out
 
 
 def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINES, progress=None, profile="cubic",
-            readout_model=None):
+            readout_model=None, host_via_relay=True):
     """Rows (dicts: kind, set, move, impl, and the metrics) for every (label, servos, calibrate)
     set and every move; the PTP moves planned with ``profile`` (a piecewise one goes to the relay
     as several segments); every servo, emulated or simulated, reading as ``readout_model`` says
-    (default ideally)."""
+    (default ideally). Without ``host_via_relay`` no "host via relay" rows (a run on a Mega per
+    move fewer)."""
     out = []
     readout_model = readout_model if readout_model is not None else ml.ReadoutModel.ideal()
     for label, servos, calibrate in sets:
@@ -142,7 +145,8 @@ def measure(sets, *, ptp_moves=bench_control.PTP_MOVES, lines=bench_control.LINE
         closed = ml.ClosedLoop()  # self-calibrates once on this set's simulator
         for kind, moves in (("ptp", ptp_moves), ("line", lines)):
             for i, (a, b) in enumerate(moves):
-                for impl, m in _rows_for_move(kind, servos, models, a, b, sim, closed, profile, readout_model).items():
+                rows = _rows_for_move(kind, servos, models, a, b, sim, closed, profile, readout_model, host_via_relay)
+                for impl, m in rows.items():
                     out.append({"kind": kind, "set": label, "move": i, "impl": impl, **m})
         if progress:
             progress(label)

@@ -419,12 +419,14 @@ def test_a_silent_host_stops_an_on_board_move(relay):
 @pytest.fixture(scope="module")
 def on_board(firmware):
     """The firmware tracking on board: seed 0 (nominal models) and a perturbed set (self-calibrated
-    through the relay), 3 PTP moves and the Fig. 10 line each; the mirror on the simulator and
-    the mirror from the host through the relay on the same moves."""
+    through the relay), bench_control's 8 PTP moves and the Fig. 10 line each (a median over 16 PTP
+    moves: one on-board run's final error spreads by some 0.2 mm with the phase of its readings,
+    and a median of six had come out at the 0.3 mm limit), and the mirror on the simulator on the
+    same moves (the mirror from the host through the relay, which runs at the host's pace, is
+    bench_onboard.py's to print)."""
     return bench_onboard.measure(sets=[("seed 0", ml.servo_set(3, seed=0), False),
                                        ("perturbed 1", bench_control.perturbed_servos(1), True)],
-                                 ptp_moves=[bench_control.PTP_MOVES[i] for i in (0, 2, 5)],
-                                 lines=bench_control.LINES[:1])
+                                 lines=bench_control.LINES[:1], host_via_relay=False)
 
 
 def test_on_board_tracking_is_within_twice_the_host_side_figures(on_board):

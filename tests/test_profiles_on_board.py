@@ -62,13 +62,12 @@ def test_the_mirror_tracks_a_trapezoid_on_the_simulator():
 @pytest.fixture(scope="module")
 def trapezoid_on_board(firmware):
     """The firmware tracking trapezoid moves on board, on seed 0's motors (nominal models) and a
-    perturbed set (self-calibrated through the relay): three of bench_control's PTP moves. (Its
-    rows also hold the same algorithm run from the host through the relay, which on a busy
-    machine runs at the host's pace: tests/test_onboard.py compares the two on the cubic.)"""
+    perturbed set (self-calibrated through the relay): bench_control's 8 PTP moves, so that the
+    median is of 16 moves (one run's final error spreads by some 0.2 mm with the phase of its
+    readings, and a median of six had come out at the 0.3 mm limit)."""
     return bench_onboard.measure(sets=[("seed 0", ml.servo_set(3, seed=0), False),
                                        ("perturbed 1", bench_control.perturbed_servos(1), True)],
-                                 ptp_moves=[bench_control.PTP_MOVES[i] for i in (0, 2, 5)], lines=[],
-                                 profile="trapezoid")
+                                 lines=[], profile="trapezoid", host_via_relay=False)
 
 
 def test_the_firmware_tracks_a_trapezoid_within_the_on_board_figures(trapezoid_on_board):
@@ -77,4 +76,4 @@ def test_the_firmware_tracks_a_trapezoid_within_the_on_board_figures(trapezoid_o
     assert not missed, missed
     on_board = [r for r in trapezoid_on_board if r["impl"] == "on board"]
     limit = 2 * bench_onboard.HOST_FIGURES["PTP final TCP error, worst (mm)"]
-    assert len(on_board) == 6 and all(r["final_tcp_error_mm"] < limit for r in on_board)
+    assert len(on_board) == 2 * len(bench_control.PTP_MOVES) and all(r["final_tcp_error_mm"] < limit for r in on_board)
