@@ -153,6 +153,37 @@ def test_a_schedule_s_pwm_changes_land_where_self_calibration_places_them(firmwa
         assert np.abs(landed - stated[j]).max() <= 0.003, (j + 1, landed)
 
 
+def test_a_telemetry_frame_is_stamped_when_its_read_cycle_begins_asking(firmware):
+    """Each ``T`` frame's stamp is when its read cycle's first request went out, in the cycles where a
+    setpoint's PWMs were written first too (self-calibration's patterns change their PWMs on the
+    read timer's tick, as this one does every 60 ms): from each frame's stamp to the first request
+    nearest it the time stays the same within 1.5 ms over the run. (Stamped when the cycle was asked
+    for, every such cycle's readings came some 5 ms after the time the telemetry gave them, and
+    self-calibrations through the relay learnt speeds up to 27 % off, against 12 % on the simulator.)"""
+    from morolab.control.calibration import pattern_schedule
+    from morolab.sim import makeblock as mb
+
+    servos = ml.servo_set(3, seed=0)
+    levels = [0, 8, 0, 3, None, 1, 0, 12, None, 0]
+    schedule = pattern_schedule([(np.array([0 if level is None else s.pwm_min + level for s in servos]), 0.06)
+                                 for level in levels], servos)
+    with SimulatedMega(servos=servos) as mega:
+        mega.log_frames()
+        mega.backend(telemetry_ms=10).run(schedule, settle=0.1)
+        mega.sync()
+        asks = np.array([t for t, f in mega.bus.frames(with_times=True) if f == mb.read_angle_request(1)])
+        lines = mega.bus.host_lines()
+    go = next(t for t, text in lines if text.startswith("OK GO"))
+    stamped = [(t, int(text.split()[1].split("*")[0]) / 1000) for t, text in lines if text.startswith("T ") and t > go]
+    assert len(stamped) >= 50, len(stamped)
+    asks = asks - go  # on the board's clock, which starts with GO, less the constant found next
+    # the board's clock against the bus's: the usual time from a stamp to the request nearest it
+    offset = np.median([min(asks - stamp, key=abs) for _, stamp in stamped])
+    gaps = np.array([min(asks - stamp - offset, key=abs) for _, stamp in stamped])
+    print(f"\nfrom each stamp to its first request, less the usual {offset * 1000:.1f} ms: {np.round(gaps * 1000, 1)} ms")
+    assert np.abs(gaps).max() <= 0.0015, np.round(gaps * 1000, 1)
+
+
 # ---- 200 segments on board, refilled while the relay tracks ------------------------------------------
 
 def recut(program: ob.BoardProgram, segments: int) -> ob.BoardProgram:

@@ -98,6 +98,7 @@ static uint8_t writes_in_row;
 static uint8_t turn;           // round robin: the servo whose turn is next
 
 static bool cycle_running;
+static bool cycle_stamped;     // the cycle's first read has gone out (and cycle_started holds when)
 static uint32_t cycle_started;
 static uint8_t cycle_failures;
 static uint8_t cycles_done;
@@ -150,7 +151,7 @@ void servo_bus_begin() {
   urgent = false;
   writes_in_row = 0;
   turn = write_turn = 0;
-  cycle_running = false;
+  cycle_running = cycle_stamped = false;
   cycles_done = 0;
   done_stamp = 0;
   done_failed = 0;
@@ -226,6 +227,7 @@ bool servo_bus_writes_pending() {
 void servo_bus_read_all() {
   if (cycle_running) return;
   cycle_running = true;
+  cycle_stamped = false;
   cycle_started = millis();
   cycle_failures = 0;
   read_mask = kAll;
@@ -374,6 +376,13 @@ static void start_next() {
   }
   if ((j = take_turn(&read_mask)) != 0xFF) {
     writes_in_row = 0;
+    // The cycle is stamped when its first read goes out, not when it was asked for: PWMs
+    // written first (a setpoint's change falls on the read timer's tick) would otherwise put
+    // every reading of the cycle some 5 ms after the time the telemetry gives it.
+    if (!cycle_stamped) {
+      cycle_started = millis();
+      cycle_stamped = true;
+    }
     return send(JOB_READ, j);
   }
   if ((j = take_turn(&retry_mask)) != 0xFF) {

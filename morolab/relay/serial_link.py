@@ -26,8 +26,9 @@ __all__ = ["RelayError", "RelayLink", "Window", "HEARTBEAT_S", "READ_CYCLE_MIDDL
 #: watchdog stops every servo after 100 ms of silence (PROTOCOL.md "Safety").
 HEARTBEAT_S = 0.025
 
-#: A telemetry frame is stamped with the start of its read cycle; its angles are read over the next
-#: 5 ms (three servos, about 1.7 ms each): the recording puts them in the middle.
+#: A telemetry frame is stamped when its read cycle's first request goes out (after any PWMs written
+#: first); its angles are read over the next 5 ms (three servos, about 1.7 ms each): the recording
+#: puts them in the middle.
 READ_CYCLE_MIDDLE_MS = 3
 
 #: Where on the bus each joint's reading and PWM really fall (ms), for the learning that needs

@@ -166,11 +166,12 @@ class BusLog:
         with self._lock:
             return list(self._moves)
 
-    def frames(self) -> list[bytes]:
-        """Every frame the relay sent on the bus, as bytes (after :meth:`SimulatedMega.log_frames`)."""
+    def frames(self, *, with_times: bool = False) -> list:
+        """Every frame the relay sent on the bus, as bytes (after :meth:`SimulatedMega.log_frames`;
+        with ``with_times``: (time s, bytes))."""
         self._sync()
         with self._lock:
-            return [f for _, f in self._frames]
+            return list(self._frames) if with_times else [f for _, f in self._frames]
 
     def host_bytes(self, byte: bytes | None = None) -> list[float]:
         """When the relay received each '\\n', '!' and '?' (or only ``byte``) from the host."""
