@@ -160,13 +160,10 @@ def test_a_telemetry_frame_is_stamped_when_its_read_cycle_begins_asking(firmware
     nearest it the time stays the same within 1.5 ms over the run. (Stamped when the cycle was asked
     for, every such cycle's readings came some 5 ms after the time the telemetry gave them, and
     self-calibrations through the relay learnt speeds up to 27 % off, against 12 % on the simulator.)"""
-    from morolab.control.calibration import pattern_schedule
     from morolab.sim import makeblock as mb
 
     servos = ml.servo_set(3, seed=0)
-    levels = [0, 8, 0, 3, None, 1, 0, 12, None, 0]
-    schedule = pattern_schedule([(np.array([0 if level is None else s.pwm_min + level for s in servos]), 0.06)
-                                 for level in levels], servos)
+    schedule = level_pattern(servos, [0, 8, 0, 3, None, 1, 0, 12, None, 0], first=0.06, growth=0.0)
     with SimulatedMega(servos=servos) as mega:
         mega.log_frames()
         mega.backend(telemetry_ms=10).run(schedule, settle=0.1)
@@ -174,7 +171,7 @@ def test_a_telemetry_frame_is_stamped_when_its_read_cycle_begins_asking(firmware
         asks = np.array([t for t, f in mega.bus.frames(with_times=True) if f == mb.read_angle_request(1)])
         lines = mega.bus.host_lines()
     go = next(t for t, text in lines if text.startswith("OK GO"))
-    stamped = [(t, int(text.split()[1].split("*")[0]) / 1000) for t, text in lines if text.startswith("T ") and t > go]
+    stamped = [(t, proto.decode(text.encode()).ints[0] / 1000) for t, text in lines if text.startswith("T ") and t > go]
     assert len(stamped) >= 50, len(stamped)
     asks = asks - go  # on the board's clock, which starts with GO, less the constant found next
     # the board's clock against the bus's: the usual time from a stamp to the request nearest it
