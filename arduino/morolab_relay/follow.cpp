@@ -165,25 +165,38 @@ static void take_sure(Reckoning *r, int16_t pwm) {
   r->sure_v = sure_speed(pwm);
 }
 
-// A new PWM for servo j: a lower one in the same direction is the slowest motor's at once, a higher
-// one once it has held; another direction (or a PWM too low to be sure of) ends the sure motion.
+// Whether `ms` or more have passed from `since` to `now`, two millis() that may come in either
+// order: the dead reckoning's clock (carried_ms) may lag the bus's by a millisecond or more, and an
+// unsigned difference would make a PWM sent after it "held" for 49 days.
+static bool held_for(uint32_t since, uint32_t now, uint32_t ms) { return (int32_t)(now - since) >= (int32_t)ms; }
+
+// A PWM sent to servo j (every setpoint sends it again, however long it has held): a lower one in
+// the direction of the sure motion is the slowest motor's at once; a higher one, or one in another
+// direction, waits until it has held RELAY_FOLLOW_SURE_MS, from the first time it was sent (a
+// lower one in the same direction takes the place of the one waiting, and its time: the drive has
+// been at least that since); a PWM too low to be sure of ends the sure motion.
 static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
   Reckoning *r = &joints[servo];
   if (pwm != r->pwm_seen) {
     r->pwm_seen = pwm;
     r->pwm_since = at;
   }
-  bool sure = sure_speed(pwm) != 0;
-  if (!sure || !same_way(pwm, r->sure_pwm)) {
+  if (sure_speed(pwm) == 0) {
     take_sure(r, 0);
-    r->pending_pwm = sure ? pwm : 0;
-    r->pending_since = at;
-  } else if (abs32(pwm) <= abs32(r->sure_pwm)) {
+    r->pending_pwm = 0;
+    return;
+  }
+  if (same_way(pwm, r->sure_pwm) && abs32(pwm) <= abs32(r->sure_pwm)) {
     take_sure(r, pwm);
     r->pending_pwm = 0;
-  } else if (r->pending_pwm == 0 || !same_way(pwm, r->pending_pwm) || abs32(pwm) < abs32(r->pending_pwm)) {
+    return;
+  }
+  if (!same_way(pwm, r->sure_pwm)) take_sure(r, 0);
+  if (r->pending_pwm == 0 || !same_way(pwm, r->pending_pwm)) {
     r->pending_pwm = pwm;
     r->pending_since = at;
+  } else if (abs32(pwm) < abs32(r->pending_pwm)) {
+    r->pending_pwm = pwm;
   }
 }
 
@@ -320,7 +333,7 @@ static void carry_slowest(uint32_t now) {
   while ((int32_t)(now - carried_ms) > 0) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       Reckoning *r = &joints[j];
-      if (r->pending_pwm && (uint32_t)(carried_ms - r->pending_since) >= RELAY_FOLLOW_SURE_MS) {
+      if (r->pending_pwm && held_for(r->pending_since, carried_ms, RELAY_FOLLOW_SURE_MS)) {
         // a sure motion begins: the slowest motor from where the joint was last read (while the
         // motion lasts, a reading can only move it on, never back)
         if (r->sure_pwm == 0) anchor(&r->s, servo_bus_angle(j), 0);
@@ -340,7 +353,7 @@ static void carry_slowest(uint32_t now) {
 // model's travel (readout and model going opposite ways is a disagreement once beyond the band and
 // the age allowance); true when they did not.
 static bool window_disagrees(Reckoning *r, int32_t reading, uint32_t stamp, int32_t speed) {
-  if ((uint32_t)(stamp - r->window_stamp) < RELAY_FOLLOW_WINDOW_MS) return false;
+  if (!held_for(r->window_stamp, stamp, RELAY_FOLLOW_WINDOW_MS)) return false;
   int32_t degrees = reading - r->window_reading;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t error = abs32(degrees * kUnit - r->window_travel);
@@ -382,7 +395,7 @@ static void rest(uint8_t j, Reckoning *r, int32_t reading) {
 // trails it: a readout that under-reads or drifts hides at most that much of the joint's travel
 // from the limit checks, and the slack an honest slower motor builds up does not grow unbounded.
 static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
-  int32_t lead_ms = (uint32_t)(carried_ms - r->pwm_since) >= RELAY_FOLLOW_SURE_MS ? RELAY_FOLLOW_LEAD_MS : 0;
+  int32_t lead_ms = held_for(r->pwm_since, carried_ms, RELAY_FOLLOW_SURE_MS) ? RELAY_FOLLOW_LEAD_MS : 0;
   int32_t degrees = reading - r->fast.deg;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t behind = degrees * kUnit - r->fast.rest + r->fast_v * late;   // > 0: the reading is above it
@@ -445,7 +458,7 @@ static void check(uint8_t j) {
     if (!r->over) {
       r->over = true;
       r->over_since = stamp;
-    } else if ((uint32_t)(stamp - r->over_since) >= RELAY_FOLLOW_MS) {
+    } else if (held_for(r->over_since, stamp, RELAY_FOLLOW_MS)) {
       follows |= 1 << j;
     }
   } else {

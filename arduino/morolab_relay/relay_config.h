@@ -211,7 +211,8 @@
 // perturbed one from 10); at that PWM or more, held in one direction for RELAY_FOLLOW_SURE_MS (the
 // Smart Servo's lags, 8 + 25 ms, three times over, a quarter slower), it turns at least at
 // RELAY_FOLLOW_SURE_PERCENT of the eq 17 line's speed (a motor a quarter slower than the line,
-// with room to spare); a higher PWM counts once it has held that long, a lower one at once. Its
+// with room to spare); a higher PWM counts once it has held that long, a lower one at once (held
+// from the first setpoint that sends it: a PLAY resends its PWMs with every setpoint). Its
 // anchor is the reading when such a sure motion begins, and a reading ahead of it moves it on (it is
 // the least the joint travelled: a readout that lags or under-reads cannot pull it back). Direction counts at any PWM outside the
 // dead band, below RELAY_FOLLOW_SURE_PWM too: once the fastest motor turns the way the PWM drives
