@@ -244,3 +244,34 @@ def test_the_c_clone_finder_sees_a_copied_function(tmp_path):
 def test_no_logic_is_written_twice_in_the_firmware():
     clones = find_c_clones(ROOT / "arduino")
     assert not clones, "six or more lines of the same logic stand in two places:\n" + "\n".join(clones)
+
+
+# ---- the firmware compares times one way (arduino/morolab_relay/elapsed.h) ------------------------
+_CAST_DIFFERENCE = re.compile(r"\(\s*(u?)int32_t\s*\)\s*\(((?:[^()]|\([^()]*\))*?\s-\s(?:[^()]|\([^()]*\))*?)\)")
+_TIME_WORD = re.compile(r"ms|now|stamp|since|started|millis|_at\b|due|tick", re.I)
+
+
+def raw_time_differences(text: str) -> list[str]:
+    """Lines of firmware source that take a difference of two times by a cast of their own: any
+    unsigned one, or a signed one of times (``ms_from``/``ms_passed`` in elapsed.h are the one
+    way: an unsigned difference makes a time a millisecond ahead 49 days past)."""
+    out = []
+    for i, raw in enumerate(text.splitlines(), 1):
+        line = raw.split("//", 1)[0]
+        for m in _CAST_DIFFERENCE.finditer(line):
+            if m.group(1) == "u" or _TIME_WORD.search(m.group(2)):
+                out.append(f"{i}: {m.group(0)}")
+    return out
+
+
+def test_the_time_rule_sees_an_unsigned_difference_and_a_signed_one_of_times():
+    held = "if (r->pending_pwm && (uint32_t)(carried_ms - r->pending_since) >= RELAY_FOLLOW_SURE_MS) {"
+    late = "  int32_t late = (int32_t)(carried_ms - stamp);   // ms the dead reckoning is past the reading"
+    fine = "    int32_t part = (int32_t)r->rotor_gain * (int32_t)(reaction_ms > 100 ? 100 : reaction_ms);"
+    assert len(raw_time_differences("\n".join([held, late, fine]))) == 2
+
+
+def test_the_firmware_takes_every_time_difference_through_elapsed_h():
+    sources = sorted((ROOT / "arduino" / "morolab_relay").glob("*.c*")) + [ROOT / "arduino" / "morolab_relay" / "morolab_relay.ino"]
+    found = [f"{p.name}:{hit}" for p in sources for hit in raw_time_differences(p.read_text())]
+    assert not found, "compare times with ms_from or ms_passed (elapsed.h):\n" + "\n".join(found)

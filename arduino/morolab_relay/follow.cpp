@@ -5,6 +5,7 @@
 // by its speed each millisecond.
 
 #include "follow.h"
+#include "elapsed.h"
 
 #include "limits.h"
 #include "relay_state.h"
@@ -136,10 +137,11 @@ static int32_t whole(const Reckoned *s, int32_t offset, int8_t way) {
 
 static bool plausible(uint8_t servo, int32_t angle) {
   if (!servo_bus_angle_known(servo)) return true;
-  uint32_t dt = millis() - servo_bus_angle_stamp(servo);
-  if (dt > 60000UL) return true;   // a minute apart: anything may have happened (and no sum can overflow)
+  int32_t dt = ms_from(servo_bus_angle_stamp(servo), millis());
+  if (dt > 60000L) return true;   // a minute apart: anything may have happened (and no sum can overflow)
+  if (dt < 0) dt = 0;
   int32_t jump = abs32(angle - servo_bus_angle(servo));   // both within RELAY_READ_MAX: no overflow
-  if (jump * 1000 <= RELAY_JUMP_BAND_MDEG + (int32_t)RELAY_JUMP_DPS * (int32_t)(dt + RELAY_JUMP_AGE_MS)) return true;
+  if (jump * 1000 <= RELAY_JUMP_BAND_MDEG + (int32_t)RELAY_JUMP_DPS * (dt + RELAY_JUMP_AGE_MS)) return true;
   jumps |= 1 << servo;
   return false;
 }
@@ -164,11 +166,6 @@ static void take_sure(Reckoning *r, int16_t pwm) {
   r->sure_pwm = pwm;
   r->sure_v = sure_speed(pwm);
 }
-
-// Whether `ms` or more have passed from `since` to `now`, two millis() that may come in either
-// order: the dead reckoning's clock (carried_ms) may lag the bus's by a millisecond or more, and an
-// unsigned difference would make a PWM sent after it "held" for 49 days.
-static bool held_for(uint32_t since, uint32_t now, uint32_t ms) { return (int32_t)(now - since) >= (int32_t)ms; }
 
 // A PWM sent to servo j (every setpoint sends it again, however long it has held): a lower one in
 // the direction of the sure motion is the slowest motor's at once; a higher one, or one in another
@@ -324,16 +321,16 @@ static void carry(const int32_t *speeds, const int32_t *steady) {
 }
 
 void follow_carry(uint32_t ms, const int32_t *speeds, const int32_t *steady) {
-  if (active && active_state == STATE_TRACK && (int32_t)(ms - carried_ms) >= 0) carry(speeds, steady);
+  if (active && active_state == STATE_TRACK && ms_passed(carried_ms, ms, 0)) carry(speeds, steady);
 }
 
 // PLAY and DRIVE: the slowest motor's speeds, carried to now.
 static void carry_slowest(uint32_t now) {
   int32_t speeds[RELAY_SERVO_COUNT];
-  while ((int32_t)(now - carried_ms) > 0) {
+  while (ms_from(carried_ms, now) > 0) {
     for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
       Reckoning *r = &joints[j];
-      if (r->pending_pwm && held_for(r->pending_since, carried_ms, RELAY_FOLLOW_SURE_MS)) {
+      if (r->pending_pwm && ms_passed(r->pending_since, carried_ms, RELAY_FOLLOW_SURE_MS)) {
         // a sure motion begins: the slowest motor from where the joint was last read (while the
         // motion lasts, a reading can only move it on, never back)
         if (r->sure_pwm == 0) anchor(&r->s, servo_bus_angle(j), 0);
@@ -353,7 +350,7 @@ static void carry_slowest(uint32_t now) {
 // model's travel (readout and model going opposite ways is a disagreement once beyond the band and
 // the age allowance); true when they did not.
 static bool window_disagrees(Reckoning *r, int32_t reading, uint32_t stamp, int32_t speed) {
-  if (!held_for(r->window_stamp, stamp, RELAY_FOLLOW_WINDOW_MS)) return false;
+  if (!ms_passed(r->window_stamp, stamp, RELAY_FOLLOW_WINDOW_MS)) return false;
   int32_t degrees = reading - r->window_reading;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t error = abs32(degrees * kUnit - r->window_travel);
@@ -395,7 +392,7 @@ static void rest(uint8_t j, Reckoning *r, int32_t reading) {
 // trails it: a readout that under-reads or drifts hides at most that much of the joint's travel
 // from the limit checks, and the slack an honest slower motor builds up does not grow unbounded.
 static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
-  int32_t lead_ms = held_for(r->pwm_since, carried_ms, RELAY_FOLLOW_SURE_MS) ? RELAY_FOLLOW_LEAD_MS : 0;
+  int32_t lead_ms = ms_passed(r->pwm_since, carried_ms, RELAY_FOLLOW_SURE_MS) ? RELAY_FOLLOW_LEAD_MS : 0;
   int32_t degrees = reading - r->fast.deg;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t behind = degrees * kUnit - r->fast.rest + r->fast_v * late;   // > 0: the reading is above it
@@ -431,7 +428,7 @@ static void check(uint8_t j) {
   int32_t reading = servo_bus_angle(j);
   bool tracking = active_state == STATE_TRACK;
   if (!tracking) rest(j, r, reading);
-  int32_t late = (int32_t)(carried_ms - stamp);   // ms the dead reckoning is past the reading
+  int32_t late = ms_from(stamp, carried_ms);   // ms the dead reckoning is past the reading
   if (late > 1000 || late < -1000) late = late > 0 ? 1000 : -1000;
   // the reading against the dead reckoning when it was read; whole degrees beyond 100 are far
   // past any bound, and cut there so that the sum fits 32 bits
@@ -458,7 +455,7 @@ static void check(uint8_t j) {
     if (!r->over) {
       r->over = true;
       r->over_since = stamp;
-    } else if (held_for(r->over_since, stamp, RELAY_FOLLOW_MS)) {
+    } else if (ms_passed(r->over_since, stamp, RELAY_FOLLOW_MS)) {
       follows |= 1 << j;
     }
   } else {
@@ -492,7 +489,7 @@ bool follow_bounds(uint8_t j, int32_t *low, int32_t *high) {
 }
 
 uint32_t follow_behind(uint32_t now) {
-  return active && active_state == STATE_TRACK && (int32_t)(now - carried_ms) > 0 ? now - carried_ms : 0;
+  return active && active_state == STATE_TRACK && ms_from(carried_ms, now) > 0 ? now - carried_ms : 0;
 }
 
 // TRACK: the fastest joint j may turn (speed units, signed: `way` 1 up, -1 down; 0 if it turns the

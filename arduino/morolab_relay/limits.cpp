@@ -1,6 +1,7 @@
 // limits.cpp: see limits.h.
 
 #include "limits.h"
+#include "elapsed.h"
 
 #include "follow.h"
 #include "realtime.h"
@@ -88,8 +89,8 @@ void limits_track() {
       sample_stamp[j] = stamp;
       continue;
     }
-    uint32_t dt = stamp - sample_stamp[j];
-    if (dt < kSpeedWindowMs) continue;
+    if (!ms_passed(sample_stamp[j], stamp, kSpeedWindowMs)) continue;
+    uint32_t dt = stamp - sample_stamp[j];   // (kSpeedWindowMs or more)
     int32_t a = servo_bus_angle(j);
     // less the most two honest readings can be off: a noisy readout of a joint at rest never seems to move
     int32_t d = a - sample_angle[j];
@@ -149,7 +150,7 @@ static bool passes(const Belief *b, int32_t lo, int32_t hi) {
 // before (the joint stood still at PWM 0 until GO).
 static uint32_t age(uint32_t now, uint8_t j) {
   uint32_t stamp = servo_bus_angle_stamp(j), started = relay_clock_started();
-  return now - ((int32_t)(stamp - started) > 0 ? stamp : started);
+  return now - (ms_from(started, stamp) > 0 ? stamp : started);
 }
 
 static int32_t max3(int32_t a, int32_t b, int32_t c) { return a > b ? (a > c ? a : c) : (b > c ? b : c); }

@@ -1,6 +1,7 @@
 // move.cpp: see move.h.
 
 #include "move.h"
+#include "elapsed.h"
 
 #include "host_serial.h"
 #include "relay_config.h"
@@ -44,7 +45,7 @@ static void check_arrival(uint32_t now) {
     } else if (a != last_angle[j]) {
       last_angle[j] = a;
       last_change[j] = now;
-    } else if ((uint32_t)(now - last_change[j]) >= RELAY_MOVE_SETTLE_MS) {
+    } else if (ms_passed(last_change[j], now, RELAY_MOVE_SETTLE_MS)) {
       arrived |= bit;   // stopped short of the target
     }
   }

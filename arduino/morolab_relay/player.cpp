@@ -1,6 +1,7 @@
 // player.cpp: see player.h.
 
 #include "player.h"
+#include "elapsed.h"
 
 #include "host_serial.h"
 #include "relay_state.h"
@@ -52,7 +53,7 @@ void player_poll(uint32_t now) {
     return;
   }
   const Setpoint *sp;
-  while ((sp = setpoint_buffer_head()) != nullptr && (uint32_t)(now - segment_started) >= sp->ms) {
+  while ((sp = setpoint_buffer_head()) != nullptr && ms_passed(segment_started, now, sp->ms)) {
     segment_started += sp->ms;
     setpoint_buffer_pop();
     if (end_if_dry()) return;

@@ -1,6 +1,7 @@
 // safety.cpp: see safety.h.
 
 #include "safety.h"
+#include "elapsed.h"
 
 #include "follow.h"
 #include "host_serial.h"
@@ -115,7 +116,7 @@ void safety_watch(uint32_t now) {
   if (relay_driving() && now != last_check) {   // once per millisecond
     last_check = now;
     // Signed: the receive interrupt may have stamped a byte after now was read.
-    if ((int32_t)(now - host_last_heard_ms()) >= (int32_t)watchdog_ms) {
+    if (ms_passed(host_last_heard_ms(), now, watchdog_ms)) {
       safety_fault(FAULT_TIMEOUT, kNoServo);
     } else {
       limits_track();

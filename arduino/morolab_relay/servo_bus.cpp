@@ -4,6 +4,7 @@
 // Every byte between F0 and F7 is below 0x80: values are packed 7 bits per byte, little-endian.
 
 #include "servo_bus.h"
+#include "elapsed.h"
 
 static const uint8_t kStart = 0xF0;
 static const uint8_t kEnd = 0xF7;
@@ -393,7 +394,7 @@ static void start_next() {
 
 void servo_bus_poll() {
   receive();
-  if (job != JOB_NONE && (uint32_t)(millis() - job_sent) > RELAY_SERVO_TIMEOUT_MS) {
+  if (job != JOB_NONE && ms_from(job_sent, millis()) > (int32_t)RELAY_SERVO_TIMEOUT_MS) {
     job_finished(false);
   }
   if (job == JOB_NONE) start_next();

@@ -1,6 +1,7 @@
 // telemetry.cpp: see telemetry.h.
 
 #include "telemetry.h"
+#include "elapsed.h"
 
 #include "host_serial.h"
 #include "relay_config.h"
@@ -33,8 +34,8 @@ uint16_t telemetry_skipped() { return skipped; }
 
 static void schedule_reads(uint32_t now) {
   if (servo_bus_reading()) return;
-  bool due = period_ms && (int32_t)(now - next_due) >= 0;
-  bool poll_due = (uint32_t)(now - last_poll) >= RELAY_POLL_MS;
+  bool due = period_ms && ms_passed(next_due, now, 0);
+  bool poll_due = ms_passed(last_poll, now, RELAY_POLL_MS);
   if (!due && !poll_due) return;
   servo_bus_read_all();
   last_poll = now;
@@ -42,7 +43,7 @@ static void schedule_reads(uint32_t now) {
   own_is_telemetry = due;
   if (due) {
     next_due += period_ms;
-    if ((int32_t)(now - next_due) >= 0) next_due = now + period_ms;
+    if (ms_passed(next_due, now, 0)) next_due = now + period_ms;
   }
 }
 
@@ -53,7 +54,7 @@ static void send_frame(uint32_t stamp) {
   }
   host_frame_begin();
   host_frame_word_P(kind_word(KIND_T));
-  host_frame_number((int32_t)(stamp - relay_clock_started()));
+  host_frame_number(ms_from(relay_clock_started(), stamp));
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) host_frame_number(servo_bus_angle(j));
   host_frame_send();
 }
@@ -63,10 +64,10 @@ void telemetry_poll(uint32_t now) {
   bool tracking = relay_state() == STATE_TRACK;   // the tracker reads every period itself
   if (done != seen_cycles) {
     seen_cycles = done;
-    if (tracking && period_ms && (int32_t)(now - next_due) >= 0) {
+    if (tracking && period_ms && ms_passed(next_due, now, 0)) {
       send_frame(servo_bus_cycle_stamp());
       next_due += period_ms;
-      if ((int32_t)(now - next_due) >= 0) next_due = now + period_ms;
+      if (ms_passed(next_due, now, 0)) next_due = now + period_ms;
     } else if (relay_moving() && period_ms && own_is_telemetry && done == own_cycle) {
       send_frame(servo_bus_cycle_stamp());
     }

@@ -1,6 +1,7 @@
 // tracker.cpp: see tracker.h.
 
 #include "tracker.h"
+#include "elapsed.h"
 
 #include "follow.h"
 #include "host_serial.h"
@@ -287,8 +288,8 @@ static void tick_begin(uint32_t t) {
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     // (a reading is at most a few ms old here, or its servo is lost; the cap keeps the estimate's
     // arithmetic within 32 bits at the readings' reach)
-    uint32_t age = now_ms - servo_bus_angle_stamp(j);
-    track_joint_observe(&core.joints[j], servo_bus_angle(j), (int32_t)(age > kMaxAgeMs ? kMaxAgeMs : age));
+    int32_t age = ms_from(servo_bus_angle_stamp(j), now_ms);
+    track_joint_observe(&core.joints[j], servo_bus_angle(j), age < 0 ? 0 : (age > (int32_t)kMaxAgeMs ? (int32_t)kMaxAgeMs : age));
   }
   if (track_core_finished(&core)) return finished();
   if (t > timeout_ms()) return late();
@@ -335,18 +336,18 @@ void tracker_poll(uint32_t now) {
   // while a tick is decided its models stay at its instant
   if (tick_step == kTickIdle && !advance(t)) return;   // (a stop: the main loop ends the move)
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
-    if ((timed_due & (1 << j)) && (int32_t)(t - timed_at[j]) >= 0) {
+    if ((timed_due & (1 << j)) && ms_passed(timed_at[j], t, 0)) {
       timed_due &= ~(1 << j);
       set(j, timed_pwm[j]);
     }
   }
   // the next tick's read cycle starts on time, while this tick's decisions are still being made
-  if (!tick_reading && !servo_bus_reading() && (int32_t)(t - next_tick) >= 0) {
+  if (!tick_reading && !servo_bus_reading() && ms_passed(next_tick, t, 0)) {
     servo_bus_read_all();
     tick_cycle = servo_bus_cycles_done() + 1;
     tick_reading = true;
     next_tick += RELAY_TRACK_PERIOD_MS;
-    if ((int32_t)(t - next_tick) >= 0) next_tick = t + RELAY_TRACK_PERIOD_MS;
+    if (ms_passed(next_tick, t, 0)) next_tick = t + RELAY_TRACK_PERIOD_MS;
   }
   if (tick_step != kTickIdle) return tick_continue();
   if (prepare_part < kPrepareParts) {   // one part per pass: the bus is served in between
