@@ -31,16 +31,18 @@ def kinds(replies):
     return [str(r) for r in replies]
 
 
-def stream(mega, rows, *, end=True, window=4, go_after=None, keep_alive=0.0, stop_on=("FAULT",), seconds=10.0):
-    """Stream raw ``SP`` rows (ms, pwm...) with GO after ``go_after`` of them (default: once
-    200 ms are buffered), counting frames in flight as a host must; '?' every 25 ms while
+def stream(mega, rows, *, end=True, window=4, go_after=None, keep_alive=0.0, stop_on=("FAULT",), seconds=10.0,
+           first_seq=0):
+    """Stream raw ``SP`` rows (ms, pwm...) numbered from ``first_seq`` (a play after another
+    since the last HELLO goes on from its numbers) with GO after ``go_after`` of them (default:
+    once 200 ms are buffered), counting frames in flight as a host must; '?' every 25 ms while
     nothing else goes out. After the last frame, keeps the link alive for ``keep_alive`` s (or
     until DONE). Returns every reply."""
     if go_after is None:
         go_after = min(28, 1 + int(np.searchsorted(np.cumsum([r[0] for r in rows]), 200)))
     frames = []
     for i, (ms, *pwm) in enumerate(rows):
-        frames.append(("SP", proto.encode(f"SP {i} {ms} " + " ".join(map(str, pwm)))))
+        frames.append(("SP", proto.encode(f"SP {first_seq + i} {ms} " + " ".join(map(str, pwm)))))
         if i + 1 == min(go_after, len(rows)):
             frames.append(("GO", proto.encode("GO")))
     if end:

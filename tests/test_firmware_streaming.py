@@ -63,3 +63,202 @@ def test_a_joint_blocked_while_setpoints_stream_is_a_fault_within_1_s(relay, joi
     print(f"\nPLAY {pwm} at {ms} ms setpoints, joint {joint} blocked: {end} {1000 * (t_end - onset):.0f} ms after")
     assert stopped is not None and stopped - onset <= 1.0, (stopped, onset)
     assert past_limit(peak, low, WIDE) <= 3.0
+
+
+# ---- a readout that sticks while the setpoints stream: no joint past its limit ---------------------
+
+SCARA = ((-100, 100), (-100, 100), (-180, 180))
+
+
+@pytest.mark.parametrize("rows", [
+    [(40, 40, 0, 0), (40, 0, 0, 0)] * 40,    # pulses at PWM 40 with PWM 0 between (was 219 deg past)
+    [(40, 40, 0, 0), (40, 5, 0, 0)] * 40,    # ... a dead-band PWM between (was 334 deg past)
+    [(60, 14, 0, 0), (60, 0, 0, 0)] * 30,    # ... at PWM 14 (was 18 deg past)
+], ids=["40-0", "40-5", "14-0"])
+def test_a_readout_that_sticks_under_a_pulsed_drive_stops_the_joint_before_its_limit(relay, rows):
+    """Joint 1 from 40 deg toward its +100 deg limit in pulses, its readout stuck 0.2 s into the
+    play: the fast reckoning, no longer pulled back by a reading that repeats the last, meets the
+    limit first, and every servo stops with no joint more than 3 deg past its limit (the first
+    three went on to 434, 319 and 118 deg when every reading pulled it back)."""
+    relay.reset(start=(40, 0, 0))
+    relay.configure(SCARA)
+    onset = relay.bus.now() + 0.1 + 0.2  # (the play starts some 0.05-0.1 s from now)
+    relay.stick(1, onset)
+    replies = stream(relay, rows, end=True, seconds=15)
+    end, t_end, stopped, peak, low = outcome(relay, onset)
+    faults = [r for r in replies if r.kind == "FAULT"]
+    print(f"\nstuck under pulses {rows[0][1]}/{rows[1][1]}: {end}, joint 1 peaked at {peak[0]:.1f} deg")
+    assert faults and faults[0].joint == 1, kinds(replies)[-5:]
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+@pytest.mark.parametrize("after", [0.95, 1.0, 1.05])
+def test_a_readout_that_sticks_near_the_limit_under_a_steady_stream_stops_the_joint_before_it(relay, after):
+    """PWM 30 streamed from -40 deg toward +100, the readout stuck some 15-20 deg short of the
+    limit: every servo stops with no joint more than 3 deg past it (it went 4-7 deg past when a
+    repeated reading pulled the fast reckoning back)."""
+    relay.reset(start=(-40, 0, 0))
+    relay.configure(SCARA)
+    onset = relay.bus.now() + 0.1 + after
+    relay.stick(1, onset)
+    replies = stream(relay, [(20, 30, 0, 0)] * 150, end=True, seconds=15)
+    end, t_end, stopped, peak, low = outcome(relay, onset)
+    print(f"\nPWM 30, stuck {after:g} s in: {end}, joint 1 peaked at {peak[0]:.1f} deg")
+    assert any(r.kind == "FAULT" for r in replies), kinds(replies)[-5:]
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+# ---- a new motion while a joint still brakes from the last: no fault ---------------------------------
+
+def test_a_new_play_at_once_after_a_play_ends_at_speed_is_no_fault(relay):
+    """A play that ends with joint 1 at PWM 60 and, at its DONE, another that leaves joint 1 at
+    PWM 0 while it still brakes: both end DONE (the second was FAULT FOLLOW 1, the checks taking
+    the braking joint for one at rest)."""
+    relay.reset(start=(-60, 0, 0))
+    relay.configure(SCARA)
+    first = kinds(stream(relay, [(20, 60, 0, 0)] * 20, end=True))
+    second = kinds(stream(relay, [(20, 0, 30, 0)] * 20 + [(100, 0, 0, 0)], end=True, first_seq=20))
+    assert "DONE" in first and "DONE" in second, (first[-3:], second[-3:])
+    assert not [k for k in first + second if k.startswith("FAULT")]
+
+
+@pytest.mark.parametrize("halt", ["stop", "pwm 0"])
+def test_driving_back_at_once_after_a_stop_is_no_fault(relay, halt):
+    """DRIVE joint 1 at PWM 60 for 0.4 s, then '!' (or PWM 0) and at once PWM -30 (backing off,
+    as an operator does): no fault while the joint brakes and turns (it was FAULT FOLLOW 1 42 ms
+    after the new PWM)."""
+    relay.reset(start=(-60, 0, 0))
+    relay.configure(SCARA)
+    backend = relay.backend()
+    backend.send([60, 0, 0])
+    backend.wait(0.4)
+    if halt == "stop":
+        backend.stop()
+    else:
+        backend.send([0, 0, 0])
+    backend.send([-30, 0, 0])
+    backend.wait(0.6)
+    backend.stop()
+    relay.sync()
+    faults = [text for _, text in relay.bus.host_lines() if text.startswith("FAULT")]
+    assert not faults, faults
+
+
+# ---- the direction check: armed only once no joint can still turn the other way ---------------------
+
+@pytest.mark.parametrize("rows", [
+    [(10, 80, 0, 0), (100, -150, 0, 0), (300, 12, 0, 0)],
+    [(20, 150, 0, 0), (100, -150, 0, 0), (300, 20, 0, 0)],
+    [(5, 40, 0, 0), (80, -60, 0, 0), (300, 30, 0, 0)],
+], ids=["80-150-12", "150-150-20", "40-60-30"])
+def test_a_short_pulse_one_way_then_a_strong_drive_back_is_no_fault(relay, rows):
+    """A pulse of 5-20 ms one way, 80-100 ms hard the other, then a weak PWM back: honest, DONE.
+    (The direction check took the fast reckoning's sign, still "up" from the pulse's instant answer
+    for 145 ms, for a joint turned up, and faulted the joint still running down.)"""
+    relay.reset(start=(0, 0, 0))
+    relay.configure(WIDE)
+    said = kinds(stream(relay, rows + [(200, 0, 0, 0)], end=True))
+    assert "DONE" in said and not [k for k in said if k.startswith("FAULT")], said[-4:]
+
+
+@pytest.mark.parametrize("set_index, joint, low, high", [(1, 2, 8, 40), (1, 2, 8, 25), (7, 2, 9, 40)])
+def test_a_reversal_onto_a_pwm_inside_a_slow_motors_dead_band_is_no_fault(firmware, set_index, joint, low, high):
+    """Perturbed servos whose joint 2 turns only from PWM 9 or 10: PWM -40 (or -25) for 0.5 s, then
+    +8 or +9 for 0.5 s, which that motor's dead band holds, so it only coasts: DONE, no fault
+    (the fast reckoning "reversed" at 2000 deg/s^2 and armed the direction check while the joint
+    still coasted on some 6 deg)."""
+    from morolab.relay.simavr import SimulatedMega
+    from morolab.sim.servo import perturbed_servo_set
+
+    pwm = lambda p: tuple(p if k == joint else 0 for k in (1, 2, 3))  # noqa: E731
+    rows = [(20, *pwm(-high))] * 25 + [(20, *pwm(low))] * 25 + [(200, 0, 0, 0)]
+    with SimulatedMega(start=(0, 60, 0), servos=perturbed_servo_set(set_index)) as mega:
+        mega.configure(SCARA)
+        said = kinds(stream(mega, rows, end=True))
+    assert "DONE" in said and not [k for k in said if k.startswith("FAULT")], said[-4:]
+
+
+@pytest.mark.parametrize("pwm, ms", [(10, 20), (11, 20), (10, 1000)])
+def test_a_joint_blocked_at_pwm_10_or_11_is_a_fault_within_1_s(relay, pwm, ms):
+    """Held from the start at the lowest PWMs every servo turns at (the creep the relay counts on,
+    8 deg/s): FAULT FOLLOW within 1 s (it came at 1.10 s at 7 deg/s)."""
+    relay.configure(WIDE)
+    onset = relay.bus.now()
+    relay.block(1, onset)
+    replies = stream(relay, [(ms, pwm, 0, 0)] * (2500 // ms), end=True, seconds=10)
+    end, t_end, stopped, peak, low = outcome(relay, onset)
+    faults = [r for r in replies if r.kind == "FAULT"]
+    assert faults and faults[0].code is proto.Code.FAULT_FOLLOW and faults[0].joint == 1, kinds(replies)[-4:]
+    t_go = next(t for t, text in relay.bus.host_lines() if text.startswith("OK GO"))
+    print(f"\nblocked at PWM {pwm}: {end} {1000 * (t_end - t_go):.0f} ms after GO")
+    assert stopped is not None and stopped - t_go <= 1.0, (stopped, t_go)
+
+
+@pytest.mark.parametrize("rows", [[(20, 30, 0, 0)] * 150, [(20, 12, 0, 0)] * 150, [(20, 9, 0, 0)] * 150,
+                                  [(20, 30, 0, 0), (20, 0, 0, 0)] * 75],
+                         ids=["30", "12", "9", "pulses 30-0"])
+def test_a_motor_wired_in_reverse_mid_stream_is_a_fault_within_its_bounds(relay, rows):
+    """Joint 1 streamed at PWM 30, 12 or 9 (or in pulses of 30 with rests between), its motor wired
+    in reverse 0.5 s in: FAULT FOLLOW 1 once the joint is back from the furthest it reached by the
+    band (6 deg) and what readings up to 35 ms apart in age differ by at its speed, 10 deg at PWM 30,
+    with a reading's period and a stop's latency to spare: within 12 deg; and it comes to rest
+    within 18 deg. (At PWM 9 it went 22.8 deg, the check looking back to where the drive began;
+    under pulses 80 deg, DONE, each rest starting the check afresh.)"""
+    relay.configure(WIDE)
+    onset = relay.bus.now() + 0.1 + 0.5
+    relay.reverse(1, onset)
+    replies = stream(relay, rows, end=True, seconds=10)
+    end, t_end, stopped, peak, low = outcome(relay, onset)
+    faults = [r for r in replies if r.kind == "FAULT"]
+    assert faults and faults[0].code is proto.Code.FAULT_FOLLOW and faults[0].joint == 1, kinds(replies)[-4:]
+    motion = relay.bus.recording()
+    after = motion.t >= onset
+    t, q = motion.t[after], motion.q[after, 0]
+    furthest = q.max()
+    at_fault = furthest - float(np.interp(t_end, t, q))
+    print(f"\nreversed under {rows[0][1]}/{rows[-1][1]}: {end}, {at_fault:.1f} deg the wrong way at the fault, "
+          f"{furthest - q[-1]:.1f} at rest")
+    assert at_fault <= 12.0 and furthest - q[-1] <= 18.0, (at_fault, furthest - q[-1])
+
+
+# ---- honest schedules drawn at random: no check trips ------------------------------------------------
+
+def random_schedule(rng, seconds: float = 4.0, low_pwms: bool = False):
+    """SP rows of an honest schedule: every 5-1000 ms a PWM per joint from rest to 150 either way
+    (near the dead band too: 10-14, and 8-9 with ``low_pwms``), a third of the parts a ramp on
+    joint 1; a rest at the end."""
+    levels = [0, 10, 11, 12, 13, 14, 20, 40, 80, 150] + ([8, 9] if low_pwms else [])
+    lengths = [5, 10, 20, 50, 100, 150, 160, 200, 300, 500, 1000]
+    rows, t = [], 0
+    while t < seconds * 1000:
+        part = rng.choice(lengths)
+        pwm = [rng.choice(levels) * rng.choice((-1, 1)) for _ in range(3)]
+        if rng.random() < 0.3:
+            a, b = pwm[0], rng.choice(levels) * rng.choice((-1, 1))
+            n = max(1, part // 20)
+            rows += [(max(1, part // n), int(a + (b - a) * i / n), pwm[1], pwm[2]) for i in range(n)]
+        else:
+            rows.append((part, *pwm))
+        t += part
+    return rows + [(300, 0, 0, 0)]
+
+
+@pytest.mark.parametrize("index, low_pwms", [(0, True), (3, False), (15, False), (6, True)])
+def test_honest_random_schedules_on_perturbed_servos_with_a_noisy_readout_never_trip(firmware, index, low_pwms):
+    """A random honest schedule (reversals at any part length, PWMs near the dead band, ramps) on a
+    perturbed servo set whose readouts have noise sd 0.2 deg, age up to 30 ms and one in ten a
+    degree off: DONE, no fault. (Sets 0 and 15 tripped FAULT FOLLOW before the direction check
+    waited for every joint to have turned.)"""
+    import random
+
+    from morolab.relay.simavr import SimulatedMega
+    from morolab.sim.servo import perturbed_servo_set
+
+    rows = random_schedule(random.Random(1000 + index), low_pwms=low_pwms)
+    with SimulatedMega(start=(0, 0, 0), servos=perturbed_servo_set(index)) as mega:
+        for j in (1, 2, 3):
+            mega.noise(j, sd=0.2, age_ms=30, outliers=0.1)
+        mega.seed(index)
+        mega.configure(WIDE)
+        said = kinds(stream(mega, rows, end=True, seconds=12))
+    assert "DONE" in said and not [k for k in said if k.startswith("FAULT")], said[-4:]

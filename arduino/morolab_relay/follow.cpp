@@ -63,16 +63,24 @@ struct Reckoning {
   int16_t pwm_seen;       // the PWM last sent on the bus,
   uint32_t pwm_since;     // and when it was first sent
   // PLAY and DRIVE, for the limit checks, the fast reckoning: carried on at the fastest speed the
-  // joint may have (see fast_speed), leading the readings by at most RELAY_FOLLOW_LEAD_MS of its
-  // speed (hold_lead), so that a readout that sticks, under-reads or drifts cannot hide a joint
-  // running on toward its limit (TRACK: the dead reckoning itself)
+  // joint may have (see fast_speed), pulled back toward the readings only by one that brings news
+  // (hold_lead), so that a readout that sticks cannot hide a joint running on toward its limit
+  // (TRACK: the dead reckoning itself)
   Reckoned fast;
   int32_t fast_v;
-  // PLAY and DRIVE, the direction that counts: while the PWM drives one way (back_dir) and the
-  // fastest motor turns that way too, no honest joint goes back past where it was then (back,
-  // whole degrees); at rest (PWM in the dead band and the fastest motor stopped) it stays put
+  bool one_way;           // the PWM has not driven against the fast reckoning since the last news
+  bool news_since_drive;  // a reading brought news since the PWM last began to drive
+  bool drove;             // the PWM drove (its line speed not 0) in the last millisecond
+  // PLAY and DRIVE, the direction that counts: once the PWM drives one way (back_dir) and no joint
+  // can still turn the other way (way_v), no honest joint goes back past the furthest reading since
+  // (back, whole degrees) until a PWM drives it the other way; at rest (PWM 0 and the fastest
+  // motor stopped) it stays put
   int8_t back_dir;
   int32_t back;
+  // PLAY and DRIVE: the fastest the joint may be turning up [0] and down [1] (speed units, >= 0):
+  // rising toward what the PWM gives that way no faster than any servo accelerates, and the other
+  // way shedding speed no faster than the slowest servo (see bound_ways).
+  int32_t way_v[2];
   bool resting;
   // TRACK: the readout's travel against the model's over windows of RELAY_FOLLOW_WINDOW_MS (a
   // disagreement late in a long move, where the doubt has grown, is still seen)
@@ -85,6 +93,8 @@ static bool active;                 // the relay sets the PWMs, and the dead rec
 static RelayState active_state;
 static uint32_t carried_ms;         // the dead reckoning is carried up to this millis()
 static uint8_t jumps, follows;      // servos to report
+static bool moved;                  // the reckonings hold a motion (PLAY or DRIVE) that ended
+static uint32_t idle_since;         // at this millis()
 
 static int32_t abs32(int32_t x) { return x < 0 ? -x : x; }
 // Speed units (0.001 deg/s) in deg/s, without a division: x 1049 / 2^20 is / 1000 within 0.05 %.
@@ -205,10 +215,24 @@ void follow_begin() {
 
 void follow_clear() {
   active = false;
+  moved = false;
   jumps = follows = 0;
 }
 
+// v moved toward target by at most step (speed units).
+static int32_t toward(int32_t v, int32_t target, int32_t step) {
+  if (v > target) return v - step > target ? v - step : target;
+  return v + step < target ? v + step : target;
+}
+
 static void start(uint32_t now) {
+  // A joint may still be moving from the motion before (a stop, or a play that ended, and at once
+  // a new one): the fast reckoning goes on from its speed then, braked as PWM 0 brakes over the
+  // time between, so that no check takes a joint still braking for one at rest, or turned the new
+  // way. (It began at rest: a stop and at once PWM the other way was FAULT FOLLOW 42 ms later.)
+  uint32_t gap = active ? 0 : now - idle_since;   // (unsigned: a gap of 49 days is not a small one)
+  bool carry_on = active_state != STATE_TRACK && relay_state() != STATE_TRACK && (active || (moved && gap < 1000));
+  int32_t braked = carry_on ? (int32_t)gap * (int32_t)RELAY_FOLLOW_BRAKE_DPS2 : 0;
   active = true;
   active_state = relay_state();
   carried_ms = now;
@@ -218,7 +242,11 @@ static void start(uint32_t now) {
     r->stamp = servo_bus_angle_stamp(j);
     anchor(&r->s, r->reading, 0);
     anchor(&r->fast, r->reading, 0);
-    r->v = r->fast_v = r->u = r->fastest = 0;
+    r->fast_v = carry_on ? toward(r->fast_v, 0, braked) : 0;
+    for (uint8_t k = 0; k < 2; k++) r->way_v[k] = carry_on ? toward(r->way_v[k], 0, braked) : 0;
+    r->one_way = true;
+    r->news_since_drive = r->drove = false;
+    r->v = r->u = r->fastest = 0;
     r->over = r->apart = false;
     // the following band: wherever an honest reading may put the joint; the limit band: the start
     // reading's cell (the joint has stood still before RUN)
@@ -240,11 +268,6 @@ static void start(uint32_t now) {
   }
 }
 
-// v moved toward target by at most step (speed units).
-static int32_t toward(int32_t v, int32_t target, int32_t step) {
-  if (v > target) return v - step > target ? v - step : target;
-  return v + step < target ? v + step : target;
-}
 
 // The speed (units) the eq 17 line (+5 %) gives servo j's PWM in force, worked out again only
 // when that PWM changes.
@@ -269,19 +292,49 @@ static int32_t fast_speed(const Reckoning *r, int16_t pwm, int32_t by_pwm, int32
   if (by_pwm == 0 || (same_way(by_pwm, v) && abs32(v) > abs32(by_pwm))) {
     return toward(v, by_pwm, RELAY_FOLLOW_COAST_DPS2);
   }
-  if (v != 0 && !same_way(by_pwm, v)) return toward(v, 0, RELAY_FOLLOW_REVERSE_DPS2);
+  if (v != 0 && !same_way(by_pwm, v)) {   // (a PWM some servo's dead band holds only lets it coast)
+    int16_t mag = pwm < 0 ? -pwm : pwm;
+    return toward(v, 0, mag < RELAY_FOLLOW_CREEP_PWM ? RELAY_FOLLOW_COAST_DPS2 : RELAY_FOLLOW_REVERSE_DPS2);
+  }
   return by_pwm;
+}
+
+// PLAY and DRIVE: the fastest joint j may be turning each way (way_v), carried on a millisecond:
+// driven that way, toward what the PWM gives, rising at RELAY_FOLLOW_ACCEL_DPS2 (no servo is
+// faster: a one-tick blip the other way does not hold the direction check off for long) or
+// coasting down to it; the other way braking at
+// PWM 0, coasting at a PWM some servo's dead band holds (below RELAY_FOLLOW_CREEP_PWM), and
+// reversing beyond. (The fast reckoning's sign is no such bound: a PWM's instant answer after a
+// short pulse one way left it "up" for 145 ms while a joint ran down fast under the next PWM.)
+static void bound_ways(Reckoning *r, int16_t pwm, int32_t by_pwm) {
+  int16_t mag = pwm < 0 ? -pwm : pwm;
+  int32_t shed = pwm == 0 ? RELAY_FOLLOW_BRAKE_DPS2
+                          : (mag < RELAY_FOLLOW_CREEP_PWM ? RELAY_FOLLOW_COAST_DPS2 : RELAY_FOLLOW_REVERSE_DPS2);
+  for (uint8_t k = 0; k < 2; k++) {
+    int32_t drive = k ? -by_pwm : by_pwm;   // > 0: the PWM drives this way
+    int32_t *w = &r->way_v[k];
+    if (drive > 0) {
+      *w = toward(*w, drive, *w > drive ? RELAY_FOLLOW_COAST_DPS2 : RELAY_FOLLOW_ACCEL_DPS2);
+    } else {
+      *w = toward(*w, 0, drive < 0 || pwm == 0 ? shed : RELAY_FOLLOW_COAST_DPS2);
+    }
+  }
 }
 
 static int8_t sign(int32_t x) { return x > 0 ? 1 : (x < 0 ? -1 : 0); }
 
-// PLAY and DRIVE: the direction the PWM drives joint j (by_pwm: its line speed), and whether the
-// fastest motor turns that way already (then even the slowest-braking joint has turned): from then
-// on, its reading then is where it cannot honestly go back past.
+// PLAY and DRIVE: the direction the PWM drives joint j (by_pwm: its line speed), and whether no
+// joint can still be turning the other way (then even the slowest-braking joint has turned): from
+// then on, until the PWM drives it the other way, the furthest reading that way is where it cannot
+// honestly go back past.
 static void follow_direction(uint8_t j, Reckoning *r, int32_t by_pwm) {
   int8_t d = sign(by_pwm);
-  if (d != r->back_dir) r->back_dir = 0;
-  if (d != 0 && r->back_dir == 0 && sign(r->fast_v) != -d) {
+  // (a PWM of 0, or one too low to drive the same way, keeps the direction: no honest joint turns
+  // back while it coasts or stands, and a drive of pulses with rests between is checked across its
+  // pulses; any PWM the other way, below 8 too, which some servo's dead band lets turn, ends it)
+  int8_t raw = sign(servo_bus_pwm(j));
+  if ((d != 0 && d != r->back_dir) || (raw != 0 && raw != r->back_dir)) r->back_dir = 0;
+  if (d != 0 && r->back_dir == 0 && r->way_v[d > 0 ? 1 : 0] == 0) {
     r->back_dir = d;
     r->back = servo_bus_angle(j);
   }
@@ -314,7 +367,12 @@ static void carry(const int32_t *speeds, const int32_t *steady) {
       int32_t by_pwm = line_speed(j);
       r->fast_v = fast_speed(r, servo_bus_pwm(j), by_pwm, v);
       move_on(&r->fast, r->fast_v);
+      int16_t pwm = servo_bus_pwm(j);
+      bound_ways(r, pwm, by_pwm);
       follow_direction(j, r, by_pwm);
+      if ((pwm > 0 && r->fast_v < 0) || (pwm < 0 && r->fast_v > 0)) r->one_way = false;
+      if (by_pwm != 0 && !r->drove) r->news_since_drive = false;
+      r->drove = by_pwm != 0;
     }
   }
   carried_ms++;
@@ -368,36 +426,54 @@ static bool window_disagrees(Reckoning *r, int32_t reading, uint32_t stamp, int3
 static uint8_t drive_disagrees(uint8_t j, Reckoning *r, int32_t reading, int32_t error) {
   int32_t allowance = kBandUnits + abs32(r->v) * RELAY_FOLLOW_AGE_MS;   // an old reading: the joint was behind
   bool behind = (r->v > 0 && error < -allowance) || (r->v < 0 && error > allowance);
-  int32_t back = (reading - r->back) * r->back_dir;   // whole degrees; < 0: back past where the drive turned it
-  if (r->back_dir != 0 && back < -kBandDeg) return 2;
+  // back past the furthest reading since, by more than the band and what readings of different
+  // ages may differ by at the speed its readings measure that way (whole degrees, cut at 100 to
+  // fit; not the speed the PWM may give: a motor wired in reverse runs the other way at it)
+  int32_t back = (reading - r->back) * r->back_dir;
+  int32_t cut = back < -100 ? -100 : (back > 100 ? 100 : back);
+  int32_t way = (int32_t)limits_measured_speed(j) * r->back_dir;   // deg/s
+  int32_t turned = kBandUnits + (way > 0 ? way : 0) * 1000L * kAgeMs;
+  if (r->back_dir != 0 && cut * kUnit < -turned) return 2;
+  if (back > 0) r->back = reading;   // (a ratchet: a joint driven one way never comes back)
   bool held = r->resting && servo_bus_pwm(j) == 0;   // (a perturbed motor may creep at PWM 6 or 7)
   if (held && (error > kBandUnits || error < -kBandUnits)) return 1;
   return behind ? 1 : 0;
 }
 
 // PLAY and DRIVE: the fastest motor has stopped with the PWM in the dead band: every honest joint
-// has stopped too, and both reckonings start again from where it stands (at PWM 0 it stays there).
+// has stopped too, and the dead reckoning starts again from where it stands (at PWM 0 it stays
+// there), and so does the fast reckoning if the readout moved while the PWM last drove. If it did
+// not, the fast reckoning stays where it stopped, the furthest the joint may have gone (a readout
+// stuck under drive pulses with rests between would otherwise hide each pulse's travel).
 static void rest(uint8_t j, Reckoning *r, int32_t reading) {
   bool resting = r->fast_v == 0 && line_speed(j) == 0;
   if (resting && !r->resting) {
     anchor(&r->s, reading, 0);
-    anchor(&r->fast, reading, 0);
+    if (r->news_since_drive) anchor(&r->fast, reading, 0);
   }
   r->resting = resting;
 }
 
-// PLAY and DRIVE: the fast reckoning leads the reading (as it was when read) by at most what it
-// covers in RELAY_FOLLOW_LEAD_MS at its speed once the PWM in force has held RELAY_FOLLOW_SURE_MS
-// (before, the fastest motor's instant answer to a new PWM says nothing of the readout), and never
-// trails it: a readout that under-reads or drifts hides at most that much of the joint's travel
-// from the limit checks, and the slack an honest slower motor builds up does not grow unbounded.
-static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
+// PLAY and DRIVE: the fast reckoning, while it moves, never trails the reading (as it was when
+// read), and a reading that brings news of the joint, one that has moved on the way the reckoning
+// goes since the last, pulls it back to lead by at most what it covers in RELAY_FOLLOW_LEAD_MS at
+// its speed once the PWM in force has held RELAY_FOLLOW_SURE_MS (before, the fastest motor's instant
+// answer to a new PWM says nothing of the readout): the slack an honest slower motor builds up does
+// not grow unbounded. A reading that repeats the last, or goes back, pulls nothing while the PWM
+// has driven only the reckoning's way since the last news: the readout may have stuck, and the
+// joint run on as fast as the reckoning allows. (When every reading pulled it back, a readout stuck
+// under a drive of short pulses hid 280 deg of travel from the limit checks.) Once a PWM has driven
+// against it (a host's loop dithering about a goal, whose joint may stand), any reading pulls it back
+// as before. `previous` is the last reading looked at.
+static void hold_lead(Reckoning *r, int32_t reading, int32_t previous, int32_t late) {
   int32_t lead_ms = ms_passed(r->pwm_since, carried_ms, RELAY_FOLLOW_SURE_MS) ? RELAY_FOLLOW_LEAD_MS : 0;
   int32_t degrees = reading - r->fast.deg;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t behind = degrees * kUnit - r->fast.rest + r->fast_v * late;   // > 0: the reading is above it
   int32_t lead = r->fast_v >= 0 ? -behind : behind;                       // how far it leads, its way
-  if (lead > abs32(r->fast_v) * lead_ms) {
+  bool news = (r->fast_v > 0 && reading > previous) || (r->fast_v < 0 && reading < previous);
+  if (news) r->one_way = r->news_since_drive = true;
+  if ((news || !r->one_way) && lead > abs32(r->fast_v) * lead_ms) {
     anchor(&r->fast, reading, r->fast_v * (late + lead_ms));
   } else if (lead < 0 && r->fast_v != 0) {
     anchor(&r->fast, reading, r->fast_v * late);
@@ -447,7 +523,7 @@ static void check(uint8_t j) {
     // the slowest motor is what the joint did at least: a reading ahead of it moves it on (a
     // ratchet: a readout that lags or under-reads cannot pull it back, only leave it ahead)
     if (!apart && ((r->v > 0 && error > 0) || (r->v < 0 && error < 0))) anchor(&r->s, reading, r->v * late);
-    hold_lead(r, reading, late);
+    hold_lead(r, reading, r->reading, late);
   }
   r->apart = apart != 0;   // (a limit the reckonings see coming then is named a following error)
   if (apart == 2) follows |= 1 << j;
@@ -468,7 +544,11 @@ static void check(uint8_t j) {
 void follow_poll(uint32_t now) {
   bool driving = relay_driving();
   if (driving && (!active || relay_state() != active_state)) start(now);
-  if (!driving) active = false;
+  if (!driving && active) {
+    active = false;
+    moved = active_state != STATE_TRACK;
+    idle_since = now;
+  }
   if (!active) return;
   if (active_state != STATE_TRACK) carry_slowest(now);
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) check(j);

@@ -14,11 +14,12 @@
 //   The following error: a reading that disagrees with the dead reckoning (TRACK: that falls outside
 //   the following band; PLAY and DRIVE: behind the slowest motor) for RELAY_FOLLOW_MS or longer
 //   latches FAULT FOLLOW <j>; so at once does a readout going against the model or the drive
-//   (TRACK: over windows of readings; PLAY and DRIVE: back past where the drive turned it).
+//   (TRACK: over windows of readings; PLAY and DRIVE: back past the furthest reading since no joint
+//   could still turn the other way).
 // The limit checks (limits.h) use the worst of the readout and, in TRACK, the limit band (where the
 // model, within its stated error, and the readings that agreed with it put the joint at least), in
-// PLAY and DRIVE the dead reckoning and the fast reckoning (leading the readout by at most 60 ms of
-// its speed).
+// PLAY and DRIVE the dead reckoning and the fast reckoning (the fastest motor, pulled back toward the
+// readout only by readings that bring news of the joint).
 
 #ifndef FOLLOW_H
 #define FOLLOW_H

@@ -195,6 +195,8 @@ static bool far_from_limits(uint32_t now, uint8_t j) {
   return up + far < high[j] && down - far > low[j];
 }
 
+int16_t limits_measured_speed(uint8_t j) { return measured[j]; }
+
 uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm) {
   Belief b[RELAY_SERVO_COUNT];
   // A joint at PWM 0 is being stopped already: nothing sooner can be done for it.

@@ -29,6 +29,8 @@ uint8_t limits_target_problem(const int32_t *angles, int32_t per_degree);
 
 // Follows the angle reads for the joints' measured speeds (call every pass).
 void limits_track();
+// Joint j's speed as its readings measured it, less what their noise explains (deg/s, signed).
+int16_t limits_measured_speed(uint8_t j);
 // While playing with these PWMs: kNoJoint, or the joint whose predicted stop passes a limit.
 uint8_t limits_motion_problem(uint32_t now, const int16_t *pwm);
 

@@ -215,37 +215,45 @@
 // from the first setpoint that sends it: a PLAY resends its PWMs with every setpoint). Its
 // anchor is the reading when such a sure motion begins, and a reading ahead of it moves it on (it is
 // the least the joint travelled: a readout that lags or under-reads cannot pull it back). Direction counts at any PWM outside the
-// dead band, below RELAY_FOLLOW_SURE_PWM too: once the fastest motor turns the way the PWM drives
-// (so even the slowest-braking joint has), a reading more than the band back past where the joint
-// was then is FAULT FOLLOW at once (a motor wired in reverse, a hand pushing against it); and a
+// dead band, below RELAY_FOLLOW_SURE_PWM too: once no joint can still be turning against the way
+// the PWM drives (follow.cpp, bound_ways: so even the slowest-braking joint has turned), a reading
+// more than the band back past the furthest one since is FAULT FOLLOW at once (a motor wired in
+// reverse, a hand pushing against it); and a
 // joint at rest (the PWM at 0 and the fastest motor stopped) that moves by more than the band is a
 // following error.
 // Below that PWM, from RELAY_FOLLOW_CREEP_PWM on (the most a perturbed dead band reaches), it creeps
 // at least at RELAY_FOLLOW_CREEP_DPS (the slowest honest servo turns at some 14 deg/s there: its
-// Table 1 speed with gains a quarter low both ways; half that), so a readout that stands while a
+// Table 1 speed with gains a quarter low both ways, some 14.6; 60 % of that, so that a joint held
+// at PWM 10 is a following error within 0.9 s), so a readout that stands while a
 // joint creeps at PWM 10 or 11 is a following error too.
 #define RELAY_FOLLOW_CREEP_PWM 10
-#define RELAY_FOLLOW_CREEP_DPS 7
+#define RELAY_FOLLOW_CREEP_DPS 9
 #define RELAY_FOLLOW_SURE_PWM 12
 #define RELAY_FOLLOW_SURE_PERCENT 50
 #define RELAY_FOLLOW_SURE_MS 150
 // The fast reckoning of PLAY and DRIVE is the fastest motor the limit checks allow: at the eq 17
 // line's speed (+5 %) while driven, and shedding speed no faster than the slowest Smart Servo
-// once its PWM drops. It is not re-anchored to each reading: once the PWM in force has held
+// once its PWM drops. It is not re-anchored to each reading: it is pushed up to a reading ahead of
+// it, and a reading that brings news (it has moved on the way the reckoning goes since the last)
+// pulls it back to lead by up to RELAY_FOLLOW_LEAD_MS of its speed once the PWM in force has held
 // RELAY_FOLLOW_SURE_MS (before, its instant answer to a new PWM says nothing of the readout; a
-// host's closed loop that changes the PWM every tick keeps it at the reading) it may lead the
-// readout (as it was when read) by up to RELAY_FOLLOW_LEAD_MS of its speed, and is pulled back only
-// beyond that (and up to a reading ahead of it). 60 ms is an honest readout's age (35 ms) and the Smart Servo's lags
-// (8 + 25 ms) that the fastest motor does not have, so an honest readout hardly ever moves it, while
-// a readout that under-reads or drifts hides at most 60 ms of the joint's speed from the limit
-// checks (20 deg at the top speed, 3 deg at PWM 11), below PWM 12 too. Without a model of the motor
+// host's closed loop that changes the PWM every tick keeps it at the readings). 60 ms is an honest
+// readout's age (35 ms) and the Smart Servo's lags (8 + 25 ms) that the fastest motor does not
+// have. While the PWM has driven only the reckoning's way since the last news, a reading that
+// repeats the last pulls nothing back (a readout that sticks: the joint may run on), nor does a
+// joint coming to rest with no news since its PWM began to drive; once a PWM drove against it (a
+// host's loop dithering about a goal) any reading does. Without a model of the motor
 // (PLAY and DRIVE have none) a readout that shows a fixed fraction of the travel no smaller than
 // the slowest honest motor's (some 55 % of the line) cannot be told from that motor, and is bounded
 // only so; in TRACK the host's model tells them apart. Its decelerations:
 // coasting (a dead-band PWM) at RELAY_FOLLOW_COAST_DPS2 (400 deg/s^2, the
 // simulator's assumption, less a quarter, and some), braking (PWM 0) at RELAY_FOLLOW_BRAKE_DPS2
 // (1500, less a quarter), reversing at RELAY_FOLLOW_REVERSE_DPS2 (the 3000 deg/s^2 acceleration
-// limit, less a quarter). (In TRACK the tracker's model coasts as the host's MOT says.)
+// limit, less a quarter; at a PWM below RELAY_FOLLOW_CREEP_PWM, which some servo's dead band
+// holds, only coasting). (In TRACK the tracker's model coasts as the host's MOT says.)
+// The fastest any servo may gain speed, for the direction check's bounds (follow.cpp, bound_ways):
+// the simulator's 3000 deg/s^2 acceleration limit, a quarter more, and some.
+#define RELAY_FOLLOW_ACCEL_DPS2 4000
 #define RELAY_FOLLOW_LEAD_MS 60
 #define RELAY_FOLLOW_COAST_DPS2 250
 #define RELAY_FOLLOW_BRAKE_DPS2 1000
