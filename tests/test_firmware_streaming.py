@@ -18,7 +18,7 @@ import pytest
 
 from morolab.relay import protocol as proto
 from test_firmware import kinds, stream
-from test_firmware_faults import outcome, past_limit
+from test_firmware_faults import SCARA, outcome, past_limit
 
 WIDE = ((-1800, 1800),) * 3
 
@@ -66,8 +66,6 @@ def test_a_joint_blocked_while_setpoints_stream_is_a_fault_within_1_s(relay, joi
 
 
 # ---- a readout that sticks while the setpoints stream: no joint past its limit ---------------------
-
-SCARA = ((-100, 100), (-100, 100), (-180, 180))
 
 
 @pytest.mark.parametrize("rows", [

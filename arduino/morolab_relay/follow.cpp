@@ -225,6 +225,14 @@ static int32_t toward(int32_t v, int32_t target, int32_t step) {
   return v + step < target ? v + step : target;
 }
 
+// How fast the fastest joint may shed speed against PWM `pwm`: braking at 0, only coasting at a PWM
+// some servo's dead band holds (below RELAY_FOLLOW_CREEP_PWM), reversing beyond.
+static int32_t shed_rate(int16_t pwm) {
+  int16_t mag = pwm < 0 ? -pwm : pwm;
+  if (pwm == 0) return RELAY_FOLLOW_BRAKE_DPS2;
+  return mag < RELAY_FOLLOW_CREEP_PWM ? RELAY_FOLLOW_COAST_DPS2 : RELAY_FOLLOW_REVERSE_DPS2;
+}
+
 static void start(uint32_t now) {
   // A joint may still be moving from the motion before (a stop, or a play that ended, and at once
   // a new one): the fast reckoning goes on from its speed then, braked as PWM 0 brakes over the
@@ -292,24 +300,17 @@ static int32_t fast_speed(const Reckoning *r, int16_t pwm, int32_t by_pwm, int32
   if (by_pwm == 0 || (same_way(by_pwm, v) && abs32(v) > abs32(by_pwm))) {
     return toward(v, by_pwm, RELAY_FOLLOW_COAST_DPS2);
   }
-  if (v != 0 && !same_way(by_pwm, v)) {   // (a PWM some servo's dead band holds only lets it coast)
-    int16_t mag = pwm < 0 ? -pwm : pwm;
-    return toward(v, 0, mag < RELAY_FOLLOW_CREEP_PWM ? RELAY_FOLLOW_COAST_DPS2 : RELAY_FOLLOW_REVERSE_DPS2);
-  }
+  if (v != 0 && !same_way(by_pwm, v)) return toward(v, 0, shed_rate(pwm));
   return by_pwm;
 }
 
 // PLAY and DRIVE: the fastest joint j may be turning each way (way_v), carried on a millisecond:
 // driven that way, toward what the PWM gives, rising at RELAY_FOLLOW_ACCEL_DPS2 (no servo is
 // faster: a one-tick blip the other way does not hold the direction check off for long) or
-// coasting down to it; the other way braking at
-// PWM 0, coasting at a PWM some servo's dead band holds (below RELAY_FOLLOW_CREEP_PWM), and
-// reversing beyond. (The fast reckoning's sign is no such bound: a PWM's instant answer after a
+// coasting down to it; the other way at shed_rate (coasting while no PWM drives either way). (The fast reckoning's sign is no such bound: a PWM's instant answer after a
 // short pulse one way left it "up" for 145 ms while a joint ran down fast under the next PWM.)
 static void bound_ways(Reckoning *r, int16_t pwm, int32_t by_pwm) {
-  int16_t mag = pwm < 0 ? -pwm : pwm;
-  int32_t shed = pwm == 0 ? RELAY_FOLLOW_BRAKE_DPS2
-                          : (mag < RELAY_FOLLOW_CREEP_PWM ? RELAY_FOLLOW_COAST_DPS2 : RELAY_FOLLOW_REVERSE_DPS2);
+  int32_t shed = shed_rate(pwm);
   for (uint8_t k = 0; k < 2; k++) {
     int32_t drive = k ? -by_pwm : by_pwm;   // > 0: the PWM drives this way
     int32_t *w = &r->way_v[k];
@@ -327,12 +328,12 @@ static int8_t sign(int32_t x) { return x > 0 ? 1 : (x < 0 ? -1 : 0); }
 // joint can still be turning the other way (then even the slowest-braking joint has turned): from
 // then on, until the PWM drives it the other way, the furthest reading that way is where it cannot
 // honestly go back past.
-static void follow_direction(uint8_t j, Reckoning *r, int32_t by_pwm) {
+static void follow_direction(uint8_t j, Reckoning *r, int16_t pwm, int32_t by_pwm) {
   int8_t d = sign(by_pwm);
   // (a PWM of 0, or one too low to drive the same way, keeps the direction: no honest joint turns
   // back while it coasts or stands, and a drive of pulses with rests between is checked across its
   // pulses; any PWM the other way, below 8 too, which some servo's dead band lets turn, ends it)
-  int8_t raw = sign(servo_bus_pwm(j));
+  int8_t raw = sign(pwm);
   if ((d != 0 && d != r->back_dir) || (raw != 0 && raw != r->back_dir)) r->back_dir = 0;
   if (d != 0 && r->back_dir == 0 && r->way_v[d > 0 ? 1 : 0] == 0) {
     r->back_dir = d;
@@ -365,11 +366,11 @@ static void carry(const int32_t *speeds, const int32_t *steady) {
       r->fastest = most + doubt(most, r->error_q16);
     } else {   // (in TRACK the limit band serves the limit checks: no fast reckoning)
       int32_t by_pwm = line_speed(j);
-      r->fast_v = fast_speed(r, servo_bus_pwm(j), by_pwm, v);
-      move_on(&r->fast, r->fast_v);
       int16_t pwm = servo_bus_pwm(j);
+      r->fast_v = fast_speed(r, pwm, by_pwm, v);
+      move_on(&r->fast, r->fast_v);
       bound_ways(r, pwm, by_pwm);
-      follow_direction(j, r, by_pwm);
+      follow_direction(j, r, pwm, by_pwm);
       if ((pwm > 0 && r->fast_v < 0) || (pwm < 0 && r->fast_v > 0)) r->one_way = false;
       if (by_pwm != 0 && !r->drove) r->news_since_drive = false;
       r->drove = by_pwm != 0;
@@ -464,14 +465,14 @@ static void rest(uint8_t j, Reckoning *r, int32_t reading) {
 // joint run on as fast as the reckoning allows. (When every reading pulled it back, a readout stuck
 // under a drive of short pulses hid 280 deg of travel from the limit checks.) Once a PWM has driven
 // against it (a host's loop dithering about a goal, whose joint may stand), any reading pulls it back
-// as before. `previous` is the last reading looked at.
-static void hold_lead(Reckoning *r, int32_t reading, int32_t previous, int32_t late) {
+// as before. (r->reading is still the last reading looked at.)
+static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
   int32_t lead_ms = ms_passed(r->pwm_since, carried_ms, RELAY_FOLLOW_SURE_MS) ? RELAY_FOLLOW_LEAD_MS : 0;
   int32_t degrees = reading - r->fast.deg;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t behind = degrees * kUnit - r->fast.rest + r->fast_v * late;   // > 0: the reading is above it
   int32_t lead = r->fast_v >= 0 ? -behind : behind;                       // how far it leads, its way
-  bool news = (r->fast_v > 0 && reading > previous) || (r->fast_v < 0 && reading < previous);
+  bool news = (r->fast_v > 0 && reading > r->reading) || (r->fast_v < 0 && reading < r->reading);
   if (news) r->one_way = r->news_since_drive = true;
   if ((news || !r->one_way) && lead > abs32(r->fast_v) * lead_ms) {
     anchor(&r->fast, reading, r->fast_v * (late + lead_ms));
@@ -523,7 +524,7 @@ static void check(uint8_t j) {
     // the slowest motor is what the joint did at least: a reading ahead of it moves it on (a
     // ratchet: a readout that lags or under-reads cannot pull it back, only leave it ahead)
     if (!apart && ((r->v > 0 && error > 0) || (r->v < 0 && error < 0))) anchor(&r->s, reading, r->v * late);
-    hold_lead(r, reading, r->reading, late);
+    hold_lead(r, reading, late);
   }
   r->apart = apart != 0;   // (a limit the reckonings see coming then is named a following error)
   if (apart == 2) follows |= 1 << j;
@@ -546,7 +547,7 @@ void follow_poll(uint32_t now) {
   if (driving && (!active || relay_state() != active_state)) start(now);
   if (!driving && active) {
     active = false;
-    moved = active_state != STATE_TRACK;
+    moved = true;   // (start() carries nothing from TRACK)
     idle_since = now;
   }
   if (!active) return;
