@@ -399,7 +399,11 @@ def test_a_held_pwm_holds_while_the_host_waits_and_stops_when_it_goes_quiet(rela
 
 def test_min_velocity_stepping_runs_against_the_relay(booted):
     """The paper's stepping line needs angle feedback: here it reads the servos through the
-    firmware (READ) and commands them through it, and the real servos end on the line's end."""
+    firmware (READ) and commands them through it, and the real servos end on the line's end: each
+    joint within 2.5 deg of its goal, what the method allows (a reading's whole-degree cell, and
+    v_min's travel, about 37 deg/s at PWM 8, over the 40 ms from a reading past the target to its
+    PWM 0 on the bus: a telemetry period, a poll, a frame). (The TCP had been held within 3 mm,
+    tighter than that allows: runs on the simulator end 2.0-2.7 mm off, through the relay 1.4-4.3.)"""
     import warnings
 
     robot = ml.robot("rrr-scara")
@@ -411,7 +415,7 @@ def test_min_velocity_stepping_runs_against_the_relay(booted):
         rec = ml.linear_stepping(booted.backend(), start, goal, resolution=5)
         truth = booted.bus.recording()
     assert rec.metrics()["stops"] > 3
-    assert np.linalg.norm(robot.fk(truth.q[-1])[:2] - goal[:2]) < 3.0
+    assert np.abs(truth.q[-1] - robot.ik(goal)).max() <= 2.5, (truth.q[-1], robot.ik(goal))
 
 
 def test_a_plan_that_does_not_start_where_the_robot_stands_is_refused(booted):

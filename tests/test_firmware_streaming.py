@@ -16,6 +16,8 @@ Times are the harness's simulated time.
 import numpy as np
 import pytest
 
+import morolab as ml
+
 from morolab.relay import protocol as proto
 from test_firmware import kinds, stream
 from test_firmware_faults import SCARA, outcome, past_limit
@@ -104,6 +106,76 @@ def test_a_readout_that_sticks_near_the_limit_under_a_steady_stream_stops_the_jo
     print(f"\nPWM 30, stuck {after:g} s in: {end}, joint 1 peaked at {peak[0]:.1f} deg")
     assert any(r.kind == "FAULT" for r in replies), kinds(replies)[-5:]
     assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+def flicker(mega, joint, at, seconds, step=0.02):
+    """From ``at``, servo ``joint``'s readings ``+1, -1, 0`` deg off in turn, ``step`` s each (a
+    stuck readout whose last digit still flickers, as a noisy encoder's does at a degree's edge)."""
+    for i in range(int(seconds / step)):
+        a = at + i * step
+        mega.offset(joint, a, (1, -1, 0)[i % 3], until=a + step)
+
+
+@pytest.mark.parametrize("back, flickers", [(-12, False), (-12, True), (-6, False), (-6, True)],
+                         ids=["-12", "-12 flickering", "-6", "-6 flickering"])
+def test_a_readout_that_sticks_under_a_dither_biased_toward_the_limit_stops_the_joint_before_it(relay, back,
+                                                                                               flickers):
+    """Joint 1 from 0 deg toward +100 in a dither biased toward the limit, PWM 30 for 20 ms and
+    ``back`` for 10 ms (-6: inside the dead band), its readout stuck 0.35 s in (and flickering by a
+    degree): every servo stops with no joint more than 3 deg past its limit. (It went on to
+    234-290 deg, DONE: any PWM against the fast reckoning let a repeated reading pull it back, and
+    a reading a degree up counted as news of the joint.)"""
+    relay.configure(SCARA)
+    onset = relay.bus.now() + 0.1 + 0.35
+    relay.stick(1, onset)
+    if flickers:
+        flicker(relay, 1, onset, 3.0)
+    replies = stream(relay, [(20, 30, 0, 0), (10, back, 0, 0)] * 100, end=True, seconds=15)
+    end, t_end, stopped, peak, low = outcome(relay, onset)
+    print(f"\nstuck under a dither 30/{back}{' flickering' if flickers else ''}: {end}, "
+          f"joint 1 peaked at {peak[0]:.1f} deg")
+    assert any(r.kind == "FAULT" for r in replies), kinds(replies)[-5:]
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+def test_a_readout_that_sticks_under_a_biased_dither_in_drive_stops_the_joint_before_its_limit(relay):
+    """The same in DRIVE, the host sending PWM 30 and -12 in turn (20 and 10 ms of wall time), the
+    readout stuck 0.35 s in: a fault, and no joint more than 3 deg past its limit."""
+    relay.configure(SCARA)
+    backend = relay.backend()
+    backend.send([30, 0, 0])
+    t_start = next(t for t, text in reversed(relay.bus.host_lines()) if text.startswith("OK PWM"))
+    relay.stick(1, t_start + 0.35)
+    err = None
+    try:
+        for _ in range(100):
+            backend.send([30, 0, 0])
+            backend.wait(0.02)
+            backend.send([-12, 0, 0])
+            backend.wait(0.01)
+    except ml.relay.RelayError as caught:
+        err = caught
+    else:
+        backend.stop()
+    end, t_end, stopped, peak, low = outcome(relay, t_start)
+    print(f"\nDRIVE dither 30/-12, stuck: {end}, joint 1 peaked at {peak[0]:.1f} deg")
+    assert err is not None and err.code in (proto.Code.FAULT_LIMIT, proto.Code.FAULT_FOLLOW), err
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+@pytest.mark.parametrize("rows", [
+    [(10, 30, 0, 0), (10, -30, 0, 0)] * 150,
+    [(20, 14, 0, 0), (20, -14, 0, 0)] * 75,
+    [(30, 9, 0, 0), (30, -9, 0, 0)] * 50,
+], ids=["30", "14", "9"])
+def test_a_balanced_dither_about_a_goal_near_the_limit_is_no_fault(relay, rows):
+    """A host loop dithering about a goal 30 deg short of the limit, the PWM flipping every 10-30
+    ms: DONE, no fault (the fast reckoning, which leads the way it last went, is pulled back by
+    the readings, the drive netting nothing either way)."""
+    relay.reset(start=(70, 0, 0))
+    relay.configure(SCARA)
+    said = kinds(stream(relay, rows + [(200, 0, 0, 0)], end=True, seconds=10))
+    assert "DONE" in said and not [k for k in said if k.startswith("FAULT")], said[-4:]
 
 
 # ---- a new motion while a joint still brakes from the last: no fault ---------------------------------

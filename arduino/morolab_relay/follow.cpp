@@ -68,7 +68,11 @@ struct Reckoning {
   // (TRACK: the dead reckoning itself)
   Reckoned fast;
   int32_t fast_v;
-  bool one_way;           // the PWM has not driven against the fast reckoning since the last news
+  // The news: the furthest reading the fast reckoning's way (mark_way) since it began to go that
+  // way, and the drive since a reading last went past it: the travel of the PWMs' eq 17 speeds
+  // (net, angle units, up > 0, within kBandMax), what the fastest motor would have gone
+  int32_t mark, net;
+  int8_t mark_way;
   bool news_since_drive;  // a reading brought news since the PWM last began to drive
   bool drove;             // the PWM drove (its line speed not 0) in the last millisecond
   // PLAY and DRIVE, the direction that counts: once the PWM drives one way (back_dir) and no joint
@@ -252,7 +256,9 @@ static void start(uint32_t now) {
     anchor(&r->fast, r->reading, 0);
     r->fast_v = carry_on ? toward(r->fast_v, 0, braked) : 0;
     for (uint8_t k = 0; k < 2; k++) r->way_v[k] = carry_on ? toward(r->way_v[k], 0, braked) : 0;
-    r->one_way = true;
+    r->mark = r->reading;
+    r->net = 0;
+    r->mark_way = 0;
     r->news_since_drive = r->drove = false;
     r->v = r->u = r->fastest = 0;
     r->over = r->apart = false;
@@ -371,7 +377,7 @@ static void carry(const int32_t *speeds, const int32_t *steady) {
       move_on(&r->fast, r->fast_v);
       bound_ways(r, pwm, by_pwm);
       follow_direction(j, r, pwm, by_pwm);
-      if ((pwm > 0 && r->fast_v < 0) || (pwm < 0 && r->fast_v > 0)) r->one_way = false;
+      r->net = clip_band(r->net + by_pwm);
       if (by_pwm != 0 && !r->drove) r->news_since_drive = false;
       r->drove = by_pwm != 0;
     }
@@ -456,25 +462,36 @@ static void rest(uint8_t j, Reckoning *r, int32_t reading) {
 }
 
 // PLAY and DRIVE: the fast reckoning, while it moves, never trails the reading (as it was when
-// read), and a reading that brings news of the joint, one that has moved on the way the reckoning
-// goes since the last, pulls it back to lead by at most what it covers in RELAY_FOLLOW_LEAD_MS at
+// read), and a reading pulls it back to lead by at most what it covers in RELAY_FOLLOW_LEAD_MS at
 // its speed once the PWM in force has held RELAY_FOLLOW_SURE_MS (before, the fastest motor's instant
 // answer to a new PWM says nothing of the readout): the slack an honest slower motor builds up does
-// not grow unbounded. A reading that repeats the last, or goes back, pulls nothing while the PWM
-// has driven only the reckoning's way since the last news: the readout may have stuck, and the
-// joint run on as fast as the reckoning allows. (When every reading pulled it back, a readout stuck
-// under a drive of short pulses hid 280 deg of travel from the limit checks.) Once a PWM has driven
-// against it (a host's loop dithering about a goal, whose joint may stand), any reading pulls it back
-// as before. (r->reading is still the last reading looked at.)
+// not grow unbounded. But only a reading that brings news of the joint, one past the furthest yet
+// the way the reckoning goes, pulls it back once the PWMs since the last news have driven the
+// fastest motor further than the band that way: then a reading that repeats, or flickers about a
+// value, may come from a readout that stuck while the joint ran on as fast as the reckoning allows.
+// (When every reading pulled it back, a readout stuck under a drive of short pulses hid 280 deg of
+// travel from the limit checks; when any PWM against the reckoning let them, a dither of 20 ms at 30
+// and 10 ms at -12 or -6 hid 110-160 deg.) A drive that nets no further than the band, a host's
+// loop dithering about a goal whose joint may stand, lets any reading pull it back.
 static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
   int32_t lead_ms = ms_passed(r->pwm_since, carried_ms, RELAY_FOLLOW_SURE_MS) ? RELAY_FOLLOW_LEAD_MS : 0;
   int32_t degrees = reading - r->fast.deg;
   if (degrees > 100 || degrees < -100) degrees = degrees > 0 ? 100 : -100;
   int32_t behind = degrees * kUnit - r->fast.rest + r->fast_v * late;   // > 0: the reading is above it
   int32_t lead = r->fast_v >= 0 ? -behind : behind;                       // how far it leads, its way
-  bool news = (r->fast_v > 0 && reading > r->reading) || (r->fast_v < 0 && reading < r->reading);
-  if (news) r->one_way = r->news_since_drive = true;
-  if ((news || !r->one_way) && lead > abs32(r->fast_v) * lead_ms) {
+  int8_t way = sign(r->fast_v);
+  if (way != r->mark_way) {   // (the furthest the new way starts from the last reading)
+    r->mark_way = way;
+    r->mark = r->reading;
+  }
+  bool news = way != 0 && (reading - r->mark) * way > 0;
+  if (news) {
+    r->mark = reading;
+    r->net = 0;
+    r->news_since_drive = true;
+  }
+  int8_t drive = way != 0 ? way : sign(r->net);
+  if ((news || r->net * drive <= kBandUnits) && lead > abs32(r->fast_v) * lead_ms) {
     anchor(&r->fast, reading, r->fast_v * (late + lead_ms));
   } else if (lead < 0 && r->fast_v != 0) {
     anchor(&r->fast, reading, r->fast_v * late);

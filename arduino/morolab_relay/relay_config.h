@@ -234,15 +234,15 @@
 // The fast reckoning of PLAY and DRIVE is the fastest motor the limit checks allow: at the eq 17
 // line's speed (+5 %) while driven, and shedding speed no faster than the slowest Smart Servo
 // once its PWM drops. It is not re-anchored to each reading: it is pushed up to a reading ahead of
-// it, and a reading that brings news (it has moved on the way the reckoning goes since the last)
-// pulls it back to lead by up to RELAY_FOLLOW_LEAD_MS of its speed once the PWM in force has held
-// RELAY_FOLLOW_SURE_MS (before, its instant answer to a new PWM says nothing of the readout; a
-// host's closed loop that changes the PWM every tick keeps it at the readings). 60 ms is an honest
-// readout's age (35 ms) and the Smart Servo's lags (8 + 25 ms) that the fastest motor does not
-// have. While the PWM has driven only the reckoning's way since the last news, a reading that
-// repeats the last pulls nothing back (a readout that sticks: the joint may run on), nor does a
-// joint coming to rest with no news since its PWM began to drive; once a PWM drove against it (a
-// host's loop dithering about a goal) any reading does. Without a model of the motor
+// it, and a reading pulls it back to lead by up to RELAY_FOLLOW_LEAD_MS of its speed once the PWM in
+// force has held RELAY_FOLLOW_SURE_MS (before, its instant answer to a new PWM says nothing of the
+// readout; a host's closed loop that changes the PWM every tick keeps it at the readings). 60 ms is
+// an honest readout's age (35 ms) and the Smart Servo's lags (8 + 25 ms) that the fastest motor does
+// not have. Once the PWMs since the last news (a reading past the furthest yet the way it goes)
+// have driven it, at their eq 17 speeds, further than the band that way, only news pulls it back (a
+// readout that sticks, or flickers about a value: the joint may run on), and a joint coming to rest
+// with no news since its PWM began to drive pulls nothing back; a drive netting no further than the band (a
+// host's loop dithering about a goal) lets any reading. Without a model of the motor
 // (PLAY and DRIVE have none) a readout that shows a fixed fraction of the travel no smaller than
 // the slowest honest motor's (some 55 % of the line) cannot be told from that motor, and is bounded
 // only so; in TRACK the host's model tells them apart. Its decelerations:
