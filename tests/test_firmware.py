@@ -397,6 +397,23 @@ def test_a_held_pwm_holds_while_the_host_waits_and_stops_when_it_goes_quiet(rela
     assert "closed" in repr(backend)
 
 
+def test_a_pwm_right_after_our_own_pwm_0_is_never_refused(relay):
+    """Stepping's rhythm: drive, PWM 0, and at once the next drive, twenty times. The PWM 0 went
+    out without waiting for its OK, and the stop the next send begins with overtook it, so the
+    relay refused it as sent before a stop (ERR SEQ); the backend now takes its answer first."""
+    backend = relay.backend()
+    for k in range(20):
+        backend.send([10 * (-1) ** k, 0, 0])
+        backend.wait(0.03)
+        backend.send([0, 0, 0])
+    backend.wait(0.1)
+    backend.stop()
+    relay.sync()
+    refused = [text for _, text in relay.bus.host_lines() if text.startswith("ERR")]
+    assert not refused, refused
+    assert len([t for t, text in relay.bus.host_lines() if text.startswith("OK PWM")]) == 40
+
+
 def test_min_velocity_stepping_runs_against_the_relay(booted):
     """The paper's stepping line needs angle feedback: here it reads the servos through the
     firmware (READ) and commands them through it, and the real servos end on the line's end: each

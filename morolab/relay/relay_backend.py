@@ -227,6 +227,11 @@ class RelayBackend(Backend):
         link = self.link
         link.raise_fault("send")
         if not self._driving:
+            # Our last PWM 0 may still be on its way: its answer first, then the stop. (A '!' that
+            # overtook it made the relay refuse it as sent before a stop, ERR SEQ.)
+            deadline = time.monotonic() + 0.5
+            while link.pwm_in_flight and time.monotonic() < deadline:
+                link.replies(0.01)
             self.stop()
         self._commands.append((self.now(), p))
         frame = f"PWM {link.stop_bytes} " + " ".join(map(str, p))
