@@ -13,6 +13,8 @@ seen by it.
 Times are the harness's simulated time.
 """
 
+import time
+
 import numpy as np
 import pytest
 
@@ -20,7 +22,7 @@ import morolab as ml
 
 from morolab.relay import protocol as proto
 from test_firmware import kinds, stream
-from test_firmware_faults import SCARA, outcome, past_limit
+from test_firmware_faults import SCARA, drive, outcome, past_limit
 
 WIDE = ((-1800, 1800),) * 3
 
@@ -176,6 +178,203 @@ def test_a_balanced_dither_about_a_goal_near_the_limit_is_no_fault(relay, rows):
     relay.configure(SCARA)
     said = kinds(stream(relay, rows + [(200, 0, 0, 0)], end=True, seconds=10))
     assert "DONE" in said and not [k for k in said if k.startswith("FAULT")], said[-4:]
+
+
+@pytest.mark.parametrize("on_s, halt", [(0.045, "stop"), (0.045, "pwm 0"), (0.03, "stop")])
+def test_a_readout_stuck_across_many_short_drives_stops_the_joint_before_its_limit(relay, on_s, halt):
+    """Joint 1 from 40 deg toward +100 in sixty DRIVEs of 30-45 ms at PWM 30, each ended by '!'
+    (or PWM 0) and the next begun at once, its readout stuck from the start: a fault, and no joint
+    more than 3 deg past its limit. (Each new motion started the fast reckoning afresh at the stuck
+    reading: 238 deg past, no fault.)"""
+    relay.reset(start=(40, 0, 0))
+    relay.configure(SCARA)
+    relay.stick(1, relay.bus.now())
+    backend = relay.backend()
+    t_start = relay.bus.now()
+    err = None
+    try:
+        for _ in range(60):
+            backend.send([30, 0, 0])
+            backend.wait(on_s)
+            if halt == "stop":
+                backend.stop()
+            else:
+                backend.send([0, 0, 0])
+    except ml.relay.RelayError as caught:
+        err = caught
+    backend.stop()
+    end, t_end, stopped, peak, low = outcome(relay, t_start)
+    print(f"\nsixty drives of {1000 * on_s:.0f} ms, {halt} between, stuck: {end}, joint 1 peaked at {peak[0]:.1f}")
+    assert err is not None and err.code in (proto.Code.FAULT_LIMIT, proto.Code.FAULT_FOLLOW), err
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+def test_after_a_limit_fault_on_a_stuck_readout_the_joint_may_still_be_driven_away(relay):
+    """The fast reckoning carried over a stop keeps the joint where it may have gone: after a fault
+    on a stuck readout, driving on toward the limit faults again within 0.1 s (FAULT LIMIT), and
+    driving away from it is allowed."""
+    relay.reset(start=(40, 0, 0))
+    relay.configure(SCARA)
+    relay.stick(1, relay.bus.now())
+    backend = relay.backend()
+    with pytest.raises(ml.relay.RelayError, match="FAULT"):
+        backend.send([30, 0, 0])
+        backend.wait(5.0)
+    backend.stop()
+    again = relay.bus.now()
+    with pytest.raises(ml.relay.RelayError, match="FAULT LIMIT 1"):
+        backend.send([30, 0, 0])
+        backend.wait(1.0)
+    t_go = next(t for t, text in relay.bus.host_lines() if t > again and text.startswith("OK PWM"))
+    t_fault = next(t for t, text in relay.bus.host_lines() if t > again and text.startswith("FAULT"))
+    assert t_fault - t_go <= 0.1, t_fault - t_go
+    backend.stop()
+    backend.send([-30, 0, 0])
+    backend.wait(0.3)
+    backend.stop()
+    relay.sync()
+    assert not [t for t, text in relay.bus.host_lines() if t > t_fault + 0.05 and text.startswith("FAULT")]
+
+
+@pytest.mark.parametrize("pwm", [6, 7])
+def test_a_readout_that_sticks_at_a_pwm_a_low_dead_band_servo_turns_at_stops_the_joint(firmware, pwm):
+    """Perturbed set 5, whose joint 2 turns from PWM 6: held at PWM 6 or 7 toward its +100 deg
+    limit from 60 deg, its readout stuck from the start: a fault, and no joint more than 3 deg past
+    its limit. (The relay took PWMs below 8 for standing: 74 deg past, no fault.)"""
+    from morolab.relay.simavr import SimulatedMega
+    from morolab.sim.servo import perturbed_servo_set
+
+    with SimulatedMega(start=(0, 60, 0), servos=perturbed_servo_set(5)) as mega:
+        mega.configure(SCARA)
+        mega.stick(2, 0.0)
+        err, t_start = drive(mega, [0, pwm, 0], lambda t: None, seconds=6.0)
+        end, t_end, stopped, peak, low = outcome(mega, t_start)
+    print(f"\nPWM {pwm} on a dead band of 6, stuck: {end}, joint 2 peaked at {peak[1]:.1f}")
+    assert err is not None, "the drive ran on"
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+def pulses_in_drive(mega, on_s, off_s, pulses, pwm=30):
+    """DRIVE joint 1 at ``pwm`` for ``on_s``, then PWM 0 (every joint: the relay goes IDLE) for
+    ``off_s``, ``pulses`` times, as raw PWM frames right after the handshake (no stop between, so
+    the rests can be as short as 10 ms; '?' every 20 ms feeds the watchdog): the first FAULT or
+    ERR reply (or None) and the start's time."""
+    t_start = mega.bus.now()
+    for _ in range(pulses):
+        for p, seconds in ((pwm, on_s), (0, off_s)):
+            mega.send(proto.encode(f"PWM 0 {p} 0 0"))
+            until = time.monotonic() + seconds
+            while time.monotonic() < until:
+                for reply in mega.replies(min(0.02, max(0.001, until - time.monotonic()))):
+                    if reply.kind in ("FAULT", "ERR"):
+                        mega.send(b"!")
+                        return reply, t_start
+                mega.send(b"?")
+    mega.send(b"!")
+    return None, t_start
+
+
+@pytest.mark.parametrize("fault, value", [("scale", 0.2), ("scale", 0.25), ("drift", -80)])
+def test_a_readout_that_under_reads_under_pulses_with_short_rests_stops_the_joint_before_its_limit(relay, fault,
+                                                                                                  value):
+    """Joint 1 from 0 deg toward +100 in DRIVEs of 140 ms at PWM 30 with 10 ms rests at PWM 0
+    between, its readout showing a fifth (or 0.35) of the travel, or drifting back at 80 deg/s: a
+    fault, and no joint more than 3 deg past its limit. (Each rest began the slowest motor's hold
+    afresh, so it never moved, and every reading, creeping on, was news: 348 and 153 deg past.)"""
+    relay.configure(SCARA)
+    getattr(relay, fault)(1, relay.bus.now() + 0.3, value)
+    err, t_start = pulses_in_drive(relay, 0.14, 0.01, 40)
+    assert err is None or err.kind == "FAULT", err
+    end, t_end, stopped, peak, low = outcome(relay, t_start)
+    print(f"\n{fault} {value} under 140/10 ms pulses: {end}, joint 1 peaked at {peak[0]:.1f}")
+    assert err is not None, "the drive ran on"
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+def test_a_readout_that_under_reads_under_streamed_pulses_stops_the_joint_before_its_limit(relay):
+    """The same streamed as a PLAY (joint 1's PWM 0 between pulses, the others idle): a fault, and
+    no joint more than 3 deg past its limit."""
+    relay.configure(SCARA)
+    relay.scale(1, relay.bus.now() + 0.3, 0.2)
+    onset = relay.bus.now()
+    replies = stream(relay, [(140, 30, 0, 0), (10, 0, 0, 0)] * 40, end=True, seconds=15)
+    end, t_end, stopped, peak, low = outcome(relay, onset)
+    print(f"\nscale 0.2 under streamed 140/10 ms pulses: {end}, joint 1 peaked at {peak[0]:.1f}")
+    assert any(r.kind == "FAULT" for r in replies), kinds(replies)[-5:]
+    assert past_limit(peak, low, SCARA) <= 3.0, peak
+
+
+@pytest.mark.parametrize("on_s, off_s", [(0.14, 0.01), (0.08, 0.01), (0.3, 0.02)])
+def test_honest_pulses_with_short_rests_are_no_fault(relay, on_s, off_s):
+    """Pulses at PWM 20 on an honest readout, from -90 deg for 1.2 s: no fault (the drive's hold
+    goes on across each rest, and the joint does turn)."""
+    relay.reset(start=(-90, 0, 0))
+    relay.configure(SCARA)
+    err, t_start = pulses_in_drive(relay, on_s, off_s, int(1.2 / (on_s + off_s)), pwm=20)
+    relay.sync()
+    assert err is None, err
+    assert relay.bus.angles()[0] > -60, relay.bus.angles()
+
+
+@pytest.mark.xfail(strict=True, reason="known limit: without a motor model (PLAY and DRIVE have none) the relay "
+                   "weighs a dither by the eq 17 line, which overrates the PWMs near the dead band (PWM 8: 39 "
+                   "deg/s, the nominal servo 26); a dither it reckons balanced lets every reading pull the fast "
+                   "reckoning back, and a stuck readout hides the servo's drift (PROTOCOL.md, Safety on board)")
+def test_a_readout_stuck_under_a_dither_the_line_reckons_balanced_hides_the_drift(relay):
+    """The red team's case: PWM 30 for 10 ms and -8 for 31 ms (nothing net by the line; some 8
+    deg/s up on the nominal servo), joint 1's readout stuck at 60 deg: it went 68 deg past its
+    +100 limit, DONE. Left: see the reason."""
+    relay.reset(start=(60, 0, 0))
+    relay.configure(SCARA)
+    relay.stick(1, relay.bus.now())
+    onset = relay.bus.now()
+    replies = stream(relay, [(10, 30, 0, 0), (31, -8, 0, 0)] * 250, end=True, seconds=15)
+    end, t_end, stopped, peak, low = outcome(relay, onset)
+    assert any(r.kind == "FAULT" for r in replies) and past_limit(peak, low, SCARA) <= 3.0, (end, peak)
+
+
+@pytest.mark.parametrize("wait_s", [0.2, 1.5])
+def test_after_an_honest_limit_fault_the_joint_can_be_backed_off(relay, wait_s):
+    """PWM 60 toward joint 1's +100 deg limit until FAULT LIMIT, '!', a wait, then PWM -30 for
+    0.5 s: no fault while it backs off. (It was FAULT LIMIT, or FAULT FOLLOW before the carried
+    reckonings, 2 ms after the PWM back: the stop's braking still counted as the joint's measured
+    speed, and a reckoning left past the limit faulted even a drive back in.)"""
+    relay.configure(SCARA)
+    backend = relay.backend()
+    with pytest.raises(ml.relay.RelayError, match="FAULT LIMIT 1"):
+        backend.send([60, 0, 0])
+        backend.wait(3.0)
+    backend.stop()
+    backend.wait(wait_s)
+    back = relay.bus.now()
+    backend.send([-30, 0, 0])
+    backend.wait(0.5)
+    backend.stop()
+    relay.sync()
+    faults = [text for t, text in relay.bus.host_lines() if t > back and text.startswith("FAULT")]
+    assert not faults, faults
+    assert relay.bus.angles()[0] < 80, relay.bus.angles()
+
+
+def test_plays_at_a_pwm_inside_a_slow_servos_dead_band_one_after_another_are_no_fault(firmware):
+    """Perturbed set 7, whose joint 2 turns only from PWM 10: eight DRIVEs of 0.6 s at PWM -8, a
+    stop between, the readout honest: no fault (the joint stands; the fast reckoning, which runs
+    on at PWM 8's line speed, starts afresh at each motion: carried from one to the next, its lead
+    added up to FAULT LIMIT on a joint 100 deg inside its limit)."""
+    from morolab.relay.simavr import SimulatedMega
+    from morolab.sim.servo import perturbed_servo_set
+
+    with SimulatedMega(start=(0, 0, 0), servos=perturbed_servo_set(7)) as mega:
+        mega.noise(2, sd=0.2, age_ms=30, outliers=0.1)
+        mega.seed(7)
+        backend = mega.backend()
+        for _ in range(8):
+            backend.send([0, -8, 0])
+            backend.wait(0.6)
+            backend.stop()
+        mega.sync()
+        faults = [text for _, text in mega.bus.host_lines() if text.startswith("FAULT")]
+    assert not faults, faults
 
 
 # ---- a new motion while a joint still brakes from the last: no fault ---------------------------------

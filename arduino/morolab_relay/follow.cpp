@@ -60,6 +60,15 @@ struct Reckoning {
   int16_t sure_pwm, pending_pwm;
   int32_t sure_v;
   uint32_t pending_since;
+  uint32_t sure_since;    // when the hold of the sure motion in force began
+  // a drive paused by a PWM too low to be sure of (a rest between pulses, or a stop and a new
+  // motion): its PWM (0: none), when its hold began and when it paused
+  int16_t paused_pwm;
+  uint32_t paused_since, paused_at;
+  bool resumed;           // the pending drive is a paused one resumed: the dead reckoning goes on
+  // PLAY and DRIVE: no reading taken in this motion yet (the relay reads the servos only while
+  // something moves, so the angle a motion starts from may be the last one of the motion before)
+  bool unread;
   int16_t pwm_seen;       // the PWM last sent on the bus,
   uint32_t pwm_since;     // and when it was first sent
   // PLAY and DRIVE, for the limit checks, the fast reckoning: carried on at the fastest speed the
@@ -72,6 +81,7 @@ struct Reckoning {
   // way, and the drive since a reading last went past it: the travel of the PWMs' eq 17 speeds
   // (net, angle units, up > 0, within kBandMax), what the fastest motor would have gone
   int32_t mark, net;
+  int32_t sure_net;       // the same, of the PWMs every servo turns at (RELAY_FOLLOW_CREEP_PWM or more)
   int8_t mark_way;
   bool news_since_drive;  // a reading brought news since the PWM last began to drive
   bool drove;             // the PWM drove (its line speed not 0) in the last millisecond
@@ -181,6 +191,34 @@ static void take_sure(Reckoning *r, int16_t pwm) {
   r->sure_v = sure_speed(pwm);
 }
 
+// A drive in direction of pwm, paused at `at`, whose hold began at `since`.
+static void pause(Reckoning *r, int16_t pwm, uint32_t since, uint32_t at) {
+  r->paused_pwm = pwm;
+  r->paused_since = since;
+  r->paused_at = at;
+}
+
+// A PWM no higher than the paused drive's, the same way, at `at`: the drive goes on, its hold
+// counting the time it drove less RELAY_FOLLOW_PAUSE_COST times the pause (so a drive of pulses
+// with short rests between is sure of, as a steady one is); false if there is no such drive.
+static bool resume(Reckoning *r, int16_t pwm, uint32_t at) {
+  int16_t paused = r->paused_pwm;
+  r->paused_pwm = 0;
+  if (paused == 0 || !same_way(pwm, paused) || abs32(pwm) > abs32(paused)) return false;
+  int32_t gap = ms_from(r->paused_at, at);
+  if (gap < 0 || gap > RELAY_FOLLOW_SURE_MS) return false;
+  // (a hold counts at most twice RELAY_FOLLOW_SURE_MS: a pause of 30 ms at PWM 30 may all but stop
+  // the slowest motor, which then regains its speed within 150 ms, some 4 deg behind its reckoning,
+  // inside the band; a drive of seconds paused for 150 ms began afresh)
+  uint32_t began = ms_passed(r->paused_since, r->paused_at, 2 * RELAY_FOLLOW_SURE_MS)
+                       ? r->paused_at - 2 * RELAY_FOLLOW_SURE_MS : r->paused_since;
+  uint32_t since = began + (uint32_t)(gap * RELAY_FOLLOW_PAUSE_COST);
+  r->pending_pwm = pwm;
+  r->pending_since = ms_from(since, at) < 0 ? at : since;   // (never later than a fresh start)
+  r->resumed = true;
+  return true;
+}
+
 // A PWM sent to servo j (every setpoint sends it again, however long it has held): a lower one in
 // the direction of the sure motion is the slowest motor's at once; a higher one, or one in another
 // direction, waits until it has held RELAY_FOLLOW_SURE_MS, from the first time it was sent (a
@@ -193,10 +231,13 @@ static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
     r->pwm_since = at;
   }
   if (sure_speed(pwm) == 0) {
+    if (r->sure_pwm != 0) pause(r, r->sure_pwm, r->sure_since, at);
+    else if (r->pending_pwm != 0) pause(r, r->pending_pwm, r->pending_since, at);
     take_sure(r, 0);
     r->pending_pwm = 0;
     return;
   }
+  if (r->sure_pwm == 0 && r->pending_pwm == 0 && resume(r, pwm, at)) return;
   if (same_way(pwm, r->sure_pwm) && abs32(pwm) <= abs32(r->sure_pwm)) {
     take_sure(r, pwm);
     r->pending_pwm = 0;
@@ -206,6 +247,7 @@ static void on_pwm_sent(uint8_t servo, int16_t pwm, uint32_t at) {
   if (r->pending_pwm == 0 || !same_way(pwm, r->pending_pwm)) {
     r->pending_pwm = pwm;
     r->pending_since = at;
+    r->resumed = false;
   } else if (abs32(pwm) < abs32(r->pending_pwm)) {
     r->pending_pwm = pwm;
   }
@@ -237,31 +279,72 @@ static int32_t shed_rate(int16_t pwm) {
   return mag < RELAY_FOLLOW_CREEP_PWM ? RELAY_FOLLOW_COAST_DPS2 : RELAY_FOLLOW_REVERSE_DPS2;
 }
 
+// The travel (angle units, signed) of a joint at speed v braking at RELAY_FOLLOW_BRAKE_DPS2 for ms
+// milliseconds (at most 1000: 330 deg/s stops within 330; the sums fit 32 bits).
+static int32_t braking(int32_t v, int32_t ms) {
+  int32_t speed = abs32(v);
+  int32_t n = speed / RELAY_FOLLOW_BRAKE_DPS2 + 1;
+  if (n > ms) n = ms;
+  int32_t travel = n * speed - (int32_t)RELAY_FOLLOW_BRAKE_DPS2 * (n * (n + 1) / 2);
+  if (travel < 0) travel = 0;
+  return v < 0 ? -travel : travel;
+}
+
+// Joint r's reckonings, news and disagreement begin afresh at `reading`.
+static void afresh(Reckoning *r, int32_t reading) {
+  anchor(&r->s, reading, 0);
+  anchor(&r->fast, reading, 0);
+  r->over = false;
+  r->mark = reading;
+  r->net = r->sure_net = 0;
+  r->mark_way = 0;
+  r->news_since_drive = false;
+}
+
 static void start(uint32_t now) {
   // A joint may still be moving from the motion before (a stop, or a play that ended, and at once
   // a new one): the fast reckoning goes on from its speed then, braked as PWM 0 brakes over the
   // time between, so that no check takes a joint still braking for one at rest, or turned the new
   // way. (It began at rest: a stop and at once PWM the other way was FAULT FOLLOW 42 ms later.)
+  // The fast reckoning's place and its news go on from the motion before too, however long ago,
+  // for a joint whose readout has not moved since by more than the band: a readout that stuck then
+  // may be stuck still, and a host that began a new motion every few degrees (or stopped and went
+  // on) had the fast reckoning start afresh at the stuck reading each time (238 deg past the limit
+  // in 60 DRIVEs of 45 ms). It moves on by the braking the joint may have coasted in between. So
+  // does the dead reckoning, the slowest motor's least travel, with its disagreement if one goes
+  // on, and its drive, paused (see resume): a readout that shows a fifth of the travel was never
+  // behind it by more than a pulse's worth when each new motion began it afresh at the reading.
   uint32_t gap = active ? 0 : now - idle_since;   // (unsigned: a gap of 49 days is not a small one)
-  bool carry_on = active_state != STATE_TRACK && relay_state() != STATE_TRACK && (active || (moved && gap < 1000));
+  bool after_play = active_state != STATE_TRACK && relay_state() != STATE_TRACK && (active || moved);
+  bool carry_on = after_play && (active || gap < 1000);
   int32_t braked = carry_on ? (int32_t)gap * (int32_t)RELAY_FOLLOW_BRAKE_DPS2 : 0;
+  int32_t coast_ms = gap < 1000 ? (int32_t)gap : 1000;
   active = true;
   active_state = relay_state();
   carried_ms = now;
   for (uint8_t j = 0; j < RELAY_SERVO_COUNT; j++) {
     Reckoning *r = &joints[j];
-    r->reading = servo_bus_angle(j);
+    int32_t reading = servo_bus_angle(j);
+    bool same_place = after_play && abs32(reading - r->reading) <= kBandDeg;
+    // (the fast reckoning's lead only where PWMs every servo turns at drove it further than the
+    // band since the last news: a joint held at a PWM inside its own dead band stands, honestly,
+    // and carried on from motion to motion its reckoning's lead had added up to FAULT LIMIT on a
+    // joint standing 100 deg inside its limit)
+    bool lead_on = same_place && abs32(r->sure_net) > kBandUnits;
+    r->reading = reading;
     r->stamp = servo_bus_angle_stamp(j);
-    anchor(&r->s, r->reading, 0);
-    anchor(&r->fast, r->reading, 0);
+    if (!same_place) {
+      afresh(r, reading);
+    } else if (lead_on) {
+      move_on(&r->fast, braking(r->fast_v, coast_ms));
+    } else {
+      anchor(&r->fast, reading, 0);
+    }
     r->fast_v = carry_on ? toward(r->fast_v, 0, braked) : 0;
     for (uint8_t k = 0; k < 2; k++) r->way_v[k] = carry_on ? toward(r->way_v[k], 0, braked) : 0;
-    r->mark = r->reading;
-    r->net = 0;
-    r->mark_way = 0;
-    r->news_since_drive = r->drove = false;
+    r->drove = false;
     r->v = r->u = r->fastest = 0;
-    r->over = r->apart = false;
+    r->apart = false;
     // the following band: wherever an honest reading may put the joint; the limit band: the start
     // reading's cell (the joint has stood still before RUN)
     r->follow_low = -kReadingUnits;
@@ -273,9 +356,29 @@ static void start(uint32_t now) {
     r->rotor_gain = tracker_model_rotor_gain(j);
     r->back_dir = 0;
     r->resting = false;
-    take_sure(r, 0);
-    r->pending_pwm = sure_speed(servo_bus_pwm(j)) ? servo_bus_pwm(j) : 0;
-    r->pending_since = now;
+    r->unread = relay_state() != STATE_TRACK;
+    // the slowest motor: after a PLAY or DRIVE its drive goes on (a sure motion the new one cuts
+    // short pauses now, and a paused drive resumes: see resume; a hold begun by a PWM sent since
+    // keeps its time); else its hold starts now
+    int16_t pwm = servo_bus_pwm(j);
+    if (after_play) {
+      if (r->sure_pwm != 0) {
+        pause(r, r->sure_pwm, r->sure_since, now);
+        take_sure(r, 0);
+        r->pending_pwm = 0;
+      }
+      if (r->pending_pwm == 0 && sure_speed(pwm) != 0 && !resume(r, pwm, now)) {
+        r->pending_pwm = pwm;
+        r->pending_since = now;
+        r->resumed = false;
+      }
+    } else {
+      take_sure(r, 0);
+      r->paused_pwm = 0;
+      r->pending_pwm = sure_speed(pwm) ? pwm : 0;
+      r->pending_since = now;
+      r->resumed = false;
+    }
     r->window_reading = r->reading;
     r->window_stamp = now;
     r->window_travel = 0;
@@ -338,10 +441,10 @@ static void follow_direction(uint8_t j, Reckoning *r, int16_t pwm, int32_t by_pw
   int8_t d = sign(by_pwm);
   // (a PWM of 0, or one too low to drive the same way, keeps the direction: no honest joint turns
   // back while it coasts or stands, and a drive of pulses with rests between is checked across its
-  // pulses; any PWM the other way, below 8 too, which some servo's dead band lets turn, ends it)
+  // pulses; any PWM the other way ends it, even one inside every dead band)
   int8_t raw = sign(pwm);
   if ((d != 0 && d != r->back_dir) || (raw != 0 && raw != r->back_dir)) r->back_dir = 0;
-  if (d != 0 && r->back_dir == 0 && r->way_v[d > 0 ? 1 : 0] == 0) {
+  if (d != 0 && r->back_dir == 0 && !r->unread && r->way_v[d > 0 ? 1 : 0] == 0) {
     r->back_dir = d;
     r->back = servo_bus_angle(j);
   }
@@ -378,6 +481,7 @@ static void carry(const int32_t *speeds, const int32_t *steady) {
       bound_ways(r, pwm, by_pwm);
       follow_direction(j, r, pwm, by_pwm);
       r->net = clip_band(r->net + by_pwm);
+      if (pwm >= RELAY_FOLLOW_CREEP_PWM || pwm <= -RELAY_FOLLOW_CREEP_PWM) r->sure_net = clip_band(r->sure_net + by_pwm);
       if (by_pwm != 0 && !r->drove) r->news_since_drive = false;
       r->drove = by_pwm != 0;
     }
@@ -397,8 +501,11 @@ static void carry_slowest(uint32_t now) {
       Reckoning *r = &joints[j];
       if (r->pending_pwm && ms_passed(r->pending_since, carried_ms, RELAY_FOLLOW_SURE_MS)) {
         // a sure motion begins: the slowest motor from where the joint was last read (while the
-        // motion lasts, a reading can only move it on, never back)
-        if (r->sure_pwm == 0) anchor(&r->s, servo_bus_angle(j), 0);
+        // motion lasts, a reading can only move it on, never back), or from where it stood when a
+        // drive paused and now resumes (a readout that lags it must not pull it back at each rest)
+        if (r->sure_pwm == 0 && !r->resumed) anchor(&r->s, servo_bus_angle(j), 0);
+        r->resumed = false;
+        r->sure_since = r->pending_since;
         take_sure(r, r->pending_pwm);
         r->pending_pwm = 0;
       }
@@ -487,7 +594,7 @@ static void hold_lead(Reckoning *r, int32_t reading, int32_t late) {
   bool news = way != 0 && (reading - r->mark) * way > 0;
   if (news) {
     r->mark = reading;
-    r->net = 0;
+    r->net = r->sure_net = 0;
     r->news_since_drive = true;
   }
   int8_t drive = way != 0 ? way : sign(r->net);
@@ -521,6 +628,14 @@ static void check(uint8_t j) {
   if (stamp == r->stamp || !servo_bus_angle_known(j)) return;
   int32_t reading = servo_bus_angle(j);
   bool tracking = active_state == STATE_TRACK;
+  if (r->unread) {
+    // the motion's first reading: a joint that moved by more than the band since the last one (a
+    // stop's coasting, a hand) begins afresh here; the direction check arms from here (from the
+    // angle before, a joint that had coasted 17 deg on after a FAULT LIMIT was FAULT FOLLOW as soon
+    // as it was backed off)
+    r->unread = false;
+    if (abs32(reading - r->reading) > kBandDeg) afresh(r, reading);
+  }
   if (!tracking) rest(j, r, reading);
   int32_t late = ms_from(stamp, carried_ms);   // ms the dead reckoning is past the reading
   if (late > 1000 || late < -1000) late = late > 0 ? 1000 : -1000;
@@ -561,6 +676,7 @@ static void check(uint8_t j) {
 
 void follow_poll(uint32_t now) {
   bool driving = relay_driving();
+  if (relay_state() == STATE_MOVE) moved = false;   // (a MOVE between: the next motion begins afresh)
   if (driving && (!active || relay_state() != active_state)) start(now);
   if (!driving && active) {
     active = false;

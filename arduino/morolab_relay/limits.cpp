@@ -136,7 +136,13 @@ static bool passes(const Belief *b, int32_t lo, int32_t hi) {
     if (room < 0 && b->drive != -d) return true;
     if (v <= 0) continue;          // nothing carries it toward this limit: it may only stand
     if (v > RELAY_V_MAX_DPS) v = RELAY_V_MAX_DPS;
-    if (room < 0) return true;
+    // past it, and driven back in while it may still coast on: the drive back brakes it sooner
+    // than a stop would (a joint that an honest FAULT LIMIT had left a reckoning past its limit
+    // could not be backed off: FAULT again 2 ms after each PWM back)
+    if (room < 0) {
+      if (b->drive == -d) continue;
+      return true;
+    }
     if (room > 500000) continue;   // far from the limit: nothing this fast can get there in time
     // room < v t + v^2 / 2b, without a division (millidegrees, all terms times 2b; fits 32 bits):
     if (room * (2L * RELAY_BRAKE_DPS2) <= v * (int32_t)b->reaction * (2L * RELAY_BRAKE_DPS2) + 1000L * v * v) {

@@ -100,7 +100,10 @@
 #define RELAY_SPEED_SLOPE_MILLI 3510
 #define RELAY_SPEED_INTERCEPT_MILLI 8974
 #define RELAY_SPEED_HEADROOM_PERCENT 5
-#define RELAY_DEAD_BAND_PWM 8
+// Below RELAY_DEAD_BAND_PWM no servo turns: the lowest dead band of an honest one, the Smart
+// Servo's 8 less a quarter (the perturbed ensemble's servos turn from 6, 7, 8, 9 or 10; with 8 here
+// a PWM of 7 gave no speed, and a joint whose readout stuck ran on at it unchecked, 74 deg past).
+#define RELAY_DEAD_BAND_PWM 6
 #define RELAY_V_MAX_DPS 330
 // How hard a Smart Servo brakes on PWM 0, °/s² (an assumption, the simulator's too: measure it
 // on each robot; a lower value stops earlier), and how long a stop takes to reach every servo
@@ -231,6 +234,14 @@
 #define RELAY_FOLLOW_SURE_PWM 12
 #define RELAY_FOLLOW_SURE_PERCENT 50
 #define RELAY_FOLLOW_SURE_MS 150
+// A drive paused by a PWM too low to be sure of (PWM 0 between pulses, or a stop and at once a new
+// motion) resumes with its hold: the time it drove, less this many times the pause. The slowest
+// motor gains its sure speed over RELAY_FOLLOW_SURE_MS, some 400 deg/s^2 at PWM 30, and any servo
+// sheds it no faster than some 1900 deg/s^2 at PWM 0 (the simulator's 1500, a quarter more): a
+// millisecond's pause undoes at most five of drive. (The hold began afresh at each pause: pulses of
+// 140 ms with rests of 10 ms never made the slowest motor move, and a readout that showed a fifth of
+// the travel carried a joint 348 deg past its limit.)
+#define RELAY_FOLLOW_PAUSE_COST 5
 // The fast reckoning of PLAY and DRIVE is the fastest motor the limit checks allow: at the eq 17
 // line's speed (+5 %) while driven, and shedding speed no faster than the slowest Smart Servo
 // once its PWM drops. It is not re-anchored to each reading: it is pushed up to a reading ahead of

@@ -113,13 +113,14 @@ void safety_watch(uint32_t now) {
       }
     }
   }
+  // The readings' speed, from every reading in any state (a READ, a MOVE's), not only while driving
+  limits_track();
   if (relay_driving() && now != last_check) {   // once per millisecond
     last_check = now;
     // Signed: the receive interrupt may have stamped a byte after now was read.
     if (ms_passed(host_last_heard_ms(), now, watchdog_ms)) {
       safety_fault(FAULT_TIMEOUT, kNoServo);
     } else {
-      limits_track();
       uint8_t j = limits_motion_problem(now, relay_state() == STATE_TRACK ? tracker_pwm() : player_pwm());
       // a limit seen coming while the readout disagrees with the model: the disagreement is the cause
       if (j != kNoJoint) safety_fault(follow_disagrees(j) ? FAULT_FOLLOW : FAULT_LIMIT, j);
